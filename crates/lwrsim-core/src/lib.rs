@@ -1,0 +1,12 @@
+//! lwrsim-core: the dynamic and geometric model of a serial robot arm given by a
+//! modified Denavit–Hartenberg table (the KUKA LWR 4 by default), in pure Rust.
+//!
+//! Layers: [`robot`] (the constant model), [`dynamics`] (IDM, inertia, forward
+//! dynamics, regressor), [`kinematics`] (DGM, Bryant angles, Jacobian).
+
+pub mod dynamics;
+pub mod kinematics;
+pub mod robot;
+
+pub use dynamics::{Data, Side, Wrench};
+pub use robot::{Joint, JointType, Limits, LinkParameters, Mdh, ModelError, Robot};

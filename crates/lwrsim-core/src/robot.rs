@@ -1,0 +1,344 @@
+//! The robot: a serial chain in modified Denavit–Hartenberg form (Khalil–Kleinfinger),
+//! its 17 standard dynamic parameters per joint and its limits.
+//!
+//! The structure is built once (from a checked robot file on the Python side, or
+//! directly in Rust) and is read-only afterwards; per-call scratch space lives in
+//! [`crate::dynamics::Data`].
+
+use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
+
+/// Number of standard parameters per joint (SPEC.md 2).
+pub const PARAMS_PER_JOINT: usize = 17;
+
+/// Names of the standard parameters of one joint, in regressor order.
+pub const PARAM_NAMES: [&str; PARAMS_PER_JOINT] = [
+    "Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl",
+    "Fcl", "offl",
+];
+
+/// Index of each parameter inside a joint's block of 17.
+pub mod param {
+    pub const IA: usize = 0;
+    pub const FVM: usize = 1;
+    pub const FCM: usize = 2;
+    pub const OFFM: usize = 3;
+    pub const XX: usize = 4;
+    pub const XY: usize = 5;
+    pub const XZ: usize = 6;
+    pub const YY: usize = 7;
+    pub const YZ: usize = 8;
+    pub const ZZ: usize = 9;
+    pub const MX: usize = 10;
+    pub const MY: usize = 11;
+    pub const MZ: usize = 12;
+    pub const M: usize = 13;
+    pub const FVL: usize = 14;
+    pub const FCL: usize = 15;
+    pub const OFFL: usize = 16;
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointType {
+    Revolute,
+    Prismatic,
+}
+
+impl JointType {
+    /// MDH sigma: 0 revolute, 1 prismatic.
+    pub fn from_sigma(sigma: u8) -> Result<Self, ModelError> {
+        match sigma {
+            0 => Ok(JointType::Revolute),
+            1 => Ok(JointType::Prismatic),
+            s => Err(ModelError(format!("sigma must be 0 (revolute) or 1 (prismatic), got {s}"))),
+        }
+    }
+}
+
+/// One row of the MDH table: frame j relative to frame j-1 is
+/// Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mdh {
+    pub joint_type: JointType,
+    pub alpha: f64,
+    pub d: f64,
+    /// Constant part of theta (the whole of theta for a prismatic joint).
+    pub theta_offset: f64,
+    /// Constant part of r (the whole of r for a revolute joint).
+    pub r_offset: f64,
+}
+
+/// The standard dynamic parameters of one joint and its link (SPEC.md 2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkParameters {
+    pub ia: f64,
+    pub fvm: f64,
+    pub fcm: f64,
+    pub offm: f64,
+    /// Inertia tensor about O_j, in frame j.
+    pub inertia: Matrix3<f64>,
+    /// First moments MS = M c.
+    pub ms: Vector3<f64>,
+    pub mass: f64,
+    pub fvl: f64,
+    pub fcl: f64,
+    pub offl: f64,
+}
+
+impl LinkParameters {
+    pub fn from_array(chi: &[f64]) -> Self {
+        use param::*;
+        assert_eq!(chi.len(), PARAMS_PER_JOINT);
+        LinkParameters {
+            ia: chi[IA],
+            fvm: chi[FVM],
+            fcm: chi[FCM],
+            offm: chi[OFFM],
+            inertia: Matrix3::new(
+                chi[XX], chi[XY], chi[XZ], chi[XY], chi[YY], chi[YZ], chi[XZ], chi[YZ], chi[ZZ],
+            ),
+            ms: Vector3::new(chi[MX], chi[MY], chi[MZ]),
+            mass: chi[M],
+            fvl: chi[FVL],
+            fcl: chi[FCL],
+            offl: chi[OFFL],
+        }
+    }
+
+    pub fn to_array(&self) -> [f64; PARAMS_PER_JOINT] {
+        let j = &self.inertia;
+        [
+            self.ia,
+            self.fvm,
+            self.fcm,
+            self.offm,
+            j[(0, 0)],
+            j[(0, 1)],
+            j[(0, 2)],
+            j[(1, 1)],
+            j[(1, 2)],
+            j[(2, 2)],
+            self.ms.x,
+            self.ms.y,
+            self.ms.z,
+            self.mass,
+            self.fvl,
+            self.fcl,
+            self.offl,
+        ]
+    }
+}
+
+/// Joint limits. `qdd_max` is optional in robot files; `f64::INFINITY` means unknown.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub q_min: f64,
+    pub q_max: f64,
+    pub qd_max: f64,
+    pub qdd_max: f64,
+    pub tau_max: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            q_min: f64::NEG_INFINITY,
+            q_max: f64::INFINITY,
+            qd_max: f64::INFINITY,
+            qdd_max: f64::INFINITY,
+            tau_max: f64::INFINITY,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    pub mdh: Mdh,
+    pub params: LinkParameters,
+    pub limits: Limits,
+}
+
+/// Error in building a model: a message a user can act on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelError(pub String);
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+/// Constant per-joint geometry, precomputed so the recursions do no trigonometry
+/// on constants.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct JointGeometry {
+    pub revolute: bool,
+    pub ca: f64,
+    pub sa: f64,
+    pub d: f64,
+    pub theta_offset: f64,
+    pub r_offset: f64,
+}
+
+impl JointGeometry {
+    /// Rotation j-1Rj and origin j-1Pj for joint value q.
+    #[inline(always)]
+    pub fn transform(&self, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
+        let (theta, r) = if self.revolute {
+            (q + self.theta_offset, self.r_offset)
+        } else {
+            (self.theta_offset, q + self.r_offset)
+        };
+        let (st, ct) = theta.sin_cos();
+        let (ca, sa) = (self.ca, self.sa);
+        let rot = Matrix3::new(ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca);
+        let p = Vector3::new(self.d, -r * sa, r * ca);
+        (rot, p)
+    }
+}
+
+/// A serial robot: joints in order from the base, gravity in the world frame,
+/// the fixed world-to-frame-0 and frame-n-to-tool transforms.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    pub name: String,
+    joints: Vec<Joint>,
+    geometry: Vec<JointGeometry>,
+    gravity: Vector3<f64>,
+    /// Gravity expressed in frame 0 (the recursions work in frame 0).
+    pub(crate) gravity0: Vector3<f64>,
+    base: Matrix4<f64>,
+    tool: Matrix4<f64>,
+}
+
+fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<(), ModelError> {
+    if t.iter().any(|x| !x.is_finite()) {
+        return Err(ModelError(format!("{what} transform has a non-finite entry")));
+    }
+    let r = t.fixed_view::<3, 3>(0, 0);
+    let err = (r.transpose() * r - Matrix3::identity()).norm();
+    let bottom = (t[(3, 0)].abs() + t[(3, 1)].abs() + t[(3, 2)].abs() + (t[(3, 3)] - 1.0).abs())
+        > 1e-12;
+    if err > 1e-9 || r.determinant() < 0.0 || bottom {
+        return Err(ModelError(format!(
+            "{what} transform is not a rigid transform (rotation part not orthonormal with det +1, or last row not [0 0 0 1])"
+        )));
+    }
+    Ok(())
+}
+
+impl Robot {
+    pub fn new(
+        name: impl Into<String>,
+        joints: Vec<Joint>,
+        gravity: Vector3<f64>,
+        base: Matrix4<f64>,
+        tool: Matrix4<f64>,
+    ) -> Result<Self, ModelError> {
+        if joints.is_empty() {
+            return Err(ModelError("a robot needs at least one joint".into()));
+        }
+        check_rigid(&base, "base")?;
+        check_rigid(&tool, "tool")?;
+        if gravity.iter().any(|x| !x.is_finite()) {
+            return Err(ModelError("gravity has a non-finite component".into()));
+        }
+        let geometry = joints
+            .iter()
+            .map(|j| JointGeometry {
+                revolute: j.mdh.joint_type == JointType::Revolute,
+                ca: j.mdh.alpha.cos(),
+                sa: j.mdh.alpha.sin(),
+                d: j.mdh.d,
+                theta_offset: j.mdh.theta_offset,
+                r_offset: j.mdh.r_offset,
+            })
+            .collect();
+        let r_a0 = base.fixed_view::<3, 3>(0, 0).into_owned();
+        Ok(Robot {
+            name: name.into(),
+            joints,
+            geometry,
+            gravity,
+            gravity0: r_a0.transpose() * gravity,
+            base,
+            tool,
+        })
+    }
+
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    pub(crate) fn geometry(&self) -> &[JointGeometry] {
+        &self.geometry
+    }
+
+    pub fn gravity(&self) -> Vector3<f64> {
+        self.gravity
+    }
+
+    pub fn base(&self) -> &Matrix4<f64> {
+        &self.base
+    }
+
+    pub fn tool(&self) -> &Matrix4<f64> {
+        &self.tool
+    }
+
+    /// The 17n standard parameters, joint after joint, in SPEC order.
+    pub fn parameters(&self) -> Vec<f64> {
+        self.joints.iter().flat_map(|j| j.params.to_array()).collect()
+    }
+
+    /// A copy of this robot with other standard parameters (geometry and limits kept).
+    pub fn with_parameters(&self, chi: &[f64]) -> Result<Robot, ModelError> {
+        let n = self.dof();
+        if chi.len() != PARAMS_PER_JOINT * n {
+            return Err(ModelError(format!(
+                "expected {} parameters (17 per joint), got {}",
+                PARAMS_PER_JOINT * n,
+                chi.len()
+            )));
+        }
+        if let Some(i) = chi.iter().position(|x| !x.is_finite()) {
+            return Err(ModelError(format!(
+                "parameter {} of joint {} is not finite",
+                PARAM_NAMES[i % PARAMS_PER_JOINT],
+                i / PARAMS_PER_JOINT + 1
+            )));
+        }
+        let mut out = self.clone();
+        for (j, joint) in out.joints.iter_mut().enumerate() {
+            joint.params = LinkParameters::from_array(&chi[j * PARAMS_PER_JOINT..(j + 1) * PARAMS_PER_JOINT]);
+        }
+        Ok(out)
+    }
+
+    /// A copy with another gravity vector (world frame).
+    pub fn with_gravity(&self, gravity: Vector3<f64>) -> Robot {
+        let mut out = self.clone();
+        out.gravity = gravity;
+        out.gravity0 = self.base.fixed_view::<3, 3>(0, 0).transpose() * gravity;
+        out
+    }
+}
+
+/// Homogeneous transform from a rotation and a translation.
+pub fn transform(rot: &Matrix3<f64>, p: &Vector3<f64>) -> Matrix4<f64> {
+    let mut t = Matrix4::identity();
+    t.fixed_view_mut::<3, 3>(0, 0).copy_from(rot);
+    t.fixed_view_mut::<3, 1>(0, 3).copy_from(p);
+    t
+}
+
+/// Rotation about an axis, as a plain matrix (for building transforms in tests and callers).
+pub fn rot_axis(axis: Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).into_inner()
+}

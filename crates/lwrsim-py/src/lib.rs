@@ -1,0 +1,417 @@
+//! Python bindings of lwrsim-core: `lwrsim._core`.
+//!
+//! Thin by design: argument checks (lengths, finiteness) with messages naming the
+//! argument, conversion to and from numpy arrays, and the GIL released for the
+//! batch forms. All modelling lives in lwrsim-core.
+
+use std::borrow::Cow;
+
+use lwrsim_core::dynamics::{self, Data, Side, Wrench};
+use lwrsim_core::kinematics;
+use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
+use pyo3::exceptions::{PyArithmeticError, PyValueError};
+use pyo3::prelude::*;
+
+type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+
+fn check_finite(name: &str, x: &[f64]) -> PyResult<()> {
+    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}[{i}] is {} (every entry must be finite)",
+            x[i]
+        )));
+    }
+    Ok(())
+}
+
+/// A 1-D argument of the expected length, borrowed when contiguous.
+fn vec_arg<'a>(name: &str, x: &'a Vec1<'_>, n: usize) -> PyResult<Cow<'a, [f64]>> {
+    let view = x.as_array();
+    if view.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have {n} entries (one per joint), got {}",
+            view.len()
+        )));
+    }
+    let s: Cow<[f64]> = match x.as_slice() {
+        Ok(s) => Cow::Borrowed(s),
+        Err(_) => Cow::Owned(view.iter().copied().collect()),
+    };
+    check_finite(name, &s)?;
+    Ok(s)
+}
+
+/// A 2-D argument N × n (a trajectory of states), flattened row-major.
+fn batch_arg(name: &str, x: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>)> {
+    let view = x.as_array();
+    let shape = view.shape();
+    if shape[1] != n {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be an array of shape (N, {n}), got ({}, {})",
+            shape[0], shape[1]
+        )));
+    }
+    let data: Vec<f64> = view.iter().copied().collect();
+    check_finite(name, &data)?;
+    Ok((shape[0], data))
+}
+
+fn parse_side(side: &str) -> PyResult<Side> {
+    match side {
+        "motor" => Ok(Side::Motor),
+        "link" => Ok(Side::Link),
+        other => Err(PyValueError::new_err(format!(
+            "side must be \"motor\" or \"link\", got {other:?}"
+        ))),
+    }
+}
+
+fn parse_wrench(w: Option<Vec1<'_>>) -> PyResult<Option<Wrench>> {
+    let Some(w) = w else { return Ok(None) };
+    let s = vec_arg("wrench", &w, 6).map_err(|_| {
+        PyValueError::new_err(
+            "wrench must have 6 finite entries: force (N) then moment (N*m), world frame, at the tool point",
+        )
+    })?;
+    Ok(Some(Wrench {
+        force: Vector3::new(s[0], s[1], s[2]),
+        moment: Vector3::new(s[3], s[4], s[5]),
+    }))
+}
+
+fn mat4_arg(name: &str, x: &Mat2<'_>) -> PyResult<Matrix4<f64>> {
+    let v = x.as_array();
+    if v.shape() != [4, 4] {
+        return Err(PyValueError::new_err(format!("{name} must be a 4x4 matrix")));
+    }
+    Ok(Matrix4::from_fn(|i, j| v[[i, j]]))
+}
+
+fn mat4_out<'py>(py: Python<'py>, t: &Matrix4<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((4, 4), |(i, j)| t[(i, j)]).into_pyarray(py)
+}
+
+fn mat3_out<'py>(py: Python<'py>, t: &Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((3, 3), |(i, j)| t[(i, j)]).into_pyarray(py)
+}
+
+/// The compiled model of one robot. Build it through `lwrsim.Robot` (which checks
+/// the robot file); this class holds the model and its workspace.
+#[pyclass(subclass, name = "Robot", module = "lwrsim._core")]
+pub struct PyRobot {
+    robot: Robot,
+    data: Data,
+}
+
+impl PyRobot {
+    fn n(&self) -> usize {
+        self.robot.dof()
+    }
+}
+
+#[pymethods]
+impl PyRobot {
+    /// Robot(name, joint_names, mdh (n x 5: sigma, alpha, d, theta_offset, r),
+    /// parameters (17n), limits (n x 5: q_min, q_max, qd_max, qdd_max, tau_max),
+    /// gravity (3), base (4x4), tool (4x4))
+    #[new]
+    #[pyo3(signature = (name, joint_names, mdh, parameters, limits, gravity, base, tool))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        name: String,
+        joint_names: Vec<String>,
+        mdh: Mat2<'_>,
+        parameters: Vec1<'_>,
+        limits: Mat2<'_>,
+        gravity: Vec1<'_>,
+        base: Mat2<'_>,
+        tool: Mat2<'_>,
+    ) -> PyResult<Self> {
+        let n = joint_names.len();
+        let mdh = mdh.as_array();
+        let lim = limits.as_array();
+        if mdh.shape() != [n, 5] {
+            return Err(PyValueError::new_err(format!("mdh must be ({n}, 5)")));
+        }
+        if lim.shape() != [n, 5] {
+            return Err(PyValueError::new_err(format!("limits must be ({n}, 5)")));
+        }
+        let chi = vec_arg("parameters", &parameters, PARAMS_PER_JOINT * n)?;
+        let g = vec_arg("gravity", &gravity, 3)?;
+        let mut joints = Vec::with_capacity(n);
+        for (j, jname) in joint_names.into_iter().enumerate() {
+            let sigma = mdh[[j, 0]];
+            let joint_type = JointType::from_sigma(sigma as u8)
+                .ok()
+                .filter(|_| sigma == 0.0 || sigma == 1.0)
+                .ok_or_else(|| PyValueError::new_err(format!("joint {}: sigma must be 0 or 1", j + 1)))?;
+            joints.push(Joint {
+                name: jname,
+                mdh: Mdh {
+                    joint_type,
+                    alpha: mdh[[j, 1]],
+                    d: mdh[[j, 2]],
+                    theta_offset: mdh[[j, 3]],
+                    r_offset: mdh[[j, 4]],
+                },
+                params: LinkParameters::from_array(&chi[j * PARAMS_PER_JOINT..(j + 1) * PARAMS_PER_JOINT]),
+                limits: Limits {
+                    q_min: lim[[j, 0]],
+                    q_max: lim[[j, 1]],
+                    qd_max: lim[[j, 2]],
+                    qdd_max: lim[[j, 3]],
+                    tau_max: lim[[j, 4]],
+                },
+            });
+        }
+        let robot = Robot::new(
+            name,
+            joints,
+            Vector3::new(g[0], g[1], g[2]),
+            mat4_arg("base", &base)?,
+            mat4_arg("tool", &tool)?,
+        )
+        .map_err(|e| PyValueError::new_err(e.0))?;
+        let data = Data::new(&robot);
+        Ok(PyRobot { robot, data })
+    }
+
+    /// Number of joints.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.n()
+    }
+
+    /// The 17n standard parameters, joint after joint (SPEC order).
+    fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.robot.parameters().into_pyarray(py)
+    }
+
+    /// Inverse dynamic model: joint torques (N·m) for q, q̇, q̈.
+    /// side="motor" (default) or "link"; wrench = (f, m) exerted by the tool on the
+    /// environment at the tool point, world frame.
+    #[pyo3(signature = (q, qd, qdd, side="motor", wrench=None))]
+    fn idm<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vec1<'py>,
+        qd: Vec1<'py>,
+        qdd: Vec1<'py>,
+        side: &str,
+        wrench: Option<Vec1<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.n();
+        let (q, qd, qdd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("qdd", &qdd, n)?);
+        let side = parse_side(side)?;
+        let w = parse_wrench(wrench)?;
+        let tau = dynamics::idm(&self.robot, &mut self.data, &q, &qd, &qdd, side, w.as_ref());
+        Ok(PyArray1::from_slice(py, tau))
+    }
+
+    /// IDM over a trajectory: Q, QD, QDD of shape (N, n) → torques (N, n).
+    #[pyo3(signature = (q, qd, qdd, side="motor"))]
+    fn idm_batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Mat2<'py>,
+        qd: Mat2<'py>,
+        qdd: Mat2<'py>,
+        side: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.n();
+        let (rows, q) = batch_arg("q", &q, n)?;
+        let (rows_d, qd) = batch_arg("qd", &qd, n)?;
+        let (rows_dd, qdd) = batch_arg("qdd", &qdd, n)?;
+        if rows_d != rows || rows_dd != rows {
+            return Err(PyValueError::new_err(format!(
+                "q, qd, qdd must have the same number of rows, got {rows}, {rows_d}, {rows_dd}"
+            )));
+        }
+        let side = parse_side(side)?;
+        let (robot, data) = (&self.robot, &mut self.data);
+        let out = py.detach(|| {
+            let mut out = vec![0.0; rows * n];
+            for k in 0..rows {
+                let s = k * n..(k + 1) * n;
+                let t = dynamics::idm(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s.clone()], side, None);
+                out[s].copy_from_slice(t);
+            }
+            out
+        });
+        Ok(Array2::from_shape_vec((rows, n), out).expect("shape").into_pyarray(py))
+    }
+
+    /// Inertia matrix A(q) (n × n, drive inertias included).
+    fn inertia<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.n();
+        let q = vec_arg("q", &q, n)?;
+        let a = dynamics::inertia(&self.robot, &mut self.data, &q);
+        Ok(Array2::from_shape_fn((n, n), |(i, j)| a[(i, j)]).into_pyarray(py))
+    }
+
+    /// H(q, q̇) = IDM(q, q̇, 0): Coriolis, centrifugal, gravity, friction, offsets.
+    #[pyo3(signature = (q, qd, side="motor", wrench=None))]
+    fn h<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vec1<'py>,
+        qd: Vec1<'py>,
+        side: &str,
+        wrench: Option<Vec1<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.n();
+        let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
+        let side = parse_side(side)?;
+        let w = parse_wrench(wrench)?;
+        Ok(PyArray1::from_slice(py, dynamics::h(&self.robot, &mut self.data, &q, &qd, side, w.as_ref())))
+    }
+
+    /// Gravity torques G(q) (rigid body only).
+    fn gravity<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = vec_arg("q", &q, self.n())?;
+        Ok(PyArray1::from_slice(py, dynamics::gravity(&self.robot, &mut self.data, &q)))
+    }
+
+    /// Forward dynamics: q̈ = A⁻¹(τ - H) for the motor torque τ.
+    #[pyo3(signature = (q, qd, tau, wrench=None))]
+    fn forward<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vec1<'py>,
+        qd: Vec1<'py>,
+        tau: Vec1<'py>,
+        wrench: Option<Vec1<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.n();
+        let (q, qd, tau) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("tau", &tau, n)?);
+        let w = parse_wrench(wrench)?;
+        let qdd = dynamics::forward(&self.robot, &mut self.data, &q, &qd, &tau, w.as_ref())
+            .map_err(|e| PyArithmeticError::new_err(e.to_string()))?;
+        Ok(PyArray1::from_slice(py, qdd))
+    }
+
+    /// Exact regressor W (n × 17n): idm(q, q̇, q̈) = W · parameters().
+    #[pyo3(signature = (q, qd, qdd, side="motor"))]
+    fn regressor<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Vec1<'py>,
+        qd: Vec1<'py>,
+        qdd: Vec1<'py>,
+        side: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.n();
+        let (q, qd, qdd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("qdd", &qdd, n)?);
+        let side = parse_side(side)?;
+        let cols = PARAMS_PER_JOINT * n;
+        let mut w = vec![0.0; n * cols];
+        dynamics::regressor(&self.robot, &mut self.data, &q, &qd, &qdd, side, &mut w);
+        Ok(Array2::from_shape_vec((n, cols), w).expect("shape").into_pyarray(py))
+    }
+
+    /// Regressor over a trajectory: (N, n) states → (N, n, 17n).
+    #[pyo3(signature = (q, qd, qdd, side="motor"))]
+    fn regressor_batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        q: Mat2<'py>,
+        qd: Mat2<'py>,
+        qdd: Mat2<'py>,
+        side: &str,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let n = self.n();
+        let (rows, q) = batch_arg("q", &q, n)?;
+        let (rows_d, qd) = batch_arg("qd", &qd, n)?;
+        let (rows_dd, qdd) = batch_arg("qdd", &qdd, n)?;
+        if rows_d != rows || rows_dd != rows {
+            return Err(PyValueError::new_err(format!(
+                "q, qd, qdd must have the same number of rows, got {rows}, {rows_d}, {rows_dd}"
+            )));
+        }
+        let side = parse_side(side)?;
+        let cols = PARAMS_PER_JOINT * n;
+        let (robot, data) = (&self.robot, &mut self.data);
+        let out = py.detach(|| {
+            let mut out = vec![0.0; rows * n * cols];
+            for (k, block) in out.chunks_mut(n * cols).enumerate() {
+                let s = k * n..(k + 1) * n;
+                dynamics::regressor(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s], side, block);
+            }
+            out
+        });
+        Ok(Array3::from_shape_vec((rows, n, cols), out).expect("shape").into_pyarray(py))
+    }
+
+    /// World → tool transform (4 × 4), base and tool transforms included.
+    fn dgm<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = vec_arg("q", &q, self.n())?;
+        let t = kinematics::dgm(&self.robot, &mut self.data, &q);
+        Ok(mat4_out(py, &t))
+    }
+
+    /// Tool pose X = (x, y, z, θ1, θ2, θ3), Bryant angles in rad.
+    fn pose<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = vec_arg("q", &q, self.n())?;
+        Ok(PyArray1::from_slice(py, &kinematics::pose(&self.robot, &mut self.data, &q)))
+    }
+
+    /// Geometric Jacobian (6 × n, world frame, at the tool point; linear rows first).
+    fn jacobian<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.n();
+        let q = vec_arg("q", &q, n)?;
+        let mut j = vec![0.0; 6 * n];
+        kinematics::jacobian(&self.robot, &mut self.data, &q, &mut j);
+        Ok(Array2::from_shape_fn((6, n), |(r, c)| j[6 * c + r]).into_pyarray(py))
+    }
+
+    /// J̇(q, q̇) q̇ (6: linear then angular, world frame, at the tool point).
+    fn jdot_qd<'py>(&mut self, py: Python<'py>, q: Vec1<'py>, qd: Vec1<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.n();
+        let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
+        Ok(PyArray1::from_slice(py, &kinematics::jdot_qd(&self.robot, &mut self.data, &q, &qd)))
+    }
+}
+
+fn three(name: &str, x: &Vec1<'_>) -> PyResult<[f64; 3]> {
+    let s = vec_arg(name, x, 3)?;
+    Ok([s[0], s[1], s[2]])
+}
+
+/// R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3).
+#[pyfunction]
+fn bryant_to_rotation<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Ok(mat3_out(py, &kinematics::bryant_to_rotation(&three("theta", &theta)?)))
+}
+
+/// Bryant angles (θ1, θ2, θ3) of a rotation matrix; θ1 = 0 at θ2 = ±π/2.
+#[pyfunction]
+fn rotation_to_bryant<'py>(py: Python<'py>, rotation: Mat2<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let v = rotation.as_array();
+    if v.shape() != [3, 3] {
+        return Err(PyValueError::new_err("rotation must be a 3x3 matrix"));
+    }
+    let r = Matrix3::from_fn(|i, j| v[[i, j]]);
+    check_finite("rotation", r.as_slice())?;
+    Ok(Array1::from(kinematics::rotation_to_bryant(&r).to_vec()).into_pyarray(py))
+}
+
+/// B(θ) with ω = B(θ) θ̇.
+#[pyfunction]
+fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Ok(mat3_out(py, &kinematics::bryant_rate_matrix(&three("theta", &theta)?)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRobot>()?;
+    m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
+    m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
+    m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
+    m.add("PARAM_NAMES", lwrsim_core::robot::PARAM_NAMES.to_vec())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

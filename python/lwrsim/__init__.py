@@ -1,0 +1,23 @@
+"""lwrsim: a fast, faithful simulator of a controlled KUKA LWR 4 and of any serial
+arm given by a modified Denavit–Hartenberg table.
+
+>>> import lwrsim
+>>> robot = lwrsim.Robot.load()          # the default KUKA LWR 4
+>>> robot.idm(q, qd, qdd)                 # motor torques (N·m)
+"""
+
+from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
+from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
+
+__all__ = [
+    "__version__",
+    "Robot",
+    "RobotFileError",
+    "BaseParameters",
+    "InertiaCheck",
+    "PARAM_NAMES",
+    "builtin_robots",
+    "bryant_to_rotation",
+    "rotation_to_bryant",
+    "bryant_rate_matrix",
+]

@@ -1,0 +1,108 @@
+"""The `lwrsim` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .robot import Robot, RobotFileError, builtin_robots
+
+
+def _robot_report(robot: Robot) -> str:
+    deg = np.degrees
+    lines = [f"{robot.name}: {robot.description}", f"file: {robot.source}", ""]
+    lines.append("Modified DH table (Khalil-Kleinfinger)")
+    lines.append(f"{'joint':>8} {'sigma':>5} {'alpha(deg)':>10} {'d(m)':>8} {'theta0(deg)':>11} {'r(m)':>8}")
+    for name, (sigma, alpha, d, th, r) in zip(robot.joint_names, robot.mdh):
+        lines.append(f"{name:>8} {int(sigma):>5} {deg(alpha):>10.2f} {d:>8.4f} {deg(th):>11.2f} {r:>8.4f}")
+    g = robot.gravity_vector
+    lines.append(f"gravity (world): [{g[0]:g}, {g[1]:g}, {g[2]:g}] m/s^2")
+    for label, t in (("base", robot.base), ("tool", robot.tool)):
+        lines.append(f"{label} transform: translation [{', '.join(f'{x:g}' for x in t[:3, 3])}] m, "
+                     f"rotation {'identity' if np.allclose(t[:3, :3], np.eye(3)) else np.round(t[:3, :3], 6).tolist()}")
+    lines.append("")
+    lines.append("Standard parameters (SI; inertia about O_j in frame j)")
+    names = ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"]
+    lines.append(f"{'param':>6} " + " ".join(f"{n:>10}" for n in robot.joint_names))
+    chi = robot.parameters().reshape(robot.dof, 17)
+    for k, name in enumerate(names):
+        lines.append(f"{name:>6} " + " ".join(f"{chi[j, k]:>10.5g}" for j in range(robot.dof)))
+    lines.append("")
+    lines.append("Limits")
+    lines.append(f"{'joint':>8} {'q_min':>10} {'q_max':>10} {'qd_max':>10} {'qdd_max':>10} {'tau_max':>9}")
+    for j, name in enumerate(robot.joint_names):
+        rev = robot.revolute[j]
+        f = np.degrees if rev else (lambda x: x)
+        u = "deg" if rev else "m"
+        lines.append(
+            f"{name:>8} {f(robot.q_min[j]):>7.1f}{u:>3} {f(robot.q_max[j]):>7.1f}{u:>3} "
+            f"{f(robot.qd_max[j]):>6.1f}{u + '/s':>4} "
+            + (f"{f(robot.qdd_max[j]):>6.1f}{u + '/s2':>4} " if np.isfinite(robot.qdd_max[j]) else f"{'unknown':>10} ")
+            + f"{robot.tau_max[j]:>5.1f} N*m"
+        )
+    lines.append("")
+    lines.append("Physical consistency (inertia about the centre of mass)")
+    lines.append(f"{'joint':>8} {'mass(kg)':>9} {'com (m, frame j)':>28} {'principal moments (kg*m^2)':>36} {'triangle':>9}  ok")
+    for name, c in zip(robot.joint_names, robot.consistency()):
+        com = " ".join(f"{x:>8.4f}" for x in c.com)
+        ev = " ".join(f"{x:>11.3e}" for x in c.eigenvalues)
+        lines.append(f"{name:>8} {c.mass:>9.4f} {com:>28} {ev:>36} {c.triangle_margin:>9.2%}  {'yes' if c.consistent else 'NO'}")
+    total = sum(c.mass for c in robot.consistency())
+    lines.append(f"total mass {total:.3f} kg")
+    return "\n".join(lines)
+
+
+def _cmd_robot(args) -> int:
+    robot = Robot.load(args.robot)
+    print(_robot_report(robot))
+    return 0
+
+
+def _cmd_fk(args) -> int:
+    robot = Robot.load(args.robot)
+    q = np.array(args.q, dtype=float)
+    if q.size != robot.dof:
+        raise SystemExit(f"lwrsim fk: {robot.name} has {robot.dof} joints, got {q.size} values")
+    if args.deg:
+        q = np.radians(q)
+    x = robot.pose(q)
+    t = robot.dgm(q)
+    print(f"q (rad): {np.array2string(q, precision=6)}")
+    print(f"position (m): x {x[0]:.6f}  y {x[1]:.6f}  z {x[2]:.6f}")
+    print(f"Bryant angles (rad): {x[3]:.6f} {x[4]:.6f} {x[5]:.6f}   (deg): "
+          f"{np.degrees(x[3]):.4f} {np.degrees(x[4]):.4f} {np.degrees(x[5]):.4f}")
+    print("transform (world -> tool):")
+    print(np.array2string(t, precision=6, suppress_small=True))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("robot", help="print a robot's MDH table, parameters, limits and consistency check")
+    r.add_argument("robot", nargs="?", default=None,
+                   help=f"built-in name ({', '.join(builtin_robots())}) or a robot TOML file; default kuka_lwr4")
+    r.set_defaults(func=_cmd_robot)
+
+    fk = sub.add_parser("fk", help="print the tool pose for joint values q1..qn")
+    fk.add_argument("q", nargs="+", type=float, help="joint values (rad, or degrees with --deg)")
+    fk.add_argument("--deg", action="store_true", help="joint values in degrees")
+    fk.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
+    fk.set_defaults(func=_cmd_fk)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (RobotFileError, ValueError) as e:
+        print(f"lwrsim: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,520 @@
+"""Robot files → checked robots.
+
+A robot file is TOML: a name, gravity, optional base and tool transforms, and one
+``[[joints]]`` table per joint with its MDH row, its 17 standard parameters and
+its limits (docs/robot-file.md). Everything is checked on load; a mistake is a
+:class:`RobotFileError` naming the file, the joint and the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _core
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+PARAM_NAMES: tuple[str, ...] = tuple(_core.PARAM_NAMES)
+"""The 17 standard parameters of a joint, in regressor order (SPEC.md 2)."""
+
+DEFAULT_ROBOT = "kuka_lwr4"
+
+# Relative margin below which an inertia counts as on the boundary of physical
+# consistency (MuJoCo, for one, refuses tensors that are exactly on it).
+_CONSISTENCY_RTOL = 1e-9
+
+
+class RobotFileError(ValueError):
+    """A robot file (or robot description) that cannot be used, and why."""
+
+
+def builtin_robots() -> list[str]:
+    """Names of the robot files shipped with the package."""
+    folder = resources.files("lwrsim") / "data" / "robots"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _resolve(name_or_path: str | Path | None) -> Path:
+    if name_or_path is None:
+        name_or_path = DEFAULT_ROBOT
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+        if not p.is_file():
+            raise RobotFileError(f"{p}: no such robot file")
+        return p
+    folder = resources.files("lwrsim") / "data" / "robots"
+    candidate = folder / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        raise RobotFileError(
+            f"unknown robot {str(name_or_path)!r}: not a file, and not one of the built-in robots "
+            f"({', '.join(builtin_robots())})"
+        )
+    return Path(str(candidate))
+
+
+# --- field checking -------------------------------------------------------------------
+
+
+class _Ctx:
+    """Where a value comes from, for error messages."""
+
+    def __init__(self, source: str, joint: str | None = None):
+        self.source = source
+        self.joint = joint
+
+    def at(self, joint: str) -> "_Ctx":
+        return _Ctx(self.source, joint)
+
+    def error(self, field: str, message: str) -> RobotFileError:
+        where = self.source + (f": {self.joint}" if self.joint else "")
+        return RobotFileError(f"{where}: field '{field}': {message}")
+
+
+def _number(ctx: _Ctx, field: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ctx.error(field, f"expected a number, got {type(value).__name__} {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ctx.error(field, f"expected a finite number, got {value!r}")
+    return x
+
+
+def _vector(ctx: _Ctx, field: str, value: Any, n: int) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != n:
+        raise ctx.error(field, f"expected a list of {n} numbers, got {value!r}")
+    return np.array([_number(ctx, f"{field}[{i}]", v) for i, v in enumerate(value)])
+
+
+def _table(ctx: _Ctx, field: str, value: Any) -> dict:
+    if not isinstance(value, dict):
+        raise ctx.error(field, f"expected a table, got {type(value).__name__}")
+    return value
+
+
+def _no_unknown(ctx: _Ctx, prefix: str, table: dict, known: set[str]) -> None:
+    for key in table:
+        if key not in known:
+            raise ctx.error(f"{prefix}{key}", f"unknown field (expected one of: {', '.join(sorted(known))})")
+
+
+def _angle(ctx: _Ctx, prefix: str, table: dict, key: str, required: bool = True, default: float = 0.0):
+    """An angle given as `key` (rad) or `key_deg` (degrees), not both."""
+    has_rad, has_deg = key in table, f"{key}_deg" in table
+    if has_rad and has_deg:
+        raise ctx.error(f"{prefix}{key}", f"give either {key} (rad) or {key}_deg, not both")
+    if has_deg:
+        return math.radians(_number(ctx, f"{prefix}{key}_deg", table[f"{key}_deg"]))
+    if has_rad:
+        return _number(ctx, f"{prefix}{key}", table[key])
+    if required:
+        raise ctx.error(f"{prefix}{key}", f"missing (give {key} in rad or {key}_deg in degrees)")
+    return default
+
+
+def _transform(ctx: _Ctx, field: str, value: Any) -> np.ndarray:
+    table = _table(ctx, field, value)
+    _no_unknown(ctx, f"{field}.", table, {"translation", "bryant", "bryant_deg"})
+    p = _vector(ctx, f"{field}.translation", table.get("translation", [0.0, 0.0, 0.0]), 3)
+    if "bryant" in table and "bryant_deg" in table:
+        raise ctx.error(f"{field}.bryant", "give either bryant (rad) or bryant_deg, not both")
+    if "bryant_deg" in table:
+        th = np.radians(_vector(ctx, f"{field}.bryant_deg", table["bryant_deg"], 3))
+    else:
+        th = _vector(ctx, f"{field}.bryant", table.get("bryant", [0.0, 0.0, 0.0]), 3)
+    t = np.eye(4)
+    t[:3, :3] = _core.bryant_to_rotation(th)
+    t[:3, 3] = p
+    return t
+
+
+@dataclass(frozen=True)
+class InertiaCheck:
+    """Physical consistency of one link's inertial parameters (SPEC.md 2)."""
+
+    mass: float
+    com: np.ndarray  # centre of mass in frame j (m)
+    inertia_com: np.ndarray  # inertia about the centre of mass, frame j
+    eigenvalues: np.ndarray  # principal moments about the centre of mass, ascending
+    triangle_margin: float  # min over k of (sum of the other two) - I_k, relative to trace
+
+    @property
+    def consistent(self) -> bool:
+        return self.mass > 0 and self.eigenvalues[0] > 0 and self.triangle_margin > _CONSISTENCY_RTOL
+
+    def problem(self) -> str | None:
+        if self.mass <= 0:
+            return f"mass must be > 0, got {self.mass}"
+        if self.eigenvalues[0] <= 0:
+            return (
+                "inertia about the centre of mass is not positive definite "
+                f"(principal moments {np.array2string(self.eigenvalues, precision=6)} kg*m^2)"
+            )
+        if self.triangle_margin <= _CONSISTENCY_RTOL:
+            return (
+                "inertia about the centre of mass violates the triangle inequality "
+                f"(principal moments {np.array2string(self.eigenvalues, precision=6)} kg*m^2: "
+                "each must be at most the sum of the other two)"
+            )
+        return None
+
+
+def inertia_check(chi_j: np.ndarray) -> InertiaCheck:
+    """Consistency of one joint's 17 standard parameters."""
+    p = dict(zip(PARAM_NAMES, chi_j))
+    m = p["M"]
+    ms = np.array([p["MX"], p["MY"], p["MZ"]])
+    j_o = np.array(
+        [[p["XX"], p["XY"], p["XZ"]], [p["XY"], p["YY"], p["YZ"]], [p["XZ"], p["YZ"], p["ZZ"]]]
+    )
+    if m <= 0:
+        nan = np.full(3, np.nan)
+        return InertiaCheck(m, nan, np.full((3, 3), np.nan), nan, -np.inf)
+    c = ms / m
+    i_c = j_o - m * (c @ c * np.eye(3) - np.outer(c, c))
+    ev = np.linalg.eigvalsh(i_c)
+    trace = max(ev.sum(), np.finfo(float).tiny)
+    margin = min(ev.sum() - 2 * ev[k] for k in range(3)) / trace
+    return InertiaCheck(m, c, i_c, ev, float(margin))
+
+
+def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
+    """Checks a parsed robot document; returns the normalised description (SI, rad)."""
+    ctx = _Ctx(source)
+    _no_unknown(ctx, "", doc, {"name", "description", "gravity", "base", "tool", "joints"})
+    if "name" not in doc:
+        raise ctx.error("name", "missing (the robot's name)")
+    if not isinstance(doc["name"], str) or not doc["name"]:
+        raise ctx.error("name", f"expected a non-empty string, got {doc['name']!r}")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise ctx.error("description", "expected a string")
+    if "gravity" not in doc:
+        raise ctx.error("gravity", "missing (gravity vector in the world frame, m/s^2, e.g. [0, 0, -9.81])")
+    gravity = _vector(ctx, "gravity", doc["gravity"], 3)
+    base = _transform(ctx, "base", doc.get("base", {}))
+    tool = _transform(ctx, "tool", doc.get("tool", {}))
+    joints_doc = doc.get("joints")
+    if not isinstance(joints_doc, list) or not joints_doc:
+        raise ctx.error("joints", "missing or empty: one [[joints]] table per joint is needed")
+
+    names, mdh, params, limits = [], [], [], []
+    for j, jd in enumerate(joints_doc):
+        label = f"joint {j + 1}"
+        jctx = ctx.at(label)
+        jd = _table(jctx, "joints", jd)
+        _no_unknown(jctx, "", jd, {"name", "mdh", "parameters", "limits"})
+        name = jd.get("name", f"q{j + 1}")
+        if not isinstance(name, str) or not name:
+            raise jctx.error("name", f"expected a non-empty string, got {name!r}")
+        jctx = ctx.at(f"{label} ({name})")
+        for section in ("mdh", "parameters", "limits"):
+            if section not in jd:
+                raise jctx.error(section, "missing table")
+
+        m = _table(jctx, "mdh", jd["mdh"])
+        _no_unknown(jctx, "mdh.", m, {"sigma", "alpha", "alpha_deg", "d", "theta_offset", "theta_offset_deg", "r"})
+        if "sigma" not in m:
+            raise jctx.error("mdh.sigma", "missing (0 revolute, 1 prismatic)")
+        sigma = m["sigma"]
+        if isinstance(sigma, bool) or sigma not in (0, 1):
+            raise jctx.error("mdh.sigma", f"expected 0 (revolute) or 1 (prismatic), got {sigma!r}")
+        alpha = _angle(jctx, "mdh.", m, "alpha")
+        for key in ("d", "r"):
+            if key not in m:
+                raise jctx.error(f"mdh.{key}", "missing (m)")
+        d = _number(jctx, "mdh.d", m["d"])
+        r = _number(jctx, "mdh.r", m["r"])
+        theta = _angle(jctx, "mdh.", m, "theta_offset", required=False)
+        mdh.append([float(sigma), alpha, d, theta, r])
+
+        pt = _table(jctx, "parameters", jd["parameters"])
+        _no_unknown(jctx, "parameters.", pt, set(PARAM_NAMES))
+        chi = []
+        for key in PARAM_NAMES:
+            if key not in pt:
+                raise jctx.error(f"parameters.{key}", "missing")
+            chi.append(_number(jctx, f"parameters.{key}", pt[key]))
+        for key in ("Ia", "Fvm", "Fcm", "Fvl", "Fcl"):
+            if chi[PARAM_NAMES.index(key)] < 0:
+                raise jctx.error(f"parameters.{key}", f"must be >= 0, got {chi[PARAM_NAMES.index(key)]}")
+        if chi[PARAM_NAMES.index("M")] <= 0:
+            raise jctx.error("parameters.M", f"mass must be > 0, got {chi[PARAM_NAMES.index('M')]}")
+        if check_consistency:
+            problem = inertia_check(np.array(chi)).problem()
+            if problem:
+                raise jctx.error("parameters", f"physically inconsistent link: {problem}")
+        params.extend(chi)
+
+        lt = _table(jctx, "limits", jd["limits"])
+        revolute = sigma == 0
+        known = {"q_min", "q_max", "qd_max", "qdd_max", "tau_max"}
+        if revolute:
+            known |= {"q_min_deg", "q_max_deg", "qd_max_deg_s", "qdd_max_deg_s2"}
+        _no_unknown(jctx, "limits.", lt, known)
+
+        def limit(key: str, deg_key: str | None, required: bool = True) -> float:
+            if deg_key and key in lt and deg_key in lt:
+                raise jctx.error(f"limits.{key}", f"give either {key} or {deg_key}, not both")
+            if deg_key and deg_key in lt:
+                return math.radians(_number(jctx, f"limits.{deg_key}", lt[deg_key]))
+            if key in lt:
+                return _number(jctx, f"limits.{key}", lt[key])
+            if required:
+                hint = f" (or {deg_key})" if deg_key else ""
+                raise jctx.error(f"limits.{key}", f"missing{hint}")
+            return math.inf
+
+        q_min = limit("q_min", "q_min_deg" if revolute else None)
+        q_max = limit("q_max", "q_max_deg" if revolute else None)
+        if not q_min < q_max:
+            raise jctx.error("limits.q_min", f"position limits inverted or empty: q_min {q_min} >= q_max {q_max}")
+        qd_max = limit("qd_max", "qd_max_deg_s" if revolute else None)
+        qdd_max = limit("qdd_max", "qdd_max_deg_s2" if revolute else None, required=False)
+        tau_max = limit("tau_max", None)
+        for key, val in (("qd_max", qd_max), ("qdd_max", qdd_max), ("tau_max", tau_max)):
+            if val <= 0:
+                raise jctx.error(f"limits.{key}", f"must be > 0, got {val}")
+        limits.append([q_min, q_max, qd_max, qdd_max, tau_max])
+        names.append(name)
+
+    if len(set(names)) != len(names):
+        raise ctx.error("joints", f"joint names must be unique, got {names}")
+    return {
+        "name": doc["name"],
+        "description": description,
+        "source": source,
+        "joint_names": names,
+        "mdh": np.array(mdh),
+        "parameters": np.array(params),
+        "limits": np.array(limits),
+        "gravity": gravity,
+        "base": base,
+        "tool": tool,
+    }
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """Identifiable combinations of the standard parameters (Gautier 1990).
+
+    ``chi_base = K @ chi`` and ``W[:, columns] @ chi_base == W @ chi`` for every
+    state; ``names`` labels each base parameter by its base column, with the
+    columns regrouped into it.
+    """
+
+    columns: np.ndarray  # indices of the base columns in the 17n vector
+    K: np.ndarray  # (b, 17n) regrouping matrix
+    names: list[str]
+    regrouping: list[str]  # e.g. "ZZ2 + 1 YY3 + 0.16 M3" (readable form of K's rows)
+
+    def __len__(self) -> int:
+        return len(self.columns)
+
+
+class Robot(_core.Robot):
+    """A checked robot model: dynamics and geometry (SPEC.md 1–5).
+
+    ``Robot.load()`` gives the default KUKA LWR 4; ``Robot.load("kuka_lwr4_cad")``
+    a built-in by name; ``Robot.load("my_arm.toml")`` a file. All methods take and
+    return numpy arrays (SI units, rad).
+    """
+
+    @classmethod
+    def load(cls, name_or_path: str | Path | None = None, check_consistency: bool = True) -> "Robot":
+        path = _resolve(name_or_path)
+        try:
+            doc = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise RobotFileError(f"{path}: not valid TOML: {e}") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise RobotFileError(f"{path}: cannot be read: {e}") from None
+        return cls.from_dict(doc, source=str(path), check_consistency=check_consistency)
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> "Robot":
+        """A robot from a parsed robot document (the TOML structure as dicts and lists)."""
+        return cls._from_spec(_parse(doc, source, check_consistency))
+
+    @classmethod
+    def _from_spec(cls, spec: dict) -> "Robot":
+        obj = cls.__new__(
+            cls,
+            spec["name"],
+            spec["joint_names"],
+            spec["mdh"],
+            spec["parameters"],
+            spec["limits"],
+            spec["gravity"],
+            spec["base"],
+            spec["tool"],
+        )
+        obj._spec = spec
+        return obj
+
+    # --- description ---------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self._spec["name"]
+
+    @property
+    def description(self) -> str:
+        return self._spec["description"]
+
+    @property
+    def source(self) -> str:
+        """The file (or origin) this robot was read from."""
+        return self._spec["source"]
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self._spec["joint_names"])
+
+    @property
+    def mdh(self) -> np.ndarray:
+        """MDH table, n × 5: sigma, alpha, d, theta_offset, r."""
+        return self._spec["mdh"].copy()
+
+    @property
+    def revolute(self) -> np.ndarray:
+        return self._spec["mdh"][:, 0] == 0
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        return self._spec["gravity"].copy()
+
+    @property
+    def base(self) -> np.ndarray:
+        return self._spec["base"].copy()
+
+    @property
+    def tool(self) -> np.ndarray:
+        return self._spec["tool"].copy()
+
+    @property
+    def q_min(self) -> np.ndarray:
+        return self._spec["limits"][:, 0].copy()
+
+    @property
+    def q_max(self) -> np.ndarray:
+        return self._spec["limits"][:, 1].copy()
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        return self._spec["limits"][:, 2].copy()
+
+    @property
+    def qdd_max(self) -> np.ndarray:
+        """Acceleration limits; inf where the robot file gives none."""
+        return self._spec["limits"][:, 3].copy()
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        return self._spec["limits"][:, 4].copy()
+
+    def parameter_names(self) -> list[str]:
+        """Names of the 17n standard parameters, e.g. 'ZZ3' (SPEC order)."""
+        return [f"{p}{j + 1}" for j in range(self.dof) for p in PARAM_NAMES]
+
+    def link_parameters(self, j: int) -> dict[str, float]:
+        """The 17 standard parameters of joint j (0-based) by name."""
+        chi = self.parameters()[17 * j : 17 * (j + 1)]
+        return dict(zip(PARAM_NAMES, chi.tolist()))
+
+    def consistency(self) -> list[InertiaCheck]:
+        """Physical consistency of each link's inertial parameters."""
+        chi = self.parameters()
+        return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
+
+    def with_parameters(self, chi, check_consistency: bool = True) -> "Robot":
+        """The same robot with other standard parameters (17n, SPEC order)."""
+        chi = np.asarray(chi, dtype=float)
+        if chi.shape != (17 * self.dof,):
+            raise ValueError(f"expected {17 * self.dof} parameters (17 per joint), got shape {chi.shape}")
+        spec = copy.deepcopy(self._spec)
+        spec["parameters"] = chi.copy()
+        bad = [(i, x) for i, x in enumerate(chi) if not math.isfinite(x)]
+        if bad:
+            i, x = bad[0]
+            raise ValueError(f"parameter {self.parameter_names()[i]} is {x} (must be finite)")
+        if check_consistency:
+            for j, c in enumerate(self.consistency_of(chi)):
+                problem = c.problem()
+                if problem:
+                    raise ValueError(f"joint {j + 1} ({self.joint_names[j]}): physically inconsistent link: {problem}")
+        return type(self)._from_spec(spec)
+
+    def consistency_of(self, chi) -> list[InertiaCheck]:
+        chi = np.asarray(chi, dtype=float)
+        return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
+
+    def scaled(self, factor: float, check_consistency: bool = True) -> "Robot":
+        """The same robot with every standard parameter multiplied by `factor`
+        (a simple model-error study)."""
+        return self.with_parameters(self.parameters() * float(factor), check_consistency)
+
+    # --- geometry helpers ----------------------------------------------------------
+    def random_configurations(self, count: int, rng: np.random.Generator | None = None) -> np.ndarray:
+        """`count` configurations drawn uniformly within the position limits."""
+        rng = rng or np.random.default_rng()
+        lo = np.where(np.isfinite(self.q_min), self.q_min, -np.pi)
+        hi = np.where(np.isfinite(self.q_max), self.q_max, np.pi)
+        return rng.uniform(lo, hi, size=(count, self.dof))
+
+    # --- base parameters ----------------------------------------------------------
+    def base_parameters(
+        self, side: str = "motor", samples: int | None = None, seed: int = 0, rtol: float = 1e-10
+    ) -> BaseParameters:
+        """Base parameters by QR with column pivoting of the regressor stacked over
+        random states (Gautier 1990).
+
+        rtol: a column is independent when its |R_kk| exceeds rtol · |R_00|.
+        """
+        from scipy.linalg import qr
+
+        n = self.dof
+        p = 17 * n
+        samples = samples or max(20 * p // n, 100)
+        rng = np.random.default_rng(seed)
+        q = self.random_configurations(samples, rng)
+        qd = rng.normal(0.0, 1.0, size=(samples, n))
+        qdd = rng.normal(0.0, 3.0, size=(samples, n))
+        w = self.regressor_batch(q, qd, qdd, side=side).reshape(samples * n, p)
+        # Columns scaled to unit norm so the rank decision does not depend on units.
+        norms = np.linalg.norm(w, axis=0)
+        nonzero = norms > 0
+        ws = np.where(nonzero, w / np.where(nonzero, norms, 1.0), 0.0)
+        _, r, perm = qr(ws, mode="economic", pivoting=True)
+        diag = np.abs(np.diag(r))
+        rank = int(np.sum(diag > rtol * diag[0]))
+        base = perm[:rank]
+        rest = perm[rank:]
+        # W_rest = W_base · beta, solved in the scaled space then unscaled.
+        beta_s = np.linalg.solve(r[:rank, :rank], r[:rank, rank:])
+        beta = beta_s * norms[rest][None, :] / norms[base][:, None]
+        beta[np.abs(beta) < 1e-10] = 0.0
+        order = np.argsort(base)
+        base, beta = base[order], beta[order]
+        k = np.zeros((rank, p))
+        k[np.arange(rank), base] = 1.0
+        k[:, rest] = beta
+        names_all = self.parameter_names()
+        names, regroup = [], []
+        for i, col in enumerate(base):
+            others = [(names_all[c], k[i, c]) for c in rest if k[i, c] != 0.0]
+            names.append(names_all[col] + ("R" if others else ""))
+            regroup.append(" ".join([names_all[col]] + [f"{'+' if v > 0 else '-'} {abs(v):.6g} {nm}" for nm, v in others]))
+        return BaseParameters(columns=base, K=k, names=names, regrouping=regroup)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, {self.dof} joints, from {self.source})"
