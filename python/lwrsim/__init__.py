@@ -8,6 +8,9 @@ arm given by a modified Denavit–Hartenberg table.
 
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
+from .scenario import Scenario, ScenarioError, builtin_scenarios
+from .results import Result
+from .run import run
 
 __all__ = [
     "__version__",
@@ -17,6 +20,11 @@ __all__ = [
     "InertiaCheck",
     "PARAM_NAMES",
     "builtin_robots",
+    "Scenario",
+    "ScenarioError",
+    "builtin_scenarios",
+    "Result",
+    "run",
     "bryant_to_rotation",
     "rotation_to_bryant",
     "bryant_rate_matrix",

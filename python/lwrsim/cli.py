@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from datetime import datetime
+from pathlib import Path
 
 import numpy as np
 
 from .robot import Robot, RobotFileError, builtin_robots
+from .scenario import Scenario, ScenarioError, builtin_scenarios
 
 
 def _robot_report(robot: Robot) -> str:
@@ -78,6 +81,73 @@ def _cmd_fk(args) -> int:
     return 0
 
 
+def _parse_settings(items: list[str]) -> dict:
+    """--set key=value pairs; values are read as TOML values (numbers, lists, true),
+    anything else as a string."""
+    import tomllib
+
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ScenarioError(f"--set {item!r}: expected section.field=value, e.g. controller.omega=20")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        out[key.strip()] = value
+    return out
+
+
+def _default_out(name: str) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{name}-{stamp}"
+
+
+def _print_run(result, out: Path | None) -> None:
+    s = result.summary
+    deg = np.degrees
+    print(f"scenario {s['scenario']}: {result.scenario['controller']['type']} on the {s['plant']} plant, "
+          f"{s['simulated_time']:.3f} s simulated in {s['wall_time'] * 1e3:.1f} ms "
+          f"({s['real_time_factor']:.0f}x real time)")
+    ref = s["reference"]
+    print(f"reference: {ref['type']}, {ref['duration']:.3f} s, segments "
+          + ", ".join(f"{d:.3f} s ({j or '-'}, {k})" for d, j, k in
+                      zip(ref["segment_durations"], ref["limiting_joints"], ref["limiting_kinds"])))
+    print(f"{'joint':>8} {'max|e| (rad)':>13} {'rms e (rad)':>12} {'max|ed| (rad/s)':>16} {'max|tau| (N*m)':>15} {'clipped':>8}")
+    for name, j in s["joints"].items():
+        print(f"{name:>8} {j['max_position_error']:>13.3e} {j['rms_position_error']:>12.3e} "
+              f"{j['max_velocity_error']:>16.3e} {j['max_torque']:>15.2f} {j['clipped_samples']:>8d}")
+    print(f"max position error {s['max_position_error']:.3e} rad ({deg(s['max_position_error']):.2e} deg), "
+          f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
+    if out is not None:
+        print(f"written to {out}/ (summary.json, timeseries.csv/.npz, scenario.toml, figures)")
+
+
+def _cmd_run(args) -> int:
+    from .run import run
+
+    settings = _parse_settings(args.set or [])
+    if args.no_figures:
+        settings["output.figures"] = False
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out) if args.out else _default_out(scenario.name)
+    result = run(scenario, plant=args.plant, out=out, **settings)
+    _print_run(result, out)
+    return 0
+
+
+def _cmd_list(args) -> int:
+    print("scenarios:")
+    for name in builtin_scenarios():
+        sc = Scenario.load(name)
+        print(f"  {name:<12} {sc.resolved['description']}")
+    print("robots:")
+    for name in builtin_robots():
+        print(f"  {name:<16} {Robot.load(name).description}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -92,6 +162,18 @@ def build_parser() -> argparse.ArgumentParser:
     fk.add_argument("--deg", action="store_true", help="joint values in degrees")
     fk.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
     fk.set_defaults(func=_cmd_fk)
+
+    ls = sub.add_parser("list", help="list the built-in scenarios and robots")
+    ls.set_defaults(func=_cmd_list)
+
+    run = sub.add_parser("run", help="run a scenario and write its run directory")
+    run.add_argument("scenario", help=f"built-in name ({', '.join(builtin_scenarios())}) or a scenario TOML file")
+    run.add_argument("--plant", choices=["analytic", "mujoco"], default=None, help="override the scenario's plant")
+    run.add_argument("--out", default=None, help="run directory (default runs/NAME-TIMESTAMP)")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.set_defaults(func=_cmd_run)
     return p
 
 
@@ -99,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (RobotFileError, ValueError) as e:
+    except (RobotFileError, ScenarioError, ValueError, RuntimeError) as e:
         print(f"lwrsim: error: {e}", file=sys.stderr)
         return 2
 

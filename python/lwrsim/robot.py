@@ -458,6 +458,12 @@ class Robot(_core.Robot):
         chi = np.asarray(chi, dtype=float)
         return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
 
+    def without_friction(self) -> "Robot":
+        """The same robot with every viscous and Coulomb friction coefficient set to 0."""
+        chi = self.parameters().reshape(self.dof, 17).copy()
+        chi[:, [PARAM_NAMES.index(k) for k in ("Fvm", "Fcm", "Fvl", "Fcl")]] = 0.0
+        return self.with_parameters(chi.ravel(), check_consistency=False)
+
     def scaled(self, factor: float, check_consistency: bool = True) -> "Robot":
         """The same robot with every standard parameter multiplied by `factor`
         (a simple model-error study)."""

@@ -1,0 +1,165 @@
+"""A run's result: the logged arrays, the summary, the figures, and the run
+directory that holds them on disk."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .robot import Robot
+from .scenario import Scenario
+
+# Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
+SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Writes through a temporary file in the same folder, then renames it: a
+    reader never sees half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _write_text(path: Path, text: str) -> None:
+    def w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    _atomic_write(path, w)
+
+
+def versions() -> dict[str, str]:
+    from . import __version__
+
+    out = {"lwrsim": __version__, "python": sys.version.split()[0], "platform": platform.platform()}
+    for mod in ("numpy", "scipy", "matplotlib", "mujoco"):
+        m = sys.modules.get(mod)
+        if m is None and mod != "mujoco":
+            m = __import__(mod)
+        if m is not None:
+            out[mod] = getattr(m, "__version__", "unknown")
+    return out
+
+
+def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, extra: dict | None = None) -> dict:
+    """Per-joint max and RMS errors, torque peaks, clipping, timing."""
+    t = arrays["t"]
+    e, ed = arrays["e"], arrays["ed"]
+    tau = arrays["tau_cmd"]
+    clipped = arrays["clipped"]
+    sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+    per_joint = {}
+    for j, name in enumerate(robot.joint_names):
+        per_joint[name] = {
+            "max_position_error": float(np.max(np.abs(e[:, j]))),
+            "rms_position_error": float(np.sqrt(np.mean(e[:, j] ** 2))),
+            "max_velocity_error": float(np.max(np.abs(ed[:, j]))),
+            "rms_velocity_error": float(np.sqrt(np.mean(ed[:, j] ** 2))),
+            "max_torque": float(np.max(np.abs(tau[:, j]))),
+            "torque_limit": float(robot.tau_max[j]),
+            "clipped_samples": int(np.count_nonzero(clipped[:, j])),
+        }
+    summary = {
+        "units": "rad, rad/s, N*m (m, m/s, N for prismatic joints), s",
+        "samples": int(len(t)),
+        "simulated_time": sim_time,
+        "wall_time": float(wall_time),
+        "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else float("inf"),
+        "max_position_error": float(np.max(np.abs(e))),
+        "max_velocity_error": float(np.max(np.abs(ed))),
+        "clipped_samples": int(np.count_nonzero(clipped)),
+        "joints": per_joint,
+    }
+    if extra:
+        summary.update(extra)
+    return summary
+
+
+@dataclass
+class Result:
+    """What a run produced. Arrays are in `arrays` (also as attributes: result.q,
+    result.tau_cmd, ...), SI units; `summary` is what summary.json holds."""
+
+    scenario: Scenario
+    robot: Robot
+    arrays: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    mjcf: str | None = None
+    out_dir: Path | None = None
+
+    def __getattr__(self, name: str):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+    def plot(self) -> dict:
+        """The standard figures (matplotlib Figures by name: positions, velocities,
+        accelerations, torques)."""
+        from .plots import run_figures
+
+        return run_figures(self)
+
+    def save(self, out: str | Path) -> Path:
+        """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
+        summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo)."""
+        import tomli_w
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        for key, value in self.arrays.items():
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+                raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
+        _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.scenario.resolved)))
+        src = Path(self.robot.source)
+        if src.is_file():
+            _atomic_write(out / "robot.toml", lambda tmp: shutil.copyfile(src, tmp))
+        _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
+        _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
+        names = self.robot.joint_names
+        header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
+        table = np.column_stack([self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS])
+        _atomic_write(out / "timeseries.csv",
+                      lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+
+        def npz(tmp):
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, joint_names=np.array(names), **self.arrays)
+
+        _atomic_write(out / "timeseries.npz", npz)
+        if self.mjcf:
+            _write_text(out / "model.xml", self.mjcf)
+        if self.scenario["output"]["figures"]:
+            dpi = self.scenario["output"]["dpi"]
+            for stem, fig in self.plot().items():
+                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        self.out_dir = out
+        return out
+
+
+def _toml_safe(d):
+    """TOML has no null and no inf: drop None, write infinities as strings."""
+    if isinstance(d, dict):
+        return {k: _toml_safe(v) for k, v in d.items() if v is not None}
+    if isinstance(d, list):
+        return [_toml_safe(v) for v in d]
+    if isinstance(d, float) and not np.isfinite(d):
+        return str(d)
+    return d

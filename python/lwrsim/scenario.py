@@ -1,0 +1,489 @@
+"""Scenario files → checked scenarios.
+
+A scenario is one experiment: the robot, the plant that simulates it, the timing,
+the reference, the controller, an optional model error and what to write. It is
+TOML (docs/scenario-file.md); every field is checked and every default is filled
+in, so the resolved scenario written with each run reproduces it exactly.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .robot import Robot, RobotFileError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run, and why (names the file and the field)."""
+
+
+PLANTS = ("analytic", "mujoco")
+INTEGRATORS = {
+    "analytic": ("time_stepping", "rk4"),
+    "mujoco": ("implicitfast", "implicit", "rk4", "euler"),
+}
+CONTROLLERS = ("pid", "computed_torque")
+FRICTION_COMPENSATION = ("model", "desired", "none")
+REFERENCES = ("joint",)
+
+
+def builtin_scenarios() -> list[str]:
+    folder = resources.files("lwrsim") / "data" / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+        if not p.is_file():
+            raise ScenarioError(f"{p}: no such scenario file")
+        return p
+    candidate = resources.files("lwrsim") / "data" / "scenarios" / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        raise ScenarioError(
+            f"unknown scenario {str(name_or_path)!r}: not a file, and not one of the built-in scenarios "
+            f"({', '.join(builtin_scenarios())})"
+        )
+    return Path(str(candidate))
+
+
+# --- field checking -------------------------------------------------------------------
+
+
+class _Section:
+    """Reads one table of a scenario, checking each field and recording defaults."""
+
+    def __init__(self, source: str, name: str, table: Any, known: set[str]):
+        self.source, self.name = source, name
+        if table is None:
+            table = {}
+        if not isinstance(table, dict):
+            raise self.error("", f"expected a table [{name}], got {type(table).__name__}")
+        for key in table:
+            if key not in known:
+                raise self.error(key, f"unknown field (expected one of: {', '.join(sorted(known))})")
+        self.table = table
+        self.out: dict[str, Any] = {}
+
+    def error(self, key: str, message: str) -> ScenarioError:
+        where = f"{self.name}.{key}" if key else self.name
+        return ScenarioError(f"{self.source}: field '{where}': {message}")
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def choice(self, key: str, options: tuple[str, ...], default: str | None = None) -> str:
+        if key not in self.table:
+            if default is None:
+                raise self.error(key, f"missing (one of: {', '.join(options)})")
+            self.out[key] = default
+            return default
+        v = self.table[key]
+        if v not in options:
+            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, got {v!r}")
+        self.out[key] = v
+        return v
+
+    def string(self, key: str, default: str | None = None) -> str | None:
+        v = self.table.get(key, default)
+        if v is not None and not isinstance(v, str):
+            raise self.error(key, f"expected a string, got {v!r}")
+        if v is not None:
+            self.out[key] = v
+        return v
+
+    def boolean(self, key: str, default: bool) -> bool:
+        v = self.table.get(key, default)
+        if not isinstance(v, bool):
+            raise self.error(key, f"expected true or false, got {v!r}")
+        self.out[key] = v
+        return v
+
+    def number(self, key: str, default: float | None = None, minimum: float | None = None,
+               strict: bool = False, required: bool = False) -> float | None:
+        if key not in self.table:
+            if required:
+                raise self.error(key, "missing")
+            if default is not None:
+                self.out[key] = default
+            return default
+        v = self.table[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise self.error(key, f"expected a finite number, got {v!r}")
+        v = float(v)
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise self.error(key, f"must be {'>' if strict else '>='} {minimum:g}, got {v:g}")
+        self.out[key] = v
+        return v
+
+    def integer(self, key: str, default: int, minimum: int) -> int:
+        v = self.table.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(key, f"expected an integer, got {v!r}")
+        if v < minimum:
+            raise self.error(key, f"must be >= {minimum}, got {v}")
+        self.out[key] = v
+        return v
+
+    def per_joint(self, key: str, n: int, positive: bool = False, deg_key: str | None = None,
+                  default: np.ndarray | None = None, required: bool = True,
+                  unit: str = "") -> np.ndarray | None:
+        """A per-joint value: a scalar (same for every joint) or a list of n numbers,
+        in SI under `key` or in degrees under `deg_key`. Recorded in SI."""
+        if deg_key and key in self.table and deg_key in self.table:
+            raise self.error(key, f"give either {key} or {deg_key}, not both")
+        use = deg_key if deg_key and deg_key in self.table else key
+        if use not in self.table:
+            if default is not None:
+                self.out[key] = [float(x) for x in default]
+                return np.asarray(default, dtype=float)
+            if required:
+                hint = f" ({unit})" if unit else ""
+                alt = f" or {deg_key}" if deg_key else ""
+                raise self.error(key, f"missing{hint}: a number or a list of {n}{alt}")
+            return None
+        v = self.table[use]
+        vals = v if isinstance(v, list) else [v] * n
+        if len(vals) != n:
+            raise self.error(use, f"expected a number or a list of {n} numbers (one per joint), got {len(vals)}")
+        out = []
+        for j, x in enumerate(vals):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.error(use, f"joint {j + 1}: expected a finite number, got {x!r}")
+            if positive and x <= 0:
+                raise self.error(use, f"joint {j + 1}: must be > 0, got {x:g}")
+            out.append(float(x))
+        arr = np.array(out)
+        if use == deg_key:
+            arr = np.radians(arr)
+        self.out[key] = arr.tolist()
+        return arr
+
+
+@dataclass
+class Scenario:
+    """A checked scenario: `resolved` holds every field with its default filled in
+    (SI units, radians), ready to be written back as TOML."""
+
+    name: str
+    source: str
+    resolved: dict
+    base_dir: Path = field(default_factory=Path.cwd)
+
+    # --- construction ---------------------------------------------------------------
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> "Scenario":
+        path = _resolve(name_or_path)
+        try:
+            doc = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise ScenarioError(f"{path}: cannot be read: {e}") from None
+        return cls.from_dict(doc, source=str(path), base_dir=path.parent)
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> "Scenario":
+        base_dir = base_dir or Path.cwd()
+        resolved = _check(doc, source, base_dir)
+        return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir)
+
+    def with_settings(self, settings: dict[str, Any]) -> "Scenario":
+        """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
+        The result is checked again as a whole."""
+        doc = copy.deepcopy(self.resolved)
+        for key, value in settings.items():
+            parts = key.split(".")
+            if len(parts) < 2:
+                raise ScenarioError(f"setting {key!r}: expected section.field, e.g. plant.type")
+            table = doc
+            for p in parts[:-1]:
+                node = table.setdefault(p, {})
+                if not isinstance(node, dict):
+                    raise ScenarioError(f"setting {key!r}: {p} is not a table")
+                table = node
+            _drop_alternates(table, parts[-1])
+            if key == "plant.type" and value != table.get("type") and "plant.integrator" not in settings:
+                table.pop("integrator", None)  # the new plant's default integrator applies
+            table[parts[-1]] = value
+        return Scenario.from_dict(doc, source=f"{self.source} (with {', '.join(settings)})", base_dir=self.base_dir)
+
+    # --- accessors --------------------------------------------------------------------
+    def __getitem__(self, section: str) -> dict:
+        return self.resolved[section]
+
+    def robot(self) -> Robot:
+        """The plant's robot (friction removed when plant.friction is false)."""
+        robot = _load_robot(self.resolved["robot"]["name"], self.base_dir, "robot.name", self.source)
+        return robot if self.resolved["plant"]["friction"] else robot.without_friction()
+
+    def controller_model(self, plant_robot: Robot | None = None) -> Robot:
+        """The controller's own model: the plant's robot unless model_error says otherwise."""
+        me = self.resolved["model_error"]
+        plant_robot = plant_robot or self.robot()
+        if me.get("robot"):
+            model = _load_robot(me["robot"], self.base_dir, "model_error.robot", self.source)
+            if not self.resolved["plant"]["friction"]:
+                model = model.without_friction()
+        else:
+            model = plant_robot
+        if me["scale"] != 1.0:
+            model = model.scaled(me["scale"])
+        return model
+
+
+def _drop_alternates(table: dict, key: str) -> None:
+    """A setting replaces its alternative spellings (kv_deg_s for kv, kp/kv for
+    omega, ...) rather than clash with them."""
+    stems = {
+        "points": ["points_deg"], "points_deg": ["points"],
+        "kv_deg_s": ["kv"], "ka": ["ka_deg_s2"], "ka_deg_s2": ["ka"],
+        # kv names both the reference's velocity limit and the controller's gain.
+        "kv": ["kv_deg_s", "omega", "zeta"],
+        "omega": ["kp", "kv"], "kp": ["omega", "zeta"],
+    }
+    for other in stems.get(key, []):
+        table.pop(other, None)
+
+
+def _load_robot(name: str, base_dir: Path, field_name: str, source: str) -> Robot:
+    p = Path(name)
+    candidate = p if p.is_absolute() else base_dir / p
+    target = candidate if (p.suffix == ".toml" or len(p.parts) > 1) else name
+    try:
+        return Robot.load(target)
+    except RobotFileError as e:
+        raise ScenarioError(f"{source}: field '{field_name}': {e}") from None
+
+
+def _points(sec: _Section, n: int) -> np.ndarray:
+    key = "points_deg" if sec.has("points_deg") else "points"
+    if sec.has("points") and sec.has("points_deg"):
+        raise sec.error("points", "give either points (rad) or points_deg, not both")
+    if not sec.has(key):
+        raise sec.error("points", f"missing: a list of at least 2 points of {n} joint values (or points_deg)")
+    pts = sec.table[key]
+    if not isinstance(pts, list) or len(pts) < 2:
+        raise sec.error(key, "expected a list of at least 2 points")
+    out = []
+    for i, p in enumerate(pts):
+        if not isinstance(p, list) or len(p) != n:
+            raise sec.error(key, f"point {i + 1}: expected {n} joint values, got {p!r}")
+        row = []
+        for j, x in enumerate(p):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise sec.error(key, f"point {i + 1}, joint {j + 1}: expected a finite number, got {x!r}")
+            row.append(float(x))
+        out.append(row)
+    arr = np.array(out)
+    if key == "points_deg":
+        arr = np.radians(arr)
+    sec.out["points"] = arr.tolist()
+    return arr
+
+
+def _check(doc: dict, source: str, base_dir: Path) -> dict:
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{source}: expected a TOML document")
+    known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output"}
+    for key in doc:
+        if key not in known:
+            raise ScenarioError(f"{source}: field '{key}': unknown section (expected one of: {', '.join(sorted(known))})")
+    name = doc.get("name")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"{source}: field 'name': missing or not a string")
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(f"{source}: field 'description': expected a string")
+
+    rsec = _Section(source, "robot", doc.get("robot"), {"name"})
+    rsec.string("name", default="kuka_lwr4")
+    robot = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
+    n = robot.dof
+
+    psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction", "friction_epsilon"})
+    ptype = psec.choice("type", PLANTS, default="analytic")
+    psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
+    psec.integer("substeps", default=1, minimum=1)
+    psec.boolean("friction", default=True)
+    psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
+
+    tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
+    ts = tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
+    tsec.number("settle", default=0.5, minimum=0.0)
+    if tsec.has("duration"):
+        tsec.number("duration", minimum=0.0, strict=True)
+    tsec.integer("delay_samples", default=1, minimum=0)
+
+    refsec = _Section(source, "reference", doc.get("reference"),
+                      {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
+    refsec.choice("type", REFERENCES, default="joint")
+    points = _points(refsec, n)
+    for i, p in enumerate(points):
+        for j in range(n):
+            if not robot.q_min[j] <= p[j] <= robot.q_max[j]:
+                unit, f = ("deg", math.degrees) if robot.revolute[j] else ("m", float)
+                raise refsec.error(
+                    "points",
+                    f"point {i + 1}, joint {j + 1} ({robot.joint_names[j]}): {f(p[j]):.4g} {unit} is outside the "
+                    f"joint limits [{f(robot.q_min[j]):.4g}, {f(robot.q_max[j]):.4g}] {unit}",
+                )
+    refsec.per_joint("kv", n, positive=True, deg_key="kv_deg_s", default=robot.qd_max, unit="rad/s")
+    qdd = robot.qdd_max
+    refsec.per_joint("ka", n, positive=True, deg_key="ka_deg_s2",
+                     default=qdd if np.all(np.isfinite(qdd)) else None, unit="rad/s^2; the robot file gives no acceleration limits")
+    kv = np.array(refsec.out["kv"])
+    over = np.nonzero(kv > robot.qd_max * (1 + 1e-12))[0]
+    if over.size:
+        j = int(over[0])
+        raise refsec.error("kv", f"joint {j + 1} ({robot.joint_names[j]}): {kv[j]:.4g} rad/s exceeds the robot's "
+                                 f"velocity limit {robot.qd_max[j]:.4g} rad/s")
+    refsec.number("dwell", default=0.0, minimum=0.0)
+
+    csec = _Section(source, "controller", doc.get("controller"),
+                    {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction"})
+    ctype = csec.choice("type", CONTROLLERS)
+    if ctype == "pid":
+        for key in ("omega", "zeta", "kv", "friction"):
+            if csec.has(key):
+                raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
+        csec.per_joint("kp", n, unit="N*m/rad")
+        csec.per_joint("ki", n, unit="N*m/(rad*s)")
+        csec.per_joint("kd", n, unit="N*m*s/rad")
+        for key in ("kp", "ki", "kd"):
+            if any(x < 0 for x in csec.out[key]):
+                raise csec.error(key, "gains must be >= 0")
+        csec.number("fc", default=50.0, minimum=0.0, strict=True)
+        if csec.out["fc"] >= 0.5 / ts:
+            raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
+                                   f"frequency {0.5 / ts:g} Hz of timing.ts")
+        if csec.has("i_max"):
+            csec.per_joint("i_max", n, positive=True, unit="rad*s")
+        csec.boolean("gravity_compensation", default=False)
+        _check_pid_stability(csec, robot, points, ts, tsec.out["delay_samples"])
+    else:
+        for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
+            if csec.has(key):
+                raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
+        if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
+            raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
+        if csec.has("kp") or csec.has("kv"):
+            if csec.has("zeta"):
+                raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
+            kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
+            kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
+        else:
+            omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 30.0), unit="rad/s")
+            zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
+            kp, kvg = omega**2, 2 * zeta * omega
+        csec.choice("friction", FRICTION_COMPENSATION, default="model")
+        _check_ctc_stability(csec, kp, kvg, ts, tsec.out["delay_samples"])
+
+    msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
+    if msec.has("robot"):
+        msec.string("robot")
+        model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
+        if model.dof != n:
+            raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
+    msec.number("scale", default=1.0, minimum=0.0, strict=True)
+
+    osec = _Section(source, "output", doc.get("output"), {"figures", "dpi"})
+    osec.boolean("figures", default=True)
+    osec.integer("dpi", default=110, minimum=30)
+
+    return {
+        "name": name,
+        "description": description,
+        "robot": rsec.out,
+        "plant": psec.out,
+        "timing": tsec.out,
+        "reference": refsec.out,
+        "controller": csec.out,
+        "model_error": msec.out,
+        "output": osec.out,
+    }
+
+
+def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int) -> float:
+    """Spectral radius of the sampled error loop of one joint under computed torque
+    with a perfect model: a double integrator driven through a zero-order hold by
+    w = -kp e - kv ė, delayed by `delay` periods. Below 1 means stable."""
+    # State: e, ė, then the `delay` commands waiting in the delay line.
+    a = np.array([[1.0, ts], [0.0, 1.0]])
+    b = np.array([ts * ts / 2, ts])
+    k = np.array([kp, kv])
+    size = 2 + delay
+    m = np.zeros((size, size))
+    m[:2, :2] = a
+    if delay == 0:
+        m[:2, :2] -= np.outer(b, k)
+    else:
+        m[:2, 2 + delay - 1] = b          # the oldest command acts now
+        m[2, :2] = -k                      # the newest command enters the line
+        for i in range(1, delay):
+            m[2 + i, 2 + i - 1] = 1.0
+    return float(max(abs(np.linalg.eigvals(m))))
+
+
+def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int) -> float:
+    """Spectral radius of the sampled loop of one joint under the discrete PID of
+    SPEC.md 6, the joint seen as an inertia driven through a zero-order hold and a
+    `delay`-period delay (no friction: the conservative case). Below 1 is stable."""
+    a = np.array([[1.0, ts], [0.0, 1.0]])
+    b = np.array([ts * ts / 2, ts]) / inertia
+    # State: q, q̇, I_{k-1}, delay line. Reference 0: e = -q, I_k = I_{k-1} - Ts q,
+    # u = Kp e + Ki I_k - Kd q̇ = -(Kp + Ki Ts) q - Kd q̇ + Ki I_{k-1}.
+    k = np.array([-(kp + ki * ts), -kd, ki])
+    size = 3 + delay
+    m = np.zeros((size, size))
+    m[:2, :2] = a
+    m[2, 0], m[2, 2] = -ts, 1.0
+    if delay == 0:
+        m[:2, :3] += np.outer(b, k)
+    else:
+        m[:2, 3 + delay - 1] = b
+        m[3, :3] = k
+        for i in range(1, delay):
+            m[3 + i, 3 + i - 1] = 1.0
+    return float(max(abs(np.linalg.eigvals(m))))
+
+
+def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int) -> None:
+    """Each joint's loop must be stable over the inertia it sees along the reference
+    (the diagonal of A(q) at the reference points, smallest and largest)."""
+    diag = np.array([np.diag(robot.inertia(p)) for p in points])
+    kp, ki, kd = (np.array(sec.out[k]) for k in ("kp", "ki", "kd"))
+    for j in range(robot.dof):
+        for inertia in (diag[:, j].min(), diag[:, j].max()):
+            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay)
+            if rho >= 1.0:
+                raise sec.error(
+                    "",
+                    f"joint {j + 1} ({robot.joint_names[j]}): gains kp = {kp[j]:.4g}, ki = {ki[j]:.4g}, kd = {kd[j]:.4g} "
+                    f"are unstable on an inertia of {inertia:.3g} kg*m^2 at Ts = {ts:g} s with a {delay}-sample delay "
+                    f"(sampled loop spectral radius {rho:.3f} >= 1): lower kd or kp, or Ts",
+                )
+
+
+def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int) -> None:
+    for j in range(len(kp)):
+        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay)
+        if rho >= 1.0:
+            raise sec.error(
+                "omega" if sec.has("omega") or not sec.has("kp") else "kp",
+                f"joint {j + 1}: gains Kp = {kp[j]:.4g}, Kv = {kv[j]:.4g} are unstable at Ts = {ts:g} s with a "
+                f"{delay}-sample delay (sampled error loop spectral radius {rho:.3f} >= 1); lower omega or Ts",
+            )
