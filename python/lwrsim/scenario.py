@@ -446,18 +446,22 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
     b = np.array([ts * ts / 2, ts]) / inertia
     # State: q, q̇, I_{k-1}, delay line. Reference 0: e = -q, I_k = I_{k-1} - Ts q,
     # u = Kp e + Ki I_k - Kd q̇ = -(Kp + Ki Ts) q - Kd q̇ + Ki I_{k-1}.
+    # Without integral action the integrator state is decoupled (an eigenvalue 1
+    # that the loop never sees): leave it out.
     k = np.array([-(kp + ki * ts), -kd, ki])
-    size = 3 + delay
+    s = 3 if ki > 0 else 2
+    size = s + delay
     m = np.zeros((size, size))
     m[:2, :2] = a
-    m[2, 0], m[2, 2] = -ts, 1.0
+    if s == 3:
+        m[2, 0], m[2, 2] = -ts, 1.0
     if delay == 0:
-        m[:2, :3] += np.outer(b, k)
+        m[:2, :s] += np.outer(b, k[:s])
     else:
-        m[:2, 3 + delay - 1] = b
-        m[3, :3] = k
+        m[:2, s + delay - 1] = b
+        m[s, :s] = k[:s]
         for i in range(1, delay):
-            m[3 + i, 3 + i - 1] = 1.0
+            m[s + i, s + i - 1] = 1.0
     return float(max(abs(np.linalg.eigvals(m))))
 
 
