@@ -11,6 +11,7 @@ from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileEr
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .results import Result
 from .run import run
+from .compare import Comparison, compare
 
 __all__ = [
     "__version__",
@@ -25,6 +26,8 @@ __all__ = [
     "builtin_scenarios",
     "Result",
     "run",
+    "compare",
+    "Comparison",
     "bryant_to_rotation",
     "rotation_to_bryant",
     "bryant_rate_matrix",

@@ -137,6 +137,28 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from .compare import compare
+
+    settings = _parse_settings(args.set or [])
+    if args.no_figures:
+        settings["output.figures"] = False
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out) if args.out else _default_out(f"{scenario.name}-compare")
+    comp = compare(scenario, plants=tuple(args.plants), out=out, **settings)
+    s = comp.summary
+    print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")
+    print(f"{'joint':>8} {'max|dq| (rad)':>14} {'rms dq (rad)':>13} {'max|dqd| (rad/s)':>17} {'max|dtau| (N*m)':>16}")
+    sig = s["signals"]
+    for name in comp.results[s["plants"][0]].robot.joint_names:
+        print(f"{name:>8} {sig['q'][name]['max']:>14.3e} {sig['q'][name]['rms']:>13.3e} "
+              f"{sig['qd'][name]['max']:>17.3e} {sig['tau_cmd'][name]['max']:>16.3e}")
+    for p, tr in s["tracking"].items():
+        print(f"{p}: max tracking error {tr['max_position_error']:.3e} rad, wall time {tr['wall_time'] * 1e3:.1f} ms")
+    print(f"written to {out}/ (comparison.json, overlay and difference figures, one run directory per plant)")
+    return 0
+
+
 def _cmd_list(args) -> int:
     print("scenarios:")
     for name in builtin_scenarios():
@@ -174,6 +196,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.set_defaults(func=_cmd_run)
+
+    cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
+    cmp_.add_argument("scenario", help="built-in name or a scenario TOML file")
+    cmp_.add_argument("--plants", nargs=2, default=["analytic", "mujoco"], choices=["analytic", "mujoco"],
+                      metavar="PLANT", help="the two plants (default: analytic mujoco)")
+    cmp_.add_argument("--out", default=None, help="output directory (default runs/NAME-compare-TIMESTAMP)")
+    cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
+    cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    cmp_.set_defaults(func=_cmd_compare)
     return p
 
 
