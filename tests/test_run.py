@@ -1,0 +1,115 @@
+"""End to end: scenarios run through the core loop, results on disk, the command."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import lwrsim
+from lwrsim.results import SIGNALS
+
+
+@pytest.fixture(scope="module")
+def validate_result():
+    return lwrsim.run("validate")
+
+
+@pytest.fixture(scope="module")
+def joint_analytic(tmp_path_factory):
+    out = tmp_path_factory.mktemp("joint")
+    return lwrsim.run("joint", plant="analytic", out=out), out
+
+
+def test_validate_error_is_of_the_lab_order(validate_result):
+    # The lab reports position errors of the order of 1e-3 rad for its PID.
+    s = validate_result.summary
+    assert 1e-4 < s["max_position_error"] < 5e-3, s["max_position_error"]
+    assert s["clipped_samples"] == 0
+
+
+def test_validate_torque_peaks_where_reference_changes(validate_result):
+    # Torque peaks sit where the reference starts and stops (its acceleration jumps
+    # from 0): the largest |Δτ| per sample falls within a segment's first or last
+    # 15 % (or its dwell), never in the middle of the smooth motion.
+    r = validate_result
+    t = r.t
+    ref = r.summary["reference"]
+    dtau = np.max(np.abs(np.diff(r.tau_cmd, axis=0)), axis=1)
+    k = int(np.argmax(dtau))
+    starts = np.cumsum([0.0] + [d + r.scenario["reference"]["dwell"] for d in ref["segment_durations"]])
+    durations = ref["segment_durations"]
+    inside_middle = any(s0 + 0.15 * d < t[k] < s0 + 0.85 * d for s0, d in zip(starts, durations))
+    assert not inside_middle, (t[k], starts)
+
+
+def test_summary_agrees_with_the_arrays(joint_analytic):
+    result, out = joint_analytic
+    a = result.arrays
+    # Errors recomputed from the logged positions, not from the logged errors.
+    e = a["q_d"] - a["q"]
+    np.testing.assert_allclose(a["e"], e, rtol=0, atol=1e-15)
+    for j, name in enumerate(result.robot.joint_names):
+        js = result.summary["joints"][name]
+        assert js["max_position_error"] == pytest.approx(np.max(np.abs(e[:, j])), rel=1e-12)
+        assert js["rms_position_error"] == pytest.approx(np.sqrt(np.mean(e[:, j] ** 2)), rel=1e-12)
+        assert js["max_torque"] <= result.robot.tau_max[j] + 1e-9
+    ts = result.scenario["timing"]["ts"]
+    np.testing.assert_allclose(np.diff(a["t"]), ts, rtol=1e-9)
+    assert a["t"][-1] >= result.summary["reference"]["duration"]
+
+
+def test_run_directory(joint_analytic):
+    result, out = joint_analytic
+    for name in ("scenario.toml", "robot.toml", "versions.json", "summary.json", "timeseries.csv",
+                 "timeseries.npz", "positions.png", "velocities.png", "accelerations.png", "torques.png"):
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["max_position_error"] == result.summary["max_position_error"]
+    table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "t" and f"q_{result.robot.joint_names[0]}" in header
+    assert table.shape == (len(result.t), 1 + len(SIGNALS) * result.robot.dof)
+    assert np.all(np.isfinite(table))
+    col = header.index("q_A3")
+    np.testing.assert_allclose(table[:, col], result.q[:, 2], rtol=1e-9, atol=1e-12)
+    npz = np.load(out / "timeseries.npz")
+    np.testing.assert_array_equal(npz["tau_cmd"], result.tau_cmd)
+
+
+def test_resolved_scenario_reproduces_the_run(joint_analytic):
+    result, out = joint_analytic
+    again = lwrsim.run(out / "scenario.toml")
+    np.testing.assert_array_equal(again.q, result.q)
+    np.testing.assert_array_equal(again.tau_cmd, result.tau_cmd)
+
+
+def test_settings_override(validate_result):
+    slower = lwrsim.run("validate", reference__kv_deg_s=45, output__figures=False)
+    assert slower.summary["reference"]["duration"] > validate_result.summary["reference"]["duration"]
+
+
+def test_model_error_degrades_tracking():
+    exact = lwrsim.run("joint", plant="analytic")
+    wrong = lwrsim.run("joint", plant="analytic", model_error__robot="kuka_lwr4_cad")
+    assert wrong.summary["max_position_error"] > 2 * exact.summary["max_position_error"]
+
+
+def test_command_line(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", "run", "validate", "--out", str(out), "--no-figures",
+         "--set", "timing.settle=0.2"],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "max position error" in proc.stdout and str(out) in proc.stdout
+    assert (out / "summary.json").is_file() and not (out / "positions.png").exists()
+    bad = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", "validate", "--set", "timing.ts=-1"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert "timing.ts" in bad.stderr and "> 0" in bad.stderr
+    listing = subprocess.run([sys.executable, "-m", "lwrsim.cli", "list"], capture_output=True, text=True)
+    assert "joint" in listing.stdout and "validate" in listing.stdout and "kuka_lwr4" in listing.stdout
