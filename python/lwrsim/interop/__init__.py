@@ -1,0 +1,1 @@
+"""Bridges from lwrsim robots to other rigid-body libraries (optional dependencies)."""
