@@ -277,14 +277,25 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
 
         q_min = limit("q_min", "q_min_deg" if revolute else None)
         q_max = limit("q_max", "q_max_deg" if revolute else None)
+
+        def given(key: str) -> tuple[str, Any]:
+            """The limit's field and value as the file wrote them (degrees if so)."""
+            deg = {"q_min": "q_min_deg", "q_max": "q_max_deg", "qd_max": "qd_max_deg_s", "qdd_max": "qdd_max_deg_s2"}
+            k = deg.get(key, key) if revolute and deg.get(key, key) in lt else key
+            return k, lt.get(k)
+
         if not q_min < q_max:
-            raise jctx.error("limits.q_min", f"position limits inverted or empty: q_min {q_min} >= q_max {q_max}")
+            raise jctx.error(
+                f"limits.{given('q_min')[0]}",
+                "position limits inverted or empty: {} = {} >= {} = {}".format(*given("q_min"), *given("q_max")),
+            )
         qd_max = limit("qd_max", "qd_max_deg_s" if revolute else None)
         qdd_max = limit("qdd_max", "qdd_max_deg_s2" if revolute else None, required=False)
         tau_max = limit("tau_max", None)
         for key, val in (("qd_max", qd_max), ("qdd_max", qdd_max), ("tau_max", tau_max)):
             if val <= 0:
-                raise jctx.error(f"limits.{key}", f"must be > 0, got {val}")
+                field, value = given(key)
+                raise jctx.error(f"limits.{field}", f"must be > 0, got {value}")
         limits.append([q_min, q_max, qd_max, qdd_max, tau_max])
         names.append(name)
 
