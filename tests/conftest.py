@@ -3,14 +3,20 @@ states, and Pinocchio models of them (the independent reference)."""
 
 from __future__ import annotations
 
-import copy
-from pathlib import Path
+import os
 
-import numpy as np
-import pytest
+# The matrices here are small (at most a few thousand by 119): BLAS threads only
+# contend with each other on a busy machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import lwrsim
-from lwrsim.robot import PARAM_NAMES, tomllib
+import copy  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import lwrsim  # noqa: E402
+from lwrsim.robot import PARAM_NAMES, tomllib  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 IDX = {name: k for k, name in enumerate(PARAM_NAMES)}
