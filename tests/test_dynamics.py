@@ -9,6 +9,8 @@ modelling difference (a frame, a sign, a parallel-axis term) shows at 1e-3 or mo
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -32,7 +34,7 @@ def close(got, expect, rtol=RTOL, floor=1.0):
 @pytest.fixture
 def setup(robot_name, robots, pin_models):
     robot, model = robots[robot_name], pin_models[robot_name]
-    rng = np.random.default_rng(abs(hash(robot_name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(robot_name.encode()))
     return robot, model, model.createData(), rng
 
 

@@ -3,6 +3,8 @@ Pinocchio's frame kinematics, and finite differences of the DGM."""
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -37,7 +39,7 @@ def log3(r):
 
 @pytest.fixture
 def setup(robot_name, robots):
-    return robots[robot_name], np.random.default_rng(abs(hash(robot_name)) % 2**32)
+    return robots[robot_name], np.random.default_rng(zlib.crc32(robot_name.encode()))
 
 
 def test_lwr4_at_zero_is_upright(lwr4):
@@ -153,3 +155,17 @@ def test_bryant_rate_matrix_matches_finite_differences():
         td = rng.normal(0, 1, 3)
         w = log3(lwrsim.bryant_to_rotation(t + td * dt) @ lwrsim.bryant_to_rotation(t - td * dt).T) / (2 * dt)
         np.testing.assert_allclose(lwrsim.bryant_rate_matrix(t) @ td, w, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("gap", [1e-14, 1e-13, 1e-11, 1e-9, 1e-6])
+def test_bryant_near_the_singularity(gap):
+    # Within BRYANT_SINGULAR_COS (1e-12) of cos θ2 = 0, θ1 is set to 0 and the
+    # rotation comes back to about cos θ2; farther away to rounding. Either way
+    # within 2e-12.
+    rng = np.random.default_rng(7)
+    for sign in (1.0, -1.0):
+        for _ in range(100):
+            t = np.array([rng.uniform(-3, 3), sign * (np.pi / 2 - gap), rng.uniform(-3, 3)])
+            r = lwrsim.bryant_to_rotation(t)
+            back = lwrsim.rotation_to_bryant(r)
+            np.testing.assert_allclose(lwrsim.bryant_to_rotation(back), r, rtol=0, atol=2e-12)
