@@ -245,6 +245,14 @@ impl Robot {
         if gravity.iter().any(|x| !x.is_finite()) {
             return Err(ModelError("gravity has a non-finite component".into()));
         }
+        for (j, joint) in joints.iter().enumerate() {
+            let m = &joint.mdh;
+            let mdh = [("alpha", m.alpha), ("d", m.d), ("theta_offset", m.theta_offset), ("r", m.r_offset)];
+            let params = PARAM_NAMES.iter().copied().zip(joint.params.to_array());
+            if let Some((field, _)) = mdh.into_iter().chain(params).find(|(_, x)| !x.is_finite()) {
+                return Err(ModelError(format!("joint {} ({}): {field} is not finite", j + 1, joint.name)));
+            }
+        }
         let geometry = joints
             .iter()
             .map(|j| JointGeometry {
