@@ -79,6 +79,25 @@ def test_forward_dynamics_matches_pinocchio_aba(setup):
         close(robot.forward(q, qd, tau), expect, rtol=1e-9)
 
 
+def test_forward_dynamics_with_wrench_matches_pinocchio_aba(setup):
+    robot, model, data, rng = setup
+    for q, qd, qdd in zip(*random_states(rng, robot, STATES // 4)):
+        w = np.concatenate([rng.normal(0, 30, 3), rng.normal(0, 3, 3)])
+        tau = robot.idm(q, qd, qdd) + rng.normal(0.0, 5.0, robot.dof)
+        fext = _wrench_as_pinocchio_fext(model, data, q, w)
+        expect = pin.aba(model, data, q, qd, tau - friction_and_offsets(robot, qd, "motor"), fext)
+        close(robot.forward(q, qd, tau, wrench=w), expect, rtol=1e-9)
+
+
+def test_forward_dynamics_refuses_non_physical_inertia(lwr4):
+    p = lwr4.parameters().reshape(7, 17).copy()
+    p[:, IDX["Ia"]] = 0.0
+    p[:, IDX["ZZ"]] = -10.0
+    bad = lwr4.with_parameters(p.ravel(), check_consistency=False)
+    with pytest.raises(ArithmeticError, match="not positive definite"):
+        bad.forward(np.zeros(7), np.zeros(7), np.zeros(7))
+
+
 def test_forward_inverts_idm(setup):
     robot, _, _, rng = setup
     for q, qd, qdd in zip(*random_states(rng, robot, STATES)):

@@ -153,3 +153,18 @@ def test_builtin_robots_load_and_are_consistent(name):
     assert np.all(robot.q_min == -robot.q_max) and np.all(robot.qd_max > 0)
     a = robot.inertia(np.zeros(7))
     assert np.linalg.eigvalsh(a)[0] > 0
+
+
+def test_radian_and_degree_fields_agree(tmp_path, default_text):
+    # alpha_deg = -90 and alpha = -π/2 (and theta_offset_deg vs theta_offset) are
+    # the same robot; a theta offset turns the DGM as q would.
+    text = edit_joint(default_text, 3, "alpha_deg", f"alpha = {-np.pi / 2!r}")
+    text = edit_joint(text, 4, "theta_offset", "theta_offset_deg = 30")
+    path = tmp_path / "arm.toml"
+    path.write_text(text)
+    robot, ref = lwrsim.Robot.load(path), lwrsim.Robot.load()
+    q = ref.random_configurations(20, np.random.default_rng(0))
+    for qk in q:
+        shifted = qk.copy()
+        shifted[3] += np.radians(30)
+        np.testing.assert_allclose(robot.dgm(qk), ref.dgm(shifted), rtol=0, atol=1e-15)
