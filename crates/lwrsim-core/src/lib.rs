@@ -4,9 +4,13 @@
 //! Layers: [`robot`] (the constant model), [`dynamics`] (IDM, inertia, forward
 //! dynamics, regressor), [`kinematics`] (DGM, Bryant angles, Jacobian).
 
+pub mod control;
 pub mod dynamics;
 pub mod kinematics;
+pub mod plant;
 pub mod robot;
+pub mod sim;
+pub mod trajectory;
 
 pub use dynamics::{Data, Side, Wrench};
 pub use robot::{Joint, JointType, Limits, LinkParameters, Mdh, ModelError, Robot};

@@ -1,0 +1,289 @@
+//! Discrete joint controllers (SPEC.md 6): PID with a filtered derivative of the
+//! reference and anti-windup, and the computed-torque law τ = Â(q) w + Ĥ(q, q̇).
+//!
+//! A controller is called once per period Ts by the closed loop ([`crate::sim`]),
+//! which tells it Ts through [`Controller::set_period`] before [`Controller::reset`].
+
+use crate::dynamics::{self, Data, Side};
+use crate::plant::Measurement;
+use crate::robot::Robot;
+
+pub trait Controller {
+    fn reset(&mut self);
+    fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]);
+    /// The sampling period Ts (s); called by the loop before `reset`. Controllers
+    /// without discrete-time state ignore it.
+    fn set_period(&mut self, _ts: f64) {}
+}
+
+/// Bad controller settings: the message names the field and joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControlError(pub String);
+
+impl std::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ControlError {}
+
+fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<(), ControlError> {
+    if x.len() != n {
+        return Err(ControlError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
+    }
+    for (j, &v) in x.iter().enumerate() {
+        if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+            let what = if positive { "finite and > 0" } else { "finite and >= 0" };
+            return Err(ControlError(format!("{name}[{j}] (joint {}) must be {what}, got {v}", j + 1)));
+        }
+    }
+    Ok(())
+}
+
+/// Default period until the loop sets it (s).
+const DEFAULT_TS: f64 = 1e-3;
+
+/// Per-joint PID (SPEC.md 6):
+///
+///   e_k = q_d,k - q_k,  I_k = clamp(I_{k-1} + Ts e_k, ±i_max),
+///   v_k = a v_{k-1} + (1 - a) (q_d,k - q_d,k-1) / Ts,  a = exp(-2π fc Ts),
+///   u_k = Kp e_k + Ki I_k + Kd (v_k - q̇_k)  [+ G(q_k) with a gravity model].
+///
+/// The derivative filter is the first-order low-pass 2π fc / (s + 2π fc) applied
+/// to the backward difference of q_d, discretised with its exact pole. At the first
+/// sample it starts from v = q̇_d (the value it converges to), so a run starting in
+/// motion gets no derivative kick.
+#[derive(Clone, Debug)]
+pub struct Pid {
+    kp: Vec<f64>,
+    ki: Vec<f64>,
+    kd: Vec<f64>,
+    fc: f64,
+    i_max: Option<Vec<f64>>,
+    gravity: Option<(Robot, Data)>,
+    ts: f64,
+    a: f64,
+    integral: Vec<f64>,
+    v: Vec<f64>,
+    q_d_prev: Vec<f64>,
+    started: bool,
+}
+
+impl Pid {
+    pub fn new(
+        kp: &[f64],
+        ki: &[f64],
+        kd: &[f64],
+        fc: f64,
+        i_max: Option<&[f64]>,
+        gravity_model: Option<Robot>,
+    ) -> Result<Self, ControlError> {
+        let n = kp.len();
+        if n == 0 {
+            return Err(ControlError("kp must have one entry per joint, got none".into()));
+        }
+        check_gains("kp", kp, n, false)?;
+        check_gains("ki", ki, n, false)?;
+        check_gains("kd", kd, n, false)?;
+        if !(fc.is_finite() && fc > 0.0) {
+            return Err(ControlError(format!("fc (derivative filter cutoff) must be finite and > 0 Hz, got {fc}")));
+        }
+        if let Some(im) = i_max {
+            if im.len() != n {
+                return Err(ControlError(format!("i_max must have {n} entries (one per joint), got {}", im.len())));
+            }
+            if let Some(j) = im.iter().position(|v| v.is_nan() || *v < 0.0) {
+                return Err(ControlError(format!("i_max[{j}] (joint {}) must be >= 0, got {}", j + 1, im[j])));
+            }
+        }
+        if let Some(r) = &gravity_model {
+            if r.dof() != n {
+                return Err(ControlError(format!(
+                    "gravity_model has {} joints, the gains {n}",
+                    r.dof()
+                )));
+            }
+        }
+        let mut pid = Pid {
+            kp: kp.to_vec(),
+            ki: ki.to_vec(),
+            kd: kd.to_vec(),
+            fc,
+            i_max: i_max.map(|x| x.to_vec()),
+            gravity: gravity_model.map(|r| {
+                let d = Data::new(&r);
+                (r, d)
+            }),
+            ts: DEFAULT_TS,
+            a: 0.0,
+            integral: vec![0.0; n],
+            v: vec![0.0; n],
+            q_d_prev: vec![0.0; n],
+            started: false,
+        };
+        pid.set_period(DEFAULT_TS);
+        Ok(pid)
+    }
+
+    pub fn dof(&self) -> usize {
+        self.kp.len()
+    }
+
+    /// The integral state I_k (rad·s).
+    pub fn integral(&self) -> &[f64] {
+        &self.integral
+    }
+}
+
+impl Controller for Pid {
+    fn set_period(&mut self, ts: f64) {
+        self.ts = ts;
+        self.a = (-2.0 * std::f64::consts::PI * self.fc * ts).exp();
+    }
+
+    fn reset(&mut self) {
+        self.integral.iter_mut().for_each(|x| *x = 0.0);
+        self.v.iter_mut().for_each(|x| *x = 0.0);
+        self.started = false;
+    }
+
+    fn command(&mut self, q_d: &[f64], qd_d: &[f64], _qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
+        let n = self.kp.len();
+        // First sample: no previous q_d; the filter starts at its steady state.
+        let first = !self.started;
+        if first {
+            self.v.copy_from_slice(qd_d);
+            self.q_d_prev.copy_from_slice(q_d);
+            self.started = true;
+        }
+        if let Some((robot, data)) = &mut self.gravity {
+            tau.copy_from_slice(dynamics::gravity(robot, data, &m.q));
+        } else {
+            tau.iter_mut().for_each(|x| *x = 0.0);
+        }
+        for j in 0..n {
+            let e = q_d[j] - m.q[j];
+            let mut i = self.integral[j] + self.ts * e;
+            if let Some(im) = &self.i_max {
+                i = i.clamp(-im[j], im[j]);
+            }
+            self.integral[j] = i;
+            if !first {
+                let diff = (q_d[j] - self.q_d_prev[j]) / self.ts;
+                self.v[j] = self.a * self.v[j] + (1.0 - self.a) * diff;
+                self.q_d_prev[j] = q_d[j];
+            }
+            tau[j] += self.kp[j] * e + self.ki[j] * i + self.kd[j] * (self.v[j] - m.qd[j]);
+        }
+    }
+}
+
+/// How the computed-torque law compensates friction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrictionCompensation {
+    /// Ĥ(q, q̇) with the measured q̇, friction included (the full IDM).
+    Model,
+    /// Friction terms evaluated on q̇_d (the rest of Ĥ on the measured q̇).
+    Desired,
+    /// No friction compensation (Fv and Fc dropped from Ĥ).
+    None,
+}
+
+impl FrictionCompensation {
+    pub fn parse(s: &str) -> Result<Self, ControlError> {
+        match s {
+            "model" => Ok(Self::Model),
+            "desired" => Ok(Self::Desired),
+            "none" => Ok(Self::None),
+            other => Err(ControlError(format!(
+                "friction must be \"model\", \"desired\" or \"none\", got {other:?}"
+            ))),
+        }
+    }
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Model => "model",
+            Self::Desired => "desired",
+            Self::None => "none",
+        }
+    }
+}
+
+/// Friction torque of joint j at velocity v (motor + link, viscous + Coulomb).
+#[inline(always)]
+fn friction(robot: &Robot, j: usize, v: f64) -> f64 {
+    let p = &robot.joints()[j].params;
+    (p.fvm + p.fvl) * v + (p.fcm + p.fcl) * dynamics::sign(v)
+}
+
+/// Computed torque (SPEC.md 6): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
+/// τ = Â(q) w + Ĥ(q, q̇), with the controller's own model. Â w + Ĥ is one IDM
+/// call at (q, q̇, w): no inertia matrix is formed.
+#[derive(Clone, Debug)]
+pub struct ComputedTorque {
+    model: Robot,
+    data: Data,
+    kp: Vec<f64>,
+    kv: Vec<f64>,
+    friction: FrictionCompensation,
+    w: Vec<f64>,
+}
+
+impl ComputedTorque {
+    pub fn new(model: Robot, kp: &[f64], kv: &[f64], friction: FrictionCompensation) -> Result<Self, ControlError> {
+        let n = model.dof();
+        check_gains("kp", kp, n, false)?;
+        check_gains("kv", kv, n, false)?;
+        let data = Data::new(&model);
+        Ok(ComputedTorque { model, data, kp: kp.to_vec(), kv: kv.to_vec(), friction, w: vec![0.0; n] })
+    }
+
+    /// Kp = ω², Kv = 2ζω per joint (error dynamics ë + Kv ė + Kp e = 0).
+    pub fn with_omega(model: Robot, omega: &[f64], zeta: &[f64], friction: FrictionCompensation) -> Result<Self, ControlError> {
+        let n = model.dof();
+        check_gains("omega", omega, n, true)?;
+        check_gains("zeta", zeta, n, true)?;
+        let kp: Vec<f64> = omega.iter().map(|w| w * w).collect();
+        let kv: Vec<f64> = omega.iter().zip(zeta).map(|(w, z)| 2.0 * z * w).collect();
+        Self::new(model, &kp, &kv, friction)
+    }
+
+    pub fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    pub fn model(&self) -> &Robot {
+        &self.model
+    }
+
+    pub fn friction(&self) -> FrictionCompensation {
+        self.friction
+    }
+}
+
+impl Controller for ComputedTorque {
+    fn reset(&mut self) {}
+
+    fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
+        let n = self.kp.len();
+        for j in 0..n {
+            self.w[j] = qdd_d[j] + self.kv[j] * (qd_d[j] - m.qd[j]) + self.kp[j] * (q_d[j] - m.q[j]);
+        }
+        tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, &m.q, &m.qd, &self.w, Side::Motor, None));
+        match self.friction {
+            FrictionCompensation::Model => {}
+            FrictionCompensation::Desired => {
+                for j in 0..n {
+                    tau[j] += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
+                }
+            }
+            FrictionCompensation::None => {
+                for j in 0..n {
+                    tau[j] -= friction(&self.model, j, m.qd[j]);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,464 @@
+//! Plants (SPEC.md 7): what the closed loop drives. A plant integrates
+//!
+//!   A(q) q̈ + C(q, q̇) q̇ + G(q) + τ_fl(q̇) + τ_fm(q̇) = τ_cmd - offm
+//!
+//! under a held motor command and reports q, q̇, q̈ and the joint torque sensor
+//! τ_s = τ_cmd - offm - diag(Ia) q̈ - τ_fm + offl.
+//!
+//! [`AnalyticPlant`] integrates this project's own IDM with one of two integrators:
+//! - [`Integrator::TimeStepping`] (default): semi-implicit Euler with viscous friction
+//!   implicit and Coulomb friction (motor + link) as a set-valued force solved per
+//!   step (a box-constrained problem on the joint-space inertia), so stiction is
+//!   exact: a joint whose net torque stays below Fc does not move at all.
+//! - [`Integrator::Rk4`]: classical RK4 with sign(q̇) regularised as tanh(q̇/ε).
+//!
+//! docs/control.md explains the choices.
+
+use nalgebra::DMatrix;
+
+use crate::dynamics::{self, Data, Side};
+use crate::robot::Robot;
+
+/// What a plant reports at a sample: encoders, their derivatives, joint torque sensors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Measurement {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    pub tau_s: Vec<f64>,
+}
+
+impl Measurement {
+    pub fn zeros(n: usize) -> Self {
+        Measurement { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n], tau_s: vec![0.0; n] }
+    }
+}
+
+/// A plant failure; the message names what broke (joint, value).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantError(pub String);
+
+impl std::fmt::Display for PlantError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PlantError {}
+
+pub trait Plant {
+    fn dof(&self) -> usize;
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError>;
+    /// Advance by dt under the held motor command tau_cmd (already clipped/delayed).
+    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<(), PlantError>;
+    fn measurement(&self) -> &Measurement;
+}
+
+/// How the analytic plant integrates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Integrator {
+    /// Semi-implicit Euler, implicit viscous friction, exact Coulomb friction.
+    TimeStepping,
+    /// Classical RK4, Coulomb sign regularised as tanh(q̇/ε).
+    Rk4,
+}
+
+impl Integrator {
+    pub fn parse(s: &str) -> Result<Self, PlantError> {
+        match s {
+            "time_stepping" => Ok(Self::TimeStepping),
+            "rk4" => Ok(Self::Rk4),
+            other => Err(PlantError(format!(
+                "integrator must be \"time_stepping\" or \"rk4\", got {other:?}"
+            ))),
+        }
+    }
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::TimeStepping => "time_stepping",
+            Self::Rk4 => "rk4",
+        }
+    }
+}
+
+/// Coordinate-descent sweeps allowed for one friction problem (7 joints converge in
+/// a few tens; the cap only guards against a pathological inertia matrix).
+const MAX_SWEEPS: usize = 500;
+
+/// The analytic plant: the robot's IDM integrated by this project.
+#[derive(Clone, Debug)]
+pub struct AnalyticPlant {
+    robot: Robot,
+    data: Data,
+    integrator: Integrator,
+    substeps: usize,
+    eps: f64,
+    n: usize,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    meas: Measurement,
+    // Per-joint constants: total viscous and Coulomb friction, motor shares, offsets.
+    fv: Vec<f64>,
+    fc: Vec<f64>,
+    // Workspace (no allocation per step).
+    m: DMatrix<f64>,
+    work: DMatrix<f64>,
+    p: Vec<f64>,
+    x: Vec<f64>,
+    rhs: Vec<f64>,
+    s: Vec<f64>,
+    stuck: Vec<bool>,
+    k: [Vec<f64>; 8],
+    qs: Vec<f64>,
+    vs: Vec<f64>,
+}
+
+impl AnalyticPlant {
+    /// `substeps` integration steps per `step` call; `friction_epsilon` (rad/s) is
+    /// the tanh regularisation of the RK4 integrator (unused by time stepping).
+    pub fn new(robot: Robot, integrator: Integrator, substeps: usize, friction_epsilon: f64) -> Result<Self, PlantError> {
+        if substeps == 0 {
+            return Err(PlantError("substeps must be >= 1".into()));
+        }
+        if !(friction_epsilon.is_finite() && friction_epsilon > 0.0) {
+            return Err(PlantError(format!(
+                "friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}"
+            )));
+        }
+        let n = robot.dof();
+        let fv = robot.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
+        let fc = robot.joints().iter().map(|j| j.params.fcm + j.params.fcl).collect();
+        let data = Data::new(&robot);
+        let z = || vec![0.0; n];
+        let mut plant = AnalyticPlant {
+            robot,
+            data,
+            integrator,
+            substeps,
+            eps: friction_epsilon,
+            n,
+            q: z(),
+            v: z(),
+            meas: Measurement::zeros(n),
+            fv,
+            fc,
+            m: DMatrix::zeros(n, n),
+            work: DMatrix::zeros(n, n),
+            p: z(),
+            x: z(),
+            rhs: z(),
+            s: z(),
+            stuck: vec![false; n],
+            k: [z(), z(), z(), z(), z(), z(), z(), z()],
+            qs: z(),
+            vs: z(),
+        };
+        let q0 = vec![0.0; n];
+        plant.reset(&q0, &q0)?;
+        Ok(plant)
+    }
+
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    pub fn friction_epsilon(&self) -> f64 {
+        self.eps
+    }
+
+    /// Rigid-body C(q, q̇) q̇ + G(q) into data.tau.
+    fn bias(&mut self, q: &[f64], v: &[f64]) {
+        let (robot, data) = (&self.robot, &mut self.data);
+        dynamics::with_zeros(self.n, |zero| dynamics::rnea(robot, data, q, v, zero, true, None));
+    }
+
+    /// Solves work · x = rhs by Cholesky (work is consumed and restored).
+    fn solve_work(&mut self) -> Result<(), PlantError> {
+        let a = std::mem::replace(&mut self.work, DMatrix::zeros(0, 0));
+        let Some(chol) = a.cholesky() else {
+            self.work = DMatrix::zeros(self.n, self.n);
+            return Err(PlantError(
+                "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
+            ));
+        };
+        self.x.copy_from_slice(&self.rhs);
+        let mut b = nalgebra::DVectorViewMut::from_slice(&mut self.x, self.n);
+        chol.solve_mut(&mut b);
+        self.work = chol.unpack();
+        Ok(())
+    }
+
+    /// Solves M x = p - h Fc s with the joints in `stuck` held at x = 0 and the
+    /// others sliding with the Coulomb sign in `s`; then checks that guess: sliding
+    /// joints keep their sign, stuck joints need no more than Fc to stay put.
+    fn solve_active_set(&mut self, h: f64) -> Result<bool, PlantError> {
+        let n = self.n;
+        self.work.copy_from(&self.m);
+        for i in 0..n {
+            if self.stuck[i] {
+                for j in 0..n {
+                    self.work[(i, j)] = 0.0;
+                    self.work[(j, i)] = 0.0;
+                }
+                self.work[(i, i)] = 1.0;
+                self.rhs[i] = 0.0;
+            } else {
+                self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
+            }
+        }
+        self.solve_work()?;
+        for i in 0..n {
+            if self.stuck[i] {
+                let mut mx = 0.0;
+                for j in 0..n {
+                    mx += self.m[(i, j)] * self.x[j];
+                }
+                if (self.p[i] - mx).abs() > h * self.fc[i] {
+                    return Ok(false);
+                }
+            } else if self.fc[i] > 0.0 && self.x[i] * self.s[i] <= 0.0 {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Minimises ½ xᵀMx - pᵀx + h Σ Fc_i |x_i| by coordinate descent (projected
+    /// Gauss–Seidel on the velocities), warm-started from x. Exact zeros for the
+    /// joints that stick.
+    fn coordinate_descent(&mut self, h: f64) {
+        let n = self.n;
+        for _ in 0..MAX_SWEEPS {
+            let mut change: f64 = 0.0;
+            let mut scale: f64 = 1e-300;
+            for i in 0..n {
+                let mut r = self.p[i];
+                for j in 0..n {
+                    if j != i {
+                        r -= self.m[(i, j)] * self.x[j];
+                    }
+                }
+                let t = h * self.fc[i];
+                let xi = if r > t {
+                    (r - t) / self.m[(i, i)]
+                } else if r < -t {
+                    (r + t) / self.m[(i, i)]
+                } else {
+                    0.0
+                };
+                change = change.max((xi - self.x[i]).abs());
+                scale = scale.max(xi.abs());
+                self.x[i] = xi;
+            }
+            if change <= 1e-15 * scale {
+                break;
+            }
+        }
+    }
+
+    fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
+        let n = self.n;
+        let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
+        self.bias(&q, &v);
+        for i in 0..n {
+            self.rhs[i] = h * (tau[i] - self.robot.joints()[i].params.offm - self.data.tau[i]);
+        }
+        dynamics::inertia(&self.robot, &mut self.data, &q);
+        self.m.copy_from(&self.data.a);
+        for i in 0..n {
+            let mut av = 0.0;
+            for j in 0..n {
+                av += self.m[(i, j)] * v[j];
+            }
+            self.p[i] = av + self.rhs[i];
+            // Viscous friction implicit: M = A + h diag(Fv).
+            self.m[(i, i)] += h * self.fv[i];
+        }
+        // Guess: moving joints keep their direction, joints at rest stay at rest.
+        for i in 0..n {
+            self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
+            self.s[i] = dynamics::sign(v[i]);
+        }
+        let res = self.solve_active_set(h);
+        let ok = match res {
+            Ok(ok) => ok,
+            Err(e) => {
+                (self.q, self.v) = (q, v);
+                return Err(e);
+            }
+        };
+        if !ok {
+            // A joint starts, stops or reverses: solve the friction problem, then
+            // polish its solution with an exact solve on the set it found.
+            self.x.copy_from_slice(&v);
+            self.coordinate_descent(h);
+            for i in 0..n {
+                self.stuck[i] = self.fc[i] > 0.0 && self.x[i] == 0.0;
+                self.s[i] = dynamics::sign(self.x[i]);
+            }
+            self.qs.copy_from_slice(&self.x);
+            match self.solve_active_set(h) {
+                Ok(true) => {}
+                Ok(false) => self.x.copy_from_slice(&self.qs),
+                Err(e) => {
+                    (self.q, self.v) = (q, v);
+                    return Err(e);
+                }
+            }
+        }
+        (self.q, self.v) = (q, v);
+        // Coulomb share actually used: Fc s = (p - M x)/h, s in [-1, 1].
+        for i in 0..n {
+            let mut mx = 0.0;
+            for j in 0..n {
+                mx += self.m[(i, j)] * self.x[j];
+            }
+            self.s[i] = if self.fc[i] > 0.0 {
+                ((self.p[i] - mx) / (h * self.fc[i])).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            self.meas.qdd[i] = (self.x[i] - self.v[i]) / h;
+            self.v[i] = self.x[i];
+            self.q[i] += h * self.x[i];
+        }
+        Ok(())
+    }
+
+    /// q̈ = A⁻¹(τ - offm - C q̇ - G - Fv q̇ - Fc tanh(q̇/ε)) into out.
+    fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<(), PlantError> {
+        self.bias(q, v);
+        for i in 0..self.n {
+            let p = &self.robot.joints()[i].params;
+            self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
+        }
+        dynamics::inertia(&self.robot, &mut self.data, q);
+        self.work.copy_from(&self.data.a);
+        self.solve_work()?;
+        self.k[out].copy_from_slice(&self.x);
+        Ok(())
+    }
+
+    fn step_rk4(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
+        let n = self.n;
+        let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
+        let mut qs = std::mem::take(&mut self.qs);
+        let mut vs = std::mem::take(&mut self.vs);
+        // k[0..4]: accelerations at the four stages; k[4..8]: their velocities.
+        let mut result = Ok(());
+        for stage in 0..4 {
+            let c = [0.0, 0.5, 0.5, 1.0][stage] * h;
+            if stage == 0 {
+                qs.copy_from_slice(&q);
+                vs.copy_from_slice(&v);
+            } else {
+                for i in 0..n {
+                    qs[i] = q[i] + c * self.k[4 + stage - 1][i];
+                    vs[i] = v[i] + c * self.k[stage - 1][i];
+                }
+            }
+            self.k[4 + stage].copy_from_slice(&vs);
+            if let Err(e) = self.acceleration(&qs, &vs, tau, stage) {
+                result = Err(e);
+                break;
+            }
+        }
+        let (mut q, mut v) = (q, v);
+        if result.is_ok() {
+            for i in 0..n {
+                q[i] += h / 6.0 * (self.k[4][i] + 2.0 * self.k[5][i] + 2.0 * self.k[6][i] + self.k[7][i]);
+                v[i] += h / 6.0 * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+            }
+        }
+        (self.q, self.v, self.qs, self.vs) = (q, v, qs, vs);
+        result
+    }
+
+    /// Fills q, q̇ and τ_s of the measurement (q̈ already set).
+    fn finish_measurement(&mut self, tau: &[f64]) {
+        self.meas.q.copy_from_slice(&self.q);
+        self.meas.qd.copy_from_slice(&self.v);
+        for (i, joint) in self.robot.joints().iter().enumerate() {
+            let p = &joint.params;
+            let coulomb = match self.integrator {
+                Integrator::TimeStepping => self.s[i],
+                Integrator::Rk4 => (self.v[i] / self.eps).tanh(),
+            };
+            let tau_fm = p.fvm * self.v[i] + p.fcm * coulomb;
+            self.meas.tau_s[i] = tau[i] - p.offm - p.ia * self.meas.qdd[i] - tau_fm + p.offl;
+        }
+    }
+}
+
+fn check_vector(name: &str, x: &[f64], n: usize) -> Result<(), PlantError> {
+    if x.len() != n {
+        return Err(PlantError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
+    }
+    if let Some(j) = x.iter().position(|v| !v.is_finite()) {
+        return Err(PlantError(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, x[j])));
+    }
+    Ok(())
+}
+
+impl Plant for AnalyticPlant {
+    fn dof(&self) -> usize {
+        self.n
+    }
+
+    /// Sets the state; the measurement reports q̈ = 0 and the sensor torque of the
+    /// arm held still in that state (link-side IDM at q̈ = 0).
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+        check_vector("q0", q0, self.n)?;
+        check_vector("qd0", qd0, self.n)?;
+        self.q.copy_from_slice(q0);
+        self.v.copy_from_slice(qd0);
+        self.meas.q.copy_from_slice(q0);
+        self.meas.qd.copy_from_slice(qd0);
+        self.meas.qdd.iter_mut().for_each(|x| *x = 0.0);
+        let tau = dynamics::h(&self.robot, &mut self.data, q0, qd0, Side::Link, None);
+        self.meas.tau_s.copy_from_slice(tau);
+        Ok(())
+    }
+
+    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<(), PlantError> {
+        if tau_cmd.len() != self.n {
+            return Err(PlantError(format!("tau_cmd must have {} entries, got {}", self.n, tau_cmd.len())));
+        }
+        if let Some(j) = tau_cmd.iter().position(|v| !v.is_finite()) {
+            return Err(PlantError(format!("tau_cmd[{j}] (joint {}) is {}", j + 1, tau_cmd[j])));
+        }
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(PlantError(format!("dt must be finite and > 0 s, got {dt}")));
+        }
+        let h = dt / self.substeps as f64;
+        for _ in 0..self.substeps {
+            match self.integrator {
+                Integrator::TimeStepping => self.step_time_stepping(tau_cmd, h)?,
+                Integrator::Rk4 => self.step_rk4(tau_cmd, h)?,
+            }
+        }
+        if self.integrator == Integrator::Rk4 {
+            // q̈ at the end of the period under the held command.
+            let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
+            let r = self.acceleration(&q, &v, tau_cmd, 0);
+            (self.q, self.v) = (q, v);
+            r?;
+            self.meas.qdd.copy_from_slice(&self.k[0]);
+        }
+        self.finish_measurement(tau_cmd);
+        Ok(())
+    }
+
+    fn measurement(&self) -> &Measurement {
+        &self.meas
+    }
+}

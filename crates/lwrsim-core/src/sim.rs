@@ -1,0 +1,331 @@
+//! The closed loop (SPEC.md 6, 7): at each sample k (t = k Ts) read the plant's
+//! measurement, sample the reference, compute the controller's command, clip it to
+//! ±τ_max, pass it through a delay of `delay_samples` periods and a zero-order hold,
+//! and advance the plant by Ts. Every sample is written to preallocated columns.
+//!
+//! The delay line starts full of the first command: the loop behaves as if the
+//! controller had already been holding the arm in its initial state before t = 0
+//! (zero torque would let a gravity-loaded arm drop during the first periods).
+
+use crate::control::Controller;
+use crate::plant::{Measurement, Plant};
+
+pub trait Reference {
+    fn dof(&self) -> usize;
+    fn duration(&self) -> f64;
+    /// q_d, q̇_d, q̈_d at time t (called once per sample with increasing t). Err(message) stops the run.
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String>;
+}
+
+/// Settings of one run.
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Sampling period (s).
+    pub ts: f64,
+    /// Simulated time (s); samples at 0, Ts, ..., floor(duration/Ts) Ts.
+    pub duration: f64,
+    pub delay_samples: usize,
+    /// Initial state; None: the reference at t = 0, and zero velocity.
+    pub q0: Option<Vec<f64>>,
+    pub qd0: Option<Vec<f64>>,
+    /// Torque limits (N·m) the commands are clipped to (+inf: no clipping).
+    pub tau_max: Vec<f64>,
+    /// The run stops when |q̇_j| exceeds `divergence_factor` × qd_max_j.
+    pub qd_max: Vec<f64>,
+    pub divergence_factor: f64,
+}
+
+impl SimConfig {
+    pub fn new(ts: f64, duration: f64, tau_max: Vec<f64>, qd_max: Vec<f64>) -> Self {
+        SimConfig { ts, duration, delay_samples: 1, q0: None, qd0: None, tau_max, qd_max, divergence_factor: 10.0 }
+    }
+}
+
+/// Speed bound used when a joint's qd_max is unknown (rad/s or m/s).
+const QD_BOUND_UNKNOWN: f64 = 1e3;
+
+/// The log of a run: one row per sample, each signal a row-major (N, n) column
+/// buffer allocated once before the loop.
+#[derive(Clone, Debug, Default)]
+pub struct Log {
+    pub n: usize,
+    pub len: usize,
+    pub t: Vec<f64>,
+    pub q_d: Vec<f64>,
+    pub qd_d: Vec<f64>,
+    pub qdd_d: Vec<f64>,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    /// Controller output before clipping.
+    pub tau_ctrl: Vec<f64>,
+    /// Clipped command (what enters the delay line).
+    pub tau_cmd: Vec<f64>,
+    /// Command held over [t_k, t_k + Ts) (the delayed one).
+    pub tau_applied: Vec<f64>,
+    pub tau_s: Vec<f64>,
+    pub e: Vec<f64>,
+    pub ed: Vec<f64>,
+    pub clipped: Vec<bool>,
+    /// Clipped samples per joint.
+    pub clip_count: Vec<usize>,
+}
+
+impl Log {
+    fn with_capacity(rows: usize, n: usize) -> Self {
+        let z = || vec![0.0; rows * n];
+        Log {
+            n,
+            len: 0,
+            t: vec![0.0; rows],
+            q_d: z(),
+            qd_d: z(),
+            qdd_d: z(),
+            q: z(),
+            qd: z(),
+            qdd: z(),
+            tau_ctrl: z(),
+            tau_cmd: z(),
+            tau_applied: z(),
+            tau_s: z(),
+            e: z(),
+            ed: z(),
+            clipped: vec![false; rows * n],
+            clip_count: vec![0; n],
+        }
+    }
+
+    /// Drops the rows past `len` (after a run stopped early).
+    fn truncate(&mut self) {
+        let (r, m) = (self.len, self.len * self.n);
+        self.t.truncate(r);
+        for c in [
+            &mut self.q_d,
+            &mut self.qd_d,
+            &mut self.qdd_d,
+            &mut self.q,
+            &mut self.qd,
+            &mut self.qdd,
+            &mut self.tau_ctrl,
+            &mut self.tau_cmd,
+            &mut self.tau_applied,
+            &mut self.tau_s,
+            &mut self.e,
+            &mut self.ed,
+        ] {
+            c.truncate(m);
+        }
+        self.clipped.truncate(m);
+    }
+}
+
+/// A run that stopped: when, on which joint (0-based, if one), why; the log of
+/// the samples before the failure.
+#[derive(Clone, Debug)]
+pub struct SimulationError {
+    pub time: f64,
+    pub joint: Option<usize>,
+    pub message: String,
+    pub log: Box<Log>,
+}
+
+impl std::fmt::Display for SimulationError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.joint {
+            Some(j) => write!(f, "at t = {:.6} s, joint {}: {}", self.time, j + 1, self.message),
+            None => write!(f, "at t = {:.6} s: {}", self.time, self.message),
+        }
+    }
+}
+
+impl std::error::Error for SimulationError {}
+
+/// Bad settings, refused before the loop starts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConfigError(pub String);
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Either a refused configuration or a run that stopped.
+#[derive(Clone, Debug)]
+pub enum SimError {
+    Config(ConfigError),
+    Run(SimulationError),
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimError::Config(e) => e.fmt(f),
+            SimError::Run(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
+    if !(cfg.ts.is_finite() && cfg.ts > 0.0) {
+        return Err(ConfigError(format!("ts must be finite and > 0 s, got {}", cfg.ts)));
+    }
+    if !(cfg.duration.is_finite() && cfg.duration >= 0.0) {
+        return Err(ConfigError(format!("duration must be finite and >= 0 s, got {}", cfg.duration)));
+    }
+    let rows = (cfg.duration / cfg.ts + 1e-9).floor() as usize + 1;
+    if rows > 100_000_000 / n.max(1) {
+        return Err(ConfigError(format!(
+            "duration / ts = {} samples is too many for one run",
+            rows
+        )));
+    }
+    for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
+        if v.len() != n {
+            return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
+        }
+        if let Some(j) = v.iter().position(|x| x.is_nan() || *x <= 0.0) {
+            return Err(ConfigError(format!("{name}[{j}] (joint {}) must be > 0, got {}", j + 1, v[j])));
+        }
+    }
+    for (name, v) in [("q0", &cfg.q0), ("qd0", &cfg.qd0)] {
+        if let Some(v) = v {
+            if v.len() != n {
+                return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
+            }
+            if let Some(j) = v.iter().position(|x| !x.is_finite()) {
+                return Err(ConfigError(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, v[j])));
+            }
+        }
+    }
+    if !(cfg.divergence_factor > 0.0) {
+        return Err(ConfigError("divergence_factor must be > 0".into()));
+    }
+    Ok(rows)
+}
+
+/// The first joint whose state is non-finite or too fast, with the reason.
+fn check_state(m: &Measurement, bound: &[f64]) -> Option<(usize, String)> {
+    for j in 0..m.q.len() {
+        if !m.q[j].is_finite() || !m.qd[j].is_finite() {
+            return Some((j, format!("the state is not finite (q = {}, qd = {})", m.q[j], m.qd[j])));
+        }
+        if m.qd[j].abs() > bound[j] {
+            return Some((
+                j,
+                format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", m.qd[j].abs(), bound[j]),
+            ));
+        }
+    }
+    None
+}
+
+/// Runs the closed loop. Allocates the log once; the per-sample loop allocates nothing
+/// (with Rust plants, references and controllers).
+pub fn simulate(
+    reference: &mut dyn Reference,
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    cfg: &SimConfig,
+) -> Result<Log, SimError> {
+    let n = plant.dof();
+    if reference.dof() != n {
+        return Err(SimError::Config(ConfigError(format!(
+            "the reference has {} joints, the plant {n}",
+            reference.dof()
+        ))));
+    }
+    let rows = check_config(cfg, n).map_err(SimError::Config)?;
+    let bound: Vec<f64> = cfg
+        .qd_max
+        .iter()
+        .map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN })
+        .collect();
+    let mut log = Log::with_capacity(rows, n);
+    let d = cfg.delay_samples;
+    // Ring buffer of the last d commands (the oldest is applied next).
+    let mut delay = vec![0.0; d.max(1) * n];
+    let mut head = 0usize;
+    let (mut q_d, mut qd_d, mut qdd_d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut tau, mut tau_c, mut tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+
+    let fail = |log: &mut Log, time: f64, joint: Option<usize>, message: String| {
+        log.truncate();
+        SimError::Run(SimulationError { time, joint, message, log: Box::new(std::mem::take(log)) })
+    };
+
+    for k in 0..rows {
+        let t = k as f64 * cfg.ts;
+        if let Err(msg) = reference.sample(t, &mut q_d, &mut qd_d, &mut qdd_d) {
+            return Err(fail(&mut log, t, None, format!("reference: {msg}")));
+        }
+        if let Some(j) = (0..n).find(|&j| !(q_d[j].is_finite() && qd_d[j].is_finite() && qdd_d[j].is_finite())) {
+            return Err(fail(&mut log, t, Some(j), "the reference is not finite".into()));
+        }
+        if k == 0 {
+            let q0 = cfg.q0.as_deref().unwrap_or(&q_d);
+            let zeros = vec![0.0; n];
+            let qd0 = cfg.qd0.as_deref().unwrap_or(&zeros);
+            if let Err(e) = plant.reset(q0, qd0) {
+                return Err(fail(&mut log, t, None, format!("plant reset: {e}")));
+            }
+            controller.set_period(cfg.ts);
+            controller.reset();
+        }
+        let m = plant.measurement();
+        if let Some((j, msg)) = check_state(m, &bound) {
+            return Err(fail(&mut log, t, Some(j), msg));
+        }
+        controller.command(&q_d, &qd_d, &qdd_d, m, &mut tau);
+        if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
+            return Err(fail(&mut log, t, Some(j), format!("the controller's command is {}", tau[j])));
+        }
+        let row = k * n..(k + 1) * n;
+        for j in 0..n {
+            let lim = cfg.tau_max[j];
+            tau_c[j] = tau[j].clamp(-lim, lim);
+            let clipped = tau_c[j] != tau[j];
+            log.clipped[k * n + j] = clipped;
+            log.clip_count[j] += clipped as usize;
+        }
+        if d == 0 {
+            tau_a.copy_from_slice(&tau_c);
+        } else {
+            if k == 0 {
+                for slot in delay.chunks_mut(n) {
+                    slot.copy_from_slice(&tau_c);
+                }
+            }
+            let slot = &mut delay[head * n..(head + 1) * n];
+            tau_a.copy_from_slice(slot);
+            slot.copy_from_slice(&tau_c);
+            head = (head + 1) % d;
+        }
+        log.t[k] = t;
+        log.q_d[row.clone()].copy_from_slice(&q_d);
+        log.qd_d[row.clone()].copy_from_slice(&qd_d);
+        log.qdd_d[row.clone()].copy_from_slice(&qdd_d);
+        log.q[row.clone()].copy_from_slice(&m.q);
+        log.qd[row.clone()].copy_from_slice(&m.qd);
+        log.qdd[row.clone()].copy_from_slice(&m.qdd);
+        log.tau_s[row.clone()].copy_from_slice(&m.tau_s);
+        log.tau_ctrl[row.clone()].copy_from_slice(&tau);
+        log.tau_cmd[row.clone()].copy_from_slice(&tau_c);
+        log.tau_applied[row.clone()].copy_from_slice(&tau_a);
+        for j in 0..n {
+            log.e[k * n + j] = q_d[j] - m.q[j];
+            log.ed[k * n + j] = qd_d[j] - m.qd[j];
+        }
+        log.len = k + 1;
+        if k + 1 < rows {
+            if let Err(e) = plant.step(&tau_a, cfg.ts) {
+                return Err(fail(&mut log, t, None, format!("plant: {e}")));
+            }
+        }
+    }
+    Ok(log)
+}
