@@ -1,0 +1,159 @@
+//! The closed loop: delay line and hold, clipping and its count, divergence and
+//! reference failures stopping the run with time and joint, tracking of the joint
+//! scenario with a matched model.
+
+mod sim_support;
+
+use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
+use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant, PlantError};
+use lwrsim_core::sim::{self, Reference, SimConfig, SimError};
+use lwrsim_core::trajectory::JointTrajectory;
+
+/// Commands 1, 2, 3, ... (k + 1 at sample k) on every joint.
+struct Counter(f64);
+
+impl Controller for Counter {
+    fn reset(&mut self) {
+        self.0 = 0.0;
+    }
+    fn command(&mut self, _: &[f64], _: &[f64], _: &[f64], _: &Measurement, tau: &mut [f64]) {
+        self.0 += 1.0;
+        tau.iter_mut().for_each(|t| *t = self.0);
+    }
+}
+
+/// Records the torques it is stepped with.
+struct Recorder {
+    meas: Measurement,
+    seen: Vec<f64>,
+}
+
+impl Plant for Recorder {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+        self.meas.q.copy_from_slice(q0);
+        self.meas.qd.copy_from_slice(qd0);
+        Ok(())
+    }
+    fn step(&mut self, tau: &[f64], _dt: f64) -> Result<(), PlantError> {
+        self.seen.push(tau[0]);
+        Ok(())
+    }
+    fn measurement(&self) -> &Measurement {
+        &self.meas
+    }
+}
+
+fn hold() -> JointTrajectory {
+    JointTrajectory::new(&[0.0, 0.0], 1, &[1.0], &[1.0], 0.0).unwrap()
+}
+
+#[test]
+fn delay_line_and_clipping() {
+    for d in [0usize, 1, 3] {
+        let mut plant = Recorder { meas: Measurement::zeros(1), seen: vec![] };
+        let mut cfg = SimConfig::new(1e-3, 9e-3, vec![6.5], vec![1.0]);
+        cfg.delay_samples = d;
+        let log = sim::simulate(&mut hold(), &mut Counter(0.0), &mut plant, &cfg).unwrap();
+        assert_eq!(log.len, 10);
+        // Clipped at 6.5 from the 7th command on: 4 samples.
+        let cmd: Vec<f64> = (1..=10).map(|k| (k as f64).min(6.5)).collect();
+        assert_eq!(log.tau_ctrl, (1..=10).map(|k| k as f64).collect::<Vec<_>>());
+        assert_eq!(log.tau_cmd, cmd);
+        assert_eq!(log.clip_count, vec![4]);
+        assert_eq!(log.clipped.iter().filter(|c| **c).count(), 4);
+        // Applied at k: the command of k - d, the first command before that.
+        let applied: Vec<f64> = (0..10).map(|k| cmd[k.max(d) - d]).collect();
+        assert_eq!(log.tau_applied, applied, "delay {d}");
+        // The plant is stepped with the applied command, not after the last sample.
+        assert_eq!(plant.seen, applied[..9].to_vec());
+    }
+}
+
+#[test]
+fn divergence_stops_with_time_and_joint_and_no_nan() {
+    // Absurd PID gains at 1 ms with one period of delay: unstable.
+    let robot = sim_support::lwr();
+    let mut gains = [0.0; 7];
+    gains[2] = 1e7;
+    let mut pid = Pid::new(&gains, &[0.0; 7], &[0.0; 7], 50.0, None, Some(robot.clone())).unwrap();
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
+    let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.1, 0.6, 0.2, -0.9, 0.1, 0.6, 0.1];
+    let mut traj = JointTrajectory::new(&points, 7, &[1.0; 7], &[2.0; 7], 0.0).unwrap();
+    let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
+    let cfg = SimConfig::new(1e-3, 2.0, vec![f64::INFINITY; 7], qd_max);
+    let err = match sim::simulate(&mut traj, &mut pid, &mut plant, &cfg) {
+        Err(SimError::Run(e)) => e,
+        other => panic!("expected a run error, got {other:?}"),
+    };
+    let msg = err.to_string();
+    assert_eq!(err.joint, Some(2), "{msg}");
+    assert!(msg.starts_with("at t = ") && msg.contains("joint 3") && msg.contains("diverged"), "{msg}");
+    assert!(err.time > 0.0 && err.time < 2.0);
+    let log = &err.log;
+    assert_eq!(log.t.len(), log.len);
+    assert_eq!(log.q.len(), 7 * log.len);
+    for col in [&log.q, &log.qd, &log.tau_cmd, &log.tau_s, &log.e] {
+        assert!(col.iter().all(|x| x.is_finite()));
+    }
+}
+
+struct Failing;
+
+impl Reference for Failing {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn duration(&self) -> f64 {
+        1.0
+    }
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+        if t > 0.0105 {
+            return Err("IGM did not converge".into());
+        }
+        (q[0], qd[0], qdd[0]) = (0.0, 0.0, 0.0);
+        Ok(())
+    }
+}
+
+#[test]
+fn reference_failure_stops_the_run() {
+    let mut plant = Recorder { meas: Measurement::zeros(1), seen: vec![] };
+    let cfg = SimConfig::new(1e-3, 1.0, vec![1.0], vec![1.0]);
+    match sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg) {
+        Err(SimError::Run(e)) => {
+            assert_eq!(e.log.len, 11);
+            assert!(e.to_string().contains("t = 0.011000 s: reference: IGM did not converge"), "{e}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let cfg = SimConfig::new(0.0, 1.0, vec![1.0], vec![1.0]);
+    assert!(matches!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg), Err(SimError::Config(_))));
+}
+
+#[test]
+fn joint_scenario_tracks_within_the_expected_errors() {
+    // LWR, degree-5 through 3 points, computed torque with the plant's own model
+    // (friction included), ω = 2π·10 rad/s, ζ = 1, Ts = 1 ms, delay 1, RK4 plant
+    // (smooth friction, ε = 1e-3 rad/s): SPEC.md 8 expects 1e-4 rad, 1e-3 rad/s.
+    let robot = sim_support::lwr();
+    let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
+    let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
+    let mut traj = JointTrajectory::new(&points, 7, &kv, &[2.0; 7], 0.0).unwrap();
+    let omega = 2.0 * std::f64::consts::PI * 10.0;
+    let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 10, 1e-3).unwrap();
+    let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
+    let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
+    let cfg = SimConfig::new(1e-3, traj.duration() + 0.5, tau_max, qd_max);
+    let log = sim::simulate(&mut traj, &mut ctc, &mut plant, &cfg).unwrap();
+    let (ie, _) = log.e.iter().enumerate().fold((0, 0.0f64), |a, (i, x)| if x.abs() > a.1 { (i, x.abs()) } else { a });
+    eprintln!("argmax e: t {} joint {} qd_d {}", log.t[ie / 7], ie % 7, log.qd_d[ie]);
+    let e = log.e.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let ed = log.ed.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    eprintln!("joint scenario (rk4, friction=model): max |e| = {e:e} rad, max |ed| = {ed:e} rad/s");
+    assert!(e <= 1e-4 && ed <= 1e-3, "{e:e} {ed:e}");
+    assert_eq!(log.clip_count, vec![0; 7]);
+}
