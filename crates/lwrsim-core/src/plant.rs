@@ -6,10 +6,11 @@
 //! τ_s = τ_cmd - offm - diag(Ia) q̈ - τ_fm + offl.
 //!
 //! [`AnalyticPlant`] integrates this project's own IDM with one of two integrators:
-//! - [`Integrator::TimeStepping`] (default): semi-implicit Euler with viscous friction
-//!   implicit and Coulomb friction (motor + link) as a set-valued force solved per
-//!   step (a box-constrained problem on the joint-space inertia), so stiction is
-//!   exact: a joint whose net torque stays below Fc does not move at all.
+//! - [`Integrator::TimeStepping`] (default): Moreau's midpoint time stepping
+//!   (drift–kick–drift, second order for smooth motion) with Coulomb friction
+//!   (motor + link) as a set-valued force solved per step (a box-constrained problem
+//!   on the joint-space inertia), so stiction is exact: a joint whose net torque
+//!   stays below Fc does not move at all.
 //! - [`Integrator::Rk4`]: classical RK4 with sign(q̇) regularised as tanh(q̇/ε).
 //!
 //! docs/control.md explains the choices.
@@ -57,7 +58,7 @@ pub trait Plant {
 /// How the analytic plant integrates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Integrator {
-    /// Semi-implicit Euler, implicit viscous friction, exact Coulomb friction.
+    /// Moreau midpoint time stepping, exact Coulomb friction (stiction).
     TimeStepping,
     /// Classical RK4, Coulomb sign regularised as tanh(q̇/ε).
     Rk4,
@@ -197,10 +198,9 @@ impl AnalyticPlant {
         Ok(())
     }
 
-    /// Solves M x = p - h Fc s with the joints in `stuck` held at x = 0 and the
-    /// others sliding with the Coulomb sign in `s`; then checks that guess: sliding
-    /// joints keep their sign, stuck joints need no more than Fc to stay put.
-    fn solve_active_set(&mut self, h: f64) -> Result<bool, PlantError> {
+    /// Solves M y = rhs with the joints in `stuck` held at y = 0 (their rows and
+    /// columns replaced by the identity), by Cholesky into x.
+    fn solve_masked(&mut self) -> Result<(), PlantError> {
         let n = self.n;
         self.work.copy_from(&self.m);
         for i in 0..n {
@@ -211,25 +211,17 @@ impl AnalyticPlant {
                 }
                 self.work[(i, i)] = 1.0;
                 self.rhs[i] = 0.0;
-            } else {
-                self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
             }
         }
-        self.solve_work()?;
-        for i in 0..n {
-            if self.stuck[i] {
-                let mut mx = 0.0;
-                for j in 0..n {
-                    mx += self.m[(i, j)] * self.x[j];
-                }
-                if (self.p[i] - mx).abs() > h * self.fc[i] {
-                    return Ok(false);
-                }
-            } else if self.fc[i] > 0.0 && self.x[i] * self.s[i] <= 0.0 {
-                return Ok(false);
-            }
-        }
-        Ok(true)
+        self.solve_work()
+    }
+
+    /// Row i of M times y.
+    #[inline(always)]
+    fn m_row_dot(&self, i: usize, y: &[f64]) -> f64 {
+        // M is symmetric: row i is column i, contiguous in column-major storage.
+        let col = &self.m.as_slice()[i * self.n..(i + 1) * self.n];
+        col.iter().zip(y).map(|(a, b)| a * b).sum()
     }
 
     /// Minimises ½ xᵀMx - pᵀx + h Σ Fc_i |x_i| by coordinate descent (projected
@@ -241,17 +233,13 @@ impl AnalyticPlant {
             let mut change: f64 = 0.0;
             let mut scale: f64 = 1e-300;
             for i in 0..n {
-                let mut r = self.p[i];
-                for j in 0..n {
-                    if j != i {
-                        r -= self.m[(i, j)] * self.x[j];
-                    }
-                }
+                let mii = self.m[(i, i)];
+                let r = self.p[i] - self.m_row_dot(i, &self.x) + mii * self.x[i];
                 let t = h * self.fc[i];
                 let xi = if r > t {
-                    (r - t) / self.m[(i, i)]
+                    (r - t) / mii
                 } else if r < -t {
-                    (r + t) / self.m[(i, i)]
+                    (r + t) / mii
                 } else {
                     0.0
                 };
@@ -265,71 +253,119 @@ impl AnalyticPlant {
         }
     }
 
+    /// One step with exact Coulomb friction, drift–kick–drift (Moreau's midpoint
+    /// scheme): q_m = q + h/2 q̇; with A = A(q_m), b = τ - offm - (C q̇ + G)(q_m, q̇_m)
+    /// - Fv q̇ (q̇_m = q̇ + h/2 q̈ of the last step) and the viscous term trapezoidal, the new velocity solves
+    ///   (A + h/2 diag(Fv)) (q̇⁺ - q̇) = h b - h Fc s,  s ∈ Sign(q̇⁺) (set-valued at 0);
+    /// then q⁺ = q_m + h/2 q̇⁺. Second order where the motion is smooth; a joint at
+    /// rest that stays at rest keeps q exactly.
     fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
         let n = self.n;
-        let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
-        self.bias(&q, &v);
+        let (mut q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
+        let mut qm = std::mem::take(&mut self.vs);
         for i in 0..n {
-            self.rhs[i] = h * (tau[i] - self.robot.joints()[i].params.offm - self.data.tau[i]);
+            qm[i] = q[i] + 0.5 * h * v[i];
         }
-        dynamics::inertia(&self.robot, &mut self.data, &q);
+        let r = self.time_step_velocity(&qm, &v, tau, h);
+        if r.is_ok() {
+            for i in 0..n {
+                self.meas.qdd[i] = (self.x[i] - v[i]) / h;
+                q[i] = qm[i] + 0.5 * h * self.x[i];
+            }
+        }
+        (self.q, self.vs) = (q, qm);
+        self.v = v;
+        r?;
+        self.v.copy_from_slice(&self.x);
+        Ok(())
+    }
+
+    /// q̇⁺ into x and the Coulomb share s_i = (friction used)/Fc_i into s.
+    fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<(), PlantError> {
+        let n = self.n;
+        // Coriolis and centrifugal terms at the midpoint velocity, predicted from the
+        // last step's acceleration (keeps the scheme second order).
+        let mut vm = std::mem::take(&mut self.k[0]);
+        for i in 0..n {
+            vm[i] = v[i] + 0.5 * h * self.meas.qdd[i];
+        }
+        self.bias(q, &vm);
+        self.k[0] = vm;
+        for i in 0..n {
+            let p = &self.robot.joints()[i].params;
+            // h b, kept in p until the solves need it.
+            self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
+        }
+        dynamics::inertia(&self.robot, &mut self.data, q);
         self.m.copy_from(&self.data.a);
         for i in 0..n {
-            let mut av = 0.0;
-            for j in 0..n {
-                av += self.m[(i, j)] * v[j];
-            }
-            self.p[i] = av + self.rhs[i];
-            // Viscous friction implicit: M = A + h diag(Fv).
-            self.m[(i, i)] += h * self.fv[i];
+            self.m[(i, i)] += 0.5 * h * self.fv[i];
         }
-        // Guess: moving joints keep their direction, joints at rest stay at rest.
+        // Guess: moving joints keep their direction, joints at rest stay at rest
+        // (Δq̇ = 0 for them). Solve for Δq̇ = q̇⁺ - q̇ and check the guess.
         for i in 0..n {
             self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
             self.s[i] = dynamics::sign(v[i]);
+            self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
         }
-        let res = self.solve_active_set(h);
-        let ok = match res {
-            Ok(ok) => ok,
-            Err(e) => {
-                (self.q, self.v) = (q, v);
-                return Err(e);
-            }
-        };
-        if !ok {
-            // A joint starts, stops or reverses: solve the friction problem, then
-            // polish its solution with an exact solve on the set it found.
-            self.x.copy_from_slice(&v);
-            self.coordinate_descent(h);
-            for i in 0..n {
-                self.stuck[i] = self.fc[i] > 0.0 && self.x[i] == 0.0;
-                self.s[i] = dynamics::sign(self.x[i]);
-            }
-            self.qs.copy_from_slice(&self.x);
-            match self.solve_active_set(h) {
-                Ok(true) => {}
-                Ok(false) => self.x.copy_from_slice(&self.qs),
-                Err(e) => {
-                    (self.q, self.v) = (q, v);
-                    return Err(e);
-                }
-            }
-        }
-        (self.q, self.v) = (q, v);
-        // Coulomb share actually used: Fc s = (p - M x)/h, s in [-1, 1].
+        self.solve_masked()?;
+        let mut ok = true;
         for i in 0..n {
-            let mut mx = 0.0;
-            for j in 0..n {
-                mx += self.m[(i, j)] * self.x[j];
+            if self.stuck[i] {
+                let need = self.p[i] - self.m_row_dot(i, &self.x);
+                if need.abs() > h * self.fc[i] {
+                    ok = false;
+                    break;
+                }
+                self.s[i] = need / (h * self.fc[i]);
+            } else if self.fc[i] > 0.0 && (v[i] + self.x[i]) * self.s[i] <= 0.0 {
+                ok = false;
+                break;
             }
+        }
+        if ok {
+            for i in 0..n {
+                self.x[i] += v[i];
+            }
+            return Ok(());
+        }
+        // A joint starts, stops or reverses: solve the friction problem on q̇⁺
+        // (p = M q̇ + h b), then polish with an exact solve on the set it found.
+        for i in 0..n {
+            self.rhs[i] = self.m_row_dot(i, v) + self.p[i];
+        }
+        self.p.copy_from_slice(&self.rhs);
+        self.x.copy_from_slice(v);
+        self.coordinate_descent(h);
+        self.qs.copy_from_slice(&self.x);
+        for i in 0..n {
+            self.stuck[i] = self.fc[i] > 0.0 && self.x[i] == 0.0;
+            self.s[i] = dynamics::sign(self.x[i]);
+            self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
+        }
+        self.solve_masked()?;
+        let mut ok = true;
+        for i in 0..n {
+            let fail = if self.stuck[i] {
+                (self.p[i] - self.m_row_dot(i, &self.x)).abs() > h * self.fc[i]
+            } else {
+                self.fc[i] > 0.0 && self.x[i] * self.s[i] <= 0.0
+            };
+            if fail {
+                ok = false;
+                break;
+            }
+        }
+        if !ok {
+            self.x.copy_from_slice(&self.qs);
+        }
+        // Coulomb share actually used: Fc s = (p - M q̇⁺)/h, s in [-1, 1].
+        for i in 0..n {
             self.s[i] = if self.fc[i] > 0.0 {
-                ((self.p[i] - mx) / (h * self.fc[i])).clamp(-1.0, 1.0)
+                ((self.p[i] - self.m_row_dot(i, &self.x)) / (h * self.fc[i])).clamp(-1.0, 1.0)
             } else {
                 0.0
             };
-            self.meas.qdd[i] = (self.x[i] - self.v[i]) / h;
-            self.v[i] = self.x[i];
-            self.q[i] += h * self.x[i];
         }
         Ok(())
     }

@@ -114,9 +114,11 @@ fn released_joint_stops_where_coulomb_and_viscous_friction_say() {
         }
         let meas = plant.measurement();
         assert_eq!(meas.qd[0], 0.0);
-        // First-order scheme: position error of the order of one step's travel
-        // (h v0); stop detected within one control period plus one sub-step.
-        assert!((meas.q[0] - x_stop).abs() <= h * v0, "substeps {substeps}: {} vs {x_stop}", meas.q[0]);
+        // Second-order scheme while sliding; the stop itself lands within one step,
+        // at the speed Coulomb friction removes in a step (h Fc / I): error bounded
+        // by h² Fc / I. Stop detected within one control period plus one sub-step.
+        let bound = h * h * fc / inertia;
+        assert!((meas.q[0] - x_stop).abs() <= bound, "substeps {substeps}: {} vs {x_stop}", meas.q[0]);
         let t_seen = t_seen.unwrap();
         eprintln!("substeps {substeps}: x {} vs {x_stop}, t {t_seen} vs {t_stop}", meas.q[0]);
         assert!(t_seen >= t_stop - h && t_seen <= t_stop + ts + h, "{t_seen} vs {t_stop}");
@@ -152,8 +154,8 @@ fn sensor_torque_is_the_link_side_idm() {
 
 #[test]
 fn time_stepping_converges_to_rk4_without_coulomb_friction() {
-    // With viscous friction only both integrators solve the same ODE: semi-implicit
-    // Euler is first order, so 10x more sub-steps divide the gap by about 10.
+    // With viscous friction only both integrators solve the same ODE: the midpoint
+    // time stepping is second order, so 10x more sub-steps divide the gap by ~100.
     let mut chi = sim_support::lwr().parameters();
     for j in 0..7 {
         chi[17 * j + 2] = 0.0;
@@ -174,7 +176,7 @@ fn time_stepping_converges_to_rk4_without_coulomb_friction() {
     let gap = |q: &[f64]| q.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     let (g1, g10) = (gap(&run(Integrator::TimeStepping, 1)), gap(&run(Integrator::TimeStepping, 10)));
     eprintln!("gaps {g1:e} {g10:e}");
-    assert!(g1 < 1e-2 && g10 < 0.15 * g1, "gaps {g1:e} {g10:e}");
+    assert!(g1 < 1e-5 && g10 < 0.02 * g1, "gaps {g1:e} {g10:e}");
 }
 
 #[test]
