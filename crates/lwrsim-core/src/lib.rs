@@ -5,6 +5,7 @@
 //! dynamics, regressor), [`kinematics`] (DGM, Bryant angles, Jacobian).
 
 pub mod dynamics;
+pub mod igm;
 pub mod kinematics;
 pub mod robot;
 
