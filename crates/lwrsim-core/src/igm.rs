@@ -410,14 +410,29 @@ impl Igm {
         opts: &IgmOptions,
         q_out: &mut [f64],
     ) -> Result<IgmReport, IgmError> {
+        self.solve_from(robot, target, seed, seed, opts, q_out)
+    }
+
+    /// As [`Igm::solve`], with the Newton start and the null-space goal apart
+    /// (along a path: start at the predicted q, pull towards the previous one).
+    pub fn solve_from(
+        &mut self,
+        robot: &Robot,
+        target: &Matrix4<f64>,
+        start: &[f64],
+        seed: &[f64],
+        opts: &IgmOptions,
+        q_out: &mut [f64],
+    ) -> Result<IgmReport, IgmError> {
         let n = robot.dof();
         assert_eq!(seed.len(), n, "seed must have one entry per joint");
+        assert_eq!(start.len(), n, "start must have one entry per joint");
         assert_eq!(q_out.len(), n, "q_out must have one entry per joint");
         self.check_reach(target)?;
         let r_d = target.fixed_view::<3, 3>(0, 0).into_owned();
         let p_d: Vector3<f64> = target.fixed_view::<3, 1>(0, 3).into_owned();
         for j in 0..n {
-            self.q[j] = seed[j].clamp(self.q_min[j], self.q_max[j]);
+            self.q[j] = start[j].clamp(self.q_min[j], self.q_max[j]);
         }
         let mut best: Option<(IgmFailure, f64, f64)> = None;
         let mut iterations = 0;

@@ -1,0 +1,429 @@
+//! Cartesian degree-5 trajectories (SPEC.md 4–5) and the Cartesian joint
+//! reference of the closed loop: q_d = IGM(X_d) warm-started from the previous
+//! q_d, q̇_d = J# [ṗ; ω], q̈_d = J# ([p̈; ω̇] - J̇ q̇_d).
+
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
+
+use crate::igm::{exp_rotation, log_rotation, Igm, IgmError, IgmOptions};
+use crate::kinematics::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant};
+use crate::robot::{transform, Robot};
+
+/// r(s) = 10 s³ - 15 s⁴ + 6 s⁵ and its first two time derivatives, s = t / tf.
+#[inline]
+pub fn quintic(t: f64, tf: f64) -> (f64, f64, f64) {
+    if tf <= 0.0 || t >= tf {
+        return (1.0, 0.0, 0.0);
+    }
+    if t <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    let s = t / tf;
+    let (s2, s3) = (s * s, s * s * s);
+    let r = s3 * (10.0 - 15.0 * s + 6.0 * s2);
+    let rd = 30.0 * s2 * (1.0 - 2.0 * s + s2) / tf;
+    let rdd = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (tf * tf);
+    (r, rd, rdd)
+}
+
+/// Minimum time of a rest-to-rest degree-5 move of amplitude |d| under kv, ka
+/// (the peaks of ṙ and r̈ are 15/(8 tf) and 10/(√3 tf²)).
+#[inline]
+pub fn quintic_time(d: f64, kv: f64, ka: f64) -> f64 {
+    let d = d.abs();
+    (15.0 * d / (8.0 * kv)).max((10.0 * d / (3f64.sqrt() * ka)).sqrt())
+}
+
+/// How orientation is interpolated between two poses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OrientationMode {
+    /// Each Bryant angle follows its own degree-5 law (the lab's scheme).
+    Bryant,
+    /// Rotation about the fixed axis of R_f R_iᵀ by r(t)·angle.
+    Geodesic,
+}
+
+/// The desired tool motion at one instant (world frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CartesianState {
+    pub p: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub a: Vector3<f64>,
+    pub r: Matrix3<f64>,
+    /// Bryant angles of r (the interpolated ones in Bryant mode).
+    pub theta: [f64; 3],
+    pub w: Vector3<f64>,
+    pub wd: Vector3<f64>,
+}
+
+impl CartesianState {
+    /// X = (x, y, z, θ1, θ2, θ3).
+    pub fn pose(&self) -> [f64; 6] {
+        [self.p.x, self.p.y, self.p.z, self.theta[0], self.theta[1], self.theta[2]]
+    }
+    pub fn transform(&self) -> Matrix4<f64> {
+        transform(&self.r, &self.p)
+    }
+    /// [ṗ; ω].
+    pub fn twist(&self) -> Vector6<f64> {
+        Vector6::new(self.v.x, self.v.y, self.v.z, self.w.x, self.w.y, self.w.z)
+    }
+    /// [p̈; ω̇].
+    pub fn twist_dot(&self) -> Vector6<f64> {
+        Vector6::new(self.a.x, self.a.y, self.a.z, self.wd.x, self.wd.y, self.wd.z)
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Segment {
+    t0: f64,
+    tf: f64,
+    p_i: Vector3<f64>,
+    dp: Vector3<f64>,
+    theta_i: Vector3<f64>,
+    dtheta: Vector3<f64>,
+    r_i: Matrix3<f64>,
+    /// Geodesic: unit axis and angle of R_f R_iᵀ.
+    axis: Vector3<f64>,
+    angle: f64,
+}
+
+/// A multi-point Cartesian motion through rest: one synchronised degree-5
+/// segment between consecutive poses, an optional dwell between segments.
+#[derive(Clone, Debug)]
+pub struct CartesianTrajectory {
+    mode: OrientationMode,
+    segments: Vec<Segment>,
+    waypoints: Vec<[f64; 6]>,
+    duration: f64,
+}
+
+impl CartesianTrajectory {
+    /// Poses X = (x, y, z, θ1, θ2, θ3) (m, rad); kv, ka for x, y, z, θ1, θ2, θ3
+    /// (m/s, m/s², rad/s, rad/s²). In geodesic mode the rotation angle is limited
+    /// by the smallest of the three orientation entries.
+    pub fn new(
+        waypoints: &[[f64; 6]],
+        kv: &[f64; 6],
+        ka: &[f64; 6],
+        dwell: f64,
+        mode: OrientationMode,
+    ) -> Result<Self, String> {
+        const COORD: [&str; 6] = ["x", "y", "z", "theta1", "theta2", "theta3"];
+        if waypoints.is_empty() {
+            return Err("a Cartesian trajectory needs at least one pose".into());
+        }
+        for (i, w) in waypoints.iter().enumerate() {
+            if let Some(k) = w.iter().position(|v| !v.is_finite()) {
+                return Err(format!("pose {i}: {} is {} (must be finite)", COORD[k], w[k]));
+            }
+        }
+        for (name, lim) in [("kv", kv), ("ka", ka)] {
+            if let Some(k) = lim.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!("{name} for {} must be a finite number > 0, got {}", COORD[k], lim[k]));
+            }
+        }
+        if !(dwell.is_finite() && dwell >= 0.0) {
+            return Err(format!("dwell must be a finite number >= 0 (s), got {dwell}"));
+        }
+        let kv_rot = kv[3].min(kv[4]).min(kv[5]);
+        let ka_rot = ka[3].min(ka[4]).min(ka[5]);
+        let mut segments = Vec::with_capacity(waypoints.len().saturating_sub(1));
+        let mut t0 = 0.0;
+        for pair in waypoints.windows(2) {
+            let (xi, xf) = (&pair[0], &pair[1]);
+            let p_i = Vector3::new(xi[0], xi[1], xi[2]);
+            let dp = Vector3::new(xf[0], xf[1], xf[2]) - p_i;
+            let theta_i = Vector3::new(xi[3], xi[4], xi[5]);
+            let dtheta = Vector3::new(xf[3], xf[4], xf[5]) - theta_i;
+            let r_i = bryant_to_rotation(&[xi[3], xi[4], xi[5]]);
+            let r_f = bryant_to_rotation(&[xf[3], xf[4], xf[5]]);
+            let rv = log_rotation(&(r_f * r_i.transpose()));
+            let angle = rv.norm();
+            let axis = if angle > 0.0 { rv / angle } else { Vector3::z() };
+            let mut tf = (0..3).map(|k| quintic_time(dp[k], kv[k], ka[k])).fold(0.0, f64::max);
+            tf = match mode {
+                OrientationMode::Bryant => {
+                    (0..3).map(|k| quintic_time(dtheta[k], kv[3 + k], ka[3 + k])).fold(tf, f64::max)
+                }
+                OrientationMode::Geodesic => tf.max(quintic_time(angle, kv_rot, ka_rot)),
+            };
+            segments.push(Segment { t0, tf, p_i, dp, theta_i, dtheta, r_i, axis, angle });
+            t0 += tf + dwell;
+        }
+        let duration = segments.last().map_or(0.0, |s| s.t0 + s.tf);
+        Ok(CartesianTrajectory { mode, segments, waypoints: waypoints.to_vec(), duration })
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    pub fn mode(&self) -> OrientationMode {
+        self.mode
+    }
+
+    pub fn waypoints(&self) -> &[[f64; 6]] {
+        &self.waypoints
+    }
+
+    /// Start time and duration of each segment.
+    pub fn segment_times(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.segments.iter().map(|s| (s.t0, s.tf))
+    }
+
+    fn rest(&self, x: &[f64; 6]) -> CartesianState {
+        let theta = [x[3], x[4], x[5]];
+        CartesianState {
+            p: Vector3::new(x[0], x[1], x[2]),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            r: bryant_to_rotation(&theta),
+            theta,
+            w: Vector3::zeros(),
+            wd: Vector3::zeros(),
+        }
+    }
+
+    /// X_d, Ẋ_d, Ẍ_d at time t (clamped to [0, duration]: at rest outside).
+    pub fn evaluate(&self, t: f64) -> CartesianState {
+        // The segment running at t, or the last one started (dwell: at rest at its end).
+        let k = self.segments.partition_point(|s| s.t0 <= t);
+        if k == 0 {
+            return self.rest(&self.waypoints[0]);
+        }
+        let s = &self.segments[k - 1];
+        if t >= s.t0 + s.tf {
+            return self.rest(&self.waypoints[k]);
+        }
+        let (r, rd, rdd) = quintic(t - s.t0, s.tf);
+        let p = s.p_i + s.dp * r;
+        let (v, a) = (s.dp * rd, s.dp * rdd);
+        match self.mode {
+            OrientationMode::Bryant => {
+                let th = s.theta_i + s.dtheta * r;
+                let (thd, thdd) = (s.dtheta * rd, s.dtheta * rdd);
+                let theta = [th.x, th.y, th.z];
+                let b = bryant_rate_matrix(&theta);
+                let (s1, c1) = th.x.sin_cos();
+                let (s2, c2) = th.y.sin_cos();
+                // Ḃ of B = [1 0 s2; 0 c1 -s1c2; 0 s1 c1c2].
+                let bd = Matrix3::new(
+                    0.0,
+                    0.0,
+                    c2 * thd.y,
+                    0.0,
+                    -s1 * thd.x,
+                    -c1 * c2 * thd.x + s1 * s2 * thd.y,
+                    0.0,
+                    c1 * thd.x,
+                    -s1 * c2 * thd.x - c1 * s2 * thd.y,
+                );
+                CartesianState {
+                    p,
+                    v,
+                    a,
+                    r: bryant_to_rotation(&theta),
+                    theta,
+                    w: b * thd,
+                    wd: b * thdd + bd * thd,
+                }
+            }
+            OrientationMode::Geodesic => {
+                let rot = exp_rotation(&(s.axis * (r * s.angle))) * s.r_i;
+                CartesianState {
+                    p,
+                    v,
+                    a,
+                    r: rot,
+                    theta: rotation_to_bryant(&rot),
+                    w: s.axis * (rd * s.angle),
+                    wd: s.axis * (rdd * s.angle),
+                }
+            }
+        }
+    }
+}
+
+/// An optional joint-space move before the Cartesian motion (e.g. out of the
+/// singular upright q = 0 to the start of the Cartesian path).
+#[derive(Clone, Debug)]
+struct JointApproach {
+    q_from: Vec<f64>,
+    tf: f64,
+    dwell: f64,
+}
+
+/// Joint reference of a Cartesian motion, sampled in increasing time.
+#[derive(Clone, Debug)]
+pub struct CartesianReference {
+    robot: Robot,
+    trajectory: CartesianTrajectory,
+    igm: Igm,
+    opts: IgmOptions,
+    /// IGM of the first pose: where the Cartesian part starts.
+    q_start: Vec<f64>,
+    /// Last solution, its rates and time. Newton starts from the prediction
+    /// q + Δt q̇ + Δt²/2 q̈ (close: few iterations); the null-space pull goes to
+    /// the half-step q + Δt/2 q̇, which makes the solutions follow the
+    /// minimum-norm flow q̇ = J# Ẋ to O(Δt²) (pulling to the previous q leaves
+    /// an O(Δt) null-space drift between q_d and q̇_d).
+    q_prev: Vec<f64>,
+    qd_prev: Vec<f64>,
+    qdd_prev: Vec<f64>,
+    t_prev: f64,
+    start: Vec<f64>,
+    seed: Vec<f64>,
+    approach: Option<JointApproach>,
+    /// Time at which the Cartesian part starts (after the approach).
+    t_cart: f64,
+}
+
+impl CartesianReference {
+    /// Checks every waypoint against the reach (before anything runs) and solves
+    /// the first pose from `seed`. `opts.restarts` is ignored: along the path a
+    /// failure is an error, never a jump to another branch.
+    pub fn new(
+        robot: &Robot,
+        trajectory: CartesianTrajectory,
+        seed: &[f64],
+        opts: IgmOptions,
+    ) -> Result<Self, String> {
+        let n = robot.dof();
+        if seed.len() != n {
+            return Err(format!("seed must have {n} entries (one per joint), got {}", seed.len()));
+        }
+        opts.check()?;
+        let opts = IgmOptions { restarts: 0, ..opts };
+        let mut igm = Igm::new(robot);
+        for (i, x) in trajectory.waypoints().iter().enumerate() {
+            let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
+            igm.check_reach(&t).map_err(|e| format!("pose {i} refused: {e}"))?;
+        }
+        let first = trajectory.evaluate(0.0);
+        let mut q_start = vec![0.0; n];
+        // The first pose may be far from the seed: restarts allowed there only.
+        igm.solve(robot, &first.transform(), seed, &IgmOptions { restarts: 4, ..opts }, &mut q_start)
+            .map_err(|e| format!("first pose of the Cartesian trajectory: {e}"))?;
+        Ok(CartesianReference {
+            robot: robot.clone(),
+            trajectory,
+            igm,
+            opts,
+            q_prev: q_start.clone(),
+            qd_prev: vec![0.0; n],
+            qdd_prev: vec![0.0; n],
+            t_prev: 0.0,
+            start: vec![0.0; n],
+            seed: vec![0.0; n],
+            q_start,
+            approach: None,
+            t_cart: 0.0,
+        })
+    }
+
+    /// Prepends a synchronised degree-5 joint move from `q_from` to the start of
+    /// the Cartesian path (joint limits kv, ka per joint), then `dwell` seconds at rest.
+    pub fn with_joint_approach(mut self, q_from: &[f64], kv: &[f64], ka: &[f64], dwell: f64) -> Result<Self, String> {
+        let n = self.robot.dof();
+        for (name, v) in [("q_from", q_from), ("kv", kv), ("ka", ka)] {
+            if v.len() != n {
+                return Err(format!("{name} must have {n} entries (one per joint), got {}", v.len()));
+            }
+        }
+        if let Some(j) = q_from.iter().position(|v| !v.is_finite()) {
+            return Err(format!("q_from[{j}] is {} (must be finite)", q_from[j]));
+        }
+        for (name, v) in [("kv", kv), ("ka", ka)] {
+            if let Some(j) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(format!("{name}[{j}] must be a finite number > 0, got {}", v[j]));
+            }
+        }
+        if !(dwell.is_finite() && dwell >= 0.0) {
+            return Err(format!("dwell must be a finite number >= 0 (s), got {dwell}"));
+        }
+        for (j, joint) in self.robot.joints().iter().enumerate() {
+            if q_from[j] < joint.limits.q_min || q_from[j] > joint.limits.q_max {
+                return Err(format!("q_from[{j}] = {} is outside the limits of joint {}", q_from[j], joint.name));
+            }
+        }
+        let tf = (0..n).map(|j| quintic_time(self.q_start[j] - q_from[j], kv[j], ka[j])).fold(0.0, f64::max);
+        self.t_cart = tf + dwell;
+        self.approach = Some(JointApproach { q_from: q_from.to_vec(), tf, dwell });
+        Ok(self)
+    }
+
+    pub fn trajectory(&self) -> &CartesianTrajectory {
+        &self.trajectory
+    }
+
+    /// Joint configuration at the start of the Cartesian part.
+    pub fn q_start(&self) -> &[f64] {
+        &self.q_start
+    }
+
+    /// Time at which the Cartesian part starts (0 without a joint approach).
+    pub fn cartesian_start(&self) -> f64 {
+        self.t_cart
+    }
+
+    pub fn dof(&self) -> usize {
+        self.robot.dof()
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.t_cart + self.trajectory.duration()
+    }
+
+    /// Desired tool motion at t (at rest at the first pose during the approach).
+    pub fn cartesian(&self, t: f64) -> CartesianState {
+        self.trajectory.evaluate(t - self.t_cart)
+    }
+
+    /// Warm start from the first pose at rest (the Cartesian start).
+    fn rest_at_start(&mut self) {
+        self.q_prev.copy_from_slice(&self.q_start);
+        self.qd_prev.fill(0.0);
+        self.qdd_prev.fill(0.0);
+        self.t_prev = self.t_cart;
+    }
+
+    /// q_d, q̇_d, q̈_d at t. Meant for increasing t (each solve starts from the
+    /// previous solution); a time before the Cartesian start resets the warm start.
+    pub fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+        if !t.is_finite() {
+            return Err(format!("Cartesian reference: time {t} is not finite"));
+        }
+        if let Some(ap) = &self.approach {
+            if t < ap.tf + ap.dwell {
+                let (r, rd, rdd) = quintic(t, ap.tf);
+                for j in 0..q.len() {
+                    let d = self.q_start[j] - ap.q_from[j];
+                    q[j] = ap.q_from[j] + r * d;
+                    qd[j] = rd * d;
+                    qdd[j] = rdd * d;
+                }
+                self.rest_at_start();
+                return Ok(());
+            }
+        }
+        let tc = t - self.t_cart;
+        if tc <= 0.0 || t < self.t_prev {
+            self.rest_at_start();
+        }
+        let dt = t - self.t_prev;
+        for j in 0..self.seed.len() {
+            self.start[j] = self.q_prev[j] + dt * (self.qd_prev[j] + 0.5 * dt * self.qdd_prev[j]);
+            self.seed[j] = self.q_prev[j] + 0.5 * dt * self.qd_prev[j];
+        }
+        let x = self.trajectory.evaluate(tc);
+        self.igm
+            .solve_from(&self.robot, &x.transform(), &self.start, &self.seed, &self.opts, q)
+            .map_err(|e: IgmError| format!("Cartesian reference at t = {t:.6} s: {e}"))?;
+        self.igm.rates_and_accelerations(&self.robot, q, &x.twist(), &x.twist_dot(), &self.opts, qd, qdd);
+        self.q_prev.copy_from_slice(q);
+        self.qd_prev.copy_from_slice(qd);
+        self.qdd_prev.copy_from_slice(qdd);
+        self.t_prev = t;
+        Ok(())
+    }
+}

@@ -1,0 +1,306 @@
+//! Cartesian law and Cartesian reference proofs: boundary conditions, limits
+//! touched exactly, derivatives against finite differences, the geodesic axis,
+//! and q_d continuity along 1 kHz paths near singularities (checked with an
+//! SVD and the DGM, both independent of the solver).
+
+use std::f64::consts::FRAC_PI_2;
+
+use lwrsim_core::cartesian::{quintic, CartesianReference, CartesianTrajectory, OrientationMode};
+use lwrsim_core::igm::{log_rotation, IgmOptions};
+use lwrsim_core::kinematics::{dgm, jacobian, pose};
+use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot};
+use lwrsim_core::Data;
+use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3};
+
+/// The LWR 4 geometry and position limits (SPEC.md 1; robot file kuka_lwr4).
+fn lwr(tool_z: f64) -> Robot {
+    let alpha = [0.0, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2];
+    let r = [0.0, 0.0, 0.40, 0.0, 0.39, 0.0, 0.0];
+    let lim: [f64; 7] = [170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0];
+    let joints = (0..7)
+        .map(|j| Joint {
+            name: format!("q{}", j + 1),
+            mdh: Mdh { joint_type: JointType::Revolute, alpha: alpha[j], d: 0.0, theta_offset: 0.0, r_offset: r[j] },
+            params: LinkParameters::from_array(&[0.0; 17]),
+            limits: Limits {
+                q_min: -lim[j].to_radians(),
+                q_max: lim[j].to_radians(),
+                qd_max: 2.0,
+                qdd_max: f64::INFINITY,
+                tau_max: 100.0,
+            },
+        })
+        .collect();
+    let tool = transform(&Matrix3::identity(), &Vector3::new(0.0, 0.0, tool_z));
+    Robot::new("lwr", joints, Vector3::new(0.0, 0.0, -9.81), Matrix4::identity(), tool).unwrap()
+}
+
+/// Position and rotation-vector distance between two transforms.
+fn pose_error(a: &Matrix4<f64>, b: &Matrix4<f64>) -> (f64, f64) {
+    let dp = (a.fixed_view::<3, 1>(0, 3) - b.fixed_view::<3, 1>(0, 3)).norm();
+    let ra = a.fixed_view::<3, 3>(0, 0).into_owned();
+    let rb = b.fixed_view::<3, 3>(0, 0).into_owned();
+    (dp, log_rotation(&(ra * rb.transpose())).norm())
+}
+
+
+const KV: [f64; 6] = [0.3, 0.2, 0.25, 0.8, 0.6, 0.7];
+const KA: [f64; 6] = [1.0, 0.8, 0.9, 2.0, 1.5, 1.8];
+
+fn two_poses() -> Vec<[f64; 6]> {
+    vec![[0.4, -0.2, 0.5, 0.3, -0.4, 1.0], [0.1, 0.3, 0.6, -0.5, 0.2, 2.0], [0.3, 0.1, 0.4, 0.1, 0.3, 1.5]]
+}
+
+#[test]
+fn boundary_conditions_and_dwell() {
+    for mode in [OrientationMode::Bryant, OrientationMode::Geodesic] {
+        let x = two_poses();
+        let traj = CartesianTrajectory::new(&x, &KV, &KA, 0.25, mode).unwrap();
+        let times: Vec<(f64, f64)> = traj.segment_times().collect();
+        assert!((times[1].0 - (times[0].1 + 0.25)).abs() < 1e-15);
+        assert!((traj.duration() - (times[1].0 + times[1].1)).abs() < 1e-15);
+        for (k, &(t0, tf)) in times.iter().enumerate() {
+            for (t, w) in [(t0, &x[k]), (t0 + tf, &x[k + 1]), (t0 + tf + 0.1, &x[k + 1])] {
+                let s = traj.evaluate(t);
+                let r_w = lwrsim_core::kinematics::bryant_to_rotation(&[w[3], w[4], w[5]]);
+                assert!((s.p - Vector3::new(w[0], w[1], w[2])).norm() < 1e-15);
+                assert!(log_rotation(&(s.r * r_w.transpose())).norm() < 1e-14, "{mode:?} t={t}");
+                assert!(s.twist().norm() < 1e-12 && s.twist_dot().norm() < 1e-12, "{mode:?} t={t}");
+            }
+        }
+        // At rest before the start and after the end.
+        assert!(traj.evaluate(-1.0).twist().norm() == 0.0);
+        assert!((traj.evaluate(1e3).p - Vector3::new(x[2][0], x[2][1], x[2][2])).norm() < 1e-15);
+    }
+}
+
+#[test]
+fn limiting_coordinate_touches_its_limit_exactly() {
+    let x = two_poses();
+    let traj = CartesianTrajectory::new(&x[..2], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let tf = traj.duration();
+    let d: Vec<f64> = (0..6).map(|k| (x[1][k] - x[0][k]).abs()).collect();
+    // Closed-form peaks of the degree-5 law: ṙ at s = 1/2, |r̈| at s = 1/2 ± √3/6.
+    let vpeak: Vec<f64> = d.iter().map(|d| 15.0 * d / (8.0 * tf)).collect();
+    let apeak: Vec<f64> = d.iter().map(|d| 10.0 * d / (3f64.sqrt() * tf * tf)).collect();
+    let ratio = (0..6).map(|k| (vpeak[k] / KV[k]).max(apeak[k] / KA[k])).fold(0.0, f64::max);
+    assert!((ratio - 1.0).abs() < 1e-12, "the limiting coordinate must reach its limit: {ratio}");
+    for k in 0..6 {
+        assert!(vpeak[k] <= KV[k] * (1.0 + 1e-12) && apeak[k] <= KA[k] * (1.0 + 1e-12));
+    }
+    // The sampled law reaches those peaks (θ̇ recovered as B⁻¹ω is checked below).
+    let mid = traj.evaluate(0.5 * tf);
+    assert!(((mid.v.x).abs() - vpeak[0]).abs() < 1e-12);
+    let ta = (0.5 - 3f64.sqrt() / 6.0) * tf;
+    assert!(((traj.evaluate(ta).a.y).abs() - apeak[1]).abs() < 1e-12);
+    // Bryant rates: θ̇ = B⁻¹ ω follows ṙ D exactly.
+    let b = lwrsim_core::kinematics::bryant_rate_matrix(&mid.theta);
+    let thd = b.try_inverse().unwrap() * mid.w;
+    for k in 0..3 {
+        assert!((thd[k].abs() - vpeak[3 + k]).abs() < 1e-12);
+    }
+    let (r, rd, rdd) = quintic(0.5 * tf, tf);
+    assert!((r - 0.5).abs() < 1e-15 && (rd - 15.0 / (8.0 * tf)).abs() < 1e-12 && rdd.abs() < 1e-12);
+}
+
+/// ṗ, p̈, ω, ω̇ against central differences of p and R (independent of the B, Ḃ algebra).
+#[test]
+fn derivatives_match_finite_differences() {
+    for mode in [OrientationMode::Bryant, OrientationMode::Geodesic] {
+        let traj = CartesianTrajectory::new(&two_poses(), &KV, &KA, 0.0, mode).unwrap();
+        let h = 1e-5;
+        for i in 1..20 {
+            let t = traj.duration() * i as f64 / 20.0;
+            let (s0, sm, sp) = (traj.evaluate(t), traj.evaluate(t - h), traj.evaluate(t + h));
+            let v_fd = (sp.p - sm.p) / (2.0 * h);
+            let a_fd = (sp.v - sm.v) / (2.0 * h);
+            let w_fd = log_rotation(&(sp.r * sm.r.transpose())) / (2.0 * h);
+            let wd_fd = (sp.w - sm.w) / (2.0 * h);
+            // Central differences: O(h²) truncation, O(ε/h) rounding: ~1e-8 here.
+            assert!((v_fd - s0.v).norm() < 1e-8, "{mode:?} t={t}");
+            assert!((a_fd - s0.a).norm() < 1e-7, "{mode:?} t={t}");
+            assert!((w_fd - s0.w).norm() < 1e-8, "{mode:?} t={t}: {w_fd:?} vs {:?}", s0.w);
+            assert!((wd_fd - s0.wd).norm() < 1e-7, "{mode:?} t={t}");
+        }
+    }
+}
+
+#[test]
+fn geodesic_mode_rotates_about_a_fixed_axis() {
+    let x = two_poses();
+    let traj = CartesianTrajectory::new(&x[..2], &KV, &KA, 0.0, OrientationMode::Geodesic).unwrap();
+    let r_i = traj.evaluate(0.0).r;
+    let r_f = traj.evaluate(traj.duration()).r;
+    let total = log_rotation(&(r_f * r_i.transpose()));
+    let axis = total.normalize();
+    for i in 1..50 {
+        let s = traj.evaluate(traj.duration() * i as f64 / 50.0);
+        let rv = log_rotation(&(s.r * r_i.transpose()));
+        assert!(rv.cross(&axis).norm() < 1e-13, "rotation leaves the axis");
+        assert!(s.w.cross(&axis).norm() < 1e-13 && s.wd.cross(&axis).norm() < 1e-13);
+    }
+    // Bryant mode on the same poses does not keep a fixed axis (the lab's artefact).
+    let bry = CartesianTrajectory::new(&x[..2], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let s = bry.evaluate(0.3 * bry.duration());
+    assert!(log_rotation(&(s.r * r_i.transpose())).normalize().cross(&axis).norm() > 1e-3);
+}
+
+#[test]
+fn bad_inputs_are_refused_with_the_field_named() {
+    let x = two_poses();
+    let mut kv = KV;
+    kv[4] = 0.0;
+    let e = CartesianTrajectory::new(&x, &kv, &KA, 0.0, OrientationMode::Bryant).unwrap_err();
+    assert!(e.contains("kv for theta2"), "{e}");
+    let mut y = x.clone();
+    y[1][2] = f64::NAN;
+    let e = CartesianTrajectory::new(&y, &KV, &KA, 0.0, OrientationMode::Bryant).unwrap_err();
+    assert!(e.contains("pose 1") && e.contains("z"), "{e}");
+    assert!(CartesianTrajectory::new(&x, &KV, &KA, -1.0, OrientationMode::Bryant).unwrap_err().contains("dwell"));
+}
+
+#[test]
+fn lab_example_is_refused_before_anything_runs() {
+    let robot = lwr(0.0);
+    let start = [0.4, 0.0, 0.5, 0.0, 0.0, 0.0];
+    let traj =
+        CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let e = CartesianReference::new(&robot, traj, &[0.0; 7], IgmOptions::default()).unwrap_err();
+    assert!(e.contains("pose 0") && e.contains("out of reach") && e.contains("3.4641") && e.contains("0.7900"), "{e}");
+}
+
+/// Smallest singular value of J(q) (nalgebra SVD, independent of the solver's estimate).
+fn sigma_min(robot: &Robot, data: &mut Data, q: &[f64]) -> (f64, DMatrix<f64>) {
+    let mut buf = vec![0.0; 42];
+    jacobian(robot, data, q, &mut buf);
+    let j = DMatrix::from_column_slice(6, 7, &buf);
+    let s = j.clone().svd(false, false).singular_values;
+    (s.min(), j)
+}
+
+struct PathStats {
+    worst_jump_ratio: f64,
+    min_sigma: f64,
+    min_sigma_approach: f64,
+    self_motion: f64,
+    worst_rate_error: f64,
+    worst_rate_time: f64,
+    min_abs_q: [f64; 7],
+}
+
+/// Samples a reference at 1 kHz and checks every sample: finite, within the
+/// tolerance through the DGM, per-sample jump within what the path step explains.
+fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
+    let mut data = Data::new(robot);
+    let ts = 1e-3;
+    let steps = (reference.duration() / ts).ceil() as usize + 1;
+    let (mut q, mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
+    let mut prev: Option<(Vec<f64>, Matrix4<f64>)> = None;
+    let mut hist_q: Vec<Vec<f64>> = Vec::with_capacity(steps);
+    let mut hist_qd: Vec<Vec<f64>> = Vec::with_capacity(steps);
+    let mut st = PathStats { worst_jump_ratio: 0.0, min_sigma: f64::INFINITY, min_sigma_approach: f64::INFINITY, self_motion: 0.0, worst_rate_error: 0.0, worst_rate_time: 0.0, min_abs_q: [f64::INFINITY; 7] };
+    for k in 0..steps {
+        let t = k as f64 * ts;
+        reference.sample(t, &mut q, &mut qd, &mut qdd).unwrap_or_else(|e| panic!("{e}"));
+        assert!(q.iter().chain(&qd).chain(&qdd).all(|v| v.is_finite()), "NaN at t={t}");
+        let x = reference.cartesian(t).transform();
+        let t_q = dgm(robot, &mut data, &q);
+        if t >= reference.cartesian_start() {
+            let (ep, eo) = pose_error(&t_q, &x);
+            assert!(ep < 1e-10 && eo < 1e-10, "t={t}: residual {ep:e}, {eo:e}");
+        }
+        let (sig, _) = sigma_min(robot, &mut data, &q);
+        if t >= reference.cartesian_start() {
+            st.min_sigma = st.min_sigma.min(sig);
+        } else {
+            st.min_sigma_approach = st.min_sigma_approach.min(sig);
+        }
+        for i in 0..7 {
+            st.min_abs_q[i] = st.min_abs_q[i].min(q[i].abs());
+        }
+        if let Some((qp, tp)) = &prev {
+            let dq = nalgebra::DVector::from_iterator(7, q.iter().zip(qp).map(|(a, b)| a - b));
+            let (dp, dr) = pose_error(&t_q, tp);
+            let dx = dp.hypot(dr);
+            // First order: Δq = J⁺ΔX + self-motion, |J⁺ΔX| <= |ΔX|/σ_min.
+            if dx > 0.0 {
+                st.worst_jump_ratio = st.worst_jump_ratio.max(dq.norm() * sig / dx);
+            } else {
+                assert!(dq.norm() < 1e-9, "t={t}: q_d moved with the pose at rest");
+            }
+            // Self-motion: the part of Δq in the null space of J at the midpoint
+            // (a minimum-norm motion has none, to O(Δt³) per step).
+            let mid: Vec<f64> = q.iter().zip(qp).map(|(a, b)| 0.5 * (a + b)).collect();
+            let (_, jm) = sigma_min(robot, &mut data, &mid);
+            let jp = jm.clone().pseudo_inverse(1e-12).unwrap();
+            let null = &dq - &jp * (&jm * &dq);
+            st.self_motion += null.norm();
+        }
+        prev = Some((q.clone(), t_q));
+        hist_q.push(q.clone());
+        hist_qd.push(qd.clone());
+    }
+    // q̇_d against the central difference of q_d (same law away from the junctions).
+    for k in 1..steps - 1 {
+        for i in 0..7 {
+            let fd = (hist_q[k + 1][i] - hist_q[k - 1][i]) / (2.0 * ts);
+            let err = (fd - hist_qd[k][i]).abs();
+            if err > st.worst_rate_error { st.worst_rate_time = k as f64 * ts; }
+            st.worst_rate_error = st.worst_rate_error.max(err);
+        }
+    }
+    st
+}
+
+#[test]
+fn path_near_the_wrist_singularity_has_no_jump() {
+    let robot = lwr(0.078);
+    let mut data = Data::new(&robot);
+    // q6 (wrist pitch) goes through about 0 between these: axes 5 and 7 align.
+    let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
+    let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];
+    let xa = pose(&robot, &mut data, &qa);
+    let xb = pose(&robot, &mut data, &qb);
+    let traj = CartesianTrajectory::new(&[xa, xb, xa], &KV, &KA, 0.1, OrientationMode::Geodesic).unwrap();
+    let mut reference = CartesianReference::new(&robot, traj, &qa, IgmOptions::default()).unwrap();
+    assert!(reference.q_start().iter().zip(&qa).all(|(a, b)| (a - b).abs() < 1e-6));
+    let st = run_path(&robot, &mut reference);
+    println!(
+        "wrist path: worst |dq| sigma/|dX| {:.3}, min sigma {:.4}, self-motion {:.2e} rad, rate error {:.2e} rad/s, min |q6| {:.4}",
+        st.worst_jump_ratio, st.min_sigma, st.self_motion, st.worst_rate_error, st.min_abs_q[5]
+    );
+    assert!(st.min_abs_q[5] < 0.02, "the path must pass close to q6 = 0");
+    assert!(st.worst_jump_ratio < 2.0);
+    // Measured ~6e-7 rad over the whole path and ~3e-6 rad/s (O(Δt²) at 1 kHz).
+    assert!(st.self_motion < 1e-5);
+    assert!(st.worst_rate_error < 5e-5);
+}
+
+#[test]
+fn path_after_a_joint_move_out_of_the_upright_singularity() {
+    let robot = lwr(0.078);
+    let mut data = Data::new(&robot);
+    let q_out = [0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0];
+    let x0 = pose(&robot, &mut data, &q_out);
+    let mut x1 = x0;
+    x1[0] += 0.15;
+    x1[1] -= 0.1;
+    x1[2] -= 0.05;
+    x1[5] += 0.4;
+    let traj = CartesianTrajectory::new(&[x0, x1], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let kv_j = [1.9, 1.9, 2.2, 2.2, 3.5, 3.2, 3.2];
+    let ka_j = [5.0; 7];
+    let mut reference = CartesianReference::new(&robot, traj, &q_out, IgmOptions::default())
+        .unwrap()
+        .with_joint_approach(&[0.0; 7], &kv_j, &ka_j, 0.2)
+        .unwrap();
+    let st = run_path(&robot, &mut reference);
+    println!(
+        "upright start: worst |dq| sigma/|dX| {:.3}, min sigma {:.2e}, self-motion {:.2e} rad, rate error {:.2e} rad/s at {:.3} s, cartesian from {:.3} s to {:.3}",
+        st.worst_jump_ratio, st.min_sigma, st.self_motion, st.worst_rate_error, st.worst_rate_time, reference.cartesian_start(), reference.duration()
+    );
+    assert!(st.min_sigma_approach < 1e-6, "the approach starts at the singular q = 0");
+    assert!(st.worst_jump_ratio < 2.0);
+    assert!(st.self_motion < 1e-5);
+    assert!(st.worst_rate_error < 5e-5);
+}
