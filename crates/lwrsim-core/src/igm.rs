@@ -4,7 +4,9 @@
 //!
 //! One iteration, with e = [p_d - p; log(R_d Rᵀ)] and z the null-space objective:
 //!
-//!     q ← q + z + Jᵀ (J Jᵀ + λ² I)⁻¹ (e - J z)      (= J# e + (I - J# J) z)
+//! ```text
+//! q ← q + z + Jᵀ (J Jᵀ + λ² I)⁻¹ (e - J z)      (= J# e + (I - J# J) z)
+//! ```
 //!
 //! Joints whose step would cross a limit are moved onto the limit and removed
 //! from J for the rest of that iteration (their move is taken out of e), so every
