@@ -427,3 +427,15 @@ impl CartesianReference {
         Ok(())
     }
 }
+
+impl crate::sim::Reference for CartesianReference {
+    fn dof(&self) -> usize {
+        CartesianReference::dof(self)
+    }
+    fn duration(&self) -> f64 {
+        CartesianReference::duration(self)
+    }
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+        CartesianReference::sample(self, t, q, qd, qdd)
+    }
+}
