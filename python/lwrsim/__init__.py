@@ -7,6 +7,7 @@ arm given by a modified Denavit–Hartenberg table.
 """
 
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
+from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
 
 __all__ = [
@@ -20,4 +21,9 @@ __all__ = [
     "bryant_to_rotation",
     "rotation_to_bryant",
     "bryant_rate_matrix",
+    "IgmError",
+    "IgmReport",
+    "CartesianTrajectory",
+    "CartesianReference",
+    "reach",
 ]

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from ._core import bryant_to_rotation
 from .robot import Robot, RobotFileError, builtin_robots
 
 
@@ -78,6 +79,34 @@ def _cmd_fk(args) -> int:
     return 0
 
 
+def _cmd_ik(args) -> int:
+    robot = Robot.load(args.robot)
+    x = np.array(args.pose, dtype=float)
+    if args.deg:
+        x[3:] = np.radians(x[3:])
+    if args.seed is None:
+        # A bent, non-singular default: 0.5 rad with alternating sign, within limits.
+        seed = np.clip(np.where(np.arange(robot.dof) % 2, -0.5, 0.5), robot.q_min, robot.q_max)
+    else:
+        seed = np.array(args.seed, dtype=float)
+        if seed.size != robot.dof:
+            raise SystemExit(f"lwrsim ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
+        if args.deg:
+            seed = np.radians(seed)
+    q, rep = robot.igm(x, seed, objective=args.objective)
+    t = robot.dgm(q)
+    r_d = bryant_to_rotation(x[3:])
+    ep = np.linalg.norm(t[:3, 3] - x[:3])
+    eo = np.arccos(np.clip((np.trace(r_d @ t[:3, :3].T) - 1) / 2, -1, 1))
+    print(f"pose (m, rad): {np.array2string(x, precision=6)}")
+    print(f"q (rad): {np.array2string(q, precision=6)}")
+    print(f"q (deg): {np.array2string(np.degrees(q), precision=4)}")
+    print(f"report: converged in {rep.iterations} iterations ({rep.restarts} restarts), residual "
+          f"{rep.residual_p:.2e} m, {rep.residual_o:.2e} rad, sigma_min(J) {rep.sigma_min:.4f}")
+    print(f"check (DGM of q): position error {ep:.2e} m, rotation error {eo:.2e} rad")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -92,6 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
     fk.add_argument("--deg", action="store_true", help="joint values in degrees")
     fk.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
     fk.set_defaults(func=_cmd_fk)
+
+    ik = sub.add_parser("ik", help="print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)")
+    ik.add_argument("pose", nargs=6, type=float, metavar="X", help="x y z (m) and Bryant angles (rad, or degrees with --deg)")
+    ik.add_argument("--deg", action="store_true", help="angles (and --seed) in degrees")
+    ik.add_argument("--seed", nargs="+", type=float, default=None, help="joint values to start from (the answer is the nearest)")
+    ik.add_argument("--objective", choices=["seed", "limits"], default="seed",
+                    help="null-space objective: stay near the seed (default) or away from the joint limits")
+    ik.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
+    ik.set_defaults(func=_cmd_ik)
     return p
 
 

@@ -471,6 +471,12 @@ class Robot(_core.Robot):
         hi = np.where(np.isfinite(self.q_max), self.q_max, np.pi)
         return rng.uniform(lo, hi, size=(count, self.dof))
 
+    def igm(self, target, q_seed, **options):
+        """Inverse geometric model: (q, IgmReport); see `lwrsim.geometry.igm`."""
+        from .geometry import igm
+
+        return igm(self, target, q_seed, **options)
+
     # --- base parameters ----------------------------------------------------------
     def base_parameters(
         self, side: str = "motor", samples: int | None = None, seed: int = 0, rtol: float = 1e-10

@@ -1,0 +1,51 @@
+"""Inverse geometric model and Cartesian motion (SPEC.md 4–5).
+
+>>> q, report = robot.igm([0.4, 0.1, 0.5, 0, 3.14, 0], q_seed)   # X = (p, Bryant angles)
+>>> traj = CartesianTrajectory(poses, kv, ka, orientation="geodesic")
+>>> ref = CartesianReference(robot, traj, q_seed)
+>>> ref.sample(ts)["q"]                                             # q_d at every ts
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._core import CartesianReference, CartesianTrajectory, IgmError
+
+__all__ = ["IgmError", "IgmReport", "CartesianTrajectory", "CartesianReference", "igm", "reach"]
+
+
+@dataclass(frozen=True)
+class IgmReport:
+    """How a solve went: iterations (all attempts), restarts used, residuals at
+    the returned q (m, rad), estimated smallest singular value of J there."""
+
+    success: bool
+    reason: str
+    iterations: int
+    restarts: int
+    residual_p: float
+    residual_o: float
+    sigma_min: float
+
+
+def igm(robot, target, q_seed, *, tol_p: float = 1e-10, tol_o: float = 1e-10, max_iter: int = 100,
+        damping: float = 0.05, sigma_threshold: float = 0.05, null_gain: float = 1.0,
+        objective: str = "seed", restarts: int = 4) -> tuple[np.ndarray, IgmReport]:
+    """Joint values reaching `target` (4x4 world -> tool, or X = (x, y, z, θ1, θ2, θ3)),
+    nearest `q_seed` in the null space (objective="seed") or mid-range
+    (objective="limits"). Raises IgmError (a ValueError) with the pose, the
+    residual reached and the reason when there is no valid solution."""
+    q, rep = _core.igm(robot, np.asarray(target, dtype=float), q_seed, tol_p=tol_p, tol_o=tol_o,
+                       max_iter=max_iter, damping=damping, sigma_threshold=sigma_threshold,
+                       null_gain=null_gain, objective=objective, restarts=restarts)
+    return q, IgmReport(**rep)
+
+
+def reach(robot) -> tuple[np.ndarray, float]:
+    """Centre (world frame) and radius of a ball holding every reachable tool
+    position (0.79 m about the shoulder for the LWR, plus the tool offset)."""
+    return _core.reach(robot)
