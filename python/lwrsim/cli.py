@@ -97,7 +97,8 @@ def _cmd_ik(args) -> int:
     t = robot.dgm(q)
     r_d = bryant_to_rotation(x[3:])
     ep = np.linalg.norm(t[:3, 3] - x[:3])
-    eo = np.arccos(np.clip((np.trace(r_d @ t[:3, :3].T) - 1) / 2, -1, 1))
+    m = r_d @ t[:3, :3].T
+    eo = 0.5 * np.linalg.norm([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])  # sin of the angle
     print(f"pose (m, rad): {np.array2string(x, precision=6)}")
     print(f"q (rad): {np.array2string(q, precision=6)}")
     print(f"q (deg): {np.array2string(np.degrees(q), precision=4)}")

@@ -277,9 +277,9 @@ fn column(jac: &[f64], k: usize) -> Vector6<f64> {
     Vector6::from_column_slice(&jac[6 * k..6 * k + 6])
 }
 
-/// Below this error norm the damping fades out, so the last Newton steps are
-/// undamped and converge quadratically even close to a singularity (the step is
-/// then small, |e|/σ at most).
+/// Below this error norm the damping fades out (as |e|²), so the last Newton
+/// steps are undamped: quadratic convergence near a singularity, and still
+/// linear (not stalled) at a singular solution, where σ² shrinks like |e|.
 const DAMPING_ERROR_SCALE: f64 = 1e-3;
 
 /// Largest joint move in one iteration (rad or m).
@@ -390,7 +390,7 @@ impl Igm {
         };
         let eps = opts.sigma_threshold;
         let shape = if sigma < eps { 1.0 - (sigma / eps).powi(2) } else { 0.0 };
-        let lambda2 = opts.damping.powi(2) * shape * (error_norm / DAMPING_ERROR_SCALE).min(1.0);
+        let lambda2 = opts.damping.powi(2) * shape * (error_norm / DAMPING_ERROR_SCALE).min(1.0).powi(2);
         // A tiny floor keeps the factorization defined at an exact singularity.
         let floor = 1e-24 * (1.0 + g.trace());
         let a = g + Matrix6::identity() * (lambda2 + floor);
