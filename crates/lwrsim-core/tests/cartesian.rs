@@ -186,6 +186,7 @@ struct PathStats {
     worst_rate_error: f64,
     worst_rate_time: f64,
     min_abs_q: [f64; 7],
+    last_q: Vec<f64>,
 }
 
 /// Samples a reference at 1 kHz and checks every sample: finite, within the
@@ -198,7 +199,7 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
     let mut prev: Option<(Vec<f64>, Matrix4<f64>)> = None;
     let mut hist_q: Vec<Vec<f64>> = Vec::with_capacity(steps);
     let mut hist_qd: Vec<Vec<f64>> = Vec::with_capacity(steps);
-    let mut st = PathStats { worst_jump_ratio: 0.0, min_sigma: f64::INFINITY, min_sigma_approach: f64::INFINITY, self_motion: 0.0, worst_rate_error: 0.0, worst_rate_time: 0.0, min_abs_q: [f64::INFINITY; 7] };
+    let mut st = PathStats { worst_jump_ratio: 0.0, min_sigma: f64::INFINITY, min_sigma_approach: f64::INFINITY, self_motion: 0.0, worst_rate_error: 0.0, worst_rate_time: 0.0, min_abs_q: [f64::INFINITY; 7], last_q: vec![] };
     for k in 0..steps {
         let t = k as f64 * ts;
         reference.sample(t, &mut q, &mut qd, &mut qdd).unwrap_or_else(|e| panic!("{e}"));
@@ -240,6 +241,7 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
         hist_q.push(q.clone());
         hist_qd.push(qd.clone());
     }
+    st.last_q = hist_q[steps - 1].clone();
     // q̇_d against the central difference of q_d (same law away from the junctions).
     for k in 1..steps - 1 {
         for i in 0..7 {
@@ -303,4 +305,29 @@ fn path_after_a_joint_move_out_of_the_upright_singularity() {
     assert!(st.worst_jump_ratio < 2.0);
     assert!(st.self_motion < 1e-5);
     assert!(st.worst_rate_error < 5e-5);
+}
+
+#[test]
+fn path_into_the_stretched_arm_aligned_wrist_singularity_has_no_jump() {
+    let robot = lwr(0.078);
+    let mut data = Data::new(&robot);
+    // There and back to a pose with q4 ≈ 0 (arm stretched) and q6 ≈ 0 (axes 3,
+    // 5, 7 nearly aligned): σ_min drops to ~1e-4, so the damping is active.
+    let qa = [0.3, 0.6, 0.2, -0.6, 0.4, 0.25, 0.1];
+    let qb = [0.3, 0.6, 0.2, -0.01, 0.4, 0.01, 0.1];
+    let (xa, xb) = (pose(&robot, &mut data, &qa), pose(&robot, &mut data, &qb));
+    let traj = CartesianTrajectory::new(&[xa, xb, xa], &KV, &KA, 0.0, OrientationMode::Geodesic).unwrap();
+    let mut reference = CartesianReference::new(&robot, traj, &qa, IgmOptions::default()).unwrap();
+    let st = run_path(&robot, &mut reference);
+    let back = st.last_q.iter().zip(&qa).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    println!(
+        "stretched path: worst |dq| sigma/|dX| {:.3}, min sigma {:.2e}, self-motion {:.2e} rad, rate error {:.2e} rad/s, back at start within {back:.1e} rad",
+        st.worst_jump_ratio, st.min_sigma, st.self_motion, st.worst_rate_error
+    );
+    assert!(st.min_sigma < 2e-4, "the path must come close to the singularity");
+    assert!(st.worst_jump_ratio < 2.0);
+    // Measured 1.4e-5 rad: the self-motion over the round trip stays small.
+    assert!(back < 1e-4);
+    // Near σ = 0 the damped J# makes q̇_d differ from dq_d/dt (measured 3e-4 rad/s).
+    assert!(st.worst_rate_error < 2e-3);
 }
