@@ -331,3 +331,41 @@ fn path_into_the_stretched_arm_aligned_wrist_singularity_has_no_jump() {
     // Near σ = 0 the damped J# makes q̇_d differ from dq_d/dt (measured 3e-4 rad/s).
     assert!(st.worst_rate_error < 2e-3);
 }
+
+#[test]
+fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
+    // The end pose is reachable only with q2, q4 outside a narrowed range: the
+    // reach check passes, the path starts fine, then a sample fails.
+    let wide = lwr(0.0);
+    let mut data = Data::new(&wide);
+    let q0 = [0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0];
+    let x0 = pose(&wide, &mut data, &q0);
+    let x1 = pose(&wide, &mut data, &[0.0, 0.9, 0.0, -1.5, 0.0, 0.5, 0.0]);
+    let mut joints = wide.joints().to_vec();
+    for j in [1, 3] {
+        joints[j].limits.q_min = -0.3;
+        joints[j].limits.q_max = 0.3;
+    }
+    let narrow = Robot::new("narrow", joints, wide.gravity(), *wide.base(), *wide.tool()).unwrap();
+    let traj = CartesianTrajectory::new(&[x0, x1], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let mut reference = CartesianReference::new(&narrow, traj, &q0, IgmOptions::default()).unwrap();
+    let (mut q, mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
+    let mut failed = None;
+    for k in 0..=(reference.duration() / 1e-3) as usize {
+        let t = k as f64 * 1e-3;
+        match reference.sample(t, &mut q, &mut qd, &mut qdd) {
+            Ok(()) => {
+                // Every sample given is a true solution within the limits.
+                let (ep, eo) = pose_error(&dgm(&narrow, &mut data, &q), &reference.cartesian(t).transform());
+                assert!(ep < 1e-10 && eo < 1e-10 && q[1].abs() <= 0.3 && q[3].abs() <= 0.3);
+            }
+            Err(e) => {
+                failed = Some((t, e));
+                break;
+            }
+        }
+    }
+    let (t, e) = failed.expect("the path leaves the reachable set");
+    assert!(t > 0.0 && e.contains(&format!("t = {t:.6} s")) && e.contains("IGM failed for pose"), "{e}");
+    assert!(e.contains("joint limit") || e.contains("no convergence"), "{e}");
+}
