@@ -324,7 +324,7 @@ impl PyCartesianReference {
             }
         }
         let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts)
-            .map_err(|e| IgmError::new_err(e))?;
+            .map_err(IgmError::new_err)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
             let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {
