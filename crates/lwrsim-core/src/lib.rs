@@ -4,8 +4,10 @@
 //! Layers: [`robot`] (the constant model), [`dynamics`] (IDM, inertia, forward
 //! dynamics, regressor), [`kinematics`] (DGM, Bryant angles, Jacobian).
 
+pub mod cartesian;
 pub mod control;
 pub mod dynamics;
+pub mod igm;
 pub mod kinematics;
 pub mod plant;
 pub mod robot;

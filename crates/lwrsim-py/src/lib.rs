@@ -7,6 +7,7 @@
 use std::borrow::Cow;
 
 mod sim;
+mod cartesian;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
@@ -415,6 +416,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     sim::register(m)?;
+    cartesian::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
