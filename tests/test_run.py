@@ -113,3 +113,74 @@ def test_command_line(tmp_path):
     assert "timing.ts" in bad.stderr and "> 0" in bad.stderr
     listing = subprocess.run([sys.executable, "-m", "lwrsim.cli", "list"], capture_output=True, text=True)
     assert "joint" in listing.stdout and "validate" in listing.stdout and "kuka_lwr4" in listing.stdout
+
+
+@pytest.fixture(scope="module")
+def cartesian_result():
+    return lwrsim.run("cartesian", plant="analytic")
+
+
+def test_cartesian_tracking(cartesian_result):
+    # Issue target: max position error <= 0.1 mm, orientation error <= 1 mrad.
+    c = cartesian_result.summary["cartesian"]
+    assert c["max_position_error"] <= 1e-4, c
+    assert c["max_orientation_error"] <= 1e-3, c
+    # The IGM solved every sample to its tolerance: DGM(q_d) = X_d (checked afresh here).
+    assert c["igm"]["worst_position_residual"] < 1e-9
+    assert c["igm"]["worst_orientation_residual"] < 1e-9
+    # It starts from the singular upright pose (sigma_min = 0) and leaves it.
+    assert c["igm"]["min_sigma_whole_run"] < 1e-9
+    assert c["igm"]["min_sigma_cartesian_phase"] > 0.05
+
+
+def test_cartesian_q_d_is_continuous(cartesian_result):
+    # No jump: each sample's change of q_d is what the reference's own rate explains,
+    # |Δq_d| ≈ |q̇_d| Ts to second order (a jump from a substituted solution would not be).
+    r = cartesian_result
+    ts = r.scenario["timing"]["ts"]
+    dq = np.diff(r.q_d, axis=0)
+    mid = 0.5 * (r.qd_d[1:] + r.qd_d[:-1]) * ts
+    assert np.max(np.abs(dq - mid)) < 1e-6
+    assert np.all(np.isfinite(r.q_d))
+
+
+def test_cartesian_pose_arrays(cartesian_result, tmp_path):
+    r = cartesian_result
+    # X from the logged q, recomputed here through the DGM at a few samples.
+    for k in (0, len(r.t) // 2, len(r.t) - 1):
+        t = r.robot.dgm(r.q[k])
+        np.testing.assert_allclose(r.x[k, :3], t[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(lwrsim.bryant_to_rotation(r.x[k, 3:]), t[:3, :3], atol=1e-12)
+    out = r.save(tmp_path / "cart")
+    assert (out / "cartesian.png").is_file() and (out / "path.png").is_file()
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert "x_d_theta2" in header and "x_err_rz" in header
+
+
+def test_lab_example_is_refused_before_running():
+    # The lab's X_initial = [2, 2, 2, 2, 2, 2]: 3.46 m from the shoulder, reach 0.79 m.
+    sc = lwrsim.Scenario.load("cartesian")
+    with pytest.raises(lwrsim.ScenarioError) as info:
+        sc.with_settings({"reference.positions": [[2, 2, 2], [0.5, 0, 0.3]],
+                          "reference.orientations": [[2, 2, 2], [0, 0, 0]]})
+    msg = str(info.value)
+    assert "out of reach" in msg and "3.4641 m" in msg and "0.7900 m" in msg
+
+
+def test_too_fast_cartesian_path_is_refused():
+    with pytest.raises(lwrsim.ScenarioError, match=r"joint \d \(A\d\) for .* rad/s at t = .* velocity limit"):
+        lwrsim.run("cartesian", reference__kv_linear=2.0, reference__ka_linear=20.0,
+                   reference__kv_angular_deg_s=300, reference__ka_angular_deg_s2=3000)
+
+
+def test_reference_alone(tmp_path):
+    arrays = lwrsim.reference("cartesian", out=tmp_path)
+    for name in ("reference.csv", "reference.npz", "reference_joints.png", "reference_pose.png"):
+        assert (tmp_path / name).is_file()
+    assert arrays["q_d"].shape[1] == 7 and arrays["x_d"].shape[1] == 6
+    np.testing.assert_allclose(arrays["q_d"][0], 0.0, atol=1e-15)  # starts at the singular q = 0
+    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "reference", "joint", "--out", str(tmp_path / "j"),
+                           "--no-figures"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    table = np.loadtxt(tmp_path / "j" / "reference.csv", delimiter=",", skiprows=1)
+    assert np.all(np.isfinite(table)) and table.shape[1] == 1 + 3 * 7

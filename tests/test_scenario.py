@@ -190,3 +190,28 @@ def test_pid_spectral_radius_pd_limit():
     assert abs(pid_spectral_radius(kp, 0.0, kd, m, ts, 0) - expected) < (kd / m * ts) ** 2
     # Integral action adds a slow pole but keeps a well-tuned loop stable.
     assert pid_spectral_radius(kp, 4 * kp, kd, m, ts, 1) < 1.0
+
+
+CARTESIAN_MISTAKES = [
+    (lambda r: r.pop("seed_deg"), ["reference.seed", "missing"]),
+    (lambda r: r.update(seed_deg=[0, -30, 0, 150, 0, -45, 0]), ["seed, joint 4 (A4)", "outside the joint limits"]),
+    (lambda r: r.pop("positions"), ["reference.positions", "missing"]),
+    (lambda r: r["orientations_deg"].pop(), ["reference.orientations_deg", "one per position"]),
+    (lambda r: r["positions"].__setitem__(1, [0.4, 0.2]), ["position 2", "3 values"]),
+    (lambda r: r.update(orientation="euler"), ["reference.orientation", "'geodesic'"]),
+    (lambda r: r.update(kv_linear=-0.1), ["reference.kv_linear", "coordinate 1", "> 0"]),
+    (lambda r: r.pop("ka_angular_deg_s2"), ["reference.ka_angular", "missing"]),
+    (lambda r: r.pop("joint_ka_deg_s2"), ["reference.joint_ka", "no acceleration limits"]),
+    (lambda r: r["positions"].__setitem__(2, [0.9, 0.0, 0.3]), ["position 3", "out of reach", "0.7900 m"]),
+    (lambda r: r.update(points_deg=[[0] * 7, [1] * 7]), ["reference.points_deg", "unknown field"]),
+]
+
+
+@pytest.mark.parametrize("edit, words", CARTESIAN_MISTAKES, ids=[w[0] for _, w in CARTESIAN_MISTAKES])
+def test_cartesian_mistakes(edit, words):
+    doc = builtin_doc("cartesian")
+    edit(doc["reference"])
+    with pytest.raises(ScenarioError) as info:
+        check(doc)
+    for w in words:
+        assert w in str(info.value), str(info.value)

@@ -11,7 +11,7 @@ from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmRepo
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .results import Result
-from .run import run
+from .run import reference, run
 from .compare import Comparison, compare
 
 __all__ = [
@@ -27,6 +27,7 @@ __all__ = [
     "builtin_scenarios",
     "Result",
     "run",
+    "reference",
     "compare",
     "Comparison",
     "bryant_to_rotation",

@@ -160,6 +160,25 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _cmd_reference(args) -> int:
+    from .run import reference
+
+    settings = _parse_settings(args.set or [])
+    if args.no_figures:
+        settings["output.figures"] = False
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out) if args.out else _default_out(f"{scenario.name}-reference")
+    arrays = reference(scenario, out=out, **settings)
+    t, q = arrays["t"], arrays["q_d"]
+    step = np.abs(np.diff(q, axis=0)).max() if len(t) > 1 else 0.0
+    print(f"reference of {scenario.name}: {scenario['reference']['type']}, {t[-1]:.3f} s, {len(t)} samples "
+          f"at {scenario['timing']['ts']:g} s")
+    print(f"largest change of q_d in one sample: {step:.3e} rad; max |qd_d| {np.abs(arrays['qd_d']).max():.3f} rad/s, "
+          f"max |qdd_d| {np.abs(arrays['qdd_d']).max():.3f} rad/s^2")
+    print(f"written to {out}/ (reference.csv, reference.npz, figures)")
+    return 0
+
+
 def _cmd_list(args) -> int:
     print("scenarios:")
     for name in builtin_scenarios():
@@ -235,6 +254,13 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     cmp_.set_defaults(func=_cmd_compare)
+
+    ref = sub.add_parser("reference", help="generate a scenario's reference alone (q_d, its rates, X_d) with figures")
+    ref.add_argument("scenario", help="built-in name or a scenario TOML file")
+    ref.add_argument("--out", default=None, help="output directory (default runs/NAME-reference-TIMESTAMP)")
+    ref.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
+    ref.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ref.set_defaults(func=_cmd_reference)
 
     ik = sub.add_parser("ik", help="print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)")
     ik.add_argument("pose", nargs=6, type=float, metavar="X", help="x y z (m) and Bryant angles (rad, or degrees with --deg)")

@@ -20,6 +20,11 @@ from .scenario import Scenario
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
 SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+# Cartesian runs add the tool pose, desired and measured: (N, 6) x y z θ1 θ2 θ3.
+POSE_SIGNALS = {"x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
+                "x": ("x", "y", "z", "theta1", "theta2", "theta3"),
+                # position error, then the rotation vector of R_d Rᵀ
+                "x_err": ("x", "y", "z", "rx", "ry", "rz")}
 
 
 def _atomic_write(path: Path, write) -> None:
@@ -135,7 +140,12 @@ class Result:
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
         names = self.robot.joint_names
         header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
-        table = np.column_stack([self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS])
+        columns = [self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS]
+        for s, coords in POSE_SIGNALS.items():
+            if s in self.arrays:
+                header += [f"{s}_{c}" for c in coords]
+                columns.append(self.arrays[s])
+        table = np.column_stack(columns)
         _atomic_write(out / "timeseries.csv",
                       lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
 
@@ -152,6 +162,30 @@ class Result:
                 _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
         self.out_dir = out
         return out
+
+
+def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
+    """A reference on its own: reference.csv, reference.npz and its figures."""
+    for key, value in arrays.items():
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"refusing to write a reference with non-finite values in {key!r}")
+    names = robot.joint_names
+    header = ["t"] + [f"{s}_{nm}" for s in ("q_d", "qd_d", "qdd_d") for nm in names]
+    columns = [arrays["t"], arrays["q_d"], arrays["qd_d"], arrays["qdd_d"]]
+    if "x_d" in arrays:
+        header += [f"x_d_{c}" for c in POSE_SIGNALS["x_d"]]
+        columns.append(arrays["x_d"])
+    table = np.column_stack(columns)
+    _atomic_write(out / "reference.csv",
+                  lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+
+    def npz(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, joint_names=np.array(names), **arrays)
+
+    _atomic_write(out / "reference.npz", npz)
+    for stem, fig in figures.items():
+        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
 
 
 def _toml_safe(d):

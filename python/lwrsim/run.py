@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from ._core import rotation_to_bryant
 from .results import Result, summarize
 from .robot import Robot
 from .scenario import Scenario, ScenarioError
@@ -31,7 +32,120 @@ def apply_overrides(scenario: Scenario, plant: str | None = None, settings: dict
 
 def build_reference(scenario: Scenario, robot: Robot):
     ref = scenario["reference"]
-    return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["kv"]), np.array(ref["ka"]), ref["dwell"])
+    if ref["type"] == "joint":
+        return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["kv"]), np.array(ref["ka"]), ref["dwell"])
+    return build_cartesian_reference(scenario, robot)
+
+
+def build_cartesian_reference(scenario: Scenario, robot: Robot):
+    """Joint move from `start` to the IGM solution of the first pose, then the
+    Cartesian degree-5 motion tracked through the IGM (SPEC.md 5, scenario 3)."""
+    ref = scenario["reference"]
+    poses = np.hstack([np.array(ref["positions"]), np.array(ref["orientations"])])
+    kv = np.concatenate([ref["kv_linear"], ref["kv_angular"]])
+    ka = np.concatenate([ref["ka_linear"], ref["ka_angular"]])
+    if ref["orientation"] == "geodesic":  # one limit on the rotation angle
+        kv = np.append(kv[:3], min(ref["kv_angular"]))
+        ka = np.append(ka[:3], min(ref["ka_angular"]))
+    traj = _core.CartesianTrajectory(poses, kv, ka, dwell=ref["dwell"], orientation=ref["orientation"])
+    tol = ref["igm_tolerance"]
+    return _core.CartesianReference(
+        robot, traj, np.array(ref["seed"]), q_from=np.array(ref["start"]),
+        kv_joint=np.array(ref["joint_kv"]), ka_joint=np.array(ref["joint_ka"]),
+        approach_dwell=ref["approach_dwell"], tol_p=tol, tol_o=tol,
+        damping=ref["igm_damping"], sigma_threshold=ref["igm_sigma_threshold"],
+    )
+
+
+def check_joint_rates(robot: Robot, reference, ts: float) -> None:
+    """A Cartesian path can ask more joint velocity than the robot has (near a
+    singularity above all): refuse it before running, naming the time and joint."""
+    t = np.arange(int(np.floor(reference.duration / ts + 1e-9)) + 1) * ts
+    qd = reference.sample(t)["qd"]
+    ratio = np.abs(qd) / robot.qd_max
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    if ratio[k, j] > 1.0:
+        raise ScenarioError(
+            f"the Cartesian reference asks joint {j + 1} ({robot.joint_names[j]}) for {qd[k, j]:.3f} rad/s at "
+            f"t = {t[k]:.3f} s, beyond its velocity limit {robot.qd_max[j]:.3f} rad/s: slow the motion "
+            f"(reference.kv_linear, kv_angular) or move the path away from singular poses"
+        )
+
+
+def reference_summary(scenario: Scenario, robot: Robot, reference) -> dict:
+    kind = scenario["reference"]["type"]
+    if kind == "joint":
+        return {
+            "type": kind,
+            "duration": float(reference.duration),
+            "segment_durations": [float(x) for x in reference.segment_durations],
+            "limiting_joints": [robot.joint_names[j] if j >= 0 else None for j in reference.limiting_joints],
+            "limiting_kinds": list(reference.limiting_kinds),
+        }
+    seg = reference.trajectory.segment_times()
+    return {
+        "type": kind,
+        "duration": float(reference.duration),
+        "cartesian_start": float(reference.cartesian_start),
+        "q_start": reference.q_start.tolist(),
+        "segment_durations": [float(x) for x in seg[:, 1]],
+    }
+
+
+def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dict]:
+    """X_d and X = DGM(q) over the run, the pose error, and the Cartesian errors and
+    IGM statistics of the Cartesian phase. Computed afresh from the logged q and
+    q_d (not from the reference's own bookkeeping)."""
+    from scipy.spatial.transform import Rotation
+
+    t = arrays["t"]
+    t0 = reference.cartesian_start
+    cart = reference.trajectory.sample(np.clip(t - t0, 0.0, None))
+    n_s = len(t)
+    tf = np.empty((n_s, 4, 4))
+    tf_d = np.empty((n_s, 4, 4))
+    jac = np.empty((n_s, 6, robot.dof))
+    for k in range(n_s):
+        tf[k] = robot.dgm(arrays["q"][k])
+        tf_d[k] = robot.dgm(arrays["q_d"][k])
+        jac[k] = robot.jacobian(arrays["q_d"][k])
+    phase = t >= t0
+    # Desired pose: the Cartesian law in its phase; before it, the joint approach's DGM.
+    p_d = np.where(phase[:, None], cart["p"], tf_d[:, :3, 3])
+    rot_d = np.where(phase[:, None, None], cart["rotation"], tf_d[:, :3, :3])
+
+    def bryant(rot):
+        return np.array([rotation_to_bryant(r) for r in rot])
+
+    x_d = np.hstack([p_d, np.where(phase[:, None], cart["x"][:, 3:], bryant(rot_d))])
+    # Measured Bryant angles unwrapped next to the desired ones (same rotation, no 2π jumps).
+    th = bryant(tf[:, :3, :3])
+    th = x_d[:, 3:] + np.angle(np.exp(1j * (th - x_d[:, 3:])))
+    x = np.hstack([tf[:, :3, 3], th])
+    # Pose error: position, and the rotation vector of R_d Rᵀ (world frame).
+    rot_err = Rotation.from_matrix(rot_d @ np.transpose(tf[:, :3, :3], (0, 2, 1))).as_rotvec()
+    x_err = np.hstack([p_d - tf[:, :3, 3], rot_err])
+    res_o = np.linalg.norm(Rotation.from_matrix(rot_d @ np.transpose(tf_d[:, :3, :3], (0, 2, 1))).as_rotvec(), axis=1)
+    res_p = np.linalg.norm(p_d - tf_d[:, :3, 3], axis=1)
+    e_p = np.linalg.norm(x_err[:, :3], axis=1)
+    e_o = np.linalg.norm(rot_err, axis=1)
+    sigma = np.linalg.svd(jac, compute_uv=False)[:, -1]
+    dq = np.abs(np.diff(arrays["q_d"], axis=0)).max(axis=1)
+    stats = {
+        "max_position_error": float(e_p[phase].max()),
+        "rms_position_error": float(np.sqrt(np.mean(e_p[phase] ** 2))),
+        "max_orientation_error": float(e_o[phase].max()),
+        "rms_orientation_error": float(np.sqrt(np.mean(e_o[phase] ** 2))),
+        "units": "m, rad (orientation error: angle of R_d R^T)",
+        "igm": {
+            "worst_position_residual": float(res_p[phase].max()),
+            "worst_orientation_residual": float(res_o[phase].max()),
+            "min_sigma_cartesian_phase": float(sigma[phase].min()),
+            "min_sigma_whole_run": float(sigma.min()),
+            "max_joint_step_per_sample": float(dq.max()),
+        },
+    }
+    return {"x_d": x_d, "x": x, "x_err": x_err}, stats
 
 
 def build_controller(scenario: Scenario, plant_robot: Robot):
@@ -76,6 +190,8 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     sc = apply_overrides(as_scenario(scenario), plant, settings)
     robot = sc.robot()
     reference = build_reference(sc, robot)
+    if sc["reference"]["type"] == "cartesian":
+        check_joint_rates(robot, reference, sc["timing"]["ts"])
     controller = build_controller(sc, robot)
     plant_obj = build_plant(sc, robot)
     timing = sc["timing"]
@@ -89,14 +205,11 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
         "scenario": sc.name,
         "plant": sc["plant"]["type"],
         "controller": sc["controller"]["type"],
-        "reference": {
-            "type": sc["reference"]["type"],
-            "duration": float(reference.duration),
-            "segment_durations": [float(x) for x in reference.segment_durations],
-            "limiting_joints": [robot.joint_names[j] if j >= 0 else None for j in reference.limiting_joints],
-            "limiting_kinds": list(reference.limiting_kinds),
-        },
+        "reference": reference_summary(sc, robot, reference),
     }
+    if sc["reference"]["type"] == "cartesian":
+        cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
+        arrays.update(cart_arrays)
     result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                     mjcf=getattr(plant_obj, "mjcf", None))
     if out is not None:
@@ -104,4 +217,29 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     return result
 
 
-__all__ = ["run", "Scenario", "ScenarioError", "Result"]
+def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **settings: Any) -> dict:
+    """The scenario's reference on its own, without the loop (as the lab isolated
+    its trajectory subsystem to look at q_d): a dict of arrays t, q_d, qd_d, qdd_d
+    (and x_d, the desired tool pose, for a Cartesian reference) at the scenario's
+    period. With `out`, writes reference.csv, reference.npz and figures there."""
+    sc = apply_overrides(as_scenario(scenario), None, settings)
+    robot = sc.robot()
+    ref = build_reference(sc, robot)
+    ts = sc["timing"]["ts"]
+    t = np.arange(int(np.floor(ref.duration / ts + 1e-9)) + 1) * ts
+    if sc["reference"]["type"] == "joint":
+        _, q, qd, qdd = ref.sample(ts, t_end=float(t[-1]))
+        arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
+    else:
+        s = ref.sample(t)
+        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"], "x_d": s["x"]}
+    if out is not None:
+        from .plots import reference_figures
+        from .results import write_reference
+
+        write_reference(Path(out), arrays, robot, reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
+                        sc["output"]["dpi"])
+    return arrays
+
+
+__all__ = ["run", "reference", "Scenario", "ScenarioError", "Result"]

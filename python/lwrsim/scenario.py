@@ -37,7 +37,8 @@ INTEGRATORS = {
 }
 CONTROLLERS = ("pid", "computed_torque")
 FRICTION_COMPENSATION = ("model", "desired", "none")
-REFERENCES = ("joint",)
+REFERENCES = ("joint", "cartesian")
+ORIENTATION_MODES = ("bryant", "geodesic")
 
 
 def builtin_scenarios() -> list[str]:
@@ -140,9 +141,10 @@ class _Section:
 
     def per_joint(self, key: str, n: int, positive: bool = False, deg_key: str | None = None,
                   default: np.ndarray | None = None, required: bool = True,
-                  unit: str = "") -> np.ndarray | None:
-        """A per-joint value: a scalar (same for every joint) or a list of n numbers,
-        in SI under `key` or in degrees under `deg_key`. Recorded in SI."""
+                  unit: str = "", what: str = "joint") -> np.ndarray | None:
+        """A per-joint (or per-coordinate: what="coordinate") value: a scalar (the
+        same for all) or a list of n numbers, in SI under `key` or in degrees under
+        `deg_key`. Recorded in SI."""
         if deg_key and key in self.table and deg_key in self.table:
             raise self.error(key, f"give either {key} or {deg_key}, not both")
         use = deg_key if deg_key and deg_key in self.table else key
@@ -158,13 +160,13 @@ class _Section:
         v = self.table[use]
         vals = v if isinstance(v, list) else [v] * n
         if len(vals) != n:
-            raise self.error(use, f"expected a number or a list of {n} numbers (one per joint), got {len(vals)}")
+            raise self.error(use, f"expected a number or a list of {n} numbers (one per {what}), got {len(vals)}")
         out = []
         for j, x in enumerate(vals):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise self.error(use, f"joint {j + 1}: expected a finite number, got {x!r}")
+                raise self.error(use, f"{what} {j + 1}: expected a finite number, got {x!r}")
             if positive and x <= 0:
-                raise self.error(use, f"joint {j + 1}: must be > 0, got {x:g}")
+                raise self.error(use, f"{what} {j + 1}: must be > 0, got {x:g}")
             out.append(float(x))
         arr = np.array(out)
         if use == deg_key:
@@ -255,6 +257,10 @@ def _drop_alternates(table: dict, key: str) -> None:
         "kv": ["kv_deg_s", "omega", "zeta"],
         "omega": ["kp", "kv"], "kp": ["omega", "zeta"],
     }
+    for stem, deg in (("start", "start_deg"), ("seed", "seed_deg"), ("orientations", "orientations_deg"),
+                      ("kv_angular", "kv_angular_deg_s"), ("ka_angular", "ka_angular_deg_s2"),
+                      ("joint_kv", "joint_kv_deg_s"), ("joint_ka", "joint_ka_deg_s2")):
+        stems[stem], stems[deg] = [deg], [stem]
     for other in stems.get(key, []):
         table.pop(other, None)
 
@@ -295,6 +301,105 @@ def _points(sec: _Section, n: int) -> np.ndarray:
     return arr
 
 
+def _within_limits(sec: _Section, key: str, label: str, robot: Robot, q: np.ndarray) -> None:
+    for j in range(robot.dof):
+        if not robot.q_min[j] <= q[j] <= robot.q_max[j]:
+            unit, f = ("deg", math.degrees) if robot.revolute[j] else ("m", float)
+            raise sec.error(
+                key,
+                f"{label}, joint {j + 1} ({robot.joint_names[j]}): {f(q[j]):.4g} {unit} is outside the "
+                f"joint limits [{f(robot.q_min[j]):.4g}, {f(robot.q_max[j]):.4g}] {unit}",
+            )
+
+
+def _joint_speed_limits(sec: _Section, robot: Robot, kv: str, kv_deg: str, ka: str, ka_deg: str) -> None:
+    """Velocity and acceleration limits of a joint-space law: default the robot's."""
+    n = robot.dof
+    sec.per_joint(kv, n, positive=True, deg_key=kv_deg, default=robot.qd_max, unit="rad/s")
+    qdd = robot.qdd_max
+    sec.per_joint(ka, n, positive=True, deg_key=ka_deg,
+                  default=qdd if np.all(np.isfinite(qdd)) else None,
+                  unit="rad/s^2; the robot file gives no acceleration limits")
+    v = np.array(sec.out[kv])
+    over = np.nonzero(v > robot.qd_max * (1 + 1e-12))[0]
+    if over.size:
+        j = int(over[0])
+        raise sec.error(kv, f"joint {j + 1} ({robot.joint_names[j]}): {v[j]:.4g} rad/s exceeds the robot's "
+                            f"velocity limit {robot.qd_max[j]:.4g} rad/s")
+
+
+CARTESIAN_FIELDS = {
+    "type", "start", "start_deg", "seed", "seed_deg", "positions", "orientations", "orientations_deg",
+    "orientation", "kv_linear", "ka_linear", "kv_angular", "kv_angular_deg_s", "ka_angular",
+    "ka_angular_deg_s2", "dwell", "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2",
+    "approach_dwell", "igm_tolerance", "igm_damping", "igm_sigma_threshold",
+}
+
+
+def _rows(sec: _Section, key: str, deg_key: str | None, width: int, what: str, count: int | None = None):
+    if deg_key and sec.has(key) and sec.has(deg_key):
+        raise sec.error(key, f"give either {key} or {deg_key}, not both")
+    use = deg_key if deg_key and sec.has(deg_key) else key
+    if not sec.has(use):
+        raise sec.error(key, f"missing: a list of {what}s of {width} values" + (f" (or {deg_key})" if deg_key else ""))
+    rows = sec.table[use]
+    if not isinstance(rows, list) or len(rows) < (count or 2):
+        raise sec.error(use, f"expected a list of at least {count or 2} {what}s")
+    if count is not None and len(rows) != count:
+        raise sec.error(use, f"expected {count} {what}s (one per position), got {len(rows)}")
+    out = []
+    for i, r in enumerate(rows):
+        if not isinstance(r, list) or len(r) != width:
+            raise sec.error(use, f"{what} {i + 1}: expected {width} values, got {r!r}")
+        for x in r:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise sec.error(use, f"{what} {i + 1}: expected finite numbers, got {r!r}")
+        out.append([float(x) for x in r])
+    arr = np.array(out)
+    if use == deg_key:
+        arr = np.radians(arr)
+    sec.out[key] = arr.tolist()
+    return arr
+
+
+def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
+    """The cartesian reference: a joint move from `start` out of (say) a singular
+    pose to the IGM solution of the first pose nearest `seed`, then the degree-5
+    Cartesian motion through the poses. Returns the joint configurations known
+    before the run (start, seed) for the gain checks."""
+    n = robot.dof
+    start = sec.per_joint("start", n, deg_key="start_deg", default=np.zeros(n), unit="rad")
+    seed = sec.per_joint("seed", n, deg_key="seed_deg", unit="rad: the joint configuration the first pose is solved from")
+    _within_limits(sec, "start", "start", robot, start)
+    _within_limits(sec, "seed", "seed", robot, seed)
+    positions = _rows(sec, "positions", None, 3, "position")
+    _rows(sec, "orientations", "orientations_deg", 3, "orientation", count=len(positions))
+    sec.choice("orientation", ORIENTATION_MODES, default="bryant")
+    sec.per_joint("kv_linear", 3, positive=True, unit="m/s", what="coordinate")
+    sec.per_joint("ka_linear", 3, positive=True, unit="m/s^2", what="coordinate")
+    sec.per_joint("kv_angular", 3, positive=True, deg_key="kv_angular_deg_s", unit="rad/s", what="coordinate")
+    sec.per_joint("ka_angular", 3, positive=True, deg_key="ka_angular_deg_s2", unit="rad/s^2", what="coordinate")
+    sec.number("dwell", default=0.0, minimum=0.0)
+    _joint_speed_limits(sec, robot, "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2")
+    sec.number("approach_dwell", default=0.0, minimum=0.0)
+    sec.number("igm_tolerance", default=1e-10, minimum=0.0, strict=True)
+    sec.number("igm_damping", default=0.05, minimum=0.0)
+    sec.number("igm_sigma_threshold", default=0.05, minimum=0.0)
+    # Unreachable targets are refused here, before anything runs.
+    from .geometry import reach
+
+    centre, radius = reach(robot)
+    for i, p in enumerate(positions):
+        dist = float(np.linalg.norm(p - centre))
+        if dist > radius:
+            raise sec.error(
+                "positions",
+                f"position {i + 1} {np.array2string(p, precision=4)} m is out of reach: {dist:.4f} m from the "
+                f"shoulder {np.array2string(centre, precision=4)}, the reach is {radius:.4f} m",
+            )
+    return np.array([start, seed])
+
+
 def _check(doc: dict, source: str, base_dir: Path) -> dict:
     if not isinstance(doc, dict):
         raise ScenarioError(f"{source}: expected a TOML document")
@@ -328,30 +433,21 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         tsec.number("duration", minimum=0.0, strict=True)
     tsec.integer("delay_samples", default=1, minimum=0)
 
-    refsec = _Section(source, "reference", doc.get("reference"),
-                      {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
-    refsec.choice("type", REFERENCES, default="joint")
-    points = _points(refsec, n)
-    for i, p in enumerate(points):
-        for j in range(n):
-            if not robot.q_min[j] <= p[j] <= robot.q_max[j]:
-                unit, f = ("deg", math.degrees) if robot.revolute[j] else ("m", float)
-                raise refsec.error(
-                    "points",
-                    f"point {i + 1}, joint {j + 1} ({robot.joint_names[j]}): {f(p[j]):.4g} {unit} is outside the "
-                    f"joint limits [{f(robot.q_min[j]):.4g}, {f(robot.q_max[j]):.4g}] {unit}",
-                )
-    refsec.per_joint("kv", n, positive=True, deg_key="kv_deg_s", default=robot.qd_max, unit="rad/s")
-    qdd = robot.qdd_max
-    refsec.per_joint("ka", n, positive=True, deg_key="ka_deg_s2",
-                     default=qdd if np.all(np.isfinite(qdd)) else None, unit="rad/s^2; the robot file gives no acceleration limits")
-    kv = np.array(refsec.out["kv"])
-    over = np.nonzero(kv > robot.qd_max * (1 + 1e-12))[0]
-    if over.size:
-        j = int(over[0])
-        raise refsec.error("kv", f"joint {j + 1} ({robot.joint_names[j]}): {kv[j]:.4g} rad/s exceeds the robot's "
-                                 f"velocity limit {robot.qd_max[j]:.4g} rad/s")
-    refsec.number("dwell", default=0.0, minimum=0.0)
+    ref_doc = doc.get("reference") or {}
+    rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
+    if rtype == "cartesian":
+        refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
+        refsec.choice("type", REFERENCES)
+        points = _cartesian_reference(refsec, robot)
+    else:
+        refsec = _Section(source, "reference", ref_doc,
+                          {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
+        refsec.choice("type", REFERENCES, default="joint")
+        points = _points(refsec, n)
+        for i, p in enumerate(points):
+            _within_limits(refsec, "points", f"point {i + 1}", robot, p)
+        _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
+        refsec.number("dwell", default=0.0, minimum=0.0)
 
     csec = _Section(source, "controller", doc.get("controller"),
                     {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction"})

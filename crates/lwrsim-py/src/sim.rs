@@ -495,6 +495,9 @@ fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference> {
     if let Ok(t) = obj.cast::<PyJointTrajectory>() {
         return Ok(AnyReference::Rust(Box::new(t.borrow().inner.clone())));
     }
+    if let Ok(c) = obj.cast::<crate::cartesian::PyCartesianReference>() {
+        return Ok(AnyReference::Rust(Box::new(c.borrow().inner.clone())));
+    }
     if obj.hasattr("evaluate")? && obj.hasattr("duration")? {
         let duration: f64 = obj.getattr("duration")?.extract()?;
         let (q, _, _): (Vec1<'_>, Vec1<'_>, Vec1<'_>) = obj.call_method1("evaluate", (0.0,))?.extract()?;
@@ -506,7 +509,7 @@ fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference> {
         }));
     }
     Err(PyTypeError::new_err(format!(
-        "reference must be a JointTrajectory or an object with evaluate(t) -> (q, qd, qdd) and duration, got {}",
+        "reference must be a JointTrajectory, a CartesianReference or an object with evaluate(t) -> (q, qd, qdd) and duration, got {}",
         type_name(obj)
     )))
 }
