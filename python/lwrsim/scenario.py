@@ -343,8 +343,10 @@ def _rows(sec: _Section, key: str, deg_key: str | None, width: int, what: str, c
     if not sec.has(use):
         raise sec.error(key, f"missing: a list of {what}s of {width} values" + (f" (or {deg_key})" if deg_key else ""))
     rows = sec.table[use]
-    if not isinstance(rows, list) or len(rows) < (count or 2):
-        raise sec.error(use, f"expected a list of at least {count or 2} {what}s")
+    if not isinstance(rows, list):
+        raise sec.error(use, f"expected a list of {what}s")
+    if count is None and len(rows) < 2:
+        raise sec.error(use, f"expected a list of at least 2 {what}s")
     if count is not None and len(rows) != count:
         raise sec.error(use, f"expected {count} {what}s (one per position), got {len(rows)}")
     out = []
