@@ -12,13 +12,13 @@ import copy
 import math
 import sys
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import _core
+from . import data as data_files
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -41,26 +41,11 @@ class RobotFileError(ValueError):
 
 def builtin_robots() -> list[str]:
     """Names of the robot files shipped with the package."""
-    folder = resources.files("lwrsim") / "data" / "robots"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return data_files.builtin("robots")
 
 
 def _resolve(name_or_path: str | Path | None) -> Path:
-    if name_or_path is None:
-        name_or_path = DEFAULT_ROBOT
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
-        if not p.is_file():
-            raise RobotFileError(f"{p}: no such robot file")
-        return p
-    folder = resources.files("lwrsim") / "data" / "robots"
-    candidate = folder / f"{name_or_path}.toml"
-    if not candidate.is_file():
-        raise RobotFileError(
-            f"unknown robot {str(name_or_path)!r}: not a file, and not one of the built-in robots "
-            f"({', '.join(builtin_robots())})"
-        )
-    return Path(str(candidate))
+    return data_files.resolve("robots", DEFAULT_ROBOT if name_or_path is None else name_or_path, RobotFileError)
 
 
 # --- field checking -------------------------------------------------------------------

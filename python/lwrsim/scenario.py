@@ -12,12 +12,12 @@ import copy
 import math
 import sys
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import data as data_files
 from .robot import Robot, RobotFileError
 
 if sys.version_info >= (3, 11):
@@ -42,23 +42,11 @@ ORIENTATION_MODES = ("bryant", "geodesic")
 
 
 def builtin_scenarios() -> list[str]:
-    folder = resources.files("lwrsim") / "data" / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return data_files.builtin("scenarios")
 
 
 def _resolve(name_or_path: str | Path) -> Path:
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
-        if not p.is_file():
-            raise ScenarioError(f"{p}: no such scenario file")
-        return p
-    candidate = resources.files("lwrsim") / "data" / "scenarios" / f"{name_or_path}.toml"
-    if not candidate.is_file():
-        raise ScenarioError(
-            f"unknown scenario {str(name_or_path)!r}: not a file, and not one of the built-in scenarios "
-            f"({', '.join(builtin_scenarios())})"
-        )
-    return Path(str(candidate))
+    return data_files.resolve("scenarios", name_or_path, ScenarioError)
 
 
 # --- field checking -------------------------------------------------------------------
