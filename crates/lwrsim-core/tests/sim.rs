@@ -136,24 +136,23 @@ fn reference_failure_stops_the_run() {
 #[test]
 fn joint_scenario_tracks_within_the_expected_errors() {
     // LWR, degree-5 through 3 points, computed torque with the plant's own model
-    // (friction included), ω = 2π·10 rad/s, ζ = 1, Ts = 1 ms, delay 1, RK4 plant
-    // (smooth friction, ε = 1e-3 rad/s): SPEC.md 8 expects 1e-4 rad, 1e-3 rad/s.
+    // (friction included, Coulomb compensated on q̇_d), ω = 2π·10 rad/s, ζ = 1,
+    // Ts = 1 ms, delay 1, on the default plant (exact Coulomb friction).
+    // SPEC.md 8 expects 1e-4 rad and 1e-3 rad/s; measured 5e-6 rad, 2e-4 rad/s.
     let robot = sim_support::lwr();
     let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
     let mut traj = JointTrajectory::new(&points, 7, &kv, &[2.0; 7], 0.0).unwrap();
     let omega = 2.0 * std::f64::consts::PI * 10.0;
     let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
-    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 10, 1e-3).unwrap();
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
     let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
     let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
     let cfg = SimConfig::new(1e-3, traj.duration() + 0.5, tau_max, qd_max);
     let log = sim::simulate(&mut traj, &mut ctc, &mut plant, &cfg).unwrap();
-    let (ie, _) = log.e.iter().enumerate().fold((0, 0.0f64), |a, (i, x)| if x.abs() > a.1 { (i, x.abs()) } else { a });
-    eprintln!("argmax e: t {} joint {} qd_d {}", log.t[ie / 7], ie % 7, log.qd_d[ie]);
     let e = log.e.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     let ed = log.ed.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    eprintln!("joint scenario (rk4, friction=model): max |e| = {e:e} rad, max |ed| = {ed:e} rad/s");
+    eprintln!("joint scenario (time stepping, friction=desired): max |e| = {e:e} rad, max |ed| = {ed:e} rad/s");
     assert!(e <= 1e-4 && ed <= 1e-3, "{e:e} {ed:e}");
     assert_eq!(log.clip_count, vec![0; 7]);
 }
