@@ -128,6 +128,12 @@ def test_bad_arguments(robot, traj):
     with pytest.raises(TypeError, match="reference must be"):
         _core.simulate(object(), ctc(robot), plant, 1e-3, 1.0)
     one = _core.JointTrajectory(np.array([[0.0], [1.0]]), [1.0], [2.0])
+    with pytest.raises(ValueError, match="the controller has 7 joints, the plant 1"):
+        _core.simulate(one, ctc(robot), _core.AnalyticPlant(single_joint()), 1e-3, 1.0)
+    with pytest.raises(ValueError, match="the reference has 1 joints, the plant 7"):
+        _core.simulate(one, ctc(robot), plant, 1e-3, 1.0)
+    with pytest.raises(ValueError, match="too many"):
+        _core.simulate(traj, ctc(robot), plant, 1e-6, 1e4)
     with pytest.raises(ValueError, match="tau_max is unknown"):
         _core.simulate(one, _core.Pid([1.0], [0.0], [0.0]), DoubleIntegrator(), 1e-3, 1.0)
 

@@ -14,6 +14,11 @@ pub trait Controller {
     /// The sampling period Ts (s); called by the loop before `reset`. Controllers
     /// without discrete-time state ignore it.
     fn set_period(&mut self, _ts: f64) {}
+    /// The number of joints the controller is built for, if it knows (the loop
+    /// refuses a mismatch with the plant before starting).
+    fn dof_hint(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// Bad controller settings: the message names the field and joint.
@@ -137,6 +142,10 @@ impl Pid {
 }
 
 impl Controller for Pid {
+    fn dof_hint(&self) -> Option<usize> {
+        Some(self.kp.len())
+    }
+
     fn set_period(&mut self, ts: f64) {
         self.ts = ts;
         self.a = (-2.0 * std::f64::consts::PI * self.fc * ts).exp();
@@ -265,6 +274,10 @@ impl ComputedTorque {
 
 impl Controller for ComputedTorque {
     fn reset(&mut self) {}
+
+    fn dof_hint(&self) -> Option<usize> {
+        Some(self.kp.len())
+    }
 
     fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
         let n = self.kp.len();

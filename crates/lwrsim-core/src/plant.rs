@@ -254,9 +254,12 @@ impl AnalyticPlant {
     }
 
     /// One step with exact Coulomb friction, drift–kick–drift (Moreau's midpoint
-    /// scheme): q_m = q + h/2 q̇; with A = A(q_m), b = τ - offm - (C q̇ + G)(q_m, q̇_m)
-    /// - Fv q̇ (q̇_m = q̇ + h/2 q̈ of the last step) and the viscous term trapezoidal, the new velocity solves
+    /// scheme). With q_m = q + h/2 q̇, A = A(q_m), q̇_m = q̇ + h/2 q̈ (q̈ of the last
+    /// step), b = τ - offm - (C q̇ + G)(q_m, q̇_m) - Fv q̇ and the viscous term
+    /// trapezoidal, the new velocity solves
+    ///
     ///   (A + h/2 diag(Fv)) (q̇⁺ - q̇) = h b - h Fc s,  s ∈ Sign(q̇⁺) (set-valued at 0);
+    ///
     /// then q⁺ = q_m + h/2 q̇⁺. Second order where the motion is smooth; a joint at
     /// rest that stays at rest keeps q exactly.
     fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {

@@ -178,10 +178,11 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
         return Err(ConfigError(format!("duration must be finite and >= 0 s, got {}", cfg.duration)));
     }
     let rows = (cfg.duration / cfg.ts + 1e-9).floor() as usize + 1;
-    if rows > 100_000_000 / n.max(1) {
+    // The log holds 13 columns of rows × n values: refuse runs above ~2 GB of log.
+    if rows > 20_000_000 / n.max(1) {
         return Err(ConfigError(format!(
-            "duration / ts = {} samples is too many for one run",
-            rows
+            "duration / ts = {rows} samples is too many for one run (log limit: {} samples for {n} joints)",
+            20_000_000 / n.max(1)
         )));
     }
     for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
@@ -238,6 +239,11 @@ pub fn simulate(
             "the reference has {} joints, the plant {n}",
             reference.dof()
         ))));
+    }
+    if let Some(c) = controller.dof_hint() {
+        if c != n {
+            return Err(SimError::Config(ConfigError(format!("the controller has {c} joints, the plant {n}"))));
+        }
     }
     let rows = check_config(cfg, n).map_err(SimError::Config)?;
     let bound: Vec<f64> = cfg
