@@ -203,6 +203,12 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
             }
         }
     }
+    if cfg.delay_samples >= rows.max(2) {
+        return Err(ConfigError(format!(
+            "delay_samples ({}) must be smaller than the number of samples of the run ({rows})",
+            cfg.delay_samples
+        )));
+    }
     if !(cfg.divergence_factor > 0.0) {
         return Err(ConfigError("divergence_factor must be > 0".into()));
     }

@@ -131,6 +131,16 @@ fn reference_failure_stops_the_run() {
     }
     let cfg = SimConfig::new(0.0, 1.0, vec![1.0], vec![1.0]);
     assert!(matches!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg), Err(SimError::Config(_))));
+    // A controller built for another robot is refused before the loop.
+    let mut pid = Pid::new(&[1.0; 2], &[0.0; 2], &[0.0; 2], 50.0, None, None).unwrap();
+    let cfg = SimConfig::new(1e-3, 1.0, vec![1.0], vec![1.0]);
+    match sim::simulate(&mut Failing, &mut pid, &mut plant, &cfg) {
+        Err(SimError::Config(e)) => assert!(e.0.contains("the controller has 2 joints, the plant 1"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+    let mut cfg = SimConfig::new(1e-3, 1e-2, vec![1.0], vec![1.0]);
+    cfg.delay_samples = 11;
+    assert!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg).unwrap_err().to_string().contains("delay_samples"));
 }
 
 #[test]

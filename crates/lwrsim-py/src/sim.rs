@@ -490,7 +490,8 @@ impl AnyReference {
 }
 
 /// A run's own copy of the reference: Rust references by value (the Python object
-/// is left untouched), other objects through the adapter.
+/// is left untouched), other objects through the adapter. Another Rust reference
+/// class joins by one more `cast` branch here.
 fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference> {
     if let Ok(t) = obj.cast::<PyJointTrajectory>() {
         return Ok(AnyReference::Rust(Box::new(t.borrow().inner.clone())));
