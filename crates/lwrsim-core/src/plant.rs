@@ -194,7 +194,7 @@ impl AnalyticPlant {
         self.x.copy_from_slice(&self.rhs);
         let mut b = nalgebra::DVectorViewMut::from_slice(&mut self.x, self.n);
         chol.solve_mut(&mut b);
-        self.work = chol.unpack();
+        self.work = chol.unpack_dirty();
         Ok(())
     }
 
@@ -202,7 +202,7 @@ impl AnalyticPlant {
     /// columns replaced by the identity), by Cholesky into x.
     fn solve_masked(&mut self) -> Result<(), PlantError> {
         let n = self.n;
-        self.work.copy_from(&self.m);
+        self.work.as_mut_slice().copy_from_slice(self.m.as_slice());
         for i in 0..n {
             if self.stuck[i] {
                 for j in 0..n {
@@ -300,7 +300,7 @@ impl AnalyticPlant {
             self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
         }
         dynamics::inertia(&self.robot, &mut self.data, q);
-        self.m.copy_from(&self.data.a);
+        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         for i in 0..n {
             self.m[(i, i)] += 0.5 * h * self.fv[i];
         }
@@ -381,7 +381,7 @@ impl AnalyticPlant {
             self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
         }
         dynamics::inertia(&self.robot, &mut self.data, q);
-        self.work.copy_from(&self.data.a);
+        self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         self.solve_work()?;
         self.k[out].copy_from_slice(&self.x);
         Ok(())

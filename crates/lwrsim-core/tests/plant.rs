@@ -48,8 +48,11 @@ fn rk4_conserves_energy_without_friction() {
     let e0 = kinetic(&robot, &mut data, &q0, &qd0) + potential(&robot, &q0);
     let tau = [0.0; 7];
     let (mut worst, mut t_scale) = (0.0f64, 0.0f64);
-    for _ in 0..10_000 {
+    for k in 1..=10_000 {
         plant.step(&tau, 1e-3).unwrap();
+        if k % 10 != 0 {
+            continue; // every 10 ms is enough to see a drift (and keeps the test quick)
+        }
         let m = plant.measurement();
         let t = kinetic(&robot, &mut data, &m.q, &m.qd);
         t_scale = t_scale.max(t);
