@@ -193,3 +193,50 @@ fn bad_input_is_refused() {
     tau[2] = f64::NAN;
     assert!(p.step(&tau, 1e-3).unwrap_err().0.contains("joint 3"));
 }
+
+#[test]
+fn time_stepping_friction_satisfies_the_coulomb_law_with_coupled_inertia() {
+    // One step from a state where joints stick, break away, stop and slide at once
+    // (coordinate descent + polish). Check the friction law on the result, from
+    // the step's own equation rebuilt here with the IDM and the inertia matrix:
+    //   Fc s = τ - offm - (C q̇ + G)(q_m, q̇) - Fv (q̇ + q̇⁺)/2 - A(q_m) (q̇⁺ - q̇)/h
+    // (q_m = q + h/2 q̇; first step after reset, so the midpoint velocity is q̇),
+    // with s = sign(q̇⁺) for moving joints and |s| <= 1 for joints at rest.
+    let robot = sim_support::lwr();
+    let rigid = sim_support::frictionless(&robot);
+    let mut data = Data::new(&robot);
+    let q0 = [0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1];
+    let v0 = [0.0, 1e-3, 0.0, -2e-3, 0.0, 0.5, 0.0];
+    let par: Vec<_> = robot.joints().iter().map(|j| j.params).collect();
+    let fc: Vec<f64> = par.iter().map(|p| p.fcm + p.fcl).collect();
+    let g = dynamics::h(&robot, &mut data, &q0, &[0.0; 7], Side::Motor, None).to_vec();
+    let push = [0.5, 0.0, 2.0, 0.0, -0.99, 0.0, 1.5];
+    let tau: Vec<f64> = (0..7).map(|j| g[j] + push[j] * fc[j]).collect();
+    let h = 1e-3;
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
+    plant.reset(&q0, &v0).unwrap();
+    plant.step(&tau, h).unwrap();
+    let v1 = plant.measurement().qd.clone();
+    let qm: Vec<f64> = (0..7).map(|j| q0[j] + 0.5 * h * v0[j]).collect();
+    let bias = dynamics::h(&rigid, &mut data, &qm, &v0, Side::Motor, None).to_vec();
+    let a = dynamics::inertia(&robot, &mut data, &qm).clone();
+    let (mut stuck, mut moving) = (0, 0);
+    for i in 0..7 {
+        let p = &par[i];
+        let fv = p.fvm + p.fvl;
+        let adv: f64 = (0..7).map(|j| a[(i, j)] * (v1[j] - v0[j]) / h).sum();
+        let f = tau[i] - p.offm - bias[i] - fv * 0.5 * (v0[i] + v1[i]) - adv;
+        // Rounding: the A Δq̇/h term carries ~1e-16 |A q̇|/h ≈ 1e-12 N·m; 1e-9 of Fc.
+        if v1[i] == 0.0 {
+            stuck += 1;
+            assert!(f.abs() <= fc[i] * (1.0 + 1e-9), "joint {}: stuck with {f} > Fc {}", i + 1, fc[i]);
+        } else {
+            moving += 1;
+            assert!((f - fc[i] * v1[i].signum()).abs() <= 1e-9 * fc[i], "joint {}: friction {f} vs ±{}", i + 1, fc[i]);
+        }
+    }
+    // The scenario really mixes the cases: joints 2, 4 stop, 3 and 7 break away,
+    // 1 and 5 stay stuck, 6 slides.
+    eprintln!("coupled friction step: {v1:?}");
+    assert!(stuck >= 3 && moving >= 3, "stuck {stuck}, moving {moving}: {v1:?}");
+}
