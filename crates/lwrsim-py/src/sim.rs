@@ -23,7 +23,7 @@ type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 
 pyo3::create_exception!(
-    _core,
+    lwrsim._core,
     SimulationError,
     PyRuntimeError,
     "A closed-loop run stopped: divergence, plant or reference failure. Attributes: time (s), joint (0-based or None), result (the log up to the failure, as simulate returns it)."
