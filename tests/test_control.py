@@ -90,4 +90,12 @@ def test_friction_options_and_gains():
         _core.Pid([1.0], [1.0], [np.nan])
     with pytest.raises(TypeError, match="gravity_model must be a Robot"):
         _core.Pid([1.0], [1.0], [1.0], gravity_model="lwr")
-    assert _core.Pid(np.ones(7), np.ones(7), np.ones(7), i_max=np.ones(7), gravity_model=robot).dof == 7
+    pid = _core.Pid(np.ones(7), 2 * np.ones(7), 3 * np.ones(7), fc=20.0, i_max=np.ones(7), gravity_model=robot)
+    assert pid.dof == 7 and pid.fc == 20.0 and pid.gravity_model is robot
+    np.testing.assert_array_equal(pid.kd, 3.0)
+    np.testing.assert_array_equal(pid.i_max, 1.0)
+    assert _core.Pid([1.0], [1.0], [1.0]).i_max is None
+    ctc = _core.ComputedTorque.from_omega(robot, np.arange(1.0, 8.0), zeta=0.5)
+    np.testing.assert_array_equal(ctc.kp, np.arange(1.0, 8.0) ** 2)
+    np.testing.assert_array_equal(ctc.kv, np.arange(1.0, 8.0))
+    assert ctc.model is robot

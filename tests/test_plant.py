@@ -60,6 +60,7 @@ def test_released_joint_stops_at_the_closed_form_position():
 def test_properties_and_refusals(robot):
     plant = _core.AnalyticPlant(robot, integrator="rk4", substeps=4, friction_epsilon=1e-2)
     assert (plant.dof, plant.integrator, plant.substeps, plant.friction_epsilon) == (7, "rk4", 4, 1e-2)
+    assert plant.robot is robot
     with pytest.raises(ValueError, match="integrator"):
         _core.AnalyticPlant(robot, integrator="euler")
     with pytest.raises(ValueError, match="substeps"):

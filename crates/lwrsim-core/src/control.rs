@@ -139,6 +139,11 @@ impl Pid {
     pub fn integral(&self) -> &[f64] {
         &self.integral
     }
+
+    /// Gains (Kp, Ki, Kd), derivative filter cutoff (Hz) and integral clamp.
+    pub fn gains(&self) -> (&[f64], &[f64], &[f64], f64, Option<&[f64]>) {
+        (&self.kp, &self.ki, &self.kd, self.fc, self.i_max.as_deref())
+    }
 }
 
 impl Controller for Pid {
@@ -269,6 +274,11 @@ impl ComputedTorque {
 
     pub fn friction(&self) -> FrictionCompensation {
         self.friction
+    }
+
+    /// (Kp, Kv).
+    pub fn gains(&self) -> (&[f64], &[f64]) {
+        (&self.kp, &self.kv)
     }
 }
 

@@ -195,9 +195,9 @@ impl PyJointTrajectory {
 /// the cutoff (Hz) of the derivative filter on q_d; i_max the clamp of the
 /// integral (rad·s, None: no clamp); gravity_model a Robot whose G(q) is added.
 #[pyclass(name = "Pid", module = "lwrsim._core")]
-#[derive(Clone)]
 pub struct PyPid {
     pub(crate) inner: Pid,
+    model: Option<Py<PyAny>>,
 }
 
 #[pymethods]
@@ -216,12 +216,43 @@ impl PyPid {
         let model = gravity_model.map(|m| robot_of(m, "gravity_model")).transpose()?;
         let inner = Pid::new(&vec_of(&kp), &vec_of(&ki), &vec_of(&kd), fc, i_max.as_deref(), model)
             .map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyPid { inner })
+        Ok(PyPid { inner, model: gravity_model.map(|m| m.clone().unbind()) })
     }
 
     #[getter]
     fn dof(&self) -> usize {
         self.inner.dof()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn ki<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    #[getter]
+    fn kd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().2)
+    }
+
+    #[getter]
+    fn fc(&self) -> f64 {
+        self.inner.gains().3
+    }
+
+    #[getter]
+    fn i_max<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.gains().4.map(|x| PyArray1::from_slice(py, x))
+    }
+
+    /// The gravity model given at construction (None without one).
+    #[getter]
+    fn gravity_model(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.model.as_ref().map(|m| m.clone_ref(py))
     }
 }
 
@@ -230,9 +261,9 @@ impl PyPid {
 /// friction: "model" (Ĥ on the measured q̇), "desired" (friction terms on q̇_d),
 /// "none" (no friction compensation).
 #[pyclass(name = "ComputedTorque", module = "lwrsim._core")]
-#[derive(Clone)]
 pub struct PyComputedTorque {
     pub(crate) inner: ComputedTorque,
+    model: Py<PyAny>,
 }
 
 #[pymethods]
@@ -243,7 +274,7 @@ impl PyComputedTorque {
         let robot = robot_of(model, "model")?;
         let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
         let inner = ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyComputedTorque { inner })
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
     /// ComputedTorque.from_omega(model, omega, zeta=1.0, friction="model"):
@@ -269,7 +300,7 @@ impl PyComputedTorque {
         let zeta = spread("zeta", zeta, 1.0)?;
         let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
         let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyComputedTorque { inner })
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
     #[getter]
@@ -280,6 +311,22 @@ impl PyComputedTorque {
     #[getter]
     fn friction(&self) -> &'static str {
         self.inner.friction().as_str()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn kv<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    /// The model given at construction (the Robot object).
+    #[getter]
+    fn model(&self, py: Python<'_>) -> Py<PyAny> {
+        self.model.clone_ref(py)
     }
 }
 
@@ -292,6 +339,7 @@ impl PyComputedTorque {
 #[pyclass(name = "AnalyticPlant", module = "lwrsim._core")]
 pub struct PyAnalyticPlant {
     pub(crate) inner: AnalyticPlant,
+    robot: Py<PyAny>,
 }
 
 fn meas_tuple<'py>(py: Python<'py>, m: &Measurement) -> PyResult<Bound<'py, PyTuple>> {
@@ -311,10 +359,16 @@ impl PyAnalyticPlant {
     #[new]
     #[pyo3(signature = (robot, integrator="time_stepping", substeps=1, friction_epsilon=1e-3))]
     fn new(robot: &Bound<'_, PyAny>, integrator: &str, substeps: usize, friction_epsilon: f64) -> PyResult<Self> {
-        let robot = robot_of(robot, "robot")?;
+        let model = robot_of(robot, "robot")?;
         let integ = Integrator::parse(integrator).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner = AnalyticPlant::new(robot, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyAnalyticPlant { inner })
+        let inner = AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyAnalyticPlant { inner, robot: robot.clone().unbind() })
+    }
+
+    /// The robot given at construction.
+    #[getter]
+    fn robot(&self, py: Python<'_>) -> Py<PyAny> {
+        self.robot.clone_ref(py)
     }
 
     #[getter]
