@@ -99,10 +99,12 @@ pub struct AnalyticPlant {
     q: Vec<f64>,
     v: Vec<f64>,
     meas: Measurement,
-    // Per-joint constants: total viscous and Coulomb friction, motor shares, offsets.
+    // Per joint: total (motor + link) viscous and Coulomb friction.
     fv: Vec<f64>,
     fc: Vec<f64>,
-    // Workspace (no allocation per step).
+    // Workspace (no allocation per step). m: the step's matrix A + h/2 diag(Fv);
+    // work: the matrix being factored; p, rhs, x: right-hand sides and solution;
+    // s: Coulomb share per joint; stuck: joints held at rest in the current solve.
     m: DMatrix<f64>,
     work: DMatrix<f64>,
     p: Vec<f64>,
@@ -110,6 +112,9 @@ pub struct AnalyticPlant {
     rhs: Vec<f64>,
     s: Vec<f64>,
     stuck: Vec<bool>,
+    // RK4: stage accelerations k[0..4] and velocities k[4..8], stage state qs, vs.
+    // Time stepping: k[0] the midpoint velocity, vs the midpoint configuration, qs
+    // the coordinate-descent solution.
     k: [Vec<f64>; 8],
     qs: Vec<f64>,
     vs: Vec<f64>,
