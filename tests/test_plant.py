@@ -57,6 +57,21 @@ def test_released_joint_stops_at_the_closed_form_position():
     assert abs(q[0] - x_stop) <= 1e-6 * fc / inertia
 
 
+def test_rk4_stiffness_of_the_regularised_friction(robot):
+    # Largest generalised eigenvalue of (diag(Fv + Fc/ε), A(q)), by scipy.
+    from scipy.linalg import eigh
+
+    eps = 1e-3
+    plant = _core.AnalyticPlant(robot, integrator="rk4", friction_epsilon=eps)
+    p = robot.parameters().reshape(7, 17)
+    d = np.diag(p[:, 1] + p[:, 14] + (p[:, 2] + p[:, 15]) / eps)
+    want = eigh(d, robot.inertia(Q0), eigvals_only=True).max()
+    assert plant.friction_stiffness(Q0) == pytest.approx(want, rel=1e-10)
+    assert plant.rk4_substeps_needed(1e-3, Q0) == int(np.ceil(1e-3 * want / 2.78))
+    # The LWR's wrist at ε = 1e-3 rad/s needs several sub-steps at 1 kHz.
+    assert plant.rk4_substeps_needed(1e-3, Q0) > 1
+
+
 def test_properties_and_refusals(robot):
     plant = _core.AnalyticPlant(robot, integrator="rk4", substeps=4, friction_epsilon=1e-2)
     assert (plant.dof, plant.integrator, plant.substeps, plant.friction_epsilon) == (7, "rk4", 4, 1e-2)

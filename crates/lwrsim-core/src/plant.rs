@@ -181,6 +181,32 @@ impl AnalyticPlant {
         self.eps
     }
 
+    /// The stiffest rate of the regularised friction at configuration q: the
+    /// largest eigenvalue (1/s) of A(q)⁻¹ diag(Fv + Fc/ε), the Jacobian of
+    /// q̈ with respect to q̇ at q̇ = 0. RK4 is stable for h times this below 2.78.
+    pub fn friction_stiffness(&mut self, q: &[f64]) -> Result<f64, PlantError> {
+        check_vector("q", q, self.n)?;
+        let n = self.n;
+        let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
+        let l = a
+            .cholesky()
+            .ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?
+            .unpack();
+        // A⁻¹ D has the eigenvalues of L⁻¹ D L⁻ᵀ (symmetric).
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            n,
+            (0..n).map(|i| self.fv[i] + self.fc[i] / self.eps),
+        ));
+        let li = l.try_inverse().ok_or_else(|| PlantError("singular inertia factor".into()))?;
+        let s = &li * d * li.transpose();
+        Ok(s.symmetric_eigenvalues().max())
+    }
+
+    /// Sub-steps per period ts that keep RK4 stable on the friction's stiffness at q.
+    pub fn rk4_substeps_needed(&mut self, q: &[f64], ts: f64) -> Result<usize, PlantError> {
+        Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
+    }
+
     /// Rigid-body C(q, q̇) q̇ + G(q) into data.tau.
     fn bias(&mut self, q: &[f64], v: &[f64]) {
         let (robot, data) = (&self.robot, &mut self.data);

@@ -371,6 +371,25 @@ impl PyAnalyticPlant {
         self.robot.clone_ref(py)
     }
 
+    /// Largest eigenvalue (1/s) of A(q)⁻¹ diag(Fv + Fc/friction_epsilon): how stiff
+    /// the regularised friction is at rest (q: default the current configuration).
+    #[pyo3(signature = (q=None))]
+    fn friction_stiffness(&mut self, q: Option<Vec1<'_>>) -> PyResult<f64> {
+        let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
+        self.inner.friction_stiffness(&q).map_err(|e| PyValueError::new_err(e.0))
+    }
+
+    /// Sub-steps per period ts for which "rk4" stays stable on that stiffness
+    /// (h · stiffness < 2.78).
+    #[pyo3(signature = (ts, q=None))]
+    fn rk4_substeps_needed(&mut self, ts: f64, q: Option<Vec1<'_>>) -> PyResult<usize> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(PyValueError::new_err(format!("ts must be finite and > 0 s, got {ts}")));
+        }
+        let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
+        self.inner.rk4_substeps_needed(&q, ts).map_err(|e| PyValueError::new_err(e.0))
+    }
+
     #[getter]
     fn dof(&self) -> usize {
         self.inner.dof()
