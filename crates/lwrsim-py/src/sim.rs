@@ -254,6 +254,16 @@ impl PyPid {
     fn gravity_model(&self, py: Python<'_>) -> Option<Py<PyAny>> {
         self.model.as_ref().map(|m| m.clone_ref(py))
     }
+
+    fn __repr__(&self) -> String {
+        let (_, _, _, fc, i_max) = self.inner.gains();
+        format!(
+            "Pid(dof={}, fc={fc} Hz, i_max={}, gravity_model={})",
+            self.inner.dof(),
+            if i_max.is_some() { "set" } else { "None" },
+            if self.model.is_some() { "set" } else { "None" }
+        )
+    }
 }
 
 /// ComputedTorque(model, kp, kv, friction="model"): τ = Â(q) w + Ĥ(q, q̇) with
@@ -327,6 +337,15 @@ impl PyComputedTorque {
     #[getter]
     fn model(&self, py: Python<'_>) -> Py<PyAny> {
         self.model.clone_ref(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ComputedTorque(model={:?}, dof={}, friction={:?})",
+            self.inner.model().name,
+            self.inner.dof(),
+            self.inner.friction().as_str()
+        )
     }
 }
 
@@ -422,6 +441,16 @@ impl PyAnalyticPlant {
     /// (q, qd, qdd, tau_s) of the current state.
     fn measurement<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         meas_tuple(py, self.inner.measurement())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "AnalyticPlant(robot={:?}, integrator={:?}, substeps={}, friction_epsilon={})",
+            self.inner.robot().name,
+            self.inner.integrator().as_str(),
+            self.inner.substeps(),
+            self.inner.friction_epsilon()
+        )
     }
 }
 
