@@ -23,7 +23,7 @@ type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 
 pyo3::create_exception!(
-    _core,
+    lwrsim._core,
     SimulationError,
     PyRuntimeError,
     "A closed-loop run stopped: divergence, plant or reference failure. Attributes: time (s), joint (0-based or None), result (the log up to the failure, as simulate returns it)."
@@ -195,9 +195,9 @@ impl PyJointTrajectory {
 /// the cutoff (Hz) of the derivative filter on q_d; i_max the clamp of the
 /// integral (rad·s, None: no clamp); gravity_model a Robot whose G(q) is added.
 #[pyclass(name = "Pid", module = "lwrsim._core")]
-#[derive(Clone)]
 pub struct PyPid {
     pub(crate) inner: Pid,
+    model: Option<Py<PyAny>>,
 }
 
 #[pymethods]
@@ -216,12 +216,53 @@ impl PyPid {
         let model = gravity_model.map(|m| robot_of(m, "gravity_model")).transpose()?;
         let inner = Pid::new(&vec_of(&kp), &vec_of(&ki), &vec_of(&kd), fc, i_max.as_deref(), model)
             .map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyPid { inner })
+        Ok(PyPid { inner, model: gravity_model.map(|m| m.clone().unbind()) })
     }
 
     #[getter]
     fn dof(&self) -> usize {
         self.inner.dof()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn ki<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    #[getter]
+    fn kd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().2)
+    }
+
+    #[getter]
+    fn fc(&self) -> f64 {
+        self.inner.gains().3
+    }
+
+    #[getter]
+    fn i_max<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.gains().4.map(|x| PyArray1::from_slice(py, x))
+    }
+
+    /// The gravity model given at construction (None without one).
+    #[getter]
+    fn gravity_model(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.model.as_ref().map(|m| m.clone_ref(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let (_, _, _, fc, i_max) = self.inner.gains();
+        format!(
+            "Pid(dof={}, fc={fc} Hz, i_max={}, gravity_model={})",
+            self.inner.dof(),
+            if i_max.is_some() { "set" } else { "None" },
+            if self.model.is_some() { "set" } else { "None" }
+        )
     }
 }
 
@@ -230,9 +271,9 @@ impl PyPid {
 /// friction: "model" (Ĥ on the measured q̇), "desired" (friction terms on q̇_d),
 /// "none" (no friction compensation).
 #[pyclass(name = "ComputedTorque", module = "lwrsim._core")]
-#[derive(Clone)]
 pub struct PyComputedTorque {
     pub(crate) inner: ComputedTorque,
+    model: Py<PyAny>,
 }
 
 #[pymethods]
@@ -243,7 +284,7 @@ impl PyComputedTorque {
         let robot = robot_of(model, "model")?;
         let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
         let inner = ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyComputedTorque { inner })
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
     /// ComputedTorque.from_omega(model, omega, zeta=1.0, friction="model"):
@@ -269,7 +310,7 @@ impl PyComputedTorque {
         let zeta = spread("zeta", zeta, 1.0)?;
         let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
         let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyComputedTorque { inner })
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
     #[getter]
@@ -280,6 +321,31 @@ impl PyComputedTorque {
     #[getter]
     fn friction(&self) -> &'static str {
         self.inner.friction().as_str()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn kv<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    /// The model given at construction (the Robot object).
+    #[getter]
+    fn model(&self, py: Python<'_>) -> Py<PyAny> {
+        self.model.clone_ref(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ComputedTorque(model={:?}, dof={}, friction={:?})",
+            self.inner.model().name,
+            self.inner.dof(),
+            self.inner.friction().as_str()
+        )
     }
 }
 
@@ -292,6 +358,7 @@ impl PyComputedTorque {
 #[pyclass(name = "AnalyticPlant", module = "lwrsim._core")]
 pub struct PyAnalyticPlant {
     pub(crate) inner: AnalyticPlant,
+    robot: Py<PyAny>,
 }
 
 fn meas_tuple<'py>(py: Python<'py>, m: &Measurement) -> PyResult<Bound<'py, PyTuple>> {
@@ -311,10 +378,35 @@ impl PyAnalyticPlant {
     #[new]
     #[pyo3(signature = (robot, integrator="time_stepping", substeps=1, friction_epsilon=1e-3))]
     fn new(robot: &Bound<'_, PyAny>, integrator: &str, substeps: usize, friction_epsilon: f64) -> PyResult<Self> {
-        let robot = robot_of(robot, "robot")?;
+        let model = robot_of(robot, "robot")?;
         let integ = Integrator::parse(integrator).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner = AnalyticPlant::new(robot, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
-        Ok(PyAnalyticPlant { inner })
+        let inner = AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyAnalyticPlant { inner, robot: robot.clone().unbind() })
+    }
+
+    /// The robot given at construction.
+    #[getter]
+    fn robot(&self, py: Python<'_>) -> Py<PyAny> {
+        self.robot.clone_ref(py)
+    }
+
+    /// Largest eigenvalue (1/s) of A(q)⁻¹ diag(Fv + Fc/friction_epsilon): how stiff
+    /// the regularised friction is at rest (q: default the current configuration).
+    #[pyo3(signature = (q=None))]
+    fn friction_stiffness(&mut self, q: Option<Vec1<'_>>) -> PyResult<f64> {
+        let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
+        self.inner.friction_stiffness(&q).map_err(|e| PyValueError::new_err(e.0))
+    }
+
+    /// Sub-steps per period ts for which "rk4" stays stable on that stiffness
+    /// (h · stiffness < 2.78).
+    #[pyo3(signature = (ts, q=None))]
+    fn rk4_substeps_needed(&mut self, ts: f64, q: Option<Vec1<'_>>) -> PyResult<usize> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(PyValueError::new_err(format!("ts must be finite and > 0 s, got {ts}")));
+        }
+        let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
+        self.inner.rk4_substeps_needed(&q, ts).map_err(|e| PyValueError::new_err(e.0))
     }
 
     #[getter]
@@ -349,6 +441,16 @@ impl PyAnalyticPlant {
     /// (q, qd, qdd, tau_s) of the current state.
     fn measurement<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         meas_tuple(py, self.inner.measurement())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "AnalyticPlant(robot={:?}, integrator={:?}, substeps={}, friction_epsilon={})",
+            self.inner.robot().name,
+            self.inner.integrator().as_str(),
+            self.inner.substeps(),
+            self.inner.friction_epsilon()
+        )
     }
 }
 
@@ -490,7 +592,8 @@ impl AnyReference {
 }
 
 /// A run's own copy of the reference: Rust references by value (the Python object
-/// is left untouched), other objects through the adapter.
+/// is left untouched), other objects through the adapter. Another Rust reference
+/// class joins by one more `cast` branch here.
 fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference> {
     if let Ok(t) = obj.cast::<PyJointTrajectory>() {
         return Ok(AnyReference::Rust(Box::new(t.borrow().inner.clone())));
