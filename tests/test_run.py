@@ -184,3 +184,10 @@ def test_reference_alone(tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = np.loadtxt(tmp_path / "j" / "reference.csv", delimiter=",", skiprows=1)
     assert np.all(np.isfinite(table)) and table.shape[1] == 1 + 3 * 7
+
+
+def test_rk4_without_enough_substeps_is_refused():
+    # tanh(q̇/ε) with ε = 1e-3 is stiff on the LWR's wrist friction: explicit RK4 at
+    # one step per millisecond would chatter, so the scenario is refused up front.
+    with pytest.raises(lwrsim.ScenarioError, match=r"plant.substeps.*at least \d+ sub-steps"):
+        lwrsim.run("joint", plant__integrator="rk4")

@@ -167,12 +167,30 @@ def build_controller(scenario: Scenario, plant_robot: Robot):
     return _core.ComputedTorque(model, kp, kv, friction=c["friction"])
 
 
+def _check_rk4_substeps(scenario: Scenario, plant, ts: float) -> None:
+    """RK4 on the regularised friction tanh(q̇/ε) is explicit: with too few
+    sub-steps it chatters and blows up. Refuse that before running."""
+    ref = scenario["reference"]
+    configs = ref["points"] if ref["type"] == "joint" else [ref["start"], ref["seed"]]
+    needed = max(plant.rk4_substeps_needed(ts, np.array(q)) for q in configs)
+    if scenario["plant"]["substeps"] < needed:
+        raise ScenarioError(
+            f"{scenario.source}: field 'plant.substeps': the rk4 integrator with friction_epsilon = "
+            f"{scenario['plant']['friction_epsilon']:g} needs at least {needed} sub-steps per period of {ts:g} s "
+            f"to stay stable on this robot's friction (got {scenario['plant']['substeps']}): raise plant.substeps "
+            f"or plant.friction_epsilon, or use the time_stepping integrator"
+        )
+
+
 def build_plant(scenario: Scenario, robot: Robot):
     p = scenario["plant"]
     ts = scenario["timing"]["ts"]
     if p["type"] == "analytic":
-        return _core.AnalyticPlant(robot, integrator=p["integrator"], substeps=p["substeps"],
-                                   friction_epsilon=p["friction_epsilon"])
+        plant = _core.AnalyticPlant(robot, integrator=p["integrator"], substeps=p["substeps"],
+                                    friction_epsilon=p["friction_epsilon"])
+        if p["integrator"] == "rk4":
+            _check_rk4_substeps(scenario, plant, ts)
+        return plant
     from .plants.mujoco import MujocoPlant
 
     return MujocoPlant(robot, timestep=ts / p["substeps"], integrator=p["integrator"],
