@@ -472,7 +472,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
             kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
         else:
-            omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 30.0), unit="rad/s")
+            omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
             zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
             kp, kvg = omega**2, 2 * zeta * omega
         csec.choice("friction", FRICTION_COMPENSATION, default="model")
