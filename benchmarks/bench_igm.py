@@ -16,7 +16,8 @@ crates/lwrsim-core/benches/igm.rs, which repeats the formulas):
 
 Solvers and their settings (same tolerance where the solver allows it):
 
-- lwrsim from Rust (criterion) and from Python (``Robot.igm``): stops when
+- lwrsim from Rust (criterion) and from Python (``Robot.igm``; in one warm row
+  the binding ``lwrsim._core.igm`` alone, without the wrapper): stops when
   |p_d - p| < 1e-10 m and |log(R_d Rᵀ)| < 1e-10 rad, at most 100 iterations,
   joint limits respected, restarts 0 (and 4 in one cold row).
 - Robotics Toolbox ``ikine_LM`` (Python) and ``ik_LM`` (its C++ solver) on an
@@ -105,26 +106,32 @@ def residual(robot, target: np.ndarray, q: np.ndarray) -> tuple[float, float]:
 # --- solvers: solve(target 4x4, seed) -> (q, converged, iterations) ---------------
 
 
-def lwrsim_solver(robot, restarts: int):
+def lwrsim_solver(robot, restarts: int, binding_only: bool = False):
+    """``Robot.igm``, the public call (binding, then the report's dataclass), or
+    with `binding_only` the binding ``_core.igm`` alone (report as a dict)."""
     from lwrsim import _core
 
-    error = getattr(_core, "IgmError", ValueError)
-    igm = robot.igm if hasattr(robot, "igm") else (lambda t, s, **kw: _core.igm(robot, t, s, **kw))
+    opts = dict(tol_p=TOL, tol_o=TOL, max_iter=MAX_ITER, restarts=restarts)
 
     def solve(target, seed):
         try:
-            q, rep = igm(target, seed, tol_p=TOL, tol_o=TOL, max_iter=MAX_ITER, restarts=restarts)
-            return q, True, rep["iterations"]
-        except error as e:
-            return None, False, getattr(e, "iterations", MAX_ITER)
+            q, rep = robot.igm(target, seed, **opts)
+            return q, True, rep.iterations
+        except lwrsim.IgmError as e:
+            return None, False, e.iterations
 
-    return solve
+    def solve_core(target, seed):
+        try:
+            q, rep = _core.igm(robot, target, seed, **opts)
+            return q, True, rep["iterations"]
+        except lwrsim.IgmError as e:
+            return None, False, e.iterations
+
+    return solve_core if binding_only else solve
 
 
 def has_lwrsim_igm(robot) -> bool:
-    from lwrsim import _core
-
-    return hasattr(robot, "igm") or hasattr(_core, "igm")
+    return hasattr(robot, "igm") and hasattr(lwrsim, "IgmError")
 
 
 def rtb_model(robot):
@@ -328,6 +335,7 @@ def main(argv=None):
     solvers_warm, solvers_cold = {}, {}
     if has_lwrsim_igm(robot):
         solvers_warm["lwrsim Python"] = lwrsim_solver(robot, 0)
+        solvers_warm["lwrsim Python, _core.igm"] = lwrsim_solver(robot, 0, binding_only=True)
         solvers_cold["lwrsim Python"] = solvers_warm["lwrsim Python"]
         solvers_cold["lwrsim Python, restarts 4"] = lwrsim_solver(robot, 4)
     else:
