@@ -369,6 +369,8 @@ def main(argv=None):
         rows = {}
         if key in rust:
             rows["lwrsim Rust"] = {"us": rust[key][args.stat], **rust_stats.get(key, {}), "max_step": None}
+            if "mean_iterations" in rows["lwrsim Rust"]:
+                rows["lwrsim Rust"]["mean_iterations"] = float(rows["lwrsim Rust"]["mean_iterations"])
         for k, v in timed.items():
             rows[k] = {"us": v[args.stat], **summarise(robot, targets, v["results"], path=case == "warm")}
         report[case] = rows
@@ -387,7 +389,9 @@ def main(argv=None):
                 line.append(None if r.get("max_step") is None else f"{r['max_step']:.1e}")
             line += [None if ref_rust is None else r["us"] / ref_rust, None if ref_py is None else r["us"] / ref_py]
             out.append(line)
+        full = int(PATH_PERIOD * PATH_RATE)
         title = (f"Warm: {len(path)} poses of a 1 kHz path, each from the previous solution"
+                 + (f" (Rust row: all {full})" if len(path) != full else "")
                  if case == "warm" else f"Cold: {COLD_COUNT} targets, each from a far seed")
         print(f"\n{title}; µs per solve, {args.stat} of {args.rounds} passes (Rust: criterion {args.stat})\n")
         print(table(head, out))
