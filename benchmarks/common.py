@@ -166,7 +166,8 @@ def _fmt(x) -> str:
 
 def criterion_estimates(group: str) -> dict[str, dict]:
     """The last criterion results of a benchmark group (target/criterion), µs per
-    iteration: median and the lower bound of the mean's confidence interval."""
+    iteration: the median estimate and the best sample (the least disturbed by
+    other load on a shared machine)."""
     base = ROOT / "target" / "criterion" / group
     out = {}
     if not base.is_dir():
@@ -175,10 +176,9 @@ def criterion_estimates(group: str) -> dict[str, dict]:
         f = d / "new" / "estimates.json"
         if f.is_file():
             e = json.loads(f.read_text())
-            out[d.name] = {
-                "median": e["median"]["point_estimate"] / 1e3,
-                "best": e["mean"]["confidence_interval"]["lower_bound"] / 1e3,
-            }
+            sample = json.loads((d / "new" / "sample.json").read_text())
+            best = min(t / i for t, i in zip(sample["times"], sample["iters"]))
+            out[d.name] = {"median": e["median"]["point_estimate"] / 1e3, "best": best / 1e3}
     return out
 
 

@@ -101,6 +101,17 @@ fn bench(c: &mut Criterion) {
             jac[0]
         })
     });
+    // The floor under every call: one sin_cos per joint (std, i.e. the C library).
+    g.bench_function("sin_cos_x7", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for x in black_box(&q) {
+                let (s, c) = x.sin_cos();
+                acc += s * c;
+            }
+            acc
+        })
+    });
     g.finish();
 }
 

@@ -38,9 +38,126 @@ pub fn sign(x: f64) -> f64 {
     }
 }
 
-#[inline(always)]
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+/// j-1Rj = Rot(x, α) Rot(z, θ) kept as its sines and cosines: applying it costs
+/// 8 products instead of 9, and 4 when α is a multiple of π/2 (cos α or sin α
+/// snapped to an exact 0, a change below 1e-16 in the rotation's entries).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct MdhRot {
+    ct: f64,
+    st: f64,
+    ca: f64,
+    sa: f64,
+}
+
+impl Default for MdhRot {
+    fn default() -> Self {
+        MdhRot { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0 }
+    }
+}
+
+/// |cos α| or |sin α| below this is an exact zero (α a multiple of π/2 up to rounding).
+const SNAP: f64 = 1e-15;
+
+impl MdhRot {
+    #[inline(always)]
+    fn new(ca: f64, sa: f64, theta: f64) -> Self {
+        let (st, ct) = theta.sin_cos();
+        let (ca, sa) = if ca.abs() < SNAP {
+            (0.0, sa.signum())
+        } else if sa.abs() < SNAP {
+            (ca.signum(), 0.0)
+        } else {
+            (ca, sa)
+        };
+        MdhRot { ct, st, ca, sa }
+    }
+
+    /// Rot(x, α) v.
+    #[inline(always)]
+    fn rx(&self, x: f64, y: f64, z: f64) -> Vector3<f64> {
+        if self.ca == 0.0 {
+            if self.sa > 0.0 {
+                Vector3::new(x, -z, y)
+            } else {
+                Vector3::new(x, z, -y)
+            }
+        } else if self.sa == 0.0 {
+            if self.ca > 0.0 {
+                Vector3::new(x, y, z)
+            } else {
+                Vector3::new(x, -y, -z)
+            }
+        } else {
+            Vector3::new(x, self.ca * y - self.sa * z, self.sa * y + self.ca * z)
+        }
+    }
+
+    /// Rot(x, α)ᵀ v.
+    #[inline(always)]
+    fn rx_t(&self, v: &Vector3<f64>) -> (f64, f64, f64) {
+        if self.ca == 0.0 {
+            if self.sa > 0.0 {
+                (v.x, v.z, -v.y)
+            } else {
+                (v.x, -v.z, v.y)
+            }
+        } else if self.sa == 0.0 {
+            if self.ca > 0.0 {
+                (v.x, v.y, v.z)
+            } else {
+                (v.x, -v.y, -v.z)
+            }
+        } else {
+            (v.x, self.ca * v.y + self.sa * v.z, self.ca * v.z - self.sa * v.y)
+        }
+    }
+
+    /// j-1Rj v.
+    #[inline(always)]
+    pub(crate) fn mul(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        self.rx(self.ct * v.x - self.st * v.y, self.st * v.x + self.ct * v.y, v.z)
+    }
+
+    /// j-1Rjᵀ v.
+    #[inline(always)]
+    pub(crate) fn tr_mul(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (x, y, z) = self.rx_t(v);
+        Vector3::new(self.ct * x + self.st * y, self.ct * y - self.st * x, z)
+    }
+
+    /// R S Rᵀ for a symmetric S given as (xx, xy, xz, yy, yz, zz).
+    #[inline(always)]
+    fn congruence(&self, s: &[f64; 6]) -> [f64; 6] {
+        let [a, b, c, d, e, f] = *s;
+        let (ct, st) = (self.ct, self.st);
+        // Rot(z, θ): a planar rotation of the x-y block.
+        let (cc, ss, cs) = (ct * ct, st * st, ct * st);
+        let xx = cc * a - 2.0 * cs * b + ss * d;
+        let yy = ss * a + 2.0 * cs * b + cc * d;
+        let xy = cs * (a - d) + (cc - ss) * b;
+        let xz = ct * c - st * e;
+        let yz = st * c + ct * e;
+        let zz = f;
+        // Rot(x, α): the same on the y-z block.
+        if self.ca == 0.0 {
+            let sa = self.sa;
+            [xx, -sa * xz, sa * xy, zz, -yz, yy]
+        } else if self.sa == 0.0 {
+            let ca = self.ca;
+            [xx, ca * xy, ca * xz, yy, yz, zz]
+        } else {
+            let (ca, sa) = (self.ca, self.sa);
+            let (cc, ss, cs) = (ca * ca, sa * sa, ca * sa);
+            [
+                xx,
+                ca * xy - sa * xz,
+                sa * xy + ca * xz,
+                cc * yy - 2.0 * cs * yz + ss * zz,
+                cs * (yy - zz) + (cc - ss) * yz,
+                ss * yy + 2.0 * cs * yz + cc * zz,
+            ]
+        }
+    }
 }
 
 /// Workspace for one robot: link transforms, velocities, accelerations, forces,
@@ -59,7 +176,10 @@ pub struct Data {
     /// Composite inertias (mass, first moment, inertia about O_j) for the CRBA.
     cm: Vec<f64>,
     cms: Vec<Vector3<f64>>,
-    cj: Vec<Matrix3<f64>>,
+    cj: Vec<[f64; 6]>,
+    /// j-1Rj and j-1Pj in the factored form the recursions use.
+    mrot: Vec<MdhRot>,
+    mpos: Vec<Vector3<f64>>,
     /// Inertia matrix A (drives included), n × n, filled by [`inertia`].
     pub a: DMatrix<f64>,
     /// Joint torques of the last [`idm`] call.
@@ -84,7 +204,9 @@ impl Data {
             m: vec![z3; n],
             cm: vec![0.0; n],
             cms: vec![z3; n],
-            cj: vec![Matrix3::zeros(); n],
+            cj: vec![[0.0; 6]; n],
+            mrot: vec![MdhRot::default(); n],
+            mpos: vec![z3; n],
             a: DMatrix::zeros(n, n),
             tau: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -113,8 +235,54 @@ pub(crate) fn update_transforms(robot: &Robot, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// Fills the factored transforms (the form the recursions use) of configuration q.
+#[inline(always)]
+pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
+    let n = data.n;
+    let (geo, q) = (&robot.geometry()[..n], &q[..n]);
+    for ((g, &qj), (r, p)) in geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())) {
+        let (theta, rr) = if g.revolute {
+            (qj + g.theta_offset, g.r_offset)
+        } else {
+            (g.theta_offset, qj + g.r_offset)
+        };
+        *r = MdhRot::new(g.ca, g.sa, theta);
+        *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
+    }
+}
+
+/// ω, ω̇, v̇ of frame j from those of frame j-1 (Newton–Euler forward step).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn propagate_motion(
+    revolute: bool,
+    r: &MdhRot,
+    p: &Vector3<f64>,
+    qd: f64,
+    qdd: f64,
+    w_prev: &Vector3<f64>,
+    wd_prev: &Vector3<f64>,
+    vd_prev: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let vd_in = r.tr_mul(&(vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p))));
+    let w_in = r.tr_mul(w_prev);
+    let wd_in = r.tr_mul(wd_prev);
+    if revolute {
+        // ω̇ = Rᵀω̇_{j-1} + (Rᵀω_{j-1}) × q̇ z + q̈ z
+        (
+            Vector3::new(w_in.x, w_in.y, w_in.z + qd),
+            Vector3::new(wd_in.x + qd * w_in.y, wd_in.y - qd * w_in.x, wd_in.z + qdd),
+            vd_in,
+        )
+    } else {
+        // v̇ += q̈ z + 2 ω × q̇ z
+        let vd = vd_in + Vector3::new(2.0 * qd * w_in.y, -2.0 * qd * w_in.x, qdd);
+        (w_in, wd_in, vd)
+    }
+}
+
 /// Forward pass of Newton–Euler: ω, ω̇, v̇ of every frame (v̇ includes -g when
-/// `with_gravity`). Transforms must be up to date.
+/// `with_gravity`) into data.w, data.wd, data.vd. Factored transforms must be up to date.
 #[inline]
 pub(crate) fn forward_kinematics_acc(
     robot: &Robot,
@@ -123,38 +291,16 @@ pub(crate) fn forward_kinematics_acc(
     qdd: &[f64],
     with_gravity: bool,
 ) {
-    let mut w_prev = Vector3::zeros();
-    let mut wd_prev = Vector3::zeros();
-    let mut vd_prev = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
-    for (j, g) in robot.geometry().iter().enumerate() {
-        let rt = data.rot[j].transpose();
-        let p = &data.pos[j];
-        let vd_lin = rt * (vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p)));
-        let w_in = rt * w_prev;
-        let wd_in = rt * wd_prev;
-        let (w, wd, vd);
-        if g.revolute {
-            w = Vector3::new(w_in.x, w_in.y, w_in.z + qd[j]);
-            // (R ω_{j-1}) × q̇ z = q̇ (w_in.y, -w_in.x, 0)
-            wd = Vector3::new(
-                wd_in.x + qd[j] * w_in.y,
-                wd_in.y - qd[j] * w_in.x,
-                wd_in.z + qdd[j],
-            );
-            vd = vd_lin;
-        } else {
-            w = w_in;
-            wd = wd_in;
-            // q̈ z + 2 ω × q̇ z
-            vd = vd_lin
-                + Vector3::new(2.0 * qd[j] * w.y, -2.0 * qd[j] * w.x, qdd[j]);
-        }
+    let n = data.n;
+    let (geo, qd, qdd) = (&robot.geometry()[..n], &qd[..n], &qdd[..n]);
+    let mut w = Vector3::zeros();
+    let mut wd = Vector3::zeros();
+    let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
+    for j in 0..n {
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], qd[j], qdd[j], &w, &wd, &vd);
         data.w[j] = w;
         data.wd[j] = wd;
         data.vd[j] = vd;
-        w_prev = w;
-        wd_prev = wd;
-        vd_prev = vd;
     }
 }
 
@@ -169,27 +315,43 @@ pub(crate) fn rnea(
     with_gravity: bool,
     wrench_n: Option<(Vector3<f64>, Vector3<f64>)>,
 ) {
-    update_transforms(robot, data, q);
-    forward_kinematics_acc(robot, data, qd, qdd, with_gravity);
-    let joints = robot.joints();
-    for j in 0..data.n {
+    update_mdh(robot, data, q);
+    rnea_core(robot, data, qd, qdd, with_gravity, wrench_n);
+}
+
+/// Newton–Euler on the factored transforms already in data: the forward pass
+/// computes each link's wrench as it goes, the backward pass sums them.
+#[inline(always)]
+fn rnea_core(
+    robot: &Robot,
+    data: &mut Data,
+    qd: &[f64],
+    qdd: &[f64],
+    with_gravity: bool,
+    wrench_n: Option<(Vector3<f64>, Vector3<f64>)>,
+) {
+    let n = data.n;
+    let (geo, joints, qd, qdd) = (&robot.geometry()[..n], &robot.joints()[..n], &qd[..n], &qdd[..n]);
+    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (fs, ms) = (&mut data.f[..n], &mut data.m[..n]);
+    let mut w = Vector3::zeros();
+    let mut wd = Vector3::zeros();
+    let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
+    for j in 0..n {
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &rot[j], &pos[j], qd[j], qdd[j], &w, &wd, &vd);
         let p = &joints[j].params;
-        let (w, wd, vd) = (&data.w[j], &data.wd[j], &data.vd[j]);
-        data.f[j] = vd * p.mass + wd.cross(&p.ms) + w.cross(&w.cross(&p.ms));
-        data.m[j] = p.inertia * wd + w.cross(&(p.inertia * w)) + p.ms.cross(vd);
+        fs[j] = vd * p.mass + wd.cross(&p.ms) + w.cross(&w.cross(&p.ms));
+        ms[j] = p.inertia * wd + w.cross(&(p.inertia * w)) + p.ms.cross(&vd);
     }
-    let (mut f_next, mut m_next) = wrench_n.unwrap_or((Vector3::zeros(), Vector3::zeros()));
-    let mut rot_next = Matrix3::identity();
-    let mut pos_next = Vector3::zeros();
-    for j in (0..data.n).rev() {
-        let rf = rot_next * f_next;
-        let f = data.f[j] + rf;
-        let m = data.m[j] + rot_next * m_next + pos_next.cross(&rf);
-        data.tau[j] = if robot.geometry()[j].revolute { m.z } else { f.z };
-        f_next = f;
-        m_next = m;
-        rot_next = data.rot[j];
-        pos_next = data.pos[j];
+    // Wrench of links j+1..n on link j, expressed at O_j in frame j.
+    let (mut f, mut m) = wrench_n.unwrap_or((Vector3::zeros(), Vector3::zeros()));
+    let tau = &mut data.tau[..n];
+    for j in (0..n).rev() {
+        let fj = fs[j] + f;
+        let mj = ms[j] + m;
+        tau[j] = if geo[j].revolute { mj.z } else { fj.z };
+        f = rot[j].mul(&fj);
+        m = rot[j].mul(&mj) + pos[j].cross(&f);
     }
 }
 
@@ -214,16 +376,18 @@ fn add_joint_terms(robot: &Robot, tau: &mut [f64], qd: &[f64], qdd: Option<&[f64
 }
 
 /// The world-frame wrench at the tool point, moved to O_n and expressed in frame n.
+/// Factored transforms must be up to date.
 fn wrench_in_frame_n(robot: &Robot, data: &Data, w: &Wrench) -> (Vector3<f64>, Vector3<f64>) {
-    // R_{A,n} and the tool offset n P_E from the transforms already in data.
-    let mut r = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
-    for j in 0..data.n {
-        r *= data.rot[j];
+    // nRA = (ARn)ᵀ = Rnᵀ … R1ᵀ A R0ᵀ, applied one joint at a time.
+    let r_a0 = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
+    let mut f_n = r_a0.transpose() * w.force;
+    let mut m_n = r_a0.transpose() * w.moment;
+    for r in &data.mrot[..data.n] {
+        f_n = r.tr_mul(&f_n);
+        m_n = r.tr_mul(&m_n);
     }
     let p_ne: Vector3<f64> = robot.tool().fixed_view::<3, 1>(0, 3).into_owned();
-    let f_n = r.transpose() * w.force;
-    let m_n = r.transpose() * w.moment + p_ne.cross(&f_n);
-    (f_n, m_n)
+    (f_n, m_n + p_ne.cross(&f_n))
 }
 
 /// Inverse dynamic model: the torque on each joint (SPEC.md 3), written to data.tau
@@ -237,11 +401,9 @@ pub fn idm<'a>(
     side: Side,
     wrench: Option<&Wrench>,
 ) -> &'a [f64] {
-    let wrench_n = wrench.map(|w| {
-        update_transforms(robot, data, q);
-        wrench_in_frame_n(robot, data, w)
-    });
-    rnea(robot, data, q, qd, qdd, true, wrench_n);
+    update_mdh(robot, data, q);
+    let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
+    rnea_core(robot, data, qd, qdd, true, wrench_n);
     add_joint_terms(robot, &mut data.tau, qd, Some(qdd), side);
     &data.tau
 }
@@ -279,51 +441,65 @@ pub fn h<'a>(
 
 /// Inertia matrix A(q) = M(q) + diag(Ia), by composite rigid bodies, into data.a.
 pub fn inertia<'a>(robot: &Robot, data: &'a mut Data, q: &[f64]) -> &'a DMatrix<f64> {
-    update_transforms(robot, data, q);
+    update_mdh(robot, data, q);
+    crba_core(robot, data);
+    &data.a
+}
+
+/// Composite rigid bodies on the factored transforms already in data.
+#[inline(always)]
+fn crba_core(robot: &Robot, data: &mut Data) {
     let n = data.n;
-    let joints = robot.joints();
-    let geo = robot.geometry();
-    // Composite inertia of links j..n about O_j in frame j.
+    let (geo, joints) = (&robot.geometry()[..n], &robot.joints()[..n]);
+    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (cm, cms, cj) = (&mut data.cm[..n], &mut data.cms[..n], &mut data.cj[..n]);
+    // Composite inertia of links j..n about O_j in frame j: mass, first moment,
+    // tensor (xx, xy, xz, yy, yz, zz).
     for j in (0..n).rev() {
         let p = &joints[j].params;
-        data.cm[j] = p.mass;
-        data.cms[j] = p.ms;
-        data.cj[j] = p.inertia;
+        let t = &p.inertia;
+        let mut m = p.mass;
+        let mut s = p.ms;
+        let mut c = [t[(0, 0)], t[(0, 1)], t[(0, 2)], t[(1, 1)], t[(1, 2)], t[(2, 2)]];
         if j + 1 < n {
-            let r = data.rot[j + 1];
-            let pp = data.pos[j + 1];
-            let m = data.cm[j + 1];
-            let ms_r = r * data.cms[j + 1];
-            let j_r = r * data.cj[j + 1] * r.transpose();
-            // Parallel-axis shift from O_{j+1} to O_j (skew-matrix form).
-            let sp = skew(&pp);
-            let sms = skew(&ms_r);
-            data.cj[j] += j_r - sp * sms - sms * sp - sp * sp * m;
-            data.cms[j] += ms_r + pp * m;
-            data.cm[j] += m;
+            let (r, pp, m1) = (&rot[j + 1], &pos[j + 1], cm[j + 1]);
+            let s1 = r.mul(&cms[j + 1]);
+            let c1 = r.congruence(&cj[j + 1]);
+            // Parallel-axis shift from O_{j+1} to O_j:
+            // -[p]×[s]× - [s]×[p]× - m [p]×[p]× = 2(p·u) I - (u pᵀ + p uᵀ), u = s + m p / 2.
+            let u = s1 + pp * (0.5 * m1);
+            let d = 2.0 * pp.dot(&u);
+            c[0] += c1[0] + d - 2.0 * u.x * pp.x;
+            c[1] += c1[1] - (u.x * pp.y + pp.x * u.y);
+            c[2] += c1[2] - (u.x * pp.z + pp.x * u.z);
+            c[3] += c1[3] + d - 2.0 * u.y * pp.y;
+            c[4] += c1[4] - (u.y * pp.z + pp.y * u.z);
+            c[5] += c1[5] + d - 2.0 * u.z * pp.z;
+            s += s1 + pp * m1;
+            m += m1;
         }
+        cm[j] = m;
+        cms[j] = s;
+        cj[j] = c;
     }
+    let a = &mut data.a;
     for j in 0..n {
         // Wrench at O_j needed to give joint j a unit acceleration from rest.
-        let z = Vector3::z();
         let (mut f, mut m) = if geo[j].revolute {
-            (z.cross(&data.cms[j]), data.cj[j] * z)
+            (Vector3::new(-cms[j].y, cms[j].x, 0.0), Vector3::new(cj[j][2], cj[j][4], cj[j][5]))
         } else {
-            (z * data.cm[j], data.cms[j].cross(&z))
+            (Vector3::new(0.0, 0.0, cm[j]), Vector3::new(cms[j].y, -cms[j].x, 0.0))
         };
         let own = if geo[j].revolute { m.z } else { f.z };
-        data.a[(j, j)] = own + joints[j].params.ia;
+        a[(j, j)] = own + joints[j].params.ia;
         for i in (0..j).rev() {
-            let r = data.rot[i + 1];
-            let rf = r * f;
-            m = r * m + data.pos[i + 1].cross(&rf);
-            f = rf;
+            f = rot[i + 1].mul(&f);
+            m = rot[i + 1].mul(&m) + pos[i + 1].cross(&f);
             let v = if geo[i].revolute { m.z } else { f.z };
-            data.a[(i, j)] = v;
-            data.a[(j, i)] = v;
+            a[(i, j)] = v;
+            a[(j, i)] = v;
         }
     }
-    &data.a
 }
 
 /// Error of the forward dynamics: the inertia matrix is not positive definite
@@ -349,17 +525,24 @@ pub fn forward<'a>(
     tau: &[f64],
     wrench: Option<&Wrench>,
 ) -> Result<&'a [f64], SingularInertia> {
-    h(robot, data, q, qd, Side::Motor, wrench);
+    // One set of transforms for H and A.
+    update_mdh(robot, data, q);
+    let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
+    with_zeros(data.n, |zero| {
+        rnea_core(robot, data, qd, zero, true, wrench_n);
+        add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
+    });
     for j in 0..data.n {
         data.h[j] = tau[j] - data.tau[j];
     }
-    solve_inertia(robot, data, q)?;
+    crba_core(robot, data);
+    solve_inertia(data)?;
     Ok(&data.qdd)
 }
 
-/// Solves A(q) x = data.h into data.qdd (Cholesky, in place, no allocation).
-fn solve_inertia(robot: &Robot, data: &mut Data, q: &[f64]) -> Result<(), SingularInertia> {
-    inertia(robot, data, q);
+/// Solves A x = data.h into data.qdd, A already in data.a (Cholesky, in place,
+/// no allocation).
+fn solve_inertia(data: &mut Data) -> Result<(), SingularInertia> {
     let a = std::mem::replace(&mut data.a, DMatrix::zeros(0, 0));
     let chol = match a.cholesky() {
         Some(c) => c,
@@ -397,6 +580,7 @@ pub fn regressor(
     assert_eq!(w.len(), n * cols, "regressor buffer must be n x 17n");
     w.iter_mut().for_each(|x| *x = 0.0);
     update_transforms(robot, data, q);
+    update_mdh(robot, data, q);
     forward_kinematics_acc(robot, data, qd, qdd, true);
     let geo = robot.geometry();
     for j in 0..n {

@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-use crate::dynamics::{forward_kinematics_acc, update_transforms, with_zeros, Data};
+use crate::dynamics::{forward_kinematics_acc, update_mdh, update_transforms, with_zeros, Data};
 use crate::robot::{transform, Robot};
 
 /// Bryant angles below this |cos θ2| are treated as the representation
@@ -103,6 +103,7 @@ pub fn jacobian(robot: &Robot, data: &mut Data, q: &[f64], jac: &mut [f64]) {
 pub fn jdot_qd(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) -> [f64; 6] {
     let n = data.dof();
     update_transforms(robot, data, q);
+    update_mdh(robot, data, q);
     with_zeros(n, |zero| forward_kinematics_acc(robot, data, qd, zero, false));
     let mut r = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
     for j in 0..n {
