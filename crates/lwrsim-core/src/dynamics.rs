@@ -180,13 +180,15 @@ pub struct Data {
     /// j-1Rj and j-1Pj in the factored form the recursions use.
     mrot: Vec<MdhRot>,
     mpos: Vec<Vector3<f64>>,
-    /// Inertia matrix A (drives included), n × n, filled by [`inertia`].
+    /// Inertia matrix A (drives included), n × n, filled by [`inertia`] and [`forward`].
     pub a: DMatrix<f64>,
     /// Joint torques of the last [`idm`] call.
     pub tau: Vec<f64>,
     /// Accelerations of the last [`forward`] call.
     pub qdd: Vec<f64>,
     h: Vec<f64>,
+    /// Cholesky factor of A (forward dynamics).
+    chol: DMatrix<f64>,
 }
 
 impl Data {
@@ -211,6 +213,7 @@ impl Data {
             tau: vec![0.0; n],
             qdd: vec![0.0; n],
             h: vec![0.0; n],
+            chol: DMatrix::zeros(n, n),
         }
     }
 
@@ -540,21 +543,19 @@ pub fn forward<'a>(
     Ok(&data.qdd)
 }
 
-/// Solves A x = data.h into data.qdd, A already in data.a (Cholesky, in place,
-/// no allocation).
+/// Solves A x = data.h into data.qdd, A already in data.a (which is kept):
+/// nalgebra's Cholesky on a preallocated copy (no allocation per call).
 fn solve_inertia(data: &mut Data) -> Result<(), SingularInertia> {
-    let a = std::mem::replace(&mut data.a, DMatrix::zeros(0, 0));
-    let chol = match a.cholesky() {
-        Some(c) => c,
-        None => {
-            data.a = DMatrix::zeros(data.n, data.n);
-            return Err(SingularInertia);
-        }
+    let mut l = std::mem::replace(&mut data.chol, DMatrix::zeros(0, 0));
+    l.copy_from(&data.a);
+    let Some(chol) = l.cholesky() else {
+        data.chol = DMatrix::zeros(data.n, data.n);
+        return Err(SingularInertia);
     };
     let mut b = nalgebra::DVectorViewMut::from_slice(&mut data.h, data.n);
     chol.solve_mut(&mut b);
     data.qdd.copy_from_slice(&data.h);
-    data.a = chol.unpack();
+    data.chol = chol.unpack();
     Ok(())
 }
 
