@@ -238,6 +238,13 @@ pub(crate) fn update_transforms(robot: &Robot, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// Whether a joint's origin offset is zero (most joints of arms with intersecting
+/// axes, e.g. 5 of the LWR's 7): its lever-arm terms are then skipped.
+#[inline(always)]
+fn is_zero(p: &Vector3<f64>) -> bool {
+    p.x == 0.0 && p.y == 0.0 && p.z == 0.0
+}
+
 /// Fills the factored transforms (the form the recursions use) of configuration q.
 #[inline(always)]
 pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
@@ -267,7 +274,11 @@ fn propagate_motion(
     wd_prev: &Vector3<f64>,
     vd_prev: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let vd_in = r.tr_mul(&(vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p))));
+    let vd_in = if is_zero(p) {
+        r.tr_mul(vd_prev)
+    } else {
+        r.tr_mul(&(vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p))))
+    };
     let w_in = r.tr_mul(w_prev);
     let wd_in = r.tr_mul(wd_prev);
     if revolute {
@@ -354,7 +365,10 @@ fn rnea_core(
         let mj = ms[j] + m;
         tau[j] = if geo[j].revolute { mj.z } else { fj.z };
         f = rot[j].mul(&fj);
-        m = rot[j].mul(&mj) + pos[j].cross(&f);
+        m = rot[j].mul(&mj);
+        if !is_zero(&pos[j]) {
+            m += pos[j].cross(&f);
+        }
     }
 }
 
@@ -449,6 +463,15 @@ pub fn inertia<'a>(robot: &Robot, data: &'a mut Data, q: &[f64]) -> &'a DMatrix<
     &data.a
 }
 
+/// Rigid-body bias C(q, q̇) q̇ + G(q) (no friction, drives or offsets) into
+/// data.tau and A(q) into data.a, from one set of transforms: what an integrator
+/// needs at each stage, for one trigonometric evaluation instead of two.
+pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
+    update_mdh(robot, data, q);
+    with_zeros(data.n, |zero| rnea_core(robot, data, qd, zero, true, None));
+    crba_core(robot, data);
+}
+
 /// Composite rigid bodies on the factored transforms already in data.
 #[inline(always)]
 fn crba_core(robot: &Robot, data: &mut Data) {
@@ -497,7 +520,10 @@ fn crba_core(robot: &Robot, data: &mut Data) {
         a[(j, j)] = own + joints[j].params.ia;
         for i in (0..j).rev() {
             f = rot[i + 1].mul(&f);
-            m = rot[i + 1].mul(&m) + pos[i + 1].cross(&f);
+            m = rot[i + 1].mul(&m);
+            if !is_zero(&pos[i + 1]) {
+                m += pos[i + 1].cross(&f);
+            }
             let v = if geo[i].revolute { m.z } else { f.z };
             a[(i, j)] = v;
             a[(j, i)] = v;
