@@ -253,12 +253,12 @@ def main(argv=None):
     floor = per_call_us(lambda: robot.dof, args.repeat)
 
     def us(r):
-        return None if r is None else r[args.stat if "calls" in r else "median"]
+        return None if r is None else r[args.stat]
 
     def ratio(a, b):
         return None if a is None or b is None else a / b
 
-    print(f"\nµs per call, {args.stat} of {args.repeat} interleaved batches (Rust: criterion median); "
+    print(f"\nµs per call, {args.stat} of {args.repeat} interleaved batches (Rust: criterion's {args.stat} sample); "
           f"Python attribute-access floor {floor[args.stat]:.3f} µs\n")
     rows = []
     for name, r in results.items():
