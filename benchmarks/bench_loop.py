@@ -167,6 +167,8 @@ def main(argv=None):
     ap.add_argument("--peer-runs", type=int, default=3, help="timed runs of each Python peer loop")
     ap.add_argument("--rk4", action="store_true", help="Pinocchio plant by RK4 instead of semi-implicit Euler")
     ap.add_argument("--no-rust", action="store_true", help="skip the criterion loop bench (use its last results)")
+    ap.add_argument("--stat", choices=("cpu", "wall"), default="cpu",
+                    help="ratios from the best CPU time (default: robust to other load) or best wall time")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
 
@@ -205,25 +207,41 @@ def main(argv=None):
             "wall_s": {"best": c["best"] * 1e-6, "median": c["median"] * 1e-6}, "max_e": None, "max_ed": None}
 
     base_key = next((k for k in res if k.startswith("lwrsim")), None)
-    base = res[base_key]["wall_s"]["best"] if base_key else None
+    stat = "cpu_best" if args.stat == "cpu" else "best"
+
+    def secs(r):
+        return r["wall_s"].get(stat, r["wall_s"]["best"])
+
+    base = secs(res[base_key]) if base_key else None
     rows_out = []
     for name, r in res.items():
-        best = r["wall_s"]["best"]
+        w = r["wall_s"]
         rows_out.append([
-            name, best * 1e3, r["wall_s"]["median"] * 1e3, DURATION / best,
-            None if base is None else best / base,
+            name, w.get("cpu_best"), w["best"] * 1e3, w["median"] * 1e3, DURATION / secs(r),
+            None if base is None else secs(r) / base,
             None if r["max_e"] is None else f"{r['max_e']:.1e}",
             None if r["max_ed"] is None else f"{r['max_ed']:.1e}",
         ])
-    print(table(["loop", "best (ms)", "median (ms)", "× real time", f"time / {base_key}", "max |e| rad", "max |ė| rad/s"],
-                rows_out))
+        if rows_out[-1][1] is not None:
+            rows_out[-1][1] *= 1e3
+    label = "CPU" if args.stat == "cpu" else "wall"
+    print(table(["loop", "CPU best (ms)", "wall best (ms)", "wall median (ms)", f"× real time ({label})",
+                 f"time / {base_key} ({label})", "max |e| rad", "max |ė| rad/s"], rows_out))
 
-    if "loop_10s_1kHz" in crit and "idm_plus_forward" in step:
-        per_step = crit["loop_10s_1kHz"]["best"] / rows
-        dyn = step["idm_plus_forward"]["best"]
-        print(f"\nLoop overhead (criterion, best): {per_step:.3f} µs per sample vs {dyn:.3f} µs of dynamics "
-              f"(controller idm + plant forward at a new state): overhead {100 * (per_step / dyn - 1):.0f} %")
-        res["overhead"] = {"per_sample_us": per_step, "dynamics_us": dyn}
+    # Overhead: the loop's CPU time per sample against the dynamics it calls per
+    # sample, timed alone (criterion best samples): controller idm + plant bias,
+    # inertia and Cholesky solve, i.e. idm + forward.
+    dyn = criterion_estimates("kuka_lwr4")
+    ours = res.get("lwrsim (simulate, friction)")
+    if ours and "idm_plus_forward" in step:
+        per_sample = ours["wall_s"]["cpu_best"] / rows * 1e6
+        ref_calls = {"idm + forward (what one sample calls)": step["idm_plus_forward"]["best"]}
+        if all(k in dyn for k in ("idm", "inertia", "forward")):
+            ref_calls["idm + inertia + forward"] = sum(dyn[k]["best"] for k in ("idm", "inertia", "forward"))
+        print(f"\nLoop overhead: {per_sample:.3f} µs CPU per sample (simulate, friction) against")
+        for label, us in ref_calls.items():
+            print(f"  {label}: {us:.3f} µs -> overhead {100 * (per_sample / us - 1):.0f} %")
+        res["overhead"] = {"per_sample_us": per_sample, **ref_calls}
     print("\nTargets: lwrsim ≤ 15 ms (≥ 650× real time), ≥ 10× faster than both peers, loop overhead ≤ 50 %")
     if args.json:
         with open(args.json, "w") as f:

@@ -63,13 +63,23 @@ def interleaved_us(fns: dict[str, Callable[[], object]], repeat: int = 31, targe
 
 
 def wall_s(fn: Callable[[], object], repeat: int = 5) -> dict:
-    """Wall time of one long run of `fn()` (seconds), best and median of `repeat`."""
-    times = []
+    """Seconds for one long run of `fn()`, best and median of `repeat`: wall time,
+    and this process's CPU time (which time slicing by other load on a shared
+    machine does not inflate; for a single-threaded run on an idle machine the
+    two agree)."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return {"best": min(times), "median": statistics.median(times), "runs": repeat}
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return {
+        "best": min(wall),
+        "median": statistics.median(wall),
+        "cpu_best": min(cpu),
+        "cpu_median": statistics.median(cpu),
+        "runs": repeat,
+    }
 
 
 def _version(dist: str) -> str:
