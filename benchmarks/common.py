@@ -63,13 +63,23 @@ def interleaved_us(fns: dict[str, Callable[[], object]], repeat: int = 31, targe
 
 
 def wall_s(fn: Callable[[], object], repeat: int = 5) -> dict:
-    """Wall time of one long run of `fn()` (seconds), best and median of `repeat`."""
-    times = []
+    """Seconds for one long run of `fn()`, best and median of `repeat`: wall time,
+    and this process's CPU time (which time slicing by other load on a shared
+    machine does not inflate; for a single-threaded run on an idle machine the
+    two agree)."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return {"best": min(times), "median": statistics.median(times), "runs": repeat}
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return {
+        "best": min(wall),
+        "median": statistics.median(wall),
+        "cpu_best": min(cpu),
+        "cpu_median": statistics.median(cpu),
+        "runs": repeat,
+    }
 
 
 def _version(dist: str) -> str:
@@ -166,7 +176,8 @@ def _fmt(x) -> str:
 
 def criterion_estimates(group: str) -> dict[str, dict]:
     """The last criterion results of a benchmark group (target/criterion), µs per
-    iteration: median and the lower bound of the mean's confidence interval."""
+    iteration: the median estimate and the best sample (the least disturbed by
+    other load on a shared machine)."""
     base = ROOT / "target" / "criterion" / group
     out = {}
     if not base.is_dir():
@@ -175,10 +186,9 @@ def criterion_estimates(group: str) -> dict[str, dict]:
         f = d / "new" / "estimates.json"
         if f.is_file():
             e = json.loads(f.read_text())
-            out[d.name] = {
-                "median": e["median"]["point_estimate"] / 1e3,
-                "best": e["mean"]["confidence_interval"]["lower_bound"] / 1e3,
-            }
+            sample = json.loads((d / "new" / "sample.json").read_text())
+            best = min(t / i for t, i in zip(sample["times"], sample["iters"]))
+            out[d.name] = {"median": e["median"]["point_estimate"] / 1e3, "best": best / 1e3}
     return out
 
 
