@@ -369,3 +369,61 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
     assert!(t > 0.0 && e.contains(&format!("t = {t:.6} s")) && e.contains("IGM failed for pose"), "{e}");
     assert!(e.contains("joint limit") || e.contains("no convergence"), "{e}");
 }
+
+#[path = "sim_support/mod.rs"]
+mod sim_support;
+
+/// SPEC.md 8, scenario 3: from q = 0, a joint move out of the singularity, then a
+/// Cartesian motion tracked through the IGM and the computed torque law on the
+/// analytic plant. Expected: Cartesian error far below a millimetre.
+#[test]
+fn cartesian_scenario_in_the_closed_loop() {
+    use lwrsim_core::control::{ComputedTorque, FrictionCompensation};
+    use lwrsim_core::plant::{AnalyticPlant, Integrator};
+    use lwrsim_core::sim::{self, SimConfig};
+    let robot = sim_support::lwr();
+    let mut data = Data::new(&robot);
+    let q_out = [0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0];
+    let x0 = pose(&robot, &mut data, &q_out);
+    let mut x1 = x0;
+    x1[0] += 0.15;
+    x1[1] -= 0.1;
+    x1[2] -= 0.05;
+    x1[5] += 0.4;
+    let traj = CartesianTrajectory::new(&[x0, x1], &KV, &KA, 0.0, OrientationMode::Geodesic).unwrap();
+    let kv_j: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
+    let mut reference = CartesianReference::new(&robot, traj, &q_out, IgmOptions::default())
+        .unwrap()
+        .with_joint_approach(&[0.0; 7], &kv_j, &[2.0; 7], 0.1)
+        .unwrap();
+    let omega = 2.0 * std::f64::consts::PI * 10.0;
+    let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+    // RK4 with 4 substeps keeps this test short in a debug build (the tracking
+    // error is set by the controller, not by the integrator at this step).
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 4, 1e-3).unwrap();
+    let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
+    let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
+    let cfg = SimConfig::new(1e-3, reference.duration() + 0.1, tau_max, qd_max);
+    let log = sim::simulate(&mut reference, &mut ctc, &mut plant, &cfg).unwrap();
+    // Cartesian error of the simulated arm against X_d, and q_d continuity.
+    let (mut ep_max, mut eo_max, mut jump) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 0..log.len {
+        let t = log.t[k];
+        let q = &log.q[7 * k..7 * k + 7];
+        let (ep, eo) = pose_error(&dgm(&robot, &mut data, q), &reference.cartesian(t).transform());
+        if t >= reference.cartesian_start() {
+            ep_max = ep_max.max(ep);
+            eo_max = eo_max.max(eo);
+        }
+        if k > 0 {
+            for j in 0..7 {
+                jump = jump.max((log.q_d[7 * k + j] - log.q_d[7 * (k - 1) + j]).abs());
+            }
+        }
+    }
+    println!("scenario 3: max Cartesian error {ep_max:.2e} m, {eo_max:.2e} rad; max per-sample |dq_d| {jump:.2e} rad");
+    assert!(ep_max < 1e-4, "Cartesian error {ep_max:e} m");
+    assert!(eo_max < 1e-3, "orientation error {eo_max:e} rad");
+    // At most qd_max * Ts per sample: no discontinuity in q_d.
+    assert!(jump < 2.3e-3);
+}
