@@ -122,3 +122,41 @@ def test_bad_trajectory_inputs():
         lwrsim.CartesianTrajectory(np.zeros((2, 6)), KV, KA, orientation="euler")
     with pytest.raises(ValueError, match="ka for x"):
         lwrsim.CartesianTrajectory(np.zeros((2, 6)), KV, np.r_[0.0, KA[1:]])
+
+
+def test_closed_loop_runs_the_reference_and_reports_failures(robot):
+    from lwrsim import _core
+
+    q_out = np.array([0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0])
+    x0 = robot.pose(q_out)
+    x1 = x0 + np.array([0.1, -0.05, 0.0, 0.0, 0.0, 0.3])
+    traj = lwrsim.CartesianTrajectory([x0, x1], KV, KA, orientation="geodesic")
+    ref = lwrsim.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), kv_joint=0.5 * robot.qd_max,
+                                    ka_joint=np.full(7, 2.0), approach_dwell=0.1)
+    ctc = _core.ComputedTorque.from_omega(robot, 2 * np.pi * 10, zeta=1.0, friction="desired")
+    out = _core.simulate(ref, ctc, _core.AnalyticPlant(robot), 1e-3, ref.duration + 0.1)
+    np.testing.assert_allclose(out["q_d"], ref.sample(out["t"])["q"], atol=1e-12)
+    cart = out["t"] >= ref.cartesian_start
+    x_d = ref.sample(out["t"])["x"]
+    ep = max(np.linalg.norm(robot.dgm(q)[:3, 3] - x[:3]) for q, x in zip(out["q"][cart], x_d[cart]))
+    assert ep < 1e-4  # SPEC.md 8 scenario 3: far below a millimetre (measured ~2e-5 m)
+    assert np.abs(np.diff(out["q_d"], axis=0)).max() < 0.5 * robot.qd_max.max() * 1e-3 * 1.5
+    # A path leaving the joint range stops the run with the time and the reason.
+    narrow = lwrsim.Robot.from_dict(_narrowed(robot))
+    far = robot.pose(np.array([0.0, 0.9, 0.0, -1.5, 0.0, 0.5, 0.0]))
+    start = np.array([0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0])
+    bad = lwrsim.CartesianReference(narrow, lwrsim.CartesianTrajectory([narrow.pose(start), far], KV, KA), start)
+    ctc = _core.ComputedTorque.from_omega(narrow, 2 * np.pi * 10, zeta=1.0, friction="desired")
+    with pytest.raises(_core.SimulationError, match=r"t = [0-9.]+ s.*IGM failed for pose"):
+        _core.simulate(bad, ctc, _core.AnalyticPlant(narrow), 1e-3, bad.duration)
+
+
+def _narrowed(robot):
+    """The LWR file with q2 and q4 limited to ±0.3 rad (17 deg)."""
+    import tomllib
+
+    doc = tomllib.loads(open(robot.source).read())
+    for j in (1, 3):
+        doc["joints"][j]["limits"]["q_min_deg"] = -17.0
+        doc["joints"][j]["limits"]["q_max_deg"] = 17.0
+    return doc
