@@ -427,3 +427,43 @@ fn cartesian_scenario_in_the_closed_loop() {
     // At most qd_max * Ts per sample: no discontinuity in q_d.
     assert!(jump < 2.3e-3);
 }
+
+/// Counts the allocations of the current thread (tests run on several threads).
+struct CountingAlloc;
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+#[test]
+fn warm_samples_allocate_nothing() {
+    let robot = lwr(0.078);
+    let mut data = Data::new(&robot);
+    let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
+    let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];
+    let (xa, xb) = (pose(&robot, &mut data, &qa), pose(&robot, &mut data, &qb));
+    let traj = CartesianTrajectory::new(&[xa, xb], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let mut reference = CartesianReference::new(&robot, traj, &qa, IgmOptions::default()).unwrap();
+    let mut igm = lwrsim_core::igm::Igm::new(&robot);
+    let (mut q, mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
+    let target = reference.cartesian(0.3).transform();
+    let before = ALLOCATIONS.with(|c| c.get());
+    for k in 0..500 {
+        reference.sample(k as f64 * 1e-3, &mut q, &mut qd, &mut qdd).unwrap();
+    }
+    igm.solve(&robot, &target, &qa, &IgmOptions::default(), &mut q).unwrap();
+    assert_eq!(ALLOCATIONS.with(|c| c.get()) - before, 0, "allocation in the per-sample path");
+    // The counter itself works.
+    let v: Vec<f64> = std::hint::black_box(Vec::with_capacity(3));
+    assert!(ALLOCATIONS.with(|c| c.get()) > before && v.capacity() >= 3);
+}
