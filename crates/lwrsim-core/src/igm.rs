@@ -550,11 +550,9 @@ impl Igm {
             let big = self.dq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let shrink = if big > MAX_JOINT_STEP { MAX_JOINT_STEP / big } else { 1.0 };
             for k in 0..n {
-                self.q[k] = match self.held[k] {
-                    Some(lim) if shrink == 1.0 => lim,
-                    _ if shrink < 1.0 => (self.q[k] + shrink * self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
-                    Some(lim) => lim,
-                    None => (self.q[k] + self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
+                self.q[k] = match (self.held[k], shrink == 1.0) {
+                    (Some(lim), true) => lim,
+                    _ => (self.q[k] + shrink * self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
                 };
             }
         }
