@@ -110,7 +110,7 @@ def test_unreachable_pose_refused_before_anything_runs(robot):
         lwrsim.CartesianReference(robot, traj, Q_A)
     e = info.value
     assert e.reason == "out of reach" and e.reach == pytest.approx(0.79)
-    assert "pose 1" in str(e) and "3.4641 m" in str(e)
+    assert "pose 1" in str(e) and "3.4641 m" in str(e) and "[2.000000, 2.000000, 2.000000] rad" in str(e)
 
 
 def test_bad_trajectory_inputs():

@@ -297,7 +297,10 @@ impl CartesianReference {
         let mut igm = Igm::new(robot);
         for (i, x) in trajectory.waypoints().iter().enumerate() {
             let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
-            igm.check_reach(&t).map_err(|e| format!("pose {i} refused: {e}"))?;
+            igm.check_reach(&t).map_err(|mut e| {
+                e.target = *x; // quoted as given
+                format!("pose {i} refused: {e}")
+            })?;
         }
         let first = trajectory.evaluate(0.0);
         let mut q_start = vec![0.0; n];

@@ -311,7 +311,8 @@ impl PyCartesianReference {
         // Refuse unreachable poses with the IgmError of the first offending pose.
         let solver = Igm::new(r);
         for (i, x) in trajectory.inner.waypoints().iter().enumerate() {
-            if let Err(e) = solver.check_reach(&pose_transform(x)) {
+            if let Err(mut e) = solver.check_reach(&pose_transform(x)) {
+                e.target = *x;
                 let err = igm_error(py, &e, None);
                 let msg = format!("pose {i} of the Cartesian trajectory refused: {e}");
                 let new = IgmError::new_err(msg);
