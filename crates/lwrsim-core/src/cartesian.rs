@@ -7,30 +7,25 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
 use crate::igm::{exp_rotation, log_rotation, Igm, IgmError, IgmOptions};
 use crate::kinematics::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant};
 use crate::robot::{transform, Robot};
+use crate::trajectory::{quintic, quintic_min_time, JointTrajectory};
 
-/// r(s) = 10 s³ - 15 s⁴ + 6 s⁵ and its first two time derivatives, s = t / tf.
+/// r and its first two time derivatives at time t of a move of duration tf
+/// (the degree-5 law of [`crate::trajectory::quintic`]; at rest outside [0, tf]).
 #[inline]
-pub fn quintic(t: f64, tf: f64) -> (f64, f64, f64) {
+fn law(t: f64, tf: f64) -> (f64, f64, f64) {
     if tf <= 0.0 || t >= tf {
         return (1.0, 0.0, 0.0);
     }
     if t <= 0.0 {
         return (0.0, 0.0, 0.0);
     }
-    let s = t / tf;
-    let (s2, s3) = (s * s, s * s * s);
-    let r = s3 * (10.0 - 15.0 * s + 6.0 * s2);
-    let rd = 30.0 * s2 * (1.0 - 2.0 * s + s2) / tf;
-    let rdd = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (tf * tf);
-    (r, rd, rdd)
+    let (r, dr, ddr) = quintic(t / tf);
+    (r, dr / tf, ddr / (tf * tf))
 }
 
-/// Minimum time of a rest-to-rest degree-5 move of amplitude |d| under kv, ka
-/// (the peaks of ṙ and r̈ are 15/(8 tf) and 10/(√3 tf²)).
 #[inline]
-pub fn quintic_time(d: f64, kv: f64, ka: f64) -> f64 {
-    let d = d.abs();
-    (15.0 * d / (8.0 * kv)).max((10.0 * d / (3f64.sqrt() * ka)).sqrt())
+fn min_time(d: f64, kv: f64, ka: f64) -> f64 {
+    quintic_min_time(d, kv, ka).0
 }
 
 /// How orientation is interpolated between two poses.
@@ -140,12 +135,12 @@ impl CartesianTrajectory {
             let rv = log_rotation(&(r_f * r_i.transpose()));
             let angle = rv.norm();
             let axis = if angle > 0.0 { rv / angle } else { Vector3::z() };
-            let mut tf = (0..3).map(|k| quintic_time(dp[k], kv[k], ka[k])).fold(0.0, f64::max);
+            let mut tf = (0..3).map(|k| min_time(dp[k], kv[k], ka[k])).fold(0.0, f64::max);
             tf = match mode {
                 OrientationMode::Bryant => {
-                    (0..3).map(|k| quintic_time(dtheta[k], kv[3 + k], ka[3 + k])).fold(tf, f64::max)
+                    (0..3).map(|k| min_time(dtheta[k], kv[3 + k], ka[3 + k])).fold(tf, f64::max)
                 }
-                OrientationMode::Geodesic => tf.max(quintic_time(angle, kv_rot, ka_rot)),
+                OrientationMode::Geodesic => tf.max(min_time(angle, kv_rot, ka_rot)),
             };
             segments.push(Segment { t0, tf, p_i, dp, theta_i, dtheta, r_i, axis, angle });
             t0 += tf + dwell;
@@ -195,7 +190,7 @@ impl CartesianTrajectory {
         if t >= s.t0 + s.tf {
             return self.rest(&self.waypoints[k]);
         }
-        let (r, rd, rdd) = quintic(t - s.t0, s.tf);
+        let (r, rd, rdd) = law(t - s.t0, s.tf);
         let p = s.p_i + s.dp * r;
         let (v, a) = (s.dp * rd, s.dp * rdd);
         match self.mode {
@@ -244,15 +239,6 @@ impl CartesianTrajectory {
     }
 }
 
-/// An optional joint-space move before the Cartesian motion (e.g. out of the
-/// singular upright q = 0 to the start of the Cartesian path).
-#[derive(Clone, Debug)]
-struct JointApproach {
-    q_from: Vec<f64>,
-    tf: f64,
-    dwell: f64,
-}
-
 /// Joint reference of a Cartesian motion, sampled in increasing time.
 #[derive(Clone, Debug)]
 pub struct CartesianReference {
@@ -273,7 +259,9 @@ pub struct CartesianReference {
     t_prev: f64,
     start: Vec<f64>,
     seed: Vec<f64>,
-    approach: Option<JointApproach>,
+    /// Optional joint-space move to q_start before the Cartesian motion (e.g.
+    /// out of the singular upright q = 0); the Cartesian part starts at t_cart.
+    approach: Option<JointTrajectory>,
     /// Time at which the Cartesian part starts (after the approach).
     t_cart: f64,
 }
@@ -349,9 +337,10 @@ impl CartesianReference {
                 return Err(format!("q_from[{j}] = {} is outside the limits of joint {}", q_from[j], joint.name));
             }
         }
-        let tf = (0..n).map(|j| quintic_time(self.q_start[j] - q_from[j], kv[j], ka[j])).fold(0.0, f64::max);
-        self.t_cart = tf + dwell;
-        self.approach = Some(JointApproach { q_from: q_from.to_vec(), tf, dwell });
+        let points: Vec<f64> = q_from.iter().chain(&self.q_start).copied().collect();
+        let approach = JointTrajectory::new(&points, n, kv, ka, 0.0).map_err(|e| e.0)?;
+        self.t_cart = approach.duration() + dwell;
+        self.approach = Some(approach);
         Ok(self)
     }
 
@@ -396,15 +385,9 @@ impl CartesianReference {
         if !t.is_finite() {
             return Err(format!("Cartesian reference: time {t} is not finite"));
         }
-        if let Some(ap) = &self.approach {
-            if t < ap.tf + ap.dwell {
-                let (r, rd, rdd) = quintic(t, ap.tf);
-                for j in 0..q.len() {
-                    let d = self.q_start[j] - ap.q_from[j];
-                    q[j] = ap.q_from[j] + r * d;
-                    qd[j] = rd * d;
-                    qdd[j] = rdd * d;
-                }
+        if t < self.t_cart {
+            if let Some(ap) = &mut self.approach {
+                ap.evaluate(t, q, qd, qdd);
                 self.rest_at_start();
                 return Ok(());
             }

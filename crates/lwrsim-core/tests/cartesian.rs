@@ -5,7 +5,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use lwrsim_core::cartesian::{quintic, CartesianReference, CartesianTrajectory, OrientationMode};
+use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
 use lwrsim_core::igm::{log_rotation, IgmOptions};
 use lwrsim_core::kinematics::{dgm, jacobian, pose};
 use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot};
@@ -99,8 +99,12 @@ fn limiting_coordinate_touches_its_limit_exactly() {
     for k in 0..3 {
         assert!((thd[k].abs() - vpeak[3 + k]).abs() < 1e-12);
     }
-    let (r, rd, rdd) = quintic(0.5 * tf, tf);
-    assert!((r - 0.5).abs() < 1e-15 && (rd - 15.0 / (8.0 * tf)).abs() < 1e-12 && rdd.abs() < 1e-12);
+    // Mid-segment: half way, at rest in acceleration.
+    let x_mid = mid.pose();
+    for k in 0..6 {
+        assert!((x_mid[k] - 0.5 * (x[0][k] + x[1][k])).abs() < 1e-14);
+    }
+    assert!(mid.a.norm() < 1e-12);
 }
 
 /// ṗ, p̈, ω, ω̇ against central differences of p and R (independent of the B, Ḃ algebra).
