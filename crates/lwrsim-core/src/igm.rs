@@ -282,6 +282,9 @@ fn column(jac: &[f64], k: usize) -> Vector6<f64> {
 /// linear (not stalled) at a singular solution, where σ² shrinks like |e|.
 const DAMPING_ERROR_SCALE: f64 = 1e-3;
 
+/// Tolerance of the reach check (m).
+const REACH_SLACK: f64 = 1e-9;
+
 /// Largest joint move in one iteration (rad or m).
 const MAX_JOINT_STEP: f64 = 0.3;
 
@@ -346,7 +349,8 @@ impl Igm {
     pub fn check_reach(&self, target: &Matrix4<f64>) -> Result<(), IgmError> {
         let p = target.fixed_view::<3, 1>(0, 3).into_owned();
         let distance = (p - self.centre).norm();
-        if distance > self.reach {
+        // Rounding slack: a DGM pose of the stretched arm may sit 1e-16 m outside.
+        if distance > self.reach + REACH_SLACK {
             return Err(IgmError {
                 target: pose_of(target),
                 residual_p: f64::NAN,

@@ -251,3 +251,38 @@ fn time_warm_solves_along_a_path() {
     let per = t0.elapsed().as_secs_f64() / (5 * steps) as f64;
     println!("CartesianReference::sample (predicted start, IGM + q̇ + q̈): {:.2} us per sample", per * 1e6);
 }
+
+#[test]
+fn reach_of_a_general_chain_bounds_every_dgm_position() {
+    // Prismatic joint (stroke 0.1..0.5 m) then two revolute links, a tool offset:
+    // the ball is centred on O0 (the prismatic joint moves O1) with radius
+    // 0.5 + 0.3 + hypot(0.2, 0.1) + 0.05.
+    let mk = |joint_type, alpha: f64, d: f64, r: f64, lim: (f64, f64)| Joint {
+        name: "j".into(),
+        mdh: Mdh { joint_type, alpha, d, theta_offset: 0.0, r_offset: r },
+        params: LinkParameters::from_array(&[0.0; 17]),
+        limits: Limits { q_min: lim.0, q_max: lim.1, qd_max: 1.0, qdd_max: f64::INFINITY, tau_max: 1.0 },
+    };
+    let joints = vec![
+        mk(JointType::Prismatic, 0.0, 0.0, 0.0, (0.1, 0.5)),
+        mk(JointType::Revolute, FRAC_PI_2, 0.3, 0.0, (-3.0, 3.0)),
+        mk(JointType::Revolute, 0.0, 0.2, 0.1, (-3.0, 3.0)),
+    ];
+    let base = transform(&Matrix3::identity(), &Vector3::new(1.0, 2.0, 3.0));
+    let tool = transform(&Matrix3::identity(), &Vector3::new(0.05, 0.0, 0.0));
+    let robot = Robot::new("prr", joints, Vector3::zeros(), base, tool).unwrap();
+    let (centre, radius) = reach(&robot);
+    assert!((centre - Vector3::new(1.0, 2.0, 3.0)).norm() < 1e-15);
+    assert!((radius - (0.5 + 0.3 + 0.2f64.hypot(0.1) + 0.05)).abs() < 1e-15);
+    let mut data = Data::new(&robot);
+    let mut rng = Rng(42);
+    let worst = (0..2000)
+        .map(|_| {
+            let q = rng.config(&robot);
+            (dgm(&robot, &mut data, &q).fixed_view::<3, 1>(0, 3) - centre).norm()
+        })
+        .fold(0.0, f64::max);
+    // An upper bound (sum of lengths); here the perpendicular links reach 77 % of it.
+    assert!(worst <= radius, "{worst} vs {radius}");
+    assert!(worst > 0.7 * radius, "sampled positions should approach the bound: {worst} vs {radius}");
+}
