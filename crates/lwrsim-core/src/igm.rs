@@ -282,6 +282,9 @@ fn column(jac: &[f64], k: usize) -> Vector6<f64> {
 /// linear (not stalled) at a singular solution, where σ² shrinks like |e|.
 const DAMPING_ERROR_SCALE: f64 = 1e-3;
 
+/// Tolerance of the reach check (m).
+const REACH_SLACK: f64 = 1e-9;
+
 /// Largest joint move in one iteration (rad or m).
 const MAX_JOINT_STEP: f64 = 0.3;
 
@@ -346,7 +349,8 @@ impl Igm {
     pub fn check_reach(&self, target: &Matrix4<f64>) -> Result<(), IgmError> {
         let p = target.fixed_view::<3, 1>(0, 3).into_owned();
         let distance = (p - self.centre).norm();
-        if distance > self.reach {
+        // Rounding slack: a DGM pose of the stretched arm may sit 1e-16 m outside.
+        if distance > self.reach + REACH_SLACK {
             return Err(IgmError {
                 target: pose_of(target),
                 residual_p: f64::NAN,
@@ -550,11 +554,9 @@ impl Igm {
             let big = self.dq.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let shrink = if big > MAX_JOINT_STEP { MAX_JOINT_STEP / big } else { 1.0 };
             for k in 0..n {
-                self.q[k] = match self.held[k] {
-                    Some(lim) if shrink == 1.0 => lim,
-                    _ if shrink < 1.0 => (self.q[k] + shrink * self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
-                    Some(lim) => lim,
-                    None => (self.q[k] + self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
+                self.q[k] = match (self.held[k], shrink == 1.0) {
+                    (Some(lim), true) => lim,
+                    _ => (self.q[k] + shrink * self.dq[k]).clamp(self.q_min[k], self.q_max[k]),
                 };
             }
         }

@@ -311,7 +311,8 @@ impl PyCartesianReference {
         // Refuse unreachable poses with the IgmError of the first offending pose.
         let solver = Igm::new(r);
         for (i, x) in trajectory.inner.waypoints().iter().enumerate() {
-            if let Err(e) = solver.check_reach(&pose_transform(x)) {
+            if let Err(mut e) = solver.check_reach(&pose_transform(x)) {
+                e.target = *x;
                 let err = igm_error(py, &e, None);
                 let msg = format!("pose {i} of the Cartesian trajectory refused: {e}");
                 let new = IgmError::new_err(msg);
@@ -324,7 +325,7 @@ impl PyCartesianReference {
             }
         }
         let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts)
-            .map_err(|e| IgmError::new_err(e))?;
+            .map_err(IgmError::new_err)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
             let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {
