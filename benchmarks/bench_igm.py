@@ -2,7 +2,7 @@
 side by side with Robotics Toolbox and a Pinocchio CLIK loop on the same poses,
 in one run.
 
-    python benchmarks/bench_igm.py [--no-rust] [--rounds 5] [--steps 2000] [--json out.json]
+    python benchmarks/bench_igm.py [--no-rust] [--rounds 5] [--steps 2000] [--clock cpu|wall] [--json out.json]
 
 Two cases, the same poses for every solver (and for the criterion bench
 crates/lwrsim-core/benches/igm.rs, which repeats the formulas):
@@ -270,16 +270,19 @@ def summarise(robot, targets, results, path: bool) -> dict:
     }
 
 
-def timed_passes(runs: dict, rounds: int) -> dict:
+def timed_passes(runs: dict, rounds: int, clock: str) -> dict:
     """Each pass of each solver in turn, `rounds` rounds (a burst of load then hits
-    every solver alike); µs per solve, best and median over the passes."""
+    every solver alike); µs per solve, best and median over the passes, of this
+    process's CPU time (which time slicing by other load on a shared machine does
+    not inflate; every solver here runs on one thread) or of wall time."""
     times = {k: [] for k in runs}
     first = {}
     for _ in range(rounds):
         for k, (fn, count) in runs.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             out = fn()
-            times[k].append((time.perf_counter() - t0) / count * 1e6)
+            dt = time.process_time() - c0 if clock == "cpu" else time.perf_counter() - t0
+            times[k].append(dt / count * 1e6)
             first.setdefault(k, out)
     return {k: {"best": min(v), "median": statistics.median(v), "passes": len(v), "results": first[k]} for k, v in times.items()}
 
@@ -297,6 +300,8 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=5, help="timed passes per solver (best and median over them)")
     ap.add_argument("--steps", type=int, default=int(PATH_PERIOD * PATH_RATE), help="path samples (1 kHz)")
     ap.add_argument("--stat", choices=("best", "median"), default="best")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="time of the Python passes: this process's CPU time (default) or wall time")
     ap.add_argument("--pin-dt", type=float, default=1.0, help="step factor of the Pinocchio CLIK loop")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
@@ -359,12 +364,14 @@ def main(argv=None):
     rust_stats = json.loads(stats_file.read_text()) if stats_file.is_file() else {}
 
     print(f"Timing: {args.rounds} interleaved passes per solver ...", flush=True)
-    warm = timed_passes({k: ((lambda f=f: run_path(f, path, q0)), len(path)) for k, f in solvers_warm.items()}, args.rounds)
+    warm = timed_passes({k: ((lambda f=f: run_path(f, path, q0)), len(path)) for k, f in solvers_warm.items()}, args.rounds,
+                        args.clock)
     cold = timed_passes({k: ((lambda f=f: run_cold(f, cold_t, cold_s)), COLD_COUNT) for k, f in solvers_cold.items()},
-                        args.rounds)
+                        args.rounds, args.clock)
 
     report = {"machine": mach, "settings": {"tol": TOL, "max_iter": MAX_ITER, "pin_dt": args.pin_dt,
-                                            "rounds": args.rounds, "stat": args.stat}}
+                                            "rounds": args.rounds, "stat": args.stat,
+                                            "clock": args.clock}}
     for case, timed, targets, key in (("warm", warm, path, "warm_path"), ("cold", cold, cold_t, "cold")):
         rows = {}
         if key in rust:
@@ -393,7 +400,8 @@ def main(argv=None):
         title = (f"Warm: {len(path)} poses of a 1 kHz path, each from the previous solution"
                  + (f" (Rust row: all {full})" if len(path) != full else "")
                  if case == "warm" else f"Cold: {COLD_COUNT} targets, each from a far seed")
-        print(f"\n{title}; µs per solve, {args.stat} of {args.rounds} passes (Rust: criterion {args.stat})\n")
+        print(f"\n{title}; µs per solve, {args.stat} of {args.rounds} passes, {args.clock} time "
+              f"(Rust: criterion, {'best sample' if args.stat == 'best' else 'median'})\n")
         print(table(head, out))
 
     print(f"\nTolerances: lwrsim |e_p| < {TOL:g} m and |e_o| < {TOL:g} rad; rtb E = ½|e|² < {0.5 * TOL**2:g} "
