@@ -5,7 +5,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use lwrsim_core::cartesian::{quintic, CartesianReference, CartesianTrajectory, OrientationMode};
+use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
 use lwrsim_core::igm::{log_rotation, IgmOptions};
 use lwrsim_core::kinematics::{dgm, jacobian, pose};
 use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot};
@@ -99,8 +99,12 @@ fn limiting_coordinate_touches_its_limit_exactly() {
     for k in 0..3 {
         assert!((thd[k].abs() - vpeak[3 + k]).abs() < 1e-12);
     }
-    let (r, rd, rdd) = quintic(0.5 * tf, tf);
-    assert!((r - 0.5).abs() < 1e-15 && (rd - 15.0 / (8.0 * tf)).abs() < 1e-12 && rdd.abs() < 1e-12);
+    // Mid-segment: half way, at rest in acceleration.
+    let x_mid = mid.pose();
+    for k in 0..6 {
+        assert!((x_mid[k] - 0.5 * (x[0][k] + x[1][k])).abs() < 1e-14);
+    }
+    assert!(mid.a.norm() < 1e-12);
 }
 
 /// ṗ, p̈, ω, ω̇ against central differences of p and R (independent of the B, Ḃ algebra).
@@ -368,4 +372,102 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
     let (t, e) = failed.expect("the path leaves the reachable set");
     assert!(t > 0.0 && e.contains(&format!("t = {t:.6} s")) && e.contains("IGM failed for pose"), "{e}");
     assert!(e.contains("joint limit") || e.contains("no convergence"), "{e}");
+}
+
+#[path = "sim_support/mod.rs"]
+mod sim_support;
+
+/// SPEC.md 8, scenario 3: from q = 0, a joint move out of the singularity, then a
+/// Cartesian motion tracked through the IGM and the computed torque law on the
+/// analytic plant. Expected: Cartesian error far below a millimetre.
+#[test]
+fn cartesian_scenario_in_the_closed_loop() {
+    use lwrsim_core::control::{ComputedTorque, FrictionCompensation};
+    use lwrsim_core::plant::{AnalyticPlant, Integrator};
+    use lwrsim_core::sim::{self, SimConfig};
+    let robot = sim_support::lwr();
+    let mut data = Data::new(&robot);
+    let q_out = [0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0];
+    let x0 = pose(&robot, &mut data, &q_out);
+    let mut x1 = x0;
+    x1[0] += 0.15;
+    x1[1] -= 0.1;
+    x1[2] -= 0.05;
+    x1[5] += 0.4;
+    let traj = CartesianTrajectory::new(&[x0, x1], &KV, &KA, 0.0, OrientationMode::Geodesic).unwrap();
+    let kv_j: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
+    let mut reference = CartesianReference::new(&robot, traj, &q_out, IgmOptions::default())
+        .unwrap()
+        .with_joint_approach(&[0.0; 7], &kv_j, &[2.0; 7], 0.1)
+        .unwrap();
+    let omega = 2.0 * std::f64::consts::PI * 10.0;
+    let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+    // RK4 with 4 substeps keeps this test short in a debug build (the tracking
+    // error is set by the controller, not by the integrator at this step).
+    let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 4, 1e-3).unwrap();
+    let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
+    let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
+    let cfg = SimConfig::new(1e-3, reference.duration() + 0.1, tau_max, qd_max);
+    let log = sim::simulate(&mut reference, &mut ctc, &mut plant, &cfg).unwrap();
+    // Cartesian error of the simulated arm against X_d, and q_d continuity.
+    let (mut ep_max, mut eo_max, mut jump) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 0..log.len {
+        let t = log.t[k];
+        let q = &log.q[7 * k..7 * k + 7];
+        let (ep, eo) = pose_error(&dgm(&robot, &mut data, q), &reference.cartesian(t).transform());
+        if t >= reference.cartesian_start() {
+            ep_max = ep_max.max(ep);
+            eo_max = eo_max.max(eo);
+        }
+        if k > 0 {
+            for j in 0..7 {
+                jump = jump.max((log.q_d[7 * k + j] - log.q_d[7 * (k - 1) + j]).abs());
+            }
+        }
+    }
+    println!("scenario 3: max Cartesian error {ep_max:.2e} m, {eo_max:.2e} rad; max per-sample |dq_d| {jump:.2e} rad");
+    assert!(ep_max < 1e-4, "Cartesian error {ep_max:e} m");
+    assert!(eo_max < 1e-3, "orientation error {eo_max:e} rad");
+    // At most qd_max * Ts per sample: no discontinuity in q_d.
+    assert!(jump < 2.3e-3);
+}
+
+/// Counts the allocations of the current thread (tests run on several threads).
+struct CountingAlloc;
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+#[test]
+fn warm_samples_allocate_nothing() {
+    let robot = lwr(0.078);
+    let mut data = Data::new(&robot);
+    let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
+    let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];
+    let (xa, xb) = (pose(&robot, &mut data, &qa), pose(&robot, &mut data, &qb));
+    let traj = CartesianTrajectory::new(&[xa, xb], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let mut reference = CartesianReference::new(&robot, traj, &qa, IgmOptions::default()).unwrap();
+    let mut igm = lwrsim_core::igm::Igm::new(&robot);
+    let (mut q, mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7], vec![0.0; 7]);
+    let target = reference.cartesian(0.3).transform();
+    let before = ALLOCATIONS.with(|c| c.get());
+    for k in 0..500 {
+        reference.sample(k as f64 * 1e-3, &mut q, &mut qd, &mut qdd).unwrap();
+    }
+    igm.solve(&robot, &target, &qa, &IgmOptions::default(), &mut q).unwrap();
+    assert_eq!(ALLOCATIONS.with(|c| c.get()) - before, 0, "allocation in the per-sample path");
+    // The counter itself works.
+    let v: Vec<f64> = std::hint::black_box(Vec::with_capacity(3));
+    assert!(ALLOCATIONS.with(|c| c.get()) > before && v.capacity() >= 3);
 }
