@@ -383,7 +383,8 @@ impl PyCartesianReference {
         Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, qd), PyArray1::from_vec(py, qdd)))
     }
 
-    /// The reference at every time of ts (non-decreasing), on a fresh copy:
+    /// The reference at every time of ts (non-decreasing, from the start: each
+    /// solve is warm-started from the previous sample), on a fresh copy:
     /// dict t, x (N x 6, X_d), q, qd, qdd (N x n). Raises IgmError naming the time.
     fn sample<'py>(&self, py: Python<'py>, ts: Vec1<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = times_arg(&ts)?;
