@@ -20,6 +20,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .. import _core
 from ..robot import PARAM_NAMES, Robot
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
@@ -34,7 +35,7 @@ class MjcfError(ValueError):
     """A robot (or option) that cannot be written as a MuJoCo model, and why."""
 
 
-class MujocoPlantError(RuntimeError):
+class MujocoPlantError(getattr(_core, "SimulationError", RuntimeError)):
     """MuJoCo flagged the simulation as failed (diverged or bad input)."""
 
 
@@ -253,3 +254,231 @@ def write_mjcf(robot: Robot, path: str | os.PathLike, **options) -> Path:
         os.unlink(tmp)
         raise
     return path
+
+
+# --- the plant ------------------------------------------------------------------------
+
+_WARNINGS = {
+    mujoco.mjtWarning.mjWARN_INERTIA: "inertia matrix too close to singular",
+    mujoco.mjtWarning.mjWARN_CONTACTFULL: "too many contacts",
+    mujoco.mjtWarning.mjWARN_CNSTRFULL: "too many constraints",
+    mujoco.mjtWarning.mjWARN_BADQPOS: "bad position (non-finite or huge)",
+    mujoco.mjtWarning.mjWARN_BADQVEL: "bad velocity (non-finite or huge)",
+    mujoco.mjtWarning.mjWARN_BADQACC: "bad acceleration (the simulation diverged)",
+    mujoco.mjtWarning.mjWARN_BADCTRL: "bad control (non-finite torque)",
+}
+# The warnings whose lastinfo is a degree of freedom.
+_DOF_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC}
+
+
+class MujocoPlant:
+    """The robot simulated by MuJoCo behind the common plant interface
+    (SPEC.md 7): ``reset(q0, qd0)``, ``step(tau, dt)``, ``measurement()``.
+
+    Under the held motor command tau the model integrates
+    A(q) q̈ + C q̇ + G + τ_fl + τ_fm = tau - offm, with MuJoCo's step of
+    ``timestep`` seconds repeated ``substeps`` times per call of ``step``.
+    Give either one (the other follows from dt), both (dt must equal
+    timestep · substeps), or neither (one MuJoCo step per control period).
+
+    ``measurement()`` returns q, q̇, q̈ and the sensor torque
+    τ_s = τ_m - Ia q̈ - τ_fm + offl at the current state, q̈ being the
+    acceleration under the held command (after ``reset``, before any step:
+    q̈ = 0 and the link-side torque of the arm held still). τ_m is the motor torque MuJoCo
+    applied (tau - offm, clipped to ±tau_max like the motors); τ_fm is
+    Fvm q̇ plus the motor share Fcm / (Fcm + Fcl) of MuJoCo's joint friction
+    force (its frictionloss constraint carries both sides at once;
+    docs/mujoco.md). The returned arrays are reused by the next call: copy
+    them to keep them.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        timestep: float | None = None,
+        integrator: str = "implicitfast",
+        substeps: int | None = None,
+        friction: bool = True,
+    ):
+        if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
+            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        self.robot = robot
+        self.friction = bool(friction)
+        self.integrator = _INTEGRATORS.get(str(integrator).lower(), integrator)
+        self._timestep = None if timestep is None else float(timestep)
+        self._substeps = substeps
+        self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
+                                friction=friction)  # fmt: skip
+        self.data = mujoco.MjData(self.model)
+        n = robot.dof
+        self.dof = n
+        chi = robot.parameters().reshape(n, 17)
+        self._ia = chi[:, _P["Ia"]].copy()
+        self._offm = chi[:, _P["offm"]].copy()
+        self._offl = chi[:, _P["offl"]].copy()
+        if self.friction:
+            self._fvm = chi[:, _P["Fvm"]].copy()
+            fc = chi[:, _P["Fcm"]] + chi[:, _P["Fcl"]]
+            self._motor_share = np.divide(chi[:, _P["Fcm"]], fc, out=np.zeros(n), where=fc > 0)
+        else:
+            self._fvm = np.zeros(n)
+            self._motor_share = np.zeros(n)
+        self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self._warnings = self.data.warning.number  # aliases MuJoCo's counters
+        self._dt = None  # control period the step count was resolved for
+        self._n_steps = 1
+        self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
+        self._fc = np.zeros(n)
+        self._tmp = np.zeros(n)
+        self.reset(np.zeros(n), np.zeros(n))
+
+    # --- model ---------------------------------------------------------------------
+    @property
+    def mjcf(self) -> str:
+        """The MJCF of the model being simulated (with the MuJoCo step in use)."""
+        return to_mjcf(self.robot, timestep=float(self.model.opt.timestep), integrator=self.integrator,
+                       friction=self.friction)  # fmt: skip
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def timestep(self) -> float:
+        """MuJoCo's step (s)."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def substeps(self) -> int:
+        """MuJoCo steps per control period (for the last dt)."""
+        return self._n_steps
+
+    def _resolve(self, dt: float) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: expected a finite number > 0 (s), got {dt!r}")
+        h, k = self._timestep, self._substeps
+        if h is None:
+            k = k or 1
+            h = dt / k
+        elif k is None:
+            k = max(1, round(dt / h))
+            if abs(k * h - dt) > 1e-9 * dt:
+                raise ValueError(f"dt = {dt} s is not a whole number of MuJoCo steps of {h} s")
+        elif abs(k * h - dt) > 1e-9 * dt:
+            raise ValueError(f"dt = {dt} s differs from timestep {h} s x substeps {k}")
+        self.model.opt.timestep = h
+        self._n_steps = k
+        self._dt = dt
+
+    # --- plant interface -----------------------------------------------------------
+    def reset(self, q0, qd0=None) -> None:
+        """Starts at rest-or-moving state (q0, qd0) with a zero held command."""
+        n = self.dof
+        q0 = np.asarray(q0, dtype=float)
+        qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, dtype=float)
+        for label, x in (("q0", q0), ("qd0", qd0)):
+            if x.shape != (n,):
+                raise ValueError(f"{label}: expected {n} values, got shape {x.shape}")
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"{label}: must be finite, got {x}")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q0
+        d.qvel[:] = qd0
+        np.negative(self._offm, out=d.ctrl)  # tau = 0 held
+        self._time = 0.0
+        # Position and velocity stages at the new state (what mj_step2 expects).
+        mujoco.mj_forward(m, d)
+        # Before the first step no torque has been applied: as for the analytic
+        # plant, report q̈ = 0 and the sensor torque of the arm held still there.
+        self._reset_tau_s = np.asarray(self.robot.h(q0, qd0, side="link"), dtype=float)
+        self._at_reset = True
+        self._acc_fresh = True
+
+    def step(self, tau, dt: float) -> None:
+        """Advances by dt (s) under the held motor torque tau (N·m, N)."""
+        if dt != self._dt:
+            self._resolve(dt)
+        m, d = self.model, self.data
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.dof,):
+            raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
+        np.subtract(tau, self._offm, out=d.ctrl)
+        if not np.all(np.isfinite(d.ctrl)):
+            bad = int(np.flatnonzero(~np.isfinite(d.ctrl))[0])
+            raise MujocoPlantError(
+                f"at t = {self._time:.6f} s: motor torque for joint {bad + 1} ({self.robot.joint_names[bad]}) "
+                f"is {float(np.asarray(tau)[bad])}, expected a finite number"
+            )
+        if self._rk4:
+            for _ in range(self._n_steps):
+                mujoco.mj_step(m, d)
+            self._acc_fresh = False
+        else:
+            # Split step: mj_step2 (actuation, acceleration, integration) then
+            # mj_step1 (position and velocity stages at the new state), so a
+            # measurement only needs the acceleration stage.
+            for _ in range(self._n_steps):
+                mujoco.mj_step2(m, d)
+                mujoco.mj_step1(m, d)
+            self._acc_fresh = False
+        self._at_reset = False
+        if self._warnings.any():
+            self._raise_warning()
+        self._time += dt
+
+    def measurement(self):
+        """(q, q̇, q̈, τ_s) at the current time."""
+        m, d = self.model, self.data
+        if self._at_reset:
+            np.copyto(self._q, d.qpos)
+            np.copyto(self._qd, d.qvel)
+            self._qdd[:] = 0.0
+            np.copyto(self._tau_s, self._reset_tau_s)
+            return self._q, self._qd, self._qdd, self._tau_s
+        if not self._acc_fresh:
+            if self._rk4:
+                mujoco.mj_forward(m, d)
+            else:
+                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            self._acc_fresh = True
+            if self._warnings.any():
+                self._raise_warning()
+        np.copyto(self._q, d.qpos)
+        np.copyto(self._qd, d.qvel)
+        np.copyto(self._qdd, d.qacc)
+        # Joint friction force of the frictionloss constraint rows (one per dof).
+        fc = self._fc
+        fc[:] = 0.0
+        nefc = d.nefc
+        if nefc:
+            rows = d.efc_type[:nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
+            fc[d.efc_id[:nefc][rows]] = d.efc_force[:nefc][rows]
+        ts = self._tau_s
+        # τ_s = τ_m - Ia q̈ - τ_fm + offl, τ_fm = Fvm q̇ - share · (friction force, which opposes motion).
+        np.multiply(self._ia, d.qacc, out=ts)
+        np.subtract(d.qfrc_actuator, ts, out=ts)
+        tmp = self._tmp
+        np.multiply(self._fvm, d.qvel, out=tmp)
+        ts -= tmp
+        np.multiply(self._motor_share, fc, out=tmp)
+        ts += tmp
+        ts += self._offl
+        return self._q, self._qd, self._qdd, ts
+
+    def _raise_warning(self):
+        counts = self._warnings
+        kind = int(np.flatnonzero(counts)[0])
+        info = int(self.data.warning[kind].lastinfo)
+        text = _WARNINGS.get(kind, "unknown warning")
+        where = ""
+        if kind in _DOF_WARNINGS and 0 <= info < self.dof:
+            where = f" at joint {info + 1} ({self.robot.joint_names[info]})"
+        name = mujoco.mjtWarning(kind).name
+        raise MujocoPlantError(
+            f"in the step from t = {self._time:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large for the "
+            f"model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
+        )
+
+    def __repr__(self) -> str:
+        return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"

@@ -1,0 +1,170 @@
+"""The MuJoCo plant (SPEC.md 7) against independent references: scipy's DOP853
+on the core's forward dynamics (open loop), the core's forward and inverse
+dynamics (measurements), and the analytic plant in the closed loop."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import lwrsim
+from lwrsim.plants.mujoco import MjcfError, MujocoPlant, MujocoPlantError
+
+TS = 1e-3
+LOSSES = ("Fvm", "Fcm", "Fvl", "Fcl")
+
+
+def frictionless(robot: lwrsim.Robot, offsets: bool = False) -> lwrsim.Robot:
+    """The robot without friction; with `offsets`, non-zero offm and offl (they
+    must pass through the plant as measurement offsets only)."""
+    chi = robot.parameters().reshape(robot.dof, 17).copy()
+    for key in LOSSES:
+        chi[:, lwrsim.PARAM_NAMES.index(key)] = 0.0
+    rng = np.random.default_rng(11)
+    for key in ("offm", "offl"):
+        chi[:, lwrsim.PARAM_NAMES.index(key)] = rng.uniform(-2, 2, robot.dof) if offsets else 0.0
+    return robot.with_parameters(chi.ravel())
+
+
+@pytest.fixture(scope="module")
+def lwr():
+    return lwrsim.Robot.load()
+
+
+Q0 = np.array([0.1, 0.5, -0.2, -1.0, 0.3, 0.4, 0.1])
+QD0 = np.array([0.5, -0.3, 0.2, 0.4, -0.6, 1.0, 0.8])
+
+
+def pd_law(robot):
+    # Gravity compensation, a stiff PD around Q0 and a sine: keeps the arm moving
+    # well inside its limits (MuJoCo's limit constraints stay inactive).
+    return lambda t, q, qd: robot.gravity(q) + 200.0 * (Q0 - q) - 20.0 * qd + 5.0 * np.sin(5.0 * t)
+
+
+def test_rk4_plant_matches_dop853_open_loop(lwr):
+    """Same sampled feedback law on MuJoCo (RK4, 1 ms) and on scipy's DOP853
+    (rtol 1e-12) integrating the core's forward dynamics. RK4's local error at
+    1 ms is ~h^5 |q^(5)| ≈ 1e-15 here, so 1e-10 rad over 0.2 s is a margin of
+    10^4 over what was measured (3e-14) and far below any model error."""
+    robot = frictionless(lwr, offsets=True)
+    law = pd_law(robot)
+    plant = MujocoPlant(robot, integrator="RK4", friction=False)
+    plant.reset(Q0, QD0)
+    x = np.concatenate([Q0, QD0])
+    q, qd = Q0, QD0
+    n = robot.dof
+    for k in range(200):
+        tau = law(k * TS, x[:n], x[n:])
+        sol = solve_ivp(
+            lambda t, y: np.concatenate([y[n:], robot.forward(y[:n], y[n:], tau)]),
+            (k * TS, (k + 1) * TS), x, method="DOP853", rtol=1e-12, atol=1e-13,
+        )  # fmt: skip
+        x = sol.y[:, -1]
+        plant.step(law(k * TS, q, qd), TS)
+        q, qd, _, _ = plant.measurement()
+    assert np.abs(q - x[:n]).max() < 1e-10
+    assert np.abs(qd - x[n:]).max() < 1e-9
+
+
+@pytest.mark.parametrize("integrator", ["RK4", "implicitfast", "Euler"])
+def test_measurement_is_forward_and_inverse_dynamics(lwr, integrator):
+    """q̈ is the forward dynamics under the held command at the current state,
+    and τ_s the link-side IDM of (q, q̇, q̈), offsets included. Both are one
+    solve apart in double precision: 1e-9 relative."""
+    robot = frictionless(lwr, offsets=True)
+    law = pd_law(robot)
+    plant = MujocoPlant(robot, integrator=integrator, friction=False, substeps=2)
+    plant.reset(Q0, QD0)
+    q, qd = Q0, QD0
+    for k in range(100):
+        tau = law(k * TS, q, qd)
+        plant.step(tau, TS)
+        q, qd, qdd, tau_s = plant.measurement()
+        ref_qdd = robot.forward(q, qd, tau)
+        ref_tau_s = robot.idm(q, qd, qdd, side="link")
+        assert np.abs(qdd - ref_qdd).max() <= 1e-9 * max(1.0, np.abs(ref_qdd).max())
+        assert np.abs(tau_s - ref_tau_s).max() <= 1e-9 * np.abs(ref_tau_s).max()
+    assert plant.time == pytest.approx(0.1)
+
+
+def test_reset_measurement_matches_analytic_convention(lwr):
+    plant = MujocoPlant(lwr)
+    plant.reset(Q0, QD0)
+    q, qd, qdd, tau_s = plant.measurement()
+    np.testing.assert_array_equal(q, Q0)
+    np.testing.assert_array_equal(qd, QD0)
+    np.testing.assert_array_equal(qdd, 0.0)
+    np.testing.assert_allclose(tau_s, lwr.h(Q0, QD0, side="link"), rtol=1e-12)
+
+
+def test_friction_motor_share_of_sensor_torque(lwr):
+    """With friction, τ_s = τ_m - Ia q̈ - Fvm q̇ - (Fcm/Fc) f_c + offl, f_c being
+    MuJoCo's joint friction force. While a joint slides fast, MuJoCo's friction
+    force sits on its bound -Fc sign(q̇) (the constraint is soft only inside
+    the bound), so τ_s is the link-side IDM to rounding: 1e-9 relative."""
+    plant = MujocoPlant(lwr, substeps=4)
+    plant.reset(Q0, 3.0 * QD0)
+    tau = lwr.gravity(Q0)
+    plant.step(tau, TS)
+    q, qd, qdd, tau_s = plant.measurement()
+    assert np.all(np.abs(qd) > 0.5)  # all joints sliding
+    ref = lwr.idm(q, qd, qdd, side="link")
+    assert np.abs(tau_s - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def test_substeps_and_timestep(lwr):
+    plant = MujocoPlant(lwr, timestep=2.5e-4)
+    plant.step(np.zeros(7), TS)
+    assert plant.substeps == 4 and plant.timestep == 2.5e-4
+    plant = MujocoPlant(lwr, substeps=5)
+    plant.step(np.zeros(7), TS)
+    assert plant.timestep == pytest.approx(2e-4)
+    model = mujoco.MjModel.from_xml_string(plant.mjcf)
+    assert model.opt.timestep == pytest.approx(2e-4)
+    with pytest.raises(ValueError, match="not a whole number of MuJoCo steps"):
+        MujocoPlant(lwr, timestep=3e-4).step(np.zeros(7), TS)
+    with pytest.raises(ValueError, match="differs from timestep"):
+        MujocoPlant(lwr, timestep=2e-4, substeps=2).step(np.zeros(7), TS)
+    with pytest.raises(ValueError, match="substeps: expected an integer >= 1"):
+        MujocoPlant(lwr, substeps=0)
+
+
+def test_bad_input_is_refused(lwr):
+    plant = MujocoPlant(lwr)
+    plant.reset(Q0, QD0)
+    plant.step(np.zeros(7), TS)
+    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is nan"):
+        plant.step(np.array([0, 0, np.nan, 0, 0, 0, 0]), TS)
+    with pytest.raises(ValueError, match="tau: expected 7 motor torques"):
+        plant.step(np.zeros(6), TS)
+    with pytest.raises(ValueError, match="q0: expected 7 values"):
+        plant.reset(np.zeros(3))
+    with pytest.raises(ValueError, match="qd0: must be finite"):
+        plant.reset(Q0, np.full(7, np.inf))
+    with pytest.raises(MjcfError, match="integrator"):
+        MujocoPlant(lwr, integrator="leapfrog")
+
+
+def test_divergence_raises_with_time_and_warning(lwr):
+    """No drive inertia, no friction and a 0.2 s step: the explicit integration
+    blows up within a few steps, and MuJoCo's warning becomes an exception."""
+    chi = lwr.parameters().reshape(7, 17).copy()
+    for key in ("Ia", *LOSSES):
+        chi[:, lwrsim.PARAM_NAMES.index(key)] = 0.0
+    plant = MujocoPlant(lwr.with_parameters(chi.ravel()), integrator="RK4")
+    plant.reset(Q0, 3.0 * np.ones(7))
+    with pytest.raises(MujocoPlantError, match=r"in the step from t = \d+\.\d+ s: MuJoCo warning mjWARN_BADQACC"):
+        for _ in range(100):
+            plant.step(np.zeros(7), 0.2)
+    # A fresh reset clears the failure.
+    plant.reset(Q0, np.zeros(7))
+    plant.step(np.zeros(7), 1e-3)
+
+
+def test_mjcf_property_loads(lwr):
+    plant = MujocoPlant(lwr, integrator="RK4", friction=False)
+    model = mujoco.MjModel.from_xml_string(plant.mjcf)
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert not model.dof_damping.any()
