@@ -131,11 +131,12 @@ def test_substeps_and_timestep(lwr):
         MujocoPlant(lwr, substeps=0)
 
 
-def test_bad_input_is_refused(lwr):
+def test_bad_input_is_refused(lwr, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     plant = MujocoPlant(lwr)
     plant.reset(Q0, QD0)
     plant.step(np.zeros(7), TS)
-    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is nan"):
+    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is not finite"):
         plant.step(np.array([0, 0, np.nan, 0, 0, 0, 0]), TS)
     with pytest.raises(ValueError, match="tau: expected 7 motor torques"):
         plant.step(np.zeros(6), TS)
@@ -147,9 +148,10 @@ def test_bad_input_is_refused(lwr):
         MujocoPlant(lwr, integrator="leapfrog")
 
 
-def test_divergence_raises_with_time_and_warning(lwr):
+def test_divergence_raises_with_time_and_warning(lwr, tmp_path, monkeypatch):
     """No drive inertia, no friction and a 0.2 s step: the explicit integration
     blows up within a few steps, and MuJoCo's warning becomes an exception."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     chi = lwr.parameters().reshape(7, 17).copy()
     for key in ("Ia", *LOSSES):
         chi[:, lwrsim.PARAM_NAMES.index(key)] = 0.0
@@ -168,3 +170,33 @@ def test_mjcf_property_loads(lwr):
     model = mujoco.MjModel.from_xml_string(plant.mjcf)
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     assert not model.dof_damping.any()
+
+
+def test_sensor_torque_at_a_joint_limit(lwr):
+    """Joint 4 driven into its upper limit: the limit force is a link-side stop
+    and MuJoCo solves it together with the friction rows (the friction force is
+    then not at its bound), so the motor share must come from the friction row
+    alone: τ_s = rigid link-side IDM + Fvl q̇ - (Fcl/Fc) f_friction - f_limit + offl,
+    with f_friction, f_limit from MuJoCo's own constraint rows."""
+    q0 = Q0.copy()
+    q0[3] = lwr.q_max[3] + 1e-3
+    qd0 = 3.0 * QD0
+    qd0[3] = 1.0
+    plant = MujocoPlant(lwr)
+    plant.reset(q0, qd0)
+    plant.step(lwr.gravity(q0), TS)
+    q, qd, qdd, tau_s = plant.measurement()
+    d = plant.data
+    types, ids, forces = d.efc_type[: d.nefc], d.efc_id[: d.nefc], d.efc_force[: d.nefc]
+    f_friction = np.zeros(7)
+    for t, j, f in zip(types, ids, forces):
+        if t == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF:
+            f_friction[j] += f  # friction rows act on their dof with J = +1
+    limit_rows = ids[types == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT]
+    f_limit = d.qfrc_constraint - f_friction  # generalized force of the limit rows
+    assert list(limit_rows) == [3] and abs(f_limit[3]) > 1.0
+    chi = lwr.parameters().reshape(7, 17)
+    fvl, fcm, fcl, offl = (chi[:, lwrsim.PARAM_NAMES.index(k)] for k in ("Fvl", "Fcm", "Fcl", "offl"))
+    rigid = frictionless(lwr).idm(q, qd, qdd, side="link")
+    ref = rigid + fvl * qd - fcl / (fcm + fcl) * f_friction - f_limit + offl
+    assert np.abs(tau_s - ref).max() <= 1e-9 * np.abs(ref).max()

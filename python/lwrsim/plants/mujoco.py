@@ -267,6 +267,7 @@ _WARNINGS = {
     mujoco.mjtWarning.mjWARN_BADQACC: "bad acceleration (the simulation diverged)",
     mujoco.mjtWarning.mjWARN_BADCTRL: "bad control (non-finite torque)",
 }
+_FRICTION_DOF = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
 # The warnings whose lastinfo is a degree of freedom.
 _DOF_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC}
 
@@ -330,6 +331,7 @@ class MujocoPlant:
         self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
         self._fc = np.zeros(n)
         self._tmp = np.zeros(n)
+        self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
         self.reset(np.zeros(n), np.zeros(n))
 
     # --- model ---------------------------------------------------------------------
@@ -403,13 +405,8 @@ class MujocoPlant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.dof,):
             raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
+        # A non-finite torque is caught by MuJoCo itself (mjWARN_BADCTRL, below).
         np.subtract(tau, self._offm, out=d.ctrl)
-        if not np.all(np.isfinite(d.ctrl)):
-            bad = int(np.flatnonzero(~np.isfinite(d.ctrl))[0])
-            raise MujocoPlantError(
-                f"at t = {self._time:.6f} s: motor torque for joint {bad + 1} ({self.robot.joint_names[bad]}) "
-                f"is {float(np.asarray(tau)[bad])}, expected a finite number"
-            )
         if self._rk4:
             for _ in range(self._n_steps):
                 mujoco.mj_step(m, d)
@@ -447,12 +444,16 @@ class MujocoPlant:
         np.copyto(self._q, d.qpos)
         np.copyto(self._qd, d.qvel)
         np.copyto(self._qdd, d.qacc)
-        # Joint friction force of the frictionloss constraint rows (one per dof).
+        # Joint friction force: one frictionloss row per dof with Fc > 0, each
+        # acting on its own dof, so without other rows (no joint at a limit)
+        # it is qfrc_constraint itself.
         fc = self._fc
-        fc[:] = 0.0
         nefc = d.nefc
-        if nefc:
-            rows = d.efc_type[:nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
+        if nefc == self._n_friction_rows:
+            np.copyto(fc, d.qfrc_constraint)
+        else:
+            fc[:] = 0.0
+            rows = d.efc_type[:nefc] == _FRICTION_DOF
             fc[d.efc_id[:nefc][rows]] = d.efc_force[:nefc][rows]
         ts = self._tau_s
         # τ_s = τ_m - Ia q̈ - τ_fm + offl, τ_fm = Fvm q̇ - share · (friction force, which opposes motion).
@@ -475,6 +476,12 @@ class MujocoPlant:
         if kind in _DOF_WARNINGS and 0 <= info < self.dof:
             where = f" at joint {info + 1} ({self.robot.joint_names[info]})"
         name = mujoco.mjtWarning(kind).name
+        if kind == mujoco.mjtWarning.mjWARN_BADCTRL and 0 <= info < self.dof:
+            # One motor per joint, in joint order.
+            raise MujocoPlantError(
+                f"at t = {self._time:.6f} s: motor torque for joint {info + 1} ({self.robot.joint_names[info]}) "
+                f"is not finite ({name})"
+            )
         raise MujocoPlantError(
             f"in the step from t = {self._time:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large for the "
             f"model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
