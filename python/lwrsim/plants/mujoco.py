@@ -268,6 +268,7 @@ _WARNINGS = {
     mujoco.mjtWarning.mjWARN_BADCTRL: "bad control (non-finite torque)",
 }
 _FRICTION_DOF = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 # The warnings whose lastinfo is a degree of freedom.
 _DOF_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC}
 
@@ -343,7 +344,8 @@ class MujocoPlant:
 
     @property
     def time(self) -> float:
-        return self._time
+        """Simulated time since the last reset (s)."""
+        return float(self.data.time)
 
     @property
     def timestep(self) -> float:
@@ -388,7 +390,6 @@ class MujocoPlant:
         d.qpos[:] = q0
         d.qvel[:] = qd0
         np.negative(self._offm, out=d.ctrl)  # tau = 0 held
-        self._time = 0.0
         # Position and velocity stages at the new state (what mj_step2 expects).
         mujoco.mj_forward(m, d)
         # Before the first step no torque has been applied: as for the analytic
@@ -407,10 +408,10 @@ class MujocoPlant:
             raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
         # A non-finite torque is caught by MuJoCo itself (mjWARN_BADCTRL, below).
         np.subtract(tau, self._offm, out=d.ctrl)
+        t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
         if self._rk4:
             for _ in range(self._n_steps):
                 mujoco.mj_step(m, d)
-            self._acc_fresh = False
         else:
             # Split step: mj_step2 (actuation, acceleration, integration) then
             # mj_step1 (position and velocity stages at the new state), so a
@@ -418,34 +419,42 @@ class MujocoPlant:
             for _ in range(self._n_steps):
                 mujoco.mj_step2(m, d)
                 mujoco.mj_step1(m, d)
-            self._acc_fresh = False
         self._at_reset = False
+        self._acc_fresh = False
         if self._warnings.any():
-            self._raise_warning()
-        self._time += dt
+            raise MujocoPlantError(self._warning_message(t0))
 
     def measurement(self):
         """(q, q̇, q̈, τ_s) at the current time."""
-        m, d = self.model, self.data
         if self._at_reset:
-            np.copyto(self._q, d.qpos)
-            np.copyto(self._qd, d.qvel)
+            np.copyto(self._q, self.data.qpos)
+            np.copyto(self._qd, self.data.qvel)
             self._qdd[:] = 0.0
             np.copyto(self._tau_s, self._reset_tau_s)
             return self._q, self._qd, self._qdd, self._tau_s
         if not self._acc_fresh:
-            if self._rk4:
-                mujoco.mj_forward(m, d)
-            else:
-                mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
-            self._acc_fresh = True
-            if self._warnings.any():
-                self._raise_warning()
+            self._accelerations()
+        return self._fill()
+
+    def _accelerations(self) -> None:
+        """Acceleration stage at the current state under the held command."""
+        m, d = self.model, self.data
+        t = d.time
+        if self._rk4:
+            mujoco.mj_forward(m, d)  # RK4 leaves every stage at an intermediate state
+        else:
+            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
+        self._acc_fresh = True
+        if self._warnings.any():
+            raise MujocoPlantError(self._warning_message(t))
+
+    def _fill(self):
+        d = self.data
         np.copyto(self._q, d.qpos)
         np.copyto(self._qd, d.qvel)
         np.copyto(self._qdd, d.qacc)
         # Joint friction force: one frictionloss row per dof with Fc > 0, each
-        # acting on its own dof, so without other rows (no joint at a limit)
+        # acting on its own dof, so without other rows (no joint beyond a limit)
         # it is qfrc_constraint itself.
         fc = self._fc
         nefc = d.nefc
@@ -467,24 +476,25 @@ class MujocoPlant:
         ts += self._offl
         return self._q, self._qd, self._qdd, ts
 
-    def _raise_warning(self):
+    def _warning_message(self, t: float) -> str:
+        """What MuJoCo flagged, for the step that started at time t."""
         counts = self._warnings
         kind = int(np.flatnonzero(counts)[0])
         info = int(self.data.warning[kind].lastinfo)
         text = _WARNINGS.get(kind, "unknown warning")
-        where = ""
-        if kind in _DOF_WARNINGS and 0 <= info < self.dof:
-            where = f" at joint {info + 1} ({self.robot.joint_names[info]})"
         name = mujoco.mjtWarning(kind).name
         if kind == mujoco.mjtWarning.mjWARN_BADCTRL and 0 <= info < self.dof:
             # One motor per joint, in joint order.
-            raise MujocoPlantError(
-                f"at t = {self._time:.6f} s: motor torque for joint {info + 1} ({self.robot.joint_names[info]}) "
+            return (
+                f"at t = {t:.6f} s: motor torque for joint {info + 1} ({self.robot.joint_names[info]}) "
                 f"is not finite ({name})"
             )
-        raise MujocoPlantError(
-            f"in the step from t = {self._time:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large for the "
-            f"model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
+        where = ""
+        if kind in _DOF_WARNINGS and 0 <= info < self.dof:
+            where = f" at joint {info + 1} ({self.robot.joint_names[info]})"
+        return (
+            f"in the step from t = {t:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large "
+            f"for the model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
         )
 
     def __repr__(self) -> str:
