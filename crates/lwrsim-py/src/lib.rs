@@ -6,6 +6,8 @@
 
 use std::borrow::Cow;
 
+mod mujoco_plant;
+
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
 use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
@@ -408,6 +410,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
+    m.add_class::<mujoco_plant::MujocoNative>()?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;

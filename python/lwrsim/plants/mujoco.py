@@ -256,6 +256,15 @@ def write_mjcf(robot: Robot, path: str | os.PathLike, **options) -> Path:
     return path
 
 
+def mujoco_library() -> Path:
+    """The MuJoCo shared library the `mujoco` package loaded."""
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    if not found:
+        raise RuntimeError(f"no libmujoco shared library next to the mujoco package in {folder}")
+    return found[-1]
+
+
 # --- the plant ------------------------------------------------------------------------
 
 _WARNINGS = {
@@ -332,6 +341,7 @@ class MujocoPlant:
         self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
         self._fc = np.zeros(n)
         self._tmp = np.zeros(n)
+        self._native = None
         self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
         self.reset(np.zeros(n), np.zeros(n))
 
@@ -496,6 +506,15 @@ class MujocoPlant:
             f"in the step from t = {t:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large "
             f"for the model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
         )
+
+    def native(self):
+        """This plant stepped from Rust (`_core.MujocoNative`): the same model,
+        data and numbers without a Python call per step. Give it to the closed
+        loop in place of the plant. Raises RuntimeError where MuJoCo's shared
+        library cannot be found (then use the plant itself)."""
+        if self._native is None:
+            self._native = _core.MujocoNative(self, str(mujoco_library()))
+        return self._native
 
     def __repr__(self) -> str:
         return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"
