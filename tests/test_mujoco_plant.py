@@ -136,7 +136,7 @@ def test_bad_input_is_refused(lwr, tmp_path, monkeypatch):
     plant = MujocoPlant(lwr)
     plant.reset(Q0, QD0)
     plant.step(np.zeros(7), TS)
-    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is not finite"):
+    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is nan, expected a finite number"):
         plant.step(np.array([0, 0, np.nan, 0, 0, 0, 0]), TS)
     with pytest.raises(ValueError, match="tau: expected 7 motor torques"):
         plant.step(np.zeros(6), TS)
@@ -200,3 +200,46 @@ def test_sensor_torque_at_a_joint_limit(lwr):
     rigid = frictionless(lwr).idm(q, qd, qdd, side="link")
     ref = rigid + fvl * qd - fcl / (fcm + fcl) * f_friction - f_limit + offl
     assert np.abs(tau_s - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "RK4"])
+def test_native_plant_gives_the_python_plants_numbers(lwr, integrator):
+    """The Rust fast path runs the same MuJoCo calls and the same arithmetic in
+    the same order: its measurements equal the Python plant's exactly, also
+    when joint 4 is driven beyond its limit (the Python fallback)."""
+    q0 = Q0.copy()
+    q0[3] = lwr.q_max[3] - 0.02
+    qd0 = QD0.copy()
+    qd0[3] = 1.5
+    python_plant = MujocoPlant(lwr, integrator=integrator, substeps=2)
+    native = MujocoPlant(lwr, integrator=integrator, substeps=2).native()
+    python_plant.reset(q0, qd0)
+    native.reset(list(q0), list(qd0))
+    beyond = 0
+    for k in range(150):
+        tau = lwr.gravity(python_plant.data.qpos) + 10.0 * np.sin(20.0 * k * TS)
+        python_plant.step(tau, TS)
+        native.step(list(tau), TS)
+        expected = python_plant.measurement()
+        for name, a, b in zip(("q", "qd", "qdd", "tau_s"), expected, native.measurement()):
+            np.testing.assert_array_equal(np.asarray(b), a, err_msg=f"{name} at step {k}")
+        beyond += bool(expected[0][3] > lwr.q_max[3])
+    assert beyond > 0  # the limit case was exercised
+
+
+def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
+    native = MujocoPlant(lwr).native()
+    native.reset(list(Q0), list(QD0))
+    native.step([0.0] * 7, TS)
+    with pytest.raises(RuntimeError, match=r"at t = 0.001000 s: motor torque for joint 2 \(A2\) is inf, expected a finite number"):
+        native.step([0.0, float("inf"), 0, 0, 0, 0, 0], TS)
+    # A diverging model (as in test_divergence_raises_with_time_and_warning).
+    chi = lwr.parameters().reshape(7, 17).copy()
+    for key in ("Ia", *LOSSES):
+        chi[:, lwrsim.PARAM_NAMES.index(key)] = 0.0
+    native = MujocoPlant(lwr.with_parameters(chi.ravel()), integrator="RK4").native()
+    native.reset(list(Q0), [3.0] * 7)
+    with pytest.raises(RuntimeError, match=r"in the step from t = \d+\.\d+ s: MuJoCo warning mjWARN_BADQACC"):
+        for _ in range(100):
+            native.step([0.0] * 7, 0.2)

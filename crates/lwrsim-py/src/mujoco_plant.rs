@@ -289,6 +289,15 @@ impl Plant for MujocoNative {
         if tau.len() != n {
             return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
         }
+        if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
+            // MuJoCo would clamp an infinite torque silently.
+            return Err(Python::attach(|py| {
+                match self.owner.bind(py).call_method1("_bad_torque_message", (self.time, tau.to_vec())) {
+                    Ok(msg) => PlantError(msg.to_string()),
+                    Err(e) => PlantError(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
+                }
+            }));
+        }
         if dt != self.dt || !self.synced {
             // A new period: the Python plant resolves the MuJoCo step count; it
             // also learns that the state has moved on from the reset.

@@ -416,7 +416,8 @@ class MujocoPlant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.dof,):
             raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
-        # A non-finite torque is caught by MuJoCo itself (mjWARN_BADCTRL, below).
+        if not np.isfinite(tau).all():  # MuJoCo would clamp an infinite one silently
+            raise MujocoPlantError(self._bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)
         t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
         if self._rk4:
@@ -485,6 +486,13 @@ class MujocoPlant:
         ts += tmp
         ts += self._offl
         return self._q, self._qd, self._qdd, ts
+
+    def _bad_torque_message(self, t: float, tau) -> str:
+        j = int(np.flatnonzero(~np.isfinite(np.asarray(tau, dtype=float)))[0])
+        return (
+            f"at t = {t:.6f} s: motor torque for joint {j + 1} ({self.robot.joint_names[j]}) is {tau[j]}, "
+            "expected a finite number"
+        )
 
     def _warning_message(self, t: float) -> str:
         """What MuJoCo flagged, for the step that started at time t."""
