@@ -7,6 +7,7 @@
 use std::borrow::Cow;
 
 mod mujoco_plant;
+mod sim;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
@@ -112,6 +113,10 @@ pub struct PyRobot {
 impl PyRobot {
     fn n(&self) -> usize {
         self.robot.dof()
+    }
+
+    pub(crate) fn robot(&self) -> &Robot {
+        &self.robot
     }
 }
 
@@ -411,6 +416,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
+    sim::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
