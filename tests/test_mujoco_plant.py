@@ -243,3 +243,38 @@ def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match=r"in the step from t = \d+\.\d+ s: MuJoCo warning mjWARN_BADQACC"):
         for _ in range(100):
             native.step([0.0] * 7, 0.2)
+
+
+# --- closed loop: the same experiment on both plants --------------------------------
+
+KP, KV = 400.0, 40.0  # ω = 20 rad/s, critically damped
+
+
+def joint_experiment(robot: lwrsim.Robot, plant, duration: float | None = None) -> dict:
+    """Scenario 2: a degree-5 move between two configurations under computed
+    torque with the exact model, one sample of delay."""
+    from lwrsim import _core
+
+    a = np.array([0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0])
+    b = np.array([0.8, -0.4, 0.5, -0.6, 0.7, -0.5, 1.0])
+    traj = _core.JointTrajectory(np.vstack([a, b]), 0.5 * robot.qd_max, np.full(7, 3.0))
+    ctrl = _core.ComputedTorque(robot, np.full(7, KP), np.full(7, KV))
+    return _core.simulate(traj, ctrl, plant, TS, duration or traj.duration + 0.2)
+
+
+def test_closed_loop_rk4_matches_analytic_plant(lwr):
+    """Friction off, RK4 on both plants at 1 ms, the same held torques: both
+    integrate the same ODE by the same scheme, so the runs differ by rounding
+    only (measured ~1e-13 rad). 1e-9 rad is far inside the 1e-5 rad asked of
+    the comparison and far below the tracking error (~1e-4)."""
+    from lwrsim import _core
+
+    robot = frictionless(lwr)
+    ref = joint_experiment(robot, _core.AnalyticPlant(robot, integrator="rk4"))
+    mj = joint_experiment(robot, MujocoPlant(robot, integrator="RK4", friction=False))
+    assert np.abs(ref["e"]).max() > 1e-7  # the loop is doing work
+    assert np.abs(mj["q"] - ref["q"]).max() <= 1e-9
+    assert np.abs(mj["qd"] - ref["qd"]).max() <= 1e-8
+    native = joint_experiment(robot, MujocoPlant(robot, integrator="RK4", friction=False).native())
+    np.testing.assert_array_equal(native["q"], mj["q"])
+    np.testing.assert_array_equal(native["tau_s"], mj["tau_s"])

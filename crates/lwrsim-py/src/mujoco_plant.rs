@@ -207,7 +207,7 @@ impl MujocoNative {
 
     /// The Python MujocoPlant this drives.
     #[getter]
-    fn plant(&self, py: Python<'_>) -> Py<PyAny> {
+    pub fn plant(&self, py: Python<'_>) -> Py<PyAny> {
         self.owner.clone_ref(py)
     }
 

@@ -592,6 +592,15 @@ pub fn simulate<'py>(
         let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
         return finish(py, out, reference.take_error());
     }
+    if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
+        // MujocoPlant.native(): MuJoCo stepped from Rust, the limits of its robot.
+        let robot = p.plant(py).bind(py).getattr("robot")?;
+        let limits = limits_of(&robot_of(&robot, "plant.robot")?);
+        let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
+        let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
+        return finish(py, out, reference.take_error());
+    }
     if plant.cast::<PyRobot>().is_ok() {
         return Err(PyTypeError::new_err("plant must be a plant (e.g. AnalyticPlant(robot)), not a Robot"));
     }

@@ -35,7 +35,7 @@ class MjcfError(ValueError):
     """A robot (or option) that cannot be written as a MuJoCo model, and why."""
 
 
-class MujocoPlantError(getattr(_core, "SimulationError", RuntimeError)):
+class MujocoPlantError(RuntimeError):
     """MuJoCo flagged the simulation as failed (diverged or bad input)."""
 
 
