@@ -250,7 +250,7 @@ def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):
 KP, KV = 400.0, 40.0  # ω = 20 rad/s, critically damped
 
 
-def joint_experiment(robot: lwrsim.Robot, plant, duration: float | None = None) -> dict:
+def joint_experiment(robot: lwrsim.Robot, plant, friction: str = "model") -> dict:
     """Scenario 2: a degree-5 move between two configurations under computed
     torque with the exact model, one sample of delay."""
     from lwrsim import _core
@@ -258,8 +258,8 @@ def joint_experiment(robot: lwrsim.Robot, plant, duration: float | None = None) 
     a = np.array([0.0, 0.3, 0.0, -1.2, 0.0, 0.6, 0.0])
     b = np.array([0.8, -0.4, 0.5, -0.6, 0.7, -0.5, 1.0])
     traj = _core.JointTrajectory(np.vstack([a, b]), 0.5 * robot.qd_max, np.full(7, 3.0))
-    ctrl = _core.ComputedTorque(robot, np.full(7, KP), np.full(7, KV))
-    return _core.simulate(traj, ctrl, plant, TS, duration or traj.duration + 0.2)
+    ctrl = _core.ComputedTorque(robot, np.full(7, KP), np.full(7, KV), friction=friction)
+    return _core.simulate(traj, ctrl, plant, TS, traj.duration + 0.2)
 
 
 def test_closed_loop_rk4_matches_analytic_plant(lwr):
@@ -278,3 +278,21 @@ def test_closed_loop_rk4_matches_analytic_plant(lwr):
     native = joint_experiment(robot, MujocoPlant(robot, integrator="RK4", friction=False).native())
     np.testing.assert_array_equal(native["q"], mj["q"])
     np.testing.assert_array_equal(native["tau_s"], mj["tau_s"])
+
+
+def test_closed_loop_with_friction_stays_close_to_analytic_plant(lwr):
+    """Friction on, each plant with its default integrator, friction
+    compensated on q̇_d. The plants differ where a joint's speed passes
+    through zero: the analytic plant sticks exactly, MuJoCo's frictionloss is
+    a soft constraint (docs/mujoco.md). Measured: 5.9e-4 rad apart, MuJoCo's
+    tracking error 5.8e-4 rad. 2e-3 rad leaves room for either integrator
+    while a friction term lost on one side (~10 N·m uncompensated) gives more
+    than 1e-2 rad."""
+    from lwrsim import _core
+
+    ref = joint_experiment(lwr, _core.AnalyticPlant(lwr), friction="desired")
+    mj = joint_experiment(lwr, MujocoPlant(lwr).native(), friction="desired")
+    assert np.abs(mj["q"] - ref["q"]).max() <= 2e-3
+    assert np.abs(mj["e"]).max() <= 2e-3
+    lost = joint_experiment(lwr, MujocoPlant(lwr, friction=False).native(), friction="desired")
+    assert np.abs(lost["q"] - ref["q"]).max() > 1e-2
