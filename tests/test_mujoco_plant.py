@@ -89,6 +89,32 @@ def test_measurement_is_forward_and_inverse_dynamics(lwr, integrator):
     assert plant.time == pytest.approx(0.1)
 
 
+def test_step_acceleration_is_mujocos_last_step(lwr):
+    """acceleration="step", Euler, one MuJoCo step per period, friction off:
+    q̈_k is the forward dynamics at the previous sample under the held command,
+    q̇_k = q̇_(k-1) + h q̈_k (Euler), and τ_s the link-side IDM at the previous
+    sample with that q̈ (1e-9 relative: a few solves of rounding)."""
+    robot = frictionless(lwr, offsets=True)
+    law = pd_law(robot)
+    plant = MujocoPlant(robot, integrator="Euler", friction=False, acceleration="step")
+    plant.reset(Q0, QD0)
+    q, qd = Q0.copy(), QD0.copy()
+    for k in range(100):
+        tau = law(k * TS, q, qd)
+        plant.step(tau, TS)
+        q_new, qd_new, qdd, tau_s = (x.copy() for x in plant.measurement())
+        ref_qdd = robot.forward(q, qd, tau)
+        ref_tau_s = robot.idm(q, qd, qdd, side="link")
+        assert np.abs(qdd - ref_qdd).max() <= 1e-9 * max(1.0, np.abs(ref_qdd).max())
+        assert np.abs(qd_new - (qd + TS * qdd)).max() <= 1e-12
+        assert np.abs(tau_s - ref_tau_s).max() <= 1e-9 * np.abs(ref_tau_s).max()
+        q, qd = q_new, qd_new
+    with pytest.raises(ValueError, match="acceleration='step' needs an Euler-type integrator"):
+        MujocoPlant(robot, integrator="RK4", acceleration="step")
+    with pytest.raises(ValueError, match="acceleration: expected 'state' or 'step'"):
+        MujocoPlant(robot, acceleration="end")
+
+
 def test_reset_measurement_matches_analytic_convention(lwr):
     plant = MujocoPlant(lwr)
     plant.reset(Q0, QD0)
@@ -202,8 +228,10 @@ def test_sensor_torque_at_a_joint_limit(lwr):
     assert np.abs(tau_s - ref).max() <= 1e-9 * np.abs(ref).max()
 
 
-@pytest.mark.parametrize("integrator", ["implicitfast", "RK4"])
-def test_native_plant_gives_the_python_plants_numbers(lwr, integrator):
+@pytest.mark.parametrize(
+    "integrator, acceleration", [("implicitfast", "state"), ("RK4", "state"), ("implicitfast", "step")]
+)
+def test_native_plant_gives_the_python_plants_numbers(lwr, integrator, acceleration):
     """The Rust fast path runs the same MuJoCo calls and the same arithmetic in
     the same order: its measurements equal the Python plant's exactly, also
     when joint 4 is driven beyond its limit (the Python fallback)."""
@@ -211,20 +239,21 @@ def test_native_plant_gives_the_python_plants_numbers(lwr, integrator):
     q0[3] = lwr.q_max[3] - 0.02
     qd0 = QD0.copy()
     qd0[3] = 1.5
-    python_plant = MujocoPlant(lwr, integrator=integrator, substeps=2)
-    native = MujocoPlant(lwr, integrator=integrator, substeps=2).native()
+    python_plant = MujocoPlant(lwr, integrator=integrator, substeps=2, acceleration=acceleration)
+    native = MujocoPlant(lwr, integrator=integrator, substeps=2, acceleration=acceleration).native()
     python_plant.reset(q0, qd0)
     native.reset(list(q0), list(qd0))
     beyond = 0
     for k in range(150):
         tau = lwr.gravity(python_plant.data.qpos) + 10.0 * np.sin(20.0 * k * TS)
+        tau[3] -= 60.0 if k >= 40 else 0.0  # back out of the limit
         python_plant.step(tau, TS)
         native.step(list(tau), TS)
         expected = python_plant.measurement()
         for name, a, b in zip(("q", "qd", "qdd", "tau_s"), expected, native.measurement()):
             np.testing.assert_array_equal(np.asarray(b), a, err_msg=f"{name} at step {k}")
         beyond += bool(expected[0][3] > lwr.q_max[3])
-    assert beyond > 0  # the limit case was exercised
+    assert 0 < beyond < 150 and expected[0][3] < lwr.q_max[3]  # into the limit and out again
 
 
 def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):

@@ -118,6 +118,12 @@ pub struct MujocoNative {
     n_warnings: usize,
     n: usize,
     rk4: bool,
+    /// acceleration="state" with an Euler-type integrator: split steps, then
+    /// the acceleration stage at the new state.
+    split: bool,
+    /// Where the last step started, for acceleration="step" (its constraint
+    /// rows belong to that state).
+    q_start: Vec<f64>,
     substeps: usize,
     dt: f64,
     time: f64,
@@ -184,6 +190,8 @@ impl MujocoNative {
             n_warnings,
             n,
             rk4: owner.getattr("_rk4")?.extract()?,
+            split: owner.getattr("_split")?.extract()?,
+            q_start: vec![0.0; n],
             substeps: 1,
             dt: f64::NAN,
             time: 0.0,
@@ -324,12 +332,19 @@ impl Plant for MujocoNative {
                     (self.api.step)(m, d);
                 }
                 (self.api.forward)(m, d);
-            } else {
+            } else if self.split {
                 for _ in 0..self.substeps {
                     (self.api.step2)(m, d);
                     (self.api.step1)(m, d);
                 }
                 (self.api.forward_skip)(m, d, MJSTAGE_VEL, 0);
+            } else {
+                for i in 0..self.substeps {
+                    if i + 1 == self.substeps {
+                        self.q_start.copy_from_slice(std::slice::from_raw_parts(self.qpos, n));
+                    }
+                    (self.api.step)(m, d);
+                }
             }
         }
         let t0 = self.time;
@@ -347,9 +362,10 @@ impl Plant for MujocoNative {
                 std::slice::from_raw_parts(self.qfrc_constraint, n),
             )
         };
-        // A joint beyond its limit has a limit row too: only the Python plant
-        // reads the constraint rows apart.
-        if (0..n).any(|j| !(q[j] >= self.q_min[j] && q[j] <= self.q_max[j])) {
+        // A joint beyond its limit (where the forces were evaluated) has a limit
+        // row too: only the Python plant reads the constraint rows apart.
+        let at = if self.rk4 || self.split { q } else { &self.q_start[..] };
+        if (0..n).any(|j| !(at[j] >= self.q_min[j] && at[j] <= self.q_max[j])) {
             return self.measurement_from_python("_fill");
         }
         let meas = &mut self.meas;

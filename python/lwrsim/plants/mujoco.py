@@ -293,9 +293,14 @@ class MujocoPlant:
     timestep · substeps), or neither (one MuJoCo step per control period).
 
     ``measurement()`` returns q, q̇, q̈ and the sensor torque
-    τ_s = τ_m - Ia q̈ - τ_fm + offl at the current state, q̈ being the
-    acceleration under the held command (after ``reset``, before any step:
-    q̈ = 0 and the link-side torque of the arm held still). τ_m is the motor torque MuJoCo
+    τ_s = τ_m - Ia q̈ - τ_fm + offl. With ``acceleration="state"`` (default)
+    q̈ and the forces are evaluated at the measured state under the held
+    command (one more acceleration stage per period for the Euler-type
+    integrators); with ``acceleration="step"`` (Euler-type integrators only)
+    they are MuJoCo's own from its last step, evaluated at that step's start,
+    at no extra cost, like the analytic plant's time stepping reports its last
+    step. After ``reset``, before any step: q̈ = 0 and the link-side torque of
+    the arm held still. τ_m is the motor torque MuJoCo
     applied (tau - offm, clipped to ±tau_max like the motors); τ_fm is
     Fvm q̇ plus the motor share Fcm / (Fcm + Fcl) of MuJoCo's joint friction
     force (its frictionloss constraint carries both sides at once;
@@ -310,7 +315,10 @@ class MujocoPlant:
         integrator: str = "implicitfast",
         substeps: int | None = None,
         friction: bool = True,
+        acceleration: str = "state",
     ):
+        if acceleration not in ("state", "step"):
+            raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
         if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
             raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
         self.robot = robot
@@ -335,6 +343,14 @@ class MujocoPlant:
             self._fvm = np.zeros(n)
             self._motor_share = np.zeros(n)
         self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        if acceleration == "step" and self._rk4:
+            raise ValueError(
+                "acceleration='step' needs an Euler-type integrator (Euler, implicit, implicitfast): "
+                "RK4 leaves MuJoCo's accelerations at an intermediate stage"
+            )
+        self.acceleration = acceleration
+        # "state": split steps, then the acceleration stage at the new state.
+        self._split = acceleration == "state" and not self._rk4
         self._warnings = self.data.warning.number  # aliases MuJoCo's counters
         self._dt = None  # control period the step count was resolved for
         self._n_steps = 1
@@ -420,18 +436,20 @@ class MujocoPlant:
             raise MujocoPlantError(self._bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)
         t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
-        if self._rk4:
-            for _ in range(self._n_steps):
-                mujoco.mj_step(m, d)
-        else:
+        if self._split:
             # Split step: mj_step2 (actuation, acceleration, integration) then
             # mj_step1 (position and velocity stages at the new state), so a
             # measurement only needs the acceleration stage.
             for _ in range(self._n_steps):
                 mujoco.mj_step2(m, d)
                 mujoco.mj_step1(m, d)
+        else:
+            for _ in range(self._n_steps):
+                mujoco.mj_step(m, d)
         self._at_reset = False
-        self._acc_fresh = False
+        # acceleration="step": qacc and the forces are those of the last MuJoCo
+        # step, all evaluated at its start; nothing more to compute.
+        self._acc_fresh = self.acceleration == "step"
         if self._warnings.any():
             raise MujocoPlantError(self._warning_message(t0))
 
