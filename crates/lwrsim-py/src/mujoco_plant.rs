@@ -93,7 +93,9 @@ impl Api {
 /// A contiguous float64 numpy view of one of MuJoCo's arrays, of length n.
 fn f64_view(name: &str, a: &Bound<'_, PyArray1<f64>>, n: usize) -> PyResult<*mut f64> {
     if a.len() != n || !a.is_c_contiguous() {
-        return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {n} floats")));
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a contiguous array of {n} floats"
+        )));
     }
     Ok(a.data())
 }
@@ -159,7 +161,9 @@ impl MujocoNative {
         let n: usize = owner.getattr("dof")?.extract()?;
         let view = |name: &str| -> PyResult<*mut f64> {
             let a = data.getattr(name)?;
-            let a = a.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not a float64 array")))?;
+            let a = a
+                .cast::<PyArray1<f64>>()
+                .map_err(|_| PyValueError::new_err(format!("{name}: not a float64 array")))?;
             f64_view(name, a, n)
         };
         let warnings = owner.getattr("_warnings")?;
@@ -229,7 +233,11 @@ impl MujocoNative {
     #[pyo3(name = "step")]
     fn py_step(&mut self, tau: Vec<f64>, dt: f64) -> PyResult<()> {
         if tau.len() != self.n {
-            return Err(PyValueError::new_err(format!("tau: expected {} motor torques, got {}", self.n, tau.len())));
+            return Err(PyValueError::new_err(format!(
+                "tau: expected {} motor torques, got {}",
+                self.n,
+                tau.len()
+            )));
         }
         Plant::step(self, &tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
     }
@@ -242,6 +250,8 @@ impl MujocoNative {
     }
 }
 
+type MeasurementLists = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 fn py_err(e: PyErr) -> PlantError {
     PlantError(Python::attach(|py| e.value(py).to_string()))
 }
@@ -250,7 +260,7 @@ impl MujocoNative {
     /// Copies the Python plant's measurement (after reset, or when a joint is
     /// beyond its limit).
     fn measurement_from_python(&mut self, method: &str) -> Result<(), PlantError> {
-        let r: PyResult<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = Python::attach(|py| {
+        let r: PyResult<MeasurementLists> = Python::attach(|py| {
             let m = self.owner.bind(py).call_method0(method)?;
             let m = m.cast::<pyo3::types::PyTuple>()?;
             let get = |i: usize| -> PyResult<Vec<f64>> { m.get_item(i)?.extract() };
@@ -285,8 +295,13 @@ impl Plant for MujocoNative {
     }
 
     fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
-        Python::attach(|py| self.owner.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
-            .map_err(py_err)?;
+        Python::attach(|py| {
+            self.owner
+                .bind(py)
+                .call_method1("reset", (q0.to_vec(), qd0.to_vec()))
+                .map(|_| ())
+        })
+        .map_err(py_err)?;
         self.time = 0.0;
         self.synced = false;
         self.measurement_from_python("measurement")
@@ -295,14 +310,26 @@ impl Plant for MujocoNative {
     fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
         let n = self.n;
         if tau.len() != n {
-            return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
+            return Err(PlantError(format!(
+                "tau: expected {n} motor torques, got {}",
+                tau.len()
+            )));
         }
         if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
             // MuJoCo would clamp an infinite torque silently.
             return Err(Python::attach(|py| {
-                match self.owner.bind(py).call_method1("_bad_torque_message", (self.time, tau.to_vec())) {
+                match self
+                    .owner
+                    .bind(py)
+                    .call_method1("_bad_torque_message", (self.time, tau.to_vec()))
+                {
                     Ok(msg) => PlantError(msg.to_string()),
-                    Err(e) => PlantError(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
+                    Err(e) => PlantError(format!(
+                        "motor torque for joint {} is {}: {}",
+                        j + 1,
+                        tau[j],
+                        e.value(py)
+                    )),
                 }
             }));
         }
@@ -323,8 +350,9 @@ impl Plant for MujocoNative {
         // SAFETY: every pointer addresses an n-array of the live mjData (see `new`);
         // the MuJoCo calls get the model and data they were made for.
         unsafe {
-            for j in 0..n {
-                *self.ctrl.add(j) = tau[j] - self.offm[j];
+            let ctrl = std::slice::from_raw_parts_mut(self.ctrl, n);
+            for ((c, t), off) in ctrl.iter_mut().zip(tau).zip(&self.offm) {
+                *c = t - off;
             }
             let (m, d) = (self.m, self.d);
             if self.rk4 {
