@@ -357,7 +357,7 @@ class MujocoPlant:
         self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
         self._fc = np.zeros(n)
         self._tmp = np.zeros(n)
-        self._native = None
+        self._finite = np.zeros(n, dtype=bool)
         self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
         self.reset(np.zeros(n), np.zeros(n))
 
@@ -432,7 +432,7 @@ class MujocoPlant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.dof,):
             raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
-        if not np.isfinite(tau).all():  # MuJoCo would clamp an infinite one silently
+        if not np.isfinite(tau, out=self._finite).all():  # MuJoCo would clamp an infinite one silently
             raise MujocoPlantError(self._bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)
         t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
@@ -538,9 +538,8 @@ class MujocoPlant:
         data and numbers without a Python call per step. Give it to the closed
         loop in place of the plant. Raises RuntimeError where MuJoCo's shared
         library cannot be found (then use the plant itself)."""
-        if self._native is None:
-            self._native = _core.MujocoNative(self, str(mujoco_library()))
-        return self._native
+        # Not cached: the native plant refers to this one, not the other way round.
+        return _core.MujocoNative(self, str(mujoco_library()))
 
     def __repr__(self) -> str:
         return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"
