@@ -14,6 +14,11 @@ pub trait Controller {
     /// The sampling period Ts (s); called by the loop before `reset`. Controllers
     /// without discrete-time state ignore it.
     fn set_period(&mut self, _ts: f64) {}
+    /// The number of joints the controller is built for, if it knows (the loop
+    /// refuses a mismatch with the plant before starting).
+    fn dof_hint(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// Bad controller settings: the message names the field and joint.
@@ -134,9 +139,18 @@ impl Pid {
     pub fn integral(&self) -> &[f64] {
         &self.integral
     }
+
+    /// Gains (Kp, Ki, Kd), derivative filter cutoff (Hz) and integral clamp.
+    pub fn gains(&self) -> (&[f64], &[f64], &[f64], f64, Option<&[f64]>) {
+        (&self.kp, &self.ki, &self.kd, self.fc, self.i_max.as_deref())
+    }
 }
 
 impl Controller for Pid {
+    fn dof_hint(&self) -> Option<usize> {
+        Some(self.kp.len())
+    }
+
     fn set_period(&mut self, ts: f64) {
         self.ts = ts;
         self.a = (-2.0 * std::f64::consts::PI * self.fc * ts).exp();
@@ -261,10 +275,19 @@ impl ComputedTorque {
     pub fn friction(&self) -> FrictionCompensation {
         self.friction
     }
+
+    /// (Kp, Kv).
+    pub fn gains(&self) -> (&[f64], &[f64]) {
+        (&self.kp, &self.kv)
+    }
 }
 
 impl Controller for ComputedTorque {
     fn reset(&mut self) {}
+
+    fn dof_hint(&self) -> Option<usize> {
+        Some(self.kp.len())
+    }
 
     fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
         let n = self.kp.len();
