@@ -402,7 +402,7 @@ class MujocoPlant:
 
     # --- plant interface -----------------------------------------------------------
     def reset(self, q0, qd0=None) -> None:
-        """Starts at rest-or-moving state (q0, qd0) with a zero held command."""
+        """Starts from the state (q0, qd0) (qd0 default: at rest) with a zero held command."""
         n = self.dof
         q0 = np.asarray(q0, dtype=float)
         qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, dtype=float)
