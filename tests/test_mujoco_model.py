@@ -2,17 +2,18 @@
 robot's dynamics (SPEC.md 2, 3, 7).
 
 MuJoCo computes the same quantities as the core by different means (bodies
-with inertia diagonalised to principal axes at compile time, composite rigid
-body and recursive Newton–Euler in world-aligned centre-of-mass frames), so
-agreement is a check of the writer (frames, inertia transfer, axes, armature,
-gravity) and of the core at once.
+with their inertia in principal axes, composite rigid body and recursive
+Newton–Euler in world-aligned centre-of-mass frames), so agreement is a
+check of the writer (frames, inertia transfer, axes, armature, gravity) and
+of the core at once.
 
 Tolerance: 1e-9 relative to the torque scale (the largest |torque| over the
 sample). Both sides are double precision; the written numbers round-trip
-exactly (repr), and MuJoCo's eigen-decomposition of each inertia and its
-quaternions add rounding of order 1e-16 relative, amplified by a few levels of
-the recursion. A modelling error (a wrong axis, a transfer term, a missing
-armature, gravity in the wrong frame) shows up at 1e-3 or more.
+exactly (repr), and the eigen-decomposition of each inertia and the
+quaternions add rounding of order 1e-16 relative, amplified by a few levels
+of the recursion (measured: 1e-15 with MuJoCo 4.0.1 and 3.1.6). A modelling
+error (a wrong axis, a transfer term, a missing armature, gravity in the
+wrong frame) shows up at 1e-3 or more.
 """
 
 from __future__ import annotations

@@ -179,13 +179,26 @@ def to_mjcf(
         body = ET.SubElement(parent, "body", name=f"link{j + 1}", pos=_vec(t[:3, 3]), quat=_vec(_quat(t[:3, :3])))
         c = checks[j]
         ic = c.inertia_com
+        # Principal moments and axes in double precision: MuJoCo's own
+        # decomposition of a fullinertia is accurate to only ~1e-9 in some
+        # versions (3.1). The tensor itself is kept in a comment.
+        moments, axes = np.linalg.eigh(ic)
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        body.append(
+            ET.Comment(
+                f" link {j + 1}: inertia about the centre of mass, frame {j + 1} (Ixx Iyy Izz Ixy Ixz Iyz): "
+                + _vec([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]])
+                + " "
+            )
+        )
         ET.SubElement(
             body,
             "inertial",
             pos=_vec(c.com),
+            quat=_vec(_quat(axes)),
             mass=_f(c.mass),
-            # MuJoCo's order: Ixx Iyy Izz Ixy Ixz Iyz, tensor elements like XY.
-            fullinertia=_vec([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]]),
+            diaginertia=_vec(moments),
         )
         p = chi[j]
         damping = p[_P["Fvm"]] + p[_P["Fvl"]] if friction else 0.0
