@@ -20,6 +20,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .. import _core
 from ..robot import PARAM_NAMES, Robot
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
@@ -178,13 +179,26 @@ def to_mjcf(
         body = ET.SubElement(parent, "body", name=f"link{j + 1}", pos=_vec(t[:3, 3]), quat=_vec(_quat(t[:3, :3])))
         c = checks[j]
         ic = c.inertia_com
+        # Principal moments and axes in double precision: MuJoCo's own
+        # decomposition of a fullinertia is accurate to only ~1e-9 in some
+        # versions (3.1). The tensor itself is kept in a comment.
+        moments, axes = np.linalg.eigh(ic)
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        body.append(
+            ET.Comment(
+                f" link {j + 1}: inertia about the centre of mass, frame {j + 1} (Ixx Iyy Izz Ixy Ixz Iyz): "
+                + _vec([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]])
+                + " "
+            )
+        )
         ET.SubElement(
             body,
             "inertial",
             pos=_vec(c.com),
+            quat=_vec(_quat(axes)),
             mass=_f(c.mass),
-            # MuJoCo's order: Ixx Iyy Izz Ixy Ixz Iyz, tensor elements like XY.
-            fullinertia=_vec([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]]),
+            diaginertia=_vec(moments),
         )
         p = chi[j]
         damping = p[_P["Fvm"]] + p[_P["Fvl"]] if friction else 0.0
@@ -253,3 +267,292 @@ def write_mjcf(robot: Robot, path: str | os.PathLike, **options) -> Path:
         os.unlink(tmp)
         raise
     return path
+
+
+def mujoco_library() -> Path:
+    """The MuJoCo shared library the `mujoco` package loaded."""
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    if not found:
+        raise RuntimeError(f"no libmujoco shared library next to the mujoco package in {folder}")
+    return found[-1]
+
+
+# --- the plant ------------------------------------------------------------------------
+
+_WARNINGS = {
+    mujoco.mjtWarning.mjWARN_INERTIA: "inertia matrix too close to singular",
+    mujoco.mjtWarning.mjWARN_CONTACTFULL: "too many contacts",
+    mujoco.mjtWarning.mjWARN_CNSTRFULL: "too many constraints",
+    mujoco.mjtWarning.mjWARN_BADQPOS: "bad position (non-finite or huge)",
+    mujoco.mjtWarning.mjWARN_BADQVEL: "bad velocity (non-finite or huge)",
+    mujoco.mjtWarning.mjWARN_BADQACC: "bad acceleration (the simulation diverged)",
+    mujoco.mjtWarning.mjWARN_BADCTRL: "bad control (non-finite torque)",
+}
+_FRICTION_DOF = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+# The warnings whose lastinfo is a degree of freedom.
+_DOF_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC}
+
+
+class MujocoPlant:
+    """The robot simulated by MuJoCo behind the common plant interface
+    (SPEC.md 7): ``reset(q0, qd0)``, ``step(tau, dt)``, ``measurement()``.
+
+    Under the held motor command tau the model integrates
+    A(q) q̈ + C q̇ + G + τ_fl + τ_fm = tau - offm, with MuJoCo's step of
+    ``timestep`` seconds repeated ``substeps`` times per call of ``step``.
+    Give either one (the other follows from dt), both (dt must equal
+    timestep · substeps), or neither (one MuJoCo step per control period).
+
+    ``measurement()`` returns q, q̇, q̈ and the sensor torque
+    τ_s = τ_m - Ia q̈ - τ_fm + offl. With ``acceleration="state"`` (default)
+    q̈ and the forces are evaluated at the measured state under the held
+    command (one more acceleration stage per period for the Euler-type
+    integrators); with ``acceleration="step"`` (Euler-type integrators only)
+    they are MuJoCo's own from its last step, evaluated at that step's start,
+    at no extra cost, like the analytic plant's time stepping reports its last
+    step. After ``reset``, before any step: q̈ = 0 and the link-side torque of
+    the arm held still. τ_m is the motor torque MuJoCo
+    applied (tau - offm, clipped to ±tau_max like the motors); τ_fm is
+    Fvm q̇ plus the motor share Fcm / (Fcm + Fcl) of MuJoCo's joint friction
+    force (its frictionloss constraint carries both sides at once;
+    docs/mujoco.md). The returned arrays are reused by the next call: copy
+    them to keep them.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        timestep: float | None = None,
+        integrator: str = "implicitfast",
+        substeps: int | None = None,
+        friction: bool = True,
+        acceleration: str = "state",
+    ):
+        if acceleration not in ("state", "step"):
+            raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
+        if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
+            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        self.robot = robot
+        self.friction = bool(friction)
+        self.integrator = _INTEGRATORS.get(str(integrator).lower(), integrator)
+        self._timestep = None if timestep is None else float(timestep)
+        self._substeps = substeps
+        self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
+                                friction=friction)  # fmt: skip
+        self.data = mujoco.MjData(self.model)
+        n = robot.dof
+        self.dof = n
+        chi = robot.parameters().reshape(n, 17)
+        self._ia = chi[:, _P["Ia"]].copy()
+        self._offm = chi[:, _P["offm"]].copy()
+        self._offl = chi[:, _P["offl"]].copy()
+        if self.friction:
+            self._fvm = chi[:, _P["Fvm"]].copy()
+            fc = chi[:, _P["Fcm"]] + chi[:, _P["Fcl"]]
+            self._motor_share = np.divide(chi[:, _P["Fcm"]], fc, out=np.zeros(n), where=fc > 0)
+        else:
+            self._fvm = np.zeros(n)
+            self._motor_share = np.zeros(n)
+        self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        if acceleration == "step" and self._rk4:
+            raise ValueError(
+                "acceleration='step' needs an Euler-type integrator (Euler, implicit, implicitfast): "
+                "RK4 leaves MuJoCo's accelerations at an intermediate stage"
+            )
+        self.acceleration = acceleration
+        # "state": split steps, then the acceleration stage at the new state.
+        self._split = acceleration == "state" and not self._rk4
+        self._warnings = self.data.warning.number  # aliases MuJoCo's counters
+        self._dt = None  # control period the step count was resolved for
+        self._n_steps = 1
+        self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
+        self._fc = np.zeros(n)
+        self._tmp = np.zeros(n)
+        self._finite = np.zeros(n, dtype=bool)
+        self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
+        self.reset(np.zeros(n), np.zeros(n))
+
+    # --- model ---------------------------------------------------------------------
+    @property
+    def mjcf(self) -> str:
+        """The MJCF of the model being simulated (with the MuJoCo step in use)."""
+        return to_mjcf(self.robot, timestep=float(self.model.opt.timestep), integrator=self.integrator,
+                       friction=self.friction)  # fmt: skip
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset (s)."""
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        """MuJoCo's step (s)."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def substeps(self) -> int:
+        """MuJoCo steps per control period (for the last dt)."""
+        return self._n_steps
+
+    def _resolve(self, dt: float) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: expected a finite number > 0 (s), got {dt!r}")
+        h, k = self._timestep, self._substeps
+        if h is None:
+            k = k or 1
+            h = dt / k
+        elif k is None:
+            k = max(1, round(dt / h))
+            if abs(k * h - dt) > 1e-9 * dt:
+                raise ValueError(f"dt = {dt} s is not a whole number of MuJoCo steps of {h} s")
+        elif abs(k * h - dt) > 1e-9 * dt:
+            raise ValueError(f"dt = {dt} s differs from timestep {h} s x substeps {k}")
+        self.model.opt.timestep = h
+        self._n_steps = k
+        self._dt = dt
+
+    # --- plant interface -----------------------------------------------------------
+    def reset(self, q0, qd0=None) -> None:
+        """Starts from the state (q0, qd0) (qd0 default: at rest) with a zero held command."""
+        n = self.dof
+        q0 = np.asarray(q0, dtype=float)
+        qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, dtype=float)
+        for label, x in (("q0", q0), ("qd0", qd0)):
+            if x.shape != (n,):
+                raise ValueError(f"{label}: expected {n} values, got shape {x.shape}")
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"{label}: must be finite, got {x}")
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q0
+        d.qvel[:] = qd0
+        np.negative(self._offm, out=d.ctrl)  # tau = 0 held
+        # Position and velocity stages at the new state (what mj_step2 expects).
+        mujoco.mj_forward(m, d)
+        # Before the first step no torque has been applied: as for the analytic
+        # plant, report q̈ = 0 and the sensor torque of the arm held still there.
+        self._reset_tau_s = np.asarray(self.robot.h(q0, qd0, side="link"), dtype=float)
+        self._at_reset = True
+        self._acc_fresh = True
+
+    def step(self, tau, dt: float) -> None:
+        """Advances by dt (s) under the held motor torque tau (N·m, N)."""
+        if dt != self._dt:
+            self._resolve(dt)
+        m, d = self.model, self.data
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.dof,):
+            raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
+        if not np.isfinite(tau, out=self._finite).all():  # MuJoCo would clamp an infinite one silently
+            raise MujocoPlantError(self._bad_torque_message(d.time, tau))
+        np.subtract(tau, self._offm, out=d.ctrl)
+        t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
+        if self._split:
+            # Split step: mj_step2 (actuation, acceleration, integration) then
+            # mj_step1 (position and velocity stages at the new state), so a
+            # measurement only needs the acceleration stage.
+            for _ in range(self._n_steps):
+                mujoco.mj_step2(m, d)
+                mujoco.mj_step1(m, d)
+        else:
+            for _ in range(self._n_steps):
+                mujoco.mj_step(m, d)
+        self._at_reset = False
+        # acceleration="step": qacc and the forces are those of the last MuJoCo
+        # step, all evaluated at its start; nothing more to compute.
+        self._acc_fresh = self.acceleration == "step"
+        if self._warnings.any():
+            raise MujocoPlantError(self._warning_message(t0))
+
+    def measurement(self):
+        """(q, q̇, q̈, τ_s) at the current time."""
+        if self._at_reset:
+            np.copyto(self._q, self.data.qpos)
+            np.copyto(self._qd, self.data.qvel)
+            self._qdd[:] = 0.0
+            np.copyto(self._tau_s, self._reset_tau_s)
+            return self._q, self._qd, self._qdd, self._tau_s
+        if not self._acc_fresh:
+            self._accelerations()
+        return self._fill()
+
+    def _accelerations(self) -> None:
+        """Acceleration stage at the current state under the held command."""
+        m, d = self.model, self.data
+        t = d.time
+        if self._rk4:
+            mujoco.mj_forward(m, d)  # RK4 leaves every stage at an intermediate state
+        else:
+            mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
+        self._acc_fresh = True
+        if self._warnings.any():
+            raise MujocoPlantError(self._warning_message(t))
+
+    def _fill(self):
+        d = self.data
+        np.copyto(self._q, d.qpos)
+        np.copyto(self._qd, d.qvel)
+        np.copyto(self._qdd, d.qacc)
+        # Joint friction force: one frictionloss row per dof with Fc > 0, each
+        # acting on its own dof, so without other rows (no joint beyond a limit)
+        # it is qfrc_constraint itself.
+        fc = self._fc
+        nefc = d.nefc
+        if nefc == self._n_friction_rows:
+            np.copyto(fc, d.qfrc_constraint)
+        else:
+            fc[:] = 0.0
+            rows = d.efc_type[:nefc] == _FRICTION_DOF
+            fc[d.efc_id[:nefc][rows]] = d.efc_force[:nefc][rows]
+        ts = self._tau_s
+        # τ_s = τ_m - Ia q̈ - τ_fm + offl, τ_fm = Fvm q̇ - share · (friction force, which opposes motion).
+        np.multiply(self._ia, d.qacc, out=ts)
+        np.subtract(d.qfrc_actuator, ts, out=ts)
+        tmp = self._tmp
+        np.multiply(self._fvm, d.qvel, out=tmp)
+        ts -= tmp
+        np.multiply(self._motor_share, fc, out=tmp)
+        ts += tmp
+        ts += self._offl
+        return self._q, self._qd, self._qdd, ts
+
+    def _bad_torque_message(self, t: float, tau) -> str:
+        j = int(np.flatnonzero(~np.isfinite(np.asarray(tau, dtype=float)))[0])
+        return (
+            f"at t = {t:.6f} s: motor torque for joint {j + 1} ({self.robot.joint_names[j]}) is {tau[j]}, "
+            "expected a finite number"
+        )
+
+    def _warning_message(self, t: float) -> str:
+        """What MuJoCo flagged, for the step that started at time t."""
+        counts = self._warnings
+        kind = int(np.flatnonzero(counts)[0])
+        info = int(self.data.warning[kind].lastinfo)
+        text = _WARNINGS.get(kind, "unknown warning")
+        name = mujoco.mjtWarning(kind).name
+        if kind == mujoco.mjtWarning.mjWARN_BADCTRL and 0 <= info < self.dof:
+            # One motor per joint, in joint order.
+            return (
+                f"at t = {t:.6f} s: motor torque for joint {info + 1} ({self.robot.joint_names[info]}) "
+                f"is not finite ({name})"
+            )
+        where = ""
+        if kind in _DOF_WARNINGS and 0 <= info < self.dof:
+            where = f" at joint {info + 1} ({self.robot.joint_names[info]})"
+        return (
+            f"in the step from t = {t:.6f} s: MuJoCo warning {name}: {text}{where}; the step may be too large "
+            f"for the model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
+        )
+
+    def native(self):
+        """This plant stepped from Rust (`_core.MujocoNative`): the same model,
+        data and numbers without a Python call per step. Give it to the closed
+        loop in place of the plant. Raises RuntimeError where MuJoCo's shared
+        library cannot be found (then use the plant itself)."""
+        # Not cached: the native plant refers to this one, not the other way round.
+        return _core.MujocoNative(self, str(mujoco_library()))
+
+    def __repr__(self) -> str:
+        return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"
