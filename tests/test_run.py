@@ -190,4 +190,28 @@ def test_rk4_without_enough_substeps_is_refused():
     # tanh(q̇/ε) with ε = 1e-3 is stiff on the LWR's wrist friction: explicit RK4 at
     # one step per millisecond would chatter, so the scenario is refused up front.
     with pytest.raises(lwrsim.ScenarioError, match=r"plant.substeps.*at least \d+ sub-steps"):
-        lwrsim.run("joint", plant__integrator="rk4")
+        lwrsim.run("joint", plant="analytic", plant__integrator="rk4")
+
+
+def test_joint_on_mujoco_and_compare(tmp_path):
+    # The default joint scenario runs on MuJoCo, the independent engine: SPEC.md 8
+    # expects errors of order 1e-4 rad and 1e-3 rad/s or better.
+    mj = lwrsim.run("joint")
+    assert mj.summary["plant"] == "mujoco"
+    assert mj.summary["max_position_error"] < 1e-4
+    assert mj.summary["max_velocity_error"] < 2e-3
+    assert mj.mjcf and "<mujoco" in mj.mjcf
+    out = mj.save(tmp_path / "mj")
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(out / "model.xml"))  # loads by itself
+    assert model.nv == 7
+    # Friction off and RK4 on both plants: the two engines agree to 1e-5 rad (issue
+    # target); with friction on the difference is reported (soft constraint).
+    comp = lwrsim.compare("joint", plant__friction=False, plant__integrator="rk4", out=tmp_path / "cmp")
+    assert comp.summary["signals"]["q"]["all_joints_max"] < 1e-5
+    for name in ("comparison.json", "compare_positions.png", "compare_torques.png", "analytic/summary.json",
+                 "mujoco/model.xml"):
+        assert (tmp_path / "cmp" / name).is_file(), name
+    with_friction = lwrsim.compare("joint", output__figures=False)
+    assert 0 < with_friction.summary["signals"]["q"]["all_joints_max"] < 1e-3

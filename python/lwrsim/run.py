@@ -194,7 +194,8 @@ def build_plant(scenario: Scenario, robot: Robot):
     from .plants.mujoco import MujocoPlant
 
     return MujocoPlant(robot, timestep=ts / p["substeps"], integrator=p["integrator"],
-                       substeps=p["substeps"], friction=p["friction"])
+                       substeps=p["substeps"], friction=p["friction"],
+                       friction_solref=p.get("friction_solref"), friction_solimp=p.get("friction_solimp"))
 
 
 def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
@@ -215,7 +216,9 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     timing = sc["timing"]
     duration = timing.get("duration", reference.duration + timing["settle"])
     start = time.perf_counter()
-    log = _core.simulate(reference, controller, plant_obj, timing["ts"], duration,
+    # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
+    stepped = plant_obj.native() if hasattr(plant_obj, "native") else plant_obj
+    log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
                          delay_samples=timing["delay_samples"])
     wall = time.perf_counter() - start
     arrays = {k: np.asarray(v) for k, v in log.items()}

@@ -206,8 +206,11 @@ class Scenario:
                     raise ScenarioError(f"setting {key!r}: {p} is not a table")
                 table = node
             _drop_alternates(table, parts[-1])
-            if key == "plant.type" and value != table.get("type") and "plant.integrator" not in settings:
-                table.pop("integrator", None)  # the new plant's default integrator applies
+            if key == "plant.type" and value != table.get("type"):
+                # Fields of the old plant's kind give way to the new plant's defaults.
+                for own in ("integrator", "friction_solref", "friction_solimp"):
+                    if f"plant.{own}" not in settings:
+                        table.pop(own, None)
             table[parts[-1]] = value
         return Scenario.from_dict(doc, source=f"{self.source} (with {', '.join(settings)})", base_dir=self.base_dir)
 
@@ -390,6 +393,30 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     return np.array([start, seed])
 
 
+def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
+    """MuJoCo's Coulomb friction is a soft constraint: solref (time constant,
+    damping ratio) and solimp (d0, d_width, width[, midpoint, power]) set how
+    stiff. Only meaningful on the MuJoCo plant."""
+    for key, sizes in (("friction_solref", (2,)), ("friction_solimp", (3, 5))):
+        if not sec.has(key):
+            continue
+        if plant != "mujoco":
+            raise sec.error(key, "only for the mujoco plant (the analytic plant's Coulomb friction is exact)")
+        v = sec.table[key]
+        if (not isinstance(v, list) or len(v) not in sizes
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+            raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {v!r}")
+        v = [float(x) for x in v]
+        if key == "friction_solref":
+            step = (float(ts) if isinstance(ts, (int, float)) else 1e-3) / sec.out["substeps"]
+            if v[0] < 2 * step or v[1] <= 0:
+                raise sec.error(key, f"time constant must be >= 2 MuJoCo steps ({2 * step:g} s) and the damping "
+                                     f"ratio > 0, got {v}")
+        elif not (0 < v[0] <= v[1] < 1 and v[2] > 0):
+            raise sec.error(key, f"expected 0 < d0 <= d_width < 1 and width > 0, got {v}")
+        sec.out[key] = v
+
+
 def _check(doc: dict, source: str, base_dir: Path) -> dict:
     if not isinstance(doc, dict):
         raise ScenarioError(f"{source}: expected a TOML document")
@@ -409,12 +436,15 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
     robot = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
     n = robot.dof
 
-    psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction", "friction_epsilon"})
+    psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction", "friction_epsilon",
+                                                        "friction_solref", "friction_solimp"})
     ptype = psec.choice("type", PLANTS, default="analytic")
     psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
     psec.integer("substeps", default=1, minimum=1)
     psec.boolean("friction", default=True)
     psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
+    tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
+    _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
 
     tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
     ts = tsec.number("ts", default=1e-3, minimum=0.0, strict=True)

@@ -121,12 +121,16 @@ def to_mjcf(
     integrator: str = "implicitfast",
     friction: bool = True,
     name: str | None = None,
+    friction_solref: tuple[float, ...] | None = None,
+    friction_solimp: tuple[float, ...] | None = None,
 ) -> str:
     """The robot as an MJCF document (a string that MuJoCo loads by itself).
 
     friction=False sets every damping and frictionloss to zero (the rigid model
     with drive inertias). The offsets offm and offl are measurement offsets
     (SPEC.md 2), not physical torques: they are not in the model.
+    friction_solref, friction_solimp: MuJoCo's solreffriction / solimpfriction of
+    every joint (how stiff the soft Coulomb constraint is; None: MuJoCo's defaults).
     """
     mj_integrator = _check_robot(robot, timestep, integrator)
     n = robot.dof
@@ -215,6 +219,8 @@ def to_mjcf(
             armature=_f(p[_P["Ia"]]),
             damping=_f(damping),
             frictionloss=_f(frictionloss),
+            **({"solreffriction": _vec(friction_solref)} if friction_solref is not None else {}),
+            **({"solimpfriction": _vec(friction_solimp)} if friction_solimp is not None else {}),
         )
         end = ends[j]
         if np.linalg.norm(end) > 1e-6:
@@ -329,6 +335,8 @@ class MujocoPlant:
         substeps: int | None = None,
         friction: bool = True,
         acceleration: str = "state",
+        friction_solref: tuple[float, ...] | None = None,
+        friction_solimp: tuple[float, ...] | None = None,
     ):
         if acceleration not in ("state", "step"):
             raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
@@ -339,8 +347,9 @@ class MujocoPlant:
         self.integrator = _INTEGRATORS.get(str(integrator).lower(), integrator)
         self._timestep = None if timestep is None else float(timestep)
         self._substeps = substeps
+        self._friction_constraint = {"friction_solref": friction_solref, "friction_solimp": friction_solimp}
         self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
-                                friction=friction)  # fmt: skip
+                                friction=friction, **self._friction_constraint)  # fmt: skip
         self.data = mujoco.MjData(self.model)
         n = robot.dof
         self.dof = n
@@ -379,7 +388,7 @@ class MujocoPlant:
     def mjcf(self) -> str:
         """The MJCF of the model being simulated (with the MuJoCo step in use)."""
         return to_mjcf(self.robot, timestep=float(self.model.opt.timestep), integrator=self.integrator,
-                       friction=self.friction)  # fmt: skip
+                       friction=self.friction, **self._friction_constraint)  # fmt: skip
 
     @property
     def time(self) -> float:
