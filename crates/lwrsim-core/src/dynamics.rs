@@ -180,6 +180,8 @@ pub struct Data {
     /// j-1Rj and j-1Pj in the factored form the recursions use.
     mrot: Vec<MdhRot>,
     mpos: Vec<Vector3<f64>>,
+    /// Whether j-1Pj is zero (its lever-arm terms are skipped).
+    mlever0: Vec<bool>,
     /// Inertia matrix A (drives included), n × n, filled by [`inertia`] and [`forward`].
     pub a: DMatrix<f64>,
     /// Joint torques of the last [`idm`] call.
@@ -209,6 +211,7 @@ impl Data {
             cj: vec![[0.0; 6]; n],
             mrot: vec![MdhRot::default(); n],
             mpos: vec![z3; n],
+            mlever0: vec![true; n],
             a: DMatrix::zeros(n, n),
             tau: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -250,7 +253,10 @@ fn is_zero(p: &Vector3<f64>) -> bool {
 pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
     let n = data.n;
     let (geo, q) = (&robot.geometry()[..n], &q[..n]);
-    for ((g, &qj), (r, p)) in geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())) {
+    let lever0 = &mut data.mlever0[..n];
+    for (((g, &qj), (r, p)), z) in
+        geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())).zip(lever0.iter_mut())
+    {
         let (theta, rr) = if g.revolute {
             (qj + g.theta_offset, g.r_offset)
         } else {
@@ -258,6 +264,7 @@ pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
         };
         *r = MdhRot::new(g.ca, g.sa, theta);
         *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
+        *z = is_zero(p);
     }
 }
 
@@ -268,13 +275,14 @@ fn propagate_motion(
     revolute: bool,
     r: &MdhRot,
     p: &Vector3<f64>,
+    lever0: bool,
     qd: f64,
     qdd: f64,
     w_prev: &Vector3<f64>,
     wd_prev: &Vector3<f64>,
     vd_prev: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let vd_in = if is_zero(p) {
+    let vd_in = if lever0 {
         r.tr_mul(vd_prev)
     } else {
         r.tr_mul(&(vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p))))
@@ -311,7 +319,7 @@ pub(crate) fn forward_kinematics_acc(
     let mut wd = Vector3::zeros();
     let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
     for j in 0..n {
-        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], qd[j], qdd[j], &w, &wd, &vd);
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], data.mlever0[j], qd[j], qdd[j], &w, &wd, &vd);
         data.w[j] = w;
         data.wd[j] = wd;
         data.vd[j] = vd;
@@ -346,13 +354,13 @@ fn rnea_core(
 ) {
     let n = data.n;
     let (geo, joints, qd, qdd) = (&robot.geometry()[..n], &robot.joints()[..n], &qd[..n], &qdd[..n]);
-    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (rot, pos, lever0) = (&data.mrot[..n], &data.mpos[..n], &data.mlever0[..n]);
     let (fs, ms) = (&mut data.f[..n], &mut data.m[..n]);
     let mut w = Vector3::zeros();
     let mut wd = Vector3::zeros();
     let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
     for j in 0..n {
-        (w, wd, vd) = propagate_motion(geo[j].revolute, &rot[j], &pos[j], qd[j], qdd[j], &w, &wd, &vd);
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &rot[j], &pos[j], lever0[j], qd[j], qdd[j], &w, &wd, &vd);
         let p = &joints[j].params;
         fs[j] = vd * p.mass + wd.cross(&p.ms) + w.cross(&w.cross(&p.ms));
         ms[j] = p.inertia * wd + w.cross(&(p.inertia * w)) + p.ms.cross(&vd);
@@ -366,7 +374,7 @@ fn rnea_core(
         tau[j] = if geo[j].revolute { mj.z } else { fj.z };
         f = rot[j].mul(&fj);
         m = rot[j].mul(&mj);
-        if !is_zero(&pos[j]) {
+        if !lever0[j] {
             m += pos[j].cross(&f);
         }
     }
@@ -477,7 +485,7 @@ pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
 fn crba_core(robot: &Robot, data: &mut Data) {
     let n = data.n;
     let (geo, joints) = (&robot.geometry()[..n], &robot.joints()[..n]);
-    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (rot, pos, lever0) = (&data.mrot[..n], &data.mpos[..n], &data.mlever0[..n]);
     let (cm, cms, cj) = (&mut data.cm[..n], &mut data.cms[..n], &mut data.cj[..n]);
     // Composite inertia of links j..n about O_j in frame j: mass, first moment,
     // tensor (xx, xy, xz, yy, yz, zz).
@@ -521,7 +529,7 @@ fn crba_core(robot: &Robot, data: &mut Data) {
         for i in (0..j).rev() {
             f = rot[i + 1].mul(&f);
             m = rot[i + 1].mul(&m);
-            if !is_zero(&pos[i + 1]) {
+            if !lever0[i + 1] {
                 m += pos[i + 1].cross(&f);
             }
             let v = if geo[i].revolute { m.z } else { f.z };
