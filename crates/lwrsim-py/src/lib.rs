@@ -13,7 +13,7 @@ use lwrsim_core::kinematics;
 use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2, PyArrayMethods};
 use pyo3::exceptions::{PyArithmeticError, PyValueError};
 use pyo3::prelude::*;
 
@@ -93,8 +93,23 @@ fn mat4_arg(name: &str, x: &Mat2<'_>) -> PyResult<Matrix4<f64>> {
     Ok(Matrix4::from_fn(|i, j| v[[i, j]]))
 }
 
+/// A new C-contiguous (rows, cols) array filled by `fill` through its buffer: one
+/// numpy allocation (building an ndarray first and handing it over costs a second
+/// object and shows in per-call timings).
+fn array2_out<'py>(py: Python<'py>, rows: usize, cols: usize, fill: impl FnOnce(&mut [f64])) -> Bound<'py, PyArray2<f64>> {
+    let out = PyArray2::<f64>::zeros(py, [rows, cols], false);
+    // SAFETY: the array was just created here, is C-contiguous and no other
+    // reference to its buffer exists yet.
+    fill(unsafe { out.as_slice_mut() }.expect("new array is contiguous"));
+    out
+}
+
 fn mat4_out<'py>(py: Python<'py>, t: &Matrix4<f64>) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((4, 4), |(i, j)| t[(i, j)]).into_pyarray(py)
+    array2_out(py, 4, 4, |o| {
+        for (k, x) in o.iter_mut().enumerate() {
+            *x = t[(k / 4, k % 4)];
+        }
+    })
 }
 
 fn mat3_out<'py>(py: Python<'py>, t: &Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {
@@ -256,7 +271,8 @@ impl PyRobot {
         let n = self.n();
         let q = vec_arg("q", &q, n)?;
         let a = dynamics::inertia(&self.robot, &mut self.data, &q);
-        Ok(Array2::from_shape_fn((n, n), |(i, j)| a[(i, j)]).into_pyarray(py))
+        // A is symmetric: its column-major buffer is also its row-major one.
+        Ok(array2_out(py, n, n, |o| o.copy_from_slice(a.as_slice())))
     }
 
     /// H(q, q̇) = IDM(q, q̇, 0): Coriolis, centrifugal, gravity, friction, offsets.
@@ -314,9 +330,8 @@ impl PyRobot {
         let (q, qd, qdd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("qdd", &qdd, n)?);
         let side = parse_side(side)?;
         let cols = PARAMS_PER_JOINT * n;
-        let mut w = vec![0.0; n * cols];
-        dynamics::regressor(&self.robot, &mut self.data, &q, &qd, &qdd, side, &mut w);
-        Ok(Array2::from_shape_vec((n, cols), w).expect("shape").into_pyarray(py))
+        let (robot, data) = (&self.robot, &mut self.data);
+        Ok(array2_out(py, n, cols, |w| dynamics::regressor(robot, data, &q, &qd, &qdd, side, w)))
     }
 
     /// Regressor over a trajectory: (N, n) states → (N, n, 17n).
@@ -369,9 +384,20 @@ impl PyRobot {
     fn jacobian<'py>(&mut self, py: Python<'py>, q: Vec1<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.n();
         let q = vec_arg("q", &q, n)?;
-        let mut j = vec![0.0; 6 * n];
-        kinematics::jacobian(&self.robot, &mut self.data, &q, &mut j);
-        Ok(Array2::from_shape_fn((6, n), |(r, c)| j[6 * c + r]).into_pyarray(py))
+        let mut j = [0.0; 6 * 16];
+        let mut heap = Vec::new();
+        let j: &mut [f64] = if n <= 16 {
+            &mut j[..6 * n]
+        } else {
+            heap.resize(6 * n, 0.0);
+            &mut heap
+        };
+        kinematics::jacobian(&self.robot, &mut self.data, &q, j);
+        Ok(array2_out(py, 6, n, |o| {
+            for (k, x) in o.iter_mut().enumerate() {
+                *x = j[6 * (k % n) + k / n];
+            }
+        }))
     }
 
     /// J̇(q, q̇) q̇ (6: linear then angular, world frame, at the tool point).
