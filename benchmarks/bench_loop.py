@@ -5,8 +5,8 @@ the way a user would today with Pinocchio or MuJoCo, in one run.
 
 The experiment (SPEC.md 8, scenario 2, analytic plant): the default KUKA LWR 4,
 10 s at 1 kHz (10 001 samples), degree-5 trajectory through three points,
-computed torque τ = Â w + Ĥ with ω = 2π·10 rad/s, ζ = 1, a delay of one sample
-and a zero-order hold.
+computed torque τ = Â w + Ĥ with ω = 2π·10 rad/s, ζ = 1 (friction compensated on
+q̇_d, as in the scenario), a delay of one sample and a zero-order hold.
 
 - lwrsim: ``lwrsim._core.simulate`` (the loop in Rust, full log returned),
   time-stepping plant with exact Coulomb friction; also on the frictionless robot.
@@ -71,7 +71,8 @@ def reference(robot):
 
 def lwrsim_run(robot):
     def run():
-        ctc = _core.ComputedTorque.from_omega(robot, np.full(robot.dof, OMEGA), np.full(robot.dof, ZETA))
+        n = robot.dof
+        ctc = _core.ComputedTorque.from_omega(robot, np.full(n, OMEGA), np.full(n, ZETA), friction="desired")
         plant = _core.AnalyticPlant(robot)
         return _core.simulate(trajectory(robot), ctc, plant, TS, DURATION)
 

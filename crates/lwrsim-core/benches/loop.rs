@@ -1,7 +1,7 @@
 //! The joint experiment's closed loop (SPEC.md 8, scenario 2, on the analytic
 //! plant): KUKA LWR 4, 10 s at 1 kHz, degree-5 trajectory through three points,
-//! computed torque (ω = 2π·10 rad/s, ζ = 1, friction from the model), delay of one
-//! sample, time-stepping plant, one substep. Beside it, the dynamics each sample
+//! computed torque (ω = 2π·10 rad/s, ζ = 1, friction compensated on q̇_d),
+//! delay of one sample, time-stepping plant, one substep. Beside it, the dynamics each sample
 //! needs (controller idm + plant forward dynamics at a new state), so the loop's
 //! own overhead is `loop / 10001 - per_step_dynamics`.
 //!
@@ -38,7 +38,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let mut traj = JointTrajectory::new(&POINTS, 7, &kv, &[2.0; 7], 0.0).unwrap();
             let mut ctc =
-                ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Model).unwrap();
+                ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
             let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
             let log = sim::simulate(&mut traj, &mut ctc, &mut plant, &cfg).unwrap();
             log.len
