@@ -7,7 +7,11 @@ Columns: lwrsim from Rust (criterion, run here unless --no-rust), lwrsim from
 Python (``lwrsim.Robot.load()`` methods), Pinocchio from Python (``rnea``,
 ``crba``, ``aba``, ``computeJointTorqueRegressor``, frame placement, frame
 Jacobian) and MuJoCo from Python (``mj_rne``, ``mj_fullM``, ``mj_forward`` with
-the stages each needs), then the ratios peer / lwrsim from Python.
+the stages each needs), then the ratios peer / lwrsim from Python; and, compiled
+code against compiled code, the same MuJoCo stage sequences timed from C
+(benchmarks/native/mujoco_calls.c, built with the C compiler if there is one)
+beside lwrsim from Rust. Pinocchio's wheel ships no Eigen headers, so Pinocchio
+is timed from Python only.
 
 Like with like: every engine gets the same 7-joint model (Pinocchio via
 ``lwrsim.interop.pinocchio.to_pinocchio``, MuJoCo via
@@ -58,6 +62,46 @@ def full_inertia(m, d, out):
         mujoco.mj_fullM(m, out, d.qM)
     else:
         mujoco.mj_fullM(m, d, out)
+    return out
+
+
+def mujoco_native(robot, q, qd, qdd, tau) -> dict[str, dict]:
+    """MuJoCo's calls timed from C (benchmarks/native/mujoco_calls.c, built here
+    with the C compiler against the mujoco wheel's library); {} if that fails."""
+    import os
+    import shutil
+    import subprocess
+    import tempfile
+
+    import mujoco
+
+    from lwrsim.plants.mujoco import write_mjcf
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        return {}
+    pkg = os.path.dirname(mujoco.__file__)
+    libs = [f for f in os.listdir(pkg) if f.startswith("libmujoco.so")]
+    if not libs:
+        return {}
+    src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "native", "mujoco_calls.c")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe, xml = os.path.join(tmp, "mujoco_calls"), os.path.join(tmp, "robot.xml")
+        build = subprocess.run([cc, "-O2", "-o", exe, src, "-I", os.path.join(pkg, "include"),
+                                os.path.join(pkg, libs[0]), f"-Wl,-rpath,{pkg}"], capture_output=True, text=True)
+        if build.returncode != 0:
+            print("native MuJoCo bench not built:", build.stderr[-500:])
+            return {}
+        write_mjcf(robot, xml, friction=False)
+        args = [repr(float(x)) for v in (q, qd, qdd, tau) for x in v]
+        run = subprocess.run([exe, xml, *args], capture_output=True, text=True)
+        if run.returncode != 0:
+            print("native MuJoCo bench failed:", run.stderr[-500:])
+            return {}
+    out = {}
+    for line in run.stdout.splitlines():
+        name, us = line.split()
+        out[name] = {"best": float(us), "median": float(us)}
     return out
 
 
@@ -113,6 +157,7 @@ def check_agreement(robot, pin_model, mj_model, count=20):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-rust", action="store_true", help="skip the criterion run (use its last results if any)")
+    ap.add_argument("--no-native", action="store_true", help="skip MuJoCo timed from C")
     ap.add_argument("--repeat", type=int, default=31, help="timed batches per call (best and median over them)")
     ap.add_argument("--stat", choices=("best", "median"), default="best",
                     help="statistic over the batches (best is the least disturbed by other load)")
@@ -234,6 +279,7 @@ def main(argv=None):
         if not run_criterion("dynamics"):
             print("criterion run failed; Rust column from earlier results if any")
     rust = criterion_estimates("kuka_lwr4")
+    native = {} if args.no_native else mujoco_native(robot, q, qd, qdd, tau)
 
     fns = {}
     for name, (ours, peer_pin, peer_mj, _, _) in calls.items():
@@ -247,6 +293,7 @@ def main(argv=None):
     for name in list(calls) + ["idm (friction zero)"]:
         results[name] = {
             "rust": rust.get(name),
+            "mujoco_c": native.get(name),
             **{k: timed.get((name, k)) for k in ("python", "pinocchio", "mujoco")},
         }
     # The floor of any call from Python: a method that does nothing but return.
@@ -272,6 +319,11 @@ def main(argv=None):
          "Pinocchio / lwrsim (Py)", "MuJoCo / lwrsim (Py)", "lwrsim Py / Rust"],
         rows,
     ))
+    if native:
+        print("\nCompiled code only: lwrsim from Rust vs MuJoCo from C (same stage sequences), µs\n")
+        print(table(["quantity", "lwrsim Rust", "MuJoCo C", "MuJoCo C / lwrsim Rust"], [
+            [name, us(r["rust"]), us(r["mujoco_c"]), ratio(us(r["mujoco_c"]), us(r["rust"]))]
+            for name, r in results.items() if r.get("mujoco_c")]))
     print("\nPeer calls: " + "; ".join(f"{k}: Pinocchio {v[3]}" + (f", MuJoCo {v[4]}" if v[4] else "")
                                       for k, v in calls.items()))
     targets = [
