@@ -66,7 +66,6 @@ def check(robot, states: int, rng) -> dict:
     pd = pm.createData()
     tool = pm.getFrameId(TOOL_FRAME)
     chi = robot.parameters().reshape(n, 17)
-    pi = np.stack([pm.inertias[j + 1].toDynamicParameters() for j in range(n)])
     err = dict.fromkeys(("idm", "idm_friction", "idm_wrench", "inertia", "forward", "forward_friction",
                          "regressor", "regressor_pin", "dgm", "jacobian"), 0.0)
     q_all = robot.random_configurations(states, rng)
@@ -95,11 +94,12 @@ def check(robot, states: int, rng) -> dict:
         wr = robot.regressor(q, qd, qdd)
         err["regressor"] = max(err["regressor"], rel(wr @ robot.parameters(), t_pin + fr))
         pw = pin.computeJointTorqueRegressor(pm, pd, q, qd, qdd)
-        # lwrsim's inertial columns (J about O_j) span the same torques as
-        # Pinocchio's: compare column by column through Pinocchio's parameters.
+        # Pinocchio's columns are linear in the same parameters (inertia about the
+        # joint frame's origin), in the order m, mc, Ixx Ixy Iyy Ixz Iyz Izz:
+        # compare column by column.
         w3 = wr.reshape(n, n, 17)
-        rigid = np.einsum("ijk,jk->i", w3[:, :, 4:14], chi[:, 4:14])
-        err["regressor_pin"] = max(err["regressor_pin"], rel(rigid, pw @ pi.ravel()))
+        pw3 = pw.reshape(n, n, 10)[:, :, [4, 5, 7, 6, 8, 9, 1, 2, 3, 0]]
+        err["regressor_pin"] = max(err["regressor_pin"], rel(w3[:, :, 4:14], pw3))
         pin.framesForwardKinematics(pm, pd, q)
         err["dgm"] = max(err["dgm"], rel(robot.dgm(q), pd.oMf[tool].homogeneous))
         jp = pin.computeFrameJacobian(pm, pd, q, tool, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)

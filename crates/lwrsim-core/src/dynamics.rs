@@ -614,48 +614,59 @@ pub fn regressor(
     let cols = PARAMS_PER_JOINT * n;
     assert_eq!(w.len(), n * cols, "regressor buffer must be n x 17n");
     w.iter_mut().for_each(|x| *x = 0.0);
-    update_transforms(robot, data, q);
     update_mdh(robot, data, q);
     forward_kinematics_acc(robot, data, qd, qdd, true);
-    let geo = robot.geometry();
+    let geo = &robot.geometry()[..n];
     for j in 0..n {
         let (om, wd, vd) = (data.w[j], data.wd[j], data.vd[j]);
+        let (x, y, z) = (om.x, om.y, om.z);
         // Link j's wrench at O_j (frame j) is linear in its 10 inertial parameters:
-        // column k of (F; N) for XX XY XZ YY YZ ZZ MX MY MZ M.
-        let mut fcol = [Vector3::zeros(); 10];
-        let mut ncol = [Vector3::zeros(); 10];
-        // N = J ω̇ + ω × (J ω): the derivative w.r.t. each tensor element.
-        let unit_j = |k: usize| -> Matrix3<f64> {
-            let mut e = Matrix3::zeros();
-            let (a, b) = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)][k];
-            e[(a, b)] = 1.0;
-            e[(b, a)] = 1.0;
-            e
-        };
-        for k in 0..6 {
-            let e = unit_j(k);
-            ncol[k] = e * wd + om.cross(&(e * om));
-        }
-        for k in 0..3 {
-            let mut e = Vector3::zeros();
-            e[k] = 1.0;
-            fcol[6 + k] = wd.cross(&e) + om.cross(&om.cross(&e));
-            ncol[6 + k] = e.cross(&vd);
-        }
-        fcol[9] = vd;
-        // Propagate to every joint i ≤ j and project on its axis.
-        let mut rot_acc = Matrix3::identity(); // iRj
-        let mut pos_acc = Vector3::zeros(); // iPj
+        // column k of (F; N) for XX XY XZ YY YZ ZZ MX MY MZ M, written out from
+        // F = M v̇ + ω̇ × MS + ω × (ω × MS), N = J ω̇ + ω × (J ω) + MS × v̇.
+        // The six tensor columns have F = 0 (and keep it through the transforms).
+        let mut ncol = [
+            Vector3::new(wd.x, x * z, -x * y),
+            Vector3::new(wd.y - x * z, wd.x + y * z, x * x - y * y),
+            Vector3::new(wd.z + x * y, z * z - x * x, wd.x - y * z),
+            Vector3::new(-y * z, wd.y, x * y),
+            Vector3::new(y * y - z * z, wd.z - x * y, wd.y + x * z),
+            Vector3::new(y * z, -x * z, wd.z),
+            Vector3::new(0.0, -vd.z, vd.y),
+            Vector3::new(vd.z, 0.0, -vd.x),
+            Vector3::new(-vd.y, vd.x, 0.0),
+            Vector3::zeros(),
+        ];
+        let mut fcol = [
+            Vector3::new(-(y * y + z * z), wd.z + x * y, x * z - wd.y),
+            Vector3::new(x * y - wd.z, -(x * x + z * z), wd.x + y * z),
+            Vector3::new(wd.y + x * z, y * z - wd.x, -(x * x + y * y)),
+            vd,
+        ];
+        // Move the columns joint by joint towards the base and project each on
+        // its joint axis (the backward pass of Newton–Euler, column by column).
         for i in (0..=j).rev() {
-            for k in 0..10 {
-                let fi = rot_acc * fcol[k];
-                let ni = rot_acc * ncol[k] + pos_acc.cross(&fi);
-                w[i * cols + j * PARAMS_PER_JOINT + XX + k] = if geo[i].revolute { ni.z } else { fi.z };
+            let out = &mut w[i * cols + j * PARAMS_PER_JOINT + XX..][..10];
+            if geo[i].revolute {
+                for (o, nk) in out.iter_mut().zip(&ncol) {
+                    *o = nk.z;
+                }
+            } else {
+                for (o, fk) in out[6..].iter_mut().zip(&fcol) {
+                    *o = fk.z;
+                }
             }
             if i > 0 {
-                // i-1Rj = i-1Ri iRj, i-1Pj = i-1Pi + i-1Ri iPj
-                pos_acc = data.pos[i] + data.rot[i] * pos_acc;
-                rot_acc = data.rot[i] * rot_acc;
+                let (r, p) = (&data.mrot[i], &data.mpos[i]);
+                for nk in &mut ncol[..6] {
+                    *nk = r.mul(nk);
+                }
+                for (fk, nk) in fcol.iter_mut().zip(&mut ncol[6..]) {
+                    *fk = r.mul(fk);
+                    *nk = r.mul(nk);
+                    if !data.mlever0[i] {
+                        *nk += p.cross(fk);
+                    }
+                }
             }
         }
         let row = j * cols + j * PARAMS_PER_JOINT;
