@@ -569,8 +569,9 @@ pub fn forward<'a>(
         rnea_core(robot, data, qd, zero, true, wrench_n);
         add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
     });
-    for j in 0..data.n {
-        data.h[j] = tau[j] - data.tau[j];
+    let n = data.n;
+    for ((h, t), b) in data.h[..n].iter_mut().zip(&tau[..n]).zip(&data.tau[..n]) {
+        *h = t - b;
     }
     crba_core(robot, data);
     solve_inertia(data)?;
