@@ -99,10 +99,12 @@ pub struct AnalyticPlant {
     q: Vec<f64>,
     v: Vec<f64>,
     meas: Measurement,
-    // Per-joint constants: total viscous and Coulomb friction, motor shares, offsets.
+    // Per joint: total (motor + link) viscous and Coulomb friction.
     fv: Vec<f64>,
     fc: Vec<f64>,
-    // Workspace (no allocation per step).
+    // Workspace (no allocation per step). m: the step's matrix A + h/2 diag(Fv);
+    // work: the matrix being factored; p, rhs, x: right-hand sides and solution;
+    // s: Coulomb share per joint; stuck: joints held at rest in the current solve.
     m: DMatrix<f64>,
     work: DMatrix<f64>,
     p: Vec<f64>,
@@ -110,6 +112,9 @@ pub struct AnalyticPlant {
     rhs: Vec<f64>,
     s: Vec<f64>,
     stuck: Vec<bool>,
+    // RK4: stage accelerations k[0..4] and velocities k[4..8], stage state qs, vs.
+    // Time stepping: k[0] the midpoint velocity, vs the midpoint configuration, qs
+    // the coordinate-descent solution.
     k: [Vec<f64>; 8],
     qs: Vec<f64>,
     vs: Vec<f64>,
@@ -176,6 +181,32 @@ impl AnalyticPlant {
         self.eps
     }
 
+    /// The stiffest rate of the regularised friction at configuration q: the
+    /// largest eigenvalue (1/s) of A(q)⁻¹ diag(Fv + Fc/ε), the Jacobian of
+    /// q̈ with respect to q̇ at q̇ = 0. RK4 is stable for h times this below 2.78.
+    pub fn friction_stiffness(&mut self, q: &[f64]) -> Result<f64, PlantError> {
+        check_vector("q", q, self.n)?;
+        let n = self.n;
+        let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
+        let l = a
+            .cholesky()
+            .ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?
+            .unpack();
+        // A⁻¹ D has the eigenvalues of L⁻¹ D L⁻ᵀ (symmetric).
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            n,
+            (0..n).map(|i| self.fv[i] + self.fc[i] / self.eps),
+        ));
+        let li = l.try_inverse().ok_or_else(|| PlantError("singular inertia factor".into()))?;
+        let s = &li * d * li.transpose();
+        Ok(s.symmetric_eigenvalues().max())
+    }
+
+    /// Sub-steps per period ts that keep RK4 stable on the friction's stiffness at q.
+    pub fn rk4_substeps_needed(&mut self, q: &[f64], ts: f64) -> Result<usize, PlantError> {
+        Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
+    }
+
     /// Rigid-body C(q, q̇) q̇ + G(q) into data.tau.
     fn bias(&mut self, q: &[f64], v: &[f64]) {
         let (robot, data) = (&self.robot, &mut self.data);
@@ -194,7 +225,7 @@ impl AnalyticPlant {
         self.x.copy_from_slice(&self.rhs);
         let mut b = nalgebra::DVectorViewMut::from_slice(&mut self.x, self.n);
         chol.solve_mut(&mut b);
-        self.work = chol.unpack();
+        self.work = chol.unpack_dirty();
         Ok(())
     }
 
@@ -202,7 +233,7 @@ impl AnalyticPlant {
     /// columns replaced by the identity), by Cholesky into x.
     fn solve_masked(&mut self) -> Result<(), PlantError> {
         let n = self.n;
-        self.work.copy_from(&self.m);
+        self.work.as_mut_slice().copy_from_slice(self.m.as_slice());
         for i in 0..n {
             if self.stuck[i] {
                 for j in 0..n {
@@ -254,9 +285,12 @@ impl AnalyticPlant {
     }
 
     /// One step with exact Coulomb friction, drift–kick–drift (Moreau's midpoint
-    /// scheme): q_m = q + h/2 q̇; with A = A(q_m), b = τ - offm - (C q̇ + G)(q_m, q̇_m)
-    /// - Fv q̇ (q̇_m = q̇ + h/2 q̈ of the last step) and the viscous term trapezoidal, the new velocity solves
+    /// scheme). With q_m = q + h/2 q̇, A = A(q_m), q̇_m = q̇ + h/2 q̈ (q̈ of the last
+    /// step), b = τ - offm - (C q̇ + G)(q_m, q̇_m) - Fv q̇ and the viscous term
+    /// trapezoidal, the new velocity solves
+    ///
     ///   (A + h/2 diag(Fv)) (q̇⁺ - q̇) = h b - h Fc s,  s ∈ Sign(q̇⁺) (set-valued at 0);
+    ///
     /// then q⁺ = q_m + h/2 q̇⁺. Second order where the motion is smooth; a joint at
     /// rest that stays at rest keeps q exactly.
     fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
@@ -297,7 +331,7 @@ impl AnalyticPlant {
             self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
         }
         dynamics::inertia(&self.robot, &mut self.data, q);
-        self.m.copy_from(&self.data.a);
+        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         for i in 0..n {
             self.m[(i, i)] += 0.5 * h * self.fv[i];
         }
@@ -378,7 +412,7 @@ impl AnalyticPlant {
             self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
         }
         dynamics::inertia(&self.robot, &mut self.data, q);
-        self.work.copy_from(&self.data.a);
+        self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         self.solve_work()?;
         self.k[out].copy_from_slice(&self.x);
         Ok(())
