@@ -6,6 +6,7 @@
 
 use std::borrow::Cow;
 
+mod mujoco_plant;
 mod sim;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
@@ -440,6 +441,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
+    m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
