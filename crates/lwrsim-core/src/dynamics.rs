@@ -180,6 +180,8 @@ pub struct Data {
     /// j-1Rj and j-1Pj in the factored form the recursions use.
     mrot: Vec<MdhRot>,
     mpos: Vec<Vector3<f64>>,
+    /// Whether j-1Pj is zero (its lever-arm terms are skipped).
+    mlever0: Vec<bool>,
     /// Inertia matrix A (drives included), n × n, filled by [`inertia`] and [`forward`].
     pub a: DMatrix<f64>,
     /// Joint torques of the last [`idm`] call.
@@ -209,6 +211,7 @@ impl Data {
             cj: vec![[0.0; 6]; n],
             mrot: vec![MdhRot::default(); n],
             mpos: vec![z3; n],
+            mlever0: vec![true; n],
             a: DMatrix::zeros(n, n),
             tau: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -250,7 +253,10 @@ fn is_zero(p: &Vector3<f64>) -> bool {
 pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
     let n = data.n;
     let (geo, q) = (&robot.geometry()[..n], &q[..n]);
-    for ((g, &qj), (r, p)) in geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())) {
+    let lever0 = &mut data.mlever0[..n];
+    for (((g, &qj), (r, p)), z) in
+        geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())).zip(lever0.iter_mut())
+    {
         let (theta, rr) = if g.revolute {
             (qj + g.theta_offset, g.r_offset)
         } else {
@@ -258,6 +264,7 @@ pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
         };
         *r = MdhRot::new(g.ca, g.sa, theta);
         *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
+        *z = is_zero(p);
     }
 }
 
@@ -268,13 +275,14 @@ fn propagate_motion(
     revolute: bool,
     r: &MdhRot,
     p: &Vector3<f64>,
+    lever0: bool,
     qd: f64,
     qdd: f64,
     w_prev: &Vector3<f64>,
     wd_prev: &Vector3<f64>,
     vd_prev: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let vd_in = if is_zero(p) {
+    let vd_in = if lever0 {
         r.tr_mul(vd_prev)
     } else {
         r.tr_mul(&(vd_prev + wd_prev.cross(p) + w_prev.cross(&w_prev.cross(p))))
@@ -311,7 +319,7 @@ pub(crate) fn forward_kinematics_acc(
     let mut wd = Vector3::zeros();
     let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
     for j in 0..n {
-        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], qd[j], qdd[j], &w, &wd, &vd);
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], data.mlever0[j], qd[j], qdd[j], &w, &wd, &vd);
         data.w[j] = w;
         data.wd[j] = wd;
         data.vd[j] = vd;
@@ -346,13 +354,13 @@ fn rnea_core(
 ) {
     let n = data.n;
     let (geo, joints, qd, qdd) = (&robot.geometry()[..n], &robot.joints()[..n], &qd[..n], &qdd[..n]);
-    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (rot, pos, lever0) = (&data.mrot[..n], &data.mpos[..n], &data.mlever0[..n]);
     let (fs, ms) = (&mut data.f[..n], &mut data.m[..n]);
     let mut w = Vector3::zeros();
     let mut wd = Vector3::zeros();
     let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
     for j in 0..n {
-        (w, wd, vd) = propagate_motion(geo[j].revolute, &rot[j], &pos[j], qd[j], qdd[j], &w, &wd, &vd);
+        (w, wd, vd) = propagate_motion(geo[j].revolute, &rot[j], &pos[j], lever0[j], qd[j], qdd[j], &w, &wd, &vd);
         let p = &joints[j].params;
         fs[j] = vd * p.mass + wd.cross(&p.ms) + w.cross(&w.cross(&p.ms));
         ms[j] = p.inertia * wd + w.cross(&(p.inertia * w)) + p.ms.cross(&vd);
@@ -366,7 +374,7 @@ fn rnea_core(
         tau[j] = if geo[j].revolute { mj.z } else { fj.z };
         f = rot[j].mul(&fj);
         m = rot[j].mul(&mj);
-        if !is_zero(&pos[j]) {
+        if !lever0[j] {
             m += pos[j].cross(&f);
         }
     }
@@ -477,7 +485,7 @@ pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
 fn crba_core(robot: &Robot, data: &mut Data) {
     let n = data.n;
     let (geo, joints) = (&robot.geometry()[..n], &robot.joints()[..n]);
-    let (rot, pos) = (&data.mrot[..n], &data.mpos[..n]);
+    let (rot, pos, lever0) = (&data.mrot[..n], &data.mpos[..n], &data.mlever0[..n]);
     let (cm, cms, cj) = (&mut data.cm[..n], &mut data.cms[..n], &mut data.cj[..n]);
     // Composite inertia of links j..n about O_j in frame j: mass, first moment,
     // tensor (xx, xy, xz, yy, yz, zz).
@@ -521,7 +529,7 @@ fn crba_core(robot: &Robot, data: &mut Data) {
         for i in (0..j).rev() {
             f = rot[i + 1].mul(&f);
             m = rot[i + 1].mul(&m);
-            if !is_zero(&pos[i + 1]) {
+            if !lever0[i + 1] {
                 m += pos[i + 1].cross(&f);
             }
             let v = if geo[i].revolute { m.z } else { f.z };
@@ -561,8 +569,9 @@ pub fn forward<'a>(
         rnea_core(robot, data, qd, zero, true, wrench_n);
         add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
     });
-    for j in 0..data.n {
-        data.h[j] = tau[j] - data.tau[j];
+    let n = data.n;
+    for ((h, t), b) in data.h[..n].iter_mut().zip(&tau[..n]).zip(&data.tau[..n]) {
+        *h = t - b;
     }
     crba_core(robot, data);
     solve_inertia(data)?;
@@ -606,48 +615,59 @@ pub fn regressor(
     let cols = PARAMS_PER_JOINT * n;
     assert_eq!(w.len(), n * cols, "regressor buffer must be n x 17n");
     w.iter_mut().for_each(|x| *x = 0.0);
-    update_transforms(robot, data, q);
     update_mdh(robot, data, q);
     forward_kinematics_acc(robot, data, qd, qdd, true);
-    let geo = robot.geometry();
+    let geo = &robot.geometry()[..n];
     for j in 0..n {
         let (om, wd, vd) = (data.w[j], data.wd[j], data.vd[j]);
+        let (x, y, z) = (om.x, om.y, om.z);
         // Link j's wrench at O_j (frame j) is linear in its 10 inertial parameters:
-        // column k of (F; N) for XX XY XZ YY YZ ZZ MX MY MZ M.
-        let mut fcol = [Vector3::zeros(); 10];
-        let mut ncol = [Vector3::zeros(); 10];
-        // N = J ω̇ + ω × (J ω): the derivative w.r.t. each tensor element.
-        let unit_j = |k: usize| -> Matrix3<f64> {
-            let mut e = Matrix3::zeros();
-            let (a, b) = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)][k];
-            e[(a, b)] = 1.0;
-            e[(b, a)] = 1.0;
-            e
-        };
-        for k in 0..6 {
-            let e = unit_j(k);
-            ncol[k] = e * wd + om.cross(&(e * om));
-        }
-        for k in 0..3 {
-            let mut e = Vector3::zeros();
-            e[k] = 1.0;
-            fcol[6 + k] = wd.cross(&e) + om.cross(&om.cross(&e));
-            ncol[6 + k] = e.cross(&vd);
-        }
-        fcol[9] = vd;
-        // Propagate to every joint i ≤ j and project on its axis.
-        let mut rot_acc = Matrix3::identity(); // iRj
-        let mut pos_acc = Vector3::zeros(); // iPj
+        // column k of (F; N) for XX XY XZ YY YZ ZZ MX MY MZ M, written out from
+        // F = M v̇ + ω̇ × MS + ω × (ω × MS), N = J ω̇ + ω × (J ω) + MS × v̇.
+        // The six tensor columns have F = 0 (and keep it through the transforms).
+        let mut ncol = [
+            Vector3::new(wd.x, x * z, -x * y),
+            Vector3::new(wd.y - x * z, wd.x + y * z, x * x - y * y),
+            Vector3::new(wd.z + x * y, z * z - x * x, wd.x - y * z),
+            Vector3::new(-y * z, wd.y, x * y),
+            Vector3::new(y * y - z * z, wd.z - x * y, wd.y + x * z),
+            Vector3::new(y * z, -x * z, wd.z),
+            Vector3::new(0.0, -vd.z, vd.y),
+            Vector3::new(vd.z, 0.0, -vd.x),
+            Vector3::new(-vd.y, vd.x, 0.0),
+            Vector3::zeros(),
+        ];
+        let mut fcol = [
+            Vector3::new(-(y * y + z * z), wd.z + x * y, x * z - wd.y),
+            Vector3::new(x * y - wd.z, -(x * x + z * z), wd.x + y * z),
+            Vector3::new(wd.y + x * z, y * z - wd.x, -(x * x + y * y)),
+            vd,
+        ];
+        // Move the columns joint by joint towards the base and project each on
+        // its joint axis (the backward pass of Newton–Euler, column by column).
         for i in (0..=j).rev() {
-            for k in 0..10 {
-                let fi = rot_acc * fcol[k];
-                let ni = rot_acc * ncol[k] + pos_acc.cross(&fi);
-                w[i * cols + j * PARAMS_PER_JOINT + XX + k] = if geo[i].revolute { ni.z } else { fi.z };
+            let out = &mut w[i * cols + j * PARAMS_PER_JOINT + XX..][..10];
+            if geo[i].revolute {
+                for (o, nk) in out.iter_mut().zip(&ncol) {
+                    *o = nk.z;
+                }
+            } else {
+                for (o, fk) in out[6..].iter_mut().zip(&fcol) {
+                    *o = fk.z;
+                }
             }
             if i > 0 {
-                // i-1Rj = i-1Ri iRj, i-1Pj = i-1Pi + i-1Ri iPj
-                pos_acc = data.pos[i] + data.rot[i] * pos_acc;
-                rot_acc = data.rot[i] * rot_acc;
+                let (r, p) = (&data.mrot[i], &data.mpos[i]);
+                for nk in &mut ncol[..6] {
+                    *nk = r.mul(nk);
+                }
+                for (fk, nk) in fcol.iter_mut().zip(&mut ncol[6..]) {
+                    *fk = r.mul(fk);
+                    *nk = r.mul(nk);
+                    if !data.mlever0[i] {
+                        *nk += p.cross(fk);
+                    }
+                }
             }
         }
         let row = j * cols + j * PARAMS_PER_JOINT;
