@@ -207,12 +207,6 @@ impl AnalyticPlant {
         Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
     }
 
-    /// Rigid-body C(q, q̇) q̇ + G(q) into data.tau.
-    fn bias(&mut self, q: &[f64], v: &[f64]) {
-        let (robot, data) = (&self.robot, &mut self.data);
-        dynamics::with_zeros(self.n, |zero| dynamics::rnea(robot, data, q, v, zero, true, None));
-    }
-
     /// Solves work · x = rhs by Cholesky (work is consumed and restored).
     fn solve_work(&mut self) -> Result<(), PlantError> {
         let a = std::mem::replace(&mut self.work, DMatrix::zeros(0, 0));
@@ -323,14 +317,14 @@ impl AnalyticPlant {
         for i in 0..n {
             vm[i] = v[i] + 0.5 * h * self.meas.qdd[i];
         }
-        self.bias(q, &vm);
+        // C q̇ + G and A(q) from one set of link transforms.
+        dynamics::bias_and_inertia(&self.robot, &mut self.data, q, &vm);
         self.k[0] = vm;
         for i in 0..n {
             let p = &self.robot.joints()[i].params;
             // h b, kept in p until the solves need it.
             self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
         }
-        dynamics::inertia(&self.robot, &mut self.data, q);
         self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         for i in 0..n {
             self.m[(i, i)] += 0.5 * h * self.fv[i];
@@ -406,12 +400,11 @@ impl AnalyticPlant {
 
     /// q̈ = A⁻¹(τ - offm - C q̇ - G - Fv q̇ - Fc tanh(q̇/ε)) into out.
     fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<(), PlantError> {
-        self.bias(q, v);
+        dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
         for i in 0..self.n {
             let p = &self.robot.joints()[i].params;
             self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
         }
-        dynamics::inertia(&self.robot, &mut self.data, q);
         self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         self.solve_work()?;
         self.k[out].copy_from_slice(&self.x);
