@@ -1,0 +1,534 @@
+"""Dynamic identification by least squares of the base parameters (Gautier, Khalil):
+the inverse dynamic model is linear in the parameters, τ = W(q, q̇, q̈) χ, so
+stacking it over measured samples gives an overdetermined linear system in the
+base parameters, solved by ordinary or weighted least squares.
+
+    ident = identify(robot, q, qd, qdd, tau, side="link", what="all")
+    print(ident.table())
+    ident.robot          # the identified robot (when physically consistent)
+
+See docs/identification.md for the equations and the results on a real LWR4+.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg
+
+from .robot import PARAM_NAMES, BaseParameters, Robot
+
+# Friction and offset parameters: with what="friction" only these are identified,
+# every other parameter is kept from the a-priori robot.
+FRICTION = ("Fvm", "Fcm", "offm", "Fvl", "Fcl", "offl")
+WHAT = ("all", "friction")
+WEIGHTS = ("ols", "wls")
+
+# A base column whose norm over random states is below this fraction of the
+# largest is zero to rounding: the parameter cannot be identified at all.
+_STRUCTURAL_ZERO = 1e-9
+# Columns (scaled to unit norm) whose smallest singular value is below this
+# fraction of the largest are collinear on the samples: the system is refused.
+_RANK_RTOL = 1e-8
+
+
+class IdentificationError(ValueError):
+    """Data or options that cannot give an identification; the message says why."""
+
+
+# --- data ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Measurements:
+    """Measured samples of a moving robot: times (N,) and q, q̇, q̈, τ (N × n)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    source: str = "<arrays>"
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Measurements":
+        """An .npz file with arrays `times`, `positions`, `velocities`,
+        `accelerations`, `torques` (the layout of tests/data/README.md)."""
+        path = Path(path)
+        try:
+            data = np.load(path)
+        except (OSError, ValueError) as e:
+            raise IdentificationError(f"{path}: cannot be read as an .npz file: {e}") from None
+        keys = ("times", "positions", "velocities", "accelerations", "torques")
+        missing = [k for k in keys if k not in data.files]
+        if missing:
+            raise IdentificationError(
+                f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data.files)})")
+        arrays = [np.asarray(data[k], dtype=float) for k in keys]
+        m = cls(*arrays, source=str(path))
+        m.check()
+        return m
+
+    def check(self, dof: int | None = None) -> None:
+        """Shapes agree, values finite, time strictly increasing."""
+        t = np.asarray(self.t)
+        if t.ndim != 1:
+            raise IdentificationError(f"{self.source}: times must be a 1-D array, got shape {t.shape}")
+        arrays = {"positions": self.q, "velocities": self.qd, "accelerations": self.qdd, "torques": self.tau}
+        _check_arrays(arrays, dof, self.source)
+        if len(t) != len(self.q):
+            raise IdentificationError(f"{self.source}: times has {len(t)} samples, positions {len(self.q)}")
+        _check_finite("times", t[:, None], self.source)
+        steps = np.diff(t)
+        if np.any(steps <= 0):
+            k = int(np.argmax(steps <= 0))
+            raise IdentificationError(
+                f"{self.source}: times must increase strictly; sample {k + 1} ({t[k + 1]!r} s) "
+                f"does not follow sample {k} ({t[k]!r} s)")
+
+    def select(self, start: int = 500, step: int = 2) -> "Measurements":
+        """Every `step`-th sample from sample `start` on (the first samples of a
+        run are often a transient of the filters or of the motion)."""
+        if start < 0 or step < 1:
+            raise IdentificationError(f"select: need start >= 0 and step >= 1, got start={start}, step={step}")
+        if start >= len(self):
+            raise IdentificationError(f"select: start={start} leaves no sample of {len(self)}")
+        s = slice(start, None, step)
+        return Measurements(self.t[s], self.q[s], self.qd[s], self.qdd[s], self.tau[s],
+                            source=f"{self.source}[{start}::{step}]")
+
+
+def load_measurements(path: str | Path) -> Measurements:
+    return Measurements.load(path)
+
+
+def time_blocks(count: int, blocks: int = 4, held_out=(-1,)) -> np.ndarray:
+    """Training mask for `count` consecutive samples cut into `blocks` equal
+    blocks of time, the blocks in `held_out` (indices, negative from the end)
+    held out. Whole blocks, not interleaved samples: neighbouring samples of
+    filtered signals are correlated, so an interleaved test would flatter."""
+    if blocks < 2:
+        raise IdentificationError(f"time_blocks: need at least 2 blocks, got {blocks}")
+    if count < blocks:
+        raise IdentificationError(f"time_blocks: {count} samples cannot make {blocks} blocks")
+    held = {int(b) % blocks for b in held_out}
+    if not held or len(held) == blocks:
+        raise IdentificationError(f"time_blocks: held_out={list(held_out)} must leave at least one block on each side")
+    block = np.arange(count) * blocks // count
+    return ~np.isin(block, sorted(held))
+
+
+def _check_arrays(arrays: dict, dof: int | None, source: str) -> int:
+    shapes = {k: np.shape(v) for k, v in arrays.items()}
+    for k, s in shapes.items():
+        if len(s) != 2:
+            raise IdentificationError(f"{source}: {k} must be N × n (samples × joints), got shape {s}")
+        if dof is not None and s[1] != dof:
+            raise IdentificationError(f"{source}: {k} has {s[1]} columns, the robot has {dof} joints")
+    if len({s for s in shapes.values()}) != 1:
+        raise IdentificationError(
+            f"{source}: arrays must have the same shape, got "
+            + ", ".join(f"{k} {s}" for k, s in shapes.items()))
+    for k, v in arrays.items():
+        _check_finite(k, np.asarray(v, dtype=float), source)
+    return next(iter(shapes.values()))[0]
+
+
+def _check_finite(name: str, a: np.ndarray, source: str) -> None:
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        where = f"sample {i}" + (f", joint {j + 1}" if a.shape[1] > 1 else "")
+        raise IdentificationError(
+            f"{source}: {name} is not finite at {where} ({a[i, j]!r}; {int(bad.sum())} value(s) in all)")
+
+
+# --- result -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Identification:
+    """The estimates, their precision and what they predict.
+
+    rms[set][model] is the per-joint RMS of measured minus predicted torque
+    (N·m) for set "train" or "test" and model "apriori" or "identified".
+    """
+
+    what: str
+    side: str
+    weights: str
+    names: list[str]  # the identified base parameters
+    regrouping: list[str]  # what each one is, in standard parameters
+    estimate: np.ndarray
+    std: np.ndarray  # standard deviations σ_X
+    apriori: np.ndarray  # the same combinations of the a-priori robot's parameters
+    condition: float  # 2-norm condition number of the (weighted) observation matrix
+    condition_scaled: float  # the same with columns scaled to unit norm (unit-free)
+    sigma_joint: np.ndarray  # per-joint residual standard deviation after OLS (N·m): the WLS weights
+    rms: dict
+    samples: dict  # {"train": N_train, "test": N_test}
+    train: np.ndarray  # training mask over the samples given
+    robot: Robot | None  # the identified robot, or None (see notes)
+    chi: np.ndarray  # standard parameters reproducing the estimates (others a-priori)
+    joint_names: list[str]
+    notes: list[str] = field(default_factory=list)
+    columns: np.ndarray = field(default=None, repr=False)  # base columns in the 17n vector
+    known: np.ndarray = field(default=None, repr=False)  # (N, n) torque not identified (friction mode)
+
+    @property
+    def relative_std(self) -> np.ndarray:
+        """%σ = 100 σ_X / |X| (inf for an estimate of exactly 0)."""
+        with np.errstate(divide="ignore"):
+            return 100.0 * self.std / np.abs(self.estimate)
+
+    def poorly_identified(self, threshold: float = 30.0) -> list[str]:
+        """Names of the estimates with %σ above `threshold` (Gautier's rule of thumb:
+        a well identified parameter has %σ of a few per cent)."""
+        return [n for n, r in zip(self.names, self.relative_std) if not r <= threshold]
+
+    def predict(self, robot: Robot, q, qd, qdd) -> np.ndarray:
+        """Torques (N × n) the identified model predicts on other samples."""
+        w = robot.regressor_batch(q, qd, qdd, side=self.side)
+        chi = self.chi if self.robot is None else self.robot.parameters()
+        return w @ chi
+
+    def table(self) -> str:
+        n = len(self.joint_names)
+        head = f"{'RMS (N*m)':<24}" + "".join(f"{name:>8}" for name in self.joint_names)
+        lines = [f"identification of {'all base parameters' if self.what == 'all' else 'friction and offsets'} "
+                 f"({self.side} side, {self.weights.upper()}): {len(self.names)} parameters, "
+                 f"{self.samples['train']} training and {self.samples['test']} held-out samples",
+                 f"condition number {self.condition:.3g} (columns scaled: {self.condition_scaled:.3g})",
+                 "", head]
+        for part in ("train", "test"):
+            for model in ("apriori", "identified"):
+                v = self.rms[part][model]
+                if v is None:
+                    continue
+                label = f"{'training' if part == 'train' else 'held-out'}, {'a priori' if model == 'apriori' else 'identified'}"
+                lines.append(f"{label:<24}" + "".join(f"{v[j]:>8.3f}" for j in range(n)))
+        lines.append(f"{'sigma per joint (OLS)':<24}" + "".join(f"{s:>8.3f}" for s in self.sigma_joint))
+        lines.append("")
+        lines.append(f"{'parameter':<10} {'estimate':>11} {'std':>10} {'%std':>8} {'a priori':>11}  regrouping")
+        for name, x, s, r, a, g in zip(self.names, self.estimate, self.std, self.relative_std,
+                                       self.apriori, self.regrouping):
+            rs = f"{r:>8.1f}" if r < 1e4 else f"{'>1e4':>8}"
+            lines.append(f"{name:<10} {x:>11.4g} {s:>10.3g} {rs} {a:>11.4g}  {g if g != name.rstrip('R') else ''}")
+        for note in self.notes:
+            lines.append(f"note: {note}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready report (no NaN or inf: those become null)."""
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        def vec(v):
+            return None if v is None else [num(x) for x in v]
+
+        out = {
+            "what": self.what,
+            "side": self.side,
+            "weights": self.weights,
+            "samples": dict(self.samples),
+            "condition": num(self.condition),
+            "condition_scaled": num(self.condition_scaled),
+            "joints": list(self.joint_names),
+            "sigma_joint": vec(self.sigma_joint),
+            "rms": {part: {m: vec(v) for m, v in d.items()} for part, d in self.rms.items()},
+            "parameters": [
+                {"name": nm, "regrouping": g, "estimate": num(x), "std": num(s), "relative_std_percent": num(r),
+                 "apriori": num(a)}
+                for nm, g, x, s, r, a in zip(self.names, self.regrouping, self.estimate, self.std,
+                                             self.relative_std, self.apriori)
+            ],
+            "poorly_identified": self.poorly_identified(),
+            "notes": list(self.notes),
+        }
+        if self.robot is not None:
+            p = self.robot.parameters().reshape(len(self.joint_names), 17)
+            keys = FRICTION[3:] if self.side == "link" else FRICTION
+            out["identified_robot"] = {
+                name: {k: num(p[j, PARAM_NAMES.index(k)]) for k in keys}
+                for j, name in enumerate(self.joint_names)
+            }
+        return out
+
+    def write(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None) -> list[Path]:
+        """identification.json in `out`, and with the data, identification.png
+        (held-out block: measured and predicted torques, and the residuals)."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        report = self.to_dict()
+        if data is not None:
+            report["data"] = data.source
+        path = out / "identification.json"
+        path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        written.append(path)
+        if robot is not None and data is not None:
+            fig = figure(self, robot, data)
+            path = out / "identification.png"
+            fig.savefig(path, dpi=110)
+            written.append(path)
+        return written
+
+
+# --- the method ---------------------------------------------------------------------
+_BASE_CACHE: dict = {}
+
+
+def base_parameters(robot: Robot, side: str) -> tuple[BaseParameters, list[str]]:
+    """The robot's base parameters without those whose column is zero to
+    rounding over random states (such a column can be scaled up and pivoted as
+    if it were independent); returns the set and a note for each one dropped.
+    Cached per robot object (robots are immutable; the entry holds the robot so
+    its id is not reused)."""
+    key = (id(robot), side)
+    if key in _BASE_CACHE:
+        return _BASE_CACHE[key][1], list(_BASE_CACHE[key][2])
+    bp, notes = _base_parameters(robot, side)
+    if len(_BASE_CACHE) >= 8:
+        _BASE_CACHE.pop(next(iter(_BASE_CACHE)))
+    _BASE_CACHE[key] = (robot, bp, notes)
+    return bp, list(notes)
+
+
+def _base_parameters(robot: Robot, side: str) -> tuple[BaseParameters, list[str]]:
+    bp = robot.base_parameters(side=side)
+    rng = np.random.default_rng(1)
+    count = 100
+    q = robot.random_configurations(count, rng)
+    qd = rng.normal(0.0, 1.0, (count, robot.dof))
+    qdd = rng.normal(0.0, 3.0, (count, robot.dof))
+    w = robot.regressor_batch(q, qd, qdd, side=side).reshape(-1, 17 * robot.dof)[:, bp.columns]
+    norms = np.linalg.norm(w, axis=0)
+    keep = norms > _STRUCTURAL_ZERO * norms.max()
+    notes = [f"{bp.names[i]} is not identifiable (its regressor column is zero to rounding, "
+             f"{norms[i]:.1e} against {norms.max():.1e}): left out of the base parameters"
+             for i in np.flatnonzero(~keep)]
+    if keep.all():
+        return bp, notes
+    idx = np.flatnonzero(keep)
+    return BaseParameters(columns=bp.columns[idx], K=bp.K[idx], names=[bp.names[i] for i in idx],
+                          regrouping=[bp.regrouping[i] for i in idx]), notes
+
+
+def _null_combination(g: np.ndarray, names: list[str]) -> str:
+    """The combination of parameters the observation matrix cannot see: the
+    right singular vector of its smallest singular value, columns scaled to
+    unit norm (so the coefficients compare columns, not units)."""
+    norms = np.linalg.norm(g, axis=0)
+    zero = np.flatnonzero(norms <= _STRUCTURAL_ZERO * norms.max())
+    if zero.size:
+        return (f"{', '.join(names[i] for i in zero)} "
+                f"{'has' if zero.size == 1 else 'have'} no effect on the training samples "
+                "(does the joint move, in both directions?)")
+    _, s, vt = np.linalg.svd(g / norms, full_matrices=False)
+    v = vt[-1] / np.abs(vt[-1]).max()
+    terms = [(names[i], v[i]) for i in np.argsort(-np.abs(v)) if abs(v[i]) > 0.05]
+    combo = " ".join(f"{'-' if c < 0 else '+'} {abs(c):.3g} {nm}" for nm, c in terms).lstrip("+ ")
+    return (f"the columns of {', '.join(nm for nm, _ in terms)} are collinear on the training samples "
+            f"(smallest scaled singular value {s[-1] / s[0]:.1e} of the largest): the data cannot "
+            f"separate {combo} (each parameter scaled by its column norm)")
+
+
+def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all", train=None,
+             weights="wls") -> Identification:
+    """Least-squares identification of the base parameters from measured samples.
+
+    q, qd, qdd, tau: N × n arrays (measured positions, velocities, accelerations
+    and the torques of `side`: "link" for joint torque sensors, "motor" for
+    motor torques).
+    what: "all" (every base parameter, friction and offsets included) or
+    "friction" (the friction and offset parameters only, the rigid body and
+    drive inertias kept from `robot`).
+    train: None (the last quarter of the samples held out, `time_blocks`), a
+    boolean mask over the samples, or indices of the training samples.
+    weights: "ols", "wls" (Gautier: each joint's equations divided by the
+    standard deviation of its residual after a first OLS pass), or n positive
+    per-joint standard deviations.
+    """
+    if side not in ("link", "motor"):
+        raise IdentificationError(f"side must be 'link' or 'motor', got {side!r}")
+    if what not in WHAT:
+        raise IdentificationError(f"what must be one of {', '.join(WHAT)}, got {what!r}")
+    n = robot.dof
+    arrays = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
+    count = _check_arrays(arrays, n, "identify")
+    q, qd, qdd, tau = (np.ascontiguousarray(a, dtype=float) for a in arrays.values())
+    mask = _train_mask(train, count)
+
+    fixed_sigma = None
+    if isinstance(weights, str):
+        if weights not in WEIGHTS:
+            raise IdentificationError(f"weights must be 'ols', 'wls' or {n} per-joint standard deviations, got {weights!r}")
+    else:
+        fixed_sigma = np.asarray(weights, dtype=float)
+        if fixed_sigma.shape != (n,) or not np.all(np.isfinite(fixed_sigma)) or np.any(fixed_sigma <= 0):
+            raise IdentificationError(f"weights: expected {n} positive finite standard deviations, got {weights!r}")
+        weights = "given"
+
+    bp, notes = base_parameters(robot, side)
+    chi0 = robot.parameters()
+    rows = np.arange(len(bp))
+    if what == "friction":
+        rows = np.array([i for i, c in enumerate(bp.columns) if PARAM_NAMES[c % 17] in FRICTION])
+    cols, k = bp.columns[rows], bp.K[rows]
+    names = [bp.names[i] for i in rows]
+    c = len(cols)
+    n_train = int(mask.sum())
+    if n_train <= c:
+        raise IdentificationError(
+            f"too few training samples: {n_train} for {c} parameters (need more samples than parameters, "
+            "and many more for a useful precision)")
+
+    w_all = robot.regressor_batch(q, qd, qdd, side=side)  # (N, n, 17n)
+    g = w_all[:, :, cols]
+    tau_apriori = w_all @ chi0
+    known = tau_apriori - g @ (k @ chi0) if what == "friction" else np.zeros_like(tau)
+    y = tau - known
+
+    g_tr, y_tr = g[mask], y[mask]
+    a = g_tr.reshape(-1, c)
+    # Rank: columns scaled to unit norm so the test does not depend on units.
+    norms = np.linalg.norm(a, axis=0)
+    if np.any(norms <= _STRUCTURAL_ZERO * norms.max()):
+        raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
+    s_scaled = np.linalg.svd(a / norms, compute_uv=False)
+    if s_scaled[-1] < _RANK_RTOL * s_scaled[0]:
+        raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
+
+    def solve(sigma):
+        aw = (g_tr / sigma[None, :, None]).reshape(-1, c)
+        yw = (y_tr / sigma[None, :]).ravel()
+        x, *_ = scipy.linalg.lstsq(aw, yw)
+        return x, aw, yw
+
+    # Per-joint σ_j² = ‖ρ_j‖² / (N - c_j), c_j the number of parameters joint j's
+    # equations see (the rank of its own rows).
+    x, aw, yw = solve(np.ones(n))
+    if fixed_sigma is not None:
+        sigma = fixed_sigma
+    else:
+        res = y_tr - g_tr @ x
+        c_j = np.array([np.linalg.matrix_rank(g_tr[:, j, :]) for j in range(n)])
+        sigma = np.sqrt((res**2).sum(axis=0) / (n_train - c_j))
+    if weights != "ols":  # second pass, each joint's rows divided by its σ_j
+        if np.any(sigma <= 0):
+            j = int(np.argmin(sigma))
+            raise IdentificationError(
+                f"joint {j + 1} ({robot.joint_names[j]}) fits exactly (zero residual): WLS cannot weight it; use weights='ols'")
+        x, aw, yw = solve(sigma)
+
+    # Covariance σ²(GᵀG)⁻¹ of the weighted system, σ² its residual variance.
+    rho = yw - aw @ x
+    s2 = rho @ rho / (aw.shape[0] - c)
+    _, s, vt = np.linalg.svd(aw, full_matrices=False)
+    cov = s2 * (vt.T / s**2) @ vt
+    std = np.sqrt(np.diag(cov))
+    condition = float(s[0] / s[-1])
+    condition_scaled = float(s_scaled[0] / s_scaled[-1])
+
+    # Standard parameters reproducing the estimates: each base column's parameter
+    # takes what its estimate leaves after the a-priori values of those regrouped into it.
+    chi = chi0.copy()
+    chi[cols] = x - (k @ chi0 - chi0[cols])
+    ident_robot = None
+    try:
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # a far-off tensor's margin
+            ident_robot = robot.with_parameters(chi)
+    except ValueError as e:
+        notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
+    if ident_robot is not None:
+        neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
+               if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
+        if neg:
+            notes.append("negative friction estimate(s): " + ", ".join(neg)
+                         + " (a negative coefficient feeds energy into a simulation)")
+
+    pred = known + g @ x
+    test = ~mask
+    def rms(e):
+        return np.sqrt(np.mean(e**2, axis=0)) if len(e) else None
+
+    return Identification(
+        what=what, side=side, weights=weights, names=names,
+        regrouping=[bp.regrouping[i] for i in rows], estimate=x, std=std, apriori=k @ chi0,
+        condition=condition, condition_scaled=condition_scaled, sigma_joint=sigma,
+        rms={"train": {"apriori": rms((tau - tau_apriori)[mask]), "identified": rms((tau - pred)[mask])},
+             "test": {"apriori": rms((tau - tau_apriori)[test]), "identified": rms((tau - pred)[test])}},
+        samples={"train": n_train, "test": int(test.sum())}, train=mask, robot=ident_robot, chi=chi,
+        joint_names=robot.joint_names, notes=notes, columns=cols, known=known,
+    )
+
+
+def _train_mask(train, count: int) -> np.ndarray:
+    if train is None:
+        return time_blocks(count)
+    t = np.asarray(train)
+    if t.dtype == bool:
+        if t.shape != (count,):
+            raise IdentificationError(f"train: a boolean mask must have {count} entries, got shape {t.shape}")
+        return t.copy()
+    if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
+        raise IdentificationError("train: expected None, a boolean mask over the samples or integer indices")
+    if t.size and (t.min() < -count or t.max() >= count):
+        raise IdentificationError(f"train: index out of range for {count} samples")
+    mask = np.zeros(count, dtype=bool)
+    mask[t] = True
+    return mask
+
+
+def identify_measurements(robot: Robot, data: Measurements, **options) -> Identification:
+    """`identify` on a Measurements object."""
+    data.check(robot.dof)
+    return identify(robot, data.q, data.qd, data.qdd, data.tau, **options)
+
+
+# --- figure -------------------------------------------------------------------------
+def figure(ident: Identification, robot: Robot, data: Measurements):
+    """Held-out samples: measured torque with the a-priori and identified
+    predictions (left) and both residuals (right), per joint."""
+    from matplotlib.figure import Figure
+
+    test = ~ident.train
+    if not test.any():
+        test = ident.train  # nothing held out: show the training samples
+    t = data.t[test] - data.t[0]
+    tau = data.tau[test]
+    sel = (data.q[test], data.qd[test], data.qdd[test])
+    apriori = robot.idm_batch(*sel, side=ident.side)
+    w = robot.regressor_batch(*sel, side=ident.side)
+    pred = ident.known[test] + w[:, :, ident.columns] @ ident.estimate
+    n = robot.dof
+    fig = Figure(figsize=(11, 1.55 * n + 1.0))
+    axes = fig.subplots(n, 2, sharex=True, squeeze=False)
+    label = "held-out" if (~ident.train).any() else "training"
+    fig.suptitle(f"{label} samples: measured and predicted {ident.side}-side torques "
+                 f"({'all base parameters' if ident.what == 'all' else 'friction and offsets'} identified)",
+                 fontsize=11)
+    for j in range(n):
+        ax, ax_e = axes[j]
+        ax.plot(t, tau[:, j], color="k", lw=1.0, label="measured")
+        ax.plot(t, apriori[:, j], color="0.55", lw=0.9, ls="--", label="a priori")
+        ax.plot(t, pred[:, j], color="C0", lw=0.9, label="identified")
+        ax.set_ylabel(f"{robot.joint_names[j]}\n(N·m)", fontsize=9)
+        ax_e.plot(t, tau[:, j] - apriori[:, j], color="0.55", lw=0.8, label="a priori")
+        ax_e.plot(t, tau[:, j] - pred[:, j], color="C3", lw=0.8, label="identified")
+        ax_e.set_ylabel("residual (N·m)", fontsize=9)
+    axes[0][0].legend(loc="best", fontsize=7)
+    axes[0][1].legend(loc="best", fontsize=7)
+    axes[0][0].set_title("torque", fontsize=10)
+    axes[0][1].set_title("measured − predicted", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("time from the first sample (s)")
+    for ax in axes.ravel():
+        ax.grid(True, lw=0.3, alpha=0.6)
+        ax.tick_params(labelsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    return fig
