@@ -13,6 +13,7 @@ from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .results import Result
 from .run import reference, run
 from .compare import Comparison, compare
+from .identify import Identification, IdentificationError, Measurements, identify
 
 __all__ = [
     "__version__",
@@ -38,4 +39,8 @@ __all__ = [
     "CartesianTrajectory",
     "CartesianReference",
     "reach",
+    "identify",
+    "Identification",
+    "IdentificationError",
+    "Measurements",
 ]

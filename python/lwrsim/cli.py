@@ -219,6 +219,23 @@ def _cmd_ik(args) -> int:
     return 0
 
 
+def _cmd_identify(args) -> int:
+    from .identify import IdentificationError, Measurements, identify_measurements
+
+    robot = Robot.load(args.robot)
+    try:
+        data = Measurements.load(args.data).select(start=args.start, step=args.step)
+        ident = identify_measurements(robot, data, side=args.side, what=args.what, weights=args.weights)
+    except IdentificationError as e:
+        raise SystemExit(f"lwrsim identify: {e}")
+    print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
+    print(ident.table())
+    if args.out:
+        written = ident.write(args.out, robot=robot, data=data)
+        print(f"written: {', '.join(str(p) for p in written)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -270,6 +287,20 @@ def build_parser() -> argparse.ArgumentParser:
                     help="null-space objective: stay near the seed (default) or away from the joint limits")
     ik.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
     ik.set_defaults(func=_cmd_ik)
+
+    idf = sub.add_parser("identify", help="identify base parameters (or friction and offsets) from measured torques")
+    idf.add_argument("data", help="an .npz file with times, positions, velocities, accelerations, torques "
+                                  "(e.g. tests/data/lwr4plus_hw_measurements_1.npz of the source tree)")
+    idf.add_argument("--robot", default=None, help="a-priori robot, name or file (default kuka_lwr4)")
+    idf.add_argument("--what", choices=["all", "friction"], default="all",
+                     help="all base parameters (default), or friction and offsets with the rigid body kept a priori")
+    idf.add_argument("--side", choices=["link", "motor"], default="link",
+                     help="what the torques are: joint torque sensors (link, default) or motor torques")
+    idf.add_argument("--weights", choices=["ols", "wls"], default="wls", help="least squares: ordinary or weighted (default)")
+    idf.add_argument("--start", type=int, default=500, help="first sample used (default 500)")
+    idf.add_argument("--step", type=int, default=2, help="use every STEP-th sample (default 2)")
+    idf.add_argument("--out", default=None, help="directory for identification.json and identification.png")
+    idf.set_defaults(func=_cmd_identify)
     return p
 
 
