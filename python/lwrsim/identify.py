@@ -167,7 +167,7 @@ class Identification:
     apriori: np.ndarray  # the same combinations of the a-priori robot's parameters
     condition: float  # 2-norm condition number of the (weighted) observation matrix
     condition_scaled: float  # the same with columns scaled to unit norm (unit-free)
-    sigma_joint: np.ndarray  # per-joint residual standard deviation after OLS (N·m): the WLS weights
+    sigma_joint: np.ndarray  # per-joint residual standard deviation (N·m), each joint's own OLS: the WLS weights
     rms: dict
     samples: dict  # {"train": N_train, "test": N_test}
     train: np.ndarray  # training mask over the samples given
@@ -210,7 +210,7 @@ class Identification:
                     continue
                 label = f"{'training' if part == 'train' else 'held-out'}, {'a priori' if model == 'apriori' else 'identified'}"
                 lines.append(f"{label:<24}" + "".join(f"{v[j]:>8.3f}" for j in range(n)))
-        lines.append(f"{'sigma per joint (OLS)':<24}" + "".join(f"{s:>8.3f}" for s in self.sigma_joint))
+        lines.append(f"{'sigma per joint':<24}" + "".join(f"{s:>8.3f}" for s in self.sigma_joint))
         lines.append("")
         lines.append(f"{'parameter':<10} {'estimate':>11} {'std':>10} {'%std':>8} {'a priori':>11}  regrouping")
         for name, x, s, r, a, g in zip(self.names, self.estimate, self.std, self.relative_std,
@@ -409,15 +409,18 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         x, *_ = scipy.linalg.lstsq(aw, yw)
         return x, aw, yw
 
-    # Per-joint σ_j² = ‖ρ_j‖² / (N - c_j), c_j the number of parameters joint j's
-    # equations see (the rank of its own rows).
     x, aw, yw = solve(np.ones(n))
     if fixed_sigma is not None:
         sigma = fixed_sigma
     else:
-        res = y_tr - g_tr @ x
-        c_j = np.array([np.linalg.matrix_rank(g_tr[:, j, :]) for j in range(n)])
-        sigma = np.sqrt((res**2).sum(axis=0) / (n_train - c_j))
+        # First pass (Gautier): joint j's equations alone, Y_j = W_j X + ρ_j, solved
+        # by OLS; σ_j² = ‖ρ_j‖² / (N - c_j), c_j the rank of W_j (the parameters
+        # joint j sees). The residual of the whole system's OLS would not do: there
+        # the noisy joints' errors leak into the quiet joints' residuals.
+        sigma = np.empty(n)
+        for j in range(n):
+            xj, _, c_j, _ = scipy.linalg.lstsq(g_tr[:, j, :], y_tr[:, j])
+            sigma[j] = np.linalg.norm(y_tr[:, j] - g_tr[:, j, :] @ xj) / math.sqrt(n_train - c_j)
     if weights != "ols":  # second pass, each joint's rows divided by its σ_j
         if np.any(sigma <= 0):
             j = int(np.argmin(sigma))
