@@ -65,6 +65,7 @@ def test_synthetic_per_joint_sigma_and_prediction(synthetic, lwr4):
     np.testing.assert_allclose(ident.rms["test"]["identified"], NOISE, rtol=0.2)
     test = ~ident.train
     pred = ident.predict(lwr4, q[test], qd[test], qdd[test])
+    np.testing.assert_allclose(pred, ident.fitted[test], atol=1e-9)
     # The model fitted from 300 noisy samples is off the exact torques by far less
     # than the noise (about sqrt(64 / (7 · 300)) = 0.17 of it on average).
     assert np.all(rms(pred - exact[test]) < 0.5 * NOISE), rms(pred - exact[test]) / NOISE
@@ -134,10 +135,10 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
     # The identified offsets are the residual means SOURCES.md reports.
     offl = ident.estimate[[ident.names.index(f"offl{j + 1}") for j in range(7)]]
     np.testing.assert_allclose(offl, SOURCES_OFFSETS, atol=0.1)
-    # The identified robot carries them: its IDM is the identification's prediction.
+    # The identified robot carries them: its IDM is the least-squares fit.
     assert ident.robot is not None
     np.testing.assert_allclose(ident.robot.idm_batch(real.q, real.qd, real.qdd, side="link"),
-                               ident.predict(lwr4, real.q, real.qd, real.qdd), atol=1e-9)
+                               ident.fitted, atol=1e-9)
     p = ident.robot.parameters().reshape(7, 17)
     np.testing.assert_allclose(p[:, 16], offl)
     np.testing.assert_array_equal(p[:, :14], lwr4.parameters().reshape(7, 17)[:, :14])

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
 
 from .robot import PARAM_NAMES, BaseParameters, Robot
 
@@ -176,7 +175,7 @@ class Identification:
     joint_names: list[str]
     notes: list[str] = field(default_factory=list)
     columns: np.ndarray = field(default=None, repr=False)  # base columns in the 17n vector
-    known: np.ndarray = field(default=None, repr=False)  # (N, n) torque not identified (friction mode)
+    fitted: np.ndarray = field(default=None, repr=False)  # (N, n) torques the estimates give on the samples
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -190,10 +189,9 @@ class Identification:
         return [n for n, r in zip(self.names, self.relative_std) if not r <= threshold]
 
     def predict(self, robot: Robot, q, qd, qdd) -> np.ndarray:
-        """Torques (N × n) the identified model predicts on other samples."""
-        w = robot.regressor_batch(q, qd, qdd, side=self.side)
-        chi = self.chi if self.robot is None else self.robot.parameters()
-        return w @ chi
+        """Torques (N × n) the identified model predicts on other samples
+        (`robot`: the a-priori robot, for its geometry)."""
+        return robot.regressor_batch(q, qd, qdd, side=self.side) @ self.chi
 
     def table(self) -> str:
         n = len(self.joint_names)
@@ -403,13 +401,14 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     if s_scaled[-1] < _RANK_RTOL * s_scaled[0]:
         raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
 
+    import scipy.linalg  # here, not at import: `import lwrsim` stays light
+
     def solve(sigma):
         aw = (g_tr / sigma[None, :, None]).reshape(-1, c)
         yw = (y_tr / sigma[None, :]).ravel()
         x, *_ = scipy.linalg.lstsq(aw, yw)
         return x, aw, yw
 
-    x, aw, yw = solve(np.ones(n))
     if fixed_sigma is not None:
         sigma = fixed_sigma
     else:
@@ -421,7 +420,9 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         for j in range(n):
             xj, _, c_j, _ = scipy.linalg.lstsq(g_tr[:, j, :], y_tr[:, j])
             sigma[j] = np.linalg.norm(y_tr[:, j] - g_tr[:, j, :] @ xj) / math.sqrt(n_train - c_j)
-    if weights != "ols":  # second pass, each joint's rows divided by its σ_j
+    if weights == "ols":
+        x, aw, yw = solve(np.ones(n))
+    else:  # second pass, each joint's rows divided by its σ_j
         if np.any(sigma <= 0):
             j = int(np.argmin(sigma))
             raise IdentificationError(
@@ -447,12 +448,11 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
             ident_robot = robot.with_parameters(chi)
     except ValueError as e:
         notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
-    if ident_robot is not None:
-        neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
-               if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
-        if neg:
-            notes.append("negative friction estimate(s): " + ", ".join(neg)
-                         + " (a negative coefficient feeds energy into a simulation)")
+    neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
+           if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
+    if neg:
+        notes.append("negative friction estimate(s): " + ", ".join(neg)
+                     + " (a negative coefficient feeds energy into a simulation)")
 
     pred = known + g @ x
     test = ~mask
@@ -466,7 +466,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         rms={"train": {"apriori": rms((tau - tau_apriori)[mask]), "identified": rms((tau - pred)[mask])},
              "test": {"apriori": rms((tau - tau_apriori)[test]), "identified": rms((tau - pred)[test])}},
         samples={"train": n_train, "test": int(test.sum())}, train=mask, robot=ident_robot, chi=chi,
-        joint_names=robot.joint_names, notes=notes, columns=cols, known=known,
+        joint_names=robot.joint_names, notes=notes, columns=cols, fitted=pred,
     )
 
 
@@ -504,10 +504,8 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
         test = ident.train  # nothing held out: show the training samples
     t = data.t[test] - data.t[0]
     tau = data.tau[test]
-    sel = (data.q[test], data.qd[test], data.qdd[test])
-    apriori = robot.idm_batch(*sel, side=ident.side)
-    w = robot.regressor_batch(*sel, side=ident.side)
-    pred = ident.known[test] + w[:, :, ident.columns] @ ident.estimate
+    apriori = robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side)
+    pred = ident.fitted[test]
     n = robot.dof
     fig = Figure(figsize=(11, 1.55 * n + 1.0))
     axes = fig.subplots(n, 2, sharex=True, squeeze=False)
