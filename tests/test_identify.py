@@ -187,6 +187,8 @@ def test_cli_identify_writes_report_and_figure(tmp_path, capsys):
     assert set(report["identified_robot"]["A1"]) == {"Fvl", "Fcl", "offl"}
     assert max(report["rms"]["test"]["identified"]) < 0.5
     assert (out / "identification.png").stat().st_size > 10_000
+    assert main(["identify", str(tmp_path / "absent.npz")]) == 2
+    assert "absent.npz: cannot be read" in capsys.readouterr().err
 
 
 # --- bad input -----------------------------------------------------------------------

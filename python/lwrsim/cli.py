@@ -220,14 +220,12 @@ def _cmd_ik(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from .identify import IdentificationError, Measurements, identify_measurements
+    from .identify import Measurements, identify_measurements
 
+    # IdentificationError is a ValueError: main() reports it as the other commands' errors.
     robot = Robot.load(args.robot)
-    try:
-        data = Measurements.load(args.data).select(start=args.start, step=args.step)
-        ident = identify_measurements(robot, data, side=args.side, what=args.what, weights=args.weights)
-    except IdentificationError as e:
-        raise SystemExit(f"lwrsim identify: {e}")
+    data = Measurements.load(args.data).select(start=args.start, step=args.step)
+    ident = identify_measurements(robot, data, side=args.side, what=args.what, weights=args.weights)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
     print(ident.table())
     if args.out:
