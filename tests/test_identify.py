@@ -96,6 +96,29 @@ def test_synthetic_std_is_the_spread_over_noise_draws(synthetic, lwr4):
     assert 0.9 < np.median(ratio) < 1.1, np.median(ratio)
 
 
+def test_synthetic_motor_side_friction(lwr4):
+    """Motor torques: friction and offsets of the motor side changed from the
+    a-priori robot; on this side each link friction shares its column with the
+    motor one, so their sums are identified (e.g. "Fvl1 + 1 Fvm1")."""
+    rng = np.random.default_rng(3)
+    p = lwr4.parameters().reshape(7, 17).copy()
+    for key, lo, hi in (("Fvm", 0.0, 1.0), ("Fcm", 0.0, 1.0), ("offm", -1.0, 1.0)):
+        p[:, lwrsim.PARAM_NAMES.index(key)] += rng.uniform(lo, hi, 7)
+    truth = lwr4.with_parameters(p.ravel())
+    q, qd, qdd = random_states(rng, lwr4, 300)
+    exact = truth.idm_batch(q, qd, qdd, side="motor")
+    tau = exact + rng.normal(0.0, 0.05, exact.shape)
+    ident = identify(lwr4, q, qd, qdd, tau, side="motor", what="friction")
+    assert len(ident.names) == 21 and "Fvl1 + 1 Fvm1" in ident.regrouping
+    bp = truth.base_parameters(side="motor")
+    rows = [list(bp.columns).index(c) for c in ident.columns]
+    z = (ident.estimate - bp.K[rows] @ truth.parameters()) / ident.std
+    assert np.all(np.abs(z) < 4.5), z
+    # The identified robot's motor torques are the truth's, to the estimate's precision.
+    err = rms(ident.robot.idm_batch(q, qd, qdd, side="motor") - exact)
+    assert np.all(err < 0.02), err
+
+
 # --- the real robot ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def real():
