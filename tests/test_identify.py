@@ -169,6 +169,16 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
     assert ident.condition < 100
 
 
+@pytest.mark.parametrize("block", [0, 1, 2])
+def test_real_friction_claim_holds_on_every_held_out_block(lwr4, real, block):
+    # The other three quarters held out in turn (the last one is the test above):
+    # the claim does not depend on which block is held out.
+    ident = identify_measurements(lwr4, real, what="friction", train=time_blocks(len(real), 4, (block,)))
+    held = ident.rms["test"]["identified"]
+    assert np.all(held < 0.5), held
+    assert np.sum(held**2) < 0.5 * np.sum(ident.rms["test"]["apriori"] ** 2)
+
+
 def test_real_full_identification(full, lwr4):
     ident = full
     assert len(ident.names) == 64  # MZ2R dropped: zero column (see the notes)
