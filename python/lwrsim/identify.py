@@ -348,8 +348,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     train: None (the last quarter of the samples held out, `time_blocks`), a
     boolean mask over the samples, or indices of the training samples.
     weights: "ols", "wls" (Gautier: each joint's equations divided by the
-    standard deviation of its residual after a first OLS pass), or n positive
-    per-joint standard deviations.
+    standard deviation of its residual in a first pass, that joint's equations
+    alone solved by OLS), or n positive per-joint standard deviations.
     """
     if side not in ("link", "motor"):
         raise IdentificationError(f"side must be 'link' or 'motor', got {side!r}")
