@@ -34,7 +34,11 @@ def test_base_model_reproduces_torques_on_fresh_states(robots, name, side):
     # Full column rank on these states: smallest singular value of the column-
     # normalised base regressor well above rounding.
     wb = w[:, bp.columns]
-    s = np.linalg.svd(wb / np.linalg.norm(wb, axis=0), compute_uv=False)
+    # No base column is zero to rounding (normalising such a column would make
+    # noise look independent): each is a real fraction of the largest.
+    norms = np.linalg.norm(wb, axis=0)
+    assert norms.min() > 1e-6 * norms.max(), bp.names[int(np.argmin(norms))]
+    s = np.linalg.svd(wb / norms, compute_uv=False)
     assert s[-1] > 1e-6 * s[0], (s[-1], s[0])
     # And the base set is maximal: any dropped column is a combination of the base.
     rest = np.setdiff1d(np.arange(17 * robot.dof), bp.columns)

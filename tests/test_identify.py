@@ -181,8 +181,7 @@ def test_real_friction_claim_holds_on_every_held_out_block(lwr4, real, block):
 
 def test_real_full_identification(full, lwr4):
     ident = full
-    assert len(ident.names) == 64  # MZ2R dropped: zero column (see the notes)
-    assert any("MZ2R" in n for n in ident.notes)
+    assert len(ident.names) == 64  # the LWR's link-side base parameters
     held, apriori = ident.rms["test"]["identified"], ident.rms["test"]["apriori"]
     assert np.all(held < 0.5), held
     # Better than the a-priori model held out on every joint but A3 (0.27 against

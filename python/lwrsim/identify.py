@@ -280,40 +280,15 @@ class Identification:
 _BASE_CACHE: dict = {}
 
 
-def base_parameters(robot: Robot, side: str) -> tuple[BaseParameters, list[str]]:
-    """The robot's base parameters without those whose column is zero to
-    rounding over random states (such a column can be scaled up and pivoted as
-    if it were independent); returns the set and a note for each one dropped.
-    Cached per robot object (robots are immutable; the entry holds the robot so
-    its id is not reused)."""
+def base_parameters(robot: Robot, side: str) -> BaseParameters:
+    """The robot's base parameters, cached per robot object (robots are
+    immutable; the entry holds the robot so its id is not reused)."""
     key = (id(robot), side)
-    if key in _BASE_CACHE:
-        return _BASE_CACHE[key][1], list(_BASE_CACHE[key][2])
-    bp, notes = _base_parameters(robot, side)
-    if len(_BASE_CACHE) >= 8:
-        _BASE_CACHE.pop(next(iter(_BASE_CACHE)))
-    _BASE_CACHE[key] = (robot, bp, notes)
-    return bp, list(notes)
-
-
-def _base_parameters(robot: Robot, side: str) -> tuple[BaseParameters, list[str]]:
-    bp = robot.base_parameters(side=side)
-    rng = np.random.default_rng(1)
-    count = 100
-    q = robot.random_configurations(count, rng)
-    qd = rng.normal(0.0, 1.0, (count, robot.dof))
-    qdd = rng.normal(0.0, 3.0, (count, robot.dof))
-    w = robot.regressor_batch(q, qd, qdd, side=side).reshape(-1, 17 * robot.dof)[:, bp.columns]
-    norms = np.linalg.norm(w, axis=0)
-    keep = norms > _STRUCTURAL_ZERO * norms.max()
-    notes = [f"{bp.names[i]} is not identifiable (its regressor column is zero to rounding, "
-             f"{norms[i]:.1e} against {norms.max():.1e}): left out of the base parameters"
-             for i in np.flatnonzero(~keep)]
-    if keep.all():
-        return bp, notes
-    idx = np.flatnonzero(keep)
-    return BaseParameters(columns=bp.columns[idx], K=bp.K[idx], names=[bp.names[i] for i in idx],
-                          regrouping=[bp.regrouping[i] for i in idx]), notes
+    if key not in _BASE_CACHE:
+        if len(_BASE_CACHE) >= 8:
+            _BASE_CACHE.pop(next(iter(_BASE_CACHE)))
+        _BASE_CACHE[key] = (robot, robot.base_parameters(side=side))
+    return _BASE_CACHE[key][1]
 
 
 def _null_combination(g: np.ndarray, names: list[str]) -> str:
@@ -371,7 +346,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
             raise IdentificationError(f"weights: expected {n} positive finite standard deviations, got {weights!r}")
         weights = "given"
 
-    bp, notes = base_parameters(robot, side)
+    bp, notes = base_parameters(robot, side), []
     chi0 = robot.parameters()
     rows = np.arange(len(bp))
     if what == "friction":

@@ -500,7 +500,10 @@ class Robot(_core.Robot):
         w = self.regressor_batch(q, qd, qdd, side=side).reshape(samples * n, p)
         # Columns scaled to unit norm so the rank decision does not depend on units.
         norms = np.linalg.norm(w, axis=0)
-        nonzero = norms > 0
+        # A column zero to rounding (e.g. a first moment that only gravity along an
+        # axis it is parallel to would excite) must stay zero: scaled to unit norm it
+        # would pass for an independent column.
+        nonzero = norms > 1e-9 * norms.max()
         ws = np.where(nonzero, w / np.where(nonzero, norms, 1.0), 0.0)
         _, r, perm = qr(ws, mode="economic", pivoting=True)
         diag = np.abs(np.diag(r))
