@@ -5,70 +5,18 @@
 //! fixed random values inside the joint limits (the cost does not depend on them,
 //! except Coulomb friction's sign, which is nonzero here).
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lwrsim_core::dynamics::{self, Data, Side};
 use lwrsim_core::kinematics;
-use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAM_NAMES};
-use nalgebra::{Matrix4, Vector3};
 
-const ROBOT_FILE: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/lwrsim/data/robots/kuka_lwr4.toml");
-
-fn num(v: &toml::Value) -> f64 {
-    v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).expect("number")
-}
-
-fn vec3(v: &toml::Value) -> Vector3<f64> {
-    let a = v.as_array().expect("array");
-    Vector3::new(num(&a[0]), num(&a[1]), num(&a[2]))
-}
-
-/// Base/tool transform from `translation` and `bryant_deg` (the only form the
-/// built-in file uses).
-fn frame(t: &toml::Value) -> Matrix4<f64> {
-    let b = vec3(&t["bryant_deg"]) * std::f64::consts::PI / 180.0;
-    let r = kinematics::bryant_to_rotation(&[b.x, b.y, b.z]);
-    transform(&r, &vec3(&t["translation"]))
-}
-
-/// The default robot, from its file (a minimal reader: the checks live in Python).
-fn load_robot() -> Robot {
-    let text = std::fs::read_to_string(ROBOT_FILE).expect("robot file");
-    let doc: toml::Table = text.parse().expect("toml");
-    let joints = doc["joints"]
-        .as_array()
-        .expect("joints")
-        .iter()
-        .map(|j| {
-            let m = &j["mdh"];
-            let deg = |k: &str, rad_key: &str| match m.get(k) {
-                Some(v) => num(v).to_radians(),
-                None => m.get(rad_key).map(num).unwrap_or(0.0),
-            };
-            let p = &j["parameters"];
-            let chi: Vec<f64> = PARAM_NAMES.iter().map(|k| num(&p[*k])).collect();
-            Joint {
-                name: j["name"].as_str().expect("name").to_string(),
-                mdh: Mdh {
-                    joint_type: if num(&m["sigma"]) == 0.0 { JointType::Revolute } else { JointType::Prismatic },
-                    alpha: deg("alpha_deg", "alpha"),
-                    d: num(&m["d"]),
-                    theta_offset: deg("theta_offset_deg", "theta_offset"),
-                    r_offset: num(&m["r"]),
-                },
-                params: LinkParameters::from_array(&chi),
-                limits: Limits::default(),
-            }
-        })
-        .collect();
-    Robot::new(doc["name"].as_str().unwrap(), joints, vec3(&doc["gravity"]), frame(&doc["base"]), frame(&doc["tool"]))
-        .expect("robot")
-}
 
 fn bench(c: &mut Criterion) {
-    let robot = load_robot();
+    let robot = common::lwr4();
     let n = robot.dof();
     let mut data = Data::new(&robot);
     let q = [0.31, -0.72, 1.05, 1.21, -0.44, 0.93, -1.6];

@@ -13,6 +13,9 @@
 //! largest residual; they are printed and written to
 //! target/criterion/igm_stats.json for the Python benchmark's table.
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::f64::consts::PI;
 use std::hint::black_box;
 
@@ -20,11 +23,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use lwrsim_core::dynamics::Data;
 use lwrsim_core::igm::{Igm, IgmOptions};
 use lwrsim_core::kinematics;
-use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAM_NAMES};
-use nalgebra::{Matrix4, Vector3};
+use lwrsim_core::robot::Robot;
+use nalgebra::Matrix4;
 
-const ROBOT_FILE: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../python/lwrsim/data/robots/kuka_lwr4.toml");
 const STATS_FILE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../target/criterion/igm_stats.json");
 
 /// Path: q_j(t) = C_j + A sin(2π t / T + j Φ), sampled at 1 kHz over one period
@@ -37,64 +38,6 @@ const PATH_PHASE: f64 = 0.9;
 const PATH_RATE: f64 = 1000.0;
 const COLD_COUNT: usize = 200;
 
-fn num(v: &toml::Value) -> f64 {
-    v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).expect("number")
-}
-
-fn vec3(v: &toml::Value) -> Vector3<f64> {
-    let a = v.as_array().expect("array");
-    Vector3::new(num(&a[0]), num(&a[1]), num(&a[2]))
-}
-
-fn frame(t: &toml::Value) -> Matrix4<f64> {
-    let b = vec3(&t["bryant_deg"]) * PI / 180.0;
-    let r = kinematics::bryant_to_rotation(&[b.x, b.y, b.z]);
-    transform(&r, &vec3(&t["translation"]))
-}
-
-/// A field in degrees (`<key>_deg`) or radians (`<key>`).
-fn angle(t: &toml::Value, key: &str, default: f64) -> f64 {
-    match t.get(format!("{key}_deg")) {
-        Some(v) => num(v).to_radians(),
-        None => t.get(key).map(num).unwrap_or(default),
-    }
-}
-
-/// The default robot with its joint-position limits (the IGM respects them), from
-/// its file (a minimal reader: the checks live in Python).
-fn load_robot() -> Robot {
-    let text = std::fs::read_to_string(ROBOT_FILE).expect("robot file");
-    let doc: toml::Table = text.parse().expect("toml");
-    let joints = doc["joints"]
-        .as_array()
-        .expect("joints")
-        .iter()
-        .map(|j| {
-            let m = &j["mdh"];
-            let p = &j["parameters"];
-            let l = &j["limits"];
-            let chi: Vec<f64> = PARAM_NAMES.iter().map(|k| num(&p[*k])).collect();
-            Joint {
-                name: j["name"].as_str().expect("name").to_string(),
-                mdh: Mdh {
-                    joint_type: if num(&m["sigma"]) == 0.0 { JointType::Revolute } else { JointType::Prismatic },
-                    alpha: angle(m, "alpha", 0.0),
-                    d: num(&m["d"]),
-                    theta_offset: angle(m, "theta_offset", 0.0),
-                    r_offset: num(&m["r"]),
-                },
-                params: LinkParameters::from_array(&chi),
-                limits: Limits {
-                    q_min: angle(l, "q_min", f64::NEG_INFINITY),
-                    q_max: angle(l, "q_max", f64::INFINITY),
-                    ..Limits::default()
-                },
-            }
-        })
-        .collect();
-    Robot::new(doc["name"].as_str().unwrap(), joints, vec3(&doc["gravity"]), frame(&doc["base"]), frame(&doc["tool"]))
-        .expect("robot")
-}
 
 fn path_q(k: usize) -> [f64; 7] {
     let t = k as f64 / PATH_RATE;
@@ -151,7 +94,7 @@ impl Stats {
 }
 
 fn bench(c: &mut Criterion) {
-    let robot = load_robot();
+    let robot = common::lwr4();
     let mut data = Data::new(&robot);
     let opts = IgmOptions { restarts: 0, ..IgmOptions::default() };
     let mut igm = Igm::new(&robot);

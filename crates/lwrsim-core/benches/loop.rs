@@ -7,8 +7,8 @@
 //!
 //! `cargo bench -p lwrsim-core --bench loop`
 
-#[path = "../tests/sim_support/mod.rs"]
-mod sim_support;
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 use std::hint::black_box;
 
@@ -25,7 +25,7 @@ pub const POINTS: [f64; 21] = [
 ];
 
 fn bench(c: &mut Criterion) {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
     let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
     let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();

@@ -3,37 +3,15 @@
 //! and q_d continuity along 1 kHz paths near singularities (checked with an
 //! SVD and the DGM, both independent of the solver).
 
-use std::f64::consts::FRAC_PI_2;
+mod common;
 
 use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
 use lwrsim_core::igm::{log_rotation, IgmOptions};
 use lwrsim_core::kinematics::{dgm, jacobian, pose};
-use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Mdh, Robot};
+use lwrsim_core::robot::Robot;
 use lwrsim_core::Data;
-use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3};
+use nalgebra::{DMatrix, Matrix4, Vector3};
 
-/// The LWR 4 geometry and position limits (SPEC.md 1; robot file kuka_lwr4).
-fn lwr(tool_z: f64) -> Robot {
-    let alpha = [0.0, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2];
-    let r = [0.0, 0.0, 0.40, 0.0, 0.39, 0.0, 0.0];
-    let lim: [f64; 7] = [170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0];
-    let joints = (0..7)
-        .map(|j| Joint {
-            name: format!("q{}", j + 1),
-            mdh: Mdh { joint_type: JointType::Revolute, alpha: alpha[j], d: 0.0, theta_offset: 0.0, r_offset: r[j] },
-            params: LinkParameters::from_array(&[0.0; 17]),
-            limits: Limits {
-                q_min: -lim[j].to_radians(),
-                q_max: lim[j].to_radians(),
-                qd_max: 2.0,
-                qdd_max: f64::INFINITY,
-                tau_max: 100.0,
-            },
-        })
-        .collect();
-    let tool = transform(&Matrix3::identity(), &Vector3::new(0.0, 0.0, tool_z));
-    Robot::new("lwr", joints, Vector3::new(0.0, 0.0, -9.81), Matrix4::identity(), tool).unwrap()
-}
 
 /// Position and rotation-vector distance between two transforms.
 fn pose_error(a: &Matrix4<f64>, b: &Matrix4<f64>) -> (f64, f64) {
@@ -165,7 +143,7 @@ fn bad_inputs_are_refused_with_the_field_named() {
 
 #[test]
 fn lab_example_is_refused_before_anything_runs() {
-    let robot = lwr(0.0);
+    let robot = common::lwr4_with_tool(0.0);
     let start = [0.4, 0.0, 0.5, 0.0, 0.0, 0.0];
     let traj =
         CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
@@ -260,7 +238,7 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
 
 #[test]
 fn path_near_the_wrist_singularity_has_no_jump() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     // q6 (wrist pitch) goes through about 0 between these: axes 5 and 7 align.
     let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
@@ -284,7 +262,7 @@ fn path_near_the_wrist_singularity_has_no_jump() {
 
 #[test]
 fn path_after_a_joint_move_out_of_the_upright_singularity() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     let q_out = [0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0];
     let x0 = pose(&robot, &mut data, &q_out);
@@ -313,7 +291,7 @@ fn path_after_a_joint_move_out_of_the_upright_singularity() {
 
 #[test]
 fn path_into_the_stretched_arm_aligned_wrist_singularity_has_no_jump() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     // There and back to a pose with q4 ≈ 0 (arm stretched) and q6 ≈ 0 (axes 3,
     // 5, 7 nearly aligned): σ_min drops to ~1e-4, so the damping is active.
@@ -340,7 +318,7 @@ fn path_into_the_stretched_arm_aligned_wrist_singularity_has_no_jump() {
 fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
     // The end pose is reachable only with q2, q4 outside a narrowed range: the
     // reach check passes, the path starts fine, then a sample fails.
-    let wide = lwr(0.0);
+    let wide = common::lwr4_with_tool(0.0);
     let mut data = Data::new(&wide);
     let q0 = [0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0];
     let x0 = pose(&wide, &mut data, &q0);
@@ -374,8 +352,6 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
     assert!(e.contains("joint limit") || e.contains("no convergence"), "{e}");
 }
 
-#[path = "sim_support/mod.rs"]
-mod sim_support;
 
 /// SPEC.md 8, scenario 3: from q = 0, a joint move out of the singularity, then a
 /// Cartesian motion tracked through the IGM and the computed torque law on the
@@ -385,7 +361,7 @@ fn cartesian_scenario_in_the_closed_loop() {
     use lwrsim_core::control::{ComputedTorque, FrictionCompensation};
     use lwrsim_core::plant::{AnalyticPlant, Integrator};
     use lwrsim_core::sim::{self, SimConfig};
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut data = Data::new(&robot);
     let q_out = [0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0];
     let x0 = pose(&robot, &mut data, &q_out);
@@ -451,7 +427,7 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 
 #[test]
 fn warm_samples_allocate_nothing() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
     let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];

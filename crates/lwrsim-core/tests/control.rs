@@ -4,7 +4,7 @@
 //! gravity compensation. Computed torque with a perfect model: the error obeys
 //! ë + Kv ė + Kp e = 0.
 
-mod sim_support;
+mod common;
 
 use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
 use lwrsim_core::dynamics::{self, Data};
@@ -40,7 +40,7 @@ fn pid_matches_the_closed_form_discrete_response() {
     // Unit inertia, no gravity torque (no mass), no friction: q̈ = u. RK4 is exact
     // for a held u (q is quadratic in t), so the plant is the exact ZOH map
     //   q+ = q + Ts v + Ts²/2 u_a,  v+ = v + Ts u_a,  u_a,k = u_{k-1} (delay 1; u_a,0 = u_0).
-    let robot = sim_support::single_joint(0.0, 0.0, 1.0 - 1e-6, 0.0, 0.0);
+    let robot = common::single_joint(0.0, 0.0, 1.0 - 1e-6, 0.0, 0.0);
     let (kp, ki, kd, fc, ts) = (400.0, 2000.0, 30.0, 20.0, 1e-3);
     let (r0, c) = (1.0, 0.5);
     let mut pid = Pid::new(&[kp], &[ki], &[kd], fc, None, None).unwrap();
@@ -119,7 +119,7 @@ fn pid_integral_is_clamped() {
 
 #[test]
 fn pid_gravity_compensation_adds_g_of_the_measured_q() {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut data = Data::new(&robot);
     let mut pid = Pid::new(&[0.0; 7], &[0.0; 7], &[0.0; 7], 50.0, None, Some(robot.clone())).unwrap();
     let mut m = Measurement::zeros(7);
@@ -137,7 +137,7 @@ fn computed_torque_error_follows_the_linear_law() {
     // Perfect model, no delay, RK4 plant, friction off in model and plant: the
     // error obeys ë + Kv ė + Kp e = 0 up to the hold (O(ω Ts) of the error).
     // ζ = 1: e(t) = (e0 + (ė0 + ω e0) t) exp(-ω t).
-    let robot = sim_support::frictionless(&sim_support::lwr());
+    let robot = common::frictionless(&common::lwr4());
     let omega = 20.0;
     let ts = 1e-4;
     let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4];
@@ -171,7 +171,7 @@ fn computed_torque_error_follows_the_linear_law() {
 #[test]
 fn computed_torque_friction_options() {
     // The three options differ exactly by the friction terms.
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut m = Measurement::zeros(7);
     m.q = vec![0.1, 0.7, -0.2, -1.1, 0.3, 0.5, 0.0];
     m.qd = vec![0.3, -0.2, 0.0, 0.5, -0.1, 0.2, 0.4];
@@ -191,7 +191,7 @@ fn computed_torque_friction_options() {
 
 #[test]
 fn bad_gains_are_refused() {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let e = ComputedTorque::new(robot.clone(), &[1.0; 6], &[1.0; 7], FrictionCompensation::Model).unwrap_err();
     assert!(e.0.contains("kp must have 7"));
     let mut kv = [1.0; 7];

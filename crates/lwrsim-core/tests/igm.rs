@@ -2,6 +2,8 @@
 //! (every returned q checked through the DGM, an independent computation),
 //! refusal of unreachable poses, the log map against closed forms.
 
+mod common;
+
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use lwrsim_core::igm::{exp_rotation, log_rotation, reach, Igm, IgmFailure, IgmOptions, Objective};
@@ -10,28 +12,6 @@ use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Md
 use lwrsim_core::Data;
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-/// The LWR 4 geometry and position limits (SPEC.md 1; robot file kuka_lwr4).
-fn lwr(tool_z: f64) -> Robot {
-    let alpha = [0.0, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2];
-    let r = [0.0, 0.0, 0.40, 0.0, 0.39, 0.0, 0.0];
-    let lim: [f64; 7] = [170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0];
-    let joints = (0..7)
-        .map(|j| Joint {
-            name: format!("q{}", j + 1),
-            mdh: Mdh { joint_type: JointType::Revolute, alpha: alpha[j], d: 0.0, theta_offset: 0.0, r_offset: r[j] },
-            params: LinkParameters::from_array(&[0.0; 17]),
-            limits: Limits {
-                q_min: -lim[j].to_radians(),
-                q_max: lim[j].to_radians(),
-                qd_max: 2.0,
-                qdd_max: f64::INFINITY,
-                tau_max: 100.0,
-            },
-        })
-        .collect();
-    let tool = transform(&Matrix3::identity(), &Vector3::new(0.0, 0.0, tool_z));
-    Robot::new("lwr", joints, Vector3::new(0.0, 0.0, -9.81), Matrix4::identity(), tool).unwrap()
-}
 
 /// Small deterministic generator (xorshift64*), uniform in [0, 1).
 struct Rng(u64);
@@ -61,7 +41,7 @@ fn within_limits(robot: &Robot, q: &[f64]) -> bool {
 
 #[test]
 fn converges_in_a_few_iterations_from_a_near_seed() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     let mut igm = Igm::new(&robot);
     let opts = IgmOptions::default();
@@ -104,7 +84,7 @@ fn converges_in_a_few_iterations_from_a_near_seed() {
 
 #[test]
 fn far_seed_succeeds_on_99_percent_and_fails_loudly_otherwise() {
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     let mut igm = Igm::new(&robot);
     let mut rng = Rng(0x0bad_cafe_f00d_1234);
@@ -153,11 +133,11 @@ fn far_seed_succeeds_on_99_percent_and_fails_loudly_otherwise() {
 
 #[test]
 fn lab_example_pose_is_refused_as_out_of_reach() {
-    let robot = lwr(0.0);
+    let robot = common::lwr4_with_tool(0.0);
     let (centre, r) = reach(&robot);
     assert!(centre.norm() < 1e-15);
     assert!((r - 0.79).abs() < 1e-15, "LWR reach from the shoulder is 0.40 + 0.39 m, got {r}");
-    assert!((reach(&lwr(0.078)).1 - 0.868).abs() < 1e-15);
+    assert!((reach(&common::lwr4_with_tool(0.078)).1 - 0.868).abs() < 1e-15);
     let mut igm = Igm::new(&robot);
     let target = transform(&bryant_to_rotation(&[2.0, 2.0, 2.0]), &Vector3::new(2.0, 2.0, 2.0));
     let mut q = vec![0.0; 7];
@@ -178,7 +158,7 @@ fn pose_behind_a_joint_limit_is_a_joint_limit_failure() {
     // A pose of the arm with q4 beyond its limit: with q1 locked by a narrow range
     // the rest cannot reach it. Built from a robot with wide limits, solved on one
     // with q2 and q4 limited to a narrow band.
-    let wide = lwr(0.0);
+    let wide = common::lwr4_with_tool(0.0);
     let mut data = Data::new(&wide);
     let target = dgm(&wide, &mut data, &[0.0, 0.9, 0.0, -1.5, 0.0, 0.5, 0.0]);
     let mut joints = wide.joints().to_vec();
@@ -216,7 +196,7 @@ fn log_map_inverts_the_exp_map_near_zero_and_pi() {
 fn time_warm_solves_along_a_path() {
     use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
     use lwrsim_core::kinematics::pose;
-    let robot = lwr(0.078);
+    let robot = common::lwr4_with_tool(0.078);
     let mut data = Data::new(&robot);
     let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
     let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];

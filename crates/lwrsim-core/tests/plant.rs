@@ -3,7 +3,7 @@
 //! stops a released joint where Coulomb + viscous friction say (closed form);
 //! the sensor torque is the link-side IDM.
 
-mod sim_support;
+mod common;
 
 use lwrsim_core::dynamics::{self, Data, Side};
 use lwrsim_core::plant::{AnalyticPlant, Integrator, Plant};
@@ -39,7 +39,7 @@ fn kinetic(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) -> f64 {
 
 #[test]
 fn rk4_conserves_energy_without_friction() {
-    let robot = sim_support::frictionless(&sim_support::lwr());
+    let robot = common::frictionless(&common::lwr4());
     let mut data = Data::new(&robot);
     let q0 = [0.3, 0.9, -0.4, -1.2, 0.5, 0.8, -0.3];
     let qd0 = [0.5, -0.4, 0.8, 0.3, -1.0, 0.6, 1.2];
@@ -66,7 +66,7 @@ fn rk4_conserves_energy_without_friction() {
 
 #[test]
 fn time_stepping_holds_a_joint_below_coulomb_friction() {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut data = Data::new(&robot);
     let q0 = [0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1];
     // Gravity (and offsets) balanced, plus a push of 90 % of Fc on every joint.
@@ -98,7 +98,7 @@ fn released_joint_stops_where_coulomb_and_viscous_friction_say() {
     // I v̇ = -Fv v - Fc sign v from v0 > 0 stops at t* = (I/Fv) ln(1 + Fv v0/Fc),
     // after x* = (I/Fv) (v0 - (Fc/Fv) ln(1 + Fv v0/Fc)); then stays.
     let (m, r, ia, fv, fc) = (2.0, 0.3, 0.5, 1.5, 2.0);
-    let robot = sim_support::single_joint(m, r, ia, fv, fc);
+    let robot = common::single_joint(m, r, ia, fv, fc);
     let inertia = m * r * r + 1e-6 + ia;
     let v0 = 3.0;
     let lnf = (1.0 + fv * v0 / fc).ln();
@@ -132,12 +132,12 @@ fn released_joint_stops_where_coulomb_and_viscous_friction_say() {
 fn sensor_torque_is_the_link_side_idm() {
     // τ_s = τ_cmd - offm - Ia q̈ - τ_fm + offl must equal IDM_link(q, q̇, q̈) of the
     // reported state; RK4 with |q̇| >> ε so tanh(q̇/ε) = sign(q̇) to 1e-16.
-    let mut chi = sim_support::lwr().parameters();
+    let mut chi = common::lwr4().parameters();
     for j in 0..7 {
         chi[17 * j + 3] = 0.5 + j as f64; // offm
         chi[17 * j + 16] = -0.2 * j as f64; // offl
     }
-    let robot = sim_support::lwr().with_parameters(&chi).unwrap();
+    let robot = common::lwr4().with_parameters(&chi).unwrap();
     let mut data = Data::new(&robot);
     let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 2, 1e-4).unwrap();
     plant.reset(&[0.1, 0.5, 0.2, -0.8, 0.3, 0.4, 0.2], &[0.5, -0.6, 0.7, 0.8, -0.9, 0.5, 0.6]).unwrap();
@@ -159,12 +159,12 @@ fn sensor_torque_is_the_link_side_idm() {
 fn time_stepping_converges_to_rk4_without_coulomb_friction() {
     // With viscous friction only both integrators solve the same ODE: the midpoint
     // time stepping is second order, so 10x more sub-steps divide the gap by ~100.
-    let mut chi = sim_support::lwr().parameters();
+    let mut chi = common::lwr4().parameters();
     for j in 0..7 {
         chi[17 * j + 2] = 0.0;
         chi[17 * j + 15] = 0.0;
     }
-    let robot = sim_support::lwr().with_parameters(&chi).unwrap();
+    let robot = common::lwr4().with_parameters(&chi).unwrap();
     let q0 = [0.3, 0.9, -0.4, -1.2, 0.5, 0.8, -0.3];
     let qd0 = [0.5, -0.4, 0.8, 0.3, -1.0, 0.6, 1.2];
     let run = |integrator, substeps| {
@@ -184,7 +184,7 @@ fn time_stepping_converges_to_rk4_without_coulomb_friction() {
 
 #[test]
 fn bad_input_is_refused() {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 0, 1e-3).unwrap_err().0.contains("substeps"));
     assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 1, 0.0).unwrap_err().0.contains("friction_epsilon"));
     let mut p = AnalyticPlant::new(robot, Integrator::TimeStepping, 1, 1e-3).unwrap();
@@ -202,8 +202,8 @@ fn time_stepping_friction_satisfies_the_coulomb_law_with_coupled_inertia() {
     //   Fc s = τ - offm - (C q̇ + G)(q_m, q̇) - Fv (q̇ + q̇⁺)/2 - A(q_m) (q̇⁺ - q̇)/h
     // (q_m = q + h/2 q̇; first step after reset, so the midpoint velocity is q̇),
     // with s = sign(q̇⁺) for moving joints and |s| <= 1 for joints at rest.
-    let robot = sim_support::lwr();
-    let rigid = sim_support::frictionless(&robot);
+    let robot = common::lwr4();
+    let rigid = common::frictionless(&robot);
     let mut data = Data::new(&robot);
     let q0 = [0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1];
     let v0 = [0.0, 1e-3, 0.0, -2e-3, 0.0, 0.5, 0.0];

@@ -2,7 +2,7 @@
 //! reference failures stopping the run with time and joint, tracking of the joint
 //! scenario with a matched model.
 
-mod sim_support;
+mod common;
 
 use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
 use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant, PlantError};
@@ -75,7 +75,7 @@ fn delay_line_and_clipping() {
 #[test]
 fn divergence_stops_with_time_and_joint_and_no_nan() {
     // Absurd PID gains at 1 ms with one period of delay: unstable.
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut gains = [0.0; 7];
     gains[2] = 1e7;
     let mut pid = Pid::new(&gains, &[0.0; 7], &[0.0; 7], 50.0, None, Some(robot.clone())).unwrap();
@@ -149,7 +149,7 @@ fn joint_scenario_tracks_within_the_expected_errors() {
     // (friction included, Coulomb compensated on q̇_d), ω = 2π·10 rad/s, ζ = 1,
     // Ts = 1 ms, delay 1, on the default plant (exact Coulomb friction).
     // SPEC.md 8 expects 1e-4 rad and 1e-3 rad/s; measured 5e-6 rad, 2e-4 rad/s.
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
     let mut traj = JointTrajectory::new(&points, 7, &kv, &[2.0; 7], 0.0).unwrap();

@@ -2,7 +2,7 @@
 //! limiting joint touches its limit exactly, no joint exceeds its own),
 //! synchronisation, multi-point with dwell, refusals.
 
-mod sim_support;
+mod common;
 
 use lwrsim_core::sim::Reference;
 use lwrsim_core::trajectory::{JointTrajectory, LimitKind, TrajectoryError};
@@ -147,7 +147,7 @@ fn refusals_name_the_field() {
 
 #[test]
 fn joint_limit_check_names_point_and_joint() {
-    let robot = sim_support::lwr();
+    let robot = common::lwr4();
     let mut p = vec![0.0; 14];
     p[7 + 3] = 2.2; // A4 range is ±120°
     let tr = JointTrajectory::new(&p, 7, &[1.0; 7], &[1.0; 7], 0.0).unwrap();

@@ -1,4 +1,5 @@
-//! Shared by the integration tests: the default LWR read from its robot file, random
+//! Shared by the integration tests and benches: the default LWR read from its robot
+//! file (a minimal reader: the checks live in Python), one-joint arms, random
 //! physically consistent robots and states from a small deterministic PRNG, and an
 //! MDH chain written directly from SPEC.md 1 (independent of the crate's recursions).
 #![allow(dead_code)]
@@ -6,6 +7,14 @@
 use lwrsim_core::robot::{transform, PARAMS_PER_JOINT, PARAM_NAMES};
 use lwrsim_core::{Joint, JointType, Limits, LinkParameters, Mdh, Robot};
 use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3, Vector4};
+
+/// The default LWR with another tool transform: a translation `tool_z` along z_7
+/// (0.078 m is the real robot's flange).
+pub fn lwr4_with_tool(tool_z: f64) -> Robot {
+    let r = lwr4();
+    let tool = transform(&Matrix3::identity(), &Vector3::new(0.0, 0.0, tool_z));
+    Robot::new(r.name.clone(), r.joints().to_vec(), r.gravity(), *r.base(), tool).unwrap()
+}
 
 /// SplitMix64: tiny, deterministic, good enough for test inputs.
 pub struct Rng(u64);
@@ -194,7 +203,17 @@ pub fn lwr4() -> Robot {
                     r_offset: num(m, "r").unwrap(),
                 },
                 params: LinkParameters::from_array(&chi),
-                limits: Limits::default(),
+                limits: {
+                    let l = j["limits"].as_table().unwrap();
+                    let deg = |k: &str| num(l, k).map(f64::to_radians);
+                    Limits {
+                        q_min: deg("q_min_deg").or_else(|| num(l, "q_min")).unwrap(),
+                        q_max: deg("q_max_deg").or_else(|| num(l, "q_max")).unwrap(),
+                        qd_max: deg("qd_max_deg_s").or_else(|| num(l, "qd_max")).unwrap(),
+                        qdd_max: deg("qdd_max_deg_s2").or_else(|| num(l, "qdd_max")).unwrap_or(f64::INFINITY),
+                        tau_max: num(l, "tau_max").unwrap(),
+                    }
+                },
             }
         })
         .collect();
@@ -206,4 +225,39 @@ pub fn lwr4() -> Robot {
         fixed("tool"),
     )
     .expect("default robot builds")
+}
+
+/// A copy of `robot` with every friction parameter and offset set to zero.
+pub fn frictionless(robot: &Robot) -> Robot {
+    let mut chi = robot.parameters();
+    for j in 0..robot.dof() {
+        for k in [1, 2, 3, 14, 15, 16] {
+            chi[17 * j + k] = 0.0;
+        }
+    }
+    robot.with_parameters(&chi).unwrap()
+}
+
+/// One revolute joint about the vertical axis (gravity does no work on it):
+/// a point mass `m` at radius `r` on the x axis of frame 1, drive inertia `ia`,
+/// friction fv, fc split evenly between motor and link.
+pub fn single_joint(m: f64, r: f64, ia: f64, fv: f64, fc: f64) -> Robot {
+    let mut chi = [0.0; 17];
+    chi[0] = ia;
+    chi[1] = fv / 2.0;
+    chi[2] = fc / 2.0;
+    chi[4] = 1e-6; // XX (a small positive tensor keeps the link consistent)
+    chi[7] = m * r * r + 1e-6; // YY
+    chi[9] = m * r * r + 1e-6; // ZZ
+    chi[10] = m * r; // MX
+    chi[13] = m;
+    chi[14] = fv / 2.0;
+    chi[15] = fc / 2.0;
+    let joint = Joint {
+        name: "J1".into(),
+        mdh: Mdh { joint_type: JointType::Revolute, alpha: 0.0, d: 0.0, theta_offset: 0.0, r_offset: 0.0 },
+        params: LinkParameters::from_array(&chi),
+        limits: Limits { q_min: -10.0, q_max: 10.0, qd_max: 10.0, qdd_max: f64::INFINITY, tau_max: 1e3 },
+    };
+    Robot::new("one", vec![joint], Vector3::new(0.0, 0.0, -9.81), Matrix4::identity(), Matrix4::identity()).unwrap()
 }
