@@ -16,8 +16,8 @@ use std::f64::consts::PI;
 
 use nalgebra::{Cholesky, Matrix3, Matrix4, Matrix6, Vector3, Vector6, U6};
 
-use crate::dynamics::{update_transforms, Data};
-use crate::kinematics::{jdot_qd, rotation_to_bryant};
+use crate::dynamics::Data;
+use crate::kinematics::{jdot_qd, pose_jacobian, rotation_to_bryant};
 use crate::robot::{JointType, Robot};
 
 /// What the null-space term pulls towards.
@@ -237,40 +237,6 @@ pub fn exp_rotation(w: &Vector3<f64>) -> Matrix3<f64> {
     nalgebra::Rotation3::new(*w).into_inner()
 }
 
-/// Tool rotation and position in the world frame and the Jacobian (6 × n,
-/// column-major into `jac`), from one pass over the chain.
-pub(crate) fn pose_jacobian(
-    robot: &Robot,
-    data: &mut Data,
-    q: &[f64],
-    jac: &mut [f64],
-) -> (Matrix3<f64>, Vector3<f64>) {
-    let n = data.dof();
-    update_transforms(robot, data, q);
-    let mut r = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
-    let mut p: Vector3<f64> = robot.base().fixed_view::<3, 1>(0, 3).into_owned();
-    for j in 0..n {
-        p += r * data.pos[j];
-        r *= data.rot[j];
-        let z = r.column(2);
-        jac[6 * j..6 * j + 3].copy_from_slice(p.as_slice());
-        jac[6 * j + 3..6 * j + 6].copy_from_slice(&[z[0], z[1], z[2]]);
-    }
-    let p_e = p + r * robot.tool().fixed_view::<3, 1>(0, 3);
-    let r_e = r * robot.tool().fixed_view::<3, 3>(0, 0);
-    for (j, g) in robot.geometry().iter().enumerate() {
-        let pk = Vector3::from_column_slice(&jac[6 * j..6 * j + 3]);
-        let zk = Vector3::from_column_slice(&jac[6 * j + 3..6 * j + 6]);
-        if g.revolute {
-            let v = zk.cross(&(p_e - pk));
-            jac[6 * j..6 * j + 3].copy_from_slice(v.as_slice());
-        } else {
-            jac[6 * j..6 * j + 3].copy_from_slice(zk.as_slice());
-            jac[6 * j + 3..6 * j + 6].fill(0.0);
-        }
-    }
-    (r_e, p_e)
-}
 
 #[inline(always)]
 fn column(jac: &[f64], k: usize) -> Vector6<f64> {

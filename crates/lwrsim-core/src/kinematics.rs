@@ -70,6 +70,12 @@ pub fn pose(robot: &Robot, data: &mut Data, q: &[f64]) -> [f64; 6] {
 /// Geometric Jacobian (6 × n, world frame, at the tool point), column-major into
 /// `jac` (jac[6k..6k+6] is column k: linear velocity rows first).
 pub fn jacobian(robot: &Robot, data: &mut Data, q: &[f64], jac: &mut [f64]) {
+    pose_jacobian(robot, data, q, jac);
+}
+
+/// The Jacobian as [`jacobian`] and, from the same pass over the chain, the tool
+/// rotation and position in the world frame (what the IGM needs each iteration).
+pub fn pose_jacobian(robot: &Robot, data: &mut Data, q: &[f64], jac: &mut [f64]) -> (Matrix3<f64>, Vector3<f64>) {
     let n = data.dof();
     assert_eq!(jac.len(), 6 * n, "Jacobian buffer must be 6 x n");
     update_transforms(robot, data, q);
@@ -85,6 +91,7 @@ pub fn jacobian(robot: &Robot, data: &mut Data, q: &[f64], jac: &mut [f64]) {
         jac[6 * j + 3..6 * j + 6].copy_from_slice(&[z[0], z[1], z[2]]);
     }
     let p_e = p + r * robot.tool().fixed_view::<3, 1>(0, 3);
+    let r_e = r * robot.tool().fixed_view::<3, 3>(0, 0);
     for (j, g) in robot.geometry().iter().enumerate() {
         let pk = Vector3::from_column_slice(&jac[6 * j..6 * j + 3]);
         let zk = Vector3::from_column_slice(&jac[6 * j + 3..6 * j + 6]);
@@ -96,6 +103,7 @@ pub fn jacobian(robot: &Robot, data: &mut Data, q: &[f64], jac: &mut [f64]) {
             jac[6 * j + 3..6 * j + 6].fill(0.0);
         }
     }
+    (r_e, p_e)
 }
 
 /// J̇(q, q̇) q̇: the tool point's linear acceleration and the angular acceleration

@@ -64,6 +64,19 @@ fn batch_arg(name: &str, x: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>)> 
     Ok((shape[0], data))
 }
 
+/// A trajectory of states: q, q̇, q̈ of shape (N, n) each, flattened row-major.
+fn states_arg(q: &Mat2<'_>, qd: &Mat2<'_>, qdd: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let (rows, q) = batch_arg("q", q, n)?;
+    let (rows_d, qd) = batch_arg("qd", qd, n)?;
+    let (rows_dd, qdd) = batch_arg("qdd", qdd, n)?;
+    if rows_d != rows || rows_dd != rows {
+        return Err(PyValueError::new_err(format!(
+            "q, qd, qdd must have the same number of rows, got {rows}, {rows_d}, {rows_dd}"
+        )));
+    }
+    Ok((rows, q, qd, qdd))
+}
+
 fn parse_side(side: &str) -> PyResult<Side> {
     match side {
         "motor" => Ok(Side::Motor),
@@ -246,14 +259,7 @@ impl PyRobot {
         side: &str,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let n = self.n();
-        let (rows, q) = batch_arg("q", &q, n)?;
-        let (rows_d, qd) = batch_arg("qd", &qd, n)?;
-        let (rows_dd, qdd) = batch_arg("qdd", &qdd, n)?;
-        if rows_d != rows || rows_dd != rows {
-            return Err(PyValueError::new_err(format!(
-                "q, qd, qdd must have the same number of rows, got {rows}, {rows_d}, {rows_dd}"
-            )));
-        }
+        let (rows, q, qd, qdd) = states_arg(&q, &qd, &qdd, n)?;
         let side = parse_side(side)?;
         let (robot, data) = (&self.robot, &mut self.data);
         let out = py.detach(|| {
@@ -347,14 +353,7 @@ impl PyRobot {
         side: &str,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let n = self.n();
-        let (rows, q) = batch_arg("q", &q, n)?;
-        let (rows_d, qd) = batch_arg("qd", &qd, n)?;
-        let (rows_dd, qdd) = batch_arg("qdd", &qdd, n)?;
-        if rows_d != rows || rows_dd != rows {
-            return Err(PyValueError::new_err(format!(
-                "q, qd, qdd must have the same number of rows, got {rows}, {rows_d}, {rows_dd}"
-            )));
-        }
+        let (rows, q, qd, qdd) = states_arg(&q, &qd, &qdd, n)?;
         let side = parse_side(side)?;
         let cols = PARAMS_PER_JOINT * n;
         let (robot, data) = (&self.robot, &mut self.data);
