@@ -100,6 +100,17 @@ def _parse_settings(items: list[str]) -> dict:
     return out
 
 
+def _scenario_args(args, suffix: str) -> tuple[Scenario, Path, dict]:
+    """The scenario, the output folder (default runs/NAME{suffix}-TIMESTAMP) and the
+    --set / --no-figures overrides of a scenario command."""
+    settings = _parse_settings(args.set or [])
+    if args.no_figures:
+        settings["output.figures"] = False
+    scenario = Scenario.load(args.scenario)
+    out = Path(args.out) if args.out else _default_out(scenario.name + suffix)
+    return scenario, out, settings
+
+
 def _default_out(name: str) -> Path:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{name}-{stamp}"
@@ -128,11 +139,7 @@ def _print_run(result, out: Path | None) -> None:
 def _cmd_run(args) -> int:
     from .run import run
 
-    settings = _parse_settings(args.set or [])
-    if args.no_figures:
-        settings["output.figures"] = False
-    scenario = Scenario.load(args.scenario)
-    out = Path(args.out) if args.out else _default_out(scenario.name)
+    scenario, out, settings = _scenario_args(args, "")
     result = run(scenario, plant=args.plant, out=out, **settings)
     _print_run(result, out)
     return 0
@@ -141,11 +148,7 @@ def _cmd_run(args) -> int:
 def _cmd_compare(args) -> int:
     from .compare import compare
 
-    settings = _parse_settings(args.set or [])
-    if args.no_figures:
-        settings["output.figures"] = False
-    scenario = Scenario.load(args.scenario)
-    out = Path(args.out) if args.out else _default_out(f"{scenario.name}-compare")
+    scenario, out, settings = _scenario_args(args, "-compare")
     comp = compare(scenario, plants=tuple(args.plants), out=out, **settings)
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")
@@ -163,11 +166,7 @@ def _cmd_compare(args) -> int:
 def _cmd_reference(args) -> int:
     from .run import reference
 
-    settings = _parse_settings(args.set or [])
-    if args.no_figures:
-        settings["output.figures"] = False
-    scenario = Scenario.load(args.scenario)
-    out = Path(args.out) if args.out else _default_out(f"{scenario.name}-reference")
+    scenario, out, settings = _scenario_args(args, "-reference")
     arrays = reference(scenario, out=out, **settings)
     t, q = arrays["t"], arrays["q_d"]
     step = np.abs(np.diff(q, axis=0)).max() if len(t) > 1 else 0.0
