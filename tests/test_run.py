@@ -157,6 +157,15 @@ def test_cartesian_pose_arrays(cartesian_result, tmp_path):
     assert "x_d_theta2" in header and "x_err_rz" in header
 
 
+def test_cartesian_on_mujoco():
+    # The built-in cartesian scenario runs on MuJoCo by default; the target
+    # (max position error <= 0.1 mm, orientation <= 1 mrad) holds there too.
+    r = lwrsim.run("cartesian", output__figures=False)
+    assert r.summary["plant"] == "mujoco"
+    c = r.summary["cartesian"]
+    assert c["max_position_error"] <= 1e-4 and c["max_orientation_error"] <= 1e-3, c
+
+
 def test_lab_example_is_refused_before_running():
     # The lab's X_initial = [2, 2, 2, 2, 2, 2]: 3.46 m from the shoulder, reach 0.79 m.
     sc = lwrsim.Scenario.load("cartesian")
