@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,10 +18,10 @@ from ._core import CartesianReference, CartesianTrajectory, IgmError
 __all__ = ["IgmError", "IgmReport", "CartesianTrajectory", "CartesianReference", "igm", "reach"]
 
 
-@dataclass(frozen=True)
-class IgmReport:
+class IgmReport(NamedTuple):
     """How a solve went: iterations (all attempts), restarts used, residuals at
-    the returned q (m, rad), estimated smallest singular value of J there."""
+    the returned q (m, rad), estimated smallest singular value of J there.
+    (A named tuple: built at every solve, so it must be cheap.)"""
 
     success: bool
     reason: str

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _core
 from . import data as data_files
+from . import geometry as _geometry
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -475,9 +476,7 @@ class Robot(_core.Robot):
 
     def igm(self, target, q_seed, **options):
         """Inverse geometric model: (q, IgmReport); see `lwrsim.geometry.igm`."""
-        from .geometry import igm
-
-        return igm(self, target, q_seed, **options)
+        return _geometry.igm(self, target, q_seed, **options)
 
     # --- base parameters ----------------------------------------------------------
     def base_parameters(
