@@ -27,6 +27,16 @@ def check(doc):
     return Scenario.from_dict(doc, source="test.toml")
 
 
+def assert_refused(doc, words):
+    """The scenario is refused with a message naming the file and holding every word."""
+    with pytest.raises(ScenarioError) as info:
+        check(doc)
+    message = str(info.value)
+    assert message.startswith("test.toml"), message
+    for w in words:
+        assert w in message, f"{w!r} not in {message!r}"
+
+
 @pytest.mark.parametrize("name", lwrsim.builtin_scenarios())
 def test_builtins_load_and_resolve(name):
     sc = Scenario.load(name)
@@ -94,12 +104,7 @@ MISTAKES = [
 def test_each_mistake_has_its_own_error(edit, words):
     doc = builtin_doc("joint")
     edit(doc)
-    with pytest.raises(ScenarioError) as info:
-        check(doc)
-    message = str(info.value)
-    assert message.startswith("test.toml"), message
-    for w in words:
-        assert w in message, f"{w!r} not in {message!r}"
+    assert_refused(doc, words)
 
 
 PID_MISTAKES = [
@@ -115,10 +120,7 @@ PID_MISTAKES = [
 def test_pid_mistakes(edit, words):
     doc = builtin_doc("validate")
     edit(doc["controller"])
-    with pytest.raises(ScenarioError) as info:
-        check(doc)
-    for w in words:
-        assert w in str(info.value), str(info.value)
+    assert_refused(doc, words)
 
 
 def test_bad_files(tmp_path):
@@ -214,7 +216,4 @@ CARTESIAN_MISTAKES = [
 def test_cartesian_mistakes(edit, words):
     doc = builtin_doc("cartesian")
     edit(doc["reference"])
-    with pytest.raises(ScenarioError) as info:
-        check(doc)
-    for w in words:
-        assert w in str(info.value), str(info.value)
+    assert_refused(doc, words)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from .plots import finish_figure
 from .results import Result, _atomic_write, _write_text
 from .run import apply_overrides, as_scenario, run
 from .scenario import Scenario
@@ -102,11 +103,5 @@ def comparison_figures(comp: Comparison) -> dict[str, Figure]:
                 ax_d.set_ylabel("difference (N·m)", fontsize=9)
         axes[0][0].legend(fontsize=8)
         axes[0][1].set_title(f"{plants[0]} − {plants[1]}", fontsize=10)
-        for ax in axes[-1]:
-            ax.set_xlabel("time (s)")
-        for ax in axes.ravel():
-            ax.grid(True, lw=0.3, alpha=0.6)
-            ax.tick_params(labelsize=8)
-        fig.tight_layout(rect=(0, 0, 1, 0.97))
-        out[f"compare_{'positions' if sig == 'q' else 'torques'}"] = fig
+        out[f"compare_{'positions' if sig == 'q' else 'torques'}"] = finish_figure(fig, axes)
     return out

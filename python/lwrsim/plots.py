@@ -25,7 +25,7 @@ def _joint_grid(n: int, title: str, columns: int = 2):
     return fig, axes
 
 
-def _finish(fig, axes, t_label: str = "time (s)"):
+def finish_figure(fig, axes, t_label: str = "time (s)"):
     for ax in axes[-1]:
         ax.set_xlabel(t_label)
     for ax in axes.ravel():
@@ -57,7 +57,7 @@ def tracking_figure(t, ref, meas, revolute, joint_names, quantity: str, derivati
     axes[0][0].legend(loc="best", fontsize=8)
     axes[0][0].set_title(quantity, fontsize=10)
     axes[0][1].set_title("reference − measured", fontsize=10)
-    return _finish(fig, axes)
+    return finish_figure(fig, axes)
 
 
 def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str | None = None):
@@ -74,7 +74,7 @@ def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str |
             ax.plot(t[clipped[:, j]], tau_cmd[clipped[:, j], j], "r.", ms=2, label="clipped")
         ax.set_ylabel(f"{joint_names[j]}\n(N·m)", fontsize=9)
     axes[0][0].legend(loc="best", fontsize=8, ncol=3)
-    return _finish(fig, axes)
+    return finish_figure(fig, axes)
 
 
 def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
@@ -96,7 +96,7 @@ def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
     axes[0][0].legend(loc="best", fontsize=8)
     axes[0][0].set_title("tool pose (dotted line: start of the Cartesian motion)", fontsize=10)
     axes[0][1].set_title("pose error: position, rotation vector of R_d Rᵀ", fontsize=10)
-    return _finish(fig, axes)
+    return finish_figure(fig, axes)
 
 
 def path_figure(x_d, x, title: str):
@@ -157,12 +157,12 @@ def reference_figures(arrays: dict, robot, scenario) -> dict[str, Figure]:
             axes[j][c].set_ylabel(f"{robot.joint_names[j]} ({unit}{suffix})", fontsize=9)
     for c, title in enumerate(("position", "velocity", "acceleration")):
         axes[0][c].set_title(title, fontsize=10)
-    figures = {"reference_joints": _finish(fig, axes)}
+    figures = {"reference_joints": finish_figure(fig, axes)}
     if "x_d" in arrays:
         fig, axes = _joint_grid(6, f"{scenario.name}: desired tool pose X_d", columns=1)
         for k, label in enumerate(["x (m)", "y (m)", "z (m)", "θ1 (deg)", "θ2 (deg)", "θ3 (deg)"]):
             scale = 1.0 if k < 3 else 180 / np.pi
             axes[k][0].plot(t, arrays["x_d"][:, k] * scale, color="C0", lw=1.0)
             axes[k][0].set_ylabel(label, fontsize=9)
-        figures["reference_pose"] = _finish(fig, axes)
+        figures["reference_pose"] = finish_figure(fig, axes)
     return figures
