@@ -1,0 +1,389 @@
+"""Type stubs of the extension module lwrsim._core (the Rust core's bindings,
+crates/lwrsim-py). Names prefixed with an underscore are for typing only and do
+not exist at run time; every other name is what the module exports
+(tests/test_stubs.py checks both ways). Arrays are float64 unless said; inputs
+take anything numpy converts (lists, tuples, arrays of another dtype)."""
+
+from typing import Any, Literal, Protocol, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+from typing_extensions import Self, TypeAlias
+
+_Array: TypeAlias = npt.NDArray[np.float64]
+_Side: TypeAlias = Literal["motor", "link"]
+_Objective: TypeAlias = Literal["seed", "limits"]
+
+__version__: str
+PARAM_NAMES: list[str]
+"""The 17 standard parameters of one joint, in regressor order (docs/model.md §5)."""
+
+# --------------------------------------------------------------------- the robot
+
+class Robot:
+    """The compiled model of one robot and its workspace. Build it through
+    `lwrsim.Robot`, which checks the robot file."""
+
+    def __new__(
+        cls,
+        name: str,
+        joint_names: list[str],
+        mdh: npt.ArrayLike,
+        parameters: npt.ArrayLike,
+        limits: npt.ArrayLike,
+        gravity: npt.ArrayLike,
+        base: npt.ArrayLike,
+        tool: npt.ArrayLike,
+    ) -> Self:
+        """mdh (n, 5): sigma, alpha, d, theta_offset, r; parameters (17n);
+        limits (n, 5): q_min, q_max, qd_max, qdd_max, tau_max; gravity (3);
+        base, tool (4, 4)."""
+    @property
+    def dof(self) -> int: ...
+    def parameters(self) -> _Array:
+        """The 17n standard parameters, joint after joint."""
+    def idm(
+        self,
+        q: npt.ArrayLike,
+        qd: npt.ArrayLike,
+        qdd: npt.ArrayLike,
+        side: _Side = "motor",
+        wrench: npt.ArrayLike | None = None,
+    ) -> _Array:
+        """Joint torques (n); wrench (6): force then moment exerted by the tool,
+        world frame, at the tool point."""
+    def idm_batch(
+        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
+    ) -> _Array:
+        """(N, n) states -> (N, n) torques."""
+    def inertia(self, q: npt.ArrayLike) -> _Array:
+        """A(q), (n, n), drive inertias included."""
+    def h(
+        self, q: npt.ArrayLike, qd: npt.ArrayLike, side: _Side = "motor", wrench: npt.ArrayLike | None = None
+    ) -> _Array: ...
+    def gravity(self, q: npt.ArrayLike) -> _Array: ...
+    def forward(
+        self, q: npt.ArrayLike, qd: npt.ArrayLike, tau: npt.ArrayLike, wrench: npt.ArrayLike | None = None
+    ) -> _Array:
+        """q̈ = A⁻¹(τ - H); ArithmeticError if A is not positive definite."""
+    def regressor(
+        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
+    ) -> _Array:
+        """W (n, 17n) with idm = W @ parameters()."""
+    def regressor_batch(
+        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
+    ) -> _Array:
+        """(N, n) states -> (N, n, 17n)."""
+    def dgm(self, q: npt.ArrayLike) -> _Array:
+        """World -> tool transform (4, 4)."""
+    def pose(self, q: npt.ArrayLike) -> _Array:
+        """X = (x, y, z, θ1, θ2, θ3) (6)."""
+    def jacobian(self, q: npt.ArrayLike) -> _Array:
+        """(6, n), world frame, at the tool point, linear rows first."""
+    def jdot_qd(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> _Array:
+        """J̇q̇ (6)."""
+
+def bryant_to_rotation(theta: npt.ArrayLike) -> _Array:
+    """R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3), (3, 3)."""
+
+def rotation_to_bryant(rotation: npt.ArrayLike) -> _Array:
+    """(θ1, θ2, θ3) of a (3, 3) rotation; θ1 = 0 at θ2 = ±π/2."""
+
+def bryant_rate_matrix(theta: npt.ArrayLike) -> _Array:
+    """B(θ) (3, 3) with ω = B θ̇."""
+
+# --------------------------------------------------------------------- trajectories
+
+class JointTrajectory:
+    """Degree-5 segments through every point at rest, minimum time,
+    synchronised over the joints, `dwell` s at rest between segments."""
+
+    def __new__(cls, points: npt.ArrayLike, kv: npt.ArrayLike, ka: npt.ArrayLike, dwell: float = 0.0) -> Self: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def dwell(self) -> float: ...
+    @property
+    def points(self) -> _Array:
+        """(m, n)."""
+    @property
+    def segment_durations(self) -> list[float]: ...
+    @property
+    def segment_starts(self) -> list[float]: ...
+    @property
+    def limiting_joints(self) -> list[int]:
+        """0-based joint that sets each segment's duration, -1 when none moves."""
+    @property
+    def limiting_kinds(self) -> list[Literal["velocity", "acceleration", "none"]]: ...
+    def evaluate(self, t: float) -> tuple[_Array, _Array, _Array]:
+        """(q, qd, qdd) at t, clamped to [0, duration]."""
+    def sample(self, ts: float, t_end: float | None = None) -> tuple[_Array, _Array, _Array, _Array]:
+        """(t (N,), q, qd, qdd (N, n)) at 0, ts, 2 ts, ... up to t_end (default: duration)."""
+    def check_joint_limits(self, robot: Robot) -> None:
+        """ValueError naming point and joint for a point outside the joint range."""
+
+class _CartesianState(TypedDict):
+    x: _Array
+    p: _Array
+    v: _Array
+    a: _Array
+    w: _Array
+    wd: _Array
+    rotation: _Array
+
+class _CartesianSamples(_CartesianState):
+    t: _Array
+
+class _CartesianReferenceSamples(TypedDict):
+    t: _Array
+    x: _Array
+    q: _Array
+    qd: _Array
+    qdd: _Array
+
+class CartesianTrajectory:
+    """Multi-point Cartesian degree-5 motion through rest."""
+
+    def __new__(
+        cls,
+        poses: npt.ArrayLike,
+        kv: npt.ArrayLike,
+        ka: npt.ArrayLike,
+        dwell: float = 0.0,
+        orientation: Literal["bryant", "geodesic"] = "bryant",
+    ) -> Self:
+        """poses (m, 6): x, y, z, θ1, θ2, θ3; kv, ka: 6 values (or 4 in geodesic
+        mode: x, y, z, rotation angle)."""
+    @property
+    def duration(self) -> float: ...
+    def segment_times(self) -> _Array:
+        """Start time and duration of each segment, (m - 1, 2)."""
+    def evaluate(self, t: float) -> _CartesianState:
+        """x (6), p, v, a, w, wd (3, world frame), rotation (3, 3) at t."""
+    def sample(self, ts: npt.ArrayLike) -> _CartesianSamples:
+        """The same at every time of ts, stacked (N, ...), with t."""
+
+class CartesianReference:
+    """Joint reference of a Cartesian motion (q_d = IGM(X_d) warm-started along
+    the path), optionally after a joint-space move from q_from."""
+
+    def __new__(
+        cls,
+        robot: Robot,
+        trajectory: CartesianTrajectory,
+        q_seed: npt.ArrayLike,
+        q_from: npt.ArrayLike | None = None,
+        kv_joint: npt.ArrayLike | None = None,
+        ka_joint: npt.ArrayLike | None = None,
+        approach_dwell: float = 0.0,
+        tol_p: float = 1e-10,
+        tol_o: float = 1e-10,
+        max_iter: int = 100,
+        damping: float = 0.05,
+        sigma_threshold: float = 0.05,
+        null_gain: float = 1.0,
+        objective: _Objective = "seed",
+    ) -> Self:
+        """IgmError for a pose out of reach or a first pose without solution."""
+    @property
+    def dof(self) -> int: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def cartesian_start(self) -> float: ...
+    @property
+    def q_start(self) -> _Array: ...
+    @property
+    def trajectory(self) -> CartesianTrajectory: ...
+    def evaluate(self, t: float) -> tuple[_Array, _Array, _Array]:
+        """(q_d, qd_d, qdd_d) at t (increasing t: warm start from the last call)."""
+    def sample(self, ts: npt.ArrayLike) -> _CartesianReferenceSamples:
+        """t, x (N, 6), q, qd, qdd (N, n) on a fresh copy; IgmError naming the time."""
+
+# --------------------------------------------------------------------- IGM
+
+class _IgmReportDict(TypedDict):
+    success: bool
+    reason: str
+    iterations: int
+    restarts: int
+    residual_p: float
+    residual_o: float
+    sigma_min: float
+
+class IgmError(ValueError):
+    """The IGM found no valid solution. The attributes are set when the error
+    comes from a solve (a message-only IgmError has none of them)."""
+
+    reason: Literal["out of reach", "joint limit", "no convergence"]
+    pose: list[float]
+    residual_p: float
+    residual_o: float
+    iterations: int
+    time: float | None
+    distance: float  # out of reach only
+    reach: float  # out of reach only
+    joints: list[int]  # joint limit only (0-based)
+
+def igm(
+    robot: Robot,
+    target: npt.ArrayLike,
+    q_seed: npt.ArrayLike,
+    tol_p: float = 1e-10,
+    tol_o: float = 1e-10,
+    max_iter: int = 100,
+    damping: float = 0.05,
+    sigma_threshold: float = 0.05,
+    null_gain: float = 1.0,
+    objective: _Objective = "seed",
+    restarts: int = 4,
+) -> tuple[_Array, _IgmReportDict]:
+    """target: (4, 4) world -> tool, or X (6). Raises IgmError."""
+
+def reach(robot: Robot) -> tuple[_Array, float]:
+    """Centre (3) and radius of a ball holding every reachable tool position."""
+
+# --------------------------------------------------------------------- controllers
+
+class Pid:
+    def __new__(
+        cls,
+        kp: npt.ArrayLike,
+        ki: npt.ArrayLike,
+        kd: npt.ArrayLike,
+        fc: float = 50.0,
+        i_max: npt.ArrayLike | None = None,
+        gravity_model: Robot | None = None,
+    ) -> Self: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def kp(self) -> _Array: ...
+    @property
+    def ki(self) -> _Array: ...
+    @property
+    def kd(self) -> _Array: ...
+    @property
+    def fc(self) -> float: ...
+    @property
+    def i_max(self) -> _Array | None: ...
+    @property
+    def gravity_model(self) -> Robot | None: ...
+
+_Friction: TypeAlias = Literal["model", "desired", "none"]
+
+class ComputedTorque:
+    def __new__(cls, model: Robot, kp: npt.ArrayLike, kv: npt.ArrayLike, friction: _Friction = "model") -> Self: ...
+    @staticmethod
+    def from_omega(
+        model: Robot,
+        omega: float | npt.ArrayLike,
+        zeta: float | npt.ArrayLike | None = None,
+        friction: _Friction = "model",
+    ) -> ComputedTorque:
+        """Kp = ω², Kv = 2ζω (zeta default 1)."""
+    @property
+    def dof(self) -> int: ...
+    @property
+    def friction(self) -> _Friction: ...
+    @property
+    def kp(self) -> _Array: ...
+    @property
+    def kv(self) -> _Array: ...
+    @property
+    def model(self) -> Robot: ...
+
+# --------------------------------------------------------------------- plants
+
+_Measurement: TypeAlias = tuple[_Array, _Array, _Array, _Array]
+
+class AnalyticPlant:
+    def __new__(
+        cls,
+        robot: Robot,
+        integrator: Literal["time_stepping", "rk4"] = "time_stepping",
+        substeps: int = 1,
+        friction_epsilon: float = 1e-3,
+    ) -> Self: ...
+    @property
+    def robot(self) -> Robot: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def integrator(self) -> Literal["time_stepping", "rk4"]: ...
+    @property
+    def substeps(self) -> int: ...
+    @property
+    def friction_epsilon(self) -> float: ...
+    def friction_stiffness(self, q: npt.ArrayLike | None = None) -> float: ...
+    def rk4_substeps_needed(self, ts: float, q: npt.ArrayLike | None = None) -> int: ...
+    def reset(self, q0: npt.ArrayLike, qd0: npt.ArrayLike) -> None: ...
+    def step(self, tau: npt.ArrayLike, dt: float) -> None:
+        """Advances by dt under the held motor torque tau; SimulationError on failure."""
+    def measurement(self) -> _Measurement:
+        """(q, qd, qdd, tau_s)."""
+
+class MujocoNative:
+    """The MuJoCo plant stepped from Rust; made by `MujocoPlant.native()`."""
+
+    def __new__(cls, owner: Any, library: str) -> Self: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def plant(self) -> Any:
+        """The Python MujocoPlant this drives."""
+    def reset(self, q0: npt.ArrayLike, qd0: npt.ArrayLike) -> None: ...
+    def step(self, tau: npt.ArrayLike, dt: float) -> None: ...
+    def measurement(self) -> tuple[list[float], list[float], list[float], list[float]]: ...
+
+# --------------------------------------------------------------------- the loop
+
+class _PlantLike(Protocol):
+    def reset(self, q0: _Array, qd0: _Array) -> object: ...
+    def step(self, tau: _Array, dt: float) -> object: ...
+    def measurement(self) -> tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike]: ...
+
+class _ReferenceLike(Protocol):
+    @property
+    def duration(self) -> float: ...
+    def evaluate(self, t: float) -> tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike]: ...
+
+class _SimulationLog(TypedDict):
+    t: _Array
+    q_d: _Array
+    qd_d: _Array
+    qdd_d: _Array
+    q: _Array
+    qd: _Array
+    qdd: _Array
+    tau_ctrl: _Array
+    tau_cmd: _Array
+    tau_applied: _Array
+    tau_s: _Array
+    e: _Array
+    ed: _Array
+    clipped: npt.NDArray[np.bool_]
+    clip_count: npt.NDArray[np.int64]
+
+class SimulationError(RuntimeError):
+    """A closed-loop run stopped: divergence, plant or reference failure."""
+
+    time: float
+    joint: int | None
+    result: _SimulationLog
+
+def simulate(
+    reference: JointTrajectory | CartesianReference | _ReferenceLike,
+    controller: Pid | ComputedTorque,
+    plant: AnalyticPlant | MujocoNative | _PlantLike,
+    ts: float,
+    duration: float,
+    delay_samples: int = 1,
+    q0: npt.ArrayLike | None = None,
+    qd0: npt.ArrayLike | None = None,
+    tau_max: npt.ArrayLike | None = None,
+    qd_max: npt.ArrayLike | None = None,
+) -> _SimulationLog:
+    """Runs the closed loop; the log as a dict of arrays (N rows)."""
