@@ -60,8 +60,8 @@ def _stub_params(fn: ast.FunctionDef, drop_first: bool) -> list[tuple[str, objec
     positional = args.posonlyargs + args.args
     defaults = [inspect.Parameter.empty] * (len(positional) - len(args.defaults))
     defaults += [ast.literal_eval(d) for d in args.defaults]
-    params = list(zip((a.arg for a in positional), defaults))
-    for a, d in zip(args.kwonlyargs, args.kw_defaults):
+    params = list(zip((a.arg for a in positional), defaults, strict=True))
+    for a, d in zip(args.kwonlyargs, args.kw_defaults, strict=True):
         params.append((a.arg, inspect.Parameter.empty if d is None else ast.literal_eval(d)))
     return params[1:] if drop_first else params
 
@@ -104,8 +104,9 @@ def test_class_members_match(name):
         assert _stub_params(fn, drop_first=not static) == _runtime_params(getattr(cls, member)), f"{name}.{member}"
 
 
-@pytest.mark.parametrize("name", sorted(n for n, d in MODULE_DEFS.items()
-                                        if isinstance(d, ast.FunctionDef) and _public(n)))
+@pytest.mark.parametrize(
+    "name", sorted(n for n, d in MODULE_DEFS.items() if isinstance(d, ast.FunctionDef) and _public(n))
+)
 def test_function_signatures_match(name):
     assert _stub_params(MODULE_DEFS[name], drop_first=False) == _runtime_params(getattr(_core, name))
 

@@ -4,11 +4,11 @@ not exist at run time; every other name is what the module exports
 (tests/test_stubs.py checks both ways). Arrays are float64 unless said; inputs
 take anything numpy converts (lists, tuples, arrays of another dtype)."""
 
-from typing import Any, Literal, Protocol, TypedDict
+from typing import Any, Literal, Protocol, TypeAlias, TypedDict
 
 import numpy as np
 import numpy.typing as npt
-from typing_extensions import Self, TypeAlias
+from typing_extensions import Self
 
 _Array: TypeAlias = npt.NDArray[np.float64]
 _Side: TypeAlias = Literal["motor", "link"]
@@ -52,9 +52,7 @@ class Robot:
     ) -> _Array:
         """Joint torques (n); wrench (6): force then moment exerted by the tool,
         world frame, at the tool point."""
-    def idm_batch(
-        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
-    ) -> _Array:
+    def idm_batch(self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor") -> _Array:
         """(N, n) states -> (N, n) torques."""
     def inertia(self, q: npt.ArrayLike) -> _Array:
         """A(q), (n, n), drive inertias included."""
@@ -66,13 +64,9 @@ class Robot:
         self, q: npt.ArrayLike, qd: npt.ArrayLike, tau: npt.ArrayLike, wrench: npt.ArrayLike | None = None
     ) -> _Array:
         """q̈ = A⁻¹(τ - H); ArithmeticError if A is not positive definite."""
-    def regressor(
-        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
-    ) -> _Array:
+    def regressor(self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor") -> _Array:
         """W (n, 17n) with idm = W @ parameters()."""
-    def regressor_batch(
-        self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor"
-    ) -> _Array:
+    def regressor_batch(self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor") -> _Array:
         """(N, n) states -> (N, n, 17n)."""
     def dgm(self, q: npt.ArrayLike) -> _Array:
         """World -> tool transform (4, 4)."""
