@@ -58,9 +58,31 @@ def _robot_report(robot: Robot) -> str:
     return "\n".join(lines)
 
 
+def _robot_with_chain(args) -> Robot:
+    """The robot argument; a URDF read between --base and --tip when given."""
+    if args.base or args.tip:
+        if not str(args.robot).lower().endswith(".urdf"):
+            raise ValueError("--base and --tip apply to a URDF robot only")
+        return Robot.from_urdf(args.robot, base=args.base, tip=args.tip)
+    return Robot.load(args.robot)
+
+
 def _cmd_robot(args) -> int:
-    robot = Robot.load(args.robot)
+    robot = _robot_with_chain(args)
     print(_robot_report(robot))
+    return 0
+
+
+def _cmd_export(args) -> int:
+    robot = _robot_with_chain(args)
+    if not (args.urdf or args.mjcf):
+        raise ValueError("export: give --urdf FILE and/or --mjcf FILE")
+    if args.urdf:
+        print(f"URDF written to {robot.to_urdf(args.urdf)}")
+    if args.mjcf:
+        from .plants.mujoco import write_mjcf
+
+        print(f"MJCF written to {write_mjcf(robot, args.mjcf)}")
     return 0
 
 
@@ -141,6 +163,8 @@ def _cmd_run(args) -> int:
 
     scenario, out, settings = _scenario_args(args, "")
     result = run(scenario, plant=args.plant, out=out, **settings)
+    if args.format == "mat":
+        result.to_mat(out / "timeseries.mat")
     _print_run(result, out)
     return 0
 
@@ -150,6 +174,9 @@ def _cmd_compare(args) -> int:
 
     scenario, out, settings = _scenario_args(args, "-compare")
     comp = compare(scenario, plants=tuple(args.plants), out=out, **settings)
+    if args.format == "mat":
+        for r in comp.results.values():
+            r.to_mat(r.out_dir / "timeseries.mat")
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")
     print(f"{'joint':>8} {'max|dq| (rad)':>14} {'rms dq (rad)':>13} {'max|dqd| (rad/s)':>17} {'max|dtau| (N*m)':>16}")
@@ -239,7 +266,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("robot", help="print a robot's MDH table, parameters, limits and consistency check")
     r.add_argument("robot", nargs="?", default=None,
-                   help=f"built-in name ({', '.join(builtin_robots())}) or a robot TOML file; default kuka_lwr4")
+                   help=f"built-in name ({', '.join(builtin_robots())}), a robot TOML file or a URDF; default kuka_lwr4")
+    ex = sub.add_parser("export", help="write a robot as a URDF and/or MuJoCo MJCF file")
+    ex.add_argument("robot", help="built-in name, robot TOML file or URDF")
+    ex.add_argument("--urdf", metavar="FILE", help="URDF file to write (reads back exactly into lwrsim)")
+    ex.add_argument("--mjcf", metavar="FILE", help="MuJoCo MJCF file to write")
+    ex.set_defaults(func=_cmd_export)
+    for sp in (r, ex):
+        sp.add_argument("--base", default=None, help="URDF only: the base link (default: the root link)")
+        sp.add_argument("--tip", default=None, help="URDF only: the tip link (default: the end of the chain)")
     r.set_defaults(func=_cmd_robot)
 
     fk = sub.add_parser("fk", help="print the tool pose for joint values q1..qn")
@@ -258,6 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--format", choices=["npz", "mat"], default="npz",
+                     help="mat: also write timeseries.mat (MATLAB, the names of timeseries.npz)")
     run.set_defaults(func=_cmd_run)
 
     cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
@@ -267,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", default=None, help="output directory (default runs/NAME-compare-TIMESTAMP)")
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    cmp_.add_argument("--format", choices=["npz", "mat"], default="npz",
+                      help="mat: also write timeseries.mat in each plant's run directory")
     cmp_.set_defaults(func=_cmd_compare)
 
     ref = sub.add_parser("reference", help="generate a scenario's reference alone (q_d, its rates, X_d) with figures")

@@ -135,7 +135,7 @@ class Result:
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.scenario.resolved)))
         src = Path(self.robot.source)
         if src.is_file():
-            _atomic_write(out / "robot.toml", lambda tmp: shutil.copyfile(src, tmp))
+            _atomic_write(out / f"robot{src.suffix or '.toml'}", lambda tmp: shutil.copyfile(src, tmp))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
         names = self.robot.joint_names
@@ -162,6 +162,26 @@ class Result:
                 _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
         self.out_dir = out
         return out
+
+    def to_mat(self, path: str | Path) -> Path:
+        """Writes every sample as a MATLAB .mat file (scipy.io.savemat) with the
+        names of timeseries.npz: joint_names (a cell array) and one variable per
+        signal (t, q, qd, ..., samples along the rows). Returns the path."""
+        from scipy.io import savemat
+
+        path = Path(path)
+        for key, value in self.arrays.items():
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+                raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
+        variables = {"joint_names": np.array(self.robot.joint_names, dtype=object), **self.arrays}
+
+        def mat(tmp):
+            with open(tmp, "wb") as f:
+                savemat(f, variables, do_compression=True, oned_as="column")
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _atomic_write(path, mat)
+        return path
 
 
 def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:

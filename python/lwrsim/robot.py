@@ -329,6 +329,8 @@ class Robot(_core.Robot):
 
     @classmethod
     def load(cls, name_or_path: str | Path | None = None, check_consistency: bool = True) -> "Robot":
+        if name_or_path is not None and Path(name_or_path).suffix.lower() == ".urdf":
+            return cls.from_urdf(name_or_path, check_consistency=check_consistency)
         path = _resolve(name_or_path)
         try:
             doc = tomllib.loads(path.read_text())
@@ -337,6 +339,21 @@ class Robot(_core.Robot):
         except (OSError, UnicodeDecodeError) as e:
             raise RobotFileError(f"{path}: cannot be read: {e}") from None
         return cls.from_dict(doc, source=str(path), check_consistency=check_consistency)
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, base: str | None = None, tip: str | None = None, gravity=None,
+                  check_consistency: bool = True) -> "Robot":
+        """The serial chain from link `base` to link `tip` of a URDF file (docs/urdf.md)."""
+        from .urdf import load_urdf
+
+        robot = load_urdf(path, base=base, tip=tip, gravity=gravity, check_consistency=check_consistency)
+        return robot if type(robot) is cls else cls._from_spec(robot._spec)
+
+    def to_urdf(self, path: str | Path) -> Path:
+        """Writes this robot as a URDF file that reads back exactly (docs/urdf.md)."""
+        from .urdf import write_urdf
+
+        return write_urdf(self, path)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> "Robot":

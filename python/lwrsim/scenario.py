@@ -259,7 +259,7 @@ def _drop_alternates(table: dict, key: str) -> None:
 def _load_robot(name: str, base_dir: Path, field_name: str, source: str) -> Robot:
     p = Path(name)
     candidate = p if p.is_absolute() else base_dir / p
-    target = candidate if (p.suffix == ".toml" or len(p.parts) > 1) else name
+    target = candidate if (p.suffix in (".toml", ".urdf") or len(p.parts) > 1) else name
     try:
         return Robot.load(target)
     except RobotFileError as e:

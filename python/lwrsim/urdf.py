@@ -1,0 +1,610 @@
+"""URDF in and out (docs/urdf.md).
+
+:func:`load_urdf` reads the serial chain between a base link and a tip link of a
+URDF into a :class:`lwrsim.Robot`: each moving joint becomes one MDH row
+(Khalil–Kleinfinger), links attached by fixed joints are merged into the moving
+link that carries them with their inertias combined exactly, and every inertia
+is re-expressed about the origin of its MDH frame. Nothing is approximated: for a
+serial chain an MDH row per joint, plus the base and tool transforms, places
+every joint axis exactly, so no extra parameters are needed.
+
+:func:`write_urdf` writes any robot as a URDF (one link per MDH frame, the
+joint placements as ``xyz``/``rpy``). What URDF has no element for — drive
+inertia, motor-side friction, offsets, acceleration limits, gravity — goes into
+``<lwrsim:...>`` elements that other readers ignore and :func:`load_urdf` reads
+back, so the file round-trips exactly.
+
+Parsing and writing the URDF itself is yourdfpy's.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from .robot import PARAM_NAMES, RobotFileError, inertia_check
+
+NS = "https://lwrsim.invalid/urdf"
+"""XML namespace of the lwrsim extension elements (the ``lwrsim:`` prefix)."""
+
+_MOVING = ("revolute", "continuous", "prismatic")
+_SUPPORTED = _MOVING + ("fixed",)
+_P = {name: k for k, name in enumerate(PARAM_NAMES)}
+# Below this |sin| two joint axes count as parallel (their common normal is then
+# chosen, not computed; the placement stays exact either way).
+_PARALLEL = 1e-9
+
+
+class UrdfError(RobotFileError):
+    """A URDF that cannot be read as a serial robot, and why (naming the element)."""
+
+
+class UrdfWarning(UserWarning):
+    """Something in a URDF that was read with an assumption (a missing mesh, a
+    joint locked, a limit read as unknown)."""
+
+
+# --- small geometry -------------------------------------------------------------------
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def mdh_transform(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
+    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) as a 4x4 matrix."""
+    t = np.eye(4)
+    t[:3, :3] = _rot_x(alpha) @ _rot_z(theta)
+    t[:3, 3] = [d, -r * math.sin(alpha), r * math.cos(alpha)]
+    return t
+
+
+def _inv(t: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = t[:3, :3].T
+    out[:3, 3] = -t[:3, :3].T @ t[:3, 3]
+    return out
+
+
+def _frame(z: np.ndarray, x: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2] = x, np.cross(z, x), z
+    t[:3, 3] = origin
+    return t
+
+
+def _perpendicular(z: np.ndarray, hint: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to z, as close to `hint` as possible."""
+    for h in (hint, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
+        v = h - (h @ z) * z
+        n = np.linalg.norm(v)
+        if n > 1e-6:
+            return v / n
+    raise AssertionError("unreachable: two of the hints are independent")
+
+
+def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.ndarray]) -> list[np.ndarray]:
+    """MDH frames 1..n (world poses at q = 0) for joint axes given as a point and a
+    unit direction each: z_j along axis j, x_j along the common normal of axes j
+    and j+1, O_j its foot on axis j. Where two axes are parallel the common normal
+    is taken through the foot of the previous one (r_j = 0). The sense of each x_j
+    follows `hints[j]` (the URDF joint frame's x) where that decides it, so a file
+    already in MDH form reads back to its own table; the last frame's x is
+    `hints[-1]` made perpendicular to z_n."""
+    n = len(axes)
+    frames = []
+    # The point of axis j where the previous common normal lands (r_j = 0 there).
+    foot = points[0]
+    for j in range(n):
+        u = axes[j]
+        if j == n - 1:
+            frames.append(_frame(u, _perpendicular(u, hints[j]), foot))
+            break
+        v, p, q = axes[j + 1], foot, points[j + 1]
+        c = np.cross(u, v)
+        s = np.linalg.norm(c)
+        w = q - p
+        if s > _PARALLEL:
+            x = c / s
+            # Closest points of the two lines: p + a u and q + b v.
+            cuv = u @ v
+            a = (w @ u - cuv * (w @ v)) / (1.0 - cuv * cuv)
+            b = (cuv * (w @ u) - (w @ v)) / (1.0 - cuv * cuv)
+            origin, foot = p + a * u, q + b * v
+        else:
+            origin = p
+            perp = w - (w @ u) * u
+            dist = np.linalg.norm(perp)
+            # Coincident axes: any normal works.
+            x = perp / dist if dist > 1e-12 else _perpendicular(u, hints[j])
+            foot = p + perp  # on axis j+1, at the foot of x_j
+        if x @ hints[j] < -1e-9 or (abs(x @ hints[j]) <= 1e-9 and x @ (foot - origin) < 0):
+            x = -x
+        frames.append(_frame(u, x, origin))
+    return frames
+
+
+def mdh_row(t: np.ndarray) -> tuple[float, float, float, float]:
+    """(alpha, d, theta, r) of a transform that has the MDH form (x_{j-1} ⟂ z_j)."""
+    r_ = t[:3, :3]
+    alpha = math.atan2(-r_[1, 2], r_[2, 2])
+    theta = math.atan2(-r_[0, 1], r_[0, 0])
+    p = t[:3, 3]
+    r = -p[1] * math.sin(alpha) + p[2] * math.cos(alpha)
+    return alpha, float(p[0]), theta, r
+
+
+# --- reading ----------------------------------------------------------------------------
+
+
+def _origin(obj) -> np.ndarray:
+    o = getattr(obj, "origin", None)
+    return np.eye(4) if o is None else np.asarray(o, dtype=float)
+
+
+def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
+    """The file a mesh reference names, or None when it cannot be found.
+    package://PKG/rest is looked for under ROS_PACKAGE_PATH and the folders above
+    the URDF (a folder named PKG, or one holding PKG)."""
+    if filename.startswith("package://"):
+        pkg, _, rest = filename[len("package://"):].partition("/")
+        roots = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
+        roots += [urdf_dir, *urdf_dir.parents]
+        for root in roots:
+            for cand in (root / pkg / rest, root / rest if root.name == pkg else None):
+                if cand is not None and cand.is_file():
+                    return cand
+        return None
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    p = Path(filename)
+    p = p if p.is_absolute() else urdf_dir / p
+    return p if p.is_file() else None
+
+
+def _extensions(path: Path) -> tuple[dict, dict]:
+    """The lwrsim extension elements: per-joint attributes and robot-level ones."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        return {}, {}
+    joints = {}
+    for j in root.findall("joint"):
+        ext = j.find(f"{{{NS}}}joint")
+        if ext is not None:
+            joints[j.get("name")] = dict(ext.attrib)
+    robot = {}
+    g = root.find(f"{{{NS}}}gravity")
+    if g is not None:
+        robot["gravity"] = g.get("xyz", "")
+    desc = root.find(f"{{{NS}}}description")
+    if desc is not None:
+        robot["description"] = desc.text or ""
+    return joints, robot
+
+
+def _float(where: str, field: str, text: str) -> float:
+    try:
+        x = float(text)
+    except (TypeError, ValueError):
+        raise UrdfError(f"{where}: {field} = {text!r} is not a number") from None
+    return x
+
+
+def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=None,
+              check_consistency: bool = True):
+    """The serial chain from link `base` (default: the root link) to link `tip`
+    (default: the end of the only chain of moving joints) of a URDF file.
+
+    The world frame is the base link's frame. Gravity defaults to [0, 0, -9.81]
+    (URDF has none) unless the file carries an lwrsim gravity element.
+    """
+    import yourdfpy
+
+    from .robot import Robot
+
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise UrdfError(f"{path}: no such URDF file")
+    try:
+        model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
+                                   load_meshes=False, load_collision_meshes=False)
+    except Exception as e:  # lxml and yourdfpy raise many kinds; all mean the same here
+        raise UrdfError(f"{path}: not a readable URDF: {e}") from None
+    rob = model.robot
+    links = {lk.name: lk for lk in rob.links}
+    if not links:
+        raise UrdfError(f"{src}: no <link> elements")
+    joints = {jt.name: jt for jt in rob.joints}
+    parent_joint: dict[str, object] = {}
+    children: dict[str, list] = {name: [] for name in links}
+    for jt in rob.joints:
+        for role, link in (("parent", jt.parent), ("child", jt.child)):
+            if link not in links:
+                raise UrdfError(f"{src}: joint '{jt.name}': {role} link '{link}' is not a <link> of the file")
+        if jt.child in parent_joint:
+            raise UrdfError(
+                f"{src}: link '{jt.child}' is the child of both joint '{parent_joint[jt.child].name}' and joint "
+                f"'{jt.name}': the joints close a loop (a URDF must be a tree)"
+            )
+        parent_joint[jt.child] = jt
+        children[jt.parent].append(jt)
+
+    def ancestry(link: str) -> list:
+        """Joints from `link` up to its root; a loop is an error naming its links."""
+        out, seen = [], [link]
+        while link in parent_joint:
+            jt = parent_joint[link]
+            link = jt.parent
+            if link in seen:
+                loop = seen[seen.index(link):]
+                raise UrdfError(f"{src}: links {', '.join(repr(x) for x in loop)} form a loop (joint '{jt.name}')")
+            seen.append(link)
+            out.append(jt)
+        return out
+
+    for name in links:
+        ancestry(name)
+    roots = [name for name in links if name not in parent_joint]
+    if base is None:
+        if len(roots) != 1:
+            raise UrdfError(f"{src}: several root links ({', '.join(roots)}): give base=")
+        base = roots[0]
+    if base not in links:
+        raise UrdfError(f"{src}: base link '{base}' is not a <link> of the file (links: {', '.join(links)})")
+
+    def subtree(link: str) -> list:
+        out, stack = [], [link]
+        while stack:
+            lk = stack.pop()
+            out.append(lk)
+            stack.extend(jt.child for jt in children[lk])
+        return out
+
+    def has_moving(link: str) -> bool:
+        return any(jt.type != "fixed" for lk in subtree(link) for jt in children[lk])
+
+    if tip is None:
+        link = base
+        while True:
+            moving = [jt for jt in children[link] if has_moving(jt.child) or jt.type != "fixed"]
+            if len(moving) > 1:
+                raise UrdfError(
+                    f"{src}: the chain branches at link '{link}' (joints {', '.join(jt.name for jt in moving)}): "
+                    "give tip= to choose a branch"
+                )
+            if moving:
+                link = moving[0].child
+            elif len(children[link]) == 1:
+                link = children[link][0].child
+            else:
+                break
+        tip = link
+    if tip not in links:
+        raise UrdfError(f"{src}: tip link '{tip}' is not a <link> of the file (links: {', '.join(links)})")
+    up = ancestry(tip)
+    path_links = [tip] + [jt.parent for jt in up]
+    if base not in path_links:
+        raise UrdfError(f"{src}: tip link '{tip}' is not below base link '{base}'")
+    path_joints = list(reversed(up[: path_links.index(base)]))
+    for jt in path_joints:
+        if jt.type not in _SUPPORTED:
+            raise UrdfError(
+                f"{src}: joint '{jt.name}': type '{jt.type}' is not supported (revolute, continuous, prismatic, fixed)"
+            )
+    chain = [jt for jt in path_joints if jt.type in _MOVING]
+    if not chain:
+        raise UrdfError(f"{src}: no moving joint between base link '{base}' and tip link '{tip}'")
+    chain_index = {jt.name: k + 1 for k, jt in enumerate(chain)}
+    below_tip = set(subtree(tip))
+
+    # World poses at q = 0 (world = base link) and the body (1..n, 0 = static) of each link.
+    pose = {base: np.eye(4)}
+    body = {base: 0}
+    locked = []
+    for lk in subtree(base):
+        if lk == base:
+            continue
+        jt = parent_joint[lk]
+        pose[lk] = pose[jt.parent] @ _origin(jt)
+        b = body[jt.parent]
+        if jt.name in chain_index:
+            b = chain_index[jt.name]
+        elif jt.type != "fixed" and b > 0:
+            if jt.type not in _SUPPORTED:
+                raise UrdfError(f"{src}: joint '{jt.name}': type '{jt.type}' is not supported "
+                                "(revolute, continuous, prismatic, fixed)")
+            if jt.parent in below_tip:
+                locked.append(jt.name)
+            else:
+                raise UrdfError(
+                    f"{src}: joint '{jt.name}' ({jt.type}) branches off the chain at link '{jt.parent}': "
+                    f"the robot between '{base}' and '{tip}' is not a serial chain"
+                )
+        body[lk] = b
+    if locked:
+        warnings.warn(f"{src}: joints below the tip link '{tip}' held at q = 0 and carried as part of the last "
+                      f"link: {', '.join(locked)}", UrdfWarning, stacklevel=2)
+
+    ext_joints, ext_robot = _extensions(path)
+    n = len(chain)
+    axes, points = [], []
+    for jt in chain:
+        a = np.asarray(jt.axis if jt.axis is not None else [1.0, 0.0, 0.0], dtype=float)
+        na = np.linalg.norm(a)
+        if not np.all(np.isfinite(a)) or na < 1e-12:
+            raise UrdfError(f"{src}: joint '{jt.name}': axis {a.tolist()} is not a direction")
+        w = pose[jt.child]
+        axes.append(w[:3, :3] @ (a / na))
+        points.append(w[:3, 3].copy())
+    tip_pose = pose[tip]
+    hints = [pose[jt.child][:3, 0] for jt in chain[:-1]] + [tip_pose[:3, 0]]
+    frames = mdh_frames(points, axes, hints)
+    base_t = frames[0].copy()
+    rows, prev = [], frames[0]
+    for j, f in enumerate(frames):
+        rel = _inv(prev) @ f
+        alpha, d, theta, r = mdh_row(rel)
+        if np.abs(mdh_transform(alpha, d, theta, r) - rel).max() > 1e-9:
+            raise AssertionError(f"joint {chain[j].name}: MDH frame construction failed")  # a bug, not bad input
+        rows.append([0.0 if chain[j].type != "prismatic" else 1.0, alpha, d, theta, r])
+        prev = f
+    tool = _inv(frames[-1]) @ tip_pose
+
+    # Inertias of each body about O_j in frame j.
+    chi = np.zeros((n, 17))
+    for lk, b in body.items():
+        if b == 0:
+            continue
+        inertial = links[lk].inertial
+        jt = parent_joint[lk]
+        if inertial is None:
+            if jt.type != "fixed":
+                raise UrdfError(f"{src}: link '{lk}' (moved by joint '{jt.name}') has no <inertial>: its mass, "
+                                "centre of mass and inertia are needed for the dynamics")
+            continue
+        m = float(inertial.mass or 0.0)
+        ic = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
+        if not (math.isfinite(m) and np.all(np.isfinite(ic))) or m < 0:
+            raise UrdfError(f"{src}: link '{lk}': <inertial> has a negative or non-finite mass or inertia")
+        t = _inv(frames[b - 1]) @ pose[lk] @ _origin(inertial)
+        c, rot = t[:3, 3], t[:3, :3]
+        j_o = rot @ ic @ rot.T + m * (c @ c * np.eye(3) - np.outer(c, c))
+        row = chi[b - 1]
+        row[[_P["XX"], _P["XY"], _P["XZ"], _P["YY"], _P["YZ"], _P["ZZ"]]] += j_o[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
+        row[[_P["MX"], _P["MY"], _P["MZ"]]] += m * c
+        row[_P["M"]] += m
+
+    limits = np.zeros((n, 5))
+    names = []
+    for k, jt in enumerate(chain):
+        where = f"{src}: joint '{jt.name}'"
+        names.append(jt.name)
+        dyn = jt.dynamics
+        for key, value in (("Fvl", getattr(dyn, "damping", None)), ("Fcl", getattr(dyn, "friction", None))):
+            v = float(value or 0.0)
+            if not math.isfinite(v) or v < 0:
+                raise UrdfError(f"{where}: <dynamics> {'damping' if key == 'Fvl' else 'friction'} must be >= 0, got {value}")
+            chi[k, _P[key]] = v
+        lim = jt.limit
+        if jt.type == "continuous":
+            q_min, q_max = -math.inf, math.inf
+        else:
+            if lim is None or lim.lower is None or lim.upper is None:
+                raise UrdfError(f"{where}: <limit> with lower and upper is required for a {jt.type} joint")
+            q_min, q_max = float(lim.lower), float(lim.upper)
+            if not q_min < q_max:
+                raise UrdfError(f"{where}: <limit> lower = {q_min} must be below upper = {q_max}")
+        unknown = []
+        vals = []
+        for attr in ("velocity", "effort"):
+            v = getattr(lim, attr, None) if lim is not None else None
+            v = float(v) if v is not None else 0.0
+            if not v > 0:
+                unknown.append(attr)
+                v = math.inf
+            vals.append(v)
+        if unknown:
+            warnings.warn(f"{where}: <limit> {' and '.join(unknown)} missing or 0, read as unknown (no limit)",
+                          UrdfWarning, stacklevel=2)
+        qdd_max = math.inf
+        for key, text in ext_joints.get(jt.name, {}).items():
+            if key == "qdd_max":
+                qdd_max = _float(where, f"lwrsim:joint {key}", text)
+            elif key in ("Ia", "Fvm", "Fcm", "offm", "offl"):
+                chi[k, _P[key]] = _float(where, f"lwrsim:joint {key}", text)
+            else:
+                raise UrdfError(f"{where}: lwrsim:joint attribute '{key}' is unknown "
+                                "(expected Ia, Fvm, Fcm, offm, offl, qdd_max)")
+        limits[k] = [q_min, q_max, vals[0], qdd_max, vals[1]]
+
+    for k, jt in enumerate(chain):
+        where = f"{src}: joint '{jt.name}' (link '{jt.child}' and what is fixed to it)"
+        if not chi[k, _P["M"]] > 0:
+            raise UrdfError(f"{where}: total mass must be > 0, got {chi[k, _P['M']]}")
+        if check_consistency:
+            problem = inertia_check(chi[k]).problem()
+            if problem:
+                raise UrdfError(f"{where}: physically inconsistent inertia: {problem}")
+
+    if gravity is None:
+        gravity = [0.0, 0.0, -9.81]
+        if "gravity" in ext_robot:
+            parts = ext_robot["gravity"].split()
+            if len(parts) != 3:
+                raise UrdfError(f"{src}: lwrsim:gravity xyz must be 3 numbers, got {ext_robot['gravity']!r}")
+            gravity = [_float(src, "lwrsim:gravity xyz", x) for x in parts]
+    gravity = np.asarray(gravity, dtype=float)
+    if gravity.shape != (3,) or not np.all(np.isfinite(gravity)):
+        raise UrdfError(f"{src}: gravity must be 3 finite numbers, got {gravity.tolist()}")
+
+    visuals = _visuals(links, body, pose, frames, base_t, path, src)
+    spec = {
+        "name": rob.name or path.stem,
+        "description": ext_robot.get("description", f"from {path.name}, links '{base}' to '{tip}'"),
+        "source": src,
+        "joint_names": names,
+        "mdh": np.array(rows),
+        "parameters": chi.ravel(),
+        "limits": limits,
+        "gravity": gravity,
+        "base": base_t,
+        "tool": tool,
+        "urdf": {"base": base, "tip": tip, "links": {lk: b for lk, b in body.items()}},
+        "visuals": visuals,
+    }
+    return Robot._from_spec(spec)
+
+
+def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[dict]:
+    """Each <visual> of the robot's links: the body it moves with (0: fixed to the
+    world, placed in frame 0), its placement in that MDH frame and its geometry.
+    A mesh file that cannot be found is a warning: it is never needed for the
+    dynamics."""
+    out = []
+    for lk, b in body.items():
+        frame = base_t if b == 0 else frames[b - 1]
+        for vis in links[lk].visuals or []:
+            geom = vis.geometry
+            item = {"link": lk, "body": b, "origin": _inv(frame) @ pose[lk] @ _origin(vis)}
+            if geom is None:
+                continue
+            if geom.mesh is not None:
+                item["mesh"] = geom.mesh.filename
+                scale = geom.mesh.scale
+                item["scale"] = np.broadcast_to(np.asarray(1.0 if scale is None else scale, dtype=float), 3).copy()
+                found = _resolve_mesh(geom.mesh.filename, path.parent)
+                item["file"] = str(found) if found else None
+                if found is None:
+                    warnings.warn(f"{src}: link '{lk}': mesh {geom.mesh.filename!r} not found; kept as a reference "
+                                  "(the dynamics do not need it)", UrdfWarning, stacklevel=3)
+            elif geom.box is not None:
+                item["box"] = np.asarray(geom.box.size, dtype=float)
+            elif geom.cylinder is not None:
+                item["cylinder"] = (float(geom.cylinder.radius), float(geom.cylinder.length))
+            elif geom.sphere is not None:
+                item["sphere"] = float(geom.sphere.radius)
+            else:
+                continue
+            mat = vis.material
+            if mat is not None and mat.color is not None and mat.color.rgba is not None:
+                item["rgba"] = np.asarray(mat.color.rgba, dtype=float)
+            out.append(item)
+    return out
+
+
+# --- writing ----------------------------------------------------------------------------
+
+
+def _link_inertial(chi_j: np.ndarray):
+    """Mass, centre of mass and inertia about it (frame j) of one joint's parameters."""
+    m = chi_j[_P["M"]]
+    ms = chi_j[[_P["MX"], _P["MY"], _P["MZ"]]]
+    xx, xy, xz, yy, yz, zz = (chi_j[_P[k]] for k in ("XX", "XY", "XZ", "YY", "YZ", "ZZ"))
+    j_o = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    c = ms / m
+    return m, c, j_o - m * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+def _num(x: float) -> str:
+    return repr(float(x))  # shortest text that reads back to the same double
+
+
+def write_urdf(robot, path) -> Path:
+    """Writes `robot` as a URDF file: links 'base' (the world), one per joint
+    (named after the joint, at its MDH frame) and 'tool' (at the tool point);
+    the base transform folded into the first joint's placement. Returns the path."""
+    import yourdfpy
+    from lxml import etree
+
+    path = Path(path)
+    n = robot.dof
+    chi = robot.parameters().reshape(n, 17)
+    names = robot.joint_names
+    link_names = [f"link_{nm}" for nm in names]
+    links = [yourdfpy.Link(name="base")]
+    joints = []
+    visuals = {}
+    for v in robot._spec.get("visuals", []):
+        visuals.setdefault(v["body"], []).append(v)
+    for j in range(n):
+        sigma, alpha, d, theta, r = robot.mdh[j]
+        place = mdh_transform(alpha, d, theta, r)
+        if j == 0:
+            place = robot.base @ place
+        m, c, ic = _link_inertial(chi[j])
+        if not m > 0:
+            raise RobotFileError(f"joint {j + 1} ({names[j]}): URDF needs a link mass > 0, got {m}")
+        com = np.eye(4)
+        com[:3, 3] = c
+        links.append(yourdfpy.Link(name=link_names[j], inertial=yourdfpy.Inertial(origin=com, mass=m, inertia=ic),
+                                   visuals=_urdf_visuals(visuals.get(j + 1, []), yourdfpy)))
+        revolute = sigma == 0
+        q_min, q_max = robot.q_min[j], robot.q_max[j]
+        finite = math.isfinite(q_min) and math.isfinite(q_max)
+        if not finite and not revolute:
+            raise RobotFileError(f"joint {j + 1} ({names[j]}): URDF needs finite position limits for a prismatic joint")
+        kind = "prismatic" if not revolute else ("revolute" if finite else "continuous")
+        # URDF has no "unknown": 0 stands for it and is read back as unknown.
+        qd, tau = (x if math.isfinite(x) else 0.0 for x in (robot.qd_max[j], robot.tau_max[j]))
+        joints.append(yourdfpy.Joint(
+            name=names[j], type=kind, parent="base" if j == 0 else link_names[j - 1], child=link_names[j],
+            origin=place, axis=np.array([0.0, 0.0, 1.0]),
+            dynamics=yourdfpy.Dynamics(damping=chi[j, _P["Fvl"]], friction=chi[j, _P["Fcl"]]),
+            limit=yourdfpy.Limit(effort=tau, velocity=qd, lower=q_min if finite else None,
+                                 upper=q_max if finite else None),
+        ))
+    links[0].visuals = _urdf_visuals(visuals.get(0, []), yourdfpy, robot.base)
+    links.append(yourdfpy.Link(name="tool"))
+    joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=link_names[-1], child="tool",
+                                 origin=robot.tool))
+    urdf = yourdfpy.URDF(robot=yourdfpy.Robot(name=robot.name, links=links, joints=joints),
+                         build_scene_graph=False, load_meshes=False)
+    tree = urdf.write_xml()
+    root = tree.getroot()
+    # The lwrsim extension: what URDF has no element for.
+    etree.cleanup_namespaces(root, top_nsmap={"lwrsim": NS})
+    g = etree.SubElement(root, f"{{{NS}}}gravity")
+    g.set("xyz", " ".join(_num(x) for x in robot.gravity_vector))
+    if robot.description:
+        etree.SubElement(root, f"{{{NS}}}description").text = robot.description
+    for j, el in enumerate(root.findall("joint")[:n]):
+        ext = etree.SubElement(el, f"{{{NS}}}joint")
+        for key in ("Ia", "Fvm", "Fcm", "offm", "offl"):
+            ext.set(key, _num(chi[j, _P[key]]))
+        if math.isfinite(robot.qdd_max[j]):
+            ext.set("qdd_max", _num(robot.qdd_max[j]))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tree.write(str(path), xml_declaration=True, pretty_print=True, encoding="utf-8")
+    return path
+
+
+def _urdf_visuals(items: list[dict], yourdfpy, frame: np.ndarray | None = None) -> list:
+    out = []
+    for v in items:
+        origin = v["origin"] if frame is None else frame @ v["origin"]
+        if "mesh" in v:
+            geom = yourdfpy.Geometry(mesh=yourdfpy.Mesh(filename=v["mesh"], scale=v["scale"]))
+        elif "box" in v:
+            geom = yourdfpy.Geometry(box=yourdfpy.Box(size=v["box"]))
+        elif "cylinder" in v:
+            geom = yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=v["cylinder"][0], length=v["cylinder"][1]))
+        else:
+            geom = yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=v["sphere"]))
+        mat = None
+        if "rgba" in v:
+            mat = yourdfpy.Material(name=f"{v['link']}_color", color=yourdfpy.Color(rgba=v["rgba"]))
+        out.append(yourdfpy.Visual(name=v["link"], origin=origin, geometry=geom, material=mat))
+    return out
