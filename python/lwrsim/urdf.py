@@ -173,12 +173,8 @@ def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
     return p if p.is_file() else None
 
 
-def _extensions(path: Path) -> tuple[dict, dict]:
+def _extensions(root) -> tuple[dict, dict]:
     """The lwrsim extension elements: per-joint attributes and robot-level ones."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError:
-        return {}, {}
     joints = {}
     for j in root.findall("joint"):
         ext = j.find(f"{{{NS}}}joint")
@@ -218,6 +214,13 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     src = str(path)
     if not path.is_file():
         raise UrdfError(f"{path}: no such URDF file")
+    # yourdfpy would recover from broken XML and guess: refuse it instead.
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as e:
+        raise UrdfError(f"{path}: not a readable URDF: {e}") from None
+    if root.tag != "robot":
+        raise UrdfError(f"{path}: not a readable URDF: the root element is <{root.tag}>, not <robot>")
     try:
         model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
                                    load_meshes=False, load_collision_meshes=False)
@@ -336,9 +339,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         body[lk] = b
     if locked:
         warnings.warn(f"{src}: joints below the tip link '{tip}' held at q = 0 and carried as part of the last "
-                      f"link: {', '.join(locked)}", UrdfWarning, stacklevel=2)
+                      f"link: {', '.join(locked)}", UrdfWarning, stacklevel=3)
 
-    ext_joints, ext_robot = _extensions(path)
+    ext_joints, ext_robot = _extensions(root)
     n = len(chain)
     axes, points = [], []
     for jt in chain:
@@ -418,7 +421,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             vals.append(v)
         if unknown:
             warnings.warn(f"{where}: <limit> {' and '.join(unknown)} missing or 0, read as unknown (no limit)",
-                          UrdfWarning, stacklevel=2)
+                          UrdfWarning, stacklevel=3)
         qdd_max = math.inf
         for key, text in ext_joints.get(jt.name, {}).items():
             if key == "qdd_max":
@@ -489,7 +492,7 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
                 item["file"] = str(found) if found else None
                 if found is None:
                     warnings.warn(f"{src}: link '{lk}': mesh {geom.mesh.filename!r} not found; kept as a reference "
-                                  "(the dynamics do not need it)", UrdfWarning, stacklevel=3)
+                                  "(the dynamics do not need it)", UrdfWarning, stacklevel=4)
             elif geom.box is not None:
                 item["box"] = np.asarray(geom.box.size, dtype=float)
             elif geom.cylinder is not None:
