@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -326,6 +328,42 @@ def test_robot_load_and_scenarios_take_a_urdf(tmp_path):
     assert (tmp_path / "run" / "robot.urdf").is_file()
 
 
+# --- public robot files ------------------------------------------------------------------
+
+PUBLIC = Path(__file__).parent / "data" / "urdf"
+
+
+@pytest.mark.parametrize("name, base, tip, dof", [
+    ("panda.urdf", None, "panda_hand", 7),  # the fingers below the hand are held at 0
+    ("ur5_robot.urdf", None, None, 6),
+    ("baxter.urdf", "torso", "left_gripper", 7),  # a tree: the head and the right arm hang off the static torso
+])
+def test_public_urdf_matches_pinocchio(name, base, tip, dof):
+    path = PUBLIC / name
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UrdfWarning)  # no meshes are shipped
+        robot = lwrsim.Robot.from_urdf(path, base=base, tip=tip)
+    assert robot.dof == dof
+    base, tip = robot._spec["urdf"]["base"], robot._spec["urdf"]["tip"]
+    # Pinocchio reads the whole tree: the joints outside the chain are held at 0,
+    # and its world is the root link, lwrsim's the base link.
+    full = pin.buildModelFromUrdf(str(path))
+    lock = [i for i in range(1, full.njoints) if full.names[i] not in robot.joint_names]
+    model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    world_base = data.oMf[model.getFrameId(base)].homogeneous
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UrdfWarning)
+        robot = lwrsim.Robot.from_urdf(path, base=base, tip=tip, gravity=world_base[:3, :3].T @ model.gravity.linear)
+
+    class InBase(PinReference):
+        def tool(self, q):
+            return np.linalg.inv(world_base) @ super().tool(q)
+
+    assert_matches(robot, InBase(path, tip, robot.joint_names, model=model), np.random.default_rng(12))
+
+
 # --- meshes ----------------------------------------------------------------------------
 
 
@@ -340,8 +378,9 @@ def test_meshes_are_kept_and_a_missing_package_is_a_warning(tmp_path):
                                     'scale="2 2 2"/></geometry></visual></link>')
     (tmp_path / "urdf").mkdir()
     path = c.write(tmp_path / "urdf" / "arm.urdf")
-    with pytest.warns(UrdfWarning, match="link 'link2'.*package://nowhere/l2.dae"):
+    with pytest.warns(UrdfWarning, match="not found.*link 'link2' .'package://nowhere/l2.dae'") as record:
         robot = lwrsim.Robot.from_urdf(path)
+    assert "link1" not in str(record[0].message)
     vis = {v["link"]: v for v in robot._spec["visuals"]}
     assert vis["link1"]["file"] == str(tmp_path / "pkg" / "meshes" / "l1.stl")
     assert vis["link2"]["file"] is None and list(vis["link2"]["scale"]) == [2, 2, 2]

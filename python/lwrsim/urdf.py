@@ -190,6 +190,11 @@ def _extensions(root) -> tuple[dict, dict]:
     return joints, robot
 
 
+def _some(names, k: int = 12) -> str:
+    names = list(names)
+    return ", ".join(names[:k]) + (f", ... ({len(names)} in all)" if len(names) > k else "")
+
+
 def _float(where: str, field: str, text: str) -> float:
     try:
         x = float(text)
@@ -266,7 +271,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             raise UrdfError(f"{src}: several root links ({', '.join(roots)}): give base=")
         base = roots[0]
     if base not in links:
-        raise UrdfError(f"{src}: base link '{base}' is not a <link> of the file (links: {', '.join(links)})")
+        raise UrdfError(f"{src}: base link '{base}' is not a <link> of the file (links: {_some(links)})")
 
     def subtree(link: str) -> list:
         out, stack = [], [link]
@@ -296,7 +301,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 break
         tip = link
     if tip not in links:
-        raise UrdfError(f"{src}: tip link '{tip}' is not a <link> of the file (links: {', '.join(links)})")
+        raise UrdfError(f"{src}: tip link '{tip}' is not a <link> of the file (links: {_some(links)})")
     up = ancestry(tip)
     path_links = [tip] + [jt.parent for jt in up]
     if base not in path_links:
@@ -311,7 +316,6 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     if not chain:
         raise UrdfError(f"{src}: no moving joint between base link '{base}' and tip link '{tip}'")
     chain_index = {jt.name: k + 1 for k, jt in enumerate(chain)}
-    below_tip = set(subtree(tip))
 
     # World poses at q = 0 (world = base link) and the body (1..n, 0 = static) of each link.
     pose = {base: np.eye(4)}
@@ -329,7 +333,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             if jt.type not in _SUPPORTED:
                 raise UrdfError(f"{src}: joint '{jt.name}': type '{jt.type}' is not supported "
                                 "(revolute, continuous, prismatic, fixed)")
-            if jt.parent in below_tip:
+            if b == len(chain):  # beyond the chain (a gripper's fingers): carried as a payload
                 locked.append(jt.name)
             else:
                 raise UrdfError(
@@ -338,8 +342,8 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 )
         body[lk] = b
     if locked:
-        warnings.warn(f"{src}: joints below the tip link '{tip}' held at q = 0 and carried as part of the last "
-                      f"link: {', '.join(locked)}", UrdfWarning, stacklevel=3)
+        warnings.warn(f"{src}: joints beyond the last joint of the chain held at q = 0 and carried by its link: "
+                      f"{', '.join(locked)}", UrdfWarning, stacklevel=3)
 
     ext_joints, ext_robot = _extensions(root)
     n = len(chain)
@@ -476,7 +480,7 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
     world, placed in frame 0), its placement in that MDH frame and its geometry.
     A mesh file that cannot be found is a warning: it is never needed for the
     dynamics."""
-    out = []
+    out, missing = [], {}
     for lk, b in body.items():
         frame = base_t if b == 0 else frames[b - 1]
         for vis in links[lk].visuals or []:
@@ -491,8 +495,7 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
                 found = _resolve_mesh(geom.mesh.filename, path.parent)
                 item["file"] = str(found) if found else None
                 if found is None:
-                    warnings.warn(f"{src}: link '{lk}': mesh {geom.mesh.filename!r} not found; kept as a reference "
-                                  "(the dynamics do not need it)", UrdfWarning, stacklevel=4)
+                    missing.setdefault(lk, geom.mesh.filename)
             elif geom.box is not None:
                 item["box"] = np.asarray(geom.box.size, dtype=float)
             elif geom.cylinder is not None:
@@ -505,6 +508,10 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
             if mat is not None and mat.color is not None and mat.color.rgba is not None:
                 item["rgba"] = np.asarray(mat.color.rgba, dtype=float)
             out.append(item)
+    if missing:
+        listed = ", ".join(f"link '{lk}' ({f!r})" for lk, f in missing.items())
+        warnings.warn(f"{src}: mesh files not found, kept as references (the dynamics do not need them): {listed}",
+                      UrdfWarning, stacklevel=4)
     return out
 
 
