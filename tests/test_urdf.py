@@ -334,7 +334,8 @@ PUBLIC = Path(__file__).parent / "data" / "urdf"
 
 
 @pytest.mark.parametrize("name, base, tip, dof", [
-    ("panda.urdf", None, "panda_hand", 7),  # the fingers below the hand are held at 0
+    ("panda.urdf", None, None, 7),  # the chain ends where it splits into the fingers, held at 0
+    ("panda.urdf", None, "panda_link8", 7),
     ("ur5_robot.urdf", None, None, 6),
     ("baxter.urdf", "torso", "left_gripper", 7),  # a tree: the head and the right arm hang off the static torso
 ])
@@ -344,6 +345,8 @@ def test_public_urdf_matches_pinocchio(name, base, tip, dof):
         warnings.simplefilter("ignore", UrdfWarning)  # no meshes are shipped
         robot = lwrsim.Robot.from_urdf(path, base=base, tip=tip)
     assert robot.dof == dof
+    if name == "panda.urdf" and tip is None:
+        assert robot._spec["urdf"]["tip"] == "panda_hand"
     base, tip = robot._spec["urdf"]["base"], robot._spec["urdf"]["tip"]
     # Pinocchio reads the whole tree: the joints outside the chain are held at 0,
     # and its world is the root link, lwrsim's the base link.
@@ -378,7 +381,7 @@ def test_meshes_are_kept_and_a_missing_package_is_a_warning(tmp_path):
                                     'scale="2 2 2"/></geometry></visual></link>')
     (tmp_path / "urdf").mkdir()
     path = c.write(tmp_path / "urdf" / "arm.urdf")
-    with pytest.warns(UrdfWarning, match="not found.*link 'link2' .'package://nowhere/l2.dae'") as record:
+    with pytest.warns(UrdfWarning, match="meshes of 'link2' are not found .link 'link2': 'package://nowhere/l2.dae'") as record:
         robot = lwrsim.Robot.from_urdf(path)
     assert "link1" not in str(record[0].message)
     vis = {v["link"]: v for v in robot._spec["visuals"]}

@@ -340,7 +340,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    """Warnings of the command (a URDF read with an assumption, ...) as one line each."""
+    return f"lwrsim: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    warnings.formatwarning = _warning_line
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -285,15 +285,20 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         return any(jt.type != "fixed" for lk in subtree(link) for jt in children[lk])
 
     if tip is None:
-        link = base
+        # Follow the only branch with moving joints; where it splits after the chain
+        # has begun (a gripper's fingers), the chain ends there.
+        link, started = base, False
         while True:
             moving = [jt for jt in children[link] if has_moving(jt.child) or jt.type != "fixed"]
+            if len(moving) > 1 and started:
+                break
             if len(moving) > 1:
                 raise UrdfError(
                     f"{src}: the chain branches at link '{link}' (joints {', '.join(jt.name for jt in moving)}): "
                     "give tip= to choose a branch"
                 )
             if moving:
+                started = started or moving[0].type != "fixed"
                 link = moving[0].child
             elif len(children[link]) == 1:
                 link = children[link][0].child
@@ -509,9 +514,9 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
                 item["rgba"] = np.asarray(mat.color.rgba, dtype=float)
             out.append(item)
     if missing:
-        listed = ", ".join(f"link '{lk}' ({f!r})" for lk, f in missing.items())
-        warnings.warn(f"{src}: mesh files not found, kept as references (the dynamics do not need them): {listed}",
-                      UrdfWarning, stacklevel=4)
+        first = next(iter(missing.items()))
+        warnings.warn(f"{src}: the meshes of {_some(repr(lk) for lk in missing)} are not found (link '{first[0]}': "
+                      f"{first[1]!r}); kept as references, the dynamics do not need them", UrdfWarning, stacklevel=4)
     return out
 
 
