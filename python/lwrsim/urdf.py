@@ -284,13 +284,17 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     def has_moving(link: str) -> bool:
         return any(jt.type != "fixed" for lk in subtree(link) for jt in children[lk])
 
+    def count_moving(joint) -> int:
+        return (joint.type != "fixed") + sum(jt.type != "fixed" for lk in subtree(joint.child) for jt in children[lk])
+
     if tip is None:
-        # Follow the only branch with moving joints; where it splits after the chain
-        # has begun (a gripper's fingers), the chain ends there.
+        # Follow the only branch with moving joints. Where it splits, after the chain
+        # has begun, into branches of one moving joint each (a gripper's fingers),
+        # the chain ends there.
         link, started = base, False
         while True:
             moving = [jt for jt in children[link] if has_moving(jt.child) or jt.type != "fixed"]
-            if len(moving) > 1 and started:
+            if len(moving) > 1 and started and all(count_moving(jt) == 1 for jt in moving):
                 break
             if len(moving) > 1:
                 raise UrdfError(
