@@ -228,7 +228,8 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         raise UrdfError(f"{path}: not a readable URDF: the root element is <{root.tag}>, not <robot>")
     try:
         model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
-                                   load_meshes=False, load_collision_meshes=False)
+                                   load_meshes=False, load_collision_meshes=False,
+                                   filename_handler=yourdfpy.filename_handler_null)
     except Exception as e:  # lxml and yourdfpy raise many kinds; all mean the same here
         raise UrdfError(f"{path}: not a readable URDF: {e}") from None
     rob = model.robot
@@ -590,7 +591,8 @@ def write_urdf(robot, path) -> Path:
     joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=link_names[-1], child="tool",
                                  origin=robot.tool))
     urdf = yourdfpy.URDF(robot=yourdfpy.Robot(name=robot.name, links=links, joints=joints),
-                         build_scene_graph=False, load_meshes=False)
+                         build_scene_graph=False, load_meshes=False,
+                         filename_handler=yourdfpy.filename_handler_null)  # mesh references written as they are
     tree = urdf.write_xml()
     root = tree.getroot()
     # The lwrsim extension: what URDF has no element for.
