@@ -227,6 +227,29 @@ def test_special_axes_match_pinocchio(tmp_path):
     assert_matches(robot, PinReference(path, "tool", robot.joint_names), rng)
 
 
+@pytest.mark.parametrize("tilt, snapped", [(1e-7, True), (1e-4, False)])
+def test_nearly_parallel_axes_are_named(tmp_path, tilt, snapped):
+    # MDH rows cannot place nearly parallel axes to rounding: the reader says so,
+    # and the model is still as close as the docs promise (about the angle when
+    # taken as parallel, about 2e-16/angle² otherwise).
+    rng = np.random.default_rng(13)
+    c = Chain("near")
+    parent = c.link("root")
+    for k, (xyz, rpy) in enumerate([([0, 0, 0.1], [math.pi / 2, 0, 0]), ([0.4, 0, 0], [tilt, 0, 0]),
+                                    ([0, 0, 0.1], [-math.pi / 2, 0, 0])], start=1):
+        child = c.link(f"link{k}", _inertial(rng))
+        _moving(c, rng, k, "revolute", parent, child, xyz, rpy, [0.0, 0.0, 1.0])
+        parent = child
+    path = c.write(tmp_path / "near.urdf")
+    with pytest.warns(UrdfWarning, match="joints 'j1' and 'j2' are 1.0e-0[47] rad from parallel") as record:
+        robot = lwrsim.Robot.from_urdf(path, check_consistency=False)
+    assert ("taken as parallel" in str(record[0].message)) == snapped
+    ref = PinReference(path, "link3", robot.joint_names)
+    q = robot.random_configurations(5, rng)
+    err = max(_rel(robot.inertia(x), ref.inertia(x)) for x in q)
+    assert err < (3 * tilt if snapped else 3e-16 / tilt**2), err
+
+
 def test_continuous_joint_has_no_position_limits_and_matches(tmp_path):
     rng = np.random.default_rng(3)
     path = random_chain(rng, ["continuous", "revolute", "continuous"]).write(tmp_path / "c.urdf")

@@ -35,9 +35,16 @@ NS = "https://lwrsim.invalid/urdf"
 _MOVING = ("revolute", "continuous", "prismatic")
 _SUPPORTED = _MOVING + ("fixed",)
 _P = {name: k for k, name in enumerate(PARAM_NAMES)}
-# Below this |sin| two joint axes count as parallel (their common normal is then
-# chosen, not computed; the placement stays exact either way).
-_PARALLEL = 1e-9
+# Below this |sin| two joint axes count as parallel: their common normal is then
+# chosen, not computed. MDH rows cannot place nearly parallel axes accurately in
+# floating point: taken as parallel, the model is off by about the angle; taken
+# as skew, the common normal lies about distance/angle away and the inertias
+# about those far origins lose about 2e-16/angle² (relative, measured on arms of
+# links near 0.4 m). 7e-6 rad balances the two (a few 1e-6 at worst); a warning
+# names such joints. Exactly parallel and clearly skew axes (the usual case) are
+# placed to rounding.
+_PARALLEL = 7e-6
+_NEARLY_PARALLEL = 2e-3
 
 
 class UrdfError(RobotFileError):
@@ -94,16 +101,17 @@ def _perpendicular(z: np.ndarray, hint: np.ndarray) -> np.ndarray:
     raise AssertionError("unreachable: two of the hints are independent")
 
 
-def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.ndarray]) -> list[np.ndarray]:
+def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.ndarray]):
     """MDH frames 1..n (world poses at q = 0) for joint axes given as a point and a
     unit direction each: z_j along axis j, x_j along the common normal of axes j
     and j+1, O_j its foot on axis j. Where two axes are parallel the common normal
     is taken through the foot of the previous one (r_j = 0). The sense of each x_j
     follows `hints[j]` (the URDF joint frame's x) where that decides it, so a file
     already in MDH form reads back to its own table; the last frame's x is
-    `hints[-1]` made perpendicular to z_n."""
+    `hints[-1]` made perpendicular to z_n. Also returns (j, angle) for each pair of
+    axes j, j+1 that is nearly but not exactly parallel (or anti-parallel)."""
     n = len(axes)
-    frames = []
+    frames, near = [], []
     # The point of axis j where the previous common normal lands (r_j = 0 there).
     foot = points[0]
     for j in range(n):
@@ -115,12 +123,14 @@ def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.
         c = np.cross(u, v)
         s = np.linalg.norm(c)
         w = q - p
+        if 1e-12 < s < _NEARLY_PARALLEL:
+            near.append((j, math.asin(min(s, 1.0)) if u @ v > 0 else math.pi - math.asin(min(s, 1.0))))
         if s > _PARALLEL:
             x = c / s
             # Closest points of the two lines: p + a u and q + b v.
-            cuv = u @ v
-            a = (w @ u - cuv * (w @ v)) / (1.0 - cuv * cuv)
-            b = (cuv * (w @ u) - (w @ v)) / (1.0 - cuv * cuv)
+            cuv = u @ v  # 1 - cuv² is s², computed from the cross product without cancellation
+            a = (w @ u - cuv * (w @ v)) / (s * s)
+            b = (cuv * (w @ u) - (w @ v)) / (s * s)
             origin, foot = p + a * u, q + b * v
         else:
             origin = p
@@ -132,7 +142,7 @@ def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.
         if x @ hints[j] < -1e-9 or (abs(x @ hints[j]) <= 1e-9 and x @ (foot - origin) < 0):
             x = -x
         frames.append(_frame(u, x, origin))
-    return frames
+    return frames, near
 
 
 def mdh_row(t: np.ndarray) -> tuple[float, float, float, float]:
@@ -368,14 +378,23 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         points.append(w[:3, 3].copy())
     tip_pose = pose[tip]
     hints = [pose[jt.child][:3, 0] for jt in chain[:-1]] + [tip_pose[:3, 0]]
-    frames = mdh_frames(points, axes, hints)
+    frames, near = mdh_frames(points, axes, hints)
+    for j, angle in near:
+        off = min(angle, math.pi - angle)
+        how = ("taken as parallel: the model is off by about that angle" if off <= _PARALLEL else
+               "their common normal is far away, and the model loses relative accuracy of about "
+               f"{2e-16 / off ** 2:.0e}")
+        warnings.warn(f"{src}: the axes of joints '{chain[j].name}' and '{chain[j + 1].name}' are {off:.1e} rad from "
+                      f"parallel; MDH rows cannot place them to rounding: {how} (exactly parallel or clearly skew "
+                      "axes are placed exactly)", UrdfWarning, stacklevel=3)
     base_t = frames[0].copy()
     rows, prev = [], frames[0]
     for j, f in enumerate(frames):
         rel = _inv(prev) @ f
         alpha, d, theta, r = mdh_row(rel)
-        if np.abs(mdh_transform(alpha, d, theta, r) - rel).max() > 1e-9:
-            raise AssertionError(f"joint {chain[j].name}: MDH frame construction failed")  # a bug, not bad input
+        fit = np.abs(mdh_transform(alpha, d, theta, r) - rel).max()
+        if fit > 1e-9 * max(1.0, np.abs(rel).max()) and not any(k == j - 1 for k, _ in near):
+            raise AssertionError(f"joint {chain[j].name}: MDH frame construction failed ({fit:.1e})")  # a bug
         rows.append([0.0 if chain[j].type != "prismatic" else 1.0, alpha, d, theta, r])
         prev = f
     tool = _inv(frames[-1]) @ tip_pose
