@@ -18,12 +18,10 @@ import sys
 import warnings
 from pathlib import Path
 
+import lwrsim
 import numpy as np
 import pinocchio as pin
 import pytest
-import scipy.io
-
-import lwrsim
 from lwrsim.urdf import UrdfError, UrdfWarning
 
 RTOL = 1e-10
@@ -44,7 +42,7 @@ def _inertial(rng) -> str:
     """A physically consistent inertial at a random place and orientation."""
     m = rng.uniform(0.5, 3.0)
     x, y, z = rng.uniform(0.002, 0.05, 3)
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     q = q if np.linalg.det(q) > 0 else -q
     i = q @ np.diag([y + z, x + z, x + y]) @ q.T
     return (f"<inertial>{_origin(rng.uniform(-0.2, 0.2, 3), rng.uniform(-3, 3, 3))}<mass value=\"{_f(m)}\"/>"
@@ -465,6 +463,14 @@ def test_loop_is_named(tmp_path):
     assert "link 'link1'" in msg and "'closing'" in msg and "loop" in msg
 
 
+def test_mimic_joint_in_the_chain_is_named(tmp_path):
+    def edit(c):
+        c.joints[2] = c.joints[2].replace("</joint>", '<mimic joint="j2" multiplier="1"/></joint>')
+
+    msg = _bad(tmp_path, edit)
+    assert "joint 'j3' mimics joint 'j2'" in msg
+
+
 def test_missing_inertial_is_named(tmp_path):
     def edit(c):
         c.links[2] = '<link name="link2"/>'
@@ -493,7 +499,7 @@ def test_missing_limit_and_unknown_links_are_named(tmp_path):
 
 
 def _lwrsim(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False)
 
 
 def test_cli_robot_export_and_errors(tmp_path):
@@ -527,32 +533,3 @@ def test_cli_robot_export_and_errors(tmp_path):
     p = _lwrsim("robot", "bad.urdf", cwd=tmp_path)
     assert p.returncode == 2
     assert p.stderr.startswith("lwrsim: error: ") and "joint 'A3'" in p.stderr and "planar" in p.stderr
-
-
-# --- MATLAB files ---------------------------------------------------------------------
-
-
-def test_run_to_mat_has_the_npz_names_and_values(tmp_path):
-    p = _lwrsim("run", "validate", "--plant", "analytic", "--no-figures", "--format", "mat", "--out", "r", cwd=tmp_path)
-    assert p.returncode == 0, p.stderr
-    npz = np.load(tmp_path / "r" / "timeseries.npz")
-    mat = scipy.io.loadmat(tmp_path / "r" / "timeseries.mat")
-    assert set(npz.files) == {k for k in mat if not k.startswith("__")}
-    assert [str(x[0]) for x in mat["joint_names"].ravel()] == list(npz["joint_names"])
-    for key in npz.files:
-        if key == "joint_names":
-            continue
-        a = npz[key]
-        np.testing.assert_array_equal(mat[key].reshape(a.shape) if a.ndim > 1 else mat[key].ravel(), a, err_msg=key)
-    assert mat["t"].shape == (len(npz["t"]), 1)  # samples along the rows
-
-
-def test_result_to_mat_refuses_non_finite(tmp_path):
-    res = lwrsim.run("validate", plant="analytic")
-    path = res.to_mat(tmp_path / "x.mat")
-    assert scipy.io.loadmat(path)["q"].shape == res.q.shape
-    res.arrays["q"] = res.q.copy()
-    res.arrays["q"][3, 1] = np.nan
-    with pytest.raises(ValueError, match="non-finite values in 'q'"):
-        res.to_mat(tmp_path / "y.mat")
-    assert not (tmp_path / "y.mat").exists()

@@ -176,8 +176,7 @@ def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
                 if cand is not None and cand.is_file():
                     return cand
         return None
-    if filename.startswith("file://"):
-        filename = filename[len("file://"):]
+    filename = filename.removeprefix("file://")
     p = Path(filename)
     p = p if p.is_absolute() else urdf_dir / p
     return p if p.is_file() else None
@@ -240,13 +239,12 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
                                    load_meshes=False, load_collision_meshes=False,
                                    filename_handler=yourdfpy.filename_handler_null)
-    except Exception as e:  # lxml and yourdfpy raise many kinds; all mean the same here
+    except Exception as e:  # noqa: BLE001 -- lxml and yourdfpy raise many kinds; all mean the same here
         raise UrdfError(f"{path}: not a readable URDF: {e}") from None
     rob = model.robot
     links = {lk.name: lk for lk in rob.links}
     if not links:
         raise UrdfError(f"{src}: no <link> elements")
-    joints = {jt.name: jt for jt in rob.joints}
     parent_joint: dict[str, object] = {}
     children: dict[str, list] = {name: [] for name in links}
     for jt in rob.joints:
@@ -333,6 +331,10 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 f"{src}: joint '{jt.name}': type '{jt.type}' is not supported (revolute, continuous, prismatic, fixed)"
             )
     chain = [jt for jt in path_joints if jt.type in _MOVING]
+    for jt in chain:
+        if getattr(jt, "mimic", None) is not None:
+            raise UrdfError(f"{src}: joint '{jt.name}' mimics joint '{jt.mimic.joint}': a joint of the chain must "
+                            "move on its own")
     if not chain:
         raise UrdfError(f"{src}: no moving joint between base link '{base}' and tip link '{tip}'")
     chain_index = {jt.name: k + 1 for k, jt in enumerate(chain)}
