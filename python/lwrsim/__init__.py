@@ -9,6 +9,7 @@ arm given by a modified Denavit–Hartenberg table.
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
 from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
+from .urdf import UrdfError, UrdfWarning
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .results import Result
 from .run import reference, run
@@ -19,6 +20,8 @@ __all__ = [
     "__version__",
     "Robot",
     "RobotFileError",
+    "UrdfError",
+    "UrdfWarning",
     "BaseParameters",
     "InertiaCheck",
     "PARAM_NAMES",
