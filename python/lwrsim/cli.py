@@ -12,6 +12,7 @@ import numpy as np
 from ._core import bryant_to_rotation
 from .robot import Robot, RobotFileError, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
+from .viz import commands as viz_commands
 
 
 def _robot_report(robot: Robot) -> str:
@@ -142,6 +143,7 @@ def _cmd_run(args) -> int:
     scenario, out, settings = _scenario_args(args, "")
     result = run(scenario, plant=args.plant, out=out, **settings)
     _print_run(result, out)
+    viz_commands.after_run(args, result, out)
     return 0
 
 
@@ -160,6 +162,7 @@ def _cmd_compare(args) -> int:
     for p, tr in s["tracking"].items():
         print(f"{p}: max tracking error {tr['max_position_error']:.3e} rad, wall time {tr['wall_time'] * 1e3:.1f} ms")
     print(f"written to {out}/ (comparison.json, overlay and difference figures, one run directory per plant)")
+    viz_commands.after_compare(args, comp, out)
     return 0
 
 
@@ -258,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    viz_commands.add_report_option(run)
     run.set_defaults(func=_cmd_run)
 
     cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
@@ -298,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--step", type=int, default=2, help="use every STEP-th sample (default 2)")
     idf.add_argument("--out", default=None, help="directory for identification.json and identification.png")
     idf.set_defaults(func=_cmd_identify)
+    viz_commands.add_commands(sub)  # animate, view, report
     return p
 
 

@@ -194,12 +194,12 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
     if not isinstance(joints_doc, list) or not joints_doc:
         raise ctx.error("joints", "missing or empty: one [[joints]] table per joint is needed")
 
-    names, mdh, params, limits = [], [], [], []
+    names, mdh, params, limits, visuals = [], [], [], [], []
     for j, jd in enumerate(joints_doc):
         label = f"joint {j + 1}"
         jctx = ctx.at(label)
         jd = _table(jctx, "joints", jd)
-        _no_unknown(jctx, "", jd, {"name", "mdh", "parameters", "limits"})
+        _no_unknown(jctx, "", jd, {"name", "mdh", "parameters", "limits", "visual"})
         name = jd.get("name", f"q{j + 1}")
         if not isinstance(name, str) or not name:
             raise jctx.error("name", f"expected a non-empty string, got {name!r}")
@@ -284,6 +284,12 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
                 raise jctx.error(f"limits.{field}", f"must be > 0, got {value}")
         limits.append([q_min, q_max, qd_max, qdd_max, tau_max])
         names.append(name)
+        if "visual" in jd:  # optional display mesh (lwrsim.viz.model)
+            from .viz.model import parse_visual
+
+            visuals.append(parse_visual(jctx, _table(jctx, "visual", jd["visual"]), Path(source).parent))
+        else:
+            visuals.append(None)
 
     if len(set(names)) != len(names):
         raise ctx.error("joints", f"joint names must be unique, got {names}")
@@ -298,6 +304,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
         "gravity": gravity,
         "base": base,
         "tool": tool,
+        "visual": visuals,
     }
 
 
@@ -381,6 +388,11 @@ class Robot(_core.Robot):
     def mdh(self) -> np.ndarray:
         """MDH table, n × 5: sigma, alpha, d, theta_offset, r."""
         return self._spec["mdh"].copy()
+
+    @property
+    def visual_meshes(self) -> list[dict | None]:
+        """Per link: the robot file's display mesh (file, scale, pos, rotation, rgba) or None."""
+        return list(self._spec.get("visual") or [None] * self.dof)
 
     @property
     def revolute(self) -> np.ndarray:

@@ -17,10 +17,14 @@ import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import mujoco
-import numpy as np
+from ..viz.gl import choose_gl
+
+choose_gl()  # MuJoCo fixes its OpenGL backend on import: headless where there is no display
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 
 from .. import _core
+from ..viz import model as visual
 from ..robot import PARAM_NAMES, Robot
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
@@ -163,18 +167,18 @@ def to_mjcf(
     fixed = [_mdh_fixed(a, d, th, r) for _, a, d, th, r in mdh]
     ends = [fixed[j + 1][:3, 3] for j in range(n - 1)] + [tool[:3, 3]]
     reach = sum(float(np.linalg.norm(e)) for e in ends) + float(np.linalg.norm(robot.base[:3, 3]))
-    radius = min(max(reach / 40.0, 0.005), 0.06)
+    radius = visual.link_radius(reach)
 
     default = ET.SubElement(root, "default")
     ET.SubElement(default, "geom", contype="0", conaffinity="0", rgba="0.85 0.55 0.15 1")
-    visual = ET.SubElement(root, "visual")
-    ET.SubElement(visual, "global", offwidth="1280", offheight="960")
+    vis = ET.SubElement(root, "visual")
+    ET.SubElement(vis, "global", offwidth="1920", offheight="1080")
+    ET.SubElement(vis, "headlight", ambient="0.35 0.35 0.35", diffuse="0.55 0.55 0.55", specular="0.15 0.15 0.15")
+    visual.add_assets(root, robot)
 
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos=_vec([0, 0, 3 * max(reach, 0.5)]), dir="0 0 -1", directional="true")
-    base_p = robot.base[:3, 3]
-    ET.SubElement(world, "geom", name="base", type="cylinder", pos=_vec(base_p - [0, 0, radius]),
-                  size=_vec([1.5 * radius, radius]), rgba="0.3 0.3 0.3 1")
+    visual.add_base(world, robot, radius, reach)
 
     parent = world
     for j in range(n):
@@ -222,13 +226,10 @@ def to_mjcf(
             **({"solreffriction": _vec(friction_solref)} if friction_solref is not None else {}),
             **({"solimpfriction": _vec(friction_solimp)} if friction_solimp is not None else {}),
         )
-        end = ends[j]
-        if np.linalg.norm(end) > 1e-6:
-            ET.SubElement(body, "geom", name=f"link{j + 1}", type="capsule", fromto=_vec([0, 0, 0, *end]),
-                          size=_f(radius))
-        else:
-            ET.SubElement(body, "geom", name=f"link{j + 1}", type="sphere", size=_f(radius))
+        # Display only: massless, contact-free geoms (lwrsim.viz.model).
+        visual.add_link(body, robot, j, ends[j] if j < n - 1 else np.zeros(3), radius)
         parent = body
+    visual.add_flange(parent, tool[:3, 3], radius)
     ET.SubElement(parent, "site", name="tool", pos=_vec(tool[:3, 3]), quat=_vec(_quat(tool[:3, :3])),
                   size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
 

@@ -1,0 +1,94 @@
+"""The `lwrsim` sub-commands that look at runs: animate, view, report (and the
+`--report` option of run and compare). Registered by lwrsim.cli."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def _load(run_dir: str):
+    from .load import load_run
+
+    return load_run(run_dir)
+
+
+def _cmd_animate(args) -> int:
+    from .animate import animate, parse_size
+
+    size = parse_size(args.size)  # bad options before the run is read
+    result = _load(args.run_dir)
+    out = Path(args.out) if args.out else Path(args.run_dir) / "animation.mp4"
+    path = animate(result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"))
+    print(f"written to {path}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import report
+
+    result = _load(args.run_dir)
+    path = report(result, Path(args.out) if args.out else None)
+    print(f"written to {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline in any browser)")
+    return 0
+
+
+def _cmd_view(args) -> int:
+    from .view import view
+
+    result = _load(args.run_dir)
+    view(result, speed=args.speed)
+    return 0
+
+
+def _progress(label: str):
+    """A progress line on a terminal (nothing when the output is a file or a pipe)."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(i: int, n: int) -> None:
+        end = "\n" if i == n else ""
+        print(f"\r{label}: frame {i}/{n}", end=end, file=sys.stderr, flush=True)
+
+    return show
+
+
+def add_commands(sub) -> None:
+    a = sub.add_parser("animate", help="render a run directory to a video (MP4, H.264) or GIF, offscreen")
+    a.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
+    a.add_argument("--out", default=None, help="the video file, .mp4 or .gif (default RUN_DIR/animation.mp4)")
+    a.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    a.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
+    a.add_argument("--size", default="960x540", help="WIDTHxHEIGHT in pixels (default 960x540)")
+    a.set_defaults(func=_cmd_animate)
+
+    v = sub.add_parser("view", help="replay a run directory in MuJoCo's interactive viewer (needs a display)")
+    v.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
+    v.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
+    v.set_defaults(func=_cmd_view)
+
+    r = sub.add_parser("report", help="write a run directory's self-contained HTML report (plots, 3-D replay)")
+    r.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
+    r.add_argument("--out", default=None, help="the HTML file (default RUN_DIR/report.html)")
+    r.set_defaults(func=_cmd_report)
+
+
+def add_report_option(parser) -> None:
+    parser.add_argument("--report", action="store_true",
+                        help="also write report.html (self-contained, interactive) in the output directory")
+
+
+def after_run(args, result, out: Path) -> None:
+    if getattr(args, "report", False):
+        from .report import report
+
+        print(f"report: {report(result, Path(out) / 'report.html')}")
+
+
+def after_compare(args, comp, out: Path) -> None:
+    from .report import comparison_report
+
+    print(f"report: {comparison_report(comp, Path(out) / 'report.html')}")
+
+
+__all__ = ["add_commands", "add_report_option", "after_run", "after_compare"]

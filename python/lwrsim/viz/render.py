@@ -1,0 +1,194 @@
+"""Offscreen frames of a run with MuJoCo's renderer: the measured arm solid, the
+reference arm as a translucent ghost (the same model posed by a second MjData,
+its geoms added to the scene), the tool path as a trace, a camera that frames
+the whole motion, and the time and tracking error written on the frame."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .frames import frame_origins
+from .gl import choose_gl
+
+GHOST_RGBA = (0.35, 0.65, 1.0, 0.25)
+GHOST_INFLATE = 1.15
+TRACE_REF_RGBA = (0.35, 0.65, 1.0, 0.9)
+TRACE_RGBA = (0.9, 0.15, 0.1, 1.0)
+MAX_TRACE_SEGMENTS = 400
+
+
+class RenderError(RuntimeError):
+    """No OpenGL for offscreen rendering, or a frame that cannot be drawn."""
+
+
+def _gl_help(error: Exception) -> str:
+    backend = os.environ.get("MUJOCO_GL", "glfw (default)")
+    return (
+        f"no OpenGL for offscreen rendering (MUJOCO_GL={backend}): {error}. On a headless Linux machine install "
+        "EGL or OSMesa (Debian: apt-get install libegl1 libgl1-mesa-dri, or libosmesa6) and set MUJOCO_GL=egl "
+        "or MUJOCO_GL=osmesa before Python starts (MuJoCo picks its backend when it is first imported); "
+        "`lwrsim report RUN_DIR` needs no OpenGL"
+    )
+
+
+def _framing(points: np.ndarray, fovy_deg: float, aspect: float, azimuth: float, elevation: float):
+    """lookat and distance of a free camera that sees every point: the bounding
+    sphere of the points fits the narrower field of view."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2
+    radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.1)
+    half = np.radians(fovy_deg) / 2
+    half = min(half, np.arctan(np.tan(half) * aspect))
+    return centre, radius / np.sin(half) * 1.02
+
+
+class Replay:
+    """A run posed frame by frame in one MuJoCo model with two MjData: the
+    measured joints `q` and the reference `q_d`."""
+
+    def __init__(self, result, width: int = 960, height: int = 540, azimuth: float = 135.0, elevation: float = -18.0):
+        choose_gl()
+        import mujoco
+
+        from ..plants.mujoco import load_model
+
+        self.mujoco = mujoco
+        self.result = result
+        self.robot = result.robot
+        self.model = load_model(self.robot)
+        g = self.model.vis.global_
+        g.offwidth, g.offheight = max(int(g.offwidth), width), max(int(g.offheight), height)
+        self.width, self.height = width, height
+        self.data = mujoco.MjData(self.model)
+        self.ghost = mujoco.MjData(self.model)
+        a = result.arrays
+        self.t, self.q, self.q_d = a["t"], a["q"], a["q_d"]
+        # Tool paths (and every joint origin for the camera) from the MDH chain.
+        self.origins = frame_origins(self.robot, self.q)
+        self.origins_d = frame_origins(self.robot, self.q_d)
+        self.err = np.abs(a["e"]).max(axis=1)
+        self.x_err = np.linalg.norm(a["x_err"][:, :3], axis=1) if "x_err" in a else None
+        self.option = mujoco.MjvOption()
+        self.ghost_option = mujoco.MjvOption()
+        self.pert = mujoco.MjvPerturb()
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.azimuth, self.camera.elevation = azimuth, elevation
+        pts = np.concatenate([self.origins.reshape(-1, 3), self.origins_d.reshape(-1, 3)])
+        from .model import floor_height
+
+        foot = np.array([*pts[0, :2], floor_height(self.robot)])
+        pts = np.concatenate([pts, foot[None]])  # the foot of the pedestal
+        lookat, dist = _framing(pts, float(self.model.vis.global_.fovy), width / height, azimuth, elevation)
+        arm_geoms = self.model.geom_bodyid > 0
+        r = float(self.model.geom_size[arm_geoms, 0].max()) if arm_geoms.any() else 0.0
+        self.camera.lookat[:] = lookat
+        self.camera.distance = dist + 2 * r
+        try:
+            self.renderer = _renderer(mujoco, self.model, width, height)
+        except Exception as e:  # no display, no EGL/OSMesa: MuJoCo raises several kinds
+            raise RenderError(_gl_help(e)) from None
+        # Shadows and floor reflections cost 4x the frame time on a software
+        # renderer (Mesa llvmpipe) and add little to a replay.
+        flags = self.renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+
+    def close(self) -> None:
+        r = getattr(self, "renderer", None)
+        if r is not None:
+            r.close()
+            self.renderer = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def pose(self, k: int) -> None:
+        m = self.mujoco
+        self.data.qpos[:] = self.q[k]
+        self.ghost.qpos[:] = self.q_d[k]
+        for d in (self.data, self.ghost):
+            m.mj_kinematics(self.model, d)
+            m.mj_camlight(self.model, d)
+
+    def _add_trace(self, scene, path: np.ndarray, rgba, width: float) -> None:
+        m = self.mujoco
+        if len(path) < 2:
+            return
+        step = max(1, int(np.ceil((len(path) - 1) / MAX_TRACE_SEGMENTS)))
+        pts = path[::step]
+        if not np.array_equal(pts[-1], path[-1]):
+            pts = np.vstack([pts, path[-1]])
+        rgba = np.asarray(rgba, dtype=np.float32)
+        for a, b in zip(pts[:-1], pts[1:]):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            if np.linalg.norm(b - a) < 1e-9:
+                continue
+            g = scene.geoms[scene.ngeom]
+            # Lines, not capsules: a capsule's triangles cost a software renderer 1 ms each.
+            m.mjv_initGeom(g, m.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.zeros(9), rgba)
+            m.mjv_connector(g, m.mjtGeom.mjGEOM_LINE, width, a, b)
+            scene.ngeom += 1
+
+    def frame(self, k: int, arm: bool = True, ghost: bool = True, trace: bool = True, overlay: bool = True) -> np.ndarray:
+        """The image (height, width, 3) uint8 of sample k."""
+        m = self.mujoco
+        self.pose(k)
+        self.option.geomgroup[1] = 1 if arm else 0
+        self.option.sitegroup[:] = 0
+        scene = self.renderer.scene
+        self.renderer.update_scene(self.data, camera=self.camera, scene_option=self.option)
+        if ghost:
+            n0 = scene.ngeom
+            m.mjv_addGeoms(self.model, self.ghost, self.ghost_option, self.pert, m.mjtCatBit.mjCAT_DYNAMIC, scene)
+            for i in range(n0, scene.ngeom):
+                g = scene.geoms[i]
+                g.rgba[:] = GHOST_RGBA
+                # A shell a little wider than the arm: where the two coincide the
+                # solid arm shows through its translucent ghost.
+                g.size[:2] *= GHOST_INFLATE
+        if trace:
+            px = max(1.5, self.height / 270)  # line width in pixels
+            self._add_trace(scene, self.origins_d[:, -1], TRACE_REF_RGBA, px)
+            self._add_trace(scene, self.origins[: k + 1, -1], TRACE_RGBA, 1.6 * px)
+        img = self.renderer.render()
+        if overlay:
+            img = self._overlay(img, k)
+        return img
+
+    def _overlay(self, img: np.ndarray, k: int) -> np.ndarray:
+        from PIL import Image, ImageDraw
+
+        im = Image.fromarray(img)
+        draw = ImageDraw.Draw(im)
+        font = _font(max(12, self.height // 28))
+        s = self.result.summary
+        lines = [f"t = {self.t[k]:6.3f} s   {s.get('scenario', '')} on the {s.get('plant', '')} plant",
+                 f"max |q_d - q| = {np.degrees(self.err[k]) * 1e3:8.3f} mdeg"]
+        if self.x_err is not None:
+            lines.append(f"|p_d - p| = {self.x_err[k] * 1e3:8.3f} mm at the tool")
+        lines.append("solid: measured   blue ghost: reference   red: tool path")
+        y = 8
+        for line in lines:
+            draw.text((10, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
+            y += int(font.size * 1.3) if hasattr(font, "size") else 16
+        return np.asarray(im)
+
+
+def _renderer(mujoco, model, width: int, height: int):
+    return mujoco.Renderer(model, height=height, width=width, max_geom=4000)
+
+
+def _font(size: int):
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: a fixed bitmap font
+        return ImageFont.load_default()

@@ -1,0 +1,406 @@
+"""`lwrsim report`: one self-contained HTML file per run (or comparison) that
+opens offline: the scenario, the summary table, interactive plots of every
+signal (plotly.js, embedded inline), a 3-D replay of the arm with a time slider,
+the robot's parameters and the versions. No script, style or font is fetched.
+
+The figures are written as plotly.js JSON directly (numbers as base64 float32
+typed arrays, lines reduced to a min/max envelope per screen column), which
+keeps a 10 s run's page small and fast to write."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .frames import frame_origins
+
+# Points per line: a min/max envelope over this many columns keeps every peak
+# that a plot about 1000 pixels wide can show.
+ENVELOPE_COLUMNS = 1000
+REPLAY_FRAMES = 120
+COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
+
+
+class ReportError(ValueError):
+    """An output that cannot be written."""
+
+
+def plotly_js() -> str:
+    """plotly.js as shipped inside the plotly package (no network)."""
+    from importlib.resources import files
+
+    try:
+        return (files("plotly") / "package_data" / "plotly.min.js").read_text(encoding="utf-8")
+    except (FileNotFoundError, ModuleNotFoundError):  # layout of another plotly release
+        from plotly.offline import get_plotlyjs
+
+        return get_plotlyjs()
+
+
+def _typed(x) -> dict:
+    a = np.ascontiguousarray(np.asarray(x, dtype=np.float32))
+    return {"dtype": "f4", "bdata": base64.b64encode(a.tobytes()).decode("ascii")}
+
+
+def envelope_indices(n: int, columns: int = ENVELOPE_COLUMNS, y: np.ndarray | None = None) -> np.ndarray:
+    """Sample indices that keep, per column of `columns` equal slices, the first,
+    the minimum and the maximum of y (all of them when n is small): what a line
+    drawn at that width shows, peaks included. y may be (n, m): every column's
+    extremes are kept, so the traces of one figure share their times."""
+    if n <= 3 * columns:
+        return np.arange(n)
+    if y is None:
+        return np.unique(np.linspace(0, n - 1, 3 * columns).astype(int))
+    y = y.reshape(n, -1)
+    edges = np.linspace(0, n, columns + 1).astype(int)
+    keep = [edges[:-1], [n - 1]]
+    for a in y.T:
+        keep.append(_arg_reduce(a, edges, np.argmin))
+        keep.append(_arg_reduce(a, edges, np.argmax))
+    return np.unique(np.concatenate(keep))
+
+
+def _arg_reduce(a: np.ndarray, edges: np.ndarray, fn) -> np.ndarray:
+    """Index of fn (argmin or argmax) within each slice [edges[i], edges[i+1])."""
+    width = int(np.max(np.diff(edges)))
+    n = len(a)
+    idx = edges[:-1, None] + np.arange(width)[None, :]
+    valid = idx < edges[1:, None]
+    idx = np.minimum(idx, n - 1)
+    vals = a[idx]
+    vals = np.where(valid, vals, np.inf if fn is np.argmin else -np.inf)
+    return edges[:-1] + fn(vals, axis=1)
+
+
+def _units(revolute: np.ndarray):
+    """(scale, unit, error scale, error unit) per joint: deg and mdeg, or m and mm."""
+    return [(np.degrees(1.0), "deg", np.degrees(1.0) * 1e3, "mdeg") if r else (1.0, "m", 1e3, "mm") for r in revolute]
+
+
+def _ax(letter: str, k: int, key: bool = False) -> str:
+    """plotly's names: axis k is "x", "x2", ... (layout keys "xaxis", "xaxis2", ...)."""
+    suffix = "" if k == 1 else str(k)
+    return f"{letter}axis{suffix}" if key else f"{letter}{suffix}"
+
+
+def _grid(n_rows: int, n_cols: int, height_per_row: int = 130) -> dict:
+    """A layout of n_rows × n_cols axes sharing x per column."""
+    layout = {"height": 90 + height_per_row * n_rows, "margin": {"l": 70, "r": 20, "t": 70, "b": 40},
+              "showlegend": True, "legend": {"orientation": "h", "x": 0, "y": 1.0, "yanchor": "bottom"},
+              "hovermode": "x unified"}
+    gap = 0.04 if n_rows > 1 else 0.0
+    h = (1 - gap * (n_rows - 1)) / n_rows
+    wgap = 0.08
+    w = (1 - wgap * (n_cols - 1)) / n_cols
+    for r in range(n_rows):
+        for c in range(n_cols):
+            k = r * n_cols + c + 1
+            y0 = 1 - (r + 1) * h - r * gap
+            layout[_ax("x", k, True)] = {"domain": [c * (w + wgap), c * (w + wgap) + w], "anchor": _ax("y", k),
+                                         "matches": _ax("x", c + 1) if k > n_cols else None,
+                                         "showticklabels": r == n_rows - 1,
+                                         "title": {"text": "time (s)"} if r == n_rows - 1 else None}
+            layout[_ax("y", k, True)] = {"domain": [y0, y0 + h], "anchor": _ax("x", k)}
+    return {k: ({kk: vv for kk, vv in v.items() if vv is not None} if isinstance(v, dict) else v)
+            for k, v in layout.items()}
+
+
+def _line(t, y, k: int, name: str, color: str, dash: str = "solid", legend: bool = False, width: float = 1.4) -> dict:
+    """One line, reduced to its own min/max envelope (every peak kept)."""
+    idx = envelope_indices(len(t), y=y)
+    return {"type": "scatter", "mode": "lines", "x": _typed(t[idx]), "y": _typed(y[idx]), "xaxis": _ax("x", k), "yaxis": _ax("y", k),
+            "name": name, "legendgroup": name, "showlegend": legend,
+            "line": {"color": color, "dash": dash, "width": width}}
+
+
+def tracking_plot(t, ref, meas, names, units, quantity: str, suffix: str, ref_label="reference", meas_label="measured",
+                  err_label="reference − measured") -> dict:
+    """Left: reference and measured per joint; right: their difference."""
+    n = ref.shape[1]
+    data, layout = [], _grid(n, 2)
+    for j in range(n):
+        s, u, es, eu = units[j]
+        k = 2 * j + 1
+        data.append(_line(t, ref[:, j] * s, k, ref_label, "#555", "dash", j == 0))
+        data.append(_line(t, meas[:, j] * s, k, meas_label, COLORS[0], legend=j == 0))
+        data.append(_line(t, (ref[:, j] - meas[:, j]) * es, k + 1, err_label, COLORS[3], legend=j == 0))
+        layout[_ax("y", k, True)]["title"] = {"text": f"{names[j]} ({u}{suffix})"}
+        layout[_ax("y", k + 1, True)]["title"] = {"text": f"error ({eu}{suffix})"}
+    layout["title"] = {"text": f"{quantity}: {ref_label} and {meas_label} (left), {err_label} (right)"}
+    return {"data": data, "layout": layout}
+
+
+def torque_plot(t, a: dict, names, tau_max, revolute) -> dict:
+    n = a["tau_cmd"].shape[1]
+    data, layout = [], _grid(n, 1)
+    t_ends = [float(t[0]), float(t[-1])]
+    for j in range(n):
+        k = j + 1
+        data.append(_line(t, a["tau_cmd"][:, j], k, "motor command τ_cmd", COLORS[0], legend=j == 0))
+        data.append(_line(t, a["tau_applied"][:, j], k, "applied (after clipping)", COLORS[1], "dot", j == 0))
+        data.append(_line(t, a["tau_s"][:, j], k, "sensor τ_s", COLORS[2], legend=j == 0))
+        for sgn in (-1, 1):
+            data.append({"type": "scatter", "mode": "lines", "x": t_ends, "y": [sgn * tau_max[j]] * 2,
+                         "xaxis": _ax("x", k), "yaxis": _ax("y", k), "name": "limit ±τ_max", "legendgroup": "limit",
+                         "showlegend": j == 0 and sgn == 1, "hoverinfo": "skip",
+                         "line": {"color": "#999", "dash": "dot", "width": 1}})
+        layout[_ax("y", k, True)]["title"] = {"text": f"{names[j]} ({'N·m' if revolute[j] else 'N'})"}
+    layout["title"] = {"text": "torques, with the limits ±τ_max"}
+    return {"data": data, "layout": layout}
+
+
+def pose_plot(t, x_d, x, x_err) -> dict:
+    data, layout = [], _grid(6, 2)
+    labels = ["x (m)", "y (m)", "z (m)", "θ1 (deg)", "θ2 (deg)", "θ3 (deg)"]
+    err = ["x error (mm)", "y error (mm)", "z error (mm)", "rot. vector x (mdeg)", "rot. vector y (mdeg)",
+           "rot. vector z (mdeg)"]
+    for c in range(6):
+        s, es = (1.0, 1e3) if c < 3 else (np.degrees(1.0), np.degrees(1.0) * 1e3)
+        k = 2 * c + 1
+        ang = np.unwrap(x_d[:, c]) if c >= 3 else x_d[:, c]
+        angm = np.unwrap(x[:, c]) if c >= 3 else x[:, c]
+        data.append(_line(t, ang * s, k, "desired X_d", "#555", "dash", c == 0))
+        data.append(_line(t, angm * s, k, "measured X", COLORS[0], legend=c == 0))
+        data.append(_line(t, x_err[:, c] * es, k + 1, "pose error", COLORS[3], legend=c == 0))
+        layout[_ax("y", k, True)]["title"] = {"text": labels[c]}
+        layout[_ax("y", k + 1, True)]["title"] = {"text": err[c]}
+    layout["title"] = {"text": "tool pose (Bryant angles unwrapped) and pose error (position; rotation vector of R_d Rᵀ)"}
+    return {"data": data, "layout": layout}
+
+
+def replay_plot(robot, t, q_a, q_b, label_a="measured", label_b="reference", frames: int = REPLAY_FRAMES) -> dict:
+    """The arm in 3-D (frame origins joined: base, joints, tool) at `frames`
+    instants, with a time slider and play/pause: arm a solid, arm b a
+    translucent ghost, both tool paths."""
+    pa, pb = frame_origins(robot, q_a), frame_origins(robot, q_b)
+    ks = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).astype(int))
+    from .model import floor_height
+
+    foot = np.array([pa[0, 0, 0], pa[0, 0, 1], floor_height(robot)])
+
+    def arm(p, name, color, width, opacity):
+        pts = np.vstack([foot, p])
+        return {"type": "scatter3d", "mode": "lines+markers", "x": pts[:, 0].tolist(), "y": pts[:, 1].tolist(),
+                "z": pts[:, 2].tolist(), "name": name, "opacity": opacity,
+                "line": {"color": color, "width": width}, "marker": {"size": 4, "color": color}}
+
+    path_idx = np.unique(np.linspace(0, len(t) - 1, min(len(t), 2000)).astype(int))
+    # The ghost first and wider: where the two coincide the arm shows inside it.
+    data = [arm(pb[0], f"ghost ({label_b})", "#5aa6ff", 24, 0.35),
+            arm(pa[0], f"arm ({label_a})", "#ee7a12", 12, 1.0)]
+    for p, name, color, dash in ((pb, f"tool path ({label_b})", "#5aa6ff", "dash"), (pa, f"tool path ({label_a})", "#d62728", "solid")):
+        data.append({"type": "scatter3d", "mode": "lines", "x": p[path_idx, -1, 0].tolist(),
+                     "y": p[path_idx, -1, 1].tolist(), "z": p[path_idx, -1, 2].tolist(), "name": name,
+                     "line": {"color": color, "width": 3, "dash": dash}})
+    allp = np.concatenate([pa[ks].reshape(-1, 3), pb[ks].reshape(-1, 3), foot[None]])
+    lo, hi = allp.min(0), allp.max(0)
+    c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.1, 0.1)
+    scene = {"aspectmode": "cube", "camera": {"eye": {"x": 1.5, "y": 1.3, "z": 0.8}}}
+    for ax, ci in zip("xyz", c):
+        scene[f"{ax}axis"] = {"range": [ci - r, ci + r], "title": {"text": f"{ax} (m)"}, "autorange": False}
+    fr, steps = [], []
+    for k in ks:
+        name = f"{t[k]:.3f}"
+        a, b = arm(pb[k], "", "", 0, 1), arm(pa[k], "", "", 0, 1)
+        fr.append({"name": name, "traces": [0, 1], "data": [{kk: a[kk] for kk in "xyz"}, {kk: b[kk] for kk in "xyz"}]})
+        steps.append({"label": f"{t[k]:.2f}", "method": "animate",
+                      "args": [[name], {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
+                                        "transition": {"duration": 0}}]})
+    dt_ms = max(int(1000 * (t[-1] - t[0]) / max(len(ks) - 1, 1)), 16)
+    layout = {
+        "height": 640, "margin": {"l": 0, "r": 0, "t": 40, "b": 0}, "scene": scene, "uirevision": "replay",
+        "title": {"text": "3-D replay: drag the time slider, or play"},
+        "legend": {"x": 0.0, "y": 0.95},
+        "sliders": [{"active": 0, "steps": steps, "x": 0.1, "len": 0.88, "y": 0.02,
+                     "currentvalue": {"prefix": "t = ", "suffix": " s"}, "pad": {"t": 10}}],
+        "updatemenus": [{"type": "buttons", "showactive": False, "x": 0.0, "y": 0.02, "xanchor": "left",
+                         "buttons": [
+                             {"label": "play", "method": "animate",
+                              "args": [None, {"frame": {"duration": dt_ms, "redraw": True}, "fromcurrent": True,
+                                              "transition": {"duration": 0}}]},
+                             {"label": "pause", "method": "animate",
+                              "args": [[None], {"mode": "immediate", "frame": {"duration": 0, "redraw": False}}]}]}],
+    }
+    return {"data": data, "layout": layout, "frames": fr}
+
+
+def _table(rows: list[list], header: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def summary_table(result) -> str:
+    s = result.summary
+    units = _units(result.robot.revolute)
+    rows = []
+    for j, (name, js) in enumerate(s["joints"].items()):
+        _, u, es, eu = units[j]
+        rows.append([name, f"{js['max_position_error'] * es:.4g} {eu}", f"{js['rms_position_error'] * es:.4g} {eu}",
+                     f"{js['max_velocity_error'] * es:.4g} {eu}/s", f"{js['max_torque']:.4g}",
+                     f"{js['torque_limit']:.4g}", js["clipped_samples"]])
+    head = ["joint", "max |e|", "rms e", "max |ė|", "max |τ_cmd| (N·m)", "τ_max (N·m)", "clipped samples"]
+    info = [["scenario", s.get("scenario", result.scenario.name)], ["plant", s.get("plant", "")],
+            ["controller", s.get("controller", "")], ["simulated time", f"{s['simulated_time']:.3f} s"],
+            ["samples", s["samples"]], ["wall time", f"{s['wall_time'] * 1e3:.1f} ms"],
+            ["real-time factor", f"{s['real_time_factor']:.0f}×"]]
+    if "cartesian" in s:
+        c = s["cartesian"]
+        info += [["max tool position error", f"{c['max_position_error'] * 1e3:.4g} mm"],
+                 ["max tool orientation error", f"{np.degrees(c['max_orientation_error']) * 1e3:.4g} mdeg"]]
+    return _table(info, ["", ""]) + _table(rows, head)
+
+
+def _scenario_text(result) -> str:
+    import tomli_w
+
+    from ..results import _toml_safe
+
+    return tomli_w.dumps(_toml_safe(result.scenario.resolved))
+
+
+def _versions(result) -> dict:
+    if result.out_dir is not None and (Path(result.out_dir) / "versions.json").is_file():
+        try:
+            return json.loads((Path(result.out_dir) / "versions.json").read_text())
+        except (OSError, ValueError):
+            pass
+    from ..results import versions
+
+    return versions()
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0 auto;max-width:1200px;padding:0 16px;color:#222}
+h1{font-size:1.5em;margin-top:1em} h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
+table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
+th{background:#f4f4f4} td:first-child{text-align:left}
+pre{background:#f7f7f7;padding:8px;overflow:auto;font-size:.8em;max-height:28em}
+nav a{margin-right:1em} .plot{width:100%}
+"""
+
+
+def _page(title: str, sections: list[tuple[str, str]], figures: dict[str, dict]) -> str:
+    nav = " ".join(f'<a href="#{sid}">{html.escape(h)}</a>' for sid, h in
+                   ((f"s{i}", h) for i, (h, _) in enumerate(sections)))
+    body = "".join(f'<h2 id="s{i}">{html.escape(h)}</h2>{content}' for i, (h, content) in enumerate(sections))
+    figs = json.dumps(figures, separators=(",", ":")).replace("</", "<\\/")
+    script = (
+        "const FIGS=" + figs + ";\n"
+        "const CONFIG={responsive:true,displaylogo:false};\n"
+        "window.lwrsimReady=Promise.all(Object.entries(FIGS).map(([id,f])=>"
+        "Plotly.newPlot(id,f.data,f.layout,CONFIG).then(gd=>f.frames?Plotly.addFrames(gd,f.frames):gd)));\n"
+    )
+    return (
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+        f"<title>{html.escape(title)}</title><style>{CSS}</style>"
+        f"<script>{plotly_js()}</script></head><body>"
+        f"<h1>{html.escape(title)}</h1><nav>{nav}</nav>{body}"
+        f"<script>{script}</script></body></html>\n"
+    )
+
+
+def _div(fid: str) -> str:
+    return f'<div id="{fid}" class="plot"></div>'
+
+
+def run_figures(result) -> dict[str, dict]:
+    a, robot = result.arrays, result.robot
+    t, names, rev = a["t"], robot.joint_names, robot.revolute
+    units = _units(rev)
+    figs = {
+        "fig_replay": replay_plot(robot, t, a["q"], a["q_d"]),
+        "fig_positions": tracking_plot(t, a["q_d"], a["q"], names, units, "joint positions", ""),
+        "fig_velocities": tracking_plot(t, a["qd_d"], a["qd"], names, units, "joint velocities", "/s"),
+        "fig_accelerations": tracking_plot(t, a["qdd_d"], a["qdd"], names, units, "joint accelerations", "/s²"),
+        "fig_torques": torque_plot(t, a, names, robot.tau_max, rev),
+    }
+    if "x_d" in a:
+        figs["fig_pose"] = pose_plot(t, a["x_d"], a["x"], a["x_err"])
+    return figs
+
+
+def _robot_section(robot) -> str:
+    from ..cli import _robot_report
+
+    return f"<pre>{html.escape(_robot_report(robot))}</pre>"
+
+
+def _write(out: Path, text: str) -> Path:
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise ReportError(f"{out}: the folder {out.parent} does not exist")
+    if not os.access(out.parent, os.W_OK):
+        raise ReportError(f"{out}: the folder {out.parent} is not writable")
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return out
+
+
+def report(result, out: str | Path | None = None) -> Path:
+    """Writes the run's HTML report (default RUN_DIR/report.html); returns its path."""
+    if out is None:
+        if result.out_dir is None:
+            raise ReportError("no output file: give out= (the result has no run directory)")
+        out = Path(result.out_dir) / "report.html"
+    figs = run_figures(result)
+    s = result.summary
+    title = f"lwrsim run: {s.get('scenario', result.scenario.name)} on the {s.get('plant', '')} plant"
+    sections = [("summary", summary_table(result)), ("3-D replay", _div("fig_replay")),
+                ("joint positions", _div("fig_positions")), ("joint velocities", _div("fig_velocities")),
+                ("joint accelerations", _div("fig_accelerations")), ("torques", _div("fig_torques"))]
+    if "fig_pose" in figs:
+        sections.append(("tool pose", _div("fig_pose")))
+    sections += [("scenario (resolved)", f"<pre>{html.escape(_scenario_text(result))}</pre>"),
+                 ("robot", _robot_section(result.robot)),
+                 ("versions", _table([[k, v] for k, v in _versions(result).items()], ["", ""]))]
+    return _write(Path(out), _page(title, sections, figs))
+
+
+def comparison_report(comp, out: str | Path) -> Path:
+    """Both plants' runs overlaid, their differences, both arms in the replay."""
+    plants = list(comp.results)
+    a, b = (comp.results[p] for p in plants)
+    robot, t = a.robot, a.arrays["t"]
+    names, units = robot.joint_names, _units(robot.revolute)
+    diff = f"{plants[0]} − {plants[1]}"
+    figs = {"fig_replay": replay_plot(robot, t, a.arrays["q"], b.arrays["q"], plants[0], plants[1])}
+    for key, sig, label, suffix in (("fig_q", "q", "joint positions", ""), ("fig_qd", "qd", "joint velocities", "/s")):
+        figs[key] = tracking_plot(t, a.arrays[sig], b.arrays[sig], names, units, label, suffix,
+                                  ref_label=plants[0], meas_label=plants[1], err_label=diff)
+    nm = [(1.0, "N·m", 1.0, "N·m")] * robot.dof
+    figs["fig_tau"] = tracking_plot(t, a.arrays["tau_cmd"], b.arrays["tau_cmd"], names, nm, "motor torques", "",
+                                    ref_label=plants[0], meas_label=plants[1], err_label=diff)
+    s = comp.summary
+    rows = []
+    for j, name in enumerate(names):
+        _, _, es, eu = units[j]
+        rows.append([name, f"{s['signals']['q'][name]['max'] * es:.4g} {eu}",
+                     f"{s['signals']['q'][name]['rms'] * es:.4g} {eu}",
+                     f"{s['signals']['qd'][name]['max'] * es:.4g} {eu}/s",
+                     f"{s['signals']['tau_cmd'][name]['max']:.4g} N·m"])
+    table = _table(rows, ["joint", f"max |{diff}| q", "rms", "max q̇", "max τ_cmd"])
+    track = _table([[p, f"{np.degrees(v['max_position_error']) * 1e3:.4g} mdeg", f"{v['wall_time'] * 1e3:.1f} ms"]
+                    for p, v in s["tracking"].items()], ["plant", "max tracking error", "wall time"])
+    title = f"lwrsim comparison: {s['scenario']} on the {plants[0]} and {plants[1]} plants"
+    sections = [("differences", table + track), ("3-D replay (solid: " + plants[0] + ", ghost: " + plants[1] + ")",
+                                                  _div("fig_replay")),
+                ("joint positions", _div("fig_q")), ("joint velocities", _div("fig_qd")),
+                ("motor torques", _div("fig_tau")),
+                ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(a))}</pre>"),
+                ("robot", _robot_section(robot)),
+                ("versions", _table([[k, v] for k, v in _versions(a).items()], ["", ""]))]
+    return _write(Path(out), _page(title, sections, figs))
