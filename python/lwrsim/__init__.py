@@ -14,6 +14,7 @@ from .results import Result
 from .run import reference, run
 from .compare import Comparison, compare
 from .identify import Identification, IdentificationError, Measurements, identify
+from .viz import RunDirError, load_run
 
 __all__ = [
     "__version__",
@@ -43,4 +44,6 @@ __all__ = [
     "Identification",
     "IdentificationError",
     "Measurements",
+    "load_run",
+    "RunDirError",
 ]

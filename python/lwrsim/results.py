@@ -122,6 +122,19 @@ class Result:
 
         return run_figures(self)
 
+    def animate(self, out: str | Path | None = None, **options) -> Path:
+        """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
+        RUN_DIR/animation.mp4). options: fps, speed, size (see lwrsim.viz.animate)."""
+        from .viz.animate import animate
+
+        return animate(self, out, **options)
+
+    def report(self, out: str | Path | None = None) -> Path:
+        """Writes the self-contained HTML report (default RUN_DIR/report.html)."""
+        from .viz.report import report
+
+        return report(self, out)
+
     def save(self, out: str | Path) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
         summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo)."""

@@ -33,8 +33,9 @@ def _vec(v) -> str:
 
 
 def link_radius(reach: float) -> float:
-    """Link radius from the arm's reach: 0.06 m for an LWR's 1.18 m."""
-    return min(max(reach / 20.0, 0.005), 0.08)
+    """Housing radius from the arm's reach (base, link lengths and tool): 0.06 m,
+    an LWR 4's 0.12 m across, for its 0.79 m from shoulder to flange."""
+    return min(max(reach / 13.2, 0.005), 0.1)
 
 
 def _geom(parent, group: str = VISUAL_GROUP, **attrs) -> ET.Element:
@@ -73,11 +74,11 @@ def reach_of(robot) -> float:
 
 def floor_height(robot, reach: float | None = None) -> float:
     """The floor's z (world): under the base, as far as the base is above z = 0;
-    where frame 0 is the world's origin, a pedestal of a quarter of the reach
-    (0.31 m for an LWR, its real mounting height)."""
+    where frame 0 is the world's origin, a pedestal of 0.39 of the reach
+    (0.31 m for an LWR, the height of its shoulder above its mounting)."""
     reach = reach_of(robot) if reach is None else reach
     z0 = float(robot.base[2, 3])
-    return 0.0 if z0 > 0.05 * reach else z0 - 0.263 * reach
+    return 0.0 if z0 > 0.05 * reach else z0 - 0.393 * reach
 
 
 def add_base(world: ET.Element, robot, radius: float, reach: float) -> None:
@@ -88,7 +89,7 @@ def add_base(world: ET.Element, robot, radius: float, reach: float) -> None:
     size = 2.0 * max(reach, 0.5)
     _geom(world, name="floor", type="plane", pos=_vec([base_p[0], base_p[1], floor_z]),
           size=_vec([size, size, 0.05]), material="floor", rgba="1 1 1 1", group="2")
-    _geom(world, name="base", type="cylinder", pos=_vec(np.asarray(base_p) - [0, 0, h / 2]),
+    _geom(world, group="2", name="base", type="cylinder", pos=_vec(np.asarray(base_p) - [0, 0, h / 2]),
           size=_vec([1.2 * radius, h / 2]), rgba=DARK)
 
 

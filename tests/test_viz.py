@@ -1,0 +1,350 @@
+"""Looking at runs: the visual model (no effect on the dynamics), saved runs
+read back, offscreen frames checked by their pixels, videos, the viewer's
+refusal without a display, and the HTML report opened in headless Chromium.
+
+Rendering needs OpenGL (EGL or OSMesa; .ci/run installs Mesa's) and the browser
+test needs Chromium (Debian's `chromium`, driven by playwright): each is skipped
+with the reason printed where it is missing."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lwrsim
+from lwrsim.plants.mujoco import load_model
+from lwrsim.viz.model import MeshFileError
+
+SHORT = {"timing.duration": 3.0}
+
+
+def cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viz") / "joint"
+    lwrsim.run("joint", plant="analytic", out=out, **{"timing__duration": 3.0, "output__figures": False})
+    return out
+
+
+# --- the visual model ----------------------------------------------------------------
+
+def test_visual_geoms_are_massless_contact_free_and_grouped():
+    robot = lwrsim.Robot.load()
+    m = load_model(robot)
+    assert m.ngeom >= 2 * robot.dof + 3  # housing and ring per joint, links, base, floor
+    assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)
+    arm = m.geom_bodyid > 0
+    assert set(m.geom_group[arm]) == {1}
+    # Body masses are the robot's, not geometry's (the dynamics tests check the rest).
+    masses = [c.mass for c in robot.consistency()]
+    np.testing.assert_allclose(m.body_mass[1:], masses, rtol=0, atol=0)
+    # About 0.12 m across, as an LWR 4.
+    assert 0.11 <= 2 * m.geom_size[arm, 0].max() <= 0.13
+
+
+def _tetra_stl(path: Path) -> None:
+    """A binary STL tetrahedron (MuJoCo reads binary STL)."""
+    import struct
+
+    v = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]], dtype=np.float32)
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    data = b"\0" * 80 + struct.pack("<I", len(faces))
+    for f in faces:
+        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v[i]) for i in f) + b"\0\0"
+    path.write_bytes(data)
+
+
+def _robot_with_mesh(tmp_path: Path, mesh: str) -> Path:
+    src = Path(lwrsim.Robot.load().source).read_text()
+    marker = "[[joints]]"
+    first = src.index(marker)
+    second = src.index(marker, first + 1)
+    text = src[:second] + f'[joints.visual]\nmesh = "{mesh}"\nscale = 2.0\n\n' + src[second:]
+    path = tmp_path / "arm.toml"
+    path.write_text(text)
+    return path
+
+
+def test_mesh_per_link_and_missing_mesh_named(tmp_path):
+    _tetra_stl(tmp_path / "link1.stl")
+    robot = lwrsim.Robot.load(_robot_with_mesh(tmp_path, "link1.stl"))
+    m = load_model(robot)
+    import mujoco
+
+    g = m.geom("link1")
+    assert g.type[0] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_contype[g.id] == 0
+    np.testing.assert_allclose(m.body_mass[1:], [c.mass for c in robot.consistency()], rtol=0, atol=0)
+    (tmp_path / "link1.stl").unlink()
+    with pytest.raises(MeshFileError, match=r"joint 1 \(A1\): visual mesh file .*link1\.stl not found"):
+        load_model(lwrsim.Robot.load(tmp_path / "arm.toml"))
+    with pytest.raises(lwrsim.RobotFileError, match=r"visual.mesh.*\.stl or \.obj"):
+        lwrsim.Robot.load(_robot_with_mesh(tmp_path, "link1.ply"))
+
+
+# --- saved runs come back -------------------------------------------------------------
+
+def test_load_run_gives_back_the_result(run_dir):
+    r = lwrsim.load_run(run_dir)
+    assert isinstance(r, lwrsim.Result)
+    with np.load(run_dir / "timeseries.npz") as z:
+        np.testing.assert_array_equal(r.q, z["q"])
+        np.testing.assert_array_equal(r.tau_cmd, z["tau_cmd"])
+    assert r.summary == json.loads((run_dir / "summary.json").read_text())
+    assert r.scenario.name == "joint" and r.robot.dof == 7
+    assert {"positions", "torques"} <= set(r.plot())
+
+
+@pytest.mark.parametrize("damage", ["no_summary", "bad_summary", "bad_npz", "no_robot", "short_array"])
+def test_load_run_names_missing_or_corrupt_files(run_dir, tmp_path, damage):
+    d = tmp_path / "run"
+    shutil.copytree(run_dir, d)
+    if damage == "no_summary":
+        (d / "summary.json").unlink()
+        match = "summary.json: missing"
+    elif damage == "bad_summary":
+        (d / "summary.json").write_text("{not json")
+        match = "summary.json: corrupt"
+    elif damage == "bad_npz":
+        (d / "timeseries.npz").write_bytes(b"garbage")
+        match = "timeseries.npz: corrupt"
+    elif damage == "no_robot":
+        (d / "robot.toml").unlink()
+        match = "robot.toml: missing"
+    else:
+        with np.load(d / "timeseries.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays["q"] = arrays["q"][:-1]
+        np.savez(d / "timeseries.npz", **arrays)
+        match = "array 'q' has shape"
+    with pytest.raises(lwrsim.RunDirError, match=match):
+        lwrsim.load_run(d)
+    proc = cli("report", d)
+    assert proc.returncode == 2 and proc.stderr.startswith("lwrsim: error:") and match.split(":")[0] in proc.stderr
+    assert not (d / "report.html").exists()
+
+
+# --- frames by their pixels ------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def replay_factory():
+    from lwrsim.viz.render import RenderError, Replay
+
+    def make(result, **kw):
+        try:
+            return Replay(result, width=320, height=180, **kw)
+        except RenderError as e:
+            pytest.skip(f"no offscreen OpenGL here: {e}")
+
+    return make
+
+
+def _mask(img, background, threshold=12):
+    return np.abs(img.astype(int) - background.astype(int)).max(axis=2) > threshold
+
+
+def test_frames_show_the_arm_moving(run_dir, replay_factory):
+    r = lwrsim.load_run(run_dir)
+    with replay_factory(r) as rp:
+        k_mid = len(r.t) // 2
+        bg = rp.frame(0, arm=False, ghost=False, trace=False, overlay=False)
+        a0 = rp.frame(0, ghost=False, trace=False, overlay=False)
+        a1 = rp.frame(k_mid, ghost=False, trace=False, overlay=False)
+    m0, m1 = _mask(a0, bg), _mask(a1, bg)
+    for m in (m0, m1):
+        assert 0.005 < m.mean() < 0.5  # the arm is there, not the whole picture
+        ys, xs = np.nonzero(m)
+        # in frame: not cut by the picture's edges
+        assert xs.min() > 0 and xs.max() < m.shape[1] - 1 and ys.min() > 0
+    # it moved between the two instants
+    assert (m0 ^ m1).mean() > 0.01
+    # the arm is orange-ish: red well above blue inside its silhouette
+    px = a1[m1].astype(int)
+    assert np.median(px[:, 0] - px[:, 2]) > 30
+
+
+def test_ghost_coincides_with_the_arm_when_the_error_is_zero(run_dir, replay_factory):
+    r = lwrsim.load_run(run_dir)
+    k = len(r.t) // 2
+
+    def coverage(result):
+        with replay_factory(result) as rp:
+            bg = rp.frame(k, arm=False, ghost=False, trace=False, overlay=False)
+            arm = _mask(rp.frame(k, ghost=False, trace=False, overlay=False), bg)
+            ghost = _mask(rp.frame(k, arm=False, trace=False, overlay=False), bg, threshold=6)
+        return (arm & ghost).sum() / arm.sum(), ghost.mean()
+
+    exact = lwrsim.Result(r.scenario, r.robot, {**r.arrays, "q_d": r.q.copy()}, r.summary)
+    off = lwrsim.Result(r.scenario, r.robot, {**r.arrays, "q_d": r.q + 0.4}, r.summary)
+    cov_exact, ghost_px = coverage(exact)
+    cov_off, _ = coverage(off)
+    assert ghost_px > 0.005
+    assert cov_exact > 0.97, cov_exact  # the ghost covers the arm where they coincide
+    assert cov_off < 0.7, cov_off
+
+
+# --- the commands ---------------------------------------------------------------------
+
+def test_animate_writes_mp4_and_gif(run_dir, tmp_path, replay_factory):
+    replay_factory(lwrsim.load_run(run_dir)).close()  # skips without OpenGL
+    import imageio_ffmpeg
+
+    mp4 = tmp_path / "a.mp4"
+    proc = cli("animate", run_dir, "--out", mp4, "--fps", 4, "--speed", 1.5, "--size", "320x180")
+    assert proc.returncode == 0, proc.stderr
+    reader = imageio_ffmpeg.read_frames(str(mp4))
+    meta = reader.__next__()
+    assert tuple(meta["size"]) == (320, 180) and meta["codec"] == "h264"
+    frames = [np.frombuffer(f, np.uint8).reshape(180, 320, 3) for f in reader]
+    assert len(frames) == int(np.floor(3.0 / 1.5 * 4)) + 1
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.5  # it moves
+    gif = tmp_path / "a.gif"
+    assert cli("animate", run_dir, "--out", gif, "--fps", 3, "--size", "160x90").returncode == 0
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames == 10 and im.size == (160, 90)
+
+
+def test_animate_and_view_refuse_bad_input(run_dir, tmp_path):
+    for args, message in (
+        (["--size", "960by540"], "expected WIDTHxHEIGHT"),
+        (["--size", "961x540"], "must be even"),
+        (["--out", tmp_path / "a.avi"], "expected .mp4 (H.264) or .gif"),
+        (["--out", tmp_path / "missing" / "a.mp4"], "does not exist"),
+        (["--fps", "0"], "--fps"),
+    ):
+        proc = cli("animate", run_dir, *args)
+        assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
+    assert not list(tmp_path.iterdir())
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = cli("view", run_dir, env=env)
+    assert proc.returncode == 2 and "animate" in proc.stderr and "report" in proc.stderr
+
+
+def test_no_opengl_is_a_named_error(run_dir):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["MUJOCO_GL"] = "glfw"  # a windowed backend and no display: no OpenGL
+    out = Path(run_dir).parent / "nogl.mp4"
+    proc = cli("animate", run_dir, "--out", out, env=env)
+    assert proc.returncode == 2 and "no OpenGL for offscreen rendering" in proc.stderr, proc.stderr
+    assert not out.exists() and not list(Path(run_dir).parent.glob(".nogl*"))
+
+
+def test_report_is_one_offline_file(run_dir, tmp_path):
+    out = tmp_path / "r.html"
+    proc = cli("report", run_dir, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert out.stat().st_size < 15e6
+    assert "<script src" not in text and "<link" not in text and "@import" not in text
+    for needle in ("fig_replay", "fig_positions", "fig_torques", "max |e|", "scenario (resolved)", "Standard parameters",
+                   "numpy"):
+        assert needle in text
+
+
+# --- the report in a real browser ------------------------------------------------------
+
+def _chromium() -> str:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("no Chromium here (Debian: apt-get install chromium): the report's browser test is skipped")
+
+
+def _browse(html: Path, shots: Path):
+    """Opens the page; returns (console errors, external requests, page)."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (pip install playwright): the browser test is skipped")
+    return sync_playwright, _chromium()
+
+
+def _blank(png: bytes) -> bool:
+    import io
+
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    return a.std() < 3
+
+
+def _open(p, exe, html: Path):
+    browser = p.chromium.launch(executable_path=exe, args=["--no-sandbox", "--enable-unsafe-swiftshader",
+                                                            "--use-angle=swiftshader", "--ignore-gpu-blocklist"])
+    page = browser.new_page(viewport={"width": 1200, "height": 900})
+    errors, external = [], []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+
+    def route(r):
+        if r.request.url.startswith(("file:", "data:", "blob:")):
+            r.continue_()
+        else:
+            external.append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    page.goto(html.as_uri())
+    page.evaluate("window.lwrsimReady")
+    return browser, page, errors, external
+
+
+def test_report_in_headless_chromium(run_dir, tmp_path):
+    sync_playwright, exe = _browse(None, tmp_path)
+    html = tmp_path / "r.html"
+    assert cli("report", run_dir, "--out", html).returncode == 0
+    with sync_playwright() as p:
+        browser, page, errors, external = _open(p, exe, html)
+        try:
+            assert errors == [] and external == []
+            for fid in ("fig_positions", "fig_torques"):
+                el = page.locator(f"#{fid}")
+                assert page.locator(f"#{fid} .scatterlayer .trace").count() >= 7
+                assert not _blank(el.screenshot())
+            replay = page.locator("#fig_replay")
+            replay.scroll_into_view_if_needed()
+            before_png = replay.screenshot()
+            assert not _blank(before_png)
+            before = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
+            rail = page.locator("#fig_replay .slider-rail-rect").bounding_box()
+            page.mouse.click(rail["x"] + 0.6 * rail["width"], rail["y"] + rail["height"] / 2)
+            page.wait_for_timeout(400)
+            after = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
+            assert np.abs(np.subtract(after, before)).max() > 0.05  # the arm moved
+            after_png = replay.screenshot()
+            assert after_png != before_png
+            assert errors == [] and external == []
+        finally:
+            browser.close()
+
+
+def test_compare_writes_a_comparison_report(tmp_path):
+    out = tmp_path / "cmp"
+    proc = cli("compare", "joint", "--no-figures", "--set", "timing.duration=1.0", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    text = (out / "report.html").read_text()
+    assert "lwrsim comparison" in text and "analytic − mujoco" in text
+    try:
+        sync_playwright, exe = _browse(None, tmp_path)
+    except pytest.skip.Exception:
+        return
+    with sync_playwright() as p:
+        browser, page, errors, external = _open(p, exe, out / "report.html")
+        try:
+            assert errors == [] and external == []
+            assert not _blank(page.locator("#fig_q").screenshot())
+        finally:
+            browser.close()
