@@ -1,5 +1,7 @@
 """The figures of a run: reference against measurement with the error, per joint,
-on a shared time axis, in readable units (deg, deg/s, N·m)."""
+on a shared time axis, in one unit family (deg with its errors in mdeg; m and
+mm for prismatic joints; N·m), every axis labelled with its unit. Lines are
+drawn from their min/max envelope per pixel column (what the pixels show)."""
 
 from __future__ import annotations
 
@@ -18,6 +20,21 @@ def _angle_units(revolute: bool) -> tuple[float, str]:
     return (180.0 / np.pi, "deg") if revolute else (1.0, "m")
 
 
+def _error_units(revolute: bool) -> tuple[float, str]:
+    """Errors in the thousandth of their signal's unit: mdeg, or mm."""
+    return (180e3 / np.pi, "mdeg") if revolute else (1e3, "mm")
+
+
+def _plot(ax, t, y, columns: int = 700, **style):
+    """ax.plot of y(t) from its min/max envelope over `columns` slices (an axis
+    is about 500 pixels wide at the default size and dpi): every peak kept,
+    a fraction of the points to draw."""
+    from .viz.decimate import envelope_indices
+
+    idx = envelope_indices(len(t), columns, y)
+    return ax.plot(t[idx], y[idx], **style)
+
+
 def _joint_grid(n: int, title: str, columns: int = 2):
     fig = Figure(figsize=(11, 1.55 * n + 1.0))
     axes = fig.subplots(n, columns, sharex=True, squeeze=False)
@@ -26,34 +43,58 @@ def _joint_grid(n: int, title: str, columns: int = 2):
 
 
 def finish_figure(fig, axes, t_label: str = "time (s)"):
+    from matplotlib.ticker import MaxNLocator
+
     for ax in axes[-1]:
         ax.set_xlabel(t_label)
     for ax in axes.ravel():
         ax.grid(True, lw=0.3, alpha=0.6)
         ax.tick_params(labelsize=8)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=4))
+    # Fixed margins in inches: tight_layout measures every tick label (most of
+    # the figures' time).
+    w, h = fig.get_size_inches()
+    rows, cols = axes.shape
+    axes_w = (w - 1.05 - 0.9 * (cols - 1)) / cols
+    axes_h = (h - 1.25 - 0.22 * (rows - 1)) / rows
+    fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.55 / h, top=1 - 0.7 / h,
+                        wspace=0.9 / axes_w, hspace=0.22 / axes_h)
     return fig
 
 
 def tracking_figure(t, ref, meas, revolute, joint_names, quantity: str, derivative: int,
-                    error_scale: float = 1e3, title: str | None = None):
+                    error_scale: float = 1e3, title: str | None = None, reuse=None):
     """Left column: reference and measurement; right column: their difference.
 
     derivative: 0 position, 1 velocity, 2 acceleration (sets the units).
+    reuse: a tracking figure of the same robot to draw this one in instead (its
+    axes and tick labels are kept: most of what a figure costs to make and draw).
     """
     n = ref.shape[1]
-    fig, axes = _joint_grid(n, title or f"{quantity}: reference and measured, with the error")
+    if reuse is None:
+        fig, axes = _joint_grid(n, title or f"{quantity}: reference and measured, with the error")
+    else:
+        fig, axes = reuse, np.array(reuse.axes).reshape(n, 2)
+        fig.suptitle(title or f"{quantity}: reference and measured, with the error", fontsize=12)
+        for ax in axes.ravel():
+            for line in list(ax.lines):
+                line.remove()
     suffix = ["", "/s", "/s²"][derivative]
     for j in range(n):
         scale, unit = _angle_units(bool(revolute[j]))
+        # Errors in the signal's unit family: mdeg (mm), or the signal's own
+        # unit when error_scale says so (accelerations).
+        escale, eunit = _error_units(bool(revolute[j])) if error_scale == 1e3 else (scale, unit)
         ax, ax_e = axes[j]
-        ax.plot(t, ref[:, j] * scale, **REF_STYLE)
-        ax.plot(t, meas[:, j] * scale, **MEAS_STYLE)
+        _plot(ax, t, ref[:, j] * scale, **REF_STYLE)
+        _plot(ax, t, meas[:, j] * scale, **MEAS_STYLE)
         ax.set_ylabel(f"{joint_names[j]}\n({unit}{suffix})", fontsize=9)
-        err = (ref[:, j] - meas[:, j]) * error_scale
-        ax_e.plot(t, err, **ERR_STYLE)
-        small = "mrad" if revolute[j] else "mm"
-        ax_e.set_ylabel(f"error ({small}{suffix})" if error_scale == 1e3 else f"error ({unit}{suffix})", fontsize=9)
+        _plot(ax_e, t, (ref[:, j] - meas[:, j]) * escale, **ERR_STYLE)
+        ax_e.set_ylabel(f"error ({eunit}{suffix})", fontsize=9)
+    if reuse is not None:
+        for ax in axes.ravel():
+            ax.relim()
+            ax.autoscale_view()
     axes[0][0].legend(loc="best", fontsize=8)
     axes[0][0].set_title(quantity, fontsize=10)
     axes[0][1].set_title("reference − measured", fontsize=10)
@@ -65,11 +106,11 @@ def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str |
     fig, axes = _joint_grid(n, title or "torques: motor command and joint torque sensor", columns=1)
     for j in range(n):
         ax = axes[j][0]
-        ax.plot(t, tau_cmd[:, j], color="C0", lw=1.0, label="motor command τ_cmd")
-        ax.plot(t, tau_s[:, j], color="C2", lw=0.9, alpha=0.8, label="sensor τ_s")
-        if np.isfinite(tau_max[j]) and np.max(np.abs(tau_cmd[:, j])) > 0.5 * tau_max[j]:
+        _plot(ax, t, tau_cmd[:, j], color="C0", lw=1.0, label="motor command τ_cmd")
+        _plot(ax, t, tau_s[:, j], color="C2", lw=0.9, alpha=0.8, label="sensor τ_s")
+        if np.isfinite(tau_max[j]):  # always: the margin to the limit is the point
             for s in (-1, 1):
-                ax.axhline(s * tau_max[j], color="0.5", lw=0.8, ls=":")
+                ax.axhline(s * tau_max[j], color="0.45", lw=0.9, ls=":", label="limit ±τ_max" if s > 0 else None)
         if clipped[:, j].any():
             ax.plot(t[clipped[:, j]], tau_cmd[clipped[:, j], j], "r.", ms=2, label="clipped")
         ax.set_ylabel(f"{joint_names[j]}\n(N·m)", fontsize=9)
@@ -78,45 +119,94 @@ def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str |
 
 
 def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
-    """X_d and X per coordinate (m, Bryant angles in deg) with the pose error:
-    position (mm) and the rotation vector of R_d Rᵀ (mrad), world frame."""
+    """X_d and X per coordinate with the pose error, world frame. Position in m
+    (error in mm). Orientation as the rotation vector of R R₀ᵀ in deg, R₀ the
+    desired orientation where the Cartesian motion starts: continuous, unlike
+    Bryant angles, which jump by 180° where θ2 passes ±90° (as on the way from
+    the upright q = 0) and wrap at ±180°. Error: the rotation vector of R_d Rᵀ
+    (mdeg)."""
+    from .viz.frames import relative_rotvec
+
     fig, axes = _joint_grid(6, title)
-    labels = ["x", "y", "z", "θ1", "θ2", "θ3"]
-    err_labels = ["x", "y", "z", "rot x", "rot y", "rot z"]
+    labels = ["x", "y", "z", "rot. vector x", "rot. vector y", "rot. vector z"]
+    err_labels = ["x", "y", "z", "rot. vector x", "rot. vector y", "rot. vector z"]
+    x_d, x = relative_rotvec(t, t0, x_d, x)
     for k in range(6):
         ax, ax_e = axes[k]
-        scale, unit, eunit = (1.0, "m", "mm") if k < 3 else (180 / np.pi, "deg", "mrad")
-        ax.plot(t, x_d[:, k] * scale, **REF_STYLE)
-        ax.plot(t, x[:, k] * scale, **MEAS_STYLE)
+        scale, unit, escale, eunit = (1.0, "m", 1e3, "mm") if k < 3 else (180 / np.pi, "deg", 180e3 / np.pi, "mdeg")
+        _plot(ax, t, x_d[:, k] * scale, **REF_STYLE)
+        _plot(ax, t, x[:, k] * scale, **MEAS_STYLE)
         ax.set_ylabel(f"{labels[k]} ({unit})", fontsize=9)
-        ax_e.plot(t, x_err[:, k] * 1e3, **ERR_STYLE)
+        _plot(ax_e, t, x_err[:, k] * escale, **ERR_STYLE)
         ax_e.set_ylabel(f"{err_labels[k]} ({eunit})", fontsize=9)
         for a in (ax, ax_e):
             a.axvline(t0, color="0.6", lw=0.8, ls=":")
     axes[0][0].legend(loc="best", fontsize=8)
-    axes[0][0].set_title("tool pose (dotted line: start of the Cartesian motion)", fontsize=10)
+    axes[0][0].set_title("tool pose; orientation: rotation vector of R R₀ᵀ (R₀: R_d at the dotted line)", fontsize=10)
     axes[0][1].set_title("pose error: position, rotation vector of R_d Rᵀ", fontsize=10)
     return finish_figure(fig, axes)
 
 
-def path_figure(x_d, x, title: str):
-    """The tool point's path in 3-D, desired and measured."""
+def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5):
+    """The tool point's path in 3-D on equal axes: the reference wide and light
+    under the measurement, and the arm (its frame origins joined) at a few
+    instants when the robot and q are given."""
     fig = Figure(figsize=(7, 6.5))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(x_d[:, 0], x_d[:, 1], x_d[:, 2], **REF_STYLE)
-    ax.plot(x[:, 0], x[:, 1], x[:, 2], color="C0", lw=1.0, label="measured")
+    ax.plot(x_d[:, 0], x_d[:, 1], x_d[:, 2], color="0.55", lw=3.5, alpha=0.6, label="reference", zorder=1)
+    ax.plot(x[:, 0], x[:, 1], x[:, 2], color="C0", lw=1.0, label="measured", zorder=2)
+    pts = [x_d[:, :3], np.zeros((1, 3))]
+    if robot is not None and q is not None:
+        from .viz.frames import frame_origins
+
+        ks = np.linspace(0, len(q) - 1, instants).astype(int)
+        arms = frame_origins(robot, q[ks])
+        for i, p in enumerate(arms):
+            shade = 0.75 - 0.55 * i / max(instants - 1, 1)
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", color=(0.93, 0.45 + 0.3 * shade, shade * 0.6), lw=2.5, ms=3,
+                    label="arm at a few instants (light to dark)" if i == 0 else None, zorder=3)
+        pts.append(arms.reshape(-1, 3))
     ax.plot([0], [0], [0], "k^", ms=7, label="frame 0 (shoulder)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.set_title(title, fontsize=11)
-    lo, hi = np.minimum(x_d.min(0), 0)[:3], np.maximum(x_d.max(0), 0)[:3]
+    allp = np.vstack(pts)
+    lo, hi = allp.min(0), allp.max(0)
     c, r = (lo + hi) / 2, max((hi - lo).max() / 2, 0.05)
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_box_aspect((1, 1, 1))  # equal axes: the path's true shape
     ax.legend(fontsize=8)
     return fig
+
+
+def iter_run_figures(result):
+    """(stem, figure) of run_figures one at a time, for saving each before the
+    next is drawn: the three tracking figures are one Figure drawn again with
+    the next signal (made and laid out once)."""
+    a = result.arrays
+    robot = result.robot
+    rev, names = robot.revolute, robot.joint_names
+    t = a["t"]
+    label = f"{result.scenario.name} ({result.scenario['plant']['type']} plant)"
+    fig = None
+    for stem, (ref, meas, quantity, derivative, title) in {
+        "positions": ("q_d", "q", "position", 0, "joint positions and tracking error"),
+        "velocities": ("qd_d", "qd", "velocity", 1, "joint velocities and their error"),
+        "accelerations": ("qdd_d", "qdd", "acceleration", 2, "joint accelerations"),
+    }.items():
+        scale = (180 / np.pi if rev.all() else 1.0) if derivative == 2 else 1e3
+        fig = tracking_figure(t, a[ref], a[meas], rev, names, quantity, derivative, error_scale=scale,
+                              title=f"{label}: {title}", reuse=fig)
+        yield stem, fig
+    yield "torques", torque_figure(t, a["tau_cmd"], a["tau_s"], robot.tau_max, a["clipped"], names,
+                                   title=f"{label}: torques")
+    if "x_d" in a:
+        t0 = result.summary["reference"]["cartesian_start"]
+        yield "cartesian", cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error")
+        yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", robot=robot, q=a["q"])
 
 
 def run_figures(result) -> dict[str, Figure]:
@@ -140,7 +230,7 @@ def run_figures(result) -> dict[str, Figure]:
     if "x_d" in a:
         t0 = result.summary["reference"]["cartesian_start"]
         figures["cartesian"] = cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error")
-        figures["path"] = path_figure(a["x_d"], a["x"], f"{label}: tool path")
+        figures["path"] = path_figure(a["x_d"], a["x"], f"{label}: tool path", robot=robot, q=a["q"])
     return figures
 
 

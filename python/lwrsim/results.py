@@ -164,15 +164,20 @@ class Result:
 
         def npz(tmp):
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, joint_names=np.array(names), **self.arrays)
+                # Uncompressed: zlib took longer than the whole simulation (0.4 s for 10 s at 1 kHz).
+                np.savez(f, joint_names=np.array(names), **self.arrays)
 
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if self.scenario["output"]["figures"]:
             dpi = self.scenario["output"]["dpi"]
-            for stem, fig in self.plot().items():
-                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+            from .plots import iter_run_figures  # one figure at a time, layouts shared
+
+            for stem, fig in iter_run_figures(self):
+                # zlib level 1: a third of the encoding time for a few % more bytes.
+                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(
+                    tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}))
         self.out_dir = out
         return out
 

@@ -38,3 +38,16 @@ def sample_times(t: np.ndarray, fps: float, speed: float = 1.0) -> np.ndarray:
     n_frames = max(int(np.floor(duration / speed * fps + 1e-9)) + 1, 1)
     times = t[0] + np.arange(n_frames) * speed / fps
     return np.clip(np.searchsorted(t, times + 1e-12, side="right") - 1, 0, len(t) - 1)
+
+
+def relative_rotvec(t, t0: float, *poses: np.ndarray) -> list[np.ndarray]:
+    """Poses (N, 6: x y z and Bryant angles) with the angles replaced by the
+    rotation vector of R R₀ᵀ (rad, world frame), R₀ the first pose's orientation
+    at time t0 (the start of a Cartesian motion): continuous where Bryant
+    angles jump (θ2 through ±90°, wrapping at ±180°)."""
+    from scipy.spatial.transform import Rotation
+
+    # Bryant angles are Rot(x) Rot(y) Rot(z): scipy's intrinsic "XYZ".
+    k0 = min(int(np.searchsorted(t, t0)), len(t) - 1)
+    r0_inv = Rotation.from_euler("XYZ", poses[0][k0, 3:]).inv()
+    return [np.hstack([p[:, :3], (Rotation.from_euler("XYZ", p[:, 3:]) * r0_inv).as_rotvec()]) for p in poses]

@@ -18,11 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .decimate import envelope_indices
 from .frames import frame_origins
 
-# Points per line: a min/max envelope over this many columns keeps every peak
-# that a plot about 1000 pixels wide can show.
-ENVELOPE_COLUMNS = 1000
 REPLAY_FRAMES = 120
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
 
@@ -46,36 +44,6 @@ def plotly_js() -> str:
 def _typed(x) -> dict:
     a = np.ascontiguousarray(np.asarray(x, dtype=np.float32))
     return {"dtype": "f4", "bdata": base64.b64encode(a.tobytes()).decode("ascii")}
-
-
-def envelope_indices(n: int, columns: int = ENVELOPE_COLUMNS, y: np.ndarray | None = None) -> np.ndarray:
-    """Sample indices that keep, per column of `columns` equal slices, the first,
-    the minimum and the maximum of y (all of them when n is small): what a line
-    drawn at that width shows, peaks included. y may be (n, m): every column's
-    extremes are kept, so the traces of one figure share their times."""
-    if n <= 3 * columns:
-        return np.arange(n)
-    if y is None:
-        return np.unique(np.linspace(0, n - 1, 3 * columns).astype(int))
-    y = y.reshape(n, -1)
-    edges = np.linspace(0, n, columns + 1).astype(int)
-    keep = [edges[:-1], [n - 1]]
-    for a in y.T:
-        keep.append(_arg_reduce(a, edges, np.argmin))
-        keep.append(_arg_reduce(a, edges, np.argmax))
-    return np.unique(np.concatenate(keep))
-
-
-def _arg_reduce(a: np.ndarray, edges: np.ndarray, fn) -> np.ndarray:
-    """Index of fn (argmin or argmax) within each slice [edges[i], edges[i+1])."""
-    width = int(np.max(np.diff(edges)))
-    n = len(a)
-    idx = edges[:-1, None] + np.arange(width)[None, :]
-    valid = idx < edges[1:, None]
-    idx = np.minimum(idx, n - 1)
-    vals = a[idx]
-    vals = np.where(valid, vals, np.inf if fn is np.argmin else -np.inf)
-    return edges[:-1] + fn(vals, axis=1)
 
 
 def _units(revolute: np.ndarray):
@@ -155,22 +123,24 @@ def torque_plot(t, a: dict, names, tau_max, revolute) -> dict:
     return {"data": data, "layout": layout}
 
 
-def pose_plot(t, x_d, x, x_err) -> dict:
+def pose_plot(t, x_d, x, x_err, t0: float) -> dict:
     data, layout = [], _grid(6, 2)
-    labels = ["x (m)", "y (m)", "z (m)", "θ1 (deg)", "θ2 (deg)", "θ3 (deg)"]
+    from .frames import relative_rotvec
+
+    x_d, x = relative_rotvec(t, t0, x_d, x)
+    labels = ["x (m)", "y (m)", "z (m)", "rot. vector x (deg)", "rot. vector y (deg)", "rot. vector z (deg)"]
     err = ["x error (mm)", "y error (mm)", "z error (mm)", "rot. vector x (mdeg)", "rot. vector y (mdeg)",
            "rot. vector z (mdeg)"]
     for c in range(6):
         s, es = (1.0, 1e3) if c < 3 else (np.degrees(1.0), np.degrees(1.0) * 1e3)
         k = 2 * c + 1
-        ang = np.unwrap(x_d[:, c]) if c >= 3 else x_d[:, c]
-        angm = np.unwrap(x[:, c]) if c >= 3 else x[:, c]
-        data.append(_line(t, ang * s, k, "desired X_d", "#555", "dash", c == 0))
-        data.append(_line(t, angm * s, k, "measured X", COLORS[0], legend=c == 0))
+        data.append(_line(t, x_d[:, c] * s, k, "desired X_d", "#555", "dash", c == 0))
+        data.append(_line(t, x[:, c] * s, k, "measured X", COLORS[0], legend=c == 0))
         data.append(_line(t, x_err[:, c] * es, k + 1, "pose error", COLORS[3], legend=c == 0))
         layout[_ax("y", k, True)]["title"] = {"text": labels[c]}
         layout[_ax("y", k + 1, True)]["title"] = {"text": err[c]}
-    layout["title"] = {"text": "tool pose (Bryant angles unwrapped) and pose error (position; rotation vector of R_d Rᵀ)"}
+    layout["title"] = {"text": "tool pose (orientation: rotation vector of R R₀ᵀ, R₀ = R_d where the Cartesian motion "
+                               "starts) and pose error (position; rotation vector of R_d Rᵀ)"}
     return {"data": data, "layout": layout}
 
 
@@ -322,7 +292,7 @@ def run_figures(result) -> dict[str, dict]:
         "fig_torques": torque_plot(t, a, names, robot.tau_max, rev),
     }
     if "x_d" in a:
-        figs["fig_pose"] = pose_plot(t, a["x_d"], a["x"], a["x_err"])
+        figs["fig_pose"] = pose_plot(t, a["x_d"], a["x"], a["x_err"], result.summary["reference"]["cartesian_start"])
     return figs
 
 
