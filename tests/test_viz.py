@@ -216,6 +216,28 @@ def test_animate_writes_mp4_and_gif(run_dir, tmp_path, replay_factory):
         assert im.format == "GIF" and im.n_frames == 10 and im.size == (160, 90)
 
 
+def test_still_png(run_dir, tmp_path, replay_factory):
+    replay_factory(lwrsim.load_run(run_dir)).close()  # skips without OpenGL
+    from PIL import Image
+
+    out = tmp_path / "arm.png"
+    proc = cli("animate", run_dir, "--out", out, "--size", "320x180", "--at", 1.0)
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(out) as im:
+        a = np.asarray(im.convert("RGB")).astype(int)
+    assert a.shape == (180, 320, 3) and a.std() > 10
+    proc = cli("animate", run_dir, "--out", out, "--at", 99)
+    assert proc.returncode == 2 and "outside the run" in proc.stderr
+
+
+def test_run_with_report(tmp_path):
+    out = tmp_path / "run"
+    proc = cli("run", "validate", "--no-figures", "--set", "timing.duration=0.5", "--report", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "report.html").stat().st_size > 1e6  # plotly.js inside
+    assert "report:" in proc.stdout
+
+
 def test_animate_and_view_refuse_bad_input(run_dir, tmp_path):
     for args, message in (
         (["--size", "960by540"], "expected WIDTHxHEIGHT"),

@@ -173,7 +173,7 @@ def to_mjcf(
     ET.SubElement(default, "geom", contype="0", conaffinity="0", rgba="0.85 0.55 0.15 1")
     vis = ET.SubElement(root, "visual")
     ET.SubElement(vis, "global", offwidth="1920", offheight="1080")
-    ET.SubElement(vis, "headlight", ambient="0.35 0.35 0.35", diffuse="0.55 0.55 0.55", specular="0.15 0.15 0.15")
+    ET.SubElement(vis, "headlight", ambient="0.25 0.25 0.25", diffuse="0.6 0.6 0.6", specular="0.2 0.2 0.2")
     visual.add_assets(root, robot)
 
     world = ET.SubElement(root, "worldbody")

@@ -19,6 +19,15 @@ class AnimateError(ValueError):
     """Bad options or an output that cannot be written."""
 
 
+def _publish(tmp: str, out: Path) -> None:
+    """The finished temporary file under its name, readable as a normal file
+    (a temporary file is created private)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, out)
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """'960x540' -> (960, 540); even sizes (H.264 needs them), 16..3840."""
     try:
@@ -51,7 +60,8 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
     out = Path(out)
     ext = out.suffix.lower()
     if ext not in FORMATS:
-        raise AnimateError(f"{out}: unknown video format {ext or '(none)'!r}; expected .mp4 (H.264) or .gif")
+        raise AnimateError(f"{out}: unknown video format {ext or '(none)'!r}; expected .mp4 (H.264) or .gif "
+                           "(or .png for a still)")
     if not out.parent.is_dir():
         raise AnimateError(f"{out}: the folder {out.parent} does not exist")
     if not os.access(out.parent, os.W_OK):
@@ -80,7 +90,7 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
                 if progress:
                     progress(i + 1, len(frames))
             writer.close()
-            os.replace(tmp, out)
+            _publish(tmp, out)
         except BaseException:
             if os.path.exists(tmp):
                 os.unlink(tmp)
@@ -88,4 +98,35 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
     return out
 
 
-__all__ = ["animate", "AnimateError", "RenderError", "parse_size"]
+def still(result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540)) -> Path:
+    """One antialiased frame as a PNG: the run at time `at` (s; default the
+    middle of the run)."""
+    from PIL import Image
+
+    if isinstance(size, str):
+        size = parse_size(size)
+    out = Path(out)
+    if out.suffix.lower() != ".png":
+        raise AnimateError(f"{out}: a still is written as .png")
+    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+        raise AnimateError(f"{out}: the folder {out.parent} does not exist or is not writable")
+    t = result.arrays["t"]
+    at = float((t[0] + t[-1]) / 2 if at is None else at)
+    if not (t[0] <= at <= t[-1]):
+        raise AnimateError(f"--at {at:g}: outside the run, {t[0]:g} .. {t[-1]:g} s")
+    k = int(np.clip(np.searchsorted(t, at + 1e-12, side="right") - 1, 0, len(t) - 1))
+    with Replay(result, *size, antialias=4) as replay:
+        img = replay.frame(k)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".png", dir=out.parent)
+    os.close(fd)
+    try:
+        Image.fromarray(img).save(tmp, optimize=True)
+        _publish(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return out
+
+
+__all__ = ["animate", "still", "AnimateError", "RenderError", "parse_size"]

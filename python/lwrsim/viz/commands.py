@@ -19,6 +19,11 @@ def _cmd_animate(args) -> int:
     size = parse_size(args.size)  # bad options before the run is read
     result = _load(args.run_dir)
     out = Path(args.out) if args.out else Path(args.run_dir) / "animation.mp4"
+    if out.suffix.lower() == ".png":
+        from .animate import still
+
+        print(f"written to {still(result, out, at=args.at, size=size)}")
+        return 0
     path = animate(result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"))
     print(f"written to {path}")
     return 0
@@ -60,6 +65,8 @@ def add_commands(sub) -> None:
     a.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     a.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
     a.add_argument("--size", default="960x540", help="WIDTHxHEIGHT in pixels (default 960x540)")
+    a.add_argument("--at", type=float, default=None,
+                   help="with --out FILE.png: the time (s) of a single still (default the middle of the run)")
     a.set_defaults(func=_cmd_animate)
 
     v = sub.add_parser("view", help="replay a run directory in MuJoCo's interactive viewer (needs a display)")

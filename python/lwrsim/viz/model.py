@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-ORANGE = "0.93 0.45 0.05 1"   # the LWR's links
+ORANGE = "1.0 0.40 0.0 1"   # the LWR's links
 GREY = "0.62 0.63 0.65 1"     # joint rings, base, flange
 DARK = "0.25 0.25 0.27 1"
 VISUAL_GROUP = "1"

@@ -12,11 +12,11 @@ import numpy as np
 from .frames import frame_origins
 from .gl import choose_gl
 
-GHOST_RGBA = (0.35, 0.65, 1.0, 0.25)
+GHOST_RGBA = (0.3, 0.6, 1.0, 0.2)
 GHOST_INFLATE = 1.15
 TRACE_REF_RGBA = (0.35, 0.65, 1.0, 0.9)
 TRACE_RGBA = (0.9, 0.15, 0.1, 1.0)
-MAX_TRACE_SEGMENTS = 400
+MAX_TRACE_SEGMENTS = 150  # per path: each line is one draw call
 
 
 class RenderError(RuntimeError):
@@ -48,7 +48,11 @@ class Replay:
     """A run posed frame by frame in one MuJoCo model with two MjData: the
     measured joints `q` and the reference `q_d`."""
 
-    def __init__(self, result, width: int = 960, height: int = 540, azimuth: float = 135.0, elevation: float = -18.0):
+    def __init__(self, result, width: int = 960, height: int = 540, azimuth: float = 135.0, elevation: float = -18.0,
+                 antialias: int = 0):
+        """antialias: multisamples per pixel (0, 2, 4...). Off by default for
+        video: 4 samples cost a software renderer (Mesa llvmpipe) 2.5x the
+        frame time; a still looks better with 4."""
         choose_gl()
         import mujoco
 
@@ -86,12 +90,14 @@ class Replay:
         r = float(self.model.geom_size[arm_geoms, 0].max()) if arm_geoms.any() else 0.0
         self.camera.lookat[:] = lookat
         self.camera.distance = dist + 2 * r
+        self.model.vis.quality.offsamples = int(antialias)
         try:
             self.renderer = _renderer(mujoco, self.model, width, height)
         except Exception as e:  # no display, no EGL/OSMesa: MuJoCo raises several kinds
             raise RenderError(_gl_help(e)) from None
         # Shadows and floor reflections cost 4x the frame time on a software
         # renderer (Mesa llvmpipe) and add little to a replay.
+        self._font = _font(max(12, height // 28))
         flags = self.renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -156,7 +162,7 @@ class Replay:
         if trace:
             px = max(1.5, self.height / 270)  # line width in pixels
             self._add_trace(scene, self.origins_d[:, -1], TRACE_REF_RGBA, px)
-            self._add_trace(scene, self.origins[: k + 1, -1], TRACE_RGBA, 1.6 * px)
+            self._add_trace(scene, self.origins[: k + 1, -1], TRACE_RGBA, 2.2 * px)
         img = self.renderer.render()
         if overlay:
             img = self._overlay(img, k)
@@ -165,9 +171,13 @@ class Replay:
     def _overlay(self, img: np.ndarray, k: int) -> np.ndarray:
         from PIL import Image, ImageDraw
 
+        font = self._font
+        size = getattr(font, "size", 11)
+        # A darkened band under the text (cheaper than outlined text).
+        band = img[: int(size * 1.3 * 4 + 16), : min(img.shape[1], int(size * 30))]
+        band //= 2
         im = Image.fromarray(img)
         draw = ImageDraw.Draw(im)
-        font = _font(max(12, self.height // 28))
         s = self.result.summary
         lines = [f"t = {self.t[k]:6.3f} s   {s.get('scenario', '')} on the {s.get('plant', '')} plant",
                  f"max |q_d - q| = {np.degrees(self.err[k]) * 1e3:8.3f} mdeg"]
@@ -176,8 +186,8 @@ class Replay:
         lines.append("solid: measured   blue ghost: reference   red: tool path")
         y = 8
         for line in lines:
-            draw.text((10, y), line, fill=(255, 255, 255), font=font, stroke_width=2, stroke_fill=(0, 0, 0))
-            y += int(font.size * 1.3) if hasattr(font, "size") else 16
+            draw.text((10, y), line, fill=(255, 255, 255), font=font)
+            y += int(size * 1.3)
         return np.asarray(im)
 
 

@@ -312,6 +312,9 @@ def _write(out: Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # a temporary file is created private
         os.replace(tmp, out)
     except BaseException:
         if os.path.exists(tmp):
