@@ -6,15 +6,16 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from .plots import finish_figure
 from .results import Result, _atomic_write, _write_text
 from .run import apply_overrides, as_scenario, run
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 COMPARED = ("q", "qd", "qdd", "tau_cmd", "tau_s", "e")
 
@@ -79,6 +80,11 @@ def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analyti
 
 
 def comparison_figures(comp: Comparison) -> dict[str, Figure]:
+    # matplotlib only when figures are drawn (0.3 s of every command's start otherwise).
+    from matplotlib.figure import Figure
+
+    from .plots import finish_figure
+
     plants = list(comp.results)
     a, b = (comp.results[p] for p in plants)
     robot = a.robot
