@@ -254,6 +254,52 @@ def test_animate_and_view_refuse_bad_input(run_dir, tmp_path):
     assert proc.returncode == 2 and "animate" in proc.stderr and "report" in proc.stderr
 
 
+def test_view_plays_in_a_window(run_dir):
+    """`lwrsim view` on a virtual X display (Xvfb): the window shows the arm
+    and the picture changes while the run plays."""
+    import time
+
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.skip("no Xvfb here (Debian: apt-get install xvfb): the viewer test is skipped")
+    from PIL import ImageGrab
+
+    read, write = os.pipe()
+    server = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1280x800x24"], pass_fds=(write,),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    viewer = None
+    try:
+        display = ":" + os.read(read, 16).decode().strip()
+        env = dict(os.environ, DISPLAY=display)
+        env.pop("MUJOCO_GL", None)
+        viewer = subprocess.Popen([sys.executable, "-m", "lwrsim.cli", "view", str(run_dir)], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            shot = np.asarray(ImageGrab.grab(xdisplay=display))
+        except OSError as e:
+            pytest.skip(f"Pillow cannot read the X display here: {e}")
+        deadline = time.monotonic() + 90
+        while shot.std() < 20 and time.monotonic() < deadline and viewer.poll() is None:
+            time.sleep(1.0)
+            shot = np.asarray(ImageGrab.grab(xdisplay=display))
+        assert viewer.poll() is None, viewer.communicate()[1]
+        assert shot.std() > 20  # a window with a scene in it
+        rgb = shot[..., :3].astype(int)
+        orange = (rgb[..., 0] - rgb[..., 2] > 50) & (rgb[..., 0] > 110)
+        assert orange.mean() > 0.003  # the arm is drawn
+        time.sleep(1.5)
+        later = np.asarray(ImageGrab.grab(xdisplay=display))
+        assert np.abs(later.astype(int) - shot.astype(int)).max(axis=2).mean() > 0.5  # it plays
+    finally:
+        if viewer is not None:
+            viewer.terminate()
+            viewer.wait(timeout=30)
+        server.terminate()
+        server.wait(timeout=30)
+        os.close(read)
+
+
 def test_no_opengl_is_a_named_error(run_dir):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["MUJOCO_GL"] = "glfw"  # a windowed backend and no display: no OpenGL

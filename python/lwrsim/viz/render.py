@@ -44,6 +44,21 @@ def _framing(points: np.ndarray, fovy_deg: float, aspect: float, azimuth: float,
     return centre, radius / np.sin(half) * 1.02
 
 
+def frame_camera(camera, model, robot, origins: np.ndarray, origins_d: np.ndarray, aspect: float) -> None:
+    """Points the free camera (its azimuth and elevation kept) so that every
+    joint origin of both arms over the run, and the pedestal's foot, are in view."""
+    from .model import floor_height
+
+    pts = np.concatenate([origins.reshape(-1, 3), origins_d.reshape(-1, 3)])
+    foot = np.array([*pts[0, :2], floor_height(robot)])
+    pts = np.concatenate([pts, foot[None]])
+    lookat, dist = _framing(pts, float(model.vis.global_.fovy), aspect, camera.azimuth, camera.elevation)
+    arm_geoms = model.geom_bodyid > 0
+    r = float(model.geom_size[arm_geoms, 0].max()) if arm_geoms.any() else 0.0
+    camera.lookat[:] = lookat
+    camera.distance = dist + 2 * r  # the links' thickness beyond their axes
+
+
 class Replay:
     """A run posed frame by frame in one MuJoCo model with two MjData: the
     measured joints `q` and the reference `q_d`."""
@@ -80,16 +95,7 @@ class Replay:
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.azimuth, self.camera.elevation = azimuth, elevation
-        pts = np.concatenate([self.origins.reshape(-1, 3), self.origins_d.reshape(-1, 3)])
-        from .model import floor_height
-
-        foot = np.array([*pts[0, :2], floor_height(self.robot)])
-        pts = np.concatenate([pts, foot[None]])  # the foot of the pedestal
-        lookat, dist = _framing(pts, float(self.model.vis.global_.fovy), width / height, azimuth, elevation)
-        arm_geoms = self.model.geom_bodyid > 0
-        r = float(self.model.geom_size[arm_geoms, 0].max()) if arm_geoms.any() else 0.0
-        self.camera.lookat[:] = lookat
-        self.camera.distance = dist + 2 * r
+        frame_camera(self.camera, self.model, self.robot, self.origins, self.origins_d, width / height)
         self.model.vis.quality.offsamples = int(antialias)
         try:
             self.renderer = _renderer(mujoco, self.model, width, height)

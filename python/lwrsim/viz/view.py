@@ -41,9 +41,11 @@ def view(result, speed: float = 1.0) -> None:
     data, ghost = mujoco.MjData(model), mujoco.MjData(model)
     t, q, q_d = result.arrays["t"], result.arrays["q"], result.arrays["q_d"]
     from .frames import frame_origins
-    from .render import GHOST_INFLATE, GHOST_RGBA, TRACE_REF_RGBA, TRACE_RGBA
+    from .render import GHOST_INFLATE, GHOST_RGBA, TRACE_REF_RGBA, TRACE_RGBA, frame_camera
 
-    tool, tool_d = frame_origins(result.robot, q)[:, -1], frame_origins(result.robot, q_d)[:, -1]
+    origins, origins_d = frame_origins(result.robot, q), frame_origins(result.robot, q_d)
+    tool, tool_d = origins[:, -1], origins_d[:, -1]
+    err = np.degrees(np.abs(result.arrays["e"]).max(axis=1)) * 1e3
     opt, pert = mujoco.MjvOption(), mujoco.MjvPerturb()
     state = {"paused": False, "k": 0, "speed": float(speed)}
     stride = max(1, len(t) // 100)
@@ -59,7 +61,10 @@ def view(result, speed: float = 1.0) -> None:
         elif keycode in (45, 333):  # '-', keypad -
             state["speed"] /= 2.0
 
-    with mujoco.viewer.launch_passive(model, data, key_callback=key) as v:
+    # The right panel's joint and actuator sliders would fight the replay: hidden.
+    with mujoco.viewer.launch_passive(model, data, key_callback=key, show_right_ui=False) as v:
+        v.cam.azimuth, v.cam.elevation = 135.0, -18.0
+        frame_camera(v.cam, model, result.robot, origins, origins_d, 16 / 9)
         t0, clock = t[0], time.perf_counter()
         now = t0
         while v.is_running():
@@ -95,5 +100,9 @@ def view(result, speed: float = 1.0) -> None:
                                             np.asarray(rgba, dtype=np.float32))
                         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
                         scn.ngeom += 1
+            if hasattr(v, "set_texts"):  # MuJoCo >= 3.3
+                v.set_texts((None, None, f"t = {t[k]:.3f} s   max |q_d - q| = {err[k]:.3f} mdeg   speed x{state['speed']:g}"
+                             + ("   (paused)" if state["paused"] else ""),
+                             "space: play/pause   left/right: step   +/-: speed"))
             v.sync()
             time.sleep(1 / 60)
