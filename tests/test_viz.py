@@ -193,6 +193,79 @@ def test_ghost_coincides_with_the_arm_when_the_error_is_zero(run_dir, replay_fac
     assert cov_off < 0.7, cov_off
 
 
+def _own_robot(tmp_path: Path) -> Path:
+    """A user's 3-joint arm (yaw, then two pitch joints; 0.45 m and 0.35 m links)
+    and a joint scenario for it."""
+    link = """[joints.parameters]
+Ia = 0.5
+Fvm = 1.0
+Fcm = 0.5
+offm = 0.0
+XX = 0.05
+XY = 0.0
+XZ = 0.0
+YY = 0.05
+YZ = 0.0
+ZZ = 0.02
+MX = 0.0
+MY = 0.0
+MZ = 0.0
+M = 2.0
+Fvl = 0.1
+Fcl = 0.1
+offl = 0.0
+[joints.limits]
+q_min_deg = -170
+q_max_deg = 170
+qd_max_deg_s = 120
+tau_max = 150.0
+"""
+    mdh = [(0, 0.0), (90, 0.0), (0, 0.45)]
+    text = 'name = "my_arm"\ngravity = [0.0, 0.0, -9.81]\n[base]\ntranslation = [0.0, 0.0, 0.4]\n'
+    text += "[tool]\ntranslation = [0.35, 0.0, 0.0]\n"
+    for j, (alpha, d) in enumerate(mdh):
+        text += f'[[joints]]\nname = "J{j + 1}"\n[joints.mdh]\nsigma = 0\nalpha_deg = {alpha}\nd = {d}\nr = 0.0\n' + link
+    (tmp_path / "my_arm.toml").write_text(text)
+    scenario = tmp_path / "my_run.toml"
+    scenario.write_text("""name = "mine"
+[robot]
+name = "my_arm.toml"
+[plant]
+type = "analytic"
+[timing]
+ts = 0.001
+settle = 0.2
+[reference]
+type = "joint"
+points_deg = [[0, 0, 0], [60, 40, -70], [0, 0, 0]]
+kv_deg_s = 90
+ka_deg_s2 = 180
+[controller]
+type = "computed_torque"
+omega = 40.0
+zeta = 1.0
+""")
+    return scenario
+
+
+@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
+def test_a_users_own_robot_is_replayed(tmp_path, replay_factory, plant):
+    scenario = _own_robot(tmp_path)
+    out = tmp_path / "run"
+    proc = cli("run", scenario, "--plant", plant, "--no-figures", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    r = lwrsim.load_run(out)
+    assert r.robot.name == "my_arm" and r.robot.dof == 3
+    with replay_factory(r) as rp:
+        bg = rp.frame(0, arm=False, ghost=False, trace=False, overlay=False)
+        m0 = _mask(rp.frame(0, ghost=False, trace=False, overlay=False), bg)
+        m1 = _mask(rp.frame(len(r.t) // 3, ghost=False, trace=False, overlay=False), bg)
+    for m in (m0, m1):
+        ys, xs = np.nonzero(m)
+        assert m.mean() > 0.005 and xs.min() > 0 and xs.max() < m.shape[1] - 1 and ys.min() > 0
+    assert (m0 ^ m1).mean() > 0.01
+
+
 # --- the commands ---------------------------------------------------------------------
 
 def test_animate_writes_mp4_and_gif(run_dir, tmp_path, replay_factory):

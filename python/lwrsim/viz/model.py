@@ -115,9 +115,17 @@ def add_link(body: ET.Element, robot, j: int, end, radius: float) -> None:
 
 
 def add_flange(body: ET.Element, tool_p, radius: float) -> None:
+    """The last link, from frame n to the tool point (a link like the others
+    where it is long), ending in a grey flange disk."""
     tool_p = np.asarray(tool_p, dtype=float)
-    if float(np.linalg.norm(tool_p)) > 1e-6:
-        _geom(body, name="flange", type="cylinder", fromto=_vec([0, 0, 0, *tool_p]), size=_f(0.55 * radius), rgba=GREY)
+    length = float(np.linalg.norm(tool_p))
+    if length > 1e-6:
+        u = tool_p / length
+        if length > 1.5 * radius:
+            _geom(body, name="segment_tool", type="cylinder", fromto=_vec([0, 0, 0, *tool_p]),
+                  size=_f(0.88 * radius), rgba=ORANGE)
+        start = tool_p - u * min(0.3 * radius, length)
+        _geom(body, name="flange", type="cylinder", fromto=_vec([*start, *tool_p]), size=_f(0.6 * radius), rgba=GREY)
     else:
         _geom(body, name="flange", type="sphere", size=_f(0.55 * radius), rgba=GREY)
 
