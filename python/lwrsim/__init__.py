@@ -6,6 +6,9 @@ arm given by a modified Denavit–Hartenberg table.
 >>> robot.idm(q, qd, qdd)                 # motor torques (N·m)
 """
 
+from .viz.gl import choose_gl as _choose_gl
+
+_choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
 from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots

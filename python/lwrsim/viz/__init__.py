@@ -3,6 +3,13 @@ interactive viewer (`view`), the self-contained HTML report (`report`) and
 saved runs read back (`load_run`). Heavy libraries (MuJoCo's renderer, the
 video encoder, plotly) are imported only by the function that needs them."""
 
-from .load import RunDirError, load_run
-
 __all__ = ["RunDirError", "load_run"]
+
+
+def __getattr__(name: str):
+    # Lazy: lwrsim imports lwrsim.viz.gl first thing, before the rest of the package.
+    if name in __all__:
+        from . import load
+
+        return getattr(load, name)
+    raise AttributeError(name)

@@ -6,6 +6,7 @@ the whole motion, and the time and tracking error written on the frame."""
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 
@@ -97,10 +98,7 @@ class Replay:
         self.camera.azimuth, self.camera.elevation = azimuth, elevation
         frame_camera(self.camera, self.model, self.robot, self.origins, self.origins_d, width / height)
         self.model.vis.quality.offsamples = int(antialias)
-        try:
-            self.renderer = _renderer(mujoco, self.model, width, height)
-        except Exception as e:  # no display, no EGL/OSMesa: MuJoCo raises several kinds
-            raise RenderError(_gl_help(e)) from None
+        self.renderer = _renderer(mujoco, self.model, width, height)  # RenderError without OpenGL
         # Shadows and floor reflections cost 4x the frame time on a software
         # renderer (Mesa llvmpipe) and add little to a replay.
         self._font = _font(max(12, height // 28))
@@ -197,8 +195,24 @@ class Replay:
         return np.asarray(im)
 
 
+_FAILED: list[str] = []  # a failed OpenGL start, kept: a second try can abort the process
+
+
 def _renderer(mujoco, model, width: int, height: int):
-    return mujoco.Renderer(model, height=height, width=width, max_geom=4000)
+    if _FAILED:
+        raise RenderError(_FAILED[0])
+    backend = getattr(getattr(mujoco, "GLContext", None), "__module__", "")
+    if backend.endswith("glfw") and sys.platform == "linux" and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        # MuJoCo was imported with its windowed backend (before lwrsim, without
+        # MUJOCO_GL) and there is no display: GLFW cannot open a context.
+        _FAILED.append(_gl_help(RuntimeError("MuJoCo's OpenGL backend is GLFW (windowed) and there is no display")))
+        raise RenderError(_FAILED[0])
+    try:
+        return mujoco.Renderer(model, height=height, width=width, max_geom=4000)
+    except Exception as e:
+        _FAILED.append(_gl_help(e))
+        raise RenderError(_FAILED[0]) from None
 
 
 def _font(size: int):
