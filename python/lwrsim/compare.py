@@ -30,6 +30,14 @@ class Comparison:
     def figures(self) -> dict[str, Figure]:
         return comparison_figures(self)
 
+    def report(self, out: str | Path | None = None) -> Path:
+        """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html)."""
+        from .viz.report import ReportError, comparison_report
+
+        if out is None and self.out_dir is None:
+            raise ReportError("no output file: give out= (the comparison has no output directory)")
+        return comparison_report(self, Path(out) if out is not None else Path(self.out_dir) / "report.html")
+
     def save(self, out: str | Path) -> Path:
         out = Path(out)
         for plant, result in self.results.items():

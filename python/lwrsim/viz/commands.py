@@ -93,9 +93,7 @@ def after_run(args, result, out: Path) -> None:
 
 
 def after_compare(args, comp, out: Path) -> None:
-    from .report import comparison_report
-
-    print(f"report: {comparison_report(comp, Path(out) / 'report.html')}")
+    print(f"report: {comp.report(Path(out) / 'report.html')}")
 
 
 __all__ = ["add_commands", "add_report_option", "after_run", "after_compare"]
