@@ -413,13 +413,22 @@ def _browse(html: Path, shots: Path):
     return sync_playwright, _chromium()
 
 
-def _blank(png: bytes) -> bool:
+def _rgb(png: bytes) -> np.ndarray:
     import io
 
     from PIL import Image
 
-    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
-    return a.std() < 3
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+
+
+def _blank(png: bytes) -> bool:
+    return _rgb(png).std() < 3
+
+
+def _arm_pixels(png: bytes) -> np.ndarray:
+    """Where the replay's orange arm (#ee7a12) is drawn: WebGL really drew it."""
+    a = _rgb(png)
+    return (np.abs(a[..., 0] - 0xEE) < 40) & (np.abs(a[..., 1] - 0x7A) < 40) & (a[..., 2] < 80)
 
 
 def _open(p, exe, html: Path):
@@ -459,6 +468,8 @@ def test_report_in_headless_chromium(run_dir, tmp_path):
             replay.scroll_into_view_if_needed()
             before_png = replay.screenshot()
             assert not _blank(before_png)
+            arm_before = _arm_pixels(before_png)
+            assert arm_before.sum() > 300  # the arm is drawn in the 3-D view
             before = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
             rail = page.locator("#fig_replay .slider-rail-rect").bounding_box()
             page.mouse.click(rail["x"] + 0.6 * rail["width"], rail["y"] + rail["height"] / 2)
@@ -466,7 +477,8 @@ def test_report_in_headless_chromium(run_dir, tmp_path):
             after = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
             assert np.abs(np.subtract(after, before)).max() > 0.05  # the arm moved
             after_png = replay.screenshot()
-            assert after_png != before_png
+            arm_after = _arm_pixels(after_png)
+            assert arm_after.sum() > 300 and (arm_before ^ arm_after).sum() > 200  # drawn elsewhere
             assert errors == [] and external == []
         finally:
             browser.close()
