@@ -79,11 +79,13 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
                 params = ["-vf", "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=bayer",
                           "-loop", "0"]
                 writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="gif", pix_fmt_out="rgb8",
-                                                     macro_block_size=1, output_params=params, quality=None)
+                                                     macro_block_size=1, output_params=params, quality=None,
+                                                     ffmpeg_log_level="error")
             else:
                 writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="libx264",
                                                      pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
-                                                     output_params=["-preset", "veryfast", "-movflags", "+faststart"])
+                                                     output_params=["-preset", "veryfast", "-movflags", "+faststart"],
+                                                     ffmpeg_log_level="error")
             writer.send(None)
             for i, k in enumerate(frames):
                 writer.send(np.ascontiguousarray(replay.frame(int(k))))

@@ -65,6 +65,10 @@ def load_run(run_dir: str | Path) -> Result:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise RunDirError(f"{run_dir}: not a directory (expected a run directory written by `lwrsim run`)")
+    if not (run_dir / "summary.json").exists() and (run_dir / "comparison.json").exists():
+        plants = sorted(p.name for p in run_dir.iterdir() if (p / "summary.json").is_file())
+        raise RunDirError(f"{run_dir}: a comparison directory (its report.html is written by `lwrsim compare`); "
+                          f"its runs are the folders {', '.join(plants) or '(none)'} inside it")
     summary = _read_json(run_dir / "summary.json")
     sc_path = run_dir / "scenario.toml"
     try:
