@@ -118,8 +118,14 @@ def torque_plot(t, a: dict, names, tau_max, revolute) -> dict:
                          "xaxis": _ax("x", k), "yaxis": _ax("y", k), "name": "limit ±τ_max", "legendgroup": "limit",
                          "showlegend": j == 0 and sgn == 1, "hoverinfo": "skip",
                          "line": {"color": "#999", "dash": "dot", "width": 1}})
+        clipped = np.flatnonzero(a["clipped"][:, j])
+        if clipped.size:
+            keep = clipped[np.unique(np.linspace(0, clipped.size - 1, min(clipped.size, 2000)).astype(int))]
+            data.append({"type": "scatter", "mode": "markers", "x": _typed(t[keep]), "y": _typed(a["tau_cmd"][keep, j]),
+                         "xaxis": _ax("x", k), "yaxis": _ax("y", k), "name": "clipped samples", "legendgroup": "clip",
+                         "showlegend": True, "marker": {"color": "red", "size": 4}})
         layout[_ax("y", k, True)]["title"] = {"text": f"{names[j]} ({'N·m' if revolute[j] else 'N'})"}
-    layout["title"] = {"text": "torques, with the limits ±τ_max"}
+    layout["title"] = {"text": "torques, with the limits ±τ_max (red dots: samples clipped to the limit)"}
     return {"data": data, "layout": layout}
 
 
