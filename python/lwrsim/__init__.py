@@ -6,6 +6,9 @@ arm given by a modified Denavit–Hartenberg table.
 >>> robot.idm(q, qd, qdd)                 # motor torques (N·m)
 """
 
+from .viz.gl import choose_gl as _choose_gl
+
+_choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
 from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
@@ -15,6 +18,7 @@ from .results import Result
 from .run import reference, run
 from .compare import Comparison, compare
 from .identify import Identification, IdentificationError, Measurements, identify
+from .viz import RunDirError, load_run
 
 __all__ = [
     "__version__",
@@ -46,4 +50,6 @@ __all__ = [
     "Identification",
     "IdentificationError",
     "Measurements",
+    "load_run",
+    "RunDirError",
 ]

@@ -6,15 +6,16 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from .plots import finish_figure
 from .results import Result, _atomic_write, _write_text
 from .run import apply_overrides, as_scenario, run
 from .scenario import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 COMPARED = ("q", "qd", "qdd", "tau_cmd", "tau_s", "e")
 
@@ -28,6 +29,14 @@ class Comparison:
 
     def figures(self) -> dict[str, Figure]:
         return comparison_figures(self)
+
+    def report(self, out: str | Path | None = None) -> Path:
+        """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html)."""
+        from .viz.report import ReportError, comparison_report
+
+        if out is None and self.out_dir is None:
+            raise ReportError("no output file: give out= (the comparison has no output directory)")
+        return comparison_report(self, Path(out) if out is not None else Path(self.out_dir) / "report.html")
 
     def save(self, out: str | Path) -> Path:
         out = Path(out)
@@ -79,6 +88,11 @@ def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analyti
 
 
 def comparison_figures(comp: Comparison) -> dict[str, Figure]:
+    # matplotlib only when figures are drawn (0.3 s of every command's start otherwise).
+    from matplotlib.figure import Figure
+
+    from .plots import finish_figure
+
     plants = list(comp.results)
     a, b = (comp.results[p] for p in plants)
     robot = a.robot

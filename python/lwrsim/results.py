@@ -122,6 +122,19 @@ class Result:
 
         return run_figures(self)
 
+    def animate(self, out: str | Path | None = None, **options) -> Path:
+        """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
+        RUN_DIR/animation.mp4). options: fps, speed, size (see lwrsim.viz.animate)."""
+        from .viz.animate import animate
+
+        return animate(self, out, **options)
+
+    def report(self, out: str | Path | None = None) -> Path:
+        """Writes the self-contained HTML report (default RUN_DIR/report.html)."""
+        from .viz.report import report
+
+        return report(self, out)
+
     def save(self, out: str | Path) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
         summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo)."""
@@ -151,15 +164,20 @@ class Result:
 
         def npz(tmp):
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, joint_names=np.array(names), **self.arrays)
+                # Uncompressed: zlib took longer than the whole simulation (0.4 s for 10 s at 1 kHz).
+                np.savez(f, joint_names=np.array(names), **self.arrays)
 
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if self.scenario["output"]["figures"]:
             dpi = self.scenario["output"]["dpi"]
-            for stem, fig in self.plot().items():
-                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+            from .plots import iter_run_figures  # one figure at a time, layouts shared
+
+            for stem, fig in iter_run_figures(self):
+                # zlib level 1: a third of the encoding time for a few % more bytes.
+                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(
+                    tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}))
         self.out_dir = out
         return out
 
