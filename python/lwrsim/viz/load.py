@@ -77,7 +77,9 @@ def load_run(run_dir: str | Path) -> Result:
         raise RunDirError(f"{sc_path}: missing (the run's resolved scenario)") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise RunDirError(f"{sc_path}: corrupt or unreadable: {e}") from None
-    robot_file = run_dir / "robot.toml"
+    # robot.toml, or robot.urdf for a robot read from a URDF.
+    robot_file = next((p for p in (run_dir / "robot.toml", run_dir / "robot.urdf") if p.is_file()),
+                      run_dir / "robot.toml")
     if not robot_file.is_file():
         raise RunDirError(f"{robot_file}: missing (the run's copy of its robot file)")
     # The run's own copy of the robot, not wherever the scenario found it then.
