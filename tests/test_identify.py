@@ -41,7 +41,7 @@ def synthetic(lwr4, default_doc):
     exact = truth.idm_batch(q, qd, qdd, side="link")
     tau = exact + rng.normal(0.0, 1.0, exact.shape) * NOISE
     # The a-priori robot is the default LWR: a different parameter set.
-    ident = identify(lwr4, q, qd, qdd, tau, side="link", what="all", weights="wls")
+    ident = identify(lwr4, q, qd, qdd, tau, side="link", what="all", method="wls")
     return truth, (q, qd, qdd, tau, exact), ident
 
 
@@ -108,7 +108,7 @@ def test_synthetic_motor_side_friction(lwr4):
     q, qd, qdd = random_states(rng, lwr4, 300)
     exact = truth.idm_batch(q, qd, qdd, side="motor")
     tau = exact + rng.normal(0.0, 0.05, exact.shape)
-    ident = identify(lwr4, q, qd, qdd, tau, side="motor", what="friction")
+    ident = identify(lwr4, q, qd, qdd, tau, side="motor", what="friction", method="wls")
     assert len(ident.names) == 21 and "Fvl1 + 1 Fvm1" in ident.regrouping
     bp = truth.base_parameters(side="motor")
     rows = [list(bp.columns).index(c) for c in ident.columns]
@@ -127,12 +127,12 @@ def real():
 
 @pytest.fixture(scope="module")
 def friction(lwr4, real):
-    return identify_measurements(lwr4, real, what="friction")
+    return identify_measurements(lwr4, real, what="friction", method="wls")
 
 
 @pytest.fixture(scope="module")
 def full(lwr4, real):
-    return identify_measurements(lwr4, real, what="all")
+    return identify_measurements(lwr4, real, what="all", method="wls")
 
 
 def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(friction, lwr4, real):
@@ -173,7 +173,7 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
 def test_real_friction_claim_holds_on_every_held_out_block(lwr4, real, block):
     # The other three quarters held out in turn (the last one is the test above):
     # the claim does not depend on which block is held out.
-    ident = identify_measurements(lwr4, real, what="friction", train=time_blocks(len(real), 4, (block,)))
+    ident = identify_measurements(lwr4, real, what="friction", method="wls", train=time_blocks(len(real), 4, (block,)))
     held = ident.rms["test"]["identified"]
     assert np.all(held < 0.5), held
     assert np.sum(held**2) < 0.5 * np.sum(ident.rms["test"]["apriori"] ** 2)

@@ -26,6 +26,10 @@ from .robot import PARAM_NAMES, BaseParameters, Robot
 FRICTION = ("Fvm", "Fcm", "offm", "Fvl", "Fcl", "offl")
 WHAT = ("all", "friction")
 WEIGHTS = ("ols", "wls")
+METHODS = ("consistent", "ols", "wls")
+# Weight λ of the divergence toward the a-priori pseudo-inertias when none is
+# given; `select` chooses it by the slow-to-fast validation (docs/identification.md).
+DEFAULT_REGULARIZATION = 1e-1
 
 # A base column whose norm over random states is below this fraction of the
 # largest is zero to rounding: the parameter cannot be identified at all.
@@ -176,6 +180,8 @@ class Identification:
     notes: list[str] = field(default_factory=list)
     columns: np.ndarray = field(default=None, repr=False)  # base columns in the 17n vector
     fitted: np.ndarray = field(default=None, repr=False)  # (N, n) torques the estimates give on the samples
+    method: str = "wls"
+    solver: dict | None = None  # consistent: solver name, status, regularisation weight
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -193,11 +199,17 @@ class Identification:
         (`robot`: the a-priori robot, for its geometry)."""
         return robot.regressor_batch(q, qd, qdd, side=self.side) @ self.chi
 
+    def _method_label(self) -> str:
+        if self.method == "consistent":
+            lam = self.solver["regularization"] if self.solver else float("nan")
+            return f"physically consistent, {self.weights.upper()} rows, regularisation {lam:g}"
+        return self.weights.upper()
+
     def table(self) -> str:
         n = len(self.joint_names)
         head = f"{'RMS (N*m)':<24}" + "".join(f"{name:>8}" for name in self.joint_names)
         lines = [f"identification of {'all base parameters' if self.what == 'all' else 'friction and offsets'} "
-                 f"({self.side} side, {self.weights.upper()}): {len(self.names)} parameters, "
+                 f"({self.side} side, {self._method_label()}): {len(self.names)} parameters, "
                  f"{self.samples['train']} training and {self.samples['test']} held-out samples",
                  f"condition number {self.condition:.3g} (columns scaled: {self.condition_scaled:.3g})",
                  "", head]
@@ -232,6 +244,8 @@ class Identification:
             "what": self.what,
             "side": self.side,
             "weights": self.weights,
+            "method": self.method,
+            "solver": self.solver,
             "samples": dict(self.samples),
             "condition": num(self.condition),
             "condition_scaled": num(self.condition_scaled),
@@ -311,8 +325,9 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
 
 
 def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all", train=None,
-             weights="wls") -> Identification:
-    """Least-squares identification of the base parameters from measured samples.
+             weights="wls", method: str = "consistent", regularization: float | None = None,
+             bounds: dict | None = None, _friction=None) -> Identification:
+    """Identification of the base parameters from measured samples.
 
     q, qd, qdd, tau: N × n arrays (measured positions, velocities, accelerations
     and the torques of `side`: "link" for joint torque sensors, "motor" for
@@ -321,20 +336,44 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     "friction" (the friction and offset parameters only, the rigid body and
     drive inertias kept from `robot`).
     train: None (the last quarter of the samples held out, `time_blocks`), a
-    boolean mask over the samples, or indices of the training samples.
-    weights: "ols", "wls" (Gautier: each joint's equations divided by the
+    boolean mask over the samples, indices of the training samples, or an
+    N × n boolean mask over the equations (sample k of joint j), as
+    `speed_split` gives.
+    method: "consistent" (default: weighted least squares subject to physical
+    consistency, regularised toward `robot`; identification/consistent.py),
+    "ols" or "wls" (unconstrained least squares).
+    weights: for "consistent", the row weights: "wls" (default), "ols" or n
+    per-joint standard deviations; "ols"/"wls" methods set it themselves.
+    weights "wls" is Gautier's: each joint's equations divided by the
     standard deviation of its residual in a first pass, that joint's equations
-    alone solved by OLS), or n positive per-joint standard deviations.
+    alone solved by OLS.
+    regularization: weight λ of the log-det divergence toward the a-priori
+    pseudo-inertias (consistent only; None: DEFAULT_REGULARIZATION; the CLI
+    chooses it by validation, `select`).
+    bounds: {joint name: {"mass": (lo, hi), "com_min": [x, y, z], "com_max": [...]}}
+    (consistent only).
+    _friction: (viscous, Coulomb, extra) regressor columns of another friction
+    law (identification/validation.py compares laws with it; link side,
+    consistent only; the extra term's coefficient takes the link-side-unused
+    Fcm column; no robot is made).
     """
     if side not in ("link", "motor"):
         raise IdentificationError(f"side must be 'link' or 'motor', got {side!r}")
     if what not in WHAT:
         raise IdentificationError(f"what must be one of {', '.join(WHAT)}, got {what!r}")
+    if method not in METHODS:
+        raise IdentificationError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method != "consistent":
+        weights = method if isinstance(weights, str) else weights
+    lam = DEFAULT_REGULARIZATION if regularization is None else float(regularization)
+    if not (math.isfinite(lam) and lam >= 0):
+        raise IdentificationError(f"regularization must be a finite number >= 0, got {regularization!r}")
     n = robot.dof
     arrays = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
     count = _check_arrays(arrays, n, "identify")
     q, qd, qdd, tau = (np.ascontiguousarray(a, dtype=float) for a in arrays.values())
-    mask = _train_mask(train, count)
+    mask = _train_mask(train, count, n)
+    rows_tr = mask if mask.ndim == 2 else np.repeat(mask[:, None], n, axis=1)
 
     fixed_sigma = None
     if isinstance(weights, str):
@@ -354,20 +393,30 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     cols, k = bp.columns[rows], bp.K[rows]
     names = [bp.names[i] for i in rows]
     c = len(cols)
-    n_train = int(mask.sum())
-    if n_train <= c:
+    per_joint = rows_tr.sum(axis=0)
+    n_train = int(rows_tr.any(axis=1).sum()) if mask.ndim == 2 else int(mask.sum())
+    if per_joint.min() <= c // n or n_train <= c:
         raise IdentificationError(
             f"too few training samples: {n_train} for {c} parameters (need more samples than parameters, "
             "and many more for a useful precision)")
 
     w_all = robot.regressor_batch(q, qd, qdd, side=side)  # (N, n, 17n)
+    if _friction is not None:
+        if side != "link" or method != "consistent":
+            raise IdentificationError("other friction laws are compared on the link side with method='consistent'")
+        for j in range(n):
+            for name, col in zip(("Fvl", "Fcl", "Fcm"), _friction):
+                if col is not None:
+                    w_all[:, j, 17 * j + PARAM_NAMES.index(name)] = col[:, j]
     g = w_all[:, :, cols]
     tau_apriori = w_all @ chi0
     known = tau_apriori - g @ (k @ chi0) if what == "friction" else np.zeros_like(tau)
     y = tau - known
 
-    g_tr, y_tr = g[mask], y[mask]
-    a = g_tr.reshape(-1, c)
+    # Training equations grouped by joint: (g_j, y_j) of joint j's rows.
+    g_tr = [g[rows_tr[:, j], j, :] for j in range(n)]
+    y_tr = [y[rows_tr[:, j], j] for j in range(n)]
+    a = np.vstack(g_tr)
     # Rank: columns scaled to unit norm so the test does not depend on units.
     norms = np.linalg.norm(a, axis=0)
     if np.any(norms <= _STRUCTURAL_ZERO * norms.max()):
@@ -378,11 +427,10 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
 
     import scipy.linalg  # here, not at import: `import lwrsim` stays light
 
-    def solve(sigma):
-        aw = (g_tr / sigma[None, :, None]).reshape(-1, c)
-        yw = (y_tr / sigma[None, :]).ravel()
-        x, *_ = scipy.linalg.lstsq(aw, yw)
-        return x, aw, yw
+    def weighted(sigma):
+        aw = np.vstack([g_tr[j] / sigma[j] for j in range(n)])
+        yw = np.concatenate([y_tr[j] / sigma[j] for j in range(n)])
+        return aw, yw
 
     if fixed_sigma is not None:
         sigma = fixed_sigma
@@ -393,18 +441,39 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         # the noisy joints' errors leak into the quiet joints' residuals.
         sigma = np.empty(n)
         for j in range(n):
-            xj, _, c_j, _ = scipy.linalg.lstsq(g_tr[:, j, :], y_tr[:, j])
-            sigma[j] = np.linalg.norm(y_tr[:, j] - g_tr[:, j, :] @ xj) / math.sqrt(n_train - c_j)
+            xj, _, c_j, _ = scipy.linalg.lstsq(g_tr[j], y_tr[j])
+            sigma[j] = np.linalg.norm(y_tr[j] - g_tr[j] @ xj) / math.sqrt(len(y_tr[j]) - c_j)
     if weights == "ols":
-        x, aw, yw = solve(np.ones(n))
+        sigma_used = np.ones(n)
     else:  # second pass, each joint's rows divided by its σ_j
         if np.any(sigma <= 0):
             j = int(np.argmin(sigma))
             raise IdentificationError(
                 f"joint {j + 1} ({robot.joint_names[j]}) fits exactly (zero residual): WLS cannot weight it; use weights='ols'")
-        x, aw, yw = solve(sigma)
+        sigma_used = sigma
+    aw, yw = weighted(sigma_used)
 
-    # Covariance σ²(GᵀG)⁻¹ of the weighted system, σ² its residual variance.
+    solver = None
+    if method == "consistent":
+        chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
+                                        extra=_friction is not None and _friction[2] is not None)
+        solver = {"name": "Clarabel", "status": status, "regularization": lam}
+        from .identification.consistent import warn_inaccurate
+
+        msg = warn_inaccurate(status)
+        if msg:
+            notes.append(msg)
+        x = k @ chi
+    else:
+        x, *_ = scipy.linalg.lstsq(aw, yw)
+        # Standard parameters reproducing the estimates: each base column's parameter
+        # takes what its estimate leaves after the a-priori values of those regrouped into it.
+        chi = chi0.copy()
+        chi[cols] = x - (k @ chi0 - chi0[cols])
+
+    # Covariance σ²(GᵀG)⁻¹ of the weighted system, σ² its residual variance (for
+    # the consistent fit: that of the unconstrained problem at the fit's residual,
+    # exact where no constraint is active).
     rho = yw - aw @ x
     s2 = rho @ rho / (aw.shape[0] - c)
     _, s, vt = np.linalg.svd(aw, full_matrices=False)
@@ -413,42 +482,94 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     condition = float(s[0] / s[-1])
     condition_scaled = float(s_scaled[0] / s_scaled[-1])
 
-    # Standard parameters reproducing the estimates: each base column's parameter
-    # takes what its estimate leaves after the a-priori values of those regrouped into it.
-    chi = chi0.copy()
-    chi[cols] = x - (k @ chi0 - chi0[cols])
     ident_robot = None
-    try:
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # a far-off tensor's margin
-            ident_robot = robot.with_parameters(chi)
-    except ValueError as e:
-        notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
+    if _friction is not None:
+        notes.append("fitted with another friction law (comparison only): no robot")
+    else:
+        try:
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # a far-off tensor's margin
+                ident_robot = robot.with_parameters(chi)
+        except ValueError as e:
+            if method == "consistent":  # the constraints promise a robot: never hand back a wrong one silently
+                raise IdentificationError(
+                    f"the consistent solution is not a valid robot ({e}); solver status {solver['status']}") from None
+            notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
     neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
            if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
     if neg:
         notes.append("negative friction estimate(s): " + ", ".join(neg)
                      + " (a negative coefficient feeds energy into a simulation)")
 
-    pred = known + g @ x
-    test = ~mask
-    def rms(e):
-        return np.sqrt(np.mean(e**2, axis=0)) if len(e) else None
+    pred = w_all @ chi if method == "consistent" else known + g @ x
+    test = ~rows_tr
+
+    def rms(e, rws):
+        if not rws.any():
+            return None
+        return np.array([np.sqrt(np.mean(e[rws[:, j], j] ** 2)) if rws[:, j].any() else np.nan for j in range(n)])
 
     return Identification(
         what=what, side=side, weights=weights, names=names,
         regrouping=[bp.regrouping[i] for i in rows], estimate=x, std=std, apriori=k @ chi0,
         condition=condition, condition_scaled=condition_scaled, sigma_joint=sigma,
-        rms={"train": {"apriori": rms((tau - tau_apriori)[mask]), "identified": rms((tau - pred)[mask])},
-             "test": {"apriori": rms((tau - tau_apriori)[test]), "identified": rms((tau - pred)[test])}},
-        samples={"train": n_train, "test": int(test.sum())}, train=mask, robot=ident_robot, chi=chi,
-        joint_names=robot.joint_names, notes=notes, columns=cols, fitted=pred,
+        rms={"train": {"apriori": rms(tau - tau_apriori, rows_tr), "identified": rms(tau - pred, rows_tr)},
+             "test": {"apriori": rms(tau - tau_apriori, test), "identified": rms(tau - pred, test)}},
+        samples={"train": n_train, "test": int(test.any(axis=1).sum())}, train=mask, robot=ident_robot, chi=chi,
+        joint_names=robot.joint_names, notes=notes, columns=cols, fitted=pred, method=method, solver=solver,
     )
 
 
-def _train_mask(train, count: int) -> np.ndarray:
+_PROBLEMS: dict = {}
+
+
+def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False):
+    """The SDP on the training equations, weighted by 1/σ_j; the compiled problem
+    is kept per robot and choice (choosing λ re-solves without recompiling)."""
+    import json as _json
+
+    from .identification.consistent import INERTIAL, ConsistentProblem
+
+    n = robot.dof
+    chi0 = robot.parameters()
+    bp = base_parameters(robot, side)
+    seen = np.any(bp.K != 0, axis=0)  # parameters with any effect on this side
+    free = np.zeros(17 * n, dtype=bool)
+    for j in range(n):
+        for kk, name in enumerate(PARAM_NAMES):
+            col = 17 * j + kk
+            if what == "friction":
+                free[col] = name in FRICTION and seen[col]
+            else:
+                free[col] = seen[col] or name in INERTIAL
+            if extra and name == "Fcm":
+                free[col] = True
+    key = (id(robot), side, what, extra, _json.dumps(bounds, sort_keys=True, default=str))
+    if key not in _PROBLEMS:
+        if len(_PROBLEMS) >= 8:
+            _PROBLEMS.pop(next(iter(_PROBLEMS)))
+        _PROBLEMS[key] = (robot, ConsistentProblem(robot, free, bounds))
+    prob = _PROBLEMS[key][1]
+    y = tau - known
+    a = np.vstack([w_all[rows_tr[:, j], j, :] / sigma[j] for j in range(n)])
+    yv = np.concatenate([y[rows_tr[:, j], j] / sigma[j] for j in range(n)])
+    # Fixed parameters move to the left side.
+    yv = yv - a[:, ~free] @ chi0[~free]
+    scale = 1.0 / math.sqrt(len(yv))  # objective per equation: λ does not depend on N
+    h, gv = prob.reduce(a * scale, yv * scale)
+    chi, status = prob.solve(h, gv, lam)
+    if chi is None:
+        raise IdentificationError(f"the SDP solver (Clarabel) failed: status {status!r}; no robot identified")
+    return chi, status
+
+
+def _train_mask(train, count: int, n: int | None = None) -> np.ndarray:
     if train is None:
         return time_blocks(count)
     t = np.asarray(train)
+    if t.dtype == bool and t.ndim == 2:
+        if t.shape != (count, n):
+            raise IdentificationError(f"train: an equation mask must have shape ({count}, {n}), got {t.shape}")
+        return t.copy()
     if t.dtype == bool:
         if t.shape != (count,):
             raise IdentificationError(f"train: a boolean mask must have {count} entries, got shape {t.shape}")
@@ -474,7 +595,7 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
     predictions (left) and both residuals (right), per joint."""
     from matplotlib.figure import Figure
 
-    test = ~ident.train
+    test = ~ident.train if ident.train.ndim == 1 else ~ident.train.all(axis=1)
     if not test.any():
         test = ident.train  # nothing held out: show the training samples
     t = data.t[test] - data.t[0]

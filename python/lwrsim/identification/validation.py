@@ -1,0 +1,120 @@
+"""Validation that measures extrapolation, and the choices made on it.
+
+A robot is identified to simulate and control motions that were not recorded,
+often faster ones. Two held-out tests:
+
+- "slow→fast": per joint, the equations where that joint moves slower than
+  the `quantile` of its |q̇| train the model, the faster ones test it (an
+  extrapolation in speed);
+- "blocks": the last quarter of the time held out (new samples of the same
+  motion: an interpolation).
+
+The regularisation weight and the friction law are chosen on slow→fast only.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..identify import IdentificationError, identify, time_blocks
+
+# Candidate regularisation weights (per weighted equation; the residual of a
+# weighted equation is about 1).
+LAMBDAS = (1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+SPEED_QUANTILE = 0.6
+
+# Friction laws compared on slow→fast (per joint, v = q̇): the project's law and
+# three alternatives, each with a fixed velocity scale v_s tried on a grid.
+FRICTION_LAWS = {
+    "viscous+Coulomb": "Fv v + Fc sign(v)",
+    "tanh Coulomb": "Fv v + Fc tanh(v / v_s)",
+    "Stribeck": "Fv v + Fc sign(v) + Fs exp(-(v / v_s)^2) sign(v)",
+    "saturating viscous": "Fv v + Fc sign(v) + Fsv v_s tanh(v / v_s)",
+}
+VELOCITY_SCALES = {"tanh Coulomb": (0.01, 0.03, 0.1), "Stribeck": (0.05, 0.1, 0.2),
+                   "saturating viscous": (0.1, 0.2, 0.4)}
+
+
+def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
+    """N × n training mask over the equations: True where |q̇_j| is below the
+    `quantile` of joint j's |q̇| (the slower part trains, the faster tests)."""
+    if not 0 < quantile < 1:
+        raise IdentificationError(f"speed_split: quantile must be in (0, 1), got {quantile}")
+    speed = np.abs(np.asarray(qd, dtype=float))
+    return speed < np.quantile(speed, quantile, axis=0)[None, :]
+
+
+def _total(v) -> float:
+    return float(np.sum(np.asarray(v) ** 2))
+
+
+def validate(robot, data, **options) -> dict:
+    """Per-joint held-out RMS (N·m) of the a-priori and identified models on
+    both tests, with `identify` options (method, what, regularization, ...)."""
+    out = {}
+    for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
+        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, **options)
+        out[name] = {"apriori": ident.rms["test"]["apriori"].tolist(),
+                     "identified": ident.rms["test"]["identified"].tolist(),
+                     "total_identified": _total(ident.rms["test"]["identified"]),
+                     "total_apriori": _total(ident.rms["test"]["apriori"])}
+    return out
+
+
+def choose_regularization(robot, data, lambdas=LAMBDAS, **options) -> tuple[float, list[dict]]:
+    """The weight λ with the smallest Σ_j RMS_j² on slow→fast, and the table
+    of every candidate (both tests, for the report)."""
+    rows = []
+    for lam in lambdas:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # an inaccurate candidate is reported in the table
+            try:
+                v = validate(robot, data, method="consistent", regularization=lam, **options)
+                v["status"] = "ok"
+            except IdentificationError as e:
+                v = {"status": f"failed: {e}"}
+        v["regularization"] = lam
+        rows.append(v)
+    ok = [r for r in rows if r["status"] == "ok"]
+    if not ok:
+        raise IdentificationError("no regularisation weight gave a solution: " + rows[-1]["status"])
+    best = min(ok, key=lambda r: r["slow_fast"]["total_identified"])
+    return best["regularization"], rows
+
+
+def friction_columns(law: str, vs: float, qd: np.ndarray):
+    """Regressor columns of a friction law per joint: (viscous column, Coulomb
+    column, extra column or None), each N × n."""
+    sign = np.sign(qd)
+    if law == "viscous+Coulomb":
+        return qd, sign, None
+    if law == "tanh Coulomb":
+        return qd, np.tanh(qd / vs), None
+    if law == "Stribeck":
+        return qd, sign, np.exp(-(qd / vs) ** 2) * sign
+    if law == "saturating viscous":
+        return qd, sign, vs * np.tanh(qd / vs)
+    raise IdentificationError(f"friction law must be one of {', '.join(FRICTION_LAWS)}, got {law!r}")
+
+
+def compare_friction_laws(robot, data, regularization: float, **options) -> list[dict]:
+    """Each law (and velocity scale) on slow→fast and blocks, the rigid body
+    identified with it (consistent, the same λ). The extra term's coefficient is
+    constrained >= 0 like the others. Evaluation only: the robot files carry
+    viscous + Coulomb, so these fits give no robot."""
+    rows = []
+    for law in FRICTION_LAWS:
+        for vs in VELOCITY_SCALES.get(law, (None,)):
+            res = {"law": law, "formula": FRICTION_LAWS[law], "v_s": vs}
+            for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, method="consistent",
+                                         regularization=regularization, _friction=friction_columns(law, vs, data.qd),
+                                         **options)
+                held = ident.rms["test"]["identified"]
+                res[name] = {"identified": held.tolist(), "total_identified": _total(held)}
+            rows.append(res)
+    return rows
