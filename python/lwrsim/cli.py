@@ -219,13 +219,19 @@ def _cmd_ik(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from .identify import Measurements, identify_measurements
+    from .identify import Measurements
 
     # IdentificationError is a ValueError: main() reports it as the other commands' errors.
     robot = Robot.load(args.robot)
     data = Measurements.load(args.data).select(start=args.start, step=args.step)
-    ident = identify_measurements(robot, data, side=args.side, what=args.what, weights=args.weights)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
+    if args.method == "consistent" or args.validate:
+        from .identification.report import identify_command
+
+        return identify_command(robot, data, args)
+    from .identify import identify_measurements
+
+    ident = identify_measurements(robot, data, side=args.side, what=args.what, method=args.method)
     print(ident.table())
     if args.out:
         written = ident.write(args.out, robot=robot, data=data)
@@ -293,10 +299,19 @@ def build_parser() -> argparse.ArgumentParser:
                      help="all base parameters (default), or friction and offsets with the rigid body kept a priori")
     idf.add_argument("--side", choices=["link", "motor"], default="link",
                      help="what the torques are: joint torque sensors (link, default) or motor torques")
-    idf.add_argument("--weights", choices=["ols", "wls"], default="wls", help="least squares: ordinary or weighted (default)")
+    idf.add_argument("--method", choices=["consistent", "ols", "wls"], default="consistent",
+                     help="physically consistent weighted least squares regularised toward the a-priori robot "
+                          "(default; writes DIR/robot.toml), or unconstrained ordinary / weighted least squares")
+    idf.add_argument("--regularization", type=float, default=None,
+                     help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validation)")
+    idf.add_argument("--compare-friction", action="store_true",
+                     help="also compare friction laws on the slow-to-fast validation (consistent method)")
+    idf.add_argument("--validate", action="store_true",
+                     help="ols/wls: fit on every sample and report both validations, as the consistent method does")
     idf.add_argument("--start", type=int, default=500, help="first sample used (default 500)")
     idf.add_argument("--step", type=int, default=2, help="use every STEP-th sample (default 2)")
-    idf.add_argument("--out", default=None, help="directory for identification.json and identification.png")
+    idf.add_argument("--out", default=None,
+                     help="directory for robot.toml (consistent), identification.json and the figures")
     idf.set_defaults(func=_cmd_identify)
     return p
 

@@ -56,7 +56,7 @@ def validate(robot, data, **options) -> dict:
     out = {}
     for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
         ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, **options)
-        out[name] = {"apriori": ident.rms["test"]["apriori"].tolist(),
+        out[name] = {"solver_status": (ident.solver or {}).get("status"),"apriori": ident.rms["test"]["apriori"].tolist(),
                      "identified": ident.rms["test"]["identified"].tolist(),
                      "total_identified": _total(ident.rms["test"]["identified"]),
                      "total_apriori": _total(ident.rms["test"]["apriori"])}
@@ -118,3 +118,59 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
                 res[name] = {"identified": held.tolist(), "total_identified": _total(held)}
             rows.append(res)
     return rows
+
+
+# --- the whole procedure (the `lwrsim identify` command) ------------------------------
+def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
+                       regularization: float | None = None, compare_friction: bool = False):
+    """Chooses what is chosen on slow→fast (λ for the consistent method, given
+    or from LAMBDAS), reports both validations, then identifies on every
+    sample. Returns (identification on all samples, report dict)."""
+    options = {"what": what, "side": side}
+    report = {"method": method, "what": what, "side": side,
+              "validation_protocol": {
+                  "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
+                               "the faster ones are held out",
+                  "blocks": "the last quarter of the samples (time) held out"}}
+    if method == "consistent" and regularization is None:
+        lam, table = choose_regularization(robot, data, **options)
+        report["regularization"] = {"chosen": lam, "by": "smallest sum of squared per-joint RMS on slow_fast",
+                                    "candidates": table}
+    else:
+        lam = regularization
+        report["regularization"] = {"chosen": lam, "by": "given" if lam is not None else "not used"}
+    kw = {"method": method, **options}
+    if method == "consistent":
+        kw["regularization"] = lam
+    report["validation"] = validate(robot, data, **kw)
+    report["friction_law"] = {"chosen": "viscous+Coulomb",
+                              "why": "the law of the robot files; no other law beat it on slow_fast "
+                                     "beyond noise on the LWR data (docs/identification.md)"}
+    if compare_friction:
+        if method != "consistent" or side != "link":
+            raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
+        report["friction_law"]["comparison"] = compare_friction_laws(robot, data, lam, what=what)
+    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), **kw)
+    return final, report
+
+
+def validation_figure(report: dict, joint_names: list[str]):
+    """Per-joint held-out RMS of the a-priori and identified models on both tests."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 3.6))
+    axes = fig.subplots(1, 2, sharey=True)
+    x = np.arange(len(joint_names))
+    for ax, (name, title) in zip(axes, (("slow_fast", "trained slow, tested fast"),
+                                        ("blocks", "last quarter of the time held out"))):
+        v = report["validation"][name]
+        ax.bar(x - 0.2, v["apriori"], 0.4, color="0.6", label=f"a priori (Σ RMS² {v['total_apriori']:.2f})")
+        ax.bar(x + 0.2, v["identified"], 0.4, color="C0", label=f"identified (Σ RMS² {v['total_identified']:.2f})")
+        ax.set_xticks(x, joint_names)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, axis="y", lw=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("held-out torque RMS (N·m)")
+    fig.suptitle(f"validation of the {report['method']} identification", fontsize=11)
+    fig.tight_layout()
+    return fig

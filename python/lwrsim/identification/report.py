@@ -1,0 +1,86 @@
+"""What `lwrsim identify` prints and writes: the identified robot
+(robot.toml), identification.json (estimates, σ, %σ, both validations, the
+choices made) and the figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .robotfile import write_robot
+from .validation import identify_validated, validation_figure
+
+
+def validation_table(report: dict, joint_names: list[str]) -> str:
+    head = f"{'held-out RMS (N*m)':<30}" + "".join(f"{n:>7}" for n in joint_names) + f"{'sum sq':>9}"
+    lines = [head]
+    for name, label in (("slow_fast", "slow->fast"), ("blocks", "last quarter")):
+        v = report["validation"][name]
+        for model in ("apriori", "identified"):
+            lines.append(f"{label + ', ' + ('a priori' if model == 'apriori' else 'identified'):<30}"
+                         + "".join(f"{x:>7.3f}" for x in v[model]) + f"{v['total_' + model]:>9.3f}")
+    return "\n".join(lines)
+
+
+def identify_command(robot, data, args) -> int:
+    final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side,
+                                       regularization=args.regularization, compare_friction=args.compare_friction)
+    reg = report["regularization"]
+    if "candidates" in reg:
+        print("regularisation weight chosen on slow->fast (sum of squared per-joint RMS):")
+        for c in reg["candidates"]:
+            v = c.get("slow_fast")
+            print(f"  {c['regularization']:>8g}: " + (f"{v['total_identified']:.3f}" if v else c["status"])
+                  + ("  <- chosen" if c["regularization"] == reg["chosen"] else ""))
+    print(validation_table(report, robot.joint_names))
+    for row in report["friction_law"].get("comparison", []):
+        vs = "" if row["v_s"] is None else f" (v_s {row['v_s']:g} rad/s)"
+        print(f"friction law {row['law']}{vs}: slow->fast {row['slow_fast']['total_identified']:.3f}, "
+              f"last quarter {row['blocks']['total_identified']:.3f}")
+    print("identified on every sample:")
+    print(final.table())
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        written = []
+        doc = final.to_dict()
+        doc.update(report)
+        doc["data"] = data.source
+        if final.robot is not None:
+            lam = reg["chosen"]
+            path = write_robot(
+                final.robot, out / "robot.toml", name=f"{robot.name}_identified",
+                description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
+                            + (f", regularisation {lam:g}" if lam is not None else "") + ")",
+                header=f"Identified by lwrsim identify from {data.source}\n(a priori: {robot.source}); "
+                       "see identification.json for the estimates, their sigma and the validation.")
+            written.append(path)
+            doc["robot_file"] = str(path)
+        path = out / "identification.json"
+        path.write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n")
+        written.append(path)
+        fig = validation_figure(report, robot.joint_names)
+        fig.savefig(out / "validation.png", dpi=110)
+        written.append(out / "validation.png")
+        from ..identify import figure
+
+        fig = figure(final, robot, data)
+        fig.savefig(out / "identification.png", dpi=110)
+        written.append(out / "identification.png")
+        print(f"written: {', '.join(str(p) for p in written)}")
+    return 0
+
+
+def _finite(x):
+    """NaN and inf become null: the report is strict JSON."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
