@@ -34,6 +34,10 @@ def build_reference(scenario: Scenario, robot: Robot):
     ref = scenario["reference"]
     if ref["type"] == "joint":
         return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["kv"]), np.array(ref["ka"]), ref["dwell"])
+    if ref["type"] == "fourier":
+        from .identification.excitation import FourierTrajectory
+
+        return FourierTrajectory.from_table(ref)
     return build_cartesian_reference(scenario, robot)
 
 
@@ -82,6 +86,10 @@ def reference_summary(scenario: Scenario, robot: Robot, reference) -> dict:
             "limiting_joints": [robot.joint_names[j] if j >= 0 else None for j in reference.limiting_joints],
             "limiting_kinds": list(reference.limiting_kinds),
         }
+    if kind == "fourier":
+        return {"type": kind, "duration": float(reference.duration), "period": float(reference.period),
+                "segment_durations": [float(reference.period)] * reference.periods,
+                "limiting_joints": [None] * reference.periods, "limiting_kinds": ["period"] * reference.periods}
     seg = reference.trajectory.segment_times()
     return {
         "type": kind,
@@ -171,7 +179,8 @@ def _check_rk4_substeps(scenario: Scenario, plant, ts: float) -> None:
     """RK4 on the regularised friction tanh(q̇/ε) is explicit: with too few
     sub-steps it chatters and blows up. Refuse that before running."""
     ref = scenario["reference"]
-    configs = ref["points"] if ref["type"] == "joint" else [ref["start"], ref["seed"]]
+    configs = ref["points"] if ref["type"] == "joint" else [ref["start"], ref["seed"]] if ref["type"] == "cartesian" \
+        else build_reference(scenario, plant.robot).sample(np.linspace(0.0, ref["period"], 10))[0]
     needed = max(plant.rk4_substeps_needed(ts, np.array(q)) for q in configs)
     if scenario["plant"]["substeps"] < needed:
         raise ScenarioError(
@@ -250,6 +259,9 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **
     t = np.arange(int(np.floor(ref.duration / ts + 1e-9)) + 1) * ts
     if sc["reference"]["type"] == "joint":
         _, q, qd, qdd = ref.sample(ts, t_end=float(t[-1]))
+        arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
+    elif sc["reference"]["type"] == "fourier":
+        q, qd, qdd = ref.sample(t)
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
     else:
         s = ref.sample(t)

@@ -37,7 +37,7 @@ INTEGRATORS = {
 }
 CONTROLLERS = ("pid", "computed_torque")
 FRICTION_COMPENSATION = ("model", "desired", "none")
-REFERENCES = ("joint", "cartesian")
+REFERENCES = ("joint", "cartesian", "fourier")
 ORIENTATION_MODES = ("bryant", "geodesic")
 
 
@@ -459,6 +459,12 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
         refsec.choice("type", REFERENCES)
         points = _cartesian_reference(refsec, robot)
+    elif rtype == "fourier":  # a periodic excitation (lwrsim excite; identification/excitation.py)
+        from .identification.excitation import check_reference
+
+        refsec = _Section(source, "reference", ref_doc, {"type", "period", "periods", "offset", "a", "b"})
+        refsec.choice("type", REFERENCES)
+        points = check_reference(refsec, robot)
     else:
         refsec = _Section(source, "reference", ref_doc,
                           {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
