@@ -239,6 +239,25 @@ def _cmd_identify(args) -> int:
     return 0
 
 
+def _cmd_excite(args) -> int:
+    from .identification.excitation import design, write_excitation
+
+    robot = Robot.load(args.robot)
+    traj, info = design(robot, period=args.period, harmonics=args.harmonics, speed=args.speed,
+                        acceleration=args.acceleration, margin=args.margin, side=args.side, seed=args.seed)
+    out = Path(args.out) if args.out else _default_out("excitation")
+    written = write_excitation(traj, robot, info, out, periods=args.periods, ts=args.ts, plant=args.plant)
+    print(f"excitation for {robot.name}: {args.harmonics} harmonics, period {args.period:g} s, {args.periods} periods")
+    print(f"condition number of the {args.side}-side base regressor ({info['base_parameters']} parameters): "
+          f"{info['condition_initial']:.4g} at the random start, {info['condition']:.4g} optimised ({info['optimizer']})")
+    print(f"{'joint':>8} {'max|qd| (rad/s)':>16} {'limit':>8} {'max|qdd| (rad/s2)':>18} {'limit':>8}")
+    for j, name in enumerate(robot.joint_names):
+        print(f"{name:>8} {info['max_abs_qd'][j]:>16.3f} {info['qd_max'][j]:>8.3f} {info['max_abs_qdd'][j]:>18.3f} "
+              f"{info['qdd_max'][j]:>8.3f}")
+    print(f"written: {', '.join(str(p) for p in written)} (run the scenario with `lwrsim run {written[0]}`)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -313,6 +332,23 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--out", default=None,
                      help="directory for robot.toml (consistent), identification.json and the figures")
     idf.set_defaults(func=_cmd_identify)
+
+    exc = sub.add_parser("excite", help="design a periodic (Fourier) excitation for identification: a scenario and q(t)")
+    exc.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
+    exc.add_argument("--period", type=float, default=10.0, help="period of the series (s, default 10)")
+    exc.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default 5)")
+    exc.add_argument("--periods", type=int, default=2, help="periods in the scenario and q(t) file (default 2)")
+    exc.add_argument("--speed", type=float, default=0.6, help="velocity bound as a fraction of each joint's limit (default 0.6)")
+    exc.add_argument("--acceleration", type=float, default=None,
+                     help="acceleration bound (rad/s^2; default the robot's limits, or 2 where it has none)")
+    exc.add_argument("--margin", type=float, default=0.1,
+                     help="position margin at each end, fraction of the joint range (default 0.1)")
+    exc.add_argument("--side", choices=["link", "motor"], default="link", help="the torques the robot measures (default link)")
+    exc.add_argument("--seed", type=int, default=0, help="random start of the optimisation (default 0)")
+    exc.add_argument("--ts", type=float, default=1e-3, help="sample period of trajectory.csv and the scenario (s)")
+    exc.add_argument("--plant", choices=["analytic", "mujoco"], default="mujoco", help="plant of the scenario (default mujoco)")
+    exc.add_argument("--out", default=None, help="output directory (default runs/excitation-TIMESTAMP)")
+    exc.set_defaults(func=_cmd_excite)
     return p
 
 
