@@ -210,7 +210,7 @@ def test_cli_identify_writes_report_and_figure(tmp_path, capsys):
     from lwrsim.cli import main
 
     out = tmp_path / "ident"
-    assert main(["identify", str(REAL), "--what", "friction", "--step", "4", "--out", str(out)]) == 0
+    assert main(["identify", str(REAL), "--what", "friction", "--method", "wls", "--step", "4", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "held-out, identified" in text and "held-out, a priori" in text
     report = json.loads((out / "identification.json").read_text(),

@@ -182,7 +182,21 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
         if np.min(g_in @ x - h_in) < -1e-6:
             raise ExcitationError(f"the optimiser left the limits ({res.message}); try another seed or fewer harmonics")
     a, b, q0 = unpack(x)
+    # The limits hold on the grid; between its points the series may pass them by
+    # a little: shrink each joint's oscillation (not its offset) to fit on a grid
+    # twenty times finer, within 0.1 % of the limits (what a finer grid could
+    # still find between its points is far smaller).
+    fine = np.linspace(0.0, period, 20 * samples, endpoint=False)
+    fp, fv, fa = _basis(period, big_l, fine)
+    for j in range(n):
+        xj = np.concatenate([a[j], b[j], [0.0]])
+        dq, v, ac = fp @ xj, fv @ xj, fa @ xj
+        k = min(1.0, (hi[j] - q0[j]) / max(dq.max(), 1e-300), (q0[j] - lo[j]) / max(-dq.min(), 1e-300),
+                vmax[j] / max(np.abs(v).max(), 1e-300), acc_max[j] / max(np.abs(ac).max(), 1e-300)) * (1 - 1e-3)
+        a[j] *= k
+        b[j] *= k
     traj = FourierTrajectory(float(period), a.copy(), b.copy(), q0.copy(), 1)
+    x = np.hstack([a, b, q0[:, None]]).ravel()
     q, qd, qdd = traj.sample(t)
     info = {
         "condition_initial": c0, "condition": cond(x), "side": side, "base_parameters": len(bp),
@@ -216,7 +230,7 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
         "controller": {"type": "computed_torque", "omega": 2 * math.pi * 10, "zeta": 1.0, "friction": "desired"},
     }
     if plant == "mujoco":  # the stiff friction constraint of the built-in scenarios (docs/mujoco.md)
-        doc["plant"].update({"friction_solref": [0.002, 1.0], "friction_solimp": [0.99, 0.999, 0.001]})
+        doc["plant"].update({"friction_solref": [max(0.002, 2 * ts), 1.0], "friction_solimp": [0.99, 0.999, 0.001]})
     scen = out / "excitation.toml"
     scen.write_text("# Written by lwrsim excite: run it with `lwrsim run excitation.toml`.\n" + tomli_w.dumps(doc))
     t = np.arange(int(round(traj.duration / ts)) + 1) * ts
