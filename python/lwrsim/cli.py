@@ -323,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default; writes DIR/robot.toml), or unconstrained ordinary / weighted least squares")
     idf.add_argument("--regularization", type=float, default=None,
                      help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validation)")
+    idf.add_argument("--friction-prior", type=float, default=0.0,
+                     help="weight pulling the viscous coefficients toward the a-priori ones (default 0: the validation's choice)")
     idf.add_argument("--compare-friction", action="store_true",
                      help="also compare friction laws on the slow-to-fast validation (consistent method)")
     idf.add_argument("--validate", action="store_true",

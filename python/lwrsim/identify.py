@@ -326,7 +326,7 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
 
 def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all", train=None,
              weights="wls", method: str = "consistent", regularization: float | None = None,
-             bounds: dict | None = None, _friction=None) -> Identification:
+             bounds: dict | None = None, friction_prior: float = 0.0, _friction=None) -> Identification:
     """Identification of the base parameters from measured samples.
 
     q, qd, qdd, tau: N × n arrays (measured positions, velocities, accelerations
@@ -352,6 +352,9 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     chooses it by validation, `select`).
     bounds: {joint name: {"mass": (lo, hi), "com_min": [x, y, z], "com_max": [...]}}
     (consistent only).
+    friction_prior: weight μ of μ Σ_j ((Fv_j - Fv_j,apriori) / (1 N·m·s/rad))² on
+    the viscous coefficients (consistent only; default 0, as the slow-to-fast
+    validation chooses on the LWR data: docs/identification.md).
     _friction: (viscous, Coulomb, extra) regressor columns of another friction
     law (identification/validation.py compares laws with it; link side,
     consistent only; the extra term's coefficient takes the link-side-unused
@@ -455,9 +458,12 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
 
     solver = None
     if method == "consistent":
+        if not (math.isfinite(friction_prior) and friction_prior >= 0):
+            raise IdentificationError(f"friction_prior must be a finite number >= 0, got {friction_prior!r}")
         chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
-                                        extra=_friction is not None and _friction[2] is not None)
-        solver = {"name": "Clarabel", "status": status, "regularization": lam}
+                                        extra=_friction is not None and _friction[2] is not None,
+                                        friction_prior=friction_prior)
+        solver = {"name": "Clarabel", "status": status, "regularization": lam, "friction_prior": friction_prior}
         from .identification.consistent import warn_inaccurate
 
         msg = warn_inaccurate(status)
@@ -522,7 +528,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
 _PROBLEMS: dict = {}
 
 
-def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False):
+def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False,
+                      friction_prior=0.0):
     """The SDP on the training equations, weighted by 1/σ_j; the compiled problem
     is kept per robot and choice (choosing λ re-solves without recompiling)."""
     import json as _json
@@ -556,6 +563,11 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     yv = yv - a[:, ~free] @ chi0[~free]
     scale = 1.0 / math.sqrt(len(yv))  # objective per equation: λ does not depend on N
     h, gv = prob.reduce(a * scale, yv * scale)
+    if friction_prior > 0:  # μ (Fv - Fv0)², Fv = scale · u
+        for i, col in enumerate(prob.index):
+            if PARAM_NAMES[col % 17] in ("Fvl", "Fvm"):
+                h[i, i] += friction_prior * prob.scale[i] ** 2
+                gv[i] += friction_prior * prob.scale[i] * chi0[col]
     chi, status = prob.solve(h, gv, lam)
     if chi is None:
         raise IdentificationError(f"the SDP solver (Clarabel) failed: status {status!r}; no robot identified")

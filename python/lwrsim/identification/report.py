@@ -26,7 +26,8 @@ def validation_table(report: dict, joint_names: list[str]) -> str:
 
 def identify_command(robot, data, args) -> int:
     final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side,
-                                       regularization=args.regularization, compare_friction=args.compare_friction)
+                                       regularization=args.regularization, compare_friction=args.compare_friction,
+                                       friction_prior=args.friction_prior)
     reg = report["regularization"]
     if "candidates" in reg:
         print("regularisation weight chosen on slow->fast (sum of squared per-joint RMS):")
@@ -35,6 +36,9 @@ def identify_command(robot, data, args) -> int:
             print(f"  {c['regularization']:>8g}: " + (f"{v['total_identified']:.3f}" if v else c["status"])
                   + ("  <- chosen" if c["regularization"] == reg["chosen"] else ""))
     print(validation_table(report, robot.joint_names))
+    for row in report.get("friction_prior_check", []):
+        print(f"viscous friction pulled toward the a-priori values (weight {row['friction_prior']:g}): "
+              f"slow->fast {row['slow_fast']['total_identified']:.3f}, last quarter {row['blocks']['total_identified']:.3f}")
     for row in report["friction_law"].get("comparison", []):
         vs = "" if row["v_s"] is None else f" (v_s {row['v_s']:g} rad/s)"
         print(f"friction law {row['law']}{vs}: slow->fast {row['slow_fast']['total_identified']:.3f}, "

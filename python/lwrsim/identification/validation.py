@@ -24,6 +24,7 @@ from ..identify import IdentificationError, identify, time_blocks
 # weighted equation is about 1).
 LAMBDAS = (1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
 SPEED_QUANTILE = 0.6
+FRICTION_PRIORS = (1.0, 100.0)
 
 # Friction laws compared on slow→fast (per joint, v = q̇): the project's law and
 # three alternatives, each with a fixed velocity scale v_s tried on a grid.
@@ -122,7 +123,8 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
 
 # --- the whole procedure (the `lwrsim identify` command) ------------------------------
 def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
-                       regularization: float | None = None, compare_friction: bool = False):
+                       regularization: float | None = None, compare_friction: bool = False,
+                       friction_prior: float = 0.0):
     """Chooses what is chosen on slow→fast (λ for the consistent method, given
     or from LAMBDAS), reports both validations, then identifies on every
     sample. Returns (identification on all samples, report dict)."""
@@ -142,7 +144,15 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     kw = {"method": method, **options}
     if method == "consistent":
         kw["regularization"] = lam
+        if friction_prior:
+            kw["friction_prior"] = friction_prior
+            report["friction_prior"] = friction_prior
     report["validation"] = validate(robot, data, **kw)
+    if method == "consistent":
+        # The viscous coefficients pulled toward the a-priori ones instead: how
+        # much the validation prefers the data's (reported, not chosen).
+        report["friction_prior_check"] = [
+            {"friction_prior": mu, **validate(robot, data, **{**kw, "friction_prior": mu})} for mu in FRICTION_PRIORS]
     report["friction_law"] = {"chosen": "viscous+Coulomb",
                               "why": "the law of the robot files; no other law beat it on slow_fast "
                                      "beyond noise on the LWR data (docs/identification.md)"}
