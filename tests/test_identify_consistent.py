@@ -202,7 +202,7 @@ def test_closed_loop_in_simulation_recovers_the_base_parameters(lwr4, excitation
     noise = np.array([0.1, 0.1, 0.06, 0.06, 0.04, 0.03, 0.02])
     tau = tau + rng.normal(size=tau.shape) * noise
     # MuJoCo's Coulomb friction is a set-valued constraint at rest: below
-    # 0.02 rad/s its torque is not Fc sign(q̇) (up to 0.1 N·m off): those
+    # 0.02 rad/s its torque is not Fc sign(q̇) (up to 0.28 N·m off): those
     # equations are left out, as one does with real stiction.
     moving = np.abs(qd) > 0.02
     bp = truth.base_parameters(side="link")
