@@ -102,6 +102,20 @@ def test_friction_laws_compared_on_slow_to_fast(lwr4, real, chosen):
     assert best > 0.9 * vc, (best, vc)
 
 
+def test_consistent_friction_only_is_wls_with_friction_kept_physical(lwr4, real):
+    """what="friction": no inertial unknowns, so the consistent fit is the WLS
+    one where no constraint binds, and Fvl2 (WLS: -1.17) at 0 where it does."""
+    cons = identify_measurements(lwr4, real, what="friction")
+    wls = identify_measurements(lwr4, real, what="friction", method="wls")
+    p = cons.robot.parameters().reshape(7, 17)
+    fv = wls.estimate[[wls.names.index(f"Fvl{j + 1}") for j in range(7)]]
+    assert fv[1] < 0 and 0.0 <= p[1, P.index("Fvl")] < 1e-6
+    np.testing.assert_allclose(p[[0, 2, 3, 4, 5, 6], P.index("Fvl")], fv[[0, 2, 3, 4, 5, 6]], atol=1e-5)
+    held_c, held_w = cons.rms["test"]["identified"], wls.rms["test"]["identified"]
+    np.testing.assert_allclose(held_c[[0, 2, 3, 4, 5, 6]], held_w[[0, 2, 3, 4, 5, 6]], atol=1e-4)
+    np.testing.assert_array_equal(p[:, :14], lwr4.parameters().reshape(7, 17)[:, :14])
+
+
 def test_bounds_are_respected(lwr4, real):
     bounds = {"A3": {"mass": (2.0, 2.5), "com_min": [-0.01, -0.05, -0.01], "com_max": [0.01, 0.05, 0.01]}}
     ident = identify_measurements(lwr4, real, regularization=0.1, bounds=bounds)

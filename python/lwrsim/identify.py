@@ -29,7 +29,7 @@ WEIGHTS = ("ols", "wls")
 METHODS = ("consistent", "ols", "wls")
 # Weight λ of the divergence toward the a-priori pseudo-inertias when none is
 # given; `select` chooses it by the slow-to-fast validation (docs/identification.md).
-DEFAULT_REGULARIZATION = 1e-1
+DEFAULT_REGULARIZATION = 0.3
 
 # A base column whose norm over random states is below this fraction of the
 # largest is zero to rounding: the parameter cannot be identified at all.
@@ -556,7 +556,7 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
             _PROBLEMS.pop(next(iter(_PROBLEMS)))
         _PROBLEMS[key] = (robot, ConsistentProblem(robot, free, bounds))
     prob = _PROBLEMS[key][1]
-    y = tau - known
+    y = tau  # every fixed parameter, a priori, is moved to the left side below
     a = np.vstack([w_all[rows_tr[:, j], j, :] / sigma[j] for j in range(n)])
     yv = np.concatenate([y[rows_tr[:, j], j] / sigma[j] for j in range(n)])
     # Fixed parameters move to the left side.
