@@ -482,10 +482,16 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     # exact where no constraint is active).
     rho = yw - aw @ x
     s2 = rho @ rho / (aw.shape[0] - c)
-    _, s, vt = np.linalg.svd(aw, full_matrices=False)
-    cov = s2 * (vt.T / s**2) @ vt
+    # From the normal matrix (an SVD of the tall G costs 20 times more): its
+    # condition is the square of G's, 1e6-1e8 here, far from double precision's
+    # limit; the rank was checked on G itself above.
+    ev, v = np.linalg.eigh(aw.T @ aw)
+    if ev[0] <= 1e-13 * ev[-1]:  # near-singular after all: the SVD, accurately
+        _, s, vt = np.linalg.svd(aw, full_matrices=False)
+        ev, v = s[::-1] ** 2, vt[::-1].T
+    cov = s2 * (v / ev) @ v.T
     std = np.sqrt(np.diag(cov))
-    condition = float(s[0] / s[-1])
+    condition = float(math.sqrt(ev[-1] / ev[0]))
     condition_scaled = float(s_scaled[0] / s_scaled[-1])
 
     ident_robot = None
