@@ -16,7 +16,8 @@ from .validation import identify_validated, validation_figure
 def validation_table(report: dict, joint_names: list[str]) -> str:
     head = f"{'held-out RMS (N*m)':<30}" + "".join(f"{n:>7}" for n in joint_names) + f"{'sum sq':>9}"
     lines = [head]
-    for name, label in (("slow_fast", "slow->fast"), ("blocks", "last quarter")):
+    for name, label in (("slow_fast", "slow->fast |qd|"), ("slow_fast_acceleration", "slow->fast |qdd|"),
+                        ("blocks", "last quarter")):
         v = report["validation"][name]
         for model in ("apriori", "identified"):
             lines.append(f"{label + ', ' + ('a priori' if model == 'apriori' else 'identified'):<30}"
@@ -30,11 +31,13 @@ def identify_command(robot, data, args) -> int:
                                        friction_prior=args.friction_prior)
     reg = report["regularization"]
     if "candidates" in reg:
-        print("regularisation weight chosen on slow->fast (sum of squared per-joint RMS):")
+        print("regularisation weight chosen on the two extrapolations (sum of squared per-joint RMS, "
+              "slow->fast |qd| + |qdd|; last quarter for information):")
         for c in reg["candidates"]:
             v = c.get("slow_fast")
-            print(f"  {c['regularization']:>8g}: " + (f"{v['total_identified']:.3f}" if v else c["status"])
-                  + ("  <- chosen" if c["regularization"] == reg["chosen"] else ""))
+            text = (f"{v['total_identified']:.3f} + {c['slow_fast_acceleration']['total_identified']:.3f} = "
+                    f"{c['score']:.3f}   ({c['blocks']['total_identified']:.3f})") if v else c["status"]
+            print(f"  {c['regularization']:>8g}: {text}" + ("  <- chosen" if c["regularization"] == reg["chosen"] else ""))
     print(validation_table(report, robot.joint_names))
     for row in report.get("friction_prior_check", []):
         print(f"viscous friction pulled toward the a-priori values (weight {row['friction_prior']:g}): "

@@ -1,15 +1,20 @@
 """Validation that measures extrapolation, and the choices made on it.
 
 A robot is identified to simulate and control motions that were not recorded,
-often faster ones. Two held-out tests:
+often faster ones. Three held-out tests:
 
-- "slow→fast": per joint, the equations where that joint moves slower than
+- "slow_fast": per joint, the equations where that joint moves slower than
   the `quantile` of its |q̇| train the model, the faster ones test it (an
   extrapolation in speed);
+- "slow_fast_acceleration": the same by |q̈| (an extrapolation in
+  acceleration: a motion twice as fast has four times the accelerations, and
+  in a sinusoidal excitation the fastest samples have almost none, so the
+  split by |q̇| alone cannot see the inertial parameters);
 - "blocks": the last quarter of the time held out (new samples of the same
   motion: an interpolation).
 
-The regularisation weight and the friction law are chosen on slow→fast only.
+The regularisation weight is chosen on the two extrapolations (the sum of
+their Σ_j RMS_j²), the friction law on slow_fast; blocks is reported only.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from ..identify import IdentificationError, identify, time_blocks
 
 # Candidate regularisation weights (per weighted equation; the residual of a
 # weighted equation is about 1).
-LAMBDAS = (1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+LAMBDAS = (1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0, 10.0, 100.0)
 SPEED_QUANTILE = 0.6
 FRICTION_PRIORS = (1.0, 100.0)
 
@@ -47,6 +52,22 @@ def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
     return speed < np.quantile(speed, quantile, axis=0)[None, :]
 
 
+def acceleration_split(qdd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
+    """Like `speed_split`, by |q̈_j|: the smaller accelerations train."""
+    return speed_split(qdd, quantile)
+
+
+def splits(data) -> dict:
+    """The three training masks of the validation, by name."""
+    return {"slow_fast": speed_split(data.qd), "slow_fast_acceleration": acceleration_split(data.qdd),
+            "blocks": time_blocks(len(data))}
+
+
+def extrapolation_score(v: dict) -> float:
+    """What λ is chosen on: Σ RMS² of both extrapolations, identified model."""
+    return v["slow_fast"]["total_identified"] + v["slow_fast_acceleration"]["total_identified"]
+
+
 def _total(v) -> float:
     return float(np.sum(np.asarray(v) ** 2))
 
@@ -55,7 +76,7 @@ def validate(robot, data, **options) -> dict:
     """Per-joint held-out RMS (N·m) of the a-priori and identified models on
     both tests, with `identify` options (method, what, regularization, ...)."""
     out = {}
-    for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
+    for name, train in splits(data).items():
         ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, **options)
         out[name] = {"solver_status": (ident.solver or {}).get("status"),"apriori": ident.rms["test"]["apriori"].tolist(),
                      "identified": ident.rms["test"]["identified"].tolist(),
@@ -65,8 +86,8 @@ def validate(robot, data, **options) -> dict:
 
 
 def choose_regularization(robot, data, lambdas=LAMBDAS, **options) -> tuple[float, list[dict]]:
-    """The weight λ with the smallest Σ_j RMS_j² on slow→fast, and the table
-    of every candidate (both tests, for the report)."""
+    """The weight λ with the smallest `extrapolation_score`, and the table of
+    every candidate (all three tests, for the report)."""
     rows = []
     for lam in lambdas:
         with warnings.catch_warnings():
@@ -81,7 +102,9 @@ def choose_regularization(robot, data, lambdas=LAMBDAS, **options) -> tuple[floa
     ok = [r for r in rows if r["status"] == "ok"]
     if not ok:
         raise IdentificationError("no regularisation weight gave a solution: " + rows[-1]["status"])
-    best = min(ok, key=lambda r: r["slow_fast"]["total_identified"])
+    for r in ok:
+        r["score"] = extrapolation_score(r)
+    best = min(ok, key=lambda r: r["score"])
     return best["regularization"], rows
 
 
@@ -133,17 +156,23 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
               "validation_protocol": {
                   "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
                                "the faster ones are held out",
+                  "slow_fast_acceleration": f"the same by |qdd_j| ({SPEED_QUANTILE:.0%} quantile)",
                   "blocks": "the last quarter of the samples (time) held out"}}
-    if method == "consistent" and regularization is None:
+    if method == "consistent" and what == "friction":
+        lam = None  # no inertial unknowns: nothing to regularise
+        report["regularization"] = {"chosen": None, "by": "not used (friction and offsets only)"}
+    elif method == "consistent" and regularization is None:
         lam, table = choose_regularization(robot, data, **options)
-        report["regularization"] = {"chosen": lam, "by": "smallest sum of squared per-joint RMS on slow_fast",
-                                    "candidates": table}
+        report["regularization"] = {
+            "chosen": lam, "by": "smallest sum over slow_fast and slow_fast_acceleration of the sum of squared "
+                                 "per-joint held-out RMS", "candidates": table}
     else:
         lam = regularization
         report["regularization"] = {"chosen": lam, "by": "given" if lam is not None else "not used"}
     kw = {"method": method, **options}
     if method == "consistent":
-        kw["regularization"] = lam
+        if lam is not None:
+            kw["regularization"] = lam
         if friction_prior:
             kw["friction_prior"] = friction_prior
             report["friction_prior"] = friction_prior
@@ -168,10 +197,11 @@ def validation_figure(report: dict, joint_names: list[str]):
     """Per-joint held-out RMS of the a-priori and identified models on both tests."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 3.6))
-    axes = fig.subplots(1, 2, sharey=True)
+    fig = Figure(figsize=(14, 3.8))
+    axes = fig.subplots(1, 3, sharey=True)
     x = np.arange(len(joint_names))
-    for ax, (name, title) in zip(axes, (("slow_fast", "trained slow, tested fast"),
+    for ax, (name, title) in zip(axes, (("slow_fast", "trained at low |q̇|, tested at high"),
+                                        ("slow_fast_acceleration", "trained at low |q̈|, tested at high"),
                                         ("blocks", "last quarter of the time held out"))):
         v = report["validation"][name]
         ax.bar(x - 0.2, v["apriori"], 0.4, color="0.6", label=f"a priori (Σ RMS² {v['total_apriori']:.2f})")
