@@ -47,10 +47,10 @@ def main() -> None:
         return lambda: identify_measurements(lwrsim.Robot.load(), data, **kw)
 
     rows = {
-        "consistent (lambda 0.3), one fit": timed(fresh(regularization=0.3), 7),
+        "consistent (lambda 1), one fit": timed(fresh(regularization=1.0), 7),
         "OLS, all base parameters": timed(fresh(method="ols"), 7),
         "WLS, all base parameters": timed(fresh(method="wls"), 7),
-        "whole identify procedure (6 weights x 2 validations + final)":
+        "whole identify procedure (8 weights x 3 validations + final)":
             timed(lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3),
         "excitation design (5 harmonics, 60 iterations)": timed(lambda: design(lwrsim.Robot.load()), 3),
     }

@@ -95,9 +95,9 @@ def test_consistent_fit_is_a_robot_and_no_worse_on_held_out_blocks(lwr4, real, c
 
 def test_friction_laws_compared_on_slow_to_fast(lwr4, real, chosen):
     """No alternative law beats viscous + Coulomb clearly on slow→fast: the
-    best (Stribeck, v_s = 0.2 rad/s) by 5 % of Σ RMS², an advantage that holds
-    in one half of the recording and reverses in the other
-    (docs/identification.md); so none is added to the core model."""
+    best (Stribeck, v_s = 0.2 rad/s) by 8 % of Σ RMS², an advantage all in one
+    half of the recording, none in the other (docs/identification.md); so
+    none is added to the core model."""
     rows = validation.compare_friction_laws(lwr4, real, chosen[0])
     vc = next(r for r in rows if r["law"] == "viscous+Coulomb")["slow_fast"]["total_identified"]
     best = min(r["slow_fast"]["total_identified"] for r in rows)

@@ -29,7 +29,7 @@ WEIGHTS = ("ols", "wls")
 METHODS = ("consistent", "ols", "wls")
 # Weight λ of the divergence toward the a-priori pseudo-inertias when none is
 # given; `select` chooses it by the slow-to-fast validation (docs/identification.md).
-DEFAULT_REGULARIZATION = 0.3
+DEFAULT_REGULARIZATION = 1.0
 
 # A base column whose norm over random states is below this fraction of the
 # largest is zero to rounding: the parameter cannot be identified at all.
