@@ -46,10 +46,18 @@ def main() -> None:
         # are computed afresh, as in one `lwrsim identify` call.
         return lambda: identify_measurements(lwrsim.Robot.load(), data, **kw)
 
+    robot = lwrsim.Robot.load()
+
+    def same(**kw):  # the robot's base parameters (a QR over random states) computed once
+        return lambda: identify_measurements(robot, data, **kw)
+
     rows = {
-        "consistent (lambda 1), one fit": timed(fresh(regularization=1.0), 7),
-        "OLS, all base parameters": timed(fresh(method="ols"), 7),
-        "WLS, all base parameters": timed(fresh(method="wls"), 7),
+        "consistent (lambda 1), one fit, fresh robot": timed(fresh(regularization=1.0), 7),
+        "OLS, all base parameters, fresh robot": timed(fresh(method="ols"), 7),
+        "WLS, all base parameters, fresh robot": timed(fresh(method="wls"), 7),
+        "consistent (lambda 1), one fit, same robot": timed(same(regularization=1.0), 7),
+        "OLS, same robot": timed(same(method="ols"), 7),
+        "WLS, same robot": timed(same(method="wls"), 7),
         "whole identify procedure (8 weights x 3 validations + final)":
             timed(lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3),
         "excitation design (5 harmonics, 60 iterations)": timed(lambda: design(lwrsim.Robot.load()), 3),
