@@ -260,13 +260,15 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert_valid_robot(robot, tmp_path / "again.toml")
     for name in ("validation.png", "identification.png"):
         _not_blank(out / name)
-    # The identified robot as the plant and as the controller's model.
+    # The identified robot as the plant and as the controller's model, on both
+    # plants (MuJoCo refuses links on the consistency boundary: these sit at
+    # the margin the SDP keeps).
     doc = tomllib.loads(open(lwrsim.Scenario.load("joint").source).read())
     doc["robot"]["name"] = str(out / "robot.toml")
     doc["model_error"] = {"robot": str(out / "robot.toml")}
-    doc["plant"] = {"type": "analytic"}
-    res = lwrsim.run(lwrsim.Scenario.from_dict(doc, source="identified"), output__figures=False)
-    assert res.summary["max_position_error"] < 1e-3
+    for plant in ("mujoco", "analytic"):
+        res = lwrsim.run(lwrsim.Scenario.from_dict(doc, source="identified"), plant=plant, output__figures=False)
+        assert res.summary["plant"] == plant and res.summary["max_position_error"] < 1e-3
     # Unconstrained methods: no robot file (the fit is not physically consistent).
     out2 = tmp_path / "wls"
     assert main(["identify", str(REAL), "--method", "wls", "--validate", "--out", str(out2)]) == 0
