@@ -276,6 +276,20 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert json.loads((out2 / "identification.json").read_text())["method"] == "wls"
 
 
+def test_cli_identify_refuses_a_joint_that_never_moves(tmp_path, capsys):
+    from lwrsim.cli import main
+
+    d = dict(np.load(REAL))
+    d["velocities"] = d["velocities"].copy()
+    d["velocities"][:, 5] = 0.0
+    path = tmp_path / "frozen_a6.npz"
+    np.savez(path, **d)
+    assert main(["identify", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lwrsim: error:") and "joint 6 is at rest" in err
+    assert not (tmp_path / "out" / "robot.toml").exists()
+
+
 def test_cli_excite_writes_a_runnable_scenario_and_a_trajectory(tmp_path, capsys):
     from lwrsim.cli import main
 

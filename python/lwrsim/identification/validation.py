@@ -49,7 +49,14 @@ def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
     if not 0 < quantile < 1:
         raise IdentificationError(f"speed_split: quantile must be in (0, 1), got {quantile}")
     speed = np.abs(np.asarray(qd, dtype=float))
-    return speed < np.quantile(speed, quantile, axis=0)[None, :]
+    threshold = np.quantile(speed, quantile, axis=0)
+    still = np.flatnonzero(threshold <= 0)
+    if still.size:
+        j = int(still[0])
+        raise IdentificationError(
+            f"joint {j + 1} is at rest (zero rate) in at least {quantile:.0%} of the samples: nothing to split "
+            "slow from fast, and its friction cannot be identified (does the joint move?)")
+    return speed < threshold[None, :]
 
 
 def acceleration_split(qdd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
