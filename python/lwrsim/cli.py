@@ -310,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     ik.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
     ik.set_defaults(func=_cmd_ik)
 
-    idf = sub.add_parser("identify", help="identify base parameters (or friction and offsets) from measured torques")
+    idf = sub.add_parser("identify", help="identify a physically consistent robot (or base parameters, or friction and offsets) from measured torques")
     idf.add_argument("data", help="an .npz file with times, positions, velocities, accelerations, torques "
                                   "(e.g. tests/data/lwr4plus_hw_measurements_1.npz of the source tree)")
     idf.add_argument("--robot", default=None, help="a-priori robot, name or file (default kuka_lwr4)")
@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="physically consistent weighted least squares regularised toward the a-priori robot "
                           "(default; writes DIR/robot.toml), or unconstrained ordinary / weighted least squares")
     idf.add_argument("--regularization", type=float, default=None,
-                     help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validation)")
+                     help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validations)")
     idf.add_argument("--friction-prior", type=float, default=0.0,
                      help="weight pulling the viscous coefficients toward the a-priori ones (default 0: the validation's choice)")
     idf.add_argument("--compare-friction", action="store_true",

@@ -1,7 +1,8 @@
-"""Dynamic identification by least squares of the base parameters (Gautier, Khalil):
-the inverse dynamic model is linear in the parameters, τ = W(q, q̇, q̈) χ, so
-stacking it over measured samples gives an overdetermined linear system in the
-base parameters, solved by ordinary or weighted least squares.
+"""Dynamic identification (Gautier, Khalil): the inverse dynamic model is linear
+in the parameters, τ = W(q, q̇, q̈) χ, so stacking it over measured samples gives
+an overdetermined linear system, solved by default subject to physical
+consistency and regularised toward the a-priori robot (identification/
+consistent.py), or by ordinary or weighted least squares in the base parameters.
 
     ident = identify(robot, q, qd, qdd, tau, side="link", what="all")
     print(ident.table())
@@ -28,7 +29,8 @@ WHAT = ("all", "friction")
 WEIGHTS = ("ols", "wls")
 METHODS = ("consistent", "ols", "wls")
 # Weight λ of the divergence toward the a-priori pseudo-inertias when none is
-# given; `select` chooses it by the slow-to-fast validation (docs/identification.md).
+# given: the one the validation chose on the LWR data; `lwrsim identify` chooses
+# it per data set (identification/validation.py, docs/identification.md).
 DEFAULT_REGULARIZATION = 1.0
 
 # A base column whose norm over random states is below this fraction of the
@@ -349,7 +351,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     alone solved by OLS.
     regularization: weight λ of the log-det divergence toward the a-priori
     pseudo-inertias (consistent only; None: DEFAULT_REGULARIZATION; the CLI
-    chooses it by validation, `select`).
+    chooses it by validation, `validation.choose_regularization`).
     bounds: {joint name: {"mass": (lo, hi), "com_min": [x, y, z], "com_max": [...]}}
     (consistent only).
     friction_prior: weight μ of μ Σ_j ((Fv_j - Fv_j,apriori) / (1 N·m·s/rad))² on
