@@ -276,6 +276,22 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert json.loads((out2 / "identification.json").read_text())["method"] == "wls"
 
 
+def test_cli_identify_bounds_file(tmp_path, capsys):
+    from lwrsim.cli import main
+
+    bounds = tmp_path / "bounds.toml"
+    bounds.write_text("[A4]\nmass = [2.0, 2.5]\ncom_min = [-0.01, -0.2, -0.01]\ncom_max = [0.01, -0.1, 0.01]\n")
+    out = tmp_path / "ident"
+    assert main(["identify", str(REAL), "--step", "4", "--bounds", str(bounds), "--out", str(out)]) == 0
+    c = lwrsim.Robot.load(out / "robot.toml").consistency()[3]
+    assert 2.0 - 1e-6 <= c.mass <= 2.5 + 1e-6 and -0.2 - 1e-6 <= c.com[1] <= -0.1 + 1e-6
+    assert json.loads((out / "identification.json").read_text())["bounds"]["A4"]["mass"] == [2.0, 2.5]
+    capsys.readouterr()
+    bounds.write_text("[A9]\nmass = [1, 2]\n")
+    assert main(["identify", str(REAL), "--bounds", str(bounds)]) == 2
+    assert "[A9]: not a joint of kuka_lwr4" in capsys.readouterr().err
+
+
 def test_cli_identify_refuses_a_joint_that_never_moves(tmp_path, capsys):
     from lwrsim.cli import main
 

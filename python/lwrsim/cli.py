@@ -225,7 +225,7 @@ def _cmd_identify(args) -> int:
     robot = Robot.load(args.robot)
     data = Measurements.load(args.data).select(start=args.start, step=args.step)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
-    if args.method == "consistent" or args.validate:
+    if args.method == "consistent" or args.validate or args.bounds:
         from .identification.report import identify_command
 
         return identify_command(robot, data, args)
@@ -325,6 +325,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validations)")
     idf.add_argument("--friction-prior", type=float, default=0.0,
                      help="weight pulling the viscous coefficients toward the a-priori ones (default 0: the validation's choice)")
+    idf.add_argument("--bounds", default=None, metavar="FILE.toml",
+                     help="consistent method: per-joint bounds, e.g. [A3] mass = [2.0, 2.5], com_min = [x, y, z], com_max = [...]")
     idf.add_argument("--compare-friction", action="store_true",
                      help="also compare friction laws on the slow-to-fast validation (consistent method)")
     idf.add_argument("--validate", action="store_true",

@@ -26,7 +26,10 @@ def validation_table(report: dict, joint_names: list[str]) -> str:
 
 
 def identify_command(robot, data, args) -> int:
-    final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side,
+    from .validation import load_bounds
+
+    bounds = load_bounds(args.bounds, robot) if args.bounds else None
+    final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side, bounds=bounds,
                                        regularization=args.regularization, compare_friction=args.compare_friction,
                                        friction_prior=args.friction_prior)
     reg = report["regularization"]

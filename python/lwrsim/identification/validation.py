@@ -154,12 +154,16 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
 # --- the whole procedure (the `lwrsim identify` command) ------------------------------
 def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
                        regularization: float | None = None, compare_friction: bool = False,
-                       friction_prior: float = 0.0):
+                       friction_prior: float = 0.0, bounds: dict | None = None):
     """Chooses what is chosen on slow→fast (λ for the consistent method, given
     or from LAMBDAS), reports both validations, then identifies on every
     sample. Returns (identification on all samples, report dict)."""
     options = {"what": what, "side": side}
-    report = {"method": method, "what": what, "side": side,
+    if bounds:
+        if method != "consistent":
+            raise IdentificationError("bounds need the consistent method")
+        options["bounds"] = bounds
+    report = {"method": method, "what": what, "side": side, "bounds": bounds or None,
               "validation_protocol": {
                   "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
                                "the faster ones are held out",
@@ -195,7 +199,8 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     if compare_friction:
         if method != "consistent" or side != "link":
             raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
-        report["friction_law"]["comparison"] = compare_friction_laws(robot, data, lam, what=what)
+        report["friction_law"]["comparison"] = compare_friction_laws(robot, data, lam, what=what,
+                                                                     **({"bounds": bounds} if bounds else {}))
     final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), **kw)
     return final, report
 
@@ -221,3 +226,35 @@ def validation_figure(report: dict, joint_names: list[str]):
     fig.suptitle(f"validation of the {report['method']} identification", fontsize=11)
     fig.tight_layout()
     return fig
+
+
+def load_bounds(path, robot) -> dict:
+    """User bounds from a TOML file: one table per joint name, with any of
+    mass = [lo, hi] (kg), com_min = [x, y, z], com_max = [x, y, z] (m, frame j)."""
+    import math
+    import tomllib
+
+    try:
+        doc = tomllib.loads(open(path).read())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise IdentificationError(f"{path}: cannot be read as TOML: {e}") from None
+    out = {}
+    for joint, table in doc.items():
+        if joint not in robot.joint_names:
+            raise IdentificationError(f"{path}: [{joint}]: not a joint of {robot.name} ({', '.join(robot.joint_names)})")
+        if not isinstance(table, dict):
+            raise IdentificationError(f"{path}: [{joint}]: expected a table")
+        for key, value in table.items():
+            size = {"mass": 2, "com_min": 3, "com_max": 3}.get(key)
+            if size is None:
+                raise IdentificationError(f"{path}: {joint}.{key}: unknown bound (mass, com_min, com_max)")
+            if (not isinstance(value, list) or len(value) != size
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+                raise IdentificationError(f"{path}: {joint}.{key}: expected {size} finite numbers, got {value!r}")
+        if "mass" in table and not 0 < table["mass"][0] <= table["mass"][1]:
+            raise IdentificationError(f"{path}: {joint}.mass: expected 0 < lo <= hi, got {table['mass']}")
+        if "com_min" in table and "com_max" in table and any(
+                a > b for a, b in zip(table["com_min"], table["com_max"])):
+            raise IdentificationError(f"{path}: {joint}: com_min must not exceed com_max")
+        out[joint] = {k: [float(x) for x in v] for k, v in table.items()}
+    return out
