@@ -103,6 +103,10 @@ def test_friction_laws_compared_on_slow_to_fast(lwr4, real, chosen):
     best = min(r["slow_fast"]["total_identified"] for r in rows)
     assert {r["law"] for r in rows} == set(validation.FRICTION_LAWS)
     assert best > 0.9 * vc, (best, vc)
+    # The rule of evidence: better by 5 % in both halves of the recording. None is.
+    assert not any(r["clearly_better"] for r in rows), [(r["law"], r["v_s"], r["slow_fast"]["halves"]) for r in rows]
+    vc_rows = [r for r in rows if r["law"] == "viscous+Coulomb"]
+    assert len(vc_rows) == 1 and not vc_rows[0]["clearly_better"]
 
 
 def test_consistent_friction_only_is_wls_with_friction_kept_physical(lwr4, real):

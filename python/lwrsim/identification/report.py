@@ -47,8 +47,12 @@ def identify_command(robot, data, args) -> int:
               f"slow->fast {row['slow_fast']['total_identified']:.3f}, last quarter {row['blocks']['total_identified']:.3f}")
     for row in report["friction_law"].get("comparison", []):
         vs = "" if row["v_s"] is None else f" (v_s {row['v_s']:g} rad/s)"
-        print(f"friction law {row['law']}{vs}: slow->fast {row['slow_fast']['total_identified']:.3f}, "
-              f"last quarter {row['blocks']['total_identified']:.3f}")
+        h = row["slow_fast"]["halves"]
+        print(f"friction law {row['law']}{vs}: slow->fast {row['slow_fast']['total_identified']:.3f} "
+              f"(halves {h[0]:.3f}, {h[1]:.3f}), last quarter {row['blocks']['total_identified']:.3f}"
+              + ("  clearly better" if row["clearly_better"] else ""))
+    if "note" in report["friction_law"]:
+        print("note: " + report["friction_law"]["note"])
     print("identified on every sample:")
     print(final.table())
     if args.out:

@@ -39,6 +39,9 @@ FRICTION_LAWS = {
     "Stribeck": "Fv v + Fc sign(v) + Fs exp(-(v / v_s)^2) sign(v)",
     "saturating viscous": "Fv v + Fc sign(v) + Fsv v_s tanh(v / v_s)",
 }
+# A law must beat viscous + Coulomb by this fraction of Σ RMS² on the fast
+# equations of each half of the recording to count as evidence.
+CLEAR_GAIN = 0.05
 VELOCITY_SCALES = {"tanh Coulomb": (0.01, 0.03, 0.1), "Stribeck": (0.05, 0.1, 0.2),
                    "saturating viscous": (0.1, 0.2, 0.4)}
 
@@ -134,8 +137,14 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
     """Each law (and velocity scale) on slow→fast and blocks, the rigid body
     identified with it (consistent, the same λ). The extra term's coefficient is
     constrained >= 0 like the others. Evaluation only: the robot files carry
-    viscous + Coulomb, so these fits give no robot."""
+    viscous + Coulomb, so these fits give no robot.
+
+    Noise check: slow→fast is also scored on the held-out equations of each
+    half of the recording separately ("halves"); a law is "clearly better"
+    (`clearly_better`) only when it beats viscous + Coulomb by more than
+    CLEAR_GAIN in both halves."""
     rows = []
+    first = (np.arange(len(data)) < len(data) // 2)[:, None]
     for law in FRICTION_LAWS:
         for vs in VELOCITY_SCALES.get(law, (None,)):
             res = {"law": law, "formula": FRICTION_LAWS[law], "v_s": vs}
@@ -143,11 +152,19 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
                     ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, method="consistent",
-                                         regularization=regularization, _friction=friction_columns(law, vs, data.qd),
-                                         **options)
+                                     regularization=regularization, _friction=friction_columns(law, vs, data.qd),
+                                     **options)
                 held = ident.rms["test"]["identified"]
                 res[name] = {"identified": held.tolist(), "total_identified": _total(held)}
+                if name == "slow_fast":
+                    e2 = (data.tau - ident.fitted) ** 2
+                    res[name]["halves"] = [
+                        float(sum(np.mean(e2[m[:, j], j]) for j in range(robot.dof)))
+                        for m in (~train & first, ~train & ~first)]
             rows.append(res)
+    base = next(r for r in rows if r["law"] == "viscous+Coulomb")["slow_fast"]["halves"]
+    for r in rows:
+        r["clearly_better"] = bool(all(h < (1 - CLEAR_GAIN) * b for h, b in zip(r["slow_fast"]["halves"], base)))
     return rows
 
 
@@ -194,13 +211,18 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
         report["friction_prior_check"] = [
             {"friction_prior": mu, **validate(robot, data, **{**kw, "friction_prior": mu})} for mu in FRICTION_PRIORS]
     report["friction_law"] = {"chosen": "viscous+Coulomb",
-                              "why": "the law of the robot files; no other law beat it on slow_fast "
-                                     "beyond noise on the LWR data (docs/identification.md)"}
+                              "why": "the law of the robot files; on the LWR data no other law beat it on "
+                                     f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
+                                     "(docs/identification.md)"}
     if compare_friction:
         if method != "consistent" or side != "link":
             raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
-        report["friction_law"]["comparison"] = compare_friction_laws(robot, data, lam, what=what,
-                                                                     **({"bounds": bounds} if bounds else {}))
+        rows = compare_friction_laws(robot, data, lam, what=what, **({"bounds": bounds} if bounds else {}))
+        report["friction_law"]["comparison"] = rows
+        better = [f"{r['law']} (v_s {r['v_s']:g})" for r in rows if r["clearly_better"]]
+        if better:
+            report["friction_law"]["note"] = ("on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
+                                              "halves: the robot files cannot carry it; consider adding it to the model")
     final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), **kw)
     return final, report
 
