@@ -123,6 +123,37 @@ def test_consistent_friction_only_is_wls_with_friction_kept_physical(lwr4, real)
     np.testing.assert_array_equal(p[:, :14], lwr4.parameters().reshape(7, 17)[:, :14])
 
 
+@pytest.mark.parametrize("what", ["friction", "all"])
+def test_consistent_motor_side_recovers_the_truth(lwr4, what):
+    """Motor torques, motor-side friction and offsets changed from the a-priori
+    robot (a consistent truth, the a-priori inertias): the consistent fit finds
+    the base parameters within 4.5 σ and a robot whose motor torques are the
+    truth's to well under the noise. A parameter regrouped into another's column
+    (one of Fvl_j, Fvm_j) keeps its a-priori value."""
+    from conftest import random_states
+
+    rng = np.random.default_rng(3)
+    p = lwr4.parameters().reshape(7, 17).copy()
+    for key, lo, hi in (("Fvm", 0.0, 1.0), ("Fcm", 0.0, 1.0), ("offm", -1.0, 1.0)):
+        p[:, P.index(key)] += rng.uniform(lo, hi, 7)
+    truth = lwr4.with_parameters(p.ravel())
+    q, qd, qdd = random_states(rng, lwr4, 300)
+    exact = truth.idm_batch(q, qd, qdd, side="motor")
+    ident = identify(lwr4, q, qd, qdd, exact + rng.normal(0.0, 0.05, exact.shape), side="motor", what=what)
+    assert ident.solver["status"] == "optimal" and len(ident.names) == (21 if what == "friction" else 69)
+    bp = truth.base_parameters(side="motor")
+    rows = [list(bp.columns).index(c) for c in ident.columns]
+    z = (ident.estimate - bp.K[rows] @ truth.parameters()) / ident.std
+    assert np.all(np.abs(z) < 4.5), dict(zip(ident.names, np.round(z, 1)))
+    err = np.sqrt(np.mean((ident.robot.idm_batch(q, qd, qdd, side="motor") - exact) ** 2, axis=0))
+    assert np.all(err < 0.02), err
+    chi, chi0 = ident.robot.parameters(), lwr4.parameters()
+    regrouped = [c for j in range(7) for c in (17 * j + P.index("Fvl"), 17 * j + P.index("Fvm"))
+                 if c not in set(bp.columns)]
+    assert len(regrouped) == 7
+    np.testing.assert_array_equal(chi[regrouped], chi0[regrouped])
+
+
 def test_bounds_are_respected(lwr4, real):
     bounds = {"A3": {"mass": (2.0, 2.5), "com_min": [-0.01, -0.05, -0.01], "com_max": [0.01, 0.05, 0.01]}}
     ident = identify_measurements(lwr4, real, regularization=0.1, bounds=bounds)

@@ -547,15 +547,20 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     n = robot.dof
     chi0 = robot.parameters()
     bp = base_parameters(robot, side)
-    seen = np.any(bp.K != 0, axis=0)  # parameters with any effect on this side
+    # Free: every inertial parameter (consistency is a property of the whole
+    # link), and the others where they are a base column themselves; one
+    # regrouped into another's column (e.g. Fvm1 into Fvl1 on the motor side,
+    # Ia1 into ZZ1R) keeps its a-priori value, as in the least-squares path.
+    base = np.zeros(17 * n, dtype=bool)
+    base[bp.columns] = True
     free = np.zeros(17 * n, dtype=bool)
     for j in range(n):
         for kk, name in enumerate(PARAM_NAMES):
             col = 17 * j + kk
             if what == "friction":
-                free[col] = name in FRICTION and seen[col]
+                free[col] = name in FRICTION and base[col]
             else:
-                free[col] = seen[col] or name in INERTIAL
+                free[col] = base[col] or name in INERTIAL
             if extra and name == "Fcm":
                 free[col] = True
     key = (id(robot), side, what, extra, _json.dumps(bounds, sort_keys=True, default=str))
