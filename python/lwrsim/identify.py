@@ -406,6 +406,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
             "and many more for a useful precision)")
 
     w_all = robot.regressor_batch(q, qd, qdd, side=side)  # (N, n, 17n)
+    tau_apriori = w_all @ chi0  # the a-priori model as it is, whatever law is compared
     if _friction is not None:
         if side != "link" or method != "consistent":
             raise IdentificationError("other friction laws are compared on the link side with method='consistent'")
@@ -414,7 +415,6 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
                 if col is not None:
                     w_all[:, j, 17 * j + PARAM_NAMES.index(name)] = col[:, j]
     g = w_all[:, :, cols]
-    tau_apriori = w_all @ chi0
     known = tau_apriori - g @ (k @ chi0) if what == "friction" else np.zeros_like(tau)
     y = tau - known
 
