@@ -1,0 +1,282 @@
+"""Validation that measures extrapolation, and the choices made on it.
+
+A robot is identified to simulate and control motions that were not recorded,
+often faster ones. Three held-out tests:
+
+- "slow_fast": per joint, the equations where that joint moves slower than
+  the `quantile` of its |q̇| train the model, the faster ones test it (an
+  extrapolation in speed);
+- "slow_fast_acceleration": the same by |q̈| (an extrapolation in
+  acceleration: a motion twice as fast has four times the accelerations, and
+  in a sinusoidal excitation the fastest samples have almost none, so the
+  split by |q̇| alone cannot see the inertial parameters);
+- "blocks": the last quarter of the time held out (new samples of the same
+  motion: an interpolation).
+
+The regularisation weight is chosen on the two extrapolations (the sum of
+their Σ_j RMS_j²), the friction law on slow_fast; blocks is reported only.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..identify import IdentificationError, identify, time_blocks
+
+# Candidate regularisation weights (per weighted equation; the residual of a
+# weighted equation is about 1).
+LAMBDAS = (1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0, 10.0, 100.0)
+SPEED_QUANTILE = 0.6
+FRICTION_PRIORS = (1.0, 100.0)
+
+# Friction laws compared on slow→fast (per joint, v = q̇): the project's law and
+# three alternatives, each with a fixed velocity scale v_s tried on a grid.
+FRICTION_LAWS = {
+    "viscous+Coulomb": "Fv v + Fc sign(v)",
+    "tanh Coulomb": "Fv v + Fc tanh(v / v_s)",
+    "Stribeck": "Fv v + Fc sign(v) + Fs exp(-(v / v_s)^2) sign(v)",
+    "saturating viscous": "Fv v + Fc sign(v) + Fsv v_s tanh(v / v_s)",
+}
+# A law must beat viscous + Coulomb by this fraction of Σ RMS² on the fast
+# equations of each half of the recording to count as evidence.
+CLEAR_GAIN = 0.05
+VELOCITY_SCALES = {"tanh Coulomb": (0.01, 0.03, 0.1), "Stribeck": (0.05, 0.1, 0.2),
+                   "saturating viscous": (0.1, 0.2, 0.4)}
+
+
+def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
+    """N × n training mask over the equations: True where |q̇_j| is below the
+    `quantile` of joint j's |q̇| (the slower part trains, the faster tests)."""
+    if not 0 < quantile < 1:
+        raise IdentificationError(f"speed_split: quantile must be in (0, 1), got {quantile}")
+    speed = np.abs(np.asarray(qd, dtype=float))
+    threshold = np.quantile(speed, quantile, axis=0)
+    still = np.flatnonzero(threshold <= 0)
+    if still.size:
+        j = int(still[0])
+        raise IdentificationError(
+            f"joint {j + 1} is at rest (zero rate) in at least {quantile:.0%} of the samples: nothing to split "
+            "slow from fast, and its friction cannot be identified (does the joint move?)")
+    return speed < threshold[None, :]
+
+
+def acceleration_split(qdd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
+    """Like `speed_split`, by |q̈_j|: the smaller accelerations train."""
+    return speed_split(qdd, quantile)
+
+
+def splits(data) -> dict:
+    """The three training masks of the validation, by name."""
+    return {"slow_fast": speed_split(data.qd), "slow_fast_acceleration": acceleration_split(data.qdd),
+            "blocks": time_blocks(len(data))}
+
+
+def extrapolation_score(v: dict) -> float:
+    """What λ is chosen on: Σ RMS² of both extrapolations, identified model."""
+    return v["slow_fast"]["total_identified"] + v["slow_fast_acceleration"]["total_identified"]
+
+
+def _total(v) -> float:
+    return float(np.sum(np.asarray(v) ** 2))
+
+
+def validate(robot, data, **options) -> dict:
+    """Per-joint held-out RMS (N·m) of the a-priori and identified models on
+    both tests, with `identify` options (method, what, regularization, ...)."""
+    out = {}
+    for name, train in splits(data).items():
+        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, **options)
+        out[name] = {"solver_status": (ident.solver or {}).get("status"),"apriori": ident.rms["test"]["apriori"].tolist(),
+                     "identified": ident.rms["test"]["identified"].tolist(),
+                     "total_identified": _total(ident.rms["test"]["identified"]),
+                     "total_apriori": _total(ident.rms["test"]["apriori"])}
+    return out
+
+
+def choose_regularization(robot, data, lambdas=LAMBDAS, **options) -> tuple[float, list[dict]]:
+    """The weight λ with the smallest `extrapolation_score`, and the table of
+    every candidate (all three tests, for the report)."""
+    rows = []
+    for lam in lambdas:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # an inaccurate candidate is reported in the table
+            try:
+                v = validate(robot, data, method="consistent", regularization=lam, **options)
+                v["status"] = "ok"
+            except IdentificationError as e:
+                v = {"status": f"failed: {e}"}
+        v["regularization"] = lam
+        rows.append(v)
+    ok = [r for r in rows if r["status"] == "ok"]
+    if not ok:
+        raise IdentificationError("no regularisation weight gave a solution: " + rows[-1]["status"])
+    for r in ok:
+        r["score"] = extrapolation_score(r)
+    best = min(ok, key=lambda r: r["score"])
+    return best["regularization"], rows
+
+
+def friction_columns(law: str, vs: float, qd: np.ndarray):
+    """Regressor columns of a friction law per joint: (viscous column, Coulomb
+    column, extra column or None), each N × n."""
+    sign = np.sign(qd)
+    if law == "viscous+Coulomb":
+        return qd, sign, None
+    if law == "tanh Coulomb":
+        return qd, np.tanh(qd / vs), None
+    if law == "Stribeck":
+        return qd, sign, np.exp(-(qd / vs) ** 2) * sign
+    if law == "saturating viscous":
+        return qd, sign, vs * np.tanh(qd / vs)
+    raise IdentificationError(f"friction law must be one of {', '.join(FRICTION_LAWS)}, got {law!r}")
+
+
+def compare_friction_laws(robot, data, regularization: float, **options) -> list[dict]:
+    """Each law (and velocity scale) on slow→fast and blocks, the rigid body
+    identified with it (consistent, the same λ). The extra term's coefficient is
+    constrained >= 0 like the others. Evaluation only: the robot files carry
+    viscous + Coulomb, so these fits give no robot.
+
+    Noise check: slow→fast is also scored on the held-out equations of each
+    half of the recording separately ("halves"); a law is "clearly better"
+    (`clearly_better`) only when it beats viscous + Coulomb by more than
+    CLEAR_GAIN in both halves."""
+    rows = []
+    first = (np.arange(len(data)) < len(data) // 2)[:, None]
+    for law in FRICTION_LAWS:
+        for vs in VELOCITY_SCALES.get(law, (None,)):
+            res = {"law": law, "formula": FRICTION_LAWS[law], "v_s": vs}
+            for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, method="consistent",
+                                     regularization=regularization, _friction=friction_columns(law, vs, data.qd),
+                                     **options)
+                held = ident.rms["test"]["identified"]
+                res[name] = {"identified": held.tolist(), "total_identified": _total(held)}
+                if name == "slow_fast":
+                    e2 = (data.tau - ident.fitted) ** 2
+                    res[name]["halves"] = [
+                        float(sum(np.mean(e2[m[:, j], j]) for j in range(robot.dof)))
+                        for m in (~train & first, ~train & ~first)]
+            rows.append(res)
+    base = next(r for r in rows if r["law"] == "viscous+Coulomb")["slow_fast"]["halves"]
+    for r in rows:
+        r["clearly_better"] = bool(all(h < (1 - CLEAR_GAIN) * b for h, b in zip(r["slow_fast"]["halves"], base)))
+    return rows
+
+
+# --- the whole procedure (the `lwrsim identify` command) ------------------------------
+def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
+                       regularization: float | None = None, compare_friction: bool = False,
+                       friction_prior: float = 0.0, bounds: dict | None = None):
+    """Chooses what is chosen on slow→fast (λ for the consistent method, given
+    or from LAMBDAS), reports both validations, then identifies on every
+    sample. Returns (identification on all samples, report dict)."""
+    options = {"what": what, "side": side}
+    if bounds:
+        if method != "consistent":
+            raise IdentificationError("bounds need the consistent method")
+        options["bounds"] = bounds
+    report = {"method": method, "what": what, "side": side, "bounds": bounds or None,
+              "validation_protocol": {
+                  "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
+                               "the faster ones are held out",
+                  "slow_fast_acceleration": f"the same by |qdd_j| ({SPEED_QUANTILE:.0%} quantile)",
+                  "blocks": "the last quarter of the samples (time) held out"}}
+    if method == "consistent" and what == "friction":
+        lam = None  # no inertial unknowns: nothing to regularise
+        report["regularization"] = {"chosen": None, "by": "not used (friction and offsets only)"}
+    elif method == "consistent" and regularization is None:
+        lam, table = choose_regularization(robot, data, **options)
+        report["regularization"] = {
+            "chosen": lam, "by": "smallest sum over slow_fast and slow_fast_acceleration of the sum of squared "
+                                 "per-joint held-out RMS", "candidates": table}
+    else:
+        lam = regularization
+        report["regularization"] = {"chosen": lam, "by": "given" if lam is not None else "not used"}
+    kw = {"method": method, **options}
+    if method == "consistent":
+        if lam is not None:
+            kw["regularization"] = lam
+        if friction_prior:
+            kw["friction_prior"] = friction_prior
+            report["friction_prior"] = friction_prior
+    report["validation"] = validate(robot, data, **kw)
+    if method == "consistent":
+        # The viscous coefficients pulled toward the a-priori ones instead: how
+        # much the validation prefers the data's (reported, not chosen).
+        report["friction_prior_check"] = [
+            {"friction_prior": mu, **validate(robot, data, **{**kw, "friction_prior": mu})} for mu in FRICTION_PRIORS]
+    report["friction_law"] = {"chosen": "viscous+Coulomb",
+                              "why": "the law of the robot files; on the LWR data no other law beat it on "
+                                     f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
+                                     "(docs/identification.md)"}
+    if compare_friction:
+        if method != "consistent" or side != "link":
+            raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
+        rows = compare_friction_laws(robot, data, lam, what=what, **({"bounds": bounds} if bounds else {}))
+        report["friction_law"]["comparison"] = rows
+        better = [f"{r['law']} (v_s {r['v_s']:g})" for r in rows if r["clearly_better"]]
+        if better:
+            report["friction_law"]["note"] = ("on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
+                                              "halves: the robot files cannot carry it; consider adding it to the model")
+    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), **kw)
+    return final, report
+
+
+def validation_figure(report: dict, joint_names: list[str]):
+    """Per-joint held-out RMS of the a-priori and identified models on both tests."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(14, 3.8))
+    axes = fig.subplots(1, 3, sharey=True)
+    x = np.arange(len(joint_names))
+    for ax, (name, title) in zip(axes, (("slow_fast", "trained at low |q̇|, tested at high"),
+                                        ("slow_fast_acceleration", "trained at low |q̈|, tested at high"),
+                                        ("blocks", "last quarter of the time held out"))):
+        v = report["validation"][name]
+        ax.bar(x - 0.2, v["apriori"], 0.4, color="0.6", label=f"a priori (Σ RMS² {v['total_apriori']:.2f})")
+        ax.bar(x + 0.2, v["identified"], 0.4, color="C0", label=f"identified (Σ RMS² {v['total_identified']:.2f})")
+        ax.set_xticks(x, joint_names)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, axis="y", lw=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("held-out torque RMS (N·m)")
+    fig.suptitle(f"validation of the {report['method']} identification", fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def load_bounds(path, robot) -> dict:
+    """User bounds from a TOML file: one table per joint name, with any of
+    mass = [lo, hi] (kg), com_min = [x, y, z], com_max = [x, y, z] (m, frame j)."""
+    import math
+    import tomllib
+
+    try:
+        doc = tomllib.loads(open(path).read())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise IdentificationError(f"{path}: cannot be read as TOML: {e}") from None
+    out = {}
+    for joint, table in doc.items():
+        if joint not in robot.joint_names:
+            raise IdentificationError(f"{path}: [{joint}]: not a joint of {robot.name} ({', '.join(robot.joint_names)})")
+        if not isinstance(table, dict):
+            raise IdentificationError(f"{path}: [{joint}]: expected a table")
+        for key, value in table.items():
+            size = {"mass": 2, "com_min": 3, "com_max": 3}.get(key)
+            if size is None:
+                raise IdentificationError(f"{path}: {joint}.{key}: unknown bound (mass, com_min, com_max)")
+            if (not isinstance(value, list) or len(value) != size
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+                raise IdentificationError(f"{path}: {joint}.{key}: expected {size} finite numbers, got {value!r}")
+        if "mass" in table and not 0 < table["mass"][0] <= table["mass"][1]:
+            raise IdentificationError(f"{path}: {joint}.mass: expected 0 < lo <= hi, got {table['mass']}")
+        if "com_min" in table and "com_max" in table and any(
+                a > b for a, b in zip(table["com_min"], table["com_max"])):
+            raise IdentificationError(f"{path}: {joint}: com_min must not exceed com_max")
+        out[joint] = {k: [float(x) for x in v] for k, v in table.items()}
+    return out
