@@ -14,6 +14,7 @@ from .results import Result
 from .run import reference, run
 from .compare import Comparison, compare
 from .identify import Identification, IdentificationError, Measurements, identify
+from .batch import Batch, BatchError, BatchInterrupted, batch, choice, grid, identified, link_scale, monte_carlo, normal, uniform
 
 __all__ = [
     "__version__",
@@ -43,4 +44,15 @@ __all__ = [
     "Identification",
     "IdentificationError",
     "Measurements",
+    "batch",
+    "Batch",
+    "BatchError",
+    "BatchInterrupted",
+    "grid",
+    "monte_carlo",
+    "uniform",
+    "normal",
+    "choice",
+    "link_scale",
+    "identified",
 ]

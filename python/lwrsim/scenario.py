@@ -256,12 +256,29 @@ def _drop_alternates(table: dict, key: str) -> None:
         table.pop(other, None)
 
 
+# Robots read, by file and its modification time: a study checks its scenario once
+# per variation, and reading the robot file is most of that check. A Robot never
+# changes once built (its methods return copies), so one object serves them all.
+_ROBOTS: dict[tuple, Robot] = {}
+
+
 def _load_robot(name: str, base_dir: Path, field_name: str, source: str) -> Robot:
     p = Path(name)
     candidate = p if p.is_absolute() else base_dir / p
     target = candidate if (p.suffix == ".toml" or len(p.parts) > 1) else name
     try:
-        return Robot.load(target)
+        from .robot import _resolve as resolve_robot
+
+        path = resolve_robot(target)
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+        if key not in _ROBOTS:
+            if len(_ROBOTS) >= 32:
+                _ROBOTS.clear()
+            _ROBOTS[key] = Robot.load(path)
+        return _ROBOTS[key]
+    except OSError as e:
+        raise ScenarioError(f"{source}: field '{field_name}': {target}: cannot be read: {e}") from None
     except RobotFileError as e:
         raise ScenarioError(f"{source}: field '{field_name}': {e}") from None
 

@@ -4,6 +4,7 @@
 //! Layers: [`robot`] (the constant model), [`dynamics`] (IDM, inertia, forward
 //! dynamics, regressor), [`kinematics`] (DGM, Bryant angles, Jacobian).
 
+pub mod batch;
 pub mod cartesian;
 pub mod control;
 pub mod dynamics;

@@ -9,6 +9,7 @@ use std::borrow::Cow;
 mod mujoco_plant;
 mod sim;
 mod cartesian;
+mod batch;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
@@ -444,6 +445,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
     cartesian::register(m)?;
+    batch::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;

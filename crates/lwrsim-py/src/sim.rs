@@ -636,7 +636,7 @@ fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
-fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let (rows, n) = (log.len, log.n);
     d.set_item("t", Array1::from(log.t).into_pyarray(py))?;

@@ -1,0 +1,245 @@
+//! Many runs at once: a work-stealing pool (rayon) runs independent closed
+//! loops on every core, each run's outcome kept as a row (its summary, its
+//! status and message, and its log when asked), so a run that fails never
+//! stops the others. A shared flag stops the batch between runs (Ctrl-C), and
+//! a counter tells a progress display how many are done.
+//!
+//! The summary's figures are those of a single run's summary.json, computed the
+//! same way, so a batch row equals the single run's figures bit for bit: the
+//! RMS uses numpy's pairwise summation (what `np.mean` does on a contiguous
+//! column).
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+use crate::sim::{Log, SimError};
+
+/// Stops a batch and counts its finished runs; shared with the caller's thread.
+#[derive(Debug, Default)]
+pub struct Control {
+    pub cancel: AtomicBool,
+    pub done: AtomicUsize,
+}
+
+impl Control {
+    pub fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+}
+
+/// Runs `job(i)` for i in 0..count on `workers` threads (None: one per core).
+/// A run not started when `control.cancel` is set comes back as None.
+pub fn run_parallel<T, F>(count: usize, workers: Option<usize>, control: &Control, job: F) -> Result<Vec<Option<T>>, String>
+where
+    T: Send,
+    F: Fn(usize) -> T + Sync,
+{
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(w) = workers {
+        if w == 0 {
+            return Err("workers must be >= 1".into());
+        }
+        builder = builder.num_threads(w);
+    }
+    let pool = builder.build().map_err(|e| format!("cannot start the worker threads: {e}"))?;
+    Ok(pool.install(|| {
+        (0..count)
+            .into_par_iter()
+            // One run per task: runs are long (milliseconds) next to rayon's cost.
+            .with_max_len(1)
+            .map(|i| {
+                if control.cancelled() {
+                    return None;
+                }
+                let out = job(i);
+                control.done.fetch_add(1, Ordering::Relaxed);
+                Some(out)
+            })
+            .collect()
+    }))
+}
+
+/// numpy's pairwise sum of a contiguous float64 array (blocks of 128, eight
+/// accumulators), so sums here equal `np.sum` / `np.mean` to the last bit.
+pub fn pairwise_sum(a: &[f64]) -> f64 {
+    let n = a.len();
+    if n < 8 {
+        let mut r = 0.0;
+        for x in a {
+            r += x;
+        }
+        r
+    } else if n <= 128 {
+        let mut r = [0.0; 8];
+        r.copy_from_slice(&a[..8]);
+        let mut i = 8;
+        while i < n - n % 8 {
+            for j in 0..8 {
+                r[j] += a[i + j];
+            }
+            i += 8;
+        }
+        let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        while i < n {
+            res += a[i];
+            i += 1;
+        }
+        res
+    } else {
+        let mut n2 = n / 2;
+        n2 -= n2 % 8;
+        pairwise_sum(&a[..n2]) + pairwise_sum(&a[n2..])
+    }
+}
+
+/// A run's figures of merit, per joint (as summary.json's "joints").
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Summary {
+    pub samples: usize,
+    pub max_position_error: Vec<f64>,
+    pub rms_position_error: Vec<f64>,
+    pub max_velocity_error: Vec<f64>,
+    pub rms_velocity_error: Vec<f64>,
+    pub max_torque: Vec<f64>,
+    pub clipped_samples: Vec<usize>,
+}
+
+fn column_max_abs(x: &[f64], n: usize, j: usize) -> f64 {
+    // np.max propagates NaN; the loop stops before a non-finite state is logged.
+    x.iter().skip(j).step_by(n).fold(f64::NEG_INFINITY, |m, v| m.max(v.abs()))
+}
+
+fn column_rms(x: &[f64], n: usize, j: usize, col: &mut Vec<f64>) -> f64 {
+    col.clear();
+    col.extend(x.iter().skip(j).step_by(n).map(|v| v * v));
+    (pairwise_sum(col) / col.len() as f64).sqrt()
+}
+
+impl Summary {
+    /// The figures of a log (empty log: no samples, empty figures).
+    pub fn of(log: &Log) -> Summary {
+        let (n, rows) = (log.n, log.len);
+        if rows == 0 {
+            return Summary::default();
+        }
+        let mut col = Vec::with_capacity(rows);
+        let mut s = Summary { samples: rows, ..Default::default() };
+        for j in 0..n {
+            s.max_position_error.push(column_max_abs(&log.e, n, j));
+            s.rms_position_error.push(column_rms(&log.e, n, j, &mut col));
+            s.max_velocity_error.push(column_max_abs(&log.ed, n, j));
+            s.rms_velocity_error.push(column_rms(&log.ed, n, j, &mut col));
+            s.max_torque.push(column_max_abs(&log.tau_cmd, n, j));
+            s.clipped_samples.push(log.clip_count[j]);
+        }
+        s
+    }
+}
+
+/// Every `every`-th row of a log (the first row kept; every = 1: the log itself).
+pub fn decimate(log: Log, every: usize) -> Log {
+    if every <= 1 || log.len == 0 {
+        return log;
+    }
+    let n = log.n;
+    let keep: Vec<usize> = (0..log.len).step_by(every).collect();
+    let rows = |v: &[f64]| -> Vec<f64> { keep.iter().flat_map(|&k| v[k * n..(k + 1) * n].iter().copied()).collect() };
+    Log {
+        n,
+        len: keep.len(),
+        t: keep.iter().map(|&k| log.t[k]).collect(),
+        q_d: rows(&log.q_d),
+        qd_d: rows(&log.qd_d),
+        qdd_d: rows(&log.qdd_d),
+        q: rows(&log.q),
+        qd: rows(&log.qd),
+        qdd: rows(&log.qdd),
+        tau_ctrl: rows(&log.tau_ctrl),
+        tau_cmd: rows(&log.tau_cmd),
+        tau_applied: rows(&log.tau_applied),
+        tau_s: rows(&log.tau_s),
+        e: rows(&log.e),
+        ed: rows(&log.ed),
+        clipped: keep.iter().flat_map(|&k| log.clipped[k * n..(k + 1) * n].iter().copied()).collect(),
+        clip_count: log.clip_count,
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    Ok,
+    /// Stopped during the loop (divergence, plant or reference failure).
+    Failed,
+    /// Refused before the loop (its settings).
+    Refused,
+}
+
+impl Status {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::Failed => "failed",
+            Status::Refused => "refused",
+        }
+    }
+}
+
+/// One row of a batch: the status, the message (empty when ok), where it
+/// stopped, the summary of the samples it ran, the log if kept, the loop's time.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub status: Status,
+    pub message: String,
+    pub time: Option<f64>,
+    pub joint: Option<usize>,
+    pub summary: Summary,
+    pub log: Option<Log>,
+    pub seconds: f64,
+}
+
+impl Outcome {
+    /// A run refused before its loop started.
+    pub fn refused(message: String) -> Outcome {
+        Outcome {
+            status: Status::Refused,
+            message,
+            time: None,
+            joint: None,
+            summary: Summary::default(),
+            log: None,
+            seconds: 0.0,
+        }
+    }
+
+    /// The row of a finished loop; the log kept every `keep_every` rows (0: dropped).
+    pub fn of(result: Result<Log, SimError>, keep_every: usize, seconds: f64) -> Outcome {
+        let keep = |log: Log| if keep_every == 0 { None } else { Some(decimate(log, keep_every)) };
+        match result {
+            Ok(log) => Outcome {
+                status: Status::Ok,
+                message: String::new(),
+                time: None,
+                joint: None,
+                summary: Summary::of(&log),
+                log: keep(log),
+                seconds,
+            },
+            Err(SimError::Config(e)) => Outcome { seconds, ..Outcome::refused(e.0) },
+            Err(SimError::Run(e)) => {
+                let message = e.to_string();
+                let log = *e.log;
+                Outcome {
+                    status: Status::Failed,
+                    message,
+                    time: Some(e.time),
+                    joint: e.joint,
+                    summary: Summary::of(&log),
+                    log: keep(log),
+                    seconds,
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,426 @@
+//! `simulate_batch`: many closed-loop runs in one call, on every core, with the
+//! GIL released. Python describes each run with objects it built once (the
+//! reference, the controller and the analytic plant, shared between runs that
+//! share them) and, per run, optional parameter vectors for the controller's
+//! model and for the plant's robot; the core clones what each run needs on its
+//! worker thread. MuJoCo runs draw their plant from a pool of native plants,
+//! one MjData each, one per worker.
+//!
+//! The calling thread waits with the GIL released, waking every 50 ms to call
+//! the progress callback and to check for Ctrl-C; on Ctrl-C no new run starts
+//! and the finished rows come back with `interrupted` set.
+
+use std::sync::mpsc;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use lwrsim_core::batch::{run_parallel, Control, Outcome};
+use lwrsim_core::cartesian::CartesianReference;
+use lwrsim_core::control::{ComputedTorque, Controller, Pid};
+use lwrsim_core::plant::{AnalyticPlant, Plant};
+use lwrsim_core::robot::Robot;
+use lwrsim_core::sim::{self, Reference, SimConfig};
+use lwrsim_core::trajectory::JointTrajectory;
+use numpy::ndarray::Array2;
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyTuple};
+
+use crate::cartesian::PyCartesianReference;
+use crate::mujoco_plant::MujocoNative;
+use crate::sim::{log_to_dict, PyAnalyticPlant, PyComputedTorque, PyJointTrajectory, PyPid};
+
+type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+
+#[derive(Clone)]
+enum RefSpec {
+    Joint(JointTrajectory),
+    Cartesian(Box<CartesianReference>),
+}
+
+#[derive(Clone)]
+enum CtrlSpec {
+    Pid(Pid),
+    Ctc(Box<ComputedTorque>),
+}
+
+enum PlantSpec {
+    Analytic(Box<AnalyticPlant>),
+    Mujoco,
+}
+
+/// What one run is: shared pieces are indices into the batch's tables.
+struct RunSpec {
+    reference: usize,
+    controller: usize,
+    plant: usize,
+    ts: f64,
+    duration: f64,
+    delay: usize,
+    model_parameters: Option<Vec<f64>>,
+    plant_parameters: Option<Vec<f64>>,
+}
+
+/// Interns Python objects by identity: runs that share an object share one copy.
+struct Table<T> {
+    ids: Vec<usize>,
+    items: Vec<T>,
+}
+
+impl<T> Table<T> {
+    fn new() -> Self {
+        Table { ids: Vec::new(), items: Vec::new() }
+    }
+
+    fn index(&mut self, obj: &Bound<'_, PyAny>, make: impl FnOnce() -> PyResult<T>) -> PyResult<usize> {
+        let id = obj.as_ptr() as usize;
+        if let Some(i) = self.ids.iter().rposition(|&x| x == id) {
+            return Ok(i);
+        }
+        self.items.push(make()?);
+        self.ids.push(id);
+        Ok(self.items.len() - 1)
+    }
+}
+
+fn reference_of(obj: &Bound<'_, PyAny>) -> PyResult<RefSpec> {
+    if let Ok(t) = obj.cast::<PyJointTrajectory>() {
+        return Ok(RefSpec::Joint(t.borrow().inner.clone()));
+    }
+    if let Ok(c) = obj.cast::<PyCartesianReference>() {
+        return Ok(RefSpec::Cartesian(Box::new(c.borrow().inner.clone())));
+    }
+    Err(PyTypeError::new_err("a batch run's reference must be a JointTrajectory or a CartesianReference"))
+}
+
+fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<CtrlSpec> {
+    if let Ok(c) = obj.cast::<PyComputedTorque>() {
+        return Ok(CtrlSpec::Ctc(Box::new(c.borrow().inner.clone())));
+    }
+    if let Ok(c) = obj.cast::<PyPid>() {
+        return Ok(CtrlSpec::Pid(c.borrow().inner.clone()));
+    }
+    Err(PyTypeError::new_err("a batch run's controller must be a Pid or a ComputedTorque"))
+}
+
+fn plant_of(obj: &Bound<'_, PyAny>) -> PyResult<PlantSpec> {
+    if obj.is_none() {
+        return Ok(PlantSpec::Mujoco);
+    }
+    if let Ok(p) = obj.cast::<PyAnalyticPlant>() {
+        return Ok(PlantSpec::Analytic(Box::new(p.borrow().inner.clone())));
+    }
+    Err(PyTypeError::new_err("a batch run's plant must be an AnalyticPlant, or None for the MuJoCo pool"))
+}
+
+fn params_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<Vec<f64>>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    let a: Vec1<'_> = obj.extract()?;
+    Ok(Some(a.as_array().iter().copied().collect()))
+}
+
+fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
+    (
+        robot.joints().iter().map(|j| j.limits.tau_max).collect(),
+        robot.joints().iter().map(|j| j.limits.qd_max).collect(),
+    )
+}
+
+/// A native MuJoCo plant lent to one worker at a time.
+struct PlantPtr(*mut MujocoNative);
+// SAFETY: each pointer is taken out of the pool by one worker, used by it alone
+// and put back; the PyRefMut guards that keep the objects borrowed live on the
+// calling thread for the whole batch.
+unsafe impl Send for PlantPtr {}
+
+struct Batch {
+    refs: Vec<RefSpec>,
+    ctrls: Vec<CtrlSpec>,
+    plants: Vec<PlantSpec>,
+    runs: Vec<RunSpec>,
+    pool: Mutex<Vec<PlantPtr>>,
+    mujoco_limits: Option<(Vec<f64>, Vec<f64>)>,
+    keep_every: usize,
+}
+
+impl Batch {
+    fn run(&self, i: usize) -> Outcome {
+        let spec = &self.runs[i];
+        let start = Instant::now();
+        let mut reference: Box<dyn Reference> = match &self.refs[spec.reference] {
+            RefSpec::Joint(t) => Box::new(t.clone()),
+            RefSpec::Cartesian(c) => Box::new((**c).clone()),
+        };
+        let mut controller: Box<dyn Controller> = match (&self.ctrls[spec.controller], &spec.model_parameters) {
+            (CtrlSpec::Pid(p), None) => Box::new(p.clone()),
+            (CtrlSpec::Pid(_), Some(_)) => {
+                return Outcome::refused("model parameters are for a computed-torque controller's model".into())
+            }
+            (CtrlSpec::Ctc(c), None) => Box::new((**c).clone()),
+            (CtrlSpec::Ctc(c), Some(chi)) => {
+                let model = match c.model().with_parameters(chi) {
+                    Ok(m) => m,
+                    Err(e) => return Outcome::refused(format!("the controller's model: {}", e.0)),
+                };
+                let (kp, kv) = c.gains();
+                match ComputedTorque::new(model, kp, kv, c.friction()) {
+                    Ok(c) => Box::new(c),
+                    Err(e) => return Outcome::refused(format!("the controller: {e}")),
+                }
+            }
+        };
+        let cfg = |(tau_max, qd_max): (Vec<f64>, Vec<f64>)| {
+            let mut cfg = SimConfig::new(spec.ts, spec.duration, tau_max, qd_max);
+            cfg.delay_samples = spec.delay;
+            cfg
+        };
+        match &self.plants[spec.plant] {
+            PlantSpec::Analytic(p) => {
+                let mut plant = match &spec.plant_parameters {
+                    None => (**p).clone(),
+                    Some(chi) => {
+                        let robot = match p.robot().with_parameters(chi) {
+                            Ok(r) => r,
+                            Err(e) => return Outcome::refused(format!("the plant's robot: {}", e.0)),
+                        };
+                        match AnalyticPlant::new(robot, p.integrator(), p.substeps(), p.friction_epsilon()) {
+                            Ok(p) => p,
+                            Err(e) => return Outcome::refused(format!("the plant: {}", e.0)),
+                        }
+                    }
+                };
+                let cfg = cfg(limits_of(plant.robot()));
+                let out = sim::simulate(reference.as_mut(), controller.as_mut(), &mut plant, &cfg);
+                Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
+            }
+            PlantSpec::Mujoco => {
+                if spec.plant_parameters.is_some() {
+                    return Outcome::refused("plant parameters per run are for the analytic plant".into());
+                }
+                let Some(limits) = self.mujoco_limits.clone() else {
+                    return Outcome::refused("no MuJoCo plant was given to the batch".into());
+                };
+                let cfg = cfg(limits);
+                let ptr = self.pool.lock().expect("pool").pop().expect("one MuJoCo plant per worker");
+                // SAFETY: see PlantPtr; this worker holds the only use of it until it is put back.
+                let plant: &mut dyn Plant = unsafe { &mut *ptr.0 };
+                let out = sim::simulate(reference.as_mut(), controller.as_mut(), plant, &cfg);
+                self.pool.lock().expect("pool").push(ptr);
+                Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
+            }
+        }
+    }
+}
+
+/// simulate_batch(runs, workers=None, keep_every=0, mujoco_plants=None, progress=None)
+///
+/// `runs`: a list of tuples (reference, controller, plant, ts, duration,
+/// delay_samples, model_parameters, plant_parameters): plant an AnalyticPlant
+/// (each run steps its own copy) or None for a plant of `mujoco_plants` (native
+/// MuJoCo plants, at least one per worker); model_parameters replaces the
+/// computed-torque model's 17n standard parameters, plant_parameters the
+/// analytic plant robot's (None: as built). keep_every > 0 keeps every k-th row
+/// of each log. `progress(done)` is called from this thread as runs finish.
+///
+/// Returns a dict: "status" (list of "ok", "failed", "refused", or None for a
+/// run not started), "message", "time", "joint" (lists), "seconds" (loop time
+/// per run), the per-joint figures as (runs, n) arrays ("max_position_error",
+/// "rms_position_error", "max_velocity_error", "rms_velocity_error",
+/// "max_torque", "clipped_samples"; NaN where a run has none), "samples", "logs"
+/// (dicts as simulate returns, or None) and "interrupted" (Ctrl-C).
+#[pyfunction]
+#[pyo3(signature = (runs, workers=None, keep_every=0, mujoco_plants=None, progress=None))]
+pub fn simulate_batch<'py>(
+    py: Python<'py>,
+    runs: &Bound<'py, PyList>,
+    workers: Option<usize>,
+    keep_every: usize,
+    mujoco_plants: Option<&Bound<'py, PyList>>,
+    progress: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (mut refs, mut ctrls, mut plants) = (Table::new(), Table::new(), Table::new());
+    let mut specs = Vec::with_capacity(runs.len());
+    let mut n = 0usize;
+    for (i, item) in runs.iter().enumerate() {
+        let t = item
+            .cast::<PyTuple>()
+            .map_err(|_| PyTypeError::new_err(format!("run {i}: expected a tuple")))?;
+        if t.len() != 8 {
+            return Err(PyValueError::new_err(format!("run {i}: expected 8 fields, got {}", t.len())));
+        }
+        let at = |k: usize| t.get_item(k);
+        let reference = refs.index(&at(0)?, || reference_of(&at(0)?))?;
+        let controller = ctrls.index(&at(1)?, || controller_of(&at(1)?))?;
+        let plant = plants.index(&at(2)?, || plant_of(&at(2)?))?;
+        let dof = match &refs.items[reference] {
+            RefSpec::Joint(t) => t.dof(),
+            RefSpec::Cartesian(c) => c.dof(),
+        };
+        n = n.max(dof);
+        specs.push(RunSpec {
+            reference,
+            controller,
+            plant,
+            ts: at(3)?.extract()?,
+            duration: at(4)?.extract()?,
+            delay: at(5)?.extract()?,
+            model_parameters: params_of(&at(6)?)?,
+            plant_parameters: params_of(&at(7)?)?,
+        });
+    }
+    // The MuJoCo plants stay borrowed (by these guards, on this thread) for the whole batch.
+    let mut guards: Vec<PyRefMut<'py, MujocoNative>> = Vec::new();
+    let mut mujoco_limits = None;
+    if let Some(list) = mujoco_plants {
+        for p in list.iter() {
+            let p = p.cast_into::<MujocoNative>().map_err(|_| PyTypeError::new_err("mujoco_plants: expected MujocoNative plants"))?;
+            guards.push(p.try_borrow_mut().map_err(|_| PyValueError::new_err("mujoco_plants: a plant is in use"))?);
+        }
+        if let Some(first) = guards.first() {
+            let robot = first.plant(py).bind(py).getattr("robot")?;
+            let r = robot.cast::<crate::PyRobot>().map_err(|_| PyTypeError::new_err("the MuJoCo plant's robot is not a Robot"))?;
+            mujoco_limits = Some(limits_of(r.borrow().robot()));
+        }
+    }
+    let uses_mujoco = specs.iter().any(|s| matches!(plants.items[s.plant], PlantSpec::Mujoco));
+    let mut threads = workers;
+    if uses_mujoco {
+        if guards.is_empty() {
+            return Err(PyValueError::new_err("runs on the MuJoCo plant need mujoco_plants"));
+        }
+        // One MjData per worker: never more workers than plants.
+        threads = Some(threads.unwrap_or(guards.len()).min(guards.len()));
+    }
+    let pool: Vec<PlantPtr> = guards.iter_mut().map(|g| PlantPtr(&mut **g as *mut MujocoNative)).collect();
+    let batch = Batch {
+        refs: refs.items,
+        ctrls: ctrls.items,
+        plants: plants.items,
+        runs: specs,
+        pool: Mutex::new(pool),
+        mujoco_limits,
+        keep_every,
+    };
+    let control = Control::default();
+    let count = batch.runs.len();
+    let progress = progress.map(|p| p.clone().unbind());
+    let (out, interrupted) = py.detach(|| -> PyResult<_> {
+        std::thread::scope(|scope| {
+            let (tx, rx) = mpsc::channel();
+            let (b, c) = (&batch, &control);
+            scope.spawn(move || {
+                let _ = tx.send(run_parallel(count, threads, c, |i| b.run(i)));
+            });
+            let mut interrupted = false;
+            let mut reported = usize::MAX;
+            loop {
+                let got = rx.recv_timeout(Duration::from_millis(50));
+                let done = control.done.load(std::sync::atomic::Ordering::Relaxed);
+                let stop = Python::attach(|py| -> bool {
+                    if let Some(p) = &progress {
+                        if done != reported {
+                            reported = done;
+                            if p.call1(py, (done,)).is_err() {
+                                return true;
+                            }
+                        }
+                    }
+                    py.check_signals().is_err()
+                });
+                if stop && !interrupted {
+                    interrupted = true;
+                    control.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+                match got {
+                    Ok(r) => return Ok((r.map_err(PyValueError::new_err)?, interrupted)),
+                    Err(mpsc::RecvTimeoutError::Timeout) => continue,
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        return Err(PyValueError::new_err("the batch's worker thread stopped"))
+                    }
+                }
+            }
+        })
+    })?;
+    drop(guards);
+    rows_to_dict(py, out, n, interrupted)
+}
+
+fn rows_to_dict<'py>(py: Python<'py>, out: Vec<Option<Outcome>>, n: usize, interrupted: bool) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let count = out.len();
+    let mut status: Vec<Option<&'static str>> = Vec::with_capacity(count);
+    let mut message = Vec::with_capacity(count);
+    let mut time = Vec::with_capacity(count);
+    let mut joint = Vec::with_capacity(count);
+    let mut seconds = Vec::with_capacity(count);
+    let mut samples = Vec::with_capacity(count);
+    let names = [
+        "max_position_error",
+        "rms_position_error",
+        "max_velocity_error",
+        "rms_velocity_error",
+        "max_torque",
+        "clipped_samples",
+    ];
+    let mut figs: Vec<Vec<f64>> = names.iter().map(|_| vec![f64::NAN; count * n]).collect();
+    let logs = PyList::empty(py);
+    for (i, o) in out.into_iter().enumerate() {
+        let Some(o) = o else {
+            status.push(None);
+            message.push(String::new());
+            time.push(None);
+            joint.push(None);
+            seconds.push(f64::NAN);
+            samples.push(0usize);
+            logs.append(py.None())?;
+            continue;
+        };
+        status.push(Some(o.status.as_str()));
+        message.push(o.message);
+        time.push(o.time);
+        joint.push(o.joint);
+        seconds.push(o.seconds);
+        samples.push(o.summary.samples);
+        let s = &o.summary;
+        let clipped: Vec<f64> = s.clipped_samples.iter().map(|&c| c as f64).collect();
+        for (k, v) in [
+            &s.max_position_error,
+            &s.rms_position_error,
+            &s.max_velocity_error,
+            &s.rms_velocity_error,
+            &s.max_torque,
+            &clipped,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if v.len() == n {
+                figs[k][i * n..(i + 1) * n].copy_from_slice(v);
+            }
+        }
+        match o.log {
+            Some(log) => logs.append(log_to_dict(py, log)?)?,
+            None => logs.append(py.None())?,
+        }
+    }
+    d.set_item("status", status)?;
+    d.set_item("message", message)?;
+    d.set_item("time", time)?;
+    d.set_item("joint", joint)?;
+    d.set_item("seconds", seconds)?;
+    d.set_item("samples", samples)?;
+    for (name, v) in names.iter().zip(figs) {
+        d.set_item(*name, Array2::from_shape_vec((count, n), v).expect("shape").into_pyarray(py))?;
+    }
+    d.set_item("logs", logs)?;
+    d.set_item("interrupted", interrupted)?;
+    Ok(d)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,588 @@
+"""Studies: one scenario run many times over its variations, on every core.
+
+    study = lwrsim.batch("joint", lwrsim.grid(controller__omega=[20, 40, 60]))
+    study.table                      # one row per run: the values, the figures, status, message
+    study.result(0)                  # a run's full Result (keep="log" or "log:every=10")
+
+Every variation is resolved and checked in Python first (the scenario checked,
+the reference, the controller and the plant built once per distinct setting);
+then one call into the core runs them all on a rayon pool with the GIL
+released, no Python per run. A run that diverges or is refused is a row with
+its status and message; the others go on.
+
+Variation keys are the scenario's settings (``controller.omega``, or
+``controller__omega`` as a keyword) plus the robot parameters of the
+controller's model (``model.M3``, ``model.ZZ2``: the standard parameters by
+name, SI) and of the analytic plant's robot (``plant_robot.M7``), and one
+factor per link on a link's ten inertial parameters (``model.inertia_scale3``,
+``plant_robot.inertia_scale7``: mass, first moments and inertia scaled together,
+which keeps a link physically consistent).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from . import _core
+from .robot import PARAM_NAMES, Robot
+from .scenario import Scenario, ScenarioError
+
+# The most runs one study may hold (a grid of 10^9 is refused before anything runs).
+MAX_RUNS = 1_000_000
+# Runs per Ray task: large enough that a task's overhead is small next to its runs.
+RAY_CHUNK = 64
+FIGURES = ("max_position_error", "rms_position_error", "max_velocity_error", "rms_velocity_error",
+           "max_torque", "clipped_samples")
+STATUSES = ("ok", "failed", "refused", "not run")
+INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
+# Prefixes of the robot-parameter keys: whose robot they change.
+PARAM_PREFIXES = {"model": "the controller's model", "plant_robot": "the plant's robot"}
+# Messages of the scenario check that mean a key or a value's type is wrong
+# (refuse the study) rather than a run that cannot go (a refused row).
+_KEY_ERRORS = ("unknown field", "unknown section", "expected section.field", "is not a table",
+               "expected a finite number", "expected a string", "expected true or false",
+               "expected an integer", "expected one of", "expected a list", "expected a number or a list",
+               "expected a table")
+
+
+class BatchError(ValueError):
+    """A study refused before any run: names the variation, the key and the limit."""
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a study: `batch` holds the rows finished before it."""
+
+    def __init__(self, batch: "Batch"):
+        super().__init__("study interrupted: the finished runs are in .batch")
+        self.batch = batch
+
+
+# --- building variations ------------------------------------------------------------
+
+
+def _key(k: str) -> str:
+    return k.replace("__", ".")
+
+
+def grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
+    """Every combination of the given values, e.g.
+    ``grid(controller__omega=[20, 40], timing__delay_samples=[0, 1, 2])`` (6 runs)."""
+    if not axes:
+        raise BatchError("grid: give at least one setting and its values")
+    sizes = {}
+    for k, values in axes.items():
+        if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
+            raise BatchError(f"grid: '{_key(k)}': expected a list of values, got {values!r}")
+        if len(values) == 0:
+            raise BatchError(f"grid: '{_key(k)}': no values")
+        sizes[_key(k)] = len(values)
+    total = math.prod(sizes.values())
+    if total > MAX_RUNS:
+        raise BatchError(f"grid: {' x '.join(f'{k} ({s})' for k, s in sizes.items())} = {total} runs, "
+                         f"more than the limit of {MAX_RUNS} runs per study")
+    keys = list(sizes)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*[list(_plain(v) for v in axes[k]) for k in axes])]
+
+
+def _plain(v: Any) -> Any:
+    """numpy scalars and arrays as Python values (TOML, CSV and the checks want them)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """What monte_carlo draws for a key; made by uniform, normal, choice,
+    link_scale or identified."""
+
+    kind: str
+    args: tuple
+
+    def columns(self, key: str, scenario: Scenario | None) -> list[str]:
+        if self.kind == "link_scale":
+            prefix, n = key.split(".")[0], self.args[2]
+            return [f"{prefix}.inertia_scale{j + 1}" for j in range(n)]
+        if self.kind == "identified":
+            return [f"{key}.{name}" for name in self.args[0]]
+        return [key]
+
+    def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n, columns) values."""
+        k, a = self.kind, self.args
+        if k == "uniform":
+            return rng.uniform(a[0], a[1], size=(n, 1))
+        if k == "normal":
+            return rng.normal(a[0], a[1], size=(n, 1))
+        if k == "choice":
+            idx = rng.integers(0, len(a[0]), size=n)
+            return np.array(a[0], dtype=object)[idx].reshape(n, 1)
+        if k == "link_scale":
+            return rng.uniform(a[0], a[1], size=(n, a[2]))
+        # identified: nominal + N(0, σ) on each base parameter's own column
+        names, nominal, std = a
+        return nominal[None, :] + rng.standard_normal((n, len(names))) * std[None, :]
+
+
+def uniform(low: float, high: float) -> Distribution:
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise BatchError(f"uniform: expected finite low <= high, got {low}, {high}")
+    return Distribution("uniform", (float(low), float(high)))
+
+
+def normal(mean: float, std: float) -> Distribution:
+    if not (math.isfinite(mean) and math.isfinite(std) and std >= 0):
+        raise BatchError(f"normal: expected a finite mean and std >= 0, got {mean}, {std}")
+    return Distribution("normal", (float(mean), float(std)))
+
+
+def choice(values: Sequence[Any]) -> Distribution:
+    if len(values) == 0:
+        raise BatchError("choice: no values")
+    return Distribution("choice", (tuple(_plain(v) for v in values),))
+
+
+def link_scale(low: float, high: float, dof: int = 7) -> Distribution:
+    """One factor per link, uniform in [low, high], on its ten inertial parameters
+    (under the key "model" or "plant_robot"): e.g. link_scale(0.9, 1.1) is a ±10 %
+    mass and inertia error."""
+    if not (0 < low <= high and math.isfinite(high)):
+        raise BatchError(f"link_scale: expected 0 < low <= high, got {low}, {high}")
+    return Distribution("link_scale", (float(low), float(high), int(dof)))
+
+
+def identified(identification, robot: Robot | None = None, scale: float = 1.0) -> Distribution:
+    """The identification's uncertainty (under the key "model" or "plant_robot"):
+    each base parameter drawn from N(its value in `robot`, (scale·σ)²), σ the
+    identification's standard deviation, put on the base parameter's own column
+    (the standard parameter it is named after), so the base combination moves by
+    exactly the draw. `robot`: the nominal robot (default the built-in LWR 4)."""
+    robot = robot or Robot.load()
+    names_all = robot.parameter_names()
+    chi = robot.parameters()
+    cols, std = [], []
+    for name, s in zip(identification.names, identification.std):
+        col = name[:-1] if name.endswith("R") and name[:-1] in names_all else name
+        if col not in names_all:
+            raise BatchError(f"identified: base parameter {name!r} has no column in {robot.name}")
+        cols.append(col)
+        std.append(float(s) * scale)
+    nominal = np.array([chi[names_all.index(c)] for c in cols])
+    return Distribution("identified", (tuple(cols), nominal, np.array(std)))
+
+
+def monte_carlo(n: int, seed: int, parameters: dict[str, Distribution]) -> list[dict[str, Any]]:
+    """n variations drawn from `parameters` ({key: distribution}) with numpy's
+    PCG64 generator seeded by `seed`: the same seed gives the same draws, bit for bit.
+
+    ``monte_carlo(200, 1, {"model": link_scale(0.9, 1.1), "controller.omega": uniform(30, 80)})``
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise BatchError(f"monte_carlo: n: expected an integer >= 1, got {n!r}")
+    if n > MAX_RUNS:
+        raise BatchError(f"monte_carlo: n = {n} runs is more than the limit of {MAX_RUNS} runs per study")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise BatchError(f"monte_carlo: seed: expected an integer, got {seed!r}")
+    rng = np.random.default_rng(int(seed))
+    cols: dict[str, np.ndarray] = {}
+    for key, dist in parameters.items():
+        key = _key(key)
+        if not isinstance(dist, Distribution):
+            raise BatchError(f"monte_carlo: '{key}': expected a distribution (uniform, normal, choice, "
+                             f"link_scale, identified), got {dist!r}")
+        if dist.kind in ("link_scale", "identified") and key not in PARAM_PREFIXES:
+            raise BatchError(f"monte_carlo: '{key}': {dist.kind} draws a robot's parameters: use the key "
+                             f"{' or '.join(repr(p) for p in PARAM_PREFIXES)}")
+        names = dist.columns(key, None)
+        if dist.kind == "identified":
+            names = [f"{key}.{c}" for c in dist.args[0]]
+        values = dist.draw(rng, int(n))
+        for j, name in enumerate(names):
+            cols[name] = values[:, j]
+    return [{k: _plain(v[i]) for k, v in cols.items()} for i in range(int(n))]
+
+
+# --- checking and resolving -----------------------------------------------------------
+
+
+def _parse_keep(keep: str) -> int:
+    """Rows of the log kept per run: 0 (summary), 1 (log), k (log:every=k)."""
+    if keep == "summary":
+        return 0
+    if keep == "log":
+        return 1
+    m = re.fullmatch(r"log:every=(\d+)", keep) if isinstance(keep, str) else None
+    if not m or int(m.group(1)) < 1:
+        raise BatchError(f"keep: expected 'summary', 'log' or 'log:every=K' (K >= 1), got {keep!r}")
+    return int(m.group(1))
+
+
+def _memory_limit() -> int:
+    """Bytes of logs a study may keep: half the memory available now."""
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2)
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 4 << 30
+
+
+_PARAM_KEY = re.compile(r"^(model|plant_robot)\.(?:(inertia_scale)(\d+)|([A-Za-z]+)(\d+))$")
+
+
+@dataclass
+class _Prepared:
+    """One distinct setting's scenario and core objects, shared by its runs."""
+
+    scenario: Scenario
+    robot: Robot
+    reference: Any
+    controller: Any
+    plant: Any  # AnalyticPlant, or the MujocoPlant options
+    ts: float
+    duration: float
+    delay: int
+    model_chi: np.ndarray | None
+    plant_chi: np.ndarray
+    extra: dict
+
+
+def _split(i: int, variation: dict, n: int, names: list[str]) -> tuple[dict, dict]:
+    """A variation's scenario settings and robot-parameter edits (checked)."""
+    settings, params = {}, {}
+    if not isinstance(variation, dict):
+        raise BatchError(f"variation {i}: expected a dict of settings, got {type(variation).__name__}")
+    for k, v in variation.items():
+        if not isinstance(k, str):
+            raise BatchError(f"variation {i}: key {k!r}: expected a string")
+        k = _key(k)
+        if k.split(".")[0] in PARAM_PREFIXES:
+            m = _PARAM_KEY.match(k)
+            if not m:
+                raise BatchError(f"variation {i}: key '{k}': unknown key (expected {k.split('.')[0]}.<parameter><joint>, "
+                                 f"e.g. {k.split('.')[0]}.M3, or {k.split('.')[0]}.inertia_scale3)")
+            j = int(m.group(3) or m.group(5))
+            pname = m.group(4)
+            if not 1 <= j <= n:
+                raise BatchError(f"variation {i}: key '{k}': joint {j} is not one of 1..{n}")
+            if pname is not None and pname not in PARAM_NAMES:
+                raise BatchError(f"variation {i}: key '{k}': unknown parameter {pname!r} (one of {', '.join(PARAM_NAMES)})")
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+                raise BatchError(f"variation {i}: key '{k}': expected a finite number, got {v!r}")
+            params[k] = float(v)
+        else:
+            if "." not in k:
+                raise BatchError(f"variation {i}: key '{k}': expected section.field (e.g. controller.omega), "
+                                 f"{' or '.join(PARAM_PREFIXES)}.<parameter><joint>")
+            settings[k] = _plain(v)
+    return settings, params
+
+
+def _apply_params(chi: np.ndarray, params: dict, prefix: str) -> np.ndarray | None:
+    """chi with the prefix's edits applied (scales first, then absolute values)."""
+    mine = {k: v for k, v in params.items() if k.startswith(prefix + ".")}
+    if not mine:
+        return None
+    out = chi.reshape(-1, 17).copy()
+    for k, v in mine.items():
+        m = _PARAM_KEY.match(k)
+        if m.group(2):
+            j = int(m.group(3)) - 1
+            for p in INERTIAL:
+                out[j, PARAM_NAMES.index(p)] *= v
+    for k, v in mine.items():
+        m = _PARAM_KEY.match(k)
+        if not m.group(2):
+            out[int(m.group(5)) - 1, PARAM_NAMES.index(m.group(4))] = v
+    return out.ravel()
+
+
+def _prepare(sc: Scenario) -> _Prepared:
+    from .run import build_controller, build_plant, build_reference, check_joint_rates, reference_summary
+
+    robot = sc.robot()
+    reference = build_reference(sc, robot)
+    if sc["reference"]["type"] == "cartesian":
+        check_joint_rates(robot, reference, sc["timing"]["ts"])
+    controller = build_controller(sc, robot)
+    p = sc["plant"]
+    plant = build_plant(sc, robot) if p["type"] == "analytic" else None
+    timing = sc["timing"]
+    duration = timing.get("duration", reference.duration + timing["settle"])
+    model_chi = controller.model.parameters() if isinstance(controller, _core.ComputedTorque) else None
+    extra = {"scenario": sc.name, "plant": p["type"], "controller": sc["controller"]["type"],
+             "reference": reference_summary(sc, robot, reference)}
+    return _Prepared(sc, robot, reference, controller, plant, timing["ts"], float(duration),
+                     timing["delay_samples"], model_chi, robot.parameters(), extra)
+
+
+def _mujoco_key(sc: Scenario) -> tuple:
+    p = sc["plant"]
+    return (sc["robot"]["name"], str(sc.base_dir), p["integrator"], p["substeps"], p["friction"],
+            tuple(p.get("friction_solref", ())), tuple(p.get("friction_solimp", ())), sc["timing"]["ts"])
+
+
+# --- the study ------------------------------------------------------------------------
+
+
+@dataclass
+class Batch:
+    """A study's runs: `table` (one row per run), `result(i)` (with kept logs)."""
+
+    scenario: Scenario
+    variations: list[dict]
+    table: Any  # pandas.DataFrame
+    seconds: np.ndarray  # loop time per run (s); NaN for runs not started
+    wall_time: float
+    keep: str
+    interrupted: bool = False
+    _logs: list = field(default_factory=list, repr=False)
+    _runs: list = field(default_factory=list, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.variations)
+
+    @property
+    def ok(self) -> np.ndarray:
+        return (self.table["status"] == "ok").to_numpy()
+
+    def result(self, i: int):
+        """Run i's full Result (arrays, summary, figures), from its kept log."""
+        from .results import Result, summarize
+
+        if not 0 <= i < len(self.variations):
+            raise IndexError(f"run {i}: the study has {len(self.variations)} runs")
+        log = self._logs[i] if self._logs else None
+        if log is None:
+            why = ("the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
+                   if self.keep == "summary" else f"run {i} has no log (status {self.table['status'].iloc[i]})")
+            raise ValueError(f"run {i}: no log: {why}")
+        prep: _Prepared = self._runs[i]
+        arrays = {k: np.asarray(v) for k, v in log.items()}
+        extra = dict(prep.extra)
+        extra["variation"] = self.variations[i]
+        extra["status"] = self.table["status"].iloc[i]
+        if self.keep != "log":
+            extra["log"] = f"every {_parse_keep(self.keep)}th sample kept ({self.keep}); figures from the full log"
+        summary = summarize(arrays, prep.robot, float(self.seconds[i]), extra)
+        # The row's figures come from every sample (a decimated log may miss a peak).
+        row = self.table.iloc[i]
+        for j, name in enumerate(prep.robot.joint_names):
+            for fig in FIGURES:
+                v = row[f"{fig}_{j + 1}"]
+                summary["joints"][name][fig] = int(v) if fig == "clipped_samples" else float(v)
+        return Result(scenario=prep.scenario, robot=prep.robot, arrays=arrays, summary=summary)
+
+
+def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant: str | None = None,
+          workers: int | None = None, backend: str = "local", keep: str = "summary",
+          progress: Callable[[int], Any] | None = None, ray_address: str | None = None) -> Batch:
+    """Runs `scenario` once per variation (override dicts, e.g. from grid or
+    monte_carlo) and returns a Batch. plant: "analytic" or "mujoco" for every
+    run. workers: threads (default: every core). backend: "local" or "ray"
+    (chunks of runs on a Ray cluster; ray_address: "auto", an address, or None
+    for a local Ray). keep: "summary", "log" or "log:every=K". progress(done)
+    is called as runs finish. Everything is checked before the first run."""
+    import time
+
+    from .run import apply_overrides, as_scenario
+
+    start = time.perf_counter()
+    every = _parse_keep(keep)
+    if backend not in ("local", "ray"):
+        raise BatchError(f"backend: expected 'local' or 'ray', got {backend!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise BatchError(f"workers: expected an integer >= 1, got {workers!r}")
+    if isinstance(variations, dict):
+        raise BatchError("variations: expected a list of dicts (e.g. from lwrsim.grid), got one dict")
+    variations = list(variations)
+    if not variations:
+        raise BatchError("variations: no runs (an empty list)")
+    if len(variations) > MAX_RUNS:
+        raise BatchError(f"variations: {len(variations)} runs is more than the limit of {MAX_RUNS} runs per study")
+    base = apply_overrides(as_scenario(scenario), plant, None)
+    if backend == "ray":
+        from .cluster import run_on_ray
+
+        return run_on_ray(base, variations, workers=workers, keep=keep, progress=progress,
+                          address=ray_address, start=start)
+    runs = resolve(base, variations)
+    rows_bytes = 0
+    if every:
+        n = base.robot().dof
+        per_row = (12 * n + 1) * 8 + n  # 12 float columns, t, and the clipped flags
+        rows_bytes = sum((int(p.duration / p.ts + 1e-9) + every) // every * per_row
+                         for p in runs if isinstance(p, _Run))
+        limit = _memory_limit()
+        if rows_bytes > limit:
+            raise BatchError(f"keep={keep!r}: the logs of {len(runs)} runs would take {rows_bytes / 2**30:.2f} GiB, "
+                             f"more than the limit of {limit / 2**30:.2f} GiB (half the memory available): "
+                             f"keep='summary', a sparser 'log:every=K' or fewer runs")
+    raw = execute(runs, variations, workers=workers, every=every, progress=progress)
+    out = _assemble(base, variations, runs, raw, keep, time.perf_counter() - start)
+    if out.interrupted:
+        raise BatchInterrupted(out)
+    return out
+
+
+def resolve(base: Scenario, variations: list[dict]) -> list[_Prepared]:
+    """Each variation's prepared run (scenario checked, objects built once per
+    distinct setting); raises BatchError for unknown keys and wrong types. A
+    variation the scenario check refuses (unstable gains, say) becomes a
+    refused run: a _Prepared with `plant` set to the message."""
+    n = base.robot().dof
+    names = base.robot().parameter_names()
+    cache: dict[str, Any] = {}
+    out = []
+    for i, v in enumerate(variations):
+        settings, params = _split(i, v, n, names)
+        skey = repr(sorted(settings.items()))
+        if skey not in cache:
+            try:
+                sc = base.with_settings(settings) if settings else base
+                cache[skey] = _prepare(sc)
+            except ScenarioError as e:
+                msg = str(e)
+                if any(s in msg for s in _KEY_ERRORS):
+                    raise BatchError(f"variation {i}: {msg}") from None
+                cache[skey] = msg
+            except ValueError as e:  # a core object refused its arguments
+                cache[skey] = str(e)
+        prep = cache[skey]
+        if isinstance(prep, str):
+            out.append(_Refused(prep))
+            continue
+        model = _apply_params(prep.model_chi, params, "model") if prep.model_chi is not None else None
+        if prep.model_chi is None and any(k.startswith("model.") for k in params):
+            raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
+                             f"this scenario's controller is {prep.scenario['controller']['type']}")
+        plant_chi = _apply_params(prep.plant_chi, params, "plant_robot")
+        if plant_chi is not None and prep.scenario["plant"]["type"] != "analytic":
+            raise BatchError(f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
+                             f"compiled once per study)")
+        out.append(_Run(prep, model, plant_chi))
+    return out
+
+
+@dataclass
+class _Run:
+    prep: _Prepared
+    model_chi: np.ndarray | None
+    plant_chi: np.ndarray | None
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["prep"], name)
+
+
+@dataclass
+class _Refused:
+    message: str
+
+
+def execute(runs: list, variations: list[dict], workers: int | None, every: int,
+            progress: Callable[[int], Any] | None) -> dict:
+    """Runs the prepared runs in the core; returns the rows in order."""
+    count = len(runs)
+    rows: dict[str, list] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+                             "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
+                             "logs": [None] * count}
+    figs: dict[str, list] = {f: [None] * count for f in FIGURES}
+    groups: dict[Any, list[int]] = {}
+    for i, r in enumerate(runs):
+        if isinstance(r, _Refused):
+            rows["status"][i], rows["message"][i] = "refused", r.message
+            continue
+        key = "analytic" if r.prep.plant is not None else _mujoco_key(r.prep.scenario)
+        groups.setdefault(key, []).append(i)
+    done_before = [count - sum(len(g) for g in groups.values())]
+    interrupted = False
+    threads = workers or os.cpu_count() or 1
+    for key, idx in groups.items():
+        pool = None
+        if key != "analytic":
+            from .run import build_plant
+
+            sc = runs[idx[0]].prep.scenario
+            robot = runs[idx[0]].prep.robot
+            # One MuJoCo plant (one MjData) per worker.
+            pool = [build_plant(sc, robot).native() for _ in range(min(threads, len(idx)))]
+        specs = [(runs[i].reference, runs[i].controller, runs[i].prep.plant, runs[i].ts, runs[i].duration,
+                  runs[i].delay, runs[i].model_chi, runs[i].plant_chi) for i in idx]
+        base_done = done_before[0]
+        cb = (lambda d, b=base_done: progress(b + d)) if progress else None
+        raw = _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb)
+        for k, i in enumerate(idx):
+            for f in ("status", "message", "time", "joint", "seconds", "samples"):
+                rows[f][i] = raw[f][k]
+            rows["logs"][i] = raw["logs"][k]
+            for f in FIGURES:
+                figs[f][i] = raw[f][k]
+        done_before[0] += len(idx)
+        if raw["interrupted"]:
+            interrupted = True
+            break
+    if progress:
+        progress(sum(s is not None for s in rows["status"]))
+    rows["figures"] = figs
+    rows["interrupted"] = interrupted
+    return rows
+
+
+def _assemble(base: Scenario, variations: list[dict], runs: list, raw: dict, keep: str, wall: float) -> Batch:
+    import pandas as pd
+
+    n = base.robot().dof
+    count = len(variations)
+    cols: dict[str, Any] = {"run": np.arange(count)}
+    keys: list[str] = []
+    for v in variations:
+        for k in v:
+            k = _key(k)
+            if k not in keys:
+                keys.append(k)
+    for k in keys:
+        vals = []
+        for v in variations:
+            x = v.get(k, v.get(k.replace(".", "__")))
+            vals.append(str(x) if isinstance(x, (list, tuple, dict)) else x)
+        cols[k] = vals
+    status = [s if s is not None else "not run" for s in raw["status"]]
+    cols["status"] = pd.Categorical(status, categories=STATUSES)
+    cols["message"] = raw["message"]
+    cols["failure_time"] = np.array([math.nan if t is None else t for t in raw["time"]])
+    cols["failure_joint"] = pd.array([None if j is None else j + 1 for j in raw["joint"]], dtype="Int64")
+    cols["samples"] = np.array(raw["samples"], dtype=np.int64)
+    per = {}
+    for f in FIGURES:
+        m = np.full((count, n), math.nan)
+        for i, row in enumerate(raw["figures"][f]):
+            if row is not None:
+                m[i] = row
+        per[f] = m
+    with np.errstate(all="ignore"):
+        has = ~np.isnan(per["max_position_error"]).all(axis=1)
+        for f in ("max_position_error", "max_velocity_error"):
+            cols[f] = np.where(has, np.nanmax(np.where(has[:, None], per[f], 0.0), axis=1), math.nan)
+        cols["worst_rms_position_error"] = np.where(has, np.nanmax(np.where(has[:, None], per["rms_position_error"], 0.0), axis=1), math.nan)
+        cols["clipped_samples"] = pd.array([int(x) if h else None for x, h in
+                                            zip(np.nansum(per["clipped_samples"], axis=1), has)], dtype="Int64")
+    for f in FIGURES:
+        for j in range(n):
+            if f == "clipped_samples":
+                cols[f"{f}_{j + 1}"] = pd.array([None if math.isnan(x) else int(x) for x in per[f][:, j]], dtype="Int64")
+            else:
+                cols[f"{f}_{j + 1}"] = per[f][:, j]
+    table = pd.DataFrame(cols)
+    preps = [r.prep if isinstance(r, _Run) else None for r in runs]
+    logs = raw["logs"] if any(l is not None for l in raw["logs"]) else []
+    return Batch(scenario=base, variations=[{_key(k): v for k, v in d.items()} for d in variations], table=table,
+                 seconds=np.array(raw["seconds"], dtype=float), wall_time=wall, keep=keep,
+                 interrupted=raw["interrupted"], _logs=logs, _runs=preps)
