@@ -233,6 +233,12 @@ def _cmd_identify(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .study import sweep_command
+
+    return sweep_command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -298,6 +304,14 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--step", type=int, default=2, help="use every STEP-th sample (default 2)")
     idf.add_argument("--out", default=None, help="directory for identification.json and identification.png")
     idf.set_defaults(func=_cmd_identify)
+
+    sw = sub.add_parser("sweep", help="run a study (a scenario and its variations) on every core or a Ray cluster")
+    sw.add_argument("study", help="a study TOML file, or a built-in study name (docs/studies.md)")
+    sw.add_argument("--out", default=None, help="study directory (default runs/NAME-TIMESTAMP)")
+    sw.add_argument("--workers", type=int, default=None, help="worker threads (default: every core)")
+    sw.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run on Ray: 'auto' (a running cluster), 'local' (start one here) or the head's address")
+    sw.set_defaults(func=_cmd_sweep)
     return p
 
 

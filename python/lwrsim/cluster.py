@@ -1,0 +1,89 @@
+"""The Ray backend of `lwrsim.batch` (``pip install 'lwrsim[cluster]'``): the
+study is checked here, then cut into chunks of runs; each Ray task resolves
+its chunk and runs it through the same Rust batch as the local backend, one
+core per task, so the rows (and the table) are the local backend's bit for bit.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import importlib
+
+# The module (the package's name `batch` is the function).
+B = importlib.import_module(".batch", __package__)
+
+
+def _chunk(scenario, variations: list[dict], every: int) -> dict:
+    """One Ray task: a chunk of the study on this worker's core."""
+    runs = B.resolve(scenario, variations)
+    return B.execute(runs, variations, workers=1, every=every, progress=None)
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise B.BatchError("backend='ray' needs Ray: pip install 'lwrsim[cluster]' (or pip install ray)") from None
+    return ray
+
+
+def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
+               progress: Callable[[int], Any] | None, address: str | None, start: float) -> "B.Batch":
+    """address: None (a Ray already initialised here, else a local one), "auto"
+    (the cluster this machine belongs to) or the head's address ("host:6379",
+    "ray://host:10001"). workers: at most this many tasks at once."""
+    ray = _ray()
+    every = B._parse_keep(keep)
+    # Everything checked here first, as for the local backend: bad keys never reach the cluster.
+    runs = B.resolve(base, variations)
+    if not ray.is_initialized():
+        ray.init(address=address, log_to_driver=False) if address else ray.init(log_to_driver=False)
+    task = ray.remote(num_cpus=1)(_chunk)
+    scenario_ref = ray.put(base)
+    bounds = [(i, min(i + B.RAY_CHUNK, len(variations))) for i in range(0, len(variations), B.RAY_CHUNK)]
+    limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    pending: dict = {}
+    parts: dict[int, dict] = {}
+    done = 0
+    interrupted = False
+    queue = list(bounds)
+    try:
+        while queue or pending:
+            while queue and len(pending) < limit * 2:
+                lo, hi = queue.pop(0)
+                pending[task.remote(scenario_ref, variations[lo:hi], every)] = (lo, hi)
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
+            for ref in ready:
+                lo, hi = pending.pop(ref)
+                parts[lo] = ray.get(ref)
+                done += hi - lo
+                if progress:
+                    progress(done)
+    except KeyboardInterrupt:
+        interrupted = True
+        for ref in pending:
+            ray.cancel(ref, force=True)
+    raw = _merge(len(variations), bounds, parts)
+    raw["interrupted"] = interrupted
+    # Rows of chunks that never came back are "not run".
+    out = B._assemble(base, variations, runs, raw, keep, time.perf_counter() - start)
+    if interrupted:
+        raise B.BatchInterrupted(out)
+    return out
+
+
+def _merge(count: int, bounds: list[tuple[int, int]], parts: dict[int, dict]) -> dict:
+    raw: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+                           "joint": [None] * count, "seconds": [float("nan")] * count, "samples": [0] * count,
+                           "logs": [None] * count, "figures": {f: [None] * count for f in B.FIGURES}}
+    for lo, hi in bounds:
+        part = parts.get(lo)
+        if part is None:
+            continue
+        for k in ("status", "message", "time", "joint", "seconds", "samples", "logs"):
+            raw[k][lo:hi] = part[k]
+        for f in B.FIGURES:
+            raw["figures"][f][lo:hi] = part["figures"][f]
+    return raw

@@ -1,0 +1,367 @@
+"""Study files (`lwrsim sweep STUDY.toml`): a scenario, its variations, and the
+study directory they produce (docs/studies.md).
+
+    name = "omega"
+    scenario = "joint"                  # a built-in name, a path (from this file), or an inline table
+    plant = "analytic"                  # optional: every run's plant
+    keep = "summary"                    # "log" / "log:every=K" keep logs in memory (Python API)
+    run_dirs = [0, 3]                   # per-run directories: "none" (default), "failed", "all" or indices
+    figures_of_merit = ["max_position_error", "worst_rms_position_error"]
+    [settings]                          # fixed overrides of the scenario
+    [grid]                              # every combination
+    "controller.omega" = [20.0, 40.0, 80.0]
+    [monte_carlo]                       # n draws (seeded), the same draws at every grid point
+    n = 50
+    seed = 1
+    [monte_carlo.parameters]
+    model = { link_scale = [0.9, 1.1] }
+    "controller.zeta" = { uniform = [0.8, 1.2] }
+    [[variations]]                      # explicit runs, added after the grid
+    "controller.omega" = 50.0
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import importlib
+
+# The module (the package's name `batch` is the function).
+B = importlib.import_module(".batch", __package__)
+from . import data as data_files
+from .scenario import Scenario, ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
+         "monte_carlo", "variations", "workers"}
+FIGURES_OF_MERIT = ("max_position_error", "worst_rms_position_error", "max_velocity_error", "clipped_samples")
+DISTRIBUTIONS = {"uniform": 2, "normal": 2, "choice": 1, "link_scale": 2}
+
+
+def builtin_studies() -> list[str]:
+    return data_files.builtin("studies")
+
+
+@dataclass
+class Study:
+    name: str
+    description: str
+    scenario: Scenario
+    doc: dict  # as given, with the scenario resolved
+    variations: list[dict]
+    keep: str
+    run_dirs: Any
+    figures_of_merit: list[str]
+    workers: int | None
+    source: str
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> "Study":
+        try:
+            path = data_files.resolve("studies", name_or_path, ScenarioError)
+        except ScenarioError as e:
+            raise ScenarioError(str(e).replace("studie ", "study ")) from None
+        try:
+            doc = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+        return cls.from_dict(doc, source=str(path), base_dir=path.parent)
+
+    @classmethod
+    def from_dict(cls, doc: dict, source: str = "<study>", base_dir: Path | None = None) -> "Study":
+        base_dir = base_dir or Path.cwd()
+
+        def err(key: str, msg: str) -> B.BatchError:
+            return B.BatchError(f"{source}: field '{key}': {msg}")
+
+        for k in doc:
+            if k not in KNOWN:
+                raise err(k, f"unknown field (expected one of: {', '.join(sorted(KNOWN))})")
+        name = doc.get("name")
+        if not isinstance(name, str) or not name:
+            raise err("name", "missing or not a string")
+        sc_doc = doc.get("scenario")
+        if isinstance(sc_doc, dict):
+            sc = Scenario.from_dict(sc_doc, source=f"{source} [scenario]", base_dir=base_dir)
+        elif isinstance(sc_doc, str):
+            p = Path(sc_doc)
+            target = base_dir / p if (p.suffix == ".toml" and not p.is_absolute()) else sc_doc
+            sc = Scenario.load(target)
+        else:
+            raise err("scenario", "missing: a built-in scenario name, a scenario file or an inline table")
+        settings = doc.get("settings", {})
+        if not isinstance(settings, dict):
+            raise err("settings", "expected a table of scenario overrides")
+        plant = doc.get("plant")
+        if plant is not None:
+            settings = {**settings, "plant.type": plant}
+        if settings:
+            sc = sc.with_settings(settings)
+        keep = doc.get("keep", "summary")
+        B._parse_keep(keep)
+        workers = doc.get("workers")
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise err("workers", f"expected an integer >= 1, got {workers!r}")
+        foms = doc.get("figures_of_merit", list(FIGURES_OF_MERIT[:2]))
+        if not isinstance(foms, list) or not foms:
+            raise err("figures_of_merit", "expected a list of column names")
+        for f in foms:
+            base = f.rsplit("_", 1)[0] if f[-1:].isdigit() else f
+            if f not in FIGURES_OF_MERIT and base not in B.FIGURES:
+                raise err("figures_of_merit", f"unknown figure {f!r} (one of {', '.join(FIGURES_OF_MERIT)}, or a "
+                                              f"per-joint column such as rms_position_error_3)")
+        run_dirs = doc.get("run_dirs", "none")
+        if not (run_dirs in ("none", "failed", "all") or
+                (isinstance(run_dirs, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in run_dirs))):
+            raise err("run_dirs", f"expected 'none', 'failed', 'all' or a list of run indices, got {run_dirs!r}")
+        variations = _variations(doc, err)
+        resolved = copy.deepcopy(doc)
+        resolved["scenario"] = sc.resolved
+        resolved.pop("settings", None)
+        resolved.pop("plant", None)
+        resolved["keep"] = keep
+        resolved["run_dirs"] = run_dirs
+        resolved["figures_of_merit"] = foms
+        return cls(name, doc.get("description", ""), sc, resolved, variations, keep, run_dirs, foms, workers, source)
+
+
+def _distribution(key: str, spec: Any, err) -> B.Distribution:
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
+        raise err(f"monte_carlo.parameters.{key}", f"expected one of {{ {' | '.join(f'{k} = [...]' for k in DISTRIBUTIONS)} }}, "
+                                                   f"got {spec!r}")
+    kind, args = next(iter(spec.items()))
+    if not isinstance(args, list) or (kind != "choice" and len(args) != DISTRIBUTIONS[kind]):
+        raise err(f"monte_carlo.parameters.{key}.{kind}", f"expected a list of {DISTRIBUTIONS[kind]} numbers, got {args!r}")
+    try:
+        if kind == "choice":
+            return B.choice(args)
+        return getattr(B, kind)(*[float(a) for a in args])
+    except (TypeError, ValueError) as e:
+        raise err(f"monte_carlo.parameters.{key}", str(e)) from None
+
+
+def _variations(doc: dict, err) -> list[dict]:
+    g = doc.get("grid", {})
+    if not isinstance(g, dict):
+        raise err("grid", "expected a table of setting = [values]")
+    points = B.grid(**g) if g else [{}]
+    mc = doc.get("monte_carlo")
+    if mc is not None:
+        if not isinstance(mc, dict):
+            raise err("monte_carlo", "expected a table with n, seed and parameters")
+        for k in mc:
+            if k not in ("n", "seed", "parameters"):
+                raise err(f"monte_carlo.{k}", "unknown field (expected n, seed, parameters)")
+        params = mc.get("parameters")
+        if not isinstance(params, dict) or not params:
+            raise err("monte_carlo.parameters", "missing: a table of key = { distribution = [...] }")
+        dists = {k: _distribution(k, v, err) for k, v in params.items()}
+        draws = B.monte_carlo(mc.get("n", 0), mc.get("seed", "missing"), dists)
+        total = len(points) * len(draws)
+        if total > B.MAX_RUNS:
+            raise err("monte_carlo.n", f"{len(points)} grid points x {len(draws)} draws = {total} runs, more than the "
+                                       f"limit of {B.MAX_RUNS} runs per study")
+        points = [{**p, **d} for p in points for d in draws]
+    extra = doc.get("variations", [])
+    if not isinstance(extra, list) or not all(isinstance(v, dict) for v in extra):
+        raise err("variations", "expected an array of tables ([[variations]])")
+    runs = (points if (g or mc is not None) else []) + extra
+    if not runs:
+        raise err("grid", "no runs: give a [grid], a [monte_carlo] or [[variations]]")
+    if len(runs) > B.MAX_RUNS:
+        raise err("variations", f"{len(runs)} runs, more than the limit of {B.MAX_RUNS} runs per study")
+    return runs
+
+
+# --- running and writing --------------------------------------------------------------
+
+
+def run_study(study: Study, out: Path, workers: int | None = None, ray: str | None = None,
+              progress_bar: bool | None = None) -> "B.Batch":
+    """Runs the study and writes its directory; returns the Batch. On Ctrl-C the
+    finished rows are written and BatchInterrupted is raised again."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bar = None
+    if progress_bar is None:
+        progress_bar = sys.stderr.isatty()
+    if progress_bar:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(study.variations), unit="run", desc=study.name, file=sys.stderr)
+
+    def progress(done: int) -> None:
+        if bar is not None:
+            bar.update(done - bar.n)
+
+    backend = "ray" if ray else "local"
+    try:
+        result = B.batch(study.scenario, study.variations, workers=workers or study.workers, backend=backend,
+                         keep=study.keep, progress=progress, ray_address=None if ray in (None, "local") else ray)
+    except B.BatchInterrupted as e:
+        if bar is not None:
+            bar.close()
+        write_study(study, e.batch, out)
+        raise
+    if bar is not None:
+        bar.close()
+    write_study(study, result, out)
+    return result
+
+
+def write_study(study: Study, result: "B.Batch", out: Path) -> list[Path]:
+    import tomli_w
+
+    from .results import _atomic_write, _write_text
+
+    written = []
+    table = result.table
+    _atomic_write(out / "table.csv", lambda tmp: table.to_csv(tmp, index=False))
+    _atomic_write(out / "table.parquet", lambda tmp: table.to_parquet(tmp, index=False))
+    resolved = dict(study.doc)
+    resolved["runs"] = len(result)
+    _write_text(out / "study.toml", tomli_w.dumps(_toml_safe(resolved)))
+    written += [out / "table.csv", out / "table.parquet", out / "study.toml"]
+    if study.scenario["output"]["figures"]:
+        for name, fig in study_figures(study, result).items():
+            path = out / f"{name}.png"
+            _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=study.scenario["output"]["dpi"]))
+            written.append(path)
+    for i in _run_dirs(study.run_dirs, result):
+        from .run import apply_overrides, run
+
+        sc = apply_overrides(study.scenario, None, None)
+        v = result.variations[i]
+        settings = {k: val for k, val in v.items() if k.split(".")[0] not in B.PARAM_PREFIXES}
+        if any(k.split(".")[0] in B.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
+            # Robot-parameter draws have no scenario form: write the batch's own log when kept.
+            if result._logs and result._logs[i] is not None:
+                result.result(i).save(out / "runs" / f"{i:05d}")
+            continue
+        try:
+            run(sc, out=out / "runs" / f"{i:05d}", **{k.replace(".", "__"): val for k, val in settings.items()})
+        except (RuntimeError, ValueError):
+            pass  # a failed run's row already says why
+        written.append(out / "runs" / f"{i:05d}")
+    return written
+
+
+def _run_dirs(spec: Any, result: "B.Batch") -> list[int]:
+    status = result.table["status"]
+    if spec == "none":
+        return []
+    if spec == "all":
+        return list(range(len(result)))
+    if spec == "failed":
+        return [i for i in range(len(result)) if status.iloc[i] in ("failed", "refused")]
+    return [i for i in spec if 0 <= i < len(result)]
+
+
+def _toml_safe(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _toml_safe(v) for k, v in x.items() if v is not None}
+    if isinstance(x, (list, tuple)):
+        return [_toml_safe(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def varied_columns(result: "B.Batch") -> list[str]:
+    """The variation keys that take more than one value in the study."""
+    keys = [c for c in result.table.columns if c not in ("run",) and c in
+            {k for v in result.variations for k in v}]
+    return [k for k in keys if result.table[k].nunique(dropna=True) > 1]
+
+
+def study_figures(study: Study, result: "B.Batch") -> dict:
+    """One figure per varied setting: each figure of merit against it, the runs
+    as points, the median per value as a line (one colour per plant when the
+    plant varies). Failed runs are left out (the table lists them)."""
+    from matplotlib.figure import Figure
+
+    t = result.table
+    ok = t[t["status"] == "ok"]
+    figs = {}
+    varied = varied_columns(result)
+    by_plant = "plant.type" in varied
+    groups = sorted(ok["plant.type"].unique()) if by_plant else [None]
+    for key in varied:
+        if key == "plant.type" and len(varied) > 1:
+            continue
+        foms = study.figures_of_merit
+        fig = Figure(figsize=(5.2 * len(foms), 3.8))
+        axes = fig.subplots(1, len(foms), squeeze=False)[0]
+        numeric = np.issubdtype(np.asarray(ok[key]).dtype, np.number) if len(ok) else False
+        for ax, fom in zip(axes, foms):
+            for gi, g in enumerate(groups):
+                sub = ok if g is None or key == "plant.type" else ok[ok["plant.type"] == g]
+                if not len(sub):
+                    continue
+                x = sub[key].to_numpy()
+                y = sub[fom].to_numpy(dtype=float)
+                color = f"C{gi}"
+                label = g if g is not None and key != "plant.type" else None
+                if numeric:
+                    ax.plot(x, y, ".", color=color, alpha=0.35, ms=4)
+                    xs = np.unique(x)
+                    if len(xs) <= 30:
+                        med = [np.median(y[x == v]) for v in xs]
+                        ax.plot(xs, med, "-o", color=color, lw=1.4, ms=4, label=label)
+                    elif label:
+                        ax.plot([], [], ".", color=color, label=label)
+                else:
+                    cats = sorted(set(map(str, x)))
+                    pos = np.array([cats.index(str(v)) for v in x])
+                    ax.plot(pos, y, ".", color=color, alpha=0.35)
+                    ax.plot(range(len(cats)), [np.median(y[pos == k]) for k in range(len(cats))], "o", color=color,
+                            label=label)
+                    ax.set_xticks(range(len(cats)), cats)
+            if (ok[fom] > 0).any():
+                ax.set_yscale("log")
+            ax.set_xlabel(key)
+            ax.set_ylabel(fom.replace("_", " "))
+            ax.grid(True, lw=0.3, alpha=0.6)
+            if by_plant and key != "plant.type":
+                ax.legend(fontsize=8)
+        failed = int((t["status"] != "ok").sum())
+        fig.suptitle(f"{study.name}: {len(ok)} runs" + (f" ({failed} not ok, left out)" if failed else ""), fontsize=11)
+        fig.tight_layout()
+        figs[f"fom_vs_{key.replace('.', '_')}"] = fig
+    return figs
+
+
+def sweep_command(args) -> int:
+    """`lwrsim sweep`: runs the study, prints where it went; Ctrl-C keeps the finished rows (exit 130)."""
+    from .cli import _default_out
+
+    study = Study.load(args.study)
+    if args.workers is not None and args.workers < 1:
+        raise B.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
+    out = Path(args.out) if args.out else _default_out(study.name)
+    try:
+        result = run_study(study, out, workers=args.workers, ray=args.ray)
+    except B.BatchInterrupted as e:
+        done = int((e.batch.table["status"] != "not run").sum())
+        print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
+        return 130
+    counts = result.table["status"].value_counts()
+    print(f"study {study.name}: {len(result)} runs of {study.scenario.name} in {result.wall_time:.2f} s "
+          f"({', '.join(f'{int(counts[s])} {s}' for s in B.STATUSES if counts.get(s, 0))})")
+    varied = varied_columns(result)
+    if varied:
+        print(f"varied: {', '.join(varied)}")
+    print(f"written to {out}/ (table.csv, table.parquet, study.toml"
+          + (", figures" if study.scenario["output"]["figures"] and varied else "") + ")")
+    return 0
