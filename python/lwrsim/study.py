@@ -44,7 +44,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
-         "monte_carlo", "variations", "workers"}
+         "monte_carlo", "variations", "workers", "runs"}
 FIGURES_OF_MERIT = ("max_position_error", "worst_rms_position_error", "max_velocity_error", "clipped_samples")
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "choice": 1, "link_scale": 2}
 
@@ -126,6 +126,8 @@ class Study:
                 (isinstance(run_dirs, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in run_dirs))):
             raise err("run_dirs", f"expected 'none', 'failed', 'all' or a list of run indices, got {run_dirs!r}")
         variations = _variations(doc, err)
+        if "runs" in doc and doc["runs"] != len(variations):  # written with a resolved study: a check
+            raise err("runs", f"the study says {doc['runs']} runs, its grid and draws make {len(variations)}")
         resolved = copy.deepcopy(doc)
         resolved["scenario"] = sc.resolved
         resolved.pop("settings", None)
