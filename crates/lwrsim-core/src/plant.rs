@@ -207,20 +207,57 @@ impl AnalyticPlant {
         Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
     }
 
-    /// Solves work · x = rhs by Cholesky (work is consumed and restored).
+    /// Solves work · x = rhs by Cholesky, factoring work in place (its lower
+    /// triangle, column-major). Written out for the small matrices of an arm:
+    /// nalgebra's general factorisation and solves cost more than the sums here.
     fn solve_work(&mut self) -> Result<(), PlantError> {
-        let a = std::mem::replace(&mut self.work, DMatrix::zeros(0, 0));
-        let Some(chol) = a.cholesky() else {
-            self.work = DMatrix::zeros(self.n, self.n);
-            return Err(PlantError(
-                "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
-            ));
-        };
-        self.x.copy_from_slice(&self.rhs);
-        let mut b = nalgebra::DVectorViewMut::from_slice(&mut self.x, self.n);
-        chol.solve_mut(&mut b);
-        self.work = chol.unpack_dirty();
+        let n = self.n;
+        let l = self.work.as_mut_slice();
+        for j in 0..n {
+            let mut d = l[j * n + j];
+            for k in 0..j {
+                d -= l[k * n + j] * l[k * n + j];
+            }
+            if !(d > 0.0) {
+                return Err(PlantError(
+                    "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
+                ));
+            }
+            let d = d.sqrt();
+            l[j * n + j] = d;
+            for i in j + 1..n {
+                let mut v = l[j * n + i];
+                for k in 0..j {
+                    v -= l[k * n + i] * l[k * n + j];
+                }
+                l[j * n + i] = v / d;
+            }
+        }
+        // L y = rhs, then Lᵀ x = y.
+        let x = &mut self.x;
+        for i in 0..n {
+            let mut v = self.rhs[i];
+            for k in 0..i {
+                v -= l[k * n + i] * x[k];
+            }
+            x[i] = v / l[i * n + i];
+        }
+        for i in (0..n).rev() {
+            let mut v = x[i];
+            for k in i + 1..n {
+                v -= l[i * n + k] * x[k];
+            }
+            x[i] = v / l[i * n + i];
+        }
         Ok(())
+    }
+
+    /// M = A + h/2 diag(Fv) from the A of the last bias_and_inertia.
+    fn fill_m(&mut self, h: f64) {
+        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
+        for i in 0..self.n {
+            self.m[(i, i)] += 0.5 * h * self.fv[i];
+        }
     }
 
     /// Solves M y = rhs with the joints in `stuck` held at y = 0 (their rows and
@@ -325,18 +362,28 @@ impl AnalyticPlant {
             // h b, kept in p until the solves need it.
             self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
         }
-        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
-        for i in 0..n {
-            self.m[(i, i)] += 0.5 * h * self.fv[i];
-        }
         // Guess: moving joints keep their direction, joints at rest stay at rest
         // (Δq̇ = 0 for them). Solve for Δq̇ = q̇⁺ - q̇ and check the guess.
+        let mut any_stuck = false;
         for i in 0..n {
             self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
+            any_stuck |= self.stuck[i];
             self.s[i] = dynamics::sign(v[i]);
             self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
         }
-        self.solve_masked()?;
+        // M = A + h/2 diag(Fv); with no joint at rest it is factored as it is
+        // (the usual step), M itself only kept for the masked and friction solves.
+        let m_ready = any_stuck;
+        if any_stuck {
+            self.fill_m(h);
+            self.solve_masked()?;
+        } else {
+            self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
+            for i in 0..n {
+                self.work[(i, i)] += 0.5 * h * self.fv[i];
+            }
+            self.solve_work()?;
+        }
         let mut ok = true;
         for i in 0..n {
             if self.stuck[i] {
@@ -359,6 +406,9 @@ impl AnalyticPlant {
         }
         // A joint starts, stops or reverses: solve the friction problem on q̇⁺
         // (p = M q̇ + h b), then polish with an exact solve on the set it found.
+        if !m_ready {
+            self.fill_m(h);
+        }
         for i in 0..n {
             self.rhs[i] = self.m_row_dot(i, v) + self.p[i];
         }
