@@ -138,9 +138,9 @@ impl Summary {
 }
 
 /// Every `every`-th row of a log (the first row kept; every = 1: the log itself).
-pub fn decimate(log: Log, every: usize) -> Log {
+pub fn decimate(log: &Log, every: usize) -> Log {
     if every <= 1 || log.len == 0 {
-        return log;
+        return log.clone();
     }
     let n = log.n;
     let keep: Vec<usize> = (0..log.len).step_by(every).collect();
@@ -162,8 +162,50 @@ pub fn decimate(log: Log, every: usize) -> Log {
         e: rows(&log.e),
         ed: rows(&log.ed),
         clipped: keep.iter().flat_map(|&k| log.clipped[k * n..(k + 1) * n].iter().copied()).collect(),
-        clip_count: log.clip_count,
+        clip_count: log.clip_count.clone(),
     }
+}
+
+thread_local! {
+    /// The last log of a run whose log was not kept, on this worker thread.
+    static SPARE: std::cell::RefCell<Option<Log>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Gives a log's buffers back for the next run on this thread (their pages
+/// already mapped: a 10 s run's log is 8 MB, and faulting in fresh pages costs
+/// about a tenth of its loop and serialises the workers on the kernel's locks).
+pub fn recycle(log: Log) {
+    SPARE.with(|s| *s.borrow_mut() = Some(log));
+}
+
+/// The spare log of this thread, resized for `rows` samples of `n` joints. Only
+/// rows the loop writes are ever read (a stopped run is truncated).
+pub(crate) fn recycled_log(rows: usize, n: usize) -> Option<Log> {
+    let mut log = SPARE.with(|s| s.borrow_mut().take())?;
+    let m = rows * n;
+    log.n = n;
+    log.len = 0;
+    log.t.resize(rows, 0.0);
+    for c in [
+        &mut log.q_d,
+        &mut log.qd_d,
+        &mut log.qdd_d,
+        &mut log.q,
+        &mut log.qd,
+        &mut log.qdd,
+        &mut log.tau_ctrl,
+        &mut log.tau_cmd,
+        &mut log.tau_applied,
+        &mut log.tau_s,
+        &mut log.e,
+        &mut log.ed,
+    ] {
+        c.resize(m, 0.0);
+    }
+    log.clipped.resize(m, false);
+    log.clip_count.clear();
+    log.clip_count.resize(n, 0);
+    Some(log)
 }
 
 /// How a run ended.
@@ -215,7 +257,18 @@ impl Outcome {
 
     /// The row of a finished loop; the log kept every `keep_every` rows (0: dropped).
     pub fn of(result: Result<Log, SimError>, keep_every: usize, seconds: f64) -> Outcome {
-        let keep = |log: Log| if keep_every == 0 { None } else { Some(decimate(log, keep_every)) };
+        let keep = |log: Log| match keep_every {
+            0 => {
+                recycle(log);
+                None
+            }
+            1 => Some(log),
+            k => {
+                let d = decimate(&log, k);
+                recycle(log);
+                Some(d)
+            }
+        };
         match result {
             Ok(log) => Outcome {
                 status: Status::Ok,

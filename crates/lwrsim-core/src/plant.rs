@@ -207,47 +207,44 @@ impl AnalyticPlant {
         Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
     }
 
-    /// Solves work · x = rhs by Cholesky, factoring work in place (its lower
-    /// triangle, column-major). Written out for the small matrices of an arm:
-    /// nalgebra's general factorisation and solves cost more than the sums here.
+    /// Solves work · x = rhs by Cholesky, factoring work in place. Written out
+    /// for the small matrices of an arm (nalgebra's general factorisation and
+    /// solves cost more): work is symmetric, so its buffer is read as row-major
+    /// and the factor L kept by rows, every inner sum a dot product of two
+    /// contiguous row slices.
     fn solve_work(&mut self) -> Result<(), PlantError> {
         let n = self.n;
         let l = self.work.as_mut_slice();
-        for j in 0..n {
-            let mut d = l[j * n + j];
-            for k in 0..j {
-                d -= l[k * n + j] * l[k * n + j];
+        for i in 0..n {
+            let (above, rest) = l.split_at_mut(i * n);
+            let row_i = &mut rest[..n];
+            for j in 0..i {
+                let row_j = &above[j * n..j * n + j];
+                let s: f64 = row_i[..j].iter().zip(row_j).map(|(a, b)| a * b).sum();
+                row_i[j] = (row_i[j] - s) / above[j * n + j];
             }
+            let s: f64 = row_i[..i].iter().map(|a| a * a).sum();
+            let d = row_i[i] - s;
             if !(d > 0.0) {
                 return Err(PlantError(
                     "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
                 ));
             }
-            let d = d.sqrt();
-            l[j * n + j] = d;
-            for i in j + 1..n {
-                let mut v = l[j * n + i];
-                for k in 0..j {
-                    v -= l[k * n + i] * l[k * n + j];
-                }
-                l[j * n + i] = v / d;
-            }
+            row_i[i] = d.sqrt();
         }
-        // L y = rhs, then Lᵀ x = y.
+        // L y = rhs (rows of L), then Lᵀ x = y (again by rows of L, column-oriented).
         let x = &mut self.x;
         for i in 0..n {
-            let mut v = self.rhs[i];
-            for k in 0..i {
-                v -= l[k * n + i] * x[k];
-            }
-            x[i] = v / l[i * n + i];
+            let row = &l[i * n..i * n + i];
+            let s: f64 = row.iter().zip(&x[..i]).map(|(a, b)| a * b).sum();
+            x[i] = (self.rhs[i] - s) / l[i * n + i];
         }
         for i in (0..n).rev() {
-            let mut v = x[i];
-            for k in i + 1..n {
-                v -= l[i * n + k] * x[k];
+            let xi = x[i] / l[i * n + i];
+            x[i] = xi;
+            for (xk, lik) in x[..i].iter_mut().zip(&l[i * n..i * n + i]) {
+                *xk -= lik * xi;
             }
-            x[i] = v / l[i * n + i];
         }
         Ok(())
     }

@@ -73,6 +73,10 @@ pub struct Log {
 
 impl Log {
     fn with_capacity(rows: usize, n: usize) -> Self {
+        // A batch worker's last log, reused: fresh pages cost more than the loop's writes.
+        if let Some(log) = crate::batch::recycled_log(rows, n) {
+            return log;
+        }
         let z = || vec![0.0; rows * n];
         Log {
             n,
