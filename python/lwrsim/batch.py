@@ -255,54 +255,85 @@ class _Prepared:
     extra: dict
 
 
-def _split(i: int, variation: dict, n: int, names: list[str]) -> tuple[dict, dict]:
-    """A variation's scenario settings and robot-parameter edits (checked)."""
-    settings, params = {}, {}
-    if not isinstance(variation, dict):
-        raise BatchError(f"variation {i}: expected a dict of settings, got {type(variation).__name__}")
-    for k, v in variation.items():
+class _Keys:
+    """Classifies variation keys once per study (a study repeats a few keys
+    thousands of times): a scenario setting, or a robot-parameter edit as
+    (prefix, joint index, parameter index or None for an inertia scale)."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.known: dict[str, tuple] = {}
+
+    def classify(self, i: int, k: Any) -> tuple:
+        got = self.known.get(k)
+        if got is not None:
+            return got
         if not isinstance(k, str):
             raise BatchError(f"variation {i}: key {k!r}: expected a string")
-        k = _key(k)
-        if k.split(".")[0] in PARAM_PREFIXES:
-            m = _PARAM_KEY.match(k)
+        key = _key(k)
+        prefix = key.split(".")[0]
+        if prefix in PARAM_PREFIXES:
+            m = _PARAM_KEY.match(key)
             if not m:
-                raise BatchError(f"variation {i}: key '{k}': unknown key (expected {k.split('.')[0]}.<parameter><joint>, "
-                                 f"e.g. {k.split('.')[0]}.M3, or {k.split('.')[0]}.inertia_scale3)")
+                raise BatchError(f"variation {i}: key '{key}': unknown key (expected {prefix}.<parameter><joint>, "
+                                 f"e.g. {prefix}.M3, or {prefix}.inertia_scale3)")
             j = int(m.group(3) or m.group(5))
             pname = m.group(4)
-            if not 1 <= j <= n:
-                raise BatchError(f"variation {i}: key '{k}': joint {j} is not one of 1..{n}")
+            if not 1 <= j <= self.n:
+                raise BatchError(f"variation {i}: key '{key}': joint {j} is not one of 1..{self.n}")
             if pname is not None and pname not in PARAM_NAMES:
-                raise BatchError(f"variation {i}: key '{k}': unknown parameter {pname!r} (one of {', '.join(PARAM_NAMES)})")
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise BatchError(f"variation {i}: key '{k}': expected a finite number, got {v!r}")
-            params[k] = float(v)
+                raise BatchError(f"variation {i}: key '{key}': unknown parameter {pname!r} (one of {', '.join(PARAM_NAMES)})")
+            got = ("param", key, prefix, j - 1, None if pname is None else PARAM_NAMES.index(pname))
         else:
-            if "." not in k:
-                raise BatchError(f"variation {i}: key '{k}': expected section.field (e.g. controller.omega), "
+            if "." not in key:
+                raise BatchError(f"variation {i}: key '{key}': expected section.field (e.g. controller.omega), "
                                  f"{' or '.join(PARAM_PREFIXES)}.<parameter><joint>")
-            settings[k] = _plain(v)
-    return settings, params
+            got = ("setting", key)
+        self.known[k] = got
+        return got
+
+    def split(self, i: int, variation: dict) -> tuple[dict, dict]:
+        """A variation's scenario settings and robot-parameter edits (checked)."""
+        if not isinstance(variation, dict):
+            raise BatchError(f"variation {i}: expected a dict of settings, got {type(variation).__name__}")
+        settings, params = {}, {}
+        for k, v in variation.items():
+            c = self.classify(i, k)
+            if c[0] == "setting":
+                settings[c[1]] = _plain(v)
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+                raise BatchError(f"variation {i}: key '{c[1]}': expected a finite number, got {v!r}")
+            params[c] = float(v)
+        return settings, params
 
 
-def _apply_params(chi: np.ndarray, params: dict, prefix: str) -> np.ndarray | None:
-    """chi with the prefix's edits applied (scales first, then absolute values)."""
-    mine = {k: v for k, v in params.items() if k.startswith(prefix + ".")}
-    if not mine:
-        return None
-    out = chi.reshape(-1, 17).copy()
-    for k, v in mine.items():
-        m = _PARAM_KEY.match(k)
-        if m.group(2):
-            j = int(m.group(3)) - 1
-            for p in INERTIAL:
-                out[j, PARAM_NAMES.index(p)] *= v
-    for k, v in mine.items():
-        m = _PARAM_KEY.match(k)
-        if not m.group(2):
-            out[int(m.group(5)) - 1, PARAM_NAMES.index(m.group(4))] = v
-    return out.ravel()
+_INERTIAL_IDX = [PARAM_NAMES.index(p) for p in INERTIAL]
+
+
+def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.ndarray | None]:
+    """chi with each run's edits of `prefix` applied (scales first, then
+    absolute values), vectorised over the runs that edit the same keys."""
+    out: list[np.ndarray | None] = [None] * len(edits)
+    groups: dict[tuple, list[int]] = {}
+    for r, e in enumerate(edits):
+        keys = tuple(c for c in e if c[2] == prefix)
+        if keys:
+            groups.setdefault(keys, []).append(r)
+    n = len(chi) // 17
+    for keys, rows in groups.items():
+        m = np.tile(chi.reshape(n, 17), (len(rows), 1, 1))
+        vals = np.array([[edits[r][c] for c in keys] for r in rows])
+        for k, c in enumerate(keys):
+            if c[4] is None:
+                m[:, c[3], _INERTIAL_IDX] *= vals[:, k, None]
+        for k, c in enumerate(keys):
+            if c[4] is not None:
+                m[:, c[3], c[4]] = vals[:, k]
+        m = m.reshape(len(rows), 17 * n)
+        for k, r in enumerate(rows):
+            out[r] = m[k]
+    return out
 
 
 def _prepare(sc: Scenario) -> _Prepared:
@@ -433,17 +464,16 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     return out
 
 
-def resolve(base: Scenario, variations: list[dict]) -> list[_Prepared]:
+def resolve(base: Scenario, variations: list[dict]) -> list:
     """Each variation's prepared run (scenario checked, objects built once per
     distinct setting); raises BatchError for unknown keys and wrong types. A
     variation the scenario check refuses (unstable gains, say) becomes a
-    refused run: a _Prepared with `plant` set to the message."""
-    n = base.robot().dof
-    names = base.robot().parameter_names()
+    refused run (_Refused, with the message)."""
+    keys = _Keys(base.robot().dof)
     cache: dict[str, Any] = {}
-    out = []
+    preps, edits = [], []
     for i, v in enumerate(variations):
-        settings, params = _split(i, v, n, names)
+        settings, params = keys.split(i, v)
         skey = repr(sorted(settings.items()))
         if skey not in cache:
             try:
@@ -457,18 +487,29 @@ def resolve(base: Scenario, variations: list[dict]) -> list[_Prepared]:
             except ValueError as e:  # a core object refused its arguments
                 cache[skey] = str(e)
         prep = cache[skey]
+        if not isinstance(prep, str):
+            if prep.model_chi is None and any(c[2] == "model" for c in params):
+                raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
+                                 f"this scenario's controller is {prep.scenario['controller']['type']}")
+            if prep.plant is None and any(c[2] == "plant_robot" for c in params):
+                raise BatchError(f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
+                                 f"compiled once per study)")
+        preps.append(prep)
+        edits.append(params)
+    out: list = [None] * len(variations)
+    by_prep: dict[int, list[int]] = {}
+    for i, prep in enumerate(preps):
         if isinstance(prep, str):
-            out.append(_Refused(prep))
-            continue
-        model = _apply_params(prep.model_chi, params, "model") if prep.model_chi is not None else None
-        if prep.model_chi is None and any(k.startswith("model.") for k in params):
-            raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
-                             f"this scenario's controller is {prep.scenario['controller']['type']}")
-        plant_chi = _apply_params(prep.plant_chi, params, "plant_robot")
-        if plant_chi is not None and prep.scenario["plant"]["type"] != "analytic":
-            raise BatchError(f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
-                             f"compiled once per study)")
-        out.append(_Run(prep, model, plant_chi))
+            out[i] = _Refused(prep)
+        else:
+            by_prep.setdefault(id(prep), []).append(i)
+    for rows in by_prep.values():
+        prep = preps[rows[0]]
+        sub = [edits[i] for i in rows]
+        model = _apply_params(prep.model_chi, sub, "model") if prep.model_chi is not None else [None] * len(rows)
+        plant = _apply_params(prep.plant_chi, sub, "plant_robot")
+        for k, i in enumerate(rows):
+            out[i] = _Run(prep, model[k], plant[k])
     return out
 
 
@@ -514,8 +555,10 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             robot = runs[idx[0]].prep.robot
             # One MuJoCo plant (one MjData) per worker.
             pool = [build_plant(sc, robot).native() for _ in range(min(threads, len(idx)))]
-        specs = [(runs[i].reference, runs[i].controller, runs[i].prep.plant, runs[i].ts, runs[i].duration,
-                  runs[i].delay, runs[i].model_chi, runs[i].plant_chi) for i in idx]
+        specs = []
+        for i in idx:
+            r, p = runs[i], runs[i].prep
+            specs.append((p.reference, p.controller, p.plant, p.ts, p.duration, p.delay, r.model_chi, r.plant_chi))
         base_done = done_before[0]
         cb = (lambda d, b=base_done: progress(b + d)) if progress else None
         raw = _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb)
