@@ -207,46 +207,21 @@ impl AnalyticPlant {
         Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
     }
 
-    /// Solves work · x = rhs by Cholesky, factoring work in place. Written out
-    /// for the small matrices of an arm (nalgebra's general factorisation and
-    /// solves cost more): work is symmetric, so its buffer is read as row-major
-    /// and the factor L kept by rows, every inner sum a dot product of two
-    /// contiguous row slices.
+    /// Solves work · x = rhs by Cholesky, factoring work in place (see
+    /// [`cholesky_solve`]); the usual arm sizes get a copy with constant loop
+    /// bounds, which the compiler unrolls.
     fn solve_work(&mut self) -> Result<(), PlantError> {
-        let n = self.n;
-        let l = self.work.as_mut_slice();
-        for i in 0..n {
-            let (above, rest) = l.split_at_mut(i * n);
-            let row_i = &mut rest[..n];
-            for j in 0..i {
-                let row_j = &above[j * n..j * n + j];
-                let s: f64 = row_i[..j].iter().zip(row_j).map(|(a, b)| a * b).sum();
-                row_i[j] = (row_i[j] - s) / above[j * n + j];
-            }
-            let s: f64 = row_i[..i].iter().map(|a| a * a).sum();
-            let d = row_i[i] - s;
-            if !(d > 0.0) {
-                return Err(PlantError(
-                    "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
-                ));
-            }
-            row_i[i] = d.sqrt();
+        let (l, rhs, x) = (self.work.as_mut_slice(), &self.rhs[..], &mut self.x[..]);
+        let ok = match self.n {
+            7 => cholesky_solve::<7>(l, rhs, x),
+            6 => cholesky_solve::<6>(l, rhs, x),
+            n => cholesky_solve_dyn(n, l, rhs, x),
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(PlantError("the inertia matrix A(q) is not positive definite (non-physical parameters?)".into()))
         }
-        // L y = rhs (rows of L), then Lᵀ x = y (again by rows of L, column-oriented).
-        let x = &mut self.x;
-        for i in 0..n {
-            let row = &l[i * n..i * n + i];
-            let s: f64 = row.iter().zip(&x[..i]).map(|(a, b)| a * b).sum();
-            x[i] = (self.rhs[i] - s) / l[i * n + i];
-        }
-        for i in (0..n).rev() {
-            let xi = x[i] / l[i * n + i];
-            x[i] = xi;
-            for (xk, lik) in x[..i].iter_mut().zip(&l[i * n..i * n + i]) {
-                *xk -= lik * xi;
-            }
-        }
-        Ok(())
     }
 
     /// M = A + h/2 diag(Fv) from the A of the last bias_and_inertia.
@@ -507,6 +482,85 @@ impl AnalyticPlant {
             self.meas.tau_s[i] = tau[i] - p.offm - p.ia * self.meas.qdd[i] - tau_fm + p.offl;
         }
     }
+}
+
+/// Solves A x = rhs for a symmetric positive definite A (N × N, its buffer
+/// `l`), factoring it in place: A = L Lᵀ with L kept by rows (A is symmetric, so
+/// its buffer reads the same either way). Written out for an arm's small matrix,
+/// where nalgebra's general factorisation and solves cost more than the sums.
+/// False if A is not positive definite.
+#[inline(always)]
+fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
+    let (l, rhs, x) = (&mut l[..N * N], &rhs[..N], &mut x[..N]);
+    for i in 0..N {
+        for j in 0..i {
+            let mut v = l[i * N + j];
+            for k in 0..j {
+                v -= l[i * N + k] * l[j * N + k];
+            }
+            l[i * N + j] = v / l[j * N + j];
+        }
+        let mut d = l[i * N + i];
+        for k in 0..i {
+            d -= l[i * N + k] * l[i * N + k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        l[i * N + i] = d.sqrt();
+    }
+    // L y = rhs, then Lᵀ x = y (by rows of L, column-oriented).
+    for i in 0..N {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= l[i * N + k] * x[k];
+        }
+        x[i] = v / l[i * N + i];
+    }
+    for i in (0..N).rev() {
+        let xi = x[i] / l[i * N + i];
+        x[i] = xi;
+        for k in 0..i {
+            x[k] -= l[i * N + k] * xi;
+        }
+    }
+    true
+}
+
+/// [`cholesky_solve`] for any size.
+fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
+    for i in 0..n {
+        for j in 0..i {
+            let mut v = l[i * n + j];
+            for k in 0..j {
+                v -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = v / l[j * n + j];
+        }
+        let mut d = l[i * n + i];
+        for k in 0..i {
+            d -= l[i * n + k] * l[i * n + k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        l[i * n + i] = d.sqrt();
+    }
+    for i in 0..n {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= l[i * n + k] * x[k];
+        }
+        x[i] = v / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let xi = x[i] / l[i * n + i];
+        x[i] = xi;
+        for k in 0..i {
+            x[k] -= l[i * n + k] * xi;
+        }
+    }
+    true
 }
 
 fn check_vector(name: &str, x: &[f64], n: usize) -> Result<(), PlantError> {
