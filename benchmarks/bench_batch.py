@@ -35,13 +35,24 @@ from lwrsim import _core  # noqa: E402
 from lwrsim.run import build_controller, build_plant, build_reference  # noqa: E402
 
 
-def best_of(repeat: int, f):
+CPU: dict[str, float] = {}
+
+
+def best_of(repeat: int, f, name: str | None = None):
+    """Best wall time of `repeat` calls; the CPU time (this process, every
+    thread) of the best-CPU call goes to CPU[name]: on a shared machine whose
+    CPU share is capped, CPU time is what a run costs."""
     out = None
     best = float("inf")
+    cpu = float("inf")
     for _ in range(repeat):
+        c = time.process_time()
         t = time.perf_counter()
         out = f()
         best = min(best, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    if name:
+        CPU[name] = cpu
     return best, out
 
 
@@ -59,12 +70,13 @@ def main() -> None:
     robot = sc.robot()
     ref, ctc, plant = build_reference(sc, robot), build_controller(sc, robot), build_plant(sc, robot)
     duration = ref.duration + sc["timing"]["settle"]
-    loop, _ = best_of(max(20, args.repeat), lambda: _core.simulate(ref, ctc, plant, 1e-3, duration, delay_samples=1))
-    run, _ = best_of(max(20, args.repeat), lambda: lwrsim.run(sc))
+    loop, _ = best_of(max(20, args.repeat), lambda: _core.simulate(ref, ctc, plant, 1e-3, duration, delay_samples=1),
+                      "loop")
+    run, _ = best_of(max(20, args.repeat), lambda: lwrsim.run(sc), "run")
 
     variations = lwrsim.monte_carlo(args.runs, 1, {"model": lwrsim.link_scale(0.9, 1.1)})
-    one, b1 = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=1))
-    every, bn = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=cores))
+    one, b1 = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=1), "one")
+    every, bn = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=cores), "every")
     assert (b1.table["status"] == "ok").all()
     assert b1.table.equals(bn.table), "the table depends on the number of workers"
     res = {
@@ -79,6 +91,9 @@ def main() -> None:
         "overhead_per_run_ms": (one / args.runs - loop) * 1e3,
         "speedup_all_over_1": one / every,
         "lwrsim_run_calls_s_estimate": run * args.runs,
+        "cpu_ms": {k: v * 1e3 for k, v in CPU.items()},
+        "cpu_overhead_per_run_ms": (CPU["one"] / args.runs - CPU["loop"]) * 1e3,
+        "cpu_all_over_1": CPU["every"] / CPU["one"],
     }
     if args.ray:
         import ray
@@ -97,6 +112,10 @@ def main() -> None:
     print(f"  {args.runs} lwrsim.run calls (estimate) {run * args.runs:8.2f} s")
     print(f"  lwrsim.batch, 1 worker             {one:8.2f} s  (overhead beyond the loop {res['overhead_per_run_ms']:.3f} ms/run)")
     print(f"  lwrsim.batch, {cores} workers            {every:8.2f} s  ({one / every:.2f}x one worker)")
+    print(f"  CPU time: loop {CPU['loop'] * 1e3:.2f} ms, lwrsim.run {CPU['run'] * 1e3:.2f} ms "
+          f"({CPU['run'] / CPU['loop']:.2f}x), batch {CPU['one'] / args.runs * 1e3:.2f} ms/run on 1 worker "
+          f"(overhead {res['cpu_overhead_per_run_ms']:.3f} ms/run), {CPU['every'] / args.runs * 1e3:.2f} ms/run "
+          f"on {cores} ({res['cpu_all_over_1']:.3f}x the CPU of one: the workers' own cost)")
     if args.ray:
         print(f"  lwrsim.batch, Ray ({cores} CPUs)         {res['ray_s']:8.2f} s  ({res['ray_over_local']:.2f}x the local backend)")
     if args.json:

@@ -245,7 +245,10 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "lwrsim.cli", "sweep", str(path), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # the import and the checks come first, then the runs
+    # The import and the checks come first; the command says when the runs start.
+    line = proc.stderr.readline()
+    assert "runs checked, running" in line, line
+    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

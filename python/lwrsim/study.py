@@ -203,9 +203,14 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
 
         bar = tqdm(total=len(study.variations), unit="run", desc=study.name, file=sys.stderr)
 
+    started = []
+
     def progress(done: int) -> None:
         if bar is not None:
             bar.update(done - bar.n)
+        elif not started:  # no terminal: one line when the runs start
+            print(f"lwrsim: {len(study.variations)} runs checked, running", file=sys.stderr, flush=True)
+        started.append(True)
 
     backend = "ray" if ray else "local"
     try:

@@ -105,35 +105,44 @@ pub struct Summary {
     pub clipped_samples: Vec<usize>,
 }
 
-fn column_max_abs(x: &[f64], n: usize, j: usize) -> f64 {
-    // np.max propagates NaN; the loop stops before a non-finite state is logged.
-    x.iter().skip(j).step_by(n).fold(f64::NEG_INFINITY, |m, v| m.max(v.abs()))
-}
-
-fn column_rms(x: &[f64], n: usize, j: usize, col: &mut Vec<f64>) -> f64 {
-    col.clear();
-    col.extend(x.iter().skip(j).step_by(n).map(|v| v * v));
-    (pairwise_sum(col) / col.len() as f64).sqrt()
-}
-
 impl Summary {
-    /// The figures of a log (empty log: no samples, empty figures).
+    /// The figures of a log (empty log: no samples, empty figures). Maxima in one
+    /// pass over the rows (the order does not matter to a max); each RMS over its
+    /// column gathered contiguous, summed in numpy's order.
     pub fn of(log: &Log) -> Summary {
         let (n, rows) = (log.n, log.len);
         if rows == 0 {
             return Summary::default();
         }
-        let mut col = Vec::with_capacity(rows);
-        let mut s = Summary { samples: rows, ..Default::default() };
-        for j in 0..n {
-            s.max_position_error.push(column_max_abs(&log.e, n, j));
-            s.rms_position_error.push(column_rms(&log.e, n, j, &mut col));
-            s.max_velocity_error.push(column_max_abs(&log.ed, n, j));
-            s.rms_velocity_error.push(column_rms(&log.ed, n, j, &mut col));
-            s.max_torque.push(column_max_abs(&log.tau_cmd, n, j));
-            s.clipped_samples.push(log.clip_count[j]);
+        // The loop stops before a non-finite state is logged, so no NaN reaches a max.
+        let (mut me, mut med, mut mt) = (vec![0.0f64; n], vec![0.0f64; n], vec![0.0f64; n]);
+        for k in 0..rows {
+            let r = k * n..(k + 1) * n;
+            for (j, ((e, ed), t)) in log.e[r.clone()].iter().zip(&log.ed[r.clone()]).zip(&log.tau_cmd[r]).enumerate() {
+                me[j] = me[j].max(e.abs());
+                med[j] = med[j].max(ed.abs());
+                mt[j] = mt[j].max(t.abs());
+            }
         }
-        s
+        let mut col = vec![0.0; rows];
+        let mut rms = |x: &[f64], j: usize| {
+            for (k, c) in col.iter_mut().enumerate() {
+                let v = x[k * n + j];
+                *c = v * v;
+            }
+            (pairwise_sum(&col) / rows as f64).sqrt()
+        };
+        let rms_e: Vec<f64> = (0..n).map(|j| rms(&log.e, j)).collect();
+        let rms_ed: Vec<f64> = (0..n).map(|j| rms(&log.ed, j)).collect();
+        Summary {
+            samples: rows,
+            max_position_error: me,
+            rms_position_error: rms_e,
+            max_velocity_error: med,
+            rms_velocity_error: rms_ed,
+            max_torque: mt,
+            clipped_samples: log.clip_count.clone(),
+        }
     }
 }
 
