@@ -291,3 +291,11 @@ def test_ray_table_equals_local():
         ray.shutdown()
     pd.testing.assert_frame_equal(local.table, remote.table, check_exact=True)
     assert remote.table["status"][3] == "refused"
+
+
+def test_cartesian_rows_and_results_equal_single_runs():
+    b = lwrsim.batch("cartesian", [{"timing.duration": 6.0}], plant="analytic", keep="log")
+    r = lwrsim.run("cartesian", plant="analytic", timing__duration=6.0)
+    assert_row_is_run(b.table.iloc[0], r.summary, r.robot)
+    assert b.result(0).summary["cartesian"] == r.summary["cartesian"]
+    np.testing.assert_array_equal(b.result(0).arrays["x_err"], r.arrays["x_err"])

@@ -403,6 +403,12 @@ class Batch:
         extra["status"] = self.table["status"].iloc[i]
         if self.keep != "log":
             extra["log"] = f"every {_parse_keep(self.keep)}th sample kept ({self.keep}); figures from the full log"
+        if prep.scenario["reference"]["type"] == "cartesian" and len(arrays["t"]) and self.keep == "log":
+            from .run import cartesian_tracking
+
+            # The tool-pose errors, from the logged q and q_d as a single run computes them.
+            cart, extra["cartesian"] = cartesian_tracking(prep.robot, prep.reference, arrays)
+            arrays.update(cart)
         summary = summarize(arrays, prep.robot, float(self.seconds[i]), extra)
         # The row's figures come from every sample (a decimated log may miss a peak).
         row = self.table.iloc[i]
