@@ -115,25 +115,23 @@ impl Summary {
             return Summary::default();
         }
         // The loop stops before a non-finite state is logged, so no NaN reaches a max.
+        // One pass over the rows: the maxima, and the squared errors gathered by column.
         let (mut me, mut med, mut mt) = (vec![0.0f64; n], vec![0.0f64; n], vec![0.0f64; n]);
+        let (mut e2, mut ed2) = (vec![0.0; rows * n], vec![0.0; rows * n]);
         for k in 0..rows {
             let r = k * n..(k + 1) * n;
-            for (j, ((e, ed), t)) in log.e[r.clone()].iter().zip(&log.ed[r.clone()]).zip(&log.tau_cmd[r]).enumerate() {
-                me[j] = me[j].max(e.abs());
-                med[j] = med[j].max(ed.abs());
-                mt[j] = mt[j].max(t.abs());
+            let (e, ed, t) = (&log.e[r.clone()], &log.ed[r.clone()], &log.tau_cmd[r]);
+            for j in 0..n {
+                me[j] = me[j].max(e[j].abs());
+                med[j] = med[j].max(ed[j].abs());
+                mt[j] = mt[j].max(t[j].abs());
+                e2[j * rows + k] = e[j] * e[j];
+                ed2[j * rows + k] = ed[j] * ed[j];
             }
         }
-        let mut col = vec![0.0; rows];
-        let mut rms = |x: &[f64], j: usize| {
-            for (k, c) in col.iter_mut().enumerate() {
-                let v = x[k * n + j];
-                *c = v * v;
-            }
-            (pairwise_sum(&col) / rows as f64).sqrt()
-        };
-        let rms_e: Vec<f64> = (0..n).map(|j| rms(&log.e, j)).collect();
-        let rms_ed: Vec<f64> = (0..n).map(|j| rms(&log.ed, j)).collect();
+        let rms = |x: &[f64], j: usize| (pairwise_sum(&x[j * rows..(j + 1) * rows]) / rows as f64).sqrt();
+        let rms_e: Vec<f64> = (0..n).map(|j| rms(&e2, j)).collect();
+        let rms_ed: Vec<f64> = (0..n).map(|j| rms(&ed2, j)).collect();
         Summary {
             samples: rows,
             max_position_error: me,
