@@ -246,8 +246,12 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "lwrsim.cli", "sweep", str(path), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # The import and the checks come first; the command says when the runs start.
-    line = proc.stderr.readline()
-    assert "runs checked, running" in line, line
+    seen = []
+    while proc.poll() is None and len(seen) < 50:
+        seen.append(proc.stderr.readline())
+        if "runs checked, running" in seen[-1]:
+            break
+    assert "runs checked, running" in seen[-1], seen
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
