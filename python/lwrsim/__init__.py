@@ -19,6 +19,7 @@ from .run import reference, run
 from .compare import Comparison, compare
 from .identify import Identification, IdentificationError, Measurements, identify
 from .viz import RunDirError, load_run
+from .batch import Batch, BatchError, BatchInterrupted, batch, choice, grid, identified, link_scale, monte_carlo, normal, uniform
 
 __all__ = [
     "__version__",
@@ -52,4 +53,15 @@ __all__ = [
     "Measurements",
     "load_run",
     "RunDirError",
+    "batch",
+    "Batch",
+    "BatchError",
+    "BatchInterrupted",
+    "grid",
+    "monte_carlo",
+    "uniform",
+    "normal",
+    "choice",
+    "link_scale",
+    "identified",
 ]

@@ -286,6 +286,10 @@ def _cmd_excite(args) -> int:
               f"{info['qdd_max'][j]:>8.3f}")
     print(f"written: {', '.join(str(p) for p in written)} (run the scenario with `lwrsim run {written[0]}`)")
     return 0
+def _cmd_sweep(args) -> int:
+    from .study import sweep_command
+
+    return sweep_command(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -397,6 +401,14 @@ def build_parser() -> argparse.ArgumentParser:
     exc.add_argument("--plant", choices=["analytic", "mujoco"], default="mujoco", help="plant of the scenario (default mujoco)")
     exc.add_argument("--out", default=None, help="output directory (default runs/excitation-TIMESTAMP)")
     exc.set_defaults(func=_cmd_excite)
+
+    sw = sub.add_parser("sweep", help="run a study (a scenario and its variations) on every core or a Ray cluster")
+    sw.add_argument("study", help="a study TOML file, or a built-in study name (docs/studies.md)")
+    sw.add_argument("--out", default=None, help="study directory (default runs/NAME-TIMESTAMP)")
+    sw.add_argument("--workers", type=int, default=None, help="worker threads (default: every core)")
+    sw.add_argument("--ray", default=None, metavar="ADDRESS",
+                    help="run on Ray: 'auto' (a running cluster), 'local' (start one here) or the head's address")
+    sw.set_defaults(func=_cmd_sweep)
     return p
 
 

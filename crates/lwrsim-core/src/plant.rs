@@ -207,20 +207,29 @@ impl AnalyticPlant {
         Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
     }
 
-    /// Solves work · x = rhs by Cholesky (work is consumed and restored).
+    /// Solves work · x = rhs by Cholesky, factoring work in place (see
+    /// [`cholesky_solve`]); the usual arm sizes get a copy with constant loop
+    /// bounds, which the compiler unrolls.
     fn solve_work(&mut self) -> Result<(), PlantError> {
-        let a = std::mem::replace(&mut self.work, DMatrix::zeros(0, 0));
-        let Some(chol) = a.cholesky() else {
-            self.work = DMatrix::zeros(self.n, self.n);
-            return Err(PlantError(
-                "the inertia matrix A(q) is not positive definite (non-physical parameters?)".into(),
-            ));
+        let (l, rhs, x) = (self.work.as_mut_slice(), &self.rhs[..], &mut self.x[..]);
+        let ok = match self.n {
+            7 => cholesky_solve::<7>(l, rhs, x),
+            6 => cholesky_solve::<6>(l, rhs, x),
+            n => cholesky_solve_dyn(n, l, rhs, x),
         };
-        self.x.copy_from_slice(&self.rhs);
-        let mut b = nalgebra::DVectorViewMut::from_slice(&mut self.x, self.n);
-        chol.solve_mut(&mut b);
-        self.work = chol.unpack_dirty();
-        Ok(())
+        if ok {
+            Ok(())
+        } else {
+            Err(PlantError("the inertia matrix A(q) is not positive definite (non-physical parameters?)".into()))
+        }
+    }
+
+    /// M = A + h/2 diag(Fv) from the A of the last bias_and_inertia.
+    fn fill_m(&mut self, h: f64) {
+        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
+        for i in 0..self.n {
+            self.m[(i, i)] += 0.5 * h * self.fv[i];
+        }
     }
 
     /// Solves M y = rhs with the joints in `stuck` held at y = 0 (their rows and
@@ -325,18 +334,28 @@ impl AnalyticPlant {
             // h b, kept in p until the solves need it.
             self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
         }
-        self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
-        for i in 0..n {
-            self.m[(i, i)] += 0.5 * h * self.fv[i];
-        }
         // Guess: moving joints keep their direction, joints at rest stay at rest
         // (Δq̇ = 0 for them). Solve for Δq̇ = q̇⁺ - q̇ and check the guess.
+        let mut any_stuck = false;
         for i in 0..n {
             self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
+            any_stuck |= self.stuck[i];
             self.s[i] = dynamics::sign(v[i]);
             self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
         }
-        self.solve_masked()?;
+        // M = A + h/2 diag(Fv); with no joint at rest it is factored as it is
+        // (the usual step), M itself only kept for the masked and friction solves.
+        let m_ready = any_stuck;
+        if any_stuck {
+            self.fill_m(h);
+            self.solve_masked()?;
+        } else {
+            self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
+            for i in 0..n {
+                self.work[(i, i)] += 0.5 * h * self.fv[i];
+            }
+            self.solve_work()?;
+        }
         let mut ok = true;
         for i in 0..n {
             if self.stuck[i] {
@@ -359,6 +378,9 @@ impl AnalyticPlant {
         }
         // A joint starts, stops or reverses: solve the friction problem on q̇⁺
         // (p = M q̇ + h b), then polish with an exact solve on the set it found.
+        if !m_ready {
+            self.fill_m(h);
+        }
         for i in 0..n {
             self.rhs[i] = self.m_row_dot(i, v) + self.p[i];
         }
@@ -460,6 +482,85 @@ impl AnalyticPlant {
             self.meas.tau_s[i] = tau[i] - p.offm - p.ia * self.meas.qdd[i] - tau_fm + p.offl;
         }
     }
+}
+
+/// Solves A x = rhs for a symmetric positive definite A (N × N, its buffer
+/// `l`), factoring it in place: A = L Lᵀ with L kept by rows (A is symmetric, so
+/// its buffer reads the same either way). Written out for an arm's small matrix,
+/// where nalgebra's general factorisation and solves cost more than the sums.
+/// False if A is not positive definite.
+#[inline(always)]
+fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
+    let (l, rhs, x) = (&mut l[..N * N], &rhs[..N], &mut x[..N]);
+    for i in 0..N {
+        for j in 0..i {
+            let mut v = l[i * N + j];
+            for k in 0..j {
+                v -= l[i * N + k] * l[j * N + k];
+            }
+            l[i * N + j] = v / l[j * N + j];
+        }
+        let mut d = l[i * N + i];
+        for k in 0..i {
+            d -= l[i * N + k] * l[i * N + k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        l[i * N + i] = d.sqrt();
+    }
+    // L y = rhs, then Lᵀ x = y (by rows of L, column-oriented).
+    for i in 0..N {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= l[i * N + k] * x[k];
+        }
+        x[i] = v / l[i * N + i];
+    }
+    for i in (0..N).rev() {
+        let xi = x[i] / l[i * N + i];
+        x[i] = xi;
+        for k in 0..i {
+            x[k] -= l[i * N + k] * xi;
+        }
+    }
+    true
+}
+
+/// [`cholesky_solve`] for any size.
+fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
+    for i in 0..n {
+        for j in 0..i {
+            let mut v = l[i * n + j];
+            for k in 0..j {
+                v -= l[i * n + k] * l[j * n + k];
+            }
+            l[i * n + j] = v / l[j * n + j];
+        }
+        let mut d = l[i * n + i];
+        for k in 0..i {
+            d -= l[i * n + k] * l[i * n + k];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        l[i * n + i] = d.sqrt();
+    }
+    for i in 0..n {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= l[i * n + k] * x[k];
+        }
+        x[i] = v / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let xi = x[i] / l[i * n + i];
+        x[i] = xi;
+        for k in 0..i {
+            x[k] -= l[i * n + k] * xi;
+        }
+    }
+    true
 }
 
 fn check_vector(name: &str, x: &[f64], n: usize) -> Result<(), PlantError> {
