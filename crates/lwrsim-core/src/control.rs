@@ -19,6 +19,11 @@ pub trait Controller {
     fn dof_hint(&self) -> Option<usize> {
         None
     }
+    /// Why the last command failed, if it did (a controller that cannot compute a
+    /// command fills it with NaN; the loop then stops with this message).
+    fn failure(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// Bad controller settings: the message names the field and joint.

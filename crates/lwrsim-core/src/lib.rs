@@ -11,6 +11,7 @@ pub mod igm;
 pub mod kinematics;
 pub mod plant;
 pub mod robot;
+pub mod sensors;
 pub mod sim;
 pub mod trajectory;
 

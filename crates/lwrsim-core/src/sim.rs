@@ -9,6 +9,7 @@
 
 use crate::control::Controller;
 use crate::plant::{Measurement, Plant};
+use crate::sensors::{SensorConfig, Sensors};
 
 pub trait Reference {
     fn dof(&self) -> usize;
@@ -33,11 +34,13 @@ pub struct SimConfig {
     /// The run stops when |q̇_j| exceeds `divergence_factor` × qd_max_j.
     pub qd_max: Vec<f64>,
     pub divergence_factor: f64,
+    /// Sensor models between the plant and the controller (None: exact measurements).
+    pub sensors: Option<SensorConfig>,
 }
 
 impl SimConfig {
     pub fn new(ts: f64, duration: f64, tau_max: Vec<f64>, qd_max: Vec<f64>) -> Self {
-        SimConfig { ts, duration, delay_samples: 1, q0: None, qd0: None, tau_max, qd_max, divergence_factor: 10.0 }
+        SimConfig { ts, duration, delay_samples: 1, q0: None, qd0: None, tau_max, qd_max, divergence_factor: 10.0, sensors: None }
     }
 }
 
@@ -69,6 +72,10 @@ pub struct Log {
     pub clipped: Vec<bool>,
     /// Clipped samples per joint.
     pub clip_count: Vec<usize>,
+    /// What the controller saw (with sensors configured; empty otherwise).
+    pub q_sensed: Vec<f64>,
+    pub qd_sensed: Vec<f64>,
+    pub tau_s_sensed: Vec<f64>,
 }
 
 impl Log {
@@ -92,6 +99,9 @@ impl Log {
             ed: z(),
             clipped: vec![false; rows * n],
             clip_count: vec![0; n],
+            q_sensed: Vec::new(),
+            qd_sensed: Vec::new(),
+            tau_s_sensed: Vec::new(),
         }
     }
 
@@ -112,6 +122,9 @@ impl Log {
             &mut self.tau_s,
             &mut self.e,
             &mut self.ed,
+            &mut self.q_sensed,
+            &mut self.qd_sensed,
+            &mut self.tau_s_sensed,
         ] {
             c.truncate(m);
         }
@@ -258,6 +271,13 @@ pub fn simulate(
         .map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN })
         .collect();
     let mut log = Log::with_capacity(rows, n);
+    let mut sensors = match &cfg.sensors {
+        Some(s) => Some(Sensors::new(s, n, cfg.ts).map_err(|e| SimError::Config(ConfigError(e)))?),
+        None => None,
+    };
+    if sensors.is_some() {
+        (log.q_sensed, log.qd_sensed, log.tau_s_sensed) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
+    }
     let d = cfg.delay_samples;
     // Ring buffer of the last d commands (the oldest is applied next).
     let mut delay = vec![0.0; d.max(1) * n];
@@ -292,9 +312,23 @@ pub fn simulate(
         if let Some((j, msg)) = check_state(m, &bound) {
             return Err(fail(&mut log, t, Some(j), msg));
         }
-        controller.command(&q_d, &qd_d, &qdd_d, m, &mut tau);
+        // The controller sees the sensors' values; the log keeps both.
+        let seen = match &mut sensors {
+            Some(s) => {
+                let ms = s.sense(m);
+                log.q_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.q);
+                log.qd_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.qd);
+                log.tau_s_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.tau_s);
+                ms
+            }
+            None => m,
+        };
+        controller.command(&q_d, &qd_d, &qdd_d, seen, &mut tau);
         if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
-            return Err(fail(&mut log, t, Some(j), format!("the controller's command is {}", tau[j])));
+            return Err(match controller.failure() {
+                Some(msg) => fail(&mut log, t, None, msg),
+                None => fail(&mut log, t, Some(j), format!("the controller's command is {}", tau[j])),
+            });
         }
         let row = k * n..(k + 1) * n;
         for j in 0..n {

@@ -7,6 +7,8 @@
 use std::borrow::Cow;
 
 mod mujoco_plant;
+mod pycontroller;
+mod sensors;
 mod sim;
 mod cartesian;
 
@@ -443,6 +445,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
+    pycontroller::register(m)?;
     cartesian::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;

@@ -626,7 +626,13 @@ fn controller_from_py(obj: &Bound<'_, PyAny>) -> PyResult<(Box<dyn Controller + 
     if let Ok(c) = obj.cast::<PyPid>() {
         return Ok((Box::new(c.borrow().inner.clone()), None));
     }
-    Err(PyTypeError::new_err(format!("controller must be a Pid or a ComputedTorque, got {}", type_name(obj))))
+    if let Ok(c) = obj.cast::<crate::pycontroller::PyPythonController>() {
+        return Ok((Box::new(crate::pycontroller::PyControllerAdapter::new(&c.borrow(), obj.py())?), None));
+    }
+    Err(PyTypeError::new_err(format!(
+        "controller must be a Pid, a ComputedTorque or a PythonController, got {}",
+        type_name(obj)
+    )))
 }
 
 fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
@@ -656,6 +662,11 @@ fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
     ] {
         d.set_item(k, rows_out(py, v, rows, n))?;
     }
+    for (k, v) in [("q_sensed", log.q_sensed), ("qd_sensed", log.qd_sensed), ("tau_s_sensed", log.tau_s_sensed)] {
+        if !v.is_empty() {
+            d.set_item(k, rows_out(py, v, rows, n))?;
+        }
+    }
     d.set_item("clipped", Array2::from_shape_vec((rows, n), log.clipped).expect("shape").into_pyarray(py))?;
     let counts: Vec<i64> = log.clip_count.iter().map(|c| *c as i64).collect();
     d.set_item("clip_count", Array1::from(counts).into_pyarray(py))?;
@@ -671,7 +682,7 @@ fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
 /// the AnalyticPlant's robot, else of a Python plant's `robot` attribute (or its
 /// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model.
 #[pyfunction]
-#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None))]
+#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None, sensors=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -685,7 +696,10 @@ pub fn simulate<'py>(
     qd0: Option<Vec1<'py>>,
     tau_max: Option<Vec1<'py>>,
     qd_max: Option<Vec1<'py>>,
+    sensors: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let sensors = sensors.map(crate::sensors::config_from_dict).transpose()?;
+    let keep_gil = crate::pycontroller::is_python(controller);
     let mut reference = reference_from_py(reference)?;
     let (mut controller, model) = controller_from_py(controller)?;
     let n = reference.as_dyn().dof();
@@ -693,18 +707,20 @@ pub fn simulate<'py>(
         // Runs on the plant object itself: its state after the run is the final one.
         let mut p = p.borrow_mut();
         let limits = limits_of(p.inner.robot());
-        let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        cfg.sensors = sensors;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut p.inner);
-        let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
+        let out = crate::pycontroller::run_loop(py, keep_gil, move || sim::simulate(r, c, pl, &cfg));
         return finish(py, out, reference.take_error());
     }
     if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
         // MujocoPlant.native(): MuJoCo stepped from Rust, the limits of its robot.
         let robot = p.plant(py).bind(py).getattr("robot")?;
         let limits = limits_of(&robot_of(&robot, "plant.robot")?);
-        let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        cfg.sensors = sensors;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
-        let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
+        let out = crate::pycontroller::run_loop(py, keep_gil, move || sim::simulate(r, c, pl, &cfg));
         return finish(py, out, reference.take_error());
     }
     if plant.cast::<PyRobot>().is_ok() {
@@ -731,10 +747,11 @@ pub fn simulate<'py>(
     } else {
         model.as_ref().map(limits_of)
     };
-    let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits)?;
+    let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits)?;
+    cfg.sensors = sensors;
     let mut adapter = PyPlantAdapter { obj: plant.clone().unbind(), n, meas: Measurement::zeros(n), error: None };
     let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut adapter);
-    let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
+    let out = crate::pycontroller::run_loop(py, keep_gil, move || sim::simulate(r, c, pl, &cfg));
     let cause = adapter.error.take().or_else(|| reference.take_error());
     finish(py, out, cause)
 }
@@ -781,6 +798,7 @@ fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>
         Ok(log) => log_to_dict(py, log),
         Err(SimError::Config(e)) => Err(PyValueError::new_err(e.0)),
         Err(SimError::Run(e)) => {
+            let cause = cause.or_else(crate::pycontroller::take_error);
             let err = SimulationError::new_err(e.to_string());
             let v = err.value(py);
             v.setattr("time", e.time)?;
