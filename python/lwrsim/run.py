@@ -14,6 +14,7 @@ from ._core import rotation_to_bryant
 from .results import Result, summarize
 from .robot import Robot
 from .scenario import Scenario, ScenarioError
+from . import run_extras as extras
 
 
 def as_scenario(scenario: str | Path | Scenario) -> Scenario:
@@ -148,10 +149,12 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
     return {"x_d": x_d, "x": x, "x_err": x_err}, stats
 
 
-def build_controller(scenario: Scenario, plant_robot: Robot):
+def build_controller(scenario: Scenario, plant_robot: Robot, user=None):
     c = scenario["controller"]
     n = plant_robot.dof
-    model = scenario.controller_model(plant_robot)
+    model = extras.controller_model(scenario, plant_robot)
+    if user is not None or c["type"] == "python":
+        return extras.python_controller(scenario, model, user)
     if c["type"] == "pid":
         return _core.Pid(
             np.array(c["kp"]), np.array(c["ki"]), np.array(c["kd"]), fc=c["fc"],
@@ -186,8 +189,9 @@ def build_plant(scenario: Scenario, robot: Robot):
     p = scenario["plant"]
     ts = scenario["timing"]["ts"]
     if p["type"] == "analytic":
-        plant = _core.AnalyticPlant(robot, integrator=p["integrator"], substeps=p["substeps"],
-                                    friction_epsilon=p["friction_epsilon"])
+        plant = _core.AnalyticPlant(extras.plant_robot(scenario, robot), integrator=p["integrator"],
+                                    substeps=p["substeps"], friction_epsilon=p["friction_epsilon"])
+        extras.add_wrenches(scenario, plant)
         if p["integrator"] == "rk4":
             _check_rk4_substeps(scenario, plant, ts)
         return plant
@@ -195,23 +199,27 @@ def build_plant(scenario: Scenario, robot: Robot):
 
     return MujocoPlant(robot, timestep=ts / p["substeps"], integrator=p["integrator"],
                        substeps=p["substeps"], friction=p["friction"],
-                       friction_solref=p.get("friction_solref"), friction_solimp=p.get("friction_solimp"))
+                       friction_solref=p.get("friction_solref"), friction_solimp=p.get("friction_solimp"),
+                       **extras.mujoco_loads(scenario))
 
 
 def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
-        **settings: Any) -> Result:
+        controller=None, **settings: Any) -> Result:
     """Runs a scenario (a built-in name, a path or a Scenario) and returns its Result.
 
     plant: "analytic" or "mujoco" overrides the scenario's plant. Settings override
     fields, e.g. ``run("joint", controller__omega=20)``. Nothing is written unless
-    `out` is given (a run directory).
+    `out` is given (a run directory). controller: a controller written in Python
+    (an object with command(t, measurement, reference), or such a function; see
+    docs/controllers.md) in place of the scenario's.
     """
     sc = apply_overrides(as_scenario(scenario), plant, settings)
     robot = sc.robot()
     reference = build_reference(sc, robot)
     if sc["reference"]["type"] == "cartesian":
         check_joint_rates(robot, reference, sc["timing"]["ts"])
-    controller = build_controller(sc, robot)
+    user_controller = controller
+    controller = build_controller(sc, robot, user_controller)
     plant_obj = build_plant(sc, robot)
     timing = sc["timing"]
     duration = timing.get("duration", reference.duration + timing["settle"])
@@ -219,13 +227,13 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
     stepped = plant_obj.native() if hasattr(plant_obj, "native") else plant_obj
     log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
-                         delay_samples=timing["delay_samples"])
+                         delay_samples=timing["delay_samples"], sensors=extras.core_sensors(sc, robot))
     wall = time.perf_counter() - start
     arrays = {k: np.asarray(v) for k, v in log.items()}
     extra = {
         "scenario": sc.name,
         "plant": sc["plant"]["type"],
-        "controller": sc["controller"]["type"],
+        "controller": extras.controller_name(sc, user_controller),
         "reference": reference_summary(sc, robot, reference),
     }
     if sc["reference"]["type"] == "cartesian":

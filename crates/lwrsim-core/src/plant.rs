@@ -18,6 +18,7 @@
 use nalgebra::DMatrix;
 
 use crate::dynamics::{self, Data, Side};
+use crate::load::ExternalLoad;
 use crate::robot::Robot;
 
 /// What a plant reports at a sample: encoders, their derivatives, joint torque sensors.
@@ -118,6 +119,10 @@ pub struct AnalyticPlant {
     k: [Vec<f64>; 8],
     qs: Vec<f64>,
     vs: Vec<f64>,
+    // External wrenches (None: none), the time since reset, the command plus τ_ext.
+    external: Option<Box<ExternalLoad>>,
+    time: f64,
+    tau_ext: Vec<f64>,
 }
 
 impl AnalyticPlant {
@@ -159,6 +164,9 @@ impl AnalyticPlant {
             k: [z(), z(), z(), z(), z(), z(), z(), z()],
             qs: z(),
             vs: z(),
+            external: None,
+            time: 0.0,
+            tau_ext: z(),
         };
         let q0 = vec![0.0; n];
         plant.reset(&q0, &q0)?;
@@ -167,6 +175,11 @@ impl AnalyticPlant {
 
     pub fn robot(&self) -> &Robot {
         &self.robot
+    }
+
+    /// External wrenches the arm feels from now on (src/load.rs), None: none.
+    pub fn set_external(&mut self, load: Option<ExternalLoad>) {
+        self.external = load.map(Box::new);
     }
 
     pub fn integrator(&self) -> Integrator {
@@ -489,6 +502,12 @@ impl Plant for AnalyticPlant {
         self.meas.qdd.iter_mut().for_each(|x| *x = 0.0);
         let tau = dynamics::h(&self.robot, &mut self.data, q0, qd0, Side::Link, None);
         self.meas.tau_s.copy_from_slice(tau);
+        self.time = 0.0;
+        if let Some(load) = &mut self.external {
+            // The joint torque sensors feel the wrench on the arm held still.
+            load.add_torques(&self.robot, q0, 0.0, &vec![0.0; self.n], &mut self.tau_ext);
+            self.meas.tau_s.iter_mut().zip(&self.tau_ext).for_each(|(s, e)| *s -= e);
+        }
         Ok(())
     }
 
@@ -503,16 +522,33 @@ impl Plant for AnalyticPlant {
             return Err(PlantError(format!("dt must be finite and > 0 s, got {dt}")));
         }
         let h = dt / self.substeps as f64;
+        // With external wrenches each sub-step integrates under τ + τ_ext, τ_ext taken
+        // at the sub-step's midpoint (the configuration time stepping evaluates A at).
+        let ext = self.external.is_some();
         for _ in 0..self.substeps {
-            match self.integrator {
-                Integrator::TimeStepping => self.step_time_stepping(tau_cmd, h)?,
-                Integrator::Rk4 => self.step_rk4(tau_cmd, h)?,
+            let mut buf = std::mem::take(&mut self.tau_ext);
+            if let Some(load) = &mut self.external {
+                let qm: Vec<f64> = self.q.iter().zip(&self.v).map(|(q, v)| q + 0.5 * h * v).collect();
+                load.add_torques(&self.robot, &qm, self.time + 0.5 * h, tau_cmd, &mut buf);
             }
+            let tau = if ext { &buf[..] } else { tau_cmd };
+            let r = match self.integrator {
+                Integrator::TimeStepping => self.step_time_stepping(tau, h),
+                Integrator::Rk4 => self.step_rk4(tau, h),
+            };
+            self.tau_ext = buf;
+            self.time += h;
+            r?;
+        }
+        if let (Some(load), Integrator::Rk4) = (&mut self.external, self.integrator) {
+            load.add_torques(&self.robot, &self.q, self.time, tau_cmd, &mut self.tau_ext);
         }
         if self.integrator == Integrator::Rk4 {
-            // q̈ at the end of the period under the held command.
+            // q̈ at the end of the period under the held command (and the wrenches).
             let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
-            let r = self.acceleration(&q, &v, tau_cmd, 0);
+            let tau_end = std::mem::take(&mut self.tau_ext);
+            let r = self.acceleration(&q, &v, if ext { &tau_end } else { tau_cmd }, 0);
+            self.tau_ext = tau_end;
             (self.q, self.v) = (q, v);
             r?;
             self.meas.qdd.copy_from_slice(&self.k[0]);

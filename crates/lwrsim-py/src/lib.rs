@@ -6,6 +6,7 @@
 
 use std::borrow::Cow;
 
+mod loads;
 mod mujoco_plant;
 mod pycontroller;
 mod sensors;
@@ -446,6 +447,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
     pycontroller::register(m)?;
+    loads::register(m)?;
     cartesian::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;

@@ -138,6 +138,8 @@ pub struct MujocoNative {
     q_min: Vec<f64>,
     q_max: Vec<f64>,
     meas: Measurement,
+    /// External wrenches through xfrc_applied (src/loads.rs); None: none.
+    wrenches: Option<crate::loads::MujocoWrenches>,
 }
 
 // SAFETY: the raw pointers address the MjModel/MjData kept alive by `owner`;
@@ -208,6 +210,7 @@ impl MujocoNative {
             q_min: range.iter().map(|r| r[0]).collect(),
             q_max: range.iter().map(|r| r[1]).collect(),
             meas: Measurement::zeros(n),
+            wrenches: crate::loads::MujocoWrenches::from_owner(owner)?,
             owner: owner.clone().unbind(),
         })
     }
@@ -355,22 +358,33 @@ impl Plant for MujocoNative {
                 *c = t - off;
             }
             let (m, d) = (self.m, self.d);
+            // Wrenches set before each MuJoCo step from the poses of the last position stage.
+            let (w, h) = (self.wrenches.as_ref(), dt / self.substeps as f64);
+            let wrench_at = |i: usize| {
+                if let Some(w) = w {
+                    w.apply(self.time + i as f64 * h);
+                }
+            };
             if self.rk4 {
-                for _ in 0..self.substeps {
+                for i in 0..self.substeps {
+                    wrench_at(i);
                     (self.api.step)(m, d);
                 }
                 (self.api.forward)(m, d);
             } else if self.split {
-                for _ in 0..self.substeps {
+                for i in 0..self.substeps {
+                    wrench_at(i);
                     (self.api.step2)(m, d);
                     (self.api.step1)(m, d);
                 }
+                wrench_at(self.substeps);
                 (self.api.forward_skip)(m, d, MJSTAGE_VEL, 0);
             } else {
                 for i in 0..self.substeps {
                     if i + 1 == self.substeps {
                         self.q_start.copy_from_slice(std::slice::from_raw_parts(self.qpos, n));
                     }
+                    wrench_at(i);
                     (self.api.step)(m, d);
                 }
             }

@@ -123,6 +123,7 @@ def to_mjcf(
     name: str | None = None,
     friction_solref: tuple[float, ...] | None = None,
     friction_solimp: tuple[float, ...] | None = None,
+    payload: dict | None = None,
 ) -> str:
     """The robot as an MJCF document (a string that MuJoCo loads by itself).
 
@@ -131,6 +132,8 @@ def to_mjcf(
     (SPEC.md 2), not physical torques: they are not in the model.
     friction_solref, friction_solimp: MuJoCo's solreffriction / solimpfriction of
     every joint (how stiff the soft Coulomb constraint is; None: MuJoCo's defaults).
+    payload: a scenario's payload (mass, com, inertia in the tool frame), added as
+    a body "payload" welded to the last link (python/lwrsim/loads.py).
     """
     mj_integrator = _check_robot(robot, timestep, integrator)
     n = robot.dof
@@ -229,6 +232,8 @@ def to_mjcf(
         else:
             ET.SubElement(body, "geom", name=f"link{j + 1}", type="sphere", size=_f(radius))
         parent = body
+    if payload:
+        _payload_body(parent, robot, payload, radius)
     ET.SubElement(parent, "site", name="tool", pos=_vec(tool[:3, 3]), quat=_vec(_quat(tool[:3, :3])),
                   size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
 
@@ -248,6 +253,19 @@ def to_mjcf(
         )
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _payload_body(parent, robot: Robot, payload: dict, radius: float) -> None:
+    from ..loads import payload_in_last_frame
+
+    m, c, i_c = payload_in_last_frame(robot, payload)
+    moments, axes = np.linalg.eigh(i_c)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    body = ET.SubElement(parent, "body", name="payload", pos="0 0 0")
+    ET.SubElement(body, "inertial", pos=_vec(c), quat=_vec(_quat(axes)), mass=_f(m),
+                  diaginertia=_vec(np.maximum(moments, 0.0)))
+    ET.SubElement(body, "geom", name="payload", type="sphere", pos=_vec(c), size=_f(radius), rgba="0.3 0.7 0.3 1")
 
 
 def load_model(robot: Robot, **options) -> mujoco.MjModel:
@@ -337,6 +355,8 @@ class MujocoPlant:
         acceleration: str = "state",
         friction_solref: tuple[float, ...] | None = None,
         friction_solimp: tuple[float, ...] | None = None,
+        payload: dict | None = None,
+        external_wrench: list | None = None,
     ):
         if acceleration not in ("state", "step"):
             raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
@@ -347,7 +367,8 @@ class MujocoPlant:
         self.integrator = _INTEGRATORS.get(str(integrator).lower(), integrator)
         self._timestep = None if timestep is None else float(timestep)
         self._substeps = substeps
-        self._friction_constraint = {"friction_solref": friction_solref, "friction_solimp": friction_solimp}
+        self._friction_constraint = {"friction_solref": friction_solref, "friction_solimp": friction_solimp,
+                                     "payload": payload}
         self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
                                 friction=friction, **self._friction_constraint)  # fmt: skip
         self.data = mujoco.MjData(self.model)
@@ -381,6 +402,7 @@ class MujocoPlant:
         self._tmp = np.zeros(n)
         self._finite = np.zeros(n, dtype=bool)
         self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
+        self._loads(payload, external_wrench)
         self.reset(np.zeros(n), np.zeros(n))
 
     # --- model ---------------------------------------------------------------------
@@ -442,7 +464,10 @@ class MujocoPlant:
         mujoco.mj_forward(m, d)
         # Before the first step no torque has been applied: as for the analytic
         # plant, report q̈ = 0 and the sensor torque of the arm held still there.
-        self._reset_tau_s = np.asarray(self.robot.h(q0, qd0, side="link"), dtype=float)
+        self._reset_tau_s = np.asarray(self._loaded_robot.h(q0, qd0, side="link"), dtype=float)
+        if self._wrench_items:
+            self._reset_tau_s -= _core.external_torques(self._loaded_robot, self._wrenches, q0, 0.0)
+            self._apply_wrenches(0.0)
         self._at_reset = True
         self._acc_fresh = True
 
@@ -458,15 +483,19 @@ class MujocoPlant:
             raise MujocoPlantError(self._bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)
         t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
+        h = float(m.opt.timestep)
         if self._split:
             # Split step: mj_step2 (actuation, acceleration, integration) then
             # mj_step1 (position and velocity stages at the new state), so a
             # measurement only needs the acceleration stage.
-            for _ in range(self._n_steps):
+            for i in range(self._n_steps):
+                self._apply_wrenches(t0 + i * h)
                 mujoco.mj_step2(m, d)
                 mujoco.mj_step1(m, d)
+            self._apply_wrenches(t0 + self._n_steps * h)
         else:
-            for _ in range(self._n_steps):
+            for i in range(self._n_steps):
+                self._apply_wrenches(t0 + i * h)
                 mujoco.mj_step(m, d)
         self._at_reset = False
         # acceleration="step": qacc and the forces are those of the last MuJoCo
@@ -555,6 +584,41 @@ class MujocoPlant:
             f"for the model (MuJoCo step {self.timestep:g} s, integrator {self.integrator})"
         )
 
+    def _loads(self, payload: dict | None, wrenches: list | None) -> None:
+        """The payload's robot (for the sensor torque at reset) and the wrenches as
+        (MuJoCo body id, wrench in that body's frame) for xfrc_applied."""
+        from ..loads import with_payload
+
+        self._loaded_robot = with_payload(self.robot, payload)
+        self._wrenches = list(wrenches or [])
+        self._wrench_items = []
+        tool = self.robot.tool
+        for w in self._wrenches:
+            w = dict(w)
+            if w.get("body", "tool") == "tool":
+                w["point"] = (tool[:3, 3] + tool[:3, :3] @ np.asarray(w.get("point", [0.0] * 3), dtype=float)).tolist()
+                link = self.dof - 1
+            else:
+                link = int(w["body"])
+            w["body"] = link
+            body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"link{link + 1}")
+            self._wrench_items.append((body, w))
+
+    def _apply_wrenches(self, t: float) -> None:
+        """xfrc_applied at time t from the body poses of the last position stage
+        (force at the point, moved to the body's centre of mass)."""
+        if not self._wrench_items:
+            return
+        d = self.data
+        for body, _ in self._wrench_items:
+            d.xfrc_applied[body] = 0.0
+        for body, w in self._wrench_items:
+            s = _profile_scale(w, t)
+            p = d.xpos[body] + d.xmat[body].reshape(3, 3) @ np.asarray(w["point"], dtype=float)
+            f = np.asarray(w["force"], dtype=float) * s
+            d.xfrc_applied[body, :3] += f
+            d.xfrc_applied[body, 3:] += np.asarray(w["moment"], dtype=float) * s + np.cross(p - d.xipos[body], f)
+
     def native(self):
         """This plant stepped from Rust (`_core.MujocoNative`): the same model,
         data and numbers without a Python call per step. Give it to the closed
@@ -565,3 +629,16 @@ class MujocoPlant:
 
     def __repr__(self) -> str:
         return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"
+
+
+def _profile_scale(w: dict, t: float) -> float:
+    """s(t) of a wrench dict, as crates/lwrsim-core/src/load.rs defines it."""
+    kind = w.get("profile", "constant")
+    if kind == "constant":
+        return 1.0
+    if kind == "step":
+        return float(t >= w["t_start"])
+    if kind == "ramp":
+        return float(np.clip((t - w["t_start"]) / (w["t_end"] - w["t_start"]), 0.0, 1.0))
+    times, scale = np.asarray(w["times"], dtype=float), np.asarray(w["scale"], dtype=float)
+    return float(np.interp(t, times, scale))
