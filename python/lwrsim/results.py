@@ -20,6 +20,7 @@ from .scenario import Scenario
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
 SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+SENSED_SIGNALS = ("q_sensed", "qd_sensed", "tau_s_sensed")
 # Cartesian runs add the tool pose, desired and measured: (N, 6) x y z θ1 θ2 θ3.
 POSE_SIGNALS = {"x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
                 "x": ("x", "y", "z", "theta1", "theta2", "theta3"),
@@ -141,6 +142,10 @@ class Result:
         names = self.robot.joint_names
         header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
         columns = [self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS]
+        for s in SENSED_SIGNALS:  # runs with sensor models: what the controller saw
+            if s in self.arrays:
+                header += [f"{s}_{nm}" for nm in names]
+                columns.append(self.arrays[s])
         for s, coords in POSE_SIGNALS.items():
             if s in self.arrays:
                 header += [f"{s}_{c}" for c in coords]
