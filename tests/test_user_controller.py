@@ -192,3 +192,28 @@ def test_scenario_errors_name_the_field(tmp_path):
     check({"type": "pid", "kp": 1, "ki": 0, "kd": 1, "object": "mine.py:PDGravity"}, "not a PID field")
     ok = Scenario.from_dict(dict(base, controller={"type": "python", "object": "mine.py:PDGravity"}), base_dir=tmp_path)
     assert ok["controller"]["object"] == "mine.py:PDGravity"
+
+
+def test_command_line_runs_a_python_controller(tmp_path):
+    """`lwrsim run FILE.toml` with controller.type = "python", as a user would; a
+    controller that raises exits with status 2 and the time and traceback."""
+    import subprocess
+    import sys
+
+    shutil.copy(EXAMPLES / "pd_gravity.py", tmp_path / "pd_gravity.py")
+    shutil.copy(EXAMPLES / "pd_gravity.toml", tmp_path / "pd_gravity.toml")
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", str(tmp_path / "pd_gravity.toml"), "--out", str(out),
+                           "--no-figures", "--set", "timing.duration=0.3"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert "q_sensed_A1" in header and "tau_s_sensed_A7" in header
+    (tmp_path / "broken.py").write_text(
+        "def command(t, m, ref):\n    if t > 0.1:\n        raise RuntimeError('sensor fusion diverged')\n"
+        "    import numpy as np\n    return np.zeros(7)\n")
+    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", str(tmp_path / "pd_gravity.toml"), "--no-figures",
+                           "--set", "controller.object=broken.py:command", "--set", "timing.duration=0.3",
+                           "--out", str(tmp_path / "broken")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("lwrsim: error: at t = 0.101000 s: controller raised RuntimeError: sensor fusion diverged")
+    assert "Traceback" in proc.stderr and "broken.py" in proc.stderr

@@ -247,6 +247,7 @@ def _drop_alternates(table: dict, key: str) -> None:
         # kv names both the reference's velocity limit and the controller's gain.
         "kv": ["kv_deg_s", "omega", "zeta"],
         "omega": ["kp", "kv"], "kp": ["omega", "zeta"],
+        "object": ["params"],  # another Python controller: its own keyword arguments or none
     }
     for stem, deg in (("start", "start_deg"), ("seed", "seed_deg"), ("orientations", "orientations_deg"),
                       ("kv_angular", "kv_angular_deg_s"), ("ka_angular", "ka_angular_deg_s2"),

@@ -94,6 +94,7 @@ pub struct ExternalLoad {
     data: Data,
     rot: Vec<Matrix3<f64>>,
     org: Vec<Vector3<f64>>,
+    ahead: Vec<f64>,
 }
 
 impl ExternalLoad {
@@ -115,7 +116,17 @@ impl ExternalLoad {
             data: Data::new(robot),
             rot: vec![Matrix3::identity(); n],
             org: vec![Vector3::zeros(); n],
+            ahead: vec![0.0; n],
         })
+    }
+
+    /// out = tau + τ_ext at the configuration q + dt q̇ (a sub-step's midpoint) and time t.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_torques_ahead(&mut self, robot: &Robot, q: &[f64], qd: &[f64], dt: f64, t: f64, tau: &[f64], out: &mut [f64]) {
+        let mut ahead = std::mem::take(&mut self.ahead);
+        ahead.iter_mut().zip(q.iter().zip(qd)).for_each(|(a, (q, v))| *a = q + dt * v);
+        self.add_torques(robot, &ahead, t, tau, out);
+        self.ahead = ahead;
     }
 
     pub fn wrenches(&self) -> &[ExternalWrench] {

@@ -528,8 +528,7 @@ impl Plant for AnalyticPlant {
         for _ in 0..self.substeps {
             let mut buf = std::mem::take(&mut self.tau_ext);
             if let Some(load) = &mut self.external {
-                let qm: Vec<f64> = self.q.iter().zip(&self.v).map(|(q, v)| q + 0.5 * h * v).collect();
-                load.add_torques(&self.robot, &qm, self.time + 0.5 * h, tau_cmd, &mut buf);
+                load.add_torques_ahead(&self.robot, &self.q, &self.v, 0.5 * h, self.time + 0.5 * h, tau_cmd, &mut buf);
             }
             let tau = if ext { &buf[..] } else { tau_cmd };
             let r = match self.integrator {
