@@ -182,6 +182,21 @@ impl AnalyticPlant {
         self.external = load.map(Box::new);
     }
 
+    /// One sub-step under τ + τ_ext, τ_ext taken at the sub-step's midpoint (the
+    /// configuration time stepping evaluates A at) and time.
+    fn step_loaded(&mut self, tau_cmd: &[f64], h: f64) -> Result<(), PlantError> {
+        let mut buf = std::mem::take(&mut self.tau_ext);
+        if let Some(load) = &mut self.external {
+            load.add_torques_ahead(&self.robot, &self.q, &self.v, 0.5 * h, self.time + 0.5 * h, tau_cmd, &mut buf);
+        }
+        let r = match self.integrator {
+            Integrator::TimeStepping => self.step_time_stepping(&buf, h),
+            Integrator::Rk4 => self.step_rk4(&buf, h),
+        };
+        self.tau_ext = buf;
+        r
+    }
+
     pub fn integrator(&self) -> Integrator {
         self.integrator
     }
@@ -522,22 +537,16 @@ impl Plant for AnalyticPlant {
             return Err(PlantError(format!("dt must be finite and > 0 s, got {dt}")));
         }
         let h = dt / self.substeps as f64;
-        // With external wrenches each sub-step integrates under τ + τ_ext, τ_ext taken
-        // at the sub-step's midpoint (the configuration time stepping evaluates A at).
-        let ext = self.external.is_some();
         for _ in 0..self.substeps {
-            let mut buf = std::mem::take(&mut self.tau_ext);
-            if let Some(load) = &mut self.external {
-                load.add_torques_ahead(&self.robot, &self.q, &self.v, 0.5 * h, self.time + 0.5 * h, tau_cmd, &mut buf);
+            if self.external.is_some() {
+                self.step_loaded(tau_cmd, h)?;
+            } else {
+                match self.integrator {
+                    Integrator::TimeStepping => self.step_time_stepping(tau_cmd, h)?,
+                    Integrator::Rk4 => self.step_rk4(tau_cmd, h)?,
+                }
             }
-            let tau = if ext { &buf[..] } else { tau_cmd };
-            let r = match self.integrator {
-                Integrator::TimeStepping => self.step_time_stepping(tau, h),
-                Integrator::Rk4 => self.step_rk4(tau, h),
-            };
-            self.tau_ext = buf;
             self.time += h;
-            r?;
         }
         if let (Some(load), Integrator::Rk4) = (&mut self.external, self.integrator) {
             load.add_torques(&self.robot, &self.q, self.time, tau_cmd, &mut self.tau_ext);
@@ -546,7 +555,7 @@ impl Plant for AnalyticPlant {
             // q̈ at the end of the period under the held command (and the wrenches).
             let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
             let tau_end = std::mem::take(&mut self.tau_ext);
-            let r = self.acceleration(&q, &v, if ext { &tau_end } else { tau_cmd }, 0);
+            let r = self.acceleration(&q, &v, if self.external.is_some() { &tau_end } else { tau_cmd }, 0);
             self.tau_ext = tau_end;
             (self.q, self.v) = (q, v);
             r?;

@@ -244,6 +244,18 @@ fn check_state(m: &Measurement, bound: &[f64]) -> Option<(usize, String)> {
     None
 }
 
+/// The sensors' view of m at sample k, logged (out of the loop's body: a run
+/// without sensors pays one branch).
+#[inline(never)]
+fn sense_and_log<'a>(s: &'a mut Sensors, m: &Measurement, log: &mut Log, k: usize) -> &'a Measurement {
+    let ms = s.sense(m);
+    let row = k * log.n..(k + 1) * log.n;
+    log.q_sensed[row.clone()].copy_from_slice(&ms.q);
+    log.qd_sensed[row.clone()].copy_from_slice(&ms.qd);
+    log.tau_s_sensed[row].copy_from_slice(&ms.tau_s);
+    ms
+}
+
 /// Runs the closed loop. Allocates the log once; the per-sample loop allocates nothing
 /// (with Rust plants, references and controllers).
 pub fn simulate(
@@ -314,13 +326,7 @@ pub fn simulate(
         }
         // The controller sees the sensors' values; the log keeps both.
         let seen = match &mut sensors {
-            Some(s) => {
-                let ms = s.sense(m);
-                log.q_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.q);
-                log.qd_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.qd);
-                log.tau_s_sensed[k * n..(k + 1) * n].copy_from_slice(&ms.tau_s);
-                ms
-            }
+            Some(s) => sense_and_log(s, m, &mut log, k),
             None => m,
         };
         controller.command(&q_d, &qd_d, &qdd_d, seen, &mut tau);
