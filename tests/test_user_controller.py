@@ -217,3 +217,27 @@ def test_command_line_runs_a_python_controller(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.startswith("lwrsim: error: at t = 0.101000 s: controller raised RuntimeError: sensor fusion diverged")
     assert "Traceback" in proc.stderr and "broken.py" in proc.stderr
+
+
+def test_cartesian_impedance_example():
+    """docs/examples/cartesian_impedance.py: Jᵀ-only, so it starts at the singular
+    q = 0; the same on both plants; without friction it settles on X_d = DGM(q_d)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("cartesian_impedance_example", EXAMPLES / "cartesian_impedance.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+
+    def tool_error(result):
+        robot, q, q_d = result.robot, result.arrays["q"], result.arrays["q_d"]
+        return np.array([np.linalg.norm(robot.dgm(a)[:3, 3] - robot.dgm(b)[:3, 3]) for a, b in zip(q[::25], q_d[::25])])
+
+    runs = {p: lwrsim.run("joint", plant=p, controller=module.CartesianImpedance(), timing__duration=3.0)
+            for p in ("analytic", "mujoco")}
+    errors = {p: tool_error(r) for p, r in runs.items()}
+    assert errors["analytic"].max() < 0.1
+    np.testing.assert_allclose(errors["mujoco"], errors["analytic"], rtol=0, atol=2e-3)
+    free = lwrsim.run("joint", plant="analytic", controller=module.CartesianImpedance(), plant__friction=False,
+                      timing__settle=2.0)
+    e = tool_error(free)
+    assert e[-1] < 2e-3 and e[-1] < e.max() / 20
