@@ -10,8 +10,10 @@ pub mod control;
 pub mod dynamics;
 pub mod igm;
 pub mod kinematics;
+pub mod load;
 pub mod plant;
 pub mod robot;
+pub mod sensors;
 pub mod sim;
 pub mod trajectory;
 

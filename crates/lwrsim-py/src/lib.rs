@@ -6,7 +6,10 @@
 
 use std::borrow::Cow;
 
+mod loads;
 mod mujoco_plant;
+mod pycontroller;
+mod sensors;
 mod sim;
 mod cartesian;
 mod batch;
@@ -444,6 +447,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
+    pycontroller::register(m)?;
+    loads::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
