@@ -170,6 +170,10 @@ pub fn decimate(log: &Log, every: usize) -> Log {
         ed: rows(&log.ed),
         clipped: keep.iter().flat_map(|&k| log.clipped[k * n..(k + 1) * n].iter().copied()).collect(),
         clip_count: log.clip_count.clone(),
+        // Sensed columns exist only where sensors were configured.
+        q_sensed: if log.q_sensed.is_empty() { Vec::new() } else { rows(&log.q_sensed) },
+        qd_sensed: if log.qd_sensed.is_empty() { Vec::new() } else { rows(&log.qd_sensed) },
+        tau_s_sensed: if log.tau_s_sensed.is_empty() { Vec::new() } else { rows(&log.tau_s_sensed) },
     }
 }
 
@@ -212,6 +216,10 @@ pub(crate) fn recycled_log(rows: usize, n: usize) -> Option<Log> {
     log.clipped.resize(m, false);
     log.clip_count.clear();
     log.clip_count.resize(n, 0);
+    // A run without sensors logs no sensed columns (the simulation sizes them when it has sensors).
+    log.q_sensed.clear();
+    log.qd_sensed.clear();
+    log.tau_s_sensed.clear();
     Some(log)
 }
 

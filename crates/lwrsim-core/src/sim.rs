@@ -292,7 +292,9 @@ pub fn simulate(
         None => None,
     };
     if sensors.is_some() {
-        (log.q_sensed, log.qd_sensed, log.tau_s_sensed) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
+        for c in [&mut log.q_sensed, &mut log.qd_sensed, &mut log.tau_s_sensed] {
+            c.resize(rows * n, 0.0);
+        }
     }
     let d = cfg.delay_samples;
     // Ring buffer of the last d commands (the oldest is applied next).
