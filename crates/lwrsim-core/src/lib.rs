@@ -9,6 +9,7 @@ pub mod control;
 pub mod dynamics;
 pub mod igm;
 pub mod kinematics;
+pub mod limits;
 pub mod plant;
 pub mod robot;
 pub mod sim;

@@ -124,8 +124,8 @@ impl AnalyticPlant {
     /// `substeps` integration steps per `step` call; `friction_epsilon` (rad/s) is
     /// the tanh regularisation of the RK4 integrator (unused by time stepping).
     pub fn new(robot: Robot, integrator: Integrator, substeps: usize, friction_epsilon: f64) -> Result<Self, PlantError> {
-        if substeps == 0 {
-            return Err(PlantError("substeps must be >= 1".into()));
+        if substeps == 0 || substeps > crate::limits::MAX_SUBSTEPS {
+            return Err(PlantError(format!("substeps must be between 1 and {}, got {substeps}", crate::limits::MAX_SUBSTEPS)));
         }
         if !(friction_epsilon.is_finite() && friction_epsilon > 0.0) {
             return Err(PlantError(format!(
@@ -204,7 +204,10 @@ impl AnalyticPlant {
 
     /// Sub-steps per period ts that keep RK4 stable on the friction's stiffness at q.
     pub fn rk4_substeps_needed(&mut self, q: &[f64], ts: f64) -> Result<usize, PlantError> {
-        Ok(((ts * self.friction_stiffness(q)? / 2.78).ceil() as usize).max(1))
+        let x = ts * self.friction_stiffness(q)? / 2.78;
+        // Beyond MAX_SUBSTEPS the answer is "more than allowed": report the limit + 1.
+        let cap = crate::limits::MAX_SUBSTEPS + 1;
+        Ok(crate::limits::to_count("plant.substeps", x, crate::limits::Rounding::Ceil, cap).unwrap_or(cap).max(1))
     }
 
     /// Solves work · x = rhs by Cholesky (work is consumed and restored).

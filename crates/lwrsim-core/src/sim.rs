@@ -177,14 +177,10 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
     if !(cfg.duration.is_finite() && cfg.duration >= 0.0) {
         return Err(ConfigError(format!("duration must be finite and >= 0 s, got {}", cfg.duration)));
     }
-    let rows = (cfg.duration / cfg.ts + 1e-9).floor() as usize + 1;
-    // The log holds 13 columns of rows × n values: refuse runs above ~2 GB of log.
-    if rows > 20_000_000 / n.max(1) {
-        return Err(ConfigError(format!(
-            "duration / ts = {rows} samples is too many for one run (log limit: {} samples for {n} joints)",
-            20_000_000 / n.max(1)
-        )));
-    }
+    // One rule for the log's size (crate::limits), checked before it is allocated.
+    let rows = crate::limits::sample_count(cfg.duration, cfg.ts, n).map_err(|e| ConfigError(e.to_string()))?;
+    crate::limits::check_integer("timing.delay_samples", cfg.delay_samples as i128, 0, crate::limits::MAX_DELAY_SAMPLES as i128)
+        .map_err(|e| ConfigError(e.to_string()))?;
     for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
         if v.len() != n {
             return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
@@ -239,6 +235,22 @@ pub fn simulate(
     plant: &mut dyn Plant,
     cfg: &SimConfig,
 ) -> Result<Log, SimError> {
+    simulate_checked(reference, controller, plant, cfg, &mut |_, _| Ok(()))
+}
+
+/// Samples between two calls of the `check` hook of [`simulate_checked`].
+pub const CHECK_EVERY: usize = 2000;
+
+/// [`simulate`], calling `check(k, rows)` before sample 0 and every [`CHECK_EVERY`]
+/// samples (an interrupt check, a progress bar); an Err(message) from it stops
+/// the run at that sample.
+pub fn simulate_checked(
+    reference: &mut dyn Reference,
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    cfg: &SimConfig,
+    check: &mut dyn FnMut(usize, usize) -> Result<(), String>,
+) -> Result<Log, SimError> {
     let n = plant.dof();
     if reference.dof() != n {
         return Err(SimError::Config(ConfigError(format!(
@@ -272,6 +284,11 @@ pub fn simulate(
 
     for k in 0..rows {
         let t = k as f64 * cfg.ts;
+        if k % CHECK_EVERY == 0 {
+            if let Err(msg) = check(k, rows) {
+                return Err(fail(&mut log, t, None, msg));
+            }
+        }
         if let Err(msg) = reference.sample(t, &mut q_d, &mut qd_d, &mut qdd_d) {
             return Err(fail(&mut log, t, None, format!("reference: {msg}")));
         }

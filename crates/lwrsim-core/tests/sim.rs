@@ -166,3 +166,41 @@ fn joint_scenario_tracks_within_the_expected_errors() {
     assert!(e <= 1e-4 && ed <= 1e-3, "{e:e} {ed:e}");
     assert_eq!(log.clip_count, vec![0; 7]);
 }
+
+#[test]
+fn huge_durations_and_delays_are_refused_before_allocation() {
+    // 1e300 / Ts used to saturate and wrap to 0 samples; 1e-12 s asked for terabytes.
+    for (ts, duration, delay, field) in [
+        (1e-3, 1e300, 1, "timing.duration"),
+        (1e-12, 10.0, 1, "timing.duration"),
+        (1e-3, 10.0, 100_000, "timing.delay_samples"),
+    ] {
+        let mut plant = Recorder { meas: Measurement::zeros(1), seen: vec![] };
+        let mut cfg = SimConfig::new(ts, duration, vec![6.5], vec![1.0]);
+        cfg.delay_samples = delay;
+        match sim::simulate(&mut hold(), &mut Counter(0.0), &mut plant, &cfg) {
+            Err(SimError::Config(e)) => assert!(e.0.starts_with(field), "{e}"),
+            other => panic!("expected a configuration error naming {field}, got {other:?}"),
+        }
+        assert!(plant.seen.is_empty());
+    }
+}
+
+#[test]
+fn the_check_hook_runs_every_few_thousand_samples_and_can_stop_the_run() {
+    let mut plant = Recorder { meas: Measurement::zeros(1), seen: vec![] };
+    let cfg = SimConfig::new(1e-3, 9.0, vec![1e9], vec![1.0]);
+    let mut calls = vec![];
+    let out = sim::simulate_checked(&mut hold(), &mut Counter(0.0), &mut plant, &cfg, &mut |k, rows| {
+        calls.push((k, rows));
+        if k >= 2 * sim::CHECK_EVERY { Err("interrupted".into()) } else { Ok(()) }
+    });
+    assert_eq!(calls, vec![(0, 9001), (sim::CHECK_EVERY, 9001), (2 * sim::CHECK_EVERY, 9001)]);
+    match out {
+        Err(SimError::Run(e)) => {
+            assert_eq!(e.message, "interrupted");
+            assert_eq!(e.log.len, 2 * sim::CHECK_EVERY);
+        }
+        other => panic!("expected the run to stop, got {other:?}"),
+    }
+}

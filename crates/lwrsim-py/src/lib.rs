@@ -8,6 +8,7 @@ use std::borrow::Cow;
 
 mod mujoco_plant;
 mod sim;
+mod limits;
 mod cartesian;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
@@ -443,6 +444,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;
+    limits::register(m)?;
     cartesian::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;

@@ -154,8 +154,8 @@ impl PyJointTrajectory {
         if !(t_end.is_finite() && t_end >= 0.0) {
             return Err(PyValueError::new_err(format!("t_end must be finite and >= 0 s, got {t_end}")));
         }
-        let rows = (t_end / ts + 1e-9).floor() as usize + 1;
         let n = self.inner.dof();
+        let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(crate::limits::to_py)?;
         let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
         let t: Vec<f64> = (0..rows).map(|k| k as f64 * ts).collect();
         for k in 0..rows {
@@ -671,7 +671,7 @@ fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
 /// the AnalyticPlant's robot, else of a Python plant's `robot` attribute (or its
 /// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model.
 #[pyfunction]
-#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None))]
+#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -685,7 +685,9 @@ pub fn simulate<'py>(
     qd0: Option<Vec1<'py>>,
     tau_max: Option<Vec1<'py>>,
     qd_max: Option<Vec1<'py>>,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let mut checker = Checker { progress, error: None };
     let mut reference = reference_from_py(reference)?;
     let (mut controller, model) = controller_from_py(controller)?;
     let n = reference.as_dyn().dof();
@@ -695,8 +697,9 @@ pub fn simulate<'py>(
         let limits = limits_of(p.inner.robot());
         let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut p.inner);
-        let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
-        return finish(py, out, reference.take_error());
+        let ck = &mut checker;
+        let out = py.detach(move || sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n)));
+        return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
     }
     if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
         // MujocoPlant.native(): MuJoCo stepped from Rust, the limits of its robot.
@@ -704,8 +707,9 @@ pub fn simulate<'py>(
         let limits = limits_of(&robot_of(&robot, "plant.robot")?);
         let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
-        let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
-        return finish(py, out, reference.take_error());
+        let ck = &mut checker;
+        let out = py.detach(move || sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n)));
+        return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
     }
     if plant.cast::<PyRobot>().is_ok() {
         return Err(PyTypeError::new_err("plant must be a plant (e.g. AnalyticPlant(robot)), not a Robot"));
@@ -734,8 +738,9 @@ pub fn simulate<'py>(
     let cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits)?;
     let mut adapter = PyPlantAdapter { obj: plant.clone().unbind(), n, meas: Measurement::zeros(n), error: None };
     let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut adapter);
-    let out = py.detach(move || sim::simulate(r, c, pl, &cfg));
-    let cause = adapter.error.take().or_else(|| reference.take_error());
+    let ck = &mut checker;
+    let out = py.detach(move || sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n)));
+    let cause = checker.error.take().or_else(|| adapter.error.take()).or_else(|| reference.take_error());
     finish(py, out, cause)
 }
 
@@ -776,7 +781,37 @@ fn config(
     Ok(cfg)
 }
 
+/// The loop's periodic check (every sim::CHECK_EVERY samples, the GIL re-acquired):
+/// Ctrl-C and other signals (KeyboardInterrupt stops the run), then the optional
+/// progress(k, samples) callable.
+struct Checker {
+    progress: Option<Py<PyAny>>,
+    error: Option<PyErr>,
+}
+
+impl Checker {
+    fn check(&mut self, k: usize, rows: usize) -> Result<(), String> {
+        Python::attach(|py| {
+            let r = py.check_signals().and_then(|_| match &self.progress {
+                Some(p) => p.call1(py, (k, rows)).map(|_| ()),
+                None => Ok(()),
+            });
+            r.map_err(|e| {
+                let msg = format!("stopped: {}", e.value(py));
+                self.error = Some(e);
+                msg
+            })
+        })
+    }
+}
+
 fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
+    // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself.
+    if let (Err(SimError::Run(_)), Some(c)) = (&out, &cause) {
+        if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py) {
+            return Err(cause.unwrap());
+        }
+    }
     match out {
         Ok(log) => log_to_dict(py, log),
         Err(SimError::Config(e)) => Err(PyValueError::new_err(e.0)),
