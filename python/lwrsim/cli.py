@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import bryant_to_rotation
+from ._core import __version__, bryant_to_rotation
 from .robot import Robot, RobotFileError, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 
@@ -68,7 +68,7 @@ def _cmd_fk(args) -> int:
     robot = Robot.load(args.robot)
     q = np.array(args.q, dtype=float)
     if q.size != robot.dof:
-        raise SystemExit(f"lwrsim fk: {robot.name} has {robot.dof} joints, got {q.size} values")
+        raise ValueError(f"fk: {robot.name} has {robot.dof} joints, got {q.size} values")
     if args.deg:
         q = np.radians(q)
     x = robot.pose(q)
@@ -123,9 +123,13 @@ def _print_run(result, out: Path | None) -> None:
           f"{s['simulated_time']:.3f} s simulated in {s['wall_time'] * 1e3:.1f} ms "
           f"({s['real_time_factor']:.0f}x real time)")
     ref = s["reference"]
-    print(f"reference: {ref['type']}, {ref['duration']:.3f} s, segments "
-          + ", ".join(f"{d:.3f} s ({j or '-'}, {k})" for d, j, k in
-                      zip(ref["segment_durations"], ref["limiting_joints"], ref["limiting_kinds"])))
+    if "limiting_joints" in ref:  # a joint reference: which joint sets each segment
+        segments = ", ".join(f"{d:.3f} s ({j or '-'}, {k})" for d, j, k in
+                             zip(ref["segment_durations"], ref["limiting_joints"], ref["limiting_kinds"]))
+    else:  # a Cartesian reference: the joint approach, then the Cartesian segments
+        segments = (f"joint approach {ref['cartesian_start']:.3f} s, then Cartesian "
+                    + ", ".join(f"{d:.3f} s" for d in ref["segment_durations"]))
+    print(f"reference: {ref['type']}, {ref['duration']:.3f} s, segments {segments}")
     print(f"{'joint':>8} {'max|e| (rad)':>13} {'rms e (rad)':>12} {'max|ed| (rad/s)':>16} {'max|tau| (N*m)':>15} {'clipped':>8}")
     for name, j in s["joints"].items():
         print(f"{name:>8} {j['max_position_error']:>13.3e} {j['rms_position_error']:>12.3e} "
@@ -133,14 +137,15 @@ def _print_run(result, out: Path | None) -> None:
     print(f"max position error {s['max_position_error']:.3e} rad ({deg(s['max_position_error']):.2e} deg), "
           f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
     if out is not None:
-        print(f"written to {out}/ (summary.json, timeseries.csv/.npz, scenario.toml, figures)")
+        figures = ", figures" if result.scenario["output"]["figures"] else ""
+        print(f"written to {out}/ (summary.json, timeseries.csv/.npz, scenario.toml{figures})")
 
 
 def _cmd_run(args) -> int:
     from .run import run
 
     scenario, out, settings = _scenario_args(args, "")
-    result = run(scenario, plant=args.plant, out=out, **settings)
+    result = run(scenario, plant=args.plant, out=out, force=args.force, **settings)
     _print_run(result, out)
     return 0
 
@@ -149,7 +154,7 @@ def _cmd_compare(args) -> int:
     from .compare import compare
 
     scenario, out, settings = _scenario_args(args, "-compare")
-    comp = compare(scenario, plants=tuple(args.plants), out=out, **settings)
+    comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")
     print(f"{'joint':>8} {'max|dq| (rad)':>14} {'rms dq (rad)':>13} {'max|dqd| (rad/s)':>17} {'max|dtau| (N*m)':>16}")
@@ -159,7 +164,8 @@ def _cmd_compare(args) -> int:
               f"{sig['qd'][name]['max']:>17.3e} {sig['tau_cmd'][name]['max']:>16.3e}")
     for p, tr in s["tracking"].items():
         print(f"{p}: max tracking error {tr['max_position_error']:.3e} rad, wall time {tr['wall_time'] * 1e3:.1f} ms")
-    print(f"written to {out}/ (comparison.json, overlay and difference figures, one run directory per plant)")
+    figures = "overlay and difference figures, " if comp.scenario["output"]["figures"] else ""
+    print(f"written to {out}/ (comparison.json, {figures}one run directory per plant)")
     return 0
 
 
@@ -167,14 +173,15 @@ def _cmd_reference(args) -> int:
     from .run import reference
 
     scenario, out, settings = _scenario_args(args, "-reference")
-    arrays = reference(scenario, out=out, **settings)
+    arrays = reference(scenario, out=out, force=args.force, **settings)
     t, q = arrays["t"], arrays["q_d"]
     step = np.abs(np.diff(q, axis=0)).max() if len(t) > 1 else 0.0
     print(f"reference of {scenario.name}: {scenario['reference']['type']}, {t[-1]:.3f} s, {len(t)} samples "
           f"at {scenario['timing']['ts']:g} s")
     print(f"largest change of q_d in one sample: {step:.3e} rad; max |qd_d| {np.abs(arrays['qd_d']).max():.3f} rad/s, "
           f"max |qdd_d| {np.abs(arrays['qdd_d']).max():.3f} rad/s^2")
-    print(f"written to {out}/ (reference.csv, reference.npz, figures)")
+    figures = ", figures" if not args.no_figures and settings.get("output.figures", True) else ""
+    print(f"written to {out}/ (reference.csv, reference.npz{figures})")
     return 0
 
 
@@ -200,7 +207,7 @@ def _cmd_ik(args) -> int:
     else:
         seed = np.array(args.seed, dtype=float)
         if seed.size != robot.dof:
-            raise SystemExit(f"lwrsim ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
+            raise ValueError(f"ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
         if args.deg:
             seed = np.radians(seed)
     q, rep = robot.igm(x, seed, objective=args.objective)
@@ -235,6 +242,7 @@ def _cmd_identify(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
+    p.add_argument("--version", action="version", version=f"lwrsim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("robot", help="print a robot's MDH table, parameters, limits and consistency check")
@@ -258,6 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--force", action="store_true", help="replace a previous output in --out")
     run.set_defaults(func=_cmd_run)
 
     cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
@@ -267,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", default=None, help="output directory (default runs/NAME-compare-TIMESTAMP)")
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    cmp_.add_argument("--force", action="store_true", help="replace a previous output in --out")
     cmp_.set_defaults(func=_cmd_compare)
 
     ref = sub.add_parser("reference", help="generate a scenario's reference alone (q_d, its rates, X_d) with figures")
@@ -274,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--out", default=None, help="output directory (default runs/NAME-reference-TIMESTAMP)")
     ref.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
     ref.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ref.add_argument("--force", action="store_true", help="replace a previous output in --out")
     ref.set_defaults(func=_cmd_reference)
 
     ik = sub.add_parser("ik", help="print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)")
@@ -301,12 +312,53 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _error_types() -> tuple[type[BaseException], ...]:
+    """What the commands report as `lwrsim: error: ...` (exit 2): the project's own
+    errors (all ValueError or RuntimeError: robot, scenario, limit, output, IGM,
+    identification, simulation, MuJoCo), and what bad input or a bad output place
+    raises underneath: OSError (files, disk full, names too long), MemoryError,
+    OverflowError, RecursionError (absurdly nested files), LinAlgError."""
+    return (ValueError, RuntimeError, OSError, MemoryError, OverflowError, RecursionError,
+            np.linalg.LinAlgError)
+
+
+def _describe(e: BaseException) -> str:
+    if isinstance(e, OSError) and e.strerror:
+        where = f"{e.filename}: " if e.filename is not None else ""
+        text = f"{where}{e.strerror}"
+    elif isinstance(e, RecursionError):
+        text = f"the input is nested too deeply to be read ({e})"
+    elif isinstance(e, MemoryError):
+        text = f"out of memory{': ' + str(e) if str(e) else ''} (see the limits in docs/scenario-file.md)"
+    elif isinstance(e, np.linalg.LinAlgError):
+        text = f"linear algebra failed on this input ({e}): the model is ill-conditioned"
+    else:
+        text = str(e) or type(e).__name__
+    # A message never echoes megabytes of input.
+    return text if len(text) <= 2000 else text[:2000] + f"... ({len(text)} characters)"
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised by a subprocess test
+    raise SystemExit(128 + signum)  # unwinds: a half-written output is removed
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """The command line; every error a user can cause ends here as one line on
+    stderr and exit status 2, Ctrl-C as one line and 130, never a traceback."""
+    import signal
+
     try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a test thread)
+        pass
+    try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
-    except (RobotFileError, ScenarioError, ValueError, RuntimeError) as e:
-        print(f"lwrsim: error: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("lwrsim: interrupted", file=sys.stderr)
+        return 130
+    except _error_types() as e:
+        print(f"lwrsim: error: {_describe(e)}", file=sys.stderr)
         return 2
 
 

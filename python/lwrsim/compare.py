@@ -12,7 +12,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .plots import finish_figure
-from .results import Result, _atomic_write, _write_text
+from .results import Result, _write_text, write_figures
+from .rundir import check_target, output_directory
 from .run import apply_overrides, as_scenario, run
 from .scenario import Scenario
 
@@ -29,26 +30,30 @@ class Comparison:
     def figures(self) -> dict[str, Figure]:
         return comparison_figures(self)
 
-    def save(self, out: str | Path) -> Path:
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """comparison.json, the figures and one run directory per plant, in a
+        directory that appears complete or not at all (lwrsim.rundir)."""
         out = Path(out)
-        for plant, result in self.results.items():
-            result.save(out / plant)
-        _write_text(out / "comparison.json", json.dumps(self.summary, indent=2) + "\n")
-        dpi = self.scenario["output"]["dpi"]
-        if self.scenario["output"]["figures"]:
-            for stem, fig in self.figures().items():
-                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        with output_directory(out, "comparison", force) as tmp:
+            for plant, result in self.results.items():
+                result.write_files(tmp / plant)
+                result.out_dir = out / plant
+            _write_text(tmp / "comparison.json", json.dumps(self.summary, indent=2) + "\n")
+            if self.scenario["output"]["figures"]:
+                write_figures(tmp, self.figures(), self.scenario["output"]["dpi"])
         self.out_dir = out
         return out
 
 
 def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analytic", "mujoco"),
-            out: str | Path | None = None, **settings: Any) -> Comparison:
+            out: str | Path | None = None, force: bool = False, **settings: Any) -> Comparison:
     """Runs `scenario` on both plants (same reference, controller, timing) and
     measures their differences, signal by signal and joint by joint."""
     if len(plants) != 2 or plants[0] == plants[1]:
         raise ValueError(f"compare needs two different plants, got {plants!r}")
     base = apply_overrides(as_scenario(scenario), None, settings)
+    if out is not None:
+        check_target(out, force)  # refused before anything runs
     results = {p: run(base, plant=p) for p in plants}
     a, b = (results[p] for p in plants)
     if a.arrays["t"].shape != b.arrays["t"].shape:
@@ -74,7 +79,7 @@ def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analyti
     }
     comp = Comparison(scenario=results[plants[0]].scenario, results=results, summary=summary)
     if out is not None:
-        comp.save(out)
+        comp.save(out, force)
     return comp
 
 

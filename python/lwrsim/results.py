@@ -16,10 +16,12 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
+from .limits import check_figure_size
+from .rundir import output_directory, umask
 from .scenario import Scenario
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
-SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
 # Cartesian runs add the tool pose, desired and measured: (N, 6) x y z θ1 θ2 θ3.
 POSE_SIGNALS = {"x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
                 "x": ("x", "y", "z", "theta1", "theta2", "theta3"),
@@ -34,6 +36,7 @@ def _atomic_write(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600: give the file the usual mode
         write(tmp)
         os.replace(tmp, path)
     except BaseException:
@@ -122,9 +125,19 @@ class Result:
 
         return run_figures(self)
 
-    def save(self, out: str | Path) -> Path:
+    def save(self, out: str | Path, force: bool = False) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
-        summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo)."""
+        summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo).
+        The directory appears complete or not at all (lwrsim.rundir); a previous
+        run there is replaced only with force=True."""
+        out = Path(out)
+        with output_directory(out, "run", force) as tmp:
+            self.write_files(tmp)
+        self.out_dir = out
+        return out
+
+    def write_files(self, out: Path) -> None:
+        """The run directory's files, written into the existing folder `out`."""
         import tomli_w
 
         out = Path(out)
@@ -145,7 +158,7 @@ class Result:
             if s in self.arrays:
                 header += [f"{s}_{c}" for c in coords]
                 columns.append(self.arrays[s])
-        table = np.column_stack(columns)
+        table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
         _atomic_write(out / "timeseries.csv",
                       lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
 
@@ -157,15 +170,24 @@ class Result:
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if self.scenario["output"]["figures"]:
-            dpi = self.scenario["output"]["dpi"]
-            for stem, fig in self.plot().items():
-                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
-        self.out_dir = out
-        return out
+            write_figures(out, self.plot(), self.scenario["output"]["dpi"])
 
 
-def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
-    """A reference on its own: reference.csv, reference.npz and its figures."""
+def write_figures(out: Path, figures: dict, dpi: int) -> None:
+    """PNG files of matplotlib figures, each checked against the size limit first."""
+    for stem, fig in figures.items():
+        check_figure_size(stem, fig, dpi)
+        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+
+
+def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int, force: bool = False) -> None:
+    """A reference on its own: reference.csv, reference.npz and its figures, in a
+    directory that appears complete or not at all (lwrsim.rundir)."""
+    with output_directory(out, "reference", force) as tmp:
+        _write_reference_files(tmp, arrays, robot, figures, dpi)
+
+
+def _write_reference_files(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
     for key, value in arrays.items():
         if not np.all(np.isfinite(value)):
             raise ValueError(f"refusing to write a reference with non-finite values in {key!r}")
@@ -175,7 +197,7 @@ def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: i
     if "x_d" in arrays:
         header += [f"x_d_{c}" for c in POSE_SIGNALS["x_d"]]
         columns.append(arrays["x_d"])
-    table = np.column_stack(columns)
+    table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
     _atomic_write(out / "reference.csv",
                   lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
 
@@ -184,8 +206,7 @@ def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: i
             np.savez_compressed(f, joint_names=np.array(names), **arrays)
 
     _atomic_write(out / "reference.npz", npz)
-    for stem, fig in figures.items():
-        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+    write_figures(out, figures, dpi)
 
 
 def _toml_safe(d):

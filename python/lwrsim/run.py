@@ -13,6 +13,7 @@ from . import _core
 from ._core import rotation_to_bryant
 from .results import Result, summarize
 from .robot import Robot
+from .rundir import check_target
 from .scenario import Scenario, ScenarioError
 
 
@@ -57,10 +58,22 @@ def build_cartesian_reference(scenario: Scenario, robot: Robot):
     )
 
 
+def sample_times(duration: float, ts: float, robot: Robot) -> np.ndarray:
+    """0, ts, ..., floor(duration / ts) ts: counted by the core's checked rule (a
+    ScenarioError naming the field when the count is not finite or over the limit),
+    before anything of that size is allocated."""
+    try:
+        count = _core.sample_count(float(duration), float(ts), robot.dof)
+    except _core.LimitError as e:
+        raise ScenarioError(f"the run lasts {duration:.6g} s (the reference and timing.settle, or timing.duration): "
+                            f"{e}") from None
+    return np.arange(count) * ts
+
+
 def check_joint_rates(robot: Robot, reference, ts: float) -> None:
     """A Cartesian path can ask more joint velocity than the robot has (near a
     singularity above all): refuse it before running, naming the time and joint."""
-    t = np.arange(int(np.floor(reference.duration / ts + 1e-9)) + 1) * ts
+    t = sample_times(reference.duration, ts, robot)
     qd = reference.sample(t)["qd"]
     ratio = np.abs(qd) / robot.qd_max
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
@@ -199,16 +212,22 @@ def build_plant(scenario: Scenario, robot: Robot):
 
 
 def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
-        **settings: Any) -> Result:
+        force: bool = False, progress=None, **settings: Any) -> Result:
     """Runs a scenario (a built-in name, a path or a Scenario) and returns its Result.
 
     plant: "analytic" or "mujoco" overrides the scenario's plant. Settings override
     fields, e.g. ``run("joint", controller__omega=20)``. Nothing is written unless
-    `out` is given (a run directory).
+    `out` is given (a run directory, written whole or not at all; a previous run
+    there is replaced only with force=True). progress: a callable (k, samples)
+    called every few thousand samples.
     """
     sc = apply_overrides(as_scenario(scenario), plant, settings)
+    if out is not None:
+        check_target(out, force)  # an unusable output is refused before the run
     robot = sc.robot()
     reference = build_reference(sc, robot)
+    timing = sc["timing"]
+    sample_times(timing.get("duration", reference.duration + timing["settle"]), timing["ts"], robot)
     if sc["reference"]["type"] == "cartesian":
         check_joint_rates(robot, reference, sc["timing"]["ts"])
     controller = build_controller(sc, robot)
@@ -219,7 +238,7 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
     stepped = plant_obj.native() if hasattr(plant_obj, "native") else plant_obj
     log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
-                         delay_samples=timing["delay_samples"])
+                         delay_samples=timing["delay_samples"], progress=progress)
     wall = time.perf_counter() - start
     arrays = {k: np.asarray(v) for k, v in log.items()}
     extra = {
@@ -234,20 +253,23 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                     mjcf=getattr(plant_obj, "mjcf", None))
     if out is not None:
-        result.save(out)
+        result.save(out, force)
     return result
 
 
-def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **settings: Any) -> dict:
+def reference(scenario: str | Path | Scenario, out: str | Path | None = None, force: bool = False,
+              **settings: Any) -> dict:
     """The scenario's reference on its own, without the loop (as the lab isolated
     its trajectory subsystem to look at q_d): a dict of arrays t, q_d, qd_d, qdd_d
     (and x_d, the desired tool pose, for a Cartesian reference) at the scenario's
     period. With `out`, writes reference.csv, reference.npz and figures there."""
     sc = apply_overrides(as_scenario(scenario), None, settings)
+    if out is not None:
+        check_target(out, force)
     robot = sc.robot()
     ref = build_reference(sc, robot)
     ts = sc["timing"]["ts"]
-    t = np.arange(int(np.floor(ref.duration / ts + 1e-9)) + 1) * ts
+    t = sample_times(ref.duration, ts, robot)
     if sc["reference"]["type"] == "joint":
         _, q, qd, qdd = ref.sample(ts, t_end=float(t[-1]))
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
@@ -259,7 +281,7 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **
         from .results import write_reference
 
         write_reference(Path(out), arrays, robot, reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
-                        sc["output"]["dpi"])
+                        sc["output"]["dpi"], force)
     return arrays
 
 

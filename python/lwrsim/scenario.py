@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import data as data_files
+from .limits import LIMITS, check_name, quote
 from .robot import Robot, RobotFileError
 
 if sys.version_info >= (3, 11):
@@ -82,14 +83,14 @@ class _Section:
             return default
         v = self.table[key]
         if v not in options:
-            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, got {v!r}")
+            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, got {quote(v)}")
         self.out[key] = v
         return v
 
     def string(self, key: str, default: str | None = None) -> str | None:
         v = self.table.get(key, default)
         if v is not None and not isinstance(v, str):
-            raise self.error(key, f"expected a string, got {v!r}")
+            raise self.error(key, f"expected a string, got {quote(v)}")
         if v is not None:
             self.out[key] = v
         return v
@@ -97,7 +98,7 @@ class _Section:
     def boolean(self, key: str, default: bool) -> bool:
         v = self.table.get(key, default)
         if not isinstance(v, bool):
-            raise self.error(key, f"expected true or false, got {v!r}")
+            raise self.error(key, f"expected true or false, got {quote(v)}")
         self.out[key] = v
         return v
 
@@ -111,19 +112,23 @@ class _Section:
             return default
         v = self.table[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.error(key, f"expected a finite number, got {v!r}")
+            raise self.error(key, f"expected a finite number, got {quote(v)}")
         v = float(v)
         if minimum is not None and (v <= minimum if strict else v < minimum):
             raise self.error(key, f"must be {'>' if strict else '>='} {minimum:g}, got {v:g}")
         self.out[key] = v
         return v
 
-    def integer(self, key: str, default: int, minimum: int) -> int:
+    def integer(self, key: str, default: int, minimum: int, maximum: int) -> int:
+        """Every integer setting is bounded (a count of samples, steps or pixels: the
+        core's LIMITS), so none can hang or exhaust memory."""
         v = self.table.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(key, f"expected an integer, got {v!r}")
+            raise self.error(key, f"expected an integer, got {quote(v)}")
         if v < minimum:
             raise self.error(key, f"must be >= {minimum}, got {v}")
+        if v > maximum:
+            raise self.error(key, f"must be <= {maximum} (limit), got {quote(v)}")
         self.out[key] = v
         return v
 
@@ -152,7 +157,7 @@ class _Section:
         out = []
         for j, x in enumerate(vals):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise self.error(use, f"{what} {j + 1}: expected a finite number, got {x!r}")
+                raise self.error(use, f"{what} {j + 1}: expected a finite number, got {quote(x)}")
             if positive and x <= 0:
                 raise self.error(use, f"{what} {j + 1}: must be > 0, got {x:g}")
             out.append(float(x))
@@ -278,11 +283,11 @@ def _points(sec: _Section, n: int) -> np.ndarray:
     out = []
     for i, p in enumerate(pts):
         if not isinstance(p, list) or len(p) != n:
-            raise sec.error(key, f"point {i + 1}: expected {n} joint values, got {p!r}")
+            raise sec.error(key, f"point {i + 1}: expected {n} joint values, got {quote(p)}")
         row = []
         for j, x in enumerate(p):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise sec.error(key, f"point {i + 1}, joint {j + 1}: expected a finite number, got {x!r}")
+                raise sec.error(key, f"point {i + 1}, joint {j + 1}: expected a finite number, got {quote(x)}")
             row.append(float(x))
         out.append(row)
     arr = np.array(out)
@@ -343,10 +348,10 @@ def _rows(sec: _Section, key: str, deg_key: str | None, width: int, what: str, c
     out = []
     for i, r in enumerate(rows):
         if not isinstance(r, list) or len(r) != width:
-            raise sec.error(use, f"{what} {i + 1}: expected {width} values, got {r!r}")
+            raise sec.error(use, f"{what} {i + 1}: expected {width} values, got {quote(r)}")
         for x in r:
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise sec.error(use, f"{what} {i + 1}: expected finite numbers, got {r!r}")
+                raise sec.error(use, f"{what} {i + 1}: expected finite numbers, got {quote(r)}")
         out.append([float(x) for x in r])
     arr = np.array(out)
     if use == deg_key:
@@ -405,7 +410,7 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
         v = sec.table[key]
         if (not isinstance(v, list) or len(v) not in sizes
                 or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
-            raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {v!r}")
+            raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {quote(v)}")
         v = [float(x) for x in v]
         if key == "friction_solref":
             step = (float(ts) if isinstance(ts, (int, float)) else 1e-3) / sec.out["substeps"]
@@ -425,8 +430,11 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         if key not in known:
             raise ScenarioError(f"{source}: field '{key}': unknown section (expected one of: {', '.join(sorted(known))})")
     name = doc.get("name")
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"{source}: field 'name': missing or not a string")
+    if name is None:
+        raise ScenarioError(f"{source}: field 'name': missing")
+    problem = check_name(name)  # the name becomes part of the run directory's path
+    if problem:
+        raise ScenarioError(f"{source}: field 'name': {problem}")
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(f"{source}: field 'description': expected a string")
@@ -440,7 +448,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
                                                         "friction_solref", "friction_solimp"})
     ptype = psec.choice("type", PLANTS, default="analytic")
     psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
-    psec.integer("substeps", default=1, minimum=1)
+    psec.integer("substeps", default=1, minimum=1, maximum=LIMITS["max_substeps"])
     psec.boolean("friction", default=True)
     psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
     tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
@@ -451,7 +459,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
     tsec.number("settle", default=0.5, minimum=0.0)
     if tsec.has("duration"):
         tsec.number("duration", minimum=0.0, strict=True)
-    tsec.integer("delay_samples", default=1, minimum=0)
+    tsec.integer("delay_samples", default=1, minimum=0, maximum=LIMITS["max_delay_samples"])
 
     ref_doc = doc.get("reference") or {}
     rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
@@ -518,7 +526,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
 
     osec = _Section(source, "output", doc.get("output"), {"figures", "dpi"})
     osec.boolean("figures", default=True)
-    osec.integer("dpi", default=110, minimum=30)
+    osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
 
     return {
         "name": name,

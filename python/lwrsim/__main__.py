@@ -1,0 +1,7 @@
+"""python -m lwrsim: the lwrsim command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
