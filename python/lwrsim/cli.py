@@ -138,14 +138,52 @@ def _print_run(result, out: Path | None) -> None:
           f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
     if out is not None:
         figures = ", figures" if result.scenario["output"]["figures"] else ""
-        print(f"written to {out}/ (summary.json, timeseries.csv/.npz, scenario.toml{figures})")
+        series = "timeseries.csv/.npz" if result.scenario["output"]["csv"] else "timeseries.npz"
+        print(f"written to {out}/ (summary.json, {series}, scenario.toml{figures})")
+
+
+# Runs this long get a line on stderr before the loop (what is about to be done and written).
+LONG_RUN_SAMPLES = 1_000_000
+
+
+class _Progress:
+    """The loop's progress on stderr: a tqdm bar on a terminal only; a run of many
+    samples also says, before it starts, how long it is and how big its CSV will be."""
+
+    def __init__(self, label: str, csv_columns: int):
+        self.label, self.csv_columns, self.bar = label, csv_columns, None
+
+    def __call__(self, k: int, samples: int) -> None:
+        if k == 0:
+            if samples >= LONG_RUN_SAMPLES:
+                # About 8 bytes a value in the CSV (measured: 1.49 GB for 2e6 samples of 92 columns).
+                size = (f", timeseries.csv about {samples * self.csv_columns * 8 / 1e9:.1f} GB (--no-csv skips it)"
+                        if self.csv_columns else "")
+                print(f"lwrsim: {self.label}: {samples} samples{size}", file=sys.stderr, flush=True)
+            if sys.stderr.isatty():
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=samples, unit="samples", unit_scale=True, desc=self.label, leave=False)
+        elif self.bar is not None:
+            self.bar.update(k - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _cmd_run(args) -> int:
     from .run import run
 
     scenario, out, settings = _scenario_args(args, "")
-    result = run(scenario, plant=args.plant, out=out, force=args.force, **settings)
+    if args.no_csv:
+        settings["output.csv"] = False
+    csv_columns = 0 if args.no_csv else 1 + 13 * scenario.robot().dof
+    progress = _Progress(f"running {scenario.name}", csv_columns)
+    try:
+        result = run(scenario, plant=args.plant, out=out, force=args.force, progress=progress, **settings)
+    finally:
+        progress.close()
     _print_run(result, out)
     return 0
 
@@ -266,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the .npz holds the same)")
     run.add_argument("--force", action="store_true", help="replace a previous output in --out")
     run.set_defaults(func=_cmd_run)
 

@@ -158,9 +158,11 @@ class Result:
             if s in self.arrays:
                 header += [f"{s}_{c}" for c in coords]
                 columns.append(self.arrays[s])
-        table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
-        _atomic_write(out / "timeseries.csv",
-                      lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+        if self.scenario["output"].get("csv", True):
+            table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
+            _atomic_write(out / "timeseries.csv",
+                          lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="",
+                                                 fmt="%.10g"))
 
         def npz(tmp):
             with open(tmp, "wb") as f:

@@ -40,6 +40,18 @@ class RobotFileError(ValueError):
     """A robot file (or robot description) that cannot be used, and why."""
 
 
+# Physical bounds of a serial arm's description (SI). Beyond them the dynamics
+# overflow or lose positive definiteness in floating point (a length of 1e300 m,
+# a 1e-300 kg link with a centre of mass 1e298 m away); no real arm is near them.
+BOUNDS = {
+    "length": 100.0,       # m: |d|, |r|, base and tool translations, centre-of-mass distance
+    "mass": (1e-9, 1e5),   # kg: a link's mass
+    "inertia": 1e5,        # kg*m^2: |XX..ZZ|, Ia
+    "friction": 1e6,       # N*m*s/rad, N*m: Fv, Fc, offsets
+    "gravity": 1e3,        # m/s^2: |g|
+}
+
+
 def builtin_robots() -> list[str]:
     """Names of the robot files shipped with the package."""
     return data_files.builtin("robots")
@@ -106,6 +118,24 @@ def _angle(ctx: _Ctx, prefix: str, table: dict, key: str, required: bool = True,
     if required:
         raise ctx.error(f"{prefix}{key}", f"missing (give {key} in rad or {key}_deg in degrees)")
     return default
+
+
+def _check_bounds(ctx: _Ctx, p: dict[str, float]) -> None:
+    """A joint's standard parameters within BOUNDS, naming the first one outside."""
+    lo, hi = BOUNDS["mass"]
+    if not lo <= p["M"] <= hi:
+        raise ctx.error("parameters.M", f"mass {p['M']:g} kg is outside [{lo:g}, {hi:g}] kg")
+    com = math.sqrt(p["MX"] ** 2 + p["MY"] ** 2 + p["MZ"] ** 2) / p["M"]
+    if com > BOUNDS["length"]:
+        raise ctx.error("parameters.MX", f"the centre of mass (MX, MY, MZ)/M is {com:g} m from the joint, beyond "
+                                         f"{BOUNDS['length']:g} m")
+    for key, bound, unit in (("Ia", "inertia", "kg*m^2"), ("XX", "inertia", "kg*m^2"), ("XY", "inertia", "kg*m^2"),
+                             ("XZ", "inertia", "kg*m^2"), ("YY", "inertia", "kg*m^2"), ("YZ", "inertia", "kg*m^2"),
+                             ("ZZ", "inertia", "kg*m^2"), ("Fvm", "friction", ""), ("Fcm", "friction", ""),
+                             ("offm", "friction", ""), ("Fvl", "friction", ""), ("Fcl", "friction", ""),
+                             ("offl", "friction", "")):
+        if abs(p[key]) > BOUNDS[bound]:
+            raise ctx.error(f"parameters.{key}", f"|{key}| = {p[key]:g} is beyond {BOUNDS[bound]:g} {unit}".rstrip())
 
 
 def _transform(ctx: _Ctx, field: str, value: Any) -> np.ndarray:
@@ -188,8 +218,13 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
     if "gravity" not in doc:
         raise ctx.error("gravity", "missing (gravity vector in the world frame, m/s^2, e.g. [0, 0, -9.81])")
     gravity = _vector(ctx, "gravity", doc["gravity"], 3)
+    if np.linalg.norm(gravity) > BOUNDS["gravity"]:
+        raise ctx.error("gravity", f"|g| = {np.linalg.norm(gravity):g} m/s^2 is beyond {BOUNDS['gravity']:g} m/s^2")
     base = _transform(ctx, "base", doc.get("base", {}))
     tool = _transform(ctx, "tool", doc.get("tool", {}))
+    for label, t in (("base", base), ("tool", tool)):
+        if np.abs(t[:3, 3]).max() > BOUNDS["length"]:
+            raise ctx.error(f"{label}.translation", f"beyond {BOUNDS['length']:g} m (a length of an arm)")
     joints_doc = doc.get("joints")
     if not isinstance(joints_doc, list) or not joints_doc:
         raise ctx.error("joints", "missing or empty: one [[joints]] table per joint is needed")
@@ -221,6 +256,9 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
                 raise jctx.error(f"mdh.{key}", "missing (m)")
         d = _number(jctx, "mdh.d", m["d"])
         r = _number(jctx, "mdh.r", m["r"])
+        for key, v in (("d", d), ("r", r)):
+            if abs(v) > BOUNDS["length"]:
+                raise jctx.error(f"mdh.{key}", f"|{key}| = {v:g} m is beyond {BOUNDS['length']:g} m (a length of an arm)")
         theta = _angle(jctx, "mdh.", m, "theta_offset", required=False)
         mdh.append([float(sigma), alpha, d, theta, r])
 
@@ -236,6 +274,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
                 raise jctx.error(f"parameters.{key}", f"must be >= 0, got {chi[PARAM_NAMES.index(key)]}")
         if chi[PARAM_NAMES.index("M")] <= 0:
             raise jctx.error("parameters.M", f"mass must be > 0, got {chi[PARAM_NAMES.index('M')]}")
+        _check_bounds(jctx, dict(zip(PARAM_NAMES, chi)))
         if check_consistency:
             problem = inertia_check(np.array(chi)).problem()
             if problem:
@@ -342,6 +381,10 @@ class Robot(_core.Robot):
     def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> "Robot":
         """A robot from a parsed robot document (the TOML structure as dicts and lists)."""
         return cls._from_spec(_parse(doc, source, check_consistency))
+
+    def __init__(self, *args, **kwargs):
+        # Robot(...) would build the core model without its checked description.
+        raise TypeError("build a Robot with Robot.load(name or path) or Robot.from_dict(document)")
 
     @classmethod
     def _from_spec(cls, spec: dict) -> "Robot":

@@ -524,8 +524,9 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
     msec.number("scale", default=1.0, minimum=0.0, strict=True)
 
-    osec = _Section(source, "output", doc.get("output"), {"figures", "dpi"})
+    osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv"})
     osec.boolean("figures", default=True)
+    osec.boolean("csv", default=True)
     osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
 
     return {

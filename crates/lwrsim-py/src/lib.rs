@@ -33,6 +33,18 @@ fn check_finite(name: &str, x: &[f64]) -> PyResult<()> {
     Ok(())
 }
 
+/// A result must be finite: finite but huge inputs (q̇ = 1e200) overflow, and a
+/// NaN returned silently would reach a plot or a file.
+fn finite_result(what: &str, x: &[f64]) -> PyResult<()> {
+    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: the result is not finite (entry {i} is {}): the inputs are too large for double precision",
+            x[i]
+        )));
+    }
+    Ok(())
+}
+
 /// A 1-D argument of the expected length, borrowed when contiguous.
 fn vec_arg<'a>(name: &str, x: &'a Vec1<'_>, n: usize) -> PyResult<Cow<'a, [f64]>> {
     let view = x.as_array();
@@ -246,6 +258,7 @@ impl PyRobot {
         let side = parse_side(side)?;
         let w = parse_wrench(wrench)?;
         let tau = dynamics::idm(&self.robot, &mut self.data, &q, &qd, &qdd, side, w.as_ref());
+        finite_result("idm (tau)", tau)?;
         Ok(PyArray1::from_slice(py, tau))
     }
 
@@ -272,6 +285,7 @@ impl PyRobot {
             }
             out
         });
+        finite_result("idm_batch (tau)", &out)?;
         Ok(Array2::from_shape_vec((rows, n), out).expect("shape").into_pyarray(py))
     }
 
@@ -280,6 +294,7 @@ impl PyRobot {
         let n = self.n();
         let q = vec_arg("q", &q, n)?;
         let a = dynamics::inertia(&self.robot, &mut self.data, &q);
+        finite_result("inertia (A)", a.as_slice())?;
         // A is symmetric: its column-major buffer is also its row-major one.
         Ok(array2_out(py, n, n, |o| o.copy_from_slice(a.as_slice())))
     }
@@ -298,7 +313,9 @@ impl PyRobot {
         let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
         let side = parse_side(side)?;
         let w = parse_wrench(wrench)?;
-        Ok(PyArray1::from_slice(py, dynamics::h(&self.robot, &mut self.data, &q, &qd, side, w.as_ref())))
+        let h = dynamics::h(&self.robot, &mut self.data, &q, &qd, side, w.as_ref());
+        finite_result("h", h)?;
+        Ok(PyArray1::from_slice(py, h))
     }
 
     /// Gravity torques G(q) (rigid body only).
@@ -322,6 +339,7 @@ impl PyRobot {
         let w = parse_wrench(wrench)?;
         let qdd = dynamics::forward(&self.robot, &mut self.data, &q, &qd, &tau, w.as_ref())
             .map_err(|e| PyArithmeticError::new_err(e.to_string()))?;
+        finite_result("forward (qdd)", qdd)?;
         Ok(PyArray1::from_slice(py, qdd))
     }
 
