@@ -39,10 +39,25 @@ def igm(robot, target, q_seed, *, tol_p: float = 1e-10, tol_o: float = 1e-10, ma
     nearest `q_seed` in the null space (objective="seed") or mid-range
     (objective="limits"). Raises IgmError (a ValueError) with the pose, the
     residual reached and the reason when there is no valid solution."""
-    q, rep = _core.igm(robot, np.asarray(target, dtype=float), q_seed, tol_p=tol_p, tol_o=tol_o,
+    target = _real("target", target)
+    q_seed = _real("q_seed", q_seed)
+    if target.shape == (4, 4) and not np.array_equal(target[3], [0.0, 0.0, 0.0, 1.0]):
+        raise ValueError(f"target: a 4x4 transform's last row must be [0 0 0 1], got {target[3].tolist()}")
+    for name, v, lo in (("max_iter", max_iter, 0), ("restarts", restarts, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= 1_000_000:
+            raise ValueError(f"{name}: expected an integer in [{lo}, 1000000], got {v!r}")
+    q, rep = _core.igm(robot, target, q_seed, tol_p=tol_p, tol_o=tol_o,
                        max_iter=max_iter, damping=damping, sigma_threshold=sigma_threshold,
                        null_gain=null_gain, objective=objective, restarts=restarts)
     return q, IgmReport(**rep)
+
+
+def _real(name: str, x) -> np.ndarray:
+    """x as a float array; complex input is refused, not truncated to its real part."""
+    a = np.asarray(x)
+    if np.iscomplexobj(a):
+        raise ValueError(f"{name}: expected real numbers, got a complex array")
+    return a.astype(float, copy=False)
 
 
 def reach(robot) -> tuple[np.ndarray, float]:

@@ -125,6 +125,25 @@ class Result:
 
         return run_figures(self)
 
+    def rerunnable_scenario(self, out: Path) -> dict:
+        """The resolved scenario as the run directory keeps it: the robot files it
+        names are copied beside it (robot.toml, model_error_robot.toml) and named
+        relative to it, so `lwrsim run DIR/scenario.toml` reruns this run, bit for
+        bit, from any folder."""
+        from .scenario import _load_robot
+
+        doc = json.loads(json.dumps(self.scenario.resolved))  # a deep copy of plain data
+        sc = self.scenario
+        for section, key, stem in (("robot", "name", "robot"), ("model_error", "robot", "model_error_robot")):
+            name = doc.get(section, {}).get(key)
+            if not name:
+                continue
+            src = Path(_load_robot(name, sc.base_dir, f"{section}.{key}", sc.source).source)
+            if src.is_file():
+                _atomic_write(out / f"{stem}.toml", lambda tmp, src=src: shutil.copyfile(src, tmp))
+                doc[section][key] = f"{stem}.toml"
+        return doc
+
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
         summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo).
@@ -145,10 +164,7 @@ class Result:
         for key, value in self.arrays.items():
             if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
                 raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
-        _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.scenario.resolved)))
-        src = Path(self.robot.source)
-        if src.is_file():
-            _atomic_write(out / "robot.toml", lambda tmp: shutil.copyfile(src, tmp))
+        _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
         names = self.robot.joint_names

@@ -20,6 +20,7 @@ import numpy as np
 from . import _core
 from . import data as data_files
 from . import geometry as _geometry
+from .limits import quote as _quote
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -81,16 +82,16 @@ class _Ctx:
 
 def _number(ctx: _Ctx, field: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ctx.error(field, f"expected a number, got {type(value).__name__} {value!r}")
+        raise ctx.error(field, f"expected a number, got {type(value).__name__} {_quote(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ctx.error(field, f"expected a finite number, got {value!r}")
+        raise ctx.error(field, f"expected a finite number, got {_quote(value)}")
     return x
 
 
 def _vector(ctx: _Ctx, field: str, value: Any, n: int) -> np.ndarray:
     if not isinstance(value, list) or len(value) != n:
-        raise ctx.error(field, f"expected a list of {n} numbers, got {value!r}")
+        raise ctx.error(field, f"expected a list of {n} numbers, got {_quote(value)}")
     return np.array([_number(ctx, f"{field}[{i}]", v) for i, v in enumerate(value)])
 
 
@@ -237,7 +238,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
         _no_unknown(jctx, "", jd, {"name", "mdh", "parameters", "limits"})
         name = jd.get("name", f"q{j + 1}")
         if not isinstance(name, str) or not name:
-            raise jctx.error("name", f"expected a non-empty string, got {name!r}")
+            raise jctx.error("name", f"expected a non-empty string, got {_quote(name)}")
         jctx = ctx.at(f"{label} ({name})")
         for section in ("mdh", "parameters", "limits"):
             if section not in jd:
@@ -249,7 +250,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
             raise jctx.error("mdh.sigma", "missing (0 revolute, 1 prismatic)")
         sigma = m["sigma"]
         if isinstance(sigma, bool) or sigma not in (0, 1):
-            raise jctx.error("mdh.sigma", f"expected 0 (revolute) or 1 (prismatic), got {sigma!r}")
+            raise jctx.error("mdh.sigma", f"expected 0 (revolute) or 1 (prismatic), got {_quote(sigma)}")
         alpha = _angle(jctx, "mdh.", m, "alpha")
         for key in ("d", "r"):
             if key not in m:
@@ -468,6 +469,8 @@ class Robot(_core.Robot):
 
     def link_parameters(self, j: int) -> dict[str, float]:
         """The 17 standard parameters of joint j (0-based) by name."""
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < self.dof:
+            raise IndexError(f"joint index {j!r}: expected 0 to {self.dof - 1} (0-based)")
         chi = self.parameters()[17 * j : 17 * (j + 1)]
         return dict(zip(PARAM_NAMES, chi.tolist()))
 
@@ -535,6 +538,10 @@ class Robot(_core.Robot):
         n = self.dof
         p = 17 * n
         samples = samples or max(20 * p // n, 100)
+        if samples * n < 2 * p:
+            # Fewer equations than twice the unknowns: the rank found is that of too few rows.
+            raise ValueError(f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
+                             f"use at least {-(-2 * p // n)}")
         rng = np.random.default_rng(seed)
         q = self.random_configurations(samples, rng)
         qd = rng.normal(0.0, 1.0, size=(samples, n))

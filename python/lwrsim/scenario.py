@@ -200,6 +200,7 @@ class Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
         The result is checked again as a whole."""
         doc = copy.deepcopy(self.resolved)
+        changed = []
         for key, value in settings.items():
             parts = key.split(".")
             if len(parts) < 2:
@@ -216,7 +217,11 @@ class Scenario:
                 for own in ("integrator", "friction_solref", "friction_solimp"):
                     if f"plant.{own}" not in settings:
                         table.pop(own, None)
+            if table.get(parts[-1]) != value:
+                changed.append(f"{quote(key, 40)} = {quote(value, 40)}")
             table[parts[-1]] = value
+        if changed and "description" not in settings:  # the resolved scenario says what was changed
+            doc["description"] = f"{doc.get('description', '')} [with {', '.join(changed)}]".strip()
         return Scenario.from_dict(doc, source=f"{self.source} (with {', '.join(settings)})", base_dir=self.base_dir)
 
     # --- accessors --------------------------------------------------------------------
