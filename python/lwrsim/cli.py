@@ -71,15 +71,20 @@ def _cmd_fk(args) -> int:
         raise ValueError(f"fk: {robot.name} has {robot.dof} joints, got {q.size} values")
     if args.deg:
         q = np.radians(q)
-    x = robot.pose(q)
-    t = robot.dgm(q)
-    print(f"q (rad): {np.array2string(q, precision=6)}")
+    x = _clean(robot.pose(q))
+    t = _clean(robot.dgm(q))
+    print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
     print(f"position (m): x {x[0]:.6f}  y {x[1]:.6f}  z {x[2]:.6f}")
     print(f"Bryant angles (rad): {x[3]:.6f} {x[4]:.6f} {x[5]:.6f}   (deg): "
           f"{np.degrees(x[3]):.4f} {np.degrees(x[4]):.4f} {np.degrees(x[5]):.4f}")
     print("transform (world -> tool):")
     print(np.array2string(t, precision=6, suppress_small=True))
     return 0
+
+
+def _clean(a, digits: int = 6):
+    """Rounded to what is printed, without negative zeros (-1e-17 prints as 0.000000)."""
+    return np.round(np.asarray(a, dtype=float), digits) + 0.0
 
 
 def _parse_settings(items: list[str]) -> dict:
@@ -254,9 +259,9 @@ def _cmd_ik(args) -> int:
     ep = np.linalg.norm(t[:3, 3] - x[:3])
     m = r_d @ t[:3, :3].T
     eo = 0.5 * np.linalg.norm([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])  # sin of the angle
-    print(f"pose (m, rad): {np.array2string(x, precision=6)}")
-    print(f"q (rad): {np.array2string(q, precision=6)}")
-    print(f"q (deg): {np.array2string(np.degrees(q), precision=4)}")
+    print(f"pose (m, rad): {np.array2string(_clean(x), precision=6)}")
+    print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
+    print(f"q (deg): {np.array2string(_clean(np.degrees(q), 4), precision=4)}")
     print(f"report: converged in {rep.iterations} iterations ({rep.restarts} restarts), residual "
           f"{rep.residual_p:.2e} m, {rep.residual_o:.2e} rad, sigma_min(J) {rep.sigma_min:.4f}")
     print(f"check (DGM of q): position error {ep:.2e} m, rotation error {eo:.2e} rad")

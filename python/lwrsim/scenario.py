@@ -218,7 +218,7 @@ class Scenario:
                     if f"plant.{own}" not in settings:
                         table.pop(own, None)
             if table.get(parts[-1]) != value:
-                changed.append(f"{quote(key, 40)} = {quote(value, 40)}")
+                changed.append(f"{key[:60]} = {quote(value, 40)}")
             table[parts[-1]] = value
         if changed and "description" not in settings:  # the resolved scenario says what was changed
             doc["description"] = f"{doc.get('description', '')} [with {', '.join(changed)}]".strip()

@@ -1,21 +1,21 @@
 //! The core's size limits and checked sample count, for Python: one rule for the
 //! scenario checks, the reference sampler and the loop.
 
-use lwrsim_core::limits::{self, LimitError};
+use lwrsim_core::limits;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 pyo3::create_exception!(
     lwrsim._core,
-    PyLimitError,
+    LimitError,
     PyValueError,
     "A size over its limit (samples, sub-steps, delay, dpi, figure size) or a value that cannot be a count; `field` names the setting."
 );
 
 /// The Python error for a core LimitError (a ValueError with a `field` attribute).
-pub fn to_py(e: LimitError) -> PyErr {
-    let err = PyLimitError::new_err(e.to_string());
+pub fn to_py(e: limits::LimitError) -> PyErr {
+    let err = LimitError::new_err(e.to_string());
     Python::attach(|py| {
         let _ = err.value(py).setattr("field", e.field.clone());
     });
@@ -40,7 +40,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     d.set_item("max_dpi", limits::MAX_DPI)?;
     d.set_item("max_figure_pixels", limits::MAX_FIGURE_PIXELS)?;
     m.add("LIMITS", d)?;
-    m.add("LimitError", py.get_type::<PyLimitError>())?;
+    m.add("LimitError", py.get_type::<LimitError>())?;
     m.add_function(wrap_pyfunction!(sample_count, m)?)?;
     Ok(())
 }

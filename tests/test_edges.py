@@ -1,0 +1,341 @@
+"""Bad input, interrupts and output directories, as a user meets them on the
+command line: every refusal is one `lwrsim: error: ...` line naming the field,
+exit status 2, found before anything is allocated, run or written."""
+
+from __future__ import annotations
+
+import os
+import signal
+import stat
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lwrsim
+from lwrsim import _core
+from lwrsim.cli import main
+from lwrsim.rundir import MARKER, OutputError, output_directory
+
+ROBOT_FILE = Path(lwrsim.__file__).parent / "data" / "robots" / "kuka_lwr4.toml"
+QUICK = ["--plant", "analytic", "--no-figures", "--set", "timing.duration=0.2"]
+
+
+def cli(capsys, *argv) -> tuple[int, str, str]:
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def refused(capsys, *argv, says=()) -> str:
+    """Runs the command; it must end in one error line naming `says`, exit 2,
+    without having run (nothing on stdout)."""
+    rc, out, err = cli(capsys, *argv)
+    assert rc == 2, (rc, out, err)
+    assert err.startswith("lwrsim: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err and out == "", (out, err)
+    for word in says:
+        assert word in err, (word, err)
+    return err
+
+
+# --- 2, 3, 4: sizes and counts, checked before allocation ----------------------------
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["run", "cartesian", "--plant", "analytic", "--set", "timing.ts=1e-7"], ["timing.ts = 1e-7", "limit"]),
+    (["reference", "joint", "--set", "timing.ts=1e-12"], ["timing.ts = 1e-12", "limit"]),
+    (["run", "joint", "--set", "plant.substeps=100000000"], ["plant.substeps", "<= 1000"]),
+    (["run", "joint", "--set", "plant.substeps=99999999999999999999"], ["plant.substeps", "<= 1000"]),
+    (["run", "joint", "--set", "timing.delay_samples=5000"], ["timing.delay_samples", "<= 250"]),
+    (["run", "joint", "--set", "output.dpi=100000"], ["output.dpi", "<= 600"]),
+    (["run", "joint", "--set", "timing.duration=1e300"], ["timing.duration", "limit"]),
+    (["run", "joint", "--set", "reference.kv_deg_s=1e-300"], ["timing.duration", "limit"]),
+    (["run", "joint", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
+    (["run", "cartesian", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
+])
+def test_sizes_are_refused_before_anything_runs(capsys, tmp_path, argv, says):
+    refused(capsys, *argv, "--out", str(tmp_path / "out"), says=says)
+    assert not (tmp_path / "out").exists()
+
+
+def test_one_rule_for_the_sample_count():
+    limits = _core.LIMITS
+    assert _core.sample_count(10.0, 1e-3, 7) == 10001
+    rows = limits["max_log_values"] // 7
+    assert _core.sample_count(rows - 1, 1.0, 7) == rows
+    for duration, ts in ((rows, 1.0), (1e300, 1e-3), (np.nan, 1e-3), (1.0, 0.0), (1.0, np.inf)):
+        with pytest.raises(_core.LimitError) as e:
+            _core.sample_count(duration, ts, 7)
+        assert e.value.field in ("timing.duration", "timing.ts")
+    # The sampler of a trajectory obeys the same rule (it used to allocate first).
+    traj = _core.JointTrajectory(np.zeros((2, 7)), np.ones(7), np.ones(7))
+    with pytest.raises(_core.LimitError):
+        traj.sample(1e-3, t_end=1e300)
+
+
+def test_stability_check_cost_is_bounded():
+    # The largest delay allowed is checked in a fraction of a second (no hang).
+    from lwrsim.scenario import ctc_spectral_radius
+
+    d = _core.LIMITS["max_delay_samples"]
+    assert ctc_spectral_radius(400.0, 40.0, 1e-3, d) > 1.0  # unstable with so much delay
+    refused_msg = lwrsim.Scenario.load("joint").with_settings
+    with pytest.raises(lwrsim.ScenarioError, match="unstable"):
+        refused_msg({"timing.delay_samples": d})
+
+
+# --- 5: names --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["../../x", "/tmp/x", "a/b", "..", ".hidden", "a\\b", "", "x" * 65, "nul\0"])
+def test_a_scenario_name_is_a_name(name, tmp_path, capsys, monkeypatch):
+    doc = lwrsim.Scenario.load("joint").resolved | {"name": name}
+    with pytest.raises(lwrsim.ScenarioError, match="field 'name'"):
+        lwrsim.Scenario.from_dict(doc)
+    # From a file, through the command line: refused, and nothing written anywhere.
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "s.toml"
+    path.write_text(Path(lwrsim.__file__).parent.joinpath("data/scenarios/joint.toml").read_text()
+                    .replace('name = "joint"', f'name = "{name}"'.replace("\\", "\\\\").replace("\0", "\\u0000")))
+    refused(capsys, "run", str(path), *QUICK, says=["field 'name'"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_names_that_are_names_pass():
+    for name in ("joint", "my-run_2", "v1.2+fast"):
+        assert lwrsim.Scenario.from_dict(lwrsim.Scenario.load("joint").resolved | {"name": name}).name == name
+
+
+# --- 6: output directories -------------------------------------------------------------
+
+
+def test_output_is_refused_before_the_run(capsys, tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    refused(capsys, "run", "joint", *QUICK, "--out", str(f), says=["not a directory"])
+    refused(capsys, "run", "joint", *QUICK, "--out", str(f / "sub"), says=["not a directory"])
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    refused(capsys, "run", "joint", *QUICK, "--out", str(other), says=["not empty", "not an lwrsim output"])
+    refused(capsys, "reference", "joint", "--out", str(other), says=["not empty"])
+    refused(capsys, "compare", "joint", "--out", str(other), says=["not empty"])
+    assert os.listdir(other) == ["notes.txt"] and f.read_text() == "x"
+    refused(capsys, "run", "joint", *QUICK, "--out", str(tmp_path / ("n" * 300)), says=["too long"])
+
+
+def test_a_previous_run_is_replaced_only_with_force(capsys, tmp_path):
+    out = tmp_path / "run"
+    assert cli(capsys, "run", "joint", *QUICK, "--out", str(out))[0] == 0
+    assert (out / MARKER).is_file() and (out / "summary.json").is_file()
+    (out / "stray.txt").write_text("from before")
+    refused(capsys, "run", "joint", *QUICK, "--out", str(out), says=["--force"])
+    assert (out / "stray.txt").exists()
+    assert cli(capsys, "run", "joint", *QUICK, "--out", str(out), "--force")[0] == 0
+    assert not (out / "stray.txt").exists() and (out / "summary.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary left behind
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert cli(capsys, "reference", "joint", "--no-figures", "--out", str(empty))[0] == 0
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027])
+def test_files_follow_the_umask(tmp_path, mask):
+    old = os.umask(mask)
+    try:
+        lwrsim.run("joint", plant="analytic", out=tmp_path / "r", timing__duration=0.2, output__figures=False)
+    finally:
+        os.umask(old)
+    for p in (tmp_path / "r").iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask, p
+    assert stat.S_IMODE((tmp_path / "r").stat().st_mode) == 0o777 & ~mask
+
+
+def test_a_failure_while_writing_leaves_no_output(tmp_path):
+    out = tmp_path / "r"
+    with pytest.raises(OSError, match="disk full"):
+        with output_directory(out, "run") as d:
+            (d / "summary.json").write_text("{}")
+            raise OSError(28, "disk full")
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(OutputError):
+        with output_directory(tmp_path / "..", "run"):
+            pass
+
+
+def test_a_killed_writer_never_leaves_a_complete_looking_directory(tmp_path):
+    """SIGKILL in the middle of writing (no cleanup can run): the target does not
+    exist; only a hidden .NAME.partial-* folder is left."""
+    code = textwrap.dedent(f"""
+        import sys, time
+        from lwrsim.rundir import output_directory
+        with output_directory({str(tmp_path / 'r')!r}, "run") as d:
+            (d / "summary.json").write_text("{{}}")
+            print("writing", flush=True)
+            time.sleep(60)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "writing"
+    p.kill()
+    p.wait(timeout=30)
+    left = [q.name for q in tmp_path.iterdir()]
+    assert "r" not in left and len(left) == 1 and left[0].startswith(".r.partial-"), left
+
+
+def _start_long_run(tmp_path: Path) -> subprocess.Popen:
+    """A run of 2e6 samples (a few seconds), started and past its announcement line."""
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "lwrsim", "run", "joint", "--plant", "analytic", "--no-figures", "--set",
+         "timing.duration=2000", "--out", str(tmp_path / "long")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    assert "2000001 samples" in p.stderr.readline()  # written just before the loop starts
+    return p
+
+
+@pytest.mark.parametrize("sig, status, line", [(signal.SIGINT, 130, "lwrsim: interrupted\n"),
+                                               (signal.SIGTERM, 128 + signal.SIGTERM, "")])
+def test_an_interrupted_run_stops_with_one_line_and_writes_nothing(tmp_path, sig, status, line):
+    p = _start_long_run(tmp_path)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == status, (out, err)
+    assert err == line and out == ""  # stopped in the loop: no summary printed, no traceback
+    assert list(tmp_path.iterdir()) == []  # neither the run nor a temporary
+
+
+# --- 7: every error a user can cause is one line, exit 2 --------------------------------
+
+
+@pytest.mark.parametrize("exc", [FileExistsError(17, "File exists", "x"), NotADirectoryError(20, "Not a directory"),
+                                 PermissionError(13, "Permission denied", "/x"), OSError(36, "File name too long"),
+                                 OverflowError("int too big to convert"), MemoryError(), RecursionError("deep"),
+                                 np.linalg.LinAlgError("Eigenvalues did not converge"),
+                                 _core.SimulationError("diverged"), lwrsim.ScenarioError("bad")])
+def test_the_error_boundary(capsys, monkeypatch, exc):
+    def boom(args):
+        raise exc
+
+    monkeypatch.setattr("lwrsim.cli._cmd_list", boom)
+    refused(capsys, "list")
+
+
+def test_interrupt_at_the_boundary(capsys, monkeypatch):
+    def stop(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("lwrsim.cli._cmd_list", stop)
+    assert cli(capsys, "list") == (130, "", "lwrsim: interrupted\n")
+
+
+def _robot_with(tmp_path: Path, old: str, new: str) -> Path:
+    text = ROBOT_FILE.read_text()
+    assert old in text
+    p = tmp_path / "robot.toml"
+    p.write_text(text.replace(old, new, 1))
+    return p
+
+
+@pytest.mark.parametrize("old, new, says", [
+    ("M = 4.1948152162", "M = 1e-300", "parameters.M"),
+    ("r = 0.4", "r = 1e300", "mdh.r"),
+    ("d = 0.0", "d = 2.7e11", "mdh.d"),
+    ("XX = 0.0160015908", "XX = 1e200", "parameters.XX"),
+    ('name = "kuka_lwr4"', 'name = "deep"\nx = ' + "[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ("gravity = [0.0, 0.0, -9.81]", "gravity = [" + "1.0, " * 1_000_000 + "]", "gravity"),
+])
+def test_robot_files_out_of_physical_bounds(capsys, tmp_path, old, new, says):
+    err = refused(capsys, "robot", str(_robot_with(tmp_path, old, new)), says=[says])
+    assert len(err) < 600  # a message quotes the input briefly
+
+
+def test_robot_built_directly_is_refused():
+    r = lwrsim.Robot.load()
+    with pytest.raises(TypeError, match="Robot.load"):
+        lwrsim.Robot(r.name, r.joint_names, r.mdh, r.parameters(), np.zeros((7, 5)), r.gravity_vector, r.base, r.tool)
+
+
+def test_command_arity_errors_are_exit_2(capsys):
+    refused(capsys, "fk", "0", "0", "0", says=["7 joints", "3 values"])
+    refused(capsys, "ik", "0.5", "0", "0.3", "180", "15", "180", "--deg", "--seed", "1", "2", says=["--seed"])
+
+
+# --- 9: the API ------------------------------------------------------------------------
+
+
+def test_non_finite_results_are_errors():
+    r = lwrsim.Robot.load()
+    z = np.zeros(7)
+    with pytest.raises(ValueError, match="idm"):
+        r.idm(z, np.full(7, 1e200), z)
+    with pytest.raises(ValueError, match="forward"):
+        r.forward(z, z, np.full(7, 1e308))
+    with pytest.raises(ValueError, match="idm_batch"):
+        r.idm_batch(np.zeros((2, 7)), np.full((2, 7), 1e200), np.zeros((2, 7)))
+
+
+def test_igm_arguments():
+    r = lwrsim.Robot.load()
+    t = r.dgm(np.full(7, 0.3))
+    with pytest.raises(ValueError, match="complex"):
+        r.igm(t + 0j, np.zeros(7))
+    bad = t.copy()
+    bad[3] = [1, 0, 0, 1]
+    with pytest.raises(ValueError, match="last row"):
+        r.igm(bad, np.zeros(7))
+    with pytest.raises(ValueError, match="max_iter"):
+        r.igm(t, np.zeros(7), max_iter=-1)
+    with pytest.raises(IndexError, match="joint index"):
+        r.link_parameters(50)
+    with pytest.raises(ValueError, match="samples"):
+        r.base_parameters(samples=1)
+
+
+# --- 11, 13: what a run writes and says -------------------------------------------------
+
+
+def test_the_resolved_scenario_reruns_from_anywhere(tmp_path, monkeypatch, capsys):
+    src = tmp_path / "src"
+    (src / "robots").mkdir(parents=True)
+    (src / "robots" / "mine.toml").write_text(ROBOT_FILE.read_text())
+    (src / "s.toml").write_text(textwrap.dedent("""
+        name = "relative"
+        [robot]
+        name = "robots/mine.toml"
+        [reference]
+        points_deg = [[0, 0, 0, 0, 0, 0, 0], [10, 10, 10, 10, 10, 10, 10]]
+        ka = 5.0
+        [controller]
+        type = "computed_torque"
+        """))
+    monkeypatch.chdir(src)
+    assert cli(capsys, "run", "s.toml", "--no-figures", "--out", str(tmp_path / "a"), "--set", "controller.omega=30")[0] == 0
+    monkeypatch.chdir(tmp_path / "a")
+    text = (tmp_path / "a" / "scenario.toml").read_text()
+    assert "controller.omega = 30" in text and 'name = "robot.toml"' in text
+    assert cli(capsys, "run", str(tmp_path / "a" / "scenario.toml"), "--out", str(tmp_path / "b"))[0] == 0
+    a, b = np.load(tmp_path / "a" / "timeseries.npz"), np.load(tmp_path / "b" / "timeseries.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in a.files)
+
+
+def test_what_a_run_writes_and_says(capsys, tmp_path):
+    rc, out, _ = cli(capsys, "run", "joint", *QUICK, "--out", str(tmp_path / "r"))
+    assert rc == 0 and "figures" not in out.splitlines()[-1]
+    header = (tmp_path / "r" / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert "tau_ctrl_A1" in header
+    body = (tmp_path / "r" / "timeseries.csv").read_text()
+    assert ",-0," not in body and ",-0\n" not in body
+    assert not list((tmp_path / "r").glob("*.png"))
+    rc, out, _ = cli(capsys, "run", "joint", *QUICK, "--no-csv", "--out", str(tmp_path / "n"))
+    assert rc == 0 and not (tmp_path / "n" / "timeseries.csv").exists() and (tmp_path / "n" / "timeseries.npz").exists()
+    rc, out, _ = cli(capsys, "fk", "0", "0", "0", "0", "0", "0", "0")
+    assert rc == 0 and "-0.000000" not in out
+
+
+def test_python_m_lwrsim_and_version():
+    p = subprocess.run([sys.executable, "-m", "lwrsim", "--version"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stdout.strip() == f"lwrsim {lwrsim.__version__}"
