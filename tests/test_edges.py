@@ -339,3 +339,28 @@ def test_what_a_run_writes_and_says(capsys, tmp_path):
 def test_python_m_lwrsim_and_version():
     p = subprocess.run([sys.executable, "-m", "lwrsim", "--version"], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0 and p.stdout.strip() == f"lwrsim {lwrsim.__version__}"
+
+
+# --- 20: the MuJoCo release ------------------------------------------------------------
+
+
+def test_mujoco_outside_the_tested_range_is_a_named_error(monkeypatch, capsys, tmp_path):
+    import mujoco
+
+    from lwrsim.plants import mujoco as mj
+
+    mj.check_mujoco_version()  # the installed one is in range
+    for version in ("3.0.0", "4.2.0", "5.0.1", "dev"):
+        with pytest.raises(mj.MujocoVersionError, match=version):
+            mj.check_mujoco_version(version)
+    monkeypatch.setattr(mujoco, "__version__", "9.0.0")
+    with pytest.raises(mj.MujocoVersionError):
+        mj.MujocoPlant(lwrsim.Robot.load())
+    refused(capsys, "run", "joint", "--set", "timing.duration=0.1", "--no-figures", "--out", str(tmp_path / "r"),
+            says=["MuJoCo 9.0.0"])
+    # The requirement says the same range.
+    import tomllib
+
+    deps = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["dependencies"]
+    lo, hi = mj.MUJOCO_TESTED
+    assert f"mujoco>={'.'.join(map(str, lo))},<{'.'.join(map(str, hi))}" in deps

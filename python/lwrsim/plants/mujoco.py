@@ -23,7 +23,7 @@ import numpy as np
 from .. import _core
 from ..robot import PARAM_NAMES, Robot
 
-__all__ = ["MjcfError", "MujocoPlantError", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
+__all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
 
 # MuJoCo's spelling of each integrator, keyed by a case-insensitive name.
 _INTEGRATORS = {"euler": "Euler", "rk4": "RK4", "implicit": "implicit", "implicitfast": "implicitfast"}
@@ -37,6 +37,32 @@ class MjcfError(ValueError):
 
 class MujocoPlantError(RuntimeError):
     """MuJoCo flagged the simulation as failed (diverged or bad input)."""
+
+
+class MujocoVersionError(RuntimeError):
+    """The installed MuJoCo is outside the range this plant was tested with: its
+    native path calls MuJoCo's C functions in the loaded library directly."""
+
+
+# The MuJoCo releases the plant (and its native path) was tested with; the same
+# range as the `mujoco` requirement of pyproject.toml.
+MUJOCO_TESTED = ((3, 1, 6), (4, 2))
+
+
+def check_mujoco_version(version: str | None = None) -> None:
+    """Raises MujocoVersionError unless `version` (default: the loaded mujoco's)
+    is in MUJOCO_TESTED: at least the first, below the second."""
+    version = mujoco.__version__ if version is None else version
+    try:
+        parts = tuple(int(x) for x in version.split(".")[:3])
+    except ValueError:
+        parts = None
+    lo, hi = MUJOCO_TESTED
+    if parts is None or not lo <= parts < hi:
+        raise MujocoVersionError(
+            f"MuJoCo {version} is installed; the MuJoCo plant is tested with {'.'.join(map(str, lo))} <= version < "
+            f"{'.'.join(map(str, hi))}: pip install 'mujoco>={'.'.join(map(str, lo))},<{'.'.join(map(str, hi))}'"
+        )
 
 
 def _f(x: float) -> str:
@@ -338,6 +364,7 @@ class MujocoPlant:
         friction_solref: tuple[float, ...] | None = None,
         friction_solimp: tuple[float, ...] | None = None,
     ):
+        check_mujoco_version()
         if acceleration not in ("state", "step"):
             raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
         if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
@@ -561,6 +588,7 @@ class MujocoPlant:
         loop in place of the plant. Raises RuntimeError where MuJoCo's shared
         library cannot be found (then use the plant itself)."""
         # Not cached: the native plant refers to this one, not the other way round.
+        check_mujoco_version()  # the C functions' signatures are those of the tested releases
         return _core.MujocoNative(self, str(mujoco_library()))
 
     def __repr__(self) -> str:
