@@ -364,3 +364,42 @@ def test_mujoco_outside_the_tested_range_is_a_named_error(monkeypatch, capsys, t
     deps = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["dependencies"]
     lo, hi = mj.MUJOCO_TESTED
     assert f"mujoco>={'.'.join(map(str, lo))},<{'.'.join(map(str, hi))}" in deps
+
+
+# --- 16, 18: a run that is not tracking says so ----------------------------------------
+
+
+def test_a_run_on_its_torque_limit_says_so(capsys, tmp_path):
+    text = ROBOT_FILE.read_text()
+    i = text.rindex("tau_max = ")
+    weak = tmp_path / "weak.toml"
+    weak.write_text(text[:i] + "tau_max = 3.0" + text[text.index("\n", i):])  # A7's drive: 3 N*m
+    rc, out, _ = cli(capsys, "run", "joint", "--plant", "analytic", "--set", f"robot.name={weak}",
+                     "--out", str(tmp_path / "r"))
+    assert rc == 0 and "WARNING: joint A7: the command is on the torque limit" in out
+    import json
+
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert any("A7" in w and "torque limit" in w for w in summary["warnings"])
+    # ... and on its figures, in red at the bottom.
+    from matplotlib.image import imread
+
+    img = imread(tmp_path / "r" / "torques.png")
+    bottom = img[-int(img.shape[0] * 0.02):, :, :3]
+    red = (bottom[..., 0] > 0.8) & (bottom[..., 1] < 0.3) & (bottom[..., 2] < 0.3)
+    assert red.sum() > 50
+
+
+def test_run_warnings_for_joint_limits():
+    from lwrsim.results import run_warnings
+
+    robot = lwrsim.Robot.load()
+    n, k = robot.dof, 1000
+    arrays = {"t": np.arange(k) * 1e-3, "clipped": np.zeros((k, n), bool), "q_d": np.zeros((k, n)),
+              "q": np.zeros((k, n))}
+    assert run_warnings(arrays, robot) == []
+    arrays["q_d"][500:, 5] = robot.q_max[5]
+    arrays["q"][600:, 5] = robot.q_max[5] + 0.01
+    w = run_warnings(arrays, robot)
+    assert any("A6" in x and "reference is on its position limit for 0.500 s" in x for x in w), w
+    assert any("A6" in x and "past its limit" in x for x in w), w

@@ -141,6 +141,8 @@ def _print_run(result, out: Path | None) -> None:
               f"{j['max_velocity_error']:>16.3e} {j['max_torque']:>15.2f} {j['clipped_samples']:>8d}")
     print(f"max position error {s['max_position_error']:.3e} rad ({deg(s['max_position_error']):.2e} deg), "
           f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
+    for w in s.get("warnings", []):
+        print(f"WARNING: {w}")
     if out is not None:
         figures = ", figures" if result.scenario["output"]["figures"] else ""
         series = "timeseries.csv/.npz" if result.scenario["output"]["csv"] else "timeseries.npz"

@@ -84,6 +84,7 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
             "torque_limit": float(robot.tau_max[j]),
             "clipped_samples": int(np.count_nonzero(clipped[:, j])),
         }
+    summary_warnings = run_warnings(arrays, robot)
     summary = {
         "units": "rad, rad/s, N*m (m, m/s, N for prismatic joints), s",
         "samples": int(len(t)),
@@ -94,10 +95,42 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
         "max_velocity_error": float(np.max(np.abs(ed))),
         "clipped_samples": int(np.count_nonzero(clipped)),
         "joints": per_joint,
+        "warnings": summary_warnings,
     }
     if extra:
         summary.update(extra)
     return summary
+
+
+# A run whose commands sit on the torque limit for more than this fraction of its
+# samples is not tracking: it is bang-banging (too high gains for the plant).
+CLIP_WARN_FRACTION = 0.02
+
+
+def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
+    """What the summary, the console and the figures say loudly: joints whose
+    command sits on the torque limit for more than CLIP_WARN_FRACTION of the
+    samples, and joints whose reference or measured position reaches a joint
+    limit (a Cartesian path can drive q_d onto one)."""
+    out = []
+    t, clipped = arrays["t"], arrays["clipped"]
+    ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    for j, name in enumerate(robot.joint_names):
+        frac = float(np.mean(clipped[:, j])) if len(t) else 0.0
+        if frac > CLIP_WARN_FRACTION:
+            out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
+                       f"{frac:.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
+        lo, hi = robot.q_min[j], robot.q_max[j]
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+        on = (arrays["q_d"][:, j] <= lo + tol) | (arrays["q_d"][:, j] >= hi - tol)
+        past = np.maximum(lo - arrays["q"][:, j], arrays["q"][:, j] - hi)
+        if on.any():
+            out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
+                       f"(from t = {t[np.argmax(on)]:.3f} s)")
+        if past.max() > 0:
+            out.append(f"joint {name}: the measured position goes {past.max():.3g} past its limit "
+                       f"(rad, or m for a prismatic joint)")
+    return out
 
 
 @dataclass
@@ -123,7 +156,13 @@ class Result:
         accelerations, torques)."""
         from .plots import run_figures
 
-        return run_figures(self)
+        figures = run_figures(self)
+        warnings = self.summary.get("warnings") or []
+        for fig in figures.values():  # said loudly on every figure too
+            if warnings:
+                fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
+                         fontsize=8, color="red", wrap=True)
+        return figures
 
     def rerunnable_scenario(self, out: Path) -> dict:
         """The resolved scenario as the run directory keeps it: the robot files it

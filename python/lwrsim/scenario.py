@@ -482,6 +482,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
         refsec.number("dwell", default=0.0, minimum=0.0)
 
+    hold = hold_gain(psec.out["integrator"], psec.out["substeps"])
     csec = _Section(source, "controller", doc.get("controller"),
                     {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction"})
     ctype = csec.choice("type", CONTROLLERS)
@@ -502,7 +503,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         if csec.has("i_max"):
             csec.per_joint("i_max", n, positive=True, unit="rad*s")
         csec.boolean("gravity_compensation", default=False)
-        _check_pid_stability(csec, robot, points, ts, tsec.out["delay_samples"])
+        _check_pid_stability(csec, robot, points, ts, tsec.out["delay_samples"], hold)
     else:
         for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
             if csec.has(key):
@@ -519,7 +520,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
             kp, kvg = omega**2, 2 * zeta * omega
         csec.choice("friction", FRICTION_COMPENSATION, default="model")
-        _check_ctc_stability(csec, kp, kvg, ts, tsec.out["delay_samples"])
+        _check_ctc_stability(csec, kp, kvg, ts, tsec.out["delay_samples"], hold)
 
     msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
     if msec.has("robot"):
@@ -547,13 +548,23 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
     }
 
 
-def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int) -> float:
+def hold_gain(integrator: str, substeps: int) -> float:
+    """How far one period's held acceleration a moves the position, in units of
+    ts² a: 1/2 for an exact (rk4) integration; (s + 1) / (2 s) for the
+    semi-implicit Euler steps of the time-stepping and MuJoCo integrators (s steps
+    per period: the velocity is updated first, then moves the position). The
+    stability checks use the plant's own step, not the ideal hold."""
+    return 0.5 if integrator == "rk4" else (substeps + 1) / (2 * substeps)
+
+
+def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
     """Spectral radius of the sampled error loop of one joint under computed torque
     with a perfect model: a double integrator driven through a zero-order hold by
-    w = -kp e - kv ė, delayed by `delay` periods. Below 1 means stable."""
+    w = -kp e - kv ė, delayed by `delay` periods, the position advanced by
+    hold · ts² per unit acceleration (hold_gain). Below 1 means stable."""
     # State: e, ė, then the `delay` commands waiting in the delay line.
     a = np.array([[1.0, ts], [0.0, 1.0]])
-    b = np.array([ts * ts / 2, ts])
+    b = np.array([ts * ts * hold, ts])
     k = np.array([kp, kv])
     size = 2 + delay
     m = np.zeros((size, size))
@@ -568,12 +579,13 @@ def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int) -> float:
     return float(max(abs(np.linalg.eigvals(m))))
 
 
-def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int) -> float:
+def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
+                        hold: float = 0.5) -> float:
     """Spectral radius of the sampled loop of one joint under the discrete PID of
     SPEC.md 6, the joint seen as an inertia driven through a zero-order hold and a
     `delay`-period delay (no friction: the conservative case). Below 1 is stable."""
     a = np.array([[1.0, ts], [0.0, 1.0]])
-    b = np.array([ts * ts / 2, ts]) / inertia
+    b = np.array([ts * ts * hold, ts]) / inertia
     # State: q, q̇, I_{k-1}, delay line. Reference 0: e = -q, I_k = I_{k-1} - Ts q,
     # u = Kp e + Ki I_k - Kd q̇ = -(Kp + Ki Ts) q - Kd q̇ + Ki I_{k-1}.
     # Without integral action the integrator state is decoupled (an eigenvalue 1
@@ -595,14 +607,15 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
     return float(max(abs(np.linalg.eigvals(m))))
 
 
-def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int) -> None:
+def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int,
+                         hold: float = 0.5) -> None:
     """Each joint's loop must be stable over the inertia it sees along the reference
     (the diagonal of A(q) at the reference points, smallest and largest)."""
     diag = np.array([np.diag(robot.inertia(p)) for p in points])
     kp, ki, kd = (np.array(sec.out[k]) for k in ("kp", "ki", "kd"))
     for j in range(robot.dof):
         for inertia in (diag[:, j].min(), diag[:, j].max()):
-            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay)
+            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay, hold)
             if rho >= 1.0:
                 raise sec.error(
                     "",
@@ -612,12 +625,14 @@ def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: fl
                 )
 
 
-def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int) -> None:
+def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int,
+                         hold: float = 0.5) -> None:
     for j in range(len(kp)):
-        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay)
+        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay, hold)
         if rho >= 1.0:
             raise sec.error(
                 "omega" if sec.has("omega") or not sec.has("kp") else "kp",
                 f"joint {j + 1}: gains Kp = {kp[j]:.4g}, Kv = {kv[j]:.4g} are unstable at Ts = {ts:g} s with a "
-                f"{delay}-sample delay (sampled error loop spectral radius {rho:.3f} >= 1); lower omega or Ts",
+                f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral radius "
+                f"{rho:.3f} >= 1); lower omega or Ts",
             )

@@ -87,8 +87,8 @@ pub fn sample_count(duration: f64, ts: f64, columns: usize) -> Result<usize, Lim
         Err(_) => Err(err(
             "timing.duration",
             format!(
-                "{} s at timing.ts = {} s is {:.4e} samples of {columns} values, more than the \
-                 limit of {MAX_LOG_VALUES} values ({max_rows} samples): shorten the run or raise timing.ts",
+                "{} s at timing.ts = {} s is {:.4e} samples of {columns} values: too many (the \
+                 limit is {MAX_LOG_VALUES} values, {max_rows} samples); shorten the run or raise timing.ts",
                 short(duration),
                 short(ts),
                 duration / ts + 1.0
