@@ -403,3 +403,17 @@ def test_run_warnings_for_joint_limits():
     w = run_warnings(arrays, robot)
     assert any("A6" in x and "reference is on its position limit for 0.500 s" in x for x in w), w
     assert any("A6" in x and "past its limit" in x for x in w), w
+
+
+# --- 15: one truth for X_d ---------------------------------------------------------------
+
+
+def test_reference_and_run_write_the_same_desired_pose():
+    ref = lwrsim.reference("cartesian")
+    result = lwrsim.run("cartesian", plant="analytic")
+    k = len(ref["t"])
+    np.testing.assert_array_equal(ref["t"], result.t[:k])
+    np.testing.assert_allclose(ref["x_d"], result.x_d[:k], rtol=0, atol=1e-12)
+    # During the joint approach from q = 0 the tool is where q_d puts it (z = 0.79 m at t = 0).
+    robot = lwrsim.Robot.load()
+    np.testing.assert_allclose(ref["x_d"][0], robot.pose(ref["q_d"][0]), atol=1e-12)

@@ -105,6 +105,18 @@ def reference_summary(scenario: Scenario, robot: Robot, reference) -> dict:
     }
 
 
+def desired_pose(robot: Robot, reference, t: np.ndarray, q_d: np.ndarray, cart: dict | None = None) -> np.ndarray:
+    """X_d (N, 6) of a Cartesian reference: the Cartesian law in its phase; before
+    it, during the joint approach, the pose the approach asks for, DGM(q_d). The
+    one definition for a run and for `reference` alone."""
+    if cart is None:
+        cart = reference.trajectory.sample(np.clip(t - reference.cartesian_start, 0.0, None))
+    x_d = np.array(cart["x"], dtype=float)
+    for k in np.nonzero(t < reference.cartesian_start)[0]:
+        x_d[k] = robot.pose(q_d[k])
+    return x_d
+
+
 def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dict]:
     """X_d and X = DGM(q) over the run, the pose error, and the Cartesian errors and
     IGM statistics of the Cartesian phase. Computed afresh from the logged q and
@@ -130,7 +142,7 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
     def bryant(rot):
         return np.array([rotation_to_bryant(r) for r in rot])
 
-    x_d = np.hstack([p_d, np.where(phase[:, None], cart["x"][:, 3:], bryant(rot_d))])
+    x_d = desired_pose(robot, reference, t, arrays["q_d"], cart)
     # Measured Bryant angles unwrapped next to the desired ones (same rotation, no 2π jumps).
     th = bryant(tf[:, :3, :3])
     th = x_d[:, 3:] + np.angle(np.exp(1j * (th - x_d[:, 3:])))
@@ -275,7 +287,8 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, fo
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
     else:
         s = ref.sample(t)
-        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"], "x_d": s["x"]}
+        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"],
+                  "x_d": desired_pose(robot, ref, t, s["q"])}
     if out is not None:
         from .plots import reference_figures
         from .results import write_reference
