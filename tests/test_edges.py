@@ -417,3 +417,25 @@ def test_reference_and_run_write_the_same_desired_pose():
     # During the joint approach from q = 0 the tool is where q_d puts it (z = 0.79 m at t = 0).
     robot = lwrsim.Robot.load()
     np.testing.assert_allclose(ref["x_d"][0], robot.pose(ref["q_d"][0]), atol=1e-12)
+
+
+# --- 14: the IGM report and the README's ik example --------------------------------------
+
+
+def test_igm_reports_the_true_smallest_singular_value():
+    r = lwrsim.Robot.load()
+    x = np.array([0.5, 0.0, 0.3, np.pi, np.radians(15), np.pi])
+    for seed in (np.zeros(7), np.where(np.arange(7) % 2, -0.5, 0.5), np.full(7, 0.3)):
+        q, rep = r.igm(x, seed)
+        sigma = np.linalg.svd(r.jacobian(q), compute_uv=False)[-1]
+        assert rep.sigma_min == pytest.approx(sigma, rel=1e-9)
+
+
+def test_the_readme_ik_example_gives_the_natural_posture(capsys):
+    rc, out, _ = cli(capsys, "ik", "0.5", "0", "0.3", "180", "15", "180", "--deg")
+    assert rc == 0
+    line = next(x for x in out.splitlines() if x.startswith("q (deg)"))
+    q = np.array([float(v) for v in line.split("[")[1].rstrip("]").split()])
+    robot = lwrsim.Robot.load()
+    np.testing.assert_allclose(q[[0, 2, 4, 6]], 0.0, atol=1e-3)  # no twist of the redundant joints
+    assert np.all(np.radians(np.abs(q)) < np.minimum(-robot.q_min, robot.q_max) - 0.1)  # none near its limit

@@ -247,8 +247,11 @@ def _cmd_ik(args) -> int:
     if args.deg:
         x[3:] = np.radians(x[3:])
     if args.seed is None:
-        # A bent, non-singular default: 0.5 rad with alternating sign, within limits.
-        seed = np.clip(np.where(np.arange(robot.dof) % 2, -0.5, 0.5), robot.q_min, robot.q_max)
+        # The natural posture, bent out of the stretched singular q = 0: the elbow
+        # (4th joint) +0.5 rad and the wrist (6th) -0.5 rad, the rest 0, within limits.
+        seed = np.zeros(robot.dof)
+        seed[3:4], seed[5:6] = 0.5, -0.5
+        seed = np.clip(seed, robot.q_min, robot.q_max)
     else:
         seed = np.array(args.seed, dtype=float)
         if seed.size != robot.dof:

@@ -328,6 +328,36 @@ impl Igm {
         Ok(())
     }
 
+    /// σ_min(J) of the current Jacobian (all joints) for the report: inverse
+    /// iteration on J Jᵀ run to convergence from the last weak direction (the
+    /// two steps of `factor` only set the damping and can overestimate σ_min).
+    fn sigma_min_converged(&mut self) -> f64 {
+        let mut g = Matrix6::zeros();
+        for k in 0..self.jac.len() / 6 {
+            let c = column(&self.jac, k);
+            g.syger(1.0, &c, &c, 1.0);
+        }
+        g.fill_upper_triangle_with_lower_triangle(); // syger writes the lower half only
+        let Some(ch) = g.cholesky() else { return 0.0 };
+        let mut v = self.weak;
+        let mut last = f64::INFINITY;
+        for _ in 0..200 {
+            let w = ch.solve(&v);
+            let nw = w.norm();
+            if !(nw.is_finite() && nw > 0.0) {
+                return 0.0;
+            }
+            v = w / nw;
+            let rq = v.dot(&(g * v));
+            if (last - rq).abs() <= 1e-13 * rq.abs().max(1e-300) {
+                break;
+            }
+            last = rq;
+        }
+        self.weak = v;
+        v.dot(&(g * v)).max(0.0).sqrt()
+    }
+
     /// σ_min(J) estimate and damping λ² for the current Jacobian (free joints only),
     /// with the Cholesky factor of J Jᵀ + λ² I. `error_norm` scales the damping
     /// down as the iteration converges (pass infinity for rates).
@@ -463,7 +493,8 @@ impl Igm {
             if res_p < opts.tol_p && res_o < opts.tol_o {
                 // σ at the solution, for the report and the rate solve.
                 self.held.iter_mut().for_each(|h| *h = None);
-                let (sigma, _, _) = self.factor(opts, f64::INFINITY);
+                self.factor(opts, f64::INFINITY);
+                let sigma = self.sigma_min_converged();
                 return Ok(IgmReport { iterations: it, residual_p: res_p, residual_o: res_o, sigma_min: sigma, restarts: 0 });
             }
             if it == opts.max_iter {
