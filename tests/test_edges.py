@@ -35,7 +35,7 @@ def refused(capsys, *argv, says=()) -> str:
     without having run (nothing on stdout)."""
     rc, out, err = cli(capsys, *argv)
     assert rc == 2, (rc, out, err)
-    assert err.startswith("lwrsim: error: ") and err.count("\n") == 1, err
+    assert err.endswith("\n") and all(line.startswith("lwrsim: error: ") for line in err.splitlines()), err
     assert "Traceback" not in err and out == "", (out, err)
     for word in says:
         assert word in err, (word, err)
@@ -439,3 +439,32 @@ def test_the_readme_ik_example_gives_the_natural_posture(capsys):
     robot = lwrsim.Robot.load()
     np.testing.assert_allclose(q[[0, 2, 4, 6]], 0.0, atol=1e-3)  # no twist of the redundant joints
     assert np.all(np.radians(np.abs(q)) < np.minimum(-robot.q_min, robot.q_max) - 0.1)  # none near its limit
+
+
+# --- 13: every mistake of a scenario file is reported --------------------------------------
+
+
+def test_every_mistake_of_a_scenario_file_is_reported(capsys, tmp_path):
+    doc = textwrap.dedent("""
+        name = "several"
+        colour = "blue"
+        [plant]
+        type = "analytic"
+        substeps = 0
+        [reference]
+        points_deg = [[0, 0, 0, 0, 0, 0, 0], [10, 10, 10, 10, 10, 10, 10]]
+        kv = -1
+        [controller]
+        type = "computed_torque"
+        omega = "fast"
+        [output]
+        dpi = 5
+        """)
+    (tmp_path / "s.toml").write_text(doc)
+    err = refused(capsys, "run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "r"))
+    lines = err.splitlines()
+    for field in ("'colour'", "'plant.substeps'", "'reference.kv'", "'controller.omega'", "'output.dpi'"):
+        assert sum(field in line for line in lines) == 1, (field, err)
+    with pytest.raises(lwrsim.ScenarioError) as e:
+        lwrsim.Scenario.load(tmp_path / "s.toml")
+    assert len(e.value.errors) == len(lines)

@@ -407,7 +407,9 @@ def main(argv: list[str] | None = None) -> int:
         print("lwrsim: interrupted", file=sys.stderr)
         return 130
     except _error_types() as e:
-        print(f"lwrsim: error: {_describe(e)}", file=sys.stderr)
+        # One line per mistake (a scenario file reports all of its mistakes at once).
+        for line in _describe(e).splitlines() or [""]:
+            print(f"lwrsim: error: {line}", file=sys.stderr)
         return 2
 
 

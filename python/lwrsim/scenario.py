@@ -28,7 +28,19 @@ else:  # pragma: no cover
 
 
 class ScenarioError(ValueError):
-    """A scenario that cannot be run, and why (names the file and the field)."""
+    """A scenario that cannot be run, and why (names the file and the field).
+    `errors` lists every mistake found (one message each); str() joins them, one
+    per line."""
+
+    def __init__(self, message: str = ""):
+        super().__init__(message)
+        self.errors = [message]
+
+    @classmethod
+    def collect(cls, errors: list[str]) -> "ScenarioError":
+        e = cls("\n".join(errors))
+        e.errors = list(errors)
+        return e
 
 
 PLANTS = ("analytic", "mujoco")
@@ -62,9 +74,11 @@ class _Section:
             table = {}
         if not isinstance(table, dict):
             raise self.error("", f"expected a table [{name}], got {type(table).__name__}")
-        for key in table:
-            if key not in known:
-                raise self.error(key, f"unknown field (expected one of: {', '.join(sorted(known))})")
+        unknown = [key for key in table if key not in known]
+        if unknown:
+            also = f"; also unknown: {', '.join(quote(k, 40) for k in unknown[1:5])}" if unknown[1:] else ""
+            raise self.error(str(unknown[0])[:60],
+                             f"unknown field (expected one of: {', '.join(sorted(known))}){also}")
         self.table = table
         self.out: dict[str, Any] = {}
 
@@ -428,124 +442,170 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
 
 
 def _check(doc: dict, source: str, base_dir: Path) -> dict:
+    """Checks every section and reports every mistake: each section is checked on
+    its own (a section that needs another, e.g. the controller the timing, is
+    skipped when that one failed), and all the messages are raised together."""
     if not isinstance(doc, dict):
         raise ScenarioError(f"{source}: expected a TOML document")
-    known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output"}
-    for key in doc:
-        if key not in known:
-            raise ScenarioError(f"{source}: field '{key}': unknown section (expected one of: {', '.join(sorted(known))})")
-    name = doc.get("name")
-    if name is None:
-        raise ScenarioError(f"{source}: field 'name': missing")
-    problem = check_name(name)  # the name becomes part of the run directory's path
-    if problem:
-        raise ScenarioError(f"{source}: field 'name': {problem}")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError(f"{source}: field 'description': expected a string")
+    errors: list[str] = []
+    st: dict[str, Any] = {}
 
-    rsec = _Section(source, "robot", doc.get("robot"), {"name"})
-    rsec.string("name", default="kuka_lwr4")
-    robot = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
-    n = robot.dof
+    def step(fn, *needs: str) -> None:
+        if all(k in st for k in needs):
+            try:
+                fn()
+            except ScenarioError as e:
+                errors.extend(e.errors)
 
-    psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction", "friction_epsilon",
-                                                        "friction_solref", "friction_solimp"})
-    ptype = psec.choice("type", PLANTS, default="analytic")
-    psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
-    psec.integer("substeps", default=1, minimum=1, maximum=LIMITS["max_substeps"])
-    psec.boolean("friction", default=True)
-    psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
-    tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
-    _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
+    def top():
+        known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output"}
+        bad = [k for k in doc if k not in known]
+        if bad:
+            raise ScenarioError(f"{source}: field '{str(bad[0])[:60]}': unknown section (expected one of: "
+                                f"{', '.join(sorted(known))})" + (f"; also unknown: {quote(bad[1:], 80)}" if bad[1:] else ""))
 
-    tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
-    ts = tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
-    tsec.number("settle", default=0.5, minimum=0.0)
-    if tsec.has("duration"):
-        tsec.number("duration", minimum=0.0, strict=True)
-    tsec.integer("delay_samples", default=1, minimum=0, maximum=LIMITS["max_delay_samples"])
+    def name():
+        value = doc.get("name")
+        if value is None:
+            raise ScenarioError(f"{source}: field 'name': missing")
+        problem = check_name(value)  # the name becomes part of the run directory's path
+        if problem:
+            raise ScenarioError(f"{source}: field 'name': {problem}")
+        st["name"] = value
 
-    ref_doc = doc.get("reference") or {}
-    rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
-    if rtype == "cartesian":
-        refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
-        refsec.choice("type", REFERENCES)
-        points = _cartesian_reference(refsec, robot)
-    else:
-        refsec = _Section(source, "reference", ref_doc,
-                          {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
-        refsec.choice("type", REFERENCES, default="joint")
-        points = _points(refsec, n)
-        for i, p in enumerate(points):
-            _within_limits(refsec, "points", f"point {i + 1}", robot, p)
-        _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
-        refsec.number("dwell", default=0.0, minimum=0.0)
+    def description():
+        value = doc.get("description", "")
+        if not isinstance(value, str):
+            raise ScenarioError(f"{source}: field 'description': expected a string")
+        st["description"] = value
 
-    hold = hold_gain(psec.out["integrator"], psec.out["substeps"])
-    csec = _Section(source, "controller", doc.get("controller"),
-                    {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction"})
-    ctype = csec.choice("type", CONTROLLERS)
-    if ctype == "pid":
-        for key in ("omega", "zeta", "kv", "friction"):
-            if csec.has(key):
-                raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
-        csec.per_joint("kp", n, unit="N*m/rad")
-        csec.per_joint("ki", n, unit="N*m/(rad*s)")
-        csec.per_joint("kd", n, unit="N*m*s/rad")
-        for key in ("kp", "ki", "kd"):
-            if any(x < 0 for x in csec.out[key]):
-                raise csec.error(key, "gains must be >= 0")
-        csec.number("fc", default=50.0, minimum=0.0, strict=True)
-        if csec.out["fc"] >= 0.5 / ts:
-            raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
-                                   f"frequency {0.5 / ts:g} Hz of timing.ts")
-        if csec.has("i_max"):
-            csec.per_joint("i_max", n, positive=True, unit="rad*s")
-        csec.boolean("gravity_compensation", default=False)
-        _check_pid_stability(csec, robot, points, ts, tsec.out["delay_samples"], hold)
-    else:
-        for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
-            if csec.has(key):
-                raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
-        if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
-            raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
-        if csec.has("kp") or csec.has("kv"):
-            if csec.has("zeta"):
-                raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
-            kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
-            kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
+    def robot():
+        rsec = _Section(source, "robot", doc.get("robot"), {"name"})
+        rsec.string("name", default="kuka_lwr4")
+        st["robot_robot"] = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
+        st["robot"] = rsec.out
+
+    def plant():
+        psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction",
+                                                            "friction_epsilon", "friction_solref", "friction_solimp"})
+        ptype = psec.choice("type", PLANTS, default="analytic")
+        psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
+        psec.integer("substeps", default=1, minimum=1, maximum=LIMITS["max_substeps"])
+        psec.boolean("friction", default=True)
+        psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
+        tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
+        _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
+        st["plant"] = psec.out
+
+    def timing():
+        tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
+        tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
+        tsec.number("settle", default=0.5, minimum=0.0)
+        if tsec.has("duration"):
+            tsec.number("duration", minimum=0.0, strict=True)
+        tsec.integer("delay_samples", default=1, minimum=0, maximum=LIMITS["max_delay_samples"])
+        st["timing"] = tsec.out
+
+    def reference():
+        robot = st["robot_robot"]
+        ref_doc = doc.get("reference") or {}
+        rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
+        if rtype == "cartesian":
+            refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
+            refsec.choice("type", REFERENCES)
+            points = _cartesian_reference(refsec, robot)
         else:
-            omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
-            zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
-            kp, kvg = omega**2, 2 * zeta * omega
-        csec.choice("friction", FRICTION_COMPENSATION, default="model")
-        _check_ctc_stability(csec, kp, kvg, ts, tsec.out["delay_samples"], hold)
+            refsec = _Section(source, "reference", ref_doc,
+                              {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
+            refsec.choice("type", REFERENCES, default="joint")
+            points = _points(refsec, robot.dof)
+            for i, p in enumerate(points):
+                _within_limits(refsec, "points", f"point {i + 1}", robot, p)
+            _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
+            refsec.number("dwell", default=0.0, minimum=0.0)
+        st["reference"], st["points"] = refsec.out, points
 
-    msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
-    if msec.has("robot"):
-        msec.string("robot")
-        model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
-        if model.dof != n:
-            raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
-    msec.number("scale", default=1.0, minimum=0.0, strict=True)
+    def controller():
+        # points: None when the reference failed (its own error is reported); the PID's
+        # stability over the reference's inertias is then left until it is fixed.
+        robot, points, ts = st["robot_robot"], st.get("points"), st["timing"]["ts"]
+        delay = st["timing"]["delay_samples"]
+        n = robot.dof
+        plant = st.get("plant")  # the ideal hold while [plant] has its own error
+        hold = hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5
+        csec = _Section(source, "controller", doc.get("controller"),
+                        {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction"})
+        ctype = csec.choice("type", CONTROLLERS)
+        if ctype == "pid":
+            for key in ("omega", "zeta", "kv", "friction"):
+                if csec.has(key):
+                    raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
+            csec.per_joint("kp", n, unit="N*m/rad")
+            csec.per_joint("ki", n, unit="N*m/(rad*s)")
+            csec.per_joint("kd", n, unit="N*m*s/rad")
+            for key in ("kp", "ki", "kd"):
+                if any(x < 0 for x in csec.out[key]):
+                    raise csec.error(key, "gains must be >= 0")
+            csec.number("fc", default=50.0, minimum=0.0, strict=True)
+            if csec.out["fc"] >= 0.5 / ts:
+                raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
+                                       f"frequency {0.5 / ts:g} Hz of timing.ts")
+            if csec.has("i_max"):
+                csec.per_joint("i_max", n, positive=True, unit="rad*s")
+            csec.boolean("gravity_compensation", default=False)
+            if points is not None:
+                _check_pid_stability(csec, robot, points, ts, delay, hold)
+        else:
+            for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
+                if csec.has(key):
+                    raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
+            if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
+                raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
+            if csec.has("kp") or csec.has("kv"):
+                if csec.has("zeta"):
+                    raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
+                kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
+                kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
+            else:
+                omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
+                zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
+                kp, kvg = omega**2, 2 * zeta * omega
+            csec.choice("friction", FRICTION_COMPENSATION, default="model")
+            _check_ctc_stability(csec, kp, kvg, ts, delay, hold)
+        st["controller"] = csec.out
 
-    osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv"})
-    osec.boolean("figures", default=True)
-    osec.boolean("csv", default=True)
-    osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
+    def model_error():
+        n = st["robot_robot"].dof
+        msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
+        if msec.has("robot"):
+            msec.string("robot")
+            model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
+            if model.dof != n:
+                raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
+        msec.number("scale", default=1.0, minimum=0.0, strict=True)
+        st["model_error"] = msec.out
 
-    return {
-        "name": name,
-        "description": description,
-        "robot": rsec.out,
-        "plant": psec.out,
-        "timing": tsec.out,
-        "reference": refsec.out,
-        "controller": csec.out,
-        "model_error": msec.out,
-        "output": osec.out,
-    }
+    def output():
+        osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv"})
+        osec.boolean("figures", default=True)
+        osec.boolean("csv", default=True)
+        osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
+        st["output"] = osec.out
+
+    step(top)
+    step(name)
+    step(description)
+    step(robot)
+    step(plant)
+    step(timing)
+    step(reference, "robot")
+    step(controller, "robot", "timing")
+    step(model_error, "robot")
+    step(output)
+    if errors:
+        raise ScenarioError.collect(errors)
+    keys = ("name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output")
+    return {k: st[k] for k in keys}
 
 
 def hold_gain(integrator: str, substeps: int) -> float:
