@@ -126,7 +126,7 @@ def _check_bounds(ctx: _Ctx, p: dict[str, float]) -> None:
     lo, hi = BOUNDS["mass"]
     if not lo <= p["M"] <= hi:
         raise ctx.error("parameters.M", f"mass {p['M']:g} kg is outside [{lo:g}, {hi:g}] kg")
-    com = math.sqrt(p["MX"] ** 2 + p["MY"] ** 2 + p["MZ"] ** 2) / p["M"]
+    com = math.hypot(p["MX"], p["MY"], p["MZ"]) / p["M"]  # hypot: no overflow of the squares
     if com > BOUNDS["length"]:
         raise ctx.error("parameters.MX", f"the centre of mass (MX, MY, MZ)/M is {com:g} m from the joint, beyond "
                                          f"{BOUNDS['length']:g} m")

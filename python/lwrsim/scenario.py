@@ -569,7 +569,8 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             else:
                 omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
                 zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
-                kp, kvg = omega**2, 2 * zeta * omega
+                with np.errstate(over="ignore"):  # an overflowing gain is refused as unstable
+                    kp, kvg = omega**2, 2 * zeta * omega
             csec.choice("friction", FRICTION_COMPENSATION, default="model")
             _check_ctc_stability(csec, kp, kvg, ts, delay, hold)
         st["controller"] = csec.out
@@ -636,6 +637,8 @@ def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float
         m[2, :2] = -k                      # the newest command enters the line
         for i in range(1, delay):
             m[2 + i, 2 + i - 1] = 1.0
+    if not np.all(np.isfinite(m)):  # gains so large they overflow: unstable
+        return math.inf
     return float(max(abs(np.linalg.eigvals(m))))
 
 
@@ -664,6 +667,8 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
         m[s, :s] = k[:s]
         for i in range(1, delay):
             m[s + i, s + i - 1] = 1.0
+    if not np.all(np.isfinite(m)):  # gains so large they overflow: unstable
+        return math.inf
     return float(max(abs(np.linalg.eigvals(m))))
 
 
