@@ -468,3 +468,13 @@ def test_every_mistake_of_a_scenario_file_is_reported(capsys, tmp_path):
     with pytest.raises(lwrsim.ScenarioError) as e:
         lwrsim.Scenario.load(tmp_path / "s.toml")
     assert len(e.value.errors) == len(lines)
+
+
+def test_a_cartesian_run_shorter_than_its_approach(capsys, tmp_path):
+    # Found by the property tests: the Cartesian statistics of an empty phase.
+    rc, out, err = cli(capsys, "run", "cartesian", "--plant", "analytic", "--no-figures", "--set", "timing.duration=0.05",
+                       "--out", str(tmp_path / "r"))
+    assert rc == 0, err
+    import json
+
+    assert "before the Cartesian phase" in json.loads((tmp_path / "r" / "summary.json").read_text())["cartesian"]["note"]

@@ -155,7 +155,12 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
     e_p = np.linalg.norm(x_err[:, :3], axis=1)
     e_o = np.linalg.norm(rot_err, axis=1)
     sigma = np.linalg.svd(jac, compute_uv=False)[:, -1]
-    dq = np.abs(np.diff(arrays["q_d"], axis=0)).max(axis=1)
+    dq = np.abs(np.diff(arrays["q_d"], axis=0)).max(axis=1) if n_s > 1 else np.zeros(1)
+    if not phase.any():  # a run shorter than the joint approach (timing.duration)
+        return {"x_d": x_d, "x": x, "x_err": x_err}, {
+            "note": f"the run ends before the Cartesian phase starts at t = {t0:.3f} s: no Cartesian errors",
+            "igm": {"min_sigma_whole_run": float(sigma.min()), "max_joint_step_per_sample": float(dq.max())},
+        }
     stats = {
         "max_position_error": float(e_p[phase].max()),
         "rms_position_error": float(np.sqrt(np.mean(e_p[phase] ** 2))),
