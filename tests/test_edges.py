@@ -13,6 +13,11 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+try:
+    import tomllib
+except ImportError:  # pragma: no cover
+    import tomli as tomllib
+tomllib_loads = tomllib.loads
 import pytest
 
 import lwrsim
@@ -478,3 +483,27 @@ def test_a_cartesian_run_shorter_than_its_approach(capsys, tmp_path):
     import json
 
     assert "before the Cartesian phase" in json.loads((tmp_path / "r" / "summary.json").read_text())["cartesian"]["note"]
+
+
+# --- 12: offsets at the torque limit, one rule on both plants ----------------------------
+
+
+def test_offsets_at_the_torque_limit_are_the_same_on_both_plants():
+    from lwrsim.plants.mujoco import MujocoPlant
+
+    doc = tomllib_loads(ROBOT_FILE.read_text())
+    doc["joints"][0]["parameters"]["offm"] = 5.0
+    robot = lwrsim.Robot.from_dict(doc).without_friction()
+    tau = -robot.tau_max  # a command on its limit (the loop has clipped it)
+    q0, z = np.zeros(7), np.zeros(7)
+    mj = MujocoPlant(robot, friction=False)
+    mj.reset(q0, z)
+    mj.step(tau, 1e-3)
+    applied_mj = mj.data.qfrc_actuator.copy()
+    an = _core.AnalyticPlant(robot)
+    an.reset(q0, z)
+    an.step(tau, 1e-3)
+    # Both apply tau - offm unclipped: joint 1 gets -tau_max - 5 on MuJoCo, as in the analytic model.
+    assert applied_mj[0] == pytest.approx(-robot.tau_max[0] - 5.0)
+    qd_mj, qd_an = mj.measurement()[1], an.measurement()[1]
+    np.testing.assert_allclose(qd_mj, qd_an, rtol=1e-3, atol=1e-9)

@@ -167,8 +167,10 @@ def test_friction_and_limits_are_written(which):
     np.testing.assert_array_equal(m.dof_frictionloss, chi["Fcm"] + chi["Fcl"])
     np.testing.assert_array_equal(m.dof_armature, chi["Ia"])
     np.testing.assert_array_equal(m.jnt_range, np.column_stack([robot.q_min, robot.q_max]))
-    np.testing.assert_array_equal(m.actuator_ctrlrange, np.column_stack([-robot.tau_max, robot.tau_max]))
-    np.testing.assert_array_equal(m.actuator_forcerange, np.column_stack([-robot.tau_max, robot.tau_max]))
+    # The loop clips the command to ±tau_max; the motor range leaves room for the offset (one rule on both plants).
+    room = robot.tau_max + np.abs(chi["offm"])
+    np.testing.assert_array_equal(m.actuator_ctrlrange, np.column_stack([-room, room]))
+    np.testing.assert_array_equal(m.actuator_forcerange, np.column_stack([-room, room]))
     np.testing.assert_array_equal(m.opt.gravity, robot.gravity_vector)
     # Geometry carries no mass: the bodies hold exactly the links' masses.
     np.testing.assert_array_equal(m.body_mass[1:], chi["M"])

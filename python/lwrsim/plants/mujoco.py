@@ -259,8 +259,12 @@ def to_mjcf(
                   size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
 
     actuator = ET.SubElement(root, "actuator")
+    offm = robot.parameters().reshape(n, 17)[:, _P["offm"]]
     for j in range(n):
-        tau = _f(robot.tau_max[j])
+        # One rule on both plants: the loop clips the motor command to ±tau_max, and
+        # the plant applies tau - offm as it is. The motor range leaves room for the
+        # offset so that MuJoCo does not clip a second time (it used to clip tau - offm).
+        tau = _f(robot.tau_max[j] + abs(offm[j]))
         ET.SubElement(
             actuator,
             "motor",
@@ -346,7 +350,7 @@ class MujocoPlant:
     at no extra cost, like the analytic plant's time stepping reports its last
     step. After ``reset``, before any step: q̈ = 0 and the link-side torque of
     the arm held still. τ_m is the motor torque MuJoCo
-    applied (tau - offm, clipped to ±tau_max like the motors); τ_fm is
+    applied (tau - offm; the loop clips tau to ±tau_max, as for the analytic plant); τ_fm is
     Fvm q̇ plus the motor share Fcm / (Fcm + Fcl) of MuJoCo's joint friction
     force (its frictionloss constraint carries both sides at once;
     docs/mujoco.md). The returned arrays are reused by the next call: copy
