@@ -583,7 +583,9 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
             if model.dof != n:
                 raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
-        msec.number("scale", default=1.0, minimum=0.0, strict=True)
+        scale = msec.number("scale", default=1.0, minimum=0.0, strict=True)
+        if not 1e-3 <= scale <= 1e3:  # beyond, the scaled model underflows or overflows
+            raise msec.error("scale", f"must be between 0.001 and 1000, got {scale:g}")
         st["model_error"] = msec.out
 
     def output():
