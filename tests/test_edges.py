@@ -507,3 +507,21 @@ def test_offsets_at_the_torque_limit_are_the_same_on_both_plants():
     assert applied_mj[0] == pytest.approx(-robot.tau_max[0] - 5.0)
     qd_mj, qd_an = mj.measurement()[1], an.measurement()[1]
     np.testing.assert_allclose(qd_mj, qd_an, rtol=1e-3, atol=1e-9)
+
+
+# --- 17: a Cartesian run reports its errors per phase ------------------------------------
+
+
+def test_cartesian_errors_per_phase(capsys, tmp_path):
+    rc, out, _ = cli(capsys, "run", "cartesian", "--plant", "analytic", "--no-figures", "--out", str(tmp_path / "r"))
+    assert rc == 0
+    assert any(line.startswith("approach (0.000 to ") for line in out.splitlines())
+    assert any(line.startswith("cartesian (") and "at the tool" in line for line in out.splitlines())
+    import json
+
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    t0 = s["reference"]["cartesian_start"]
+    assert s["phases"]["approach"]["end"] < t0 <= s["phases"]["cartesian"]["start"]
+    assert t0 <= s["cartesian"]["t_max_orientation_error"] <= s["phases"]["cartesian"]["end"]
+    worst = max(max(p["max_position_error"].values()) for p in s["phases"].values())
+    assert worst == pytest.approx(s["max_position_error"])

@@ -141,6 +141,15 @@ def _print_run(result, out: Path | None) -> None:
               f"{j['max_velocity_error']:>16.3e} {j['max_torque']:>15.2f} {j['clipped_samples']:>8d}")
     print(f"max position error {s['max_position_error']:.3e} rad ({deg(s['max_position_error']):.2e} deg), "
           f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
+    for phase, ph in s.get("phases", {}).items():
+        worst = max(ph["max_position_error"], key=ph["max_position_error"].get)
+        line = (f"{phase} ({ph['start']:.3f} to {ph['end']:.3f} s): max|e| {ph['max_position_error'][worst]:.3e} rad "
+                f"({worst}), max|ed| {ph['max_velocity_error']:.3e} rad/s")
+        cart = s.get("cartesian", {})
+        if phase == "cartesian" and "max_position_error" in cart:
+            line += (f"; at the tool {cart['max_position_error'] * 1e6:.1f} um (t = {cart['t_max_position_error']:.3f} s), "
+                     f"{cart['max_orientation_error'] * 1e3:.3f} mrad (t = {cart['t_max_orientation_error']:.3f} s)")
+        print(line)
     for w in s.get("warnings", []):
         print(f"WARNING: {w}")
     if out is not None:

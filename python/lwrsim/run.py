@@ -117,6 +117,24 @@ def desired_pose(robot: Robot, reference, t: np.ndarray, q_d: np.ndarray, cart: 
     return x_d
 
 
+def phase_errors(arrays: dict, robot: Robot, t0: float) -> dict:
+    """Joint errors per phase of a Cartesian run: the joint approach [0, t0) and the
+    Cartesian motion from t0. An error the Cartesian phase inherits from the
+    approach (joints that were to stay still and crept) shows in both."""
+    t = arrays["t"]
+    out = {}
+    for name, mask in (("approach", t < t0), ("cartesian", t >= t0)):
+        if not mask.any():
+            continue
+        e = np.abs(arrays["e"][mask])
+        out[name] = {
+            "start": float(t[mask][0]), "end": float(t[mask][-1]),
+            "max_position_error": {j: float(e[:, k].max()) for k, j in enumerate(robot.joint_names)},
+            "max_velocity_error": float(np.abs(arrays["ed"][mask]).max()),
+        }
+    return out
+
+
 def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dict]:
     """X_d and X = DGM(q) over the run, the pose error, and the Cartesian errors and
     IGM statistics of the Cartesian phase. Computed afresh from the logged q and
@@ -162,6 +180,8 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
             "igm": {"min_sigma_whole_run": float(sigma.min()), "max_joint_step_per_sample": float(dq.max())},
         }
     stats = {
+        "t_max_position_error": float(t[phase][np.argmax(e_p[phase])]),
+        "t_max_orientation_error": float(t[phase][np.argmax(e_o[phase])]),
         "max_position_error": float(e_p[phase].max()),
         "rms_position_error": float(np.sqrt(np.mean(e_p[phase] ** 2))),
         "max_orientation_error": float(e_o[phase].max()),
@@ -267,6 +287,7 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     if sc["reference"]["type"] == "cartesian":
         cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
         arrays.update(cart_arrays)
+        extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
     result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                     mjcf=getattr(plant_obj, "mjcf", None))
     if out is not None:
