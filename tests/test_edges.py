@@ -525,3 +525,12 @@ def test_cartesian_errors_per_phase(capsys, tmp_path):
     assert t0 <= s["cartesian"]["t_max_orientation_error"] <= s["phases"]["cartesian"]["end"]
     worst = max(max(p["max_position_error"].values()) for p in s["phases"].values())
     assert worst == pytest.approx(s["max_position_error"])
+
+
+def test_decimated_output(capsys, tmp_path):
+    rc, _, _ = cli(capsys, "run", "joint", *QUICK, "--decimate", "10", "--out", str(tmp_path / "r"))
+    assert rc == 0
+    z = np.load(tmp_path / "r" / "timeseries.npz")
+    assert len(z["t"]) == 21 and z["t"][1] == pytest.approx(0.01)  # 201 samples, every 10th kept
+    assert len((tmp_path / "r" / "timeseries.csv").read_text().splitlines()) == 22
+    refused(capsys, "run", "joint", *QUICK, "--decimate", "0", "--out", str(tmp_path / "s"), says=["output.decimate"])

@@ -173,7 +173,8 @@ class _Progress:
         if k == 0:
             if samples >= LONG_RUN_SAMPLES:
                 # About 8 bytes a value in the CSV (measured: 1.49 GB for 2e6 samples of 92 columns).
-                size = (f", timeseries.csv about {samples * self.csv_columns * 8 / 1e9:.1f} GB (--no-csv skips it)"
+                size = (f", timeseries.csv about {samples * self.csv_columns * 8 / 1e9:.1f} GB before decimation "
+                        "(--no-csv skips it, --decimate K keeps every K-th sample)"
                         if self.csv_columns else "")
                 print(f"lwrsim: {self.label}: {samples} samples{size}", file=sys.stderr, flush=True)
             if sys.stderr.isatty():
@@ -194,6 +195,8 @@ def _cmd_run(args) -> int:
     scenario, out, settings = _scenario_args(args, "")
     if args.no_csv:
         settings["output.csv"] = False
+    if args.decimate is not None:
+        settings["output.decimate"] = args.decimate
     csv_columns = 0 if args.no_csv else 1 + 13 * scenario.robot().dof
     progress = _Progress(f"running {scenario.name}", csv_columns)
     try:
@@ -324,6 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the .npz holds the same)")
+    run.add_argument("--decimate", type=int, default=None, metavar="K",
+                     help="keep every K-th sample in timeseries.csv/.npz (the summary uses all)")
     run.add_argument("--force", action="store_true", help="replace a previous output in --out")
     run.set_defaults(func=_cmd_run)
 

@@ -207,12 +207,16 @@ class Result:
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
         names = self.robot.joint_names
+        # output.decimate = k keeps every k-th sample in the files (the summary is of all).
+        step = self.scenario["output"].get("decimate", 1)
+        rows = len(self.arrays["t"])
+        series = {k: (v[::step] if v.ndim and len(v) == rows else v) for k, v in self.arrays.items()}
         header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
-        columns = [self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS]
+        columns = [series["t"]] + [series[s].astype(float) for s in SIGNALS]
         for s, coords in POSE_SIGNALS.items():
-            if s in self.arrays:
+            if s in series:
                 header += [f"{s}_{c}" for c in coords]
-                columns.append(self.arrays[s])
+                columns.append(series[s])
         if self.scenario["output"].get("csv", True):
             table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
             _atomic_write(out / "timeseries.csv",
@@ -221,7 +225,7 @@ class Result:
 
         def npz(tmp):
             with open(tmp, "wb") as f:
-                np.savez_compressed(f, joint_names=np.array(names), **self.arrays)
+                np.savez_compressed(f, joint_names=np.array(names), **series)
 
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
