@@ -3,8 +3,9 @@ overrides: whatever a field holds, loading either gives a usable model (finite
 dynamics, a run with finite results) or raises the project's documented error
 naming the field. Nothing else: no TypeError, KeyError, IndexError, NaN, hang.
 
-The default run draws a few hundred cases per property; with LWRSIM_NIGHTLY=1
-(the `nightly` marker) each draws thousands.
+The default run draws a few hundred cases per property (about 15 s in all);
+`LWRSIM_NIGHTLY=1 python -m pytest -m nightly tests/test_properties.py` draws
+3000 per property and runs every scenario that loads.
 """
 
 from __future__ import annotations
@@ -35,7 +36,11 @@ CARTESIAN = lwrsim.Scenario.load("cartesian")
 NIGHTLY = bool(os.environ.get("LWRSIM_NIGHTLY"))
 FEW = settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 MANY = settings(max_examples=3000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-nightly = pytest.mark.skipif(not NIGHTLY, reason="nightly-size property run: set LWRSIM_NIGHTLY=1")
+
+
+def nightly(fn):
+    """Marked `nightly` (select with -m nightly) and run only with LWRSIM_NIGHTLY=1."""
+    return pytest.mark.nightly(pytest.mark.skipif(not NIGHTLY, reason="nightly-size property run: set LWRSIM_NIGHTLY=1")(fn))
 
 # What a field may hold in a TOML file: every kind, the edges of every kind.
 numbers = st.one_of(
