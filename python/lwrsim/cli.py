@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import bryant_to_rotation
+from ._core import __version__, bryant_to_rotation
 from .robot import Robot, RobotFileError, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
@@ -91,18 +91,23 @@ def _cmd_fk(args) -> int:
     robot = Robot.load(args.robot)
     q = np.array(args.q, dtype=float)
     if q.size != robot.dof:
-        raise SystemExit(f"lwrsim fk: {robot.name} has {robot.dof} joints, got {q.size} values")
+        raise ValueError(f"fk: {robot.name} has {robot.dof} joints, got {q.size} values")
     if args.deg:
         q = np.radians(q)
-    x = robot.pose(q)
-    t = robot.dgm(q)
-    print(f"q (rad): {np.array2string(q, precision=6)}")
+    x = _clean(robot.pose(q))
+    t = _clean(robot.dgm(q))
+    print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
     print(f"position (m): x {x[0]:.6f}  y {x[1]:.6f}  z {x[2]:.6f}")
     print(f"Bryant angles (rad): {x[3]:.6f} {x[4]:.6f} {x[5]:.6f}   (deg): "
           f"{np.degrees(x[3]):.4f} {np.degrees(x[4]):.4f} {np.degrees(x[5]):.4f}")
     print("transform (world -> tool):")
     print(np.array2string(t, precision=6, suppress_small=True))
     return 0
+
+
+def _clean(a, digits: int = 6):
+    """Rounded to what is printed, without negative zeros (-1e-17 prints as 0.000000)."""
+    return np.round(np.asarray(a, dtype=float), digits) + 0.0
 
 
 def _parse_settings(items: list[str]) -> dict:
@@ -146,24 +151,81 @@ def _print_run(result, out: Path | None) -> None:
           f"{s['simulated_time']:.3f} s simulated in {s['wall_time'] * 1e3:.1f} ms "
           f"({s['real_time_factor']:.0f}x real time)")
     ref = s["reference"]
-    print(f"reference: {ref['type']}, {ref['duration']:.3f} s, segments "
-          + ", ".join(f"{d:.3f} s ({j or '-'}, {k})" for d, j, k in
-                      zip(ref["segment_durations"], ref["limiting_joints"], ref["limiting_kinds"])))
+    if "limiting_joints" in ref:  # a joint reference: which joint sets each segment
+        segments = ", ".join(f"{d:.3f} s ({j or '-'}, {k})" for d, j, k in
+                             zip(ref["segment_durations"], ref["limiting_joints"], ref["limiting_kinds"]))
+    else:  # a Cartesian reference: the joint approach, then the Cartesian segments
+        segments = (f"joint approach {ref['cartesian_start']:.3f} s, then Cartesian "
+                    + ", ".join(f"{d:.3f} s" for d in ref["segment_durations"]))
+    print(f"reference: {ref['type']}, {ref['duration']:.3f} s, segments {segments}")
     print(f"{'joint':>8} {'max|e| (rad)':>13} {'rms e (rad)':>12} {'max|ed| (rad/s)':>16} {'max|tau| (N*m)':>15} {'clipped':>8}")
     for name, j in s["joints"].items():
         print(f"{name:>8} {j['max_position_error']:>13.3e} {j['rms_position_error']:>12.3e} "
               f"{j['max_velocity_error']:>16.3e} {j['max_torque']:>15.2f} {j['clipped_samples']:>8d}")
     print(f"max position error {s['max_position_error']:.3e} rad ({deg(s['max_position_error']):.2e} deg), "
           f"max velocity error {s['max_velocity_error']:.3e} rad/s, clipped samples {s['clipped_samples']}")
+    for phase, ph in s.get("phases", {}).items():
+        worst = max(ph["max_position_error"], key=ph["max_position_error"].get)
+        line = (f"{phase} ({ph['start']:.3f} to {ph['end']:.3f} s): max|e| {ph['max_position_error'][worst]:.3e} rad "
+                f"({worst}), max|ed| {ph['max_velocity_error']:.3e} rad/s")
+        cart = s.get("cartesian", {})
+        if phase == "cartesian" and "max_position_error" in cart:
+            line += (f"; at the tool {cart['max_position_error'] * 1e6:.1f} um (t = {cart['t_max_position_error']:.3f} s), "
+                     f"{cart['max_orientation_error'] * 1e3:.3f} mrad (t = {cart['t_max_orientation_error']:.3f} s)")
+        print(line)
+    for w in s.get("warnings", []):
+        print(f"WARNING: {w}")
     if out is not None:
-        print(f"written to {out}/ (summary.json, timeseries.csv/.npz, scenario.toml, figures)")
+        figures = ", figures" if result.scenario["output"]["figures"] else ""
+        series = "timeseries.csv/.npz" if result.scenario["output"]["csv"] else "timeseries.npz"
+        print(f"written to {out}/ (summary.json, {series}, scenario.toml{figures})")
+
+
+# Runs this long get a line on stderr before the loop (what is about to be done and written).
+LONG_RUN_SAMPLES = 1_000_000
+
+
+class _Progress:
+    """The loop's progress on stderr: a tqdm bar on a terminal only; a run of many
+    samples also says, before it starts, how long it is and how big its CSV will be."""
+
+    def __init__(self, label: str, csv_columns: int):
+        self.label, self.csv_columns, self.bar = label, csv_columns, None
+
+    def __call__(self, k: int, samples: int) -> None:
+        if k == 0:
+            if samples >= LONG_RUN_SAMPLES:
+                # About 8 bytes a value in the CSV (measured: 1.49 GB for 2e6 samples of 92 columns).
+                size = (f", timeseries.csv about {samples * self.csv_columns * 8 / 1e9:.1f} GB before decimation "
+                        "(--no-csv skips it, --decimate K keeps every K-th sample)"
+                        if self.csv_columns else "")
+                print(f"lwrsim: {self.label}: {samples} samples{size}", file=sys.stderr, flush=True)
+            if sys.stderr.isatty():
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=samples, unit="samples", unit_scale=True, desc=self.label, leave=False)
+        elif self.bar is not None:
+            self.bar.update(k - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _cmd_run(args) -> int:
     from .run import run
 
     scenario, out, settings = _scenario_args(args, "")
-    result = run(scenario, plant=args.plant, out=out, **settings)
+    if args.no_csv:
+        settings["output.csv"] = False
+    if args.decimate is not None:
+        settings["output.decimate"] = args.decimate
+    csv_columns = 0 if args.no_csv else 1 + 13 * scenario.robot().dof
+    progress = _Progress(f"running {scenario.name}", csv_columns)
+    try:
+        result = run(scenario, plant=args.plant, out=out, force=args.force, progress=progress, **settings)
+    finally:
+        progress.close()
     if args.format == "mat":
         result.to_mat(out / "timeseries.mat")
     _print_run(result, out)
@@ -175,7 +237,7 @@ def _cmd_compare(args) -> int:
     from .compare import compare
 
     scenario, out, settings = _scenario_args(args, "-compare")
-    comp = compare(scenario, plants=tuple(args.plants), out=out, **settings)
+    comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
     if args.format == "mat":
         for r in comp.results.values():
             r.to_mat(r.out_dir / "timeseries.mat")
@@ -188,7 +250,8 @@ def _cmd_compare(args) -> int:
               f"{sig['qd'][name]['max']:>17.3e} {sig['tau_cmd'][name]['max']:>16.3e}")
     for p, tr in s["tracking"].items():
         print(f"{p}: max tracking error {tr['max_position_error']:.3e} rad, wall time {tr['wall_time'] * 1e3:.1f} ms")
-    print(f"written to {out}/ (comparison.json, overlay and difference figures, one run directory per plant)")
+    figures = "overlay and difference figures, " if comp.scenario["output"]["figures"] else ""
+    print(f"written to {out}/ (comparison.json, {figures}one run directory per plant)")
     viz_commands.after_compare(args, comp, out)
     return 0
 
@@ -197,14 +260,15 @@ def _cmd_reference(args) -> int:
     from .run import reference
 
     scenario, out, settings = _scenario_args(args, "-reference")
-    arrays = reference(scenario, out=out, **settings)
+    arrays = reference(scenario, out=out, force=args.force, **settings)
     t, q = arrays["t"], arrays["q_d"]
     step = np.abs(np.diff(q, axis=0)).max() if len(t) > 1 else 0.0
     print(f"reference of {scenario.name}: {scenario['reference']['type']}, {t[-1]:.3f} s, {len(t)} samples "
           f"at {scenario['timing']['ts']:g} s")
     print(f"largest change of q_d in one sample: {step:.3e} rad; max |qd_d| {np.abs(arrays['qd_d']).max():.3f} rad/s, "
           f"max |qdd_d| {np.abs(arrays['qdd_d']).max():.3f} rad/s^2")
-    print(f"written to {out}/ (reference.csv, reference.npz, figures)")
+    figures = ", figures" if not args.no_figures and settings.get("output.figures", True) else ""
+    print(f"written to {out}/ (reference.csv, reference.npz{figures})")
     return 0
 
 
@@ -225,12 +289,15 @@ def _cmd_ik(args) -> int:
     if args.deg:
         x[3:] = np.radians(x[3:])
     if args.seed is None:
-        # A bent, non-singular default: 0.5 rad with alternating sign, within limits.
-        seed = np.clip(np.where(np.arange(robot.dof) % 2, -0.5, 0.5), robot.q_min, robot.q_max)
+        # The natural posture, bent out of the stretched singular q = 0: the elbow
+        # (4th joint) +0.5 rad and the wrist (6th) -0.5 rad, the rest 0, within limits.
+        seed = np.zeros(robot.dof)
+        seed[3:4], seed[5:6] = 0.5, -0.5
+        seed = np.clip(seed, robot.q_min, robot.q_max)
     else:
         seed = np.array(args.seed, dtype=float)
         if seed.size != robot.dof:
-            raise SystemExit(f"lwrsim ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
+            raise ValueError(f"ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
         if args.deg:
             seed = np.radians(seed)
     q, rep = robot.igm(x, seed, objective=args.objective)
@@ -239,9 +306,9 @@ def _cmd_ik(args) -> int:
     ep = np.linalg.norm(t[:3, 3] - x[:3])
     m = r_d @ t[:3, :3].T
     eo = 0.5 * np.linalg.norm([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])  # sin of the angle
-    print(f"pose (m, rad): {np.array2string(x, precision=6)}")
-    print(f"q (rad): {np.array2string(q, precision=6)}")
-    print(f"q (deg): {np.array2string(np.degrees(q), precision=4)}")
+    print(f"pose (m, rad): {np.array2string(_clean(x), precision=6)}")
+    print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
+    print(f"q (deg): {np.array2string(_clean(np.degrees(q), 4), precision=4)}")
     print(f"report: converged in {rep.iterations} iterations ({rep.restarts} restarts), residual "
           f"{rep.residual_p:.2e} m, {rep.residual_o:.2e} rad, sigma_min(J) {rep.sigma_min:.4f}")
     print(f"check (DGM of q): position error {ep:.2e} m, rotation error {eo:.2e} rad")
@@ -294,6 +361,7 @@ def _cmd_sweep(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
+    p.add_argument("--version", action="version", version=f"lwrsim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("robot", help="print a robot's MDH table, parameters, limits and consistency check")
@@ -328,6 +396,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--format", choices=["npz", "mat"], default="npz",
                      help="mat: also write timeseries.mat (MATLAB, the names of timeseries.npz)")
     viz_commands.add_report_option(run)
+    run.add_argument("--no-csv", action="store_true", help="skip timeseries.csv (the .npz holds the same)")
+    run.add_argument("--decimate", type=int, default=None, metavar="K",
+                     help="keep every K-th sample in timeseries.csv/.npz (the summary uses all)")
+    run.add_argument("--force", action="store_true", help="replace a previous output in --out")
     run.set_defaults(func=_cmd_run)
 
     cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
@@ -339,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     cmp_.add_argument("--format", choices=["npz", "mat"], default="npz",
                       help="mat: also write timeseries.mat in each plant's run directory")
+    cmp_.add_argument("--force", action="store_true", help="replace a previous output in --out")
     cmp_.set_defaults(func=_cmd_compare)
 
     ref = sub.add_parser("reference", help="generate a scenario's reference alone (q_d, its rates, X_d) with figures")
@@ -346,6 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     ref.add_argument("--out", default=None, help="output directory (default runs/NAME-reference-TIMESTAMP)")
     ref.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
     ref.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ref.add_argument("--force", action="store_true", help="replace a previous output in --out")
     ref.set_defaults(func=_cmd_reference)
 
     ik = sub.add_parser("ik", help="print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)")
@@ -412,20 +486,63 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _error_types() -> tuple[type[BaseException], ...]:
+    """What the commands report as `lwrsim: error: ...` (exit 2): the project's own
+    errors (all ValueError or RuntimeError: robot, scenario, limit, output, IGM,
+    identification, simulation, MuJoCo), and what bad input or a bad output place
+    raises underneath: OSError (files, disk full, names too long), MemoryError,
+    OverflowError, RecursionError (absurdly nested files), LinAlgError."""
+    return (ValueError, RuntimeError, OSError, MemoryError, OverflowError, RecursionError,
+            np.linalg.LinAlgError)
+
+
+def _describe(e: BaseException) -> str:
+    if isinstance(e, OSError) and e.strerror:
+        where = f"{e.filename}: " if e.filename is not None else ""
+        text = f"{where}{e.strerror}"
+    elif isinstance(e, RecursionError):
+        text = f"the input is nested too deeply to be read ({e})"
+    elif isinstance(e, MemoryError):
+        text = f"out of memory{': ' + str(e) if str(e) else ''} (see the limits in docs/scenario-file.md)"
+    elif isinstance(e, np.linalg.LinAlgError):
+        text = f"linear algebra failed on this input ({e}): the model is ill-conditioned"
+    else:
+        text = str(e) or type(e).__name__
+    # A message never echoes megabytes of input.
+    return text if len(text) <= 2000 else text[:2000] + f"... ({len(text)} characters)"
+
+
+def _on_sigterm(signum, frame):  # pragma: no cover - exercised by a subprocess test
+    raise SystemExit(128 + signum)  # unwinds: a half-written output is removed
+
+
 def _warning_line(message, category, filename, lineno, line=None) -> str:
     """Warnings of the command (a URDF read with an assumption, ...) as one line each."""
     return f"lwrsim: warning: {message}\n"
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line; every error a user can cause ends here as one line on
+    stderr and exit status 2, Ctrl-C as one line and 130, never a traceback."""
+    import signal
     import warnings
 
     warnings.formatwarning = _warning_line
-    args = build_parser().parse_args(argv)
+
     try:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a test thread)
+        pass
+    try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
-    except (RobotFileError, ScenarioError, ValueError, RuntimeError) as e:
-        print(f"lwrsim: error: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("lwrsim: interrupted", file=sys.stderr)
+        return 130
+    except _error_types() as e:
+        # One line per mistake (a scenario file reports all of its mistakes at once).
+        for line in _describe(e).splitlines() or [""]:
+            print(f"lwrsim: error: {line}", file=sys.stderr)
         return 2
 
 

@@ -16,10 +16,12 @@ from typing import Any
 import numpy as np
 
 from .robot import Robot
+from .limits import check_figure_size
+from .rundir import output_directory, umask
 from .scenario import Scenario
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
-SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
 SENSED_SIGNALS = ("q_sensed", "qd_sensed", "tau_s_sensed")
 # Cartesian runs add the tool pose, desired and measured: (N, 6) x y z θ1 θ2 θ3.
 POSE_SIGNALS = {"x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
@@ -35,6 +37,7 @@ def _atomic_write(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600: give the file the usual mode
         write(tmp)
         os.replace(tmp, path)
     except BaseException:
@@ -82,6 +85,7 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
             "torque_limit": float(robot.tau_max[j]),
             "clipped_samples": int(np.count_nonzero(clipped[:, j])),
         }
+    summary_warnings = run_warnings(arrays, robot)
     summary = {
         "units": "rad, rad/s, N*m (m, m/s, N for prismatic joints), s",
         "samples": int(len(t)),
@@ -92,10 +96,42 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
         "max_velocity_error": float(np.max(np.abs(ed))),
         "clipped_samples": int(np.count_nonzero(clipped)),
         "joints": per_joint,
+        "warnings": summary_warnings,
     }
     if extra:
         summary.update(extra)
     return summary
+
+
+# A run whose commands sit on the torque limit for more than this fraction of its
+# samples is not tracking: it is bang-banging (too high gains for the plant).
+CLIP_WARN_FRACTION = 0.02
+
+
+def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
+    """What the summary, the console and the figures say loudly: joints whose
+    command sits on the torque limit for more than CLIP_WARN_FRACTION of the
+    samples, and joints whose reference or measured position reaches a joint
+    limit (a Cartesian path can drive q_d onto one)."""
+    out = []
+    t, clipped = arrays["t"], arrays["clipped"]
+    ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    for j, name in enumerate(robot.joint_names):
+        frac = float(np.mean(clipped[:, j])) if len(t) else 0.0
+        if frac > CLIP_WARN_FRACTION:
+            out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
+                       f"{frac:.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
+        lo, hi = robot.q_min[j], robot.q_max[j]
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+        on = (arrays["q_d"][:, j] <= lo + tol) | (arrays["q_d"][:, j] >= hi - tol)
+        past = np.maximum(lo - arrays["q"][:, j], arrays["q"][:, j] - hi)
+        if on.any():
+            out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
+                       f"(from t = {t[np.argmax(on)]:.3f} s)")
+        if past.max() > 0:
+            out.append(f"joint {name}: the measured position goes {past.max():.3g} past its limit "
+                       f"(rad, or m for a prismatic joint)")
+    return out
 
 
 @dataclass
@@ -121,7 +157,19 @@ class Result:
         accelerations, torques)."""
         from .plots import run_figures
 
-        return run_figures(self)
+        return dict(self._with_warnings(run_figures(self).items()))
+
+    def _with_warnings(self, figures):
+        """(stem, figure) pairs, the run's warnings written on each figure once
+        (said loudly on every figure, not only in the summary)."""
+        warnings = self.summary.get("warnings") or []
+        marked = set()
+        for stem, fig in figures:
+            if warnings and id(fig) not in marked:
+                marked.add(id(fig))
+                fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
+                         fontsize=8, color="red", wrap=True)
+            yield stem, fig
 
     def animate(self, out: str | Path | None = None, **options) -> Path:
         """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
@@ -136,9 +184,39 @@ class Result:
 
         return report(self, out)
 
-    def save(self, out: str | Path) -> Path:
+    def rerunnable_scenario(self, out: Path) -> dict:
+        """The resolved scenario as the run directory keeps it: the robot files it
+        names are copied beside it (robot.toml, model_error_robot.toml) and named
+        relative to it, so `lwrsim run DIR/scenario.toml` reruns this run, bit for
+        bit, from any folder."""
+        from .scenario import _load_robot
+
+        doc = json.loads(json.dumps(self.scenario.resolved))  # a deep copy of plain data
+        sc = self.scenario
+        for section, key, stem in (("robot", "name", "robot"), ("model_error", "robot", "model_error_robot")):
+            name = doc.get(section, {}).get(key)
+            if not name:
+                continue
+            src = Path(_load_robot(name, sc.base_dir, f"{section}.{key}", sc.source).source)
+            if src.is_file():
+                copy = f"{stem}{src.suffix or '.toml'}"  # robot.urdf for a robot read from a URDF
+                _atomic_write(out / copy, lambda tmp, src=src: shutil.copyfile(src, tmp))
+                doc[section][key] = copy
+        return doc
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
-        summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo)."""
+        summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo).
+        The directory appears complete or not at all (lwrsim.rundir); a previous
+        run there is replaced only with force=True."""
+        out = Path(out)
+        with output_directory(out, "run", force) as tmp:
+            self.write_files(tmp)
+        self.out_dir = out
+        return out
+
+    def write_files(self, out: Path) -> None:
+        """The run directory's files, written into the existing folder `out`."""
         import tomli_w
 
         out = Path(out)
@@ -146,45 +224,42 @@ class Result:
         for key, value in self.arrays.items():
             if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
                 raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
-        _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.scenario.resolved)))
-        src = Path(self.robot.source)
-        if src.is_file():
-            _atomic_write(out / f"robot{src.suffix or '.toml'}", lambda tmp: shutil.copyfile(src, tmp))
+        _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
         names = self.robot.joint_names
+        # output.decimate = k keeps every k-th sample in the files (the summary is of all).
+        step = self.scenario["output"].get("decimate", 1)
+        rows = len(self.arrays["t"])
+        series = {k: (v[::step] if v.ndim and len(v) == rows else v) for k, v in self.arrays.items()}
         header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
-        columns = [self.arrays["t"]] + [self.arrays[s].astype(float) for s in SIGNALS]
+        columns = [series["t"]] + [series[s].astype(float) for s in SIGNALS]
         for s in SENSED_SIGNALS:  # runs with sensor models: what the controller saw
-            if s in self.arrays:
+            if s in series:
                 header += [f"{s}_{nm}" for nm in names]
-                columns.append(self.arrays[s])
+                columns.append(series[s])
         for s, coords in POSE_SIGNALS.items():
-            if s in self.arrays:
+            if s in series:
                 header += [f"{s}_{c}" for c in coords]
-                columns.append(self.arrays[s])
-        table = np.column_stack(columns)
-        _atomic_write(out / "timeseries.csv",
-                      lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+                columns.append(series[s])
+        if self.scenario["output"].get("csv", True):
+            table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
+            _atomic_write(out / "timeseries.csv",
+                          lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="",
+                                                 fmt="%.10g"))
 
         def npz(tmp):
             with open(tmp, "wb") as f:
                 # Uncompressed: zlib took longer than the whole simulation (0.4 s for 10 s at 1 kHz).
-                np.savez(f, joint_names=np.array(names), **self.arrays)
+                np.savez(f, joint_names=np.array(names), **series)
 
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if self.scenario["output"]["figures"]:
-            dpi = self.scenario["output"]["dpi"]
             from .plots import iter_run_figures  # one figure at a time, layouts shared
 
-            for stem, fig in iter_run_figures(self):
-                # zlib level 1: a third of the encoding time for a few % more bytes.
-                _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(
-                    tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}))
-        self.out_dir = out
-        return out
+            write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
 
     def to_mat(self, path: str | Path) -> Path:
         """Writes every sample as a MATLAB .mat file (scipy.io.savemat) with the
@@ -207,8 +282,24 @@ class Result:
         return path
 
 
-def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
-    """A reference on its own: reference.csv, reference.npz and its figures."""
+def write_figures(out: Path, figures, dpi: int) -> None:
+    """PNG files of matplotlib figures (a dict, or (stem, figure) pairs each saved
+    before the next is drawn), each checked against the size limit first."""
+    for stem, fig in (figures.items() if isinstance(figures, dict) else figures):
+        check_figure_size(stem, fig, dpi)
+        # zlib level 1: a third of the encoding time for a few % more bytes.
+        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(
+            tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}))
+
+
+def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int, force: bool = False) -> None:
+    """A reference on its own: reference.csv, reference.npz and its figures, in a
+    directory that appears complete or not at all (lwrsim.rundir)."""
+    with output_directory(out, "reference", force) as tmp:
+        _write_reference_files(tmp, arrays, robot, figures, dpi)
+
+
+def _write_reference_files(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
     for key, value in arrays.items():
         if not np.all(np.isfinite(value)):
             raise ValueError(f"refusing to write a reference with non-finite values in {key!r}")
@@ -218,7 +309,7 @@ def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: i
     if "x_d" in arrays:
         header += [f"x_d_{c}" for c in POSE_SIGNALS["x_d"]]
         columns.append(arrays["x_d"])
-    table = np.column_stack(columns)
+    table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
     _atomic_write(out / "reference.csv",
                   lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
 
@@ -227,8 +318,7 @@ def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: i
             np.savez_compressed(f, joint_names=np.array(names), **arrays)
 
     _atomic_write(out / "reference.npz", npz)
-    for stem, fig in figures.items():
-        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+    write_figures(out, figures, dpi)
 
 
 def _toml_safe(d):

@@ -20,6 +20,7 @@ import numpy as np
 from . import _core
 from . import data as data_files
 from . import geometry as _geometry
+from .limits import quote as _quote
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -38,6 +39,18 @@ _CONSISTENCY_RTOL = 1e-9
 
 class RobotFileError(ValueError):
     """A robot file (or robot description) that cannot be used, and why."""
+
+
+# Physical bounds of a serial arm's description (SI). Beyond them the dynamics
+# overflow or lose positive definiteness in floating point (a length of 1e300 m,
+# a 1e-300 kg link with a centre of mass 1e298 m away); no real arm is near them.
+BOUNDS = {
+    "length": 100.0,       # m: |d|, |r|, base and tool translations, centre-of-mass distance
+    "mass": (1e-9, 1e5),   # kg: a link's mass
+    "inertia": 1e5,        # kg*m^2: |XX..ZZ|, Ia
+    "friction": 1e6,       # N*m*s/rad, N*m: Fv, Fc, offsets
+    "gravity": 1e3,        # m/s^2: |g|
+}
 
 
 def builtin_robots() -> list[str]:
@@ -69,16 +82,16 @@ class _Ctx:
 
 def _number(ctx: _Ctx, field: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ctx.error(field, f"expected a number, got {type(value).__name__} {value!r}")
+        raise ctx.error(field, f"expected a number, got {type(value).__name__} {_quote(value)}")
     x = float(value)
     if not math.isfinite(x):
-        raise ctx.error(field, f"expected a finite number, got {value!r}")
+        raise ctx.error(field, f"expected a finite number, got {_quote(value)}")
     return x
 
 
 def _vector(ctx: _Ctx, field: str, value: Any, n: int) -> np.ndarray:
     if not isinstance(value, list) or len(value) != n:
-        raise ctx.error(field, f"expected a list of {n} numbers, got {value!r}")
+        raise ctx.error(field, f"expected a list of {n} numbers, got {_quote(value)}")
     return np.array([_number(ctx, f"{field}[{i}]", v) for i, v in enumerate(value)])
 
 
@@ -106,6 +119,24 @@ def _angle(ctx: _Ctx, prefix: str, table: dict, key: str, required: bool = True,
     if required:
         raise ctx.error(f"{prefix}{key}", f"missing (give {key} in rad or {key}_deg in degrees)")
     return default
+
+
+def _check_bounds(ctx: _Ctx, p: dict[str, float]) -> None:
+    """A joint's standard parameters within BOUNDS, naming the first one outside."""
+    lo, hi = BOUNDS["mass"]
+    if not lo <= p["M"] <= hi:
+        raise ctx.error("parameters.M", f"mass {p['M']:g} kg is outside [{lo:g}, {hi:g}] kg")
+    com = math.hypot(p["MX"], p["MY"], p["MZ"]) / p["M"]  # hypot: no overflow of the squares
+    if com > BOUNDS["length"]:
+        raise ctx.error("parameters.MX", f"the centre of mass (MX, MY, MZ)/M is {com:g} m from the joint, beyond "
+                                         f"{BOUNDS['length']:g} m")
+    for key, bound, unit in (("Ia", "inertia", "kg*m^2"), ("XX", "inertia", "kg*m^2"), ("XY", "inertia", "kg*m^2"),
+                             ("XZ", "inertia", "kg*m^2"), ("YY", "inertia", "kg*m^2"), ("YZ", "inertia", "kg*m^2"),
+                             ("ZZ", "inertia", "kg*m^2"), ("Fvm", "friction", ""), ("Fcm", "friction", ""),
+                             ("offm", "friction", ""), ("Fvl", "friction", ""), ("Fcl", "friction", ""),
+                             ("offl", "friction", "")):
+        if abs(p[key]) > BOUNDS[bound]:
+            raise ctx.error(f"parameters.{key}", f"|{key}| = {p[key]:g} is beyond {BOUNDS[bound]:g} {unit}".rstrip())
 
 
 def _transform(ctx: _Ctx, field: str, value: Any) -> np.ndarray:
@@ -188,8 +219,13 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
     if "gravity" not in doc:
         raise ctx.error("gravity", "missing (gravity vector in the world frame, m/s^2, e.g. [0, 0, -9.81])")
     gravity = _vector(ctx, "gravity", doc["gravity"], 3)
+    if np.linalg.norm(gravity) > BOUNDS["gravity"]:
+        raise ctx.error("gravity", f"|g| = {np.linalg.norm(gravity):g} m/s^2 is beyond {BOUNDS['gravity']:g} m/s^2")
     base = _transform(ctx, "base", doc.get("base", {}))
     tool = _transform(ctx, "tool", doc.get("tool", {}))
+    for label, t in (("base", base), ("tool", tool)):
+        if np.abs(t[:3, 3]).max() > BOUNDS["length"]:
+            raise ctx.error(f"{label}.translation", f"beyond {BOUNDS['length']:g} m (a length of an arm)")
     joints_doc = doc.get("joints")
     if not isinstance(joints_doc, list) or not joints_doc:
         raise ctx.error("joints", "missing or empty: one [[joints]] table per joint is needed")
@@ -202,7 +238,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
         _no_unknown(jctx, "", jd, {"name", "mdh", "parameters", "limits", "visual"})
         name = jd.get("name", f"q{j + 1}")
         if not isinstance(name, str) or not name:
-            raise jctx.error("name", f"expected a non-empty string, got {name!r}")
+            raise jctx.error("name", f"expected a non-empty string, got {_quote(name)}")
         jctx = ctx.at(f"{label} ({name})")
         for section in ("mdh", "parameters", "limits"):
             if section not in jd:
@@ -214,13 +250,16 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
             raise jctx.error("mdh.sigma", "missing (0 revolute, 1 prismatic)")
         sigma = m["sigma"]
         if isinstance(sigma, bool) or sigma not in (0, 1):
-            raise jctx.error("mdh.sigma", f"expected 0 (revolute) or 1 (prismatic), got {sigma!r}")
+            raise jctx.error("mdh.sigma", f"expected 0 (revolute) or 1 (prismatic), got {_quote(sigma)}")
         alpha = _angle(jctx, "mdh.", m, "alpha")
         for key in ("d", "r"):
             if key not in m:
                 raise jctx.error(f"mdh.{key}", "missing (m)")
         d = _number(jctx, "mdh.d", m["d"])
         r = _number(jctx, "mdh.r", m["r"])
+        for key, v in (("d", d), ("r", r)):
+            if abs(v) > BOUNDS["length"]:
+                raise jctx.error(f"mdh.{key}", f"|{key}| = {v:g} m is beyond {BOUNDS['length']:g} m (a length of an arm)")
         theta = _angle(jctx, "mdh.", m, "theta_offset", required=False)
         mdh.append([float(sigma), alpha, d, theta, r])
 
@@ -236,6 +275,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
                 raise jctx.error(f"parameters.{key}", f"must be >= 0, got {chi[PARAM_NAMES.index(key)]}")
         if chi[PARAM_NAMES.index("M")] <= 0:
             raise jctx.error("parameters.M", f"mass must be > 0, got {chi[PARAM_NAMES.index('M')]}")
+        _check_bounds(jctx, dict(zip(PARAM_NAMES, chi)))
         if check_consistency:
             problem = inertia_check(np.array(chi)).problem()
             if problem:
@@ -367,6 +407,10 @@ class Robot(_core.Robot):
         """A robot from a parsed robot document (the TOML structure as dicts and lists)."""
         return cls._from_spec(_parse(doc, source, check_consistency))
 
+    def __init__(self, *args, **kwargs):
+        # Robot(...) would build the core model without its checked description.
+        raise TypeError("build a Robot with Robot.load(name or path) or Robot.from_dict(document)")
+
     @classmethod
     def _from_spec(cls, spec: dict) -> "Robot":
         obj = cls.__new__(
@@ -454,6 +498,8 @@ class Robot(_core.Robot):
 
     def link_parameters(self, j: int) -> dict[str, float]:
         """The 17 standard parameters of joint j (0-based) by name."""
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < self.dof:
+            raise IndexError(f"joint index {j!r}: expected 0 to {self.dof - 1} (0-based)")
         chi = self.parameters()[17 * j : 17 * (j + 1)]
         return dict(zip(PARAM_NAMES, chi.tolist()))
 
@@ -521,6 +567,10 @@ class Robot(_core.Robot):
         n = self.dof
         p = 17 * n
         samples = samples or max(20 * p // n, 100)
+        if samples * n < 2 * p:
+            # Fewer equations than twice the unknowns: the rank found is that of too few rows.
+            raise ValueError(f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
+                             f"use at least {-(-2 * p // n)}")
         rng = np.random.default_rng(seed)
         q = self.random_configurations(samples, rng)
         qd = rng.normal(0.0, 1.0, size=(samples, n))

@@ -13,6 +13,7 @@ from . import _core
 from ._core import rotation_to_bryant
 from .results import Result, summarize
 from .robot import Robot
+from .rundir import check_target
 from .scenario import Scenario, ScenarioError
 from . import run_extras as extras
 
@@ -62,10 +63,22 @@ def build_cartesian_reference(scenario: Scenario, robot: Robot):
     )
 
 
+def sample_times(duration: float, ts: float, robot: Robot) -> np.ndarray:
+    """0, ts, ..., floor(duration / ts) ts: counted by the core's checked rule (a
+    ScenarioError naming the field when the count is not finite or over the limit),
+    before anything of that size is allocated."""
+    try:
+        count = _core.sample_count(float(duration), float(ts), robot.dof)
+    except _core.LimitError as e:
+        raise ScenarioError(f"the run lasts {duration:.6g} s (the reference and timing.settle, or timing.duration): "
+                            f"{e}") from None
+    return np.arange(count) * ts
+
+
 def check_joint_rates(robot: Robot, reference, ts: float) -> None:
     """A Cartesian path can ask more joint velocity than the robot has (near a
     singularity above all): refuse it before running, naming the time and joint."""
-    t = np.arange(int(np.floor(reference.duration / ts + 1e-9)) + 1) * ts
+    t = sample_times(reference.duration, ts, robot)
     qd = reference.sample(t)["qd"]
     ratio = np.abs(qd) / robot.qd_max
     k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
@@ -101,6 +114,36 @@ def reference_summary(scenario: Scenario, robot: Robot, reference) -> dict:
     }
 
 
+def desired_pose(robot: Robot, reference, t: np.ndarray, q_d: np.ndarray, cart: dict | None = None) -> np.ndarray:
+    """X_d (N, 6) of a Cartesian reference: the Cartesian law in its phase; before
+    it, during the joint approach, the pose the approach asks for, DGM(q_d). The
+    one definition for a run and for `reference` alone."""
+    if cart is None:
+        cart = reference.trajectory.sample(np.clip(t - reference.cartesian_start, 0.0, None))
+    x_d = np.array(cart["x"], dtype=float)
+    for k in np.nonzero(t < reference.cartesian_start)[0]:
+        x_d[k] = robot.pose(q_d[k])
+    return x_d
+
+
+def phase_errors(arrays: dict, robot: Robot, t0: float) -> dict:
+    """Joint errors per phase of a Cartesian run: the joint approach [0, t0) and the
+    Cartesian motion from t0. An error the Cartesian phase inherits from the
+    approach (joints that were to stay still and crept) shows in both."""
+    t = arrays["t"]
+    out = {}
+    for name, mask in (("approach", t < t0), ("cartesian", t >= t0)):
+        if not mask.any():
+            continue
+        e = np.abs(arrays["e"][mask])
+        out[name] = {
+            "start": float(t[mask][0]), "end": float(t[mask][-1]),
+            "max_position_error": {j: float(e[:, k].max()) for k, j in enumerate(robot.joint_names)},
+            "max_velocity_error": float(np.abs(arrays["ed"][mask]).max()),
+        }
+    return out
+
+
 def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dict]:
     """X_d and X = DGM(q) over the run, the pose error, and the Cartesian errors and
     IGM statistics of the Cartesian phase. Computed afresh from the logged q and
@@ -126,7 +169,7 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
     def bryant(rot):
         return np.array([rotation_to_bryant(r) for r in rot])
 
-    x_d = np.hstack([p_d, np.where(phase[:, None], cart["x"][:, 3:], bryant(rot_d))])
+    x_d = desired_pose(robot, reference, t, arrays["q_d"], cart)
     # Measured Bryant angles unwrapped next to the desired ones (same rotation, no 2π jumps).
     th = bryant(tf[:, :3, :3])
     th = x_d[:, 3:] + np.angle(np.exp(1j * (th - x_d[:, 3:])))
@@ -139,8 +182,15 @@ def cartesian_tracking(robot: Robot, reference, arrays: dict) -> tuple[dict, dic
     e_p = np.linalg.norm(x_err[:, :3], axis=1)
     e_o = np.linalg.norm(rot_err, axis=1)
     sigma = np.linalg.svd(jac, compute_uv=False)[:, -1]
-    dq = np.abs(np.diff(arrays["q_d"], axis=0)).max(axis=1)
+    dq = np.abs(np.diff(arrays["q_d"], axis=0)).max(axis=1) if n_s > 1 else np.zeros(1)
+    if not phase.any():  # a run shorter than the joint approach (timing.duration)
+        return {"x_d": x_d, "x": x, "x_err": x_err}, {
+            "note": f"the run ends before the Cartesian phase starts at t = {t0:.3f} s: no Cartesian errors",
+            "igm": {"min_sigma_whole_run": float(sigma.min()), "max_joint_step_per_sample": float(dq.max())},
+        }
     stats = {
+        "t_max_position_error": float(t[phase][np.argmax(e_p[phase])]),
+        "t_max_orientation_error": float(t[phase][np.argmax(e_o[phase])]),
         "max_position_error": float(e_p[phase].max()),
         "rms_position_error": float(np.sqrt(np.mean(e_p[phase] ** 2))),
         "max_orientation_error": float(e_o[phase].max()),
@@ -213,18 +263,24 @@ def build_plant(scenario: Scenario, robot: Robot):
 
 
 def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
-        controller=None, **settings: Any) -> Result:
+        controller=None, force: bool = False, progress=None, **settings: Any) -> Result:
     """Runs a scenario (a built-in name, a path or a Scenario) and returns its Result.
 
     plant: "analytic" or "mujoco" overrides the scenario's plant. Settings override
     fields, e.g. ``run("joint", controller__omega=20)``. Nothing is written unless
-    `out` is given (a run directory). controller: a controller written in Python
-    (an object with command(t, measurement, reference), or such a function; see
-    docs/controllers.md) in place of the scenario's.
+    `out` is given (a run directory, written whole or not at all; a previous run
+    there is replaced only with force=True). controller: a controller written in
+    Python (an object with command(t, measurement, reference), or such a function;
+    see docs/controllers.md) in place of the scenario's. progress: a callable
+    (k, samples) called every few thousand samples.
     """
     sc = apply_overrides(as_scenario(scenario), plant, settings)
+    if out is not None:
+        check_target(out, force)  # an unusable output is refused before the run
     robot = sc.robot()
     reference = build_reference(sc, robot)
+    timing = sc["timing"]
+    sample_times(timing.get("duration", reference.duration + timing["settle"]), timing["ts"], robot)
     if sc["reference"]["type"] == "cartesian":
         check_joint_rates(robot, reference, sc["timing"]["ts"])
     user_controller = controller
@@ -236,7 +292,8 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
     stepped = plant_obj.native() if hasattr(plant_obj, "native") else plant_obj
     log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
-                         delay_samples=timing["delay_samples"], sensors=extras.core_sensors(sc, robot))
+                         delay_samples=timing["delay_samples"], sensors=extras.core_sensors(sc, robot),
+                         progress=progress)
     wall = time.perf_counter() - start
     arrays = {k: np.asarray(v) for k, v in log.items()}
     extra = {
@@ -248,23 +305,27 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     if sc["reference"]["type"] == "cartesian":
         cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
         arrays.update(cart_arrays)
+        extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
     result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                     mjcf=getattr(plant_obj, "mjcf", None))
     if out is not None:
-        result.save(out)
+        result.save(out, force)
     return result
 
 
-def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **settings: Any) -> dict:
+def reference(scenario: str | Path | Scenario, out: str | Path | None = None, force: bool = False,
+              **settings: Any) -> dict:
     """The scenario's reference on its own, without the loop (as the lab isolated
     its trajectory subsystem to look at q_d): a dict of arrays t, q_d, qd_d, qdd_d
     (and x_d, the desired tool pose, for a Cartesian reference) at the scenario's
     period. With `out`, writes reference.csv, reference.npz and figures there."""
     sc = apply_overrides(as_scenario(scenario), None, settings)
+    if out is not None:
+        check_target(out, force)
     robot = sc.robot()
     ref = build_reference(sc, robot)
     ts = sc["timing"]["ts"]
-    t = np.arange(int(np.floor(ref.duration / ts + 1e-9)) + 1) * ts
+    t = sample_times(ref.duration, ts, robot)
     if sc["reference"]["type"] == "joint":
         _, q, qd, qdd = ref.sample(ts, t_end=float(t[-1]))
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
@@ -273,13 +334,14 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, **
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
     else:
         s = ref.sample(t)
-        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"], "x_d": s["x"]}
+        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"],
+                  "x_d": desired_pose(robot, ref, t, s["q"])}
     if out is not None:
         from .plots import reference_figures
         from .results import write_reference
 
         write_reference(Path(out), arrays, robot, reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
-                        sc["output"]["dpi"])
+                        sc["output"]["dpi"], force)
     return arrays
 
 

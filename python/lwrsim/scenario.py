@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import data as data_files
+from .limits import LIMITS, check_name, quote
 from .robot import Robot, RobotFileError
 
 if sys.version_info >= (3, 11):
@@ -27,7 +28,19 @@ else:  # pragma: no cover
 
 
 class ScenarioError(ValueError):
-    """A scenario that cannot be run, and why (names the file and the field)."""
+    """A scenario that cannot be run, and why (names the file and the field).
+    `errors` lists every mistake found (one message each); str() joins them, one
+    per line."""
+
+    def __init__(self, message: str = ""):
+        super().__init__(message)
+        self.errors = [message]
+
+    @classmethod
+    def collect(cls, errors: list[str]) -> "ScenarioError":
+        e = cls("\n".join(errors))
+        e.errors = list(errors)
+        return e
 
 
 PLANTS = ("analytic", "mujoco")
@@ -61,9 +74,11 @@ class _Section:
             table = {}
         if not isinstance(table, dict):
             raise self.error("", f"expected a table [{name}], got {type(table).__name__}")
-        for key in table:
-            if key not in known:
-                raise self.error(key, f"unknown field (expected one of: {', '.join(sorted(known))})")
+        unknown = [key for key in table if key not in known]
+        if unknown:
+            also = f"; also unknown: {', '.join(quote(k, 40) for k in unknown[1:5])}" if unknown[1:] else ""
+            raise self.error(str(unknown[0])[:60],
+                             f"unknown field (expected one of: {', '.join(sorted(known))}){also}")
         self.table = table
         self.out: dict[str, Any] = {}
 
@@ -82,14 +97,14 @@ class _Section:
             return default
         v = self.table[key]
         if v not in options:
-            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, got {v!r}")
+            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, got {quote(v)}")
         self.out[key] = v
         return v
 
     def string(self, key: str, default: str | None = None) -> str | None:
         v = self.table.get(key, default)
         if v is not None and not isinstance(v, str):
-            raise self.error(key, f"expected a string, got {v!r}")
+            raise self.error(key, f"expected a string, got {quote(v)}")
         if v is not None:
             self.out[key] = v
         return v
@@ -97,7 +112,7 @@ class _Section:
     def boolean(self, key: str, default: bool) -> bool:
         v = self.table.get(key, default)
         if not isinstance(v, bool):
-            raise self.error(key, f"expected true or false, got {v!r}")
+            raise self.error(key, f"expected true or false, got {quote(v)}")
         self.out[key] = v
         return v
 
@@ -111,19 +126,23 @@ class _Section:
             return default
         v = self.table[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.error(key, f"expected a finite number, got {v!r}")
+            raise self.error(key, f"expected a finite number, got {quote(v)}")
         v = float(v)
         if minimum is not None and (v <= minimum if strict else v < minimum):
             raise self.error(key, f"must be {'>' if strict else '>='} {minimum:g}, got {v:g}")
         self.out[key] = v
         return v
 
-    def integer(self, key: str, default: int, minimum: int) -> int:
+    def integer(self, key: str, default: int, minimum: int, maximum: int) -> int:
+        """Every integer setting is bounded (a count of samples, steps or pixels: the
+        core's LIMITS), so none can hang or exhaust memory."""
         v = self.table.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(key, f"expected an integer, got {v!r}")
+            raise self.error(key, f"expected an integer, got {quote(v)}")
         if v < minimum:
             raise self.error(key, f"must be >= {minimum}, got {v}")
+        if v > maximum:
+            raise self.error(key, f"must be <= {maximum} (limit), got {quote(v)}")
         self.out[key] = v
         return v
 
@@ -152,7 +171,7 @@ class _Section:
         out = []
         for j, x in enumerate(vals):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise self.error(use, f"{what} {j + 1}: expected a finite number, got {x!r}")
+                raise self.error(use, f"{what} {j + 1}: expected a finite number, got {quote(x)}")
             if positive and x <= 0:
                 raise self.error(use, f"{what} {j + 1}: must be > 0, got {x:g}")
             out.append(float(x))
@@ -195,6 +214,7 @@ class Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
         The result is checked again as a whole."""
         doc = copy.deepcopy(self.resolved)
+        changed = []
         for key, value in settings.items():
             parts = key.split(".")
             if len(parts) < 2:
@@ -211,7 +231,11 @@ class Scenario:
                 for own in ("integrator", "friction_solref", "friction_solimp"):
                     if f"plant.{own}" not in settings:
                         table.pop(own, None)
+            if table.get(parts[-1]) != value:
+                changed.append(f"{key[:60]} = {quote(value, 40)}")
             table[parts[-1]] = value
+        if changed and "description" not in settings:  # the resolved scenario says what was changed
+            doc["description"] = f"{doc.get('description', '')} [with {', '.join(changed)}]".strip()
         return Scenario.from_dict(doc, source=f"{self.source} (with {', '.join(settings)})", base_dir=self.base_dir)
 
     # --- accessors --------------------------------------------------------------------
@@ -296,11 +320,11 @@ def _points(sec: _Section, n: int) -> np.ndarray:
     out = []
     for i, p in enumerate(pts):
         if not isinstance(p, list) or len(p) != n:
-            raise sec.error(key, f"point {i + 1}: expected {n} joint values, got {p!r}")
+            raise sec.error(key, f"point {i + 1}: expected {n} joint values, got {quote(p)}")
         row = []
         for j, x in enumerate(p):
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise sec.error(key, f"point {i + 1}, joint {j + 1}: expected a finite number, got {x!r}")
+                raise sec.error(key, f"point {i + 1}, joint {j + 1}: expected a finite number, got {quote(x)}")
             row.append(float(x))
         out.append(row)
     arr = np.array(out)
@@ -361,10 +385,10 @@ def _rows(sec: _Section, key: str, deg_key: str | None, width: int, what: str, c
     out = []
     for i, r in enumerate(rows):
         if not isinstance(r, list) or len(r) != width:
-            raise sec.error(use, f"{what} {i + 1}: expected {width} values, got {r!r}")
+            raise sec.error(use, f"{what} {i + 1}: expected {width} values, got {quote(r)}")
         for x in r:
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise sec.error(use, f"{what} {i + 1}: expected finite numbers, got {r!r}")
+                raise sec.error(use, f"{what} {i + 1}: expected finite numbers, got {quote(r)}")
         out.append([float(x) for x in r])
     arr = np.array(out)
     if use == deg_key:
@@ -423,7 +447,7 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
         v = sec.table[key]
         if (not isinstance(v, list) or len(v) not in sizes
                 or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
-            raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {v!r}")
+            raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {quote(v)}")
         v = [float(x) for x in v]
         if key == "friction_solref":
             step = (float(ts) if isinstance(ts, (int, float)) else 1e-3) / sec.out["substeps"]
@@ -436,144 +460,216 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
 
 
 def _check(doc: dict, source: str, base_dir: Path) -> dict:
+    """Checks every section and reports every mistake: each section is checked on
+    its own (a section that needs another, e.g. the controller the timing, is
+    skipped when that one failed), and all the messages are raised together."""
     if not isinstance(doc, dict):
         raise ScenarioError(f"{source}: expected a TOML document")
-    known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output",
-             "sensors", "payload", "external_wrench"}
-    for key in doc:
-        if key not in known:
-            raise ScenarioError(f"{source}: field '{key}': unknown section (expected one of: {', '.join(sorted(known))})")
-    name = doc.get("name")
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"{source}: field 'name': missing or not a string")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError(f"{source}: field 'description': expected a string")
+    errors: list[str] = []
+    st: dict[str, Any] = {}
 
-    rsec = _Section(source, "robot", doc.get("robot"), {"name"})
-    rsec.string("name", default="kuka_lwr4")
-    robot = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
-    n = robot.dof
+    def step(fn, *needs: str) -> None:
+        if all(k in st for k in needs):
+            try:
+                fn()
+            except ScenarioError as e:
+                errors.extend(e.errors)
 
-    psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction", "friction_epsilon",
-                                                        "friction_solref", "friction_solimp"})
-    ptype = psec.choice("type", PLANTS, default="analytic")
-    psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
-    psec.integer("substeps", default=1, minimum=1)
-    psec.boolean("friction", default=True)
-    psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
-    tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
-    _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
+    def top():
+        known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output",
+                 "sensors", "payload", "external_wrench"}
+        bad = [k for k in doc if k not in known]
+        if bad:
+            raise ScenarioError(f"{source}: field '{str(bad[0])[:60]}': unknown section (expected one of: "
+                                f"{', '.join(sorted(known))})" + (f"; also unknown: {quote(bad[1:], 80)}" if bad[1:] else ""))
 
-    tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
-    ts = tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
-    tsec.number("settle", default=0.5, minimum=0.0)
-    if tsec.has("duration"):
-        tsec.number("duration", minimum=0.0, strict=True)
-    tsec.integer("delay_samples", default=1, minimum=0)
+    def name():
+        value = doc.get("name")
+        if value is None:
+            raise ScenarioError(f"{source}: field 'name': missing")
+        problem = check_name(value)  # the name becomes part of the run directory's path
+        if problem:
+            raise ScenarioError(f"{source}: field 'name': {problem}")
+        st["name"] = value
 
-    ref_doc = doc.get("reference") or {}
-    rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
-    if rtype == "cartesian":
-        refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
-        refsec.choice("type", REFERENCES)
-        points = _cartesian_reference(refsec, robot)
-    elif rtype == "fourier":  # a periodic excitation (lwrsim excite; identification/excitation.py)
-        from .identification.excitation import check_reference
+    def description():
+        value = doc.get("description", "")
+        if not isinstance(value, str):
+            raise ScenarioError(f"{source}: field 'description': expected a string")
+        st["description"] = value
 
-        refsec = _Section(source, "reference", ref_doc, {"type", "period", "periods", "offset", "a", "b"})
-        refsec.choice("type", REFERENCES)
-        points = check_reference(refsec, robot)
-    else:
-        refsec = _Section(source, "reference", ref_doc,
-                          {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
-        refsec.choice("type", REFERENCES, default="joint")
-        points = _points(refsec, n)
-        for i, p in enumerate(points):
-            _within_limits(refsec, "points", f"point {i + 1}", robot, p)
-        _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
-        refsec.number("dwell", default=0.0, minimum=0.0)
+    def robot():
+        rsec = _Section(source, "robot", doc.get("robot"), {"name"})
+        rsec.string("name", default="kuka_lwr4")
+        st["robot_robot"] = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
+        st["robot"] = rsec.out
 
-    csec = _Section(source, "controller", doc.get("controller"),
-                    {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction",
-                     "object", "params"})
-    ctype = csec.choice("type", CONTROLLERS)
-    if ctype == "python":
-        _python_controller_section(csec, base_dir)
-    elif ctype == "pid":
-        for key in ("omega", "zeta", "kv", "friction", "object", "params"):
-            if csec.has(key):
-                raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
-        csec.per_joint("kp", n, unit="N*m/rad")
-        csec.per_joint("ki", n, unit="N*m/(rad*s)")
-        csec.per_joint("kd", n, unit="N*m*s/rad")
-        for key in ("kp", "ki", "kd"):
-            if any(x < 0 for x in csec.out[key]):
-                raise csec.error(key, "gains must be >= 0")
-        csec.number("fc", default=50.0, minimum=0.0, strict=True)
-        if csec.out["fc"] >= 0.5 / ts:
-            raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
-                                   f"frequency {0.5 / ts:g} Hz of timing.ts")
-        if csec.has("i_max"):
-            csec.per_joint("i_max", n, positive=True, unit="rad*s")
-        csec.boolean("gravity_compensation", default=False)
-        _check_pid_stability(csec, robot, points, ts, tsec.out["delay_samples"])
-    else:
-        for key in ("object", "params"):
-            if csec.has(key):
-                raise csec.error(key, 'only for controller.type = "python"')
-        for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
-            if csec.has(key):
-                raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
-        if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
-            raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
-        if csec.has("kp") or csec.has("kv"):
-            if csec.has("zeta"):
-                raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
-            kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
-            kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
+    def plant():
+        psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction",
+                                                            "friction_epsilon", "friction_solref", "friction_solimp"})
+        ptype = psec.choice("type", PLANTS, default="analytic")
+        psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
+        psec.integer("substeps", default=1, minimum=1, maximum=LIMITS["max_substeps"])
+        psec.boolean("friction", default=True)
+        psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
+        tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
+        _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
+        st["plant"] = psec.out
+
+    def timing():
+        tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
+        tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
+        tsec.number("settle", default=0.5, minimum=0.0)
+        if tsec.has("duration"):
+            tsec.number("duration", minimum=0.0, strict=True)
+        tsec.integer("delay_samples", default=1, minimum=0, maximum=LIMITS["max_delay_samples"])
+        st["timing"] = tsec.out
+
+    def reference():
+        robot = st["robot_robot"]
+        ref_doc = doc.get("reference") or {}
+        rtype = ref_doc.get("type", "joint") if isinstance(ref_doc, dict) else "joint"
+        if rtype == "cartesian":
+            refsec = _Section(source, "reference", ref_doc, CARTESIAN_FIELDS)
+            refsec.choice("type", REFERENCES)
+            points = _cartesian_reference(refsec, robot)
+        elif rtype == "fourier":  # a periodic excitation (lwrsim excite; identification/excitation.py)
+            from .identification.excitation import check_reference
+
+            refsec = _Section(source, "reference", ref_doc, {"type", "period", "periods", "offset", "a", "b"})
+            refsec.choice("type", REFERENCES)
+            points = check_reference(refsec, robot)
         else:
-            omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
-            zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
-            kp, kvg = omega**2, 2 * zeta * omega
-        csec.choice("friction", FRICTION_COMPENSATION, default="model")
-        _check_ctc_stability(csec, kp, kvg, ts, tsec.out["delay_samples"])
+            refsec = _Section(source, "reference", ref_doc,
+                              {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
+            refsec.choice("type", REFERENCES, default="joint")
+            points = _points(refsec, robot.dof)
+            for i, p in enumerate(points):
+                _within_limits(refsec, "points", f"point {i + 1}", robot, p)
+            _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
+            refsec.number("dwell", default=0.0, minimum=0.0)
+        st["reference"], st["points"] = refsec.out, points
 
-    msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
-    if msec.has("robot"):
-        msec.string("robot")
-        model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
-        if model.dof != n:
-            raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
-    msec.number("scale", default=1.0, minimum=0.0, strict=True)
+    def controller():
+        # points: None when the reference failed (its own error is reported); the PID's
+        # stability over the reference's inertias is then left until it is fixed.
+        robot, points, ts = st["robot_robot"], st.get("points"), st["timing"]["ts"]
+        delay = st["timing"]["delay_samples"]
+        n = robot.dof
+        plant = st.get("plant")  # the ideal hold while [plant] has its own error
+        hold = hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5
+        csec = _Section(source, "controller", doc.get("controller"),
+                        {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction",
+                         "object", "params"})
+        ctype = csec.choice("type", CONTROLLERS)
+        if ctype == "python":
+            _python_controller_section(csec, base_dir)
+        elif ctype == "pid":
+            for key in ("omega", "zeta", "kv", "friction", "object", "params"):
+                if csec.has(key):
+                    raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
+            csec.per_joint("kp", n, unit="N*m/rad")
+            csec.per_joint("ki", n, unit="N*m/(rad*s)")
+            csec.per_joint("kd", n, unit="N*m*s/rad")
+            for key in ("kp", "ki", "kd"):
+                if any(x < 0 for x in csec.out[key]):
+                    raise csec.error(key, "gains must be >= 0")
+            csec.number("fc", default=50.0, minimum=0.0, strict=True)
+            if csec.out["fc"] >= 0.5 / ts:
+                raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
+                                       f"frequency {0.5 / ts:g} Hz of timing.ts")
+            if csec.has("i_max"):
+                csec.per_joint("i_max", n, positive=True, unit="rad*s")
+            csec.boolean("gravity_compensation", default=False)
+            if points is not None:
+                _check_pid_stability(csec, robot, points, ts, delay, hold)
+        else:
+            for key in ("object", "params"):
+                if csec.has(key):
+                    raise csec.error(key, 'only for controller.type = "python"')
+            for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
+                if csec.has(key):
+                    raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
+            if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
+                raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
+            if csec.has("kp") or csec.has("kv"):
+                if csec.has("zeta"):
+                    raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
+                kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
+                kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
+            else:
+                omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
+                zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
+                with np.errstate(over="ignore"):  # an overflowing gain is refused as unstable
+                    kp, kvg = omega**2, 2 * zeta * omega
+            csec.choice("friction", FRICTION_COMPENSATION, default="model")
+            _check_ctc_stability(csec, kp, kvg, ts, delay, hold)
+        st["controller"] = csec.out
 
-    osec = _Section(source, "output", doc.get("output"), {"figures", "dpi"})
-    osec.boolean("figures", default=True)
-    osec.integer("dpi", default=110, minimum=30)
+    def model_error():
+        n = st["robot_robot"].dof
+        msec = _Section(source, "model_error", doc.get("model_error"), {"robot", "scale"})
+        if msec.has("robot"):
+            msec.string("robot")
+            model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
+            if model.dof != n:
+                raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
+        scale = msec.number("scale", default=1.0, minimum=0.0, strict=True)
+        if not 1e-3 <= scale <= 1e3:  # beyond, the scaled model underflows or overflows
+            raise msec.error("scale", f"must be between 0.001 and 1000, got {scale:g}")
+        st["model_error"] = msec.out
 
-    extras = {"sensors": _sensors_section(doc, source, robot, ts), "payload": _payload_section(doc, source),
-              "external_wrench": _wrench_section(doc, source, robot)}
-    return {
-        "name": name,
-        "description": description,
-        "robot": rsec.out,
-        "plant": psec.out,
-        "timing": tsec.out,
-        "reference": refsec.out,
-        "controller": csec.out,
-        "model_error": msec.out,
-        "output": osec.out,
-        **{k: v for k, v in extras.items() if v is not None},
-    }
+    def output():
+        osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv", "decimate"})
+        osec.boolean("figures", default=True)
+        osec.boolean("csv", default=True)
+        osec.integer("decimate", default=1, minimum=1, maximum=1_000_000)
+        osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
+        st["output"] = osec.out
+
+    def extras():
+        robot, ts = st["robot_robot"], st["timing"]["ts"]
+        for key, value in (("sensors", _sensors_section(doc, source, robot, ts)),
+                           ("payload", _payload_section(doc, source)),
+                           ("external_wrench", _wrench_section(doc, source, robot))):
+            if value is not None:
+                st[key] = value
+
+    step(top)
+    step(name)
+    step(description)
+    step(robot)
+    step(plant)
+    step(timing)
+    step(reference, "robot")
+    step(controller, "robot", "timing")
+    step(model_error, "robot")
+    step(output)
+    step(extras, "robot", "timing")
+    if errors:
+        raise ScenarioError.collect(errors)
+    keys = ("name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output")
+    optional = ("sensors", "payload", "external_wrench")
+    return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}
 
 
-def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int) -> float:
+def hold_gain(integrator: str, substeps: int) -> float:
+    """How far one period's held acceleration a moves the position, in units of
+    ts² a: 1/2 for an exact (rk4) integration; (s + 1) / (2 s) for the
+    semi-implicit Euler steps of the time-stepping and MuJoCo integrators (s steps
+    per period: the velocity is updated first, then moves the position). The
+    stability checks use the plant's own step, not the ideal hold."""
+    return 0.5 if integrator == "rk4" else (substeps + 1) / (2 * substeps)
+
+
+def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
     """Spectral radius of the sampled error loop of one joint under computed torque
     with a perfect model: a double integrator driven through a zero-order hold by
-    w = -kp e - kv ė, delayed by `delay` periods. Below 1 means stable."""
+    w = -kp e - kv ė, delayed by `delay` periods, the position advanced by
+    hold · ts² per unit acceleration (hold_gain). Below 1 means stable."""
     # State: e, ė, then the `delay` commands waiting in the delay line.
     a = np.array([[1.0, ts], [0.0, 1.0]])
-    b = np.array([ts * ts / 2, ts])
+    b = np.array([ts * ts * hold, ts])
     k = np.array([kp, kv])
     size = 2 + delay
     m = np.zeros((size, size))
@@ -585,15 +681,18 @@ def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int) -> float:
         m[2, :2] = -k                      # the newest command enters the line
         for i in range(1, delay):
             m[2 + i, 2 + i - 1] = 1.0
+    if not np.all(np.isfinite(m)):  # gains so large they overflow: unstable
+        return math.inf
     return float(max(abs(np.linalg.eigvals(m))))
 
 
-def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int) -> float:
+def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
+                        hold: float = 0.5) -> float:
     """Spectral radius of the sampled loop of one joint under the discrete PID of
     SPEC.md 6, the joint seen as an inertia driven through a zero-order hold and a
     `delay`-period delay (no friction: the conservative case). Below 1 is stable."""
     a = np.array([[1.0, ts], [0.0, 1.0]])
-    b = np.array([ts * ts / 2, ts]) / inertia
+    b = np.array([ts * ts * hold, ts]) / inertia
     # State: q, q̇, I_{k-1}, delay line. Reference 0: e = -q, I_k = I_{k-1} - Ts q,
     # u = Kp e + Ki I_k - Kd q̇ = -(Kp + Ki Ts) q - Kd q̇ + Ki I_{k-1}.
     # Without integral action the integrator state is decoupled (an eigenvalue 1
@@ -612,17 +711,20 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
         m[s, :s] = k[:s]
         for i in range(1, delay):
             m[s + i, s + i - 1] = 1.0
+    if not np.all(np.isfinite(m)):  # gains so large they overflow: unstable
+        return math.inf
     return float(max(abs(np.linalg.eigvals(m))))
 
 
-def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int) -> None:
+def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int,
+                         hold: float = 0.5) -> None:
     """Each joint's loop must be stable over the inertia it sees along the reference
     (the diagonal of A(q) at the reference points, smallest and largest)."""
     diag = np.array([np.diag(robot.inertia(p)) for p in points])
     kp, ki, kd = (np.array(sec.out[k]) for k in ("kp", "ki", "kd"))
     for j in range(robot.dof):
         for inertia in (diag[:, j].min(), diag[:, j].max()):
-            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay)
+            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay, hold)
             if rho >= 1.0:
                 raise sec.error(
                     "",
@@ -632,14 +734,16 @@ def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: fl
                 )
 
 
-def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int) -> None:
+def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int,
+                         hold: float = 0.5) -> None:
     for j in range(len(kp)):
-        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay)
+        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay, hold)
         if rho >= 1.0:
             raise sec.error(
                 "omega" if sec.has("omega") or not sec.has("kp") else "kp",
                 f"joint {j + 1}: gains Kp = {kp[j]:.4g}, Kv = {kv[j]:.4g} are unstable at Ts = {ts:g} s with a "
-                f"{delay}-sample delay (sampled error loop spectral radius {rho:.3f} >= 1); lower omega or Ts",
+                f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral radius "
+                f"{rho:.3f} >= 1); lower omega or Ts",
             )
 
 

@@ -11,6 +11,7 @@ pub mod dynamics;
 pub mod igm;
 pub mod kinematics;
 pub mod load;
+pub mod limits;
 pub mod plant;
 pub mod robot;
 pub mod sensors;

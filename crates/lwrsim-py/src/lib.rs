@@ -11,6 +11,7 @@ mod mujoco_plant;
 mod pycontroller;
 mod sensors;
 mod sim;
+mod limits;
 mod cartesian;
 mod batch;
 
@@ -30,6 +31,18 @@ fn check_finite(name: &str, x: &[f64]) -> PyResult<()> {
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {
         return Err(PyValueError::new_err(format!(
             "{name}[{i}] is {} (every entry must be finite)",
+            x[i]
+        )));
+    }
+    Ok(())
+}
+
+/// A result must be finite: finite but huge inputs (q̇ = 1e200) overflow, and a
+/// NaN returned silently would reach a plot or a file.
+fn finite_result(what: &str, x: &[f64]) -> PyResult<()> {
+    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: the result is not finite (entry {i} is {}): the inputs are too large for double precision",
             x[i]
         )));
     }
@@ -249,6 +262,7 @@ impl PyRobot {
         let side = parse_side(side)?;
         let w = parse_wrench(wrench)?;
         let tau = dynamics::idm(&self.robot, &mut self.data, &q, &qd, &qdd, side, w.as_ref());
+        finite_result("idm (tau)", tau)?;
         Ok(PyArray1::from_slice(py, tau))
     }
 
@@ -275,6 +289,7 @@ impl PyRobot {
             }
             out
         });
+        finite_result("idm_batch (tau)", &out)?;
         Ok(Array2::from_shape_vec((rows, n), out).expect("shape").into_pyarray(py))
     }
 
@@ -283,6 +298,7 @@ impl PyRobot {
         let n = self.n();
         let q = vec_arg("q", &q, n)?;
         let a = dynamics::inertia(&self.robot, &mut self.data, &q);
+        finite_result("inertia (A)", a.as_slice())?;
         // A is symmetric: its column-major buffer is also its row-major one.
         Ok(array2_out(py, n, n, |o| o.copy_from_slice(a.as_slice())))
     }
@@ -301,7 +317,9 @@ impl PyRobot {
         let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
         let side = parse_side(side)?;
         let w = parse_wrench(wrench)?;
-        Ok(PyArray1::from_slice(py, dynamics::h(&self.robot, &mut self.data, &q, &qd, side, w.as_ref())))
+        let h = dynamics::h(&self.robot, &mut self.data, &q, &qd, side, w.as_ref());
+        finite_result("h", h)?;
+        Ok(PyArray1::from_slice(py, h))
     }
 
     /// Gravity torques G(q) (rigid body only).
@@ -325,6 +343,7 @@ impl PyRobot {
         let w = parse_wrench(wrench)?;
         let qdd = dynamics::forward(&self.robot, &mut self.data, &q, &qd, &tau, w.as_ref())
             .map_err(|e| PyArithmeticError::new_err(e.to_string()))?;
+        finite_result("forward (qdd)", qdd)?;
         Ok(PyArray1::from_slice(py, qdd))
     }
 
@@ -449,6 +468,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     pycontroller::register(m)?;
     loads::register(m)?;
+    limits::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;

@@ -27,7 +27,7 @@ from .. import _core
 from ..viz import model as visual
 from ..robot import PARAM_NAMES, Robot
 
-__all__ = ["MjcfError", "MujocoPlantError", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
+__all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
 
 # MuJoCo's spelling of each integrator, keyed by a case-insensitive name.
 _INTEGRATORS = {"euler": "Euler", "rk4": "RK4", "implicit": "implicit", "implicitfast": "implicitfast"}
@@ -41,6 +41,32 @@ class MjcfError(ValueError):
 
 class MujocoPlantError(RuntimeError):
     """MuJoCo flagged the simulation as failed (diverged or bad input)."""
+
+
+class MujocoVersionError(RuntimeError):
+    """The installed MuJoCo is outside the range this plant was tested with: its
+    native path calls MuJoCo's C functions in the loaded library directly."""
+
+
+# The MuJoCo releases the plant (and its native path) was tested with; the same
+# range as the `mujoco` requirement of pyproject.toml.
+MUJOCO_TESTED = ((3, 1, 6), (4, 2))
+
+
+def check_mujoco_version(version: str | None = None) -> None:
+    """Raises MujocoVersionError unless `version` (default: the loaded mujoco's)
+    is in MUJOCO_TESTED: at least the first, below the second."""
+    version = mujoco.__version__ if version is None else version
+    try:
+        parts = tuple(int(x) for x in version.split(".")[:3])
+    except ValueError:
+        parts = None
+    lo, hi = MUJOCO_TESTED
+    if parts is None or not lo <= parts < hi:
+        raise MujocoVersionError(
+            f"MuJoCo {version} is installed; the MuJoCo plant is tested with {'.'.join(map(str, lo))} <= version < "
+            f"{'.'.join(map(str, hi))}: pip install 'mujoco>={'.'.join(map(str, lo))},<{'.'.join(map(str, hi))}'"
+        )
 
 
 def _f(x: float) -> str:
@@ -239,8 +265,12 @@ def to_mjcf(
                   size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
 
     actuator = ET.SubElement(root, "actuator")
+    offm = robot.parameters().reshape(n, 17)[:, _P["offm"]]
     for j in range(n):
-        tau = _f(robot.tau_max[j])
+        # One rule on both plants: the loop clips the motor command to ±tau_max, and
+        # the plant applies tau - offm as it is. The motor range leaves room for the
+        # offset so that MuJoCo does not clip a second time (it used to clip tau - offm).
+        tau = _f(robot.tau_max[j] + abs(offm[j]))
         ET.SubElement(
             actuator,
             "motor",
@@ -339,7 +369,7 @@ class MujocoPlant:
     at no extra cost, like the analytic plant's time stepping reports its last
     step. After ``reset``, before any step: q̈ = 0 and the link-side torque of
     the arm held still. τ_m is the motor torque MuJoCo
-    applied (tau - offm, clipped to ±tau_max like the motors); τ_fm is
+    applied (tau - offm; the loop clips tau to ±tau_max, as for the analytic plant); τ_fm is
     Fvm q̇ plus the motor share Fcm / (Fcm + Fcl) of MuJoCo's joint friction
     force (its frictionloss constraint carries both sides at once;
     docs/mujoco.md). The returned arrays are reused by the next call: copy
@@ -359,6 +389,7 @@ class MujocoPlant:
         payload: dict | None = None,
         external_wrench: list | None = None,
     ):
+        check_mujoco_version()
         if acceleration not in ("state", "step"):
             raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
         if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
@@ -626,6 +657,7 @@ class MujocoPlant:
         loop in place of the plant. Raises RuntimeError where MuJoCo's shared
         library cannot be found (then use the plant itself)."""
         # Not cached: the native plant refers to this one, not the other way round.
+        check_mujoco_version()  # the C functions' signatures are those of the tested releases
         return _core.MujocoNative(self, str(mujoco_library()))
 
     def __repr__(self) -> str:
