@@ -255,7 +255,7 @@ def check_reference(sec, robot) -> np.ndarray:
     naming the field."""
     n = robot.dof
     period = sec.number("period", minimum=0.0, strict=True)
-    periods = sec.integer("periods", default=1, minimum=1)
+    periods = sec.integer("periods", default=1, minimum=1, maximum=100_000)  # the run length is bounded by the sample limit too
     offset = sec.per_joint("offset", n, unit="rad")
     coef = {}
     for key in ("a", "b"):
