@@ -480,6 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("study", help="a study TOML file, or a built-in study name (docs/studies.md)")
     sw.add_argument("--out", default=None, help="study directory (default runs/NAME-TIMESTAMP)")
     sw.add_argument("--workers", type=int, default=None, help="worker threads (default: every core)")
+    sw.add_argument("--force", action="store_true", help="replace a previous output in --out")
     sw.add_argument("--ray", default=None, metavar="ADDRESS",
                     help="run on Ray: 'auto' (a running cluster), 'local' (start one here) or the head's address")
     sw.set_defaults(func=_cmd_sweep)

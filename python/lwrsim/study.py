@@ -190,11 +190,18 @@ def _variations(doc: dict, err) -> list[dict]:
 
 
 def run_study(study: Study, out: Path, workers: int | None = None, ray: str | None = None,
-              progress_bar: bool | None = None) -> "B.Batch":
-    """Runs the study and writes its directory; returns the Batch. On Ctrl-C the
-    finished rows are written and BatchInterrupted is raised again."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+              progress_bar: bool | None = None, force: bool = False) -> "B.Batch":
+    """Runs the study and writes its directory (whole or not at all, as every
+    output: lwrsim.rundir; a previous output there is replaced only with force);
+    returns the Batch. On Ctrl-C the finished rows are written and
+    BatchInterrupted is raised again."""
+    from .rundir import check_target, output_directory
+
+    out = check_target(out, force)  # an unusable output is refused before the runs
+
+    def write(batch) -> None:
+        with output_directory(out, "study", force) as tmp:
+            write_study(study, batch, tmp)
     bar = None
     if progress_bar is None:
         progress_bar = sys.stderr.isatty()
@@ -219,11 +226,11 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     except B.BatchInterrupted as e:
         if bar is not None:
             bar.close()
-        write_study(study, e.batch, out)
+        write(e.batch)
         raise
     if bar is not None:
         bar.close()
-    write_study(study, result, out)
+    write(result)
     return result
 
 
@@ -358,7 +365,7 @@ def sweep_command(args) -> int:
         raise B.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
-        result = run_study(study, out, workers=args.workers, ray=args.ray)
+        result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
     except B.BatchInterrupted as e:
         done = int((e.batch.table["status"] != "not run").sum())
         print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
