@@ -3,7 +3,7 @@ the way a user would today with Pinocchio or MuJoCo, in one run.
 
     python benchmarks/bench_loop.py [--runs 5] [--no-rust] [--json out.json]
 
-The experiment (SPEC.md 8, scenario 2, analytic plant): the default KUKA LWR 4,
+The experiment (docs/model.md §22, scenario 2, analytic plant): the default KUKA LWR 4,
 10 s at 1 kHz (10 001 samples), degree-5 trajectory through three points,
 computed torque τ = Â w + Ĥ with ω = 2π·10 rad/s, ζ = 1 (friction compensated on
 q̇_d, as in the scenario), a delay of one sample and a zero-order hold.

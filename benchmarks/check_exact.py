@@ -75,7 +75,7 @@ def check(robot, states: int, rng) -> dict:
         tau = rng.uniform(-30, 30, n)
         t_pin = pin.rnea(pm, pd, q, qd, qdd)
         err["idm"] = max(err["idm"], rel(r0.idm(q, qd, qdd), t_pin))
-        # Friction and offsets by SPEC.md 3's formula on top of Pinocchio's rigid body.
+        # Friction and offsets by the formula of docs/model.md §7 on top of Pinocchio's rigid body.
         c = {k: chi[:, lwrsim.PARAM_NAMES.index(k)] for k in FRICTION}
         fr = (c["Fvl"] + c["Fvm"]) * qd + (c["Fcl"] + c["Fcm"]) * np.sign(qd) + c["offm"]
         err["idm_friction"] = max(err["idm_friction"], rel(robot.idm(q, qd, qdd), t_pin + fr))

@@ -77,7 +77,7 @@ def random_states(rng: np.random.Generator, robot, count: int):
 
 
 def friction_and_offsets(robot, qd, side: str = "motor", qdd=None) -> np.ndarray:
-    """Closed form of everything the IDM adds to the rigid-body torque (SPEC.md 3):
+    """Closed form of everything the IDM adds to the rigid-body torque (docs/model.md §7):
     link side Fvl q̇ + Fcl sign q̇ + offl; motor side Fvl q̇ + Fcl sign q̇ + Ia q̈ +
     Fvm q̇ + Fcm sign q̇ + offm (without Ia q̈ when qdd is None)."""
     p = robot.parameters().reshape(robot.dof, 17)

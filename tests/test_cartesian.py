@@ -139,7 +139,7 @@ def test_closed_loop_runs_the_reference_and_reports_failures(robot):
     cart = out["t"] >= ref.cartesian_start
     x_d = ref.sample(out["t"])["x"]
     ep = max(np.linalg.norm(robot.dgm(q)[:3, 3] - x[:3]) for q, x in zip(out["q"][cart], x_d[cart]))
-    assert ep < 1e-4  # SPEC.md 8 scenario 3: far below a millimetre (measured ~2e-5 m)
+    assert ep < 1e-4  # docs/model.md §22 scenario 3: far below a millimetre (measured ~2e-5 m)
     assert np.abs(np.diff(out["q_d"], axis=0)).max() < 0.5 * robot.qd_max.max() * 1e-3 * 1.5
     # A path leaving the joint range stops the run with the time and the reason.
     narrow = lwrsim.Robot.from_dict(_narrowed(robot))

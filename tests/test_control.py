@@ -1,4 +1,4 @@
-"""Controllers through the binding (SPEC.md 6). PID: the response of a unit-inertia
+"""Controllers through the binding (docs/model.md §15–§16). PID: the response of a unit-inertia
 joint to a reference step, with one period of delay, equals the closed form
 z_k = Φ^k z_0 of the difference equations written here. Computed torque with a
 perfect model: the error follows ë + Kv ė + Kp e = 0."""

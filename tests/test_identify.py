@@ -17,8 +17,8 @@ from conftest import DATA, random_link, random_states
 from lwrsim.identify import IdentificationError, Measurements, identify, identify_measurements, time_blocks
 
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"
-# Residual means per joint of the default model on the same samples, from
-# data/lwr4/SOURCES.md of the reference documents ("mostly sensor offset").
+# Residual means per joint of the default model on the same samples, mostly
+# sensor offset (tests/data/README.md).
 SOURCES_OFFSETS = np.array([0.9, 0.7, -0.1, -0.4, -0.6, 0.6, -0.1])
 
 
@@ -140,7 +140,7 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
     assert ident.samples == {"train": 1698, "test": 566}
     assert len(ident.names) == 21
     held = ident.rms["test"]["identified"]
-    # The claim of data/lwr4/SOURCES.md, on the last quarter, never used to fit.
+    # Every joint under 0.5 N·m (tests/data/README.md), on the last quarter, never used to fit.
     assert np.all(held < 0.5), held
     # Each joint's friction and offset act on that joint only, so each joint's
     # training fit can only improve on the a-priori values (a feasible point).
@@ -155,7 +155,7 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
     assert list(np.flatnonzero(big)) == [0, 1, 3, 4, 5]
     assert np.all(held[big] < 0.6 * apriori[big]), (held, apriori)
     assert np.sum(held**2) < 0.3 * np.sum(apriori**2)
-    # The identified offsets are the residual means SOURCES.md reports.
+    # The identified offsets are the residual means of the default model (tests/data/README.md).
     offl = ident.estimate[[ident.names.index(f"offl{j + 1}") for j in range(7)]]
     np.testing.assert_allclose(offl, SOURCES_OFFSETS, atol=0.1)
     # The identified robot carries them: its IDM is the least-squares fit.

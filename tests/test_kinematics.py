@@ -1,4 +1,4 @@
-"""Geometry against an independent numpy product of the SPEC.md 1 matrices,
+"""Geometry against an independent numpy product of the MDH matrices of docs/model.md §2,
 Pinocchio's frame kinematics, and finite differences of the DGM."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from lwrsim.interop.pinocchio import TOOL_FRAME
 
 
 def mdh_matrix(alpha, d, theta, r):
-    """j-1Tj exactly as printed in SPEC.md 1."""
+    """j-1Tj exactly as written in docs/model.md §2."""
     ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
     return np.array([
         [ct, -st, 0.0, d],
@@ -43,7 +43,7 @@ def setup(robot_name, robots):
 
 
 def test_lwr4_at_zero_is_upright(lwr4):
-    # SPEC.md 1: arm straight up, wrist centre at z = 0.40 + 0.39 m, frame 7 = frame 0.
+    # docs/model.md §2: arm straight up, wrist centre at z = 0.40 + 0.39 m, frame 7 = frame 0.
     t = lwr4.dgm(np.zeros(7))
     expect = np.eye(4)
     expect[2, 3] = 0.79
@@ -134,7 +134,7 @@ def test_bryant_round_trip():
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_bryant_singularity(sign):
-    # θ2 = ±π/2: only θ1 ± θ3 is defined; SPEC.md 5 sets θ1 = 0, and the rotation
+    # θ2 = ±π/2: only θ1 ± θ3 is defined; docs/model.md §3 sets θ1 = 0, and the rotation
     # must still be reproduced.
     rng = np.random.default_rng(5)
     for _ in range(100):

@@ -1,7 +1,7 @@
 """The closed loop through the binding: the result dict, the delay line, Python
 plants and references driven by the same loop, failures raised as
 SimulationError with time, joint and the log so far, and the joint scenario's
-tracking errors (SPEC.md 8)."""
+tracking errors (docs/model.md §22)."""
 
 import numpy as np
 import pytest
@@ -152,7 +152,7 @@ def test_python_reference_object(robot, traj):
 
 def test_joint_scenario_errors(robot, traj):
     # Matched model, friction compensated on q̇_d, default plant (exact Coulomb):
-    # SPEC.md 8 expects <= 1e-4 rad and <= 1e-3 rad/s (measured 5e-6, 2e-4).
+    # docs/model.md §22 expects <= 1e-4 rad and <= 1e-3 rad/s (measured 5e-6, 2e-4).
     out = _core.simulate(traj, ctc(robot, "desired"), _core.AnalyticPlant(robot), 1e-3, traj.duration + 0.5)
     assert np.abs(out["e"]).max() <= 1e-4
     assert np.abs(out["ed"]).max() <= 1e-3

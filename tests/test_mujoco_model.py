@@ -1,5 +1,5 @@
 """The MJCF writer against MuJoCo itself: the compiled model must have the
-robot's dynamics (SPEC.md 2, 3, 7).
+robot's dynamics (docs/model.md §5–§8, §21).
 
 MuJoCo computes the same quantities as the core by different means (bodies
 with their inertia in principal axes, composite rigid body and recursive

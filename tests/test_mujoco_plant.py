@@ -1,4 +1,4 @@
-"""The MuJoCo plant (SPEC.md 7) against independent references: scipy's DOP853
+"""The MuJoCo plant (docs/model.md §19, §21) against independent references: scipy's DOP853
 on the core's forward dynamics (open loop), the core's forward and inverse
 dynamics (measurements), and the analytic plant in the closed loop."""
 

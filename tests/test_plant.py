@@ -1,4 +1,4 @@
-"""The analytic plant through the binding (SPEC.md 7): its accelerations solve the
+"""The analytic plant through the binding (docs/model.md §19–§20): its accelerations solve the
 robot's forward dynamics, its sensor torque is the link-side IDM, stiction holds a
 joint exactly, a released joint stops where Coulomb + viscous friction say."""
 

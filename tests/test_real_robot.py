@@ -10,7 +10,7 @@ import pytest
 from conftest import DATA, IDX
 
 # RMS of measured minus predicted torque per joint A1..A7 (N·m), every second
-# sample from sample 500 on, from data/lwr4/SOURCES.md of the reference documents.
+# sample from sample 500 on (the table of tests/data/README.md).
 TABLE = {
     "measured": [1.35, 26.39, 3.11, 10.51, 1.05, 0.65, 0.26],
     "rigid body only": [1.36, 0.78, 0.58, 0.83, 1.32, 0.68, 0.26],

@@ -126,7 +126,7 @@ def test_with_parameters_refuses_inconsistent_sets(lwr4):
         lwr4.with_parameters(chi[:-1])
 
 
-SPEC_MDH = np.array([  # SPEC.md 1: sigma, alpha, d, theta_offset, r
+LWR_MDH = np.array([  # docs/model.md §2: sigma, alpha, d, theta_offset, r
     [0, 0, 0, 0, 0],
     [0, np.pi / 2, 0, 0, 0],
     [0, -np.pi / 2, 0, 0, 0.40],
@@ -143,11 +143,11 @@ def test_builtin_robots_load_and_are_consistent(name):
     robot = lwrsim.Robot.load(name)
     assert robot.name == name and robot.dof == 7
     assert robot.joint_names == [f"A{j}" for j in range(1, 8)]
-    np.testing.assert_allclose(robot.mdh, SPEC_MDH, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(robot.mdh, LWR_MDH, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(robot.gravity_vector, [0, 0, -9.81])
     for j, c in enumerate(robot.consistency()):
         assert c.consistent, f"{name} link {j + 1}: {c.problem()}"
-    # Datasheet limits (SOURCES.md).
+    # The LWR4+ datasheet limits.
     np.testing.assert_allclose(np.degrees(robot.q_max), [170, 120, 170, 120, 170, 120, 170])
     np.testing.assert_allclose(robot.tau_max, [176, 176, 100, 100, 100, 38, 38])
     assert np.all(robot.q_min == -robot.q_max) and np.all(robot.qd_max > 0)

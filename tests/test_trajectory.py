@@ -1,4 +1,4 @@
-"""Degree-5 joint trajectories through the binding (SPEC.md 4): SPEC durations,
+"""Degree-5 joint trajectories through the binding (docs/model.md §11): the durations of §11,
 limits touched by the limiting joint and respected by all, derivatives,
 clear refusals."""
 

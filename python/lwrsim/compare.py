@@ -1,5 +1,5 @@
 """One scenario on two plants with the same controller: overlays, differences,
-and a summary of how far apart every signal is (SPEC.md 8, scenario 4)."""
+and a summary of how far apart every signal is (docs/model.md §22, scenario 4)."""
 
 from __future__ import annotations
 

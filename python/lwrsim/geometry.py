@@ -1,4 +1,4 @@
-"""Inverse geometric model and Cartesian motion (SPEC.md 4–5).
+"""Inverse geometric model and Cartesian motion (docs/model.md §12–§14).
 
 >>> q, report = robot.igm([0.4, 0.1, 0.5, 0, 3.14, 0], q_seed)   # X = (p, Bryant angles)
 >>> traj = CartesianTrajectory(poses, kv, ka, orientation="geodesic")

@@ -28,7 +28,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 PARAM_NAMES: tuple[str, ...] = tuple(_core.PARAM_NAMES)
-"""The 17 standard parameters of a joint, in regressor order (SPEC.md 2)."""
+"""The 17 standard parameters of a joint, in regressor order (docs/model.md §5)."""
 
 DEFAULT_ROBOT = "kuka_lwr4"
 
@@ -157,7 +157,7 @@ def _transform(ctx: _Ctx, field: str, value: Any) -> np.ndarray:
 
 @dataclass(frozen=True)
 class InertiaCheck:
-    """Physical consistency of one link's inertial parameters (SPEC.md 2)."""
+    """Physical consistency of one link's inertial parameters (docs/model.md §5)."""
 
     mass: float
     com: np.ndarray  # centre of mass in frame j (m)
@@ -367,7 +367,7 @@ class BaseParameters:
 
 
 class Robot(_core.Robot):
-    """A checked robot model: dynamics and geometry (SPEC.md 1–5).
+    """A checked robot model: dynamics and geometry (docs/model.md §2–§9, §13).
 
     ``Robot.load()`` gives the default KUKA LWR 4; ``Robot.load("kuka_lwr4_cad")``
     a built-in by name; ``Robot.load("my_arm.toml")`` a file. All methods take and
@@ -493,7 +493,7 @@ class Robot(_core.Robot):
         return self._spec["limits"][:, 4].copy()
 
     def parameter_names(self) -> list[str]:
-        """Names of the 17n standard parameters, e.g. 'ZZ3' (SPEC order)."""
+        """Names of the 17n standard parameters, e.g. 'ZZ3' (the order of docs/model.md §5)."""
         return [f"{p}{j + 1}" for j in range(self.dof) for p in PARAM_NAMES]
 
     def link_parameters(self, j: int) -> dict[str, float]:
@@ -509,7 +509,7 @@ class Robot(_core.Robot):
         return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
 
     def with_parameters(self, chi, check_consistency: bool = True) -> "Robot":
-        """The same robot with other standard parameters (17n, SPEC order)."""
+        """The same robot with other standard parameters (17n, in the order of docs/model.md §5)."""
         chi = np.asarray(chi, dtype=float)
         if chi.shape != (17 * self.dof,):
             raise ValueError(f"expected {17 * self.dof} parameters (17 per joint), got shape {chi.shape}")

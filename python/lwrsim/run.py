@@ -45,7 +45,7 @@ def build_reference(scenario: Scenario, robot: Robot):
 
 def build_cartesian_reference(scenario: Scenario, robot: Robot):
     """Joint move from `start` to the IGM solution of the first pose, then the
-    Cartesian degree-5 motion tracked through the IGM (SPEC.md 5, scenario 3)."""
+    Cartesian degree-5 motion tracked through the IGM (docs/model.md §14, §22 scenario 3)."""
     ref = scenario["reference"]
     poses = np.hstack([np.array(ref["positions"]), np.array(ref["orientations"])])
     kv = np.concatenate([ref["kv_linear"], ref["kv_angular"]])

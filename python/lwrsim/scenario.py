@@ -689,7 +689,7 @@ def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float
 def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
                         hold: float = 0.5) -> float:
     """Spectral radius of the sampled loop of one joint under the discrete PID of
-    SPEC.md 6, the joint seen as an inertia driven through a zero-order hold and a
+    docs/model.md §15 (checked as in §17), the joint seen as an inertia driven through a zero-order hold and a
     `delay`-period delay (no friction: the conservative case). Below 1 is stable."""
     a = np.array([[1.0, ts], [0.0, 1.0]])
     b = np.array([ts * ts * hold, ts]) / inertia

@@ -27,7 +27,7 @@ def _rot_z(a: float) -> np.ndarray:
 
 def mdh_placement(alpha: float, d: float, theta_offset: float, r: float) -> np.ndarray:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta_offset) Trans(z, r) as a 4x4 matrix:
-    frame j relative to frame j-1 at q_j = 0 (SPEC.md 1). The joint motion
+    frame j relative to frame j-1 at q_j = 0 (docs/model.md §2). The joint motion
     (Rot(z, q) or Trans(z, q)) commutes with Rot(z, .) Trans(z, .), so this is the
     placement of a Pinocchio RZ or PZ joint."""
     t = np.eye(4)

@@ -1,4 +1,4 @@
-"""Plants: what the closed loop drives (SPEC.md 7).
+"""Plants: what the closed loop drives (docs/model.md §19).
 
 A plant is any object with ``reset(q0, qd0)``, ``step(tau, dt)`` (advance by dt
 under the held motor torque tau) and ``measurement() -> (q, qd, qdd, tau_s)``.

@@ -1,4 +1,4 @@
-"""MuJoCo as an independent multibody engine for lwrsim robots (SPEC.md 7).
+"""MuJoCo as an independent multibody engine for lwrsim robots (docs/model.md §21).
 
 :func:`to_mjcf` writes any :class:`lwrsim.Robot` out as a self-contained MJCF
 model: one body per joint at the MDH frame, the link inertia about its centre
@@ -86,7 +86,7 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 
 
 def _mdh_fixed(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
-    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (SPEC.md 1)."""
+    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2)."""
     ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
     return np.array(
         [
@@ -159,7 +159,7 @@ def to_mjcf(
 
     friction=False sets every damping and frictionloss to zero (the rigid model
     with drive inertias). The offsets offm and offl are measurement offsets
-    (SPEC.md 2), not physical torques: they are not in the model.
+    (docs/model.md §7), not physical torques: they are not in the model.
     friction_solref, friction_solimp: MuJoCo's solreffriction / solimpfriction of
     every joint (how stiff the soft Coulomb constraint is; None: MuJoCo's defaults).
     payload: a scenario's payload (mass, com, inertia in the tool frame), added as
@@ -352,7 +352,7 @@ _DOF_WARNINGS = {mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQ
 
 class MujocoPlant:
     """The robot simulated by MuJoCo behind the common plant interface
-    (SPEC.md 7): ``reset(q0, qd0)``, ``step(tau, dt)``, ``measurement()``.
+    (docs/model.md §19, §21): ``reset(q0, qd0)``, ``step(tau, dt)``, ``measurement()``.
 
     Under the held motor command tau the model integrates
     A(q) q̈ + C q̇ + G + τ_fl + τ_fm = tau - offm, with MuJoCo's step of
