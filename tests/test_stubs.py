@@ -18,7 +18,7 @@ import pytest
 from lwrsim import _core
 
 STUB_PATH = Path(_core.__file__).with_name("_core.pyi")
-EXCEPTIONS = {"IgmError", "SimulationError"}
+EXCEPTIONS = {"IgmError", "LimitError", "SimulationError"}
 
 
 def _public(name: str) -> bool:
@@ -78,6 +78,11 @@ def test_module_names_match():
     assert runtime - stub == set(), "exported but missing from the stub"
 
 
+def _is_attribute(raw) -> bool:
+    # A getter (getset descriptor), or a field of a frozen class (member descriptor).
+    return inspect.isgetsetdescriptor(raw) or inspect.ismemberdescriptor(raw)
+
+
 @pytest.mark.parametrize("name", sorted(n for n in CLASSES if n not in EXCEPTIONS))
 def test_class_members_match(name):
     cls = getattr(_core, name)
@@ -96,9 +101,9 @@ def test_class_members_match(name):
             continue
         raw = vars(cls)[member]
         if "property" in _decorators(fn):
-            assert inspect.isgetsetdescriptor(raw), f"{name}.{member} is a property in the stub only"
+            assert _is_attribute(raw), f"{name}.{member} is a property in the stub only"
             continue
-        assert not inspect.isgetsetdescriptor(raw), f"{name}.{member} is a property at run time"
+        assert not _is_attribute(raw), f"{name}.{member} is a property at run time"
         static = "staticmethod" in _decorators(fn)
         assert static == isinstance(raw, staticmethod), f"{name}.{member}: staticmethod mismatch"
         assert _stub_params(fn, drop_first=not static) == _runtime_params(getattr(cls, member)), f"{name}.{member}"
@@ -151,6 +156,18 @@ def test_result_dicts_match(lwr4):
     ref = _core.CartesianReference(lwr4, cart, q0)
     assert set(ref.sample([0.0, 0.1])) == _typed_dict_keys("_CartesianReferenceSamples")
 
+    # With sensors, the log gains the sensed columns (and nothing else).
+    sensed = _core.simulate(
+        traj, _core.ComputedTorque.from_omega(lwr4, 30.0), plant, 1e-3, 0.01, sensors={"velocity": "difference"}
+    )
+    assert set(sensed) == _typed_dict_keys("_SensedLog")
+    assert set(_core.LIMITS) == _typed_dict_keys("_Limits")
+
+    run = (traj, _core.ComputedTorque.from_omega(lwr4, 30.0), plant, 1e-3, 0.01, 1, None, None)
+    batch = _core.simulate_batch([run], keep_every=1)
+    assert set(batch) == _typed_dict_keys("_BatchResult")
+    assert set(batch["logs"][0]) == _typed_dict_keys("_SimulationLog")
+
 
 def test_exception_attributes_match(lwr4):
     with pytest.raises(_core.IgmError) as out_of_reach:
@@ -176,3 +193,7 @@ def test_exception_attributes_match(lwr4):
         _core.simulate(traj, _core.ComputedTorque.from_omega(lwr4, 30.0), FailingPlant(), 1e-3, 0.01)
     assert set(vars(stopped.value)) == _attributes("SimulationError")
     assert set(stopped.value.result) == _typed_dict_keys("_SimulationLog")
+
+    with pytest.raises(_core.LimitError) as too_long:
+        _core.sample_count(1e9, 1e-6, 7)
+    assert set(vars(too_long.value)) == _attributes("LimitError")

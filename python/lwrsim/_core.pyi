@@ -4,6 +4,7 @@ not exist at run time; every other name is what the module exports
 (tests/test_stubs.py checks both ways). Arrays are float64 unless said; inputs
 take anything numpy converts (lists, tuples, arrays of another dtype)."""
 
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, Protocol, TypeAlias, TypedDict
 
 import numpy as np
@@ -17,6 +18,31 @@ _Objective: TypeAlias = Literal["seed", "limits"]
 __version__: str
 PARAM_NAMES: list[str]
 """The 17 standard parameters of one joint, in regressor order (docs/model.md §5)."""
+
+# --------------------------------------------------------------------- limits
+
+class _Limits(TypedDict):
+    max_log_values: int
+    max_substeps: int
+    max_delay_samples: int
+    min_dpi: int
+    max_dpi: int
+    max_figure_pixels: int
+
+LIMITS: _Limits
+"""The core's size limits (docs/scenario-file.md): one rule for the scenario checks,
+the reference sampler, the loop and the figures."""
+
+class LimitError(ValueError):
+    """A size over its limit (samples, sub-steps, delay, dpi, figure size) or a
+    value that cannot be a count."""
+
+    field: str
+    """The setting at fault."""
+
+def sample_count(duration: float, ts: float, columns: int = 1) -> int:
+    """Samples at 0, ts, ..., floor(duration/ts) ts; LimitError when samples ×
+    columns exceeds LIMITS["max_log_values"]."""
 
 # --------------------------------------------------------------------- the robot
 
@@ -289,6 +315,42 @@ class ComputedTorque:
     @property
     def model(self) -> Robot: ...
 
+class ControllerMeasurement:
+    """What a Python controller is measured with: read-only (n) views,
+    rewritten each sample (copy what you keep)."""
+
+    @property
+    def q(self) -> _Array: ...
+    @property
+    def qd(self) -> _Array: ...
+    @property
+    def qdd(self) -> _Array: ...
+    @property
+    def tau_s(self) -> _Array: ...
+
+class ControllerReference:
+    """The desired motion at the sample: read-only (n) views."""
+
+    @property
+    def q(self) -> _Array: ...
+    @property
+    def qd(self) -> _Array: ...
+    @property
+    def qdd(self) -> _Array: ...
+
+class PythonController:
+    """A Python controller for `simulate`: `obj` has command(t, measurement,
+    reference) -> tau (n) and optionally reset(ts=, model=), or is a function of
+    (t, measurement, reference). `model` is passed to obj.reset."""
+
+    def __new__(cls, obj: Any, dof: int, model: Robot | None = None) -> Self: ...
+    @property
+    def obj(self) -> Any: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def model(self) -> Robot | None: ...
+
 # --------------------------------------------------------------------- plants
 
 _Measurement: TypeAlias = tuple[_Array, _Array, _Array, _Array]
@@ -332,6 +394,23 @@ class MujocoNative:
     def step(self, tau: npt.ArrayLike, dt: float) -> None: ...
     def measurement(self) -> tuple[list[float], list[float], list[float], list[float]]: ...
 
+class _Wrench(TypedDict, total=False):
+    body: Literal["tool"] | int  # a 0-based link index; default "tool"
+    point: Sequence[float]  # in the body's frame, m; default 0
+    force: Sequence[float]  # world frame, N; default 0
+    moment: Sequence[float]  # world frame, N·m; default 0
+    profile: Literal["constant", "step", "ramp", "table"]  # default "constant"
+    t_start: float  # step, ramp
+    t_end: float  # ramp
+    times: Sequence[float]  # table
+    scale: Sequence[float]  # table
+
+def set_external_wrenches(plant: AnalyticPlant, wrenches: Sequence[_Wrench]) -> None:
+    """The wrenches the plant's arm feels from its next reset on (empty: none)."""
+
+def external_torques(robot: Robot, wrenches: Sequence[_Wrench], q: Sequence[float], t: float) -> list[float]:
+    """τ_ext = Σ Jᵀ w(t) at q (n, N·m)."""
+
 # --------------------------------------------------------------------- the loop
 
 class _PlantLike(Protocol):
@@ -361,16 +440,35 @@ class _SimulationLog(TypedDict):
     clipped: npt.NDArray[np.bool_]
     clip_count: npt.NDArray[np.int64]
 
+class _SensedLog(_SimulationLog, total=False):
+    """A log of a run with `sensors`: what the controller was given."""
+
+    q_sensed: _Array
+    qd_sensed: _Array
+    tau_s_sensed: _Array
+
+class _Sensors(TypedDict, total=False):
+    """The `sensors` of `simulate` (docs/sensors.md); missing keys: exact
+    encoders and velocity, no torque noise, bias or filter."""
+
+    encoder_step: Sequence[float]  # rad (or m) per count, per joint
+    velocity: Literal["exact", "difference", "lowpass", "butterworth2"]
+    velocity_fc: float  # Hz, for "lowpass" and "butterworth2"
+    torque_noise: Sequence[float]  # N·m, per joint
+    torque_bias: Sequence[float]  # N·m, per joint
+    torque_fc: float | None  # Hz
+    seed: int
+
 class SimulationError(RuntimeError):
     """A closed-loop run stopped: divergence, plant or reference failure."""
 
     time: float
     joint: int | None
-    result: _SimulationLog
+    result: _SensedLog
 
 def simulate(
     reference: JointTrajectory | CartesianReference | _ReferenceLike,
-    controller: Pid | ComputedTorque,
+    controller: Pid | ComputedTorque | PythonController,
     plant: AnalyticPlant | MujocoNative | _PlantLike,
     ts: float,
     duration: float,
@@ -379,5 +477,50 @@ def simulate(
     qd0: npt.ArrayLike | None = None,
     tau_max: npt.ArrayLike | None = None,
     qd_max: npt.ArrayLike | None = None,
-) -> _SimulationLog:
-    """Runs the closed loop; the log as a dict of arrays (N rows)."""
+    sensors: _Sensors | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> _SensedLog:
+    """Runs the closed loop; the log as a dict of arrays (N rows). tau_max,
+    qd_max default to the limits of the plant's robot (else of the controller's
+    model). progress(k, samples) is called now and then; Ctrl-C stops the run
+    (SimulationError with the log so far)."""
+
+# --------------------------------------------------------------------- batches
+
+_BatchRun: TypeAlias = tuple[
+    JointTrajectory | CartesianReference,
+    Pid | ComputedTorque,
+    AnalyticPlant | None,  # None: a plant of mujoco_plants
+    float,  # ts
+    float,  # duration
+    int,  # delay_samples
+    npt.ArrayLike | None,  # the controller model's 17n parameters (None: as built)
+    npt.ArrayLike | None,  # the analytic plant robot's 17n parameters
+]
+
+class _BatchResult(TypedDict):
+    status: list[Literal["ok", "failed", "refused"] | None]  # None: not started
+    message: list[str]
+    time: list[float | None]
+    joint: list[int | None]
+    seconds: list[float]
+    samples: list[int]
+    max_position_error: _Array  # (runs, n), NaN where a run has none
+    rms_position_error: _Array
+    max_velocity_error: _Array
+    rms_velocity_error: _Array
+    max_torque: _Array
+    clipped_samples: _Array
+    logs: list[_SimulationLog | None]
+    interrupted: bool
+
+def simulate_batch(
+    runs: Sequence[_BatchRun],
+    workers: int | None = None,
+    keep_every: int = 0,
+    mujoco_plants: list[MujocoNative] | None = None,
+    progress: Callable[[int], object] | None = None,
+) -> _BatchResult:
+    """Many closed-loop runs on every core, the GIL released; keep_every > 0
+    keeps every k-th row of each log (0: no logs). progress(done) is called as
+    runs finish; Ctrl-C starts no new run and sets `interrupted`."""
