@@ -405,10 +405,13 @@ class _Wrench(TypedDict, total=False):
     times: Sequence[float]  # table
     scale: Sequence[float]  # table
 
-def set_external_wrenches(plant: AnalyticPlant, wrenches: Sequence[_Wrench]) -> None:
+# Built dicts (dict[str, Any]) are accepted too: the keys are checked at run time.
+def set_external_wrenches(plant: AnalyticPlant, wrenches: Sequence[_Wrench | dict[str, Any]]) -> None:
     """The wrenches the plant's arm feels from its next reset on (empty: none)."""
 
-def external_torques(robot: Robot, wrenches: Sequence[_Wrench], q: Sequence[float], t: float) -> list[float]:
+def external_torques(
+    robot: Robot, wrenches: Sequence[_Wrench | dict[str, Any]], q: Sequence[float], t: float
+) -> list[float]:
     """τ_ext = Σ Jᵀ w(t) at q (n, N·m)."""
 
 # --------------------------------------------------------------------- the loop
@@ -477,7 +480,7 @@ def simulate(
     qd0: npt.ArrayLike | None = None,
     tau_max: npt.ArrayLike | None = None,
     qd_max: npt.ArrayLike | None = None,
-    sensors: _Sensors | None = None,
+    sensors: _Sensors | dict[str, Any] | None = None,
     progress: Callable[[int, int], object] | None = None,
 ) -> _SensedLog:
     """Runs the closed loop; the log as a dict of arrays (N rows). tau_max,
