@@ -236,6 +236,7 @@ def test_sweep_bad_study_is_an_error(tmp_path):
     assert proc.returncode == 2 and "limit of 1000000 runs" in proc.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     path = tmp_path / "long.toml"
     # 6000 runs of 2 s with model draws (one scenario check for all): far longer than the wait.
@@ -274,6 +275,7 @@ def test_builtin_study_loads():
     assert all(0.9 <= v["model.inertia_scale3"] <= 1.1 for v in s.variations)
 
 
+@pytest.mark.slow
 def test_ray_table_equals_local():
     try:
         import ray

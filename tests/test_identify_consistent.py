@@ -277,6 +277,7 @@ def _not_blank(path):
     assert np.std(img[..., :3]) > 0.05  # bars and lines drawn, not an empty canvas
 
 
+@pytest.mark.slow
 def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys):
     from lwrsim.cli import main
 
@@ -311,6 +312,7 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert json.loads((out2 / "identification.json").read_text())["method"] == "wls"
 
 
+@pytest.mark.slow
 def test_cli_identify_bounds_file(tmp_path, capsys):
     from lwrsim.cli import main
 

@@ -202,6 +202,7 @@ def test_rk4_without_enough_substeps_is_refused():
         lwrsim.run("joint", plant="analytic", plant__integrator="rk4")
 
 
+@pytest.mark.slow
 def test_joint_on_mujoco_and_compare(tmp_path):
     # The default joint scenario runs on MuJoCo, the independent engine: docs/model.md §22
     # expects errors of order 1e-4 rad and 1e-3 rad/s or better.

@@ -502,6 +502,7 @@ def _lwrsim(*args, cwd):
     return subprocess.run([sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False)
 
 
+@pytest.mark.slow
 def test_cli_robot_export_and_errors(tmp_path):
     p = _lwrsim("export", "kuka_lwr4", "--urdf", "lwr.urdf", "--mjcf", "lwr.xml", cwd=tmp_path)
     assert p.returncode == 0, p.stderr

@@ -327,6 +327,7 @@ def test_animate_and_view_refuse_bad_input(run_dir, tmp_path):
     assert proc.returncode == 2 and "animate" in proc.stderr and "report" in proc.stderr
 
 
+@pytest.mark.slow
 def test_view_plays_in_a_window(run_dir):
     """`lwrsim view` on a virtual X display (Xvfb): the window shows the arm
     and the picture changes while the run plays."""
@@ -452,6 +453,7 @@ def _open(p, exe, html: Path):
     return browser, page, errors, external
 
 
+@pytest.mark.slow
 def test_report_in_headless_chromium(run_dir, tmp_path):
     sync_playwright, exe = _browse(None, tmp_path)
     html = tmp_path / "r.html"
@@ -484,6 +486,7 @@ def test_report_in_headless_chromium(run_dir, tmp_path):
             browser.close()
 
 
+@pytest.mark.slow
 def test_compare_writes_a_comparison_report(tmp_path):
     out = tmp_path / "cmp"
     proc = cli("compare", "joint", "--no-figures", "--set", "timing.duration=1.0", "--out", out)
