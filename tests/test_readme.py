@@ -47,7 +47,6 @@ def test_the_readme_shows_commands():
     assert len(console_commands()) >= 5 and _blocks("python"), "README.md lost its console or Python block"
 
 
-@pytest.mark.slow  # every command of the README, MuJoCo runs and a 160-run study among them
 @pytest.mark.parametrize("command", console_commands(), ids=lambda c: c.split(" #")[0].strip())
 def test_readme_console_command(command, tmp_path):
     cwd = _fresh_folder(tmp_path, command)
