@@ -74,6 +74,7 @@ def _console_blocks() -> list[list[str]]:
     return [[line[2:].strip() for line in block.splitlines() if line.startswith("$ ")] for block in _blocks("console")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("block", _console_blocks(), ids=lambda b: b[0].split(" #")[0].strip() if b else "empty")
 def test_readme_console_block(block, tmp_path):
     """A console block's commands in order, in one folder, as a reader types them
