@@ -1,4 +1,4 @@
-//! The joint experiment's closed loop (SPEC.md 8, scenario 2, on the analytic
+//! The joint experiment's closed loop (docs/model.md §22, scenario 2, on the analytic
 //! plant): KUKA LWR 4, 10 s at 1 kHz, degree-5 trajectory through three points,
 //! computed torque (ω = 2π·10 rad/s, ζ = 1, friction compensated on q̇_d),
 //! delay of one sample, time-stepping plant, one substep. Beside it, the dynamics each sample

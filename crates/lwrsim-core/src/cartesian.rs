@@ -1,4 +1,4 @@
-//! Cartesian degree-5 trajectories (SPEC.md 4–5) and the Cartesian joint
+//! Cartesian degree-5 trajectories (docs/model.md §12, §14) and the Cartesian joint
 //! reference of the closed loop: q_d = IGM(X_d) warm-started from the previous
 //! q_d, q̇_d = J# [ṗ; ω], q̈_d = J# ([p̈; ω̇] - J̇ q̇_d).
 

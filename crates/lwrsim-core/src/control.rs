@@ -1,4 +1,4 @@
-//! Discrete joint controllers (SPEC.md 6): PID with a filtered derivative of the
+//! Discrete joint controllers (docs/model.md §15–§16): PID with a filtered derivative of the
 //! reference and anti-windup, and the computed-torque law τ = Â(q) w + Ĥ(q, q̇).
 //!
 //! A controller is called once per period Ts by the closed loop ([`crate::sim`]),
@@ -54,7 +54,7 @@ fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<(), Co
 /// Default period until the loop sets it (s).
 const DEFAULT_TS: f64 = 1e-3;
 
-/// Per-joint PID (SPEC.md 6):
+/// Per-joint PID (docs/model.md §15):
 ///
 ///   e_k = q_d,k - q_k,  I_k = clamp(I_{k-1} + Ts e_k, ±i_max),
 ///   v_k = a v_{k-1} + (1 - a) (q_d,k - q_d,k-1) / Ts,  a = exp(-2π fc Ts),
@@ -237,7 +237,7 @@ fn friction(robot: &Robot, j: usize, v: f64) -> f64 {
     (p.fvm + p.fvl) * v + (p.fcm + p.fcl) * dynamics::sign(v)
 }
 
-/// Computed torque (SPEC.md 6): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
+/// Computed torque (docs/model.md §16): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
 /// τ = Â(q) w + Ĥ(q, q̇), with the controller's own model. Â w + Ĥ is one IDM
 /// call at (q, q̇, w): no inertia matrix is formed.
 #[derive(Clone, Debug)]

@@ -1,4 +1,4 @@
-//! Inverse dynamic model (Newton–Euler with inertia about O_j, SPEC.md 3), inertia
+//! Inverse dynamic model (Newton–Euler with inertia about O_j, docs/model.md §6), inertia
 //! matrix (composite rigid bodies), H, gravity, forward dynamics (Cholesky of A) and
 //! the exact regressor in the standard parameters.
 //!
@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::robot::{Robot, PARAMS_PER_JOINT};
 
-/// Which torque the IDM returns (SPEC.md 3).
+/// Which torque the IDM returns (docs/model.md §7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
     /// Motor torque: rigid body + link friction + drive inertia + motor friction + offm.
@@ -415,7 +415,7 @@ fn wrench_in_frame_n(robot: &Robot, data: &Data, w: &Wrench) -> (Vector3<f64>, V
     (f_n, m_n + p_ne.cross(&f_n))
 }
 
-/// Inverse dynamic model: the torque on each joint (SPEC.md 3), written to data.tau
+/// Inverse dynamic model: the torque on each joint (docs/model.md §6–§7), written to data.tau
 /// and returned as a slice of it.
 pub fn idm<'a>(
     robot: &Robot,
@@ -552,7 +552,7 @@ impl std::fmt::Display for SingularInertia {
 
 impl std::error::Error for SingularInertia {}
 
-/// Forward dynamics: q̈ = A⁻¹ (τ - H(q, q̇)) for the motor torque τ (SPEC.md 7),
+/// Forward dynamics: q̈ = A⁻¹ (τ - H(q, q̇)) for the motor torque τ (docs/model.md §8),
 /// into data.qdd.
 pub fn forward<'a>(
     robot: &Robot,

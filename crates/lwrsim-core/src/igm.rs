@@ -1,4 +1,4 @@
-//! Inverse geometric model (SPEC.md 5): Newton iteration with a damped
+//! Inverse geometric model (docs/model.md §13): Newton iteration with a damped
 //! pseudo-inverse, a null-space objective and joint limits, warm-started from the
 //! previous solution so that solutions along a path are continuous.
 //!
@@ -29,7 +29,7 @@ pub enum Objective {
     Limits,
 }
 
-/// Settings of the IGM. `Default` gives the SPEC values.
+/// Settings of the IGM. `Default` gives the values of docs/model.md §13.
 #[derive(Clone, Copy, Debug)]
 pub struct IgmOptions {
     /// Position tolerance on |p_d - p| (m).

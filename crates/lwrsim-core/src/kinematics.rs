@@ -1,5 +1,5 @@
 //! Geometry: direct geometric model (world → tool), Bryant angles, the geometric
-//! Jacobian at the tool point and J̇q̇ (SPEC.md 5).
+//! Jacobian at the tool point and J̇q̇ (docs/model.md §3–§4).
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
@@ -7,7 +7,7 @@ use crate::dynamics::{forward_kinematics_acc, update_mdh, update_transforms, wit
 use crate::robot::{transform, Robot};
 
 /// Bryant angles below this |cos θ2| are treated as the representation
-/// singularity θ2 = ±π/2, where θ1 is set to 0 (SPEC.md 5).
+/// singularity θ2 = ±π/2, where θ1 is set to 0 (docs/model.md §3).
 pub const BRYANT_SINGULAR_COS: f64 = 1e-12;
 
 /// R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3).

@@ -1,4 +1,4 @@
-//! Plants (SPEC.md 7): what the closed loop drives. A plant integrates
+//! Plants (docs/model.md §19–§20): what the closed loop drives. A plant integrates
 //!
 //!   A(q) q̈ + C(q, q̇) q̇ + G(q) + τ_fl(q̇) + τ_fm(q̇) = τ_cmd - offm
 //!

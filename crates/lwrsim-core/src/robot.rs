@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 
-/// Number of standard parameters per joint (SPEC.md 2).
+/// Number of standard parameters per joint (docs/model.md §5).
 pub const PARAMS_PER_JOINT: usize = 17;
 
 /// Names of the standard parameters of one joint, in regressor order.
@@ -67,7 +67,7 @@ pub struct Mdh {
     pub r_offset: f64,
 }
 
-/// The standard dynamic parameters of one joint and its link (SPEC.md 2).
+/// The standard dynamic parameters of one joint and its link (docs/model.md §5).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkParameters {
     pub ia: f64,
@@ -300,7 +300,7 @@ impl Robot {
         &self.tool
     }
 
-    /// The 17n standard parameters, joint after joint, in SPEC order.
+    /// The 17n standard parameters, joint after joint, in the order of docs/model.md §5.
     pub fn parameters(&self) -> Vec<f64> {
         self.joints.iter().flat_map(|j| j.params.to_array()).collect()
     }

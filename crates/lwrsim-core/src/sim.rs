@@ -1,4 +1,4 @@
-//! The closed loop (SPEC.md 6, 7): at each sample k (t = k Ts) read the plant's
+//! The closed loop (docs/model.md §18): at each sample k (t = k Ts) read the plant's
 //! measurement, sample the reference, compute the controller's command, clip it to
 //! ±τ_max, pass it through a delay of `delay_samples` periods and a zero-order hold,
 //! and advance the plant by Ts. Every sample is written to preallocated columns.

@@ -1,4 +1,4 @@
-//! Joint-space trajectories (SPEC.md 4): the degree-5 rest-to-rest law, minimum
+//! Joint-space trajectories (docs/model.md §11): the degree-5 rest-to-rest law, minimum
 //! time under per-joint velocity and acceleration limits, synchronised over the
 //! joints, and multi-point motions through rest with an optional dwell.
 

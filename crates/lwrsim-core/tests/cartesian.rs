@@ -353,7 +353,7 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
 }
 
 
-/// SPEC.md 8, scenario 3: from q = 0, a joint move out of the singularity, then a
+/// docs/model.md §22, scenario 3: from q = 0, a joint move out of the singularity, then a
 /// Cartesian motion tracked through the IGM and the computed torque law on the
 /// analytic plant. Expected: Cartesian error far below a millimetre.
 #[test]

@@ -1,4 +1,4 @@
-//! Controllers (SPEC.md 6). PID: the closed-loop response of a unit-inertia joint
+//! Controllers (docs/model.md §15–§16). PID: the closed-loop response of a unit-inertia joint
 //! (exact zero-order-hold plant, one period of delay) equals the closed form
 //! z_k = Φ^(k-1) z_1 of the difference equations, derived here; anti-windup clamp;
 //! gravity compensation. Computed torque with a perfect model: the error obeys

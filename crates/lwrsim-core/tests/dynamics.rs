@@ -1,5 +1,5 @@
 //! The dynamic model against references that share none of its recursions:
-//! kinetic and potential energy written from the link frames (SPEC.md 1 matrices),
+//! kinetic and potential energy written from the link frames (the MDH matrices of docs/model.md §2),
 //! Lagrange's equation by finite differences of A(q), closed forms of friction and
 //! offsets, and J^T w for the end-effector wrench.
 

@@ -1,4 +1,4 @@
-//! Geometry against the plain product of the SPEC.md 1 matrices and finite
+//! Geometry against the plain product of the MDH matrices of docs/model.md §2 and finite
 //! differences of the DGM.
 
 mod common;
@@ -29,7 +29,7 @@ fn log(r: &Matrix3<f64>) -> Vector3<f64> {
 
 #[test]
 fn lwr4_at_zero_is_upright() {
-    // SPEC.md 1: at q = 0 the arm points straight up, wrist centre at z = 0.40 + 0.39.
+    // docs/model.md §2: at q = 0 the arm points straight up, wrist centre at z = 0.40 + 0.39.
     let robot = lwr4();
     let mut data = Data::new(&robot);
     let t = kinematics::dgm(&robot, &mut data, &[0.0; 7]);
@@ -40,8 +40,8 @@ fn lwr4_at_zero_is_upright() {
 
 #[test]
 fn dgm_is_the_product_of_the_mdh_matrices() {
-    // The crate composes rotations and origins; the reference multiplies 4x4 SPEC
-    // matrices. Same arithmetic up to ordering: 1e-13 m.
+    // The crate composes rotations and origins; the reference multiplies 4x4 MDH
+    // matrices (docs/model.md §2). Same arithmetic up to ordering: 1e-13 m.
     let mut rng = Rng::new(21);
     for robot in robots() {
         let n = robot.dof();
@@ -139,7 +139,7 @@ fn bryant_angles_round_trip() {
 
 #[test]
 fn bryant_singularity_sets_theta1_to_zero() {
-    // θ2 = ±π/2: only θ1 ± θ3 is defined; SPEC.md 5 sets θ1 = 0 and the rotation
+    // θ2 = ±π/2: only θ1 ± θ3 is defined; docs/model.md §3 sets θ1 = 0 and the rotation
     // must still be reproduced.
     let mut rng = Rng::new(25);
     for s in [1.0, -1.0] {

@@ -1,4 +1,4 @@
-//! The analytic plant (SPEC.md 7): RK4 conserves energy without friction;
+//! The analytic plant (docs/model.md §19–§20): RK4 conserves energy without friction;
 //! time stepping holds a joint still under less than its Coulomb friction and
 //! stops a released joint where Coulomb + viscous friction say (closed form);
 //! the sensor torque is the link-side IDM.

@@ -148,7 +148,7 @@ fn joint_scenario_tracks_within_the_expected_errors() {
     // LWR, degree-5 through 3 points, computed torque with the plant's own model
     // (friction included, Coulomb compensated on q̇_d), ω = 2π·10 rad/s, ζ = 1,
     // Ts = 1 ms, delay 1, on the default plant (exact Coulomb friction).
-    // SPEC.md 8 expects 1e-4 rad and 1e-3 rad/s; measured 5e-6 rad, 2e-4 rad/s.
+    // docs/model.md §22 expects 1e-4 rad and 1e-3 rad/s; measured 5e-6 rad, 2e-4 rad/s.
     let robot = common::lwr4();
     let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();

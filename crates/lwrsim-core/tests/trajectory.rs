@@ -1,4 +1,4 @@
-//! Degree-5 trajectories (SPEC.md 4): boundary conditions, minimum time (the
+//! Degree-5 trajectories (docs/model.md §11): boundary conditions, minimum time (the
 //! limiting joint touches its limit exactly, no joint exceeds its own),
 //! synchronisation, multi-point with dwell, refusals.
 
@@ -38,7 +38,7 @@ fn boundary_conditions_rest_to_rest() {
     }
 }
 
-/// tf_j by the SPEC.md formula, written out here.
+/// tf_j by the formula of docs/model.md §11, written out here.
 fn tf_joint(d: f64, kv: f64, ka: f64) -> f64 {
     (15.0 * d.abs() / (8.0 * kv)).max((10.0 * d.abs() / (3f64.sqrt() * ka)).sqrt())
 }

@@ -239,7 +239,7 @@ impl PyRobot {
         self.n()
     }
 
-    /// The 17n standard parameters, joint after joint (SPEC order).
+    /// The 17n standard parameters, joint after joint (the order of docs/model.md §5).
     fn parameters<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.robot.parameters().into_pyarray(py)
     }

@@ -1,7 +1,7 @@
 //! Shared by the integration tests and benches: the default LWR read from its robot
 //! file (a minimal reader: the checks live in Python), one-joint arms, random
 //! physically consistent robots and states from a small deterministic PRNG, and an
-//! MDH chain written directly from SPEC.md 1 (independent of the crate's recursions).
+//! MDH chain written directly from docs/model.md §2 (independent of the crate's recursions).
 #![allow(dead_code)]
 
 use lwrsim_core::robot::{transform, PARAMS_PER_JOINT, PARAM_NAMES};
@@ -121,7 +121,7 @@ pub fn random_state(rng: &mut Rng, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     (rng.vec(n, -3.0, 3.0), rng.vec(n, -2.0, 2.0), rng.vec(n, -5.0, 5.0))
 }
 
-/// j-1Tj written out as in SPEC.md 1.
+/// j-1Tj written out as in docs/model.md §2.
 pub fn mdh_matrix(alpha: f64, d: f64, theta: f64, r: f64) -> Matrix4<f64> {
     let (ca, sa, ct, st) = (alpha.cos(), alpha.sin(), theta.cos(), theta.sin());
     Matrix4::new(
