@@ -15,9 +15,8 @@ use lwrsim_core::plant::{AnalyticPlant, Integrator};
 use lwrsim_core::sim::{self, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
 
-const POINTS: [f64; 21] = [
-    0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3,
-];
+const POINTS: [f64; 21] =
+    [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
 const RUNS: usize = 32;
 
 fn bench(c: &mut Criterion) {

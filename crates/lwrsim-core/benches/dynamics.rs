@@ -14,7 +14,6 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use lwrsim_core::dynamics::{self, Data, Side};
 use lwrsim_core::kinematics;
 
-
 fn bench(c: &mut Criterion) {
     let robot = common::lwr4();
     let n = robot.dof();
@@ -34,7 +33,9 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("inertia", |b| b.iter(|| dynamics::inertia(&robot, &mut data, black_box(&q))[(0, 0)]));
     g.bench_function("forward", |b| {
-        b.iter(|| dynamics::forward(&robot, &mut data, black_box(&q), black_box(&qd), black_box(&tau), None).unwrap()[0])
+        b.iter(|| {
+            dynamics::forward(&robot, &mut data, black_box(&q), black_box(&qd), black_box(&tau), None).unwrap()[0]
+        })
     });
     g.bench_function("regressor", |b| {
         b.iter(|| {

@@ -38,10 +38,11 @@ const PATH_PHASE: f64 = 0.9;
 const PATH_RATE: f64 = 1000.0;
 const COLD_COUNT: usize = 200;
 
-
 fn path_q(k: usize) -> [f64; 7] {
     let t = k as f64 / PATH_RATE;
-    std::array::from_fn(|j| PATH_CENTRE[j] + PATH_AMPLITUDE * (2.0 * PI * t / PATH_PERIOD + j as f64 * PATH_PHASE).sin())
+    std::array::from_fn(|j| {
+        PATH_CENTRE[j] + PATH_AMPLITUDE * (2.0 * PI * t / PATH_PERIOD + j as f64 * PATH_PHASE).sin()
+    })
 }
 
 /// Point i of a well-spread sequence in the joint box (Weyl sequence with

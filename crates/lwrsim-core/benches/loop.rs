@@ -20,9 +20,8 @@ use lwrsim_core::sim::{self, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
 
 /// Joint-space waypoints (rad), 3 points × 7 joints.
-pub const POINTS: [f64; 21] = [
-    0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3,
-];
+pub const POINTS: [f64; 21] =
+    [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
 
 fn bench(c: &mut Criterion) {
     let robot = common::lwr4();
@@ -38,7 +37,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let mut traj = JointTrajectory::new(&POINTS, 7, &kv, &[2.0; 7], 0.0).unwrap();
             let mut ctc =
-                ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+                ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired)
+                    .unwrap();
             let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
             let log = sim::simulate(&mut traj, &mut ctc, &mut plant, &cfg).unwrap();
             log.len

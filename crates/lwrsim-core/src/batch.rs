@@ -30,7 +30,12 @@ impl Control {
 
 /// Runs `job(i)` for i in 0..count on `workers` threads (None: one per core).
 /// A run not started when `control.cancel` is set comes back as None.
-pub fn run_parallel<T, F>(count: usize, workers: Option<usize>, control: &Control, job: F) -> Result<Vec<Option<T>>, String>
+pub fn run_parallel<T, F>(
+    count: usize,
+    workers: Option<usize>,
+    control: &Control,
+    job: F,
+) -> Result<Vec<Option<T>>, String>
 where
     T: Send,
     F: Fn(usize) -> T + Sync,

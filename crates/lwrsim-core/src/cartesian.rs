@@ -137,9 +137,7 @@ impl CartesianTrajectory {
             let axis = if angle > 0.0 { rv / angle } else { Vector3::z() };
             let mut tf = (0..3).map(|k| min_time(dp[k], kv[k], ka[k])).fold(0.0, f64::max);
             tf = match mode {
-                OrientationMode::Bryant => {
-                    (0..3).map(|k| min_time(dtheta[k], kv[3 + k], ka[3 + k])).fold(tf, f64::max)
-                }
+                OrientationMode::Bryant => (0..3).map(|k| min_time(dtheta[k], kv[3 + k], ka[3 + k])).fold(tf, f64::max),
                 OrientationMode::Geodesic => tf.max(min_time(angle, kv_rot, ka_rot)),
             };
             segments.push(Segment { t0, tf, p_i, dp, theta_i, dtheta, r_i, axis, angle });
@@ -213,15 +211,7 @@ impl CartesianTrajectory {
                     c1 * thd.x,
                     -s1 * c2 * thd.x - c1 * s2 * thd.y,
                 );
-                CartesianState {
-                    p,
-                    v,
-                    a,
-                    r: bryant_to_rotation(&theta),
-                    theta,
-                    w: b * thd,
-                    wd: b * thdd + bd * thd,
-                }
+                CartesianState { p, v, a, r: bryant_to_rotation(&theta), theta, w: b * thd, wd: b * thdd + bd * thd }
             }
             OrientationMode::Geodesic => {
                 let rot = exp_rotation(&(s.axis * (r * s.angle))) * s.r_i;
@@ -270,12 +260,7 @@ impl CartesianReference {
     /// Checks every waypoint against the reach (before anything runs) and solves
     /// the first pose from `seed`. `opts.restarts` is ignored: along the path a
     /// failure is an error, never a jump to another branch.
-    pub fn new(
-        robot: &Robot,
-        trajectory: CartesianTrajectory,
-        seed: &[f64],
-        opts: IgmOptions,
-    ) -> Result<Self, String> {
+    pub fn new(robot: &Robot, trajectory: CartesianTrajectory, seed: &[f64], opts: IgmOptions) -> Result<Self, String> {
         let n = robot.dof();
         if seed.len() != n {
             return Err(format!("seed must have {n} entries (one per joint), got {}", seed.len()));

@@ -109,10 +109,7 @@ impl Pid {
         }
         if let Some(r) = &gravity_model {
             if r.dof() != n {
-                return Err(ControlError(format!(
-                    "gravity_model has {} joints, the gains {n}",
-                    r.dof()
-                )));
+                return Err(ControlError(format!("gravity_model has {} joints, the gains {n}", r.dof())));
             }
         }
         let mut pid = Pid {
@@ -215,9 +212,7 @@ impl FrictionCompensation {
             "model" => Ok(Self::Model),
             "desired" => Ok(Self::Desired),
             "none" => Ok(Self::None),
-            other => Err(ControlError(format!(
-                "friction must be \"model\", \"desired\" or \"none\", got {other:?}"
-            ))),
+            other => Err(ControlError(format!("friction must be \"model\", \"desired\" or \"none\", got {other:?}"))),
         }
     }
 
@@ -260,7 +255,12 @@ impl ComputedTorque {
     }
 
     /// Kp = ω², Kv = 2ζω per joint (error dynamics ë + Kv ė + Kp e = 0).
-    pub fn with_omega(model: Robot, omega: &[f64], zeta: &[f64], friction: FrictionCompensation) -> Result<Self, ControlError> {
+    pub fn with_omega(
+        model: Robot,
+        omega: &[f64],
+        zeta: &[f64],
+        friction: FrictionCompensation,
+    ) -> Result<Self, ControlError> {
         let n = model.dof();
         check_gains("omega", omega, n, true)?;
         check_gains("zeta", zeta, n, true)?;

@@ -257,11 +257,8 @@ pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
     for (((g, &qj), (r, p)), z) in
         geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())).zip(lever0.iter_mut())
     {
-        let (theta, rr) = if g.revolute {
-            (qj + g.theta_offset, g.r_offset)
-        } else {
-            (g.theta_offset, qj + g.r_offset)
-        };
+        let (theta, rr) =
+            if g.revolute { (qj + g.theta_offset, g.r_offset) } else { (g.theta_offset, qj + g.r_offset) };
         *r = MdhRot::new(g.ca, g.sa, theta);
         *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
         *z = is_zero(p);
@@ -306,20 +303,24 @@ fn propagate_motion(
 /// Forward pass of Newton–Euler: ω, ω̇, v̇ of every frame (v̇ includes -g when
 /// `with_gravity`) into data.w, data.wd, data.vd. Factored transforms must be up to date.
 #[inline]
-pub(crate) fn forward_kinematics_acc(
-    robot: &Robot,
-    data: &mut Data,
-    qd: &[f64],
-    qdd: &[f64],
-    with_gravity: bool,
-) {
+pub(crate) fn forward_kinematics_acc(robot: &Robot, data: &mut Data, qd: &[f64], qdd: &[f64], with_gravity: bool) {
     let n = data.n;
     let (geo, qd, qdd) = (&robot.geometry()[..n], &qd[..n], &qdd[..n]);
     let mut w = Vector3::zeros();
     let mut wd = Vector3::zeros();
     let mut vd = if with_gravity { -robot.gravity0 } else { Vector3::zeros() };
     for j in 0..n {
-        (w, wd, vd) = propagate_motion(geo[j].revolute, &data.mrot[j], &data.mpos[j], data.mlever0[j], qd[j], qdd[j], &w, &wd, &vd);
+        (w, wd, vd) = propagate_motion(
+            geo[j].revolute,
+            &data.mrot[j],
+            &data.mpos[j],
+            data.mlever0[j],
+            qd[j],
+            qdd[j],
+            &w,
+            &wd,
+            &vd,
+        );
         data.w[j] = w;
         data.wd[j] = wd;
         data.vd[j] = vd;
@@ -601,15 +602,7 @@ pub fn regressor_columns(robot: &Robot) -> usize {
 
 /// Exact regressor: τ = W(q, q̇, q̈) χ, with W n × 17n written row-major into `w`
 /// (row i is joint i). Link side: the four motor-side columns are zero.
-pub fn regressor(
-    robot: &Robot,
-    data: &mut Data,
-    q: &[f64],
-    qd: &[f64],
-    qdd: &[f64],
-    side: Side,
-    w: &mut [f64],
-) {
+pub fn regressor(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], side: Side, w: &mut [f64]) {
     use crate::robot::param::*;
     let n = data.n;
     let cols = PARAMS_PER_JOINT * n;

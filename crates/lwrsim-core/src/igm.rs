@@ -150,10 +150,9 @@ impl std::fmt::Display for IgmError {
             x[0], x[1], x[2], x[3], x[4], x[5]
         )?;
         match &self.failure {
-            IgmFailure::OutOfReach { distance, reach } => write!(
-                f,
-                "out of reach: the target is {distance:.4} m from the shoulder, the reach is {reach:.4} m"
-            ),
+            IgmFailure::OutOfReach { distance, reach } => {
+                write!(f, "out of reach: the target is {distance:.4} m from the shoulder, the reach is {reach:.4} m")
+            }
             IgmFailure::JointLimit { joints } => {
                 let names: Vec<String> = joints.iter().map(|j| format!("q{}", j + 1)).collect();
                 write!(
@@ -202,8 +201,8 @@ pub fn reach(robot: &Robot) -> (Vector3<f64>, f64) {
     } else {
         0
     };
-    let radius: f64 = joints[first..].iter().map(link_length).sum::<f64>()
-        + robot.tool().fixed_view::<3, 1>(0, 3).norm();
+    let radius: f64 =
+        joints[first..].iter().map(link_length).sum::<f64>() + robot.tool().fixed_view::<3, 1>(0, 3).norm();
     (centre, radius)
 }
 
@@ -236,7 +235,6 @@ pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
 pub fn exp_rotation(w: &Vector3<f64>) -> Matrix3<f64> {
     nalgebra::Rotation3::new(*w).into_inner()
 }
-
 
 #[inline(always)]
 fn column(jac: &[f64], k: usize) -> Vector6<f64> {
@@ -448,7 +446,11 @@ impl Igm {
                     state ^= state << 17;
                     let u = (state >> 11) as f64 / (1u64 << 53) as f64;
                     let (lo, hi) = (self.q_min[j], self.q_max[j]);
-                    self.q[j] = if lo.is_finite() && hi.is_finite() { lo + (hi - lo) * u } else { seed[j] + PI * (2.0 * u - 1.0) };
+                    self.q[j] = if lo.is_finite() && hi.is_finite() {
+                        lo + (hi - lo) * u
+                    } else {
+                        seed[j] + PI * (2.0 * u - 1.0)
+                    };
                 }
             }
             match self.attempt(robot, &r_d, &p_d, seed, opts) {
@@ -495,7 +497,13 @@ impl Igm {
                 self.held.iter_mut().for_each(|h| *h = None);
                 self.factor(opts, f64::INFINITY);
                 let sigma = self.sigma_min_converged();
-                return Ok(IgmReport { iterations: it, residual_p: res_p, residual_o: res_o, sigma_min: sigma, restarts: 0 });
+                return Ok(IgmReport {
+                    iterations: it,
+                    residual_p: res_p,
+                    residual_o: res_o,
+                    sigma_min: sigma,
+                    restarts: 0,
+                });
             }
             if it == opts.max_iter {
                 break;
@@ -564,11 +572,8 @@ impl Igm {
                 self.q[k] >= self.q_max[k] - tol || self.q[k] <= self.q_min[k] + tol
             })
             .collect();
-        let failure = if at_limit.is_empty() {
-            IgmFailure::NoConvergence
-        } else {
-            IgmFailure::JointLimit { joints: at_limit }
-        };
+        let failure =
+            if at_limit.is_empty() { IgmFailure::NoConvergence } else { IgmFailure::JointLimit { joints: at_limit } };
         Err((failure, res_p, res_o))
     }
 

@@ -38,7 +38,11 @@ impl std::error::Error for LimitError {}
 
 /// A number for a message: plain when of ordinary size, else in exponent form.
 fn short(x: f64) -> String {
-    if x == 0.0 || (1e-3..1e7).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
+    if x == 0.0 || (1e-3..1e7).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 fn err(field: &str, message: String) -> LimitError {

@@ -21,11 +21,19 @@ use crate::robot::{JointType, Robot};
 pub enum Profile {
     Constant,
     /// 0 before t0, 1 from t0 on.
-    Step { t0: f64 },
+    Step {
+        t0: f64,
+    },
     /// 0 before t0, linear to 1 at t1, then 1.
-    Ramp { t0: f64, t1: f64 },
+    Ramp {
+        t0: f64,
+        t1: f64,
+    },
     /// Linear interpolation in (times, scale), held at the ends.
-    Table { times: Vec<f64>, scale: Vec<f64> },
+    Table {
+        times: Vec<f64>,
+        scale: Vec<f64>,
+    },
 }
 
 impl Profile {
@@ -63,7 +71,9 @@ impl Profile {
         if ok {
             Ok(())
         } else {
-            Err(format!("bad profile {self:?} (finite times, t1 > t0, table times increasing, as many scales as times)"))
+            Err(format!(
+                "bad profile {self:?} (finite times, t1 > t0, table times increasing, as many scales as times)"
+            ))
         }
     }
 }
@@ -122,7 +132,16 @@ impl ExternalLoad {
 
     /// out = tau + τ_ext at the configuration q + dt q̇ (a sub-step's midpoint) and time t.
     #[allow(clippy::too_many_arguments)]
-    pub fn add_torques_ahead(&mut self, robot: &Robot, q: &[f64], qd: &[f64], dt: f64, t: f64, tau: &[f64], out: &mut [f64]) {
+    pub fn add_torques_ahead(
+        &mut self,
+        robot: &Robot,
+        q: &[f64],
+        qd: &[f64],
+        dt: f64,
+        t: f64,
+        tau: &[f64],
+        out: &mut [f64],
+    ) {
         let mut ahead = std::mem::take(&mut self.ahead);
         ahead.iter_mut().zip(q.iter().zip(qd)).for_each(|(a, (q, v))| *a = q + dt * v);
         self.add_torques(robot, &ahead, t, tau, out);

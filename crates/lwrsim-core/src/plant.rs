@@ -70,9 +70,7 @@ impl Integrator {
         match s {
             "time_stepping" => Ok(Self::TimeStepping),
             "rk4" => Ok(Self::Rk4),
-            other => Err(PlantError(format!(
-                "integrator must be \"time_stepping\" or \"rk4\", got {other:?}"
-            ))),
+            other => Err(PlantError(format!("integrator must be \"time_stepping\" or \"rk4\", got {other:?}"))),
         }
     }
 
@@ -128,14 +126,20 @@ pub struct AnalyticPlant {
 impl AnalyticPlant {
     /// `substeps` integration steps per `step` call; `friction_epsilon` (rad/s) is
     /// the tanh regularisation of the RK4 integrator (unused by time stepping).
-    pub fn new(robot: Robot, integrator: Integrator, substeps: usize, friction_epsilon: f64) -> Result<Self, PlantError> {
+    pub fn new(
+        robot: Robot,
+        integrator: Integrator,
+        substeps: usize,
+        friction_epsilon: f64,
+    ) -> Result<Self, PlantError> {
         if substeps == 0 || substeps > crate::limits::MAX_SUBSTEPS {
-            return Err(PlantError(format!("substeps must be between 1 and {}, got {substeps}", crate::limits::MAX_SUBSTEPS)));
+            return Err(PlantError(format!(
+                "substeps must be between 1 and {}, got {substeps}",
+                crate::limits::MAX_SUBSTEPS
+            )));
         }
         if !(friction_epsilon.is_finite() && friction_epsilon > 0.0) {
-            return Err(PlantError(format!(
-                "friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}"
-            )));
+            return Err(PlantError(format!("friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}")));
         }
         let n = robot.dof();
         let fv = robot.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
@@ -216,10 +220,8 @@ impl AnalyticPlant {
         check_vector("q", q, self.n)?;
         let n = self.n;
         let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
-        let l = a
-            .cholesky()
-            .ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?
-            .unpack();
+        let l =
+            a.cholesky().ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?.unpack();
         // A⁻¹ D has the eigenvalues of L⁻¹ D L⁻ᵀ (symmetric).
         let d = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
             n,
@@ -456,7 +458,8 @@ impl AnalyticPlant {
         dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
         for i in 0..self.n {
             let p = &self.robot.joints()[i].params;
-            self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
+            self.rhs[i] =
+                tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
         }
         self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         self.solve_work()?;

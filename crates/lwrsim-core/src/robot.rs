@@ -11,10 +11,8 @@ use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 pub const PARAMS_PER_JOINT: usize = 17;
 
 /// Names of the standard parameters of one joint, in regressor order.
-pub const PARAM_NAMES: [&str; PARAMS_PER_JOINT] = [
-    "Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl",
-    "Fcl", "offl",
-];
+pub const PARAM_NAMES: [&str; PARAMS_PER_JOINT] =
+    ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"];
 
 /// Index of each parameter inside a joint's block of 17.
 pub mod param {
@@ -93,9 +91,7 @@ impl LinkParameters {
             fvm: chi[FVM],
             fcm: chi[FCM],
             offm: chi[OFFM],
-            inertia: Matrix3::new(
-                chi[XX], chi[XY], chi[XZ], chi[XY], chi[YY], chi[YZ], chi[XZ], chi[YZ], chi[ZZ],
-            ),
+            inertia: Matrix3::new(chi[XX], chi[XY], chi[XZ], chi[XY], chi[YY], chi[YZ], chi[XZ], chi[YZ], chi[ZZ]),
             ms: Vector3::new(chi[MX], chi[MY], chi[MZ]),
             mass: chi[M],
             fvl: chi[FVL],
@@ -186,11 +182,8 @@ impl JointGeometry {
     /// Rotation j-1Rj and origin j-1Pj for joint value q.
     #[inline(always)]
     pub fn transform(&self, q: f64) -> (Matrix3<f64>, Vector3<f64>) {
-        let (theta, r) = if self.revolute {
-            (q + self.theta_offset, self.r_offset)
-        } else {
-            (self.theta_offset, q + self.r_offset)
-        };
+        let (theta, r) =
+            if self.revolute { (q + self.theta_offset, self.r_offset) } else { (self.theta_offset, q + self.r_offset) };
         let (st, ct) = theta.sin_cos();
         let (ca, sa) = (self.ca, self.sa);
         let rot = Matrix3::new(ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca);
@@ -219,8 +212,7 @@ fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<(), ModelError> {
     }
     let r = t.fixed_view::<3, 3>(0, 0);
     let err = (r.transpose() * r - Matrix3::identity()).norm();
-    let bottom = (t[(3, 0)].abs() + t[(3, 1)].abs() + t[(3, 2)].abs() + (t[(3, 3)] - 1.0).abs())
-        > 1e-12;
+    let bottom = (t[(3, 0)].abs() + t[(3, 1)].abs() + t[(3, 2)].abs() + (t[(3, 3)] - 1.0).abs()) > 1e-12;
     if err > 1e-9 || r.determinant() < 0.0 || bottom {
         return Err(ModelError(format!(
             "{what} transform is not a rigid transform (rotation part not orthonormal with det +1, or last row not [0 0 0 1])"
@@ -265,15 +257,7 @@ impl Robot {
             })
             .collect();
         let r_a0 = base.fixed_view::<3, 3>(0, 0).into_owned();
-        Ok(Robot {
-            name: name.into(),
-            joints,
-            geometry,
-            gravity,
-            gravity0: r_a0.transpose() * gravity,
-            base,
-            tool,
-        })
+        Ok(Robot { name: name.into(), joints, geometry, gravity, gravity0: r_a0.transpose() * gravity, base, tool })
     }
 
     pub fn dof(&self) -> usize {

@@ -107,10 +107,7 @@ fn check_per_joint(name: &str, v: &[f64], n: usize, positive: bool) -> Result<()
 
 fn check_cutoff(name: &str, fc: f64, ts: f64) -> Result<(), String> {
     if !(fc.is_finite() && fc > 0.0 && fc < 0.5 / ts) {
-        return Err(format!(
-            "sensors.{name} = {fc} Hz must be > 0 and below the Nyquist frequency {} Hz",
-            0.5 / ts
-        ));
+        return Err(format!("sensors.{name} = {fc} Hz must be > 0 and below the Nyquist frequency {} Hz", 0.5 / ts));
     }
     Ok(())
 }

@@ -40,7 +40,17 @@ pub struct SimConfig {
 
 impl SimConfig {
     pub fn new(ts: f64, duration: f64, tau_max: Vec<f64>, qd_max: Vec<f64>) -> Self {
-        SimConfig { ts, duration, delay_samples: 1, q0: None, qd0: None, tau_max, qd_max, divergence_factor: 10.0, sensors: None }
+        SimConfig {
+            ts,
+            duration,
+            delay_samples: 1,
+            q0: None,
+            qd0: None,
+            tau_max,
+            qd_max,
+            divergence_factor: 10.0,
+            sensors: None,
+        }
     }
 }
 
@@ -196,8 +206,13 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
     }
     // One rule for the log's size (crate::limits), checked before it is allocated.
     let rows = crate::limits::sample_count(cfg.duration, cfg.ts, n).map_err(|e| ConfigError(e.to_string()))?;
-    crate::limits::check_integer("timing.delay_samples", cfg.delay_samples as i128, 0, crate::limits::MAX_DELAY_SAMPLES as i128)
-        .map_err(|e| ConfigError(e.to_string()))?;
+    crate::limits::check_integer(
+        "timing.delay_samples",
+        cfg.delay_samples as i128,
+        0,
+        crate::limits::MAX_DELAY_SAMPLES as i128,
+    )
+    .map_err(|e| ConfigError(e.to_string()))?;
     for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
         if v.len() != n {
             return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
@@ -293,11 +308,8 @@ pub fn simulate_checked(
         }
     }
     let rows = check_config(cfg, n).map_err(SimError::Config)?;
-    let bound: Vec<f64> = cfg
-        .qd_max
-        .iter()
-        .map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN })
-        .collect();
+    let bound: Vec<f64> =
+        cfg.qd_max.iter().map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN }).collect();
     let mut log = Log::with_capacity(rows, n);
     let mut sensors = match &cfg.sensors {
         Some(s) => Some(Sensors::new(s, n, cfg.ts).map_err(|e| SimError::Config(ConfigError(e)))?),

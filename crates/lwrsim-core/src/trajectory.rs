@@ -15,11 +15,7 @@ pub const QUINTIC_PEAK_ACCELERATION: f64 = 5.773_502_691_896_258; // 10/√3
 pub fn quintic(s: f64) -> (f64, f64, f64) {
     let s2 = s * s;
     let s3 = s2 * s;
-    (
-        s3 * (10.0 - 15.0 * s + 6.0 * s2),
-        30.0 * s2 * (1.0 - 2.0 * s + s2),
-        60.0 * s * (1.0 - 3.0 * s + 2.0 * s2),
-    )
+    (s3 * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - 2.0 * s + s2), 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2))
 }
 
 /// Minimum duration of a degree-5 move of amplitude |d| under kv and ka, and which
@@ -95,17 +91,11 @@ pub struct JointTrajectory {
 
 fn check_values(name: &str, x: &[f64], n: usize) -> Result<(), TrajectoryError> {
     if x.len() != n {
-        return Err(TrajectoryError(format!(
-            "{name} must have {n} entries (one per joint), got {}",
-            x.len()
-        )));
+        return Err(TrajectoryError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
     }
     for (j, &v) in x.iter().enumerate() {
         if v.is_nan() || v <= 0.0 {
-            return Err(TrajectoryError(format!(
-                "{name}[{j}] (joint {}) must be positive, got {v}",
-                j + 1
-            )));
+            return Err(TrajectoryError(format!("{name}[{j}] (joint {}) must be positive, got {v}", j + 1)));
         }
     }
     Ok(())
@@ -120,10 +110,7 @@ impl JointTrajectory {
             return Err(TrajectoryError("points must have at least one column (joint)".into()));
         }
         if points.len() % n != 0 {
-            return Err(TrajectoryError(format!(
-                "points must be an (m, {n}) array, got {} values",
-                points.len()
-            )));
+            return Err(TrajectoryError(format!("points must be an (m, {n}) array, got {} values", points.len())));
         }
         let m = points.len() / n;
         if m < 2 {
@@ -211,11 +198,7 @@ impl JointTrajectory {
     /// Refuses points outside the robot's joint limits (message names point and joint).
     pub fn check_joint_limits(&self, robot: &Robot) -> Result<(), TrajectoryError> {
         if robot.dof() != self.n {
-            return Err(TrajectoryError(format!(
-                "the trajectory has {} joints, the robot {}",
-                self.n,
-                robot.dof()
-            )));
+            return Err(TrajectoryError(format!("the trajectory has {} joints, the robot {}", self.n, robot.dof())));
         }
         for (i, p) in self.points.chunks(self.n).enumerate() {
             for (j, (v, joint)) in p.iter().zip(robot.joints()).enumerate() {

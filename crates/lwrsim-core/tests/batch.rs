@@ -52,7 +52,9 @@ fn joint_run(omega: f64, fvm1: Option<f64>) -> (Result<sim::Log, sim::SimError>,
         chi[1] = f; // Fvm of joint 1: negative feeds energy in
     }
     let plant_robot = robot.with_parameters(&chi).unwrap();
-    let mut ctc = ComputedTorque::with_omega(robot.clone(), &vec![omega; n], &vec![1.0; n], FrictionCompensation::Desired).unwrap();
+    let mut ctc =
+        ComputedTorque::with_omega(robot.clone(), &vec![omega; n], &vec![1.0; n], FrictionCompensation::Desired)
+            .unwrap();
     let mut plant = AnalyticPlant::new(plant_robot, Integrator::TimeStepping, 1, 1e-3).unwrap();
     let tau_max = robot.joints().iter().map(|j| j.limits.tau_max).collect();
     let qd_max = robot.joints().iter().map(|j| j.limits.qd_max).collect();

@@ -12,7 +12,6 @@ use lwrsim_core::robot::Robot;
 use lwrsim_core::Data;
 use nalgebra::{DMatrix, Matrix4, Vector3};
 
-
 /// Position and rotation-vector distance between two transforms.
 fn pose_error(a: &Matrix4<f64>, b: &Matrix4<f64>) -> (f64, f64) {
     let dp = (a.fixed_view::<3, 1>(0, 3) - b.fixed_view::<3, 1>(0, 3)).norm();
@@ -20,7 +19,6 @@ fn pose_error(a: &Matrix4<f64>, b: &Matrix4<f64>) -> (f64, f64) {
     let rb = b.fixed_view::<3, 3>(0, 0).into_owned();
     (dp, log_rotation(&(ra * rb.transpose())).norm())
 }
-
 
 const KV: [f64; 6] = [0.3, 0.2, 0.25, 0.8, 0.6, 0.7];
 const KA: [f64; 6] = [1.0, 0.8, 0.9, 2.0, 1.5, 1.8];
@@ -145,8 +143,7 @@ fn bad_inputs_are_refused_with_the_field_named() {
 fn lab_example_is_refused_before_anything_runs() {
     let robot = common::lwr4_with_tool(0.0);
     let start = [0.4, 0.0, 0.5, 0.0, 0.0, 0.0];
-    let traj =
-        CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
+    let traj = CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
     let e = CartesianReference::new(&robot, traj, &[0.0; 7], IgmOptions::default()).unwrap_err();
     assert!(e.contains("pose 0") && e.contains("out of reach") && e.contains("3.4641") && e.contains("0.7900"), "{e}");
 }
@@ -181,7 +178,16 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
     let mut prev: Option<(Vec<f64>, Matrix4<f64>)> = None;
     let mut hist_q: Vec<Vec<f64>> = Vec::with_capacity(steps);
     let mut hist_qd: Vec<Vec<f64>> = Vec::with_capacity(steps);
-    let mut st = PathStats { worst_jump_ratio: 0.0, min_sigma: f64::INFINITY, min_sigma_approach: f64::INFINITY, self_motion: 0.0, worst_rate_error: 0.0, worst_rate_time: 0.0, min_abs_q: [f64::INFINITY; 7], last_q: vec![] };
+    let mut st = PathStats {
+        worst_jump_ratio: 0.0,
+        min_sigma: f64::INFINITY,
+        min_sigma_approach: f64::INFINITY,
+        self_motion: 0.0,
+        worst_rate_error: 0.0,
+        worst_rate_time: 0.0,
+        min_abs_q: [f64::INFINITY; 7],
+        last_q: vec![],
+    };
     for k in 0..steps {
         let t = k as f64 * ts;
         reference.sample(t, &mut q, &mut qd, &mut qdd).unwrap_or_else(|e| panic!("{e}"));
@@ -229,7 +235,9 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
         for i in 0..7 {
             let fd = (hist_q[k + 1][i] - hist_q[k - 1][i]) / (2.0 * ts);
             let err = (fd - hist_qd[k][i]).abs();
-            if err > st.worst_rate_error { st.worst_rate_time = k as f64 * ts; }
+            if err > st.worst_rate_error {
+                st.worst_rate_time = k as f64 * ts;
+            }
             st.worst_rate_error = st.worst_rate_error.max(err);
         }
     }
@@ -352,7 +360,6 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
     assert!(e.contains("joint limit") || e.contains("no convergence"), "{e}");
 }
 
-
 /// docs/model.md §22, scenario 3: from q = 0, a joint move out of the singularity, then a
 /// Cartesian motion tracked through the IGM and the computed torque law on the
 /// analytic plant. Expected: Cartesian error far below a millimetre.
@@ -377,7 +384,8 @@ fn cartesian_scenario_in_the_closed_loop() {
         .with_joint_approach(&[0.0; 7], &kv_j, &[2.0; 7], 0.1)
         .unwrap();
     let omega = 2.0 * std::f64::consts::PI * 10.0;
-    let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+    let mut ctc =
+        ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
     // RK4 with 4 substeps keeps this test short in a debug build (the tracking
     // error is set by the controller, not by the integrator at this step).
     let mut plant = AnalyticPlant::new(robot.clone(), Integrator::Rk4, 4, 1e-3).unwrap();

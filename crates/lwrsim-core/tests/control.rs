@@ -177,7 +177,9 @@ fn computed_torque_friction_options() {
     m.qd = vec![0.3, -0.2, 0.0, 0.5, -0.1, 0.2, 0.4];
     let qd_d = [0.2, 0.1, -0.3, 0.5, 0.0, 0.1, 0.3];
     let mut out = [[0.0; 7]; 3];
-    for (i, f) in [FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None].iter().enumerate() {
+    for (i, f) in
+        [FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None].iter().enumerate()
+    {
         let mut c = ComputedTorque::new(robot.clone(), &[100.0; 7], &[20.0; 7], *f).unwrap();
         c.command(&m.q.clone(), &qd_d, &[0.1; 7], &m, &mut out[i]);
     }

@@ -107,7 +107,13 @@ fn inertia_matrix_is_twice_the_kinetic_energy_form() {
             for i in 0..n {
                 for j in 0..n {
                     let expect = if i == j { 0.5 * k(i, i) } else { k(i, j) - 0.25 * k(i, i) - 0.25 * k(j, j) };
-                    assert!((a[(i, j)] - expect).abs() <= 1e-12 * scale, "{}: A[{i},{j}] {} vs {}", robot.name, a[(i, j)], expect);
+                    assert!(
+                        (a[(i, j)] - expect).abs() <= 1e-12 * scale,
+                        "{}: A[{i},{j}] {} vs {}",
+                        robot.name,
+                        a[(i, j)],
+                        expect
+                    );
                 }
             }
         }
@@ -171,7 +177,13 @@ fn gravity_is_the_gradient_of_potential_energy() {
             let got = dynamics::gravity(&robot, &mut data, &q);
             let scale = max_abs(expect.iter().copied());
             for k in 0..n {
-                assert!((got[k] - expect[k]).abs() <= 1e-12 * scale, "{}: G[{k}] {} vs {}", robot.name, got[k], expect[k]);
+                assert!(
+                    (got[k] - expect[k]).abs() <= 1e-12 * scale,
+                    "{}: G[{k}] {} vs {}",
+                    robot.name,
+                    got[k],
+                    expect[k]
+                );
             }
         }
     }
@@ -191,7 +203,9 @@ fn coriolis_terms_follow_lagrange_and_are_passive() {
         for _ in 0..20 {
             let (q, qd, _) = random_state(&mut rng, n);
             let shifted = |s: f64, dir: &[f64]| -> Vec<f64> { q.iter().zip(dir).map(|(a, b)| a + s * b).collect() };
-            let a_dot = (inertia(&robot, &mut data, &shifted(eps, &qd)) - inertia(&robot, &mut data, &shifted(-eps, &qd))) / (2.0 * eps);
+            let a_dot = (inertia(&robot, &mut data, &shifted(eps, &qd))
+                - inertia(&robot, &mut data, &shifted(-eps, &qd)))
+                / (2.0 * eps);
             let qdv = nalgebra::DVector::from_column_slice(&qd);
             let mut grad = vec![0.0; n];
             for (k, gk) in grad.iter_mut().enumerate() {
@@ -207,7 +221,13 @@ fn coriolis_terms_follow_lagrange_and_are_passive() {
             let expect: Vec<f64> = (&a_dot * &qdv).iter().zip(&grad).map(|(a, b)| a - b).collect();
             let scale = max_abs(expect.iter().copied()).max(1e-3);
             for i in 0..n {
-                assert!((c_qd[i] - expect[i]).abs() <= 1e-7 * scale, "{}: (C qd)[{i}] {} vs {}", robot.name, c_qd[i], expect[i]);
+                assert!(
+                    (c_qd[i] - expect[i]).abs() <= 1e-7 * scale,
+                    "{}: (C qd)[{i}] {} vs {}",
+                    robot.name,
+                    c_qd[i],
+                    expect[i]
+                );
             }
             let lhs = qdv.dot(&(&a_dot * &qdv));
             let rhs = 2.0 * qd.iter().zip(&c_qd).map(|(a, b)| a * b).sum::<f64>();
@@ -349,7 +369,11 @@ fn regressor_times_parameters_is_the_idm() {
                         let unit = robot.with_parameters(&e).unwrap();
                         let t = dynamics::idm(&unit, &mut data, &q, &qd, &qdd, side, None);
                         for i in 0..n {
-                            assert!((w[i * cols + k] - t[i]).abs() <= 1e-12 * (1.0 + t[i].abs()), "{}: column {k}", robot.name);
+                            assert!(
+                                (w[i * cols + k] - t[i]).abs() <= 1e-12 * (1.0 + t[i].abs()),
+                                "{}: column {k}",
+                                robot.name
+                            );
                         }
                         if side == Side::Link && [IA, FVM, FCM, OFFM].contains(&(k % PARAMS_PER_JOINT)) {
                             assert!((0..n).all(|i| w[i * cols + k] == 0.0), "link side column {k} not zero");

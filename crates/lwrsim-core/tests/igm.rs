@@ -12,7 +12,6 @@ use lwrsim_core::robot::{transform, Joint, JointType, Limits, LinkParameters, Md
 use lwrsim_core::Data;
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-
 /// Small deterministic generator (xorshift64*), uniform in [0, 1).
 struct Rng(u64);
 impl Rng {
@@ -92,7 +91,9 @@ fn far_seed_succeeds_on_99_percent_and_fails_loudly_otherwise() {
     let mut q = vec![0.0; 7];
     // The limits objective is checked on fewer poses (its null-space pull keeps
     // the test slower); the success bound is the same 99 %.
-    for (objective, restarts, count) in [(Objective::Seed, 0, 1000), (Objective::Seed, 4, 1000), (Objective::Limits, 4, 300)] {
+    for (objective, restarts, count) in
+        [(Objective::Seed, 0, 1000), (Objective::Seed, 4, 1000), (Objective::Limits, 4, 300)]
+    {
         let opts = IgmOptions { objective, restarts, ..IgmOptions::default() };
         let (mut ok, mut total_iter, mut worst) = (0, 0, 0);
         for _ in 0..count {
@@ -169,9 +170,8 @@ fn pose_behind_a_joint_limit_is_a_joint_limit_failure() {
     let narrow = Robot::new("narrow", joints, wide.gravity(), *wide.base(), *wide.tool()).unwrap();
     let mut igm = Igm::new(&narrow);
     let mut q = vec![0.0; 7];
-    let err = igm
-        .solve(&narrow, &target, &[0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0], &IgmOptions::default(), &mut q)
-        .unwrap_err();
+    let err =
+        igm.solve(&narrow, &target, &[0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0], &IgmOptions::default(), &mut q).unwrap_err();
     assert!(matches!(err.failure, IgmFailure::JointLimit { .. }), "{err}");
     assert!(err.to_string().contains("joint limit"), "{err}");
 }
@@ -219,7 +219,11 @@ fn time_warm_solves_along_a_path() {
         }
     }
     let per = t0.elapsed().as_secs_f64() / (5 * steps) as f64;
-    println!("warm IGM (previous q as seed): {:.2} us per solve, {:.2} iterations", per * 1e6, iters as f64 / (5 * steps) as f64);
+    println!(
+        "warm IGM (previous q as seed): {:.2} us per solve, {:.2} iterations",
+        per * 1e6,
+        iters as f64 / (5 * steps) as f64
+    );
     let mut reference = CartesianReference::new(&robot, traj.clone(), &qa, opts).unwrap();
     let (mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7]);
     let t0 = std::time::Instant::now();

@@ -10,7 +10,12 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 
 fn robots() -> Vec<Robot> {
     let mut rng = Rng::new(3);
-    vec![lwr4(), random_robot(&mut rng, 7, None), random_robot(&mut rng, 5, Some(1)), random_robot(&mut rng, 2, Some(1))]
+    vec![
+        lwr4(),
+        random_robot(&mut rng, 7, None),
+        random_robot(&mut rng, 5, Some(1)),
+        random_robot(&mut rng, 2, Some(1)),
+    ]
 }
 
 /// Rotation vector of a small rotation R (log map) from its skew part,

@@ -140,7 +140,10 @@ fn reference_failure_stops_the_run() {
     }
     let mut cfg = SimConfig::new(1e-3, 1e-2, vec![1.0], vec![1.0]);
     cfg.delay_samples = 11;
-    assert!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg).unwrap_err().to_string().contains("delay_samples"));
+    assert!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg)
+        .unwrap_err()
+        .to_string()
+        .contains("delay_samples"));
 }
 
 #[test]
@@ -150,11 +153,14 @@ fn joint_scenario_tracks_within_the_expected_errors() {
     // Ts = 1 ms, delay 1, on the default plant (exact Coulomb friction).
     // docs/model.md §22 expects 1e-4 rad and 1e-3 rad/s; measured 5e-6 rad, 2e-4 rad/s.
     let robot = common::lwr4();
-    let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3];
+    let points = [
+        0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4, -0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3,
+    ];
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
     let mut traj = JointTrajectory::new(&points, 7, &kv, &[2.0; 7], 0.0).unwrap();
     let omega = 2.0 * std::f64::consts::PI * 10.0;
-    let mut ctc = ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
+    let mut ctc =
+        ComputedTorque::with_omega(robot.clone(), &[omega; 7], &[1.0; 7], FrictionCompensation::Desired).unwrap();
     let mut plant = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
     let tau_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
     let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
@@ -193,7 +199,11 @@ fn the_check_hook_runs_every_few_thousand_samples_and_can_stop_the_run() {
     let mut calls = vec![];
     let out = sim::simulate_checked(&mut hold(), &mut Counter(0.0), &mut plant, &cfg, &mut |k, rows| {
         calls.push((k, rows));
-        if k >= 2 * sim::CHECK_EVERY { Err("interrupted".into()) } else { Ok(()) }
+        if k >= 2 * sim::CHECK_EVERY {
+            Err("interrupted".into())
+        } else {
+            Ok(())
+        }
     });
     assert_eq!(calls, vec![(0, 9001), (sim::CHECK_EVERY, 9001), (2 * sim::CHECK_EVERY, 9001)]);
     match out {

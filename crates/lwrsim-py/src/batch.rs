@@ -245,9 +245,7 @@ pub fn simulate_batch<'py>(
     let mut specs = Vec::with_capacity(runs.len());
     let mut n = 0usize;
     for (i, item) in runs.iter().enumerate() {
-        let t = item
-            .cast::<PyTuple>()
-            .map_err(|_| PyTypeError::new_err(format!("run {i}: expected a tuple")))?;
+        let t = item.cast::<PyTuple>().map_err(|_| PyTypeError::new_err(format!("run {i}: expected a tuple")))?;
         if t.len() != 8 {
             return Err(PyValueError::new_err(format!("run {i}: expected 8 fields, got {}", t.len())));
         }
@@ -276,12 +274,16 @@ pub fn simulate_batch<'py>(
     let mut mujoco_limits = None;
     if let Some(list) = mujoco_plants {
         for p in list.iter() {
-            let p = p.cast_into::<MujocoNative>().map_err(|_| PyTypeError::new_err("mujoco_plants: expected MujocoNative plants"))?;
+            let p = p
+                .cast_into::<MujocoNative>()
+                .map_err(|_| PyTypeError::new_err("mujoco_plants: expected MujocoNative plants"))?;
             guards.push(p.try_borrow_mut().map_err(|_| PyValueError::new_err("mujoco_plants: a plant is in use"))?);
         }
         if let Some(first) = guards.first() {
             let robot = first.plant(py).bind(py).getattr("robot")?;
-            let r = robot.cast::<crate::PyRobot>().map_err(|_| PyTypeError::new_err("the MuJoCo plant's robot is not a Robot"))?;
+            let r = robot
+                .cast::<crate::PyRobot>()
+                .map_err(|_| PyTypeError::new_err("the MuJoCo plant's robot is not a Robot"))?;
             mujoco_limits = Some(limits_of(r.borrow().robot()));
         }
     }
@@ -348,7 +350,12 @@ pub fn simulate_batch<'py>(
     rows_to_dict(py, out, n, interrupted)
 }
 
-fn rows_to_dict<'py>(py: Python<'py>, out: Vec<Option<Outcome>>, n: usize, interrupted: bool) -> PyResult<Bound<'py, PyDict>> {
+fn rows_to_dict<'py>(
+    py: Python<'py>,
+    out: Vec<Option<Outcome>>,
+    n: usize,
+    interrupted: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let count = out.len();
     let mut status: Vec<Option<&'static str>> = Vec::with_capacity(count);

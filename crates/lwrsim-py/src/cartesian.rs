@@ -173,9 +173,9 @@ fn limits6(name: &str, x: &Vec1<'_>, mode: OrientationMode) -> PyResult<[f64; 6]
         (k, OrientationMode::Geodesic) => Err(PyValueError::new_err(format!(
             "{name} must have 6 values (x, y, z, theta1, theta2, theta3) or 4 (x, y, z, rotation angle), got {k}"
         ))),
-        (k, OrientationMode::Bryant) => Err(PyValueError::new_err(format!(
-            "{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}"
-        ))),
+        (k, OrientationMode::Bryant) => {
+            Err(PyValueError::new_err(format!("{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}")))
+        }
     }
 }
 
@@ -324,8 +324,7 @@ impl PyCartesianReference {
                 return Err(new);
             }
         }
-        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts)
-            .map_err(IgmError::new_err)?;
+        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts).map_err(IgmError::new_err)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
             let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {

@@ -6,14 +6,14 @@
 
 use std::borrow::Cow;
 
+mod batch;
+mod cartesian;
+mod limits;
 mod loads;
 mod mujoco_plant;
 mod pycontroller;
 mod sensors;
 mod sim;
-mod limits;
-mod cartesian;
-mod batch;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
@@ -29,10 +29,7 @@ type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
 
 fn check_finite(name: &str, x: &[f64]) -> PyResult<()> {
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{name}[{i}] is {} (every entry must be finite)",
-            x[i]
-        )));
+        return Err(PyValueError::new_err(format!("{name}[{i}] is {} (every entry must be finite)", x[i])));
     }
     Ok(())
 }
@@ -53,10 +50,7 @@ fn finite_result(what: &str, x: &[f64]) -> PyResult<()> {
 fn vec_arg<'a>(name: &str, x: &'a Vec1<'_>, n: usize) -> PyResult<Cow<'a, [f64]>> {
     let view = x.as_array();
     if view.len() != n {
-        return Err(PyValueError::new_err(format!(
-            "{name} must have {n} entries (one per joint), got {}",
-            view.len()
-        )));
+        return Err(PyValueError::new_err(format!("{name} must have {n} entries (one per joint), got {}", view.len())));
     }
     let s: Cow<[f64]> = match x.as_slice() {
         Ok(s) => Cow::Borrowed(s),
@@ -82,7 +76,12 @@ fn batch_arg(name: &str, x: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>)> 
 }
 
 /// A trajectory of states: q, q̇, q̈ of shape (N, n) each, flattened row-major.
-fn states_arg(q: &Mat2<'_>, qd: &Mat2<'_>, qdd: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>, Vec<f64>, Vec<f64>)> {
+fn states_arg(
+    q: &Mat2<'_>,
+    qd: &Mat2<'_>,
+    qdd: &Mat2<'_>,
+    n: usize,
+) -> PyResult<(usize, Vec<f64>, Vec<f64>, Vec<f64>)> {
     let (rows, q) = batch_arg("q", q, n)?;
     let (rows_d, qd) = batch_arg("qd", qd, n)?;
     let (rows_dd, qdd) = batch_arg("qdd", qdd, n)?;
@@ -98,9 +97,7 @@ fn parse_side(side: &str) -> PyResult<Side> {
     match side {
         "motor" => Ok(Side::Motor),
         "link" => Ok(Side::Link),
-        other => Err(PyValueError::new_err(format!(
-            "side must be \"motor\" or \"link\", got {other:?}"
-        ))),
+        other => Err(PyValueError::new_err(format!("side must be \"motor\" or \"link\", got {other:?}"))),
     }
 }
 
@@ -111,10 +108,7 @@ fn parse_wrench(w: Option<Vec1<'_>>) -> PyResult<Option<Wrench>> {
             "wrench must have 6 finite entries: force (N) then moment (N*m), world frame, at the tool point",
         )
     })?;
-    Ok(Some(Wrench {
-        force: Vector3::new(s[0], s[1], s[2]),
-        moment: Vector3::new(s[3], s[4], s[5]),
-    }))
+    Ok(Some(Wrench { force: Vector3::new(s[0], s[1], s[2]), moment: Vector3::new(s[3], s[4], s[5]) }))
 }
 
 fn mat4_arg(name: &str, x: &Mat2<'_>) -> PyResult<Matrix4<f64>> {
@@ -128,7 +122,12 @@ fn mat4_arg(name: &str, x: &Mat2<'_>) -> PyResult<Matrix4<f64>> {
 /// A new C-contiguous (rows, cols) array filled by `fill` through its buffer: one
 /// numpy allocation (building an ndarray first and handing it over costs a second
 /// object and shows in per-call timings).
-fn array2_out<'py>(py: Python<'py>, rows: usize, cols: usize, fill: impl FnOnce(&mut [f64])) -> Bound<'py, PyArray2<f64>> {
+fn array2_out<'py>(
+    py: Python<'py>,
+    rows: usize,
+    cols: usize,
+    fill: impl FnOnce(&mut [f64]),
+) -> Bound<'py, PyArray2<f64>> {
     let out = PyArray2::<f64>::zeros(py, [rows, cols], false);
     // SAFETY: the array was just created here, is C-contiguous and no other
     // reference to its buffer exists yet.

@@ -54,7 +54,8 @@ pub(crate) fn wrenches_from_list(items: &Bound<'_, PyAny>) -> PyResult<Vec<Exter
     let mut out = Vec::new();
     for item in items.try_iter()? {
         let item = item?;
-        let d = item.cast::<PyDict>().map_err(|_| PyValueError::new_err("external wrenches: expected a list of dicts"))?;
+        let d =
+            item.cast::<PyDict>().map_err(|_| PyValueError::new_err("external wrenches: expected a list of dicts"))?;
         out.push(wrench_from_dict(d)?);
     }
     Ok(out)
@@ -89,7 +90,10 @@ fn flat_view(data: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<*mut f
     let a = data.getattr(name)?;
     let flat = a.call_method0("ravel")?;
     let flat = flat.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not float64")))?;
-    if flat.len() != len || !flat.is_c_contiguous() || !a.getattr("flags")?.getattr("c_contiguous")?.extract::<bool>()? {
+    if flat.len() != len
+        || !flat.is_c_contiguous()
+        || !a.getattr("flags")?.getattr("c_contiguous")?.extract::<bool>()?
+    {
         return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {len} floats")));
     }
     Ok(flat.data())
@@ -147,7 +151,12 @@ impl MujocoWrenches {
 
 /// external_torques(robot, wrenches, q, t): τ_ext = Σ Jᵀ w(t) at q (N·m).
 #[pyfunction]
-pub fn external_torques(robot: &Bound<'_, PyAny>, wrenches: &Bound<'_, PyAny>, q: Vec<f64>, t: f64) -> PyResult<Vec<f64>> {
+pub fn external_torques(
+    robot: &Bound<'_, PyAny>,
+    wrenches: &Bound<'_, PyAny>,
+    q: Vec<f64>,
+    t: f64,
+) -> PyResult<Vec<f64>> {
     let r = robot
         .cast::<crate::PyRobot>()
         .map_err(|_| PyValueError::new_err("robot must be a Robot"))?

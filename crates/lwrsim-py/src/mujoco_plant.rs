@@ -93,9 +93,7 @@ impl Api {
 /// A contiguous float64 numpy view of one of MuJoCo's arrays, of length n.
 fn f64_view(name: &str, a: &Bound<'_, PyArray1<f64>>, n: usize) -> PyResult<*mut f64> {
     if a.len() != n || !a.is_c_contiguous() {
-        return Err(PyValueError::new_err(format!(
-            "{name}: expected a contiguous array of {n} floats"
-        )));
+        return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {n} floats")));
     }
     Ok(a.data())
 }
@@ -163,15 +161,13 @@ impl MujocoNative {
         let n: usize = owner.getattr("dof")?.extract()?;
         let view = |name: &str| -> PyResult<*mut f64> {
             let a = data.getattr(name)?;
-            let a = a
-                .cast::<PyArray1<f64>>()
-                .map_err(|_| PyValueError::new_err(format!("{name}: not a float64 array")))?;
+            let a =
+                a.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not a float64 array")))?;
             f64_view(name, a, n)
         };
         let warnings = owner.getattr("_warnings")?;
-        let warnings = warnings
-            .cast::<PyArray1<i32>>()
-            .map_err(|_| PyValueError::new_err("_warnings: not an int32 array"))?;
+        let warnings =
+            warnings.cast::<PyArray1<i32>>().map_err(|_| PyValueError::new_err("_warnings: not an int32 array"))?;
         let warning_stride = warnings.strides()[0];
         let n_warnings = warnings.len();
         let m_addr: usize = model.getattr("_address")?.extract()?;
@@ -236,11 +232,7 @@ impl MujocoNative {
     #[pyo3(name = "step")]
     fn py_step(&mut self, tau: Vec<f64>, dt: f64) -> PyResult<()> {
         if tau.len() != self.n {
-            return Err(PyValueError::new_err(format!(
-                "tau: expected {} motor torques, got {}",
-                self.n,
-                tau.len()
-            )));
+            return Err(PyValueError::new_err(format!("tau: expected {} motor torques, got {}", self.n, tau.len())));
         }
         Plant::step(self, &tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
     }
@@ -298,13 +290,8 @@ impl Plant for MujocoNative {
     }
 
     fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
-        Python::attach(|py| {
-            self.owner
-                .bind(py)
-                .call_method1("reset", (q0.to_vec(), qd0.to_vec()))
-                .map(|_| ())
-        })
-        .map_err(py_err)?;
+        Python::attach(|py| self.owner.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
+            .map_err(py_err)?;
         self.time = 0.0;
         self.synced = false;
         self.measurement_from_python("measurement")
@@ -313,26 +300,14 @@ impl Plant for MujocoNative {
     fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
         let n = self.n;
         if tau.len() != n {
-            return Err(PlantError(format!(
-                "tau: expected {n} motor torques, got {}",
-                tau.len()
-            )));
+            return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
         }
         if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
             // MuJoCo would clamp an infinite torque silently.
             return Err(Python::attach(|py| {
-                match self
-                    .owner
-                    .bind(py)
-                    .call_method1("_bad_torque_message", (self.time, tau.to_vec()))
-                {
+                match self.owner.bind(py).call_method1("_bad_torque_message", (self.time, tau.to_vec())) {
                     Ok(msg) => PlantError(msg.to_string()),
-                    Err(e) => PlantError(format!(
-                        "motor torque for joint {} is {}: {}",
-                        j + 1,
-                        tau[j],
-                        e.value(py)
-                    )),
+                    Err(e) => PlantError(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
                 }
             }));
         }

@@ -15,7 +15,10 @@ pub(crate) fn config_from_dict(d: &Bound<'_, PyDict>) -> PyResult<SensorConfig> 
     for (k, _) in d.iter() {
         let k: String = k.extract()?;
         if !KEYS.contains(&k.as_str()) {
-            return Err(PyValueError::new_err(format!("sensors: unknown key {k:?} (expected one of: {})", KEYS.join(", "))));
+            return Err(PyValueError::new_err(format!(
+                "sensors: unknown key {k:?} (expected one of: {})",
+                KEYS.join(", ")
+            )));
         }
     }
     let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> { Ok(d.get_item(k)?.filter(|v| !v.is_none())) };
@@ -23,7 +26,8 @@ pub(crate) fn config_from_dict(d: &Bound<'_, PyDict>) -> PyResult<SensorConfig> 
     cfg.encoder_step = get("encoder_step")?.map(|v| v.extract::<Vec<f64>>()).transpose()?;
     let fc = get("velocity_fc")?.map(|v| v.extract::<f64>()).transpose()?;
     let kind: String = get("velocity")?.map(|v| v.extract()).transpose()?.unwrap_or_else(|| "exact".into());
-    let need_fc = || fc.ok_or_else(|| PyValueError::new_err(format!("sensors: velocity = {kind:?} needs velocity_fc (Hz)")));
+    let need_fc =
+        || fc.ok_or_else(|| PyValueError::new_err(format!("sensors: velocity = {kind:?} needs velocity_fc (Hz)")));
     cfg.velocity = match kind.as_str() {
         "exact" => VelocityEstimate::Exact,
         "difference" => VelocityEstimate::Difference,

@@ -47,9 +47,9 @@ fn per_joint(name: &str, x: &Vec1<'_>, n: Option<usize>) -> PyResult<Vec<f64>> {
 }
 
 fn robot_of(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Robot> {
-    let r = obj.cast::<PyRobot>().map_err(|_| {
-        PyTypeError::new_err(format!("{what} must be a Robot (lwrsim.Robot), got {}", type_name(obj)))
-    })?;
+    let r = obj
+        .cast::<PyRobot>()
+        .map_err(|_| PyTypeError::new_err(format!("{what} must be a Robot (lwrsim.Robot), got {}", type_name(obj))))?;
     Ok(r.borrow().robot().clone())
 }
 
@@ -283,7 +283,8 @@ impl PyComputedTorque {
     fn new(model: &Bound<'_, PyAny>, kp: Vec1<'_>, kv: Vec1<'_>, friction: &str) -> PyResult<Self> {
         let robot = robot_of(model, "model")?;
         let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner = ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
+        let inner =
+            ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
         Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
@@ -291,7 +292,12 @@ impl PyComputedTorque {
     /// Kp = ω², Kv = 2ζω (scalars or per-joint arrays).
     #[staticmethod]
     #[pyo3(signature = (model, omega, zeta=None, friction="model"))]
-    fn from_omega(model: &Bound<'_, PyAny>, omega: &Bound<'_, PyAny>, zeta: Option<&Bound<'_, PyAny>>, friction: &str) -> PyResult<Self> {
+    fn from_omega(
+        model: &Bound<'_, PyAny>,
+        omega: &Bound<'_, PyAny>,
+        zeta: Option<&Bound<'_, PyAny>>,
+        friction: &str,
+    ) -> PyResult<Self> {
         let robot = robot_of(model, "model")?;
         let n = robot.dof();
         let spread = |name: &str, x: Option<&Bound<'_, PyAny>>, default: f64| -> PyResult<Vec<f64>> {
@@ -380,7 +386,8 @@ impl PyAnalyticPlant {
     fn new(robot: &Bound<'_, PyAny>, integrator: &str, substeps: usize, friction_epsilon: f64) -> PyResult<Self> {
         let model = robot_of(robot, "robot")?;
         let integ = Integrator::parse(integrator).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner = AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
+        let inner =
+            AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
         Ok(PyAnalyticPlant { inner, robot: robot.clone().unbind() })
     }
 
@@ -466,9 +473,9 @@ impl PyPlantAdapter {
     fn read(&mut self, py: Python<'_>) -> PyResult<()> {
         let out = self.obj.call_method0(py, "measurement")?;
         let out = out.bind(py);
-        let t = out.cast::<PyTuple>().map_err(|_| {
-            PyTypeError::new_err("plant.measurement() must return a tuple (q, qd, qdd, tau_s)")
-        })?;
+        let t = out
+            .cast::<PyTuple>()
+            .map_err(|_| PyTypeError::new_err("plant.measurement() must return a tuple (q, qd, qdd, tau_s)"))?;
         if t.len() != 4 {
             return Err(PyTypeError::new_err(format!(
                 "plant.measurement() must return 4 arrays (q, qd, qdd, tau_s), got {}",
@@ -476,9 +483,8 @@ impl PyPlantAdapter {
             )));
         }
         let names = ["q", "qd", "qdd", "tau_s"];
-        for (i, dst) in [&mut self.meas.q, &mut self.meas.qd, &mut self.meas.qdd, &mut self.meas.tau_s]
-            .into_iter()
-            .enumerate()
+        for (i, dst) in
+            [&mut self.meas.q, &mut self.meas.qd, &mut self.meas.qdd, &mut self.meas.tau_s].into_iter().enumerate()
         {
             let a: Vec1<'_> = t.get_item(i)?.extract()?;
             let v = a.as_array();
@@ -831,7 +837,9 @@ impl Checker {
 fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
     // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself.
     if let (Err(SimError::Run(_)), Some(c)) = (&out, &cause) {
-        if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py) {
+        if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py)
+            || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py)
+        {
             return Err(cause.unwrap());
         }
     }

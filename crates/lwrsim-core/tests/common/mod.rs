@@ -125,10 +125,22 @@ pub fn random_state(rng: &mut Rng, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 pub fn mdh_matrix(alpha: f64, d: f64, theta: f64, r: f64) -> Matrix4<f64> {
     let (ca, sa, ct, st) = (alpha.cos(), alpha.sin(), theta.cos(), theta.sin());
     Matrix4::new(
-        ct, -st, 0.0, d, //
-        ca * st, ca * ct, -sa, -r * sa, //
-        sa * st, sa * ct, ca, r * ca, //
-        0.0, 0.0, 0.0, 1.0,
+        ct,
+        -st,
+        0.0,
+        d, //
+        ca * st,
+        ca * ct,
+        -sa,
+        -r * sa, //
+        sa * st,
+        sa * ct,
+        ca,
+        r * ca, //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -171,7 +183,8 @@ pub fn lwr4() -> Robot {
         let Some(t) = doc.get(key).and_then(|v| v.as_table()) else { return Matrix4::identity() };
         let v3 = |k: &str| -> [f64; 3] {
             t.get(k).and_then(|v| v.as_array()).map_or([0.0; 3], |a| {
-                let x: Vec<f64> = a.iter().map(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap()).collect();
+                let x: Vec<f64> =
+                    a.iter().map(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)).unwrap()).collect();
                 [x[0], x[1], x[2]]
             })
         };
@@ -217,14 +230,8 @@ pub fn lwr4() -> Robot {
             }
         })
         .collect();
-    Robot::new(
-        doc["name"].as_str().unwrap(),
-        joints,
-        Vector3::new(g[0], g[1], g[2]),
-        fixed("base"),
-        fixed("tool"),
-    )
-    .expect("default robot builds")
+    Robot::new(doc["name"].as_str().unwrap(), joints, Vector3::new(g[0], g[1], g[2]), fixed("base"), fixed("tool"))
+        .expect("default robot builds")
 }
 
 /// A copy of `robot` with every friction parameter and offset set to zero.
