@@ -54,6 +54,9 @@ fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<(), Co
 /// Default period until the loop sets it (s).
 const DEFAULT_TS: f64 = 1e-3;
 
+/// A PID's settings as [`Pid::gains`] lends them: (Kp, Ki, Kd, cutoff in Hz, integral clamp).
+pub type PidGains<'a> = (&'a [f64], &'a [f64], &'a [f64], f64, Option<&'a [f64]>);
+
 /// Per-joint PID (docs/model.md §15):
 ///
 ///   e_k = q_d,k - q_k,  I_k = clamp(I_{k-1} + Ts e_k, ±i_max),
@@ -143,7 +146,7 @@ impl Pid {
     }
 
     /// Gains (Kp, Ki, Kd), derivative filter cutoff (Hz) and integral clamp.
-    pub fn gains(&self) -> (&[f64], &[f64], &[f64], f64, Option<&[f64]>) {
+    pub fn gains(&self) -> PidGains<'_> {
         (&self.kp, &self.ki, &self.kd, self.fc, self.i_max.as_deref())
     }
 }
@@ -303,13 +306,13 @@ impl Controller for ComputedTorque {
         match self.friction {
             FrictionCompensation::Model => {}
             FrictionCompensation::Desired => {
-                for j in 0..n {
-                    tau[j] += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
+                for (j, t) in tau.iter_mut().enumerate() {
+                    *t += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
                 }
             }
             FrictionCompensation::None => {
-                for j in 0..n {
-                    tau[j] -= friction(&self.model, j, m.qd[j]);
+                for (j, t) in tau.iter_mut().enumerate() {
+                    *t -= friction(&self.model, j, m.qd[j]);
                 }
             }
         }

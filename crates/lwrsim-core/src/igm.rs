@@ -415,6 +415,8 @@ impl Igm {
 
     /// As [`Igm::solve`], with the Newton start and the null-space goal apart
     /// (along a path: start at the predicted q, pull towards the previous one).
+    // Per-joint loops over parallel arrays (q, start, q_min, q_max): an index reads clearer than a zip of four.
+    #[allow(clippy::needless_range_loop)]
     pub fn solve_from(
         &mut self,
         robot: &Robot,
@@ -473,6 +475,8 @@ impl Igm {
     }
 
     /// One Newton run from self.q; on failure, why and the residual reached.
+    // Per-joint loops over parallel arrays (q, seed, q_min, q_max, q_mid, z): an index reads clearer than a zip.
+    #[allow(clippy::needless_range_loop)]
     fn attempt(
         &mut self,
         robot: &Robot,

@@ -180,9 +180,9 @@ impl ExternalLoad {
                 }
             };
             let (f, m) = (Vector3::from(w.force) * s, Vector3::from(w.moment) * s);
-            for i in 0..=last {
+            for (i, o) in out[..=last].iter_mut().enumerate() {
                 let z = self.rot[i].column(2);
-                out[i] += match robot.joints()[i].mdh.joint_type {
+                *o += match robot.joints()[i].mdh.joint_type {
                     JointType::Revolute => z.dot(&(m + (at - self.org[i]).cross(&f))),
                     JointType::Prismatic => z.dot(&f),
                 };

@@ -351,6 +351,9 @@ impl AnalyticPlant {
     }
 
     /// q̇⁺ into x and the Coulomb share s_i = (friction used)/Fc_i into s.
+    // Per-joint loops over parallel arrays (v, p, fc, fv, stuck, s, x, rhs) and matrix rows: an index reads
+    // clearer than a zip.
+    #[allow(clippy::needless_range_loop)]
     fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<(), PlantError> {
         let n = self.n;
         // Coriolis and centrifugal terms at the midpoint velocity, predicted from the
@@ -538,7 +541,7 @@ fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> 
         for k in 0..i {
             d -= l[i * N + k] * l[i * N + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         l[i * N + i] = d.sqrt();
@@ -575,7 +578,7 @@ fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bo
         for k in 0..i {
             d -= l[i * n + k] * l[i * n + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         l[i * n + i] = d.sqrt();

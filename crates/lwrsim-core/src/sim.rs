@@ -237,7 +237,7 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
             cfg.delay_samples
         )));
     }
-    if !(cfg.divergence_factor > 0.0) {
+    if cfg.divergence_factor.is_nan() || cfg.divergence_factor <= 0.0 {
         return Err(ConfigError("divergence_factor must be > 0".into()));
     }
     Ok(rows)
@@ -245,15 +245,12 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
 
 /// The first joint whose state is non-finite or too fast, with the reason.
 fn check_state(m: &Measurement, bound: &[f64]) -> Option<(usize, String)> {
-    for j in 0..m.q.len() {
-        if !m.q[j].is_finite() || !m.qd[j].is_finite() {
-            return Some((j, format!("the state is not finite (q = {}, qd = {})", m.q[j], m.qd[j])));
+    for (j, (&q, &qd)) in m.q.iter().zip(&m.qd).enumerate() {
+        if !q.is_finite() || !qd.is_finite() {
+            return Some((j, format!("the state is not finite (q = {q}, qd = {qd})")));
         }
-        if m.qd[j].abs() > bound[j] {
-            return Some((
-                j,
-                format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", m.qd[j].abs(), bound[j]),
-            ));
+        if qd.abs() > bound[j] {
+            return Some((j, format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", qd.abs(), bound[j])));
         }
     }
     None

@@ -109,7 +109,7 @@ impl JointTrajectory {
         if n == 0 {
             return Err(TrajectoryError("points must have at least one column (joint)".into()));
         }
-        if points.len() % n != 0 {
+        if !points.len().is_multiple_of(n) {
             return Err(TrajectoryError(format!("points must be an (m, {n}) array, got {} values", points.len())));
         }
         let m = points.len() / n;

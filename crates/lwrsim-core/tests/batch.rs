@@ -76,7 +76,7 @@ fn summary_figures_are_the_logs() {
         assert!((s.rms_position_error[j] - rms).abs() <= 1e-14 * rms);
     }
     let d = decimate(&log, 10);
-    assert_eq!(d.len, (log.len + 9) / 10);
+    assert_eq!(d.len, log.len.div_ceil(10));
     assert_eq!(&d.q[n..2 * n], &log.q[10 * n..11 * n]);
     assert_eq!(d.t[3], log.t[30]);
 }

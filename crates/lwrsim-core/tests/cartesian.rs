@@ -204,8 +204,8 @@ fn run_path(robot: &Robot, reference: &mut CartesianReference) -> PathStats {
         } else {
             st.min_sigma_approach = st.min_sigma_approach.min(sig);
         }
-        for i in 0..7 {
-            st.min_abs_q[i] = st.min_abs_q[i].min(q[i].abs());
+        for (lo, qi) in st.min_abs_q.iter_mut().zip(q.iter()) {
+            *lo = lo.min(qi.abs());
         }
         if let Some((qp, tp)) = &prev {
             let dq = nalgebra::DVector::from_iterator(7, q.iter().zip(qp).map(|(a, b)| a - b));

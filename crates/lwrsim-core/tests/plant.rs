@@ -145,13 +145,13 @@ fn sensor_torque_is_the_link_side_idm() {
     plant.step(&tau, 1e-3).unwrap();
     let m = plant.measurement().clone();
     let link = dynamics::idm(&robot, &mut data, &m.q, &m.qd, &m.qdd, Side::Link, None);
-    for j in 0..7 {
-        assert!((m.tau_s[j] - link[j]).abs() < 1e-9, "joint {j}: {} vs {}", m.tau_s[j], link[j]);
+    for (j, (ts, l)) in m.tau_s.iter().zip(link).enumerate() {
+        assert!((ts - l).abs() < 1e-9, "joint {j}: {ts} vs {l}");
     }
     // And the plant's q̈ solves the motor-side model under τ.
     let motor = dynamics::idm(&robot, &mut data, &m.q, &m.qd, &m.qdd, Side::Motor, None);
-    for j in 0..7 {
-        assert!((motor[j] - tau[j]).abs() < 1e-9, "joint {j}");
+    for (j, (mo, t)) in motor.iter().zip(&tau).enumerate() {
+        assert!((mo - t).abs() < 1e-9, "joint {j}");
     }
 }
 

@@ -41,7 +41,7 @@ enum RefSpec {
 
 #[derive(Clone)]
 enum CtrlSpec {
-    Pid(Pid),
+    Pid(Box<Pid>),
     Ctc(Box<ComputedTorque>),
 }
 
@@ -99,7 +99,7 @@ fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<CtrlSpec> {
         return Ok(CtrlSpec::Ctc(Box::new(c.borrow().inner.clone())));
     }
     if let Ok(c) = obj.cast::<PyPid>() {
-        return Ok(CtrlSpec::Pid(c.borrow().inner.clone()));
+        return Ok(CtrlSpec::Pid(Box::new(c.borrow().inner.clone())));
     }
     Err(PyTypeError::new_err("a batch run's controller must be a Pid or a ComputedTorque"))
 }
@@ -155,7 +155,7 @@ impl Batch {
             RefSpec::Cartesian(c) => Box::new((**c).clone()),
         };
         let mut controller: Box<dyn Controller> = match (&self.ctrls[spec.controller], &spec.model_parameters) {
-            (CtrlSpec::Pid(p), None) => Box::new(p.clone()),
+            (CtrlSpec::Pid(p), None) => Box::new((**p).clone()),
             (CtrlSpec::Pid(_), Some(_)) => {
                 return Outcome::refused("model parameters are for a computed-torque controller's model".into())
             }

@@ -14,6 +14,9 @@ use pyo3::types::PyDict;
 
 use crate::{check_finite, vec_arg, Mat2, PyRobot, Vec1};
 
+/// (q_d, q̇_d, q̈_d) of one sample, as numpy arrays.
+type JointSample<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 create_exception!(
     _core,
     IgmError,
@@ -371,11 +374,7 @@ impl PyCartesianReference {
     }
 
     /// (q_d, q̇_d, q̈_d) at t; meant for increasing t (warm start from the last call).
-    fn evaluate<'py>(
-        &mut self,
-        py: Python<'py>,
-        t: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<JointSample<'py>> {
         let n = self.inner.dof();
         let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         self.inner.sample(t, &mut q, &mut qd, &mut qdd).map_err(IgmError::new_err)?;

@@ -75,13 +75,11 @@ fn batch_arg(name: &str, x: &Mat2<'_>, n: usize) -> PyResult<(usize, Vec<f64>)> 
     Ok((shape[0], data))
 }
 
+/// N rows and q, q̇, q̈, each (N, n) flattened row-major.
+type States = (usize, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// A trajectory of states: q, q̇, q̈ of shape (N, n) each, flattened row-major.
-fn states_arg(
-    q: &Mat2<'_>,
-    qd: &Mat2<'_>,
-    qdd: &Mat2<'_>,
-    n: usize,
-) -> PyResult<(usize, Vec<f64>, Vec<f64>, Vec<f64>)> {
+fn states_arg(q: &Mat2<'_>, qd: &Mat2<'_>, qdd: &Mat2<'_>, n: usize) -> PyResult<States> {
     let (rows, q) = batch_arg("q", q, n)?;
     let (rows_d, qd) = batch_arg("qd", qd, n)?;
     let (rows_dd, qdd) = batch_arg("qdd", qdd, n)?;

@@ -135,8 +135,8 @@ impl MujocoWrenches {
             let (xpos, xmat, xipos) = (self.xpos.add(3 * b), self.xmat.add(9 * b), self.xipos.add(3 * b));
             let frc = std::slice::from_raw_parts_mut(self.xfrc.add(6 * b), 6);
             let mut p = [0.0; 3];
-            for r in 0..3 {
-                p[r] = *xpos.add(r) + (0..3).map(|c| *xmat.add(3 * r + c) * w.point[c]).sum::<f64>();
+            for (r, pr) in p.iter_mut().enumerate() {
+                *pr = *xpos.add(r) + (0..3).map(|c| *xmat.add(3 * r + c) * w.point[c]).sum::<f64>();
             }
             let d = [p[0] - *xipos, p[1] - *xipos.add(1), p[2] - *xipos.add(2)];
             let f = [w.force[0] * s, w.force[1] * s, w.force[2] * s];

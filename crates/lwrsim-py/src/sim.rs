@@ -158,9 +158,9 @@ impl PyJointTrajectory {
         let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(crate::limits::to_py)?;
         let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
         let t: Vec<f64> = (0..rows).map(|k| k as f64 * ts).collect();
-        for k in 0..rows {
+        for (k, &tk) in t.iter().enumerate() {
             let s = k * n..(k + 1) * n;
-            self.inner.evaluate(t[k], &mut q[s.clone()], &mut qd[s.clone()], &mut qdd[s]);
+            self.inner.evaluate(tk, &mut q[s.clone()], &mut qd[s.clone()], &mut qdd[s]);
         }
         PyTuple::new(
             py,
