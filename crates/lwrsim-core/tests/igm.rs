@@ -190,52 +190,6 @@ fn log_map_inverts_the_exp_map_near_zero_and_pi() {
     }
 }
 
-/// Timing, not a proof: `cargo test --release -p lwrsim-core --test igm -- --ignored --nocapture`.
-#[test]
-#[ignore]
-fn time_warm_solves_along_a_path() {
-    use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
-    use lwrsim_core::kinematics::pose;
-    let robot = common::lwr4_with_tool(0.078);
-    let mut data = Data::new(&robot);
-    let qa = [0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1];
-    let qb = [0.5, 0.7, 0.1, -1.0, 0.3, -0.25, 0.2];
-    let (xa, xb) = (pose(&robot, &mut data, &qa), pose(&robot, &mut data, &qb));
-    let kv = [0.3, 0.2, 0.25, 0.8, 0.6, 0.7];
-    let ka = [1.0, 0.8, 0.9, 2.0, 1.5, 1.8];
-    let traj = CartesianTrajectory::new(&[xa, xb, xa], &kv, &ka, 0.0, OrientationMode::Geodesic).unwrap();
-    let steps = (traj.duration() / 1e-3) as usize;
-    let targets: Vec<Matrix4<f64>> = (0..steps).map(|k| traj.evaluate(k as f64 * 1e-3).transform()).collect();
-    let mut igm = Igm::new(&robot);
-    let opts = IgmOptions::default();
-    let (mut q, mut prev) = (vec![0.0; 7], qa.to_vec());
-    let mut iters = 0;
-    let t0 = std::time::Instant::now();
-    for _ in 0..5 {
-        prev.copy_from_slice(&qa);
-        for t in &targets {
-            iters += igm.solve(&robot, t, &prev, &opts, &mut q).unwrap().iterations;
-            prev.copy_from_slice(&q);
-        }
-    }
-    let per = t0.elapsed().as_secs_f64() / (5 * steps) as f64;
-    println!(
-        "warm IGM (previous q as seed): {:.2} us per solve, {:.2} iterations",
-        per * 1e6,
-        iters as f64 / (5 * steps) as f64
-    );
-    let mut reference = CartesianReference::new(&robot, traj.clone(), &qa, opts).unwrap();
-    let (mut qd, mut qdd) = (vec![0.0; 7], vec![0.0; 7]);
-    let t0 = std::time::Instant::now();
-    for _ in 0..5 {
-        for k in 0..steps {
-            reference.sample(k as f64 * 1e-3, &mut q, &mut qd, &mut qdd).unwrap();
-        }
-    }
-    let per = t0.elapsed().as_secs_f64() / (5 * steps) as f64;
-    println!("CartesianReference::sample (predicted start, IGM + q̇ + q̈): {:.2} us per sample", per * 1e6);
-}
-
 #[test]
 fn reach_of_a_general_chain_bounds_every_dgm_position() {
     // Prismatic joint (stroke 0.1..0.5 m) then two revolute links, a tool offset:
