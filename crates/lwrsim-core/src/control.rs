@@ -1,4 +1,4 @@
-//! Discrete joint controllers (SPEC.md 6): PID with a filtered derivative of the
+//! Discrete joint controllers (docs/model.md §15–§16): PID with a filtered derivative of the
 //! reference and anti-windup, and the computed-torque law τ = Â(q) w + Ĥ(q, q̇).
 //!
 //! A controller is called once per period Ts by the closed loop ([`crate::sim`]),
@@ -54,7 +54,10 @@ fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<(), Co
 /// Default period until the loop sets it (s).
 const DEFAULT_TS: f64 = 1e-3;
 
-/// Per-joint PID (SPEC.md 6):
+/// A PID's settings as [`Pid::gains`] lends them: (Kp, Ki, Kd, cutoff in Hz, integral clamp).
+pub type PidGains<'a> = (&'a [f64], &'a [f64], &'a [f64], f64, Option<&'a [f64]>);
+
+/// Per-joint PID (docs/model.md §15):
 ///
 ///   e_k = q_d,k - q_k,  I_k = clamp(I_{k-1} + Ts e_k, ±i_max),
 ///   v_k = a v_{k-1} + (1 - a) (q_d,k - q_d,k-1) / Ts,  a = exp(-2π fc Ts),
@@ -109,10 +112,7 @@ impl Pid {
         }
         if let Some(r) = &gravity_model {
             if r.dof() != n {
-                return Err(ControlError(format!(
-                    "gravity_model has {} joints, the gains {n}",
-                    r.dof()
-                )));
+                return Err(ControlError(format!("gravity_model has {} joints, the gains {n}", r.dof())));
             }
         }
         let mut pid = Pid {
@@ -146,7 +146,7 @@ impl Pid {
     }
 
     /// Gains (Kp, Ki, Kd), derivative filter cutoff (Hz) and integral clamp.
-    pub fn gains(&self) -> (&[f64], &[f64], &[f64], f64, Option<&[f64]>) {
+    pub fn gains(&self) -> PidGains<'_> {
         (&self.kp, &self.ki, &self.kd, self.fc, self.i_max.as_deref())
     }
 }
@@ -215,9 +215,7 @@ impl FrictionCompensation {
             "model" => Ok(Self::Model),
             "desired" => Ok(Self::Desired),
             "none" => Ok(Self::None),
-            other => Err(ControlError(format!(
-                "friction must be \"model\", \"desired\" or \"none\", got {other:?}"
-            ))),
+            other => Err(ControlError(format!("friction must be \"model\", \"desired\" or \"none\", got {other:?}"))),
         }
     }
 
@@ -237,7 +235,7 @@ fn friction(robot: &Robot, j: usize, v: f64) -> f64 {
     (p.fvm + p.fvl) * v + (p.fcm + p.fcl) * dynamics::sign(v)
 }
 
-/// Computed torque (SPEC.md 6): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
+/// Computed torque (docs/model.md §16): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
 /// τ = Â(q) w + Ĥ(q, q̇), with the controller's own model. Â w + Ĥ is one IDM
 /// call at (q, q̇, w): no inertia matrix is formed.
 #[derive(Clone, Debug)]
@@ -260,7 +258,12 @@ impl ComputedTorque {
     }
 
     /// Kp = ω², Kv = 2ζω per joint (error dynamics ë + Kv ė + Kp e = 0).
-    pub fn with_omega(model: Robot, omega: &[f64], zeta: &[f64], friction: FrictionCompensation) -> Result<Self, ControlError> {
+    pub fn with_omega(
+        model: Robot,
+        omega: &[f64],
+        zeta: &[f64],
+        friction: FrictionCompensation,
+    ) -> Result<Self, ControlError> {
         let n = model.dof();
         check_gains("omega", omega, n, true)?;
         check_gains("zeta", zeta, n, true)?;
@@ -303,13 +306,13 @@ impl Controller for ComputedTorque {
         match self.friction {
             FrictionCompensation::Model => {}
             FrictionCompensation::Desired => {
-                for j in 0..n {
-                    tau[j] += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
+                for (j, t) in tau.iter_mut().enumerate() {
+                    *t += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
                 }
             }
             FrictionCompensation::None => {
-                for j in 0..n {
-                    tau[j] -= friction(&self.model, j, m.qd[j]);
+                for (j, t) in tau.iter_mut().enumerate() {
+                    *t -= friction(&self.model, j, m.qd[j]);
                 }
             }
         }

@@ -1,4 +1,4 @@
-//! Plants (SPEC.md 7): what the closed loop drives. A plant integrates
+//! Plants (docs/model.md §19–§20): what the closed loop drives. A plant integrates
 //!
 //!   A(q) q̈ + C(q, q̇) q̇ + G(q) + τ_fl(q̇) + τ_fm(q̇) = τ_cmd - offm
 //!
@@ -70,9 +70,7 @@ impl Integrator {
         match s {
             "time_stepping" => Ok(Self::TimeStepping),
             "rk4" => Ok(Self::Rk4),
-            other => Err(PlantError(format!(
-                "integrator must be \"time_stepping\" or \"rk4\", got {other:?}"
-            ))),
+            other => Err(PlantError(format!("integrator must be \"time_stepping\" or \"rk4\", got {other:?}"))),
         }
     }
 
@@ -128,14 +126,20 @@ pub struct AnalyticPlant {
 impl AnalyticPlant {
     /// `substeps` integration steps per `step` call; `friction_epsilon` (rad/s) is
     /// the tanh regularisation of the RK4 integrator (unused by time stepping).
-    pub fn new(robot: Robot, integrator: Integrator, substeps: usize, friction_epsilon: f64) -> Result<Self, PlantError> {
+    pub fn new(
+        robot: Robot,
+        integrator: Integrator,
+        substeps: usize,
+        friction_epsilon: f64,
+    ) -> Result<Self, PlantError> {
         if substeps == 0 || substeps > crate::limits::MAX_SUBSTEPS {
-            return Err(PlantError(format!("substeps must be between 1 and {}, got {substeps}", crate::limits::MAX_SUBSTEPS)));
+            return Err(PlantError(format!(
+                "substeps must be between 1 and {}, got {substeps}",
+                crate::limits::MAX_SUBSTEPS
+            )));
         }
         if !(friction_epsilon.is_finite() && friction_epsilon > 0.0) {
-            return Err(PlantError(format!(
-                "friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}"
-            )));
+            return Err(PlantError(format!("friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}")));
         }
         let n = robot.dof();
         let fv = robot.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
@@ -216,10 +220,8 @@ impl AnalyticPlant {
         check_vector("q", q, self.n)?;
         let n = self.n;
         let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
-        let l = a
-            .cholesky()
-            .ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?
-            .unpack();
+        let l =
+            a.cholesky().ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?.unpack();
         // A⁻¹ D has the eigenvalues of L⁻¹ D L⁻ᵀ (symmetric).
         let d = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
             n,
@@ -349,6 +351,9 @@ impl AnalyticPlant {
     }
 
     /// q̇⁺ into x and the Coulomb share s_i = (friction used)/Fc_i into s.
+    // Per-joint loops over parallel arrays (v, p, fc, fv, stuck, s, x, rhs) and matrix rows: an index reads
+    // clearer than a zip.
+    #[allow(clippy::needless_range_loop)]
     fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<(), PlantError> {
         let n = self.n;
         // Coriolis and centrifugal terms at the midpoint velocity, predicted from the
@@ -456,7 +461,8 @@ impl AnalyticPlant {
         dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
         for i in 0..self.n {
             let p = &self.robot.joints()[i].params;
-            self.rhs[i] = tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
+            self.rhs[i] =
+                tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i] - self.fc[i] * (v[i] / self.eps).tanh();
         }
         self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         self.solve_work()?;
@@ -535,7 +541,7 @@ fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> 
         for k in 0..i {
             d -= l[i * N + k] * l[i * N + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         l[i * N + i] = d.sqrt();
@@ -572,7 +578,7 @@ fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bo
         for k in 0..i {
             d -= l[i * n + k] * l[i * n + k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         l[i * n + i] = d.sqrt();

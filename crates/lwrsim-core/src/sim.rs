@@ -1,4 +1,4 @@
-//! The closed loop (SPEC.md 6, 7): at each sample k (t = k Ts) read the plant's
+//! The closed loop (docs/model.md §18): at each sample k (t = k Ts) read the plant's
 //! measurement, sample the reference, compute the controller's command, clip it to
 //! ±τ_max, pass it through a delay of `delay_samples` periods and a zero-order hold,
 //! and advance the plant by Ts. Every sample is written to preallocated columns.
@@ -40,7 +40,17 @@ pub struct SimConfig {
 
 impl SimConfig {
     pub fn new(ts: f64, duration: f64, tau_max: Vec<f64>, qd_max: Vec<f64>) -> Self {
-        SimConfig { ts, duration, delay_samples: 1, q0: None, qd0: None, tau_max, qd_max, divergence_factor: 10.0, sensors: None }
+        SimConfig {
+            ts,
+            duration,
+            delay_samples: 1,
+            q0: None,
+            qd0: None,
+            tau_max,
+            qd_max,
+            divergence_factor: 10.0,
+            sensors: None,
+        }
     }
 }
 
@@ -196,8 +206,13 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
     }
     // One rule for the log's size (crate::limits), checked before it is allocated.
     let rows = crate::limits::sample_count(cfg.duration, cfg.ts, n).map_err(|e| ConfigError(e.to_string()))?;
-    crate::limits::check_integer("timing.delay_samples", cfg.delay_samples as i128, 0, crate::limits::MAX_DELAY_SAMPLES as i128)
-        .map_err(|e| ConfigError(e.to_string()))?;
+    crate::limits::check_integer(
+        "timing.delay_samples",
+        cfg.delay_samples as i128,
+        0,
+        crate::limits::MAX_DELAY_SAMPLES as i128,
+    )
+    .map_err(|e| ConfigError(e.to_string()))?;
     for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
         if v.len() != n {
             return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
@@ -222,7 +237,7 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
             cfg.delay_samples
         )));
     }
-    if !(cfg.divergence_factor > 0.0) {
+    if cfg.divergence_factor.is_nan() || cfg.divergence_factor <= 0.0 {
         return Err(ConfigError("divergence_factor must be > 0".into()));
     }
     Ok(rows)
@@ -230,15 +245,12 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
 
 /// The first joint whose state is non-finite or too fast, with the reason.
 fn check_state(m: &Measurement, bound: &[f64]) -> Option<(usize, String)> {
-    for j in 0..m.q.len() {
-        if !m.q[j].is_finite() || !m.qd[j].is_finite() {
-            return Some((j, format!("the state is not finite (q = {}, qd = {})", m.q[j], m.qd[j])));
+    for (j, (&q, &qd)) in m.q.iter().zip(&m.qd).enumerate() {
+        if !q.is_finite() || !qd.is_finite() {
+            return Some((j, format!("the state is not finite (q = {q}, qd = {qd})")));
         }
-        if m.qd[j].abs() > bound[j] {
-            return Some((
-                j,
-                format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", m.qd[j].abs(), bound[j]),
-            ));
+        if qd.abs() > bound[j] {
+            return Some((j, format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", qd.abs(), bound[j])));
         }
     }
     None
@@ -293,11 +305,8 @@ pub fn simulate_checked(
         }
     }
     let rows = check_config(cfg, n).map_err(SimError::Config)?;
-    let bound: Vec<f64> = cfg
-        .qd_max
-        .iter()
-        .map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN })
-        .collect();
+    let bound: Vec<f64> =
+        cfg.qd_max.iter().map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN }).collect();
     let mut log = Log::with_capacity(rows, n);
     let mut sensors = match &cfg.sensors {
         Some(s) => Some(Sensors::new(s, n, cfg.ts).map_err(|e| SimError::Config(ConfigError(e)))?),

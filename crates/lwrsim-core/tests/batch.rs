@@ -52,7 +52,9 @@ fn joint_run(omega: f64, fvm1: Option<f64>) -> (Result<sim::Log, sim::SimError>,
         chi[1] = f; // Fvm of joint 1: negative feeds energy in
     }
     let plant_robot = robot.with_parameters(&chi).unwrap();
-    let mut ctc = ComputedTorque::with_omega(robot.clone(), &vec![omega; n], &vec![1.0; n], FrictionCompensation::Desired).unwrap();
+    let mut ctc =
+        ComputedTorque::with_omega(robot.clone(), &vec![omega; n], &vec![1.0; n], FrictionCompensation::Desired)
+            .unwrap();
     let mut plant = AnalyticPlant::new(plant_robot, Integrator::TimeStepping, 1, 1e-3).unwrap();
     let tau_max = robot.joints().iter().map(|j| j.limits.tau_max).collect();
     let qd_max = robot.joints().iter().map(|j| j.limits.qd_max).collect();
@@ -74,7 +76,7 @@ fn summary_figures_are_the_logs() {
         assert!((s.rms_position_error[j] - rms).abs() <= 1e-14 * rms);
     }
     let d = decimate(&log, 10);
-    assert_eq!(d.len, (log.len + 9) / 10);
+    assert_eq!(d.len, log.len.div_ceil(10));
     assert_eq!(&d.q[n..2 * n], &log.q[10 * n..11 * n]);
     assert_eq!(d.t[3], log.t[30]);
 }

@@ -1,4 +1,4 @@
-//! Controllers (SPEC.md 6). PID: the closed-loop response of a unit-inertia joint
+//! Controllers (docs/model.md §15–§16). PID: the closed-loop response of a unit-inertia joint
 //! (exact zero-order-hold plant, one period of delay) equals the closed form
 //! z_k = Φ^(k-1) z_1 of the difference equations, derived here; anti-windup clamp;
 //! gravity compensation. Computed torque with a perfect model: the error obeys
@@ -177,7 +177,9 @@ fn computed_torque_friction_options() {
     m.qd = vec![0.3, -0.2, 0.0, 0.5, -0.1, 0.2, 0.4];
     let qd_d = [0.2, 0.1, -0.3, 0.5, 0.0, 0.1, 0.3];
     let mut out = [[0.0; 7]; 3];
-    for (i, f) in [FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None].iter().enumerate() {
+    for (i, f) in
+        [FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None].iter().enumerate()
+    {
         let mut c = ComputedTorque::new(robot.clone(), &[100.0; 7], &[20.0; 7], *f).unwrap();
         c.command(&m.q.clone(), &qd_d, &[0.1; 7], &m, &mut out[i]);
     }

@@ -14,6 +14,9 @@ use pyo3::types::PyDict;
 
 use crate::{check_finite, vec_arg, Mat2, PyRobot, Vec1};
 
+/// (q_d, q̇_d, q̈_d) of one sample, as numpy arrays.
+type JointSample<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 create_exception!(
     _core,
     IgmError,
@@ -173,9 +176,9 @@ fn limits6(name: &str, x: &Vec1<'_>, mode: OrientationMode) -> PyResult<[f64; 6]
         (k, OrientationMode::Geodesic) => Err(PyValueError::new_err(format!(
             "{name} must have 6 values (x, y, z, theta1, theta2, theta3) or 4 (x, y, z, rotation angle), got {k}"
         ))),
-        (k, OrientationMode::Bryant) => Err(PyValueError::new_err(format!(
-            "{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}"
-        ))),
+        (k, OrientationMode::Bryant) => {
+            Err(PyValueError::new_err(format!("{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}")))
+        }
     }
 }
 
@@ -324,8 +327,7 @@ impl PyCartesianReference {
                 return Err(new);
             }
         }
-        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts)
-            .map_err(IgmError::new_err)?;
+        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts).map_err(IgmError::new_err)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
             let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {
@@ -372,11 +374,7 @@ impl PyCartesianReference {
     }
 
     /// (q_d, q̇_d, q̈_d) at t; meant for increasing t (warm start from the last call).
-    fn evaluate<'py>(
-        &mut self,
-        py: Python<'py>,
-        t: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<JointSample<'py>> {
         let n = self.inner.dof();
         let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         self.inner.sample(t, &mut q, &mut qd, &mut qdd).map_err(IgmError::new_err)?;

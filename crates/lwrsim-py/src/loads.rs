@@ -54,7 +54,8 @@ pub(crate) fn wrenches_from_list(items: &Bound<'_, PyAny>) -> PyResult<Vec<Exter
     let mut out = Vec::new();
     for item in items.try_iter()? {
         let item = item?;
-        let d = item.cast::<PyDict>().map_err(|_| PyValueError::new_err("external wrenches: expected a list of dicts"))?;
+        let d =
+            item.cast::<PyDict>().map_err(|_| PyValueError::new_err("external wrenches: expected a list of dicts"))?;
         out.push(wrench_from_dict(d)?);
     }
     Ok(out)
@@ -89,7 +90,10 @@ fn flat_view(data: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<*mut f
     let a = data.getattr(name)?;
     let flat = a.call_method0("ravel")?;
     let flat = flat.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not float64")))?;
-    if flat.len() != len || !flat.is_c_contiguous() || !a.getattr("flags")?.getattr("c_contiguous")?.extract::<bool>()? {
+    if flat.len() != len
+        || !flat.is_c_contiguous()
+        || !a.getattr("flags")?.getattr("c_contiguous")?.extract::<bool>()?
+    {
         return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {len} floats")));
     }
     Ok(flat.data())
@@ -131,8 +135,8 @@ impl MujocoWrenches {
             let (xpos, xmat, xipos) = (self.xpos.add(3 * b), self.xmat.add(9 * b), self.xipos.add(3 * b));
             let frc = std::slice::from_raw_parts_mut(self.xfrc.add(6 * b), 6);
             let mut p = [0.0; 3];
-            for r in 0..3 {
-                p[r] = *xpos.add(r) + (0..3).map(|c| *xmat.add(3 * r + c) * w.point[c]).sum::<f64>();
+            for (r, pr) in p.iter_mut().enumerate() {
+                *pr = *xpos.add(r) + (0..3).map(|c| *xmat.add(3 * r + c) * w.point[c]).sum::<f64>();
             }
             let d = [p[0] - *xipos, p[1] - *xipos.add(1), p[2] - *xipos.add(2)];
             let f = [w.force[0] * s, w.force[1] * s, w.force[2] * s];
@@ -147,7 +151,12 @@ impl MujocoWrenches {
 
 /// external_torques(robot, wrenches, q, t): τ_ext = Σ Jᵀ w(t) at q (N·m).
 #[pyfunction]
-pub fn external_torques(robot: &Bound<'_, PyAny>, wrenches: &Bound<'_, PyAny>, q: Vec<f64>, t: f64) -> PyResult<Vec<f64>> {
+pub fn external_torques(
+    robot: &Bound<'_, PyAny>,
+    wrenches: &Bound<'_, PyAny>,
+    q: Vec<f64>,
+    t: f64,
+) -> PyResult<Vec<f64>> {
     let r = robot
         .cast::<crate::PyRobot>()
         .map_err(|_| PyValueError::new_err("robot must be a Robot"))?
