@@ -283,6 +283,18 @@ def test_non_finite_results_are_errors():
         r.idm_batch(np.zeros((2, 7)), np.full((2, 7), 1e200), np.zeros((2, 7)))
 
 
+def test_complex_input_is_refused_not_truncated():
+    """numpy would cast a complex array to its real part with only a warning."""
+    r = lwrsim.Robot.load()
+    z = np.zeros(7)
+    for call in (lambda: r.idm(z + 0j, z, z), lambda: r.inertia(z.astype(complex)),
+                 lambda: r.forward(z, z, [0, 0, 0, 0, 0, 0, 1j]), lambda: r.dgm(z + 1j),
+                 lambda: r.idm_batch(np.zeros((2, 7), complex), np.zeros((2, 7)), np.zeros((2, 7)))):
+        with pytest.raises(TypeError, match="real|complex"):
+            call()
+    assert np.array_equal(r.idm(z.astype(np.float32), [0] * 7, np.zeros(7, int)), r.idm(z, z, z))  # real dtypes convert
+
+
 def test_igm_arguments():
     r = lwrsim.Robot.load()
     t = r.dgm(np.full(7, 0.3))

@@ -22,7 +22,7 @@ use lwrsim_core::robot::Robot;
 use lwrsim_core::sim::{self, Reference, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArrayLike1};
+use numpy::IntoPyArray;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
@@ -31,7 +31,7 @@ use crate::cartesian::PyCartesianReference;
 use crate::mujoco_plant::MujocoNative;
 use crate::sim::{log_to_dict, PyAnalyticPlant, PyComputedTorque, PyJointTrajectory, PyPid};
 
-type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+use crate::real::Vec1;
 
 #[derive(Clone)]
 enum RefSpec {

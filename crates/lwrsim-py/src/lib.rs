@@ -12,6 +12,7 @@ mod limits;
 mod loads;
 mod mujoco_plant;
 mod pycontroller;
+mod real;
 mod sensors;
 mod sim;
 
@@ -20,12 +21,11 @@ use lwrsim_core::kinematics;
 use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2, PyArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyArithmeticError, PyValueError};
 use pyo3::prelude::*;
 
-type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
-type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+pub(crate) use real::{Mat2, Vec1};
 
 fn check_finite(name: &str, x: &[f64]) -> PyResult<()> {
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {

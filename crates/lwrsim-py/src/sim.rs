@@ -12,15 +12,14 @@ use lwrsim_core::robot::Robot;
 use lwrsim_core::sim::{self, Log, Reference, SimConfig, SimError};
 use lwrsim_core::trajectory::JointTrajectory;
 use numpy::ndarray::{Array1, Array2};
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::PyRobot;
 
-type Vec1<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
-type Mat2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+use crate::real::{Mat2, Vec1};
 
 pyo3::create_exception!(
     lwrsim._core,
