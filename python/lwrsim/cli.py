@@ -280,6 +280,11 @@ def _cmd_list(args) -> int:
     print("robots:")
     for name in builtin_robots():
         print(f"  {name:<16} {Robot.load(name).description}")
+    from .study import Study, builtin_studies
+
+    print("studies (lwrsim sweep NAME):")
+    for name in builtin_studies():
+        print(f"  {name:<12} {Study.load(name).doc.get('description', '')}")
     return 0
 
 
