@@ -69,6 +69,22 @@ def test_plain_function_and_run_keyword(lwr4):
     np.testing.assert_array_equal(np.array([s[2] for s in seen]), result.arrays["q_d"])
 
 
+def test_ctrl_c_inside_a_python_controller_is_an_interrupt(lwr4):
+    """Ctrl-C arrives inside the user's function (it holds the GIL): the run stops
+    as an interrupt (the CLI's exit 130), not as a controller failure."""
+    calls = []
+
+    def interrupted(t, m, ref):
+        calls.append(t)
+        if len(calls) == 50:
+            raise KeyboardInterrupt
+        return lwr4.gravity(m.q)
+
+    with pytest.raises(KeyboardInterrupt):
+        lwrsim.run("joint", plant="analytic", controller=interrupted, timing__duration=0.2)
+    assert len(calls) == 50
+
+
 def test_measurement_arrays_are_read_only(setup):
     robot, traj = setup
 

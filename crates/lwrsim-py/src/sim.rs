@@ -834,7 +834,12 @@ impl Checker {
 }
 
 fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
-    // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself.
+    // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself,
+    // also when it arrived inside a controller written in Python (which holds the GIL).
+    let cause = match &out {
+        Err(SimError::Run(_)) => cause.or_else(crate::pycontroller::take_error),
+        _ => cause,
+    };
     if let (Err(SimError::Run(_)), Some(c)) = (&out, &cause) {
         if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py)
             || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py)
@@ -846,7 +851,6 @@ fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>
         Ok(log) => log_to_dict(py, log),
         Err(SimError::Config(e)) => Err(PyValueError::new_err(e.0)),
         Err(SimError::Run(e)) => {
-            let cause = cause.or_else(crate::pycontroller::take_error);
             let err = SimulationError::new_err(e.to_string());
             let v = err.value(py);
             v.setattr("time", e.time)?;
