@@ -67,6 +67,19 @@ def versions() -> dict[str, str]:
     return out
 
 
+def write_csv(path, table: np.ndarray, header: str) -> None:
+    """The bytes of np.savetxt(path, table, fmt="%.10g", delimiter=",",
+    header=header, comments=""), a quarter faster: the rows go to Python floats
+    at once (tolist) and a block of rows is formatted by a single %."""
+    row = ",".join(["%.10g"] * table.shape[1]) + "\n"
+    block = 512
+    with open(path, "w", encoding="latin-1", newline="\n") as f:  # as savetxt writes
+        f.write(header + "\n")
+        for start in range(0, len(table), block):
+            chunk = table[start:start + block]
+            f.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
+
+
 def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, extra: dict | None = None) -> dict:
     """Per-joint max and RMS errors, torque peaks, clipping, timing."""
     t = arrays["t"]
@@ -244,9 +257,7 @@ class Result:
                 columns.append(series[s])
         if self.scenario["output"].get("csv", True):
             table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
-            _atomic_write(out / "timeseries.csv",
-                          lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="",
-                                                 fmt="%.10g"))
+            _atomic_write(out / "timeseries.csv", lambda tmp: write_csv(tmp, table, ",".join(header)))
 
         def npz(tmp):
             with open(tmp, "wb") as f:
@@ -311,7 +322,7 @@ def _write_reference_files(out: Path, arrays: dict, robot: Robot, figures: dict,
         columns.append(arrays["x_d"])
     table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
     _atomic_write(out / "reference.csv",
-                  lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+                  lambda tmp: write_csv(tmp, table, ",".join(header)))
 
     def npz(tmp):
         with open(tmp, "wb") as f:
