@@ -60,10 +60,17 @@ def versions() -> dict[str, str]:
     out = {"lwrsim": __version__, "python": sys.version.split()[0], "platform": platform.platform()}
     for mod in ("numpy", "scipy", "matplotlib", "mujoco"):
         m = sys.modules.get(mod)
-        if m is None and mod != "mujoco":
-            m = __import__(mod)
         if m is not None:
             out[mod] = getattr(m, "__version__", "unknown")
+        elif mod != "mujoco":
+            # Read from the installed package's metadata: importing matplotlib
+            # for its version cost a --no-figures run 0.4 s.
+            from importlib.metadata import PackageNotFoundError, version
+
+            try:
+                out[mod] = version(mod)
+            except PackageNotFoundError:
+                out[mod] = "unknown"
     return out
 
 
