@@ -4,7 +4,7 @@ animate` of a 10 s run (30 fps, 960x540, offscreen), and `lwrsim report` (time
 and size). Wall times, median of --repeat processes; the load average is
 printed beside them since a shared machine's figures move with it.
 
-    python benchmarks/bench_viz.py [--repeat 5] [--baseline COMMIT]
+    python benchmarks/bench_viz.py [--repeat 5] [--baseline COMMIT] [--run-only]
 
 --baseline times `lwrsim run joint` with the Python package of an earlier
 commit (its files from git, the same compiled core), for a before/after.
@@ -78,6 +78,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--baseline", default=None, help="a commit to time `lwrsim run joint` against")
+    ap.add_argument("--run-only", action="store_true", help="time `run joint` (and --baseline) only")
     args = ap.parse_args()
     print_machine()
     lwrsim = [sys.executable, "-m", "lwrsim.cli"]
@@ -87,11 +88,15 @@ def main() -> None:
         rows = []
         load = os.getloadavg()[0]
         rows.append(["`lwrsim run joint` (figures included)",
-                     *wall(lwrsim + ["run", "joint", "--out", str(run_dir)], repeat=args.repeat), f"{load:.1f}"])
+                     *wall(lwrsim + ["run", "joint", "--force", "--out", str(run_dir)], repeat=args.repeat), f"{load:.1f}"])
         if args.baseline:
             env = dict(os.environ, PYTHONPATH=str(baseline_tree(args.baseline, tmp)))
-            base = wall(lwrsim + ["run", "joint", "--out", str(tmp / "base")], env=env, repeat=args.repeat)
+            base = wall(lwrsim + ["run", "joint", "--force", "--out", str(tmp / "base")], env=env, repeat=args.repeat)
             rows.append([f"the same at {args.baseline[:7]}", *base, f"{os.getloadavg()[0]:.1f}"])
+        if args.run_only:
+            print()
+            print(table(["command", "wall, median (s)", "wall, best (s)", "CPU, median (s)", "load average"], rows))
+            return
         load = os.getloadavg()[0]
         rep = wall(lwrsim + ["report", str(run_dir)], repeat=args.repeat)
         size = (run_dir / "report.html").stat().st_size / 1e6
