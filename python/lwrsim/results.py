@@ -262,28 +262,6 @@ class Result:
             if s in series:
                 header += [f"{s}_{c}" for c in coords]
                 columns.append(series[s])
-        figures = None
-        if self.scenario["output"]["figures"]:
-            # Drawn beside the tables where a second core can take them (half of the
-            # run's time); done here, in this process, otherwise.
-            figures = _start_beside(lambda: self._write_figures(out))
-        try:
-            self._write_tables(out, series, header, columns, names)
-        except BaseException:
-            if figures is not None:
-                figures.stop()
-            raise
-        if figures is not None:
-            figures.join()
-        if self.scenario["output"]["figures"] and figures is None:
-            self._write_figures(out)
-
-    def _write_figures(self, out: Path) -> None:
-        from .plots import iter_run_figures  # one figure at a time, layouts shared
-
-        write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
-
-    def _write_tables(self, out: Path, series: dict, header: list, columns: list, names) -> None:
         if self.scenario["output"].get("csv", True):
             table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
             _atomic_write(out / "timeseries.csv", lambda tmp: write_csv(tmp, table, ",".join(header)))
@@ -296,6 +274,10 @@ class Result:
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
+        if self.scenario["output"]["figures"]:
+            from .plots import iter_run_figures  # one figure at a time, layouts shared
+
+            write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
 
     def to_mat(self, path: str | Path) -> Path:
         """Writes every sample as a MATLAB .mat file (scipy.io.savemat) with the
@@ -316,74 +298,6 @@ class Result:
         path.parent.mkdir(parents=True, exist_ok=True)
         _atomic_write(path, mat)
         return path
-
-
-class _Beside:
-    """A forked child process running one function; join() waits for it and
-    raises its exception here (pickled through a pipe), so an error there is
-    an error of the caller's, and an error or interrupt here stops it."""
-
-    def __init__(self, fn):
-        import pickle
-
-        r, w = os.pipe()
-        self.pid = os.fork()
-        if self.pid == 0:  # the child: run, report, leave without running the parent's exit code
-            os.close(r)
-            status = 0
-            try:
-                fn()
-            except BaseException as exc:  # noqa: BLE001 - everything goes back to the parent
-                status = 1
-                try:
-                    data = pickle.dumps(exc)
-                except Exception:  # noqa: BLE001
-                    data = pickle.dumps(RuntimeError(f"{type(exc).__name__}: {exc}"))
-                with os.fdopen(w, "wb") as f:
-                    f.write(data)
-            os._exit(status)
-        os.close(w)
-        self.pipe = r
-
-    def stop(self) -> None:
-        import signal
-
-        os.kill(self.pid, signal.SIGTERM)
-        os.waitpid(self.pid, 0)
-        os.close(self.pipe)
-
-    def join(self) -> None:
-        import pickle
-
-        try:
-            with os.fdopen(self.pipe, "rb") as f:
-                data = f.read()  # until the child exits
-        except BaseException:
-            self.pipe = os.open(os.devnull, os.O_RDONLY)  # for stop() to close
-            self.stop()
-            raise
-        _, status = os.waitpid(self.pid, 0)
-        if data:
-            try:
-                exc = pickle.loads(data)
-            except Exception:  # noqa: BLE001 - an exception that does not unpickle
-                exc = RuntimeError("drawing the figures failed")
-            raise exc
-        if status != 0:
-            raise RuntimeError(f"drawing the figures ended with status {status}")
-
-
-def _start_beside(fn) -> _Beside | None:
-    """fn running in a forked child where that is safe and can help: Linux, more
-    than one core for this process, no other thread here (forking a threaded
-    process can deadlock the child). None otherwise: the caller runs fn itself."""
-    import threading
-
-    if not sys.platform.startswith("linux") or threading.active_count() > 1:
-        return None
-    if len(os.sched_getaffinity(0)) < 2 or os.environ.get("LWRSIM_SERIAL_FIGURES"):
-        return None
-    return _Beside(fn)
 
 
 def write_figures(out: Path, figures, dpi: int) -> None:
