@@ -39,8 +39,14 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_view(args) -> int:
+    import signal
+
     from .view import view
 
+    # The viewer writes nothing, so SIGTERM ends it at once, as it ends any window:
+    # the command line's own handler (SystemExit, to clean half-written outputs)
+    # would wait for the viewer's loop to give the main thread back.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     result = _load(args.run_dir)
     view(result, speed=args.speed)
     return 0
