@@ -18,12 +18,12 @@ import statistics  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
+from common import ROOT, print_machine  # noqa: E402
+
 import lwrsim  # noqa: E402
 from lwrsim.identification import validation  # noqa: E402
 from lwrsim.identification.excitation import design  # noqa: E402
 from lwrsim.identify import Measurements, identify_measurements  # noqa: E402
-
-from common import ROOT, print_machine  # noqa: E402
 
 DATA = ROOT / "tests" / "data" / "lwr4plus_hw_measurements_1.npz"
 

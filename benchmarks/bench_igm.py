@@ -54,7 +54,7 @@ from importlib import metadata
 import numpy as np
 
 sys.path.insert(0, __import__("os").path.dirname(__file__))
-from common import criterion_estimates, print_machine, run_criterion, table, ROOT  # noqa: E402
+from common import ROOT, criterion_estimates, print_machine, run_criterion, table  # noqa: E402
 
 import lwrsim  # noqa: E402
 

@@ -102,7 +102,7 @@ def pinocchio_run(robot, ref, rk4=False):
             T[k] = tau
             applied, tau = (tau if applied is None else applied), tau  # one-sample delay
             if rk4:
-                def f(q_, v_):
+                def f(q_, v_, applied=applied):
                     return v_, pin.aba(model, data, q_, v_, applied)
                 k1q, k1v = f(q, v)
                 k2q, k2v = f(q + h / 2 * k1q, v + h / 2 * k1v)

@@ -14,11 +14,11 @@ from __future__ import annotations
 import argparse
 import copy
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import tomllib
 
 import lwrsim
 from lwrsim.interop.pinocchio import TOOL_FRAME, to_pinocchio

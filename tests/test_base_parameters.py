@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_link, random_states
 
 import lwrsim
-from conftest import random_link, random_states
 
 
 def stacked(robot, states, side):
@@ -48,7 +48,7 @@ def test_base_model_reproduces_torques_on_fresh_states(robots, name, side):
 
 def planar_2r(gravity):
     rng = np.random.default_rng(3)
-    joint = lambda name, d: {
+    joint = lambda name, d: {  # noqa: E731 - a table builder, read as data
         "name": name,
         "mdh": {"sigma": 0, "alpha": 0.0, "d": d, "r": 0.0},
         "parameters": random_link(rng),

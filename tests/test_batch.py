@@ -3,7 +3,6 @@ as rows, seeds, bad input refused before anything runs, `lwrsim sweep` and its
 study directory, Ctrl-C, and the Ray backend against the local one."""
 
 import math
-import os
 import signal
 import subprocess
 import sys

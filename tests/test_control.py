@@ -5,10 +5,10 @@ perfect model: the error follows ë + Kv ė + Kp e = 0."""
 
 import numpy as np
 import pytest
+from sim_robots import single_joint
 
 import lwrsim
 from lwrsim import _core
-from sim_robots import single_joint
 
 
 class Step:

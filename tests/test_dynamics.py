@@ -14,8 +14,8 @@ import zlib
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import IDX, friction_and_offsets, random_states, without_friction
+
 from lwrsim.interop.pinocchio import TOOL_FRAME
 
 RTOL = 1e-10

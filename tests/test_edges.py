@@ -13,17 +13,18 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
-try:
-    import tomllib
-except ImportError:  # pragma: no cover
-    import tomli as tomllib
-tomllib_loads = tomllib.loads
 import pytest
 
 import lwrsim
 from lwrsim import _core
 from lwrsim.cli import main
 from lwrsim.rundir import MARKER, OutputError, output_directory
+
+try:
+    import tomllib
+except ImportError:  # pragma: no cover
+    import tomli as tomllib
+tomllib_loads = tomllib.loads
 
 ROBOT_FILE = Path(lwrsim.__file__).parent / "data" / "robots" / "kuka_lwr4.toml"
 QUICK = ["--plant", "analytic", "--no-figures", "--set", "timing.duration=0.2"]

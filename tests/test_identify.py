@@ -11,9 +11,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import DATA, random_link, random_states
 
 import lwrsim
-from conftest import DATA, random_link, random_states
 from lwrsim.identify import IdentificationError, Measurements, identify, identify_measurements, time_blocks
 
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"

@@ -9,15 +9,15 @@ friction-and-offsets fit; the commands write what they say."""
 from __future__ import annotations
 
 import json
-import tomllib
 import warnings
 
 import numpy as np
 import pytest
+import tomllib
+from conftest import DATA
 from matplotlib.image import imread
 
 import lwrsim
-from conftest import DATA
 from lwrsim.identification import consistent as consistent_mod
 from lwrsim.identification import validation
 from lwrsim.identification.excitation import ExcitationError, FourierTrajectory, design, write_excitation

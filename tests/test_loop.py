@@ -5,10 +5,10 @@ tracking errors (docs/model.md §22)."""
 
 import numpy as np
 import pytest
+from sim_robots import single_joint
 
 import lwrsim
 from lwrsim import _core
-from sim_robots import single_joint
 
 KEYS_2D = ["q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed"]
 POINTS = np.array([[0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0], [0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4],

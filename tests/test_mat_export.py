@@ -3,10 +3,11 @@
 import subprocess
 import sys
 
-import lwrsim
 import numpy as np
 import pytest
 import scipy.io
+
+import lwrsim
 
 
 def _lwrsim(*args, cwd):

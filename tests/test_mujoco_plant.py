@@ -58,7 +58,7 @@ def test_rk4_plant_matches_dop853_open_loop(lwr):
     for k in range(200):
         tau = law(k * TS, x[:n], x[n:])
         sol = solve_ivp(
-            lambda t, y: np.concatenate([y[n:], robot.forward(y[:n], y[n:], tau)]),
+            lambda t, y, tau=tau: np.concatenate([y[n:], robot.forward(y[:n], y[n:], tau)]),
             (k * TS, (k + 1) * TS), x, method="DOP853", rtol=1e-12, atol=1e-13,
         )  # fmt: skip
         x = sol.y[:, -1]

@@ -4,10 +4,10 @@ joint exactly, a released joint stops where Coulomb + viscous friction say."""
 
 import numpy as np
 import pytest
+from sim_robots import single_joint
 
 import lwrsim
 from lwrsim import _core
-from sim_robots import single_joint
 
 Q0 = np.array([0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1])
 QD0 = np.array([0.5, -0.6, 0.7, 0.8, -0.9, 0.5, 0.6])

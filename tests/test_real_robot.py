@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import DATA, IDX
 
 # RMS of measured minus predicted torque per joint A1..A7 (N·m), every second

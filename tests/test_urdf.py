@@ -18,10 +18,11 @@ import sys
 import warnings
 from pathlib import Path
 
-import lwrsim
 import numpy as np
 import pinocchio as pin
 import pytest
+
+import lwrsim
 from lwrsim.urdf import UrdfError, UrdfWarning
 
 RTOL = 1e-10

@@ -10,16 +10,28 @@ from .viz.gl import choose_gl as _choose_gl
 
 _choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
 from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
-from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
-from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
-from .urdf import UrdfError, UrdfWarning
-from .scenario import Scenario, ScenarioError, builtin_scenarios
-from .results import Result
-from .run import reference, run
+from .batch import (
+    Batch,
+    BatchError,
+    BatchInterrupted,
+    batch,
+    choice,
+    grid,
+    identified,
+    link_scale,
+    monte_carlo,
+    normal,
+    uniform,
+)
 from .compare import Comparison, compare
+from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .identify import Identification, IdentificationError, Measurements, identify
+from .results import Result
+from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
+from .run import reference, run
+from .scenario import Scenario, ScenarioError, builtin_scenarios
+from .urdf import UrdfError, UrdfWarning
 from .viz import RunDirError, load_run
-from .batch import Batch, BatchError, BatchInterrupted, batch, choice, grid, identified, link_scale, monte_carlo, normal, uniform
 
 __all__ = [
     "__version__",

@@ -25,9 +25,10 @@ import itertools
 import math
 import os
 import re
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,7 @@ class BatchError(ValueError):
 class BatchInterrupted(KeyboardInterrupt):
     """Ctrl-C during a study: `batch` holds the rows finished before it."""
 
-    def __init__(self, batch: "Batch"):
+    def __init__(self, batch: Batch):
         super().__init__("study interrupted: the finished runs are in .batch")
         self.batch = batch
 
@@ -631,7 +632,7 @@ def _assemble(base: Scenario, variations: list[dict], runs: list, raw: dict, kee
                 cols[f"{f}_{j + 1}"] = per[f][:, j]
     table = pd.DataFrame(cols)
     preps = [r.prep if isinstance(r, _Run) else None for r in runs]
-    logs = raw["logs"] if any(l is not None for l in raw["logs"]) else []
+    logs = raw["logs"] if any(log is not None for log in raw["logs"]) else []
     return Batch(scenario=base, variations=[{_key(k): v for k, v in d.items()} for d in variations], table=table,
                  seconds=np.array(raw["seconds"], dtype=float), wall_time=wall, keep=keep,
                  interrupted=raw["interrupted"], _logs=logs, _runs=preps)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ._core import __version__, bryant_to_rotation
-from .robot import Robot, RobotFileError, builtin_robots
+from .robot import Robot, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
 

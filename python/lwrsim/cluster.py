@@ -6,10 +6,10 @@ core per task, so the rows (and the table) are the local backend's bit for bit.
 
 from __future__ import annotations
 
-import time
-from typing import Any, Callable
-
 import importlib
+import time
+from collections.abc import Callable
+from typing import Any
 
 # The module (the package's name `batch` is the function).
 B = importlib.import_module(".batch", __package__)
@@ -30,7 +30,7 @@ def _ray():
 
 
 def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
-               progress: Callable[[int], Any] | None, address: str | None, start: float) -> "B.Batch":
+               progress: Callable[[int], Any] | None, address: str | None, start: float) -> B.Batch:
     """address: None (a Ray already initialised here, else a local one), "auto"
     (the cluster this machine belongs to) or the head's address ("host:6379",
     "ray://host:10001"). workers: at most this many tasks at once."""

@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .results import Result, _write_text, write_figures
-from .rundir import check_target, output_directory
 from .run import apply_overrides, as_scenario, run
+from .rundir import check_target, output_directory
 from .scenario import Scenario
 
 if TYPE_CHECKING:

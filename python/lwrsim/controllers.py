@@ -78,7 +78,7 @@ def instantiate(obj: Any, params: dict | None = None) -> Any:
     return obj
 
 
-def wrap(obj: Any, dof: int, model=None) -> "_core.PythonController":
+def wrap(obj: Any, dof: int, model=None) -> _core.PythonController:
     """The core's adapter around a controller object or function."""
     if isinstance(obj, _core.PythonController):
         return obj

@@ -61,7 +61,7 @@ class Measurements:
         return len(self.t)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Measurements":
+    def load(cls, path: str | Path) -> Measurements:
         """An .npz file with arrays `times`, `positions`, `velocities`,
         `accelerations`, `torques` (the layout of tests/data/README.md)."""
         path = Path(path)
@@ -96,7 +96,7 @@ class Measurements:
                 f"{self.source}: times must increase strictly; sample {k + 1} ({t[k + 1]!r} s) "
                 f"does not follow sample {k} ({t[k]!r} s)")
 
-    def select(self, start: int = 500, step: int = 2) -> "Measurements":
+    def select(self, start: int = 500, step: int = 2) -> Measurements:
         """Every `step`-th sample from sample `start` on (the first samples of a
         run are often a transient of the filters or of the motion)."""
         if start < 0 or step < 1:

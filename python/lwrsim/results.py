@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .robot import Robot
 from .limits import check_figure_size
+from .robot import Robot
 from .rundir import output_directory, umask
 from .scenario import Scenario
 

@@ -72,7 +72,7 @@ class _Ctx:
         self.source = source
         self.joint = joint
 
-    def at(self, joint: str) -> "_Ctx":
+    def at(self, joint: str) -> _Ctx:
         return _Ctx(self.source, joint)
 
     def error(self, field: str, message: str) -> RobotFileError:
@@ -289,7 +289,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
             known |= {"q_min_deg", "q_max_deg", "qd_max_deg_s", "qdd_max_deg_s2"}
         _no_unknown(jctx, "limits.", lt, known)
 
-        def limit(key: str, deg_key: str | None, required: bool = True) -> float:
+        def limit(key: str, deg_key: str | None, required: bool = True, lt=lt, jctx=jctx) -> float:
             if deg_key and key in lt and deg_key in lt:
                 raise jctx.error(f"limits.{key}", f"give either {key} or {deg_key}, not both")
             if deg_key and deg_key in lt:
@@ -304,7 +304,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
         q_min = limit("q_min", "q_min_deg" if revolute else None)
         q_max = limit("q_max", "q_max_deg" if revolute else None)
 
-        def given(key: str) -> tuple[str, Any]:
+        def given(key: str, lt=lt, revolute=revolute) -> tuple[str, Any]:
             """The limit's field and value as the file wrote them (degrees if so)."""
             deg = {"q_min": "q_min_deg", "q_max": "q_max_deg", "qd_max": "qd_max_deg_s", "qdd_max": "qdd_max_deg_s2"}
             k = deg.get(key, key) if revolute and deg.get(key, key) in lt else key
@@ -375,7 +375,7 @@ class Robot(_core.Robot):
     """
 
     @classmethod
-    def load(cls, name_or_path: str | Path | None = None, check_consistency: bool = True) -> "Robot":
+    def load(cls, name_or_path: str | Path | None = None, check_consistency: bool = True) -> Robot:
         if name_or_path is not None and Path(name_or_path).suffix.lower() == ".urdf":
             return cls.from_urdf(name_or_path, check_consistency=check_consistency)
         path = _resolve(name_or_path)
@@ -389,7 +389,7 @@ class Robot(_core.Robot):
 
     @classmethod
     def from_urdf(cls, path: str | Path, base: str | None = None, tip: str | None = None, gravity=None,
-                  check_consistency: bool = True) -> "Robot":
+                  check_consistency: bool = True) -> Robot:
         """The serial chain from link `base` to link `tip` of a URDF file (docs/urdf.md)."""
         from .urdf import load_urdf
 
@@ -403,7 +403,7 @@ class Robot(_core.Robot):
         return write_urdf(self, path)
 
     @classmethod
-    def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> "Robot":
+    def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> Robot:
         """A robot from a parsed robot document (the TOML structure as dicts and lists)."""
         return cls._from_spec(_parse(doc, source, check_consistency))
 
@@ -412,7 +412,7 @@ class Robot(_core.Robot):
         raise TypeError("build a Robot with Robot.load(name or path) or Robot.from_dict(document)")
 
     @classmethod
-    def _from_spec(cls, spec: dict) -> "Robot":
+    def _from_spec(cls, spec: dict) -> Robot:
         obj = cls.__new__(
             cls,
             spec["name"],
@@ -508,7 +508,7 @@ class Robot(_core.Robot):
         chi = self.parameters()
         return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
 
-    def with_parameters(self, chi, check_consistency: bool = True) -> "Robot":
+    def with_parameters(self, chi, check_consistency: bool = True) -> Robot:
         """The same robot with other standard parameters (17n, in the order of docs/model.md §5)."""
         chi = np.asarray(chi, dtype=float)
         if chi.shape != (17 * self.dof,):
@@ -530,13 +530,13 @@ class Robot(_core.Robot):
         chi = np.asarray(chi, dtype=float)
         return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
 
-    def without_friction(self) -> "Robot":
+    def without_friction(self) -> Robot:
         """The same robot with every viscous and Coulomb friction coefficient set to 0."""
         chi = self.parameters().reshape(self.dof, 17).copy()
         chi[:, [PARAM_NAMES.index(k) for k in ("Fvm", "Fcm", "Fvl", "Fcl")]] = 0.0
         return self.with_parameters(chi.ravel(), check_consistency=False)
 
-    def scaled(self, factor: float, check_consistency: bool = True) -> "Robot":
+    def scaled(self, factor: float, check_consistency: bool = True) -> Robot:
         """The same robot with every standard parameter multiplied by `factor`
         (a simple model-error study)."""
         return self.with_parameters(self.parameters() * float(factor), check_consistency)

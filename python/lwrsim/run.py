@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from . import run_extras as extras
 from ._core import rotation_to_bryant
 from .results import Result, summarize
 from .robot import Robot
 from .rundir import check_target
 from .scenario import Scenario, ScenarioError
-from . import run_extras as extras
 
 
 def as_scenario(scenario: str | Path | Scenario) -> Scenario:

@@ -37,7 +37,7 @@ class ScenarioError(ValueError):
         self.errors = [message]
 
     @classmethod
-    def collect(cls, errors: list[str]) -> "ScenarioError":
+    def collect(cls, errors: list[str]) -> ScenarioError:
         e = cls("\n".join(errors))
         e.errors = list(errors)
         return e
@@ -194,7 +194,7 @@ class Scenario:
 
     # --- construction ---------------------------------------------------------------
     @classmethod
-    def load(cls, name_or_path: str | Path) -> "Scenario":
+    def load(cls, name_or_path: str | Path) -> Scenario:
         path = _resolve(name_or_path)
         try:
             doc = tomllib.loads(path.read_text())
@@ -205,12 +205,12 @@ class Scenario:
         return cls.from_dict(doc, source=str(path), base_dir=path.parent)
 
     @classmethod
-    def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> "Scenario":
+    def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
         base_dir = base_dir or Path.cwd()
         resolved = _check(doc, source, base_dir)
         return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir)
 
-    def with_settings(self, settings: dict[str, Any]) -> "Scenario":
+    def with_settings(self, settings: dict[str, Any]) -> Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
         The result is checked again as a whole."""
         doc = copy.deepcopy(self.resolved)

@@ -23,7 +23,7 @@ study directory they produce (docs/studies.md).
 from __future__ import annotations
 
 import copy
-import math
+import importlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,12 +31,11 @@ from typing import Any
 
 import numpy as np
 
-import importlib
+from . import data as data_files
+from .scenario import Scenario, ScenarioError
 
 # The module (the package's name `batch` is the function).
 B = importlib.import_module(".batch", __package__)
-from . import data as data_files
-from .scenario import Scenario, ScenarioError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -67,7 +66,7 @@ class Study:
     source: str
 
     @classmethod
-    def load(cls, name_or_path: str | Path) -> "Study":
+    def load(cls, name_or_path: str | Path) -> Study:
         try:
             path = data_files.resolve("studies", name_or_path, ScenarioError)
         except ScenarioError as e:
@@ -79,7 +78,7 @@ class Study:
         return cls.from_dict(doc, source=str(path), base_dir=path.parent)
 
     @classmethod
-    def from_dict(cls, doc: dict, source: str = "<study>", base_dir: Path | None = None) -> "Study":
+    def from_dict(cls, doc: dict, source: str = "<study>", base_dir: Path | None = None) -> Study:
         base_dir = base_dir or Path.cwd()
 
         def err(key: str, msg: str) -> B.BatchError:
@@ -190,7 +189,7 @@ def _variations(doc: dict, err) -> list[dict]:
 
 
 def run_study(study: Study, out: Path, workers: int | None = None, ray: str | None = None,
-              progress_bar: bool | None = None, force: bool = False) -> "B.Batch":
+              progress_bar: bool | None = None, force: bool = False) -> B.Batch:
     """Runs the study and writes its directory (whole or not at all, as every
     output: lwrsim.rundir; a previous output there is replaced only with force);
     returns the Batch. On Ctrl-C the finished rows are written and
@@ -234,7 +233,7 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     return result
 
 
-def write_study(study: Study, result: "B.Batch", out: Path) -> list[Path]:
+def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     import tomli_w
 
     from .results import _atomic_write, _write_text
@@ -271,7 +270,7 @@ def write_study(study: Study, result: "B.Batch", out: Path) -> list[Path]:
     return written
 
 
-def _run_dirs(spec: Any, result: "B.Batch") -> list[int]:
+def _run_dirs(spec: Any, result: B.Batch) -> list[int]:
     status = result.table["status"]
     if spec == "none":
         return []
@@ -292,14 +291,14 @@ def _toml_safe(x: Any) -> Any:
     return x
 
 
-def varied_columns(result: "B.Batch") -> list[str]:
+def varied_columns(result: B.Batch) -> list[str]:
     """The variation keys that take more than one value in the study."""
     keys = [c for c in result.table.columns if c not in ("run",) and c in
             {k for v in result.variations for k in v}]
     return [k for k in keys if result.table[k].nunique(dropna=True) > 1]
 
 
-def study_figures(study: Study, result: "B.Batch") -> dict:
+def study_figures(study: Study, result: B.Batch) -> dict:
     """One figure per varied setting: each figure of merit against it, the runs
     as points, the median per value as a line (one colour per plant when the
     plant varies). Failed runs are left out (the table lists them)."""

@@ -141,7 +141,7 @@ class ConsistentProblem:
                 if key in b:
                     for axis, lim in zip(("MX", "MY", "MZ"), b[key]):
                         # sign · (MS - lim · M) >= 0
-                        fn = lambda chi, axis=axis, lim=float(lim): sign * (  # noqa: E731
+                        fn = lambda chi, axis=axis, lim=float(lim), sign=sign: sign * (  # noqa: E731
                             chi[PARAM_NAMES.index(axis)] - lim * chi[PARAM_NAMES.index("M")])
                         geq(*affine(j, fn))
         self.lin_a = np.array(lin_a).reshape(-1, nv)
@@ -166,7 +166,7 @@ class ConsistentProblem:
             blocks_b.append(self.lin_c)
             cones.append(clarabel.NonnegativeConeT(len(self.lin_a)))
         tril = [(r, c) for r in range(4) for c in range(r + 1)]
-        for l, (j, const, coef) in enumerate(self.psd):
+        for l, (_j, const, coef) in enumerate(self.psd):  # noqa: E741 - l: the link, as in the docs
             eps = EPS_PSD
             # J̃(u) - ε 1 ⪰ 0
             a = np.zeros((10, nx))
@@ -228,7 +228,7 @@ class ConsistentProblem:
         q = np.zeros(nx)
         q[:nv] = -2.0 * g
         if regularised:
-            for l, (j, const, coef) in enumerate(self.psd):
+            for l, (_j, _const, coef) in enumerate(self.psd):  # noqa: E741 - l: the link, as in the docs
                 for i, bm in coef.items():
                     q[i] += lam * float(np.trace(bm))  # tr(J0⁻¹ J) = tr(J̃)
                 q[nv + 14 * l + 10: nv + 14 * l + 14] = -lam

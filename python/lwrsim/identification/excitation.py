@@ -65,7 +65,7 @@ class FourierTrajectory:
                 "offset": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
 
     @classmethod
-    def from_table(cls, ref: dict) -> "FourierTrajectory":
+    def from_table(cls, ref: dict) -> FourierTrajectory:
         return cls(float(ref["period"]), np.array(ref["a"], dtype=float), np.array(ref["b"], dtype=float),
                    np.array(ref["offset"], dtype=float), int(ref["periods"]))
 

@@ -254,6 +254,7 @@ def load_bounds(path, robot) -> dict:
     """User bounds from a TOML file: one table per joint name, with any of
     mass = [lo, hi] (kg), com_min = [x, y, z], com_max = [x, y, z] (m, frame j)."""
     import math
+
     import tomllib
 
     try:

@@ -24,8 +24,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import _core
-from ..viz import model as visual
 from ..robot import PARAM_NAMES, Robot
+from ..viz import model as visual
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
 
