@@ -134,6 +134,20 @@ def test_output_is_refused_before_the_run(capsys, tmp_path):
     refused(capsys, "run", "joint", *QUICK, "--out", str(tmp_path / ("n" * 300)), says=["too long"])
 
 
+def test_a_run_that_fails_leaves_no_folders_behind(tmp_path):
+    """The output's parent folders are made when the writing starts, not before the
+    run: a run that stops on the way (here: its controller fails) leaves nothing."""
+    def fails(t, m, ref):
+        if t > 0.1:
+            raise RuntimeError("the controller gave up")
+        return np.zeros(7)
+
+    with pytest.raises(RuntimeError, match="gave up"):
+        lwrsim.run("joint", plant="analytic", controller=fails, out=tmp_path / "runs" / "deep" / "r",
+                   timing__duration=0.3, output__figures=False)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_previous_run_is_replaced_only_with_force(capsys, tmp_path):
     out = tmp_path / "run"
     assert cli(capsys, "run", "joint", *QUICK, "--out", str(out))[0] == 0

@@ -42,9 +42,10 @@ def is_output(path: Path) -> bool:
     return (Path(path) / MARKER).is_file()
 
 
-def check_target(out: str | Path, force: bool = False) -> Path:
-    """Refuses, before any work is done, a target that would be refused at the end;
-    creates its parent folders. Returns the target as a Path."""
+def check_target(out: str | Path, force: bool = False, create: bool = False) -> Path:
+    """Refuses, before any work is done, a target that would be refused at the end.
+    Creates its parent folders only with `create` (when the writing starts), so a
+    run refused later leaves no empty folders behind. Returns the target as a Path."""
     out = Path(out)
     if out.name in ("", ".", ".."):
         raise OutputError(f"{out}: an output directory needs a name of its own")
@@ -56,12 +57,19 @@ def check_target(out: str | Path, force: bool = False) -> Path:
                               "choose another --out (nothing was written)")
         if not force:
             raise OutputError(f"{out}: holds a previous output: pass --force (force=True) to replace it")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise OutputError(f"{out.parent}: exists and is not a directory") from None
-    if not os.access(out.parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{out.parent}: not writable")
+    # The nearest folder that exists is where the new ones would be made.
+    existing = out.parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{existing}: exists and is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{existing}: not writable")
+    if create:
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise OutputError(f"{out.parent}: exists and is not a directory") from None
     return out
 
 
@@ -71,7 +79,7 @@ def output_directory(out: str | Path, kind: str, force: bool = False) -> Iterato
     without an exception, renames it to `out` (replacing a previous output when
     `force`). On any exception, or a signal turned into one, the temporary
     directory is removed and `out` is left as it was."""
-    out = check_target(out, force)
+    out = check_target(out, force, create=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
     try:
         os.chmod(tmp, 0o777 & ~umask())  # mkdtemp makes 0700
