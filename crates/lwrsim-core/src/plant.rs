@@ -564,7 +564,8 @@ fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> 
     true
 }
 
-/// [`cholesky_solve`] for any size.
+/// [`cholesky_solve`] for any size. Kept as its own copy: one function of `n` for
+/// both, even inlined with a constant, made the whole loop 50 % slower (13.8 → 20.6 ms).
 fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
     for i in 0..n {
         for j in 0..i {
