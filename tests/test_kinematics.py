@@ -72,6 +72,26 @@ def test_dgm_is_the_product_of_mdh_matrices(setup):
         np.testing.assert_allclose(lwrsim.bryant_to_rotation(x[3:]), t[:3, :3], rtol=0, atol=1e-13)
 
 
+def test_frame_origins_are_the_mdh_chain(setup):
+    # The points the arm is drawn through (figures, replay, report): base, every
+    # frame origin of the MDH product, the tool point; same 1e-13 as the DGM.
+    robot, rng = setup
+    qs = robot.random_configurations(40, rng)
+    pts = robot.frame_origins(qs)
+    assert pts.shape == (40, robot.dof + 2, 3)
+    for q, p in zip(qs, pts):
+        t = robot.base
+        expect = [t[:3, 3]]
+        for (sigma, alpha, d, theta0, r0), qj in zip(robot.mdh, q):
+            theta, r = (theta0 + qj, r0) if sigma == 0 else (theta0, r0 + qj)
+            t = t @ mdh_matrix(alpha, d, theta, r)
+            expect.append(t[:3, 3])
+        expect.append((t @ robot.tool)[:3, 3])
+        np.testing.assert_allclose(p, np.array(expect), rtol=0, atol=1e-13)
+    with pytest.raises(ValueError, match=rf"q must be an array of shape \(N, {robot.dof}\)"):
+        robot.frame_origins(np.zeros((3, robot.dof + 1)))
+
+
 def test_kinematics_match_pinocchio_frames(robot_name, robots, pin_models):
     # Tool placement, world-aligned Jacobian and classical acceleration at q̈ = 0
     # (= J̇q̇) from Pinocchio's frame algorithms: 1e-12 absolute.

@@ -102,6 +102,8 @@ class Robot:
         """(6, n), world frame, at the tool point, linear rows first."""
     def jdot_qd(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> _Array:
         """J̇q̇ (6)."""
+    def frame_origins(self, q: npt.ArrayLike) -> _Array:
+        """Base, frame 1..n and tool-point origins over a motion: (N, n) → (N, n + 2, 3)."""
 
 def bryant_to_rotation(theta: npt.ArrayLike) -> _Array:
     """R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3), (3, 3)."""

@@ -457,7 +457,7 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     if every:
         n = base.robot().dof
         per_row = (12 * n + 1) * 8 + n  # 12 float columns, t, and the clipped flags
-        rows_bytes = sum((int(p.duration / p.ts + 1e-9) + every) // every * per_row
+        rows_bytes = sum((_core.sample_count(p.duration, p.ts) + every - 1) // every * per_row
                          for p in runs if isinstance(p, _Run))
         limit = _memory_limit()
         if rows_bytes > limit:

@@ -59,6 +59,24 @@ pub fn dgm(robot: &Robot, data: &mut Data, q: &[f64]) -> Matrix4<f64> {
     transform(&r, &p) * robot.tool()
 }
 
+/// World positions of frame 0 (the base), frames 1..n and the tool point: the
+/// points an arm is drawn through. `out` holds n + 2 points.
+pub fn frame_origins(robot: &Robot, data: &mut Data, q: &[f64], out: &mut [[f64; 3]]) {
+    let n = data.dof();
+    assert_eq!(out.len(), n + 2, "frame_origins needs n + 2 points");
+    update_transforms(robot, data, q);
+    let mut r = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
+    let mut p: Vector3<f64> = robot.base().fixed_view::<3, 1>(0, 3).into_owned();
+    out[0] = [p.x, p.y, p.z];
+    for j in 0..n {
+        p += r * data.pos[j];
+        r *= data.rot[j];
+        out[j + 1] = [p.x, p.y, p.z];
+    }
+    let p_e = p + r * robot.tool().fixed_view::<3, 1>(0, 3);
+    out[n + 1] = [p_e.x, p_e.y, p_e.z];
+}
+
 /// Tool position and Bryant angles, X = (p, θ1, θ2, θ3).
 pub fn pose(robot: &Robot, data: &mut Data, q: &[f64]) -> [f64; 6] {
     let t = dgm(robot, data, q);

@@ -427,6 +427,22 @@ impl PyRobot {
         let (q, qd) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?);
         Ok(PyArray1::from_slice(py, &kinematics::jdot_qd(&self.robot, &mut self.data, &q, &qd)))
     }
+
+    /// Origins of frame 0 (base), frames 1..n and the tool point over a motion:
+    /// q (N, n) → (N, n + 2, 3), world frame (the points an arm is drawn through).
+    fn frame_origins<'py>(&mut self, py: Python<'py>, q: Mat2<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let n = self.n();
+        let (rows, q) = batch_arg("q", &q, n)?;
+        let (robot, data) = (&self.robot, &mut self.data);
+        let out = py.detach(|| {
+            let mut points = vec![[0.0; 3]; rows * (n + 2)];
+            for (k, block) in points.chunks_mut(n + 2).enumerate() {
+                kinematics::frame_origins(robot, data, &q[k * n..(k + 1) * n], block);
+            }
+            points.into_iter().flatten().collect::<Vec<f64>>()
+        });
+        Ok(Array3::from_shape_vec((rows, n + 2, 3), out).expect("shape").into_pyarray(py))
+    }
 }
 
 fn three(name: &str, x: &Vec1<'_>) -> PyResult<[f64; 3]> {

@@ -1,5 +1,5 @@
-"""The arm's joint frames over a run, from the MDH table (the DGM link by link),
-for drawing the arm: origins of the base, frames 1..n and the tool point."""
+"""What the drawings of a run need: the arm's frame origins (from the core's
+DGM), the video frame times, and a continuous orientation."""
 
 from __future__ import annotations
 
@@ -8,27 +8,9 @@ import numpy as np
 
 def frame_origins(robot, q: np.ndarray) -> np.ndarray:
     """(N, n + 2, 3) world positions: frame 0 (base), frames 1..n, tool point,
-    for the N joint vectors q (N, n). Vectorised over samples."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    n_s = len(q)
-    mdh = robot.mdh
-    t = np.broadcast_to(robot.base, (n_s, 4, 4)).copy()
-    out = np.empty((n_s, robot.dof + 2, 3))
-    out[:, 0] = t[:, :3, 3]
-    for j, (sigma, alpha, d, theta0, r) in enumerate(mdh):
-        theta = np.full(n_s, theta0) + (q[:, j] if sigma == 0 else 0.0)
-        rr = np.full(n_s, r) + (q[:, j] if sigma == 1 else 0.0)
-        ca, sa = np.cos(alpha), np.sin(alpha)
-        ct, st = np.cos(theta), np.sin(theta)
-        a = np.zeros((n_s, 4, 4))
-        a[:, 0, 0], a[:, 0, 1], a[:, 0, 3] = ct, -st, d
-        a[:, 1, 0], a[:, 1, 1], a[:, 1, 2], a[:, 1, 3] = ca * st, ca * ct, -sa, -rr * sa
-        a[:, 2, 0], a[:, 2, 1], a[:, 2, 2], a[:, 2, 3] = sa * st, sa * ct, ca, rr * ca
-        a[:, 3, 3] = 1.0
-        t = t @ a
-        out[:, j + 1] = t[:, :3, 3]
-    out[:, -1] = (t @ robot.tool)[:, :3, 3]
-    return out
+    for the N joint vectors q (N, n), by the core's DGM (one MDH chain for
+    the model, the figures and the replay)."""
+    return robot.frame_origins(np.atleast_2d(np.asarray(q, dtype=float)))
 
 
 def sample_times(t: np.ndarray, fps: float, speed: float = 1.0) -> np.ndarray:
