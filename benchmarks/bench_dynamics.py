@@ -15,7 +15,7 @@ is timed from Python only.
 
 Like with like: every engine gets the same 7-joint model (Pinocchio via
 ``lwrsim.interop.pinocchio.to_pinocchio``, MuJoCo via
-``lwrsim.plants.mujoco.load_model(friction=False)``), drive inertias as
+``lwrsim.plants.mjcf.load_model(friction=False)``), drive inertias as
 armature. lwrsim's idm and forward also evaluate friction (the peers' calls do
 not); the cost is the same with friction zero (a row shows it). Before timing,
 the results of the three engines are compared on a few random states and the
@@ -75,7 +75,7 @@ def mujoco_native(robot, q, qd, qdd, tau) -> dict[str, dict]:
 
     import mujoco
 
-    from lwrsim.plants.mujoco import write_mjcf
+    from lwrsim.plants.mjcf import write_mjcf
 
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
@@ -168,7 +168,7 @@ def main(argv=None):
     import pinocchio as pin
 
     from lwrsim.interop.pinocchio import TOOL_FRAME, to_pinocchio
-    from lwrsim.plants.mujoco import load_model
+    from lwrsim.plants.mjcf import load_model
 
     mach = print_machine()
     robot = lwrsim.Robot.load()

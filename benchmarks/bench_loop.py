@@ -122,7 +122,7 @@ def pinocchio_run(robot, ref, rk4=False):
 def mujoco_run(robot, ref):
     import mujoco
 
-    from lwrsim.plants.mujoco import load_model
+    from lwrsim.plants.mjcf import load_model
 
     m = load_model(robot, friction=False, integrator="euler", timestep=TS)
     d = mujoco.MjData(m)

@@ -381,10 +381,75 @@ class AnalyticPlant:
     def measurement(self) -> _Measurement:
         """(q, qd, qdd, tau_s)."""
 
-class MujocoNative:
-    """The MuJoCo plant stepped from Rust; made by `MujocoPlant.native()`."""
+def mujoco_step_mode(rk4: bool, acceleration: str) -> Literal["rk4", "split", "step"]:
+    """How the MuJoCo plant steps a control period, for an RK4 (True) or an
+    Euler-type integrator and an acceleration setting ("state" or "step");
+    ValueError for another setting or "step" with RK4."""
 
-    def __new__(cls, owner: Any, library: str) -> Self: ...
+class MujocoCoefficients:
+    """The MuJoCo plant's drive coefficients per joint (friction False: no
+    motor friction) and its sensor torque (docs/model.md §21)."""
+
+    def __new__(cls, robot: Robot, friction: bool) -> Self: ...
+    @property
+    def offm(self) -> list[float]: ...
+    @property
+    def ia(self) -> list[float]: ...
+    @property
+    def fvm(self) -> list[float]: ...
+    @property
+    def motor_share(self) -> list[float]:
+        """Fcm / (Fcm + Fcl); 0 where that is 0 or without friction."""
+    @property
+    def offl(self) -> list[float]: ...
+    def sensor_torques(
+        self,
+        qfrc_actuator: npt.NDArray[np.float64],
+        qacc: npt.NDArray[np.float64],
+        qvel: npt.NDArray[np.float64],
+        friction_force: npt.NDArray[np.float64],
+        out: npt.NDArray[np.float64],
+    ) -> None:
+        """τ_s into out (n, contiguous float64 arrays); friction_force is MuJoCo's
+        joint friction force."""
+
+class MujocoNativeConfig:
+    """What `MujocoNative` needs of a MujocoPlant, filled once by
+    `MujocoPlant.native()`: the arrays are the `mujoco` package's views of the
+    data (n floats each; xpos, xmat, xipos, xfrc_applied nbody rows)."""
+
+    def __new__(
+        cls,
+        *,
+        library: str,
+        model_address: int,
+        data_address: int,
+        qpos: npt.NDArray[np.float64],
+        qvel: npt.NDArray[np.float64],
+        qacc: npt.NDArray[np.float64],
+        ctrl: npt.NDArray[np.float64],
+        qfrc_actuator: npt.NDArray[np.float64],
+        qfrc_constraint: npt.NDArray[np.float64],
+        warning_counts: npt.NDArray[np.int32],
+        step_mode: Literal["rk4", "split", "step"],
+        coefficients: MujocoCoefficients,
+        q_min: Sequence[float],
+        q_max: Sequence[float],
+        wrenches: Sequence[tuple[int, _Wrench | dict[str, Any]]],
+        xpos: npt.NDArray[np.float64],
+        xmat: npt.NDArray[np.float64],
+        xipos: npt.NDArray[np.float64],
+        xfrc_applied: npt.NDArray[np.float64],
+    ) -> Self: ...
+    @property
+    def step_mode(self) -> Literal["rk4", "split", "step"]: ...
+
+class MujocoNative:
+    """The MuJoCo plant stepped from Rust; made by `MujocoPlant.native()`. It
+    calls back into `plant` (reset, measurement, start_period, warning_message,
+    bad_torque_message) for the rare cases."""
+
+    def __new__(cls, plant: Any, config: MujocoNativeConfig) -> Self: ...
     @property
     def dof(self) -> int: ...
     @property

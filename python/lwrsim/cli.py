@@ -81,7 +81,7 @@ def _cmd_export(args) -> int:
     if args.urdf:
         print(f"URDF written to {robot.to_urdf(args.urdf)}")
     if args.mjcf:
-        from .plants.mujoco import write_mjcf
+        from .plants.mjcf import write_mjcf
 
         print(f"MJCF written to {write_mjcf(robot, args.mjcf)}")
     return 0

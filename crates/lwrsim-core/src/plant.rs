@@ -56,6 +56,17 @@ pub trait Plant {
     fn measurement(&self) -> &Measurement;
 }
 
+/// The joint torque sensor (docs/model.md §19): τ_s = τ_m − Ia q̈ − τ_fm + offl,
+/// with τ_m the motor torque applied (τ_cmd − offm), τ_fm = Fvm q̇ + τ_c the motor
+/// friction and τ_c its Coulomb part (how each plant knows it: §20, §21). Every
+/// plant computes its sensor torque here, in this order of operations, so that
+/// the Python and the native MuJoCo plant agree to the bit.
+#[inline]
+pub fn sensor_torque(tau_m: f64, ia: f64, qdd: f64, fvm: f64, qd: f64, tau_c: f64, offl: f64) -> f64 {
+    let tau_fm = fvm * qd + tau_c;
+    tau_m - ia * qdd - tau_fm + offl
+}
+
 /// How the analytic plant integrates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Integrator {
@@ -515,8 +526,9 @@ impl AnalyticPlant {
                 Integrator::TimeStepping => self.s[i],
                 Integrator::Rk4 => (self.v[i] / self.eps).tanh(),
             };
-            let tau_fm = p.fvm * self.v[i] + p.fcm * coulomb;
-            self.meas.tau_s[i] = tau[i] - p.offm - p.ia * self.meas.qdd[i] - tau_fm + p.offl;
+            let tau_m = tau[i] - p.offm;
+            self.meas.tau_s[i] =
+                sensor_torque(tau_m, p.ia, self.meas.qdd[i], p.fvm, self.v[i], p.fcm * coulomb, p.offl);
         }
     }
 }

@@ -461,7 +461,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
-    m.add_class::<mujoco_plant::MujocoNative>()?;
+    mujoco_plant::register(m)?;
     sim::register(m)?;
     pycontroller::register(m)?;
     loads::register(m)?;

@@ -4,7 +4,8 @@
 //! native MuJoCo plant.
 
 use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile};
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use lwrsim_core::mujoco::add_body_wrench;
+use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -77,7 +78,8 @@ pub fn set_external_wrenches(mut plant: PyRefMut<'_, PyAnalyticPlant>, wrenches:
 
 /// The wrenches of a MuJoCo plant: each on a body (its MuJoCo id), at a point in
 /// the body's frame, written into xfrc_applied (force and moment at the body's
-/// centre of mass, world frame) before every MuJoCo step.
+/// centre of mass, world frame; lwrsim_core::mujoco::add_body_wrench) before
+/// every MuJoCo step.
 pub(crate) struct MujocoWrenches {
     items: Vec<(usize, ExternalWrench)>,
     xpos: *const f64,
@@ -86,39 +88,38 @@ pub(crate) struct MujocoWrenches {
     xfrc: *mut f64,
 }
 
-fn flat_view(data: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<*mut f64> {
-    let a = data.getattr(name)?;
-    let flat = a.call_method0("ravel")?;
-    let flat = flat.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not float64")))?;
-    if flat.len() != len
-        || !flat.is_c_contiguous()
-        || !a.getattr("flags")?.getattr("c_contiguous")?.extract::<bool>()?
-    {
-        return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {len} floats")));
+/// The data pointer of a contiguous (nbody, cols) float64 view.
+fn body_view(name: &str, a: &Bound<'_, PyArray2<f64>>, cols: usize, nbody: usize) -> PyResult<*mut f64> {
+    if a.shape() != [nbody, cols] || !a.is_c_contiguous() {
+        return Err(PyValueError::new_err(format!("{name}: expected a contiguous {nbody} x {cols} array of floats")));
     }
-    Ok(flat.data())
+    Ok(a.data())
 }
 
 impl MujocoWrenches {
-    /// From the Python MujocoPlant's `_wrench_items` (list of (body id, wrench dict)); None when empty.
-    pub(crate) fn from_owner(owner: &Bound<'_, PyAny>) -> PyResult<Option<Self>> {
-        let Ok(items) = owner.getattr("_wrench_items") else { return Ok(None) };
-        let mut out = Vec::new();
-        for item in items.try_iter()? {
-            let (id, d): (usize, Bound<'_, PyDict>) = item?.extract()?;
-            out.push((id, wrench_from_dict(&d)?));
-        }
-        if out.is_empty() {
+    /// The wrenches on the bodies of MuJoCo's data whose xpos, xmat, xipos and
+    /// xfrc_applied these are; None where there are no wrenches.
+    pub(crate) fn new(
+        py: Python<'_>,
+        items: &[(usize, ExternalWrench)],
+        bodies: &[Py<PyArray2<f64>>; 4],
+    ) -> PyResult<Option<Self>> {
+        if items.is_empty() {
             return Ok(None);
         }
-        let nbody: usize = owner.getattr("model")?.getattr("nbody")?.extract()?;
-        let data = owner.getattr("data")?;
+        let [xpos, xmat, xipos, xfrc] = bodies.each_ref().map(|a| a.bind(py));
+        let nbody = xpos.shape()[0];
+        if let Some((id, _)) = items.iter().find(|(id, _)| *id >= nbody) {
+            return Err(PyValueError::new_err(format!(
+                "external wrench: body id {id} is not one of the {nbody} bodies"
+            )));
+        }
         Ok(Some(MujocoWrenches {
-            items: out,
-            xpos: flat_view(&data, "xpos", 3 * nbody)?,
-            xmat: flat_view(&data, "xmat", 9 * nbody)?,
-            xipos: flat_view(&data, "xipos", 3 * nbody)?,
-            xfrc: flat_view(&data, "xfrc_applied", 6 * nbody)?,
+            items: items.to_vec(),
+            xpos: body_view("xpos", xpos, 3, nbody)?,
+            xmat: body_view("xmat", xmat, 9, nbody)?,
+            xipos: body_view("xipos", xipos, 3, nbody)?,
+            xfrc: body_view("xfrc_applied", xfrc, 6, nbody)?,
         }))
     }
 
@@ -131,20 +132,9 @@ impl MujocoWrenches {
             std::slice::from_raw_parts_mut(self.xfrc.add(6 * b), 6).fill(0.0);
         }
         for (b, w) in &self.items {
-            let s = w.profile.at(t);
-            let (xpos, xmat, xipos) = (self.xpos.add(3 * b), self.xmat.add(9 * b), self.xipos.add(3 * b));
+            let at = |p: *const f64, k: usize| std::slice::from_raw_parts(p.add(k * b), k);
             let frc = std::slice::from_raw_parts_mut(self.xfrc.add(6 * b), 6);
-            let mut p = [0.0; 3];
-            for (r, pr) in p.iter_mut().enumerate() {
-                *pr = *xpos.add(r) + (0..3).map(|c| *xmat.add(3 * r + c) * w.point[c]).sum::<f64>();
-            }
-            let d = [p[0] - *xipos, p[1] - *xipos.add(1), p[2] - *xipos.add(2)];
-            let f = [w.force[0] * s, w.force[1] * s, w.force[2] * s];
-            let cross = [d[1] * f[2] - d[2] * f[1], d[2] * f[0] - d[0] * f[2], d[0] * f[1] - d[1] * f[0]];
-            for k in 0..3 {
-                frc[k] += f[k];
-                frc[3 + k] += w.moment[k] * s + cross[k];
-            }
+            add_body_wrench(w, w.profile.at(t), at(self.xpos, 3), at(self.xmat, 9), at(self.xipos, 3), frc);
         }
     }
 }

@@ -1,24 +1,28 @@
-//! Native fast path of the MuJoCo plant (python/lwrsim/plants/mujoco.py).
+//! Native fast path of the MuJoCo plant (python/lwrsim/plants/mujoco.py): the
+//! core's plant (lwrsim_core::mujoco, which decides the step sequence, the limit
+//! test and the sensor torque) on an engine made of MuJoCo's C functions, looked
+//! up in the libmujoco the `mujoco` package has already loaded, and the
+//! package's own numpy views of the C arrays: no struct offsets are computed here.
 //!
-//! The Python `MujocoPlant` owns the MuJoCo model and data; this plant drives
-//! the same `mjModel`/`mjData` from Rust, calling MuJoCo's C functions (looked
-//! up in the libmujoco the `mujoco` package has already loaded) and reading and
-//! writing the state through the package's own numpy views of the C arrays
-//! (qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint, the warning
-//! counters), taken once: no struct offsets are computed here.
-//!
-//! Each step repeats the same operations as the Python plant, in the same
-//! order, so both give the same numbers. The rare cases go back to the Python
-//! object: reset, a new control period, a joint beyond its limit (where the
-//! friction force must be read from the constraint rows), and the text of a
-//! MuJoCo warning.
+//! The Python `MujocoPlant` owns the model and data and fills a
+//! `MujocoNativeConfig` once (`MujocoPlant.native()`); the rare cases go back
+//! to it through its public callbacks (reset, measurement, start_period,
+//! warning_message, bad_torque_message). `MujocoCoefficients` gives the Python
+//! plant the core's sensor torque, so both plants compute the same numbers.
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
+use lwrsim_core::load::ExternalWrench;
+use lwrsim_core::mujoco::{Coefficients, Engine, MujocoPlant, Owner, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyUntypedArrayMethods};
+use pyo3::call::PyCallArgs;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+use crate::loads::{wrench_from_dict, MujocoWrenches};
+use crate::PyRobot;
 
 type StepFn = unsafe extern "C" fn(*const c_void, *mut c_void);
 type SkipFn = unsafe extern "C" fn(*const c_void, *mut c_void, c_int, c_int);
@@ -90,7 +94,7 @@ impl Api {
     }
 }
 
-/// A contiguous float64 numpy view of one of MuJoCo's arrays, of length n.
+/// The data pointer of a contiguous float64 view of one of MuJoCo's arrays, of length n.
 fn f64_view(name: &str, a: &Bound<'_, PyArray1<f64>>, n: usize) -> PyResult<*mut f64> {
     if a.len() != n || !a.is_c_contiguous() {
         return Err(PyValueError::new_err(format!("{name}: expected a contiguous array of {n} floats")));
@@ -98,15 +102,173 @@ fn f64_view(name: &str, a: &Bound<'_, PyArray1<f64>>, n: usize) -> PyResult<*mut
     Ok(a.data())
 }
 
-/// The MuJoCo plant stepped from Rust. Made by `MujocoPlant.native()`; pass it
-/// to the closed loop as the plant.
-#[pyclass(name = "MujocoNative", module = "lwrsim._core")]
-pub struct MujocoNative {
-    /// The Python MujocoPlant: owns the MjModel/MjData these pointers point into.
-    owner: Py<PyAny>,
+fn plant_error(e: PlantError) -> PyErr {
+    PyValueError::new_err(e.0)
+}
+
+/// mujoco_step_mode(rk4, acceleration) -> "rk4" | "split" | "step": how the
+/// MuJoCo plant steps a control period, for an RK4 (or an Euler-type)
+/// integrator and an acceleration setting ("state" or "step").
+#[pyfunction]
+pub fn mujoco_step_mode(rk4: bool, acceleration: &str) -> PyResult<&'static str> {
+    StepMode::choose(rk4, acceleration).map(|m| m.as_str()).map_err(plant_error)
+}
+
+/// MujocoCoefficients(robot, friction): the MuJoCo plant's drive coefficients
+/// (offm, ia, fvm, motor_share, offl per joint) and its sensor torque.
+#[pyclass(name = "MujocoCoefficients", module = "lwrsim._core", frozen)]
+pub struct PyMujocoCoefficients {
+    inner: Coefficients,
+}
+
+#[pymethods]
+impl PyMujocoCoefficients {
+    #[new]
+    fn new(robot: PyRef<'_, PyRobot>, friction: bool) -> Self {
+        PyMujocoCoefficients { inner: Coefficients::of(robot.robot(), friction) }
+    }
+
+    #[getter]
+    fn offm(&self) -> Vec<f64> {
+        self.inner.offm.clone()
+    }
+
+    #[getter]
+    fn ia(&self) -> Vec<f64> {
+        self.inner.ia.clone()
+    }
+
+    #[getter]
+    fn fvm(&self) -> Vec<f64> {
+        self.inner.fvm.clone()
+    }
+
+    #[getter]
+    fn motor_share(&self) -> Vec<f64> {
+        self.inner.motor_share.clone()
+    }
+
+    #[getter]
+    fn offl(&self) -> Vec<f64> {
+        self.inner.offl.clone()
+    }
+
+    /// sensor_torques(qfrc_actuator, qacc, qvel, friction_force, out): τ_s into
+    /// out (docs/model.md §21), friction_force being MuJoCo's joint friction force.
+    fn sensor_torques(
+        &self,
+        qfrc_actuator: PyReadonlyArray1<'_, f64>,
+        qacc: PyReadonlyArray1<'_, f64>,
+        qvel: PyReadonlyArray1<'_, f64>,
+        friction_force: PyReadonlyArray1<'_, f64>,
+        mut out: PyReadwriteArray1<'_, f64>,
+    ) -> PyResult<()> {
+        let n = self.inner.dof();
+        let out = out.as_slice_mut().map_err(|_| PyValueError::new_err("out: expected a contiguous array"))?;
+        let mut inputs = [&qfrc_actuator, &qacc, &qvel, &friction_force].into_iter();
+        let mut next = |name: &str| -> PyResult<&[f64]> {
+            inputs
+                .next()
+                .expect("four inputs")
+                .as_slice()
+                .ok()
+                .filter(|a| a.len() == n)
+                .ok_or_else(|| PyValueError::new_err(format!("{name}: expected a contiguous array of {n} floats")))
+        };
+        let (fa, qdd, qd, fc) = (next("qfrc_actuator")?, next("qacc")?, next("qvel")?, next("friction_force")?);
+        if out.len() != n {
+            return Err(PyValueError::new_err(format!("out: expected {n} floats")));
+        }
+        self.inner.sensor_torques(fa, qdd, qd, fc, out);
+        Ok(())
+    }
+}
+
+/// What the native plant needs of a MujocoPlant, filled once by
+/// `MujocoPlant.native()`: the library, the model and data (their addresses
+/// and the `mujoco` package's views of the data's arrays), the step mode, the
+/// coefficients, the joint ranges and the external wrenches.
+#[pyclass(name = "MujocoNativeConfig", module = "lwrsim._core", frozen)]
+pub struct MujocoNativeConfig {
+    library: String,
+    model_address: usize,
+    data_address: usize,
+    /// qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint.
+    state: [Py<PyArray1<f64>>; 6],
+    warning_counts: Py<PyArray1<i32>>,
+    step_mode: StepMode,
+    coefficients: Coefficients,
+    q_min: Vec<f64>,
+    q_max: Vec<f64>,
+    wrenches: Vec<(usize, ExternalWrench)>,
+    /// xpos, xmat, xipos, xfrc_applied (nbody rows), for the wrenches.
+    bodies: [Py<PyArray2<f64>>; 4],
+}
+
+#[pymethods]
+impl MujocoNativeConfig {
+    /// Keyword arguments only. wrenches: (MuJoCo body id, wrench dict) pairs,
+    /// the point in that body's frame; written through xfrc_applied from the
+    /// body poses xpos, xmat, xipos.
+    #[new]
+    #[pyo3(signature = (*, library, model_address, data_address, qpos, qvel, qacc, ctrl, qfrc_actuator,
+        qfrc_constraint, warning_counts, step_mode, coefficients, q_min, q_max, wrenches, xpos, xmat, xipos,
+        xfrc_applied))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        library: String,
+        model_address: usize,
+        data_address: usize,
+        qpos: Py<PyArray1<f64>>,
+        qvel: Py<PyArray1<f64>>,
+        qacc: Py<PyArray1<f64>>,
+        ctrl: Py<PyArray1<f64>>,
+        qfrc_actuator: Py<PyArray1<f64>>,
+        qfrc_constraint: Py<PyArray1<f64>>,
+        warning_counts: Py<PyArray1<i32>>,
+        step_mode: &str,
+        coefficients: PyRef<'_, PyMujocoCoefficients>,
+        q_min: Vec<f64>,
+        q_max: Vec<f64>,
+        wrenches: Vec<(usize, Bound<'_, PyDict>)>,
+        xpos: Py<PyArray2<f64>>,
+        xmat: Py<PyArray2<f64>>,
+        xipos: Py<PyArray2<f64>>,
+        xfrc_applied: Py<PyArray2<f64>>,
+    ) -> PyResult<Self> {
+        let n = coefficients.inner.dof();
+        if q_min.len() != n || q_max.len() != n {
+            return Err(PyValueError::new_err(format!("q_min, q_max: expected {n} values each")));
+        }
+        let wrenches = wrenches.iter().map(|(id, w)| Ok((*id, wrench_from_dict(w)?))).collect::<PyResult<_>>()?;
+        Ok(MujocoNativeConfig {
+            library,
+            model_address,
+            data_address,
+            state: [qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint],
+            warning_counts,
+            step_mode: StepMode::parse(step_mode).map_err(plant_error)?,
+            coefficients: coefficients.inner.clone(),
+            q_min,
+            q_max,
+            wrenches,
+            bodies: [xpos, xmat, xipos, xfrc_applied],
+        })
+    }
+
+    #[getter]
+    fn step_mode(&self) -> &'static str {
+        self.step_mode.as_str()
+    }
+}
+
+/// MuJoCo's C functions on the model and data of a MujocoPlant, through the
+/// `mujoco` package's views of the data's arrays.
+struct NativeEngine {
     api: Api,
     m: *const c_void,
     d: *mut c_void,
+    n: usize,
     qpos: *mut f64,
     qvel: *mut f64,
     qacc: *mut f64,
@@ -116,296 +278,243 @@ pub struct MujocoNative {
     warnings: *const i32,
     warning_stride: isize,
     n_warnings: usize,
-    n: usize,
-    rk4: bool,
-    /// acceleration="state" with an Euler-type integrator: split steps, then
-    /// the acceleration stage at the new state.
-    split: bool,
-    /// Where the last step started, for acceleration="step" (its constraint
-    /// rows belong to that state).
-    q_start: Vec<f64>,
-    substeps: usize,
-    dt: f64,
-    time: f64,
-    synced: bool,
-    ia: Vec<f64>,
-    fvm: Vec<f64>,
-    offm: Vec<f64>,
-    offl: Vec<f64>,
-    share: Vec<f64>,
-    q_min: Vec<f64>,
-    q_max: Vec<f64>,
-    meas: Measurement,
-    /// External wrenches through xfrc_applied (src/loads.rs); None: none.
-    wrenches: Option<crate::loads::MujocoWrenches>,
+    wrenches: Option<MujocoWrenches>,
 }
 
-// SAFETY: the raw pointers address the MjModel/MjData kept alive by `owner`;
-// they are only used through `&mut self`, so never from two threads at once.
-unsafe impl Send for MujocoNative {}
-unsafe impl Sync for MujocoNative {}
+// SAFETY: the raw pointers address the MjModel/MjData kept alive by the owning
+// MujocoPlant (held by MujocoNative); they are only used through `&mut self`
+// or `&self` of the one MujocoNative, never from two threads at once.
+unsafe impl Send for NativeEngine {}
+unsafe impl Sync for NativeEngine {}
 
-fn vec_attr(owner: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
-    owner.getattr(name)?.extract()
-}
-
-#[pymethods]
-impl MujocoNative {
-    /// MujocoNative(owner, library): `owner` is the Python MujocoPlant, `library`
-    /// the path of the libmujoco its `mujoco` package loaded.
-    #[new]
-    fn new(owner: &Bound<'_, PyAny>, library: &str) -> PyResult<Self> {
-        let api = Api::load(library)?;
-        let model = owner.getattr("model")?;
-        let data = owner.getattr("data")?;
-        let n: usize = owner.getattr("dof")?.extract()?;
-        let view = |name: &str| -> PyResult<*mut f64> {
-            let a = data.getattr(name)?;
-            let a =
-                a.cast::<PyArray1<f64>>().map_err(|_| PyValueError::new_err(format!("{name}: not a float64 array")))?;
-            f64_view(name, a, n)
-        };
-        let warnings = owner.getattr("_warnings")?;
-        let warnings =
-            warnings.cast::<PyArray1<i32>>().map_err(|_| PyValueError::new_err("_warnings: not an int32 array"))?;
-        let warning_stride = warnings.strides()[0];
-        let n_warnings = warnings.len();
-        let m_addr: usize = model.getattr("_address")?.extract()?;
-        let d_addr: usize = data.getattr("_address")?.extract()?;
-        let range: Vec<Vec<f64>> = model.getattr("jnt_range")?.call_method0("tolist")?.extract()?;
-        if range.len() != n {
-            return Err(PyValueError::new_err(format!("jnt_range: expected {n} rows")));
+impl NativeEngine {
+    fn new(py: Python<'_>, config: &MujocoNativeConfig, n: usize) -> PyResult<Self> {
+        let names = ["qpos", "qvel", "qacc", "ctrl", "qfrc_actuator", "qfrc_constraint"];
+        let mut views = [std::ptr::null_mut(); 6];
+        for ((view, a), name) in views.iter_mut().zip(&config.state).zip(names) {
+            *view = f64_view(name, a.bind(py), n)?;
         }
-        let ptr_of = |name: &str| view(name);
-        Ok(MujocoNative {
-            api,
-            m: m_addr as *const c_void,
-            d: d_addr as *mut c_void,
-            qpos: ptr_of("qpos")?,
-            qvel: ptr_of("qvel")?,
-            qacc: ptr_of("qacc")?,
-            ctrl: ptr_of("ctrl")?,
-            qfrc_actuator: ptr_of("qfrc_actuator")?,
-            qfrc_constraint: ptr_of("qfrc_constraint")?,
-            warnings: warnings.data() as *const i32,
-            warning_stride,
-            n_warnings,
+        let warnings = config.warning_counts.bind(py);
+        let [qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint] = views;
+        Ok(NativeEngine {
+            api: Api::load(&config.library)?,
+            m: config.model_address as *const c_void,
+            d: config.data_address as *mut c_void,
             n,
-            rk4: owner.getattr("_rk4")?.extract()?,
-            split: owner.getattr("_split")?.extract()?,
-            q_start: vec![0.0; n],
-            substeps: 1,
-            dt: f64::NAN,
-            time: 0.0,
-            synced: false,
-            ia: vec_attr(owner, "_ia")?,
-            fvm: vec_attr(owner, "_fvm")?,
-            offm: vec_attr(owner, "_offm")?,
-            offl: vec_attr(owner, "_offl")?,
-            share: vec_attr(owner, "_motor_share")?,
-            q_min: range.iter().map(|r| r[0]).collect(),
-            q_max: range.iter().map(|r| r[1]).collect(),
-            meas: Measurement::zeros(n),
-            wrenches: crate::loads::MujocoWrenches::from_owner(owner)?,
-            owner: owner.clone().unbind(),
+            qpos,
+            qvel,
+            qacc,
+            ctrl,
+            qfrc_actuator,
+            qfrc_constraint,
+            warnings: warnings.data() as *const i32,
+            warning_stride: warnings.strides()[0],
+            n_warnings: warnings.len(),
+            wrenches: MujocoWrenches::new(py, &config.wrenches, &config.bodies)?,
         })
     }
 
-    #[getter]
-    fn dof(&self) -> usize {
-        self.n
+    fn view(&self, p: *mut f64) -> &[f64] {
+        // SAFETY: p is one of the n-arrays of the live mjData (see `new`).
+        unsafe { std::slice::from_raw_parts(p, self.n) }
     }
+}
 
-    /// The Python MujocoPlant this drives.
-    #[getter]
-    pub fn plant(&self, py: Python<'_>) -> Py<PyAny> {
-        self.owner.clone_ref(py)
+impl Engine for NativeEngine {
+    fn step(&mut self) {
+        // SAFETY (each call): MuJoCo's functions on the model and data they were made for.
+        unsafe { (self.api.step)(self.m, self.d) }
     }
-
-    /// reset(q0, qd0): as MujocoPlant.reset.
-    #[pyo3(name = "reset")]
-    fn py_reset(&mut self, q0: Vec<f64>, qd0: Vec<f64>) -> PyResult<()> {
-        Plant::reset(self, &q0, &qd0).map_err(|e| PyValueError::new_err(e.0))
+    fn step1(&mut self) {
+        unsafe { (self.api.step1)(self.m, self.d) }
     }
-
-    /// step(tau, dt): as MujocoPlant.step.
-    #[pyo3(name = "step")]
-    fn py_step(&mut self, tau: Vec<f64>, dt: f64) -> PyResult<()> {
-        if tau.len() != self.n {
-            return Err(PyValueError::new_err(format!("tau: expected {} motor torques, got {}", self.n, tau.len())));
+    fn step2(&mut self) {
+        unsafe { (self.api.step2)(self.m, self.d) }
+    }
+    fn forward(&mut self) {
+        unsafe { (self.api.forward)(self.m, self.d) }
+    }
+    fn acceleration_stage(&mut self) {
+        unsafe { (self.api.forward_skip)(self.m, self.d, MJSTAGE_VEL, 0) }
+    }
+    fn apply_wrenches(&mut self, t: f64) {
+        if let Some(w) = &self.wrenches {
+            // SAFETY: the views address the live mjData (MujocoWrenches::new).
+            unsafe { w.apply(t) }
         }
-        Plant::step(self, &tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
     }
-
-    /// measurement() -> (q, qd, qdd, tau_s) as lists.
-    #[pyo3(name = "measurement")]
-    fn py_measurement(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-        let m = &self.meas;
-        (m.q.clone(), m.qd.clone(), m.qdd.clone(), m.tau_s.clone())
-    }
-}
-
-type MeasurementLists = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
-
-fn py_err(e: PyErr) -> PlantError {
-    PlantError(Python::attach(|py| e.value(py).to_string()))
-}
-
-impl MujocoNative {
-    /// Copies the Python plant's measurement (after reset, or when a joint is
-    /// beyond its limit).
-    fn measurement_from_python(&mut self, method: &str) -> Result<(), PlantError> {
-        let r: PyResult<MeasurementLists> = Python::attach(|py| {
-            let m = self.owner.bind(py).call_method0(method)?;
-            let m = m.cast::<pyo3::types::PyTuple>()?;
-            let get = |i: usize| -> PyResult<Vec<f64>> { m.get_item(i)?.extract() };
-            Ok((get(0)?, get(1)?, get(2)?, get(3)?))
-        });
-        let (q, qd, qdd, ts) = r.map_err(py_err)?;
-        self.meas.q.copy_from_slice(&q);
-        self.meas.qd.copy_from_slice(&qd);
-        self.meas.qdd.copy_from_slice(&qdd);
-        self.meas.tau_s.copy_from_slice(&ts);
-        Ok(())
-    }
-
     fn any_warning(&self) -> bool {
         // SAFETY: n_warnings int32 counters, warning_stride bytes apart, inside mjData.
         (0..self.n_warnings).any(|k| unsafe {
             *((self.warnings as *const u8).offset(k as isize * self.warning_stride) as *const i32) != 0
         })
     }
+    fn ctrl(&mut self) -> &mut [f64] {
+        // SAFETY: as `view`, and only through &mut self.
+        unsafe { std::slice::from_raw_parts_mut(self.ctrl, self.n) }
+    }
+    fn qpos(&self) -> &[f64] {
+        self.view(self.qpos)
+    }
+    fn qvel(&self) -> &[f64] {
+        self.view(self.qvel)
+    }
+    fn qacc(&self) -> &[f64] {
+        self.view(self.qacc)
+    }
+    fn qfrc_actuator(&self) -> &[f64] {
+        self.view(self.qfrc_actuator)
+    }
+    fn qfrc_constraint(&self) -> &[f64] {
+        self.view(self.qfrc_constraint)
+    }
+}
 
-    fn warning_error(&self, t0: f64) -> PlantError {
-        Python::attach(|py| match self.owner.bind(py).call_method1("_warning_message", (t0,)) {
-            Ok(msg) => PlantError(msg.to_string()),
-            Err(e) => PlantError(e.value(py).to_string()),
+fn py_err(e: PyErr) -> PlantError {
+    PlantError(Python::attach(|py| e.value(py).to_string()))
+}
+
+/// The Python MujocoPlant, for the rare cases: its public callbacks.
+struct PythonOwner {
+    plant: Py<PyAny>,
+}
+
+impl PythonOwner {
+    /// Copies the Python plant's measurement().
+    fn measurement(&self, meas: &mut Measurement) -> Result<(), PlantError> {
+        Python::attach(|py| -> PyResult<()> {
+            let m = self.plant.bind(py).call_method0("measurement")?;
+            let m = m.cast::<PyTuple>()?;
+            for (i, out) in [&mut meas.q, &mut meas.qd, &mut meas.qdd, &mut meas.tau_s].into_iter().enumerate() {
+                let v: Vec<f64> = m.get_item(i)?.extract()?;
+                out.copy_from_slice(&v);
+            }
+            Ok(())
         })
+        .map_err(py_err)
+    }
+
+    /// The message a callback returns, as the error (or the callback's own error).
+    fn message<'py>(&self, py: Python<'py>, method: &str, args: impl PyCallArgs<'py>) -> PlantError {
+        match self.plant.bind(py).call_method1(method, args) {
+            Ok(msg) => PlantError(msg.to_string()),
+            Err(e) => PlantError(format!("{method}: {}", e.value(py))),
+        }
+    }
+}
+
+impl Owner for PythonOwner {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64], meas: &mut Measurement) -> Result<(), PlantError> {
+        Python::attach(|py| self.plant.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
+            .map_err(py_err)?;
+        self.measurement(meas)
+    }
+
+    fn start_period(&mut self, dt: f64) -> Result<usize, PlantError> {
+        Python::attach(|py| self.plant.bind(py).call_method1("start_period", (dt,))?.extract()).map_err(py_err)
+    }
+
+    fn measurement_beyond_limit(&mut self, meas: &mut Measurement) -> Result<(), PlantError> {
+        self.measurement(meas)
+    }
+
+    fn warning_error(&self, t: f64) -> PlantError {
+        Python::attach(|py| self.message(py, "warning_message", (t,)))
+    }
+
+    fn bad_torque_error(&self, t: f64, tau: &[f64]) -> PlantError {
+        Python::attach(|py| self.message(py, "bad_torque_message", (t, tau.to_vec())))
+    }
+}
+
+/// The MuJoCo plant stepped from Rust. Made by `MujocoPlant.native()`; pass it
+/// to the closed loop as the plant.
+#[pyclass(name = "MujocoNative", module = "lwrsim._core")]
+pub struct MujocoNative {
+    inner: MujocoPlant<NativeEngine, PythonOwner>,
+    /// Keeps the views of the data alive.
+    _config: Py<MujocoNativeConfig>,
+}
+
+#[pymethods]
+impl MujocoNative {
+    /// MujocoNative(plant, config): `plant` is the Python MujocoPlant that owns
+    /// the model and data (its callbacks serve the rare cases), `config` what
+    /// it filled for this plant.
+    #[new]
+    fn new(py: Python<'_>, plant: &Bound<'_, PyAny>, config: Py<MujocoNativeConfig>) -> PyResult<Self> {
+        let c = config.get();
+        let n = c.coefficients.dof();
+        let engine = NativeEngine::new(py, c, n)?;
+        let owner = PythonOwner { plant: plant.clone().unbind() };
+        let inner =
+            MujocoPlant::new(engine, owner, c.step_mode, c.coefficients.clone(), c.q_min.clone(), c.q_max.clone())
+                .map_err(plant_error)?;
+        Ok(MujocoNative { inner, _config: config })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    /// The Python MujocoPlant this drives.
+    #[getter]
+    pub fn plant(&self, py: Python<'_>) -> Py<PyAny> {
+        self.inner.owner().plant.clone_ref(py)
+    }
+
+    /// reset(q0, qd0): as MujocoPlant.reset.
+    #[pyo3(name = "reset")]
+    fn py_reset(&mut self, q0: Vec<f64>, qd0: Vec<f64>) -> PyResult<()> {
+        self.inner.reset(&q0, &qd0).map_err(plant_error)
+    }
+
+    /// step(tau, dt): as MujocoPlant.step.
+    #[pyo3(name = "step")]
+    fn py_step(&mut self, tau: Vec<f64>, dt: f64) -> PyResult<()> {
+        let n = self.inner.dof();
+        if tau.len() != n {
+            return Err(PyValueError::new_err(format!("tau: expected {n} motor torques, got {}", tau.len())));
+        }
+        self.inner.step(&tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
+    }
+
+    /// measurement() -> (q, qd, qdd, tau_s) as lists.
+    #[pyo3(name = "measurement")]
+    fn py_measurement(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let m = self.inner.measurement();
+        (m.q.clone(), m.qd.clone(), m.qdd.clone(), m.tau_s.clone())
     }
 }
 
 impl Plant for MujocoNative {
     fn dof(&self) -> usize {
-        self.n
+        self.inner.dof()
     }
 
     fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
-        Python::attach(|py| self.owner.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
-            .map_err(py_err)?;
-        self.time = 0.0;
-        self.synced = false;
-        self.measurement_from_python("measurement")
+        self.inner.reset(q0, qd0)
     }
 
     fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
-        let n = self.n;
-        if tau.len() != n {
-            return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
-        }
-        if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
-            // MuJoCo would clamp an infinite torque silently.
-            return Err(Python::attach(|py| {
-                match self.owner.bind(py).call_method1("_bad_torque_message", (self.time, tau.to_vec())) {
-                    Ok(msg) => PlantError(msg.to_string()),
-                    Err(e) => PlantError(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
-                }
-            }));
-        }
-        if dt != self.dt || !self.synced {
-            // A new period: the Python plant resolves the MuJoCo step count; it
-            // also learns that the state has moved on from the reset.
-            let k: PyResult<usize> = Python::attach(|py| {
-                let owner = self.owner.bind(py);
-                owner.call_method1("_resolve", (dt,))?;
-                owner.setattr("_at_reset", false)?;
-                owner.setattr("_acc_fresh", true)?;
-                owner.getattr("substeps")?.extract()
-            });
-            self.substeps = k.map_err(py_err)?;
-            self.dt = dt;
-            self.synced = true;
-        }
-        // SAFETY: every pointer addresses an n-array of the live mjData (see `new`);
-        // the MuJoCo calls get the model and data they were made for.
-        unsafe {
-            let ctrl = std::slice::from_raw_parts_mut(self.ctrl, n);
-            for ((c, t), off) in ctrl.iter_mut().zip(tau).zip(&self.offm) {
-                *c = t - off;
-            }
-            let (m, d) = (self.m, self.d);
-            // Wrenches set before each MuJoCo step from the poses of the last position stage.
-            let (w, h) = (self.wrenches.as_ref(), dt / self.substeps as f64);
-            let wrench_at = |i: usize| {
-                if let Some(w) = w {
-                    w.apply(self.time + i as f64 * h);
-                }
-            };
-            if self.rk4 {
-                for i in 0..self.substeps {
-                    wrench_at(i);
-                    (self.api.step)(m, d);
-                }
-                (self.api.forward)(m, d);
-            } else if self.split {
-                for i in 0..self.substeps {
-                    wrench_at(i);
-                    (self.api.step2)(m, d);
-                    (self.api.step1)(m, d);
-                }
-                wrench_at(self.substeps);
-                (self.api.forward_skip)(m, d, MJSTAGE_VEL, 0);
-            } else {
-                for i in 0..self.substeps {
-                    if i + 1 == self.substeps {
-                        self.q_start.copy_from_slice(std::slice::from_raw_parts(self.qpos, n));
-                    }
-                    wrench_at(i);
-                    (self.api.step)(m, d);
-                }
-            }
-        }
-        let t0 = self.time;
-        self.time += dt;
-        if self.any_warning() {
-            return Err(self.warning_error(t0));
-        }
-        // SAFETY: as above.
-        let (q, qd, qdd, qfa, qfc) = unsafe {
-            (
-                std::slice::from_raw_parts(self.qpos, n),
-                std::slice::from_raw_parts(self.qvel, n),
-                std::slice::from_raw_parts(self.qacc, n),
-                std::slice::from_raw_parts(self.qfrc_actuator, n),
-                std::slice::from_raw_parts(self.qfrc_constraint, n),
-            )
-        };
-        // A joint beyond its limit (where the forces were evaluated) has a limit
-        // row too: only the Python plant reads the constraint rows apart.
-        let at = if self.rk4 || self.split { q } else { &self.q_start[..] };
-        if (0..n).any(|j| !(at[j] >= self.q_min[j] && at[j] <= self.q_max[j])) {
-            return self.measurement_from_python("_fill");
-        }
-        let meas = &mut self.meas;
-        meas.q.copy_from_slice(q);
-        meas.qd.copy_from_slice(qd);
-        meas.qdd.copy_from_slice(qdd);
-        for j in 0..n {
-            // Same operations, same order as MujocoPlant._fill.
-            let mut ts = qfa[j] - self.ia[j] * qdd[j];
-            ts -= self.fvm[j] * qd[j];
-            ts += self.share[j] * qfc[j];
-            ts += self.offl[j];
-            meas.tau_s[j] = ts;
-        }
-        Ok(())
+        self.inner.step(tau, dt)
     }
 
     fn measurement(&self) -> &Measurement {
-        &self.meas
+        self.inner.measurement()
     }
 }
 
 /// The native plant behind a Python object, if it is one.
 pub fn extract_native<'py>(obj: &Bound<'py, PyAny>) -> Option<PyRefMut<'py, MujocoNative>> {
     obj.extract::<PyRefMut<'py, MujocoNative>>().ok()
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<MujocoNative>()?;
+    m.add_class::<MujocoNativeConfig>()?;
+    m.add_class::<PyMujocoCoefficients>()?;
+    m.add_function(wrap_pyfunction!(mujoco_step_mode, m)?)?;
+    Ok(())
 }

@@ -3,9 +3,11 @@
 A plant is any object with ``reset(q0, qd0)``, ``step(tau, dt)`` (advance by dt
 under the held motor torque tau) and ``measurement() -> (q, qd, qdd, tau_s)``.
 
-- :mod:`lwrsim.plants.mujoco`: the robot written out as an MJCF model and
-  simulated by MuJoCo, an independent multibody engine (:class:`MujocoPlant`,
-  :func:`to_mjcf`, :func:`load_model`, :func:`write_mjcf`).
+- :mod:`lwrsim.plants.mjcf`: the robot written out as an MJCF model
+  (:func:`to_mjcf`, :func:`load_model`, :func:`write_mjcf`).
+- :mod:`lwrsim.plants.mujoco`: that model simulated by MuJoCo, an independent
+  multibody engine (:class:`MujocoPlant`; the MJCF names are importable from
+  here too).
 
 Submodules are imported on first use, so ``import lwrsim`` does not load MuJoCo.
 """
@@ -17,10 +19,10 @@ import importlib
 _LAZY = {
     "MujocoPlant": "mujoco",
     "MujocoPlantError": "mujoco",
-    "MjcfError": "mujoco",
-    "to_mjcf": "mujoco",
-    "load_model": "mujoco",
-    "write_mjcf": "mujoco",
+    "MjcfError": "mjcf",
+    "to_mjcf": "mjcf",
+    "load_model": "mjcf",
+    "write_mjcf": "mjcf",
 }
 
 __all__ = sorted(_LAZY)

@@ -1,20 +1,16 @@
-"""MuJoCo as an independent multibody engine for lwrsim robots (docs/model.md §21).
+"""The MuJoCo plant: an lwrsim robot simulated by MuJoCo, an independent
+multibody engine, behind the common plant interface (docs/model.md §21).
 
-:func:`to_mjcf` writes any :class:`lwrsim.Robot` out as a self-contained MJCF
-model: one body per joint at the MDH frame, the link inertia about its centre
-of mass, hinge (revolute) or slide (prismatic) joints along the frame's z axis,
-armature = Ia, damping = Fvm + Fvl, frictionloss = Fcm + Fcl, torque motors
-limited to ±tau_max, the robot's gravity, contacts off. Geometry is for display
-only and carries no mass. :class:`MujocoPlant` simulates that model behind the
-common plant interface (``reset``, ``step``, ``measurement``).
+:class:`MujocoPlant` simulates the MJCF model of :mod:`lwrsim.plants.mjcf`
+(``reset``, ``step``, ``measurement``); :meth:`MujocoPlant.native` gives the
+same plant stepped from Rust. The MJCF writer's names (:func:`to_mjcf`,
+:func:`load_model`, :func:`write_mjcf`, :class:`MjcfError`) are importable from
+here too.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..viz.gl import choose_gl
@@ -24,19 +20,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import _core
-from ..robot import PARAM_NAMES, Robot
-from ..viz import model as visual
+from ..robot import Robot
+from .mjcf import INTEGRATORS, MjcfError, load_model, to_mjcf, write_mjcf
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
-
-# MuJoCo's spelling of each integrator, keyed by a case-insensitive name.
-_INTEGRATORS = {"euler": "Euler", "rk4": "RK4", "implicit": "implicit", "implicitfast": "implicitfast"}
-
-_P = {name: k for k, name in enumerate(PARAM_NAMES)}
-
-
-class MjcfError(ValueError):
-    """A robot (or option) that cannot be written as a MuJoCo model, and why."""
 
 
 class MujocoPlantError(RuntimeError):
@@ -67,261 +54,6 @@ def check_mujoco_version(version: str | None = None) -> None:
             f"MuJoCo {version} is installed; the MuJoCo plant is tested with {'.'.join(map(str, lo))} <= version < "
             f"{'.'.join(map(str, hi))}: pip install 'mujoco>={'.'.join(map(str, lo))},<{'.'.join(map(str, hi))}'"
         )
-
-
-def _f(x: float) -> str:
-    # repr is the shortest string that reads back as the same double: the model
-    # MuJoCo compiles carries exactly the robot's numbers.
-    return repr(float(x))
-
-
-def _vec(v) -> str:
-    return " ".join(_f(x) for x in v)
-
-
-def _quat(rot: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot, dtype=float).ravel())
-    return q
-
-
-def _mdh_fixed(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
-    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2)."""
-    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    return np.array(
-        [
-            [ct, -st, 0.0, d],
-            [ca * st, ca * ct, -sa, -r * sa],
-            [sa * st, sa * ct, ca, r * ca],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
-
-
-def _check_transform(label: str, t: np.ndarray) -> None:
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
-        raise MjcfError(f"{label} transform: expected a finite 4x4 matrix")
-    rot = t[:3, :3]
-    if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-9 or np.linalg.det(rot) < 0:
-        raise MjcfError(f"{label} transform: its 3x3 block is not a rotation (MuJoCo frames are rigid)")
-
-
-def _check_robot(robot, timestep: float, integrator: str) -> str:
-    if not isinstance(robot, Robot):
-        raise TypeError(f"expected an lwrsim.Robot, got {type(robot).__name__}")
-    if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and timestep > 0):
-        raise MjcfError(f"timestep: expected a finite number > 0 (s), got {timestep!r}")
-    key = str(integrator).lower()
-    if key not in _INTEGRATORS:
-        raise MjcfError(
-            f"integrator: expected one of {', '.join(_INTEGRATORS.values())}, got {integrator!r}"
-        )
-    _check_transform("base", robot.base)
-    _check_transform("tool", robot.tool)
-    if not np.all(np.isfinite(robot.gravity_vector)):
-        raise MjcfError("gravity: expected a finite vector")
-    chi = robot.parameters().reshape(robot.dof, 17)
-    for j, (name, check) in enumerate(zip(robot.joint_names, robot.consistency())):
-        where = f"joint {j + 1} ({name})"
-        if not np.all(np.isfinite(chi[j])) or not np.all(np.isfinite(robot.mdh[j])):
-            raise MjcfError(f"{where}: parameters and MDH row must be finite")
-        for key_ in ("Ia", "Fvm", "Fcm", "Fvl", "Fcl"):
-            if chi[j, _P[key_]] < 0:
-                raise MjcfError(
-                    f"{where}: {key_} = {chi[j, _P[key_]]} is negative; MuJoCo's armature, damping "
-                    "and frictionloss must be >= 0"
-                )
-        problem = check.problem()
-        if problem:
-            raise MjcfError(
-                f"{where}: MuJoCo cannot represent this link ({problem}); it needs a positive mass "
-                "and a positive definite inertia about the centre of mass that meets the triangle inequality"
-            )
-        lo, hi, tau = robot.q_min[j], robot.q_max[j], robot.tau_max[j]
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise MjcfError(f"{where}: position limits must be finite with q_min < q_max, got [{lo}, {hi}]")
-        if not (math.isfinite(tau) and tau > 0):
-            raise MjcfError(f"{where}: tau_max must be finite and > 0, got {tau}")
-    return _INTEGRATORS[key]
-
-
-def to_mjcf(
-    robot: Robot,
-    timestep: float = 1e-3,
-    integrator: str = "implicitfast",
-    friction: bool = True,
-    name: str | None = None,
-    friction_solref: tuple[float, ...] | None = None,
-    friction_solimp: tuple[float, ...] | None = None,
-    payload: dict | None = None,
-) -> str:
-    """The robot as an MJCF document (a string that MuJoCo loads by itself).
-
-    friction=False sets every damping and frictionloss to zero (the rigid model
-    with drive inertias). The offsets offm and offl are measurement offsets
-    (docs/model.md §7), not physical torques: they are not in the model.
-    friction_solref, friction_solimp: MuJoCo's solreffriction / solimpfriction of
-    every joint (how stiff the soft Coulomb constraint is; None: MuJoCo's defaults).
-    payload: a scenario's payload (mass, com, inertia in the tool frame), added as
-    a body "payload" welded to the last link (python/lwrsim/loads.py).
-    """
-    mj_integrator = _check_robot(robot, timestep, integrator)
-    n = robot.dof
-    mdh = robot.mdh
-    chi = robot.parameters().reshape(n, 17)
-    checks = robot.consistency()
-    names = robot.joint_names
-    tool = robot.tool
-
-    root = ET.Element("mujoco", model=name or robot.name)
-    # Inertia only from the explicit <inertial> elements, exactly as given: no
-    # geometry-derived mass, no rebalancing, no lower bounds.
-    ET.SubElement(
-        root,
-        "compiler",
-        angle="radian",
-        inertiafromgeom="false",
-        balanceinertia="false",
-        boundmass="0",
-        boundinertia="0",
-        autolimits="false",
-    )
-    option = ET.SubElement(
-        root, "option", timestep=_f(timestep), integrator=mj_integrator, gravity=_vec(robot.gravity_vector)
-    )
-    # The arm moves in free space: no contacts (the geoms are for display only).
-    ET.SubElement(option, "flag", contact="disable")
-
-    # Frame origins, to draw each link as a capsule from its origin to the next.
-    fixed = [_mdh_fixed(a, d, th, r) for _, a, d, th, r in mdh]
-    ends = [fixed[j + 1][:3, 3] for j in range(n - 1)] + [tool[:3, 3]]
-    reach = sum(float(np.linalg.norm(e)) for e in ends) + float(np.linalg.norm(robot.base[:3, 3]))
-    radius = visual.link_radius(reach)
-
-    default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", contype="0", conaffinity="0", rgba="0.85 0.55 0.15 1")
-    vis = ET.SubElement(root, "visual")
-    ET.SubElement(vis, "global", offwidth="1920", offheight="1080")
-    ET.SubElement(vis, "headlight", ambient="0.25 0.25 0.25", diffuse="0.6 0.6 0.6", specular="0.2 0.2 0.2")
-    visual.add_assets(root, robot)
-
-    world = ET.SubElement(root, "worldbody")
-    ET.SubElement(world, "light", pos=_vec([0, 0, 3 * max(reach, 0.5)]), dir="0 0 -1", directional="true")
-    visual.add_base(world, robot, radius, reach)
-
-    parent = world
-    for j in range(n):
-        sigma = int(mdh[j, 0])
-        t = robot.base @ fixed[j] if j == 0 else fixed[j]
-        body = ET.SubElement(parent, "body", name=f"link{j + 1}", pos=_vec(t[:3, 3]), quat=_vec(_quat(t[:3, :3])))
-        c = checks[j]
-        ic = c.inertia_com
-        # Principal moments and axes in double precision: MuJoCo's own
-        # decomposition of a fullinertia is accurate to only ~1e-9 in some
-        # versions (3.1). The tensor itself is kept in a comment.
-        moments, axes = np.linalg.eigh(ic)
-        if np.linalg.det(axes) < 0:
-            axes[:, 0] = -axes[:, 0]
-        body.append(
-            ET.Comment(
-                f" link {j + 1}: inertia about the centre of mass, frame {j + 1} (Ixx Iyy Izz Ixy Ixz Iyz): "
-                + _vec([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]])
-                + " "
-            )
-        )
-        ET.SubElement(
-            body,
-            "inertial",
-            pos=_vec(c.com),
-            quat=_vec(_quat(axes)),
-            mass=_f(c.mass),
-            diaginertia=_vec(moments),
-        )
-        p = chi[j]
-        damping = p[_P["Fvm"]] + p[_P["Fvl"]] if friction else 0.0
-        frictionloss = p[_P["Fcm"]] + p[_P["Fcl"]] if friction else 0.0
-        ET.SubElement(
-            body,
-            "joint",
-            name=names[j],
-            type="slide" if sigma == 1 else "hinge",
-            pos="0 0 0",
-            axis="0 0 1",
-            limited="true",
-            range=_vec([robot.q_min[j], robot.q_max[j]]),
-            armature=_f(p[_P["Ia"]]),
-            damping=_f(damping),
-            frictionloss=_f(frictionloss),
-            **({"solreffriction": _vec(friction_solref)} if friction_solref is not None else {}),
-            **({"solimpfriction": _vec(friction_solimp)} if friction_solimp is not None else {}),
-        )
-        # Display only: massless, contact-free geoms (lwrsim.viz.model).
-        visual.add_link(body, robot, j, ends[j] if j < n - 1 else np.zeros(3), radius)
-        parent = body
-    visual.add_flange(parent, tool[:3, 3], radius)
-    if payload:
-        _payload_body(parent, robot, payload, radius)
-    ET.SubElement(parent, "site", name="tool", pos=_vec(tool[:3, 3]), quat=_vec(_quat(tool[:3, :3])),
-                  size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
-
-    actuator = ET.SubElement(root, "actuator")
-    offm = robot.parameters().reshape(n, 17)[:, _P["offm"]]
-    for j in range(n):
-        # One rule on both plants: the loop clips the motor command to ±tau_max, and
-        # the plant applies tau - offm as it is. The motor range leaves room for the
-        # offset so that MuJoCo does not clip a second time (it used to clip tau - offm).
-        tau = _f(robot.tau_max[j] + abs(offm[j]))
-        ET.SubElement(
-            actuator,
-            "motor",
-            name=f"motor_{names[j]}",
-            joint=names[j],
-            gear="1",
-            ctrllimited="true",
-            ctrlrange=f"-{tau} {tau}",
-            forcelimited="true",
-            forcerange=f"-{tau} {tau}",
-        )
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode") + "\n"
-
-
-def _payload_body(parent, robot: Robot, payload: dict, radius: float) -> None:
-    from ..loads import payload_in_last_frame
-
-    m, c, i_c = payload_in_last_frame(robot, payload)
-    moments, axes = np.linalg.eigh(i_c)
-    if np.linalg.det(axes) < 0:
-        axes[:, 0] = -axes[:, 0]
-    body = ET.SubElement(parent, "body", name="payload", pos="0 0 0")
-    ET.SubElement(body, "inertial", pos=_vec(c), quat=_vec(_quat(axes)), mass=_f(m),
-                  diaginertia=_vec(np.maximum(moments, 0.0)))
-    ET.SubElement(body, "geom", name="payload", type="sphere", pos=_vec(c), size=_f(radius), rgba="0.3 0.7 0.3 1")
-
-
-def load_model(robot: Robot, **options) -> mujoco.MjModel:
-    """The compiled MuJoCo model of the robot (options as for :func:`to_mjcf`)."""
-    xml = to_mjcf(robot, **options)
-    try:
-        return mujoco.MjModel.from_xml_string(xml)
-    except ValueError as e:  # MuJoCo's compiler error, with the element it refers to
-        raise MjcfError(f"MuJoCo refused the model of {robot.name!r}: {e}") from None
-
-
-def write_mjcf(robot: Robot, path: str | os.PathLike, **options) -> Path:
-    """Writes the robot's MJCF to `path` (atomically: a temporary file in the
-    same folder, then a rename) and returns the path."""
-    xml = to_mjcf(robot, **options)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(xml)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    return path
 
 
 def mujoco_library() -> Path:
@@ -374,6 +106,18 @@ class MujocoPlant:
     force (its frictionloss constraint carries both sides at once;
     docs/mujoco.md). The returned arrays are reused by the next call: copy
     them to keep them.
+
+    The rules come from the core: ``step_mode`` ("rk4", "split" or "step",
+    ``_core.mujoco_step_mode``) and ``coefficients`` (``_core.MujocoCoefficients``:
+    offsets, drive inertia, motor friction share, the sensor torque).
+
+    :meth:`native` gives the same plant stepped from Rust, which calls back
+    into this object for the rare cases, through public methods only:
+    ``reset(q0, qd0)`` then ``measurement()`` (a reset), ``start_period(dt)``
+    (a new control period: MuJoCo's step and the steps per period),
+    ``measurement()`` (a joint beyond its limit, where the friction force is
+    read apart from the limit force), ``warning_message(t)`` and
+    ``bad_torque_message(t, tau)`` (the text of its errors).
     """
 
     def __init__(
@@ -390,13 +134,14 @@ class MujocoPlant:
         external_wrench: list | None = None,
     ):
         check_mujoco_version()
-        if acceleration not in ("state", "step"):
-            raise ValueError(f"acceleration: expected 'state' or 'step', got {acceleration!r}")
+        self.integrator = INTEGRATORS.get(str(integrator).lower(), integrator)
+        # The core decides how a period is stepped: "rk4", "split" or "step".
+        self.step_mode = _core.mujoco_step_mode(self.integrator == "RK4", str(acceleration))
+        self.acceleration = acceleration
         if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
             raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
         self.robot = robot
         self.friction = bool(friction)
-        self.integrator = _INTEGRATORS.get(str(integrator).lower(), integrator)
         self._timestep = None if timestep is None else float(timestep)
         self._substeps = substeps
         self._friction_constraint = {"friction_solref": friction_solref, "friction_solimp": friction_solimp,
@@ -406,32 +151,14 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         n = robot.dof
         self.dof = n
-        chi = robot.parameters().reshape(n, 17)
-        self._ia = chi[:, _P["Ia"]].copy()
-        self._offm = chi[:, _P["offm"]].copy()
-        self._offl = chi[:, _P["offl"]].copy()
-        if self.friction:
-            self._fvm = chi[:, _P["Fvm"]].copy()
-            fc = chi[:, _P["Fcm"]] + chi[:, _P["Fcl"]]
-            self._motor_share = np.divide(chi[:, _P["Fcm"]], fc, out=np.zeros(n), where=fc > 0)
-        else:
-            self._fvm = np.zeros(n)
-            self._motor_share = np.zeros(n)
-        self._rk4 = self.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-        if acceleration == "step" and self._rk4:
-            raise ValueError(
-                "acceleration='step' needs an Euler-type integrator (Euler, implicit, implicitfast): "
-                "RK4 leaves MuJoCo's accelerations at an intermediate stage"
-            )
-        self.acceleration = acceleration
-        # "state": split steps, then the acceleration stage at the new state.
-        self._split = acceleration == "state" and not self._rk4
+        # Offsets, drive inertia and the motor's friction share, from the core.
+        self.coefficients = _core.MujocoCoefficients(robot, self.friction)
+        self._offm = np.array(self.coefficients.offm)
         self._warnings = self.data.warning.number  # aliases MuJoCo's counters
         self._dt = None  # control period the step count was resolved for
         self._n_steps = 1
         self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
         self._fc = np.zeros(n)
-        self._tmp = np.zeros(n)
         self._finite = np.zeros(n, dtype=bool)
         self._n_friction_rows = int(np.count_nonzero(self.model.dof_frictionloss > 0))
         self._loads(payload, external_wrench)
@@ -476,6 +203,17 @@ class MujocoPlant:
         self._n_steps = k
         self._dt = dt
 
+    # --- the native plant's callbacks (crates/lwrsim-py/src/mujoco_plant.rs) --------
+    def start_period(self, dt: float) -> int:
+        """A control period of dt (s) begins in the native plant: resolves MuJoCo's
+        step for it (as :meth:`step` does) and returns the MuJoCo steps per period.
+        From here on the data is stepped from Rust, with the accelerations and
+        forces always current for :meth:`measurement`."""
+        self._resolve(dt)
+        self._at_reset = False
+        self._acc_fresh = True
+        return self._n_steps
+
     # --- plant interface -----------------------------------------------------------
     def reset(self, q0, qd0=None) -> None:
         """Starts from the state (q0, qd0) (qd0 default: at rest) with a zero held command."""
@@ -512,11 +250,11 @@ class MujocoPlant:
         if tau.shape != (self.dof,):
             raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
         if not np.isfinite(tau, out=self._finite).all():  # MuJoCo would clamp an infinite one silently
-            raise MujocoPlantError(self._bad_torque_message(d.time, tau))
+            raise MujocoPlantError(self.bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)
         t0 = d.time  # MuJoCo resets the data (and its clock) when it gives up
         h = float(m.opt.timestep)
-        if self._split:
+        if self.step_mode == "split":
             # Split step: mj_step2 (actuation, acceleration, integration) then
             # mj_step1 (position and velocity stages at the new state), so a
             # measurement only needs the acceleration stage.
@@ -532,9 +270,9 @@ class MujocoPlant:
         self._at_reset = False
         # acceleration="step": qacc and the forces are those of the last MuJoCo
         # step, all evaluated at its start; nothing more to compute.
-        self._acc_fresh = self.acceleration == "step"
+        self._acc_fresh = self.step_mode == "step"
         if self._warnings.any():
-            raise MujocoPlantError(self._warning_message(t0))
+            raise MujocoPlantError(self.warning_message(t0))
 
     def measurement(self):
         """(q, q̇, q̈, τ_s) at the current time."""
@@ -552,13 +290,13 @@ class MujocoPlant:
         """Acceleration stage at the current state under the held command."""
         m, d = self.model, self.data
         t = d.time
-        if self._rk4:
+        if self.step_mode == "rk4":
             mujoco.mj_forward(m, d)  # RK4 leaves every stage at an intermediate state
         else:
             mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
         self._acc_fresh = True
         if self._warnings.any():
-            raise MujocoPlantError(self._warning_message(t))
+            raise MujocoPlantError(self.warning_message(t))
 
     def _fill(self):
         d = self.data
@@ -576,27 +314,23 @@ class MujocoPlant:
             fc[:] = 0.0
             rows = d.efc_type[:nefc] == _FRICTION_DOF
             fc[d.efc_id[:nefc][rows]] = d.efc_force[:nefc][rows]
-        ts = self._tau_s
-        # τ_s = τ_m - Ia q̈ - τ_fm + offl, τ_fm = Fvm q̇ - share · (friction force, which opposes motion).
-        np.multiply(self._ia, d.qacc, out=ts)
-        np.subtract(d.qfrc_actuator, ts, out=ts)
-        tmp = self._tmp
-        np.multiply(self._fvm, d.qvel, out=tmp)
-        ts -= tmp
-        np.multiply(self._motor_share, fc, out=tmp)
-        ts += tmp
-        ts += self._offl
-        return self._q, self._qd, self._qdd, ts
+        # τ_s = τ_m - Ia q̈ - τ_fm + offl, τ_fm = Fvm q̇ - share · (friction force,
+        # which opposes motion): the core's formula, the native plant's numbers.
+        self.coefficients.sensor_torques(d.qfrc_actuator, d.qacc, d.qvel, fc, self._tau_s)
+        return self._q, self._qd, self._qdd, self._tau_s
 
-    def _bad_torque_message(self, t: float, tau) -> str:
+    def bad_torque_message(self, t: float, tau) -> str:
+        """The error's text for the motor command tau at time t, not finite (a
+        callback of the native plant too)."""
         j = int(np.flatnonzero(~np.isfinite(np.asarray(tau, dtype=float)))[0])
         return (
             f"at t = {t:.6f} s: motor torque for joint {j + 1} ({self.robot.joint_names[j]}) is {tau[j]}, "
             "expected a finite number"
         )
 
-    def _warning_message(self, t: float) -> str:
-        """What MuJoCo flagged, for the step that started at time t."""
+    def warning_message(self, t: float) -> str:
+        """What MuJoCo flagged, for the step that started at time t (a callback of
+        the native plant too)."""
         counts = self._warnings
         kind = int(np.flatnonzero(counts)[0])
         info = int(self.data.warning[kind].lastinfo)
@@ -658,7 +392,23 @@ class MujocoPlant:
         library cannot be found (then use the plant itself)."""
         # Not cached: the native plant refers to this one, not the other way round.
         check_mujoco_version()  # the C functions' signatures are those of the tested releases
-        return _core.MujocoNative(self, str(mujoco_library()))
+        m, d = self.model, self.data
+        config = _core.MujocoNativeConfig(
+            library=str(mujoco_library()),
+            # The `mujoco` package's addresses of mjModel and mjData.
+            model_address=m._address,
+            data_address=d._address,
+            qpos=d.qpos, qvel=d.qvel, qacc=d.qacc, ctrl=d.ctrl,
+            qfrc_actuator=d.qfrc_actuator, qfrc_constraint=d.qfrc_constraint,
+            warning_counts=self._warnings,
+            step_mode=self.step_mode,
+            coefficients=self.coefficients,
+            q_min=m.jnt_range[:, 0].tolist(),
+            q_max=m.jnt_range[:, 1].tolist(),
+            wrenches=self._wrench_items,
+            xpos=d.xpos, xmat=d.xmat, xipos=d.xipos, xfrc_applied=d.xfrc_applied,
+        )  # fmt: skip
+        return _core.MujocoNative(self, config)
 
     def __repr__(self) -> str:
         return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"

@@ -72,7 +72,7 @@ class Replay:
         choose_gl()
         import mujoco
 
-        from ..plants.mujoco import load_model
+        from ..plants.mjcf import load_model
 
         self.mujoco = mujoco
         self.result = result

@@ -35,7 +35,7 @@ def view(result, speed: float = 1.0) -> None:
     import mujoco
     import mujoco.viewer
 
-    from ..plants.mujoco import load_model
+    from ..plants.mjcf import load_model
 
     model = load_model(result.robot)
     data, ghost = mujoco.MjData(model), mujoco.MjData(model)
