@@ -256,6 +256,24 @@ def test_native_plant_gives_the_python_plants_numbers(lwr, integrator, accelerat
     assert 0 < beyond < 150 and expected[0][3] < lwr.q_max[3]  # into the limit and out again
 
 
+def test_native_plant_with_wrenches_gives_the_python_plants_numbers(lwr):
+    """Both plants write the external wrenches through the core's
+    _core.MujocoWrenches: the same forces, the same numbers to the bit."""
+    wrenches = [{"body": "tool", "point": [0.0, 0.0, 0.1], "force": [10.0, -5.0, 20.0], "moment": [1.0, 0.5, -2.0]},
+                {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 0.0]}]
+    python_plant = MujocoPlant(lwr, substeps=2, external_wrench=wrenches)
+    native = MujocoPlant(lwr, substeps=2, external_wrench=wrenches).native()
+    python_plant.reset(Q0, QD0)
+    native.reset(list(Q0), list(QD0))
+    for k in range(50):
+        tau = lwr.gravity(python_plant.data.qpos)
+        python_plant.step(tau, TS)
+        native.step(list(tau), TS)
+        for name, a, b in zip(("q", "qd", "qdd", "tau_s"), python_plant.measurement(), native.measurement()):
+            np.testing.assert_array_equal(np.asarray(b), a, err_msg=f"{name} at step {k}")
+    assert np.abs(python_plant.data.xfrc_applied).max() > 1.0  # the wrenches were applied
+
+
 def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     native = MujocoPlant(lwr).native()

@@ -416,7 +416,7 @@ class MujocoCoefficients:
 class MujocoNativeConfig:
     """What `MujocoNative` needs of a MujocoPlant, filled once by
     `MujocoPlant.native()`: the arrays are the `mujoco` package's views of the
-    data (n floats each; xpos, xmat, xipos, xfrc_applied nbody rows)."""
+    data (n floats each)."""
 
     def __new__(
         cls,
@@ -435,11 +435,7 @@ class MujocoNativeConfig:
         coefficients: MujocoCoefficients,
         q_min: Sequence[float],
         q_max: Sequence[float],
-        wrenches: Sequence[tuple[int, _Wrench | dict[str, Any]]],
-        xpos: npt.NDArray[np.float64],
-        xmat: npt.NDArray[np.float64],
-        xipos: npt.NDArray[np.float64],
-        xfrc_applied: npt.NDArray[np.float64],
+        wrenches: MujocoWrenches | None = None,
     ) -> Self: ...
     @property
     def step_mode(self) -> Literal["rk4", "split", "step"]: ...
@@ -473,6 +469,24 @@ class _Wrench(TypedDict, total=False):
 # Built dicts (dict[str, Any]) are accepted too: the keys are checked at run time.
 def set_external_wrenches(plant: AnalyticPlant, wrenches: Sequence[_Wrench | dict[str, Any]]) -> None:
     """The wrenches the plant's arm feels from its next reset on (empty: none)."""
+
+class MujocoWrenches:
+    """External wrenches on the bodies of a MuJoCo data: (body id, wrench dict,
+    the point in that body's frame) pairs and the data's xpos, xmat, xipos and
+    xfrc_applied (nbody rows, contiguous)."""
+
+    def __new__(
+        cls,
+        wrenches: Sequence[tuple[int, _Wrench | dict[str, Any]]],
+        xpos: npt.NDArray[np.float64],
+        xmat: npt.NDArray[np.float64],
+        xipos: npt.NDArray[np.float64],
+        xfrc_applied: npt.NDArray[np.float64],
+    ) -> Self: ...
+    def __len__(self) -> int: ...
+    def apply(self, t: float) -> None:
+        """Writes xfrc_applied for time t (force at the point moved to the body's
+        centre of mass) from the body poses of the last position stage."""
 
 def external_torques(
     robot: Robot, wrenches: Sequence[_Wrench | dict[str, Any]], q: Sequence[float], t: float

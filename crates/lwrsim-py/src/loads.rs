@@ -80,6 +80,7 @@ pub fn set_external_wrenches(mut plant: PyRefMut<'_, PyAnalyticPlant>, wrenches:
 /// the body's frame, written into xfrc_applied (force and moment at the body's
 /// centre of mass, world frame; lwrsim_core::mujoco::add_body_wrench) before
 /// every MuJoCo step.
+#[derive(Clone)]
 pub(crate) struct MujocoWrenches {
     items: Vec<(usize, ExternalWrench)>,
     xpos: *const f64,
@@ -87,6 +88,12 @@ pub(crate) struct MujocoWrenches {
     xipos: *const f64,
     xfrc: *mut f64,
 }
+
+// SAFETY: the pointers address arrays of an mjData kept alive by whoever holds
+// this (PyMujocoWrenches keeps the views); the MuJoCo plant, their only user,
+// steps one data from one thread at a time.
+unsafe impl Send for MujocoWrenches {}
+unsafe impl Sync for MujocoWrenches {}
 
 /// The data pointer of a contiguous (nbody, cols) float64 view.
 fn body_view(name: &str, a: &Bound<'_, PyArray2<f64>>, cols: usize, nbody: usize) -> PyResult<*mut f64> {
@@ -97,30 +104,8 @@ fn body_view(name: &str, a: &Bound<'_, PyArray2<f64>>, cols: usize, nbody: usize
 }
 
 impl MujocoWrenches {
-    /// The wrenches on the bodies of MuJoCo's data whose xpos, xmat, xipos and
-    /// xfrc_applied these are; None where there are no wrenches.
-    pub(crate) fn new(
-        py: Python<'_>,
-        items: &[(usize, ExternalWrench)],
-        bodies: &[Py<PyArray2<f64>>; 4],
-    ) -> PyResult<Option<Self>> {
-        if items.is_empty() {
-            return Ok(None);
-        }
-        let [xpos, xmat, xipos, xfrc] = bodies.each_ref().map(|a| a.bind(py));
-        let nbody = xpos.shape()[0];
-        if let Some((id, _)) = items.iter().find(|(id, _)| *id >= nbody) {
-            return Err(PyValueError::new_err(format!(
-                "external wrench: body id {id} is not one of the {nbody} bodies"
-            )));
-        }
-        Ok(Some(MujocoWrenches {
-            items: items.to_vec(),
-            xpos: body_view("xpos", xpos, 3, nbody)?,
-            xmat: body_view("xmat", xmat, 9, nbody)?,
-            xipos: body_view("xipos", xipos, 3, nbody)?,
-            xfrc: body_view("xfrc_applied", xfrc, 6, nbody)?,
-        }))
+    pub(crate) fn is_empty(&self) -> bool {
+        self.items.is_empty()
     }
 
     /// Writes xfrc_applied for time t from the body poses MuJoCo last computed.
@@ -136,6 +121,59 @@ impl MujocoWrenches {
             let frc = std::slice::from_raw_parts_mut(self.xfrc.add(6 * b), 6);
             add_body_wrench(w, w.profile.at(t), at(self.xpos, 3), at(self.xmat, 9), at(self.xipos, 3), frc);
         }
+    }
+}
+
+/// MujocoWrenches(wrenches, xpos, xmat, xipos, xfrc_applied): the external
+/// wrenches of a MuJoCo plant, (MuJoCo body id, wrench dict) pairs with the
+/// point in that body's frame, on the data whose arrays (nbody rows) these are.
+/// `apply(t)` writes xfrc_applied for time t; the MujocoPlant and its native
+/// plant both call it, so both apply the same forces.
+#[pyclass(name = "MujocoWrenches", module = "lwrsim._core", frozen)]
+pub struct PyMujocoWrenches {
+    pub(crate) inner: MujocoWrenches,
+    /// Keep the data the pointers address alive.
+    _views: [Py<PyArray2<f64>>; 4],
+}
+
+#[pymethods]
+impl PyMujocoWrenches {
+    #[new]
+    fn new(
+        wrenches: Vec<(usize, Bound<'_, PyDict>)>,
+        xpos: Bound<'_, PyArray2<f64>>,
+        xmat: Bound<'_, PyArray2<f64>>,
+        xipos: Bound<'_, PyArray2<f64>>,
+        xfrc_applied: Bound<'_, PyArray2<f64>>,
+    ) -> PyResult<Self> {
+        let nbody = xpos.shape()[0];
+        let mut items = Vec::with_capacity(wrenches.len());
+        for (id, d) in &wrenches {
+            if *id >= nbody {
+                return Err(PyValueError::new_err(format!(
+                    "external wrench: body id {id} is not one of the {nbody} bodies"
+                )));
+            }
+            items.push((*id, wrench_from_dict(d)?));
+        }
+        let inner = MujocoWrenches {
+            items,
+            xpos: body_view("xpos", &xpos, 3, nbody)?,
+            xmat: body_view("xmat", &xmat, 9, nbody)?,
+            xipos: body_view("xipos", &xipos, 3, nbody)?,
+            xfrc: body_view("xfrc_applied", &xfrc_applied, 6, nbody)?,
+        };
+        Ok(PyMujocoWrenches { inner, _views: [xpos.unbind(), xmat.unbind(), xipos.unbind(), xfrc_applied.unbind()] })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.items.len()
+    }
+
+    /// apply(t): xfrc_applied at time t from the body poses of the last position stage.
+    fn apply(&self, t: f64) {
+        // SAFETY: the views kept by self address the live mjData.
+        unsafe { self.inner.apply(t) }
     }
 }
 
@@ -165,5 +203,6 @@ pub fn external_torques(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_external_wrenches, m)?)?;
     m.add_function(wrap_pyfunction!(external_torques, m)?)?;
+    m.add_class::<PyMujocoWrenches>()?;
     Ok(())
 }

@@ -12,16 +12,15 @@
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
-use lwrsim_core::load::ExternalWrench;
 use lwrsim_core::mujoco::{Coefficients, Engine, MujocoPlant, Owner, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyUntypedArrayMethods};
 use pyo3::call::PyCallArgs;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::PyTuple;
 
-use crate::loads::{wrench_from_dict, MujocoWrenches};
+use crate::loads::{MujocoWrenches, PyMujocoWrenches};
 use crate::PyRobot;
 
 type StepFn = unsafe extern "C" fn(*const c_void, *mut c_void);
@@ -200,20 +199,15 @@ pub struct MujocoNativeConfig {
     coefficients: Coefficients,
     q_min: Vec<f64>,
     q_max: Vec<f64>,
-    wrenches: Vec<(usize, ExternalWrench)>,
-    /// xpos, xmat, xipos, xfrc_applied (nbody rows), for the wrenches.
-    bodies: [Py<PyArray2<f64>>; 4],
+    wrenches: Option<Py<PyMujocoWrenches>>,
 }
 
 #[pymethods]
 impl MujocoNativeConfig {
-    /// Keyword arguments only. wrenches: (MuJoCo body id, wrench dict) pairs,
-    /// the point in that body's frame; written through xfrc_applied from the
-    /// body poses xpos, xmat, xipos.
+    /// Keyword arguments only; wrenches: the plant's external wrenches, if any.
     #[new]
     #[pyo3(signature = (*, library, model_address, data_address, qpos, qvel, qacc, ctrl, qfrc_actuator,
-        qfrc_constraint, warning_counts, step_mode, coefficients, q_min, q_max, wrenches, xpos, xmat, xipos,
-        xfrc_applied))]
+        qfrc_constraint, warning_counts, step_mode, coefficients, q_min, q_max, wrenches=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         library: String,
@@ -230,17 +224,12 @@ impl MujocoNativeConfig {
         coefficients: PyRef<'_, PyMujocoCoefficients>,
         q_min: Vec<f64>,
         q_max: Vec<f64>,
-        wrenches: Vec<(usize, Bound<'_, PyDict>)>,
-        xpos: Py<PyArray2<f64>>,
-        xmat: Py<PyArray2<f64>>,
-        xipos: Py<PyArray2<f64>>,
-        xfrc_applied: Py<PyArray2<f64>>,
+        wrenches: Option<Py<PyMujocoWrenches>>,
     ) -> PyResult<Self> {
         let n = coefficients.inner.dof();
         if q_min.len() != n || q_max.len() != n {
             return Err(PyValueError::new_err(format!("q_min, q_max: expected {n} values each")));
         }
-        let wrenches = wrenches.iter().map(|(id, w)| Ok((*id, wrench_from_dict(w)?))).collect::<PyResult<_>>()?;
         Ok(MujocoNativeConfig {
             library,
             model_address,
@@ -252,7 +241,6 @@ impl MujocoNativeConfig {
             q_min,
             q_max,
             wrenches,
-            bodies: [xpos, xmat, xipos, xfrc_applied],
         })
     }
 
@@ -310,7 +298,8 @@ impl NativeEngine {
             warnings: warnings.data() as *const i32,
             warning_stride: warnings.strides()[0],
             n_warnings: warnings.len(),
-            wrenches: MujocoWrenches::new(py, &config.wrenches, &config.bodies)?,
+            // None too where the list is empty: no xfrc_applied writes at all.
+            wrenches: config.wrenches.as_ref().map(|w| w.get().inner.clone()).filter(|w| !w.is_empty()),
         })
     }
 

@@ -352,7 +352,8 @@ class MujocoPlant:
 
     def _loads(self, payload: dict | None, wrenches: list | None) -> None:
         """The payload's robot (for the sensor torque at reset) and the wrenches as
-        (MuJoCo body id, wrench in that body's frame) for xfrc_applied."""
+        (MuJoCo body id, wrench in that body's frame), written into xfrc_applied
+        by the core (``_core.MujocoWrenches``, shared with the native plant)."""
         from ..loads import with_payload
 
         self._loaded_robot = with_payload(self.robot, payload)
@@ -369,21 +370,14 @@ class MujocoPlant:
             w["body"] = link
             body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"link{link + 1}")
             self._wrench_items.append((body, w))
+        d = self.data
+        self.wrenches = _core.MujocoWrenches(self._wrench_items, d.xpos, d.xmat, d.xipos, d.xfrc_applied)
 
     def _apply_wrenches(self, t: float) -> None:
         """xfrc_applied at time t from the body poses of the last position stage
         (force at the point, moved to the body's centre of mass)."""
-        if not self._wrench_items:
-            return
-        d = self.data
-        for body, _ in self._wrench_items:
-            d.xfrc_applied[body] = 0.0
-        for body, w in self._wrench_items:
-            s = _profile_scale(w, t)
-            p = d.xpos[body] + d.xmat[body].reshape(3, 3) @ np.asarray(w["point"], dtype=float)
-            f = np.asarray(w["force"], dtype=float) * s
-            d.xfrc_applied[body, :3] += f
-            d.xfrc_applied[body, 3:] += np.asarray(w["moment"], dtype=float) * s + np.cross(p - d.xipos[body], f)
+        if self._wrench_items:
+            self.wrenches.apply(t)
 
     def native(self):
         """This plant stepped from Rust (`_core.MujocoNative`): the same model,
@@ -405,23 +399,9 @@ class MujocoPlant:
             coefficients=self.coefficients,
             q_min=m.jnt_range[:, 0].tolist(),
             q_max=m.jnt_range[:, 1].tolist(),
-            wrenches=self._wrench_items,
-            xpos=d.xpos, xmat=d.xmat, xipos=d.xipos, xfrc_applied=d.xfrc_applied,
+            wrenches=self.wrenches,
         )  # fmt: skip
         return _core.MujocoNative(self, config)
 
     def __repr__(self) -> str:
         return f"MujocoPlant({self.robot.name!r}, integrator={self.integrator}, friction={self.friction})"
-
-
-def _profile_scale(w: dict, t: float) -> float:
-    """s(t) of a wrench dict, as crates/lwrsim-core/src/load.rs defines it."""
-    kind = w.get("profile", "constant")
-    if kind == "constant":
-        return 1.0
-    if kind == "step":
-        return float(t >= w["t_start"])
-    if kind == "ramp":
-        return float(np.clip((t - w["t_start"]) / (w["t_end"] - w["t_start"]), 0.0, 1.0))
-    times, scale = np.asarray(w["times"], dtype=float), np.asarray(w["scale"], dtype=float)
-    return float(np.interp(t, times, scale))
