@@ -10,6 +10,7 @@ mod batch;
 mod cartesian;
 mod limits;
 mod loads;
+mod mujoco_engine;
 mod mujoco_plant;
 mod pycontroller;
 mod real;
