@@ -386,6 +386,11 @@ def mujoco_step_mode(rk4: bool, acceleration: str) -> Literal["rk4", "split", "s
     Euler-type integrator and an acceleration setting ("state" or "step");
     ValueError for another setting or "step" with RK4."""
 
+def mujoco_period(timestep: float | None, substeps: int | None, dt: float) -> tuple[float, int]:
+    """MuJoCo's step (s) and the steps per control period dt (s) for the plant's
+    timestep and substeps (None: follows from dt; neither: one step per period);
+    ValueError where dt is not timestep x substeps."""
+
 class MujocoCoefficients:
     """The MuJoCo plant's drive coefficients per joint (friction False: no
     motor friction) and its sensor torque (docs/model.md §21)."""

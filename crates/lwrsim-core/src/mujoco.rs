@@ -64,6 +64,35 @@ impl StepMode {
     }
 }
 
+/// MuJoCo's step h (s) and the steps per control period of dt (s), from the
+/// plant's `timestep` and `substeps` settings: either one (the other follows
+/// from dt), both (dt must be timestep × substeps) or neither (one step per period).
+pub fn period_steps(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> Result<(f64, usize), PlantError> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PlantError(format!("dt: expected a finite number > 0 (s), got {dt}")));
+    }
+    let off = |h: f64, k: usize| (k as f64 * h - dt).abs() > 1e-9 * dt;
+    match (timestep, substeps) {
+        (None, k) => {
+            let k = k.unwrap_or(1);
+            Ok((dt / k as f64, k))
+        }
+        (Some(h), None) => {
+            let k = ((dt / h).round() as usize).max(1);
+            if off(h, k) {
+                return Err(PlantError(format!("dt = {dt} s is not a whole number of MuJoCo steps of {h} s")));
+            }
+            Ok((h, k))
+        }
+        (Some(h), Some(k)) => {
+            if off(h, k) {
+                return Err(PlantError(format!("dt = {dt} s differs from timestep {h} s x substeps {k}")));
+            }
+            Ok((h, k))
+        }
+    }
+}
+
 /// The drive coefficients of the MuJoCo plant, per joint: the offsets (not in
 /// the MJCF model), the drive inertia and the motor's share of the friction
 /// for the sensor torque.

@@ -6,7 +6,7 @@
 mod common;
 
 use common::lwr4;
-use lwrsim_core::mujoco::{beyond_limits, Coefficients, Engine, MujocoPlant, Owner, StepMode};
+use lwrsim_core::mujoco::{beyond_limits, period_steps, Coefficients, Engine, MujocoPlant, Owner, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
 
 #[test]
@@ -20,6 +20,18 @@ fn step_mode_follows_integrator_and_acceleration() {
         assert_eq!(StepMode::parse(m.as_str()).unwrap(), m);
     }
     assert!(StepMode::parse("euler").is_err());
+}
+
+#[test]
+fn the_period_sets_the_mujoco_step() {
+    assert_eq!(period_steps(None, None, 1e-3).unwrap(), (1e-3, 1));
+    assert_eq!(period_steps(None, Some(4), 1e-3).unwrap(), (1e-3 / 4.0, 4));
+    assert_eq!(period_steps(Some(2.5e-4), None, 1e-3).unwrap(), (2.5e-4, 4));
+    assert_eq!(period_steps(Some(5e-4), Some(2), 1e-3).unwrap(), (5e-4, 2));
+    assert!(period_steps(Some(3e-4), None, 1e-3).unwrap_err().0.contains("not a whole number of MuJoCo steps"));
+    assert!(period_steps(Some(2e-4), Some(2), 1e-3).unwrap_err().0.contains("differs from timestep"));
+    assert!(period_steps(None, None, 0.0).unwrap_err().0.contains("dt: expected a finite number > 0"));
+    assert!(period_steps(None, None, f64::NAN).is_err());
 }
 
 #[test]

@@ -9,7 +9,7 @@
 //! warning_message, bad_torque_message). `MujocoCoefficients` gives the Python
 //! plant the core's sensor torque, so both plants compute the same numbers.
 
-use lwrsim_core::mujoco::{Coefficients, MujocoPlant, Owner, StepMode};
+use lwrsim_core::mujoco::{period_steps, Coefficients, MujocoPlant, Owner, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::call::PyCallArgs;
@@ -37,6 +37,13 @@ fn plant_error(e: PlantError) -> PyErr {
 #[pyfunction]
 pub fn mujoco_step_mode(rk4: bool, acceleration: &str) -> PyResult<&'static str> {
     StepMode::choose(rk4, acceleration).map(|m| m.as_str()).map_err(plant_error)
+}
+
+/// mujoco_period(timestep, substeps, dt) -> (h, steps): MuJoCo's step and the
+/// steps per control period dt for the plant's timestep and substeps (None: free).
+#[pyfunction]
+pub fn mujoco_period(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> PyResult<(f64, usize)> {
+    period_steps(timestep, substeps, dt).map_err(plant_error)
 }
 
 /// MujocoCoefficients(robot, friction): the MuJoCo plant's drive coefficients
@@ -313,5 +320,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MujocoNativeConfig>()?;
     m.add_class::<PyMujocoCoefficients>()?;
     m.add_function(wrap_pyfunction!(mujoco_step_mode, m)?)?;
+    m.add_function(wrap_pyfunction!(mujoco_period, m)?)?;
     Ok(())
 }

@@ -10,7 +10,6 @@ here too.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from ..viz.gl import choose_gl
@@ -187,18 +186,8 @@ class MujocoPlant:
         return self._n_steps
 
     def _resolve(self, dt: float) -> None:
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt: expected a finite number > 0 (s), got {dt!r}")
-        h, k = self._timestep, self._substeps
-        if h is None:
-            k = k or 1
-            h = dt / k
-        elif k is None:
-            k = max(1, round(dt / h))
-            if abs(k * h - dt) > 1e-9 * dt:
-                raise ValueError(f"dt = {dt} s is not a whole number of MuJoCo steps of {h} s")
-        elif abs(k * h - dt) > 1e-9 * dt:
-            raise ValueError(f"dt = {dt} s differs from timestep {h} s x substeps {k}")
+        # The core's rule: timestep x substeps = dt, whichever of the two is given.
+        h, k = _core.mujoco_period(self._timestep, self._substeps, dt)
         self.model.opt.timestep = h
         self._n_steps = k
         self._dt = dt
