@@ -219,15 +219,32 @@ pub trait Owner {
     fn bad_torque_error(&self, t: f64, tau: &[f64]) -> PlantError;
 }
 
+/// What the MuJoCo plant is made with, besides MuJoCo and its owner.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub mode: StepMode,
+    pub coefficients: Coefficients,
+    /// The joint ranges of the MuJoCo model.
+    pub q_min: Vec<f64>,
+    pub q_max: Vec<f64>,
+}
+
+impl Settings {
+    pub fn check(&self) -> Result<(), PlantError> {
+        let n = self.coefficients.dof();
+        if self.q_min.len() != n || self.q_max.len() != n {
+            return Err(PlantError(format!("q_min, q_max: expected {n} values each")));
+        }
+        Ok(())
+    }
+}
+
 /// The MuJoCo plant: one control period is a fixed sequence of MuJoCo calls
 /// ([`StepMode`]), then the measurement.
 pub struct MujocoPlant<E: Engine, O: Owner> {
     engine: E,
     owner: O,
-    mode: StepMode,
-    coefficients: Coefficients,
-    q_min: Vec<f64>,
-    q_max: Vec<f64>,
+    settings: Settings,
     /// Where the last step started, for StepMode::Step (its constraint rows
     /// belong to that state).
     q_start: Vec<f64>,
@@ -240,26 +257,13 @@ pub struct MujocoPlant<E: Engine, O: Owner> {
 }
 
 impl<E: Engine, O: Owner> MujocoPlant<E, O> {
-    /// `q_min`, `q_max`: the joint ranges of the MuJoCo model.
-    pub fn new(
-        engine: E,
-        owner: O,
-        mode: StepMode,
-        coefficients: Coefficients,
-        q_min: Vec<f64>,
-        q_max: Vec<f64>,
-    ) -> Result<Self, PlantError> {
-        let n = coefficients.dof();
-        if q_min.len() != n || q_max.len() != n {
-            return Err(PlantError(format!("joint ranges: expected {n} values each")));
-        }
+    pub fn new(engine: E, owner: O, settings: Settings) -> Result<Self, PlantError> {
+        settings.check()?;
+        let n = settings.coefficients.dof();
         Ok(MujocoPlant {
             engine,
             owner,
-            mode,
-            coefficients,
-            q_min,
-            q_max,
+            settings,
             q_start: vec![0.0; n],
             substeps: 1,
             dt: f64::NAN,
@@ -280,7 +284,7 @@ impl<E: Engine, O: Owner> MujocoPlant<E, O> {
     /// One period's MuJoCo calls from time t0, `substeps` steps of h.
     fn advance(&mut self, t0: f64, h: f64) {
         let (e, k) = (&mut self.engine, self.substeps);
-        match self.mode {
+        match self.settings.mode {
             StepMode::Rk4 => {
                 for i in 0..k {
                     e.apply_wrenches(t0 + i as f64 * h);
@@ -312,7 +316,7 @@ impl<E: Engine, O: Owner> MujocoPlant<E, O> {
 
 impl<E: Engine, O: Owner> Plant for MujocoPlant<E, O> {
     fn dof(&self) -> usize {
-        self.coefficients.dof()
+        self.settings.coefficients.dof()
     }
 
     fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
@@ -336,7 +340,7 @@ impl<E: Engine, O: Owner> Plant for MujocoPlant<E, O> {
             self.dt = dt;
             self.synced = true;
         }
-        self.coefficients.control(tau, self.engine.ctrl());
+        self.settings.coefficients.control(tau, self.engine.ctrl());
         let t0 = self.time;
         self.advance(t0, dt / self.substeps as f64);
         self.time += dt;
@@ -345,8 +349,9 @@ impl<E: Engine, O: Owner> Plant for MujocoPlant<E, O> {
         }
         let e = &self.engine;
         // Where the forces were evaluated.
-        let at = if self.mode == StepMode::Step { &self.q_start[..] } else { e.qpos() };
-        if beyond_limits(at, &self.q_min, &self.q_max) {
+        let s = &self.settings;
+        let at = if s.mode == StepMode::Step { &self.q_start[..] } else { e.qpos() };
+        if beyond_limits(at, &s.q_min, &s.q_max) {
             return self.owner.measurement_beyond_limit(&mut self.meas);
         }
         let meas = &mut self.meas;
@@ -354,7 +359,7 @@ impl<E: Engine, O: Owner> Plant for MujocoPlant<E, O> {
         meas.qd.copy_from_slice(e.qvel());
         meas.qdd.copy_from_slice(e.qacc());
         // Within the limits the only constraint rows are the friction rows, one per dof.
-        self.coefficients.sensor_torques(e.qfrc_actuator(), e.qacc(), e.qvel(), e.qfrc_constraint(), &mut meas.tau_s);
+        s.coefficients.sensor_torques(e.qfrc_actuator(), e.qacc(), e.qvel(), e.qfrc_constraint(), &mut meas.tau_s);
         Ok(())
     }
 

@@ -6,7 +6,7 @@
 mod common;
 
 use common::lwr4;
-use lwrsim_core::mujoco::{beyond_limits, period_steps, Coefficients, Engine, MujocoPlant, Owner, StepMode};
+use lwrsim_core::mujoco::{beyond_limits, period_steps, Coefficients, Engine, MujocoPlant, Owner, Settings, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
 
 #[test]
@@ -134,8 +134,9 @@ fn calls_of_one_period(mode: StepMode) -> Vec<String> {
     let robot = lwr4();
     let n = robot.dof();
     let engine = Recorder { calls: Vec::new(), zeros: vec![0.0; n], ctrl: vec![0.0; n] };
-    let mut plant =
-        MujocoPlant::new(engine, TwoSteps, mode, Coefficients::of(&robot, true), vec![-1.0; n], vec![1.0; n]).unwrap();
+    let settings =
+        Settings { mode, coefficients: Coefficients::of(&robot, true), q_min: vec![-1.0; n], q_max: vec![1.0; n] };
+    let mut plant = MujocoPlant::new(engine, TwoSteps, settings).unwrap();
     plant.reset(&vec![0.0; n], &vec![0.0; n]).unwrap();
     plant.step(&vec![1.0; n], 0.5).unwrap();
     assert!(plant.step(&[f64::INFINITY; 7], 0.5).unwrap_err().0.contains("bad torque at 0.5"));

@@ -9,7 +9,7 @@
 //! warning_message, bad_torque_message). `MujocoCoefficients` gives the Python
 //! plant the core's sensor torque, so both plants compute the same numbers.
 
-use lwrsim_core::mujoco::{period_steps, Coefficients, MujocoPlant, Owner, StepMode};
+use lwrsim_core::mujoco::{period_steps, Coefficients, MujocoPlant, Owner, Settings, StepMode};
 use lwrsim_core::plant::{Measurement, Plant, PlantError};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::call::PyCallArgs;
@@ -119,10 +119,7 @@ pub struct MujocoNativeConfig {
     /// qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint.
     pub(crate) state: [Py<PyArray1<f64>>; 6],
     pub(crate) warning_counts: Py<PyArray1<i32>>,
-    step_mode: StepMode,
-    coefficients: Coefficients,
-    q_min: Vec<f64>,
-    q_max: Vec<f64>,
+    pub(crate) settings: Settings,
     pub(crate) wrenches: Option<Py<PyMujocoWrenches>>,
 }
 
@@ -150,27 +147,27 @@ impl MujocoNativeConfig {
         q_max: Vec<f64>,
         wrenches: Option<Py<PyMujocoWrenches>>,
     ) -> PyResult<Self> {
-        let n = coefficients.inner.dof();
-        if q_min.len() != n || q_max.len() != n {
-            return Err(PyValueError::new_err(format!("q_min, q_max: expected {n} values each")));
-        }
+        let settings = Settings {
+            mode: StepMode::parse(step_mode).map_err(plant_error)?,
+            coefficients: coefficients.inner.clone(),
+            q_min,
+            q_max,
+        };
+        settings.check().map_err(plant_error)?;
         Ok(MujocoNativeConfig {
             library,
             model_address,
             data_address,
             state: [qpos, qvel, qacc, ctrl, qfrc_actuator, qfrc_constraint],
             warning_counts,
-            step_mode: StepMode::parse(step_mode).map_err(plant_error)?,
-            coefficients: coefficients.inner.clone(),
-            q_min,
-            q_max,
+            settings,
             wrenches,
         })
     }
 
     #[getter]
     fn step_mode(&self) -> &'static str {
-        self.step_mode.as_str()
+        self.settings.mode.as_str()
     }
 }
 
@@ -248,12 +245,10 @@ impl MujocoNative {
     #[new]
     fn new(py: Python<'_>, plant: &Bound<'_, PyAny>, config: Py<MujocoNativeConfig>) -> PyResult<Self> {
         let c = config.get();
-        let n = c.coefficients.dof();
+        let n = c.settings.coefficients.dof();
         let engine = NativeEngine::new(py, c, n)?;
         let owner = PythonOwner { plant: plant.clone().unbind() };
-        let inner =
-            MujocoPlant::new(engine, owner, c.step_mode, c.coefficients.clone(), c.q_min.clone(), c.q_max.clone())
-                .map_err(plant_error)?;
+        let inner = MujocoPlant::new(engine, owner, c.settings.clone()).map_err(plant_error)?;
         Ok(MujocoNative { inner, _config: config })
     }
 
