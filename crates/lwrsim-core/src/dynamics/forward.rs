@@ -1,0 +1,73 @@
+//! Forward dynamics q̈ = A⁻¹ (τ - H) by the Cholesky of A (docs/model.md §8), and the
+//! bias and inertia from one set of transforms that the plant's integrators use.
+
+use nalgebra::DMatrix;
+
+use super::crba::crba_core;
+use super::rnea::{add_joint_terms, rnea_core, wrench_in_frame_n};
+use super::{update_mdh, with_zeros, Data, Side, Wrench};
+use crate::robot::Robot;
+
+/// Rigid-body bias C(q, q̇) q̇ + G(q) (no friction, drives or offsets) into
+/// data.tau and A(q) into data.a, from one set of transforms: what an integrator
+/// needs at each stage, for one trigonometric evaluation instead of two.
+pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
+    update_mdh(robot, data, q);
+    with_zeros(data.n, |zero| rnea_core(robot, data, qd, zero, true, None));
+    crba_core(robot, data);
+}
+
+/// Error of the forward dynamics: the inertia matrix is not positive definite
+/// (a non-physical parameter set).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SingularInertia;
+
+impl std::fmt::Display for SingularInertia {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the inertia matrix A(q) is not positive definite (non-physical parameters?)")
+    }
+}
+
+impl std::error::Error for SingularInertia {}
+
+/// Forward dynamics: q̈ = A⁻¹ (τ - H(q, q̇)) for the motor torque τ (docs/model.md §8),
+/// into data.qdd.
+pub fn forward<'a>(
+    robot: &Robot,
+    data: &'a mut Data,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    wrench: Option<&Wrench>,
+) -> Result<&'a [f64], SingularInertia> {
+    // One set of transforms for H and A.
+    update_mdh(robot, data, q);
+    let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
+    with_zeros(data.n, |zero| {
+        rnea_core(robot, data, qd, zero, true, wrench_n);
+        add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
+    });
+    let n = data.n;
+    for ((h, t), b) in data.h[..n].iter_mut().zip(&tau[..n]).zip(&data.tau[..n]) {
+        *h = t - b;
+    }
+    crba_core(robot, data);
+    solve_inertia(data)?;
+    Ok(&data.qdd)
+}
+
+/// Solves A x = data.h into data.qdd, A already in data.a (which is kept):
+/// nalgebra's Cholesky on a preallocated copy (no allocation per call).
+fn solve_inertia(data: &mut Data) -> Result<(), SingularInertia> {
+    let mut l = std::mem::replace(&mut data.chol, DMatrix::zeros(0, 0));
+    l.copy_from(&data.a);
+    let Some(chol) = l.cholesky() else {
+        data.chol = DMatrix::zeros(data.n, data.n);
+        return Err(SingularInertia);
+    };
+    let mut b = nalgebra::DVectorViewMut::from_slice(&mut data.h, data.n);
+    chol.solve_mut(&mut b);
+    data.qdd.copy_from_slice(&data.h);
+    data.chol = chol.unpack();
+    Ok(())
+}
