@@ -4,9 +4,9 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
 
-use crate::igm::{exp_rotation, log_rotation, Igm, IgmError, IgmOptions};
-use crate::kinematics::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant};
+use crate::igm::{Igm, IgmError, IgmOptions};
 use crate::robot::{transform, Robot};
+use crate::rotation::{bryant_rate_matrix, bryant_to_rotation, exp_rotation, log_rotation, rotation_to_bryant};
 use crate::trajectory::{quintic, quintic_min_time, JointTrajectory};
 
 /// r and its first two time derivatives at time t of a move of duration tf

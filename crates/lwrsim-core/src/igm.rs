@@ -17,8 +17,10 @@ use std::f64::consts::PI;
 use nalgebra::{Cholesky, Matrix3, Matrix4, Matrix6, Vector3, Vector6, U6};
 
 use crate::dynamics::Data;
-use crate::kinematics::{jdot_qd, pose_jacobian, rotation_to_bryant};
+use crate::kinematics::{jdot_qd, pose_jacobian};
 use crate::robot::{JointType, Robot};
+use crate::rotation::rotation_to_bryant;
+pub use crate::rotation::{exp_rotation, log_rotation};
 
 /// What the null-space term pulls towards.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -204,36 +206,6 @@ pub fn reach(robot: &Robot) -> (Vector3<f64>, f64) {
     let radius: f64 =
         joints[first..].iter().map(link_length).sum::<f64>() + robot.tool().fixed_view::<3, 1>(0, 3).norm();
     (centre, radius)
-}
-
-/// Rotation vector of a rotation matrix (the log map), accurate near 0 and π.
-pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
-    let v = 0.5 * Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
-    let c = 0.5 * (r.trace() - 1.0);
-    let s = v.norm();
-    let angle = s.atan2(c);
-    if c > -0.7 {
-        // sin θ = |v| is accurate here; θ/sin θ → 1 at 0.
-        if s < 1e-300 {
-            Vector3::zeros()
-        } else {
-            v * (angle / s)
-        }
-    } else {
-        // Near π the axis comes from the symmetric part: (R + Rᵀ)/2 - c I = (1 - c) a aᵀ.
-        let b = 0.5 * (r + r.transpose()) - Matrix3::identity() * c;
-        let k = (0..3).max_by(|&i, &j| b[(i, i)].total_cmp(&b[(j, j)])).unwrap_or(0);
-        let mut a: Vector3<f64> = b.column(k).into_owned() / (b[(k, k)] * (1.0 - c)).sqrt();
-        if a.dot(&v) < 0.0 {
-            a = -a;
-        }
-        a * angle
-    }
-}
-
-/// Rotation about the unit axis of `w` by |w| (the exp map).
-pub fn exp_rotation(w: &Vector3<f64>) -> Matrix3<f64> {
-    nalgebra::Rotation3::new(*w).into_inner()
 }
 
 #[inline(always)]

@@ -1,51 +1,12 @@
-//! Geometry: direct geometric model (world → tool), Bryant angles, the geometric
-//! Jacobian at the tool point and J̇q̇ (docs/model.md §3–§4).
+//! Geometry: direct geometric model (world → tool), the geometric Jacobian at the tool
+//! point and J̇q̇ (docs/model.md §3–§4). The Bryant-angle maps live in [`crate::rotation`]
+//! (re-exported here).
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
 use crate::dynamics::{forward_kinematics_acc, update_mdh, update_transforms, with_zeros, Data};
 use crate::robot::{transform, Robot};
-
-/// Bryant angles below this |cos θ2| are treated as the representation
-/// singularity θ2 = ±π/2, where θ1 is set to 0 (docs/model.md §3).
-pub const BRYANT_SINGULAR_COS: f64 = 1e-12;
-
-/// R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3).
-pub fn bryant_to_rotation(theta: &[f64; 3]) -> Matrix3<f64> {
-    let (s1, c1) = theta[0].sin_cos();
-    let (s2, c2) = theta[1].sin_cos();
-    let (s3, c3) = theta[2].sin_cos();
-    Matrix3::new(
-        c2 * c3,
-        -c2 * s3,
-        s2,
-        s1 * s2 * c3 + c1 * s3,
-        -s1 * s2 * s3 + c1 * c3,
-        -s1 * c2,
-        -c1 * s2 * c3 + s1 * s3,
-        c1 * s2 * s3 + s1 * c3,
-        c1 * c2,
-    )
-}
-
-/// Bryant angles of a rotation matrix, θ2 in [-π/2, π/2]; θ1 = 0 at θ2 = ±π/2.
-pub fn rotation_to_bryant(r: &Matrix3<f64>) -> [f64; 3] {
-    let (sy, sz) = (r[(1, 0)], r[(2, 0)]);
-    let (ny, nz) = (r[(1, 1)], r[(2, 1)]);
-    let (ax, ay, az) = (r[(0, 2)], r[(1, 2)], r[(2, 2)]);
-    let t1 = if ay.hypot(az) < BRYANT_SINGULAR_COS { 0.0 } else { (-ay).atan2(az) };
-    let (s1, c1) = t1.sin_cos();
-    let t2 = ax.atan2(-ay * s1 + az * c1);
-    let t3 = (c1 * sy + s1 * sz).atan2(c1 * ny + s1 * nz);
-    [t1, t2, t3]
-}
-
-/// ω = B(θ) θ̇ for Bryant rates.
-pub fn bryant_rate_matrix(theta: &[f64; 3]) -> Matrix3<f64> {
-    let (s1, c1) = theta[0].sin_cos();
-    let (s2, c2) = theta[1].sin_cos();
-    Matrix3::new(1.0, 0.0, s2, 0.0, c1, -s1 * c2, 0.0, s1, c1 * c2)
-}
+pub use crate::rotation::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant, BRYANT_SINGULAR_COS};
 
 /// World → tool transform ATE(q) = AT0 · 0Tn(q) · nTE.
 pub fn dgm(robot: &Robot, data: &mut Data, q: &[f64]) -> Matrix4<f64> {

@@ -14,6 +14,7 @@ pub mod limits;
 pub mod load;
 pub mod plant;
 pub mod robot;
+pub mod rotation;
 pub mod sensors;
 pub mod sim;
 pub mod trajectory;
