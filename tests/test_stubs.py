@@ -18,7 +18,6 @@ import pytest
 from lwrsim import _core
 
 STUB_PATH = Path(_core.__file__).with_name("_core.pyi")
-EXCEPTIONS = {"IgmError", "LimitError", "SimulationError"}
 
 
 def _public(name: str) -> bool:
@@ -48,6 +47,7 @@ def _defined(body: list[ast.stmt]) -> dict[str, ast.stmt]:
 STUB = _stub()
 MODULE_DEFS = _defined(STUB.body)
 CLASSES = {n: d for n, d in MODULE_DEFS.items() if isinstance(d, ast.ClassDef) and _public(n)}
+EXCEPTIONS = {n for n in CLASSES if isinstance(getattr(_core, n, None), type) and issubclass(getattr(_core, n), BaseException)}
 
 
 def _decorators(fn: ast.FunctionDef) -> set[str]:
@@ -118,9 +118,9 @@ def test_function_signatures_match(name):
 
 @pytest.mark.parametrize("name", sorted(EXCEPTIONS))
 def test_exception_bases_match(name):
-    (base,) = CLASSES[name].bases
-    assert isinstance(base, ast.Name)
-    assert getattr(_core, name).__bases__ == (getattr(builtins, base.id),)
+    bases = CLASSES[name].bases
+    assert all(isinstance(b, ast.Name) for b in bases)
+    assert getattr(_core, name).__bases__ == tuple(getattr(builtins, b.id) for b in bases)
 
 
 def _typed_dict_keys(name: str) -> set[str]:

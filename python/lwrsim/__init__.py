@@ -9,7 +9,20 @@ arm given by a modified Denavit–Hartenberg table.
 from .viz.gl import choose_gl as _choose_gl
 
 _choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
-from ._core import __version__, bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant
+from ._core import (
+    ConfigError,
+    ControlError,
+    LimitError,
+    ModelError,
+    PlantError,
+    SimulationError,
+    SingularInertiaError,
+    TrajectoryError,
+    __version__,
+    bryant_rate_matrix,
+    bryant_to_rotation,
+    rotation_to_bryant,
+)
 from .batch import (
     Batch,
     BatchError,
@@ -76,4 +89,12 @@ __all__ = [
     "choice",
     "link_scale",
     "identified",
+    "ModelError",
+    "TrajectoryError",
+    "ControlError",
+    "PlantError",
+    "ConfigError",
+    "LimitError",
+    "SingularInertiaError",
+    "SimulationError",
 ]

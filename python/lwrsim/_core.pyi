@@ -44,6 +44,29 @@ def sample_count(duration: float, ts: float, columns: int = 1) -> int:
     """Samples at 0, ts, ..., floor(duration/ts) ts; LimitError when samples ×
     columns exceeds LIMITS["max_log_values"]."""
 
+# --------------------------------------------------------------------- errors
+# One class per kind of the core's error (docs/bad-input.md); LimitError above,
+# IgmError and SimulationError below with their attributes.
+
+class ModelError(ValueError):
+    """A robot model refused: its MDH table, parameters, base or tool transform."""
+
+class TrajectoryError(ValueError):
+    """A joint or Cartesian trajectory refused: its points, speed limits, dwell or times."""
+
+class ControlError(ValueError):
+    """A controller refused: its gains, filter or model."""
+
+class ConfigError(ValueError):
+    """A setting refused before anything runs: of a run, the sensors, the loads, the IGM or a batch."""
+
+class PlantError(RuntimeError, ValueError):
+    """A plant refused its settings or state (the ValueError it was), or failed to
+    step (the RuntimeError it was)."""
+
+class SingularInertiaError(ArithmeticError):
+    """Forward dynamics: the inertia matrix A(q) is not positive definite."""
+
 # --------------------------------------------------------------------- the robot
 
 class Robot:
@@ -89,7 +112,7 @@ class Robot:
     def forward(
         self, q: npt.ArrayLike, qd: npt.ArrayLike, tau: npt.ArrayLike, wrench: npt.ArrayLike | None = None
     ) -> _Array:
-        """q̈ = A⁻¹(τ - H); ArithmeticError if A is not positive definite."""
+        """q̈ = A⁻¹(τ - H); SingularInertiaError (an ArithmeticError) if A is not positive definite."""
     def regressor(self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor") -> _Array:
         """W (n, 17n) with idm = W @ parameters()."""
     def regressor_batch(self, q: npt.ArrayLike, qd: npt.ArrayLike, qdd: npt.ArrayLike, side: _Side = "motor") -> _Array:
@@ -206,7 +229,8 @@ class CartesianReference:
         null_gain: float = 1.0,
         objective: _Objective = "seed",
     ) -> Self:
-        """IgmError for a pose out of reach or a first pose without solution."""
+        """IgmError for a pose out of reach or a first pose without solution;
+        ConfigError or TrajectoryError for a bad setting."""
     @property
     def dof(self) -> int: ...
     @property
@@ -377,7 +401,7 @@ class AnalyticPlant:
     def rk4_substeps_needed(self, ts: float, q: npt.ArrayLike | None = None) -> int: ...
     def reset(self, q0: npt.ArrayLike, qd0: npt.ArrayLike) -> None: ...
     def step(self, tau: npt.ArrayLike, dt: float) -> None:
-        """Advances by dt under the held motor torque tau; SimulationError on failure."""
+        """Advances by dt under the held motor torque tau; PlantError on failure."""
     def measurement(self) -> _Measurement:
         """(q, qd, qdd, tau_s)."""
 

@@ -13,7 +13,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use crate::sim::{Log, SimError};
+use crate::error::{Error, Result};
+use crate::sim::Log;
 
 /// Stops a batch and counts its finished runs; shared with the caller's thread.
 #[derive(Debug, Default)]
@@ -30,12 +31,7 @@ impl Control {
 
 /// Runs `job(i)` for i in 0..count on `workers` threads (None: one per core).
 /// A run not started when `control.cancel` is set comes back as None.
-pub fn run_parallel<T, F>(
-    count: usize,
-    workers: Option<usize>,
-    control: &Control,
-    job: F,
-) -> Result<Vec<Option<T>>, String>
+pub fn run_parallel<T, F>(count: usize, workers: Option<usize>, control: &Control, job: F) -> Result<Vec<Option<T>>>
 where
     T: Send,
     F: Fn(usize) -> T + Sync,
@@ -43,11 +39,11 @@ where
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(w) = workers {
         if w == 0 {
-            return Err("workers must be >= 1".into());
+            return Err(Error::Config("workers must be >= 1".into()));
         }
         builder = builder.num_threads(w);
     }
-    let pool = builder.build().map_err(|e| format!("cannot start the worker threads: {e}"))?;
+    let pool = builder.build().map_err(|e| Error::Config(format!("cannot start the worker threads: {e}")))?;
     Ok(pool.install(|| {
         (0..count)
             .into_par_iter()
@@ -276,7 +272,7 @@ impl Outcome {
     }
 
     /// The row of a finished loop; the log kept every `keep_every` rows (0: dropped).
-    pub fn of(result: Result<Log, SimError>, keep_every: usize, seconds: f64) -> Outcome {
+    pub fn of(result: Result<Log>, keep_every: usize, seconds: f64) -> Outcome {
         let keep = |log: Log| match keep_every {
             0 => {
                 recycle(log);
@@ -299,8 +295,7 @@ impl Outcome {
                 log: keep(log),
                 seconds,
             },
-            Err(SimError::Config(e)) => Outcome { seconds, ..Outcome::refused(e.0) },
-            Err(SimError::Run(e)) => {
+            Err(Error::Simulation(e)) => {
                 let message = e.to_string();
                 let log = *e.log;
                 Outcome {
@@ -313,6 +308,7 @@ impl Outcome {
                     seconds,
                 }
             }
+            Err(e) => Outcome { seconds, ..Outcome::refused(e.to_string()) },
         }
     }
 }

@@ -4,6 +4,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
 
+use crate::error::{Error, Result};
 use crate::igm::{Igm, IgmError, IgmOptions};
 use crate::robot::{transform, Robot};
 use crate::rotation::{bryant_rate_matrix, bryant_to_rotation, exp_rotation, log_rotation, rotation_to_bryant};
@@ -102,23 +103,26 @@ impl CartesianTrajectory {
         ka: &[f64; 6],
         dwell: f64,
         mode: OrientationMode,
-    ) -> Result<Self, String> {
+    ) -> Result<Self> {
         const COORD: [&str; 6] = ["x", "y", "z", "theta1", "theta2", "theta3"];
         if waypoints.is_empty() {
-            return Err("a Cartesian trajectory needs at least one pose".into());
+            return Err(Error::Trajectory("a Cartesian trajectory needs at least one pose".into()));
         }
         for (i, w) in waypoints.iter().enumerate() {
             if let Some(k) = w.iter().position(|v| !v.is_finite()) {
-                return Err(format!("pose {i}: {} is {} (must be finite)", COORD[k], w[k]));
+                return Err(Error::Trajectory(format!("pose {i}: {} is {} (must be finite)", COORD[k], w[k])));
             }
         }
         for (name, lim) in [("kv", kv), ("ka", ka)] {
             if let Some(k) = lim.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(format!("{name} for {} must be a finite number > 0, got {}", COORD[k], lim[k]));
+                return Err(Error::Trajectory(format!(
+                    "{name} for {} must be a finite number > 0, got {}",
+                    COORD[k], lim[k]
+                )));
             }
         }
         if !(dwell.is_finite() && dwell >= 0.0) {
-            return Err(format!("dwell must be a finite number >= 0 (s), got {dwell}"));
+            return Err(Error::Trajectory(format!("dwell must be a finite number >= 0 (s), got {dwell}")));
         }
         let kv_rot = kv[3].min(kv[4]).min(kv[5]);
         let ka_rot = ka[3].min(ka[4]).min(ka[5]);
@@ -260,10 +264,10 @@ impl CartesianReference {
     /// Checks every waypoint against the reach (before anything runs) and solves
     /// the first pose from `seed`. `opts.restarts` is ignored: along the path a
     /// failure is an error, never a jump to another branch.
-    pub fn new(robot: &Robot, trajectory: CartesianTrajectory, seed: &[f64], opts: IgmOptions) -> Result<Self, String> {
+    pub fn new(robot: &Robot, trajectory: CartesianTrajectory, seed: &[f64], opts: IgmOptions) -> Result<Self> {
         let n = robot.dof();
         if seed.len() != n {
-            return Err(format!("seed must have {n} entries (one per joint), got {}", seed.len()));
+            return Err(Error::Config(format!("seed must have {n} entries (one per joint), got {}", seed.len())));
         }
         opts.check()?;
         let opts = IgmOptions { restarts: 0, ..opts };
@@ -272,14 +276,14 @@ impl CartesianReference {
             let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
             igm.check_reach(&t).map_err(|mut e| {
                 e.target = *x; // quoted as given
-                format!("pose {i} refused: {e}")
+                e.within(format!("pose {i} refused"), None)
             })?;
         }
         let first = trajectory.evaluate(0.0);
         let mut q_start = vec![0.0; n];
         // The first pose may be far from the seed: restarts allowed there only.
         igm.solve(robot, &first.transform(), seed, &IgmOptions { restarts: 4, ..opts }, &mut q_start)
-            .map_err(|e| format!("first pose of the Cartesian trajectory: {e}"))?;
+            .map_err(|e| e.within("first pose of the Cartesian trajectory", None))?;
         Ok(CartesianReference {
             robot: robot.clone(),
             trajectory,
@@ -299,31 +303,37 @@ impl CartesianReference {
 
     /// Prepends a synchronised degree-5 joint move from `q_from` to the start of
     /// the Cartesian path (joint limits kv, ka per joint), then `dwell` seconds at rest.
-    pub fn with_joint_approach(mut self, q_from: &[f64], kv: &[f64], ka: &[f64], dwell: f64) -> Result<Self, String> {
+    pub fn with_joint_approach(mut self, q_from: &[f64], kv: &[f64], ka: &[f64], dwell: f64) -> Result<Self> {
         let n = self.robot.dof();
         for (name, v) in [("q_from", q_from), ("kv", kv), ("ka", ka)] {
             if v.len() != n {
-                return Err(format!("{name} must have {n} entries (one per joint), got {}", v.len()));
+                return Err(Error::Trajectory(format!(
+                    "{name} must have {n} entries (one per joint), got {}",
+                    v.len()
+                )));
             }
         }
         if let Some(j) = q_from.iter().position(|v| !v.is_finite()) {
-            return Err(format!("q_from[{j}] is {} (must be finite)", q_from[j]));
+            return Err(Error::Trajectory(format!("q_from[{j}] is {} (must be finite)", q_from[j])));
         }
         for (name, v) in [("kv", kv), ("ka", ka)] {
             if let Some(j) = v.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(format!("{name}[{j}] must be a finite number > 0, got {}", v[j]));
+                return Err(Error::Trajectory(format!("{name}[{j}] must be a finite number > 0, got {}", v[j])));
             }
         }
         if !(dwell.is_finite() && dwell >= 0.0) {
-            return Err(format!("dwell must be a finite number >= 0 (s), got {dwell}"));
+            return Err(Error::Trajectory(format!("dwell must be a finite number >= 0 (s), got {dwell}")));
         }
         for (j, joint) in self.robot.joints().iter().enumerate() {
             if q_from[j] < joint.limits.q_min || q_from[j] > joint.limits.q_max {
-                return Err(format!("q_from[{j}] = {} is outside the limits of joint {}", q_from[j], joint.name));
+                return Err(Error::Trajectory(format!(
+                    "q_from[{j}] = {} is outside the limits of joint {}",
+                    q_from[j], joint.name
+                )));
             }
         }
         let points: Vec<f64> = q_from.iter().chain(&self.q_start).copied().collect();
-        let approach = JointTrajectory::new(&points, n, kv, ka, 0.0).map_err(|e| e.0)?;
+        let approach = JointTrajectory::new(&points, n, kv, ka, 0.0)?;
         self.t_cart = approach.duration() + dwell;
         self.approach = Some(approach);
         Ok(self)
@@ -366,9 +376,9 @@ impl CartesianReference {
 
     /// q_d, q̇_d, q̈_d at t. Meant for increasing t (each solve starts from the
     /// previous solution); a time before the Cartesian start resets the warm start.
-    pub fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    pub fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()> {
         if !t.is_finite() {
-            return Err(format!("Cartesian reference: time {t} is not finite"));
+            return Err(Error::Trajectory(format!("Cartesian reference: time {t} is not finite")));
         }
         if t < self.t_cart {
             if let Some(ap) = &mut self.approach {
@@ -389,7 +399,7 @@ impl CartesianReference {
         let x = self.trajectory.evaluate(tc);
         self.igm
             .solve_from(&self.robot, &x.transform(), &self.start, &self.seed, &self.opts, q)
-            .map_err(|e: IgmError| format!("Cartesian reference at t = {t:.6} s: {e}"))?;
+            .map_err(|e: IgmError| e.within(format!("Cartesian reference at t = {t:.6} s"), Some(t)))?;
         self.igm.rates_and_accelerations(&self.robot, q, &x.twist(), &x.twist_dot(), &self.opts, qd, qdd);
         self.q_prev.copy_from_slice(q);
         self.qd_prev.copy_from_slice(qd);
@@ -406,7 +416,7 @@ impl crate::sim::Reference for CartesianReference {
     fn duration(&self) -> f64 {
         CartesianReference::duration(self)
     }
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()> {
         CartesianReference::sample(self, t, q, qd, qdd)
     }
 }

@@ -5,6 +5,7 @@
 //! which tells it Ts through [`Controller::set_period`] before [`Controller::reset`].
 
 use crate::dynamics::{self, Data, Side};
+use crate::error::{Error, Result};
 use crate::plant::Measurement;
 use crate::robot::Robot;
 
@@ -26,26 +27,14 @@ pub trait Controller {
     }
 }
 
-/// Bad controller settings: the message names the field and joint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ControlError(pub String);
-
-impl std::fmt::Display for ControlError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for ControlError {}
-
-fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<(), ControlError> {
+fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<()> {
     if x.len() != n {
-        return Err(ControlError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
+        return Err(Error::Control(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
     }
     for (j, &v) in x.iter().enumerate() {
         if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
             let what = if positive { "finite and > 0" } else { "finite and >= 0" };
-            return Err(ControlError(format!("{name}[{j}] (joint {}) must be {what}, got {v}", j + 1)));
+            return Err(Error::Control(format!("{name}[{j}] (joint {}) must be {what}, got {v}", j + 1)));
         }
     }
     Ok(())
@@ -91,28 +80,28 @@ impl Pid {
         fc: f64,
         i_max: Option<&[f64]>,
         gravity_model: Option<Robot>,
-    ) -> Result<Self, ControlError> {
+    ) -> Result<Self> {
         let n = kp.len();
         if n == 0 {
-            return Err(ControlError("kp must have one entry per joint, got none".into()));
+            return Err(Error::Control("kp must have one entry per joint, got none".into()));
         }
         check_gains("kp", kp, n, false)?;
         check_gains("ki", ki, n, false)?;
         check_gains("kd", kd, n, false)?;
         if !(fc.is_finite() && fc > 0.0) {
-            return Err(ControlError(format!("fc (derivative filter cutoff) must be finite and > 0 Hz, got {fc}")));
+            return Err(Error::Control(format!("fc (derivative filter cutoff) must be finite and > 0 Hz, got {fc}")));
         }
         if let Some(im) = i_max {
             if im.len() != n {
-                return Err(ControlError(format!("i_max must have {n} entries (one per joint), got {}", im.len())));
+                return Err(Error::Control(format!("i_max must have {n} entries (one per joint), got {}", im.len())));
             }
             if let Some(j) = im.iter().position(|v| v.is_nan() || *v < 0.0) {
-                return Err(ControlError(format!("i_max[{j}] (joint {}) must be >= 0, got {}", j + 1, im[j])));
+                return Err(Error::Control(format!("i_max[{j}] (joint {}) must be >= 0, got {}", j + 1, im[j])));
             }
         }
         if let Some(r) = &gravity_model {
             if r.dof() != n {
-                return Err(ControlError(format!("gravity_model has {} joints, the gains {n}", r.dof())));
+                return Err(Error::Control(format!("gravity_model has {} joints, the gains {n}", r.dof())));
             }
         }
         let mut pid = Pid {
@@ -210,12 +199,12 @@ pub enum FrictionCompensation {
 }
 
 impl FrictionCompensation {
-    pub fn parse(s: &str) -> Result<Self, ControlError> {
+    pub fn parse(s: &str) -> Result<Self> {
         match s {
             "model" => Ok(Self::Model),
             "desired" => Ok(Self::Desired),
             "none" => Ok(Self::None),
-            other => Err(ControlError(format!("friction must be \"model\", \"desired\" or \"none\", got {other:?}"))),
+            other => Err(Error::Control(format!("friction must be \"model\", \"desired\" or \"none\", got {other:?}"))),
         }
     }
 
@@ -249,7 +238,7 @@ pub struct ComputedTorque {
 }
 
 impl ComputedTorque {
-    pub fn new(model: Robot, kp: &[f64], kv: &[f64], friction: FrictionCompensation) -> Result<Self, ControlError> {
+    pub fn new(model: Robot, kp: &[f64], kv: &[f64], friction: FrictionCompensation) -> Result<Self> {
         let n = model.dof();
         check_gains("kp", kp, n, false)?;
         check_gains("kv", kv, n, false)?;
@@ -258,12 +247,7 @@ impl ComputedTorque {
     }
 
     /// Kp = ω², Kv = 2ζω per joint (error dynamics ë + Kv ė + Kp e = 0).
-    pub fn with_omega(
-        model: Robot,
-        omega: &[f64],
-        zeta: &[f64],
-        friction: FrictionCompensation,
-    ) -> Result<Self, ControlError> {
+    pub fn with_omega(model: Robot, omega: &[f64], zeta: &[f64], friction: FrictionCompensation) -> Result<Self> {
         let n = model.dof();
         check_gains("omega", omega, n, true)?;
         check_gains("zeta", zeta, n, true)?;

@@ -17,6 +17,7 @@ use std::f64::consts::PI;
 use nalgebra::{Cholesky, Matrix3, Matrix4, Matrix6, Vector3, Vector6, U6};
 
 use crate::dynamics::Data;
+use crate::error::Error;
 use crate::kinematics::{jdot_qd, pose_jacobian};
 use crate::robot::{JointType, Robot};
 use crate::rotation::rotation_to_bryant;
@@ -72,12 +73,12 @@ impl Default for IgmOptions {
 }
 
 impl IgmOptions {
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> crate::error::Result<()> {
         let pos = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("{name} must be a finite number > 0, got {v}"))
+                Err(Error::Config(format!("{name} must be a finite number > 0, got {v}")))
             }
         };
         pos("tol_p", self.tol_p)?;
@@ -86,13 +87,13 @@ impl IgmOptions {
         pos("max_step_p", self.max_step_p)?;
         pos("max_step_o", self.max_step_o)?;
         if !(self.damping.is_finite() && self.damping >= 0.0) {
-            return Err(format!("damping must be a finite number >= 0, got {}", self.damping));
+            return Err(Error::Config(format!("damping must be a finite number >= 0, got {}", self.damping)));
         }
         if !(self.null_gain.is_finite() && (0.0..=1.0).contains(&self.null_gain)) {
-            return Err(format!("null_gain must be in [0, 1], got {}", self.null_gain));
+            return Err(Error::Config(format!("null_gain must be in [0, 1], got {}", self.null_gain)));
         }
         if self.max_iter == 0 {
-            return Err("max_iter must be at least 1".into());
+            return Err(Error::Config("max_iter must be at least 1".into()));
         }
         Ok(())
     }
@@ -131,9 +132,30 @@ pub struct IgmError {
     pub residual_o: f64,
     pub iterations: usize,
     pub failure: IgmFailure,
+    /// Where the solve was asked, if not on its own.
+    pub context: Option<Box<IgmContext>>,
+}
+
+/// Where a failed solve was asked for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IgmContext {
+    /// Written before the message: "pose 3 refused", "Cartesian reference at t = 0.100000 s".
+    pub what: String,
+    /// The time (s) of the reference sample that asked, if one did.
+    pub time: Option<f64>,
 }
 
 impl IgmError {
+    /// The same failure, asked for at `what` (at `time` along a reference).
+    pub fn within(self, what: impl Into<String>, time: Option<f64>) -> Self {
+        IgmError { context: Some(Box::new(IgmContext { what: what.into(), time })), ..self }
+    }
+
+    /// The time of the reference sample that asked for the solve, if one did.
+    pub fn time(&self) -> Option<f64> {
+        self.context.as_ref().and_then(|c| c.time)
+    }
+
     pub fn reason(&self) -> &'static str {
         match self.failure {
             IgmFailure::OutOfReach { .. } => "out of reach",
@@ -145,6 +167,9 @@ impl IgmError {
 
 impl std::fmt::Display for IgmError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(c) = &self.context {
+            write!(f, "{}: ", c.what)?;
+        }
         let x = &self.target;
         write!(
             f,
@@ -293,6 +318,7 @@ impl Igm {
                 residual_o: f64::NAN,
                 iterations: 0,
                 failure: IgmFailure::OutOfReach { distance, reach: self.reach },
+                context: None,
             });
         }
         Ok(())
@@ -443,7 +469,7 @@ impl Igm {
             }
         }
         let (failure, residual_p, residual_o) = best.expect("at least one attempt");
-        Err(IgmError { target: pose_of(target), residual_p, residual_o, iterations, failure })
+        Err(IgmError { target: pose_of(target), residual_p, residual_o, iterations, failure, context: None })
     }
 
     /// One Newton run from self.q; on failure, why and the residual reached.

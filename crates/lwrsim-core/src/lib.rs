@@ -8,6 +8,7 @@ pub mod batch;
 pub mod cartesian;
 pub mod control;
 pub mod dynamics;
+pub mod error;
 pub mod igm;
 pub mod kinematics;
 pub mod limits;
@@ -20,4 +21,5 @@ pub mod sim;
 pub mod trajectory;
 
 pub use dynamics::{Data, Side, Wrench};
-pub use robot::{Joint, JointType, Limits, LinkParameters, Mdh, ModelError, Robot};
+pub use error::{Error, Result};
+pub use robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot};

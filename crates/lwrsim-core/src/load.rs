@@ -14,6 +14,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::dynamics::{update_transforms, Data};
+use crate::error::{Error, Result};
 use crate::robot::{JointType, Robot};
 
 /// The scale s(t) of a wrench.
@@ -56,7 +57,7 @@ impl Profile {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<()> {
         let ok = match self {
             Profile::Constant => true,
             Profile::Step { t0 } => t0.is_finite(),
@@ -71,9 +72,9 @@ impl Profile {
         if ok {
             Ok(())
         } else {
-            Err(format!(
+            Err(Error::Config(format!(
                 "bad profile {self:?} (finite times, t1 > t0, table times increasing, as many scales as times)"
-            ))
+            )))
         }
     }
 }
@@ -108,18 +109,21 @@ pub struct ExternalLoad {
 }
 
 impl ExternalLoad {
-    pub fn new(robot: &Robot, wrenches: Vec<ExternalWrench>) -> Result<Self, String> {
+    pub fn new(robot: &Robot, wrenches: Vec<ExternalWrench>) -> Result<Self> {
         let n = robot.dof();
         for (i, w) in wrenches.iter().enumerate() {
             if let Body::Link(j) = w.body {
                 if j >= n {
-                    return Err(format!("external wrench {i}: link {} does not exist (the robot has {n})", j + 1));
+                    return Err(Error::Config(format!(
+                        "external wrench {i}: link {} does not exist (the robot has {n})",
+                        j + 1
+                    )));
                 }
             }
             if w.point.iter().chain(&w.force).chain(&w.moment).any(|x| !x.is_finite()) {
-                return Err(format!("external wrench {i}: point, force and moment must be finite"));
+                return Err(Error::Config(format!("external wrench {i}: point, force and moment must be finite")));
             }
-            w.profile.check().map_err(|e| format!("external wrench {i}: {e}"))?;
+            w.profile.check().map_err(|e| Error::Config(format!("external wrench {i}: {e}")))?;
         }
         Ok(ExternalLoad {
             wrenches,

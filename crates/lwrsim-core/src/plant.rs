@@ -18,6 +18,7 @@
 use nalgebra::DMatrix;
 
 use crate::dynamics::{self, Data, Side};
+use crate::error::{Error, Result};
 use crate::load::ExternalLoad;
 use crate::robot::Robot;
 
@@ -36,23 +37,11 @@ impl Measurement {
     }
 }
 
-/// A plant failure; the message names what broke (joint, value).
-#[derive(Clone, Debug, PartialEq)]
-pub struct PlantError(pub String);
-
-impl std::fmt::Display for PlantError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for PlantError {}
-
 pub trait Plant {
     fn dof(&self) -> usize;
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError>;
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<()>;
     /// Advance by dt under the held motor command tau_cmd (already clipped/delayed).
-    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<(), PlantError>;
+    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()>;
     fn measurement(&self) -> &Measurement;
 }
 
@@ -66,11 +55,11 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub fn parse(s: &str) -> Result<Self, PlantError> {
+    pub fn parse(s: &str) -> Result<Self> {
         match s {
             "time_stepping" => Ok(Self::TimeStepping),
             "rk4" => Ok(Self::Rk4),
-            other => Err(PlantError(format!("integrator must be \"time_stepping\" or \"rk4\", got {other:?}"))),
+            other => Err(Error::Plant(format!("integrator must be \"time_stepping\" or \"rk4\", got {other:?}"))),
         }
     }
 
@@ -126,20 +115,15 @@ pub struct AnalyticPlant {
 impl AnalyticPlant {
     /// `substeps` integration steps per `step` call; `friction_epsilon` (rad/s) is
     /// the tanh regularisation of the RK4 integrator (unused by time stepping).
-    pub fn new(
-        robot: Robot,
-        integrator: Integrator,
-        substeps: usize,
-        friction_epsilon: f64,
-    ) -> Result<Self, PlantError> {
+    pub fn new(robot: Robot, integrator: Integrator, substeps: usize, friction_epsilon: f64) -> Result<Self> {
         if substeps == 0 || substeps > crate::limits::MAX_SUBSTEPS {
-            return Err(PlantError(format!(
+            return Err(Error::Plant(format!(
                 "substeps must be between 1 and {}, got {substeps}",
                 crate::limits::MAX_SUBSTEPS
             )));
         }
         if !(friction_epsilon.is_finite() && friction_epsilon > 0.0) {
-            return Err(PlantError(format!("friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}")));
+            return Err(Error::Plant(format!("friction_epsilon must be finite and > 0 rad/s, got {friction_epsilon}")));
         }
         let n = robot.dof();
         let fv = robot.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
@@ -188,7 +172,7 @@ impl AnalyticPlant {
 
     /// One sub-step under τ + τ_ext, τ_ext taken at the sub-step's midpoint (the
     /// configuration time stepping evaluates A at) and time.
-    fn step_loaded(&mut self, tau_cmd: &[f64], h: f64) -> Result<(), PlantError> {
+    fn step_loaded(&mut self, tau_cmd: &[f64], h: f64) -> Result<()> {
         let mut buf = std::mem::take(&mut self.tau_ext);
         if let Some(load) = &mut self.external {
             load.add_torques_ahead(&self.robot, &self.q, &self.v, 0.5 * h, self.time + 0.5 * h, tau_cmd, &mut buf);
@@ -216,24 +200,26 @@ impl AnalyticPlant {
     /// The stiffest rate of the regularised friction at configuration q: the
     /// largest eigenvalue (1/s) of A(q)⁻¹ diag(Fv + Fc/ε), the Jacobian of
     /// q̈ with respect to q̇ at q̇ = 0. RK4 is stable for h times this below 2.78.
-    pub fn friction_stiffness(&mut self, q: &[f64]) -> Result<f64, PlantError> {
+    pub fn friction_stiffness(&mut self, q: &[f64]) -> Result<f64> {
         check_vector("q", q, self.n)?;
         let n = self.n;
         let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
-        let l =
-            a.cholesky().ok_or_else(|| PlantError("the inertia matrix A(q) is not positive definite".into()))?.unpack();
+        let l = a
+            .cholesky()
+            .ok_or_else(|| Error::Plant("the inertia matrix A(q) is not positive definite".into()))?
+            .unpack();
         // A⁻¹ D has the eigenvalues of L⁻¹ D L⁻ᵀ (symmetric).
         let d = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
             n,
             (0..n).map(|i| self.fv[i] + self.fc[i] / self.eps),
         ));
-        let li = l.try_inverse().ok_or_else(|| PlantError("singular inertia factor".into()))?;
+        let li = l.try_inverse().ok_or_else(|| Error::Plant("singular inertia factor".into()))?;
         let s = &li * d * li.transpose();
         Ok(s.symmetric_eigenvalues().max())
     }
 
     /// Sub-steps per period ts that keep RK4 stable on the friction's stiffness at q.
-    pub fn rk4_substeps_needed(&mut self, q: &[f64], ts: f64) -> Result<usize, PlantError> {
+    pub fn rk4_substeps_needed(&mut self, q: &[f64], ts: f64) -> Result<usize> {
         let x = ts * self.friction_stiffness(q)? / 2.78;
         // Beyond MAX_SUBSTEPS the answer is "more than allowed": report the limit + 1.
         let cap = crate::limits::MAX_SUBSTEPS + 1;
@@ -243,7 +229,7 @@ impl AnalyticPlant {
     /// Solves work · x = rhs by Cholesky, factoring work in place (see
     /// [`cholesky_solve`]); the usual arm sizes get a copy with constant loop
     /// bounds, which the compiler unrolls.
-    fn solve_work(&mut self) -> Result<(), PlantError> {
+    fn solve_work(&mut self) -> Result<()> {
         let (l, rhs, x) = (self.work.as_mut_slice(), &self.rhs[..], &mut self.x[..]);
         let ok = match self.n {
             7 => cholesky_solve::<7>(l, rhs, x),
@@ -253,7 +239,7 @@ impl AnalyticPlant {
         if ok {
             Ok(())
         } else {
-            Err(PlantError("the inertia matrix A(q) is not positive definite (non-physical parameters?)".into()))
+            Err(Error::Plant("the inertia matrix A(q) is not positive definite (non-physical parameters?)".into()))
         }
     }
 
@@ -267,7 +253,7 @@ impl AnalyticPlant {
 
     /// Solves M y = rhs with the joints in `stuck` held at y = 0 (their rows and
     /// columns replaced by the identity), by Cholesky into x.
-    fn solve_masked(&mut self) -> Result<(), PlantError> {
+    fn solve_masked(&mut self) -> Result<()> {
         let n = self.n;
         self.work.as_mut_slice().copy_from_slice(self.m.as_slice());
         for i in 0..n {
@@ -329,7 +315,7 @@ impl AnalyticPlant {
     ///
     /// then q⁺ = q_m + h/2 q̇⁺. Second order where the motion is smooth; a joint at
     /// rest that stays at rest keeps q exactly.
-    fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
+    fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         let (mut q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
         let mut qm = std::mem::take(&mut self.vs);
@@ -354,7 +340,7 @@ impl AnalyticPlant {
     // Per-joint loops over parallel arrays (v, p, fc, fv, stuck, s, x, rhs) and matrix rows: an index reads
     // clearer than a zip.
     #[allow(clippy::needless_range_loop)]
-    fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<(), PlantError> {
+    fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         // Coriolis and centrifugal terms at the midpoint velocity, predicted from the
         // last step's acceleration (keeps the scheme second order).
@@ -457,7 +443,7 @@ impl AnalyticPlant {
     }
 
     /// q̈ = A⁻¹(τ - offm - C q̇ - G - Fv q̇ - Fc tanh(q̇/ε)) into out.
-    fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<(), PlantError> {
+    fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<()> {
         dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
         for i in 0..self.n {
             let p = &self.robot.joints()[i].params;
@@ -470,7 +456,7 @@ impl AnalyticPlant {
         Ok(())
     }
 
-    fn step_rk4(&mut self, tau: &[f64], h: f64) -> Result<(), PlantError> {
+    fn step_rk4(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
         let mut qs = std::mem::take(&mut self.qs);
@@ -601,12 +587,12 @@ fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bo
     true
 }
 
-fn check_vector(name: &str, x: &[f64], n: usize) -> Result<(), PlantError> {
+fn check_vector(name: &str, x: &[f64], n: usize) -> Result<()> {
     if x.len() != n {
-        return Err(PlantError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
+        return Err(Error::Plant(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
     }
     if let Some(j) = x.iter().position(|v| !v.is_finite()) {
-        return Err(PlantError(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, x[j])));
+        return Err(Error::Plant(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, x[j])));
     }
     Ok(())
 }
@@ -618,7 +604,7 @@ impl Plant for AnalyticPlant {
 
     /// Sets the state; the measurement reports q̈ = 0 and the sensor torque of the
     /// arm held still in that state (link-side IDM at q̈ = 0).
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<()> {
         check_vector("q0", q0, self.n)?;
         check_vector("qd0", qd0, self.n)?;
         self.q.copy_from_slice(q0);
@@ -637,15 +623,15 @@ impl Plant for AnalyticPlant {
         Ok(())
     }
 
-    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
         if tau_cmd.len() != self.n {
-            return Err(PlantError(format!("tau_cmd must have {} entries, got {}", self.n, tau_cmd.len())));
+            return Err(Error::Plant(format!("tau_cmd must have {} entries, got {}", self.n, tau_cmd.len())));
         }
         if let Some(j) = tau_cmd.iter().position(|v| !v.is_finite()) {
-            return Err(PlantError(format!("tau_cmd[{j}] (joint {}) is {}", j + 1, tau_cmd[j])));
+            return Err(Error::Plant(format!("tau_cmd[{j}] (joint {}) is {}", j + 1, tau_cmd[j])));
         }
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(PlantError(format!("dt must be finite and > 0 s, got {dt}")));
+            return Err(Error::Plant(format!("dt must be finite and > 0 s, got {dt}")));
         }
         let h = dt / self.substeps as f64;
         for _ in 0..self.substeps {

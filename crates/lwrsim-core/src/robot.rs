@@ -7,6 +7,8 @@
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 
+use crate::error::{Error, Result};
+
 /// Number of standard parameters per joint (docs/model.md §5).
 pub const PARAMS_PER_JOINT: usize = 17;
 
@@ -43,11 +45,11 @@ pub enum JointType {
 
 impl JointType {
     /// MDH sigma: 0 revolute, 1 prismatic.
-    pub fn from_sigma(sigma: u8) -> Result<Self, ModelError> {
+    pub fn from_sigma(sigma: u8) -> Result<Self> {
         match sigma {
             0 => Ok(JointType::Revolute),
             1 => Ok(JointType::Prismatic),
-            s => Err(ModelError(format!("sigma must be 0 (revolute) or 1 (prismatic), got {s}"))),
+            s => Err(Error::Model(format!("sigma must be 0 (revolute) or 1 (prismatic), got {s}"))),
         }
     }
 }
@@ -154,18 +156,6 @@ pub struct Joint {
     pub limits: Limits,
 }
 
-/// Error in building a model: a message a user can act on.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ModelError(pub String);
-
-impl std::fmt::Display for ModelError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for ModelError {}
-
 /// Constant per-joint geometry, precomputed so the recursions do no trigonometry
 /// on constants.
 #[derive(Clone, Copy, Debug)]
@@ -206,15 +196,15 @@ pub struct Robot {
     tool: Matrix4<f64>,
 }
 
-fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<(), ModelError> {
+fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<()> {
     if t.iter().any(|x| !x.is_finite()) {
-        return Err(ModelError(format!("{what} transform has a non-finite entry")));
+        return Err(Error::Model(format!("{what} transform has a non-finite entry")));
     }
     let r = t.fixed_view::<3, 3>(0, 0);
     let err = (r.transpose() * r - Matrix3::identity()).norm();
     let bottom = (t[(3, 0)].abs() + t[(3, 1)].abs() + t[(3, 2)].abs() + (t[(3, 3)] - 1.0).abs()) > 1e-12;
     if err > 1e-9 || r.determinant() < 0.0 || bottom {
-        return Err(ModelError(format!(
+        return Err(Error::Model(format!(
             "{what} transform is not a rigid transform (rotation part not orthonormal with det +1, or last row not [0 0 0 1])"
         )));
     }
@@ -228,21 +218,21 @@ impl Robot {
         gravity: Vector3<f64>,
         base: Matrix4<f64>,
         tool: Matrix4<f64>,
-    ) -> Result<Self, ModelError> {
+    ) -> Result<Self> {
         if joints.is_empty() {
-            return Err(ModelError("a robot needs at least one joint".into()));
+            return Err(Error::Model("a robot needs at least one joint".into()));
         }
         check_rigid(&base, "base")?;
         check_rigid(&tool, "tool")?;
         if gravity.iter().any(|x| !x.is_finite()) {
-            return Err(ModelError("gravity has a non-finite component".into()));
+            return Err(Error::Model("gravity has a non-finite component".into()));
         }
         for (j, joint) in joints.iter().enumerate() {
             let m = &joint.mdh;
             let mdh = [("alpha", m.alpha), ("d", m.d), ("theta_offset", m.theta_offset), ("r", m.r_offset)];
             let params = PARAM_NAMES.iter().copied().zip(joint.params.to_array());
             if let Some((field, _)) = mdh.into_iter().chain(params).find(|(_, x)| !x.is_finite()) {
-                return Err(ModelError(format!("joint {} ({}): {field} is not finite", j + 1, joint.name)));
+                return Err(Error::Model(format!("joint {} ({}): {field} is not finite", j + 1, joint.name)));
             }
         }
         let geometry = joints
@@ -290,17 +280,17 @@ impl Robot {
     }
 
     /// A copy of this robot with other standard parameters (geometry and limits kept).
-    pub fn with_parameters(&self, chi: &[f64]) -> Result<Robot, ModelError> {
+    pub fn with_parameters(&self, chi: &[f64]) -> Result<Robot> {
         let n = self.dof();
         if chi.len() != PARAMS_PER_JOINT * n {
-            return Err(ModelError(format!(
+            return Err(Error::Model(format!(
                 "expected {} parameters (17 per joint), got {}",
                 PARAMS_PER_JOINT * n,
                 chi.len()
             )));
         }
         if let Some(i) = chi.iter().position(|x| !x.is_finite()) {
-            return Err(ModelError(format!(
+            return Err(Error::Model(format!(
                 "parameter {} of joint {} is not finite",
                 PARAM_NAMES[i % PARAMS_PER_JOINT],
                 i / PARAMS_PER_JOINT + 1

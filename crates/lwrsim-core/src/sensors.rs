@@ -24,6 +24,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::error::{Error, Result};
 use crate::plant::Measurement;
 
 /// How the controller's velocity is obtained.
@@ -94,20 +95,27 @@ pub struct Sensors {
     a_tau: f64,
 }
 
-fn check_per_joint(name: &str, v: &[f64], n: usize, positive: bool) -> Result<(), String> {
+fn check_per_joint(name: &str, v: &[f64], n: usize, positive: bool) -> Result<()> {
     if v.len() != n {
-        return Err(format!("sensors.{name} must have {n} entries (one per joint), got {}", v.len()));
+        return Err(Error::Config(format!("sensors.{name} must have {n} entries (one per joint), got {}", v.len())));
     }
     if let Some(j) = v.iter().position(|x| !x.is_finite() || (positive && *x <= 0.0) || (!positive && *x < 0.0)) {
         let what = if positive { "> 0" } else { ">= 0" };
-        return Err(format!("sensors.{name}[{j}] (joint {}) must be finite and {what}, got {}", j + 1, v[j]));
+        return Err(Error::Config(format!(
+            "sensors.{name}[{j}] (joint {}) must be finite and {what}, got {}",
+            j + 1,
+            v[j]
+        )));
     }
     Ok(())
 }
 
-fn check_cutoff(name: &str, fc: f64, ts: f64) -> Result<(), String> {
+fn check_cutoff(name: &str, fc: f64, ts: f64) -> Result<()> {
     if !(fc.is_finite() && fc > 0.0 && fc < 0.5 / ts) {
-        return Err(format!("sensors.{name} = {fc} Hz must be > 0 and below the Nyquist frequency {} Hz", 0.5 / ts));
+        return Err(Error::Config(format!(
+            "sensors.{name} = {fc} Hz must be > 0 and below the Nyquist frequency {} Hz",
+            0.5 / ts
+        )));
     }
     Ok(())
 }
@@ -115,7 +123,7 @@ fn check_cutoff(name: &str, fc: f64, ts: f64) -> Result<(), String> {
 impl Sensors {
     /// Checks the settings against n joints and Ts; empty torque noise or bias
     /// lists mean zeros.
-    pub fn new(cfg: &SensorConfig, n: usize, ts: f64) -> Result<Self, String> {
+    pub fn new(cfg: &SensorConfig, n: usize, ts: f64) -> Result<Self> {
         let mut cfg = cfg.clone();
         for v in [&mut cfg.torque_noise, &mut cfg.torque_bias] {
             if v.is_empty() {
@@ -128,7 +136,7 @@ impl Sensors {
         }
         check_per_joint("torque_noise", &cfg.torque_noise, n, false)?;
         if cfg.torque_bias.len() != n || cfg.torque_bias.iter().any(|x| !x.is_finite()) {
-            return Err(format!("sensors.torque_bias must be {n} finite numbers"));
+            return Err(Error::Config(format!("sensors.torque_bias must be {n} finite numbers")));
         }
         let (mut a_vel, mut sos) = (0.0, [0.0; 5]);
         match cfg.velocity {

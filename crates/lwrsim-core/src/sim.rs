@@ -8,14 +8,15 @@
 //! (zero torque would let a gravity-loaded arm drop during the first periods).
 
 use crate::control::Controller;
+use crate::error::{Error, Result};
 use crate::plant::{Measurement, Plant};
 use crate::sensors::{SensorConfig, Sensors};
 
 pub trait Reference {
     fn dof(&self) -> usize;
     fn duration(&self) -> f64;
-    /// q_d, q̇_d, q̈_d at time t (called once per sample with increasing t). Err(message) stops the run.
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String>;
+    /// q_d, q̇_d, q̈_d at time t (called once per sample with increasing t). An Err stops the run.
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()>;
 }
 
 /// Settings of one run.
@@ -167,78 +168,48 @@ impl std::fmt::Display for SimulationError {
 
 impl std::error::Error for SimulationError {}
 
-/// Bad settings, refused before the loop starts.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConfigError(pub String);
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for ConfigError {}
-
-/// Either a refused configuration or a run that stopped.
-#[derive(Clone, Debug)]
-pub enum SimError {
-    Config(ConfigError),
-    Run(SimulationError),
-}
-
-impl std::fmt::Display for SimError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SimError::Config(e) => e.fmt(f),
-            SimError::Run(e) => e.fmt(f),
-        }
-    }
-}
-
-impl std::error::Error for SimError {}
-
-fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
+fn check_config(cfg: &SimConfig, n: usize) -> Result<usize> {
     if !(cfg.ts.is_finite() && cfg.ts > 0.0) {
-        return Err(ConfigError(format!("ts must be finite and > 0 s, got {}", cfg.ts)));
+        return Err(Error::Config(format!("ts must be finite and > 0 s, got {}", cfg.ts)));
     }
     if !(cfg.duration.is_finite() && cfg.duration >= 0.0) {
-        return Err(ConfigError(format!("duration must be finite and >= 0 s, got {}", cfg.duration)));
+        return Err(Error::Config(format!("duration must be finite and >= 0 s, got {}", cfg.duration)));
     }
     // One rule for the log's size (crate::limits), checked before it is allocated.
-    let rows = crate::limits::sample_count(cfg.duration, cfg.ts, n).map_err(|e| ConfigError(e.to_string()))?;
+    let rows = crate::limits::sample_count(cfg.duration, cfg.ts, n).map_err(|e| Error::Config(e.to_string()))?;
     crate::limits::check_integer(
         "timing.delay_samples",
         cfg.delay_samples as i128,
         0,
         crate::limits::MAX_DELAY_SAMPLES as i128,
     )
-    .map_err(|e| ConfigError(e.to_string()))?;
+    .map_err(|e| Error::Config(e.to_string()))?;
     for (name, v) in [("tau_max", &cfg.tau_max), ("qd_max", &cfg.qd_max)] {
         if v.len() != n {
-            return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
+            return Err(Error::Config(format!("{name} must have {n} entries, got {}", v.len())));
         }
         if let Some(j) = v.iter().position(|x| x.is_nan() || *x <= 0.0) {
-            return Err(ConfigError(format!("{name}[{j}] (joint {}) must be > 0, got {}", j + 1, v[j])));
+            return Err(Error::Config(format!("{name}[{j}] (joint {}) must be > 0, got {}", j + 1, v[j])));
         }
     }
     for (name, v) in [("q0", &cfg.q0), ("qd0", &cfg.qd0)] {
         if let Some(v) = v {
             if v.len() != n {
-                return Err(ConfigError(format!("{name} must have {n} entries, got {}", v.len())));
+                return Err(Error::Config(format!("{name} must have {n} entries, got {}", v.len())));
             }
             if let Some(j) = v.iter().position(|x| !x.is_finite()) {
-                return Err(ConfigError(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, v[j])));
+                return Err(Error::Config(format!("{name}[{j}] (joint {}) is {} (must be finite)", j + 1, v[j])));
             }
         }
     }
     if cfg.delay_samples >= rows.max(2) {
-        return Err(ConfigError(format!(
+        return Err(Error::Config(format!(
             "delay_samples ({}) must be smaller than the number of samples of the run ({rows})",
             cfg.delay_samples
         )));
     }
     if cfg.divergence_factor.is_nan() || cfg.divergence_factor <= 0.0 {
-        return Err(ConfigError("divergence_factor must be > 0".into()));
+        return Err(Error::Config("divergence_factor must be > 0".into()));
     }
     Ok(rows)
 }
@@ -275,7 +246,7 @@ pub fn simulate(
     controller: &mut dyn Controller,
     plant: &mut dyn Plant,
     cfg: &SimConfig,
-) -> Result<Log, SimError> {
+) -> Result<Log> {
     simulate_checked(reference, controller, plant, cfg, &mut |_, _| Ok(()))
 }
 
@@ -290,26 +261,23 @@ pub fn simulate_checked(
     controller: &mut dyn Controller,
     plant: &mut dyn Plant,
     cfg: &SimConfig,
-    check: &mut dyn FnMut(usize, usize) -> Result<(), String>,
-) -> Result<Log, SimError> {
+    check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
+) -> Result<Log> {
     let n = plant.dof();
     if reference.dof() != n {
-        return Err(SimError::Config(ConfigError(format!(
-            "the reference has {} joints, the plant {n}",
-            reference.dof()
-        ))));
+        return Err(Error::Config(format!("the reference has {} joints, the plant {n}", reference.dof())));
     }
     if let Some(c) = controller.dof_hint() {
         if c != n {
-            return Err(SimError::Config(ConfigError(format!("the controller has {c} joints, the plant {n}"))));
+            return Err(Error::Config(format!("the controller has {c} joints, the plant {n}")));
         }
     }
-    let rows = check_config(cfg, n).map_err(SimError::Config)?;
+    let rows = check_config(cfg, n)?;
     let bound: Vec<f64> =
         cfg.qd_max.iter().map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN }).collect();
     let mut log = Log::with_capacity(rows, n);
     let mut sensors = match &cfg.sensors {
-        Some(s) => Some(Sensors::new(s, n, cfg.ts).map_err(|e| SimError::Config(ConfigError(e)))?),
+        Some(s) => Some(Sensors::new(s, n, cfg.ts)?),
         None => None,
     };
     if sensors.is_some() {
@@ -326,7 +294,7 @@ pub fn simulate_checked(
 
     let fail = |log: &mut Log, time: f64, joint: Option<usize>, message: String| {
         log.truncate();
-        SimError::Run(SimulationError { time, joint, message, log: Box::new(std::mem::take(log)) })
+        Error::Simulation(Box::new(SimulationError { time, joint, message, log: Box::new(std::mem::take(log)) }))
     };
 
     for k in 0..rows {

@@ -2,6 +2,7 @@
 //! time under per-joint velocity and acceleration limits, synchronised over the
 //! joints, and multi-point motions through rest with an optional dwell.
 
+use crate::error::{Error, Result};
 use crate::robot::Robot;
 use crate::sim::Reference;
 
@@ -53,18 +54,6 @@ impl LimitKind {
     }
 }
 
-/// A trajectory that cannot be built: the message names the field, point or joint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TrajectoryError(pub String);
-
-impl std::fmt::Display for TrajectoryError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for TrajectoryError {}
-
 /// One degree-5 segment between two consecutive points.
 #[derive(Clone, Debug)]
 struct Segment {
@@ -89,13 +78,13 @@ pub struct JointTrajectory {
     cursor: usize,
 }
 
-fn check_values(name: &str, x: &[f64], n: usize) -> Result<(), TrajectoryError> {
+fn check_values(name: &str, x: &[f64], n: usize) -> Result<()> {
     if x.len() != n {
-        return Err(TrajectoryError(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
+        return Err(Error::Trajectory(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
     }
     for (j, &v) in x.iter().enumerate() {
         if v.is_nan() || v <= 0.0 {
-            return Err(TrajectoryError(format!("{name}[{j}] (joint {}) must be positive, got {v}", j + 1)));
+            return Err(Error::Trajectory(format!("{name}[{j}] (joint {}) must be positive, got {v}", j + 1)));
         }
     }
     Ok(())
@@ -105,19 +94,19 @@ impl JointTrajectory {
     /// `points`: m × n row-major (m ≥ 2), passed through at rest; `kv`, `ka`: the
     /// velocity and acceleration limits per joint (> 0; +inf allowed for one of them);
     /// `dwell`: time at rest between segments (s, ≥ 0).
-    pub fn new(points: &[f64], n: usize, kv: &[f64], ka: &[f64], dwell: f64) -> Result<Self, TrajectoryError> {
+    pub fn new(points: &[f64], n: usize, kv: &[f64], ka: &[f64], dwell: f64) -> Result<Self> {
         if n == 0 {
-            return Err(TrajectoryError("points must have at least one column (joint)".into()));
+            return Err(Error::Trajectory("points must have at least one column (joint)".into()));
         }
         if !points.len().is_multiple_of(n) {
-            return Err(TrajectoryError(format!("points must be an (m, {n}) array, got {} values", points.len())));
+            return Err(Error::Trajectory(format!("points must be an (m, {n}) array, got {} values", points.len())));
         }
         let m = points.len() / n;
         if m < 2 {
-            return Err(TrajectoryError(format!("points must have at least 2 rows (start and end), got {m}")));
+            return Err(Error::Trajectory(format!("points must have at least 2 rows (start and end), got {m}")));
         }
         if let Some(i) = points.iter().position(|v| !v.is_finite()) {
-            return Err(TrajectoryError(format!(
+            return Err(Error::Trajectory(format!(
                 "points[{}, {}] (point {}, joint {}) is {} (every entry must be finite)",
                 i / n,
                 i % n,
@@ -129,7 +118,7 @@ impl JointTrajectory {
         check_values("kv", kv, n)?;
         check_values("ka", ka, n)?;
         if !dwell.is_finite() || dwell < 0.0 {
-            return Err(TrajectoryError(format!("dwell must be finite and >= 0 s, got {dwell}")));
+            return Err(Error::Trajectory(format!("dwell must be finite and >= 0 s, got {dwell}")));
         }
         let mut segments = Vec::with_capacity(m - 1);
         let mut t = 0.0;
@@ -139,7 +128,7 @@ impl JointTrajectory {
                 let d = points[(i + 1) * n + j] - points[i * n + j];
                 let (tj, kj) = quintic_min_time(d, kv[j], ka[j]);
                 if d != 0.0 && !(tj > 0.0 && tj.is_finite()) {
-                    return Err(TrajectoryError(format!(
+                    return Err(Error::Trajectory(format!(
                         "segment {} (points {} to {}), joint {}: kv and ka cannot both be infinite for a moving joint",
                         i + 1,
                         i + 1,
@@ -196,15 +185,15 @@ impl JointTrajectory {
     }
 
     /// Refuses points outside the robot's joint limits (message names point and joint).
-    pub fn check_joint_limits(&self, robot: &Robot) -> Result<(), TrajectoryError> {
+    pub fn check_joint_limits(&self, robot: &Robot) -> Result<()> {
         if robot.dof() != self.n {
-            return Err(TrajectoryError(format!("the trajectory has {} joints, the robot {}", self.n, robot.dof())));
+            return Err(Error::Trajectory(format!("the trajectory has {} joints, the robot {}", self.n, robot.dof())));
         }
         for (i, p) in self.points.chunks(self.n).enumerate() {
             for (j, (v, joint)) in p.iter().zip(robot.joints()).enumerate() {
                 let l = &joint.limits;
                 if *v < l.q_min || *v > l.q_max {
-                    return Err(TrajectoryError(format!(
+                    return Err(Error::Trajectory(format!(
                         "point {}, joint {} ({}): {v} rad is outside the joint range [{}, {}] rad",
                         i + 1,
                         j + 1,
@@ -261,7 +250,7 @@ impl Reference for JointTrajectory {
         self.duration
     }
 
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()> {
         self.evaluate(t, q, qd, qdd);
         Ok(())
     }

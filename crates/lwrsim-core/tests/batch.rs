@@ -41,7 +41,7 @@ fn rows_come_back_in_order_and_cancel_stops_new_runs() {
     assert!(run_parallel(1, Some(0), &Control::default(), |i| i).is_err());
 }
 
-fn joint_run(omega: f64, fvm1: Option<f64>) -> (Result<sim::Log, sim::SimError>, usize) {
+fn joint_run(omega: f64, fvm1: Option<f64>) -> (lwrsim_core::Result<sim::Log>, usize) {
     let robot = common::lwr4();
     let n = robot.dof();
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();

@@ -130,13 +130,16 @@ fn bad_inputs_are_refused_with_the_field_named() {
     let x = two_poses();
     let mut kv = KV;
     kv[4] = 0.0;
-    let e = CartesianTrajectory::new(&x, &kv, &KA, 0.0, OrientationMode::Bryant).unwrap_err();
+    let e = CartesianTrajectory::new(&x, &kv, &KA, 0.0, OrientationMode::Bryant).unwrap_err().to_string();
     assert!(e.contains("kv for theta2"), "{e}");
     let mut y = x.clone();
     y[1][2] = f64::NAN;
-    let e = CartesianTrajectory::new(&y, &KV, &KA, 0.0, OrientationMode::Bryant).unwrap_err();
+    let e = CartesianTrajectory::new(&y, &KV, &KA, 0.0, OrientationMode::Bryant).unwrap_err().to_string();
     assert!(e.contains("pose 1") && e.contains("z"), "{e}");
-    assert!(CartesianTrajectory::new(&x, &KV, &KA, -1.0, OrientationMode::Bryant).unwrap_err().contains("dwell"));
+    assert!(CartesianTrajectory::new(&x, &KV, &KA, -1.0, OrientationMode::Bryant)
+        .unwrap_err()
+        .to_string()
+        .contains("dwell"));
 }
 
 #[test]
@@ -144,7 +147,7 @@ fn lab_example_is_refused_before_anything_runs() {
     let robot = common::lwr4_with_tool(0.0);
     let start = [0.4, 0.0, 0.5, 0.0, 0.0, 0.0];
     let traj = CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
-    let e = CartesianReference::new(&robot, traj, &[0.0; 7], IgmOptions::default()).unwrap_err();
+    let e = CartesianReference::new(&robot, traj, &[0.0; 7], IgmOptions::default()).unwrap_err().to_string();
     assert!(e.contains("pose 0") && e.contains("out of reach") && e.contains("3.4641") && e.contains("0.7900"), "{e}");
 }
 
@@ -350,7 +353,7 @@ fn a_sample_that_cannot_be_solved_is_an_error_naming_the_time() {
                 assert!(ep < 1e-10 && eo < 1e-10 && q[1].abs() <= 0.3 && q[3].abs() <= 0.3);
             }
             Err(e) => {
-                failed = Some((t, e));
+                failed = Some((t, e.to_string()));
                 break;
             }
         }

@@ -27,7 +27,7 @@ impl Reference for Ramp {
     fn duration(&self) -> f64 {
         10.0
     }
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> lwrsim_core::Result<()> {
         q[0] = self.r0 + self.c * t;
         qd[0] = 0.0;
         qdd[0] = 0.0;
@@ -195,11 +195,11 @@ fn computed_torque_friction_options() {
 fn bad_gains_are_refused() {
     let robot = common::lwr4();
     let e = ComputedTorque::new(robot.clone(), &[1.0; 6], &[1.0; 7], FrictionCompensation::Model).unwrap_err();
-    assert!(e.0.contains("kp must have 7"));
+    assert!(e.to_string().contains("kp must have 7"));
     let mut kv = [1.0; 7];
     kv[4] = -1.0;
     let e = ComputedTorque::new(robot, &[1.0; 7], &kv, FrictionCompensation::Model).unwrap_err();
-    assert!(e.0.contains("kv[4] (joint 5)"));
-    assert!(Pid::new(&[1.0], &[1.0], &[1.0], 0.0, None, None).unwrap_err().0.contains("fc"));
-    assert!(FrictionCompensation::parse("sign").unwrap_err().0.contains("\"model\""));
+    assert!(e.to_string().contains("kv[4] (joint 5)"));
+    assert!(Pid::new(&[1.0], &[1.0], &[1.0], 0.0, None, None).unwrap_err().to_string().contains("fc"));
+    assert!(FrictionCompensation::parse("sign").unwrap_err().to_string().contains("\"model\""));
 }

@@ -325,13 +325,7 @@ fn forward_dynamics_inverts_the_idm() {
 
 #[test]
 fn forward_dynamics_refuses_a_non_physical_inertia() {
-    let robot = lwr4();
-    let mut chi = robot.parameters();
-    for j in 0..robot.dof() {
-        chi[j * PARAMS_PER_JOINT + IA] = 0.0;
-        chi[j * PARAMS_PER_JOINT + ZZ] = -10.0;
-    }
-    let bad = robot.with_parameters(&chi).unwrap();
+    let bad = common::non_physical(&lwr4());
     let mut data = Data::new(&bad);
     let z = vec![0.0; bad.dof()];
     assert!(dynamics::forward(&bad, &mut data, &z, &z, &z, None).is_err());

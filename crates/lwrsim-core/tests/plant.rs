@@ -185,13 +185,16 @@ fn time_stepping_converges_to_rk4_without_coulomb_friction() {
 #[test]
 fn bad_input_is_refused() {
     let robot = common::lwr4();
-    assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 0, 1e-3).unwrap_err().0.contains("substeps"));
-    assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 1, 0.0).unwrap_err().0.contains("friction_epsilon"));
+    assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 0, 1e-3).unwrap_err().to_string().contains("substeps"));
+    assert!(AnalyticPlant::new(robot.clone(), Integrator::Rk4, 1, 0.0)
+        .unwrap_err()
+        .to_string()
+        .contains("friction_epsilon"));
     let mut p = AnalyticPlant::new(robot, Integrator::TimeStepping, 1, 1e-3).unwrap();
-    assert!(p.reset(&[0.0; 6], &[0.0; 7]).unwrap_err().0.contains("q0 must have 7"));
+    assert!(p.reset(&[0.0; 6], &[0.0; 7]).unwrap_err().to_string().contains("q0 must have 7"));
     let mut tau = [0.0; 7];
     tau[2] = f64::NAN;
-    assert!(p.step(&tau, 1e-3).unwrap_err().0.contains("joint 3"));
+    assert!(p.step(&tau, 1e-3).unwrap_err().to_string().contains("joint 3"));
 }
 
 #[test]

@@ -8,7 +8,7 @@ use lwrsim_core::robot::PARAMS_PER_JOINT;
 use lwrsim_core::{dynamics, kinematics, Data, Robot, Side};
 use nalgebra::{Matrix4, Vector3};
 
-fn rebuild(robot: &Robot, base: Matrix4<f64>, tool: Matrix4<f64>) -> Result<Robot, lwrsim_core::ModelError> {
+fn rebuild(robot: &Robot, base: Matrix4<f64>, tool: Matrix4<f64>) -> lwrsim_core::Result<Robot> {
     Robot::new("x", robot.joints().to_vec(), robot.gravity(), base, tool)
 }
 
@@ -18,13 +18,13 @@ fn non_rigid_base_or_tool_is_refused() {
     let mut scaled = Matrix4::identity();
     scaled[(0, 0)] = 1.1;
     let err = rebuild(&robot, scaled, Matrix4::identity()).unwrap_err();
-    assert!(err.0.contains("base") && err.0.contains("rigid"), "{err}");
+    assert!(err.to_string().contains("base") && err.to_string().contains("rigid"), "{err}");
     let mut mirror = Matrix4::identity();
     mirror[(2, 2)] = -1.0;
-    assert!(rebuild(&robot, Matrix4::identity(), mirror).unwrap_err().0.contains("tool"));
+    assert!(rebuild(&robot, Matrix4::identity(), mirror).unwrap_err().to_string().contains("tool"));
     let mut nan = Matrix4::identity();
     nan[(1, 3)] = f64::NAN;
-    assert!(rebuild(&robot, nan, Matrix4::identity()).unwrap_err().0.contains("non-finite"));
+    assert!(rebuild(&robot, nan, Matrix4::identity()).unwrap_err().to_string().contains("non-finite"));
     assert!(Robot::new("x", vec![], Vector3::zeros(), Matrix4::identity(), Matrix4::identity()).is_err());
 }
 
@@ -34,11 +34,14 @@ fn non_finite_joint_data_is_refused() {
     let mut joints = robot.joints().to_vec();
     joints[2].params.mass = f64::NAN;
     let err = Robot::new("x", joints, robot.gravity(), Matrix4::identity(), Matrix4::identity()).unwrap_err();
-    assert!(err.0.contains("joint 3") && err.0.contains("A3") && err.0.contains('M'), "{err}");
+    assert!(
+        err.to_string().contains("joint 3") && err.to_string().contains("A3") && err.to_string().contains('M'),
+        "{err}"
+    );
     let mut joints = robot.joints().to_vec();
     joints[4].mdh.alpha = f64::INFINITY;
     let err = Robot::new("x", joints, robot.gravity(), Matrix4::identity(), Matrix4::identity()).unwrap_err();
-    assert!(err.0.contains("joint 5") && err.0.contains("alpha"), "{err}");
+    assert!(err.to_string().contains("joint 5") && err.to_string().contains("alpha"), "{err}");
 }
 
 #[test]
@@ -46,11 +49,11 @@ fn with_parameters_checks_length_and_finiteness() {
     let robot = lwr4();
     let chi = robot.parameters();
     assert_eq!(chi.len(), 7 * PARAMS_PER_JOINT);
-    assert!(robot.with_parameters(&chi[1..]).unwrap_err().0.contains("119"));
+    assert!(robot.with_parameters(&chi[1..]).unwrap_err().to_string().contains("119"));
     let mut bad = chi.clone();
     bad[2 * PARAMS_PER_JOINT + 9] = f64::INFINITY;
     let err = robot.with_parameters(&bad).unwrap_err();
-    assert!(err.0.contains("ZZ") && err.0.contains("joint 3"), "{err}");
+    assert!(err.to_string().contains("ZZ") && err.to_string().contains("joint 3"), "{err}");
     assert_eq!(robot.with_parameters(&chi).unwrap().parameters(), chi);
 }
 

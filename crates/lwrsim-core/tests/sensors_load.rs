@@ -11,8 +11,9 @@ use lwrsim_core::kinematics;
 use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile};
 use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement};
 use lwrsim_core::sensors::{butterworth2, SensorConfig, Sensors, VelocityEstimate};
-use lwrsim_core::sim::{self, SimConfig, SimError};
+use lwrsim_core::sim::{self, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
+use lwrsim_core::Error;
 
 fn gain(c: [f64; 5], w: f64) -> f64 {
     // |H(e^{jw})| of (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²).
@@ -95,7 +96,7 @@ fn loop_logs_true_and_sensed_and_reports_failures() {
     cfg.sensors = None;
     let mut traj = JointTrajectory::new(&points, n, &kv, &[2.0; 7], 0.0).unwrap();
     match sim::simulate(&mut traj, &mut Nan, &mut plant, &cfg) {
-        Err(SimError::Run(e)) => {
+        Err(Error::Simulation(e)) => {
             assert_eq!(e.message, "controller: out of gains");
             assert_eq!((e.time, e.joint, e.log.len), (0.0, None, 0));
         }

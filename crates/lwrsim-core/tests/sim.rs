@@ -5,9 +5,10 @@
 mod common;
 
 use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
-use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant, PlantError};
-use lwrsim_core::sim::{self, Reference, SimConfig, SimError};
+use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant};
+use lwrsim_core::sim::{self, Reference, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
+use lwrsim_core::Error;
 
 /// Commands 1, 2, 3, ... (k + 1 at sample k) on every joint.
 struct Counter(f64);
@@ -32,12 +33,12 @@ impl Plant for Recorder {
     fn dof(&self) -> usize {
         1
     }
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> lwrsim_core::Result<()> {
         self.meas.q.copy_from_slice(q0);
         self.meas.qd.copy_from_slice(qd0);
         Ok(())
     }
-    fn step(&mut self, tau: &[f64], _dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau: &[f64], _dt: f64) -> lwrsim_core::Result<()> {
         self.seen.push(tau[0]);
         Ok(())
     }
@@ -85,7 +86,7 @@ fn divergence_stops_with_time_and_joint_and_no_nan() {
     let qd_max: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
     let cfg = SimConfig::new(1e-3, 2.0, vec![f64::INFINITY; 7], qd_max);
     let err = match sim::simulate(&mut traj, &mut pid, &mut plant, &cfg) {
-        Err(SimError::Run(e)) => e,
+        Err(Error::Simulation(e)) => e,
         other => panic!("expected a run error, got {other:?}"),
     };
     let msg = err.to_string();
@@ -109,9 +110,9 @@ impl Reference for Failing {
     fn duration(&self) -> f64 {
         1.0
     }
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> lwrsim_core::Result<()> {
         if t > 0.0105 {
-            return Err("IGM did not converge".into());
+            return Err(Error::Trajectory("IGM did not converge".into()));
         }
         (q[0], qd[0], qdd[0]) = (0.0, 0.0, 0.0);
         Ok(())
@@ -123,19 +124,19 @@ fn reference_failure_stops_the_run() {
     let mut plant = Recorder { meas: Measurement::zeros(1), seen: vec![] };
     let cfg = SimConfig::new(1e-3, 1.0, vec![1.0], vec![1.0]);
     match sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg) {
-        Err(SimError::Run(e)) => {
+        Err(Error::Simulation(e)) => {
             assert_eq!(e.log.len, 11);
             assert!(e.to_string().contains("t = 0.011000 s: reference: IGM did not converge"), "{e}");
         }
         other => panic!("{other:?}"),
     }
     let cfg = SimConfig::new(0.0, 1.0, vec![1.0], vec![1.0]);
-    assert!(matches!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg), Err(SimError::Config(_))));
+    assert!(matches!(sim::simulate(&mut Failing, &mut Counter(0.0), &mut plant, &cfg), Err(Error::Config(_))));
     // A controller built for another robot is refused before the loop.
     let mut pid = Pid::new(&[1.0; 2], &[0.0; 2], &[0.0; 2], 50.0, None, None).unwrap();
     let cfg = SimConfig::new(1e-3, 1.0, vec![1.0], vec![1.0]);
     match sim::simulate(&mut Failing, &mut pid, &mut plant, &cfg) {
-        Err(SimError::Config(e)) => assert!(e.0.contains("the controller has 2 joints, the plant 1"), "{e}"),
+        Err(Error::Config(e)) => assert!(e.contains("the controller has 2 joints, the plant 1"), "{e}"),
         other => panic!("{other:?}"),
     }
     let mut cfg = SimConfig::new(1e-3, 1e-2, vec![1.0], vec![1.0]);
@@ -185,7 +186,7 @@ fn huge_durations_and_delays_are_refused_before_allocation() {
         let mut cfg = SimConfig::new(ts, duration, vec![6.5], vec![1.0]);
         cfg.delay_samples = delay;
         match sim::simulate(&mut hold(), &mut Counter(0.0), &mut plant, &cfg) {
-            Err(SimError::Config(e)) => assert!(e.0.starts_with(field), "{e}"),
+            Err(Error::Config(e)) => assert!(e.starts_with(field), "{e}"),
             other => panic!("expected a configuration error naming {field}, got {other:?}"),
         }
         assert!(plant.seen.is_empty());
@@ -207,7 +208,7 @@ fn the_check_hook_runs_every_few_thousand_samples_and_can_stop_the_run() {
     });
     assert_eq!(calls, vec![(0, 9001), (sim::CHECK_EVERY, 9001), (2 * sim::CHECK_EVERY, 9001)]);
     match out {
-        Err(SimError::Run(e)) => {
+        Err(Error::Simulation(e)) => {
             assert_eq!(e.message, "interrupted");
             assert_eq!(e.log.len, 2 * sim::CHECK_EVERY);
         }

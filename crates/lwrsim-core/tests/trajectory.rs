@@ -5,7 +5,7 @@
 mod common;
 
 use lwrsim_core::sim::Reference;
-use lwrsim_core::trajectory::{JointTrajectory, LimitKind, TrajectoryError};
+use lwrsim_core::trajectory::{JointTrajectory, LimitKind};
 
 const KV: [f64; 3] = [1.0, 2.0, 0.5];
 const KA: [f64; 3] = [4.0, 1.0, 10.0];
@@ -128,7 +128,7 @@ fn zero_segment_and_clamping() {
 #[test]
 fn refusals_name_the_field() {
     let p = [0.0, 0.0, 0.0, 1.0, 1.0, 1.0];
-    let err = |r: Result<JointTrajectory, TrajectoryError>| r.unwrap_err().0;
+    let err = |r: lwrsim_core::Result<JointTrajectory>| r.unwrap_err().to_string();
     assert!(err(JointTrajectory::new(&p[..3], 3, &KV, &KA, 0.0)).contains("at least 2 rows"));
     assert!(err(JointTrajectory::new(&p[..5], 3, &KV, &KA, 0.0)).contains("(m, 3)"));
     assert!(err(JointTrajectory::new(&p, 3, &KV[..2], &KA, 0.0)).contains("kv must have 3"));
@@ -151,7 +151,7 @@ fn joint_limit_check_names_point_and_joint() {
     let mut p = vec![0.0; 14];
     p[7 + 3] = 2.2; // A4 range is ±120°
     let tr = JointTrajectory::new(&p, 7, &[1.0; 7], &[1.0; 7], 0.0).unwrap();
-    let msg = tr.check_joint_limits(&robot).unwrap_err().0;
+    let msg = tr.check_joint_limits(&robot).unwrap_err().to_string();
     assert!(msg.contains("point 2, joint 4 (A4)"), "{msg}");
     p[7 + 3] = 1.0;
     let tr = JointTrajectory::new(&p, 7, &[1.0; 7], &[1.0; 7], 0.0).unwrap();

@@ -163,7 +163,7 @@ impl Batch {
             (CtrlSpec::Ctc(c), Some(chi)) => {
                 let model = match c.model().with_parameters(chi) {
                     Ok(m) => m,
-                    Err(e) => return Outcome::refused(format!("the controller's model: {}", e.0)),
+                    Err(e) => return Outcome::refused(format!("the controller's model: {e}")),
                 };
                 let (kp, kv) = c.gains();
                 match ComputedTorque::new(model, kp, kv, c.friction()) {
@@ -184,11 +184,11 @@ impl Batch {
                     Some(chi) => {
                         let robot = match p.robot().with_parameters(chi) {
                             Ok(r) => r,
-                            Err(e) => return Outcome::refused(format!("the plant's robot: {}", e.0)),
+                            Err(e) => return Outcome::refused(format!("the plant's robot: {e}")),
                         };
                         match AnalyticPlant::new(robot, p.integrator(), p.substeps(), p.friction_epsilon()) {
                             Ok(p) => p,
-                            Err(e) => return Outcome::refused(format!("the plant: {}", e.0)),
+                            Err(e) => return Outcome::refused(format!("the plant: {e}")),
                         }
                     }
                 };
@@ -337,7 +337,7 @@ pub fn simulate_batch<'py>(
                     control.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
                 }
                 match got {
-                    Ok(r) => return Ok((r.map_err(PyValueError::new_err)?, interrupted)),
+                    Ok(r) => return Ok((r.map_err(crate::errors::to_py)?, interrupted)),
                     Err(mpsc::RecvTimeoutError::Timeout) => continue,
                     Err(mpsc::RecvTimeoutError::Disconnected) => {
                         return Err(PyValueError::new_err("the batch's worker thread stopped"))

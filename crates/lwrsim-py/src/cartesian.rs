@@ -1,51 +1,21 @@
 //! Bindings of the IGM, the Cartesian trajectories and the Cartesian reference.
 
 use lwrsim_core::cartesian::{CartesianReference, CartesianState, CartesianTrajectory, OrientationMode};
-use lwrsim_core::igm::{self as core_igm, Igm, IgmFailure, IgmOptions, Objective};
+use lwrsim_core::igm::{self as core_igm, Igm, IgmOptions, Objective};
 use lwrsim_core::kinematics::bryant_to_rotation;
 use lwrsim_core::robot::transform;
 use nalgebra::{Matrix4, Vector3};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1};
-use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::errors::to_py;
 use crate::{check_finite, vec_arg, Mat2, PyRobot, Vec1};
 
 /// (q_d, q̇_d, q̈_d) of one sample, as numpy arrays.
 type JointSample<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
-
-create_exception!(
-    _core,
-    IgmError,
-    PyValueError,
-    "The IGM found no valid solution. Attributes: reason (\"out of reach\", \"joint limit\", \"no convergence\"), pose (x, y, z, θ1, θ2, θ3), residual_p (m), residual_o (rad), iterations, and for out of reach distance and reach (m); time (s) when raised along a Cartesian reference."
-);
-
-fn igm_error(py: Python<'_>, e: &core_igm::IgmError, time: Option<f64>) -> PyErr {
-    let msg = match time {
-        Some(t) => format!("at t = {t:.6} s: {e}"),
-        None => e.to_string(),
-    };
-    let err = IgmError::new_err(msg);
-    let v = err.value(py);
-    let _ = v.setattr("reason", e.reason());
-    let _ = v.setattr("pose", e.target.to_vec());
-    let _ = v.setattr("residual_p", e.residual_p);
-    let _ = v.setattr("residual_o", e.residual_o);
-    let _ = v.setattr("iterations", e.iterations);
-    let _ = v.setattr("time", time);
-    if let IgmFailure::OutOfReach { distance, reach } = e.failure {
-        let _ = v.setattr("distance", distance);
-        let _ = v.setattr("reach", reach);
-    }
-    if let IgmFailure::JointLimit { joints } = &e.failure {
-        let _ = v.setattr("joints", joints.clone());
-    }
-    err
-}
 
 /// A target given as a 4 × 4 transform or as X = (x, y, z, θ1, θ2, θ3).
 /// Also returns X when given as X, so that messages quote the pose as given.
@@ -104,7 +74,7 @@ fn options(
         restarts,
         ..IgmOptions::default()
     };
-    o.check().map_err(PyValueError::new_err)?;
+    o.check().map_err(to_py)?;
     Ok(o)
 }
 
@@ -138,7 +108,7 @@ fn igm<'py>(
         if let Some(x) = as_given {
             e.target = x;
         }
-        igm_error(py, &e, None)
+        to_py(e.into())
     })?;
     let d = PyDict::new(py);
     d.set_item("success", true)?;
@@ -226,7 +196,7 @@ impl PyCartesianTrajectory {
         }
         let w: Vec<[f64; 6]> = p.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3], r[4], r[5]]).collect();
         let (kv, ka) = (limits6("kv", &kv, mode)?, limits6("ka", &ka, mode)?);
-        let inner = CartesianTrajectory::new(&w, &kv, &ka, dwell, mode).map_err(PyValueError::new_err)?;
+        let inner = CartesianTrajectory::new(&w, &kv, &ka, dwell, mode).map_err(to_py)?;
         Ok(PyCartesianTrajectory { inner })
     }
 
@@ -291,7 +261,6 @@ impl PyCartesianReference {
                         null_gain=1.0, objective="seed"))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
-        py: Python<'py>,
         robot: PyRef<'py, PyRobot>,
         trajectory: PyRef<'py, PyCartesianTrajectory>,
         q_seed: Vec1<'py>,
@@ -316,18 +285,10 @@ impl PyCartesianReference {
         for (i, x) in trajectory.inner.waypoints().iter().enumerate() {
             if let Err(mut e) = solver.check_reach(&pose_transform(x)) {
                 e.target = *x;
-                let err = igm_error(py, &e, None);
-                let msg = format!("pose {i} of the Cartesian trajectory refused: {e}");
-                let new = IgmError::new_err(msg);
-                for a in ["reason", "pose", "residual_p", "residual_o", "iterations", "time", "distance", "reach"] {
-                    if let Ok(v) = err.value(py).getattr(a) {
-                        new.value(py).setattr(a, v)?;
-                    }
-                }
-                return Err(new);
+                return Err(to_py(e.within(format!("pose {i} of the Cartesian trajectory refused"), None).into()));
             }
         }
-        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts).map_err(IgmError::new_err)?;
+        let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts).map_err(to_py)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
             let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {
@@ -341,7 +302,7 @@ impl PyCartesianReference {
             };
             let kv = lim("kv_joint", kv_joint, r.joints().iter().map(|j| j.limits.qd_max).collect())?;
             let ka = lim("ka_joint", ka_joint, r.joints().iter().map(|j| j.limits.qdd_max).collect())?;
-            inner = inner.with_joint_approach(&qf, &kv, &ka, approach_dwell).map_err(PyValueError::new_err)?;
+            inner = inner.with_joint_approach(&qf, &kv, &ka, approach_dwell).map_err(to_py)?;
         }
         Ok(PyCartesianReference { inner })
     }
@@ -377,7 +338,7 @@ impl PyCartesianReference {
     fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<JointSample<'py>> {
         let n = self.inner.dof();
         let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        self.inner.sample(t, &mut q, &mut qd, &mut qdd).map_err(IgmError::new_err)?;
+        self.inner.sample(t, &mut q, &mut qd, &mut qdd).map_err(to_py)?;
         Ok((PyArray1::from_vec(py, q), PyArray1::from_vec(py, qd), PyArray1::from_vec(py, qdd)))
     }
 
@@ -389,7 +350,7 @@ impl PyCartesianReference {
         let mut r = self.inner.clone();
         let n = r.dof();
         let m = t.len();
-        let out = py.detach(|| -> Result<_, String> {
+        let out = py.detach(|| -> lwrsim_core::Result<_> {
             let (mut q, mut qd, mut qdd) = (vec![0.0; m * n], vec![0.0; m * n], vec![0.0; m * n]);
             let mut x = vec![0.0; m * 6];
             for (k, &tk) in t.iter().enumerate() {
@@ -399,7 +360,7 @@ impl PyCartesianReference {
             }
             Ok((q, qd, qdd, x))
         });
-        let (q, qd, qdd, x) = out.map_err(IgmError::new_err)?;
+        let (q, qd, qdd, x) = out.map_err(to_py)?;
         let d = PyDict::new(py);
         d.set_item("t", PyArray1::from_slice(py, &t))?;
         d.set_item("x", Array2::from_shape_vec((m, 6), x).expect("shape").into_pyarray(py))?;
@@ -411,7 +372,6 @@ impl PyCartesianReference {
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("IgmError", m.py().get_type::<IgmError>())?;
     m.add_function(wrap_pyfunction!(igm, m)?)?;
     m.add_function(wrap_pyfunction!(reach, m)?)?;
     m.add_class::<PyCartesianTrajectory>()?;

@@ -8,6 +8,7 @@ use std::borrow::Cow;
 
 mod batch;
 mod cartesian;
+mod errors;
 mod limits;
 mod loads;
 mod mujoco_plant;
@@ -22,7 +23,7 @@ use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, P
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods};
-use pyo3::exceptions::{PyArithmeticError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 pub(crate) use real::{Mat2, Vec1};
@@ -225,7 +226,7 @@ impl PyRobot {
             mat4_arg("base", &base)?,
             mat4_arg("tool", &tool)?,
         )
-        .map_err(|e| PyValueError::new_err(e.0))?;
+        .map_err(errors::to_py)?;
         let data = Data::new(&robot);
         Ok(PyRobot { robot, data })
     }
@@ -338,8 +339,7 @@ impl PyRobot {
         let n = self.n();
         let (q, qd, tau) = (vec_arg("q", &q, n)?, vec_arg("qd", &qd, n)?, vec_arg("tau", &tau, n)?);
         let w = parse_wrench(wrench)?;
-        let qdd = dynamics::forward(&self.robot, &mut self.data, &q, &qd, &tau, w.as_ref())
-            .map_err(|e| PyArithmeticError::new_err(e.to_string()))?;
+        let qdd = dynamics::forward(&self.robot, &mut self.data, &q, &qd, &tau, w.as_ref()).map_err(errors::to_py)?;
         finite_result("forward (qdd)", qdd)?;
         Ok(PyArray1::from_slice(py, qdd))
     }
@@ -460,6 +460,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
     sim::register(m)?;

@@ -2,32 +2,17 @@
 //! scenario checks, the reference sampler and the loop.
 
 use lwrsim_core::limits;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-pyo3::create_exception!(
-    lwrsim._core,
-    LimitError,
-    PyValueError,
-    "A size over its limit (samples, sub-steps, delay, dpi, figure size) or a value that cannot be a count; `field` names the setting."
-);
-
-/// The Python error for a core LimitError (a ValueError with a `field` attribute).
-pub fn to_py(e: limits::LimitError) -> PyErr {
-    let err = LimitError::new_err(e.to_string());
-    Python::attach(|py| {
-        let _ = err.value(py).setattr("field", e.field.clone());
-    });
-    err
-}
+use crate::errors::to_py;
 
 /// sample_count(duration, ts, columns=1): samples at 0, ts, ..., floor(duration/ts) ts,
 /// refused (LimitError) when samples × columns exceeds LIMITS["max_log_values"].
 #[pyfunction]
 #[pyo3(signature = (duration, ts, columns=1))]
 fn sample_count(duration: f64, ts: f64, columns: usize) -> PyResult<usize> {
-    limits::sample_count(duration, ts, columns).map_err(to_py)
+    limits::sample_count(duration, ts, columns).map_err(|e| to_py(e.into()))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -40,7 +25,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     d.set_item("max_dpi", limits::MAX_DPI)?;
     d.set_item("max_figure_pixels", limits::MAX_FIGURE_PIXELS)?;
     m.add("LIMITS", d)?;
-    m.add("LimitError", py.get_type::<LimitError>())?;
     m.add_function(wrap_pyfunction!(sample_count, m)?)?;
     Ok(())
 }

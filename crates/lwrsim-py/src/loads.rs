@@ -69,7 +69,7 @@ pub fn set_external_wrenches(mut plant: PyRefMut<'_, PyAnalyticPlant>, wrenches:
     let load = if list.is_empty() {
         None
     } else {
-        Some(ExternalLoad::new(plant.inner.robot(), list).map_err(PyValueError::new_err)?)
+        Some(ExternalLoad::new(plant.inner.robot(), list).map_err(crate::errors::to_py)?)
     };
     plant.inner.set_external(load);
     Ok(())
@@ -166,7 +166,7 @@ pub fn external_torques(
     if q.len() != r.dof() {
         return Err(PyValueError::new_err(format!("q must have {} entries, got {}", r.dof(), q.len())));
     }
-    let mut load = ExternalLoad::new(&r, wrenches_from_list(wrenches)?).map_err(PyValueError::new_err)?;
+    let mut load = ExternalLoad::new(&r, wrenches_from_list(wrenches)?).map_err(crate::errors::to_py)?;
     let mut out = vec![0.0; r.dof()];
     load.add_torques(&r, &q, t, &vec![0.0; r.dof()], &mut out);
     Ok(out)

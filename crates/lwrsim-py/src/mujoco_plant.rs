@@ -15,7 +15,8 @@
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
-use lwrsim_core::plant::{Measurement, Plant, PlantError};
+use lwrsim_core::plant::{Measurement, Plant};
+use lwrsim_core::Error;
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -225,7 +226,7 @@ impl MujocoNative {
     /// reset(q0, qd0): as MujocoPlant.reset.
     #[pyo3(name = "reset")]
     fn py_reset(&mut self, q0: Vec<f64>, qd0: Vec<f64>) -> PyResult<()> {
-        Plant::reset(self, &q0, &qd0).map_err(|e| PyValueError::new_err(e.0))
+        Plant::reset(self, &q0, &qd0).map_err(crate::errors::to_py)
     }
 
     /// step(tau, dt): as MujocoPlant.step.
@@ -234,7 +235,7 @@ impl MujocoNative {
         if tau.len() != self.n {
             return Err(PyValueError::new_err(format!("tau: expected {} motor torques, got {}", self.n, tau.len())));
         }
-        Plant::step(self, &tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
+        Plant::step(self, &tau, dt).map_err(crate::errors::to_py)
     }
 
     /// measurement() -> (q, qd, qdd, tau_s) as lists.
@@ -247,14 +248,14 @@ impl MujocoNative {
 
 type MeasurementLists = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
-fn py_err(e: PyErr) -> PlantError {
-    PlantError(Python::attach(|py| e.value(py).to_string()))
+fn py_err(e: PyErr) -> Error {
+    Error::Plant(Python::attach(|py| e.value(py).to_string()))
 }
 
 impl MujocoNative {
     /// Copies the Python plant's measurement (after reset, or when a joint is
     /// beyond its limit).
-    fn measurement_from_python(&mut self, method: &str) -> Result<(), PlantError> {
+    fn measurement_from_python(&mut self, method: &str) -> lwrsim_core::Result<()> {
         let r: PyResult<MeasurementLists> = Python::attach(|py| {
             let m = self.owner.bind(py).call_method0(method)?;
             let m = m.cast::<pyo3::types::PyTuple>()?;
@@ -276,10 +277,10 @@ impl MujocoNative {
         })
     }
 
-    fn warning_error(&self, t0: f64) -> PlantError {
+    fn warning_error(&self, t0: f64) -> Error {
         Python::attach(|py| match self.owner.bind(py).call_method1("_warning_message", (t0,)) {
-            Ok(msg) => PlantError(msg.to_string()),
-            Err(e) => PlantError(e.value(py).to_string()),
+            Ok(msg) => Error::Plant(msg.to_string()),
+            Err(e) => Error::Plant(e.value(py).to_string()),
         })
     }
 }
@@ -289,7 +290,7 @@ impl Plant for MujocoNative {
         self.n
     }
 
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> lwrsim_core::Result<()> {
         Python::attach(|py| self.owner.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
             .map_err(py_err)?;
         self.time = 0.0;
@@ -297,17 +298,17 @@ impl Plant for MujocoNative {
         self.measurement_from_python("measurement")
     }
 
-    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau: &[f64], dt: f64) -> lwrsim_core::Result<()> {
         let n = self.n;
         if tau.len() != n {
-            return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
+            return Err(Error::Plant(format!("tau: expected {n} motor torques, got {}", tau.len())));
         }
         if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
             // MuJoCo would clamp an infinite torque silently.
             return Err(Python::attach(|py| {
                 match self.owner.bind(py).call_method1("_bad_torque_message", (self.time, tau.to_vec())) {
-                    Ok(msg) => PlantError(msg.to_string()),
-                    Err(e) => PlantError(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
+                    Ok(msg) => Error::Plant(msg.to_string()),
+                    Err(e) => Error::Plant(format!("motor torque for joint {} is {}: {}", j + 1, tau[j], e.value(py))),
                 }
             }));
         }

@@ -1,5 +1,5 @@
 //! Bindings of the joint-space simulator: `JointTrajectory`, `Pid`,
-//! `ComputedTorque`, `AnalyticPlant`, `simulate` and `SimulationError`.
+//! `ComputedTorque`, `AnalyticPlant` and `simulate`.
 //!
 //! `simulate` runs the Rust loop with the GIL released. A plant may also be any
 //! Python object with reset(q0, qd0), step(tau, dt) and measurement() -> (q, qd,
@@ -7,26 +7,20 @@
 //! a `duration` attribute. Adapters re-acquire the GIL to call them.
 
 use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
-use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant, PlantError};
+use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant};
 use lwrsim_core::robot::Robot;
-use lwrsim_core::sim::{self, Log, Reference, SimConfig, SimError};
+use lwrsim_core::sim::{self, Log, Reference, SimConfig};
 use lwrsim_core::trajectory::JointTrajectory;
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
+use crate::errors::to_py;
 use crate::PyRobot;
 
 use crate::real::{Mat2, Vec1};
-
-pyo3::create_exception!(
-    lwrsim._core,
-    SimulationError,
-    PyRuntimeError,
-    "A closed-loop run stopped: divergence, plant or reference failure. Attributes: time (s), joint (0-based or None), result (the log up to the failure, as simulate returns it)."
-);
 
 fn vec_of(x: &Vec1<'_>) -> Vec<f64> {
     x.as_array().iter().copied().collect()
@@ -79,8 +73,7 @@ impl PyJointTrajectory {
         let p = points.as_array();
         let n = p.shape()[1];
         let flat: Vec<f64> = p.iter().copied().collect();
-        let inner = JointTrajectory::new(&flat, n, &vec_of(&kv), &vec_of(&ka), dwell)
-            .map_err(|e| PyValueError::new_err(e.0))?;
+        let inner = JointTrajectory::new(&flat, n, &vec_of(&kv), &vec_of(&ka), dwell).map_err(to_py)?;
         Ok(PyJointTrajectory { inner })
     }
 
@@ -154,7 +147,7 @@ impl PyJointTrajectory {
             return Err(PyValueError::new_err(format!("t_end must be finite and >= 0 s, got {t_end}")));
         }
         let n = self.inner.dof();
-        let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(crate::limits::to_py)?;
+        let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(|e| to_py(e.into()))?;
         let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
         let t: Vec<f64> = (0..rows).map(|k| k as f64 * ts).collect();
         for (k, &tk) in t.iter().enumerate() {
@@ -175,7 +168,7 @@ impl PyJointTrajectory {
     /// Raises ValueError naming the point and joint if a point is outside the
     /// robot's joint range.
     fn check_joint_limits(&self, robot: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.inner.check_joint_limits(&robot_of(robot, "robot")?).map_err(|e| PyValueError::new_err(e.0))
+        self.inner.check_joint_limits(&robot_of(robot, "robot")?).map_err(to_py)
     }
 
     fn __repr__(&self) -> String {
@@ -213,8 +206,7 @@ impl PyPid {
     ) -> PyResult<Self> {
         let i_max = i_max.map(|x| vec_of(&x));
         let model = gravity_model.map(|m| robot_of(m, "gravity_model")).transpose()?;
-        let inner = Pid::new(&vec_of(&kp), &vec_of(&ki), &vec_of(&kd), fc, i_max.as_deref(), model)
-            .map_err(|e| PyValueError::new_err(e.0))?;
+        let inner = Pid::new(&vec_of(&kp), &vec_of(&ki), &vec_of(&kd), fc, i_max.as_deref(), model).map_err(to_py)?;
         Ok(PyPid { inner, model: gravity_model.map(|m| m.clone().unbind()) })
     }
 
@@ -281,9 +273,8 @@ impl PyComputedTorque {
     #[pyo3(signature = (model, kp, kv, friction="model"))]
     fn new(model: &Bound<'_, PyAny>, kp: Vec1<'_>, kv: Vec1<'_>, friction: &str) -> PyResult<Self> {
         let robot = robot_of(model, "model")?;
-        let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner =
-            ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
+        let f = FrictionCompensation::parse(friction).map_err(to_py)?;
+        let inner = ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(to_py)?;
         Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
@@ -313,8 +304,8 @@ impl PyComputedTorque {
         };
         let omega = spread("omega", Some(omega), 0.0)?;
         let zeta = spread("zeta", zeta, 1.0)?;
-        let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(|e| PyValueError::new_err(e.0))?;
+        let f = FrictionCompensation::parse(friction).map_err(to_py)?;
+        let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(to_py)?;
         Ok(PyComputedTorque { inner, model: model.clone().unbind() })
     }
 
@@ -384,9 +375,8 @@ impl PyAnalyticPlant {
     #[pyo3(signature = (robot, integrator="time_stepping", substeps=1, friction_epsilon=1e-3))]
     fn new(robot: &Bound<'_, PyAny>, integrator: &str, substeps: usize, friction_epsilon: f64) -> PyResult<Self> {
         let model = robot_of(robot, "robot")?;
-        let integ = Integrator::parse(integrator).map_err(|e| PyValueError::new_err(e.0))?;
-        let inner =
-            AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(|e| PyValueError::new_err(e.0))?;
+        let integ = Integrator::parse(integrator).map_err(to_py)?;
+        let inner = AnalyticPlant::new(model, integ, substeps, friction_epsilon).map_err(to_py)?;
         Ok(PyAnalyticPlant { inner, robot: robot.clone().unbind() })
     }
 
@@ -401,7 +391,7 @@ impl PyAnalyticPlant {
     #[pyo3(signature = (q=None))]
     fn friction_stiffness(&mut self, q: Option<Vec1<'_>>) -> PyResult<f64> {
         let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
-        self.inner.friction_stiffness(&q).map_err(|e| PyValueError::new_err(e.0))
+        self.inner.friction_stiffness(&q).map_err(to_py)
     }
 
     /// Sub-steps per period ts for which "rk4" stays stable on that stiffness
@@ -412,7 +402,7 @@ impl PyAnalyticPlant {
             return Err(PyValueError::new_err(format!("ts must be finite and > 0 s, got {ts}")));
         }
         let q = q.map(|q| vec_of(&q)).unwrap_or_else(|| self.inner.measurement().q.clone());
-        self.inner.rk4_substeps_needed(&q, ts).map_err(|e| PyValueError::new_err(e.0))
+        self.inner.rk4_substeps_needed(&q, ts).map_err(to_py)
     }
 
     #[getter]
@@ -436,12 +426,12 @@ impl PyAnalyticPlant {
     }
 
     fn reset(&mut self, q0: Vec1<'_>, qd0: Vec1<'_>) -> PyResult<()> {
-        self.inner.reset(&vec_of(&q0), &vec_of(&qd0)).map_err(|e| PyValueError::new_err(e.0))
+        self.inner.reset(&vec_of(&q0), &vec_of(&qd0)).map_err(to_py)
     }
 
     /// Advances by dt under the held motor torque tau.
     fn step(&mut self, tau: Vec1<'_>, dt: f64) -> PyResult<()> {
-        self.inner.step(&vec_of(&tau), dt).map_err(|e| SimulationError::new_err(e.0))
+        self.inner.step(&vec_of(&tau), dt).map_err(to_py)
     }
 
     /// (q, qd, qdd, tau_s) of the current state.
@@ -500,10 +490,10 @@ impl PyPlantAdapter {
         Ok(())
     }
 
-    fn fail(&mut self, e: PyErr, what: &str) -> PlantError {
+    fn fail(&mut self, e: PyErr, what: &str) -> lwrsim_core::Error {
         let msg = Python::attach(|py| format!("{what}: {}", e.value(py)));
         self.error = Some(e);
-        PlantError(msg)
+        lwrsim_core::Error::Plant(msg)
     }
 }
 
@@ -512,7 +502,7 @@ impl Plant for PyPlantAdapter {
         self.n
     }
 
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> lwrsim_core::Result<()> {
         let r = Python::attach(|py| -> PyResult<()> {
             self.obj.call_method1(py, "reset", (PyArray1::from_slice(py, q0), PyArray1::from_slice(py, qd0)))?;
             self.read(py)
@@ -520,7 +510,7 @@ impl Plant for PyPlantAdapter {
         r.map_err(|e| self.fail(e, "plant.reset"))
     }
 
-    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau: &[f64], dt: f64) -> lwrsim_core::Result<()> {
         let r = Python::attach(|py| -> PyResult<()> {
             self.obj.call_method1(py, "step", (PyArray1::from_slice(py, tau), dt))?;
             self.read(py)
@@ -550,7 +540,7 @@ impl Reference for PyReferenceAdapter {
         self.duration
     }
 
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<(), String> {
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> lwrsim_core::Result<()> {
         let n = self.n;
         let r = Python::attach(|py| -> PyResult<()> {
             let out = self.obj.call_method1(py, "evaluate", (t,))?;
@@ -570,7 +560,7 @@ impl Reference for PyReferenceAdapter {
         r.map_err(|e| {
             let msg = Python::attach(|py| e.value(py).to_string());
             self.error = Some(e);
-            msg
+            lwrsim_core::Error::Trajectory(msg)
         })
     }
 }
@@ -833,14 +823,14 @@ impl Checker {
     }
 }
 
-fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
+fn finish<'py>(py: Python<'py>, out: lwrsim_core::Result<Log>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
     // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself,
     // also when it arrived inside a controller written in Python (which holds the GIL).
     let cause = match &out {
-        Err(SimError::Run(_)) => cause.or_else(crate::pycontroller::take_error),
+        Err(lwrsim_core::Error::Simulation(_)) => cause.or_else(crate::pycontroller::take_error),
         _ => cause,
     };
-    if let (Err(SimError::Run(_)), Some(c)) = (&out, &cause) {
+    if let (Err(lwrsim_core::Error::Simulation(_)), Some(c)) = (&out, &cause) {
         if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py)
             || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py)
         {
@@ -849,14 +839,10 @@ fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>
     }
     match out {
         Ok(log) => log_to_dict(py, log),
-        Err(SimError::Config(e)) => Err(PyValueError::new_err(e.0)),
-        Err(SimError::Run(e)) => {
-            let err = SimulationError::new_err(e.to_string());
-            let v = err.value(py);
-            v.setattr("time", e.time)?;
-            v.setattr("joint", e.joint)?;
-            v.setattr("result", log_to_dict(py, *e.log)?)?;
-            if cause.is_some() {
+        Err(e) => {
+            let stopped = matches!(e, lwrsim_core::Error::Simulation(_));
+            let err = to_py(e);
+            if stopped && cause.is_some() {
                 err.set_cause(py, cause);
             }
             Err(err)
@@ -870,6 +856,5 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyComputedTorque>()?;
     m.add_class::<PyAnalyticPlant>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
 }

@@ -6,6 +6,7 @@ use nalgebra::DMatrix;
 use super::crba::crba_core;
 use super::rnea::{add_joint_terms, rnea_core, wrench_in_frame_n};
 use super::{update_mdh, with_zeros, Data, Side, Wrench};
+use crate::error::{Error, Result};
 use crate::robot::Robot;
 
 /// Rigid-body bias C(q, q̇) q̇ + G(q) (no friction, drives or offsets) into
@@ -17,21 +18,9 @@ pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
     crba_core(robot, data);
 }
 
-/// Error of the forward dynamics: the inertia matrix is not positive definite
-/// (a non-physical parameter set).
-#[derive(Clone, Debug, PartialEq)]
-pub struct SingularInertia;
-
-impl std::fmt::Display for SingularInertia {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("the inertia matrix A(q) is not positive definite (non-physical parameters?)")
-    }
-}
-
-impl std::error::Error for SingularInertia {}
-
 /// Forward dynamics: q̈ = A⁻¹ (τ - H(q, q̇)) for the motor torque τ (docs/model.md §8),
-/// into data.qdd.
+/// into data.qdd; [`Error::SingularInertia`] if A(q) is not positive definite (a
+/// non-physical parameter set).
 pub fn forward<'a>(
     robot: &Robot,
     data: &'a mut Data,
@@ -39,7 +28,7 @@ pub fn forward<'a>(
     qd: &[f64],
     tau: &[f64],
     wrench: Option<&Wrench>,
-) -> Result<&'a [f64], SingularInertia> {
+) -> Result<&'a [f64]> {
     // One set of transforms for H and A.
     update_mdh(robot, data, q);
     let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
@@ -58,12 +47,12 @@ pub fn forward<'a>(
 
 /// Solves A x = data.h into data.qdd, A already in data.a (which is kept):
 /// nalgebra's Cholesky on a preallocated copy (no allocation per call).
-fn solve_inertia(data: &mut Data) -> Result<(), SingularInertia> {
+fn solve_inertia(data: &mut Data) -> Result<()> {
     let mut l = std::mem::replace(&mut data.chol, DMatrix::zeros(0, 0));
     l.copy_from(&data.a);
     let Some(chol) = l.cholesky() else {
         data.chol = DMatrix::zeros(data.n, data.n);
-        return Err(SingularInertia);
+        return Err(Error::SingularInertia);
     };
     let mut b = nalgebra::DVectorViewMut::from_slice(&mut data.h, data.n);
     chol.solve_mut(&mut b);

@@ -22,7 +22,7 @@ mod regressor;
 mod rnea;
 
 pub use crba::inertia;
-pub use forward::{bias_and_inertia, forward, SingularInertia};
+pub use forward::{bias_and_inertia, forward};
 pub use regressor::{regressor, regressor_columns};
 pub use rnea::{gravity, h, idm};
 

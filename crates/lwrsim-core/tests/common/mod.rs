@@ -16,6 +16,18 @@ pub fn lwr4_with_tool(tool_z: f64) -> Robot {
     Robot::new(r.name.clone(), r.joints().to_vec(), r.gravity(), *r.base(), tool).unwrap()
 }
 
+/// `robot` with no drive inertia and ZZ = -10 on every link: A(q) is not positive
+/// definite (a non-physical parameter set the forward dynamics must refuse).
+pub fn non_physical(robot: &Robot) -> Robot {
+    use lwrsim_core::robot::param::{IA, ZZ};
+    let mut chi = robot.parameters();
+    for j in 0..robot.dof() {
+        chi[j * PARAMS_PER_JOINT + IA] = 0.0;
+        chi[j * PARAMS_PER_JOINT + ZZ] = -10.0;
+    }
+    robot.with_parameters(&chi).unwrap()
+}
+
 /// SplitMix64: tiny, deterministic, good enough for test inputs.
 pub struct Rng(u64);
 
