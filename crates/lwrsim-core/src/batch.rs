@@ -198,29 +198,17 @@ pub(crate) fn recycled_log(rows: usize, n: usize) -> Option<Log> {
     log.n = n;
     log.len = 0;
     log.t.resize(rows, 0.0);
-    for c in [
-        &mut log.q_d,
-        &mut log.qd_d,
-        &mut log.qdd_d,
-        &mut log.q,
-        &mut log.qd,
-        &mut log.qdd,
-        &mut log.tau_ctrl,
-        &mut log.tau_cmd,
-        &mut log.tau_applied,
-        &mut log.tau_s,
-        &mut log.e,
-        &mut log.ed,
-    ] {
+    let (written, sensed) = log.columns_mut();
+    for c in written {
         c.resize(m, 0.0);
+    }
+    // A run without sensors logs no sensed columns (the simulation sizes them when it has sensors).
+    for c in sensed {
+        c.clear();
     }
     log.clipped.resize(m, false);
     log.clip_count.clear();
     log.clip_count.resize(n, 0);
-    // A run without sensors logs no sensed columns (the simulation sizes them when it has sensors).
-    log.q_sensed.clear();
-    log.qd_sensed.clear();
-    log.tau_s_sensed.clear();
     Some(log)
 }
 

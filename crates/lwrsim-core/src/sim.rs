@@ -95,52 +95,54 @@ impl Log {
         if let Some(log) = crate::batch::recycled_log(rows, n) {
             return log;
         }
-        let z = || vec![0.0; rows * n];
-        Log {
-            n,
-            len: 0,
-            t: vec![0.0; rows],
-            q_d: z(),
-            qd_d: z(),
-            qdd_d: z(),
-            q: z(),
-            qd: z(),
-            qdd: z(),
-            tau_ctrl: z(),
-            tau_cmd: z(),
-            tau_applied: z(),
-            tau_s: z(),
-            e: z(),
-            ed: z(),
-            clipped: vec![false; rows * n],
-            clip_count: vec![0; n],
-            q_sensed: Vec::new(),
-            qd_sensed: Vec::new(),
-            tau_s_sensed: Vec::new(),
+        let mut log =
+            Log { n, t: vec![0.0; rows], clipped: vec![false; rows * n], clip_count: vec![0; n], ..Log::default() };
+        // Zeroed allocations (pages mapped as the loop first writes them); the sensed
+        // columns stay empty unless the run has sensors.
+        for c in log.columns_mut().0 {
+            *c = vec![0.0; rows * n];
         }
+        log
+    }
+
+    /// Every (N, n) column of numbers: those the loop always writes, then the sensed
+    /// ones. The one list that allocating, reusing and truncating a log go through;
+    /// the pattern names every field, so a new column cannot be left out.
+    pub(crate) fn columns_mut(&mut self) -> ([&mut Vec<f64>; 12], [&mut Vec<f64>; 3]) {
+        let Log {
+            n: _,
+            len: _,
+            t: _,
+            q_d,
+            qd_d,
+            qdd_d,
+            q,
+            qd,
+            qdd,
+            tau_ctrl,
+            tau_cmd,
+            tau_applied,
+            tau_s,
+            e,
+            ed,
+            clipped: _,
+            clip_count: _,
+            q_sensed,
+            qd_sensed,
+            tau_s_sensed,
+        } = self;
+        (
+            [q_d, qd_d, qdd_d, q, qd, qdd, tau_ctrl, tau_cmd, tau_applied, tau_s, e, ed],
+            [q_sensed, qd_sensed, tau_s_sensed],
+        )
     }
 
     /// Drops the rows past `len` (after a run stopped early).
     fn truncate(&mut self) {
         let (r, m) = (self.len, self.len * self.n);
         self.t.truncate(r);
-        for c in [
-            &mut self.q_d,
-            &mut self.qd_d,
-            &mut self.qdd_d,
-            &mut self.q,
-            &mut self.qd,
-            &mut self.qdd,
-            &mut self.tau_ctrl,
-            &mut self.tau_cmd,
-            &mut self.tau_applied,
-            &mut self.tau_s,
-            &mut self.e,
-            &mut self.ed,
-            &mut self.q_sensed,
-            &mut self.qd_sensed,
-            &mut self.tau_s_sensed,
-        ] {
+        let (written, sensed) = self.columns_mut();
+        for c in written.into_iter().chain(sensed) {
             c.truncate(m);
         }
         self.clipped.truncate(m);
@@ -281,7 +283,7 @@ pub fn simulate_checked(
         None => None,
     };
     if sensors.is_some() {
-        for c in [&mut log.q_sensed, &mut log.qd_sensed, &mut log.tau_s_sensed] {
+        for c in log.columns_mut().1 {
             c.resize(rows * n, 0.0);
         }
     }
