@@ -7,8 +7,9 @@
 //! ([`StepMode::choose`], [`Coefficients`]), so both give the same numbers.
 
 use crate::load::ExternalWrench;
-use crate::plant::{sensor_torque, Measurement, Plant, PlantError};
+use crate::plant::{sensor_torque, Measurement, Plant};
 use crate::robot::Robot;
+use crate::Error;
 
 /// The names of the `acceleration` setting: where q̈ and the forces of a
 /// measurement are evaluated.
@@ -32,26 +33,26 @@ pub enum StepMode {
 impl StepMode {
     /// The mode for an integrator (RK4 or an Euler-type one) and an
     /// `acceleration` setting (one of [`ACCELERATIONS`]).
-    pub fn choose(rk4: bool, acceleration: &str) -> Result<StepMode, PlantError> {
+    pub fn choose(rk4: bool, acceleration: &str) -> Result<StepMode, Error> {
         match (acceleration, rk4) {
             ("state", true) => Ok(StepMode::Rk4),
             ("state", false) => Ok(StepMode::Split),
             ("step", false) => Ok(StepMode::Step),
-            ("step", true) => Err(PlantError(
+            ("step", true) => Err(Error::Plant(
                 "acceleration='step' needs an Euler-type integrator (Euler, implicit, implicitfast): \
                  RK4 leaves MuJoCo's accelerations at an intermediate stage"
                     .into(),
             )),
-            (other, _) => Err(PlantError(format!("acceleration: expected 'state' or 'step', got '{other}'"))),
+            (other, _) => Err(Error::Plant(format!("acceleration: expected 'state' or 'step', got '{other}'"))),
         }
     }
 
-    pub fn parse(s: &str) -> Result<StepMode, PlantError> {
+    pub fn parse(s: &str) -> Result<StepMode, Error> {
         match s {
             "rk4" => Ok(StepMode::Rk4),
             "split" => Ok(StepMode::Split),
             "step" => Ok(StepMode::Step),
-            other => Err(PlantError(format!("step mode: expected 'rk4', 'split' or 'step', got '{other}'"))),
+            other => Err(Error::Plant(format!("step mode: expected 'rk4', 'split' or 'step', got '{other}'"))),
         }
     }
 
@@ -67,9 +68,9 @@ impl StepMode {
 /// MuJoCo's step h (s) and the steps per control period of dt (s), from the
 /// plant's `timestep` and `substeps` settings: either one (the other follows
 /// from dt), both (dt must be timestep × substeps) or neither (one step per period).
-pub fn period_steps(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> Result<(f64, usize), PlantError> {
+pub fn period_steps(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> Result<(f64, usize), Error> {
     if !(dt.is_finite() && dt > 0.0) {
-        return Err(PlantError(format!("dt: expected a finite number > 0 (s), got {dt}")));
+        return Err(Error::Plant(format!("dt: expected a finite number > 0 (s), got {dt}")));
     }
     let off = |h: f64, k: usize| (k as f64 * h - dt).abs() > 1e-9 * dt;
     match (timestep, substeps) {
@@ -80,13 +81,13 @@ pub fn period_steps(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> 
         (Some(h), None) => {
             let k = ((dt / h).round() as usize).max(1);
             if off(h, k) {
-                return Err(PlantError(format!("dt = {dt} s is not a whole number of MuJoCo steps of {h} s")));
+                return Err(Error::Plant(format!("dt = {dt} s is not a whole number of MuJoCo steps of {h} s")));
             }
             Ok((h, k))
         }
         (Some(h), Some(k)) => {
             if off(h, k) {
-                return Err(PlantError(format!("dt = {dt} s differs from timestep {h} s x substeps {k}")));
+                return Err(Error::Plant(format!("dt = {dt} s differs from timestep {h} s x substeps {k}")));
             }
             Ok((h, k))
         }
@@ -207,16 +208,16 @@ pub trait Engine {
 pub trait Owner {
     /// Sets the state (q0, q̇0) and its measurement (q̈ = 0, the sensor torque of
     /// the arm held still).
-    fn reset(&mut self, q0: &[f64], qd0: &[f64], meas: &mut Measurement) -> Result<(), PlantError>;
+    fn reset(&mut self, q0: &[f64], qd0: &[f64], meas: &mut Measurement) -> Result<(), Error>;
     /// A new control period dt: sets MuJoCo's step and returns the steps per period.
-    fn start_period(&mut self, dt: f64) -> Result<usize, PlantError>;
+    fn start_period(&mut self, dt: f64) -> Result<usize, Error>;
     /// The measurement with a joint beyond its limit (the friction force read
     /// apart from the limit force in the constraint rows).
-    fn measurement_beyond_limit(&mut self, meas: &mut Measurement) -> Result<(), PlantError>;
+    fn measurement_beyond_limit(&mut self, meas: &mut Measurement) -> Result<(), Error>;
     /// The error for the MuJoCo warning raised in the step that started at t.
-    fn warning_error(&self, t: f64) -> PlantError;
+    fn warning_error(&self, t: f64) -> Error;
     /// The error for a motor command that is not finite, at time t.
-    fn bad_torque_error(&self, t: f64, tau: &[f64]) -> PlantError;
+    fn bad_torque_error(&self, t: f64, tau: &[f64]) -> Error;
 }
 
 /// What the MuJoCo plant is made with, besides MuJoCo and its owner.
@@ -230,10 +231,10 @@ pub struct Settings {
 }
 
 impl Settings {
-    pub fn check(&self) -> Result<(), PlantError> {
+    pub fn check(&self) -> Result<(), Error> {
         let n = self.coefficients.dof();
         if self.q_min.len() != n || self.q_max.len() != n {
-            return Err(PlantError(format!("q_min, q_max: expected {n} values each")));
+            return Err(Error::Plant(format!("q_min, q_max: expected {n} values each")));
         }
         Ok(())
     }
@@ -257,7 +258,7 @@ pub struct MujocoPlant<E: Engine, O: Owner> {
 }
 
 impl<E: Engine, O: Owner> MujocoPlant<E, O> {
-    pub fn new(engine: E, owner: O, settings: Settings) -> Result<Self, PlantError> {
+    pub fn new(engine: E, owner: O, settings: Settings) -> Result<Self, Error> {
         settings.check()?;
         let n = settings.coefficients.dof();
         Ok(MujocoPlant {
@@ -319,17 +320,17 @@ impl<E: Engine, O: Owner> Plant for MujocoPlant<E, O> {
         self.settings.coefficients.dof()
     }
 
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), Error> {
         self.owner.reset(q0, qd0, &mut self.meas)?;
         self.time = 0.0;
         self.synced = false;
         Ok(())
     }
 
-    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), Error> {
         let n = self.dof();
         if tau.len() != n {
-            return Err(PlantError(format!("tau: expected {n} motor torques, got {}", tau.len())));
+            return Err(Error::Plant(format!("tau: expected {n} motor torques, got {}", tau.len())));
         }
         if tau.iter().any(|x| !x.is_finite()) {
             // MuJoCo would clamp an infinite torque silently.

@@ -7,15 +7,16 @@ mod common;
 
 use common::lwr4;
 use lwrsim_core::mujoco::{beyond_limits, period_steps, Coefficients, Engine, MujocoPlant, Owner, Settings, StepMode};
-use lwrsim_core::plant::{Measurement, Plant, PlantError};
+use lwrsim_core::plant::{Measurement, Plant};
+use lwrsim_core::Error;
 
 #[test]
 fn step_mode_follows_integrator_and_acceleration() {
     assert_eq!(StepMode::choose(true, "state").unwrap(), StepMode::Rk4);
     assert_eq!(StepMode::choose(false, "state").unwrap(), StepMode::Split);
     assert_eq!(StepMode::choose(false, "step").unwrap(), StepMode::Step);
-    assert!(StepMode::choose(true, "step").unwrap_err().0.contains("needs an Euler-type integrator"));
-    assert!(StepMode::choose(false, "end").unwrap_err().0.contains("expected 'state' or 'step', got 'end'"));
+    assert!(StepMode::choose(true, "step").unwrap_err().to_string().contains("needs an Euler-type integrator"));
+    assert!(StepMode::choose(false, "end").unwrap_err().to_string().contains("expected 'state' or 'step', got 'end'"));
     for m in [StepMode::Rk4, StepMode::Split, StepMode::Step] {
         assert_eq!(StepMode::parse(m.as_str()).unwrap(), m);
     }
@@ -28,9 +29,9 @@ fn the_period_sets_the_mujoco_step() {
     assert_eq!(period_steps(None, Some(4), 1e-3).unwrap(), (1e-3 / 4.0, 4));
     assert_eq!(period_steps(Some(2.5e-4), None, 1e-3).unwrap(), (2.5e-4, 4));
     assert_eq!(period_steps(Some(5e-4), Some(2), 1e-3).unwrap(), (5e-4, 2));
-    assert!(period_steps(Some(3e-4), None, 1e-3).unwrap_err().0.contains("not a whole number of MuJoCo steps"));
-    assert!(period_steps(Some(2e-4), Some(2), 1e-3).unwrap_err().0.contains("differs from timestep"));
-    assert!(period_steps(None, None, 0.0).unwrap_err().0.contains("dt: expected a finite number > 0"));
+    assert!(period_steps(Some(3e-4), None, 1e-3).unwrap_err().to_string().contains("not a whole number of MuJoCo steps"));
+    assert!(period_steps(Some(2e-4), Some(2), 1e-3).unwrap_err().to_string().contains("differs from timestep"));
+    assert!(period_steps(None, None, 0.0).unwrap_err().to_string().contains("dt: expected a finite number > 0"));
     assert!(period_steps(None, None, f64::NAN).is_err());
 }
 
@@ -113,20 +114,20 @@ impl Engine for Recorder {
 struct TwoSteps;
 
 impl Owner for TwoSteps {
-    fn reset(&mut self, _q0: &[f64], _qd0: &[f64], _meas: &mut Measurement) -> Result<(), PlantError> {
+    fn reset(&mut self, _q0: &[f64], _qd0: &[f64], _meas: &mut Measurement) -> Result<(), Error> {
         Ok(())
     }
-    fn start_period(&mut self, _dt: f64) -> Result<usize, PlantError> {
+    fn start_period(&mut self, _dt: f64) -> Result<usize, Error> {
         Ok(2)
     }
-    fn measurement_beyond_limit(&mut self, _meas: &mut Measurement) -> Result<(), PlantError> {
-        Err(PlantError("not expected".into()))
+    fn measurement_beyond_limit(&mut self, _meas: &mut Measurement) -> Result<(), Error> {
+        Err(Error::Plant("not expected".into()))
     }
-    fn warning_error(&self, t: f64) -> PlantError {
-        PlantError(format!("warning at {t}"))
+    fn warning_error(&self, t: f64) -> Error {
+        Error::Plant(format!("warning at {t}"))
     }
-    fn bad_torque_error(&self, t: f64, _tau: &[f64]) -> PlantError {
-        PlantError(format!("bad torque at {t}"))
+    fn bad_torque_error(&self, t: f64, _tau: &[f64]) -> Error {
+        Error::Plant(format!("bad torque at {t}"))
     }
 }
 
@@ -139,7 +140,7 @@ fn calls_of_one_period(mode: StepMode) -> Vec<String> {
     let mut plant = MujocoPlant::new(engine, TwoSteps, settings).unwrap();
     plant.reset(&vec![0.0; n], &vec![0.0; n]).unwrap();
     plant.step(&vec![1.0; n], 0.5).unwrap();
-    assert!(plant.step(&[f64::INFINITY; 7], 0.5).unwrap_err().0.contains("bad torque at 0.5"));
+    assert!(plant.step(&[f64::INFINITY; 7], 0.5).unwrap_err().to_string().contains("bad torque at 0.5"));
     plant.engine().calls.clone()
 }
 

@@ -10,13 +10,15 @@
 //! plant the core's sensor torque, so both plants compute the same numbers.
 
 use lwrsim_core::mujoco::{period_steps, Coefficients, MujocoPlant, Owner, Settings, StepMode};
-use lwrsim_core::plant::{Measurement, Plant, PlantError};
+use lwrsim_core::plant::{Measurement, Plant};
+use lwrsim_core::Error;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::call::PyCallArgs;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
+use crate::errors::to_py;
 use crate::loads::PyMujocoWrenches;
 use crate::mujoco_engine::NativeEngine;
 use crate::PyRobot;
@@ -27,23 +29,19 @@ fn joint_slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>, n: usize) -> Py
     v.ok_or_else(|| PyValueError::new_err(format!("{name}: expected a contiguous array of {n} floats")))
 }
 
-fn plant_error(e: PlantError) -> PyErr {
-    PyValueError::new_err(e.0)
-}
-
 /// mujoco_step_mode(rk4, acceleration) -> "rk4" | "split" | "step": how the
 /// MuJoCo plant steps a control period, for an RK4 (or an Euler-type)
 /// integrator and an acceleration setting ("state" or "step").
 #[pyfunction]
 pub fn mujoco_step_mode(rk4: bool, acceleration: &str) -> PyResult<&'static str> {
-    StepMode::choose(rk4, acceleration).map(|m| m.as_str()).map_err(plant_error)
+    StepMode::choose(rk4, acceleration).map(|m| m.as_str()).map_err(to_py)
 }
 
 /// mujoco_period(timestep, substeps, dt) -> (h, steps): MuJoCo's step and the
 /// steps per control period dt for the plant's timestep and substeps (None: free).
 #[pyfunction]
 pub fn mujoco_period(timestep: Option<f64>, substeps: Option<usize>, dt: f64) -> PyResult<(f64, usize)> {
-    period_steps(timestep, substeps, dt).map_err(plant_error)
+    period_steps(timestep, substeps, dt).map_err(to_py)
 }
 
 /// MujocoCoefficients(robot, friction): the MuJoCo plant's drive coefficients
@@ -148,12 +146,12 @@ impl MujocoNativeConfig {
         wrenches: Option<Py<PyMujocoWrenches>>,
     ) -> PyResult<Self> {
         let settings = Settings {
-            mode: StepMode::parse(step_mode).map_err(plant_error)?,
+            mode: StepMode::parse(step_mode).map_err(to_py)?,
             coefficients: coefficients.inner.clone(),
             q_min,
             q_max,
         };
-        settings.check().map_err(plant_error)?;
+        settings.check().map_err(to_py)?;
         Ok(MujocoNativeConfig {
             library,
             model_address,
@@ -171,8 +169,8 @@ impl MujocoNativeConfig {
     }
 }
 
-fn py_err(e: PyErr) -> PlantError {
-    PlantError(Python::attach(|py| e.value(py).to_string()))
+fn py_err(e: PyErr) -> Error {
+    Error::Plant(Python::attach(|py| e.value(py).to_string()))
 }
 
 /// The Python MujocoPlant, for the rare cases: its public callbacks.
@@ -182,7 +180,7 @@ struct PythonOwner {
 
 impl PythonOwner {
     /// Copies the Python plant's measurement().
-    fn measurement(&self, meas: &mut Measurement) -> Result<(), PlantError> {
+    fn measurement(&self, meas: &mut Measurement) -> Result<(), Error> {
         Python::attach(|py| -> PyResult<()> {
             let m = self.plant.bind(py).call_method0("measurement")?;
             let m = m.cast::<PyTuple>()?;
@@ -196,34 +194,34 @@ impl PythonOwner {
     }
 
     /// The message a callback returns, as the error (or the callback's own error).
-    fn message<'py>(&self, py: Python<'py>, method: &str, args: impl PyCallArgs<'py>) -> PlantError {
+    fn message<'py>(&self, py: Python<'py>, method: &str, args: impl PyCallArgs<'py>) -> Error {
         match self.plant.bind(py).call_method1(method, args) {
-            Ok(msg) => PlantError(msg.to_string()),
-            Err(e) => PlantError(format!("{method}: {}", e.value(py))),
+            Ok(msg) => Error::Plant(msg.to_string()),
+            Err(e) => Error::Plant(format!("{method}: {}", e.value(py))),
         }
     }
 }
 
 impl Owner for PythonOwner {
-    fn reset(&mut self, q0: &[f64], qd0: &[f64], meas: &mut Measurement) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64], meas: &mut Measurement) -> Result<(), Error> {
         Python::attach(|py| self.plant.bind(py).call_method1("reset", (q0.to_vec(), qd0.to_vec())).map(|_| ()))
             .map_err(py_err)?;
         self.measurement(meas)
     }
 
-    fn start_period(&mut self, dt: f64) -> Result<usize, PlantError> {
+    fn start_period(&mut self, dt: f64) -> Result<usize, Error> {
         Python::attach(|py| self.plant.bind(py).call_method1("start_period", (dt,))?.extract()).map_err(py_err)
     }
 
-    fn measurement_beyond_limit(&mut self, meas: &mut Measurement) -> Result<(), PlantError> {
+    fn measurement_beyond_limit(&mut self, meas: &mut Measurement) -> Result<(), Error> {
         self.measurement(meas)
     }
 
-    fn warning_error(&self, t: f64) -> PlantError {
+    fn warning_error(&self, t: f64) -> Error {
         Python::attach(|py| self.message(py, "warning_message", (t,)))
     }
 
-    fn bad_torque_error(&self, t: f64, tau: &[f64]) -> PlantError {
+    fn bad_torque_error(&self, t: f64, tau: &[f64]) -> Error {
         Python::attach(|py| self.message(py, "bad_torque_message", (t, tau.to_vec())))
     }
 }
@@ -248,7 +246,7 @@ impl MujocoNative {
         let n = c.settings.coefficients.dof();
         let engine = NativeEngine::new(py, c, n)?;
         let owner = PythonOwner { plant: plant.clone().unbind() };
-        let inner = MujocoPlant::new(engine, owner, c.settings.clone()).map_err(plant_error)?;
+        let inner = MujocoPlant::new(engine, owner, c.settings.clone()).map_err(to_py)?;
         Ok(MujocoNative { inner, _config: config })
     }
 
@@ -266,7 +264,7 @@ impl MujocoNative {
     /// reset(q0, qd0): as MujocoPlant.reset.
     #[pyo3(name = "reset")]
     fn py_reset(&mut self, q0: Vec<f64>, qd0: Vec<f64>) -> PyResult<()> {
-        self.inner.reset(&q0, &qd0).map_err(plant_error)
+        self.inner.reset(&q0, &qd0).map_err(to_py)
     }
 
     /// step(tau, dt): as MujocoPlant.step.
@@ -276,7 +274,7 @@ impl MujocoNative {
         if tau.len() != n {
             return Err(PyValueError::new_err(format!("tau: expected {n} motor torques, got {}", tau.len())));
         }
-        self.inner.step(&tau, dt).map_err(|e| PyRuntimeError::new_err(e.0))
+        self.inner.step(&tau, dt).map_err(to_py)
     }
 
     /// measurement() -> (q, qd, qdd, tau_s) as lists.
@@ -292,11 +290,11 @@ impl Plant for MujocoNative {
         self.inner.dof()
     }
 
-    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), PlantError> {
+    fn reset(&mut self, q0: &[f64], qd0: &[f64]) -> Result<(), Error> {
         self.inner.reset(q0, qd0)
     }
 
-    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), PlantError> {
+    fn step(&mut self, tau: &[f64], dt: f64) -> Result<(), Error> {
         self.inner.step(tau, dt)
     }
 
