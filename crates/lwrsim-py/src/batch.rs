@@ -27,9 +27,12 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
+use crate::analytic_plant::PyAnalyticPlant;
 use crate::cartesian::PyCartesianReference;
+use crate::controllers::{PyComputedTorque, PyPid};
 use crate::mujoco_plant::MujocoNative;
-use crate::sim::{log_to_dict, PyAnalyticPlant, PyComputedTorque, PyJointTrajectory, PyPid};
+use crate::simulate::log_to_dict;
+use crate::trajectory::PyJointTrajectory;
 
 use crate::real::Vec1;
 

@@ -6,15 +6,20 @@
 
 use std::borrow::Cow;
 
+mod adapters;
+mod analytic_plant;
 mod batch;
 mod cartesian;
+mod controllers;
+mod convert;
 mod limits;
 mod loads;
 mod mujoco_plant;
 mod pycontroller;
 mod real;
 mod sensors;
-mod sim;
+mod simulate;
+mod trajectory;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
@@ -462,7 +467,7 @@ fn bryant_rate_matrix<'py>(py: Python<'py>, theta: Vec1<'py>) -> PyResult<Bound<
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobot>()?;
     m.add_class::<mujoco_plant::MujocoNative>()?;
-    sim::register(m)?;
+    simulate::register(m)?;
     pycontroller::register(m)?;
     loads::register(m)?;
     limits::register(m)?;

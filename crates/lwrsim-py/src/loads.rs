@@ -9,7 +9,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::sim::PyAnalyticPlant;
+use crate::analytic_plant::PyAnalyticPlant;
 
 fn v3(d: &Bound<'_, PyDict>, k: &str) -> PyResult<[f64; 3]> {
     match d.get_item(k)? {

@@ -1,0 +1,173 @@
+//! Bindings of the Rust controllers: `Pid` and `ComputedTorque`.
+
+use lwrsim_core::control::{ComputedTorque, FrictionCompensation, Pid};
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::convert::{per_joint, robot_of, vec_of};
+use crate::real::Vec1;
+
+/// Pid(kp, ki, kd, fc=50.0, i_max=None, gravity_model=None): per-joint gains; fc
+/// the cutoff (Hz) of the derivative filter on q_d; i_max the clamp of the
+/// integral (rad·s, None: no clamp); gravity_model a Robot whose G(q) is added.
+#[pyclass(name = "Pid", module = "lwrsim._core")]
+pub struct PyPid {
+    pub(crate) inner: Pid,
+    model: Option<Py<PyAny>>,
+}
+
+#[pymethods]
+impl PyPid {
+    #[new]
+    #[pyo3(signature = (kp, ki, kd, fc=50.0, i_max=None, gravity_model=None))]
+    fn new(
+        kp: Vec1<'_>,
+        ki: Vec1<'_>,
+        kd: Vec1<'_>,
+        fc: f64,
+        i_max: Option<Vec1<'_>>,
+        gravity_model: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let i_max = i_max.map(|x| vec_of(&x));
+        let model = gravity_model.map(|m| robot_of(m, "gravity_model")).transpose()?;
+        let inner = Pid::new(&vec_of(&kp), &vec_of(&ki), &vec_of(&kd), fc, i_max.as_deref(), model)
+            .map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyPid { inner, model: gravity_model.map(|m| m.clone().unbind()) })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn ki<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    #[getter]
+    fn kd<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().2)
+    }
+
+    #[getter]
+    fn fc(&self) -> f64 {
+        self.inner.gains().3
+    }
+
+    #[getter]
+    fn i_max<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner.gains().4.map(|x| PyArray1::from_slice(py, x))
+    }
+
+    /// The gravity model given at construction (None without one).
+    #[getter]
+    fn gravity_model(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.model.as_ref().map(|m| m.clone_ref(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let (_, _, _, fc, i_max) = self.inner.gains();
+        format!(
+            "Pid(dof={}, fc={fc} Hz, i_max={}, gravity_model={})",
+            self.inner.dof(),
+            if i_max.is_some() { "set" } else { "None" },
+            if self.model.is_some() { "set" } else { "None" }
+        )
+    }
+}
+
+/// ComputedTorque(model, kp, kv, friction="model"): τ = Â(q) w + Ĥ(q, q̇) with
+/// w = q̈_d + Kv ė + Kp e, the model a Robot (the controller's own copy).
+/// friction: "model" (Ĥ on the measured q̇), "desired" (friction terms on q̇_d),
+/// "none" (no friction compensation).
+#[pyclass(name = "ComputedTorque", module = "lwrsim._core")]
+pub struct PyComputedTorque {
+    pub(crate) inner: ComputedTorque,
+    model: Py<PyAny>,
+}
+
+#[pymethods]
+impl PyComputedTorque {
+    #[new]
+    #[pyo3(signature = (model, kp, kv, friction="model"))]
+    fn new(model: &Bound<'_, PyAny>, kp: Vec1<'_>, kv: Vec1<'_>, friction: &str) -> PyResult<Self> {
+        let robot = robot_of(model, "model")?;
+        let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
+        let inner =
+            ComputedTorque::new(robot, &vec_of(&kp), &vec_of(&kv), f).map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
+    }
+
+    /// ComputedTorque.from_omega(model, omega, zeta=1.0, friction="model"):
+    /// Kp = ω², Kv = 2ζω (scalars or per-joint arrays).
+    #[staticmethod]
+    #[pyo3(signature = (model, omega, zeta=None, friction="model"))]
+    fn from_omega(
+        model: &Bound<'_, PyAny>,
+        omega: &Bound<'_, PyAny>,
+        zeta: Option<&Bound<'_, PyAny>>,
+        friction: &str,
+    ) -> PyResult<Self> {
+        let robot = robot_of(model, "model")?;
+        let n = robot.dof();
+        let spread = |name: &str, x: Option<&Bound<'_, PyAny>>, default: f64| -> PyResult<Vec<f64>> {
+            match x {
+                None => Ok(vec![default; n]),
+                Some(x) => match x.extract::<f64>() {
+                    Ok(v) => Ok(vec![v; n]),
+                    Err(_) => {
+                        let a: Vec1<'_> = x.extract()?;
+                        per_joint(name, &a, Some(n))
+                    }
+                },
+            }
+        };
+        let omega = spread("omega", Some(omega), 0.0)?;
+        let zeta = spread("zeta", zeta, 1.0)?;
+        let f = FrictionCompensation::parse(friction).map_err(|e| PyValueError::new_err(e.0))?;
+        let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyComputedTorque { inner, model: model.clone().unbind() })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    #[getter]
+    fn friction(&self) -> &'static str {
+        self.inner.friction().as_str()
+    }
+
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().0)
+    }
+
+    #[getter]
+    fn kv<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.gains().1)
+    }
+
+    /// The model given at construction (the Robot object).
+    #[getter]
+    fn model(&self, py: Python<'_>) -> Py<PyAny> {
+        self.model.clone_ref(py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "ComputedTorque(model={:?}, dof={}, friction={:?})",
+            self.inner.model().name,
+            self.inner.dof(),
+            self.inner.friction().as_str()
+        )
+    }
+}

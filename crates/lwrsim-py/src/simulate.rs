@@ -1,0 +1,264 @@
+//! Binding of the closed loop: `simulate` and `SimulationError`.
+//!
+//! `simulate` runs the Rust loop with the GIL released. A plant may also be any
+//! Python object with reset(q0, qd0), step(tau, dt) and measurement() -> (q, qd,
+//! qdd, tau_s); a reference may be any object with evaluate(t) -> (q, qd, qdd) and
+//! a `duration` attribute (crate::adapters drives them).
+
+use lwrsim_core::plant::Measurement;
+use lwrsim_core::robot::Robot;
+use lwrsim_core::sim::{self, Log, SimConfig, SimError};
+use numpy::ndarray::{Array1, Array2};
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::adapters::{controller_from_py, reference_from_py, PyPlantAdapter};
+use crate::analytic_plant::PyAnalyticPlant;
+use crate::controllers::{PyComputedTorque, PyPid};
+use crate::convert::{per_joint, robot_of, rows_out, type_name, vec_of};
+use crate::real::Vec1;
+use crate::trajectory::PyJointTrajectory;
+use crate::PyRobot;
+
+pyo3::create_exception!(
+    lwrsim._core,
+    SimulationError,
+    PyRuntimeError,
+    "A closed-loop run stopped: divergence, plant or reference failure. Attributes: time (s), joint (0-based or None), result (the log up to the failure, as simulate returns it)."
+);
+
+fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
+    (
+        robot.joints().iter().map(|j| j.limits.tau_max).collect(),
+        robot.joints().iter().map(|j| j.limits.qd_max).collect(),
+    )
+}
+
+pub(crate) fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let (rows, n) = (log.len, log.n);
+    d.set_item("t", Array1::from(log.t).into_pyarray(py))?;
+    for (k, v) in [
+        ("q_d", log.q_d),
+        ("qd_d", log.qd_d),
+        ("qdd_d", log.qdd_d),
+        ("q", log.q),
+        ("qd", log.qd),
+        ("qdd", log.qdd),
+        ("tau_ctrl", log.tau_ctrl),
+        ("tau_cmd", log.tau_cmd),
+        ("tau_applied", log.tau_applied),
+        ("tau_s", log.tau_s),
+        ("e", log.e),
+        ("ed", log.ed),
+    ] {
+        d.set_item(k, rows_out(py, v, rows, n))?;
+    }
+    for (k, v) in [("q_sensed", log.q_sensed), ("qd_sensed", log.qd_sensed), ("tau_s_sensed", log.tau_s_sensed)] {
+        if !v.is_empty() {
+            d.set_item(k, rows_out(py, v, rows, n))?;
+        }
+    }
+    d.set_item("clipped", Array2::from_shape_vec((rows, n), log.clipped).expect("shape").into_pyarray(py))?;
+    let counts: Vec<i64> = log.clip_count.iter().map(|c| *c as i64).collect();
+    d.set_item("clip_count", Array1::from(counts).into_pyarray(py))?;
+    Ok(d)
+}
+
+/// Runs the closed loop and returns its log as a dict of numpy arrays: "t" (N,),
+/// "q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl" (before clipping),
+/// "tau_cmd" (clipped), "tau_applied" (delayed, held over [t, t + ts)), "tau_s",
+/// "e", "ed" (N, n), "clipped" (N, n) bool, "clip_count" (n,).
+///
+/// tau_max / qd_max (clipping, divergence at 10 × qd_max) default to the limits of
+/// the AnalyticPlant's robot, else of a Python plant's `robot` attribute (or its
+/// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model.
+#[pyfunction]
+#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None, sensors=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    reference: &Bound<'py, PyAny>,
+    controller: &Bound<'py, PyAny>,
+    plant: &Bound<'py, PyAny>,
+    ts: f64,
+    duration: f64,
+    delay_samples: usize,
+    q0: Option<Vec1<'py>>,
+    qd0: Option<Vec1<'py>>,
+    tau_max: Option<Vec1<'py>>,
+    qd_max: Option<Vec1<'py>>,
+    sensors: Option<&Bound<'py, PyDict>>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sensors = sensors.map(crate::sensors::config_from_dict).transpose()?;
+    let keep_gil = crate::pycontroller::is_python(controller);
+    let mut checker = Checker { progress, error: None };
+    let mut reference = reference_from_py(reference)?;
+    let (mut controller, model) = controller_from_py(controller)?;
+    let n = reference.as_dyn().dof();
+    if let Ok(p) = plant.cast::<PyAnalyticPlant>() {
+        // Runs on the plant object itself: its state after the run is the final one.
+        let mut p = p.borrow_mut();
+        let limits = limits_of(p.inner.robot());
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        cfg.sensors = sensors;
+        let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut p.inner);
+        let ck = &mut checker;
+        let out = crate::pycontroller::run_loop(py, keep_gil, move || {
+            sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
+        });
+        return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
+    }
+    if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
+        // MujocoPlant.native(): MuJoCo stepped from Rust, the limits of its robot.
+        let robot = p.plant(py).bind(py).getattr("robot")?;
+        let limits = limits_of(&robot_of(&robot, "plant.robot")?);
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        cfg.sensors = sensors;
+        let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
+        let ck = &mut checker;
+        let out = crate::pycontroller::run_loop(py, keep_gil, move || {
+            sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
+        });
+        return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
+    }
+    if plant.cast::<PyRobot>().is_ok() {
+        return Err(PyTypeError::new_err("plant must be a plant (e.g. AnalyticPlant(robot)), not a Robot"));
+    }
+    for m in ["reset", "step", "measurement"] {
+        if !plant.hasattr(m)? {
+            return Err(PyTypeError::new_err(format!(
+                "plant must be an AnalyticPlant or have reset(q0, qd0), step(tau, dt) and measurement(); {} has no {m}",
+                type_name(plant)
+            )));
+        }
+    }
+    let limits = if let Some(r) = plant.getattr("robot").ok().and_then(|r| robot_of(&r, "plant.robot").ok()) {
+        Some(limits_of(&r))
+    } else if plant.hasattr("tau_max")? {
+        let t: Vec1<'_> = plant.getattr("tau_max")?.extract()?;
+        let q = if plant.hasattr("qd_max")? {
+            vec_of(&plant.getattr("qd_max")?.extract::<Vec1<'_>>()?)
+        } else {
+            vec![f64::INFINITY; n]
+        };
+        Some((vec_of(&t), q))
+    } else {
+        model.as_ref().map(limits_of)
+    };
+    let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits)?;
+    cfg.sensors = sensors;
+    let mut adapter = PyPlantAdapter { obj: plant.clone().unbind(), n, meas: Measurement::zeros(n), error: None };
+    let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut adapter);
+    let ck = &mut checker;
+    let out = crate::pycontroller::run_loop(py, keep_gil, move || {
+        sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
+    });
+    let cause = checker.error.take().or_else(|| adapter.error.take()).or_else(|| reference.take_error());
+    finish(py, out, cause)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn config(
+    n: usize,
+    ts: f64,
+    duration: f64,
+    delay_samples: usize,
+    q0: Option<Vec1<'_>>,
+    qd0: Option<Vec1<'_>>,
+    tau_max: Option<Vec1<'_>>,
+    qd_max: Option<Vec1<'_>>,
+    limits: Option<(Vec<f64>, Vec<f64>)>,
+) -> PyResult<SimConfig> {
+    let (lt, lq) = match limits {
+        Some((t, q)) => (Some(t), Some(q)),
+        None => (None, None),
+    };
+    let tau_max = match (tau_max, lt) {
+        (Some(t), _) => per_joint("tau_max", &t, Some(n))?,
+        (None, Some(t)) => t,
+        (None, None) => {
+            return Err(PyValueError::new_err(
+                "tau_max is unknown: pass tau_max=, or give the plant a `robot` (or `tau_max`) attribute",
+            ))
+        }
+    };
+    let qd_max = match (qd_max, lq) {
+        (Some(q), _) => per_joint("qd_max", &q, Some(n))?,
+        (None, Some(q)) => q,
+        (None, None) => vec![f64::INFINITY; n],
+    };
+    let mut cfg = SimConfig::new(ts, duration, tau_max, qd_max);
+    cfg.delay_samples = delay_samples;
+    cfg.q0 = q0.map(|x| per_joint("q0", &x, Some(n))).transpose()?;
+    cfg.qd0 = qd0.map(|x| per_joint("qd0", &x, Some(n))).transpose()?;
+    Ok(cfg)
+}
+
+/// The loop's periodic check (every sim::CHECK_EVERY samples, the GIL re-acquired):
+/// Ctrl-C and other signals (KeyboardInterrupt stops the run), then the optional
+/// progress(k, samples) callable.
+struct Checker {
+    progress: Option<Py<PyAny>>,
+    error: Option<PyErr>,
+}
+
+impl Checker {
+    fn check(&mut self, k: usize, rows: usize) -> Result<(), String> {
+        Python::attach(|py| {
+            let r = py.check_signals().and_then(|_| match &self.progress {
+                Some(p) => p.call1(py, (k, rows)).map(|_| ()),
+                None => Ok(()),
+            });
+            r.map_err(|e| {
+                let msg = format!("stopped: {}", e.value(py));
+                self.error = Some(e);
+                msg
+            })
+        })
+    }
+}
+
+fn finish<'py>(py: Python<'py>, out: Result<Log, SimError>, cause: Option<PyErr>) -> PyResult<Bound<'py, PyDict>> {
+    // A signal (KeyboardInterrupt) or a failing progress callable is raised as itself,
+    // also when it arrived inside a controller written in Python (which holds the GIL).
+    let cause = match &out {
+        Err(SimError::Run(_)) => cause.or_else(crate::pycontroller::take_error),
+        _ => cause,
+    };
+    if let (Err(SimError::Run(_)), Some(c)) = (&out, &cause) {
+        if c.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py)
+            || c.is_instance_of::<pyo3::exceptions::PySystemExit>(py)
+        {
+            return Err(cause.unwrap());
+        }
+    }
+    match out {
+        Ok(log) => log_to_dict(py, log),
+        Err(SimError::Config(e)) => Err(PyValueError::new_err(e.0)),
+        Err(SimError::Run(e)) => {
+            let err = SimulationError::new_err(e.to_string());
+            let v = err.value(py);
+            v.setattr("time", e.time)?;
+            v.setattr("joint", e.joint)?;
+            v.setattr("result", log_to_dict(py, *e.log)?)?;
+            if cause.is_some() {
+                err.set_cause(py, cause);
+            }
+            Err(err)
+        }
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyJointTrajectory>()?;
+    m.add_class::<PyPid>()?;
+    m.add_class::<PyComputedTorque>()?;
+    m.add_class::<PyAnalyticPlant>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    Ok(())
+}

@@ -1,0 +1,137 @@
+//! Binding of the joint-space degree-5 trajectory: `JointTrajectory`.
+
+use lwrsim_core::trajectory::JointTrajectory;
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use crate::convert::{robot_of, rows_out, vec_of};
+use crate::real::{Mat2, Vec1};
+
+/// JointTrajectory(points (m, n), kv (n,), ka (n,), dwell=0.0): degree-5 segments,
+/// minimum time synchronised over the joints, through every point at rest, with
+/// `dwell` seconds at rest between segments.
+#[pyclass(name = "JointTrajectory", module = "lwrsim._core")]
+#[derive(Clone)]
+pub struct PyJointTrajectory {
+    pub(crate) inner: JointTrajectory,
+}
+
+#[pymethods]
+impl PyJointTrajectory {
+    #[new]
+    #[pyo3(signature = (points, kv, ka, dwell=0.0))]
+    fn new(points: Mat2<'_>, kv: Vec1<'_>, ka: Vec1<'_>, dwell: f64) -> PyResult<Self> {
+        let p = points.as_array();
+        let n = p.shape()[1];
+        let flat: Vec<f64> = p.iter().copied().collect();
+        let inner = JointTrajectory::new(&flat, n, &vec_of(&kv), &vec_of(&ka), dwell)
+            .map_err(|e| PyValueError::new_err(e.0))?;
+        Ok(PyJointTrajectory { inner })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    /// Total duration (s).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    #[getter]
+    fn dwell(&self) -> f64 {
+        self.inner.dwell()
+    }
+
+    /// The points (m, n).
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n = self.inner.dof();
+        let p = self.inner.points().to_vec();
+        let m = p.len() / n;
+        rows_out(py, p, m, n)
+    }
+
+    #[getter]
+    fn segment_durations(&self) -> Vec<f64> {
+        self.inner.segment_durations()
+    }
+
+    /// Start time of each segment (s).
+    #[getter]
+    fn segment_starts(&self) -> Vec<f64> {
+        self.inner.segment_starts()
+    }
+
+    /// The 0-based joint that sets each segment's duration (-1: no joint moves).
+    #[getter]
+    fn limiting_joints(&self) -> Vec<i64> {
+        self.inner.limiting_joints().iter().map(|j| j.map(|j| j as i64).unwrap_or(-1)).collect()
+    }
+
+    /// "velocity", "acceleration" or "none" per segment.
+    #[getter]
+    fn limiting_kinds(&self) -> Vec<&'static str> {
+        self.inner.limiting_kinds().iter().map(|k| k.as_str()).collect()
+    }
+
+    /// (q, qd, qdd) at time t (clamped to [0, duration]).
+    fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+        if t.is_nan() {
+            return Err(PyValueError::new_err("t is NaN"));
+        }
+        let n = self.inner.dof();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.inner.evaluate(t, &mut q, &mut qd, &mut qdd);
+        PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
+    }
+
+    /// (t (N,), q, qd, qdd (N, n)) at t = 0, ts, 2 ts, ... up to t_end (default: duration).
+    #[pyo3(signature = (ts, t_end=None))]
+    fn sample<'py>(&mut self, py: Python<'py>, ts: f64, t_end: Option<f64>) -> PyResult<Bound<'py, PyTuple>> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(PyValueError::new_err(format!("ts must be finite and > 0 s, got {ts}")));
+        }
+        let t_end = t_end.unwrap_or(self.inner.duration());
+        if !(t_end.is_finite() && t_end >= 0.0) {
+            return Err(PyValueError::new_err(format!("t_end must be finite and >= 0 s, got {t_end}")));
+        }
+        let n = self.inner.dof();
+        let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(crate::limits::to_py)?;
+        let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
+        let t: Vec<f64> = (0..rows).map(|k| k as f64 * ts).collect();
+        for (k, &tk) in t.iter().enumerate() {
+            let s = k * n..(k + 1) * n;
+            self.inner.evaluate(tk, &mut q[s.clone()], &mut qd[s.clone()], &mut qdd[s]);
+        }
+        PyTuple::new(
+            py,
+            [
+                Array1::from(t).into_pyarray(py).into_any(),
+                rows_out(py, q, rows, n).into_any(),
+                rows_out(py, qd, rows, n).into_any(),
+                rows_out(py, qdd, rows, n).into_any(),
+            ],
+        )
+    }
+
+    /// Raises ValueError naming the point and joint if a point is outside the
+    /// robot's joint range.
+    fn check_joint_limits(&self, robot: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.check_joint_limits(&robot_of(robot, "robot")?).map_err(|e| PyValueError::new_err(e.0))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "JointTrajectory(dof={}, segments={}, duration={:.6} s)",
+            self.inner.dof(),
+            self.inner.segment_durations().len(),
+            self.inner.duration()
+        )
+    }
+}
