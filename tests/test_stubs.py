@@ -197,3 +197,8 @@ def test_exception_attributes_match(lwr4):
     with pytest.raises(_core.LimitError) as too_long:
         _core.sample_count(1e9, 1e-6, 7)
     assert set(vars(too_long.value)) == _attributes("LimitError")
+
+
+def test_names_and_igm_defaults_match_their_typed_dicts():
+    assert set(_core.NAMES) == _typed_dict_keys("_Names")
+    assert set(_core.IGM_DEFAULTS) == _typed_dict_keys("_IgmDefaults")

@@ -19,6 +19,16 @@ __version__: str
 PARAM_NAMES: list[str]
 """The 17 standard parameters of one joint, in regressor order (docs/model.md §5)."""
 
+class _Names(TypedDict):
+    side: list[str]
+    objective: list[str]
+    orientation: list[str]
+    integrator: list[str]
+    friction: list[str]
+
+NAMES: _Names
+"""The allowed names of each setting chosen by name (the core's lists)."""
+
 # --------------------------------------------------------------------- limits
 
 class _Limits(TypedDict):
@@ -198,15 +208,16 @@ class CartesianReference:
         kv_joint: npt.ArrayLike | None = None,
         ka_joint: npt.ArrayLike | None = None,
         approach_dwell: float = 0.0,
-        tol_p: float = 1e-10,
-        tol_o: float = 1e-10,
-        max_iter: int = 100,
-        damping: float = 0.05,
-        sigma_threshold: float = 0.05,
-        null_gain: float = 1.0,
-        objective: _Objective = "seed",
+        tol_p: float | None = None,
+        tol_o: float | None = None,
+        max_iter: int | None = None,
+        damping: float | None = None,
+        sigma_threshold: float | None = None,
+        null_gain: float | None = None,
+        objective: _Objective | None = None,
     ) -> Self:
-        """IgmError for a pose out of reach or a first pose without solution."""
+        """IgmError for a pose out of reach or a first pose without solution.
+        An IGM setting left None takes its default (IGM_DEFAULTS)."""
     @property
     def dof(self) -> int: ...
     @property
@@ -223,6 +234,20 @@ class CartesianReference:
         """t, x (N, 6), q, qd, qdd (N, n) on a fresh copy; IgmError naming the time."""
 
 # --------------------------------------------------------------------- IGM
+
+class _IgmDefaults(TypedDict):
+    tol_p: float
+    tol_o: float
+    max_iter: int
+    damping: float
+    sigma_threshold: float
+    null_gain: float
+    objective: _Objective
+    restarts: int
+
+IGM_DEFAULTS: _IgmDefaults
+"""The default of every IGM setting (docs/model.md §13): what `igm` and
+`CartesianReference` use for a setting left None."""
 
 class _IgmReportDict(TypedDict):
     success: bool
@@ -251,14 +276,14 @@ def igm(
     robot: Robot,
     target: npt.ArrayLike,
     q_seed: npt.ArrayLike,
-    tol_p: float = 1e-10,
-    tol_o: float = 1e-10,
-    max_iter: int = 100,
-    damping: float = 0.05,
-    sigma_threshold: float = 0.05,
-    null_gain: float = 1.0,
-    objective: _Objective = "seed",
-    restarts: int = 4,
+    tol_p: float | None = None,
+    tol_o: float | None = None,
+    max_iter: int | None = None,
+    damping: float | None = None,
+    sigma_threshold: float | None = None,
+    null_gain: float | None = None,
+    objective: _Objective | None = None,
+    restarts: int | None = None,
 ) -> tuple[_Array, _IgmReportDict]:
     """target: (4, 4) world -> tool, or X (6). Raises IgmError."""
 
@@ -293,6 +318,9 @@ class Pid:
     def gravity_model(self) -> Robot | None: ...
 
 _Friction: TypeAlias = Literal["model", "desired", "none"]
+
+def gains_from_omega(omega: npt.ArrayLike, zeta: npt.ArrayLike) -> tuple[_Array, _Array]:
+    """(Kp, Kv) = (ω², 2ζω) per joint (docs/model.md §16)."""
 
 class ComputedTorque:
     def __new__(cls, model: Robot, kp: npt.ArrayLike, kv: npt.ArrayLike, friction: _Friction = "model") -> Self: ...

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import __version__, bryant_to_rotation
+from ._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
 from .robot import Robot, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
@@ -431,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     ik.add_argument("pose", nargs=6, type=float, metavar="X", help="x y z (m) and Bryant angles (rad, or degrees with --deg)")
     ik.add_argument("--deg", action="store_true", help="angles (and --seed) in degrees")
     ik.add_argument("--seed", nargs="+", type=float, default=None, help="joint values to start from (the answer is the nearest)")
-    ik.add_argument("--objective", choices=["seed", "limits"], default="seed",
+    ik.add_argument("--objective", choices=NAMES["objective"], default=IGM_DEFAULTS["objective"],
                     help="null-space objective: stay near the seed (default) or away from the joint limits")
     ik.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
     ik.set_defaults(func=_cmd_ik)
@@ -442,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--robot", default=None, help="a-priori robot, name or file (default kuka_lwr4)")
     idf.add_argument("--what", choices=["all", "friction"], default="all",
                      help="all base parameters (default), or friction and offsets with the rigid body kept a priori")
-    idf.add_argument("--side", choices=["link", "motor"], default="link",
+    idf.add_argument("--side", choices=NAMES["side"], default="link",
                      help="what the torques are: joint torque sensors (link, default) or motor torques")
     idf.add_argument("--method", choices=["consistent", "ols", "wls"], default="consistent",
                      help="physically consistent weighted least squares regularised toward the a-priori robot "
@@ -474,7 +474,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="acceleration bound (rad/s^2; default the robot's limits, or 2 where it has none)")
     exc.add_argument("--margin", type=float, default=0.1,
                      help="position margin at each end, fraction of the joint range (default 0.1)")
-    exc.add_argument("--side", choices=["link", "motor"], default="link", help="the torques the robot measures (default link)")
+    exc.add_argument("--side", choices=NAMES["side"], default="link", help="the torques the robot measures (default link)")
     exc.add_argument("--seed", type=int, default=0, help="random start of the optimisation (default 0)")
     exc.add_argument("--ts", type=float, default=1e-3, help="sample period of trajectory.csv and the scenario (s)")
     exc.add_argument("--plant", choices=["analytic", "mujoco"], default="mujoco", help="plant of the scenario (default mujoco)")

@@ -32,18 +32,22 @@ class IgmReport(NamedTuple):
     sigma_min: float
 
 
-def igm(robot, target, q_seed, *, tol_p: float = 1e-10, tol_o: float = 1e-10, max_iter: int = 100,
-        damping: float = 0.05, sigma_threshold: float = 0.05, null_gain: float = 1.0,
-        objective: str = "seed", restarts: int = 4) -> tuple[np.ndarray, IgmReport]:
+def igm(robot, target, q_seed, *, tol_p: float | None = None, tol_o: float | None = None,
+        max_iter: int | None = None, damping: float | None = None, sigma_threshold: float | None = None,
+        null_gain: float | None = None, objective: str | None = None,
+        restarts: int | None = None) -> tuple[np.ndarray, IgmReport]:
     """Joint values reaching `target` (4x4 world -> tool, or X = (x, y, z, θ1, θ2, θ3)),
     nearest `q_seed` in the null space (objective="seed") or mid-range
-    (objective="limits"). Raises IgmError (a ValueError) with the pose, the
-    residual reached and the reason when there is no valid solution."""
+    (objective="limits"). A setting left None takes the core's default
+    (``_core.IGM_DEFAULTS``, docs/model.md §13). Raises IgmError (a ValueError)
+    with the pose, the residual reached and the reason when there is no valid solution."""
     target = _real("target", target)
     q_seed = _real("q_seed", q_seed)
     if target.shape == (4, 4) and not np.array_equal(target[3], [0.0, 0.0, 0.0, 1.0]):
         raise ValueError(f"target: a 4x4 transform's last row must be [0 0 0 1], got {target[3].tolist()}")
     for name, v, lo in (("max_iter", max_iter, 0), ("restarts", restarts, 0)):
+        if v is None:
+            continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= 1_000_000:
             raise ValueError(f"{name}: expected an integer in [{lo}, 1000000], got {v!r}")
     q, rep = _core.igm(robot, target, q_seed, tol_p=tol_p, tol_o=tol_o,

@@ -220,8 +220,7 @@ def build_controller(scenario: Scenario, plant_robot: Robot, user=None):
             gravity_model=model if c["gravity_compensation"] else None,
         )
     if "omega" in c:
-        omega, zeta = np.array(c["omega"]), np.array(c["zeta"])
-        kp, kv = omega**2, 2 * zeta * omega
+        kp, kv = _core.gains_from_omega(np.array(c["omega"], dtype=float), np.array(c["zeta"], dtype=float))
     else:
         kp, kv = np.array(c["kp"]), np.array(c["kv"])
     assert kp.shape == (n,)

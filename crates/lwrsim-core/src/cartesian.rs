@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
 use crate::igm::{exp_rotation, log_rotation, Igm, IgmError, IgmOptions};
 use crate::kinematics::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant};
 use crate::robot::{transform, Robot};
-use crate::trajectory::{quintic, quintic_min_time, JointTrajectory};
+use crate::trajectory::{quintic, quintic_min_time, JointSamples, JointTrajectory};
 
 /// r and its first two time derivatives at time t of a move of duration tf
 /// (the degree-5 law of [`crate::trajectory::quintic`]; at rest outside [0, tf]).
@@ -177,6 +177,11 @@ impl CartesianTrajectory {
         }
     }
 
+    /// The motion at every time of `t`.
+    pub fn sample_at(&self, t: &[f64]) -> Vec<CartesianState> {
+        t.iter().map(|&t| self.evaluate(t)).collect()
+    }
+
     /// X_d, Ẋ_d, Ẍ_d at time t (clamped to [0, duration]: at rest outside).
     pub fn evaluate(&self, t: f64) -> CartesianState {
         // The segment running at t, or the last one started (dwell: at rest at its end).
@@ -256,30 +261,71 @@ pub struct CartesianReference {
     t_cart: f64,
 }
 
+/// A waypoint of a Cartesian trajectory out of the robot's reach.
+#[derive(Clone, Debug)]
+pub struct WaypointRefused {
+    /// 0-based index of the waypoint.
+    pub index: usize,
+    /// The reach failure, the pose quoted as given.
+    pub error: IgmError,
+}
+
+impl std::fmt::Display for WaypointRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "pose {} of the Cartesian trajectory refused: {}", self.index, self.error)
+    }
+}
+
+/// The first waypoint of `trajectory` out of the reach of `igm`'s robot
+/// (docs/model.md §13), refused before anything is solved or run.
+pub fn check_waypoints_reach(igm: &Igm, trajectory: &CartesianTrajectory) -> Result<(), WaypointRefused> {
+    for (index, x) in trajectory.waypoints().iter().enumerate() {
+        let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
+        igm.check_reach(&t).map_err(|mut error| {
+            error.target = *x; // quoted as given
+            WaypointRefused { index, error }
+        })?;
+    }
+    Ok(())
+}
+
+/// Joint speed and acceleration limits of the approach move (kv_joint,
+/// ka_joint): the given ones, else the robot file's qd_max and qdd_max, which
+/// must then all be finite and > 0.
+pub fn approach_limits(
+    robot: &Robot,
+    kv_joint: Option<Vec<f64>>,
+    ka_joint: Option<Vec<f64>>,
+) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let pick = |name: &str, given: Option<Vec<f64>>, from_file: Vec<f64>| match given {
+        Some(v) => Ok(v),
+        None if from_file.iter().all(|v| v.is_finite() && *v > 0.0) => Ok(from_file),
+        None => Err(format!("{name} is needed for the joint approach (the robot file does not give every limit)")),
+    };
+    let kv = pick("kv_joint", kv_joint, robot.joints().iter().map(|j| j.limits.qd_max).collect())?;
+    let ka = pick("ka_joint", ka_joint, robot.joints().iter().map(|j| j.limits.qdd_max).collect())?;
+    Ok((kv, ka))
+}
+
 impl CartesianReference {
-    /// Checks every waypoint against the reach (before anything runs) and solves
-    /// the first pose from `seed`. `opts.restarts` is ignored: along the path a
-    /// failure is an error, never a jump to another branch.
+    /// Checks every waypoint against the reach (before anything runs, see
+    /// [`check_waypoints_reach`]) and solves the first pose from `seed`, with
+    /// `opts.restarts` restarts; along the path a failure is an error, never a
+    /// jump to another branch (no restarts).
     pub fn new(robot: &Robot, trajectory: CartesianTrajectory, seed: &[f64], opts: IgmOptions) -> Result<Self, String> {
         let n = robot.dof();
         if seed.len() != n {
             return Err(format!("seed must have {n} entries (one per joint), got {}", seed.len()));
         }
         opts.check()?;
-        let opts = IgmOptions { restarts: 0, ..opts };
         let mut igm = Igm::new(robot);
-        for (i, x) in trajectory.waypoints().iter().enumerate() {
-            let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
-            igm.check_reach(&t).map_err(|mut e| {
-                e.target = *x; // quoted as given
-                format!("pose {i} refused: {e}")
-            })?;
-        }
+        check_waypoints_reach(&igm, &trajectory).map_err(|e| e.to_string())?;
         let first = trajectory.evaluate(0.0);
         let mut q_start = vec![0.0; n];
         // The first pose may be far from the seed: restarts allowed there only.
-        igm.solve(robot, &first.transform(), seed, &IgmOptions { restarts: 4, ..opts }, &mut q_start)
+        igm.solve(robot, &first.transform(), seed, &opts, &mut q_start)
             .map_err(|e| format!("first pose of the Cartesian trajectory: {e}"))?;
+        let opts = IgmOptions { restarts: 0, ..opts };
         Ok(CartesianReference {
             robot: robot.clone(),
             trajectory,
@@ -354,6 +400,22 @@ impl CartesianReference {
     /// Desired tool motion at t (at rest at the first pose during the approach).
     pub fn cartesian(&self, t: f64) -> CartesianState {
         self.trajectory.evaluate(t - self.t_cart)
+    }
+
+    /// The reference at every time of `t` (meant non-decreasing: each solve is
+    /// warm-started from the previous sample), with X_d: q, q̇, q̈ (rows × n) and
+    /// x (rows × 6), row-major. Err names the time of a failed solve.
+    pub fn sample_at(&mut self, t: &[f64]) -> Result<(JointSamples, Vec<f64>), String> {
+        let (rows, n) = (t.len(), self.dof());
+        let mut out = JointSamples::zeros(rows, n);
+        out.t.copy_from_slice(t);
+        let mut x = vec![0.0; rows * 6];
+        for (k, &tk) in t.iter().enumerate() {
+            let s = k * n..(k + 1) * n;
+            self.sample(tk, &mut out.q[s.clone()], &mut out.qd[s.clone()], &mut out.qdd[s])?;
+            x[6 * k..6 * k + 6].copy_from_slice(&self.cartesian(tk).pose());
+        }
+        Ok((out, x))
     }
 
     /// Warm start from the first pose at rest (the Cartesian start).

@@ -211,21 +211,20 @@ pub enum FrictionCompensation {
 
 impl FrictionCompensation {
     pub fn parse(s: &str) -> Result<Self, ControlError> {
-        match s {
-            "model" => Ok(Self::Model),
-            "desired" => Ok(Self::Desired),
-            "none" => Ok(Self::None),
-            other => Err(ControlError(format!("friction must be \"model\", \"desired\" or \"none\", got {other:?}"))),
-        }
+        <Self as crate::names::Named>::from_name(s).map_err(ControlError)
     }
 
     pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Model => "model",
-            Self::Desired => "desired",
-            Self::None => "none",
-        }
+        crate::names::Named::name(*self)
     }
+}
+
+/// Kp = ω², Kv = 2ζω per joint (docs/model.md §16): the gains that give the error
+/// dynamics ë + Kv ė + Kp e = 0 the natural frequency ω and damping ratio ζ.
+pub fn gains_from_omega(omega: &[f64], zeta: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let kp = omega.iter().map(|w| w * w).collect();
+    let kv = omega.iter().zip(zeta).map(|(w, z)| 2.0 * z * w).collect();
+    (kp, kv)
 }
 
 /// Friction torque of joint j at velocity v (motor + link, viscous + Coulomb).
@@ -267,8 +266,7 @@ impl ComputedTorque {
         let n = model.dof();
         check_gains("omega", omega, n, true)?;
         check_gains("zeta", zeta, n, true)?;
-        let kp: Vec<f64> = omega.iter().map(|w| w * w).collect();
-        let kv: Vec<f64> = omega.iter().zip(zeta).map(|(w, z)| 2.0 * z * w).collect();
+        let (kp, kv) = gains_from_omega(omega, zeta);
         Self::new(model, &kp, &kv, friction)
     }
 

@@ -48,7 +48,8 @@ pub struct IgmOptions {
     /// target is approached along a straight line in task space.
     pub max_step_p: f64,
     pub max_step_o: f64,
-    /// Extra attempts from fixed spread-out starts after a failure (see [`Igm::solve`]).
+    /// Extra attempts from fixed spread-out starts after a failure (see [`Igm::solve`]);
+    /// a path keeps 0 after its first pose (see `CartesianReference::new`).
     pub restarts: usize,
 }
 
@@ -64,7 +65,7 @@ impl Default for IgmOptions {
             objective: Objective::Seed,
             max_step_p: 0.1,
             max_step_o: 0.5,
-            restarts: 0,
+            restarts: 4,
         }
     }
 }

@@ -12,6 +12,7 @@ pub mod igm;
 pub mod kinematics;
 pub mod limits;
 pub mod load;
+pub mod names;
 pub mod plant;
 pub mod robot;
 pub mod sensors;

@@ -67,18 +67,11 @@ pub enum Integrator {
 
 impl Integrator {
     pub fn parse(s: &str) -> Result<Self, PlantError> {
-        match s {
-            "time_stepping" => Ok(Self::TimeStepping),
-            "rk4" => Ok(Self::Rk4),
-            other => Err(PlantError(format!("integrator must be \"time_stepping\" or \"rk4\", got {other:?}"))),
-        }
+        <Self as crate::names::Named>::from_name(s).map_err(PlantError)
     }
 
     pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::TimeStepping => "time_stepping",
-            Self::Rk4 => "rk4",
-        }
+        crate::names::Named::name(*self)
     }
 }
 

@@ -9,6 +9,7 @@
 
 use crate::control::Controller;
 use crate::plant::{Measurement, Plant};
+use crate::robot::Robot;
 use crate::sensors::{SensorConfig, Sensors};
 
 pub trait Reference {
@@ -52,6 +53,63 @@ impl SimConfig {
             sensors: None,
         }
     }
+}
+
+/// What a plant tells of its limits (see [`resolve_limits`]).
+pub enum PlantLimits<'a> {
+    /// The robot it simulates.
+    Robot(&'a Robot),
+    /// Limits it states itself (qd_max None: unknown).
+    Stated { tau_max: Vec<f64>, qd_max: Option<Vec<f64>> },
+    /// Nothing.
+    Unknown,
+}
+
+/// The torque limits (clipping) and speed limits (divergence) of a run of `n`
+/// joints: the given ones (one entry per joint), else the plant's, else those
+/// of the controller's model. An unknown qd_max is +inf (the loop then bounds
+/// the speed by [`QD_BOUND_UNKNOWN`]); an unknown tau_max is an error.
+pub fn resolve_limits(
+    n: usize,
+    tau_max: Option<Vec<f64>>,
+    qd_max: Option<Vec<f64>>,
+    plant: PlantLimits<'_>,
+    controller_model: Option<&Robot>,
+) -> Result<(Vec<f64>, Vec<f64>), ConfigError> {
+    let of_robot = |r: &Robot| -> (Vec<f64>, Vec<f64>) {
+        (r.joints().iter().map(|j| j.limits.tau_max).collect(), r.joints().iter().map(|j| j.limits.qd_max).collect())
+    };
+    let known = match plant {
+        PlantLimits::Robot(r) => Some(of_robot(r)),
+        PlantLimits::Stated { tau_max, qd_max } => Some((tau_max, qd_max.unwrap_or_else(|| vec![f64::INFINITY; n]))),
+        PlantLimits::Unknown => controller_model.map(of_robot),
+    };
+    let (known_tau, known_qd) = match known {
+        Some((t, q)) => (Some(t), Some(q)),
+        None => (None, None),
+    };
+    let per_joint = |name: &str, v: Vec<f64>| {
+        if v.len() == n {
+            Ok(v)
+        } else {
+            Err(ConfigError(format!("{name} must have {n} entries (one per joint), got {}", v.len())))
+        }
+    };
+    let tau_max = match (tau_max, known_tau) {
+        (Some(t), _) => per_joint("tau_max", t)?,
+        (None, Some(t)) => t,
+        (None, None) => {
+            return Err(ConfigError(
+                "tau_max is unknown: pass tau_max=, or give the plant a `robot` (or `tau_max`) attribute".into(),
+            ))
+        }
+    };
+    let qd_max = match (qd_max, known_qd) {
+        (Some(q), _) => per_joint("qd_max", q)?,
+        (None, Some(q)) => q,
+        (None, None) => vec![f64::INFINITY; n],
+    };
+    Ok((tau_max, qd_max))
 }
 
 /// Speed bound used when a joint's qd_max is unknown (rad/s or m/s).

@@ -2,6 +2,7 @@
 //! time under per-joint velocity and acceleration limits, synchronised over the
 //! joints, and multi-point motions through rest with an optional dwell.
 
+use crate::limits::LimitError;
 use crate::robot::Robot;
 use crate::sim::Reference;
 
@@ -248,6 +249,54 @@ impl JointTrajectory {
             q[j] = p0[j] + r * d;
             qd[j] = k1 * d;
             qdd[j] = k2 * d;
+        }
+    }
+
+    /// The motion at t = 0, ts, 2 ts, ... up to `t_end` (default: the duration),
+    /// as flat row-major columns; the count is [`crate::limits::sample_count`]'s.
+    pub fn sample_every(&mut self, ts: f64, t_end: Option<f64>) -> Result<JointSamples, LimitError> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(LimitError { field: "ts".into(), message: format!("must be finite and > 0 s, got {ts}") });
+        }
+        let t_end = t_end.unwrap_or(self.duration);
+        if !(t_end.is_finite() && t_end >= 0.0) {
+            return Err(LimitError {
+                field: "t_end".into(),
+                message: format!("must be finite and >= 0 s, got {t_end}"),
+            });
+        }
+        let n = self.n;
+        let rows = crate::limits::sample_count(t_end, ts, n)?;
+        let mut out = JointSamples::zeros(rows, n);
+        out.t.iter_mut().enumerate().for_each(|(k, t)| *t = k as f64 * ts);
+        for k in 0..rows {
+            let s = k * n..(k + 1) * n;
+            self.evaluate(out.t[k], &mut out.q[s.clone()], &mut out.qd[s.clone()], &mut out.qdd[s]);
+        }
+        Ok(out)
+    }
+}
+
+/// A joint motion sampled at `rows` times: t (rows), q, q̇, q̈ (rows × n, row-major).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointSamples {
+    pub rows: usize,
+    pub n: usize,
+    pub t: Vec<f64>,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+}
+
+impl JointSamples {
+    pub fn zeros(rows: usize, n: usize) -> Self {
+        JointSamples {
+            rows,
+            n,
+            t: vec![0.0; rows],
+            q: vec![0.0; rows * n],
+            qd: vec![0.0; rows * n],
+            qdd: vec![0.0; rows * n],
         }
     }
 }

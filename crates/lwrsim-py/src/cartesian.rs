@@ -1,8 +1,11 @@
 //! Bindings of the IGM, the Cartesian trajectories and the Cartesian reference.
 
-use lwrsim_core::cartesian::{CartesianReference, CartesianState, CartesianTrajectory, OrientationMode};
+use lwrsim_core::cartesian::{
+    approach_limits, check_waypoints_reach, CartesianReference, CartesianState, CartesianTrajectory, OrientationMode,
+};
 use lwrsim_core::igm::{self as core_igm, Igm, IgmFailure, IgmOptions, Objective};
 use lwrsim_core::kinematics::bryant_to_rotation;
+use lwrsim_core::names::Named;
 use lwrsim_core::robot::transform;
 use nalgebra::{Matrix4, Vector3};
 use numpy::ndarray::{Array2, Array3};
@@ -74,58 +77,73 @@ fn pose_transform(x: &[f64; 6]) -> Matrix4<f64> {
     transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]))
 }
 
-fn parse_objective(objective: &str) -> PyResult<Objective> {
-    match objective {
-        "seed" => Ok(Objective::Seed),
-        "limits" => Ok(Objective::Limits),
-        o => Err(PyValueError::new_err(format!("objective must be \"seed\" or \"limits\", got {o:?}"))),
-    }
-}
-
+/// The IGM settings: each one given, else the core's default (`IgmOptions::default()`,
+/// exported as `IGM_DEFAULTS`).
 #[allow(clippy::too_many_arguments)]
 fn options(
-    tol_p: f64,
-    tol_o: f64,
-    max_iter: usize,
-    damping: f64,
-    sigma_threshold: f64,
-    null_gain: f64,
-    objective: &str,
-    restarts: usize,
+    tol_p: Option<f64>,
+    tol_o: Option<f64>,
+    max_iter: Option<usize>,
+    damping: Option<f64>,
+    sigma_threshold: Option<f64>,
+    null_gain: Option<f64>,
+    objective: Option<&str>,
+    restarts: Option<usize>,
 ) -> PyResult<IgmOptions> {
+    let d = IgmOptions::default();
     let o = IgmOptions {
-        tol_p,
-        tol_o,
-        max_iter,
-        damping,
-        sigma_threshold,
-        null_gain,
-        objective: parse_objective(objective)?,
-        restarts,
-        ..IgmOptions::default()
+        tol_p: tol_p.unwrap_or(d.tol_p),
+        tol_o: tol_o.unwrap_or(d.tol_o),
+        max_iter: max_iter.unwrap_or(d.max_iter),
+        damping: damping.unwrap_or(d.damping),
+        sigma_threshold: sigma_threshold.unwrap_or(d.sigma_threshold),
+        null_gain: null_gain.unwrap_or(d.null_gain),
+        objective: objective
+            .map(Objective::from_name)
+            .transpose()
+            .map_err(PyValueError::new_err)?
+            .unwrap_or(d.objective),
+        restarts: restarts.unwrap_or(d.restarts),
+        ..d
     };
     o.check().map_err(PyValueError::new_err)?;
     Ok(o)
 }
 
-/// igm(robot, target, q_seed, ...) -> (q, report dict). Raises IgmError.
+/// The defaults of the IGM settings, for Python (`_core.IGM_DEFAULTS`).
+fn igm_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let o = IgmOptions::default();
+    let d = PyDict::new(py);
+    d.set_item("tol_p", o.tol_p)?;
+    d.set_item("tol_o", o.tol_o)?;
+    d.set_item("max_iter", o.max_iter)?;
+    d.set_item("damping", o.damping)?;
+    d.set_item("sigma_threshold", o.sigma_threshold)?;
+    d.set_item("null_gain", o.null_gain)?;
+    d.set_item("objective", o.objective.name())?;
+    d.set_item("restarts", o.restarts)?;
+    Ok(d)
+}
+
+/// igm(robot, target, q_seed, ...) -> (q, report dict). Raises IgmError. A setting
+/// left None takes its default (`IGM_DEFAULTS`).
 #[pyfunction]
-#[pyo3(signature = (robot, target, q_seed, tol_p=1e-10, tol_o=1e-10, max_iter=100, damping=0.05,
-                    sigma_threshold=0.05, null_gain=1.0, objective="seed", restarts=4))]
+#[pyo3(signature = (robot, target, q_seed, tol_p=None, tol_o=None, max_iter=None, damping=None,
+                    sigma_threshold=None, null_gain=None, objective=None, restarts=None))]
 #[allow(clippy::too_many_arguments)]
 fn igm<'py>(
     py: Python<'py>,
     robot: PyRef<'py, PyRobot>,
     target: &Bound<'py, PyAny>,
     q_seed: Vec1<'py>,
-    tol_p: f64,
-    tol_o: f64,
-    max_iter: usize,
-    damping: f64,
-    sigma_threshold: f64,
-    null_gain: f64,
-    objective: &str,
-    restarts: usize,
+    tol_p: Option<f64>,
+    tol_o: Option<f64>,
+    max_iter: Option<usize>,
+    damping: Option<f64>,
+    sigma_threshold: Option<f64>,
+    null_gain: Option<f64>,
+    objective: Option<&str>,
+    restarts: Option<usize>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
     let r = robot.robot();
     let n = r.dof();
@@ -156,14 +174,6 @@ fn igm<'py>(
 fn reach<'py>(py: Python<'py>, robot: PyRef<'py, PyRobot>) -> (Bound<'py, PyArray1<f64>>, f64) {
     let (c, r) = core_igm::reach(robot.robot());
     (PyArray1::from_slice(py, c.as_slice()), r)
-}
-
-fn parse_mode(orientation: &str) -> PyResult<OrientationMode> {
-    match orientation {
-        "bryant" => Ok(OrientationMode::Bryant),
-        "geodesic" => Ok(OrientationMode::Geodesic),
-        o => Err(PyValueError::new_err(format!("orientation must be \"bryant\" or \"geodesic\", got {o:?}"))),
-    }
 }
 
 /// kv/ka: 6 values (x, y, z, θ1, θ2, θ3), or in geodesic mode 4 (x, y, z, angle).
@@ -216,7 +226,7 @@ impl PyCartesianTrajectory {
     #[new]
     #[pyo3(signature = (poses, kv, ka, dwell=0.0, orientation="bryant"))]
     fn new(poses: Mat2<'_>, kv: Vec1<'_>, ka: Vec1<'_>, dwell: f64, orientation: &str) -> PyResult<Self> {
-        let mode = parse_mode(orientation)?;
+        let mode = OrientationMode::from_name(orientation).map_err(PyValueError::new_err)?;
         let p = poses.as_array();
         if p.shape()[1] != 6 {
             return Err(PyValueError::new_err(format!(
@@ -253,8 +263,7 @@ impl PyCartesianTrajectory {
     fn sample<'py>(&self, py: Python<'py>, ts: Vec1<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t: Vec<f64> = ts.as_array().iter().copied().collect();
         check_finite("ts", &t)?;
-        let s: Vec<CartesianState> = t.iter().map(|&t| self.inner.evaluate(t)).collect();
-        cartesian_arrays(py, &t, &s)
+        cartesian_arrays(py, &t, &self.inner.sample_at(&t))
     }
 }
 
@@ -287,8 +296,8 @@ pub struct PyCartesianReference {
 impl PyCartesianReference {
     #[new]
     #[pyo3(signature = (robot, trajectory, q_seed, q_from=None, kv_joint=None, ka_joint=None, approach_dwell=0.0,
-                        tol_p=1e-10, tol_o=1e-10, max_iter=100, damping=0.05, sigma_threshold=0.05,
-                        null_gain=1.0, objective="seed"))]
+                        tol_p=None, tol_o=None, max_iter=None, damping=None, sigma_threshold=None,
+                        null_gain=None, objective=None))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
         py: Python<'py>,
@@ -299,48 +308,36 @@ impl PyCartesianReference {
         kv_joint: Option<Vec1<'py>>,
         ka_joint: Option<Vec1<'py>>,
         approach_dwell: f64,
-        tol_p: f64,
-        tol_o: f64,
-        max_iter: usize,
-        damping: f64,
-        sigma_threshold: f64,
-        null_gain: f64,
-        objective: &str,
+        tol_p: Option<f64>,
+        tol_o: Option<f64>,
+        max_iter: Option<usize>,
+        damping: Option<f64>,
+        sigma_threshold: Option<f64>,
+        null_gain: Option<f64>,
+        objective: Option<&str>,
     ) -> PyResult<Self> {
         let r = robot.robot();
         let n = r.dof();
         let seed = vec_arg("q_seed", &q_seed, n)?;
-        let opts = options(tol_p, tol_o, max_iter, damping, sigma_threshold, null_gain, objective, 0)?;
+        let opts = options(tol_p, tol_o, max_iter, damping, sigma_threshold, null_gain, objective, None)?;
         // Refuse unreachable poses with the IgmError of the first offending pose.
-        let solver = Igm::new(r);
-        for (i, x) in trajectory.inner.waypoints().iter().enumerate() {
-            if let Err(mut e) = solver.check_reach(&pose_transform(x)) {
-                e.target = *x;
-                let err = igm_error(py, &e, None);
-                let msg = format!("pose {i} of the Cartesian trajectory refused: {e}");
-                let new = IgmError::new_err(msg);
-                for a in ["reason", "pose", "residual_p", "residual_o", "iterations", "time", "distance", "reach"] {
-                    if let Ok(v) = err.value(py).getattr(a) {
-                        new.value(py).setattr(a, v)?;
-                    }
+        if let Err(refused) = check_waypoints_reach(&Igm::new(r), &trajectory.inner) {
+            let err = igm_error(py, &refused.error, None);
+            let new = IgmError::new_err(refused.to_string());
+            for a in ["reason", "pose", "residual_p", "residual_o", "iterations", "time", "distance", "reach"] {
+                if let Ok(v) = err.value(py).getattr(a) {
+                    new.value(py).setattr(a, v)?;
                 }
-                return Err(new);
             }
+            return Err(new);
         }
         let mut inner = CartesianReference::new(r, trajectory.inner.clone(), &seed, opts).map_err(IgmError::new_err)?;
         if let Some(qf) = q_from {
             let qf = vec_arg("q_from", &qf, n)?;
-            let lim = |name: &str, given: Option<Vec1<'py>>, from_file: Vec<f64>| -> PyResult<Vec<f64>> {
-                match given {
-                    Some(v) => Ok(vec_arg(name, &v, n)?.into_owned()),
-                    None if from_file.iter().all(|v| v.is_finite() && *v > 0.0) => Ok(from_file),
-                    None => Err(PyValueError::new_err(format!(
-                        "{name} is needed for the joint approach (the robot file does not give every limit)"
-                    ))),
-                }
-            };
-            let kv = lim("kv_joint", kv_joint, r.joints().iter().map(|j| j.limits.qd_max).collect())?;
-            let ka = lim("ka_joint", ka_joint, r.joints().iter().map(|j| j.limits.qdd_max).collect())?;
+            let given =
+                |name: &str, v: Option<Vec1<'py>>| v.map(|v| vec_arg(name, &v, n).map(|v| v.into_owned())).transpose();
+            let (kv, ka) = approach_limits(r, given("kv_joint", kv_joint)?, given("ka_joint", ka_joint)?)
+                .map_err(PyValueError::new_err)?;
             inner = inner.with_joint_approach(&qf, &kv, &ka, approach_dwell).map_err(PyValueError::new_err)?;
         }
         Ok(PyCartesianReference { inner })
@@ -387,23 +384,12 @@ impl PyCartesianReference {
     fn sample<'py>(&self, py: Python<'py>, ts: Vec1<'py>) -> PyResult<Bound<'py, PyDict>> {
         let t = times_arg(&ts)?;
         let mut r = self.inner.clone();
-        let n = r.dof();
-        let m = t.len();
-        let out = py.detach(|| -> Result<_, String> {
-            let (mut q, mut qd, mut qdd) = (vec![0.0; m * n], vec![0.0; m * n], vec![0.0; m * n]);
-            let mut x = vec![0.0; m * 6];
-            for (k, &tk) in t.iter().enumerate() {
-                let s = k * n..(k + 1) * n;
-                r.sample(tk, &mut q[s.clone()], &mut qd[s.clone()], &mut qdd[s])?;
-                x[6 * k..6 * k + 6].copy_from_slice(&r.cartesian(tk).pose());
-            }
-            Ok((q, qd, qdd, x))
-        });
-        let (q, qd, qdd, x) = out.map_err(IgmError::new_err)?;
+        let (s, x) = py.detach(move || r.sample_at(&t)).map_err(IgmError::new_err)?;
+        let (m, n) = (s.rows, s.n);
         let d = PyDict::new(py);
-        d.set_item("t", PyArray1::from_slice(py, &t))?;
+        d.set_item("t", PyArray1::from_vec(py, s.t))?;
         d.set_item("x", Array2::from_shape_vec((m, 6), x).expect("shape").into_pyarray(py))?;
-        for (name, v) in [("q", q), ("qd", qd), ("qdd", qdd)] {
+        for (name, v) in [("q", s.q), ("qd", s.qd), ("qdd", s.qdd)] {
             d.set_item(name, Array2::from_shape_vec((m, n), v).expect("shape").into_pyarray(py))?;
         }
         Ok(d)
@@ -412,6 +398,7 @@ impl PyCartesianReference {
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("IgmError", m.py().get_type::<IgmError>())?;
+    m.add("IGM_DEFAULTS", igm_defaults(m.py())?)?;
     m.add_function(wrap_pyfunction!(igm, m)?)?;
     m.add_function(wrap_pyfunction!(reach, m)?)?;
     m.add_class::<PyCartesianTrajectory>()?;

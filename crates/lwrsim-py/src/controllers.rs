@@ -171,3 +171,15 @@ impl PyComputedTorque {
         )
     }
 }
+
+/// (Kp, Kv) per joint, as numpy arrays.
+type Gains<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// gains_from_omega(omega, zeta) -> (kp, kv): Kp = ω², Kv = 2ζω per joint, the core's rule.
+#[pyfunction]
+pub fn gains_from_omega<'py>(py: Python<'py>, omega: Vec1<'py>, zeta: Vec1<'py>) -> PyResult<Gains<'py>> {
+    let omega = vec_of(&omega);
+    let zeta = per_joint("zeta", &zeta, Some(omega.len()))?;
+    let (kp, kv) = lwrsim_core::control::gains_from_omega(&omega, &zeta);
+    Ok((PyArray1::from_vec(py, kp), PyArray1::from_vec(py, kv)))
+}

@@ -23,6 +23,7 @@ mod trajectory;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
+use lwrsim_core::names::Named;
 use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -97,11 +98,7 @@ fn states_arg(q: &Mat2<'_>, qd: &Mat2<'_>, qdd: &Mat2<'_>, n: usize) -> PyResult
 }
 
 fn parse_side(side: &str) -> PyResult<Side> {
-    match side {
-        "motor" => Ok(Side::Motor),
-        "link" => Ok(Side::Link),
-        other => Err(PyValueError::new_err(format!("side must be \"motor\" or \"link\", got {other:?}"))),
-    }
+    Side::from_name(side).map_err(PyValueError::new_err)
 }
 
 fn parse_wrench(w: Option<Vec1<'_>>) -> PyResult<Option<Wrench>> {
@@ -477,6 +474,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
     m.add("PARAM_NAMES", lwrsim_core::robot::PARAM_NAMES.to_vec())?;
+    let names = pyo3::types::PyDict::new(m.py());
+    for (field, allowed) in lwrsim_core::names::all() {
+        names.set_item(field, allowed.to_vec())?;
+    }
+    m.add("NAMES", names)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -7,7 +7,7 @@
 
 use lwrsim_core::plant::Measurement;
 use lwrsim_core::robot::Robot;
-use lwrsim_core::sim::{self, Log, SimConfig, SimError};
+use lwrsim_core::sim::{self, Log, PlantLimits, SimConfig, SimError};
 use numpy::ndarray::{Array1, Array2};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
@@ -28,13 +28,6 @@ pyo3::create_exception!(
     PyRuntimeError,
     "A closed-loop run stopped: divergence, plant or reference failure. Attributes: time (s), joint (0-based or None), result (the log up to the failure, as simulate returns it)."
 );
-
-fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
-    (
-        robot.joints().iter().map(|j| j.limits.tau_max).collect(),
-        robot.joints().iter().map(|j| j.limits.qd_max).collect(),
-    )
-}
 
 pub(crate) fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -74,7 +67,8 @@ pub(crate) fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py,
 ///
 /// tau_max / qd_max (clipping, divergence at 10 × qd_max) default to the limits of
 /// the AnalyticPlant's robot, else of a Python plant's `robot` attribute (or its
-/// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model.
+/// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model
+/// (`lwrsim_core::sim::resolve_limits` decides).
 #[pyfunction]
 #[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None, sensors=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
@@ -102,8 +96,8 @@ pub fn simulate<'py>(
     if let Ok(p) = plant.cast::<PyAnalyticPlant>() {
         // Runs on the plant object itself: its state after the run is the final one.
         let mut p = p.borrow_mut();
-        let limits = limits_of(p.inner.robot());
-        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        let limits = PlantLimits::Robot(p.inner.robot());
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
         cfg.sensors = sensors;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut p.inner);
         let ck = &mut checker;
@@ -114,9 +108,9 @@ pub fn simulate<'py>(
     }
     if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
         // MujocoPlant.native(): MuJoCo stepped from Rust, the limits of its robot.
-        let robot = p.plant(py).bind(py).getattr("robot")?;
-        let limits = limits_of(&robot_of(&robot, "plant.robot")?);
-        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, Some(limits))?;
+        let robot = robot_of(&p.plant(py).bind(py).getattr("robot")?, "plant.robot")?;
+        let limits = PlantLimits::Robot(&robot);
+        let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
         cfg.sensors = sensors;
         let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
         let ck = &mut checker;
@@ -136,20 +130,21 @@ pub fn simulate<'py>(
             )));
         }
     }
-    let limits = if let Some(r) = plant.getattr("robot").ok().and_then(|r| robot_of(&r, "plant.robot").ok()) {
-        Some(limits_of(&r))
+    let robot = plant.getattr("robot").ok().and_then(|r| robot_of(&r, "plant.robot").ok());
+    let limits = if let Some(r) = &robot {
+        PlantLimits::Robot(r)
     } else if plant.hasattr("tau_max")? {
-        let t: Vec1<'_> = plant.getattr("tau_max")?.extract()?;
-        let q = if plant.hasattr("qd_max")? {
-            vec_of(&plant.getattr("qd_max")?.extract::<Vec1<'_>>()?)
+        let tau_max = vec_of(&plant.getattr("tau_max")?.extract::<Vec1<'_>>()?);
+        let qd_max = if plant.hasattr("qd_max")? {
+            Some(vec_of(&plant.getattr("qd_max")?.extract::<Vec1<'_>>()?))
         } else {
-            vec![f64::INFINITY; n]
+            None
         };
-        Some((vec_of(&t), q))
+        PlantLimits::Stated { tau_max, qd_max }
     } else {
-        model.as_ref().map(limits_of)
+        PlantLimits::Unknown
     };
-    let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits)?;
+    let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
     cfg.sensors = sensors;
     let mut adapter = PyPlantAdapter { obj: plant.clone().unbind(), n, meas: Measurement::zeros(n), error: None };
     let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut adapter);
@@ -161,6 +156,7 @@ pub fn simulate<'py>(
     finish(py, out, cause)
 }
 
+/// The run's settings; the limits are the core's choice (`sim::resolve_limits`).
 #[allow(clippy::too_many_arguments)]
 fn config(
     n: usize,
@@ -171,26 +167,12 @@ fn config(
     qd0: Option<Vec1<'_>>,
     tau_max: Option<Vec1<'_>>,
     qd_max: Option<Vec1<'_>>,
-    limits: Option<(Vec<f64>, Vec<f64>)>,
+    plant: PlantLimits<'_>,
+    controller_model: Option<&Robot>,
 ) -> PyResult<SimConfig> {
-    let (lt, lq) = match limits {
-        Some((t, q)) => (Some(t), Some(q)),
-        None => (None, None),
-    };
-    let tau_max = match (tau_max, lt) {
-        (Some(t), _) => per_joint("tau_max", &t, Some(n))?,
-        (None, Some(t)) => t,
-        (None, None) => {
-            return Err(PyValueError::new_err(
-                "tau_max is unknown: pass tau_max=, or give the plant a `robot` (or `tau_max`) attribute",
-            ))
-        }
-    };
-    let qd_max = match (qd_max, lq) {
-        (Some(q), _) => per_joint("qd_max", &q, Some(n))?,
-        (None, Some(q)) => q,
-        (None, None) => vec![f64::INFINITY; n],
-    };
+    let (tau_max, qd_max) =
+        sim::resolve_limits(n, tau_max.map(|x| vec_of(&x)), qd_max.map(|x| vec_of(&x)), plant, controller_model)
+            .map_err(|e| PyValueError::new_err(e.0))?;
     let mut cfg = SimConfig::new(ts, duration, tau_max, qd_max);
     cfg.delay_samples = delay_samples;
     cfg.q0 = q0.map(|x| per_joint("q0", &x, Some(n))).transpose()?;
@@ -259,6 +241,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyComputedTorque>()?;
     m.add_class::<PyAnalyticPlant>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::gains_from_omega, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
 }

@@ -94,28 +94,14 @@ impl PyJointTrajectory {
     /// (t (N,), q, qd, qdd (N, n)) at t = 0, ts, 2 ts, ... up to t_end (default: duration).
     #[pyo3(signature = (ts, t_end=None))]
     fn sample<'py>(&mut self, py: Python<'py>, ts: f64, t_end: Option<f64>) -> PyResult<Bound<'py, PyTuple>> {
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(PyValueError::new_err(format!("ts must be finite and > 0 s, got {ts}")));
-        }
-        let t_end = t_end.unwrap_or(self.inner.duration());
-        if !(t_end.is_finite() && t_end >= 0.0) {
-            return Err(PyValueError::new_err(format!("t_end must be finite and >= 0 s, got {t_end}")));
-        }
-        let n = self.inner.dof();
-        let rows = lwrsim_core::limits::sample_count(t_end, ts, n).map_err(crate::limits::to_py)?;
-        let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
-        let t: Vec<f64> = (0..rows).map(|k| k as f64 * ts).collect();
-        for (k, &tk) in t.iter().enumerate() {
-            let s = k * n..(k + 1) * n;
-            self.inner.evaluate(tk, &mut q[s.clone()], &mut qd[s.clone()], &mut qdd[s]);
-        }
+        let s = self.inner.sample_every(ts, t_end).map_err(crate::limits::to_py)?;
         PyTuple::new(
             py,
             [
-                Array1::from(t).into_pyarray(py).into_any(),
-                rows_out(py, q, rows, n).into_any(),
-                rows_out(py, qd, rows, n).into_any(),
-                rows_out(py, qdd, rows, n).into_any(),
+                Array1::from(s.t).into_pyarray(py).into_any(),
+                rows_out(py, s.q, s.rows, s.n).into_any(),
+                rows_out(py, s.qd, s.rows, s.n).into_any(),
+                rows_out(py, s.qdd, s.rows, s.n).into_any(),
             ],
         )
     }
