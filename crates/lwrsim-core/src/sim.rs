@@ -1,7 +1,14 @@
-//! The closed loop (docs/model.md §18): at each sample k (t = k Ts) read the plant's
-//! measurement, sample the reference, compute the controller's command, clip it to
-//! ±τ_max, pass it through a delay of `delay_samples` periods and a zero-order hold,
-//! and advance the plant by Ts. Every sample is written to preallocated columns.
+//! The closed loop (docs/model.md §18). Each sample k (t = k Ts) runs the same
+//! flat sequence of named stages, one small function each:
+//!
+//! ```text
+//! sample_reference → start (k = 0) → check_divergence → sense → control → clip → delay → log_sample → step
+//! ```
+//!
+//! the reference sampled, the plant's measurement checked and seen through the
+//! sensors, the controller's command clipped to ±τ_max, passed through a delay
+//! of `delay_samples` periods and a zero-order hold, logged, and the plant
+//! advanced by Ts. Every sample is written to preallocated columns.
 //!
 //! The delay line starts full of the first command: the loop behaves as if the
 //! controller had already been holding the arm in its initial state before t = 0
@@ -301,17 +308,107 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize, ConfigError> {
     Ok(rows)
 }
 
-/// The first joint whose state is non-finite or too fast, with the reason.
-fn check_state(m: &Measurement, bound: &[f64]) -> Option<(usize, String)> {
+/// Why a run stopped at a sample: the joint concerned (if one) and the message.
+struct Stop {
+    joint: Option<usize>,
+    message: String,
+}
+
+impl Stop {
+    fn new(joint: Option<usize>, message: String) -> Self {
+        Stop { joint, message }
+    }
+}
+
+/// The desired motion of one sample.
+struct Desired {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+/// The delay of `delay_samples` periods: a ring of the last d commands, the
+/// oldest applied next. It starts full of the first command (see the module
+/// documentation).
+struct DelayLine {
+    slots: Vec<f64>,
+    head: usize,
+    d: usize,
+    n: usize,
+}
+
+impl DelayLine {
+    fn new(d: usize, n: usize) -> Self {
+        DelayLine { slots: vec![0.0; d.max(1) * n], head: 0, d, n }
+    }
+
+    /// Takes in the clipped command of sample k and gives out the one applied now.
+    #[inline]
+    fn pass(&mut self, k: usize, tau_c: &[f64], tau_a: &mut [f64]) {
+        if self.d == 0 {
+            tau_a.copy_from_slice(tau_c);
+            return;
+        }
+        if k == 0 {
+            for slot in self.slots.chunks_mut(self.n) {
+                slot.copy_from_slice(tau_c);
+            }
+        }
+        let slot = &mut self.slots[self.head * self.n..(self.head + 1) * self.n];
+        tau_a.copy_from_slice(slot);
+        slot.copy_from_slice(tau_c);
+        self.head = (self.head + 1) % self.d;
+    }
+}
+
+// The stages of one sample, in the order the loop runs them.
+
+/// reference: q_d, q̇_d, q̈_d at t, which must be finite.
+#[inline]
+fn sample_reference(reference: &mut dyn Reference, t: f64, r: &mut Desired) -> Result<(), Stop> {
+    reference.sample(t, &mut r.q, &mut r.qd, &mut r.qdd).map_err(|msg| Stop::new(None, format!("reference: {msg}")))?;
+    match (0..r.q.len()).find(|&j| !(r.q[j].is_finite() && r.qd[j].is_finite() && r.qdd[j].is_finite())) {
+        Some(j) => Err(Stop::new(Some(j), "the reference is not finite".into())),
+        None => Ok(()),
+    }
+}
+
+/// start (sample 0 only): the plant put in its initial state (the reference's
+/// first q and zero velocity unless given), the controller reset at the period.
+fn start(plant: &mut dyn Plant, controller: &mut dyn Controller, cfg: &SimConfig, q_d: &[f64]) -> Result<(), Stop> {
+    let q0 = cfg.q0.as_deref().unwrap_or(q_d);
+    let zeros = vec![0.0; q_d.len()];
+    let qd0 = cfg.qd0.as_deref().unwrap_or(&zeros);
+    plant.reset(q0, qd0).map_err(|e| Stop::new(None, format!("plant reset: {e}")))?;
+    controller.set_period(cfg.ts);
+    controller.reset();
+    Ok(())
+}
+
+/// check_divergence: the first joint whose measured state is non-finite or too fast.
+#[inline]
+fn check_divergence(m: &Measurement, bound: &[f64]) -> Result<(), Stop> {
     for (j, (&q, &qd)) in m.q.iter().zip(&m.qd).enumerate() {
         if !q.is_finite() || !qd.is_finite() {
-            return Some((j, format!("the state is not finite (q = {q}, qd = {qd})")));
+            return Err(Stop::new(Some(j), format!("the state is not finite (q = {q}, qd = {qd})")));
         }
         if qd.abs() > bound[j] {
-            return Some((j, format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", qd.abs(), bound[j])));
+            return Err(Stop::new(
+                Some(j),
+                format!("|qd| = {:.6e} exceeds {:.6e} (the simulation diverged)", qd.abs(), bound[j]),
+            ));
         }
     }
-    None
+    Ok(())
+}
+
+/// sense: what the controller sees, the sensors' view of m when configured.
+#[inline]
+fn sense<'a>(sensors: &'a mut Option<Sensors>, m: &'a Measurement, log: &mut Log, k: usize) -> &'a Measurement {
+    match sensors {
+        Some(s) => sense_and_log(s, m, log, k),
+        None => m,
+    }
 }
 
 /// The sensors' view of m at sample k, logged (out of the loop's body: a run
@@ -324,6 +421,71 @@ fn sense_and_log<'a>(s: &'a mut Sensors, m: &Measurement, log: &mut Log, k: usiz
     log.qd_sensed[row.clone()].copy_from_slice(&ms.qd);
     log.tau_s_sensed[row].copy_from_slice(&ms.tau_s);
     ms
+}
+
+/// control: the controller's command, which must be finite.
+#[inline]
+fn control(controller: &mut dyn Controller, r: &Desired, seen: &Measurement, tau: &mut [f64]) -> Result<(), Stop> {
+    controller.command(&r.q, &r.qd, &r.qdd, seen, tau);
+    match tau.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(j) => Err(match controller.failure() {
+            Some(msg) => Stop::new(None, msg),
+            None => Stop::new(Some(j), format!("the controller's command is {}", tau[j])),
+        }),
+    }
+}
+
+/// clip: the command limited to ±τ_max, the clipped joints counted in the log.
+#[inline]
+fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize) {
+    let n = tau.len();
+    for j in 0..n {
+        let lim = tau_max[j];
+        tau_c[j] = tau[j].clamp(-lim, lim);
+        let clipped = tau_c[j] != tau[j];
+        log.clipped[k * n + j] = clipped;
+        log.clip_count[j] += clipped as usize;
+    }
+}
+
+/// log: row k of every signal.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn log_sample(
+    log: &mut Log,
+    k: usize,
+    t: f64,
+    r: &Desired,
+    m: &Measurement,
+    tau: &[f64],
+    tau_c: &[f64],
+    tau_a: &[f64],
+) {
+    let n = log.n;
+    let row = k * n..(k + 1) * n;
+    log.t[k] = t;
+    log.q_d[row.clone()].copy_from_slice(&r.q);
+    log.qd_d[row.clone()].copy_from_slice(&r.qd);
+    log.qdd_d[row.clone()].copy_from_slice(&r.qdd);
+    log.q[row.clone()].copy_from_slice(&m.q);
+    log.qd[row.clone()].copy_from_slice(&m.qd);
+    log.qdd[row.clone()].copy_from_slice(&m.qdd);
+    log.tau_s[row.clone()].copy_from_slice(&m.tau_s);
+    log.tau_ctrl[row.clone()].copy_from_slice(tau);
+    log.tau_cmd[row.clone()].copy_from_slice(tau_c);
+    log.tau_applied[row.clone()].copy_from_slice(tau_a);
+    for j in 0..n {
+        log.e[k * n + j] = r.q[j] - m.q[j];
+        log.ed[k * n + j] = r.qd[j] - m.qd[j];
+    }
+    log.len = k + 1;
+}
+
+/// step: the plant advanced by Ts under the applied (delayed, held) command.
+#[inline]
+fn step(plant: &mut dyn Plant, tau_a: &[f64], ts: f64) -> Result<(), Stop> {
+    plant.step(tau_a, ts).map_err(|e| Stop::new(None, format!("plant: {e}")))
 }
 
 /// Runs the closed loop. Allocates the log once; the per-sample loop allocates nothing
@@ -375,98 +537,37 @@ pub fn simulate_checked(
             c.resize(rows * n, 0.0);
         }
     }
-    let d = cfg.delay_samples;
-    // Ring buffer of the last d commands (the oldest is applied next).
-    let mut delay = vec![0.0; d.max(1) * n];
-    let mut head = 0usize;
-    let (mut q_d, mut qd_d, mut qdd_d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut desired = Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] };
     let (mut tau, mut tau_c, mut tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-
-    let fail = |log: &mut Log, time: f64, joint: Option<usize>, message: String| {
-        log.truncate();
-        SimError::Run(SimulationError { time, joint, message, log: Box::new(std::mem::take(log)) })
-    };
+    let mut delay = DelayLine::new(cfg.delay_samples, n);
 
     for k in 0..rows {
         let t = k as f64 * cfg.ts;
-        if k % CHECK_EVERY == 0 {
-            if let Err(msg) = check(k, rows) {
-                return Err(fail(&mut log, t, None, msg));
+        // One sample, stage by stage (see the functions above); a stage's Stop ends the run.
+        let stopped = (|| -> Result<(), Stop> {
+            if k % CHECK_EVERY == 0 {
+                check(k, rows).map_err(|msg| Stop::new(None, msg))?;
             }
-        }
-        if let Err(msg) = reference.sample(t, &mut q_d, &mut qd_d, &mut qdd_d) {
-            return Err(fail(&mut log, t, None, format!("reference: {msg}")));
-        }
-        if let Some(j) = (0..n).find(|&j| !(q_d[j].is_finite() && qd_d[j].is_finite() && qdd_d[j].is_finite())) {
-            return Err(fail(&mut log, t, Some(j), "the reference is not finite".into()));
-        }
-        if k == 0 {
-            let q0 = cfg.q0.as_deref().unwrap_or(&q_d);
-            let zeros = vec![0.0; n];
-            let qd0 = cfg.qd0.as_deref().unwrap_or(&zeros);
-            if let Err(e) = plant.reset(q0, qd0) {
-                return Err(fail(&mut log, t, None, format!("plant reset: {e}")));
-            }
-            controller.set_period(cfg.ts);
-            controller.reset();
-        }
-        let m = plant.measurement();
-        if let Some((j, msg)) = check_state(m, &bound) {
-            return Err(fail(&mut log, t, Some(j), msg));
-        }
-        // The controller sees the sensors' values; the log keeps both.
-        let seen = match &mut sensors {
-            Some(s) => sense_and_log(s, m, &mut log, k),
-            None => m,
-        };
-        controller.command(&q_d, &qd_d, &qdd_d, seen, &mut tau);
-        if let Some(j) = tau.iter().position(|x| !x.is_finite()) {
-            return Err(match controller.failure() {
-                Some(msg) => fail(&mut log, t, None, msg),
-                None => fail(&mut log, t, Some(j), format!("the controller's command is {}", tau[j])),
-            });
-        }
-        let row = k * n..(k + 1) * n;
-        for j in 0..n {
-            let lim = cfg.tau_max[j];
-            tau_c[j] = tau[j].clamp(-lim, lim);
-            let clipped = tau_c[j] != tau[j];
-            log.clipped[k * n + j] = clipped;
-            log.clip_count[j] += clipped as usize;
-        }
-        if d == 0 {
-            tau_a.copy_from_slice(&tau_c);
-        } else {
+            sample_reference(reference, t, &mut desired)?;
             if k == 0 {
-                for slot in delay.chunks_mut(n) {
-                    slot.copy_from_slice(&tau_c);
-                }
+                start(plant, controller, cfg, &desired.q)?;
             }
-            let slot = &mut delay[head * n..(head + 1) * n];
-            tau_a.copy_from_slice(slot);
-            slot.copy_from_slice(&tau_c);
-            head = (head + 1) % d;
-        }
-        log.t[k] = t;
-        log.q_d[row.clone()].copy_from_slice(&q_d);
-        log.qd_d[row.clone()].copy_from_slice(&qd_d);
-        log.qdd_d[row.clone()].copy_from_slice(&qdd_d);
-        log.q[row.clone()].copy_from_slice(&m.q);
-        log.qd[row.clone()].copy_from_slice(&m.qd);
-        log.qdd[row.clone()].copy_from_slice(&m.qdd);
-        log.tau_s[row.clone()].copy_from_slice(&m.tau_s);
-        log.tau_ctrl[row.clone()].copy_from_slice(&tau);
-        log.tau_cmd[row.clone()].copy_from_slice(&tau_c);
-        log.tau_applied[row.clone()].copy_from_slice(&tau_a);
-        for j in 0..n {
-            log.e[k * n + j] = q_d[j] - m.q[j];
-            log.ed[k * n + j] = qd_d[j] - m.qd[j];
-        }
-        log.len = k + 1;
-        if k + 1 < rows {
-            if let Err(e) = plant.step(&tau_a, cfg.ts) {
-                return Err(fail(&mut log, t, None, format!("plant: {e}")));
+            let m = plant.measurement();
+            check_divergence(m, &bound)?;
+            let seen = sense(&mut sensors, m, &mut log, k);
+            control(controller, &desired, seen, &mut tau)?;
+            clip(&tau, &cfg.tau_max, &mut tau_c, &mut log, k);
+            delay.pass(k, &tau_c, &mut tau_a);
+            log_sample(&mut log, k, t, &desired, m, &tau, &tau_c, &tau_a);
+            if k + 1 < rows {
+                step(plant, &tau_a, cfg.ts)?;
             }
+            Ok(())
+        })();
+        if let Err(stop) = stopped {
+            log.truncate();
+            let log = Box::new(std::mem::take(&mut log));
+            return Err(SimError::Run(SimulationError { time: t, joint: stop.joint, message: stop.message, log }));
         }
     }
     Ok(log)
