@@ -5,11 +5,14 @@ not exist at run time; every other name is what the module exports
 take anything numpy converts (lists, tuples, arrays of another dtype)."""
 
 from collections.abc import Callable, Sequence
-from typing import Any, Literal, Protocol, TypeAlias, TypedDict
+from typing import Any, Literal, TypeAlias, TypedDict
 
 import numpy as np
 import numpy.typing as npt
 from typing_extensions import Self
+
+from lwrsim.protocols import Plant as _PlantLike
+from lwrsim.protocols import Reference as _ReferenceLike
 
 _Array: TypeAlias = npt.NDArray[np.float64]
 _Side: TypeAlias = Literal["motor", "link"]
@@ -443,16 +446,6 @@ def external_torques(
     """τ_ext = Σ Jᵀ w(t) at q (n, N·m)."""
 
 # --------------------------------------------------------------------- the loop
-
-class _PlantLike(Protocol):
-    def reset(self, q0: _Array, qd0: _Array) -> object: ...
-    def step(self, tau: _Array, dt: float) -> object: ...
-    def measurement(self) -> tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike]: ...
-
-class _ReferenceLike(Protocol):
-    @property
-    def duration(self) -> float: ...
-    def evaluate(self, t: float) -> tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike]: ...
 
 class _SimulationLog(TypedDict):
     t: _Array

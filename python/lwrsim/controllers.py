@@ -1,11 +1,13 @@
 """Controllers written in Python (docs/controllers.md).
 
-A controller is either an object with
+A controller is either an object with (`lwrsim.protocols.Controller`,
+`ResettableController`)
 
     reset(ts, model)                        # optional: once before the first sample
     command(t, measurement, reference) -> tau
 
-or a plain function ``f(t, measurement, reference) -> tau``. The Rust loop calls
+or a plain function ``f(t, measurement, reference) -> tau``
+(`lwrsim.protocols.ControllerFunction`). The Rust loop calls
 it once per sample: ``t`` in seconds, ``measurement.q``, ``.qd``, ``.qdd``,
 ``.tau_s`` what the sensors report, ``reference.q``, ``.qd``, ``.qdd`` the desired
 motion (read-only float64 arrays, overwritten in place at each sample: copy what you
@@ -31,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from . import _core
+from .protocols import Controller, ControllerFunction
 
 
 def load_object(spec: str, base_dir: Path | None = None) -> Any:
@@ -78,7 +81,8 @@ def instantiate(obj: Any, params: dict | None = None) -> Any:
     return obj
 
 
-def wrap(obj: Any, dof: int, model=None) -> _core.PythonController:
+def wrap(obj: Controller | ControllerFunction | _core.PythonController, dof: int,
+         model=None) -> _core.PythonController:
     """The core's adapter around a controller object or function."""
     if isinstance(obj, _core.PythonController):
         return obj

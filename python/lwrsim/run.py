@@ -12,6 +12,7 @@ import numpy as np
 from . import _core
 from . import run_extras as extras
 from ._core import rotation_to_bryant
+from .protocols import NativePlant
 from .results import Result, summarize
 from .robot import Robot
 from .rundir import check_target
@@ -289,7 +290,7 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     duration = timing.get("duration", reference.duration + timing["settle"])
     start = time.perf_counter()
     # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
-    stepped = plant_obj.native() if hasattr(plant_obj, "native") else plant_obj
+    stepped = plant_obj.native() if isinstance(plant_obj, NativePlant) else plant_obj
     log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
                          delay_samples=timing["delay_samples"], sensors=extras.core_sensors(sc, robot),
                          progress=progress)

@@ -152,6 +152,17 @@ impl AnyReference {
     }
 }
 
+/// A class of lwrsim.protocols, the one statement of each Python interface.
+pub(crate) fn protocol<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    py.import("lwrsim.protocols")?.getattr(name)
+}
+
+/// The members of the protocol `name` that `obj` lacks.
+pub(crate) fn missing_members(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<String>> {
+    let py = obj.py();
+    py.import("lwrsim.protocols")?.call_method1("missing", (obj, protocol(py, name)?))?.extract()
+}
+
 /// A run's own copy of the reference: Rust references by value (the Python object
 /// is left untouched), other objects through the adapter. Another Rust reference
 /// class joins by one more `cast` branch here.
@@ -162,7 +173,7 @@ pub(crate) fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference
     if let Ok(c) = obj.cast::<crate::cartesian::PyCartesianReference>() {
         return Ok(AnyReference::Rust(Box::new(c.borrow().inner.clone())));
     }
-    if obj.hasattr("evaluate")? && obj.hasattr("duration")? {
+    if obj.is_instance(&protocol(obj.py(), "Reference")?)? {
         let duration: f64 = obj.getattr("duration")?.extract()?;
         let (q, _, _): (Vec1<'_>, Vec1<'_>, Vec1<'_>) = obj.call_method1("evaluate", (0.0,))?.extract()?;
         return Ok(AnyReference::Python(PyReferenceAdapter {

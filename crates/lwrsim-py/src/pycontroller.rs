@@ -76,7 +76,10 @@ impl PyPythonController {
     #[new]
     #[pyo3(signature = (obj, dof, model=None))]
     fn new(obj: &Bound<'_, PyAny>, dof: usize, model: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
-        if !obj.hasattr("command")? && !obj.is_callable() {
+        // The interface is lwrsim.protocols.Controller (or a function).
+        let is_controller: bool =
+            obj.py().import("lwrsim.protocols")?.call_method1("is_controller", (obj,))?.extract()?;
+        if !is_controller {
             return Err(PyTypeError::new_err(format!(
                 "controller must have a command(t, measurement, reference) method or be a function of (t, measurement, reference), got {}",
                 obj.get_type().name()?
@@ -126,8 +129,9 @@ unsafe impl Send for PyControllerAdapter {}
 impl PyControllerAdapter {
     pub(crate) fn new(c: &PyPythonController, py: Python<'_>) -> PyResult<Self> {
         let obj = c.obj.bind(py);
-        let (command, reset) = if obj.hasattr("command")? {
-            let reset = if obj.hasattr("reset")? { Some(obj.getattr("reset")?.unbind()) } else { None };
+        let (command, reset) = if obj.is_instance(&crate::adapters::protocol(py, "Controller")?)? {
+            let resettable = obj.is_instance(&crate::adapters::protocol(py, "ResettableController")?)?;
+            let reset = if resettable { Some(obj.getattr("reset")?.unbind()) } else { None };
             (obj.getattr("command")?.unbind(), reset)
         } else {
             (obj.clone().unbind(), None)

@@ -14,7 +14,7 @@ use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::adapters::{controller_from_py, reference_from_py, PyPlantAdapter};
+use crate::adapters::{controller_from_py, missing_members, reference_from_py, PyPlantAdapter};
 use crate::analytic_plant::PyAnalyticPlant;
 use crate::controllers::{PyComputedTorque, PyPid};
 use crate::convert::{per_joint, robot_of, rows_out, type_name, vec_of};
@@ -122,13 +122,12 @@ pub fn simulate<'py>(
     if plant.cast::<PyRobot>().is_ok() {
         return Err(PyTypeError::new_err("plant must be a plant (e.g. AnalyticPlant(robot)), not a Robot"));
     }
-    for m in ["reset", "step", "measurement"] {
-        if !plant.hasattr(m)? {
-            return Err(PyTypeError::new_err(format!(
-                "plant must be an AnalyticPlant or have reset(q0, qd0), step(tau, dt) and measurement(); {} has no {m}",
-                type_name(plant)
-            )));
-        }
+    // A Python plant: the interface is lwrsim.protocols.Plant.
+    if let Some(m) = missing_members(plant, "Plant")?.first() {
+        return Err(PyTypeError::new_err(format!(
+            "plant must be an AnalyticPlant or have reset(q0, qd0), step(tau, dt) and measurement(); {} has no {m}",
+            type_name(plant)
+        )));
     }
     let robot = plant.getattr("robot").ok().and_then(|r| robot_of(&r, "plant.robot").ok());
     let limits = if let Some(r) = &robot {
