@@ -455,3 +455,24 @@ fn warm_samples_allocate_nothing() {
     let v: Vec<f64> = std::hint::black_box(Vec::with_capacity(3));
     assert!(ALLOCATIONS.with(|c| c.get()) > before && v.capacity() >= 3);
 }
+
+#[test]
+fn approach_limits_default_to_the_robot_files_when_all_are_usable() {
+    use lwrsim_core::cartesian::approach_limits;
+    let base = common::lwr4_with_tool(0.0);
+    let with = |qd_max: f64| {
+        let mut joints = base.joints().to_vec();
+        for j in &mut joints {
+            (j.limits.qd_max, j.limits.qdd_max) = (1.5, 3.0);
+        }
+        joints[2].limits.qd_max = qd_max;
+        Robot::new("r", joints, base.gravity(), *base.base(), *base.tool()).unwrap()
+    };
+    let robot = with(1.5);
+    assert_eq!(approach_limits(&robot, None, None).unwrap(), (vec![1.5; 7], vec![3.0; 7]));
+    assert_eq!(approach_limits(&robot, None, Some(vec![1.0; 7])).unwrap(), (vec![1.5; 7], vec![1.0; 7]));
+    let open = with(f64::INFINITY);
+    let e = approach_limits(&open, None, None).unwrap_err();
+    assert!(e.contains("kv_joint is needed for the joint approach"), "{e}");
+    assert_eq!(approach_limits(&open, Some(vec![2.0; 7]), None).unwrap(), (vec![2.0; 7], vec![3.0; 7]));
+}

@@ -214,3 +214,23 @@ fn the_check_hook_runs_every_few_thousand_samples_and_can_stop_the_run() {
         other => panic!("expected the run to stop, got {other:?}"),
     }
 }
+
+#[test]
+fn limits_are_the_given_ones_else_the_plants_else_the_controller_models() {
+    use lwrsim_core::sim::{resolve_limits, PlantLimits};
+    let robot = common::lwr4_with_tool(0.0);
+    let file_tau: Vec<f64> = robot.joints().iter().map(|j| j.limits.tau_max).collect();
+    let file_qd: Vec<f64> = robot.joints().iter().map(|j| j.limits.qd_max).collect();
+    let (t, q) = resolve_limits(7, None, None, PlantLimits::Robot(&robot), None).unwrap();
+    assert_eq!((t, q), (file_tau.clone(), file_qd.clone()));
+    // A given value wins, a stated tau_max without qd_max leaves the speed unbounded.
+    let stated = PlantLimits::Stated { tau_max: vec![5.0; 7], qd_max: None };
+    let (t, q) = resolve_limits(7, None, Some(vec![2.0; 7]), stated, Some(&robot)).unwrap();
+    assert_eq!((t, q), (vec![5.0; 7], vec![2.0; 7]));
+    let (t, _) = resolve_limits(7, None, None, PlantLimits::Unknown, Some(&robot)).unwrap();
+    assert_eq!(t, file_tau);
+    let e = resolve_limits(7, None, None, PlantLimits::Unknown, None).unwrap_err();
+    assert!(e.0.contains("tau_max is unknown"), "{e}");
+    let e = resolve_limits(7, Some(vec![1.0; 6]), None, PlantLimits::Robot(&robot), None).unwrap_err();
+    assert_eq!(e.0, "tau_max must have 7 entries (one per joint), got 6");
+}
