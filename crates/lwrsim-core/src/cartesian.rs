@@ -37,6 +37,22 @@ pub enum OrientationMode {
     Geodesic,
 }
 
+/// Cartesian speed or acceleration limits `name` (kv, ka) as the trajectory
+/// takes them: 6 values (x, y, z, θ1, θ2, θ3), or in geodesic mode also 4
+/// (x, y, z, rotation angle), the angle's limit then holding for all three.
+pub fn cartesian_limits(name: &str, v: &[f64], mode: OrientationMode) -> Result<[f64; 6], String> {
+    match (v.len(), mode) {
+        (6, _) => Ok([v[0], v[1], v[2], v[3], v[4], v[5]]),
+        (4, OrientationMode::Geodesic) => Ok([v[0], v[1], v[2], v[3], v[3], v[3]]),
+        (k, OrientationMode::Geodesic) => Err(format!(
+            "{name} must have 6 values (x, y, z, theta1, theta2, theta3) or 4 (x, y, z, rotation angle), got {k}"
+        )),
+        (k, OrientationMode::Bryant) => {
+            Err(format!("{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}"))
+        }
+    }
+}
+
 /// The desired tool motion at one instant (world frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CartesianState {

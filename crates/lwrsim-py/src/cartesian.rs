@@ -1,7 +1,8 @@
 //! Bindings of the IGM, the Cartesian trajectories and the Cartesian reference.
 
 use lwrsim_core::cartesian::{
-    approach_limits, check_waypoints_reach, CartesianReference, CartesianState, CartesianTrajectory, OrientationMode,
+    approach_limits, cartesian_limits, check_waypoints_reach, CartesianReference, CartesianState, CartesianTrajectory,
+    OrientationMode,
 };
 use lwrsim_core::igm::{self as core_igm, Igm, IgmFailure, IgmOptions, Objective};
 use lwrsim_core::kinematics::bryant_to_rotation;
@@ -176,20 +177,11 @@ fn reach<'py>(py: Python<'py>, robot: PyRef<'py, PyRobot>) -> (Bound<'py, PyArra
     (PyArray1::from_slice(py, c.as_slice()), r)
 }
 
-/// kv/ka: 6 values (x, y, z, θ1, θ2, θ3), or in geodesic mode 4 (x, y, z, angle).
+/// kv/ka as the core takes them (`cartesian_limits`: 6 values, or 4 in geodesic mode).
 fn limits6(name: &str, x: &Vec1<'_>, mode: OrientationMode) -> PyResult<[f64; 6]> {
     let v: Vec<f64> = x.as_array().iter().copied().collect();
     check_finite(name, &v)?;
-    match (v.len(), mode) {
-        (6, _) => Ok([v[0], v[1], v[2], v[3], v[4], v[5]]),
-        (4, OrientationMode::Geodesic) => Ok([v[0], v[1], v[2], v[3], v[3], v[3]]),
-        (k, OrientationMode::Geodesic) => Err(PyValueError::new_err(format!(
-            "{name} must have 6 values (x, y, z, theta1, theta2, theta3) or 4 (x, y, z, rotation angle), got {k}"
-        ))),
-        (k, OrientationMode::Bryant) => {
-            Err(PyValueError::new_err(format!("{name} must have 6 values (x, y, z, theta1, theta2, theta3), got {k}")))
-        }
-    }
+    cartesian_limits(name, &v, mode).map_err(PyValueError::new_err)
 }
 
 /// Multi-point Cartesian degree-5 motion through rest.
