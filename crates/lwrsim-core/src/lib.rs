@@ -14,6 +14,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod load;
 pub mod mujoco;
+pub mod names;
 pub mod plant;
 pub mod robot;
 pub mod rotation;

@@ -29,7 +29,10 @@ fn the_period_sets_the_mujoco_step() {
     assert_eq!(period_steps(None, Some(4), 1e-3).unwrap(), (1e-3 / 4.0, 4));
     assert_eq!(period_steps(Some(2.5e-4), None, 1e-3).unwrap(), (2.5e-4, 4));
     assert_eq!(period_steps(Some(5e-4), Some(2), 1e-3).unwrap(), (5e-4, 2));
-    assert!(period_steps(Some(3e-4), None, 1e-3).unwrap_err().to_string().contains("not a whole number of MuJoCo steps"));
+    assert!(period_steps(Some(3e-4), None, 1e-3)
+        .unwrap_err()
+        .to_string()
+        .contains("not a whole number of MuJoCo steps"));
     assert!(period_steps(Some(2e-4), Some(2), 1e-3).unwrap_err().to_string().contains("differs from timestep"));
     assert!(period_steps(None, None, 0.0).unwrap_err().to_string().contains("dt: expected a finite number > 0"));
     assert!(period_steps(None, None, f64::NAN).is_err());

@@ -95,7 +95,7 @@ pub(crate) fn to_py(e: Error) -> PyErr {
             let v = err.value(py);
             let _ = v.setattr("time", s.time);
             let _ = v.setattr("joint", s.joint);
-            match crate::sim::log_to_dict(py, *s.log) {
+            match crate::simulate::log_to_dict(py, *s.log) {
                 Ok(log) => {
                     let _ = v.setattr("result", log);
                 }

@@ -6,8 +6,12 @@
 
 use std::borrow::Cow;
 
+mod adapters;
+mod analytic_plant;
 mod batch;
 mod cartesian;
+mod controllers;
+mod convert;
 mod errors;
 mod limits;
 mod loads;
@@ -16,10 +20,12 @@ mod mujoco_plant;
 mod pycontroller;
 mod real;
 mod sensors;
-mod sim;
+mod simulate;
+mod trajectory;
 
 use lwrsim_core::dynamics::{self, Data, Side, Wrench};
 use lwrsim_core::kinematics;
+use lwrsim_core::names::Named;
 use lwrsim_core::robot::{Joint, JointType, Limits, LinkParameters, Mdh, Robot, PARAMS_PER_JOINT};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
@@ -94,11 +100,7 @@ fn states_arg(q: &Mat2<'_>, qd: &Mat2<'_>, qdd: &Mat2<'_>, n: usize) -> PyResult
 }
 
 fn parse_side(side: &str) -> PyResult<Side> {
-    match side {
-        "motor" => Ok(Side::Motor),
-        "link" => Ok(Side::Link),
-        other => Err(PyValueError::new_err(format!("side must be \"motor\" or \"link\", got {other:?}"))),
-    }
+    Side::from_name(side).map_err(|m| errors::to_py(lwrsim_core::Error::Config(m)))
 }
 
 fn parse_wrench(w: Option<Vec1<'_>>) -> PyResult<Option<Wrench>> {
@@ -480,7 +482,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     m.add_class::<PyRobot>()?;
     mujoco_plant::register(m)?;
-    sim::register(m)?;
+    simulate::register(m)?;
     pycontroller::register(m)?;
     loads::register(m)?;
     limits::register(m)?;
@@ -490,6 +492,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
     m.add("PARAM_NAMES", lwrsim_core::robot::PARAM_NAMES.to_vec())?;
+    let names = pyo3::types::PyDict::new(m.py());
+    for (field, allowed) in lwrsim_core::names::all() {
+        names.set_item(field, allowed.to_vec())?;
+    }
+    m.add("NAMES", names)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

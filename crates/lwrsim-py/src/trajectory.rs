@@ -1,0 +1,123 @@
+//! Binding of the joint-space degree-5 trajectory: `JointTrajectory`.
+
+use crate::errors::to_py;
+use lwrsim_core::trajectory::JointTrajectory;
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use crate::convert::{robot_of, rows_out, vec_of};
+use crate::real::{Mat2, Vec1};
+
+/// JointTrajectory(points (m, n), kv (n,), ka (n,), dwell=0.0): degree-5 segments,
+/// minimum time synchronised over the joints, through every point at rest, with
+/// `dwell` seconds at rest between segments.
+#[pyclass(name = "JointTrajectory", module = "lwrsim._core")]
+#[derive(Clone)]
+pub struct PyJointTrajectory {
+    pub(crate) inner: JointTrajectory,
+}
+
+#[pymethods]
+impl PyJointTrajectory {
+    #[new]
+    #[pyo3(signature = (points, kv, ka, dwell=0.0))]
+    fn new(points: Mat2<'_>, kv: Vec1<'_>, ka: Vec1<'_>, dwell: f64) -> PyResult<Self> {
+        let p = points.as_array();
+        let n = p.shape()[1];
+        let flat: Vec<f64> = p.iter().copied().collect();
+        let inner = JointTrajectory::new(&flat, n, &vec_of(&kv), &vec_of(&ka), dwell).map_err(to_py)?;
+        Ok(PyJointTrajectory { inner })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    /// Total duration (s).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    #[getter]
+    fn dwell(&self) -> f64 {
+        self.inner.dwell()
+    }
+
+    /// The points (m, n).
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n = self.inner.dof();
+        let p = self.inner.points().to_vec();
+        let m = p.len() / n;
+        rows_out(py, p, m, n)
+    }
+
+    #[getter]
+    fn segment_durations(&self) -> Vec<f64> {
+        self.inner.segment_durations()
+    }
+
+    /// Start time of each segment (s).
+    #[getter]
+    fn segment_starts(&self) -> Vec<f64> {
+        self.inner.segment_starts()
+    }
+
+    /// The 0-based joint that sets each segment's duration (-1: no joint moves).
+    #[getter]
+    fn limiting_joints(&self) -> Vec<i64> {
+        self.inner.limiting_joints().iter().map(|j| j.map(|j| j as i64).unwrap_or(-1)).collect()
+    }
+
+    /// "velocity", "acceleration" or "none" per segment.
+    #[getter]
+    fn limiting_kinds(&self) -> Vec<&'static str> {
+        self.inner.limiting_kinds().iter().map(|k| k.as_str()).collect()
+    }
+
+    /// (q, qd, qdd) at time t (clamped to [0, duration]).
+    fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+        if t.is_nan() {
+            return Err(PyValueError::new_err("t is NaN"));
+        }
+        let n = self.inner.dof();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.inner.evaluate(t, &mut q, &mut qd, &mut qdd);
+        PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
+    }
+
+    /// (t (N,), q, qd, qdd (N, n)) at t = 0, ts, 2 ts, ... up to t_end (default: duration).
+    #[pyo3(signature = (ts, t_end=None))]
+    fn sample<'py>(&mut self, py: Python<'py>, ts: f64, t_end: Option<f64>) -> PyResult<Bound<'py, PyTuple>> {
+        let s = self.inner.sample_every(ts, t_end).map_err(to_py)?;
+        PyTuple::new(
+            py,
+            [
+                Array1::from(s.t).into_pyarray(py).into_any(),
+                rows_out(py, s.q, s.rows, s.n).into_any(),
+                rows_out(py, s.qd, s.rows, s.n).into_any(),
+                rows_out(py, s.qdd, s.rows, s.n).into_any(),
+            ],
+        )
+    }
+
+    /// Raises ValueError naming the point and joint if a point is outside the
+    /// robot's joint range.
+    fn check_joint_limits(&self, robot: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.inner.check_joint_limits(&robot_of(robot, "robot")?).map_err(to_py)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "JointTrajectory(dof={}, segments={}, duration={:.6} s)",
+            self.inner.dof(),
+            self.inner.segment_durations().len(),
+            self.inner.duration()
+        )
+    }
+}
