@@ -328,7 +328,7 @@ def test_random_chain_round_trips_through_export(tmp_path):
     rng = np.random.default_rng(8)
     path = random_chain(rng, ["revolute", "prismatic", "revolute", "continuous"]).write(tmp_path / "in.urdf")
     # link4 carries a sensor and the tool: the default tip would stop at link4.
-    assert lwrsim.Robot.from_urdf(path)._spec["urdf"]["tip"] == "link4"
+    assert lwrsim.Robot.from_urdf(path).info.urdf["tip"] == "link4"
     robot = lwrsim.Robot.from_urdf(path, tip="tool")
     out = robot.to_urdf(tmp_path / "out.urdf")
     assert_matches(robot, PinReference(out, "tool", robot.joint_names), rng)
@@ -368,8 +368,8 @@ def test_public_urdf_matches_pinocchio(name, base, tip, dof):
         robot = lwrsim.Robot.from_urdf(path, base=base, tip=tip)
     assert robot.dof == dof
     if name == "panda.urdf" and tip is None:
-        assert robot._spec["urdf"]["tip"] == "panda_hand"
-    base, tip = robot._spec["urdf"]["base"], robot._spec["urdf"]["tip"]
+        assert robot.info.urdf["tip"] == "panda_hand"
+    base, tip = robot.info.urdf["base"], robot.info.urdf["tip"]
     # Pinocchio reads the whole tree: the joints outside the chain are held at 0,
     # and its world is the root link, lwrsim's the base link.
     full = pin.buildModelFromUrdf(str(path))
@@ -406,7 +406,7 @@ def test_meshes_are_kept_and_a_missing_package_is_a_warning(tmp_path):
     with pytest.warns(UrdfWarning, match="meshes of 'link2' are not found .link 'link2': 'package://nowhere/l2.dae'") as record:
         robot = lwrsim.Robot.from_urdf(path)
     assert "link1" not in str(record[0].message)
-    vis = {v["link"]: v for v in robot._spec["visuals"]}
+    vis = {v["link"]: v for v in robot.info.urdf_visuals}
     assert vis["link1"]["file"] == str(tmp_path / "pkg" / "meshes" / "l1.stl")
     assert vis["link2"]["file"] is None and list(vis["link2"]["scale"]) == [2, 2, 2]
     # The dynamics are there all the same, and the references survive an export.

@@ -16,8 +16,10 @@ _Side: TypeAlias = Literal["motor", "link"]
 _Objective: TypeAlias = Literal["seed", "limits"]
 
 __version__: str
+PARAMS_PER_JOINT: int
+"""Standard parameters per joint (17, docs/model.md §5)."""
 PARAM_NAMES: list[str]
-"""The 17 standard parameters of one joint, in regressor order (docs/model.md §5)."""
+"""The standard parameters of one joint, in regressor order (docs/model.md §5)."""
 
 # --------------------------------------------------------------------- limits
 
@@ -66,6 +68,29 @@ class Robot:
         base, tool (4, 4)."""
     @property
     def dof(self) -> int: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def mdh(self) -> _Array:
+        """(n, 5): sigma, alpha, d, theta_offset, r."""
+    @property
+    def limits(self) -> _Array:
+        """(n, 5): q_min, q_max, qd_max, qdd_max, tau_max (inf where unknown)."""
+    @property
+    def gravity_vector(self) -> _Array:
+        """Gravity in the world frame (3)."""
+    @property
+    def base(self) -> _Array:
+        """World -> frame 0 (4, 4)."""
+    @property
+    def tool(self) -> _Array:
+        """Frame n -> tool (4, 4)."""
+    def with_parameters(self, chi: npt.ArrayLike) -> Self:
+        """The same robot, of the same class, with other standard parameters
+        (17n); ValueError on a wrong count or a non-finite one. Attributes a
+        subclass adds are not copied."""
     def parameters(self) -> _Array:
         """The 17n standard parameters, joint after joint."""
     def idm(
@@ -102,6 +127,16 @@ class Robot:
         """(6, n), world frame, at the tool point, linear rows first."""
     def jdot_qd(self, q: npt.ArrayLike, qd: npt.ArrayLike) -> _Array:
         """J̇q̇ (6)."""
+
+def mdh_transform(alpha: float, d: float, theta: float, r: float) -> _Array:
+    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r), (4, 4): frame j in frame j-1."""
+
+def check_rigid_transform(name: str, t: npt.ArrayLike) -> None:
+    """ValueError "<name> transform ..." unless t is a (4, 4) rigid transform."""
+
+def inertia_at_com(chi: npt.ArrayLike) -> tuple[_Array, _Array]:
+    """(c (3), I_c (3, 3)) of one joint's 17 standard parameters: the centre of
+    mass MS / M and the inertia about it, frame j."""
 
 def bryant_to_rotation(theta: npt.ArrayLike) -> _Array:
     """R = Rot(x, θ1) Rot(y, θ2) Rot(z, θ3), (3, 3)."""

@@ -1,17 +1,16 @@
 """Robot files → checked robots.
 
 A robot file is TOML: a name, gravity, optional base and tool transforms, and one
-``[[joints]]`` table per joint with its MDH row, its 17 standard parameters and
+``[[joints]]`` table per joint with its MDH row, its standard parameters and
 its limits (docs/robot-file.md). Everything is checked on load; a mistake is a
 :class:`RobotFileError` naming the file, the joint and the field.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +26,11 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+PARAMS_PER_JOINT: int = _core.PARAMS_PER_JOINT
+"""Standard parameters per joint (docs/model.md §5), the core's count."""
+
 PARAM_NAMES: tuple[str, ...] = tuple(_core.PARAM_NAMES)
-"""The 17 standard parameters of a joint, in regressor order (docs/model.md §5)."""
+"""The standard parameters of a joint, in regressor order (docs/model.md §5)."""
 
 DEFAULT_ROBOT = "kuka_lwr4"
 
@@ -187,26 +189,51 @@ class InertiaCheck:
 
 
 def inertia_check(chi_j: np.ndarray) -> InertiaCheck:
-    """Consistency of one joint's 17 standard parameters."""
-    p = dict(zip(PARAM_NAMES, chi_j))
-    m = p["M"]
-    ms = np.array([p["MX"], p["MY"], p["MZ"]])
-    j_o = np.array(
-        [[p["XX"], p["XY"], p["XZ"]], [p["XY"], p["YY"], p["YZ"]], [p["XZ"], p["YZ"], p["ZZ"]]]
-    )
+    """Consistency of one joint's standard parameters (PARAMS_PER_JOINT of them)."""
+    m = float(chi_j[PARAM_NAMES.index("M")])
     if m <= 0:
         nan = np.full(3, np.nan)
         return InertiaCheck(m, nan, np.full((3, 3), np.nan), nan, -np.inf)
-    c = ms / m
-    i_c = j_o - m * (c @ c * np.eye(3) - np.outer(c, c))
+    c, i_c = _core.inertia_at_com(chi_j)
     ev = np.linalg.eigvalsh(i_c)
     trace = max(ev.sum(), np.finfo(float).tiny)
     margin = min(ev.sum() - 2 * ev[k] for k in range(3)) / trace
     return InertiaCheck(m, c, i_c, ev, float(margin))
 
 
-def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
-    """Checks a parsed robot document; returns the normalised description (SI, rad)."""
+@dataclass(frozen=True)
+class RobotInfo:
+    """What a robot's file says beyond the model the core holds (the core is the
+    truth for the name, joints, geometry, parameters, limits, gravity, base and
+    tool): where it came from and how it looks."""
+
+    description: str = ""
+    source: str = "<robot>"
+    visual: tuple[dict | None, ...] = ()
+    """Per link: the robot file's display mesh (file, scale, pos, rotation, rgba) or None."""
+    urdf: dict | None = None
+    """Read from a URDF: the chain's base and tip links and each link's body (0: the world)."""
+    urdf_visuals: tuple[dict, ...] = field(default=())
+    """Read from a URDF: each <visual>, placed in the MDH frame of the body it moves with."""
+
+
+@dataclass(frozen=True)
+class _Model:
+    """The arguments of the core model's constructor, checked."""
+
+    name: str
+    joint_names: list[str]
+    mdh: np.ndarray
+    parameters: np.ndarray
+    limits: np.ndarray
+    gravity: np.ndarray
+    base: np.ndarray
+    tool: np.ndarray
+
+
+def _parse(doc: dict, source: str, check_consistency: bool = True) -> tuple[_Model, RobotInfo]:
+    """Checks a parsed robot document; returns the model (SI, rad) and what the
+    file says beside it."""
     ctx = _Ctx(source)
     _no_unknown(ctx, "", doc, {"name", "description", "gravity", "base", "tool", "joints"})
     if "name" not in doc:
@@ -230,7 +257,11 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
     if not isinstance(joints_doc, list) or not joints_doc:
         raise ctx.error("joints", "missing or empty: one [[joints]] table per joint is needed")
 
-    names, mdh, params, limits, visuals = [], [], [], [], []
+    names: list[str] = []
+    mdh: list[list[float]] = []
+    params: list[float] = []
+    limits: list[list[float]] = []
+    visuals: list[dict | None] = []
     for j, jd in enumerate(joints_doc):
         label = f"joint {j + 1}"
         jctx = ctx.at(label)
@@ -333,19 +364,8 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> dict:
 
     if len(set(names)) != len(names):
         raise ctx.error("joints", f"joint names must be unique, got {names}")
-    return {
-        "name": doc["name"],
-        "description": description,
-        "source": source,
-        "joint_names": names,
-        "mdh": np.array(mdh),
-        "parameters": np.array(params),
-        "limits": np.array(limits),
-        "gravity": gravity,
-        "base": base,
-        "tool": tool,
-        "visual": visuals,
-    }
+    model = _Model(doc["name"], names, np.array(mdh), np.array(params), np.array(limits), gravity, base, tool)
+    return model, RobotInfo(description=description, source=source, visual=tuple(visuals))
 
 
 @dataclass(frozen=True)
@@ -357,8 +377,8 @@ class BaseParameters:
     columns regrouped into it.
     """
 
-    columns: np.ndarray  # indices of the base columns in the 17n vector
-    K: np.ndarray  # (b, 17n) regrouping matrix
+    columns: np.ndarray  # indices of the base columns in the standard parameter vector
+    K: np.ndarray  # (b, PARAMS_PER_JOINT n) regrouping matrix
     names: list[str]
     regrouping: list[str]  # e.g. "ZZ2 + 1 YY3 + 0.16 M3" (readable form of K's rows)
 
@@ -371,8 +391,12 @@ class Robot(_core.Robot):
 
     ``Robot.load()`` gives the default KUKA LWR 4; ``Robot.load("kuka_lwr4_cad")``
     a built-in by name; ``Robot.load("my_arm.toml")`` a file. All methods take and
-    return numpy arrays (SI units, rad).
+    return numpy arrays (SI units, rad). The compiled core model is the truth for
+    name, joint_names, mdh, limits, gravity_vector, base, tool and parameters();
+    ``info`` holds what the file says beside it.
     """
+
+    info: RobotInfo
 
     @classmethod
     def load(cls, name_or_path: str | Path | None = None, check_consistency: bool = True) -> Robot:
@@ -394,7 +418,11 @@ class Robot(_core.Robot):
         from .urdf import load_urdf
 
         robot = load_urdf(path, base=base, tip=tip, gravity=gravity, check_consistency=check_consistency)
-        return robot if type(robot) is cls else cls._from_spec(robot._spec)
+        if type(robot) is cls:
+            return robot
+        model = _Model(robot.name, robot.joint_names, robot.mdh, robot.parameters(), robot.limits,
+                       robot.gravity_vector, robot.base, robot.tool)
+        return cls._build(model, robot.info)
 
     def to_urdf(self, path: str | Path) -> Path:
         """Writes this robot as a URDF file that reads back exactly (docs/urdf.md)."""
@@ -405,134 +433,93 @@ class Robot(_core.Robot):
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> Robot:
         """A robot from a parsed robot document (the TOML structure as dicts and lists)."""
-        return cls._from_spec(_parse(doc, source, check_consistency))
+        return cls._build(*_parse(doc, source, check_consistency))
 
     def __init__(self, *args, **kwargs):
         # Robot(...) would build the core model without its checked description.
         raise TypeError("build a Robot with Robot.load(name or path) or Robot.from_dict(document)")
 
     @classmethod
-    def _from_spec(cls, spec: dict) -> Robot:
-        obj = cls.__new__(
-            cls,
-            spec["name"],
-            spec["joint_names"],
-            spec["mdh"],
-            spec["parameters"],
-            spec["limits"],
-            spec["gravity"],
-            spec["base"],
-            spec["tool"],
-        )
-        obj._spec = spec
+    def _build(cls, model: _Model, info: RobotInfo) -> Robot:
+        obj = cls.__new__(cls, model.name, model.joint_names, model.mdh, model.parameters, model.limits,
+                          model.gravity, model.base, model.tool)
+        obj.info = info
         return obj
 
-    # --- description ---------------------------------------------------------------
-    @property
-    def name(self) -> str:
-        return self._spec["name"]
-
+    # --- description (name, joint_names, mdh, limits, gravity_vector, base, tool: the core's) ---
     @property
     def description(self) -> str:
-        return self._spec["description"]
+        return self.info.description
 
     @property
     def source(self) -> str:
         """The file (or origin) this robot was read from."""
-        return self._spec["source"]
-
-    @property
-    def joint_names(self) -> list[str]:
-        return list(self._spec["joint_names"])
-
-    @property
-    def mdh(self) -> np.ndarray:
-        """MDH table, n × 5: sigma, alpha, d, theta_offset, r."""
-        return self._spec["mdh"].copy()
+        return self.info.source
 
     @property
     def visual_meshes(self) -> list[dict | None]:
         """Per link: the robot file's display mesh (file, scale, pos, rotation, rgba) or None."""
-        return list(self._spec.get("visual") or [None] * self.dof)
+        return list(self.info.visual or [None] * self.dof)
 
     @property
     def revolute(self) -> np.ndarray:
-        return self._spec["mdh"][:, 0] == 0
-
-    @property
-    def gravity_vector(self) -> np.ndarray:
-        return self._spec["gravity"].copy()
-
-    @property
-    def base(self) -> np.ndarray:
-        return self._spec["base"].copy()
-
-    @property
-    def tool(self) -> np.ndarray:
-        return self._spec["tool"].copy()
+        return self.mdh[:, 0] == 0
 
     @property
     def q_min(self) -> np.ndarray:
-        return self._spec["limits"][:, 0].copy()
+        return self.limits[:, 0]
 
     @property
     def q_max(self) -> np.ndarray:
-        return self._spec["limits"][:, 1].copy()
+        return self.limits[:, 1]
 
     @property
     def qd_max(self) -> np.ndarray:
-        return self._spec["limits"][:, 2].copy()
+        return self.limits[:, 2]
 
     @property
     def qdd_max(self) -> np.ndarray:
         """Acceleration limits; inf where the robot file gives none."""
-        return self._spec["limits"][:, 3].copy()
+        return self.limits[:, 3]
 
     @property
     def tau_max(self) -> np.ndarray:
-        return self._spec["limits"][:, 4].copy()
+        return self.limits[:, 4]
 
     def parameter_names(self) -> list[str]:
-        """Names of the 17n standard parameters, e.g. 'ZZ3' (the order of docs/model.md §5)."""
+        """Names of the standard parameters, joint after joint, e.g. 'ZZ3' (the order of docs/model.md §5)."""
         return [f"{p}{j + 1}" for j in range(self.dof) for p in PARAM_NAMES]
 
     def link_parameters(self, j: int) -> dict[str, float]:
-        """The 17 standard parameters of joint j (0-based) by name."""
+        """The standard parameters of joint j (0-based) by name."""
         if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < self.dof:
             raise IndexError(f"joint index {j!r}: expected 0 to {self.dof - 1} (0-based)")
-        chi = self.parameters()[17 * j : 17 * (j + 1)]
+        chi = self.parameters()[PARAMS_PER_JOINT * j : PARAMS_PER_JOINT * (j + 1)]
         return dict(zip(PARAM_NAMES, chi.tolist()))
 
     def consistency(self) -> list[InertiaCheck]:
         """Physical consistency of each link's inertial parameters."""
-        chi = self.parameters()
-        return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
+        return self.consistency_of(self.parameters())
 
     def with_parameters(self, chi, check_consistency: bool = True) -> Robot:
-        """The same robot with other standard parameters (17n, in the order of docs/model.md §5)."""
-        chi = np.asarray(chi, dtype=float)
-        if chi.shape != (17 * self.dof,):
-            raise ValueError(f"expected {17 * self.dof} parameters (17 per joint), got shape {chi.shape}")
-        spec = copy.deepcopy(self._spec)
-        spec["parameters"] = chi.copy()
-        bad = [(i, x) for i, x in enumerate(chi) if not math.isfinite(x)]
-        if bad:
-            i, x = bad[0]
-            raise ValueError(f"parameter {self.parameter_names()[i]} is {x} (must be finite)")
+        """The same robot with other standard parameters (PARAMS_PER_JOINT per joint, in the
+        order of docs/model.md §5); the core checks their count and finiteness."""
+        new = super().with_parameters(np.asarray(chi, dtype=float))
+        new.info = self.info
         if check_consistency:
-            for j, c in enumerate(self.consistency_of(chi)):
+            for j, c in enumerate(new.consistency()):
                 problem = c.problem()
                 if problem:
                     raise ValueError(f"joint {j + 1} ({self.joint_names[j]}): physically inconsistent link: {problem}")
-        return type(self)._from_spec(spec)
+        return new
 
     def consistency_of(self, chi) -> list[InertiaCheck]:
         chi = np.asarray(chi, dtype=float)
-        return [inertia_check(chi[17 * j : 17 * (j + 1)]) for j in range(self.dof)]
+        return [inertia_check(chi[PARAMS_PER_JOINT * j : PARAMS_PER_JOINT * (j + 1)]) for j in range(self.dof)]
 
     def without_friction(self) -> Robot:
         """The same robot with every viscous and Coulomb friction coefficient set to 0."""
-        chi = self.parameters().reshape(self.dof, 17).copy()
+        chi = self.parameters().reshape(self.dof, PARAMS_PER_JOINT).copy()
         chi[:, [PARAM_NAMES.index(k) for k in ("Fvm", "Fcm", "Fvl", "Fcl")]] = 0.0
         return self.with_parameters(chi.ravel(), check_consistency=False)
 
@@ -565,7 +552,7 @@ class Robot(_core.Robot):
         from scipy.linalg import qr
 
         n = self.dof
-        p = 17 * n
+        p = PARAMS_PER_JOINT * n
         samples = samples or max(20 * p // n, 100)
         if samples * n < 2 * p:
             # Fewer equations than twice the unknowns: the rank found is that of too few rows.

@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import PARAM_NAMES, RobotFileError, inertia_check
+from . import _core
+from ._core import mdh_transform
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot, RobotFileError, RobotInfo, _Model, inertia_check
 
 NS = "https://lwrsim.invalid/urdf"
 """XML namespace of the lwrsim extension elements (the ``lwrsim:`` prefix)."""
@@ -57,24 +59,6 @@ class UrdfWarning(UserWarning):
 
 
 # --- small geometry -------------------------------------------------------------------
-
-
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def mdh_transform(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
-    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) as a 4x4 matrix."""
-    t = np.eye(4)
-    t[:3, :3] = _rot_x(alpha) @ _rot_z(theta)
-    t[:3, 3] = [d, -r * math.sin(alpha), r * math.cos(alpha)]
-    return t
 
 
 def _inv(t: np.ndarray) -> np.ndarray:
@@ -221,8 +205,6 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     (URDF has none) unless the file carries an lwrsim gravity element.
     """
     import yourdfpy
-
-    from .robot import Robot
 
     path = Path(path)
     src = str(path)
@@ -402,7 +384,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     tool = _inv(frames[-1]) @ tip_pose
 
     # Inertias of each body about O_j in frame j.
-    chi = np.zeros((n, 17))
+    chi = np.zeros((n, PARAMS_PER_JOINT))
     for lk, b in body.items():
         if b == 0:
             continue
@@ -489,21 +471,14 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         raise UrdfError(f"{src}: gravity must be 3 finite numbers, got {gravity.tolist()}")
 
     visuals = _visuals(links, body, pose, frames, base_t, path, src)
-    spec = {
-        "name": rob.name or path.stem,
-        "description": ext_robot.get("description", f"from {path.name}, links '{base}' to '{tip}'"),
-        "source": src,
-        "joint_names": names,
-        "mdh": np.array(rows),
-        "parameters": chi.ravel(),
-        "limits": limits,
-        "gravity": gravity,
-        "base": base_t,
-        "tool": tool,
-        "urdf": {"base": base, "tip": tip, "links": {lk: b for lk, b in body.items()}},
-        "visuals": visuals,
-    }
-    return Robot._from_spec(spec)
+    model = _Model(rob.name or path.stem, names, np.array(rows), chi.ravel(), limits, gravity, base_t, tool)
+    info = RobotInfo(
+        description=ext_robot.get("description", f"from {path.name}, links '{base}' to '{tip}'"),
+        source=src,
+        urdf={"base": base, "tip": tip, "links": {lk: b for lk, b in body.items()}},
+        urdf_visuals=tuple(visuals),
+    )
+    return Robot._build(model, info)
 
 
 def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[dict]:
@@ -549,16 +524,6 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
 # --- writing ----------------------------------------------------------------------------
 
 
-def _link_inertial(chi_j: np.ndarray):
-    """Mass, centre of mass and inertia about it (frame j) of one joint's parameters."""
-    m = chi_j[_P["M"]]
-    ms = chi_j[[_P["MX"], _P["MY"], _P["MZ"]]]
-    xx, xy, xz, yy, yz, zz = (chi_j[_P[k]] for k in ("XX", "XY", "XZ", "YY", "YZ", "ZZ"))
-    j_o = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-    c = ms / m
-    return m, c, j_o - m * (c @ c * np.eye(3) - np.outer(c, c))
-
-
 def _num(x: float) -> str:
     return repr(float(x))  # shortest text that reads back to the same double
 
@@ -572,22 +537,23 @@ def write_urdf(robot, path) -> Path:
 
     path = Path(path)
     n = robot.dof
-    chi = robot.parameters().reshape(n, 17)
+    chi = robot.parameters().reshape(n, PARAMS_PER_JOINT)
     names = robot.joint_names
     link_names = [f"link_{nm}" for nm in names]
     links = [yourdfpy.Link(name="base")]
     joints = []
     visuals = {}
-    for v in robot._spec.get("visuals", []):
+    for v in robot.info.urdf_visuals:
         visuals.setdefault(v["body"], []).append(v)
     for j in range(n):
         sigma, alpha, d, theta, r = robot.mdh[j]
         place = mdh_transform(alpha, d, theta, r)
         if j == 0:
             place = robot.base @ place
-        m, c, ic = _link_inertial(chi[j])
+        m = chi[j, _P["M"]]
         if not m > 0:
             raise RobotFileError(f"joint {j + 1} ({names[j]}): URDF needs a link mass > 0, got {m}")
+        c, ic = _core.inertia_at_com(chi[j])
         com = np.eye(4)
         com[:3, 3] = c
         links.append(yourdfpy.Link(name=link_names[j], inertial=yourdfpy.Inertial(origin=com, mass=m, inertia=ic),

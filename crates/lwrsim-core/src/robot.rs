@@ -100,6 +100,18 @@ impl LinkParameters {
         }
     }
 
+    /// The centre of mass c = MS / M and the inertia about it, frame j:
+    /// I_c = J_O - M (|c|² 1 - c cᵀ) (docs/model.md §5). NaN where M = 0.
+    pub fn inertia_at_com(&self) -> (Vector3<f64>, Matrix3<f64>) {
+        let m = self.mass;
+        let c = self.ms / m;
+        // |c|² by fused multiply-adds (one rounding each), the digits the robot files'
+        // MJCF and URDF exports were written with.
+        let c2 = c.z.mul_add(c.z, c.y.mul_add(c.y, c.x * c.x));
+        let shift = Matrix3::identity() * c2 - c * c.transpose();
+        (c, self.inertia - shift * m)
+    }
+
     pub fn to_array(&self) -> [f64; PARAMS_PER_JOINT] {
         let j = &self.inertia;
         [
@@ -185,11 +197,24 @@ impl JointGeometry {
         let (theta, r) =
             if self.revolute { (q + self.theta_offset, self.r_offset) } else { (self.theta_offset, q + self.r_offset) };
         let (st, ct) = theta.sin_cos();
-        let (ca, sa) = (self.ca, self.sa);
-        let rot = Matrix3::new(ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca);
-        let p = Vector3::new(self.d, -r * sa, r * ca);
-        (rot, p)
+        mdh_parts(self.ca, self.sa, ct, st, self.d, r)
     }
+}
+
+/// Rot(x, α) Trans(x, d) Rot(z, θ) Trans(z, r) as a rotation and an origin, from
+/// cos α, sin α, cos θ, sin θ (docs/model.md §2): the one place the MDH transform is written.
+#[inline(always)]
+fn mdh_parts(ca: f64, sa: f64, ct: f64, st: f64, d: f64, r: f64) -> (Matrix3<f64>, Vector3<f64>) {
+    let rot = Matrix3::new(ct, -st, 0.0, ca * st, ca * ct, -sa, sa * st, sa * ct, ca);
+    (rot, Vector3::new(d, -r * sa, r * ca))
+}
+
+/// The MDH transform of frame j relative to frame j-1,
+/// Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2).
+pub fn mdh_transform(alpha: f64, d: f64, theta: f64, r: f64) -> Matrix4<f64> {
+    let (st, ct) = theta.sin_cos();
+    let (rot, p) = mdh_parts(alpha.cos(), alpha.sin(), ct, st, d, r);
+    transform(&rot, &p)
 }
 
 /// A serial robot: joints in order from the base, gravity in the world frame,
@@ -206,19 +231,26 @@ pub struct Robot {
     tool: Matrix4<f64>,
 }
 
-fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<(), ModelError> {
+/// Why `t` is not a rigid transform (every entry finite, the rotation block
+/// orthonormal with determinant +1, the last row [0 0 0 1]), or None when it is.
+pub fn rigid_transform_problem(t: &Matrix4<f64>) -> Option<&'static str> {
     if t.iter().any(|x| !x.is_finite()) {
-        return Err(ModelError(format!("{what} transform has a non-finite entry")));
+        return Some("has a non-finite entry");
     }
     let r = t.fixed_view::<3, 3>(0, 0);
     let err = (r.transpose() * r - Matrix3::identity()).norm();
     let bottom = (t[(3, 0)].abs() + t[(3, 1)].abs() + t[(3, 2)].abs() + (t[(3, 3)] - 1.0).abs()) > 1e-12;
     if err > 1e-9 || r.determinant() < 0.0 || bottom {
-        return Err(ModelError(format!(
-            "{what} transform is not a rigid transform (rotation part not orthonormal with det +1, or last row not [0 0 0 1])"
-        )));
+        return Some("is not a rigid transform (rotation part not orthonormal with det +1, or last row not [0 0 0 1])");
     }
-    Ok(())
+    None
+}
+
+fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<(), ModelError> {
+    match rigid_transform_problem(t) {
+        Some(problem) => Err(ModelError(format!("{what} transform {problem}"))),
+        None => Ok(()),
+    }
 }
 
 impl Robot {
@@ -300,11 +332,8 @@ impl Robot {
             )));
         }
         if let Some(i) = chi.iter().position(|x| !x.is_finite()) {
-            return Err(ModelError(format!(
-                "parameter {} of joint {} is not finite",
-                PARAM_NAMES[i % PARAMS_PER_JOINT],
-                i / PARAMS_PER_JOINT + 1
-            )));
+            let (name, joint) = (PARAM_NAMES[i % PARAMS_PER_JOINT], i / PARAMS_PER_JOINT + 1);
+            return Err(ModelError(format!("parameter {name}{joint} (joint {joint}) is {} (must be finite)", chi[i])));
         }
         let mut out = self.clone();
         for (j, joint) in out.joints.iter_mut().enumerate() {

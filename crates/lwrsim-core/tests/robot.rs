@@ -110,3 +110,52 @@ fn long_chains_use_heap_buffers_correctly() {
         assert!((0..6).all(|r| (a[r] - (p[r] - m[r]) / 2e-6).abs() <= 1e-6), "{a:?}");
     }
 }
+
+#[test]
+fn mdh_transform_is_the_chain_of_the_dgm() {
+    // The DGM at q is base · Π T(alpha, d, theta_offset + q, r) · tool (revolute joints).
+    let robot = lwr4();
+    let mut data = Data::new(&robot);
+    let q = [0.3, -0.7, 1.1, 0.4, -0.2, 0.9, -1.3];
+    let mut t = *robot.base();
+    for (joint, qj) in robot.joints().iter().zip(q) {
+        let m = &joint.mdh;
+        t *= lwrsim_core::robot::mdh_transform(m.alpha, m.d, m.theta_offset + qj, m.r_offset);
+    }
+    t *= robot.tool();
+    assert!(max_abs((t - kinematics::dgm(&robot, &mut data, &q)).iter().copied()) < 1e-14);
+}
+
+#[test]
+fn rigid_transform_problem_names_each_fault() {
+    use lwrsim_core::robot::rigid_transform_problem;
+    let rot = lwrsim_core::robot::rot_axis(Vector3::new(1.0, 2.0, 3.0), 0.7);
+    let good = lwrsim_core::robot::transform(&rot, &Vector3::new(0.1, 0.2, 0.3));
+    assert_eq!(rigid_transform_problem(&good), None);
+    let mut nan = good;
+    nan[(1, 3)] = f64::NAN;
+    assert!(rigid_transform_problem(&nan).unwrap().contains("non-finite"));
+    let mut mirror = good;
+    mirror.column_mut(0).neg_mut();
+    assert!(rigid_transform_problem(&mirror).unwrap().contains("det +1"));
+    let mut bottom = good;
+    bottom[(3, 0)] = 1e-6;
+    assert!(rigid_transform_problem(&bottom).unwrap().contains("last row"));
+}
+
+#[test]
+fn inertia_at_com_of_a_point_mass_is_zero() {
+    // A point mass m at c: J_O = m (|c|² 1 - c cᵀ), MS = m c; about c it has no inertia.
+    let (m, c) = (2.5, Vector3::new(0.1, -0.2, 0.3));
+    let mut chi = [0.0; PARAMS_PER_JOINT];
+    let j_o = (nalgebra::Matrix3::identity() * c.dot(&c) - c * c.transpose()) * m;
+    use lwrsim_core::robot::param::*;
+    for (k, (a, b)) in [(XX, (0, 0)), (XY, (0, 1)), (XZ, (0, 2)), (YY, (1, 1)), (YZ, (1, 2)), (ZZ, (2, 2))] {
+        chi[k] = j_o[(a, b)];
+    }
+    chi[MX..=MZ].copy_from_slice((c * m).as_slice());
+    chi[M] = m;
+    let (com, i_c) = lwrsim_core::LinkParameters::from_array(&chi).inertia_at_com();
+    assert!(max_abs((com - c).iter().copied()) < 1e-15);
+    assert!(max_abs(i_c.iter().copied()) < 1e-15, "{i_c}");
+}

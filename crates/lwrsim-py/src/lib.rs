@@ -10,6 +10,7 @@ mod batch;
 mod cartesian;
 mod limits;
 mod loads;
+mod model;
 mod mujoco_plant;
 mod pycontroller;
 mod real;
@@ -234,6 +235,92 @@ impl PyRobot {
     #[getter]
     fn dof(&self) -> usize {
         self.n()
+    }
+
+    /// The robot's name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.robot.name
+    }
+
+    /// The joints' names, from the base.
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        self.robot.joints().iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// MDH table, n × 5: sigma, alpha, d, theta_offset, r (docs/model.md §2).
+    #[getter]
+    fn mdh<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let joints = self.robot.joints();
+        array2_out(py, joints.len(), 5, |o| {
+            for (row, j) in o.chunks_mut(5).zip(joints) {
+                let m = &j.mdh;
+                let sigma = if m.joint_type == JointType::Revolute { 0.0 } else { 1.0 };
+                row.copy_from_slice(&[sigma, m.alpha, m.d, m.theta_offset, m.r_offset]);
+            }
+        })
+    }
+
+    /// Limits, n × 5: q_min, q_max, qd_max, qdd_max, tau_max (inf where unknown).
+    #[getter]
+    fn limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let joints = self.robot.joints();
+        array2_out(py, joints.len(), 5, |o| {
+            for (row, j) in o.chunks_mut(5).zip(joints) {
+                let l = &j.limits;
+                row.copy_from_slice(&[l.q_min, l.q_max, l.qd_max, l.qdd_max, l.tau_max]);
+            }
+        })
+    }
+
+    /// Gravity in the world frame (m/s², 3).
+    #[getter]
+    fn gravity_vector<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.robot.gravity().as_slice())
+    }
+
+    /// World → frame 0 transform (4 × 4).
+    #[getter]
+    fn base<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        mat4_out(py, self.robot.base())
+    }
+
+    /// Frame n → tool transform (4 × 4).
+    #[getter]
+    fn tool<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        mat4_out(py, self.robot.tool())
+    }
+
+    /// The same robot, of the same class, with other standard parameters (17n, the
+    /// order of docs/model.md §5): geometry and limits kept, the count and
+    /// finiteness checked by the core. Attributes a subclass adds are its own to copy.
+    fn with_parameters<'py>(slf: &Bound<'py, Self>, chi: Vec1<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        let chi: Vec<f64> = chi.as_array().iter().copied().collect();
+        let this = slf.borrow();
+        let robot = this.robot.with_parameters(&chi).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        // An instance of the caller's class, built from this robot's own fields, then
+        // given the new model (a subclass's __init__ is not called, as with copy).
+        let cls = slf.get_type();
+        let args = (
+            cls.clone(),
+            this.name(),
+            this.joint_names(),
+            this.mdh(py),
+            this.parameters(py),
+            this.limits(py),
+            this.gravity_vector(py),
+            this.base(py),
+            this.tool(py),
+        );
+        let new = cls.call_method1(pyo3::intern!(py, "__new__"), args)?;
+        {
+            let mut out = new.cast::<PyRobot>()?.borrow_mut();
+            out.data = Data::new(&robot);
+            out.robot = robot;
+        }
+        Ok(new)
     }
 
     /// The 17n standard parameters, joint after joint (the order of docs/model.md §5).
@@ -465,6 +552,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     pycontroller::register(m)?;
     loads::register(m)?;
+    model::register(m)?;
     limits::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;

@@ -87,23 +87,11 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 
 def _mdh_fixed(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2)."""
-    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    return np.array(
-        [
-            [ct, -st, 0.0, d],
-            [ca * st, ca * ct, -sa, -r * sa],
-            [sa * st, sa * ct, ca, r * ca],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    return _core.mdh_transform(alpha, d, theta, r)
 
 
 def _check_transform(label: str, t: np.ndarray) -> None:
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
-        raise MjcfError(f"{label} transform: expected a finite 4x4 matrix")
-    rot = t[:3, :3]
-    if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-9 or np.linalg.det(rot) < 0:
-        raise MjcfError(f"{label} transform: its 3x3 block is not a rotation (MuJoCo frames are rigid)")
+    _core.check_rigid_transform(label, t)
 
 
 def _check_robot(robot, timestep: float, integrator: str) -> str:

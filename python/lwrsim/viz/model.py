@@ -66,9 +66,9 @@ def add_assets(root: ET.Element, robot) -> None:
 
 def reach_of(robot) -> float:
     """Sum of the link lengths (frame origin to origin, and the tool), m."""
-    from ..plants.mujoco import _mdh_fixed
+    from .. import _core
 
-    ends = [_mdh_fixed(a, d, th, r)[:3, 3] for _, a, d, th, r in robot.mdh[1:]] + [robot.tool[:3, 3]]
+    ends = [_core.mdh_transform(a, d, th, r)[:3, 3] for _, a, d, th, r in robot.mdh[1:]] + [robot.tool[:3, 3]]
     return sum(float(np.linalg.norm(e)) for e in ends) + float(np.linalg.norm(robot.base[:3, 3]))
 
 

@@ -1,0 +1,54 @@
+//! The robot model's rules for Python: the parameter count per joint, the MDH
+//! transform, the rigid-transform check and the inertia about the centre of mass,
+//! each written once in lwrsim-core (docs/model.md §2, §5).
+
+use lwrsim_core::robot::{self, LinkParameters, PARAMS_PER_JOINT};
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::{mat3_out, mat4_arg, mat4_out, vec_arg, Vec1};
+
+/// Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r): frame j relative to frame j-1 (4 × 4).
+#[pyfunction]
+fn mdh_transform(py: Python<'_>, alpha: f64, d: f64, theta: f64, r: f64) -> Bound<'_, PyArray2<f64>> {
+    mat4_out(py, &robot::mdh_transform(alpha, d, theta, r))
+}
+
+/// Raises ValueError "<name> transform ..." unless `t` is a 4 × 4 rigid transform
+/// (finite, rotation block orthonormal with determinant +1, last row [0 0 0 1]).
+#[pyfunction]
+fn check_rigid_transform(name: &str, t: crate::Mat2<'_>) -> PyResult<()> {
+    let t = mat4_arg(name, &t)?;
+    match robot::rigid_transform_problem(&t) {
+        Some(problem) => Err(PyValueError::new_err(format!("{name} transform {problem}"))),
+        None => Ok(()),
+    }
+}
+
+/// A centre of mass (3) and an inertia about it (3 × 3).
+type MassDistribution<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
+/// (c, I_c) of one joint's 17 standard parameters: the centre of mass MS / M and
+/// the inertia about it, frame j (NaN where M = 0).
+#[pyfunction]
+fn inertia_at_com<'py>(py: Python<'py>, chi: Vec1<'py>) -> PyResult<MassDistribution<'py>> {
+    if chi.as_array().len() != PARAMS_PER_JOINT {
+        return Err(PyValueError::new_err(format!(
+            "chi must have {PARAMS_PER_JOINT} entries (one joint's standard parameters), got {}",
+            chi.as_array().len()
+        )));
+    }
+    let chi = vec_arg("chi", &chi, PARAMS_PER_JOINT)?;
+    let (c, i_c) = LinkParameters::from_array(&chi).inertia_at_com();
+    Ok((Array1::from(vec![c.x, c.y, c.z]).into_pyarray(py), mat3_out(py, &i_c)))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("PARAMS_PER_JOINT", PARAMS_PER_JOINT)?;
+    m.add_function(wrap_pyfunction!(mdh_transform, m)?)?;
+    m.add_function(wrap_pyfunction!(check_rigid_transform, m)?)?;
+    m.add_function(wrap_pyfunction!(inertia_at_com, m)?)?;
+    Ok(())
+}
