@@ -27,7 +27,7 @@ from .compare import Comparison, compare
 from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .identify import Identification, IdentificationError, Measurements, identify
 from .results import Result
-from .robot import PARAM_NAMES, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
 from .run import reference, run
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .urdf import UrdfError, UrdfWarning
@@ -42,6 +42,7 @@ __all__ = [
     "BaseParameters",
     "InertiaCheck",
     "PARAM_NAMES",
+    "PARAMS_PER_JOINT",
     "builtin_robots",
     "Scenario",
     "ScenarioError",

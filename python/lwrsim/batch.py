@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .robot import PARAM_NAMES, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from .scenario import Scenario, ScenarioError
 
 # The most runs one study may hold (a grid of 10^9 is refused before anything runs).
@@ -321,9 +321,9 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
         keys = tuple(c for c in e if c[2] == prefix)
         if keys:
             groups.setdefault(keys, []).append(r)
-    n = len(chi) // 17
+    n = len(chi) // PARAMS_PER_JOINT
     for keys, rows in groups.items():
-        m = np.tile(chi.reshape(n, 17), (len(rows), 1, 1))
+        m = np.tile(chi.reshape(n, PARAMS_PER_JOINT), (len(rows), 1, 1))
         vals = np.array([[edits[r][c] for c in keys] for r in rows])
         for k, c in enumerate(keys):
             if c[4] is None:
@@ -331,7 +331,7 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
         for k, c in enumerate(keys):
             if c[4] is not None:
                 m[:, c[3], c[4]] = vals[:, k]
-        m = m.reshape(len(rows), 17 * n)
+        m = m.reshape(len(rows), PARAMS_PER_JOINT * n)
         for k, r in enumerate(rows):
             out[r] = m[k]
     return out

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ._core import __version__, bryant_to_rotation
-from .robot import Robot, builtin_robots
+from .robot import PARAMS_PER_JOINT, Robot, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
 
@@ -31,7 +31,7 @@ def _robot_report(robot: Robot) -> str:
     lines.append("Standard parameters (SI; inertia about O_j in frame j)")
     names = ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"]
     lines.append(f"{'param':>6} " + " ".join(f"{n:>10}" for n in robot.joint_names))
-    chi = robot.parameters().reshape(robot.dof, 17)
+    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     for k, name in enumerate(names):
         lines.append(f"{name:>6} " + " ".join(f"{chi[j, k]:>10.5g}" for j in range(robot.dof)))
     lines.append("")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import PARAM_NAMES, BaseParameters, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot
 
 # Friction and offset parameters: with what="friction" only these are identified,
 # every other parameter is kept from the a-priori robot.
@@ -264,7 +264,7 @@ class Identification:
             "notes": list(self.notes),
         }
         if self.robot is not None:
-            p = self.robot.parameters().reshape(len(self.joint_names), 17)
+            p = self.robot.parameters().reshape(len(self.joint_names), PARAMS_PER_JOINT)
             keys = FRICTION[3:] if self.side == "link" else FRICTION
             out["identified_robot"] = {
                 name: {k: num(p[j, PARAM_NAMES.index(k)]) for k in keys}
@@ -394,7 +394,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     chi0 = robot.parameters()
     rows = np.arange(len(bp))
     if what == "friction":
-        rows = np.array([i for i, c in enumerate(bp.columns) if PARAM_NAMES[c % 17] in FRICTION])
+        rows = np.array([i for i, c in enumerate(bp.columns) if PARAM_NAMES[c % PARAMS_PER_JOINT] in FRICTION])
     cols, k = bp.columns[rows], bp.K[rows]
     names = [bp.names[i] for i in rows]
     c = len(cols)
@@ -413,7 +413,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         for j in range(n):
             for name, col in zip(("Fvl", "Fcl", "Fcm"), _friction):
                 if col is not None:
-                    w_all[:, j, 17 * j + PARAM_NAMES.index(name)] = col[:, j]
+                    w_all[:, j, PARAMS_PER_JOINT * j + PARAM_NAMES.index(name)] = col[:, j]
     g = w_all[:, :, cols]
     known = tau_apriori - g @ (k @ chi0) if what == "friction" else np.zeros_like(tau)
     y = tau - known
@@ -509,7 +509,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
                     f"the consistent solution is not a valid robot ({e}); solver status {solver['status']}") from None
             notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
     neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
-           if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
+           if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
     if neg:
         notes.append("negative friction estimate(s): " + ", ".join(neg)
                      + " (a negative coefficient feeds energy into a simulation)")
@@ -551,12 +551,12 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     # link), and the others where they are a base column themselves; one
     # regrouped into another's column (e.g. Fvm1 into Fvl1 on the motor side,
     # Ia1 into ZZ1R) keeps its a-priori value, as in the least-squares path.
-    base = np.zeros(17 * n, dtype=bool)
+    base = np.zeros(PARAMS_PER_JOINT * n, dtype=bool)
     base[bp.columns] = True
-    free = np.zeros(17 * n, dtype=bool)
+    free = np.zeros(PARAMS_PER_JOINT * n, dtype=bool)
     for j in range(n):
         for kk, name in enumerate(PARAM_NAMES):
-            col = 17 * j + kk
+            col = PARAMS_PER_JOINT * j + kk
             if what == "friction":
                 free[col] = name in FRICTION and base[col]
             else:
@@ -578,7 +578,7 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     h, gv = prob.reduce(a * scale, yv * scale)
     if friction_prior > 0:  # μ (Fv - Fv0)², Fv = scale · u
         for i, col in enumerate(prob.index):
-            if PARAM_NAMES[col % 17] in ("Fvl", "Fvm"):
+            if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fvm"):
                 h[i, i] += friction_prior * prob.scale[i] ** 2
                 gv[i] += friction_prior * prob.scale[i] * chi0[col]
     chi, status = prob.solve(h, gv, lam)

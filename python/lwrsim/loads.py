@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .robot import PARAM_NAMES, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 
 _P = {k: i for i, k in enumerate(PARAM_NAMES)}
 
@@ -56,7 +56,7 @@ def with_payload(robot: Robot, payload: dict | None) -> Robot:
     m, c, i_c = payload_in_last_frame(robot, payload)
     # Inertia about the frame origin: I_c + m (|c|² 1 - c cᵀ).
     j_o = i_c + m * (c @ c * np.eye(3) - np.outer(c, c))
-    chi = robot.parameters().reshape(robot.dof, 17).copy()
+    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT).copy()
     last = chi[-1]
     for name, (a, b) in {"XX": (0, 0), "XY": (0, 1), "XZ": (0, 2), "YY": (1, 1), "YZ": (1, 2), "ZZ": (2, 2)}.items():
         last[_P[name]] += j_o[a, b]

@@ -209,15 +209,15 @@ class Result:
         names are copied beside it (robot.toml, model_error_robot.toml) and named
         relative to it, so `lwrsim run DIR/scenario.toml` reruns this run, bit for
         bit, from any folder."""
-        from .scenario import _load_robot
-
         doc = json.loads(json.dumps(self.scenario.resolved))  # a deep copy of plain data
         sc = self.scenario
         for section, key, stem in (("robot", "name", "robot"), ("model_error", "robot", "model_error_robot")):
             name = doc.get(section, {}).get(key)
             if not name:
                 continue
-            src = Path(_load_robot(name, sc.base_dir, f"{section}.{key}", sc.source).source)
+            robot = sc.loaded_robot(section)
+            assert robot is not None  # the section names a robot
+            src = Path(robot.source)
             if src.is_file():
                 copy = f"{stem}{src.suffix or '.toml'}"  # robot.urdf for a robot read from a URDF
                 _atomic_write(out / copy, lambda tmp, src=src: shutil.copyfile(src, tmp))

@@ -191,6 +191,13 @@ class Scenario:
     source: str
     resolved: dict
     base_dir: Path = field(default_factory=Path.cwd)
+    robots: dict[str, Robot] = field(default_factory=dict, repr=False, compare=False)
+    """The robots the check read, by section ("robot", "model_error"): a run uses
+    these objects rather than reading the files again."""
+
+    def __getstate__(self) -> dict:
+        # Compiled robots do not pickle: a copy sent elsewhere (a Ray worker) reads them again.
+        return {**self.__dict__, "robots": {}}
 
     # --- construction ---------------------------------------------------------------
     @classmethod
@@ -207,8 +214,8 @@ class Scenario:
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
         base_dir = base_dir or Path.cwd()
-        resolved = _check(doc, source, base_dir)
-        return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir)
+        resolved, robots = _check(doc, source, base_dir)
+        return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir, robots=robots)
 
     def with_settings(self, settings: dict[str, Any]) -> Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
@@ -242,17 +249,30 @@ class Scenario:
     def __getitem__(self, section: str) -> dict:
         return self.resolved[section]
 
+    def loaded_robot(self, section: str) -> Robot | None:
+        """The robot file named by [robot] or [model_error] as read (None where
+        [model_error] names none): the object the check read, else read now."""
+        key = {"robot": "name", "model_error": "robot"}[section]
+        name = self.resolved.get(section, {}).get(key)
+        if not name:
+            return None
+        if section not in self.robots:
+            self.robots[section] = _load_robot(name, self.base_dir, f"{section}.{key}", self.source)
+        return self.robots[section]
+
     def robot(self) -> Robot:
         """The plant's robot (friction removed when plant.friction is false)."""
-        robot = _load_robot(self.resolved["robot"]["name"], self.base_dir, "robot.name", self.source)
+        robot = self.loaded_robot("robot")
+        assert robot is not None  # [robot] always has a name (resolved)
         return robot if self.resolved["plant"]["friction"] else robot.without_friction()
 
     def controller_model(self, plant_robot: Robot | None = None) -> Robot:
         """The controller's own model: the plant's robot unless model_error says otherwise."""
         me = self.resolved["model_error"]
         plant_robot = plant_robot or self.robot()
-        if me.get("robot"):
-            model = _load_robot(me["robot"], self.base_dir, "model_error.robot", self.source)
+        named = self.loaded_robot("model_error")
+        if named is not None:
+            model = named
             if not self.resolved["plant"]["friction"]:
                 model = model.without_friction()
         else:
@@ -459,7 +479,7 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
         sec.out[key] = v
 
 
-def _check(doc: dict, source: str, base_dir: Path) -> dict:
+def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robot]]:
     """Checks every section and reports every mistake: each section is checked on
     its own (a section that needs another, e.g. the controller the timing, is
     skipped when that one failed), and all the messages are raised together."""
@@ -614,6 +634,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
             if model.dof != n:
                 raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
+            st["model_error_robot"] = model
         scale = msec.number("scale", default=1.0, minimum=0.0, strict=True)
         if not 1e-3 <= scale <= 1e3:  # beyond, the scaled model underflows or overflows
             raise msec.error("scale", f"must be between 0.001 and 1000, got {scale:g}")
@@ -650,7 +671,8 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         raise ScenarioError.collect(errors)
     keys = ("name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output")
     optional = ("sensors", "payload", "external_wrench")
-    return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}
+    robots = {"robot": st["robot_robot"]} | ({"model_error": st["model_error_robot"]} if "model_error_robot" in st else {})
+    return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}, robots
 
 
 def hold_gain(integrator: str, substeps: int) -> float:

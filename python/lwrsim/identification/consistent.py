@@ -21,7 +21,7 @@ import warnings
 
 import numpy as np
 
-from ..robot import PARAM_NAMES
+from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 NONNEGATIVE = ("Ia", "Fvm", "Fcm", "Fvl", "Fcl")
@@ -36,7 +36,7 @@ class SolverWarning(UserWarning):
 
 
 def pseudo_inertia(chi_link: np.ndarray) -> np.ndarray:
-    """4 × 4 pseudo-inertia of one joint's 17 standard parameters."""
+    """4 × 4 pseudo-inertia of one joint's standard parameters."""
     p = dict(zip(PARAM_NAMES, chi_link))
     i = np.array([[p["XX"], p["XY"], p["XZ"]], [p["XY"], p["YY"], p["YZ"]], [p["XZ"], p["YZ"], p["ZZ"]]])
     j = np.zeros((4, 4))
@@ -83,7 +83,7 @@ class ConsistentProblem:
         self.nv = nv
         # Variables scaled by the a-priori magnitude (masses at least 0.1 kg,
         # the rest at least 0.01), so the solver sees numbers of order one.
-        scale = np.array([max(abs(x), 0.1 if PARAM_NAMES[c % 17] == "M" else 1e-2)
+        scale = np.array([max(abs(x), 0.1 if PARAM_NAMES[c % PARAMS_PER_JOINT] == "M" else 1e-2)
                           for c, x in enumerate(self.chi0)])
         self.scale = scale[self.index]
         pos = {c: i for i, c in enumerate(self.index)}
@@ -93,15 +93,15 @@ class ConsistentProblem:
 
         def affine(j, fn):
             """fn(chi_link) linear in the link's parameters -> (constant, {u index: coefficient})."""
-            o = 17 * j
-            link0 = np.where(self.free[o:o + 17], 0.0, self.chi0[o:o + 17])
+            o = PARAMS_PER_JOINT * j
+            link0 = np.where(self.free[o:o + PARAMS_PER_JOINT], 0.0, self.chi0[o:o + PARAMS_PER_JOINT])
             const = fn(link0)
             coef = {}
-            for k in range(17):
+            for k in range(PARAMS_PER_JOINT):
                 if self.free[o + k]:
-                    e = np.zeros(17)
+                    e = np.zeros(PARAMS_PER_JOINT)
                     e[k] = self.scale[pos[o + k]]
-                    coef[pos[o + k]] = fn(e) - fn(np.zeros(17))
+                    coef[pos[o + k]] = fn(e) - fn(np.zeros(PARAMS_PER_JOINT))
             return const, coef
 
         # Linear inequalities a·u + c >= 0 (rows), and the 4x4 PSD blocks.
@@ -116,7 +116,7 @@ class ConsistentProblem:
 
         self.psd = []  # per link: (j, constant J̃, {i: B̃_i})
         for j in range(n):
-            o = 17 * j
+            o = PARAMS_PER_JOINT * j
             for name in NONNEGATIVE:
                 c = o + PARAM_NAMES.index(name)
                 if self.free[c]:
@@ -126,7 +126,7 @@ class ConsistentProblem:
             # Each link's J in the frame of its a-priori one: J̃ = L⁻¹ J L⁻ᵀ with
             # J0 = L Lᵀ. Congruence keeps J ⪰ 0, makes J0 the identity (every link's
             # cone of order one, however small the link) and D(J‖J0) = D(J̃‖1).
-            j0 = pseudo_inertia(self.chi0[o:o + 17])
+            j0 = pseudo_inertia(self.chi0[o:o + PARAMS_PER_JOINT])
             linv = np.linalg.inv(np.linalg.cholesky(j0))
             const, coef = affine(j, lambda chi, linv=linv: linv @ pseudo_inertia(chi) @ linv.T)
             self.psd.append((j, const, coef))
@@ -251,7 +251,7 @@ class ConsistentProblem:
         # Inequalities hold to the solver's tolerance: a coefficient of -1e-10 is 0.
         for j in range(self.robot.dof):
             for name in NONNEGATIVE:
-                c = 17 * j + PARAM_NAMES.index(name)
+                c = PARAMS_PER_JOINT * j + PARAM_NAMES.index(name)
                 if self.free[c] and chi[c] < 0:
                     chi[c] = 0.0
         return chi, status

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._core import rotation_to_bryant
-from ..robot import PARAM_NAMES, Robot
+from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 
 
 def robot_document(robot: Robot, name: str | None = None, description: str | None = None) -> dict:
@@ -19,7 +19,7 @@ def robot_document(robot: Robot, name: str | None = None, description: str | Non
         return {"translation": [float(x) for x in t[:3, 3]],
                 "bryant": [float(x) for x in rotation_to_bryant(np.ascontiguousarray(t[:3, :3]))]}
 
-    chi = robot.parameters().reshape(robot.dof, 17)
+    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     joints = []
     for j, jname in enumerate(robot.joint_names):
         sigma, alpha, d, theta, r = robot.mdh[j]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..robot import PARAM_NAMES
+from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 TOOL_FRAME = "tool"
 """Name of the operational frame added at the tool point (nTE on the last joint)."""
@@ -38,7 +38,7 @@ def mdh_placement(alpha: float, d: float, theta_offset: float, r: float) -> np.n
 
 def link_inertia(chi_j: np.ndarray):
     """Mass, centre of mass and inertia about the centre of mass of one link
-    from its 17 standard parameters (J about O_j, tensor elements)."""
+    from its standard parameters (J about O_j, tensor elements)."""
     p = dict(zip(PARAM_NAMES, np.asarray(chi_j, dtype=float)))
     m = p["M"]
     ms = np.array([p["MX"], p["MY"], p["MZ"]])
@@ -69,12 +69,12 @@ def to_pinocchio(robot):
             placement = robot.base @ placement
         joint = pin.JointModelRZ() if sigma == 0 else pin.JointModelPZ()
         parent = model.addJoint(parent, joint, pin.SE3(placement[:3, :3], placement[:3, 3]), name)
-        m, c, i_c = link_inertia(chi[17 * j : 17 * (j + 1)])
+        m, c, i_c = link_inertia(chi[PARAMS_PER_JOINT * j : PARAMS_PER_JOINT * (j + 1)])
         if not m > 0:
             raise ValueError(f"joint {j + 1} ({name}): Pinocchio needs a mass > 0, got {m}")
         model.appendBodyToJoint(parent, pin.Inertia(m, c, i_c), pin.SE3.Identity())
     tool = robot.tool
     model.addFrame(pin.Frame(TOOL_FRAME, parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME))
-    model.armature = np.array([chi[17 * j + PARAM_NAMES.index("Ia")] for j in range(robot.dof)])
+    model.armature = np.array([chi[PARAMS_PER_JOINT * j + PARAM_NAMES.index("Ia")] for j in range(robot.dof)])
     model.gravity.linear = np.asarray(robot.gravity_vector, dtype=float)
     return model
