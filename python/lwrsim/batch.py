@@ -539,7 +539,7 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             progress: Callable[[int], Any] | None) -> dict:
     """Runs the prepared runs in the core; returns the rows in order."""
     count = len(runs)
-    rows: dict[str, list] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
                              "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
                              "logs": [None] * count}
     figs: dict[str, list] = {f: [None] * count for f in FIGURES}
@@ -568,7 +568,9 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             specs.append((p.reference, p.controller, p.plant, p.ts, p.duration, p.delay, r.model_chi, r.plant_chi))
         base_done = done_before[0]
         cb = (lambda d, b=base_done: progress(b + d)) if progress else None
-        raw = _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb)
+        # Read by column name: a plain mapping (the stub's TypedDict wants literal keys).
+        raw: dict[str, Any] = dict(
+            _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb))
         for k, i in enumerate(idx):
             for f in ("status", "message", "time", "joint", "seconds", "samples"):
                 rows[f][i] = raw[f][k]

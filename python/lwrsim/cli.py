@@ -113,7 +113,7 @@ def _clean(a, digits: int = 6):
 def _parse_settings(items: list[str]) -> dict:
     """--set key=value pairs; values are read as TOML values (numbers, lists, true),
     anything else as a string."""
-    import tomllib
+    from .tomlread import tomllib
 
     out = {}
     for item in items:
@@ -240,6 +240,7 @@ def _cmd_compare(args) -> int:
     comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
     if args.format == "mat":
         for r in comp.results.values():
+            assert r.out_dir is not None  # each result was saved under out
             r.to_mat(r.out_dir / "timeseries.mat")
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")

@@ -9,10 +9,13 @@ from __future__ import annotations
 import importlib
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 # The module (the package's name `batch` is the function).
-B = importlib.import_module(".batch", __package__)
+if TYPE_CHECKING:  # the checker reads the module itself
+    import lwrsim.batch as B
+else:
+    B = importlib.import_module(".batch", __package__)
 
 
 def _chunk(scenario, variations: list[dict], every: int) -> dict:

@@ -35,9 +35,11 @@ class Comparison:
         """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html)."""
         from .viz.report import ReportError, comparison_report
 
-        if out is None and self.out_dir is None:
+        if out is not None:
+            return comparison_report(self, Path(out))
+        if self.out_dir is None:
             raise ReportError("no output file: give out= (the comparison has no output directory)")
-        return comparison_report(self, Path(out) if out is not None else Path(self.out_dir) / "report.html")
+        return comparison_report(self, Path(self.out_dir) / "report.html")
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """comparison.json, the figures and one run directory per plant, in a

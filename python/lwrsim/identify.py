@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
 
 # Friction and offset parameters: with what="friction" only these are identified,
 # every other parameter is kept from the a-priori robot.
@@ -74,8 +74,8 @@ class Measurements:
         if missing:
             raise IdentificationError(
                 f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data.files)})")
-        arrays = [np.asarray(data[k], dtype=float) for k in keys]
-        m = cls(*arrays, source=str(path))
+        t, q, qd, qdd, tau = (np.asarray(data[k], dtype=float) for k in keys)
+        m = cls(t, q, qd, qdd, tau, source=str(path))
         m.check()
         return m
 
@@ -163,7 +163,7 @@ class Identification:
     """
 
     what: str
-    side: str
+    side: Side
     weights: str
     names: list[str]  # the identified base parameters
     regrouping: list[str]  # what each one is, in standard parameters
@@ -179,9 +179,9 @@ class Identification:
     robot: Robot | None  # the identified robot, or None (see notes)
     chi: np.ndarray  # standard parameters reproducing the estimates (others a-priori)
     joint_names: list[str]
+    columns: np.ndarray = field(repr=False)  # base columns in the standard parameter vector
+    fitted: np.ndarray = field(repr=False)  # (N, n) torques the estimates give on the samples
     notes: list[str] = field(default_factory=list)
-    columns: np.ndarray = field(default=None, repr=False)  # base columns in the 17n vector
-    fitted: np.ndarray = field(default=None, repr=False)  # (N, n) torques the estimates give on the samples
     method: str = "wls"
     solver: dict | None = None  # consistent: solver name, status, regularisation weight
 
@@ -296,7 +296,7 @@ class Identification:
 _BASE_CACHE: dict = {}
 
 
-def base_parameters(robot: Robot, side: str) -> BaseParameters:
+def base_parameters(robot: Robot, side: Side) -> BaseParameters:
     """The robot's base parameters, cached per robot object (robots are
     immutable; the entry holds the robot so its id is not reused)."""
     key = (id(robot), side)
@@ -326,7 +326,7 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
             f"separate {combo} (each parameter scaled by its column norm)")
 
 
-def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all", train=None,
+def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "all", train=None,
              weights="wls", method: str = "consistent", regularization: float | None = None,
              bounds: dict | None = None, friction_prior: float = 0.0, _friction=None) -> Identification:
     """Identification of the base parameters from measured samples.
@@ -506,7 +506,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         except ValueError as e:
             if method == "consistent":  # the constraints promise a robot: never hand back a wrong one silently
                 raise IdentificationError(
-                    f"the consistent solution is not a valid robot ({e}); solver status {solver['status']}") from None
+                    f"the consistent solution is not a valid robot ({e}); solver status "
+                    f"{solver['status'] if solver else 'unknown'}") from None
             notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
     neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
            if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]

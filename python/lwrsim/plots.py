@@ -5,15 +5,17 @@ drawn from their min/max envelope per pixel column (what the pixels show)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 # Figures are built with the object API (no pyplot state, no GUI backend needed):
 # they save to PNG anywhere and display as they are in a notebook.
 from matplotlib.figure import Figure
 
-REF_STYLE = dict(color="0.35", lw=1.2, ls="--", label="reference")
-MEAS_STYLE = dict(color="C0", lw=1.0, label="measured")
-ERR_STYLE = dict(color="C3", lw=0.9)
+REF_STYLE: dict[str, Any] = dict(color="0.35", lw=1.2, ls="--", label="reference")
+MEAS_STYLE: dict[str, Any] = dict(color="C0", lw=1.0, label="measured")
+ERR_STYLE: dict[str, Any] = dict(color="C3", lw=0.9)
 
 
 def _angle_units(revolute: bool) -> tuple[float, str]:

@@ -9,10 +9,9 @@ its limits (docs/robot-file.md). Everything is checked on load; a mistake is a
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -20,11 +19,7 @@ from . import _core
 from . import data as data_files
 from . import geometry as _geometry
 from .limits import quote as _quote
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .tomlread import tomllib
 
 PARAMS_PER_JOINT: int = _core.PARAMS_PER_JOINT
 """Standard parameters per joint (docs/model.md §5), the core's count."""
@@ -33,6 +28,9 @@ PARAM_NAMES: tuple[str, ...] = tuple(_core.PARAM_NAMES)
 """The standard parameters of a joint, in regressor order (docs/model.md §5)."""
 
 DEFAULT_ROBOT = "kuka_lwr4"
+
+Side = Literal["motor", "link"]
+"""Where torques are taken: at the motor (drive inertia, motor friction included) or at the link."""
 
 # Relative margin below which an inertia counts as on the boundary of physical
 # consistency (MuJoCo, for one, refuses tensors that are exactly on it).
@@ -46,7 +44,7 @@ class RobotFileError(ValueError):
 # Physical bounds of a serial arm's description (SI). Beyond them the dynamics
 # overflow or lose positive definiteness in floating point (a length of 1e300 m,
 # a 1e-300 kg link with a centre of mass 1e298 m away); no real arm is near them.
-BOUNDS = {
+BOUNDS: dict[str, Any] = {
     "length": 100.0,       # m: |d|, |r|, base and tool translations, centre-of-mass distance
     "mass": (1e-9, 1e5),   # kg: a link's mass
     "inertia": 1e5,        # kg*m^2: |XX..ZZ|, Ia
@@ -542,7 +540,7 @@ class Robot(_core.Robot):
 
     # --- base parameters ----------------------------------------------------------
     def base_parameters(
-        self, side: str = "motor", samples: int | None = None, seed: int = 0, rtol: float = 1e-10
+        self, side: Side = "motor", samples: int | None = None, seed: int = 0, rtol: float = 1e-10
     ) -> BaseParameters:
         """Base parameters by QR with column pivoting of the regressor stacked over
         random states (Gautier 1990).

@@ -10,21 +10,16 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from . import data as data_files
 from .limits import LIMITS, check_name, quote
 from .robot import Robot, RobotFileError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .tomlread import tomllib
 
 
 class ScenarioError(ValueError):
@@ -116,6 +111,16 @@ class _Section:
         self.out[key] = v
         return v
 
+    @overload
+    def number(self, key: str, default: float, minimum: float | None = None, strict: bool = False,
+               required: bool = False) -> float: ...
+    @overload
+    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False, *,
+               required: Literal[True]) -> float: ...
+    @overload
+    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False,
+               required: bool = False) -> float | None: ...
+
     def number(self, key: str, default: float | None = None, minimum: float | None = None,
                strict: bool = False, required: bool = False) -> float | None:
         if key not in self.table:
@@ -147,11 +152,10 @@ class _Section:
         return v
 
     def per_joint(self, key: str, n: int, positive: bool = False, deg_key: str | None = None,
-                  default: np.ndarray | None = None, required: bool = True,
-                  unit: str = "", what: str = "joint") -> np.ndarray | None:
+                  default: np.ndarray | None = None, unit: str = "", what: str = "joint") -> np.ndarray:
         """A per-joint (or per-coordinate: what="coordinate") value: a scalar (the
         same for all) or a list of n numbers, in SI under `key` or in degrees under
-        `deg_key`. Recorded in SI."""
+        `deg_key`. Recorded in SI. Missing without a default: an error."""
         if deg_key and key in self.table and deg_key in self.table:
             raise self.error(key, f"give either {key} or {deg_key}, not both")
         use = deg_key if deg_key and deg_key in self.table else key
@@ -159,11 +163,9 @@ class _Section:
             if default is not None:
                 self.out[key] = [float(x) for x in default]
                 return np.asarray(default, dtype=float)
-            if required:
-                hint = f" ({unit})" if unit else ""
-                alt = f" or {deg_key}" if deg_key else ""
-                raise self.error(key, f"missing{hint}: a number or a list of {n}{alt}")
-            return None
+            hint = f" ({unit})" if unit else ""
+            alt = f" or {deg_key}" if deg_key else ""
+            raise self.error(key, f"missing{hint}: a number or a list of {n}{alt}")
         v = self.table[use]
         vals = v if isinstance(v, list) else [v] * n
         if len(vals) != n:
@@ -809,7 +811,8 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
     sec = _Section(source, "sensors", doc["sensors"], {
         "encoder_counts", "velocity", "velocity_fc", "torque_noise", "torque_bias", "torque_fc", "seed"})
     n = robot.dof
-    counts = sec.per_joint("encoder_counts", n, positive=True, required=False, unit="counts per revolution")
+    counts = (sec.per_joint("encoder_counts", n, positive=True, unit="counts per revolution")
+              if sec.has("encoder_counts") else None)
     if counts is not None and np.any(counts != np.round(counts)):
         raise sec.error("encoder_counts", f"expected whole numbers of counts, got {counts.tolist()}")
     kind = sec.choice("velocity", VELOCITY_ESTIMATES, default="exact")
@@ -824,7 +827,7 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
         raise sec.error("torque_noise", "standard deviations must be >= 0")
     sec.per_joint("torque_bias", n, default=np.zeros(n), unit="N*m")
     if sec.has("torque_fc"):
-        fc = sec.number("torque_fc", minimum=0.0, strict=True)
+        fc = sec.number("torque_fc", minimum=0.0, strict=True, required=True)
         if fc >= 0.5 / ts:
             raise sec.error("torque_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
     seed = sec.table.get("seed", 0)
@@ -890,10 +893,9 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
                     raise sec.error("t_end", f"must be after t_start ({t0:g} s), got {t1:g} s")
         if profile == "table":
             times, scale = sec.table.get("times"), sec.table.get("scale")
-            ok = (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
-                  and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                          for x in times + scale))
-            if not ok:
+            if not (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                            for x in times + scale)):
                 raise sec.error("times", "a table profile needs times (s) and scale, two lists of finite numbers "
                                          "of the same length")
             if any(b <= a for a, b in zip(times, times[1:])):

@@ -27,7 +27,7 @@ import importlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,12 +35,12 @@ from . import data as data_files
 from .scenario import Scenario, ScenarioError
 
 # The module (the package's name `batch` is the function).
-B = importlib.import_module(".batch", __package__)
+if TYPE_CHECKING:  # the checker reads the module itself
+    import lwrsim.batch as B
+else:
+    B = importlib.import_module(".batch", __package__)
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .tomlread import tomllib
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
          "monte_carlo", "variations", "workers", "runs"}
@@ -209,7 +209,7 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
 
         bar = tqdm(total=len(study.variations), unit="run", desc=study.name, file=sys.stderr)
 
-    started = []
+    started: list[bool] = []
 
     def progress(done: int) -> None:
         if bar is not None:

@@ -24,6 +24,7 @@ import os
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def mdh_frames(points: list[np.ndarray], axes: list[np.ndarray], hints: list[np.
             break
         v, p, q = axes[j + 1], foot, points[j + 1]
         c = np.cross(u, v)
-        s = np.linalg.norm(c)
+        s = float(np.linalg.norm(c))
         w = q - p
         if 1e-12 < s < _NEARLY_PARALLEL:
             near.append((j, math.asin(min(s, 1.0)) if u @ v > 0 else math.pi - math.asin(min(s, 1.0))))
@@ -227,7 +228,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     links = {lk.name: lk for lk in rob.links}
     if not links:
         raise UrdfError(f"{src}: no <link> elements")
-    parent_joint: dict[str, object] = {}
+    parent_joint: dict[str, Any] = {}  # yourdfpy joints
     children: dict[str, list] = {name: [] for name in links}
     for jt in rob.joints:
         for role, link in (("parent", jt.parent), ("child", jt.child)):
@@ -430,8 +431,8 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         unknown = []
         vals = []
         for attr in ("velocity", "effort"):
-            v = getattr(lim, attr, None) if lim is not None else None
-            v = float(v) if v is not None else 0.0
+            given = getattr(lim, attr, None) if lim is not None else None
+            v = float(given) if given is not None else 0.0
             if not v > 0:
                 unknown.append(attr)
                 v = math.inf
@@ -486,7 +487,8 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
     world, placed in frame 0), its placement in that MDH frame and its geometry.
     A mesh file that cannot be found is a warning: it is never needed for the
     dynamics."""
-    out, missing = [], {}
+    out: list[dict] = []
+    missing: dict[str, str] = {}
     for lk, b in body.items():
         frame = base_t if b == 0 else frames[b - 1]
         for vis in links[lk].visuals or []:
@@ -542,7 +544,7 @@ def write_urdf(robot, path) -> Path:
     link_names = [f"link_{nm}" for nm in names]
     links = [yourdfpy.Link(name="base")]
     joints = []
-    visuals = {}
+    visuals: dict[int, list[dict]] = {}
     for v in robot.info.urdf_visuals:
         visuals.setdefault(v["body"], []).append(v)
     for j in range(n):

@@ -86,7 +86,7 @@ class ConsistentProblem:
         scale = np.array([max(abs(x), 0.1 if PARAM_NAMES[c % PARAMS_PER_JOINT] == "M" else 1e-2)
                           for c, x in enumerate(self.chi0)])
         self.scale = scale[self.index]
-        pos = {c: i for i, c in enumerate(self.index)}
+        pos = {int(c): i for i, c in enumerate(self.index)}
         unknown = set(bounds or {}) - set(robot.joint_names)
         if unknown:
             raise ValueError(f"bounds: unknown joint(s) {sorted(unknown)} (joints: {robot.joint_names})")
@@ -146,7 +146,7 @@ class ConsistentProblem:
                         geq(*affine(j, fn))
         self.lin_a = np.array(lin_a).reshape(-1, nv)
         self.lin_c = np.array(lin_c)
-        self._cache = {}
+        self._cache: dict[bool, tuple] = {}
 
     def _constraints(self, regularised: bool):
         """A, b, cones over x = [u, (Z_j lower triangle (10), t_j (4)) per link]."""

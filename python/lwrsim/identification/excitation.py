@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -219,7 +220,7 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
     out.mkdir(parents=True, exist_ok=True)
     traj = FourierTrajectory(traj.period, traj.a, traj.b, traj.q0, int(periods))
     robot_name = robot.source if robot.source.endswith(".toml") and not _builtin(robot) else robot.name
-    doc = {
+    doc: dict[str, Any] = {
         "name": "excitation",
         "description": (f"Optimised Fourier excitation ({info['harmonics']} harmonics, period {traj.period:g} s, "
                         f"{periods} periods; cond(W_b) {info['condition']:.3g}) tracked by computed torque"),

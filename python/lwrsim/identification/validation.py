@@ -20,6 +20,7 @@ their Σ_j RMS_j²), the friction law on slow_fast; blocks is reported only.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -118,12 +119,15 @@ def choose_regularization(robot, data, lambdas=LAMBDAS, **options) -> tuple[floa
     return best["regularization"], rows
 
 
-def friction_columns(law: str, vs: float, qd: np.ndarray):
+def friction_columns(law: str, vs: float | None, qd: np.ndarray):
     """Regressor columns of a friction law per joint: (viscous column, Coulomb
-    column, extra column or None), each N × n."""
+    column, extra column or None), each N × n; vs: the law's velocity scale
+    (None for viscous + Coulomb, which has none)."""
     sign = np.sign(qd)
     if law == "viscous+Coulomb":
         return qd, sign, None
+    if vs is None:
+        raise IdentificationError(f"friction law {law!r} needs a velocity scale v_s")
     if law == "tanh Coulomb":
         return qd, np.tanh(qd / vs), None
     if law == "Stribeck":
@@ -133,7 +137,7 @@ def friction_columns(law: str, vs: float, qd: np.ndarray):
     raise IdentificationError(f"friction law must be one of {', '.join(FRICTION_LAWS)}, got {law!r}")
 
 
-def compare_friction_laws(robot, data, regularization: float, **options) -> list[dict]:
+def compare_friction_laws(robot, data, regularization: float | None, **options) -> list[dict]:
     """Each law (and velocity scale) on slow→fast and blocks, the rigid body
     identified with it (consistent, the same λ). The extra term's coefficient is
     constrained >= 0 like the others. Evaluation only: the robot files carry
@@ -147,7 +151,7 @@ def compare_friction_laws(robot, data, regularization: float, **options) -> list
     first = (np.arange(len(data)) < len(data) // 2)[:, None]
     for law in FRICTION_LAWS:
         for vs in VELOCITY_SCALES.get(law, (None,)):
-            res = {"law": law, "formula": FRICTION_LAWS[law], "v_s": vs}
+            res: dict[str, Any] = {"law": law, "formula": FRICTION_LAWS[law], "v_s": vs}
             for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
@@ -175,12 +179,12 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     """Chooses what is chosen on slow→fast (λ for the consistent method, given
     or from LAMBDAS), reports both validations, then identifies on every
     sample. Returns (identification on all samples, report dict)."""
-    options = {"what": what, "side": side}
+    options: dict[str, Any] = {"what": what, "side": side}
     if bounds:
         if method != "consistent":
             raise IdentificationError("bounds need the consistent method")
         options["bounds"] = bounds
-    report = {"method": method, "what": what, "side": side, "bounds": bounds or None,
+    report: dict[str, Any] = {"method": method, "what": what, "side": side, "bounds": bounds or None,
               "validation_protocol": {
                   "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
                                "the faster ones are held out",
@@ -197,7 +201,7 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     else:
         lam = regularization
         report["regularization"] = {"chosen": lam, "by": "given" if lam is not None else "not used"}
-    kw = {"method": method, **options}
+    kw: dict[str, Any] = {"method": method, **options}
     if method == "consistent":
         if lam is not None:
             kw["regularization"] = lam
@@ -255,7 +259,7 @@ def load_bounds(path, robot) -> dict:
     mass = [lo, hi] (kg), com_min = [x, y, z], com_max = [x, y, z] (m, frame j)."""
     import math
 
-    import tomllib
+    from ..tomlread import tomllib
 
     try:
         doc = tomllib.loads(open(path).read())

@@ -21,7 +21,7 @@ def envelope_indices(n: int, columns: int = ENVELOPE_COLUMNS, y: np.ndarray | No
         return np.unique(np.linspace(0, n - 1, 3 * columns).astype(int))
     y = y.reshape(n, -1)
     edges = np.linspace(0, n, columns + 1).astype(int)
-    keep = [edges[:-1], [n - 1]]
+    keep = [edges[:-1], np.array([n - 1])]
     for a in y.T:
         keep.append(_arg_reduce(a, edges, np.argmin))
         keep.append(_arg_reduce(a, edges, np.argmax))

@@ -56,11 +56,7 @@ def load_run(run_dir: str | Path) -> Result:
     corrupt file."""
     from ..robot import RobotFileError
     from ..scenario import Scenario, ScenarioError
-
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
+    from ..tomlread import tomllib
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():

@@ -1,0 +1,11 @@
+"""The TOML reader: the standard library's tomllib from Python 3.11, its backport
+tomli on Python 3.10 (a dependency there)."""
+
+import sys
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["tomllib"]
