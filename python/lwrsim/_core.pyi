@@ -46,6 +46,24 @@ def sample_count(duration: float, ts: float, columns: int = 1) -> int:
     """Samples at 0, ts, ..., floor(duration/ts) ts; LimitError when samples ×
     columns exceeds LIMITS["max_log_values"]."""
 
+# --------------------------------------------------------------------- scenario rules
+
+ANALYTIC_INTEGRATORS: list[str]
+"""The analytic plant's integrators; the first is the default."""
+FRICTION_COMPENSATIONS: list[str]
+"""Computed torque's friction compensations; the first is the default."""
+
+class _IgmDefaults(TypedDict):
+    tolerance: float
+    damping: float
+    sigma_threshold: float
+
+IGM_DEFAULTS: _IgmDefaults
+"""The IGM's default tolerance (m and rad), damping and σ threshold."""
+
+def gains_from_omega(omega: npt.ArrayLike, zeta: npt.ArrayLike) -> tuple[_Array, _Array]:
+    """(Kp, Kv) = (ω², 2ζω), per joint."""
+
 # --------------------------------------------------------------------- the robot
 
 class Robot:

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, overload
 
 import numpy as np
 
+from . import _core
 from . import data as data_files
 from .limits import LIMITS, check_name, quote
 from .robot import Robot, RobotFileError
@@ -40,11 +42,10 @@ class ScenarioError(ValueError):
 
 PLANTS = ("analytic", "mujoco")
 INTEGRATORS = {
-    "analytic": ("time_stepping", "rk4"),
+    "analytic": tuple(_core.ANALYTIC_INTEGRATORS),  # the core's plant; the first is the default
     "mujoco": ("implicitfast", "implicit", "rk4", "euler"),
 }
-CONTROLLERS = ("pid", "computed_torque", "python")
-FRICTION_COMPENSATION = ("model", "desired", "none")
+FRICTION_COMPENSATION = tuple(_core.FRICTION_COMPENSATIONS)  # the first is the default
 REFERENCES = ("joint", "cartesian", "fourier")
 ORIENTATION_MODES = ("bryant", "geodesic")
 
@@ -439,9 +440,10 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     sec.number("dwell", default=0.0, minimum=0.0)
     _joint_speed_limits(sec, robot, "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2")
     sec.number("approach_dwell", default=0.0, minimum=0.0)
-    sec.number("igm_tolerance", default=1e-10, minimum=0.0, strict=True)
-    sec.number("igm_damping", default=0.05, minimum=0.0)
-    sec.number("igm_sigma_threshold", default=0.05, minimum=0.0)
+    igm = _core.IGM_DEFAULTS
+    sec.number("igm_tolerance", default=igm["tolerance"], minimum=0.0, strict=True)
+    sec.number("igm_damping", default=igm["damping"], minimum=0.0)
+    sec.number("igm_sigma_threshold", default=igm["sigma_threshold"], minimum=0.0)
     # Unreachable targets are refused here, before anything runs.
     from .geometry import reach
 
@@ -575,57 +577,17 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
     def controller():
         # points: None when the reference failed (its own error is reported); the PID's
         # stability over the reference's inertias is then left until it is fixed.
-        robot, points, ts = st["robot_robot"], st.get("points"), st["timing"]["ts"]
-        delay = st["timing"]["delay_samples"]
-        n = robot.dof
         plant = st.get("plant")  # the ideal hold while [plant] has its own error
-        hold = hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5
-        csec = _Section(source, "controller", doc.get("controller"),
-                        {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction",
-                         "object", "params"})
-        ctype = csec.choice("type", CONTROLLERS)
-        if ctype == "python":
-            _python_controller_section(csec, base_dir)
-        elif ctype == "pid":
-            for key in ("omega", "zeta", "kv", "friction", "object", "params"):
-                if csec.has(key):
-                    raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
-            csec.per_joint("kp", n, unit="N*m/rad")
-            csec.per_joint("ki", n, unit="N*m/(rad*s)")
-            csec.per_joint("kd", n, unit="N*m*s/rad")
-            for key in ("kp", "ki", "kd"):
-                if any(x < 0 for x in csec.out[key]):
-                    raise csec.error(key, "gains must be >= 0")
-            csec.number("fc", default=50.0, minimum=0.0, strict=True)
-            if csec.out["fc"] >= 0.5 / ts:
-                raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
-                                       f"frequency {0.5 / ts:g} Hz of timing.ts")
-            if csec.has("i_max"):
-                csec.per_joint("i_max", n, positive=True, unit="rad*s")
-            csec.boolean("gravity_compensation", default=False)
-            if points is not None:
-                _check_pid_stability(csec, robot, points, ts, delay, hold)
-        else:
-            for key in ("object", "params"):
-                if csec.has(key):
-                    raise csec.error(key, 'only for controller.type = "python"')
-            for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
-                if csec.has(key):
-                    raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
-            if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
-                raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
-            if csec.has("kp") or csec.has("kv"):
-                if csec.has("zeta"):
-                    raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
-                kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
-                kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
-            else:
-                omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
-                zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
-                with np.errstate(over="ignore"):  # an overflowing gain is refused as unstable
-                    kp, kvg = omega**2, 2 * zeta * omega
-            csec.choice("friction", FRICTION_COMPENSATION, default="model")
-            _check_ctc_stability(csec, kp, kvg, ts, delay, hold)
+        ctx = _ControllerContext(
+            robot=st["robot_robot"], points=st.get("points"), ts=st["timing"]["ts"],
+            delay=st["timing"]["delay_samples"], base_dir=base_dir,
+            hold=hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5)
+        csec = _Section(source, "controller", doc.get("controller"), set().union(*CONTROLLER_FIELDS.values()))
+        kind = csec.choice("type", CONTROLLERS)
+        for key in csec.table:
+            if key not in CONTROLLER_FIELDS[kind]:
+                raise csec.error(key, _not_a_field(kind, key))
+        CONTROLLER_KINDS[kind](csec, ctx)
         st["controller"] = csec.out
 
     def model_error():
@@ -675,6 +637,89 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
     optional = ("sensors", "payload", "external_wrench")
     robots = {"robot": st["robot_robot"]} | ({"model_error": st["model_error_robot"]} if "model_error_robot" in st else {})
     return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}, robots
+
+
+# --- controller kinds (docs/scenario-file.md [controller]): one check each ----------------
+
+
+@dataclass(frozen=True)
+class _ControllerContext:
+    """What a controller's check needs from the other sections."""
+
+    robot: Robot
+    points: np.ndarray | None  # joint configurations along the reference (None: it failed its own check)
+    ts: float
+    delay: int
+    hold: float  # the plant's hold gain (hold_gain)
+    base_dir: Path
+
+
+def _pid_section(sec: _Section, ctx: _ControllerContext) -> None:
+    n = ctx.robot.dof
+    sec.per_joint("kp", n, unit="N*m/rad")
+    sec.per_joint("ki", n, unit="N*m/(rad*s)")
+    sec.per_joint("kd", n, unit="N*m*s/rad")
+    for key in ("kp", "ki", "kd"):
+        if any(x < 0 for x in sec.out[key]):
+            raise sec.error(key, "gains must be >= 0")
+    sec.number("fc", default=50.0, minimum=0.0, strict=True)
+    if sec.out["fc"] >= 0.5 / ctx.ts:
+        raise sec.error("fc", f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "
+                              f"frequency {0.5 / ctx.ts:g} Hz of timing.ts")
+    if sec.has("i_max"):
+        sec.per_joint("i_max", n, positive=True, unit="rad*s")
+    sec.boolean("gravity_compensation", default=False)
+    if ctx.points is not None:
+        _check_pid_stability(sec, ctx.robot, ctx.points, ctx.ts, ctx.delay, ctx.hold)
+
+
+def _computed_torque_section(sec: _Section, ctx: _ControllerContext) -> None:
+    n = ctx.robot.dof
+    if sec.has("omega") and (sec.has("kp") or sec.has("kv")):
+        raise sec.error("omega", "give either omega (and zeta) or kp and kv, not both")
+    if sec.has("kp") or sec.has("kv"):
+        if sec.has("zeta"):
+            raise sec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
+        kp = sec.per_joint("kp", n, positive=True, unit="1/s^2")
+        kv = sec.per_joint("kv", n, positive=True, unit="1/s")
+    else:
+        omega = sec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
+        zeta = sec.per_joint("zeta", n, positive=True, default=np.ones(n))
+        kp, kv = _core.gains_from_omega(omega, zeta)  # an overflowing gain is refused as unstable
+    sec.choice("friction", FRICTION_COMPENSATION, default=FRICTION_COMPENSATION[0])
+    _check_ctc_stability(sec, kp, kv, ctx.ts, ctx.delay, ctx.hold)
+
+
+def _python_section(sec: _Section, ctx: _ControllerContext) -> None:
+    _python_controller_section(sec, ctx.base_dir)
+
+
+CONTROLLER_KINDS: dict[str, Callable[[_Section, _ControllerContext], None]] = {
+    "pid": _pid_section,
+    "computed_torque": _computed_torque_section,
+    "python": _python_section,
+}
+"""controller.type → its check, which fills the section's resolved fields."""
+
+CONTROLLERS = tuple(CONTROLLER_KINDS)
+
+CONTROLLER_FIELDS: dict[str, set[str]] = {
+    "pid": {"type", "kp", "ki", "kd", "fc", "i_max", "gravity_compensation"},
+    "computed_torque": {"type", "omega", "zeta", "kp", "kv", "friction"},
+    "python": {"type", "object", "params"},
+}
+"""The fields each controller kind takes."""
+
+
+
+def _not_a_field(kind: str, key: str) -> str:
+    if kind == "computed_torque" and key in ("object", "params"):
+        return 'only for controller.type = "python"'
+    return {
+        "pid": "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)",
+        "computed_torque": "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)",
+        "python": "not a python-controller field (it takes object and params)",
+    }[kind]
 
 
 def hold_gain(integrator: str, substeps: int) -> float:
@@ -783,9 +828,6 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
     arguments of a class. Imported here so a wrong name fails before the run."""
     from .controllers import load_object
 
-    for key in sec.table:
-        if key not in ("type", "object", "params"):
-            raise sec.error(key, "not a python-controller field (it takes object and params)")
     spec = sec.string("object")
     if spec is None:
         raise sec.error("object", 'missing: "module:attribute" or "path/to/file.py:attribute"')

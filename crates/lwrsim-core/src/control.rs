@@ -210,6 +210,9 @@ pub enum FrictionCompensation {
 }
 
 impl FrictionCompensation {
+    /// Every mode, in the order a scenario lists them (the first is the default).
+    pub const ALL: [Self; 3] = [Self::Model, Self::Desired, Self::None];
+
     pub fn parse(s: &str) -> Result<Self, ControlError> {
         match s {
             "model" => Ok(Self::Model),
@@ -226,6 +229,14 @@ impl FrictionCompensation {
             Self::None => "none",
         }
     }
+}
+
+/// The computed-torque gains of a critically (ζ = 1) or otherwise damped error
+/// loop of natural frequency ω, per joint: Kp = ω², Kv = 2ζω (docs/model.md §16).
+pub fn gains_from_omega(omega: &[f64], zeta: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let kp = omega.iter().map(|w| w * w).collect();
+    let kv = omega.iter().zip(zeta).map(|(w, z)| 2.0 * z * w).collect();
+    (kp, kv)
 }
 
 /// Friction torque of joint j at velocity v (motor + link, viscous + Coulomb).
@@ -267,8 +278,7 @@ impl ComputedTorque {
         let n = model.dof();
         check_gains("omega", omega, n, true)?;
         check_gains("zeta", zeta, n, true)?;
-        let kp: Vec<f64> = omega.iter().map(|w| w * w).collect();
-        let kv: Vec<f64> = omega.iter().zip(zeta).map(|(w, z)| 2.0 * z * w).collect();
+        let (kp, kv) = gains_from_omega(omega, zeta);
         Self::new(model, &kp, &kv, friction)
     }
 

@@ -66,6 +66,9 @@ pub enum Integrator {
 }
 
 impl Integrator {
+    /// Every integrator, in the order a scenario lists them (the first is the default).
+    pub const ALL: [Self; 2] = [Self::TimeStepping, Self::Rk4];
+
     pub fn parse(s: &str) -> Result<Self, PlantError> {
         match s {
             "time_stepping" => Ok(Self::TimeStepping),

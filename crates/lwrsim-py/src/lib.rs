@@ -14,6 +14,7 @@ mod model;
 mod mujoco_plant;
 mod pycontroller;
 mod real;
+mod scenario_rules;
 mod sensors;
 mod sim;
 
@@ -553,6 +554,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     pycontroller::register(m)?;
     loads::register(m)?;
     model::register(m)?;
+    scenario_rules::register(m)?;
     limits::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;
