@@ -218,7 +218,11 @@ def test_cli_identify_writes_report_and_figure(tmp_path, capsys):
     assert report["what"] == "friction" and len(report["parameters"]) == 21
     assert set(report["identified_robot"]["A1"]) == {"Fvl", "Fcl", "offl"}
     assert max(report["rms"]["test"]["identified"]) < 0.5
-    assert (out / "identification.png").stat().st_size > 10_000
+    from figure_pixels import colour_mask, image
+
+    img = image(out / "identification.png")  # the identified model's torques (C0) and residuals (C3)
+    half = img.shape[1] // 2
+    assert colour_mask(img, "C0")[:, :half].sum() > 1000 and colour_mask(img, "C3")[:, half:].sum() > 1000
     assert main(["identify", str(tmp_path / "absent.npz")]) == 2
     assert "absent.npz: cannot be read" in capsys.readouterr().err
 

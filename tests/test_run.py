@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from figure_pixels import colour_mask, image
 
 import lwrsim
 from lwrsim.results import SIGNALS
@@ -52,12 +53,44 @@ def test_summary_agrees_with_the_arrays(joint_analytic):
     np.testing.assert_allclose(a["e"], e, rtol=0, atol=1e-15)
     for j, name in enumerate(result.robot.joint_names):
         js = result.summary["joints"][name]
-        assert js["max_position_error"] == pytest.approx(np.max(np.abs(e[:, j])), rel=1e-12)
-        assert js["rms_position_error"] == pytest.approx(np.sqrt(np.mean(e[:, j] ** 2)), rel=1e-12)
+        # The largest error is one of the logged ones; the RMS lies between the mean |e| and the max.
+        assert js["max_position_error"] in np.abs(e[:, j])
+        assert np.mean(np.abs(e[:, j])) <= js["rms_position_error"] <= js["max_position_error"]
         assert js["max_torque"] <= result.robot.tau_max[j] + 1e-9
     ts = result.scenario["timing"]["ts"]
     np.testing.assert_allclose(np.diff(a["t"]), ts, rtol=1e-9)
     assert a["t"][-1] >= result.summary["reference"]["duration"]
+
+
+def test_summary_of_known_errors():
+    # Closed forms: e = A sin(2π t / T) over whole periods has max A and RMS A/√2; a
+    # square wave ±B has max and RMS B; a command on its limit in 3 of 400 samples.
+    from lwrsim.results import summarize
+
+    robot = lwrsim.Robot.load()
+    n, samples = robot.dof, 400
+    t = np.arange(samples) * 1e-3
+    amp = 1e-3 * np.arange(1, n + 1)
+    e = amp * np.sin(2 * np.pi * 10 * np.arange(samples) / samples)[:, None]  # 40 samples a period: the peak is one
+    ed = np.where(np.arange(samples) % 2 == 0, 2e-2, -2e-2)[:, None] * np.ones(n)
+    tau = np.zeros((samples, n))
+    tau[10, 2] = -7.5
+    clipped = np.zeros((samples, n), dtype=bool)
+    clipped[[5, 6, 7], 4] = True
+    q = np.zeros((samples, n))
+    arrays = {"t": t, "e": e, "ed": ed, "tau_cmd": tau, "clipped": clipped, "q": q, "q_d": q + e}
+    s = summarize(arrays, robot, wall_time=0.1)
+    for j, name in enumerate(robot.joint_names):
+        js = s["joints"][name]
+        assert js["max_position_error"] == pytest.approx(amp[j], rel=1e-12)
+        assert js["rms_position_error"] == pytest.approx(amp[j] / np.sqrt(2), rel=1e-12)
+        assert js["max_velocity_error"] == js["rms_velocity_error"] == pytest.approx(2e-2, rel=1e-15)
+        assert js["max_torque"] == (7.5 if j == 2 else 0.0)
+        assert js["clipped_samples"] == (3 if j == 4 else 0)
+    assert s["max_position_error"] == pytest.approx(amp[-1], rel=1e-12)
+    assert s["clipped_samples"] == 3 and s["samples"] == samples
+    assert s["simulated_time"] == pytest.approx(0.4, rel=1e-12)
+    assert s["real_time_factor"] == pytest.approx(4.0, rel=1e-12)
 
 
 def test_run_directory(joint_analytic):
@@ -66,6 +99,15 @@ def test_run_directory(joint_analytic):
                  "timeseries.npz", "positions.png", "velocities.png", "accelerations.png", "torques.png"):
         assert (out / name).is_file(), name
         assert (out / name).stat().st_size > 0, name
+    # What the figures show: the measurement (C0) beside the reference in the left
+    # column, the error (C3) alone in the right one; the torque command (C0).
+    for name in ("positions", "velocities", "accelerations"):
+        img = image(out / f"{name}.png")
+        half = img.shape[1] // 2
+        meas, err = colour_mask(img, "C0"), colour_mask(img, "C3")
+        assert meas[:, :half].sum() > 1000 and err[:, half:].sum() > 1000, name
+        assert meas[:, half:].sum() < 50 and err[:, :half].sum() < 50, name  # (the legend's samples)
+    assert colour_mask(image(out / "torques.png"), "C0").sum() > 1000
     summary = json.loads((out / "summary.json").read_text())
     assert summary["max_position_error"] == result.summary["max_position_error"]
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
@@ -152,7 +194,10 @@ def test_cartesian_pose_arrays(cartesian_result, tmp_path):
         np.testing.assert_allclose(r.x[k, :3], t[:3, 3], atol=1e-12)
         np.testing.assert_allclose(lwrsim.bryant_to_rotation(r.x[k, 3:]), t[:3, :3], atol=1e-12)
     out = r.save(tmp_path / "cart")
-    assert (out / "cartesian.png").is_file() and (out / "path.png").is_file()
+    cart, path = image(out / "cartesian.png"), image(out / "path.png")
+    half = cart.shape[1] // 2
+    assert colour_mask(cart, "C0")[:, :half].sum() > 1000 and colour_mask(cart, "C3")[:, half:].sum() > 1000
+    assert colour_mask(path, "C0").sum() > 200  # the measured tool path
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert "x_d_theta2" in header and "x_err_rz" in header
 
@@ -186,6 +231,8 @@ def test_reference_alone(tmp_path):
     arrays = lwrsim.reference("cartesian", out=tmp_path)
     for name in ("reference.csv", "reference.npz", "reference_joints.png", "reference_pose.png"):
         assert (tmp_path / name).is_file()
+    for name in ("reference_joints", "reference_pose"):  # a trace (C0) in every axes
+        assert colour_mask(image(tmp_path / f"{name}.png"), "C0").sum() > 2000, name
     assert arrays["q_d"].shape[1] == 7 and arrays["x_d"].shape[1] == 6
     np.testing.assert_allclose(arrays["q_d"][0], 0.0, atol=1e-15)  # starts at the singular q = 0
     proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "reference", "joint", "--out", str(tmp_path / "j"),
@@ -223,5 +270,8 @@ def test_joint_on_mujoco_and_compare(tmp_path):
     for name in ("comparison.json", "compare_positions.png", "compare_torques.png", "analytic/summary.json",
                  "mujoco/model.xml"):
         assert (tmp_path / "cmp" / name).is_file(), name
+    for name in ("compare_positions", "compare_torques"):  # both plants' traces (C0, C1) and their difference (C3)
+        img = image(tmp_path / "cmp" / f"{name}.png")
+        assert all(colour_mask(img, c).sum() > 500 for c in ("C0", "C1", "C3")), name
     with_friction = lwrsim.compare("joint", output__figures=False)
     assert 0 < with_friction.summary["signals"]["q"]["all_joints_max"] < 1e-3
