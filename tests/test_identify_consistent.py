@@ -93,6 +93,7 @@ def test_consistent_fit_is_a_robot_and_no_worse_on_held_out_blocks(lwr4, real, c
     assert p[6, P.index("ZZ")] > 0 and np.all(p[:, P.index("Fvl")] >= 0)
 
 
+@pytest.mark.slow
 def test_friction_laws_compared_on_slow_to_fast(lwr4, real, chosen):
     """No alternative law beats viscous + Coulomb clearly on slow→fast: the
     best (Stribeck, v_s = 0.2 rad/s) by 8 % of Σ RMS², an advantage all in one
@@ -343,6 +344,7 @@ def test_cli_identify_refuses_a_joint_that_never_moves(tmp_path, capsys):
     assert not (tmp_path / "out" / "robot.toml").exists()
 
 
+@pytest.mark.slow
 def test_cli_excite_writes_a_runnable_scenario_and_a_trajectory(tmp_path, capsys):
     from lwrsim.cli import main
 

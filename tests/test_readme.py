@@ -83,6 +83,7 @@ def test_readme_console_block(block, tmp_path):
         _run_command(command, _fresh_folder(tmp_path, command))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_blocks("python"))))
 def test_readme_python_block(index, tmp_path):
     """Python blocks 1..index run as one script, as a reader pastes them into one

@@ -186,6 +186,7 @@ def test_cartesian_q_d_is_continuous(cartesian_result):
     assert np.all(np.isfinite(r.q_d))
 
 
+@pytest.mark.slow
 def test_cartesian_pose_arrays(cartesian_result, tmp_path):
     r = cartesian_result
     # X from the logged q, recomputed here through the DGM at a few samples.
@@ -227,6 +228,7 @@ def test_too_fast_cartesian_path_is_refused():
                    reference__kv_angular_deg_s=300, reference__ka_angular_deg_s2=3000)
 
 
+@pytest.mark.slow
 def test_reference_alone(tmp_path):
     arrays = lwrsim.reference("cartesian", out=tmp_path)
     for name in ("reference.csv", "reference.npz", "reference_joints.png", "reference_pose.png"):

@@ -163,6 +163,16 @@ impl PyRobot {
     pub(crate) fn robot(&self) -> &Robot {
         &self.robot
     }
+
+    /// An n × 5 array, one row per joint.
+    fn joint_rows<'py>(&self, py: Python<'py>, row: impl Fn(&Joint) -> [f64; 5]) -> Bound<'py, PyArray2<f64>> {
+        let joints = self.robot.joints();
+        array2_out(py, joints.len(), 5, |o| {
+            for (out, j) in o.chunks_mut(5).zip(joints) {
+                out.copy_from_slice(&row(j));
+            }
+        })
+    }
 }
 
 #[pymethods]
@@ -253,25 +263,19 @@ impl PyRobot {
     /// MDH table, n × 5: sigma, alpha, d, theta_offset, r (docs/model.md §2).
     #[getter]
     fn mdh<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let joints = self.robot.joints();
-        array2_out(py, joints.len(), 5, |o| {
-            for (row, j) in o.chunks_mut(5).zip(joints) {
-                let m = &j.mdh;
-                let sigma = if m.joint_type == JointType::Revolute { 0.0 } else { 1.0 };
-                row.copy_from_slice(&[sigma, m.alpha, m.d, m.theta_offset, m.r_offset]);
-            }
+        self.joint_rows(py, |j| {
+            let m = &j.mdh;
+            let sigma = if m.joint_type == JointType::Revolute { 0.0 } else { 1.0 };
+            [sigma, m.alpha, m.d, m.theta_offset, m.r_offset]
         })
     }
 
     /// Limits, n × 5: q_min, q_max, qd_max, qdd_max, tau_max (inf where unknown).
     #[getter]
     fn limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let joints = self.robot.joints();
-        array2_out(py, joints.len(), 5, |o| {
-            for (row, j) in o.chunks_mut(5).zip(joints) {
-                let l = &j.limits;
-                row.copy_from_slice(&[l.q_min, l.q_max, l.qd_max, l.qdd_max, l.tau_max]);
-            }
+        self.joint_rows(py, |j| {
+            let l = &j.limits;
+            [l.q_min, l.q_max, l.qd_max, l.qdd_max, l.tau_max]
         })
     }
 
