@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .robot import PARAM_NAMES, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from .scenario import Scenario, ScenarioError
 
 # The most runs one study may hold (a grid of 10^9 is refused before anything runs).
@@ -321,9 +321,9 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
         keys = tuple(c for c in e if c[2] == prefix)
         if keys:
             groups.setdefault(keys, []).append(r)
-    n = len(chi) // 17
+    n = len(chi) // PARAMS_PER_JOINT
     for keys, rows in groups.items():
-        m = np.tile(chi.reshape(n, 17), (len(rows), 1, 1))
+        m = np.tile(chi.reshape(n, PARAMS_PER_JOINT), (len(rows), 1, 1))
         vals = np.array([[edits[r][c] for c in keys] for r in rows])
         for k, c in enumerate(keys):
             if c[4] is None:
@@ -331,7 +331,7 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
         for k, c in enumerate(keys):
             if c[4] is not None:
                 m[:, c[3], c[4]] = vals[:, k]
-        m = m.reshape(len(rows), 17 * n)
+        m = m.reshape(len(rows), PARAMS_PER_JOINT * n)
         for k, r in enumerate(rows):
             out[r] = m[k]
     return out
@@ -539,7 +539,7 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             progress: Callable[[int], Any] | None) -> dict:
     """Runs the prepared runs in the core; returns the rows in order."""
     count = len(runs)
-    rows: dict[str, list] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
                              "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
                              "logs": [None] * count}
     figs: dict[str, list] = {f: [None] * count for f in FIGURES}
@@ -568,7 +568,9 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             specs.append((p.reference, p.controller, p.plant, p.ts, p.duration, p.delay, r.model_chi, r.plant_chi))
         base_done = done_before[0]
         cb = (lambda d, b=base_done: progress(b + d)) if progress else None
-        raw = _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb)
+        # Read by column name: a plain mapping (the stub's TypedDict wants literal keys).
+        raw: dict[str, Any] = dict(
+            _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb))
         for k, i in enumerate(idx):
             for f in ("status", "message", "time", "joint", "seconds", "samples"):
                 rows[f][i] = raw[f][k]

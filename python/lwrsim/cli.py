@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
-from .robot import Robot, builtin_robots
+from .robot import PARAMS_PER_JOINT, Robot, builtin_robots
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
 
@@ -31,7 +31,7 @@ def _robot_report(robot: Robot) -> str:
     lines.append("Standard parameters (SI; inertia about O_j in frame j)")
     names = ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"]
     lines.append(f"{'param':>6} " + " ".join(f"{n:>10}" for n in robot.joint_names))
-    chi = robot.parameters().reshape(robot.dof, 17)
+    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     for k, name in enumerate(names):
         lines.append(f"{name:>6} " + " ".join(f"{chi[j, k]:>10.5g}" for j in range(robot.dof)))
     lines.append("")
@@ -113,7 +113,7 @@ def _clean(a, digits: int = 6):
 def _parse_settings(items: list[str]) -> dict:
     """--set key=value pairs; values are read as TOML values (numbers, lists, true),
     anything else as a string."""
-    import tomllib
+    from .tomlread import tomllib
 
     out = {}
     for item in items:
@@ -240,6 +240,7 @@ def _cmd_compare(args) -> int:
     comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
     if args.format == "mat":
         for r in comp.results.values():
+            assert r.out_dir is not None  # each result was saved under out
             r.to_mat(r.out_dir / "timeseries.mat")
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")

@@ -52,10 +52,13 @@ def load_object(spec: str, base_dir: Path | None = None) -> Any:
         module = sys.modules.get(name)
         if module is None:
             module_spec = importlib.util.spec_from_file_location(name, path)
+            if module_spec is None or module_spec.loader is None:
+                raise ValueError(f"{path} cannot be loaded as a Python module")
+            loader = module_spec.loader
             module = importlib.util.module_from_spec(module_spec)
             sys.modules[name] = module
             try:
-                module_spec.loader.exec_module(module)
+                loader.exec_module(module)
             except Exception as e:
                 del sys.modules[name]
                 raise ValueError(f"importing {path} failed: {type(e).__name__}: {e}") from e

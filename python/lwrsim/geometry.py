@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -34,7 +34,7 @@ class IgmReport(NamedTuple):
 
 def igm(robot, target, q_seed, *, tol_p: float | None = None, tol_o: float | None = None,
         max_iter: int | None = None, damping: float | None = None, sigma_threshold: float | None = None,
-        null_gain: float | None = None, objective: str | None = None,
+        null_gain: float | None = None, objective: Literal["seed", "limits"] | None = None,
         restarts: int | None = None) -> tuple[np.ndarray, IgmReport]:
     """Joint values reaching `target` (4x4 world -> tool, or X = (x, y, z, θ1, θ2, θ3)),
     nearest `q_seed` in the null space (objective="seed") or mid-range

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import PARAM_NAMES, BaseParameters, Robot
+from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
 
 # Friction and offset parameters: with what="friction" only these are identified,
 # every other parameter is kept from the a-priori robot.
@@ -74,8 +74,8 @@ class Measurements:
         if missing:
             raise IdentificationError(
                 f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data.files)})")
-        arrays = [np.asarray(data[k], dtype=float) for k in keys]
-        m = cls(*arrays, source=str(path))
+        t, q, qd, qdd, tau = (np.asarray(data[k], dtype=float) for k in keys)
+        m = cls(t, q, qd, qdd, tau, source=str(path))
         m.check()
         return m
 
@@ -163,7 +163,7 @@ class Identification:
     """
 
     what: str
-    side: str
+    side: Side
     weights: str
     names: list[str]  # the identified base parameters
     regrouping: list[str]  # what each one is, in standard parameters
@@ -179,9 +179,9 @@ class Identification:
     robot: Robot | None  # the identified robot, or None (see notes)
     chi: np.ndarray  # standard parameters reproducing the estimates (others a-priori)
     joint_names: list[str]
+    columns: np.ndarray = field(repr=False)  # base columns in the standard parameter vector
+    fitted: np.ndarray = field(repr=False)  # (N, n) torques the estimates give on the samples
     notes: list[str] = field(default_factory=list)
-    columns: np.ndarray = field(default=None, repr=False)  # base columns in the 17n vector
-    fitted: np.ndarray = field(default=None, repr=False)  # (N, n) torques the estimates give on the samples
     method: str = "wls"
     solver: dict | None = None  # consistent: solver name, status, regularisation weight
 
@@ -264,7 +264,7 @@ class Identification:
             "notes": list(self.notes),
         }
         if self.robot is not None:
-            p = self.robot.parameters().reshape(len(self.joint_names), 17)
+            p = self.robot.parameters().reshape(len(self.joint_names), PARAMS_PER_JOINT)
             keys = FRICTION[3:] if self.side == "link" else FRICTION
             out["identified_robot"] = {
                 name: {k: num(p[j, PARAM_NAMES.index(k)]) for k in keys}
@@ -296,7 +296,7 @@ class Identification:
 _BASE_CACHE: dict = {}
 
 
-def base_parameters(robot: Robot, side: str) -> BaseParameters:
+def base_parameters(robot: Robot, side: Side) -> BaseParameters:
     """The robot's base parameters, cached per robot object (robots are
     immutable; the entry holds the robot so its id is not reused)."""
     key = (id(robot), side)
@@ -326,7 +326,7 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
             f"separate {combo} (each parameter scaled by its column norm)")
 
 
-def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all", train=None,
+def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "all", train=None,
              weights="wls", method: str = "consistent", regularization: float | None = None,
              bounds: dict | None = None, friction_prior: float = 0.0, _friction=None) -> Identification:
     """Identification of the base parameters from measured samples.
@@ -394,7 +394,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
     chi0 = robot.parameters()
     rows = np.arange(len(bp))
     if what == "friction":
-        rows = np.array([i for i, c in enumerate(bp.columns) if PARAM_NAMES[c % 17] in FRICTION])
+        rows = np.array([i for i, c in enumerate(bp.columns) if PARAM_NAMES[c % PARAMS_PER_JOINT] in FRICTION])
     cols, k = bp.columns[rows], bp.K[rows]
     names = [bp.names[i] for i in rows]
     c = len(cols)
@@ -413,7 +413,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         for j in range(n):
             for name, col in zip(("Fvl", "Fcl", "Fcm"), _friction):
                 if col is not None:
-                    w_all[:, j, 17 * j + PARAM_NAMES.index(name)] = col[:, j]
+                    w_all[:, j, PARAMS_PER_JOINT * j + PARAM_NAMES.index(name)] = col[:, j]
     g = w_all[:, :, cols]
     known = tau_apriori - g @ (k @ chi0) if what == "friction" else np.zeros_like(tau)
     y = tau - known
@@ -506,10 +506,11 @@ def identify(robot: Robot, q, qd, qdd, tau, side: str = "link", what: str = "all
         except ValueError as e:
             if method == "consistent":  # the constraints promise a robot: never hand back a wrong one silently
                 raise IdentificationError(
-                    f"the consistent solution is not a valid robot ({e}); solver status {solver['status']}") from None
+                    f"the consistent solution is not a valid robot ({e}); solver status "
+                    f"{solver['status'] if solver else 'unknown'}") from None
             notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
     neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
-           if PARAM_NAMES[col % 17] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
+           if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
     if neg:
         notes.append("negative friction estimate(s): " + ", ".join(neg)
                      + " (a negative coefficient feeds energy into a simulation)")
@@ -551,12 +552,12 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     # link), and the others where they are a base column themselves; one
     # regrouped into another's column (e.g. Fvm1 into Fvl1 on the motor side,
     # Ia1 into ZZ1R) keeps its a-priori value, as in the least-squares path.
-    base = np.zeros(17 * n, dtype=bool)
+    base = np.zeros(PARAMS_PER_JOINT * n, dtype=bool)
     base[bp.columns] = True
-    free = np.zeros(17 * n, dtype=bool)
+    free = np.zeros(PARAMS_PER_JOINT * n, dtype=bool)
     for j in range(n):
         for kk, name in enumerate(PARAM_NAMES):
-            col = 17 * j + kk
+            col = PARAMS_PER_JOINT * j + kk
             if what == "friction":
                 free[col] = name in FRICTION and base[col]
             else:
@@ -578,7 +579,7 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     h, gv = prob.reduce(a * scale, yv * scale)
     if friction_prior > 0:  # μ (Fv - Fv0)², Fv = scale · u
         for i, col in enumerate(prob.index):
-            if PARAM_NAMES[col % 17] in ("Fvl", "Fvm"):
+            if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fvm"):
                 h[i, i] += friction_prior * prob.scale[i] ** 2
                 gv[i] += friction_prior * prob.scale[i] * chi0[col]
     chi, status = prob.solve(h, gv, lam)

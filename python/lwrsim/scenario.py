@@ -10,21 +10,18 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
+from . import _core
 from . import data as data_files
 from .limits import LIMITS, check_name, quote
 from .robot import Robot, RobotFileError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .tomlread import tomllib
 
 
 class ScenarioError(ValueError):
@@ -45,11 +42,10 @@ class ScenarioError(ValueError):
 
 PLANTS = ("analytic", "mujoco")
 INTEGRATORS = {
-    "analytic": ("time_stepping", "rk4"),
+    "analytic": tuple(_core.NAMES["integrator"]),  # the core's plant; the first is the default
     "mujoco": ("implicitfast", "implicit", "rk4", "euler"),
 }
-CONTROLLERS = ("pid", "computed_torque", "python")
-FRICTION_COMPENSATION = ("model", "desired", "none")
+FRICTION_COMPENSATION = tuple(_core.NAMES["friction"])  # the first is the default
 REFERENCES = ("joint", "cartesian", "fourier")
 ORIENTATION_MODES = ("bryant", "geodesic")
 
@@ -116,6 +112,16 @@ class _Section:
         self.out[key] = v
         return v
 
+    @overload
+    def number(self, key: str, default: float, minimum: float | None = None, strict: bool = False,
+               required: bool = False) -> float: ...
+    @overload
+    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False, *,
+               required: Literal[True]) -> float: ...
+    @overload
+    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False,
+               required: bool = False) -> float | None: ...
+
     def number(self, key: str, default: float | None = None, minimum: float | None = None,
                strict: bool = False, required: bool = False) -> float | None:
         if key not in self.table:
@@ -147,11 +153,10 @@ class _Section:
         return v
 
     def per_joint(self, key: str, n: int, positive: bool = False, deg_key: str | None = None,
-                  default: np.ndarray | None = None, required: bool = True,
-                  unit: str = "", what: str = "joint") -> np.ndarray | None:
+                  default: np.ndarray | None = None, unit: str = "", what: str = "joint") -> np.ndarray:
         """A per-joint (or per-coordinate: what="coordinate") value: a scalar (the
         same for all) or a list of n numbers, in SI under `key` or in degrees under
-        `deg_key`. Recorded in SI."""
+        `deg_key`. Recorded in SI. Missing without a default: an error."""
         if deg_key and key in self.table and deg_key in self.table:
             raise self.error(key, f"give either {key} or {deg_key}, not both")
         use = deg_key if deg_key and deg_key in self.table else key
@@ -159,11 +164,9 @@ class _Section:
             if default is not None:
                 self.out[key] = [float(x) for x in default]
                 return np.asarray(default, dtype=float)
-            if required:
-                hint = f" ({unit})" if unit else ""
-                alt = f" or {deg_key}" if deg_key else ""
-                raise self.error(key, f"missing{hint}: a number or a list of {n}{alt}")
-            return None
+            hint = f" ({unit})" if unit else ""
+            alt = f" or {deg_key}" if deg_key else ""
+            raise self.error(key, f"missing{hint}: a number or a list of {n}{alt}")
         v = self.table[use]
         vals = v if isinstance(v, list) else [v] * n
         if len(vals) != n:
@@ -191,6 +194,13 @@ class Scenario:
     source: str
     resolved: dict
     base_dir: Path = field(default_factory=Path.cwd)
+    robots: dict[str, Robot] = field(default_factory=dict, repr=False, compare=False)
+    """The robots the check read, by section ("robot", "model_error"): a run uses
+    these objects rather than reading the files again."""
+
+    def __getstate__(self) -> dict:
+        # Compiled robots do not pickle: a copy sent elsewhere (a Ray worker) reads them again.
+        return {**self.__dict__, "robots": {}}
 
     # --- construction ---------------------------------------------------------------
     @classmethod
@@ -207,8 +217,8 @@ class Scenario:
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
         base_dir = base_dir or Path.cwd()
-        resolved = _check(doc, source, base_dir)
-        return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir)
+        resolved, robots = _check(doc, source, base_dir)
+        return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir, robots=robots)
 
     def with_settings(self, settings: dict[str, Any]) -> Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
@@ -242,17 +252,30 @@ class Scenario:
     def __getitem__(self, section: str) -> dict:
         return self.resolved[section]
 
+    def loaded_robot(self, section: str) -> Robot | None:
+        """The robot file named by [robot] or [model_error] as read (None where
+        [model_error] names none): the object the check read, else read now."""
+        key = {"robot": "name", "model_error": "robot"}[section]
+        name = self.resolved.get(section, {}).get(key)
+        if not name:
+            return None
+        if section not in self.robots:
+            self.robots[section] = _load_robot(name, self.base_dir, f"{section}.{key}", self.source)
+        return self.robots[section]
+
     def robot(self) -> Robot:
         """The plant's robot (friction removed when plant.friction is false)."""
-        robot = _load_robot(self.resolved["robot"]["name"], self.base_dir, "robot.name", self.source)
+        robot = self.loaded_robot("robot")
+        assert robot is not None  # [robot] always has a name (resolved)
         return robot if self.resolved["plant"]["friction"] else robot.without_friction()
 
     def controller_model(self, plant_robot: Robot | None = None) -> Robot:
         """The controller's own model: the plant's robot unless model_error says otherwise."""
         me = self.resolved["model_error"]
         plant_robot = plant_robot or self.robot()
-        if me.get("robot"):
-            model = _load_robot(me["robot"], self.base_dir, "model_error.robot", self.source)
+        named = self.loaded_robot("model_error")
+        if named is not None:
+            model = named
             if not self.resolved["plant"]["friction"]:
                 model = model.without_friction()
         else:
@@ -417,9 +440,10 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     sec.number("dwell", default=0.0, minimum=0.0)
     _joint_speed_limits(sec, robot, "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2")
     sec.number("approach_dwell", default=0.0, minimum=0.0)
-    sec.number("igm_tolerance", default=1e-10, minimum=0.0, strict=True)
-    sec.number("igm_damping", default=0.05, minimum=0.0)
-    sec.number("igm_sigma_threshold", default=0.05, minimum=0.0)
+    igm = _core.IGM_DEFAULTS
+    sec.number("igm_tolerance", default=igm["tol_p"], minimum=0.0, strict=True)
+    sec.number("igm_damping", default=igm["damping"], minimum=0.0)
+    sec.number("igm_sigma_threshold", default=igm["sigma_threshold"], minimum=0.0)
     # Unreachable targets are refused here, before anything runs.
     from .geometry import reach
 
@@ -459,7 +483,7 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
         sec.out[key] = v
 
 
-def _check(doc: dict, source: str, base_dir: Path) -> dict:
+def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robot]]:
     """Checks every section and reports every mistake: each section is checked on
     its own (a section that needs another, e.g. the controller the timing, is
     skipped when that one failed), and all the messages are raised together."""
@@ -553,57 +577,17 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
     def controller():
         # points: None when the reference failed (its own error is reported); the PID's
         # stability over the reference's inertias is then left until it is fixed.
-        robot, points, ts = st["robot_robot"], st.get("points"), st["timing"]["ts"]
-        delay = st["timing"]["delay_samples"]
-        n = robot.dof
         plant = st.get("plant")  # the ideal hold while [plant] has its own error
-        hold = hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5
-        csec = _Section(source, "controller", doc.get("controller"),
-                        {"type", "kp", "ki", "kd", "kv", "fc", "i_max", "gravity_compensation", "omega", "zeta", "friction",
-                         "object", "params"})
-        ctype = csec.choice("type", CONTROLLERS)
-        if ctype == "python":
-            _python_controller_section(csec, base_dir)
-        elif ctype == "pid":
-            for key in ("omega", "zeta", "kv", "friction", "object", "params"):
-                if csec.has(key):
-                    raise csec.error(key, "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)")
-            csec.per_joint("kp", n, unit="N*m/rad")
-            csec.per_joint("ki", n, unit="N*m/(rad*s)")
-            csec.per_joint("kd", n, unit="N*m*s/rad")
-            for key in ("kp", "ki", "kd"):
-                if any(x < 0 for x in csec.out[key]):
-                    raise csec.error(key, "gains must be >= 0")
-            csec.number("fc", default=50.0, minimum=0.0, strict=True)
-            if csec.out["fc"] >= 0.5 / ts:
-                raise csec.error("fc", f"derivative filter cutoff {csec.out['fc']:g} Hz must be below the Nyquist "
-                                       f"frequency {0.5 / ts:g} Hz of timing.ts")
-            if csec.has("i_max"):
-                csec.per_joint("i_max", n, positive=True, unit="rad*s")
-            csec.boolean("gravity_compensation", default=False)
-            if points is not None:
-                _check_pid_stability(csec, robot, points, ts, delay, hold)
-        else:
-            for key in ("object", "params"):
-                if csec.has(key):
-                    raise csec.error(key, 'only for controller.type = "python"')
-            for key in ("ki", "kd", "fc", "i_max", "gravity_compensation"):
-                if csec.has(key):
-                    raise csec.error(key, "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)")
-            if csec.has("omega") and (csec.has("kp") or csec.has("kv")):
-                raise csec.error("omega", "give either omega (and zeta) or kp and kv, not both")
-            if csec.has("kp") or csec.has("kv"):
-                if csec.has("zeta"):
-                    raise csec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
-                kp = csec.per_joint("kp", n, positive=True, unit="1/s^2")
-                kvg = csec.per_joint("kv", n, positive=True, unit="1/s")
-            else:
-                omega = csec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
-                zeta = csec.per_joint("zeta", n, positive=True, default=np.ones(n))
-                with np.errstate(over="ignore"):  # an overflowing gain is refused as unstable
-                    kp, kvg = omega**2, 2 * zeta * omega
-            csec.choice("friction", FRICTION_COMPENSATION, default="model")
-            _check_ctc_stability(csec, kp, kvg, ts, delay, hold)
+        ctx = _ControllerContext(
+            robot=st["robot_robot"], points=st.get("points"), ts=st["timing"]["ts"],
+            delay=st["timing"]["delay_samples"], base_dir=base_dir,
+            hold=hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5)
+        csec = _Section(source, "controller", doc.get("controller"), set().union(*CONTROLLER_FIELDS.values()))
+        kind = csec.choice("type", CONTROLLERS)
+        for key in csec.table:
+            if key not in CONTROLLER_FIELDS[kind]:
+                raise csec.error(key, _not_a_field(kind, key))
+        CONTROLLER_KINDS[kind](csec, ctx)
         st["controller"] = csec.out
 
     def model_error():
@@ -614,6 +598,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
             model = _load_robot(msec.out["robot"], base_dir, "model_error.robot", source)
             if model.dof != n:
                 raise msec.error("robot", f"the controller's model has {model.dof} joints, the plant's robot {n}")
+            st["model_error_robot"] = model
         scale = msec.number("scale", default=1.0, minimum=0.0, strict=True)
         if not 1e-3 <= scale <= 1e3:  # beyond, the scaled model underflows or overflows
             raise msec.error("scale", f"must be between 0.001 and 1000, got {scale:g}")
@@ -650,7 +635,91 @@ def _check(doc: dict, source: str, base_dir: Path) -> dict:
         raise ScenarioError.collect(errors)
     keys = ("name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output")
     optional = ("sensors", "payload", "external_wrench")
-    return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}
+    robots = {"robot": st["robot_robot"]} | ({"model_error": st["model_error_robot"]} if "model_error_robot" in st else {})
+    return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}, robots
+
+
+# --- controller kinds (docs/scenario-file.md [controller]): one check each ----------------
+
+
+@dataclass(frozen=True)
+class _ControllerContext:
+    """What a controller's check needs from the other sections."""
+
+    robot: Robot
+    points: np.ndarray | None  # joint configurations along the reference (None: it failed its own check)
+    ts: float
+    delay: int
+    hold: float  # the plant's hold gain (hold_gain)
+    base_dir: Path
+
+
+def _pid_section(sec: _Section, ctx: _ControllerContext) -> None:
+    n = ctx.robot.dof
+    sec.per_joint("kp", n, unit="N*m/rad")
+    sec.per_joint("ki", n, unit="N*m/(rad*s)")
+    sec.per_joint("kd", n, unit="N*m*s/rad")
+    for key in ("kp", "ki", "kd"):
+        if any(x < 0 for x in sec.out[key]):
+            raise sec.error(key, "gains must be >= 0")
+    sec.number("fc", default=50.0, minimum=0.0, strict=True)
+    if sec.out["fc"] >= 0.5 / ctx.ts:
+        raise sec.error("fc", f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "
+                              f"frequency {0.5 / ctx.ts:g} Hz of timing.ts")
+    if sec.has("i_max"):
+        sec.per_joint("i_max", n, positive=True, unit="rad*s")
+    sec.boolean("gravity_compensation", default=False)
+    if ctx.points is not None:
+        _check_pid_stability(sec, ctx.robot, ctx.points, ctx.ts, ctx.delay, ctx.hold)
+
+
+def _computed_torque_section(sec: _Section, ctx: _ControllerContext) -> None:
+    n = ctx.robot.dof
+    if sec.has("omega") and (sec.has("kp") or sec.has("kv")):
+        raise sec.error("omega", "give either omega (and zeta) or kp and kv, not both")
+    if sec.has("kp") or sec.has("kv"):
+        if sec.has("zeta"):
+            raise sec.error("zeta", "zeta goes with omega; with kp and kv give the gains directly")
+        kp = sec.per_joint("kp", n, positive=True, unit="1/s^2")
+        kv = sec.per_joint("kv", n, positive=True, unit="1/s")
+    else:
+        omega = sec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
+        zeta = sec.per_joint("zeta", n, positive=True, default=np.ones(n))
+        kp, kv = _core.gains_from_omega(omega, zeta)  # an overflowing gain is refused as unstable
+    sec.choice("friction", FRICTION_COMPENSATION, default=FRICTION_COMPENSATION[0])
+    _check_ctc_stability(sec, kp, kv, ctx.ts, ctx.delay, ctx.hold)
+
+
+def _python_section(sec: _Section, ctx: _ControllerContext) -> None:
+    _python_controller_section(sec, ctx.base_dir)
+
+
+CONTROLLER_KINDS: dict[str, Callable[[_Section, _ControllerContext], None]] = {
+    "pid": _pid_section,
+    "computed_torque": _computed_torque_section,
+    "python": _python_section,
+}
+"""controller.type → its check, which fills the section's resolved fields."""
+
+CONTROLLERS = tuple(CONTROLLER_KINDS)
+
+CONTROLLER_FIELDS: dict[str, set[str]] = {
+    "pid": {"type", "kp", "ki", "kd", "fc", "i_max", "gravity_compensation"},
+    "computed_torque": {"type", "omega", "zeta", "kp", "kv", "friction"},
+    "python": {"type", "object", "params"},
+}
+"""The fields each controller kind takes."""
+
+
+
+def _not_a_field(kind: str, key: str) -> str:
+    if kind == "computed_torque" and key in ("object", "params"):
+        return 'only for controller.type = "python"'
+    return {
+        "pid": "not a PID field (PID takes kp, ki, kd, fc, i_max, gravity_compensation)",
+        "computed_torque": "not a computed-torque field (it takes omega and zeta, or kp and kv, and friction)",
+        "python": "not a python-controller field (it takes object and params)",
+    }[kind]
 
 
 def hold_gain(integrator: str, substeps: int) -> float:
@@ -759,9 +828,6 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
     arguments of a class. Imported here so a wrong name fails before the run."""
     from .controllers import load_object
 
-    for key in sec.table:
-        if key not in ("type", "object", "params"):
-            raise sec.error(key, "not a python-controller field (it takes object and params)")
     spec = sec.string("object")
     if spec is None:
         raise sec.error("object", 'missing: "module:attribute" or "path/to/file.py:attribute"')
@@ -787,7 +853,8 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
     sec = _Section(source, "sensors", doc["sensors"], {
         "encoder_counts", "velocity", "velocity_fc", "torque_noise", "torque_bias", "torque_fc", "seed"})
     n = robot.dof
-    counts = sec.per_joint("encoder_counts", n, positive=True, required=False, unit="counts per revolution")
+    counts = (sec.per_joint("encoder_counts", n, positive=True, unit="counts per revolution")
+              if sec.has("encoder_counts") else None)
     if counts is not None and np.any(counts != np.round(counts)):
         raise sec.error("encoder_counts", f"expected whole numbers of counts, got {counts.tolist()}")
     kind = sec.choice("velocity", VELOCITY_ESTIMATES, default="exact")
@@ -802,7 +869,7 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
         raise sec.error("torque_noise", "standard deviations must be >= 0")
     sec.per_joint("torque_bias", n, default=np.zeros(n), unit="N*m")
     if sec.has("torque_fc"):
-        fc = sec.number("torque_fc", minimum=0.0, strict=True)
+        fc = sec.number("torque_fc", minimum=0.0, strict=True, required=True)
         if fc >= 0.5 / ts:
             raise sec.error("torque_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
     seed = sec.table.get("seed", 0)
@@ -868,10 +935,9 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
                     raise sec.error("t_end", f"must be after t_start ({t0:g} s), got {t1:g} s")
         if profile == "table":
             times, scale = sec.table.get("times"), sec.table.get("scale")
-            ok = (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
-                  and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                          for x in times + scale))
-            if not ok:
+            if not (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                            for x in times + scale)):
                 raise sec.error("times", "a table profile needs times (s) and scale, two lists of finite numbers "
                                          "of the same length")
             if any(b <= a for a, b in zip(times, times[1:])):

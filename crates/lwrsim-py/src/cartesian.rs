@@ -32,9 +32,8 @@ fn target_arg(obj: &Bound<'_, PyAny>) -> PyResult<(Matrix4<f64>, Option<[f64; 6]
         }
         let t = Matrix4::from_fn(|i, j| v[[i, j]]);
         check_finite("target", t.as_slice())?;
-        let r = t.fixed_view::<3, 3>(0, 0);
-        if (r.transpose() * r - nalgebra::Matrix3::identity()).norm() > 1e-9 || r.determinant() < 0.0 {
-            return Err(PyValueError::new_err("target: the rotation part of the 4x4 transform is not a rotation"));
+        if let Some(problem) = lwrsim_core::robot::rigid_transform_problem(&t) {
+            return Err(to_py(Error::Config(format!("target transform {problem}"))));
         }
         return Ok((t, None));
     }

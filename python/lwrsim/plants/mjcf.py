@@ -24,7 +24,8 @@ choose_gl()  # MuJoCo fixes its OpenGL backend on import: headless where there i
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..robot import PARAM_NAMES, Robot
+from .. import _core
+from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from ..viz import model as visual
 
 __all__ = ["MjcfError", "INTEGRATORS", "to_mjcf", "load_model", "write_mjcf"]
@@ -57,23 +58,11 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 
 def _mdh_fixed(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2)."""
-    ca, sa, ct, st = math.cos(alpha), math.sin(alpha), math.cos(theta), math.sin(theta)
-    return np.array(
-        [
-            [ct, -st, 0.0, d],
-            [ca * st, ca * ct, -sa, -r * sa],
-            [sa * st, sa * ct, ca, r * ca],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+    return _core.mdh_transform(alpha, d, theta, r)
 
 
 def _check_transform(label: str, t: np.ndarray) -> None:
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
-        raise MjcfError(f"{label} transform: expected a finite 4x4 matrix")
-    rot = t[:3, :3]
-    if np.abs(rot.T @ rot - np.eye(3)).max() > 1e-9 or np.linalg.det(rot) < 0:
-        raise MjcfError(f"{label} transform: its 3x3 block is not a rotation (MuJoCo frames are rigid)")
+    _core.check_rigid_transform(label, t)
 
 
 def _check_robot(robot, timestep: float, integrator: str) -> str:
@@ -90,7 +79,7 @@ def _check_robot(robot, timestep: float, integrator: str) -> str:
     _check_transform("tool", robot.tool)
     if not np.all(np.isfinite(robot.gravity_vector)):
         raise MjcfError("gravity: expected a finite vector")
-    chi = robot.parameters().reshape(robot.dof, 17)
+    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     for j, (name, check) in enumerate(zip(robot.joint_names, robot.consistency())):
         where = f"joint {j + 1} ({name})"
         if not np.all(np.isfinite(chi[j])) or not np.all(np.isfinite(robot.mdh[j])):
@@ -138,7 +127,7 @@ def to_mjcf(
     mj_integrator = _check_robot(robot, timestep, integrator)
     n = robot.dof
     mdh = robot.mdh
-    chi = robot.parameters().reshape(n, 17)
+    chi = robot.parameters().reshape(n, PARAMS_PER_JOINT)
     checks = robot.consistency()
     names = robot.joint_names
     tool = robot.tool
@@ -210,6 +199,11 @@ def to_mjcf(
         p = chi[j]
         damping = p[_P["Fvm"]] + p[_P["Fvl"]] if friction else 0.0
         frictionloss = p[_P["Fcm"]] + p[_P["Fcl"]] if friction else 0.0
+        friction_constraint: dict[str, str] = {}
+        if friction_solref is not None:
+            friction_constraint["solreffriction"] = _vec(friction_solref)
+        if friction_solimp is not None:
+            friction_constraint["solimpfriction"] = _vec(friction_solimp)
         ET.SubElement(
             body,
             "joint",
@@ -222,8 +216,7 @@ def to_mjcf(
             armature=_f(p[_P["Ia"]]),
             damping=_f(damping),
             frictionloss=_f(frictionloss),
-            **({"solreffriction": _vec(friction_solref)} if friction_solref is not None else {}),
-            **({"solimpfriction": _vec(friction_solimp)} if friction_solimp is not None else {}),
+            attrib=friction_constraint,
         )
         # Display only: massless, contact-free geoms (lwrsim.viz.model).
         visual.add_link(body, robot, j, ends[j] if j < n - 1 else np.zeros(3), radius)
@@ -235,7 +228,7 @@ def to_mjcf(
                   size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
 
     actuator = ET.SubElement(root, "actuator")
-    offm = robot.parameters().reshape(n, 17)[:, _P["offm"]]
+    offm = robot.parameters().reshape(n, PARAMS_PER_JOINT)[:, _P["offm"]]
     for j in range(n):
         # One rule on both plants: the loop clips the motor command to ±tau_max, and
         # the plant applies tau - offm as it is. The motor range leaves room for the

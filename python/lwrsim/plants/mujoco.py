@@ -11,6 +11,7 @@ here too.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from ..viz.gl import choose_gl
 
@@ -143,7 +144,7 @@ class MujocoPlant:
         self.friction = bool(friction)
         self._timestep = None if timestep is None else float(timestep)
         self._substeps = substeps
-        self._friction_constraint = {"friction_solref": friction_solref, "friction_solimp": friction_solimp,
+        self._friction_constraint: dict[str, Any] = {"friction_solref": friction_solref, "friction_solimp": friction_solimp,
                                      "payload": payload}
         self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
                                 friction=friction, **self._friction_constraint)  # fmt: skip
@@ -154,7 +155,7 @@ class MujocoPlant:
         self.coefficients = _core.MujocoCoefficients(robot, self.friction)
         self._offm = np.array(self.coefficients.offm)
         self._warnings = self.data.warning.number  # aliases MuJoCo's counters
-        self._dt = None  # control period the step count was resolved for
+        self._dt: float | None = None  # control period the step count was resolved for
         self._n_steps = 1
         self._q, self._qd, self._qdd, self._tau_s = (np.zeros(n) for _ in range(4))
         self._fc = np.zeros(n)
