@@ -16,7 +16,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import lwrsim  # noqa: E402
-from lwrsim.robot import PARAM_NAMES, tomllib  # noqa: E402
+from lwrsim.robot import PARAM_NAMES  # noqa: E402
+from lwrsim.tomlread import tomllib  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 IDX = {name: k for k, name in enumerate(PARAM_NAMES)}

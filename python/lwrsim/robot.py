@@ -19,7 +19,7 @@ from . import _core
 from . import data as data_files
 from . import geometry as _geometry
 from .limits import quote as _quote
-from .tomlread import tomllib
+from .tomlread import read_toml
 
 PARAMS_PER_JOINT: int = _core.PARAMS_PER_JOINT
 """Standard parameters per joint (docs/model.md §5), the core's count."""
@@ -401,12 +401,7 @@ class Robot(_core.Robot):
         if name_or_path is not None and Path(name_or_path).suffix.lower() == ".urdf":
             return cls.from_urdf(name_or_path, check_consistency=check_consistency)
         path = _resolve(name_or_path)
-        try:
-            doc = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise RobotFileError(f"{path}: not valid TOML: {e}") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise RobotFileError(f"{path}: cannot be read: {e}") from None
+        doc = read_toml(path, RobotFileError)
         return cls.from_dict(doc, source=str(path), check_consistency=check_consistency)
 
     @classmethod

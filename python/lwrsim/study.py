@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # the checker reads the module itself
 else:
     B = importlib.import_module(".batch", __package__)
 
-from .tomlread import tomllib
+from .tomlread import read_toml
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
          "monte_carlo", "variations", "workers", "runs"}
@@ -71,10 +71,7 @@ class Study:
             path = data_files.resolve("studies", name_or_path, ScenarioError)
         except ScenarioError as e:
             raise ScenarioError(str(e).replace("studie ", "study ")) from None
-        try:
-            doc = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+        doc = read_toml(path, ScenarioError)
         return cls.from_dict(doc, source=str(path), base_dir=path.parent)
 
     @classmethod

@@ -259,12 +259,9 @@ def load_bounds(path, robot) -> dict:
     mass = [lo, hi] (kg), com_min = [x, y, z], com_max = [x, y, z] (m, frame j)."""
     import math
 
-    from ..tomlread import tomllib
+    from ..tomlread import read_toml
 
-    try:
-        doc = tomllib.loads(open(path).read())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise IdentificationError(f"{path}: cannot be read as TOML: {e}") from None
+    doc = read_toml(path, IdentificationError)
     out = {}
     for joint, table in doc.items():
         if joint not in robot.joint_names:
