@@ -25,12 +25,17 @@ def mdh_matrix(alpha, d, theta, r):
     ])
 
 
-def dgm_reference(robot, q):
-    t = robot.base
+def frames_reference(robot, q):
+    """World transforms of frame 0 (base), frames 1..n and the tool: the plain MDH product."""
+    t = [robot.base]
     for (sigma, alpha, d, theta0, r0), qj in zip(robot.mdh, q):
         theta, r = (theta0 + qj, r0) if sigma == 0 else (theta0, r0 + qj)
-        t = t @ mdh_matrix(alpha, d, theta, r)
-    return t @ robot.tool
+        t.append(t[-1] @ mdh_matrix(alpha, d, theta, r))
+    return t + [t[-1] @ robot.tool]
+
+
+def dgm_reference(robot, q):
+    return frames_reference(robot, q)[-1]
 
 
 def log3(r):
@@ -80,14 +85,8 @@ def test_frame_origins_are_the_mdh_chain(setup):
     pts = robot.frame_origins(qs)
     assert pts.shape == (40, robot.dof + 2, 3)
     for q, p in zip(qs, pts):
-        t = robot.base
-        expect = [t[:3, 3]]
-        for (sigma, alpha, d, theta0, r0), qj in zip(robot.mdh, q):
-            theta, r = (theta0 + qj, r0) if sigma == 0 else (theta0, r0 + qj)
-            t = t @ mdh_matrix(alpha, d, theta, r)
-            expect.append(t[:3, 3])
-        expect.append((t @ robot.tool)[:3, 3])
-        np.testing.assert_allclose(p, np.array(expect), rtol=0, atol=1e-13)
+        expect = np.array([t[:3, 3] for t in frames_reference(robot, q)])
+        np.testing.assert_allclose(p, expect, rtol=0, atol=1e-13)
     with pytest.raises(ValueError, match=rf"q must be an array of shape \(N, {robot.dof}\)"):
         robot.frame_origins(np.zeros((3, robot.dof + 1)))
 
