@@ -354,6 +354,10 @@ def igm(
 def reach(robot: Robot) -> tuple[_Array, float]:
     """Centre (3) and radius of a ball holding every reachable tool position."""
 
+def first_out_of_reach(robot: Robot, positions: npt.ArrayLike) -> tuple[int, float, float] | None:
+    """The first of positions (m x 3) out of reach: (index from 0, distance from the
+    reach centre, reach), or None when all are within reach."""
+
 # --------------------------------------------------------------------- controllers
 
 class Pid:
@@ -385,6 +389,9 @@ _Friction: TypeAlias = Literal["model", "desired", "none"]
 
 def gains_from_omega(omega: npt.ArrayLike, zeta: npt.ArrayLike) -> tuple[_Array, _Array]:
     """(Kp, Kv) = (ω², 2ζω) per joint (docs/model.md §16)."""
+
+def check_gains(name: str, values: npt.ArrayLike, positive: bool = False) -> None:
+    """Each gain finite and >= 0 (> 0 where positive); raises ControlError naming the joint."""
 
 class ComputedTorque:
     def __new__(cls, model: Robot, kp: npt.ArrayLike, kv: npt.ArrayLike, friction: _Friction = "model") -> Self: ...

@@ -11,7 +11,7 @@ import numpy as np
 
 from ._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
 from .robot import PARAMS_PER_JOINT, Robot, builtin_robots
-from .scenario import Scenario, ScenarioError, builtin_scenarios
+from .scenario import PLANTS, Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
 
 
@@ -394,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a scenario and write its run directory")
     run.add_argument("scenario", help=f"built-in name ({', '.join(builtin_scenarios())}) or a scenario TOML file")
-    run.add_argument("--plant", choices=["analytic", "mujoco"], default=None, help="override the scenario's plant")
+    run.add_argument("--plant", choices=PLANTS, default=None, help="override the scenario's plant")
     run.add_argument("--out", default=None, help="run directory (default runs/NAME-TIMESTAMP)")
     run.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override a scenario field, e.g. --set controller.omega=20 (repeatable)")
@@ -410,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     cmp_ = sub.add_parser("compare", help="run a scenario on two plants and compare every signal")
     cmp_.add_argument("scenario", help="built-in name or a scenario TOML file")
-    cmp_.add_argument("--plants", nargs=2, default=["analytic", "mujoco"], choices=["analytic", "mujoco"],
+    cmp_.add_argument("--plants", nargs=2, default=["analytic", "mujoco"], choices=PLANTS,
                       metavar="PLANT", help="the two plants (default: analytic mujoco)")
     cmp_.add_argument("--out", default=None, help="output directory (default runs/NAME-compare-TIMESTAMP)")
     cmp_.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario field (repeatable)")
@@ -478,7 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
     exc.add_argument("--side", choices=NAMES["side"], default="link", help="the torques the robot measures (default link)")
     exc.add_argument("--seed", type=int, default=0, help="random start of the optimisation (default 0)")
     exc.add_argument("--ts", type=float, default=1e-3, help="sample period of trajectory.csv and the scenario (s)")
-    exc.add_argument("--plant", choices=["analytic", "mujoco"], default="mujoco", help="plant of the scenario (default mujoco)")
+    exc.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant of the scenario (default mujoco)")
     exc.add_argument("--out", default=None, help="output directory (default runs/excitation-TIMESTAMP)")
     exc.set_defaults(func=_cmd_excite)
 

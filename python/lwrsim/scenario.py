@@ -20,8 +20,10 @@ import numpy as np
 from . import _core
 from . import data as data_files
 from .limits import LIMITS, check_name, quote
+from .plants.integrators import DEFAULT_INTEGRATOR as MUJOCO_DEFAULT
+from .plants.integrators import INTEGRATORS as MUJOCO_INTEGRATORS
 from .robot import Robot, RobotFileError
-from .tomlread import tomllib
+from .tomlread import read_toml
 
 
 class ScenarioError(ValueError):
@@ -41,13 +43,13 @@ class ScenarioError(ValueError):
 
 
 PLANTS = ("analytic", "mujoco")
-INTEGRATORS = {
-    "analytic": tuple(_core.NAMES["integrator"]),  # the core's plant; the first is the default
-    "mujoco": ("implicitfast", "implicit", "rk4", "euler"),
+INTEGRATORS = {  # the first of each is the default
+    "analytic": tuple(_core.NAMES["integrator"]),  # the core's plant
+    "mujoco": (MUJOCO_DEFAULT, *(k for k in MUJOCO_INTEGRATORS if k != MUJOCO_DEFAULT)),
 }
 FRICTION_COMPENSATION = tuple(_core.NAMES["friction"])  # the first is the default
 REFERENCES = ("joint", "cartesian", "fourier")
-ORIENTATION_MODES = ("bryant", "geodesic")
+ORIENTATION_MODES = tuple(_core.NAMES["orientation"])  # the first is the default
 
 
 def builtin_scenarios() -> list[str]:
@@ -206,12 +208,7 @@ class Scenario:
     @classmethod
     def load(cls, name_or_path: str | Path) -> Scenario:
         path = _resolve(name_or_path)
-        try:
-            doc = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"{path}: not valid TOML: {e}") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise ScenarioError(f"{path}: cannot be read: {e}") from None
+        doc = read_toml(path, ScenarioError)
         return cls.from_dict(doc, source=str(path), base_dir=path.parent)
 
     @classmethod
@@ -432,7 +429,7 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     _within_limits(sec, "seed", "seed", robot, seed)
     positions = _rows(sec, "positions", None, 3, "position")
     _rows(sec, "orientations", "orientations_deg", 3, "orientation", count=len(positions))
-    sec.choice("orientation", ORIENTATION_MODES, default="bryant")
+    sec.choice("orientation", ORIENTATION_MODES, default=ORIENTATION_MODES[0])
     sec.per_joint("kv_linear", 3, positive=True, unit="m/s", what="coordinate")
     sec.per_joint("ka_linear", 3, positive=True, unit="m/s^2", what="coordinate")
     sec.per_joint("kv_angular", 3, positive=True, deg_key="kv_angular_deg_s", unit="rad/s", what="coordinate")
@@ -444,18 +441,16 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     sec.number("igm_tolerance", default=igm["tol_p"], minimum=0.0, strict=True)
     sec.number("igm_damping", default=igm["damping"], minimum=0.0)
     sec.number("igm_sigma_threshold", default=igm["sigma_threshold"], minimum=0.0)
-    # Unreachable targets are refused here, before anything runs.
-    from .geometry import reach
-
-    centre, radius = reach(robot)
-    for i, p in enumerate(positions):
-        dist = float(np.linalg.norm(p - centre))
-        if dist > radius:
-            raise sec.error(
-                "positions",
-                f"position {i + 1} {np.array2string(p, precision=4)} m is out of reach: {dist:.4f} m from the "
-                f"shoulder {np.array2string(centre, precision=4)}, the reach is {radius:.4f} m",
-            )
+    # Unreachable targets are refused here, before anything runs (the IGM's own reach check).
+    refused = _core.first_out_of_reach(robot, positions)
+    if refused is not None:
+        i, dist, radius = refused
+        centre, _ = _core.reach(robot)
+        raise sec.error(
+            "positions",
+            f"position {i + 1} {np.array2string(positions[i], precision=4)} m is out of reach: {dist:.4f} m from the "
+            f"shoulder {np.array2string(centre, precision=4)}, the reach is {radius:.4f} m",
+        )
     return np.array([start, seed])
 
 
@@ -660,8 +655,10 @@ def _pid_section(sec: _Section, ctx: _ControllerContext) -> None:
     sec.per_joint("ki", n, unit="N*m/(rad*s)")
     sec.per_joint("kd", n, unit="N*m*s/rad")
     for key in ("kp", "ki", "kd"):
-        if any(x < 0 for x in sec.out[key]):
-            raise sec.error(key, "gains must be >= 0")
+        try:
+            _core.check_gains(key, sec.out[key])  # the core's rule for a gain
+        except _core.ControlError as e:
+            raise sec.error(key, str(e)) from None
     sec.number("fc", default=50.0, minimum=0.0, strict=True)
     if sec.out["fc"] >= 0.5 / ctx.ts:
         raise sec.error("fc", f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "

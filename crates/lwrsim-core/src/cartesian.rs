@@ -285,14 +285,25 @@ pub struct CartesianReference {
 /// (docs/model.md §13), refused before anything is solved or run: the IGM's
 /// out-of-reach failure, the pose quoted as given, its index in the message.
 pub fn check_waypoints_reach(igm: &Igm, trajectory: &CartesianTrajectory) -> std::result::Result<(), IgmError> {
-    for (index, x) in trajectory.waypoints().iter().enumerate() {
-        let t = transform(&bryant_to_rotation(&[x[3], x[4], x[5]]), &Vector3::new(x[0], x[1], x[2]));
-        igm.check_reach(&t).map_err(|mut e| {
-            e.target = *x; // quoted as given
-            e.within(format!("pose {index} of the Cartesian trajectory refused"), None)
-        })?;
+    let waypoints = trajectory.waypoints();
+    let positions: Vec<[f64; 3]> = waypoints.iter().map(|x| [x[0], x[1], x[2]]).collect();
+    match first_out_of_reach(igm, &positions) {
+        None => Ok(()),
+        Some((index, mut e)) => {
+            e.target = waypoints[index]; // quoted as given
+            Err(e.within(format!("pose {index} of the Cartesian trajectory refused"), None))
+        }
     }
-    Ok(())
+}
+
+/// The first of `positions` (m, world frame) out of the reach of `igm`'s robot
+/// (docs/model.md §13), with its index (from 0): the reach needs the position
+/// only, so a scenario checks its waypoints before their orientations are known.
+pub fn first_out_of_reach(igm: &Igm, positions: &[[f64; 3]]) -> Option<(usize, IgmError)> {
+    positions.iter().enumerate().find_map(|(index, p)| {
+        let t = transform(&Matrix3::identity(), &Vector3::from(*p));
+        igm.check_reach(&t).err().map(|e| (index, e))
+    })
 }
 
 /// Joint speed and acceleration limits of the approach move (kv_joint,

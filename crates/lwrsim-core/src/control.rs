@@ -27,7 +27,9 @@ pub trait Controller {
     }
 }
 
-fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<()> {
+/// The rule for a controller's per-joint gains: `n` entries, each finite and
+/// >= 0 (> 0 where `positive`: ω and ζ). Errors name the gain and the joint.
+pub fn check_gains(name: &str, x: &[f64], n: usize, positive: bool) -> Result<()> {
     if x.len() != n {
         return Err(Error::Control(format!("{name} must have {n} entries (one per joint), got {}", x.len())));
     }

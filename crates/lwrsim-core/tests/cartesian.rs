@@ -5,8 +5,8 @@
 
 mod common;
 
-use lwrsim_core::cartesian::{CartesianReference, CartesianTrajectory, OrientationMode};
-use lwrsim_core::igm::{log_rotation, IgmOptions};
+use lwrsim_core::cartesian::{first_out_of_reach, CartesianReference, CartesianTrajectory, OrientationMode};
+use lwrsim_core::igm::{log_rotation, Igm, IgmFailure, IgmOptions};
 use lwrsim_core::kinematics::{dgm, jacobian, pose};
 use lwrsim_core::robot::Robot;
 use lwrsim_core::Data;
@@ -149,6 +149,21 @@ fn lab_example_is_refused_before_anything_runs() {
     let traj = CartesianTrajectory::new(&[[2.0; 6], start], &KV, &KA, 0.0, OrientationMode::Bryant).unwrap();
     let e = CartesianReference::new(&robot, traj, &[0.0; 7], IgmOptions::default()).unwrap_err().to_string();
     assert!(e.contains("pose 0") && e.contains("out of reach") && e.contains("3.4641") && e.contains("0.7900"), "{e}");
+}
+
+#[test]
+fn first_out_of_reach_names_the_first_position_refused() {
+    let robot = common::lwr4_with_tool(0.0);
+    let igm = Igm::new(&robot);
+    assert!(first_out_of_reach(&igm, &[[0.4, 0.0, 0.5], [0.0, 0.0, 0.7]]).is_none());
+    let (index, e) = first_out_of_reach(&igm, &[[0.4, 0.0, 0.5], [2.0; 3], [3.0; 3]]).expect("refused");
+    assert_eq!(index, 1);
+    match e.failure {
+        IgmFailure::OutOfReach { distance, reach } => {
+            assert!((reach - 0.79).abs() < 1e-12 && (distance - 3.4641).abs() < 1e-4, "{distance} {reach}")
+        }
+        other => panic!("not out of reach: {other:?}"),
+    }
 }
 
 /// Smallest singular value of J(q) (nalgebra SVD, independent of the solver's estimate).

@@ -47,7 +47,11 @@ fn structured_kinds_keep_their_data() {
         Error::Igm(e) => {
             assert_eq!(e.reason(), "out of reach");
             assert_eq!(e.target, [2.0; 6]);
-            assert!(e.to_string().starts_with("pose 0 refused: IGM failed for pose p = [2.000000, "), "{e}");
+            assert!(
+                e.to_string()
+                    .starts_with("pose 0 of the Cartesian trajectory refused: IGM failed for pose p = [2.000000, "),
+                "{e}"
+            );
         }
         other => panic!("not an IGM error: {other:?}"),
     }

@@ -1,9 +1,10 @@
 //! Bindings of the IGM, the Cartesian trajectories and the Cartesian reference.
 
 use lwrsim_core::cartesian::{
-    approach_limits, cartesian_limits, CartesianReference, CartesianState, CartesianTrajectory, OrientationMode,
+    approach_limits, cartesian_limits, first_out_of_reach as core_first_out_of_reach, CartesianReference,
+    CartesianState, CartesianTrajectory, OrientationMode,
 };
-use lwrsim_core::igm::{self as core_igm, Igm, IgmOptions, Objective};
+use lwrsim_core::igm::{self as core_igm, Igm, IgmError as CoreIgmError, IgmFailure, IgmOptions, Objective};
 use lwrsim_core::kinematics::bryant_to_rotation;
 use lwrsim_core::names::Named;
 use lwrsim_core::robot::transform;
@@ -144,6 +145,27 @@ fn igm<'py>(
 fn reach<'py>(py: Python<'py>, robot: PyRef<'py, PyRobot>) -> (Bound<'py, PyArray1<f64>>, f64) {
     let (c, r) = core_igm::reach(robot.robot());
     (PyArray1::from_slice(py, c.as_slice()), r)
+}
+
+/// first_out_of_reach(robot, positions (m x 3)) -> (index, distance, reach) or None:
+/// the first position out of the robot's reach (the IGM's reach check), its index
+/// from 0, its distance from the reach centre and the reach (m).
+#[pyfunction]
+fn first_out_of_reach(robot: PyRef<'_, PyRobot>, positions: Mat2<'_>) -> PyResult<Option<(usize, f64, f64)>> {
+    let p = positions.as_array();
+    if p.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!("positions must be an array of shape (m, 3), got {:?}", p.shape())));
+    }
+    let rows: Vec<[f64; 3]> = p.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+    check_finite("positions", rows.as_flattened())?;
+    let igm = Igm::new(robot.robot());
+    match core_first_out_of_reach(&igm, &rows) {
+        None => Ok(None),
+        Some((index, CoreIgmError { failure: IgmFailure::OutOfReach { distance, reach }, .. })) => {
+            Ok(Some((index, distance, reach)))
+        }
+        Some((_, e)) => Err(to_py(e.into())),
+    }
 }
 
 /// kv/ka as the core takes them (`cartesian_limits`: 6 values, or 4 in geodesic mode).
@@ -350,6 +372,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("IGM_DEFAULTS", igm_defaults(m.py())?)?;
     m.add_function(wrap_pyfunction!(igm, m)?)?;
     m.add_function(wrap_pyfunction!(reach, m)?)?;
+    m.add_function(wrap_pyfunction!(first_out_of_reach, m)?)?;
     m.add_class::<PyCartesianTrajectory>()?;
     m.add_class::<PyCartesianReference>()?;
     Ok(())

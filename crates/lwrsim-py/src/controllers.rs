@@ -1,7 +1,7 @@
 //! Bindings of the Rust controllers: `Pid` and `ComputedTorque`.
 
 use crate::errors::to_py;
-use lwrsim_core::control::{ComputedTorque, FrictionCompensation, Pid};
+use lwrsim_core::control::{self, ComputedTorque, FrictionCompensation, Pid};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -180,4 +180,13 @@ pub fn gains_from_omega<'py>(py: Python<'py>, omega: Vec1<'py>, zeta: Vec1<'py>)
     let zeta = per_joint("zeta", &zeta, Some(omega.len()))?;
     let (kp, kv) = lwrsim_core::control::gains_from_omega(&omega, &zeta);
     Ok((PyArray1::from_vec(py, kp), PyArray1::from_vec(py, kv)))
+}
+
+/// check_gains(name, values, positive=False): the core's rule for a controller's
+/// gains (finite and >= 0, or > 0 where positive); raises ControlError naming the joint.
+#[pyfunction]
+#[pyo3(signature = (name, values, positive=false))]
+pub fn check_gains(name: &str, values: Vec1<'_>, positive: bool) -> PyResult<()> {
+    let v = vec_of(&values);
+    control::check_gains(name, &v, v.len(), positive).map_err(to_py)
 }

@@ -231,5 +231,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyAnalyticPlant>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(crate::controllers::gains_from_omega, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::check_gains, m)?)?;
     Ok(())
 }

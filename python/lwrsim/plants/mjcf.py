@@ -27,11 +27,9 @@ import numpy as np  # noqa: E402
 from .. import _core
 from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from ..viz import model as visual
+from .integrators import INTEGRATORS
 
 __all__ = ["MjcfError", "INTEGRATORS", "to_mjcf", "load_model", "write_mjcf"]
-
-# MuJoCo's spelling of each integrator, keyed by a case-insensitive name.
-INTEGRATORS = {"euler": "Euler", "rk4": "RK4", "implicit": "implicit", "implicitfast": "implicitfast"}
 
 _P = {name: k for k, name in enumerate(PARAM_NAMES)}
 
