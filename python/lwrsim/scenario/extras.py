@@ -1,0 +1,120 @@
+"""The optional sections: [sensors] (docs/sensors.md), [payload] and [[external_wrench]]."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..robot import Robot
+from .errors import ScenarioError
+from .section import _Section
+
+VELOCITY_ESTIMATES = ("exact", "difference", "lowpass", "butterworth2")
+
+
+WRENCH_PROFILES = ("constant", "step", "ramp", "table")
+
+
+def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | None:
+    """[sensors]: encoders, velocity estimate, torque sensors (docs/sensors.md)."""
+    if doc.get("sensors") is None:
+        return None
+    sec = _Section(source, "sensors", doc["sensors"], {
+        "encoder_counts", "velocity", "velocity_fc", "torque_noise", "torque_bias", "torque_fc", "seed"})
+    n = robot.dof
+    counts = (sec.per_joint("encoder_counts", n, positive=True, unit="counts per revolution")
+              if sec.has("encoder_counts") else None)
+    if counts is not None and np.any(counts != np.round(counts)):
+        raise sec.error("encoder_counts", f"expected whole numbers of counts, got {counts.tolist()}")
+    kind = sec.choice("velocity", VELOCITY_ESTIMATES, default="exact")
+    if kind in ("lowpass", "butterworth2"):
+        fc = sec.number("velocity_fc", required=True, minimum=0.0, strict=True)
+        if fc >= 0.5 / ts:
+            raise sec.error("velocity_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
+    elif sec.has("velocity_fc"):
+        raise sec.error("velocity_fc", f"only with velocity = \"lowpass\" or \"butterworth2\" (velocity is {kind!r})")
+    sec.per_joint("torque_noise", n, default=np.zeros(n), unit="N*m")
+    if any(x < 0 for x in sec.out["torque_noise"]):
+        raise sec.error("torque_noise", "standard deviations must be >= 0")
+    sec.per_joint("torque_bias", n, default=np.zeros(n), unit="N*m")
+    if sec.has("torque_fc"):
+        fc = sec.number("torque_fc", minimum=0.0, strict=True, required=True)
+        if fc >= 0.5 / ts:
+            raise sec.error("torque_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
+    seed = sec.table.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise sec.error("seed", f"expected an integer >= 0, got {seed!r}")
+    sec.out["seed"] = seed
+    return sec.out
+
+
+def _vector3(sec: _Section, key: str, default=(0.0, 0.0, 0.0), count: int = 3) -> list[float]:
+    v = sec.table.get(key, list(default))
+    if (not isinstance(v, list) or len(v) != count
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+        raise sec.error(key, f"expected a list of {count} finite numbers, got {v!r}")
+    sec.out[key] = [float(x) for x in v]
+    return sec.out[key]
+
+
+def _payload_section(doc: dict, source: str) -> dict | None:
+    """[payload]: a rigid body on the tool (mass, centre of mass and inertia about
+    it in the tool frame) that the plant carries; in_model: whether the
+    controller's model carries it too."""
+    if doc.get("payload") is None:
+        return None
+    sec = _Section(source, "payload", doc["payload"], {"mass", "com", "inertia", "in_model"})
+    sec.number("mass", required=True, minimum=0.0, strict=True)
+    _vector3(sec, "com")
+    inertia = _vector3(sec, "inertia", default=(0.0,) * 6, count=6)
+    from ..loads import inertia_problem
+
+    problem = inertia_problem(inertia)
+    if problem:
+        raise sec.error("inertia", f"[Ixx, Iyy, Izz, Ixy, Ixz, Iyz] about the centre of mass: {problem}")
+    sec.boolean("in_model", default=True)
+    return sec.out
+
+
+def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
+    """[[external_wrench]]: a force and moment (world frame) on the tool or a link,
+    at a point given in that body's frame, scaled by a profile of time."""
+    items = doc.get("external_wrench")
+    if items is None:
+        return None
+    if not isinstance(items, list):
+        raise ScenarioError(f"{source}: field 'external_wrench': expected an array of tables [[external_wrench]]")
+    out = []
+    for i, item in enumerate(items):
+        sec = _Section(source, f"external_wrench[{i}]", item,
+                       {"link", "point", "force", "moment", "profile", "t_start", "t_end", "times", "scale"})
+        link = sec.table.get("link", "tool")
+        if link != "tool" and (isinstance(link, bool) or not isinstance(link, int) or not 1 <= link <= robot.dof):
+            raise sec.error("link", f'expected "tool" or a link number 1..{robot.dof}, got {link!r}')
+        sec.out["link"] = link
+        _vector3(sec, "point")
+        _vector3(sec, "force")
+        _vector3(sec, "moment")
+        profile = sec.choice("profile", WRENCH_PROFILES, default="constant")
+        if profile in ("step", "ramp"):
+            t0 = sec.number("t_start", required=True, minimum=0.0)
+            if profile == "ramp":
+                t1 = sec.number("t_end", required=True, minimum=0.0)
+                if t1 <= t0:
+                    raise sec.error("t_end", f"must be after t_start ({t0:g} s), got {t1:g} s")
+        if profile == "table":
+            times, scale = sec.table.get("times"), sec.table.get("scale")
+            if not (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                            for x in times + scale)):
+                raise sec.error("times", "a table profile needs times (s) and scale, two lists of finite numbers "
+                                         "of the same length")
+            if any(b <= a for a, b in zip(times, times[1:])):
+                raise sec.error("times", f"must increase strictly, got {times}")
+            sec.out["times"], sec.out["scale"] = [float(x) for x in times], [float(x) for x in scale]
+        for key in ("t_start", "t_end", "times", "scale"):
+            if sec.has(key) and key not in sec.out:
+                raise sec.error(key, f"not a field of the {profile!r} profile")
+        out.append(sec.out)
+    return out
