@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
+from ..protocols import is_controller
 from ..robot import Robot
 from .section import _Section
 from .stability import _check_ctc_stability, _check_pid_stability
@@ -119,7 +120,7 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
         raise sec.error("object", str(e)) from None
     if params and not isinstance(obj, type):
         raise sec.error("params", f"{spec} is not a class: params are the keyword arguments of a class")
-    if not (hasattr(obj, "command") or callable(obj)):
+    if not is_controller(obj):
         raise sec.error("object", f"{spec} has no command(t, measurement, reference) and is not a function")
     if params:
         sec.out["params"] = copy.deepcopy(params)
