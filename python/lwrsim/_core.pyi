@@ -30,9 +30,13 @@ class _Names(TypedDict):
     orientation: list[str]
     integrator: list[str]
     friction: list[str]
+    velocity: list[str]
 
 NAMES: _Names
 """The allowed names of each setting chosen by name (the core's lists)."""
+
+FILTERING_VELOCITY_ESTIMATES: list[str]
+"""The velocity estimates that filter, so need a cutoff velocity_fc."""
 
 # --------------------------------------------------------------------- limits
 

@@ -1,5 +1,5 @@
 //! The names by which a setting is chosen in a scenario file or from Python
-//! (`side`, `objective`, `orientation`, `integrator`, `friction`): each enum's
+//! (`side`, `objective`, `orientation`, `integrator`, `friction`, `velocity`): each enum's
 //! names written once, here, and one parser with one message for all of them.
 //! The binding exports [`all`] so that Python asks for the names instead of
 //! keeping its own lists.
@@ -9,6 +9,7 @@ use crate::control::FrictionCompensation;
 use crate::dynamics::Side;
 use crate::igm::Objective;
 use crate::plant::Integrator;
+use crate::sensors::VelocityKind;
 
 /// An enum chosen by name.
 pub trait Named: Sized + Copy + PartialEq + 'static {
@@ -74,15 +75,28 @@ impl Named for FrictionCompensation {
     const NAMES: &'static [&'static str] = &["model", "desired", "none"];
 }
 
+impl Named for VelocityKind {
+    const FIELD: &'static str = "velocity";
+    const VALUES: &'static [Self] =
+        &[VelocityKind::Exact, VelocityKind::Difference, VelocityKind::LowPass, VelocityKind::Butterworth2];
+    const NAMES: &'static [&'static str] = &["exact", "difference", "lowpass", "butterworth2"];
+}
+
 /// (setting, allowed names) of every named setting.
-pub fn all() -> [(&'static str, &'static [&'static str]); 5] {
+pub fn all() -> [(&'static str, &'static [&'static str]); 6] {
     [
         (Side::FIELD, Side::NAMES),
         (Objective::FIELD, Objective::NAMES),
         (OrientationMode::FIELD, OrientationMode::NAMES),
         (Integrator::FIELD, Integrator::NAMES),
         (FrictionCompensation::FIELD, FrictionCompensation::NAMES),
+        (VelocityKind::FIELD, VelocityKind::NAMES),
     ]
+}
+
+/// The names of the velocity estimates that filter (need a cutoff).
+pub fn filtering_velocity_estimates() -> Vec<&'static str> {
+    VelocityKind::VALUES.iter().filter(|k| k.filters()).map(|k| k.name()).collect()
 }
 
 #[cfg(test)]
@@ -104,6 +118,7 @@ mod tests {
         round_trip::<OrientationMode>();
         round_trip::<Integrator>();
         round_trip::<FrictionCompensation>();
+        round_trip::<VelocityKind>();
     }
 
     #[test]

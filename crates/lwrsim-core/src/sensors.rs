@@ -25,6 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::{Error, Result};
+use crate::names::Named;
 use crate::plant::Measurement;
 
 /// How the controller's velocity is obtained.
@@ -38,6 +39,34 @@ pub enum VelocityEstimate {
     LowPass { fc: f64 },
     /// Backward difference through a second-order Butterworth low-pass of cutoff fc (Hz).
     Butterworth2 { fc: f64 },
+}
+
+/// A velocity estimate as chosen by name (its names in [`crate::names`]), before
+/// its cutoff is known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum VelocityKind {
+    Exact,
+    Difference,
+    LowPass,
+    Butterworth2,
+}
+
+impl VelocityKind {
+    /// Whether the estimate filters, so needs a cutoff fc (Hz).
+    pub fn filters(self) -> bool {
+        matches!(self, VelocityKind::LowPass | VelocityKind::Butterworth2)
+    }
+
+    /// The estimate, with the cutoff `fc` (Hz) where it filters.
+    pub fn with_cutoff(self, fc: Option<f64>) -> std::result::Result<VelocityEstimate, String> {
+        let need_fc = || fc.ok_or_else(|| format!("velocity = {:?} needs velocity_fc (Hz)", self.name()));
+        Ok(match self {
+            VelocityKind::Exact => VelocityEstimate::Exact,
+            VelocityKind::Difference => VelocityEstimate::Difference,
+            VelocityKind::LowPass => VelocityEstimate::LowPass { fc: need_fc()? },
+            VelocityKind::Butterworth2 => VelocityEstimate::Butterworth2 { fc: need_fc()? },
+        })
+    }
 }
 
 /// Sensor settings; `SensorConfig::exact(n)` changes nothing.

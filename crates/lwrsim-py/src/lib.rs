@@ -589,6 +589,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         names.set_item(field, allowed.to_vec())?;
     }
     m.add("NAMES", names)?;
+    m.add("FILTERING_VELOCITY_ESTIMATES", lwrsim_core::names::filtering_velocity_estimates())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,10 +1,11 @@
 //! The `sensors=` argument of `simulate`: a dict → the core's SensorConfig
 //! (docs/sensors.md). Keys: encoder_step (rad or m per count, per joint),
-//! velocity ("exact", "difference", "lowpass", "butterworth2"), velocity_fc (Hz),
+//! velocity (one of `NAMES["velocity"]`), velocity_fc (Hz, for one that filters),
 //! torque_noise, torque_bias (N·m, per joint), torque_fc (Hz), seed (int).
 //! Missing keys: exact encoders and velocity, no torque noise, bias or filter.
 
-use lwrsim_core::sensors::{SensorConfig, VelocityEstimate};
+use lwrsim_core::names::Named;
+use lwrsim_core::sensors::{SensorConfig, VelocityEstimate, VelocityKind};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -25,19 +26,12 @@ pub(crate) fn config_from_dict(d: &Bound<'_, PyDict>) -> PyResult<SensorConfig> 
     let mut cfg = SensorConfig::exact(0);
     cfg.encoder_step = get("encoder_step")?.map(|v| v.extract::<Vec<f64>>()).transpose()?;
     let fc = get("velocity_fc")?.map(|v| v.extract::<f64>()).transpose()?;
-    let kind: String = get("velocity")?.map(|v| v.extract()).transpose()?.unwrap_or_else(|| "exact".into());
-    let need_fc =
-        || fc.ok_or_else(|| PyValueError::new_err(format!("sensors: velocity = {kind:?} needs velocity_fc (Hz)")));
-    cfg.velocity = match kind.as_str() {
-        "exact" => VelocityEstimate::Exact,
-        "difference" => VelocityEstimate::Difference,
-        "lowpass" => VelocityEstimate::LowPass { fc: need_fc()? },
-        "butterworth2" => VelocityEstimate::Butterworth2 { fc: need_fc()? },
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "sensors: velocity must be \"exact\", \"difference\", \"lowpass\" or \"butterworth2\", got {other:?}"
-            )))
-        }
+    let kind: Option<String> = get("velocity")?.map(|v| v.extract()).transpose()?;
+    cfg.velocity = match kind {
+        None => VelocityEstimate::Exact,
+        Some(name) => VelocityKind::from_name(&name)
+            .and_then(|k| k.with_cutoff(fc))
+            .map_err(|m| PyValueError::new_err(format!("sensors: {m}")))?,
     };
     cfg.torque_noise = get("torque_noise")?.map(|v| v.extract()).transpose()?.unwrap_or_default();
     cfg.torque_bias = get("torque_bias")?.map(|v| v.extract()).transpose()?.unwrap_or_default();

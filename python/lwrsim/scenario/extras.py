@@ -6,11 +6,13 @@ import math
 
 import numpy as np
 
+from .. import _core
 from ..robot import Robot
 from .errors import ScenarioError
 from .section import _Section
 
-VELOCITY_ESTIMATES = ("exact", "difference", "lowpass", "butterworth2")
+VELOCITY_ESTIMATES = tuple(_core.NAMES["velocity"])  # the first is the default
+FILTERING = tuple(_core.FILTERING_VELOCITY_ESTIMATES)  # these need velocity_fc
 
 
 WRENCH_PROFILES = ("constant", "step", "ramp", "table")
@@ -27,13 +29,14 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
               if sec.has("encoder_counts") else None)
     if counts is not None and np.any(counts != np.round(counts)):
         raise sec.error("encoder_counts", f"expected whole numbers of counts, got {counts.tolist()}")
-    kind = sec.choice("velocity", VELOCITY_ESTIMATES, default="exact")
-    if kind in ("lowpass", "butterworth2"):
+    kind = sec.choice("velocity", VELOCITY_ESTIMATES, default=VELOCITY_ESTIMATES[0])
+    if kind in FILTERING:
         fc = sec.number("velocity_fc", required=True, minimum=0.0, strict=True)
         if fc >= 0.5 / ts:
             raise sec.error("velocity_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
     elif sec.has("velocity_fc"):
-        raise sec.error("velocity_fc", f"only with velocity = \"lowpass\" or \"butterworth2\" (velocity is {kind!r})")
+        only = " or ".join(f'"{k}"' for k in FILTERING)
+        raise sec.error("velocity_fc", f"only with velocity = {only} (velocity is {kind!r})")
     sec.per_joint("torque_noise", n, default=np.zeros(n), unit="N*m")
     if any(x < 0 for x in sec.out["torque_noise"]):
         raise sec.error("torque_noise", "standard deviations must be >= 0")
