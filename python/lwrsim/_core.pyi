@@ -31,6 +31,7 @@ class _Names(TypedDict):
     integrator: list[str]
     friction: list[str]
     velocity: list[str]
+    profile: list[str]
 
 NAMES: _Names
 """The allowed names of each setting chosen by name (the core's lists)."""

@@ -17,6 +17,15 @@ use crate::dynamics::{update_transforms, Data};
 use crate::error::{Error, Result};
 use crate::robot::{JointType, Robot};
 
+/// A profile as chosen by name (its names in [`crate::names`]), before its times are known.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ProfileKind {
+    Constant,
+    Step,
+    Ramp,
+    Table,
+}
+
 /// The scale s(t) of a wrench.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Profile {

@@ -1,5 +1,5 @@
 //! The names by which a setting is chosen in a scenario file or from Python
-//! (`side`, `objective`, `orientation`, `integrator`, `friction`, `velocity`): each enum's
+//! (`side`, `objective`, `orientation`, `integrator`, `friction`, `velocity`, `profile`): each enum's
 //! names written once, here, and one parser with one message for all of them.
 //! The binding exports [`all`] so that Python asks for the names instead of
 //! keeping its own lists.
@@ -8,6 +8,7 @@ use crate::cartesian::OrientationMode;
 use crate::control::FrictionCompensation;
 use crate::dynamics::Side;
 use crate::igm::Objective;
+use crate::load::ProfileKind;
 use crate::plant::Integrator;
 use crate::sensors::VelocityKind;
 
@@ -82,8 +83,14 @@ impl Named for VelocityKind {
     const NAMES: &'static [&'static str] = &["exact", "difference", "lowpass", "butterworth2"];
 }
 
+impl Named for ProfileKind {
+    const FIELD: &'static str = "profile";
+    const VALUES: &'static [Self] = &[ProfileKind::Constant, ProfileKind::Step, ProfileKind::Ramp, ProfileKind::Table];
+    const NAMES: &'static [&'static str] = &["constant", "step", "ramp", "table"];
+}
+
 /// (setting, allowed names) of every named setting.
-pub fn all() -> [(&'static str, &'static [&'static str]); 6] {
+pub fn all() -> [(&'static str, &'static [&'static str]); 7] {
     [
         (Side::FIELD, Side::NAMES),
         (Objective::FIELD, Objective::NAMES),
@@ -91,6 +98,7 @@ pub fn all() -> [(&'static str, &'static [&'static str]); 6] {
         (Integrator::FIELD, Integrator::NAMES),
         (FrictionCompensation::FIELD, FrictionCompensation::NAMES),
         (VelocityKind::FIELD, VelocityKind::NAMES),
+        (ProfileKind::FIELD, ProfileKind::NAMES),
     ]
 }
 
@@ -119,6 +127,7 @@ mod tests {
         round_trip::<Integrator>();
         round_trip::<FrictionCompensation>();
         round_trip::<VelocityKind>();
+        round_trip::<ProfileKind>();
     }
 
     #[test]

@@ -3,8 +3,9 @@
 //! plant, and the same wrenches applied through MuJoCo's xfrc_applied by the
 //! native MuJoCo plant.
 
-use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile};
+use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile, ProfileKind};
 use lwrsim_core::mujoco::add_body_wrench;
+use lwrsim_core::names::Named;
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -27,8 +28,8 @@ fn num(d: &Bound<'_, PyDict>, k: &str) -> PyResult<f64> {
 }
 
 /// One wrench dict: body ("tool" or a 0-based link index), point, force, moment,
-/// profile ("constant", "step" with t_start, "ramp" with t_start and t_end,
-/// "table" with times and scale).
+/// profile (one of `NAMES["profile"]`: "step" with t_start, "ramp" with t_start
+/// and t_end, "table" with times and scale).
 pub(crate) fn wrench_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ExternalWrench> {
     let body = match d.get_item("body")? {
         None => Body::Tool,
@@ -37,16 +38,19 @@ pub(crate) fn wrench_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ExternalWrench
             PyValueError::new_err(format!("external wrench: body must be \"tool\" or a 0-based link index, got {b}"))
         })?),
     };
-    let kind: String = d.get_item("profile")?.map(|p| p.extract()).transpose()?.unwrap_or_else(|| "constant".into());
-    let profile = match kind.as_str() {
-        "constant" => Profile::Constant,
-        "step" => Profile::Step { t0: num(d, "t_start")? },
-        "ramp" => Profile::Ramp { t0: num(d, "t_start")?, t1: num(d, "t_end")? },
-        "table" => Profile::Table {
+    let kind = match d.get_item("profile")? {
+        None => ProfileKind::Constant,
+        Some(p) => ProfileKind::from_name(&p.extract::<String>()?)
+            .map_err(|m| PyValueError::new_err(format!("external wrench: {m}")))?,
+    };
+    let profile = match kind {
+        ProfileKind::Constant => Profile::Constant,
+        ProfileKind::Step => Profile::Step { t0: num(d, "t_start")? },
+        ProfileKind::Ramp => Profile::Ramp { t0: num(d, "t_start")?, t1: num(d, "t_end")? },
+        ProfileKind::Table => Profile::Table {
             times: d.get_item("times")?.map(|v| v.extract()).transpose()?.unwrap_or_default(),
             scale: d.get_item("scale")?.map(|v| v.extract()).transpose()?.unwrap_or_default(),
         },
-        other => return Err(PyValueError::new_err(format!("external wrench: unknown profile {other:?}"))),
     };
     Ok(ExternalWrench { body, point: v3(d, "point")?, force: v3(d, "force")?, moment: v3(d, "moment")?, profile })
 }

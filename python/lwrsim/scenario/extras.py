@@ -15,7 +15,7 @@ VELOCITY_ESTIMATES = tuple(_core.NAMES["velocity"])  # the first is the default
 FILTERING = tuple(_core.FILTERING_VELOCITY_ESTIMATES)  # these need velocity_fc
 
 
-WRENCH_PROFILES = ("constant", "step", "ramp", "table")
+WRENCH_PROFILES = tuple(_core.NAMES["profile"])  # the first is the default
 
 
 def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | None:
@@ -99,7 +99,7 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
         _vector3(sec, "point")
         _vector3(sec, "force")
         _vector3(sec, "moment")
-        profile = sec.choice("profile", WRENCH_PROFILES, default="constant")
+        profile = sec.choice("profile", WRENCH_PROFILES, default=WRENCH_PROFILES[0])
         if profile in ("step", "ramp"):
             t0 = sec.number("t_start", required=True, minimum=0.0)
             if profile == "ramp":
