@@ -8,13 +8,25 @@
 //! same way, so a batch row equals the single run's figures bit for bit: the
 //! RMS uses numpy's pairwise summation (what `np.mean` does on a contiguous
 //! column).
+//!
+//! A batch is described as tables of shared pieces (references, controllers,
+//! plants) and one [`RunSpec`] per run; [`Batch::run`] builds each run on its
+//! worker (per-run parameters applied, the limits resolved as a single run
+//! resolves them) and [`Batch::run_all`] runs them all.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::cartesian::CartesianReference;
+use crate::control::{ComputedTorque, Controller, Pid};
 use crate::error::{Error, Result};
-use crate::sim::Log;
+use crate::plant::{AnalyticPlant, Plant};
+use crate::robot::Robot;
+use crate::sim::{self, Log, PlantLimits, Reference, SimConfig};
+use crate::trajectory::JointTrajectory;
 
 /// Stops a batch and counts its finished runs; shared with the caller's thread.
 #[derive(Debug, Default)]
@@ -298,5 +310,199 @@ impl Outcome {
             }
             Err(e) => Outcome { seconds, ..Outcome::refused(e.to_string()) },
         }
+    }
+}
+
+/// A run's reference; runs that share one share this copy, each run steps its own clone.
+#[derive(Clone, Debug)]
+pub enum ReferenceSpec {
+    Joint(JointTrajectory),
+    Cartesian(Box<CartesianReference>),
+}
+
+impl ReferenceSpec {
+    pub fn dof(&self) -> usize {
+        match self {
+            ReferenceSpec::Joint(t) => t.dof(),
+            ReferenceSpec::Cartesian(c) => c.dof(),
+        }
+    }
+
+    fn build(&self) -> Box<dyn Reference> {
+        match self {
+            ReferenceSpec::Joint(t) => Box::new(t.clone()),
+            ReferenceSpec::Cartesian(c) => Box::new((**c).clone()),
+        }
+    }
+}
+
+/// A run's controller, as built once; a run with model parameters gets a
+/// computed-torque controller on the re-parameterised model, same gains and friction.
+#[derive(Clone, Debug)]
+pub enum ControllerSpec {
+    Pid(Box<Pid>),
+    ComputedTorque(Box<ComputedTorque>),
+}
+
+impl ControllerSpec {
+    /// The controller of one run (Err: the refusal's message).
+    fn build(&self, model_parameters: Option<&[f64]>) -> std::result::Result<Box<dyn Controller>, String> {
+        match (self, model_parameters) {
+            (ControllerSpec::Pid(p), None) => Ok(Box::new((**p).clone())),
+            (ControllerSpec::Pid(_), Some(_)) => {
+                Err("model parameters are for a computed-torque controller's model".into())
+            }
+            (ControllerSpec::ComputedTorque(c), None) => Ok(Box::new((**c).clone())),
+            (ControllerSpec::ComputedTorque(c), Some(chi)) => {
+                let model = c.model().with_parameters(chi).map_err(|e| format!("the controller's model: {e}"))?;
+                let (kp, kv) = c.gains();
+                let c = ComputedTorque::new(model, kp, kv, c.friction()).map_err(|e| format!("the controller: {e}"))?;
+                Ok(Box::new(c))
+            }
+        }
+    }
+}
+
+/// A run's plant: an analytic plant (each run steps its own copy, on its own
+/// robot when the run has plant parameters) or one of the batch's MuJoCo plants.
+#[derive(Clone, Debug)]
+pub enum PlantSpec {
+    Analytic(Box<AnalyticPlant>),
+    Mujoco,
+}
+
+impl PlantSpec {
+    /// The analytic plant of one run (Err: the refusal's message).
+    fn analytic(plant: &AnalyticPlant, plant_parameters: Option<&[f64]>) -> std::result::Result<AnalyticPlant, String> {
+        let Some(chi) = plant_parameters else {
+            return Ok(plant.clone());
+        };
+        let robot = plant.robot().with_parameters(chi).map_err(|e| format!("the plant's robot: {e}"))?;
+        AnalyticPlant::new(robot, plant.integrator(), plant.substeps(), plant.friction_epsilon())
+            .map_err(|e| format!("the plant: {e}"))
+    }
+}
+
+/// What one run is: the shared pieces are indices into the batch's tables.
+#[derive(Clone, Debug)]
+pub struct RunSpec {
+    pub reference: usize,
+    pub controller: usize,
+    pub plant: usize,
+    pub ts: f64,
+    pub duration: f64,
+    pub delay_samples: usize,
+    /// Replaces the computed-torque model's standard parameters (None: as built).
+    pub model_parameters: Option<Vec<f64>>,
+    /// Replaces the analytic plant robot's standard parameters (None: as built).
+    pub plant_parameters: Option<Vec<f64>>,
+}
+
+/// A plant lent to one run at a time: the caller owns the MuJoCo plants (one
+/// MjData each) and hands the batch a handle per plant.
+pub trait LentPlant: Send {
+    fn plant(&mut self) -> &mut dyn Plant;
+}
+
+/// The MuJoCo plants of a batch and the robot they simulate (their limits).
+struct MujocoPool<P> {
+    robot: Robot,
+    free: Mutex<Vec<P>>,
+    count: usize,
+}
+
+/// Many runs: the tables of shared pieces, the runs, and how much of each log to keep.
+pub struct Batch<P> {
+    pub references: Vec<ReferenceSpec>,
+    pub controllers: Vec<ControllerSpec>,
+    pub plants: Vec<PlantSpec>,
+    pub runs: Vec<RunSpec>,
+    /// Keep every k-th row of each log (0: no log).
+    pub keep_every: usize,
+    mujoco: Option<MujocoPool<P>>,
+}
+
+impl<P: LentPlant> Batch<P> {
+    pub fn new(
+        references: Vec<ReferenceSpec>,
+        controllers: Vec<ControllerSpec>,
+        plants: Vec<PlantSpec>,
+        runs: Vec<RunSpec>,
+        keep_every: usize,
+    ) -> Self {
+        Batch { references, controllers, plants, runs, keep_every, mujoco: None }
+    }
+
+    /// Gives the batch its MuJoCo plants (all simulating `robot`); none: no pool.
+    pub fn with_mujoco(mut self, robot: Robot, plants: Vec<P>) -> Self {
+        if !plants.is_empty() {
+            let count = plants.len();
+            self.mujoco = Some(MujocoPool { robot, free: Mutex::new(plants), count });
+        }
+        self
+    }
+
+    /// The worker threads for `requested` (None: one per core): never more than
+    /// the MuJoCo plants when a run uses them (one MjData per worker).
+    pub fn workers(&self, requested: Option<usize>) -> Result<Option<usize>> {
+        let uses_mujoco = self.runs.iter().any(|r| matches!(self.plants[r.plant], PlantSpec::Mujoco));
+        if !uses_mujoco {
+            return Ok(requested);
+        }
+        match &self.mujoco {
+            None => Err(Error::Config("runs on the MuJoCo plant need mujoco_plants".into())),
+            Some(pool) => Ok(Some(requested.unwrap_or(pool.count).min(pool.count))),
+        }
+    }
+
+    /// Runs every run on [`Batch::workers`] threads; rows in order (None: not started).
+    pub fn run_all(&self, workers: Option<usize>, control: &Control) -> Result<Vec<Option<Outcome>>> {
+        let threads = self.workers(workers)?;
+        run_parallel(self.runs.len(), threads, control, |i| self.run(i))
+    }
+
+    /// Builds run `i` and runs it: its row (refused when its settings are).
+    pub fn run(&self, i: usize) -> Outcome {
+        let spec = &self.runs[i];
+        let start = Instant::now();
+        let mut reference = self.references[spec.reference].build();
+        let mut controller = match self.controllers[spec.controller].build(spec.model_parameters.as_deref()) {
+            Ok(c) => c,
+            Err(message) => return Outcome::refused(message),
+        };
+        let n = reference.dof();
+        let cfg = |limits: PlantLimits<'_>| -> Result<SimConfig> {
+            let (tau_max, qd_max) = sim::resolve_limits(n, None, None, limits, None)?;
+            let mut cfg = SimConfig::new(spec.ts, spec.duration, tau_max, qd_max);
+            cfg.delay_samples = spec.delay_samples;
+            Ok(cfg)
+        };
+        let out = match &self.plants[spec.plant] {
+            PlantSpec::Analytic(p) => {
+                let mut plant = match PlantSpec::analytic(p, spec.plant_parameters.as_deref()) {
+                    Ok(p) => p,
+                    Err(message) => return Outcome::refused(message),
+                };
+                cfg(PlantLimits::Robot(plant.robot()))
+                    .and_then(|cfg| sim::simulate(reference.as_mut(), controller.as_mut(), &mut plant, &cfg))
+            }
+            PlantSpec::Mujoco => {
+                if spec.plant_parameters.is_some() {
+                    return Outcome::refused("plant parameters per run are for the analytic plant".into());
+                }
+                let Some(pool) = &self.mujoco else {
+                    return Outcome::refused("no MuJoCo plant was given to the batch".into());
+                };
+                let cfg = match cfg(PlantLimits::Robot(&pool.robot)) {
+                    Ok(cfg) => cfg,
+                    Err(e) => return Outcome::refused(e.to_string()),
+                };
+                let mut lent = pool.free.lock().expect("pool").pop().expect("one MuJoCo plant per worker");
+                let out = sim::simulate(reference.as_mut(), controller.as_mut(), lent.plant(), &cfg);
+                pool.free.lock().expect("pool").push(lent);
+                out
+            }
+        };
+        Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
     }
 }

@@ -2,25 +2,20 @@
 //! GIL released. Python describes each run with objects it built once (the
 //! reference, the controller and the analytic plant, shared between runs that
 //! share them) and, per run, optional parameter vectors for the controller's
-//! model and for the plant's robot; the core clones what each run needs on its
-//! worker thread. MuJoCo runs draw their plant from a pool of native plants,
-//! one MjData each, one per worker.
+//! model and for the plant's robot. This file converts them into the core's
+//! specs (`lwrsim_core::batch::Batch`), which builds and runs each run on its
+//! worker thread, and converts the rows back. MuJoCo runs draw their plant from
+//! a pool of native plants, one MjData each, one per worker, lent to the core.
 //!
 //! The calling thread waits with the GIL released, waking every 50 ms to call
 //! the progress callback and to check for Ctrl-C; on Ctrl-C no new run starts
 //! and the finished rows come back with `interrupted` set.
 
 use std::sync::mpsc;
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use lwrsim_core::batch::{run_parallel, Control, Outcome};
-use lwrsim_core::cartesian::CartesianReference;
-use lwrsim_core::control::{ComputedTorque, Controller, Pid};
-use lwrsim_core::plant::{AnalyticPlant, Plant};
-use lwrsim_core::robot::Robot;
-use lwrsim_core::sim::{self, Reference, SimConfig};
-use lwrsim_core::trajectory::JointTrajectory;
+use lwrsim_core::batch::{Batch, Control, ControllerSpec, LentPlant, Outcome, PlantSpec, ReferenceSpec, RunSpec};
+use lwrsim_core::plant::Plant;
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -35,35 +30,6 @@ use crate::simulate::log_to_dict;
 use crate::trajectory::PyJointTrajectory;
 
 use crate::real::Vec1;
-
-#[derive(Clone)]
-enum RefSpec {
-    Joint(JointTrajectory),
-    Cartesian(Box<CartesianReference>),
-}
-
-#[derive(Clone)]
-enum CtrlSpec {
-    Pid(Box<Pid>),
-    Ctc(Box<ComputedTorque>),
-}
-
-enum PlantSpec {
-    Analytic(Box<AnalyticPlant>),
-    Mujoco,
-}
-
-/// What one run is: shared pieces are indices into the batch's tables.
-struct RunSpec {
-    reference: usize,
-    controller: usize,
-    plant: usize,
-    ts: f64,
-    duration: f64,
-    delay: usize,
-    model_parameters: Option<Vec<f64>>,
-    plant_parameters: Option<Vec<f64>>,
-}
 
 /// Interns Python objects by identity: runs that share an object share one copy.
 struct Table<T> {
@@ -87,22 +53,22 @@ impl<T> Table<T> {
     }
 }
 
-fn reference_of(obj: &Bound<'_, PyAny>) -> PyResult<RefSpec> {
+fn reference_of(obj: &Bound<'_, PyAny>) -> PyResult<ReferenceSpec> {
     if let Ok(t) = obj.cast::<PyJointTrajectory>() {
-        return Ok(RefSpec::Joint(t.borrow().inner.clone()));
+        return Ok(ReferenceSpec::Joint(t.borrow().inner.clone()));
     }
     if let Ok(c) = obj.cast::<PyCartesianReference>() {
-        return Ok(RefSpec::Cartesian(Box::new(c.borrow().inner.clone())));
+        return Ok(ReferenceSpec::Cartesian(Box::new(c.borrow().inner.clone())));
     }
     Err(PyTypeError::new_err("a batch run's reference must be a JointTrajectory or a CartesianReference"))
 }
 
-fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<CtrlSpec> {
+fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<ControllerSpec> {
     if let Ok(c) = obj.cast::<PyComputedTorque>() {
-        return Ok(CtrlSpec::Ctc(Box::new(c.borrow().inner.clone())));
+        return Ok(ControllerSpec::ComputedTorque(Box::new(c.borrow().inner.clone())));
     }
     if let Ok(c) = obj.cast::<PyPid>() {
-        return Ok(CtrlSpec::Pid(Box::new(c.borrow().inner.clone())));
+        return Ok(ControllerSpec::Pid(Box::new(c.borrow().inner.clone())));
     }
     Err(PyTypeError::new_err("a batch run's controller must be a Pid or a ComputedTorque"))
 }
@@ -125,13 +91,6 @@ fn params_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<Vec<f64>>> {
     Ok(Some(a.as_array().iter().copied().collect()))
 }
 
-fn limits_of(robot: &Robot) -> (Vec<f64>, Vec<f64>) {
-    (
-        robot.joints().iter().map(|j| j.limits.tau_max).collect(),
-        robot.joints().iter().map(|j| j.limits.qd_max).collect(),
-    )
-}
-
 /// A native MuJoCo plant lent to one worker at a time.
 struct PlantPtr(*mut MujocoNative);
 // SAFETY: each pointer is taken out of the pool by one worker, used by it alone
@@ -139,82 +98,10 @@ struct PlantPtr(*mut MujocoNative);
 // calling thread for the whole batch.
 unsafe impl Send for PlantPtr {}
 
-struct Batch {
-    refs: Vec<RefSpec>,
-    ctrls: Vec<CtrlSpec>,
-    plants: Vec<PlantSpec>,
-    runs: Vec<RunSpec>,
-    pool: Mutex<Vec<PlantPtr>>,
-    mujoco_limits: Option<(Vec<f64>, Vec<f64>)>,
-    keep_every: usize,
-}
-
-impl Batch {
-    fn run(&self, i: usize) -> Outcome {
-        let spec = &self.runs[i];
-        let start = Instant::now();
-        let mut reference: Box<dyn Reference> = match &self.refs[spec.reference] {
-            RefSpec::Joint(t) => Box::new(t.clone()),
-            RefSpec::Cartesian(c) => Box::new((**c).clone()),
-        };
-        let mut controller: Box<dyn Controller> = match (&self.ctrls[spec.controller], &spec.model_parameters) {
-            (CtrlSpec::Pid(p), None) => Box::new((**p).clone()),
-            (CtrlSpec::Pid(_), Some(_)) => {
-                return Outcome::refused("model parameters are for a computed-torque controller's model".into())
-            }
-            (CtrlSpec::Ctc(c), None) => Box::new((**c).clone()),
-            (CtrlSpec::Ctc(c), Some(chi)) => {
-                let model = match c.model().with_parameters(chi) {
-                    Ok(m) => m,
-                    Err(e) => return Outcome::refused(format!("the controller's model: {e}")),
-                };
-                let (kp, kv) = c.gains();
-                match ComputedTorque::new(model, kp, kv, c.friction()) {
-                    Ok(c) => Box::new(c),
-                    Err(e) => return Outcome::refused(format!("the controller: {e}")),
-                }
-            }
-        };
-        let cfg = |(tau_max, qd_max): (Vec<f64>, Vec<f64>)| {
-            let mut cfg = SimConfig::new(spec.ts, spec.duration, tau_max, qd_max);
-            cfg.delay_samples = spec.delay;
-            cfg
-        };
-        match &self.plants[spec.plant] {
-            PlantSpec::Analytic(p) => {
-                let mut plant = match &spec.plant_parameters {
-                    None => (**p).clone(),
-                    Some(chi) => {
-                        let robot = match p.robot().with_parameters(chi) {
-                            Ok(r) => r,
-                            Err(e) => return Outcome::refused(format!("the plant's robot: {e}")),
-                        };
-                        match AnalyticPlant::new(robot, p.integrator(), p.substeps(), p.friction_epsilon()) {
-                            Ok(p) => p,
-                            Err(e) => return Outcome::refused(format!("the plant: {e}")),
-                        }
-                    }
-                };
-                let cfg = cfg(limits_of(plant.robot()));
-                let out = sim::simulate(reference.as_mut(), controller.as_mut(), &mut plant, &cfg);
-                Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
-            }
-            PlantSpec::Mujoco => {
-                if spec.plant_parameters.is_some() {
-                    return Outcome::refused("plant parameters per run are for the analytic plant".into());
-                }
-                let Some(limits) = self.mujoco_limits.clone() else {
-                    return Outcome::refused("no MuJoCo plant was given to the batch".into());
-                };
-                let cfg = cfg(limits);
-                let ptr = self.pool.lock().expect("pool").pop().expect("one MuJoCo plant per worker");
-                // SAFETY: see PlantPtr; this worker holds the only use of it until it is put back.
-                let plant: &mut dyn Plant = unsafe { &mut *ptr.0 };
-                let out = sim::simulate(reference.as_mut(), controller.as_mut(), plant, &cfg);
-                self.pool.lock().expect("pool").push(ptr);
-                Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
-            }
-        }
+impl LentPlant for PlantPtr {
+    fn plant(&mut self) -> &mut dyn Plant {
+        // SAFETY: see PlantPtr; the worker holding this handle is its only user until it is put back.
+        unsafe { &mut *self.0 }
     }
 }
 
@@ -256,25 +143,21 @@ pub fn simulate_batch<'py>(
         let reference = refs.index(&at(0)?, || reference_of(&at(0)?))?;
         let controller = ctrls.index(&at(1)?, || controller_of(&at(1)?))?;
         let plant = plants.index(&at(2)?, || plant_of(&at(2)?))?;
-        let dof = match &refs.items[reference] {
-            RefSpec::Joint(t) => t.dof(),
-            RefSpec::Cartesian(c) => c.dof(),
-        };
-        n = n.max(dof);
+        n = n.max(refs.items[reference].dof());
         specs.push(RunSpec {
             reference,
             controller,
             plant,
             ts: at(3)?.extract()?,
             duration: at(4)?.extract()?,
-            delay: at(5)?.extract()?,
+            delay_samples: at(5)?.extract()?,
             model_parameters: params_of(&at(6)?)?,
             plant_parameters: params_of(&at(7)?)?,
         });
     }
+    let mut batch = Batch::new(refs.items, ctrls.items, plants.items, specs, keep_every);
     // The MuJoCo plants stay borrowed (by these guards, on this thread) for the whole batch.
     let mut guards: Vec<PyRefMut<'py, MujocoNative>> = Vec::new();
-    let mut mujoco_limits = None;
     if let Some(list) = mujoco_plants {
         for p in list.iter() {
             let p = p
@@ -287,37 +170,21 @@ pub fn simulate_batch<'py>(
             let r = robot
                 .cast::<crate::PyRobot>()
                 .map_err(|_| PyTypeError::new_err("the MuJoCo plant's robot is not a Robot"))?;
-            mujoco_limits = Some(limits_of(r.borrow().robot()));
+            let robot = r.borrow().robot().clone();
+            let pool = guards.iter_mut().map(|g| PlantPtr(&mut **g as *mut MujocoNative)).collect();
+            batch = batch.with_mujoco(robot, pool);
         }
     }
-    let uses_mujoco = specs.iter().any(|s| matches!(plants.items[s.plant], PlantSpec::Mujoco));
-    let mut threads = workers;
-    if uses_mujoco {
-        if guards.is_empty() {
-            return Err(PyValueError::new_err("runs on the MuJoCo plant need mujoco_plants"));
-        }
-        // One MjData per worker: never more workers than plants.
-        threads = Some(threads.unwrap_or(guards.len()).min(guards.len()));
-    }
-    let pool: Vec<PlantPtr> = guards.iter_mut().map(|g| PlantPtr(&mut **g as *mut MujocoNative)).collect();
-    let batch = Batch {
-        refs: refs.items,
-        ctrls: ctrls.items,
-        plants: plants.items,
-        runs: specs,
-        pool: Mutex::new(pool),
-        mujoco_limits,
-        keep_every,
-    };
+    // Refused before any thread starts (no MuJoCo plants for runs that need them).
+    batch.workers(workers).map_err(crate::errors::to_py)?;
     let control = Control::default();
-    let count = batch.runs.len();
     let progress = progress.map(|p| p.clone().unbind());
     let (out, interrupted) = py.detach(|| -> PyResult<_> {
         std::thread::scope(|scope| {
             let (tx, rx) = mpsc::channel();
             let (b, c) = (&batch, &control);
             scope.spawn(move || {
-                let _ = tx.send(run_parallel(count, threads, c, |i| b.run(i)));
+                let _ = tx.send(b.run_all(workers, c));
             });
             let mut interrupted = false;
             let mut reported = usize::MAX;
