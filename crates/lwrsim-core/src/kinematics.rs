@@ -38,6 +38,16 @@ pub fn frame_origins(robot: &Robot, data: &mut Data, q: &[f64], out: &mut [[f64;
     out[n + 1] = [p_e.x, p_e.y, p_e.z];
 }
 
+/// [`frame_origins`] over a motion: q of N rows of n (row-major) → N blocks of
+/// n + 2 points in `out`.
+pub fn frame_origins_rows(robot: &Robot, data: &mut Data, q: &[f64], out: &mut [[f64; 3]]) {
+    let n = data.dof();
+    assert_eq!(out.len(), q.len() / n.max(1) * (n + 2), "frame_origins_rows needs N x (n + 2) points");
+    for (k, block) in out.chunks_exact_mut(n + 2).enumerate() {
+        frame_origins(robot, data, &q[k * n..(k + 1) * n], block);
+    }
+}
+
 /// Tool position and Bryant angles, X = (p, θ1, θ2, θ3).
 pub fn pose(robot: &Robot, data: &mut Data, q: &[f64]) -> [f64; 6] {
     let t = dgm(robot, data, q);

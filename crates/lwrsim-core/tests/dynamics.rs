@@ -378,3 +378,36 @@ fn regressor_times_parameters_is_the_idm() {
         }
     }
 }
+
+/// The row forms over a motion are the single-state functions row after row, to the bit.
+#[test]
+fn idm_and_regressor_rows_are_the_single_state_functions_row_by_row() {
+    let mut rng = Rng::new(11);
+    for robot in robots() {
+        let n = robot.dof();
+        let cols = regressor_columns(&robot);
+        let rows = 5;
+        let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..rows {
+            let (a, b, c) = random_state(&mut rng, n);
+            q.extend(a);
+            qd.extend(b);
+            qdd.extend(c);
+        }
+        for side in [Side::Motor, Side::Link] {
+            let mut data = Data::new(&robot);
+            let mut tau = vec![0.0; rows * n];
+            dynamics::idm_rows(&robot, &mut data, &q, &qd, &qdd, side, &mut tau);
+            let mut w = vec![0.0; rows * n * cols];
+            dynamics::regressor_rows(&robot, &mut data, &q, &qd, &qdd, side, &mut w);
+            for k in 0..rows {
+                let s = k * n..(k + 1) * n;
+                let one = dynamics::idm(&robot, &mut data, &q[s.clone()], &qd[s.clone()], &qdd[s.clone()], side, None);
+                assert_eq!(&tau[s.clone()], one);
+                let mut wk = vec![0.0; n * cols];
+                dynamics::regressor(&robot, &mut data, &q[s.clone()], &qd[s.clone()], &qdd[s], side, &mut wk);
+                assert_eq!(&w[k * n * cols..(k + 1) * n * cols], &wk[..]);
+            }
+        }
+    }
+}

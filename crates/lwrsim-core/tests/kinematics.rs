@@ -173,3 +173,22 @@ fn bryant_rate_matrix_gives_the_angular_velocity() {
         assert!((got - w).abs().max() <= 1e-8, "{got} vs {w}");
     }
 }
+
+/// The row form over a motion is frame_origins row after row, to the bit.
+#[test]
+fn frame_origins_rows_are_frame_origins_row_by_row() {
+    let mut rng = Rng::new(13);
+    for robot in robots() {
+        let n = robot.dof();
+        let rows = 4;
+        let q: Vec<f64> = (0..rows).flat_map(|_| random_state(&mut rng, n).0).collect();
+        let mut data = Data::new(&robot);
+        let mut points = vec![[0.0; 3]; rows * (n + 2)];
+        kinematics::frame_origins_rows(&robot, &mut data, &q, &mut points);
+        for k in 0..rows {
+            let mut one = vec![[0.0; 3]; n + 2];
+            kinematics::frame_origins(&robot, &mut data, &q[k * n..(k + 1) * n], &mut one);
+            assert_eq!(&points[k * (n + 2)..(k + 1) * (n + 2)], &one[..]);
+        }
+    }
+}

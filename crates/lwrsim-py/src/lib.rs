@@ -374,11 +374,7 @@ impl PyRobot {
         let (robot, data) = (&self.robot, &mut self.data);
         let out = py.detach(|| {
             let mut out = vec![0.0; rows * n];
-            for k in 0..rows {
-                let s = k * n..(k + 1) * n;
-                let t = dynamics::idm(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s.clone()], side, None);
-                out[s].copy_from_slice(t);
-            }
+            dynamics::idm_rows(robot, data, &q, &qd, &qdd, side, &mut out);
             out
         });
         finite_result("idm_batch (tau)", &out)?;
@@ -473,10 +469,7 @@ impl PyRobot {
         let (robot, data) = (&self.robot, &mut self.data);
         let out = py.detach(|| {
             let mut out = vec![0.0; rows * n * cols];
-            for (k, block) in out.chunks_mut(n * cols).enumerate() {
-                let s = k * n..(k + 1) * n;
-                dynamics::regressor(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s], side, block);
-            }
+            dynamics::regressor_rows(robot, data, &q, &qd, &qdd, side, &mut out);
             out
         });
         Ok(Array3::from_shape_vec((rows, n, cols), out).expect("shape").into_pyarray(py))
@@ -530,9 +523,7 @@ impl PyRobot {
         let (robot, data) = (&self.robot, &mut self.data);
         let out = py.detach(|| {
             let mut points = vec![[0.0; 3]; rows * (n + 2)];
-            for (k, block) in points.chunks_mut(n + 2).enumerate() {
-                kinematics::frame_origins(robot, data, &q[k * n..(k + 1) * n], block);
-            }
+            kinematics::frame_origins_rows(robot, data, &q, &mut points);
             points.into_iter().flatten().collect::<Vec<f64>>()
         });
         Ok(Array3::from_shape_vec((rows, n + 2, 3), out).expect("shape").into_pyarray(py))

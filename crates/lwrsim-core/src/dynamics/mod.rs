@@ -23,8 +23,8 @@ mod rnea;
 
 pub use crba::inertia;
 pub use forward::{bias_and_inertia, forward};
-pub use regressor::{regressor, regressor_columns};
-pub use rnea::{gravity, h, idm};
+pub use regressor::{regressor, regressor_columns, regressor_rows};
+pub use rnea::{gravity, h, idm, idm_rows};
 
 /// Which torque the IDM returns (docs/model.md §7).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

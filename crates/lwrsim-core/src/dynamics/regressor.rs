@@ -10,6 +10,19 @@ pub fn regressor_columns(robot: &Robot) -> usize {
     PARAMS_PER_JOINT * robot.dof()
 }
 
+/// [`regressor`] over a motion: q, q̇, q̈ of N rows of n (row-major) → N
+/// regressors n × 17n one after the other in `w`.
+pub fn regressor_rows(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], side: Side, w: &mut [f64]) {
+    let n = data.n;
+    let rows = q.len() / n.max(1);
+    assert!(qd.len() == q.len() && qdd.len() == q.len(), "regressor_rows needs N x n rows");
+    assert_eq!(w.len(), rows * n * PARAMS_PER_JOINT * n, "regressor_rows buffer must be N x n x 17n");
+    for (k, block) in w.chunks_exact_mut(n * PARAMS_PER_JOINT * n).enumerate() {
+        let s = k * n..(k + 1) * n;
+        regressor(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s], side, block);
+    }
+}
+
 /// Exact regressor: τ = W(q, q̇, q̈) χ, with W n × 17n written row-major into `w`
 /// (row i is joint i). Link side: the four motor-side columns are zero.
 pub fn regressor(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], side: Side, w: &mut [f64]) {

@@ -113,6 +113,17 @@ pub fn idm<'a>(
     &data.tau
 }
 
+/// [`idm`] over a motion: q, q̇, q̈ of N rows of n (row-major) → the N rows of
+/// torques in `out` (no wrench).
+pub fn idm_rows(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f64], side: Side, out: &mut [f64]) {
+    let n = data.n;
+    assert!(qd.len() == q.len() && qdd.len() == q.len() && out.len() == q.len(), "idm_rows needs N x n rows");
+    for (k, tau) in out.chunks_exact_mut(n).enumerate() {
+        let s = k * n..(k + 1) * n;
+        tau.copy_from_slice(idm(robot, data, &q[s.clone()], &qd[s.clone()], &qdd[s], side, None));
+    }
+}
+
 /// Gravity torques G(q) (rigid body only: no friction, no offsets).
 pub fn gravity<'a>(robot: &Robot, data: &'a mut Data, q: &[f64]) -> &'a [f64] {
     with_zeros(data.n, |zero| rnea(robot, data, q, zero, zero, true, None));
