@@ -44,12 +44,18 @@ fn rows_come_back_in_order_and_cancel_stops_new_runs() {
     assert!(run_parallel(1, Some(0), &Control::default(), |i| i).is_err());
 }
 
-fn joint_run(omega: f64, fvm1: Option<f64>) -> (lwrsim_core::Result<sim::Log>, usize) {
-    let robot = common::lwr4();
+/// A two-point joint trajectory at half the robot's speed limits.
+fn two_point_trajectory(robot: &lwrsim_core::Robot) -> JointTrajectory {
     let n = robot.dof();
     let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
     let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4];
-    let mut traj = JointTrajectory::new(&points, n, &kv, &vec![2.0; n], 0.0).unwrap();
+    JointTrajectory::new(&points, n, &kv, &vec![2.0; n], 0.0).unwrap()
+}
+
+fn joint_run(omega: f64, fvm1: Option<f64>) -> (lwrsim_core::Result<sim::Log>, usize) {
+    let robot = common::lwr4();
+    let n = robot.dof();
+    let mut traj = two_point_trajectory(&robot);
     let mut chi = robot.parameters();
     if let Some(f) = fvm1 {
         chi[1] = f; // Fvm of joint 1: negative feeds energy in
@@ -115,9 +121,7 @@ impl LentPlant for Pooled {
 fn a_batch_run_is_the_run_built_by_hand() {
     let robot = common::lwr4();
     let n = robot.dof();
-    let kv: Vec<f64> = robot.joints().iter().map(|j| 0.5 * j.limits.qd_max).collect();
-    let points = [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0, 0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4];
-    let traj = JointTrajectory::new(&points, n, &kv, &vec![2.0; n], 0.0).unwrap();
+    let traj = two_point_trajectory(&robot);
     let (omega, zeta) = (vec![40.0; n], vec![1.0; n]);
     let ctc = ComputedTorque::with_omega(robot.clone(), &omega, &zeta, FrictionCompensation::Desired).unwrap();
     let pid = Pid::new(&vec![100.0; n], &vec![0.0; n], &vec![10.0; n], 50.0, None, None).unwrap();
