@@ -695,6 +695,9 @@ class _BatchResult(TypedDict):
     logs: list[_SimulationLog | None]
     interrupted: bool
 
+BATCH_FIGURES: list[str]
+"""The per-joint figures of a batch row, in the order of the core's summary."""
+
 def simulate_batch(
     runs: Sequence[_BatchRun],
     workers: int | None = None,

@@ -40,8 +40,7 @@ from .scenario import Scenario, ScenarioError
 MAX_RUNS = 1_000_000
 # Runs per Ray task: large enough that a task's overhead is small next to its runs.
 RAY_CHUNK = 64
-FIGURES = ("max_position_error", "rms_position_error", "max_velocity_error", "rms_velocity_error",
-           "max_torque", "clipped_samples")
+FIGURES = tuple(_core.BATCH_FIGURES)  # the core's per-joint figures of a run
 STATUSES = ("ok", "failed", "refused", "not run")
 INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 # Prefixes of the robot-parameter keys: whose robot they change.

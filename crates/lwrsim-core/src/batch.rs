@@ -119,6 +119,31 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// The names of the per-joint figures, in the order of [`Summary::figures`]
+    /// (a batch's table has one column of each per joint).
+    pub const FIGURES: [&'static str; 6] = [
+        "max_position_error",
+        "rms_position_error",
+        "max_velocity_error",
+        "rms_velocity_error",
+        "max_torque",
+        "clipped_samples",
+    ];
+
+    /// The per-joint figures in the order of [`Summary::FIGURES`], the clip counts as
+    /// floats (empty for a run that has no samples).
+    pub fn figures(&self) -> [std::borrow::Cow<'_, [f64]>; 6] {
+        use std::borrow::Cow::{Borrowed, Owned};
+        [
+            Borrowed(&self.max_position_error[..]),
+            Borrowed(&self.rms_position_error[..]),
+            Borrowed(&self.max_velocity_error[..]),
+            Borrowed(&self.rms_velocity_error[..]),
+            Borrowed(&self.max_torque[..]),
+            Owned(self.clipped_samples.iter().map(|&c| c as f64).collect()),
+        ]
+    }
+
     /// The figures of a log (empty log: no samples, empty figures). Maxima in one
     /// pass over the rows (the order does not matter to a max); each RMS over its
     /// column gathered contiguous, summed in numpy's order.

@@ -14,7 +14,9 @@
 use std::sync::mpsc;
 use std::time::Duration;
 
-use lwrsim_core::batch::{Batch, Control, ControllerSpec, LentPlant, Outcome, PlantSpec, ReferenceSpec, RunSpec};
+use lwrsim_core::batch::{
+    Batch, Control, ControllerSpec, LentPlant, Outcome, PlantSpec, ReferenceSpec, RunSpec, Summary,
+};
 use lwrsim_core::plant::Plant;
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
@@ -234,14 +236,7 @@ fn rows_to_dict<'py>(
     let mut joint = Vec::with_capacity(count);
     let mut seconds = Vec::with_capacity(count);
     let mut samples = Vec::with_capacity(count);
-    let names = [
-        "max_position_error",
-        "rms_position_error",
-        "max_velocity_error",
-        "rms_velocity_error",
-        "max_torque",
-        "clipped_samples",
-    ];
+    let names = Summary::FIGURES;
     let mut figs: Vec<Vec<f64>> = names.iter().map(|_| vec![f64::NAN; count * n]).collect();
     let logs = PyList::empty(py);
     for (i, o) in out.into_iter().enumerate() {
@@ -261,19 +256,7 @@ fn rows_to_dict<'py>(
         joint.push(o.joint);
         seconds.push(o.seconds);
         samples.push(o.summary.samples);
-        let s = &o.summary;
-        let clipped: Vec<f64> = s.clipped_samples.iter().map(|&c| c as f64).collect();
-        for (k, v) in [
-            &s.max_position_error,
-            &s.rms_position_error,
-            &s.max_velocity_error,
-            &s.rms_velocity_error,
-            &s.max_torque,
-            &clipped,
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        for (k, v) in o.summary.figures().iter().enumerate() {
             if v.len() == n {
                 figs[k][i * n..(i + 1) * n].copy_from_slice(v);
             }
@@ -298,6 +281,7 @@ fn rows_to_dict<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("BATCH_FIGURES", Summary::FIGURES.to_vec())?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     Ok(())
 }
