@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 from .. import _core
 from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from ..viz import model as visual
-from .integrators import INTEGRATORS
+from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 
 __all__ = ["MjcfError", "INTEGRATORS", "to_mjcf", "load_model", "write_mjcf"]
 
@@ -105,7 +105,7 @@ def _check_robot(robot, timestep: float, integrator: str) -> str:
 def to_mjcf(
     robot: Robot,
     timestep: float = 1e-3,
-    integrator: str = "implicitfast",
+    integrator: str = DEFAULT_INTEGRATOR,
     friction: bool = True,
     name: str | None = None,
     friction_solref: tuple[float, ...] | None = None,

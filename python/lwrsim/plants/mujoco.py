@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 
 from .. import _core
 from ..robot import Robot
+from .integrators import DEFAULT_INTEGRATOR
 from .mjcf import INTEGRATORS, MjcfError, load_model, to_mjcf, write_mjcf
 
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
@@ -124,7 +125,7 @@ class MujocoPlant:
         self,
         robot: Robot,
         timestep: float | None = None,
-        integrator: str = "implicitfast",
+        integrator: str = DEFAULT_INTEGRATOR,
         substeps: int | None = None,
         friction: bool = True,
         acceleration: str = "state",
