@@ -597,6 +597,19 @@ class MujocoWrenches:
         """Writes xfrc_applied for time t (force at the point moved to the body's
         centre of mass) from the body poses of the last position stage."""
 
+WRENCH_PROFILE_FIELDS: dict[str, list[str]]
+"""The fields each wrench profile takes, by profile name ("constant" takes none)."""
+
+class _ProfileFields(TypedDict, total=False):
+    t_start: float
+    t_end: float
+    times: list[float]
+    scale: list[float]
+
+def check_wrench_profile(profile: str, fields: dict[str, Any]) -> _ProfileFields:
+    """The core's check of one wrench profile and its fields (a dict of t_start, t_end,
+    times, scale); returns the fields it takes, as floats. Raises ConfigError "field: message"."""
+
 def external_torques(
     robot: Robot, wrenches: Sequence[_Wrench | dict[str, Any]], q: Sequence[float], t: float
 ) -> list[float]:

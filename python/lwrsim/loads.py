@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _core
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 
 _P = {k: i for i, k in enumerate(PARAM_NAMES)}
@@ -71,8 +72,9 @@ def core_wrenches(items: list | None) -> list[dict]:
     or a 0-based link index."""
     out = []
     for w in items or []:
+        profile = w.get("profile", _core.NAMES["profile"][0])
         body = "tool" if w.get("link", "tool") == "tool" else int(w["link"]) - 1
         out.append({"body": body, "point": list(w.get("point", [0.0] * 3)), "force": list(w.get("force", [0.0] * 3)),
-                    "moment": list(w.get("moment", [0.0] * 3)), "profile": w.get("profile", "constant"),
-                    **{k: w[k] for k in ("t_start", "t_end", "times", "scale") if k in w}})
+                    "moment": list(w.get("moment", [0.0] * 3)), "profile": profile,
+                    **{k: w[k] for k in _core.WRENCH_PROFILE_FIELDS[profile] if k in w}})
     return out

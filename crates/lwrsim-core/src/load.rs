@@ -15,6 +15,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::dynamics::{update_transforms, Data};
 use crate::error::{Error, Result};
+use crate::names::Named;
 use crate::robot::{JointType, Robot};
 
 /// A profile as chosen by name (its names in [`crate::names`]), before its times are known.
@@ -24,6 +25,60 @@ pub enum ProfileKind {
     Step,
     Ramp,
     Table,
+}
+
+impl ProfileKind {
+    /// The fields a profile of this kind takes, by their scenario names (docs/scenario-file.md).
+    pub fn fields(self) -> &'static [&'static str] {
+        match self {
+            ProfileKind::Constant => &[],
+            ProfileKind::Step => &["t_start"],
+            ProfileKind::Ramp => &["t_start", "t_end"],
+            ProfileKind::Table => &["times", "scale"],
+        }
+    }
+}
+
+/// Every field any profile takes (the union of [`ProfileKind::fields`]).
+pub const PROFILE_FIELDS: &[&str] = &["t_start", "t_end", "times", "scale"];
+
+/// The fields given for a profile, each `None` where absent; [`Profile::new`] checks them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ProfileFields {
+    /// s (step, ramp): when the wrench starts; a run's time starts at 0.
+    pub t_start: Option<f64>,
+    /// s (ramp): when it reaches full scale.
+    pub t_end: Option<f64>,
+    /// s (table): strictly increasing.
+    pub times: Option<Vec<f64>>,
+    /// (table): the scale at each time.
+    pub scale: Option<Vec<f64>>,
+}
+
+impl ProfileFields {
+    fn given(&self) -> [(&'static str, bool); 4] {
+        [
+            ("t_start", self.t_start.is_some()),
+            ("t_end", self.t_end.is_some()),
+            ("times", self.times.is_some()),
+            ("scale", self.scale.is_some()),
+        ]
+    }
+}
+
+/// "field: message": the field a profile's error is about comes first, so callers can name it.
+fn field_error(field: &str, message: impl std::fmt::Display) -> Error {
+    Error::Config(format!("{field}: {message}"))
+}
+
+/// A time of a run (s): finite and >= 0; missing is an error.
+fn run_time(field: &str, v: Option<f64>) -> Result<f64> {
+    match v {
+        None => Err(field_error(field, "missing")),
+        Some(t) if !t.is_finite() => Err(field_error(field, format!("expected a finite number, got {t}"))),
+        Some(t) if t < 0.0 => Err(field_error(field, format!("must be >= 0, got {t}"))),
+        Some(t) => Ok(t),
+    }
 }
 
 /// The scale s(t) of a wrench.
@@ -47,6 +102,56 @@ pub enum Profile {
 }
 
 impl Profile {
+    /// The profile of `kind` from its fields, checked: each field it takes present and
+    /// valid, none it does not take given. An error is `Error::Config("field: message")`.
+    pub fn new(kind: ProfileKind, fields: ProfileFields) -> Result<Profile> {
+        let takes = kind.fields();
+        if let Some((extra, _)) = fields.given().into_iter().find(|(k, given)| *given && !takes.contains(k)) {
+            return Err(field_error(extra, format!("not a field of the '{}' profile", kind.name())));
+        }
+        Ok(match kind {
+            ProfileKind::Constant => Profile::Constant,
+            ProfileKind::Step => Profile::Step { t0: run_time("t_start", fields.t_start)? },
+            ProfileKind::Ramp => {
+                let t0 = run_time("t_start", fields.t_start)?;
+                let t1 = run_time("t_end", fields.t_end)?;
+                if t1 <= t0 {
+                    return Err(field_error("t_end", format!("must be after t_start ({t0} s), got {t1} s")));
+                }
+                Profile::Ramp { t0, t1 }
+            }
+            ProfileKind::Table => {
+                let (times, scale) = (fields.times.unwrap_or_default(), fields.scale.unwrap_or_default());
+                if times.is_empty() || times.len() != scale.len() || !times.iter().chain(&scale).all(|x| x.is_finite())
+                {
+                    return Err(field_error(
+                        "times",
+                        "a table profile needs times (s) and scale, two lists of finite numbers of the same length",
+                    ));
+                }
+                if times.windows(2).any(|w| w[1] <= w[0]) {
+                    return Err(field_error("times", format!("must increase strictly, got {times:?}")));
+                }
+                Profile::Table { times, scale }
+            }
+        })
+    }
+
+    /// The kind and fields this profile was made of (`Profile::new` gives it back).
+    pub fn parts(&self) -> (ProfileKind, ProfileFields) {
+        match self {
+            Profile::Constant => (ProfileKind::Constant, ProfileFields::default()),
+            Profile::Step { t0 } => (ProfileKind::Step, ProfileFields { t_start: Some(*t0), ..Default::default() }),
+            Profile::Ramp { t0, t1 } => {
+                (ProfileKind::Ramp, ProfileFields { t_start: Some(*t0), t_end: Some(*t1), ..Default::default() })
+            }
+            Profile::Table { times, scale } => (
+                ProfileKind::Table,
+                ProfileFields { times: Some(times.clone()), scale: Some(scale.clone()), ..Default::default() },
+            ),
+        }
+    }
+
     pub fn at(&self, t: f64) -> f64 {
         match self {
             Profile::Constant => 1.0,
@@ -63,27 +168,6 @@ impl Profile {
                     scale[k - 1] + w * (scale[k] - scale[k - 1])
                 }
             }
-        }
-    }
-
-    fn check(&self) -> Result<()> {
-        let ok = match self {
-            Profile::Constant => true,
-            Profile::Step { t0 } => t0.is_finite(),
-            Profile::Ramp { t0, t1 } => t0.is_finite() && t1.is_finite() && t1 > t0,
-            Profile::Table { times, scale } => {
-                !times.is_empty()
-                    && times.len() == scale.len()
-                    && times.iter().chain(scale).all(|x| x.is_finite())
-                    && times.windows(2).all(|w| w[1] > w[0])
-            }
-        };
-        if ok {
-            Ok(())
-        } else {
-            Err(Error::Config(format!(
-                "bad profile {self:?} (finite times, t1 > t0, table times increasing, as many scales as times)"
-            )))
         }
     }
 }
@@ -132,7 +216,9 @@ impl ExternalLoad {
             if w.point.iter().chain(&w.force).chain(&w.moment).any(|x| !x.is_finite()) {
                 return Err(Error::Config(format!("external wrench {i}: point, force and moment must be finite")));
             }
-            w.profile.check().map_err(|e| Error::Config(format!("external wrench {i}: {e}")))?;
+            // A profile built as a literal is checked here by the one constructor's rules.
+            let (kind, fields) = w.profile.parts();
+            Profile::new(kind, fields).map_err(|e| Error::Config(format!("external wrench {i}: {e}")))?;
         }
         Ok(ExternalLoad {
             wrenches,

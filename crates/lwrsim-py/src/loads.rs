@@ -3,15 +3,17 @@
 //! plant, and the same wrenches applied through MuJoCo's xfrc_applied by the
 //! native MuJoCo plant.
 
-use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile, ProfileKind};
+use lwrsim_core::load::{Body, ExternalLoad, ExternalWrench, Profile, ProfileFields, ProfileKind, PROFILE_FIELDS};
 use lwrsim_core::mujoco::add_body_wrench;
 use lwrsim_core::names::Named;
+use lwrsim_core::Error;
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict, PyList};
 
 use crate::analytic_plant::PyAnalyticPlant;
+use crate::errors::to_py;
 
 fn v3(d: &Bound<'_, PyDict>, k: &str) -> PyResult<[f64; 3]> {
     match d.get_item(k)? {
@@ -23,13 +25,44 @@ fn v3(d: &Bound<'_, PyDict>, k: &str) -> PyResult<[f64; 3]> {
     }
 }
 
-fn num(d: &Bound<'_, PyDict>, k: &str) -> PyResult<f64> {
-    d.get_item(k)?.ok_or_else(|| PyValueError::new_err(format!("external wrench: {k} is missing")))?.extract()
+/// A profile field's value, converted: `None` when absent; a value of the wrong type is a
+/// ConfigError naming the field (the core checks the numbers themselves).
+fn field<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, k: &str, what: &str) -> PyResult<Option<T>> {
+    let Some(v) = d.get_item(k)? else { return Ok(None) };
+    let wrong = || {
+        let got: String = v.repr().map_or("?".into(), |r| r.to_string()).chars().take(60).collect();
+        to_py(Error::Config(format!("{k}: expected {what}, got {got}")))
+    };
+    // true/false are ints to Python, never a time or a scale.
+    let is_bool = |x: &Bound<'py, PyAny>| x.is_instance_of::<PyBool>();
+    if is_bool(&v) || v.cast::<PyList>().is_ok_and(|l| l.iter().any(|x| is_bool(&x))) {
+        return Err(wrong());
+    }
+    v.extract::<T>().map(Some).map_err(|_| wrong())
+}
+
+/// The core's profile of `kind` from a dict's fields (the names ProfileKind::fields gives),
+/// checked by Profile::new.
+fn profile_from_dict(kind: ProfileKind, d: &Bound<'_, PyDict>) -> PyResult<Profile> {
+    let fields = ProfileFields {
+        t_start: field(d, "t_start", "a number (s)")?,
+        t_end: field(d, "t_end", "a number (s)")?,
+        times: field(d, "times", "a list of numbers (s)")?,
+        scale: field(d, "scale", "a list of numbers")?,
+    };
+    Profile::new(kind, fields).map_err(to_py)
+}
+
+fn profile_kind(name: Option<Bound<'_, PyAny>>) -> PyResult<ProfileKind> {
+    match name {
+        None => Ok(ProfileKind::Constant),
+        Some(p) => ProfileKind::from_name(&p.extract::<String>()?).map_err(|m| to_py(Error::Config(m))),
+    }
 }
 
 /// One wrench dict: body ("tool" or a 0-based link index), point, force, moment,
-/// profile (one of `NAMES["profile"]`: "step" with t_start, "ramp" with t_start
-/// and t_end, "table" with times and scale).
+/// profile (one of `NAMES["profile"]`, default "constant") and the fields that
+/// profile takes (`WRENCH_PROFILE_FIELDS`).
 pub(crate) fn wrench_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ExternalWrench> {
     let body = match d.get_item("body")? {
         None => Body::Tool,
@@ -38,21 +71,44 @@ pub(crate) fn wrench_from_dict(d: &Bound<'_, PyDict>) -> PyResult<ExternalWrench
             PyValueError::new_err(format!("external wrench: body must be \"tool\" or a 0-based link index, got {b}"))
         })?),
     };
-    let kind = match d.get_item("profile")? {
-        None => ProfileKind::Constant,
-        Some(p) => ProfileKind::from_name(&p.extract::<String>()?)
-            .map_err(|m| PyValueError::new_err(format!("external wrench: {m}")))?,
-    };
-    let profile = match kind {
-        ProfileKind::Constant => Profile::Constant,
-        ProfileKind::Step => Profile::Step { t0: num(d, "t_start")? },
-        ProfileKind::Ramp => Profile::Ramp { t0: num(d, "t_start")?, t1: num(d, "t_end")? },
-        ProfileKind::Table => Profile::Table {
-            times: d.get_item("times")?.map(|v| v.extract()).transpose()?.unwrap_or_default(),
-            scale: d.get_item("scale")?.map(|v| v.extract()).transpose()?.unwrap_or_default(),
-        },
-    };
+    let kind = profile_kind(d.get_item("profile")?)?;
+    let profile = profile_from_dict(kind, d).map_err(|e| {
+        let message = format!("external wrench: {}", e.value(d.py()));
+        PyErr::from_type(e.get_type(d.py()), message)
+    })?;
     Ok(ExternalWrench { body, point: v3(d, "point")?, force: v3(d, "force")?, moment: v3(d, "moment")?, profile })
+}
+
+/// check_wrench_profile(profile, fields): the core's check of one wrench profile
+/// and its fields (a dict); returns the fields it takes, as floats. Raises
+/// ConfigError "field: message", the field first.
+#[pyfunction]
+pub fn check_wrench_profile<'py>(
+    py: Python<'py>,
+    profile: &str,
+    fields: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let kind = ProfileKind::from_name(profile).map_err(|m| to_py(Error::Config(m)))?;
+    if let Some(k) =
+        fields.keys().iter().find(|k| !k.extract::<String>().is_ok_and(|k| PROFILE_FIELDS.contains(&k.as_str())))
+    {
+        return Err(to_py(Error::Config(format!("{k}: not a field of any profile"))));
+    }
+    let out = PyDict::new(py);
+    let (_, parts) = profile_from_dict(kind, fields)?.parts();
+    if let Some(t) = parts.t_start {
+        out.set_item("t_start", t)?;
+    }
+    if let Some(t) = parts.t_end {
+        out.set_item("t_end", t)?;
+    }
+    if let Some(v) = parts.times {
+        out.set_item("times", v)?;
+    }
+    if let Some(v) = parts.scale {
+        out.set_item("scale", v)?;
+    }
+    Ok(out)
 }
 
 pub(crate) fn wrenches_from_list(items: &Bound<'_, PyAny>) -> PyResult<Vec<ExternalWrench>> {
@@ -71,11 +127,7 @@ pub(crate) fn wrenches_from_list(items: &Bound<'_, PyAny>) -> PyResult<Vec<Exter
 #[pyfunction]
 pub fn set_external_wrenches(mut plant: PyRefMut<'_, PyAnalyticPlant>, wrenches: &Bound<'_, PyAny>) -> PyResult<()> {
     let list = wrenches_from_list(wrenches)?;
-    let load = if list.is_empty() {
-        None
-    } else {
-        Some(ExternalLoad::new(plant.inner.robot(), list).map_err(crate::errors::to_py)?)
-    };
+    let load = if list.is_empty() { None } else { Some(ExternalLoad::new(plant.inner.robot(), list).map_err(to_py)?) };
     plant.inner.set_external(load);
     Ok(())
 }
@@ -198,7 +250,7 @@ pub fn external_torques(
     if q.len() != r.dof() {
         return Err(PyValueError::new_err(format!("q must have {} entries, got {}", r.dof(), q.len())));
     }
-    let mut load = ExternalLoad::new(&r, wrenches_from_list(wrenches)?).map_err(crate::errors::to_py)?;
+    let mut load = ExternalLoad::new(&r, wrenches_from_list(wrenches)?).map_err(to_py)?;
     let mut out = vec![0.0; r.dof()];
     load.add_torques(&r, &q, t, &vec![0.0; r.dof()], &mut out);
     Ok(out)
@@ -207,6 +259,12 @@ pub fn external_torques(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_external_wrenches, m)?)?;
     m.add_function(wrap_pyfunction!(external_torques, m)?)?;
+    m.add_function(wrap_pyfunction!(check_wrench_profile, m)?)?;
+    let table = PyDict::new(m.py());
+    for &kind in ProfileKind::VALUES {
+        table.set_item(kind.name(), kind.fields().to_vec())?;
+    }
+    m.add("WRENCH_PROFILE_FIELDS", table)?;
     m.add_class::<PyMujocoWrenches>()?;
     Ok(())
 }

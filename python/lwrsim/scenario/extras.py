@@ -16,6 +16,8 @@ FILTERING = tuple(_core.FILTERING_VELOCITY_ESTIMATES)  # these need velocity_fc
 
 
 WRENCH_PROFILES = tuple(_core.NAMES["profile"])  # the first is the default
+# Every field some profile takes (which one takes which: _core.WRENCH_PROFILE_FIELDS).
+WRENCH_PROFILE_FIELDS = tuple(dict.fromkeys(f for fields in _core.WRENCH_PROFILE_FIELDS.values() for f in fields))
 
 
 def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | None:
@@ -91,7 +93,7 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
     out = []
     for i, item in enumerate(items):
         sec = _Section(source, f"external_wrench[{i}]", item,
-                       {"link", "point", "force", "moment", "profile", "t_start", "t_end", "times", "scale"})
+                       {"link", "point", "force", "moment", "profile", *WRENCH_PROFILE_FIELDS})
         link = sec.table.get("link", "tool")
         if link != "tool" and (isinstance(link, bool) or not isinstance(link, int) or not 1 <= link <= robot.dof):
             raise sec.error("link", f'expected "tool" or a link number 1..{robot.dof}, got {link!r}')
@@ -100,24 +102,11 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
         _vector3(sec, "force")
         _vector3(sec, "moment")
         profile = sec.choice("profile", WRENCH_PROFILES, default=WRENCH_PROFILES[0])
-        if profile in ("step", "ramp"):
-            t0 = sec.number("t_start", required=True, minimum=0.0)
-            if profile == "ramp":
-                t1 = sec.number("t_end", required=True, minimum=0.0)
-                if t1 <= t0:
-                    raise sec.error("t_end", f"must be after t_start ({t0:g} s), got {t1:g} s")
-        if profile == "table":
-            times, scale = sec.table.get("times"), sec.table.get("scale")
-            if not (isinstance(times, list) and isinstance(scale, list) and len(times) == len(scale) >= 1
-                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                            for x in times + scale)):
-                raise sec.error("times", "a table profile needs times (s) and scale, two lists of finite numbers "
-                                         "of the same length")
-            if any(b <= a for a, b in zip(times, times[1:])):
-                raise sec.error("times", f"must increase strictly, got {times}")
-            sec.out["times"], sec.out["scale"] = [float(x) for x in times], [float(x) for x in scale]
-        for key in ("t_start", "t_end", "times", "scale"):
-            if sec.has(key) and key not in sec.out:
-                raise sec.error(key, f"not a field of the {profile!r} profile")
+        given = {key: sec.table[key] for key in WRENCH_PROFILE_FIELDS if sec.has(key)}
+        try:
+            sec.out.update(_core.check_wrench_profile(profile, given))
+        except _core.ConfigError as e:
+            field, _, problem = str(e).partition(": ")  # the core names the field first
+            raise sec.error(field, problem) from None
         out.append(sec.out)
     return out
