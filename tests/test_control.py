@@ -99,7 +99,7 @@ def test_friction_options_and_gains():
     np.testing.assert_array_equal(ctc.kp, np.arange(1.0, 8.0) ** 2)
     np.testing.assert_array_equal(ctc.kv, np.arange(1.0, 8.0))
     assert ctc.model is robot
-    # The gains Python asks for are the controller's own.
+    # The rule Python asks for: Kp = ω², Kv = 2ζω, against the closed form.
     kp, kv = _core.gains_from_omega(np.arange(1.0, 8.0), np.full(7, 0.5))
-    np.testing.assert_array_equal(kp, ctc.kp)
-    np.testing.assert_array_equal(kv, ctc.kv)
+    np.testing.assert_array_equal(kp, np.arange(1.0, 8.0) ** 2)
+    np.testing.assert_array_equal(kv, np.arange(1.0, 8.0))

@@ -174,9 +174,6 @@ class Robot:
 def mdh_transform(alpha: float, d: float, theta: float, r: float) -> _Array:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r), (4, 4): frame j in frame j-1."""
 
-def check_rigid_transform(name: str, t: npt.ArrayLike) -> None:
-    """ValueError "<name> transform ..." unless t is a (4, 4) rigid transform."""
-
 def inertia_at_com(chi: npt.ArrayLike) -> tuple[_Array, _Array]:
     """(c (3), I_c (3, 3)) of one joint's 17 standard parameters: the centre of
     mass MS / M and the inertia about it, frame j."""

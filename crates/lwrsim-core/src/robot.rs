@@ -237,7 +237,7 @@ pub fn rigid_transform_problem(t: &Matrix4<f64>) -> Option<&'static str> {
 }
 
 /// A rigid transform, or the model error "<what> transform <why not>".
-pub fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<()> {
+fn check_rigid(t: &Matrix4<f64>, what: &str) -> Result<()> {
     match rigid_transform_problem(t) {
         Some(problem) => Err(Error::Model(format!("{what} transform {problem}"))),
         None => Ok(()),

@@ -8,19 +8,12 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::{mat3_out, mat4_arg, mat4_out, vec_arg, Vec1};
+use crate::{mat3_out, mat4_out, vec_arg, Vec1};
 
 /// Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r): frame j relative to frame j-1 (4 × 4).
 #[pyfunction]
 fn mdh_transform(py: Python<'_>, alpha: f64, d: f64, theta: f64, r: f64) -> Bound<'_, PyArray2<f64>> {
     mat4_out(py, &robot::mdh_transform(alpha, d, theta, r))
-}
-
-/// Raises ModelError (a ValueError) "<name> transform ..." unless `t` is a 4 × 4 rigid transform
-/// (finite, rotation block orthonormal with determinant +1, last row [0 0 0 1]).
-#[pyfunction]
-fn check_rigid_transform(name: &str, t: crate::Mat2<'_>) -> PyResult<()> {
-    robot::check_rigid(&mat4_arg(name, &t)?, name).map_err(crate::errors::to_py)
 }
 
 /// A centre of mass (3) and an inertia about it (3 × 3).
@@ -44,7 +37,6 @@ fn inertia_at_com<'py>(py: Python<'py>, chi: Vec1<'py>) -> PyResult<MassDistribu
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PARAMS_PER_JOINT", PARAMS_PER_JOINT)?;
     m.add_function(wrap_pyfunction!(mdh_transform, m)?)?;
-    m.add_function(wrap_pyfunction!(check_rigid_transform, m)?)?;
     m.add_function(wrap_pyfunction!(inertia_at_com, m)?)?;
     Ok(())
 }

@@ -54,15 +54,6 @@ def _quat(rot: np.ndarray) -> np.ndarray:
     return q
 
 
-def _mdh_fixed(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
-    """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r) (docs/model.md §2)."""
-    return _core.mdh_transform(alpha, d, theta, r)
-
-
-def _check_transform(label: str, t: np.ndarray) -> None:
-    _core.check_rigid_transform(label, t)
-
-
 def _check_robot(robot, timestep: float, integrator: str) -> str:
     if not isinstance(robot, Robot):
         raise TypeError(f"expected an lwrsim.Robot, got {type(robot).__name__}")
@@ -73,8 +64,7 @@ def _check_robot(robot, timestep: float, integrator: str) -> str:
         raise MjcfError(
             f"integrator: expected one of {', '.join(INTEGRATORS.values())}, got {integrator!r}"
         )
-    _check_transform("base", robot.base)
-    _check_transform("tool", robot.tool)
+    # The base and tool transforms are rigid: the core refuses any other Robot.
     if not np.all(np.isfinite(robot.gravity_vector)):
         raise MjcfError("gravity: expected a finite vector")
     chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
@@ -150,7 +140,7 @@ def to_mjcf(
     ET.SubElement(option, "flag", contact="disable")
 
     # Frame origins, to draw each link as a capsule from its origin to the next.
-    fixed = [_mdh_fixed(a, d, th, r) for _, a, d, th, r in mdh]
+    fixed = [_core.mdh_transform(a, d, th, r) for _, a, d, th, r in mdh]
     ends = [fixed[j + 1][:3, 3] for j in range(n - 1)] + [tool[:3, 3]]
     reach = sum(float(np.linalg.norm(e)) for e in ends) + float(np.linalg.norm(robot.base[:3, 3]))
     radius = visual.link_radius(reach)
