@@ -6,9 +6,10 @@
 //! a `duration` attribute (crate::adapters drives them).
 
 use crate::errors::to_py;
-use lwrsim_core::plant::Measurement;
+use lwrsim_core::control::Controller;
+use lwrsim_core::plant::{Measurement, Plant};
 use lwrsim_core::robot::Robot;
-use lwrsim_core::sim::{self, Log, PlantLimits, SimConfig};
+use lwrsim_core::sim::{self, Log, PlantLimits, Reference, SimConfig};
 use numpy::ndarray::{Array1, Array2};
 use numpy::IntoPyArray;
 use pyo3::exceptions::PyTypeError;
@@ -93,11 +94,7 @@ pub fn simulate<'py>(
         let limits = PlantLimits::Robot(p.inner.robot());
         let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
         cfg.sensors = sensors;
-        let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut p.inner);
-        let ck = &mut checker;
-        let out = crate::pycontroller::run_loop(py, keep_gil, move || {
-            sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
-        });
+        let out = run_on(py, keep_gil, reference.as_dyn(), controller.as_mut(), &mut p.inner, &cfg, &mut checker);
         return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
     }
     if let Some(mut p) = crate::mujoco_plant::extract_native(plant) {
@@ -106,11 +103,7 @@ pub fn simulate<'py>(
         let limits = PlantLimits::Robot(&robot);
         let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
         cfg.sensors = sensors;
-        let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut *p);
-        let ck = &mut checker;
-        let out = crate::pycontroller::run_loop(py, keep_gil, move || {
-            sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
-        });
+        let out = run_on(py, keep_gil, reference.as_dyn(), controller.as_mut(), &mut *p, &cfg, &mut checker);
         return finish(py, out, checker.error.take().or_else(|| reference.take_error()));
     }
     if plant.cast::<PyRobot>().is_ok() {
@@ -140,13 +133,25 @@ pub fn simulate<'py>(
     let mut cfg = config(n, ts, duration, delay_samples, q0, qd0, tau_max, qd_max, limits, model.as_ref())?;
     cfg.sensors = sensors;
     let mut adapter = PyPlantAdapter { obj: plant.clone().unbind(), n, meas: Measurement::zeros(n), error: None };
-    let (r, c, pl) = (reference.as_dyn(), controller.as_mut(), &mut adapter);
-    let ck = &mut checker;
-    let out = crate::pycontroller::run_loop(py, keep_gil, move || {
-        sim::simulate_checked(r, c, pl, &cfg, &mut |k, n| ck.check(k, n))
-    });
+    let out = run_on(py, keep_gil, reference.as_dyn(), controller.as_mut(), &mut adapter, &cfg, &mut checker);
     let cause = checker.error.take().or_else(|| adapter.error.take()).or_else(|| reference.take_error());
     finish(py, out, cause)
+}
+
+/// The core loop on `plant`, the GIL released (kept for a controller written in
+/// Python), with the periodic check of Ctrl-C and progress.
+fn run_on(
+    py: Python<'_>,
+    keep_gil: bool,
+    reference: &mut (dyn Reference + Send),
+    controller: &mut (dyn Controller + Send),
+    plant: &mut (dyn Plant + Send),
+    cfg: &SimConfig,
+    checker: &mut Checker,
+) -> lwrsim_core::Result<Log> {
+    crate::pycontroller::run_loop(py, keep_gil, move || {
+        sim::simulate_checked(reference, controller, plant, cfg, &mut |k, n| checker.check(k, n))
+    })
 }
 
 /// The run's settings; the limits are the core's choice (`sim::resolve_limits`).
