@@ -127,15 +127,19 @@ def test_failures_are_rows_and_the_others_go_on():
     v = [
         {"controller.omega": 60.0, **SHORT},
         {"controller.omega": 5000.0, **SHORT},  # unstable gains at Ts: refused by the scenario check
-        {"plant_robot.Fvm1": -2000.0, **SHORT},  # friction that feeds energy in: the plant diverges
+        # A model whose wrist drive is 50 kg m^2 heavier than the plant's, which has none:
+        # the loop's gain on joint 7 is far above its bound and the plant diverges.
+        {"plant_robot.Ia7": 0.0, "model.Ia7": 50.0, **SHORT},
         {"controller.omega": 40.0, **SHORT},
+        {"plant_robot.Fvm1": -2000.0, **SHORT},  # friction that feeds energy in: not a physical robot
     ]
     b = lwrsim.batch("joint", v, plant="analytic")
-    assert list(b.table["status"]) == ["ok", "refused", "failed", "ok"]
+    assert list(b.table["status"]) == ["ok", "refused", "failed", "ok", "refused"]
     assert "unstable" in b.table["message"][1] and "controller.omega" in b.table["message"][1]
-    assert "joint 1" in b.table["message"][2] and "diverged" in b.table["message"][2]
-    assert b.table["failure_joint"][2] == 1 and 0 < b.table["failure_time"][2] < 1.5
+    assert "joint 7" in b.table["message"][2] and "diverged" in b.table["message"][2]
+    assert b.table["failure_joint"][2] == 7 and 0 < b.table["failure_time"][2] < 1.5
     assert b.table["samples"][2] < 1000
+    assert "not physical" in b.table["message"][4] and "Fvm1 = -2000" in b.table["message"][4]
     assert math.isnan(b.table["max_position_error"][1])
     r = lwrsim.run("joint", plant="analytic", controller__omega=40.0, timing__duration=1.5)
     assert_row_is_run(b.table.iloc[3], r.summary, r.robot)

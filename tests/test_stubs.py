@@ -163,7 +163,8 @@ def test_result_dicts_match(lwr4):
     assert set(sensed) == _typed_dict_keys("_SensedLog")
     assert set(_core.LIMITS) == _typed_dict_keys("_Limits")
 
-    run = (traj, _core.ComputedTorque.from_omega(lwr4, 30.0), plant, 1e-3, 0.01, 1, None, None)
+    run = _core.RunSpec(reference=traj, controller=_core.ComputedTorque.from_omega(lwr4, 30.0), plant=plant, ts=1e-3,
+                        duration=0.01, delay_samples=1)
     batch = _core.simulate_batch([run], keep_every=1)
     assert set(batch) == _typed_dict_keys("_BatchResult")
     assert set(batch["logs"][0]) == _typed_dict_keys("_SimulationLog")

@@ -4,7 +4,7 @@ not exist at run time; every other name is what the module exports
 (tests/test_stubs.py checks both ways). Arrays are float64 unless said; inputs
 take anything numpy converts (lists, tuples, arrays of another dtype)."""
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, TypeAlias, TypedDict
 
 import numpy as np
@@ -128,6 +128,10 @@ class Robot:
     @property
     def tool(self) -> _Array:
         """Frame n -> tool (4, 4)."""
+    def physical_problem(self) -> str | None:
+        """Why this robot is not a physical arm (naming joint and parameter), or None."""
+    def payload_increment(self, mass: float, com: npt.ArrayLike, inertia_com: npt.ArrayLike) -> _Array:
+        """What a payload fixed to the tool adds to the 17n standard parameters."""
     def with_parameters(self, chi: npt.ArrayLike) -> Self:
         """The same robot, of the same class, with other standard parameters
         (17n); ValueError on a wrong count or a non-finite one. Attributes a
@@ -173,6 +177,25 @@ class Robot:
 
 def mdh_transform(alpha: float, d: float, theta: float, r: float) -> _Array:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r), (4, 4): frame j in frame j-1."""
+
+CONSISTENCY_RTOL: float
+"""The margin (of the trace) by which a link's inertia must be inside the consistent set."""
+
+class _RobotBounds(TypedDict):
+    length: float
+    mass: tuple[float, float]
+    inertia: float
+    friction: float
+    gravity: float
+
+ROBOT_BOUNDS: _RobotBounds
+"""Magnitude bounds of a serial arm's description (SI)."""
+
+def inertial_problem(chi: npt.ArrayLike) -> str | None:
+    """Why one joint's 17 standard parameters are not those of a rigid body, or None."""
+
+def physical_problem(chi: npt.ArrayLike) -> tuple[str, str] | None:
+    """(parameter, reason) why one joint's 17 parameters are not a physical link and drive, or None."""
 
 def inertia_at_com(chi: npt.ArrayLike) -> tuple[_Array, _Array]:
     """(c (3), I_c (3, 3)) of one joint's 17 standard parameters: the centre of
@@ -678,16 +701,39 @@ def simulate(
 
 # --------------------------------------------------------------------- batches
 
-_BatchRun: TypeAlias = tuple[
-    JointTrajectory | CartesianReference,
-    Pid | ComputedTorque,
-    AnalyticPlant | None,  # None: a plant of mujoco_plants
-    float,  # ts
-    float,  # duration
-    int,  # delay_samples
-    npt.ArrayLike | None,  # the controller model's 17n parameters (None: as built)
-    npt.ArrayLike | None,  # the analytic plant robot's 17n parameters
-]
+class RunSpec:
+    """One run of a batch, every field named: the shared reference, controller and
+    analytic plant (None: a plant of the batch's MuJoCo pool), the timing, the
+    sensors (the `sensors=` dict of simulate) and optional per-run 17n parameters of
+    the computed-torque model and of the analytic plant's robot."""
+
+    def __init__(
+        self,
+        *,
+        reference: JointTrajectory | CartesianReference,
+        controller: Pid | ComputedTorque,
+        plant: AnalyticPlant | None,
+        ts: float,
+        duration: float,
+        delay_samples: int,
+        sensors: dict[str, Any] | None = None,
+        model_parameters: npt.ArrayLike | None = None,
+        plant_parameters: npt.ArrayLike | None = None,
+    ) -> None: ...
+    @property
+    def reference(self) -> JointTrajectory | CartesianReference: ...
+    @property
+    def controller(self) -> Pid | ComputedTorque: ...
+    @property
+    def plant(self) -> AnalyticPlant | None: ...
+    @property
+    def ts(self) -> float: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def delay_samples(self) -> int: ...
+    @property
+    def has_sensors(self) -> bool: ...
 
 class _BatchResult(TypedDict):
     status: list[Literal["ok", "failed", "refused"] | None]  # None: not started
@@ -708,8 +754,12 @@ class _BatchResult(TypedDict):
 BATCH_FIGURES: list[str]
 """The per-joint figures of a batch row, in the order of the core's summary."""
 
+def log_figures(log: Mapping[str, Any]) -> dict[str, _Array]:
+    """The per-joint figures (BATCH_FIGURES) of a log as simulate returns it,
+    computed as a batch row's are."""
+
 def simulate_batch(
-    runs: Sequence[_BatchRun],
+    runs: Sequence[RunSpec],
     workers: int | None = None,
     keep_every: int = 0,
     mujoco_plants: list[MujocoNative] | None = None,

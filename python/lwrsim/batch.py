@@ -238,23 +238,6 @@ def _memory_limit() -> int:
 _PARAM_KEY = re.compile(r"^(model|plant_robot)\.(?:(inertia_scale)(\d+)|([A-Za-z]+)(\d+))$")
 
 
-@dataclass
-class _Prepared:
-    """One distinct setting's scenario and core objects, shared by its runs."""
-
-    scenario: Scenario
-    robot: Robot
-    reference: Any
-    controller: Any
-    plant: Any  # AnalyticPlant, or the MujocoPlant options
-    ts: float
-    duration: float
-    delay: int
-    model_chi: np.ndarray | None
-    plant_chi: np.ndarray
-    extra: dict
-
-
 class _Keys:
     """Classifies variation keys once per study (a study repeats a few keys
     thousands of times): a scenario setting, or a robot-parameter edit as
@@ -336,29 +319,21 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
     return out
 
 
-def _prepare(sc: Scenario) -> _Prepared:
-    from .run import build_controller, build_plant, build_reference, check_joint_rates, reference_summary
+def _prepare(sc: Scenario, user_controller=None):
+    """A distinct setting's run, built by the one builder of a run (run.plan_run)."""
+    from .run import plan_run
 
-    robot = sc.robot()
-    reference = build_reference(sc, robot)
-    if sc["reference"]["type"] == "cartesian":
-        check_joint_rates(robot, reference, sc["timing"]["ts"])
-    controller = build_controller(sc, robot)
-    p = sc["plant"]
-    plant = build_plant(sc, robot) if p["type"] == "analytic" else None
-    timing = sc["timing"]
-    duration = timing.get("duration", reference.duration + timing["settle"])
-    model_chi = controller.model.parameters() if isinstance(controller, _core.ComputedTorque) else None
-    extra = {"scenario": sc.name, "plant": p["type"], "controller": sc["controller"]["type"],
-             "reference": reference_summary(sc, robot, reference)}
-    return _Prepared(sc, robot, reference, controller, plant, timing["ts"], float(duration),
-                     timing["delay_samples"], model_chi, robot.parameters(), extra)
+    return plan_run(sc, user_controller, build_mujoco=False)
 
 
 def _mujoco_key(sc: Scenario) -> tuple:
+    """What a MuJoCo model is compiled from: runs that agree on it share a pool of
+    plants; runs that differ in any of it (the robot, the plant's settings, the
+    payload, the external wrenches, the period) get a pool of their own."""
     p = sc["plant"]
     return (sc["robot"]["name"], str(sc.base_dir), p["integrator"], p["substeps"], p["friction"],
-            tuple(p.get("friction_solref", ())), tuple(p.get("friction_solimp", ())), sc["timing"]["ts"])
+            tuple(p.get("friction_solref", ())), tuple(p.get("friction_solimp", ())), sc["timing"]["ts"],
+            repr(sc.resolved.get("payload")), repr(sc.resolved.get("external_wrench")))
 
 
 # --- the study ------------------------------------------------------------------------
@@ -396,38 +371,44 @@ class Batch:
             why = ("the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
                    if self.keep == "summary" else f"run {i} has no log (status {self.table['status'].iloc[i]})")
             raise ValueError(f"run {i}: no log: {why}")
-        prep: _Prepared = self._runs[i]
-        arrays = {k: np.asarray(v) for k, v in log.items()}
-        extra = dict(prep.extra)
-        extra["variation"] = self.variations[i]
-        extra["status"] = self.table["status"].iloc[i]
+        run: _Run = self._runs[i]
+        plan = run.prep
+        extra = {"variation": self.variations[i], "status": self.table["status"].iloc[i]}
         if self.keep != "log":
             extra["log"] = f"every {_parse_keep(self.keep)}th sample kept ({self.keep}); figures from the full log"
-        if prep.scenario["reference"]["type"] == "cartesian" and len(arrays["t"]) and self.keep == "log":
-            from .run import cartesian_tracking
+        from .run import finish_run
 
-            # The tool-pose errors, from the logged q and q_d as a single run computes them.
-            cart, extra["cartesian"] = cartesian_tracking(prep.robot, prep.reference, arrays)
-            arrays.update(cart)
-        summary = summarize(arrays, prep.robot, float(self.seconds[i]), extra)
+        # As a single run makes its Result (the tool-pose errors from the logged q and q_d).
+        result = finish_run(plan, log, float(self.seconds[i]), extra, cartesian=self.keep == "log")
+        summary = result.summary
         # The row's figures come from every sample (a decimated log may miss a peak).
         row = self.table.iloc[i]
-        for j, name in enumerate(prep.robot.joint_names):
+        for j, name in enumerate(plan.robot.joint_names):
             for fig in FIGURES:
                 v = row[f"{fig}_{j + 1}"]
                 summary["joints"][name][fig] = int(v) if fig == "clipped_samples" else float(v)
-        return Result(scenario=prep.scenario, robot=prep.robot, arrays=arrays, summary=summary)
+        result.mjcf = None
+        if run.edits:
+            keys = ", ".join(sorted({c[1] for c in run.edits}))
+            result.not_saved = (f"run {i} edits robot parameters ({keys}), which a run directory's scenario.toml "
+                                f"cannot hold: its rerun would be another run")
+        return result
 
 
 def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant: str | None = None,
           workers: int | None = None, backend: str = "local", keep: str = "summary",
-          progress: Callable[[int], Any] | None = None, ray_address: str | None = None) -> Batch:
+          progress: Callable[[int], Any] | None = None, ray_address: str | None = None,
+          controller=None, controller_factory: Callable[[int, dict], Any] | None = None) -> Batch:
     """Runs `scenario` once per variation (override dicts, e.g. from grid or
     monte_carlo) and returns a Batch. plant: "analytic" or "mujoco" for every
     run. workers: threads (default: every core). backend: "local" or "ray"
     (chunks of runs on a Ray cluster; ray_address: "auto", an address, or None
     for a local Ray). keep: "summary", "log" or "log:every=K". progress(done)
-    is called as runs finish. Everything is checked before the first run."""
+    is called as runs finish. controller: a controller written in Python (as
+    `lwrsim.run` takes it) for every run, reset by the loop before each;
+    controller_factory(i, variation): a controller of its own per run. Runs with a
+    part written in Python run one after the other on the calling thread, each
+    the same call as `lwrsim.run`. Everything is checked before the first run."""
     import time
 
     from .run import apply_overrides, as_scenario
@@ -450,13 +431,16 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
         from .cluster import run_on_ray
 
         return run_on_ray(base, variations, workers=workers, keep=keep, progress=progress,
-                          address=ray_address, start=start)
-    runs = resolve(base, variations)
+                          address=ray_address, start=start, controller=controller,
+                          controller_factory=controller_factory)
+    if controller is not None and controller_factory is not None:
+        raise BatchError("give controller (one for every run) or controller_factory (one per run), not both")
+    runs = resolve(base, variations, controller, controller_factory)
     rows_bytes = 0
     if every:
         n = base.robot().dof
         per_row = (12 * n + 1) * 8 + n  # 12 float columns, t, and the clipped flags
-        rows_bytes = sum((_core.sample_count(p.duration, p.ts) + every - 1) // every * per_row
+        rows_bytes = sum((_core.sample_count(p.prep.duration, p.prep.ts) + every - 1) // every * per_row
                          for p in runs if isinstance(p, _Run))
         limit = _memory_limit()
         if rows_bytes > limit:
@@ -470,21 +454,27 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     return out
 
 
-def resolve(base: Scenario, variations: list[dict]) -> list:
+def resolve(base: Scenario, variations: list[dict], controller=None, controller_factory=None) -> list:
     """Each variation's prepared run (scenario checked, objects built once per
-    distinct setting); raises BatchError for unknown keys and wrong types. A
-    variation the scenario check refuses (unstable gains, say) becomes a
-    refused run (_Refused, with the message)."""
+    distinct setting by the one builder of a run); raises BatchError for unknown
+    keys and wrong types. A variation the scenario check refuses (unstable gains,
+    say) or whose robot parameters are not physical becomes a refused run
+    (_Refused, with the message). controller: a controller written in Python for
+    every run (reset by the loop before each); controller_factory(i, variation):
+    one per run."""
     keys = _Keys(base.robot().dof)
     cache: dict[str, Any] = {}
     preps, edits = [], []
     for i, v in enumerate(variations):
         settings, params = keys.split(i, v)
+        user = controller_factory(i, dict(v)) if controller_factory is not None else controller
         skey = repr(sorted(settings.items()))
+        if controller_factory is not None:
+            skey += f"#{i}"  # a controller of its own
         if skey not in cache:
             try:
                 sc = base.with_settings(settings) if settings else base
-                cache[skey] = _prepare(sc)
+                cache[skey] = _prepare(sc, user)
             except ScenarioError as e:
                 msg = str(e)
                 if any(s in msg for s in _KEY_ERRORS):
@@ -496,8 +486,8 @@ def resolve(base: Scenario, variations: list[dict]) -> list:
         if not isinstance(prep, str):
             if prep.model_chi is None and any(c[2] == "model" for c in params):
                 raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
-                                 f"this scenario's controller is {prep.scenario['controller']['type']}")
-            if prep.plant is None and any(c[2] == "plant_robot" for c in params):
+                                 f"this scenario's controller is {prep.extra['controller']}")
+            if prep.scenario["plant"]["type"] != "analytic" and any(c[2] == "plant_robot" for c in params):
                 raise BatchError(f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
                                  f"compiled once per study)")
         preps.append(prep)
@@ -513,25 +503,65 @@ def resolve(base: Scenario, variations: list[dict]) -> list:
         prep = preps[rows[0]]
         sub = [edits[i] for i in rows]
         model = _apply_params(prep.model_chi, sub, "model") if prep.model_chi is not None else [None] * len(rows)
-        plant = _apply_params(prep.plant_chi, sub, "plant_robot")
+        plant = _apply_params(prep.robot.parameters(), sub, "plant_robot")
         for k, i in enumerate(rows):
-            out[i] = _Run(prep, model[k], plant[k])
+            # Edits are of the robots' own parameters; the payload is merged after them,
+            # as a single run merges it (the core's increment, added).
+            m, p = model[k], plant[k]
+            if prep.payload_increment is not None:
+                if m is not None and prep.model_payload:
+                    m = m + prep.payload_increment
+                if p is not None:
+                    p = p + prep.payload_increment
+            out[i] = _Run(prep, m, p, edits[i])
     return out
 
 
 @dataclass
 class _Run:
-    prep: _Prepared
+    prep: Any  # run.RunPlan
     model_chi: np.ndarray | None
     plant_chi: np.ndarray | None
-
-    def __getattr__(self, name):
-        return getattr(self.__dict__["prep"], name)
+    edits: dict = field(default_factory=dict)
 
 
 @dataclass
 class _Refused:
     message: str
+
+
+def _run_alone(r: _Run, every: int) -> dict:
+    """A run with a part written in Python, on this thread, through the same core
+    loop as a single run (`RunPlan.simulate`), with its row as the core makes one."""
+    import time
+
+    from .run import build_plant
+
+    plan = r.prep
+    plant = None
+    if r.plant_chi is not None:
+        edited = plan.robot.with_parameters(r.plant_chi - (plan.payload_increment if plan.payload_increment
+                                                           is not None else 0.0), check_consistency=False)
+        why = edited.physical_problem()
+        if why:
+            return {"status": "refused", "message": f"the plant's robot is not physical: {why}"}
+        plant = build_plant(plan.scenario, edited)
+    elif plan.plant is None:  # MuJoCo: a plant of its own
+        plant = build_plant(plan.scenario, plan.robot)
+    start = time.perf_counter()
+    try:
+        log = plan.simulate(plant=plant)
+        status, message, t, joint = "ok", "", None, None
+    except _core.SimulationError as e:
+        log, status, message, t, joint = e.result, "failed", str(e), e.time, e.joint
+    seconds = time.perf_counter() - start
+    log = {k: np.asarray(v) for k, v in log.items()}
+    figs = _core.log_figures(log)
+    kept = None
+    if every:
+        kept = {k: (v[::every] if v.ndim and len(v) == len(log["t"]) else v) for k, v in log.items()}
+    return {"status": status, "message": message, "time": t, "joint": joint, "seconds": seconds,
+            "samples": len(log["t"]), "log": kept, "figures": {f: np.asarray(figs[f]) for f in FIGURES}}
 
 
 def execute(runs: list, variations: list[dict], workers: int | None, every: int,
@@ -543,13 +573,16 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
                              "logs": [None] * count}
     figs: dict[str, list] = {f: [None] * count for f in FIGURES}
     groups: dict[Any, list[int]] = {}
+    alone: list[int] = []
     for i, r in enumerate(runs):
         if isinstance(r, _Refused):
             rows["status"][i], rows["message"][i] = "refused", r.message
-            continue
-        key = "analytic" if r.prep.plant is not None else _mujoco_key(r.prep.scenario)
-        groups.setdefault(key, []).append(i)
-    done_before = [count - sum(len(g) for g in groups.values())]
+        elif not r.prep.in_core_batch:
+            alone.append(i)
+        else:
+            key = "analytic" if r.prep.plant is not None else _mujoco_key(r.prep.scenario)
+            groups.setdefault(key, []).append(i)
+    done = [sum(isinstance(r, _Refused) for r in runs)]
     interrupted = False
     threads = workers or os.cpu_count() or 1
     for key, idx in groups.items():
@@ -557,15 +590,11 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
         if key != "analytic":
             from .run import build_plant
 
-            sc = runs[idx[0]].prep.scenario
-            robot = runs[idx[0]].prep.robot
-            # One MuJoCo plant (one MjData) per worker.
-            pool = [build_plant(sc, robot).native() for _ in range(min(threads, len(idx)))]
-        specs = []
-        for i in idx:
-            r, p = runs[i], runs[i].prep
-            specs.append((p.reference, p.controller, p.plant, p.ts, p.duration, p.delay, r.model_chi, r.plant_chi))
-        base_done = done_before[0]
+            plan = runs[idx[0]].prep
+            # One MuJoCo plant (one MjData) per worker, compiled from this group's model.
+            pool = [build_plant(plan.scenario, plan.robot).native() for _ in range(min(threads, len(idx)))]
+        specs = [runs[i].prep.core_spec(runs[i].model_chi, runs[i].plant_chi) for i in idx]
+        base_done = done[0]
         cb = (lambda d, b=base_done: progress(b + d)) if progress else None
         # Read by column name: a plain mapping (the stub's TypedDict wants literal keys).
         raw: dict[str, Any] = dict(
@@ -576,10 +605,24 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             rows["logs"][i] = raw["logs"][k]
             for f in FIGURES:
                 figs[f][i] = raw[f][k]
-        done_before[0] += len(idx)
+        done[0] += len(idx)
         if raw["interrupted"]:
             interrupted = True
             break
+    try:
+        for i in [] if interrupted else alone:
+            row = _run_alone(runs[i], every)
+            for f in ("status", "message", "time", "joint", "seconds", "samples"):
+                if f in row:
+                    rows[f][i] = row[f]
+            rows["logs"][i] = row.get("log")
+            for f in FIGURES:
+                figs[f][i] = row["figures"][f] if "figures" in row else None
+            done[0] += 1
+            if progress:
+                progress(done[0])
+    except KeyboardInterrupt:
+        interrupted = True
     if progress:
         progress(sum(s is not None for s in rows["status"]))
     rows["figures"] = figs
@@ -632,7 +675,7 @@ def _assemble(base: Scenario, variations: list[dict], runs: list, raw: dict, kee
             else:
                 cols[f"{f}_{j + 1}"] = per[f][:, j]
     table = pd.DataFrame(cols)
-    preps = [r.prep if isinstance(r, _Run) else None for r in runs]
+    preps = [r if isinstance(r, _Run) else None for r in runs]
     logs = raw["logs"] if any(log is not None for log in raw["logs"]) else []
     return Batch(scenario=base, variations=[{_key(k): v for k, v in d.items()} for d in variations], table=table,
                  seconds=np.array(raw["seconds"], dtype=float), wall_time=wall, keep=keep,

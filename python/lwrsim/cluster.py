@@ -18,9 +18,10 @@ else:
     B = importlib.import_module(".batch", __package__)
 
 
-def _chunk(scenario, variations: list[dict], every: int) -> dict:
-    """One Ray task: a chunk of the study on this worker's core."""
-    runs = B.resolve(scenario, variations)
+def _chunk(scenario, variations: list[dict], every: int, lo: int, controller, factory) -> dict:
+    """One Ray task: a chunk of the study on this worker's core (runs lo, lo + 1, ...)."""
+    shifted = None if factory is None else (lambda i, v: factory(lo + i, v))
+    runs = B.resolve(scenario, variations, controller, shifted)
     return B.execute(runs, variations, workers=1, every=every, progress=None)
 
 
@@ -33,14 +34,17 @@ def _ray():
 
 
 def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
-               progress: Callable[[int], Any] | None, address: str | None, start: float) -> B.Batch:
+               progress: Callable[[int], Any] | None, address: str | None, start: float,
+               controller=None, controller_factory=None) -> B.Batch:
     """address: None (a Ray already initialised here, else a local one), "auto"
     (the cluster this machine belongs to) or the head's address ("host:6379",
     "ray://host:10001"). workers: at most this many tasks at once."""
     ray = _ray()
     every = B._parse_keep(keep)
     # Everything checked here first, as for the local backend: bad keys never reach the cluster.
-    runs = B.resolve(base, variations)
+    if controller is not None and controller_factory is not None:
+        raise B.BatchError("give controller (one for every run) or controller_factory (one per run), not both")
+    runs = B.resolve(base, variations, controller, controller_factory)
     if not ray.is_initialized():
         ray.init(address=address, log_to_driver=False) if address else ray.init(log_to_driver=False)
     task = ray.remote(num_cpus=1)(_chunk)
@@ -56,7 +60,7 @@ def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
         while queue or pending:
             while queue and len(pending) < limit * 2:
                 lo, hi = queue.pop(0)
-                pending[task.remote(scenario_ref, variations[lo:hi], every)] = (lo, hi)
+                pending[task.remote(scenario_ref, variations[lo:hi], every, lo, controller, controller_factory)] = (lo, hi)
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
             for ref in ready:
                 lo, hi = pending.pop(ref)

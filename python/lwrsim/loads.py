@@ -18,9 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
-
-_P = {k: i for i, k in enumerate(PARAM_NAMES)}
+from .robot import Robot
 
 
 def inertia_matrix(six) -> np.ndarray:
@@ -50,21 +48,19 @@ def payload_in_last_frame(robot: Robot, payload: dict) -> tuple[float, np.ndarra
     return float(payload["mass"]), c, i_c
 
 
+def payload_increment(robot: Robot, payload: dict) -> np.ndarray:
+    """What the payload adds to the robot's standard parameters (the core's exact
+    merge into the last link; zero elsewhere)."""
+    m = float(payload["mass"])
+    com = np.asarray(payload.get("com", [0.0, 0.0, 0.0]), dtype=float)
+    return robot.payload_increment(m, com, inertia_matrix(payload.get("inertia", [0.0] * 6)))
+
+
 def with_payload(robot: Robot, payload: dict | None) -> Robot:
     """The robot whose last link carries the payload (None: the robot itself)."""
     if not payload:
         return robot
-    m, c, i_c = payload_in_last_frame(robot, payload)
-    # Inertia about the frame origin: I_c + m (|c|² 1 - c cᵀ).
-    j_o = i_c + m * (c @ c * np.eye(3) - np.outer(c, c))
-    chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT).copy()
-    last = chi[-1]
-    for name, (a, b) in {"XX": (0, 0), "XY": (0, 1), "XZ": (0, 2), "YY": (1, 1), "YZ": (1, 2), "ZZ": (2, 2)}.items():
-        last[_P[name]] += j_o[a, b]
-    for k, name in enumerate(("MX", "MY", "MZ")):
-        last[_P[name]] += m * c[k]
-    last[_P["M"]] += m
-    return robot.with_parameters(chi.ravel(), check_consistency=False)
+    return robot.with_parameters(robot.parameters() + payload_increment(robot, payload), check_consistency=False)
 
 
 def core_wrenches(items: list | None) -> list[dict]:

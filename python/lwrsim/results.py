@@ -165,6 +165,7 @@ class Result:
     summary: dict[str, Any]
     mjcf: str | None = None
     out_dir: Path | None = None
+    not_saved: str | None = None  # why this Result cannot be a run directory (its rerun would differ)
 
     def __getattr__(self, name: str):
         arrays = self.__dict__.get("arrays", {})
@@ -230,6 +231,8 @@ class Result:
         The directory appears complete or not at all (lwrsim.rundir); a previous
         run there is replaced only with force=True."""
         out = Path(out)
+        if self.not_saved:
+            raise ValueError(f"cannot save this run to {out}: {self.not_saved}")
         with output_directory(out, "run", force) as tmp:
             self.write_files(tmp)
         self.out_dir = out

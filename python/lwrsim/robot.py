@@ -33,24 +33,17 @@ Side = Literal["motor", "link"]
 """Where torques are taken: at the motor (drive inertia, motor friction included) or at the link."""
 
 # Relative margin below which an inertia counts as on the boundary of physical
-# consistency (MuJoCo, for one, refuses tensors that are exactly on it).
-_CONSISTENCY_RTOL = 1e-9
+# consistency (MuJoCo, for one, refuses tensors that are exactly on it): the core's.
+_CONSISTENCY_RTOL: float = _core.CONSISTENCY_RTOL
 
 
 class RobotFileError(ValueError):
     """A robot file (or robot description) that cannot be used, and why."""
 
 
-# Physical bounds of a serial arm's description (SI). Beyond them the dynamics
-# overflow or lose positive definiteness in floating point (a length of 1e300 m,
-# a 1e-300 kg link with a centre of mass 1e298 m away); no real arm is near them.
-BOUNDS: dict[str, Any] = {
-    "length": 100.0,       # m: |d|, |r|, base and tool translations, centre-of-mass distance
-    "mass": (1e-9, 1e5),   # kg: a link's mass
-    "inertia": 1e5,        # kg*m^2: |XX..ZZ|, Ia
-    "friction": 1e6,       # N*m*s/rad, N*m: Fv, Fc, offsets
-    "gravity": 1e3,        # m/s^2: |g|
-}
+# Physical bounds of a serial arm's description (SI), the core's (robot.rs `bounds`):
+# beyond them the dynamics overflow or lose positive definiteness in floating point.
+BOUNDS: dict[str, Any] = dict(_core.ROBOT_BOUNDS)
 
 
 def builtin_robots() -> list[str]:
@@ -165,38 +158,30 @@ class InertiaCheck:
     eigenvalues: np.ndarray  # principal moments about the centre of mass, ascending
     triangle_margin: float  # min over k of (sum of the other two) - I_k, relative to trace
 
+    rule: str | None = None  # the core's verdict (lwrsim_core LinkParameters::inertial_problem)
+
     @property
     def consistent(self) -> bool:
-        return self.mass > 0 and self.eigenvalues[0] > 0 and self.triangle_margin > _CONSISTENCY_RTOL
+        return self.rule is None
 
     def problem(self) -> str | None:
-        if self.mass <= 0:
-            return f"mass must be > 0, got {self.mass}"
-        if self.eigenvalues[0] <= 0:
-            return (
-                "inertia about the centre of mass is not positive definite "
-                f"(principal moments {np.array2string(self.eigenvalues, precision=6)} kg*m^2)"
-            )
-        if self.triangle_margin <= _CONSISTENCY_RTOL:
-            return (
-                "inertia about the centre of mass violates the triangle inequality "
-                f"(principal moments {np.array2string(self.eigenvalues, precision=6)} kg*m^2: "
-                "each must be at most the sum of the other two)"
-            )
-        return None
+        """Why the link is not a rigid body, or None: the core's one rule and tolerance."""
+        return self.rule
 
 
 def inertia_check(chi_j: np.ndarray) -> InertiaCheck:
     """Consistency of one joint's standard parameters (PARAMS_PER_JOINT of them)."""
     m = float(chi_j[PARAM_NAMES.index("M")])
+    rule = _core.inertial_problem(np.asarray(chi_j, dtype=float))
     if m <= 0:
         nan = np.full(3, np.nan)
-        return InertiaCheck(m, nan, np.full((3, 3), np.nan), nan, -np.inf)
+        return InertiaCheck(m, nan, np.full((3, 3), np.nan), nan, -np.inf, rule)
+    # What `lwrsim robot` shows of the link; the verdict is the core's.
     c, i_c = _core.inertia_at_com(chi_j)
     ev = np.linalg.eigvalsh(i_c)
     trace = max(ev.sum(), np.finfo(float).tiny)
     margin = min(ev.sum() - 2 * ev[k] for k in range(3)) / trace
-    return InertiaCheck(m, c, i_c, ev, float(margin))
+    return InertiaCheck(m, c, i_c, ev, float(margin), rule)
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ checked scenario, run the closed loop in the core, and wrap what it logged."""
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -262,6 +263,103 @@ def build_plant(scenario: Scenario, robot: Robot):
                        **extras.mujoco_loads(scenario))
 
 
+@dataclass
+class RunPlan:
+    """Everything one run is, built from a checked scenario by `plan_run`: the one
+    description that `lwrsim.run` and every run of `lwrsim.batch` (local or Ray,
+    `lwrsim sweep`, `lwrsim compare`) hand to the core, so that a run is the same
+    run whichever way it came in."""
+
+    scenario: Scenario
+    robot: Robot  # the scenario's robot, before any payload
+    reference: Any  # JointTrajectory | CartesianReference | FourierTrajectory
+    controller: Any  # Pid | ComputedTorque | a controller written in Python, wrapped
+    plant: Any  # AnalyticPlant | MujocoPlant | None (MuJoCo, left to a batch's pool)
+    ts: float
+    duration: float
+    delay_samples: int
+    sensors: dict | None  # the core's sensor settings (None: exact measurements)
+    model_chi: np.ndarray | None  # the computed-torque model's parameters before any payload
+    model_payload: bool  # whether the payload is merged into the controller's model
+    payload_increment: np.ndarray | None  # what the payload adds to a robot's parameters
+    extra: dict  # what the summary says of the run besides its figures
+
+    @property
+    def in_core_batch(self) -> bool:
+        """Whether every part is the core's own (a batch then runs it on its pool);
+        a run with a part written in Python runs on the calling thread, alone."""
+        return (isinstance(self.reference, (_core.JointTrajectory, _core.CartesianReference))
+                and isinstance(self.controller, (_core.Pid, _core.ComputedTorque)))
+
+    def core_spec(self, model_parameters=None, plant_parameters=None) -> _core.RunSpec:
+        """The run as the core's batch takes it (plant None: a plant of the MuJoCo pool)."""
+        plant = self.plant if isinstance(self.plant, _core.AnalyticPlant) else None
+        return _core.RunSpec(reference=self.reference, controller=self.controller, plant=plant, ts=self.ts,
+                             duration=self.duration, delay_samples=self.delay_samples, sensors=self.sensors,
+                             model_parameters=model_parameters, plant_parameters=plant_parameters)
+
+    def simulate(self, plant=None, progress=None) -> dict:
+        """The run's loop in the core, on this thread (plant: another plant of the
+        same run, e.g. one rebuilt on a study's parameters)."""
+        plant = self.plant if plant is None else plant
+        # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
+        stepped = plant.native() if isinstance(plant, NativePlant) else plant
+        return _core.simulate(self.reference, self.controller, stepped, self.ts, self.duration,
+                              delay_samples=self.delay_samples, sensors=self.sensors, progress=progress)
+
+
+def payload_increment(scenario: Scenario, robot: Robot) -> np.ndarray | None:
+    """What the scenario's payload adds to `robot`'s parameters (None: no payload)."""
+    from .loads import payload_increment as increment
+
+    payload = scenario.resolved.get("payload")
+    return increment(robot, payload) if payload else None
+
+
+def plan_run(sc: Scenario, user_controller=None, build_mujoco: bool = True) -> RunPlan:
+    """The one builder of a run: the reference, the controller and the plant from
+    a checked scenario, with its timing, sensors and loads (build_mujoco=False
+    leaves the MuJoCo plant to a batch's pool)."""
+    robot = sc.robot()
+    reference = build_reference(sc, robot)
+    timing = sc["timing"]
+    duration = timing.get("duration", reference.duration + timing["settle"])
+    sample_times(duration, timing["ts"], robot)
+    if sc["reference"]["type"] == "cartesian":
+        check_joint_rates(robot, reference, timing["ts"])
+    controller = build_controller(sc, robot, user_controller)
+    p = sc["plant"]
+    plant = build_plant(sc, robot) if p["type"] == "analytic" or build_mujoco else None
+    payload = sc.resolved.get("payload")
+    model_payload = bool(payload and payload["in_model"])
+    model_chi = (sc.controller_model(robot).parameters()
+                 if isinstance(controller, _core.ComputedTorque) else None)
+    extra = {
+        "scenario": sc.name,
+        "plant": p["type"],
+        "controller": extras.controller_name(sc, user_controller),
+        "reference": reference_summary(sc, robot, reference),
+    }
+    return RunPlan(sc, robot, reference, controller, plant, float(timing["ts"]), float(duration),
+                   int(timing["delay_samples"]), extras.core_sensors(sc, robot), model_chi, model_payload,
+                   payload_increment(sc, robot), extra)
+
+
+def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None,
+               cartesian: bool = True) -> Result:
+    """A run's Result from its log: the Cartesian errors recomputed from the logged
+    q and q_d, the summary (the one way a run's figures are made)."""
+    sc, robot, reference = plan.scenario, plan.robot, plan.reference
+    arrays = {k: np.asarray(v) for k, v in log.items()}
+    extra = {**plan.extra, **(extra or {})}
+    if sc["reference"]["type"] == "cartesian" and cartesian and len(arrays["t"]):
+        cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
+        arrays.update(cart_arrays)
+        extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
+    return Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
+                  mjcf=getattr(plan.plant, "mjcf", None))
+
+
 def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
         controller=None, force: bool = False, progress=None, **settings: Any) -> Result:
     """Runs a scenario (a built-in name, a path or a Scenario) and returns its Result.
@@ -277,37 +375,10 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     sc = apply_overrides(as_scenario(scenario), plant, settings)
     if out is not None:
         check_target(out, force)  # an unusable output is refused before the run
-    robot = sc.robot()
-    reference = build_reference(sc, robot)
-    timing = sc["timing"]
-    sample_times(timing.get("duration", reference.duration + timing["settle"]), timing["ts"], robot)
-    if sc["reference"]["type"] == "cartesian":
-        check_joint_rates(robot, reference, sc["timing"]["ts"])
-    user_controller = controller
-    controller = build_controller(sc, robot, user_controller)
-    plant_obj = build_plant(sc, robot)
-    timing = sc["timing"]
-    duration = timing.get("duration", reference.duration + timing["settle"])
+    plan = plan_run(sc, controller)
     start = time.perf_counter()
-    # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
-    stepped = plant_obj.native() if isinstance(plant_obj, NativePlant) else plant_obj
-    log = _core.simulate(reference, controller, stepped, timing["ts"], duration,
-                         delay_samples=timing["delay_samples"], sensors=extras.core_sensors(sc, robot),
-                         progress=progress)
-    wall = time.perf_counter() - start
-    arrays = {k: np.asarray(v) for k, v in log.items()}
-    extra = {
-        "scenario": sc.name,
-        "plant": sc["plant"]["type"],
-        "controller": extras.controller_name(sc, user_controller),
-        "reference": reference_summary(sc, robot, reference),
-    }
-    if sc["reference"]["type"] == "cartesian":
-        cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
-        arrays.update(cart_arrays)
-        extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
-    result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
-                    mjcf=getattr(plant_obj, "mjcf", None))
+    log = plan.simulate(progress=progress)
+    result = finish_run(plan, log, time.perf_counter() - start)
     if out is not None:
         result.save(out, force)
     return result
@@ -345,4 +416,4 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, fo
     return arrays
 
 
-__all__ = ["run", "reference", "Scenario", "ScenarioError", "Result"]
+__all__ = ["run", "reference", "plan_run", "RunPlan", "Scenario", "ScenarioError", "Result"]

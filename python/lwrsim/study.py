@@ -257,7 +257,13 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
         if any(k.split(".")[0] in B.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
             # Robot-parameter draws have no scenario form: write the batch's own log when kept.
             if result._logs and result._logs[i] is not None:
-                result.result(i).save(out / "runs" / f"{i:05d}")
+                kept = result.result(i)
+                if kept.not_saved:
+                    import warnings
+
+                    warnings.warn(f"runs/{i:05d} not written: {kept.not_saved}", stacklevel=2)
+                    continue
+                kept.save(out / "runs" / f"{i:05d}")
             continue
         try:
             run(sc, out=out / "runs" / f"{i:05d}", **{k.replace(".", "__"): val for k, val in settings.items()})

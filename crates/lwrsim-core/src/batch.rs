@@ -25,6 +25,7 @@ use crate::control::{ComputedTorque, Controller, Pid};
 use crate::error::{Error, Result};
 use crate::plant::{AnalyticPlant, Plant};
 use crate::robot::Robot;
+use crate::sensors::SensorConfig;
 use crate::sim::{self, Log, PlantLimits, Reference, SimConfig};
 use crate::trajectory::JointTrajectory;
 
@@ -380,6 +381,9 @@ impl ControllerSpec {
             (ControllerSpec::ComputedTorque(c), None) => Ok(Box::new((**c).clone())),
             (ControllerSpec::ComputedTorque(c), Some(chi)) => {
                 let model = c.model().with_parameters(chi).map_err(|e| format!("the controller's model: {e}"))?;
+                if let Some(why) = model.physical_problem() {
+                    return Err(format!("the controller's model is not physical: {why}"));
+                }
                 let (kp, kv) = c.gains();
                 let c = ComputedTorque::new(model, kp, kv, c.friction()).map_err(|e| format!("the controller: {e}"))?;
                 Ok(Box::new(c))
@@ -403,8 +407,11 @@ impl PlantSpec {
             return Ok(plant.clone());
         };
         let robot = plant.robot().with_parameters(chi).map_err(|e| format!("the plant's robot: {e}"))?;
-        AnalyticPlant::new(robot, plant.integrator(), plant.substeps(), plant.friction_epsilon())
-            .map_err(|e| format!("the plant: {e}"))
+        if let Some(why) = robot.physical_problem() {
+            return Err(format!("the plant's robot is not physical: {why}"));
+        }
+        // The run's own robot, the plant's settings and external wrenches kept.
+        plant.with_robot(robot).map_err(|e| format!("the plant: {e}"))
     }
 }
 
@@ -421,6 +428,8 @@ pub struct RunSpec {
     pub model_parameters: Option<Vec<f64>>,
     /// Replaces the analytic plant robot's standard parameters (None: as built).
     pub plant_parameters: Option<Vec<f64>>,
+    /// The sensors between plant and controller (None: exact measurements).
+    pub sensors: Option<SensorConfig>,
 }
 
 /// A plant lent to one run at a time: the caller owns the MuJoCo plants (one
@@ -500,6 +509,7 @@ impl<P: LentPlant> Batch<P> {
             let (tau_max, qd_max) = sim::resolve_limits(n, None, None, limits, None)?;
             let mut cfg = SimConfig::new(spec.ts, spec.duration, tau_max, qd_max);
             cfg.delay_samples = spec.delay_samples;
+            cfg.sensors = spec.sensors.clone();
             Ok(cfg)
         };
         let out = match &self.plants[spec.plant] {

@@ -169,6 +169,17 @@ impl AnalyticPlant {
         &self.robot
     }
 
+    /// The same plant (integrator, sub-steps, ε, external wrenches) on another robot
+    /// of the same joints: a study's run with its own plant parameters.
+    pub fn with_robot(&self, robot: Robot) -> Result<Self> {
+        if robot.dof() != self.n {
+            return Err(Error::Plant(format!("the robot has {} joints, the plant {}", robot.dof(), self.n)));
+        }
+        let mut plant = AnalyticPlant::new(robot, self.integrator, self.substeps, self.eps)?;
+        plant.external = self.external.clone();
+        Ok(plant)
+    }
+
     /// External wrenches the arm feels from now on (src/load.rs), None: none.
     pub fn set_external(&mut self, load: Option<ExternalLoad>) {
         self.external = load.map(Box::new);

@@ -16,6 +16,29 @@ pub const PARAMS_PER_JOINT: usize = 17;
 pub const PARAM_NAMES: [&str; PARAMS_PER_JOINT] =
     ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"];
 
+/// A link counts as physically consistent when the smallest principal moment about its
+/// centre of mass and its triangle margin (the least of I_a + I_b - I_c) both exceed this
+/// fraction of the trace: strictly inside the set, since MuJoCo (for one) refuses tensors
+/// exactly on its boundary (docs/model.md §5).
+pub const CONSISTENCY_RTOL: f64 = 1e-9;
+
+/// Magnitude bounds of a serial arm's description (SI). Beyond them the dynamics
+/// overflow or lose positive definiteness in floating point (a length of 1e300 m,
+/// a 1e-300 kg link with a centre of mass 1e298 m away); no real arm is near them.
+pub mod bounds {
+    /// m: |d|, |r|, base and tool translations, a centre of mass's distance.
+    pub const LENGTH: f64 = 100.0;
+    /// kg: a link's mass.
+    pub const MASS_MIN: f64 = 1e-9;
+    pub const MASS_MAX: f64 = 1e5;
+    /// kg·m²: |XX..ZZ|, Ia.
+    pub const INERTIA: f64 = 1e5;
+    /// N·m·s/rad, N·m: the friction coefficients and offsets.
+    pub const FRICTION: f64 = 1e6;
+    /// m/s²: |g|.
+    pub const GRAVITY: f64 = 1e3;
+}
+
 /// Index of each parameter inside a joint's block of 17.
 pub mod param {
     pub const IA: usize = 0;
@@ -112,6 +135,79 @@ impl LinkParameters {
         let c2 = c.z.mul_add(c.z, c.y.mul_add(c.y, c.x * c.x));
         let shift = Matrix3::identity() * c2 - c * c.transpose();
         (c, self.inertia - shift * m)
+    }
+
+    /// Why these inertial parameters are not those of a rigid body: the parameter
+    /// concerned and the reason; None when they are (mass > 0, the inertia about the
+    /// centre of mass positive definite and within the triangle inequality, both by
+    /// the margin [`CONSISTENCY_RTOL`]).
+    pub fn inertial_problem(&self) -> Option<(&'static str, String)> {
+        if !(self.mass > 0.0) {
+            return Some(("M", format!("mass must be > 0, got {}", self.mass)));
+        }
+        let (_, ic) = self.inertia_at_com();
+        let mut ev: Vec<f64> = ic.symmetric_eigenvalues().iter().copied().collect();
+        ev.sort_by(f64::total_cmp);
+        let trace = (ev[0] + ev[1] + ev[2]).max(f64::MIN_POSITIVE);
+        let moments = format!("[{:.6e} {:.6e} {:.6e}]", ev[0], ev[1], ev[2]);
+        if !(ev[0] > 0.0) {
+            return Some((
+                "XX",
+                format!(
+                    "inertia about the centre of mass is not positive definite (principal moments {moments} kg*m^2)"
+                ),
+            ));
+        }
+        let margin = (0..3).map(|k| trace - 2.0 * ev[k]).fold(f64::INFINITY, f64::min) / trace;
+        if !(margin > CONSISTENCY_RTOL) {
+            return Some((
+                "XX",
+                format!(
+                    "inertia about the centre of mass violates the triangle inequality (principal moments {moments} \
+                     kg*m^2: each must be at most the sum of the other two)"
+                ),
+            ));
+        }
+        None
+    }
+
+    /// Why these are not the parameters of a physical link and drive: the inertial
+    /// problem, a negative drive inertia or friction coefficient, or a magnitude
+    /// beyond [`bounds`]; None when physical.
+    pub fn physical_problem(&self) -> Option<(&'static str, String)> {
+        if !(bounds::MASS_MIN..=bounds::MASS_MAX).contains(&self.mass) {
+            return Some((
+                "M",
+                format!("mass {} kg is outside [{:e}, {:e}] kg", self.mass, bounds::MASS_MIN, bounds::MASS_MAX),
+            ));
+        }
+        if let Some(p) = self.inertial_problem() {
+            return Some(p);
+        }
+        for (name, v) in [("Ia", self.ia), ("Fvm", self.fvm), ("Fcm", self.fcm), ("Fvl", self.fvl), ("Fcl", self.fcl)] {
+            if v < 0.0 {
+                return Some((name, format!("{name} must be >= 0, got {v}")));
+            }
+        }
+        let com = self.ms.norm() / self.mass;
+        if com > bounds::LENGTH {
+            return Some((
+                "MX",
+                format!("the centre of mass is {com:e} m from the joint, beyond {} m", bounds::LENGTH),
+            ));
+        }
+        let chi = self.to_array();
+        for (k, name) in PARAM_NAMES.iter().enumerate() {
+            let bound = match k {
+                param::IA | param::XX..=param::ZZ => bounds::INERTIA,
+                param::FVM..=param::OFFM | param::FVL..=param::OFFL => bounds::FRICTION,
+                _ => continue,
+            };
+            if chi[k].abs() > bound {
+                return Some((name, format!("|{name}| = {:e} is beyond {bound:e}", chi[k])));
+            }
+        }
+        None
     }
 
     pub fn to_array(&self) -> [f64; PARAMS_PER_JOINT] {
@@ -334,6 +430,44 @@ impl Robot {
             joint.params = LinkParameters::from_array(&chi[j * PARAMS_PER_JOINT..(j + 1) * PARAMS_PER_JOINT]);
         }
         Ok(out)
+    }
+
+    /// Why this robot is not a physical arm, naming the joint and the parameter
+    /// (e.g. "joint 3 (A3): M3 = -1: mass must be > 0, got -1"); None when every link
+    /// and drive is physical ([`LinkParameters::physical_problem`]). A robot made for
+    /// the algebra (a regressor column as parameters) need not be: a plant or a
+    /// controller's model must.
+    pub fn physical_problem(&self) -> Option<String> {
+        self.joints.iter().enumerate().find_map(|(j, joint)| {
+            joint.params.physical_problem().map(|(name, why)| {
+                let value = joint.params.to_array()[PARAM_NAMES.iter().position(|p| *p == name).expect("a name")];
+                format!("joint {} ({}): {name}{} = {value}: {why}", j + 1, joint.name, j + 1)
+            })
+        })
+    }
+
+    /// What a payload fixed to the tool adds to the standard parameters (17n, zero
+    /// but for the last link): mass `mass`, centre of mass `com` and inertia
+    /// `inertia_com` about it, both in the tool frame, merged exactly into the last
+    /// link (the inertia moved to frame n's origin by the parallel-axis rule). The
+    /// merge is this addition, whatever the link's own parameters: a run with a
+    /// payload has `parameters() + increment`, also when a study edits them.
+    pub fn payload_increment(&self, mass: f64, com: &Vector3<f64>, inertia_com: &Matrix3<f64>) -> Vec<f64> {
+        let rot = self.tool.fixed_view::<3, 3>(0, 0).into_owned();
+        let c = self.tool.fixed_view::<3, 1>(0, 3).into_owned() + rot * com;
+        let i_c = rot * inertia_com * rot.transpose();
+        let j_o = i_c + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * mass;
+        let mut inc = vec![0.0; PARAMS_PER_JOINT * self.dof()];
+        let last = &mut inc[(self.dof() - 1) * PARAMS_PER_JOINT..];
+        use param::*;
+        for (k, (a, b)) in [(XX, (0, 0)), (XY, (0, 1)), (XZ, (0, 2)), (YY, (1, 1)), (YZ, (1, 2)), (ZZ, (2, 2))] {
+            last[k] = j_o[(a, b)];
+        }
+        for (k, i) in [(MX, 0), (MY, 1), (MZ, 2)] {
+            last[k] = mass * c[i];
+        }
+        last[M] = mass;
+        inc
     }
 
     /// A copy with another gravity vector (world frame).

@@ -138,6 +138,7 @@ fn a_batch_run_is_the_run_built_by_hand() {
         delay_samples: 2,
         model_parameters,
         plant_parameters,
+        sensors: None,
     };
     let runs = vec![
         run(0, 0, Some(chi_model.clone()), Some(chi_plant.clone())),

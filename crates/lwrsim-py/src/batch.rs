@@ -18,11 +18,12 @@ use lwrsim_core::batch::{
     Batch, Control, ControllerSpec, LentPlant, Outcome, PlantSpec, ReferenceSpec, RunSpec, Summary,
 };
 use lwrsim_core::plant::Plant;
+use lwrsim_core::sensors::SensorConfig;
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyTuple};
+use pyo3::types::{PyDict, PyList};
 
 use crate::analytic_plant::PyAnalyticPlant;
 use crate::cartesian::PyCartesianReference;
@@ -107,15 +108,80 @@ impl LentPlant for PlantPtr {
     }
 }
 
+/// The description of one run of a batch, declared (every field named, none by
+/// position): the shared objects (a reference, a controller, an analytic plant or
+/// None for a plant of the batch's MuJoCo pool), the timing, the sensors (the
+/// `sensors=` dict of `simulate`, converted and checked here) and optional
+/// per-run parameter vectors replacing the computed-torque model's and the
+/// analytic plant robot's 17n standard parameters (None: as built). The plant
+/// rebuilt on other parameters keeps its settings and external wrenches.
+#[pyclass(frozen, name = "RunSpec", module = "lwrsim._core")]
+pub struct PyRunSpec {
+    #[pyo3(get)]
+    reference: Py<PyAny>,
+    #[pyo3(get)]
+    controller: Py<PyAny>,
+    #[pyo3(get)]
+    plant: Py<PyAny>,
+    #[pyo3(get)]
+    ts: f64,
+    #[pyo3(get)]
+    duration: f64,
+    #[pyo3(get)]
+    delay_samples: usize,
+    sensors: Option<SensorConfig>,
+    model_parameters: Option<Vec<f64>>,
+    plant_parameters: Option<Vec<f64>>,
+}
+
+#[pymethods]
+impl PyRunSpec {
+    #[new]
+    #[pyo3(signature = (*, reference, controller, plant, ts, duration, delay_samples, sensors=None, model_parameters=None, plant_parameters=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        reference: &Bound<'_, PyAny>,
+        controller: &Bound<'_, PyAny>,
+        plant: &Bound<'_, PyAny>,
+        ts: f64,
+        duration: f64,
+        delay_samples: usize,
+        sensors: Option<&Bound<'_, PyDict>>,
+        model_parameters: Option<&Bound<'_, PyAny>>,
+        plant_parameters: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let params = |o: Option<&Bound<'_, PyAny>>| -> PyResult<Option<Vec<f64>>> {
+            match o {
+                Some(o) => params_of(o),
+                None => Ok(None),
+            }
+        };
+        Ok(PyRunSpec {
+            reference: reference.clone().unbind(),
+            controller: controller.clone().unbind(),
+            plant: plant.clone().unbind(),
+            ts,
+            duration,
+            delay_samples,
+            sensors: sensors.map(crate::sensors::config_from_dict).transpose()?,
+            model_parameters: params(model_parameters)?,
+            plant_parameters: params(plant_parameters)?,
+        })
+    }
+
+    /// Whether the run has sensors between plant and controller.
+    #[getter]
+    fn has_sensors(&self) -> bool {
+        self.sensors.is_some()
+    }
+}
+
 /// simulate_batch(runs, workers=None, keep_every=0, mujoco_plants=None, progress=None)
 ///
-/// `runs`: a list of tuples (reference, controller, plant, ts, duration,
-/// delay_samples, model_parameters, plant_parameters): plant an AnalyticPlant
-/// (each run steps its own copy) or None for a plant of `mujoco_plants` (native
-/// MuJoCo plants, at least one per worker); model_parameters replaces the
-/// computed-torque model's 17n standard parameters, plant_parameters the
-/// analytic plant robot's (None: as built). keep_every > 0 keeps every k-th row
-/// of each log. `progress(done)` is called from this thread as runs finish.
+/// `runs`: a list of `RunSpec`: plant an AnalyticPlant (each run steps its own
+/// copy) or None for a plant of `mujoco_plants` (native MuJoCo plants, at least
+/// one per worker). keep_every > 0 keeps every k-th row of each log.
+/// `progress(done)` is called from this thread as runs finish.
 ///
 /// Returns a dict: "status" (list of "ok", "failed", "refused", or None for a
 /// run not started), "message", "time", "joint" (lists), "seconds" (loop time
@@ -137,24 +203,25 @@ pub fn simulate_batch<'py>(
     let mut specs = Vec::with_capacity(runs.len());
     let mut n = 0usize;
     for (i, item) in runs.iter().enumerate() {
-        let t = item.cast::<PyTuple>().map_err(|_| PyTypeError::new_err(format!("run {i}: expected a tuple")))?;
-        if t.len() != 8 {
-            return Err(PyValueError::new_err(format!("run {i}: expected 8 fields, got {}", t.len())));
-        }
-        let at = |k: usize| t.get_item(k);
-        let reference = refs.index(&at(0)?, || reference_of(&at(0)?))?;
-        let controller = ctrls.index(&at(1)?, || controller_of(&at(1)?))?;
-        let plant = plants.index(&at(2)?, || plant_of(&at(2)?))?;
+        let spec = item.cast::<PyRunSpec>().map_err(|_| {
+            PyTypeError::new_err(format!("run {i}: expected a RunSpec, got {}", crate::convert::type_name(&item)))
+        })?;
+        let r = spec.get();
+        let (rf, ct, pl) = (r.reference.bind(py), r.controller.bind(py), r.plant.bind(py));
+        let reference = refs.index(rf, || reference_of(rf))?;
+        let controller = ctrls.index(ct, || controller_of(ct))?;
+        let plant = plants.index(pl, || plant_of(pl))?;
         n = n.max(refs.items[reference].dof());
         specs.push(RunSpec {
             reference,
             controller,
             plant,
-            ts: at(3)?.extract()?,
-            duration: at(4)?.extract()?,
-            delay_samples: at(5)?.extract()?,
-            model_parameters: params_of(&at(6)?)?,
-            plant_parameters: params_of(&at(7)?)?,
+            ts: r.ts,
+            duration: r.duration,
+            delay_samples: r.delay_samples,
+            model_parameters: r.model_parameters.clone(),
+            plant_parameters: r.plant_parameters.clone(),
+            sensors: r.sensors.clone(),
         });
     }
     let mut batch = Batch::new(refs.items, ctrls.items, plants.items, specs, keep_every);
@@ -280,8 +347,41 @@ fn rows_to_dict<'py>(
     Ok(d)
 }
 
+/// The per-joint figures of a run's log (a dict as `simulate` returns: its "e",
+/// "ed", "tau_cmd" and "clip_count"), computed as a batch row's are
+/// (`lwrsim_core::batch::Summary::of`): a dict of (n,) arrays named BATCH_FIGURES.
+#[pyfunction]
+fn log_figures<'py>(py: Python<'py>, log: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
+    let col = |k: &str| -> PyResult<numpy::ndarray::Array2<f64>> {
+        let v = log.get_item(k)?.ok_or_else(|| PyValueError::new_err(format!("log: no {k:?} column")))?;
+        let a: numpy::PyReadonlyArray2<'_, f64> = v.extract()?;
+        Ok(a.as_array().to_owned())
+    };
+    let (e, ed, tau) = (col("e")?, col("ed")?, col("tau_cmd")?);
+    let (rows, n) = e.dim();
+    if ed.dim() != (rows, n) || tau.dim() != (rows, n) {
+        return Err(PyValueError::new_err("log: e, ed and tau_cmd must have the same shape"));
+    }
+    let counts: Vec<i64> =
+        log.get_item("clip_count")?.ok_or_else(|| PyValueError::new_err("log: no \"clip_count\" column"))?.extract()?;
+    let flat = |a: numpy::ndarray::Array2<f64>| a.into_iter().collect::<Vec<f64>>();
+    let mut l = lwrsim_core::sim::Log { n, len: rows, ..Default::default() };
+    l.e = flat(e);
+    l.ed = flat(ed);
+    l.tau_cmd = flat(tau);
+    l.clip_count = counts.iter().map(|&c| c.max(0) as usize).collect();
+    let s = Summary::of(&l);
+    let d = PyDict::new(py);
+    for (name, v) in Summary::FIGURES.iter().zip(s.figures()) {
+        d.set_item(*name, numpy::ndarray::Array1::from(v.into_owned()).into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(log_figures, m)?)?;
     m.add("BATCH_FIGURES", Summary::FIGURES.to_vec())?;
+    m.add_class::<PyRunSpec>()?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     Ok(())
 }

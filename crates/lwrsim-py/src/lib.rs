@@ -300,6 +300,37 @@ impl PyRobot {
         mat4_out(py, self.robot.tool())
     }
 
+    /// Why this robot is not a physical arm (a non-positive mass, an inertia outside
+    /// the consistent set, a negative drive inertia or friction, a magnitude beyond
+    /// ROBOT_BOUNDS), naming the joint and the parameter; None when it is. The core's
+    /// one rule (a plant or a controller's model must pass it).
+    fn physical_problem(&self) -> Option<String> {
+        self.robot.physical_problem()
+    }
+
+    /// What a payload fixed to the tool adds to the 17n standard parameters (zero but
+    /// for the last link; the merge is parameters() + increment): `mass` (kg), `com`
+    /// (3, m) and `inertia_com` (3 × 3, kg·m², about the centre of mass), both in the
+    /// tool frame.
+    fn payload_increment<'py>(
+        &self,
+        py: Python<'py>,
+        mass: f64,
+        com: Vec1<'py>,
+        inertia_com: numpy::PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let c = vec_arg("com", &com, 3)?;
+        let i = inertia_com.as_array();
+        if i.shape() != [3, 3] || i.iter().any(|x| !x.is_finite()) || !mass.is_finite() {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "payload: expected a finite mass and a finite 3 x 3 inertia_com",
+            ));
+        }
+        let inertia = nalgebra::Matrix3::from_fn(|r, k| i[[r, k]]);
+        let chi = self.robot.payload_increment(mass, &nalgebra::Vector3::new(c[0], c[1], c[2]), &inertia);
+        Ok(numpy::ndarray::Array1::from(chi).into_pyarray(py))
+    }
+
     /// The same robot, of the same class, with other standard parameters (17n, the
     /// order of docs/model.md §5): geometry and limits kept, the count and
     /// finiteness checked by the core. Attributes a subclass adds are its own to copy.
