@@ -115,7 +115,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
         ctx = _ControllerContext(
             robot=st["robot_robot"], points=st.get("points"), ts=st["timing"]["ts"],
             delay=st["timing"]["delay_samples"], base_dir=base_dir,
-            hold=hold_gain(plant["integrator"], plant["substeps"]) if plant else 0.5)
+            hold=hold_gain(plant["type"], plant["integrator"], plant["substeps"]) if plant else 0.5)
         csec = _Section(source, "controller", doc.get("controller"), set().union(*CONTROLLER_FIELDS.values()))
         kind = csec.choice("type", CONTROLLERS)
         for key in csec.table:

@@ -10,13 +10,17 @@ from ..robot import Robot
 from .section import _Section
 
 
-def hold_gain(integrator: str, substeps: int) -> float:
+def hold_gain(plant: str, integrator: str, substeps: int) -> float:
     """How far one period's held acceleration a moves the position, in units of
-    ts² a: 1/2 for an exact (rk4) integration; (s + 1) / (2 s) for the
-    semi-implicit Euler steps of the time-stepping and MuJoCo integrators (s steps
-    per period: the velocity is updated first, then moves the position). The
-    stability checks use the plant's own step, not the ideal hold."""
-    return 0.5 if integrator == "rk4" else (substeps + 1) / (2 * substeps)
+    ts² a, for the plant's own integration step (the stability checks use it, not
+    the ideal hold): 1/2 for the analytic plant, whose steps are midpoint
+    drift–kick–drift (exact for a held acceleration, whatever the sub-steps) or
+    RK4, and for MuJoCo's RK4; (s + 1) / (2 s) for MuJoCo's semi-implicit Euler
+    steps (euler, implicit, implicitfast: s steps per period, the velocity updated
+    first, then moving the position)."""
+    if plant == "analytic" or integrator == "rk4":
+        return 0.5
+    return (substeps + 1) / (2 * substeps)
 
 
 def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
