@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .limits import check_figure_size
 from .robot import Robot
 from .rundir import output_directory, umask
@@ -94,16 +95,20 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     tau = arrays["tau_cmd"]
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+    # The figures are the core's (a batch row's are the same numbers, bit for bit).
+    figs = _core.log_figures({"e": np.ascontiguousarray(e, dtype=float), "ed": np.ascontiguousarray(ed, dtype=float),
+                              "tau_cmd": np.ascontiguousarray(tau, dtype=float),
+                              "clip_count": np.count_nonzero(clipped, axis=0).tolist()})
     per_joint = {}
     for j, name in enumerate(robot.joint_names):
         per_joint[name] = {
-            "max_position_error": float(np.max(np.abs(e[:, j]))),
-            "rms_position_error": float(np.sqrt(np.mean(e[:, j] ** 2))),
-            "max_velocity_error": float(np.max(np.abs(ed[:, j]))),
-            "rms_velocity_error": float(np.sqrt(np.mean(ed[:, j] ** 2))),
-            "max_torque": float(np.max(np.abs(tau[:, j]))),
+            "max_position_error": float(figs["max_position_error"][j]),
+            "rms_position_error": float(figs["rms_position_error"][j]),
+            "max_velocity_error": float(figs["max_velocity_error"][j]),
+            "rms_velocity_error": float(figs["rms_velocity_error"][j]),
+            "max_torque": float(figs["max_torque"][j]),
             "torque_limit": float(robot.tau_max[j]),
-            "clipped_samples": int(np.count_nonzero(clipped[:, j])),
+            "clipped_samples": int(figs["clipped_samples"][j]),
         }
     summary_warnings = run_warnings(arrays, robot)
     summary = {

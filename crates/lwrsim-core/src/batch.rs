@@ -4,10 +4,10 @@
 //! stops the others. A shared flag stops the batch between runs (Ctrl-C), and
 //! a counter tells a progress display how many are done.
 //!
-//! The summary's figures are those of a single run's summary.json, computed the
-//! same way, so a batch row equals the single run's figures bit for bit: the
-//! RMS uses numpy's pairwise summation (what `np.mean` does on a contiguous
-//! column).
+//! The summary's figures are those of a single run's summary.json, made by the
+//! same function ([`Summary::of`], which the Python summary calls through
+//! `_core.log_figures`), so a batch row equals the single run's figures bit for
+//! bit; the RMS uses numpy's pairwise summation.
 //!
 //! A batch is described as tables of shared pieces (references, controllers,
 //! plants) and one [`RunSpec`] per run; [`Batch::run`] builds each run on its
