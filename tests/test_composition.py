@@ -238,3 +238,63 @@ def test_per_run_python_controllers(matrix):
     shared = Gain(300.0)
     b = lwrsim.batch(path, [{}, {}], controller=shared)
     assert b.table["max_position_error"][0] == b.table["max_position_error"][1]
+
+
+def _pd(t, m, ref):
+    return 300.0 * (ref.q - m.q) + 30.0 * (ref.qd - m.qd)
+
+
+def _policy(t, obs):
+    return 300.0 * (obs.q_d - obs.q) + 30.0 * (obs.qd_d - obs.qd)
+
+
+def test_a_vectorised_policy_is_the_same_law_run_per_run(matrix):
+    """One call per sample for every run ((runs, n) arrays), the loops in lockstep in
+    Rust: each row equals lwrsim.run with the same law as a per-run controller."""
+    path, _, _ = matrix["sensors"]
+    variations = [{"sensors.seed": s, "timing.duration": 0.3 + 0.1 * s} for s in range(4)]
+    b = lwrsim.batch(path, variations, policy=_policy, keep="log")
+    for i, v in enumerate(variations):
+        single = lwrsim.run(path, controller=_pd, sensors__seed=v["sensors.seed"],
+                            timing__duration=v["timing.duration"])
+        assert_same_figures(b.table.iloc[i], single.summary, single.robot)
+        np.testing.assert_array_equal(b.result(i).arrays["q"], single.arrays["q"])
+
+
+def test_a_policy_that_fails_one_run_stops_that_run_only(matrix):
+    path, _, _ = matrix["delay"]
+
+    def policy(t, obs):
+        tau = _policy(t, obs)
+        if t >= 0.1:
+            tau[1, 2] = np.nan
+        return tau
+
+    b = lwrsim.batch(path, [{}, {}, {}], policy=policy)
+    assert list(b.table["status"]) == ["ok", "failed", "ok"]
+    assert "policy's command is NaN" in b.table["message"][1] and b.table["failure_joint"][1] == 3
+    assert b.table["failure_time"][1] == pytest.approx(0.1)
+
+
+def test_a_policy_raising_or_misshapen_is_each_runs_failure(matrix):
+    path, _, _ = matrix["delay"]
+    b = lwrsim.batch(path, [{}, {}], policy=lambda t, obs: np.zeros((3, 7)))
+    assert set(b.table["status"]) == {"failed"}
+    assert "shape (2, 7)" in b.table["message"][0]
+
+    def boom(t, obs):
+        raise RuntimeError("no policy today")
+
+    b = lwrsim.batch(path, [{}], policy=boom)
+    assert b.table["status"][0] == "failed" and "no policy today" in b.table["message"][0]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"plant": "mujoco"}, "need the analytic plant"),
+    ({"backend": "ray"}, "backend='ray' cuts a study"),
+    ({"controller": _pd}, "without controller"),
+])
+def test_a_policy_is_refused_by_name_where_it_cannot_go(matrix, kwargs, match):
+    path, _, _ = matrix["delay"]
+    with pytest.raises(lwrsim.BatchError, match=match):
+        lwrsim.batch(path, [{}], policy=_policy, **kwargs)

@@ -41,7 +41,7 @@ from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmRepo
 from .identify import Identification, IdentificationError, Measurements, identify
 from .results import Result
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
-from .run import reference, run
+from .run import RunPlan, reference, run, run_plan
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .urdf import UrdfError, UrdfWarning
 from .viz import RunDirError, load_run
@@ -62,6 +62,8 @@ __all__ = [
     "builtin_scenarios",
     "Result",
     "run",
+    "run_plan",
+    "RunPlan",
     "reference",
     "compare",
     "Comparison",

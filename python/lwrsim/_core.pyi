@@ -711,7 +711,7 @@ class RunSpec:
         self,
         *,
         reference: JointTrajectory | CartesianReference,
-        controller: Pid | ComputedTorque,
+        controller: Pid | ComputedTorque | None,  # None: commanded by simulate_lockstep's policy
         plant: AnalyticPlant | None,
         ts: float,
         duration: float,
@@ -723,7 +723,7 @@ class RunSpec:
     @property
     def reference(self) -> JointTrajectory | CartesianReference: ...
     @property
-    def controller(self) -> Pid | ComputedTorque: ...
+    def controller(self) -> Pid | ComputedTorque | None: ...
     @property
     def plant(self) -> AnalyticPlant | None: ...
     @property
@@ -753,6 +753,36 @@ class _BatchResult(TypedDict):
 
 BATCH_FIGURES: list[str]
 """The per-joint figures of a batch row, in the order of the core's summary."""
+
+class PolicyObservations:
+    """What a policy sees each sample: read-only (runs, n) arrays rewritten in place."""
+
+    @property
+    def q(self) -> _Array: ...
+    @property
+    def qd(self) -> _Array: ...
+    @property
+    def qdd(self) -> _Array: ...
+    @property
+    def tau_s(self) -> _Array: ...
+    @property
+    def q_d(self) -> _Array: ...
+    @property
+    def qd_d(self) -> _Array: ...
+    @property
+    def qdd_d(self) -> _Array: ...
+    @property
+    def active(self) -> _Array:
+        """(runs,) bool: false for a run that has stopped or ended."""
+
+def simulate_lockstep(
+    runs: Sequence[RunSpec],
+    policy: Callable[[float, PolicyObservations], npt.ArrayLike],
+    workers: int | None = None,
+    keep_every: int = 0,
+) -> _BatchResult:
+    """Every run advanced in lockstep, policy(t, obs) called once per sample for
+    all of them ((runs, n) torques); the rows as simulate_batch returns them."""
 
 def log_figures(log: Mapping[str, Any]) -> dict[str, _Array]:
     """The per-joint figures (BATCH_FIGURES) of a log as simulate returns it,

@@ -398,7 +398,8 @@ class Batch:
 def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant: str | None = None,
           workers: int | None = None, backend: str = "local", keep: str = "summary",
           progress: Callable[[int], Any] | None = None, ray_address: str | None = None,
-          controller=None, controller_factory: Callable[[int, dict], Any] | None = None) -> Batch:
+          controller=None, controller_factory: Callable[[int, dict], Any] | None = None,
+          policy: Callable[[float, Any], Any] | None = None) -> Batch:
     """Runs `scenario` once per variation (override dicts, e.g. from grid or
     monte_carlo) and returns a Batch. plant: "analytic" or "mujoco" for every
     run. workers: threads (default: every core). backend: "local" or "ray"
@@ -408,7 +409,11 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     `lwrsim.run` takes it) for every run, reset by the loop before each;
     controller_factory(i, variation): a controller of its own per run. Runs with a
     part written in Python run one after the other on the calling thread, each
-    the same call as `lwrsim.run`. Everything is checked before the first run."""
+    the same call as `lwrsim.run`. policy(t, obs) -> (runs, n) torques: a
+    vectorised controller of every run at once, called once per sample while the
+    core advances all runs in lockstep (obs: read-only (runs, n) arrays q, qd,
+    qdd, tau_s, q_d, qd_d, qdd_d and the (runs,) `active` mask; analytic plant,
+    local backend). Everything is checked before the first run."""
     import time
 
     from .run import apply_overrides, as_scenario
@@ -427,6 +432,14 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     if len(variations) > MAX_RUNS:
         raise BatchError(f"variations: {len(variations)} runs is more than the limit of {MAX_RUNS} runs per study")
     base = apply_overrides(as_scenario(scenario), plant, None)
+    if policy is not None:
+        if not callable(policy):
+            raise BatchError(f"policy: expected a callable policy(t, obs) -> (runs, n) torques, got {policy!r}")
+        if controller is not None or controller_factory is not None:
+            raise BatchError("policy commands every run: give it without controller or controller_factory")
+        if backend == "ray":
+            raise BatchError("policy: a vectorised policy steps every run in one process, in lockstep; "
+                             "backend='ray' cuts a study into independent chunks: use backend='local'")
     if backend == "ray":
         from .cluster import run_on_ray
 
@@ -447,7 +460,10 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
             raise BatchError(f"keep={keep!r}: the logs of {len(runs)} runs would take {rows_bytes / 2**30:.2f} GiB, "
                              f"more than the limit of {limit / 2**30:.2f} GiB (half the memory available): "
                              f"keep='summary', a sparser 'log:every=K' or fewer runs")
-    raw = execute(runs, variations, workers=workers, every=every, progress=progress)
+    if policy is not None:
+        raw = execute_lockstep(runs, policy, workers=workers, every=every)
+    else:
+        raw = execute(runs, variations, workers=workers, every=every, progress=progress)
     out = _assemble(base, variations, runs, raw, keep, time.perf_counter() - start)
     if out.interrupted:
         raise BatchInterrupted(out)
@@ -627,6 +643,45 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
         progress(sum(s is not None for s in rows["status"]))
     rows["figures"] = figs
     rows["interrupted"] = interrupted
+    return rows
+
+
+def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: int | None, every: int) -> dict:
+    """Every run advanced in lockstep under `policy` (the core's crate::lockstep):
+    one Python call per sample for all runs; the rows in order."""
+    count = len(runs)
+    idx = [i for i, r in enumerate(runs) if isinstance(r, _Run)]
+    for i in idx:
+        plan = runs[i].prep
+        if plan.plant is None:
+            raise BatchError(f"variation {i}: a policy's runs need the analytic plant (plant='analytic'): MuJoCo "
+                             f"plants are one per worker, not one per run")
+        if not isinstance(plan.reference, (_core.JointTrajectory, _core.CartesianReference)):
+            raise BatchError(f"variation {i}: a policy's runs need a joint or Cartesian reference, got "
+                             f"{plan.scenario['reference']['type']!r}")
+        if runs[i].edits and any(c[2] == "model" for c in runs[i].edits):
+            raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
+                             f"a policy commands these runs")
+    specs = [_core.RunSpec(reference=runs[i].prep.reference, controller=None, plant=runs[i].prep.plant,
+                           ts=runs[i].prep.ts, duration=runs[i].prep.duration,
+                           delay_samples=runs[i].prep.delay_samples, sensors=runs[i].prep.sensors,
+                           plant_parameters=runs[i].plant_chi) for i in idx]
+    raw: dict[str, Any] = dict(_core.simulate_lockstep(specs, policy, workers=workers, keep_every=every))
+    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+                            "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
+                            "logs": [None] * count}
+    figs: dict[str, list] = {f: [None] * count for f in FIGURES}
+    for i, r in enumerate(runs):
+        if isinstance(r, _Refused):
+            rows["status"][i], rows["message"][i] = "refused", r.message
+    for k, i in enumerate(idx):
+        for f in ("status", "message", "time", "joint", "seconds", "samples"):
+            rows[f][i] = raw[f][k]
+        rows["logs"][i] = raw["logs"][k]
+        for f in FIGURES:
+            figs[f][i] = raw[f][k]
+    rows["figures"] = figs
+    rows["interrupted"] = raw["interrupted"]
     return rows
 
 

@@ -345,6 +345,13 @@ def plan_run(sc: Scenario, user_controller=None, build_mujoco: bool = True) -> R
                    payload_increment(sc, robot), extra)
 
 
+def run_plan(scenario: str | Path | Scenario, plant: str | None = None, controller=None,
+             **settings: Any) -> RunPlan:
+    """The RunPlan of a scenario with the same arguments as `run` (nothing run):
+    the reference, controller and plant objects the core would be given."""
+    return plan_run(apply_overrides(as_scenario(scenario), plant, settings), controller)
+
+
 def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None,
                cartesian: bool = True) -> Result:
     """A run's Result from its log: the Cartesian errors recomputed from the logged
@@ -416,4 +423,4 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, fo
     return arrays
 
 
-__all__ = ["run", "reference", "plan_run", "RunPlan", "Scenario", "ScenarioError", "Result"]
+__all__ = ["run", "reference", "run_plan", "plan_run", "RunPlan", "Scenario", "ScenarioError", "Result"]

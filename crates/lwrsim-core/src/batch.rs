@@ -354,7 +354,7 @@ impl ReferenceSpec {
         }
     }
 
-    fn build(&self) -> Box<dyn Reference> {
+    fn build(&self) -> Box<dyn Reference + Send> {
         match self {
             ReferenceSpec::Joint(t) => Box::new(t.clone()),
             ReferenceSpec::Cartesian(c) => Box::new((**c).clone()),
@@ -368,6 +368,8 @@ impl ReferenceSpec {
 pub enum ControllerSpec {
     Pid(Box<Pid>),
     ComputedTorque(Box<ComputedTorque>),
+    /// Commanded by the batch's policy ([`Batch::run_lockstep`]).
+    Policy,
 }
 
 impl ControllerSpec {
@@ -378,6 +380,7 @@ impl ControllerSpec {
             (ControllerSpec::Pid(_), Some(_)) => {
                 Err("model parameters are for a computed-torque controller's model".into())
             }
+            (ControllerSpec::Policy, _) => Err("this run is commanded by a policy: run the batch in lockstep".into()),
             (ControllerSpec::ComputedTorque(c), None) => Ok(Box::new((**c).clone())),
             (ControllerSpec::ComputedTorque(c), Some(chi)) => {
                 let model = c.model().with_parameters(chi).map_err(|e| format!("the controller's model: {e}"))?;
@@ -493,6 +496,62 @@ impl<P: LentPlant> Batch<P> {
     pub fn run_all(&self, workers: Option<usize>, control: &Control) -> Result<Vec<Option<Outcome>>> {
         let threads = self.workers(workers)?;
         run_parallel(self.runs.len(), threads, control, |i| self.run(i))
+    }
+
+    /// Run `i` as a lane of a lockstep under a policy (crate::lockstep): its
+    /// reference, its analytic plant (its own parameters applied), its settings; the
+    /// controller is the policy. Err: the refusal's message.
+    pub fn lane(&self, i: usize) -> std::result::Result<crate::lockstep::Lane, String> {
+        let spec = &self.runs[i];
+        if spec.model_parameters.is_some() {
+            return Err(
+                "model parameters are for a computed-torque controller; this run's controller is a policy".into()
+            );
+        }
+        let PlantSpec::Analytic(p) = &self.plants[spec.plant] else {
+            return Err(
+                "a policy's runs need the analytic plant (a MuJoCo plant is one per worker, not one per run)".into()
+            );
+        };
+        let plant = PlantSpec::analytic(p, spec.plant_parameters.as_deref())?;
+        let reference = self.references[spec.reference].build();
+        let n = reference.dof();
+        let (tau_max, qd_max) =
+            sim::resolve_limits(n, None, None, PlantLimits::Robot(plant.robot()), None).map_err(|e| e.to_string())?;
+        let mut cfg = SimConfig::new(spec.ts, spec.duration, tau_max, qd_max);
+        cfg.delay_samples = spec.delay_samples;
+        cfg.sensors = spec.sensors.clone();
+        crate::lockstep::Lane::new(reference, Box::new(plant), cfg).map_err(|e| e.to_string())
+    }
+
+    /// Every run in lockstep under `policy` (crate::lockstep): rows in order, a run
+    /// that cannot be a lane refused; every row's seconds is the lockstep's wall time
+    /// shared out evenly.
+    pub fn run_lockstep(
+        &self,
+        policy: &mut (dyn crate::lockstep::Policy + Send),
+        workers: Option<usize>,
+        control: &Control,
+    ) -> Result<Vec<Option<Outcome>>> {
+        let mut rows: Vec<Option<Outcome>> = vec![None; self.runs.len()];
+        let mut lanes = Vec::new();
+        let mut at = Vec::new();
+        for i in 0..self.runs.len() {
+            match self.lane(i) {
+                Ok(l) => {
+                    lanes.push(l);
+                    at.push(i);
+                }
+                Err(message) => rows[i] = Some(Outcome::refused(message)),
+            }
+        }
+        let (logs, seconds) = crate::lockstep::run(lanes, policy, workers, &|| control.cancelled())?;
+        let share = seconds / at.len().max(1) as f64;
+        for (i, log) in at.into_iter().zip(logs) {
+            rows[i] = Some(Outcome::of(log, self.keep_every, share));
+            control.done.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(rows)
     }
 
     /// Builds run `i` and runs it: its row (refused when its settings are).

@@ -13,6 +13,7 @@ pub mod igm;
 pub mod kinematics;
 pub mod limits;
 pub mod load;
+pub mod lockstep;
 pub mod mujoco;
 pub mod names;
 pub mod plant;

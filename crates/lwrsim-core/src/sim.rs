@@ -121,7 +121,7 @@ pub fn resolve_limits(
 }
 
 /// Speed bound used when a joint's qd_max is unknown (rad/s or m/s).
-const QD_BOUND_UNKNOWN: f64 = 1e3;
+pub(crate) const QD_BOUND_UNKNOWN: f64 = 1e3;
 
 /// The log of a run: one row per sample, each signal a row-major (N, n) column
 /// buffer allocated once before the loop.
@@ -155,7 +155,7 @@ pub struct Log {
 }
 
 impl Log {
-    fn with_capacity(rows: usize, n: usize) -> Self {
+    pub(crate) fn with_capacity(rows: usize, n: usize) -> Self {
         // A batch worker's last log, reused: fresh pages cost more than the loop's writes.
         if let Some(log) = crate::batch::recycled_log(rows, n) {
             return log;
@@ -203,7 +203,7 @@ impl Log {
     }
 
     /// Drops the rows past `len` (after a run stopped early).
-    fn truncate(&mut self) {
+    pub(crate) fn truncate(&mut self) {
         let (r, m) = (self.len, self.len * self.n);
         self.t.truncate(r);
         let (written, sensed) = self.columns_mut();
@@ -235,7 +235,7 @@ impl std::fmt::Display for SimulationError {
 
 impl std::error::Error for SimulationError {}
 
-fn check_config(cfg: &SimConfig, n: usize) -> Result<usize> {
+pub(crate) fn check_config(cfg: &SimConfig, n: usize) -> Result<usize> {
     if !(cfg.ts.is_finite() && cfg.ts > 0.0) {
         return Err(Error::Config(format!("ts must be finite and > 0 s, got {}", cfg.ts)));
     }
@@ -282,28 +282,28 @@ fn check_config(cfg: &SimConfig, n: usize) -> Result<usize> {
 }
 
 /// Why a run stopped at a sample: the joint concerned (if one) and the message.
-struct Stop {
+pub(crate) struct Stop {
     joint: Option<usize>,
     message: String,
 }
 
 impl Stop {
-    fn new(joint: Option<usize>, message: String) -> Self {
+    pub(crate) fn new(joint: Option<usize>, message: String) -> Self {
         Stop { joint, message }
     }
 }
 
 /// The desired motion of one sample.
-struct Desired {
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    qdd: Vec<f64>,
+pub(crate) struct Desired {
+    pub(crate) q: Vec<f64>,
+    pub(crate) qd: Vec<f64>,
+    pub(crate) qdd: Vec<f64>,
 }
 
 /// The delay of `delay_samples` periods: a ring of the last d commands, the
 /// oldest applied next. It starts full of the first command (see the module
 /// documentation).
-struct DelayLine {
+pub(crate) struct DelayLine {
     slots: Vec<f64>,
     head: usize,
     d: usize,
@@ -311,13 +311,13 @@ struct DelayLine {
 }
 
 impl DelayLine {
-    fn new(d: usize, n: usize) -> Self {
+    pub(crate) fn new(d: usize, n: usize) -> Self {
         DelayLine { slots: vec![0.0; d.max(1) * n], head: 0, d, n }
     }
 
     /// Takes in the clipped command of sample k and gives out the one applied now.
     #[inline]
-    fn pass(&mut self, k: usize, tau_c: &[f64], tau_a: &mut [f64]) {
+    pub(crate) fn pass(&mut self, k: usize, tau_c: &[f64], tau_a: &mut [f64]) {
         if self.d == 0 {
             tau_a.copy_from_slice(tau_c);
             return;
@@ -338,7 +338,11 @@ impl DelayLine {
 
 /// reference: q_d, q̇_d, q̈_d at t, which must be finite.
 #[inline]
-fn sample_reference(reference: &mut dyn Reference, t: f64, r: &mut Desired) -> std::result::Result<(), Stop> {
+pub(crate) fn sample_reference(
+    reference: &mut dyn Reference,
+    t: f64,
+    r: &mut Desired,
+) -> std::result::Result<(), Stop> {
     reference.sample(t, &mut r.q, &mut r.qd, &mut r.qdd).map_err(|msg| Stop::new(None, format!("reference: {msg}")))?;
     match (0..r.q.len()).find(|&j| !(r.q[j].is_finite() && r.qd[j].is_finite() && r.qdd[j].is_finite())) {
         Some(j) => Err(Stop::new(Some(j), "the reference is not finite".into())),
@@ -354,18 +358,24 @@ fn start(
     cfg: &SimConfig,
     q_d: &[f64],
 ) -> std::result::Result<(), Stop> {
-    let q0 = cfg.q0.as_deref().unwrap_or(q_d);
-    let zeros = vec![0.0; q_d.len()];
-    let qd0 = cfg.qd0.as_deref().unwrap_or(&zeros);
-    plant.reset(q0, qd0).map_err(|e| Stop::new(None, format!("plant reset: {e}")))?;
+    reset_plant(plant, cfg, q_d)?;
     controller.set_period(cfg.ts);
     controller.reset();
     Ok(())
 }
 
+/// The plant's part of `start`: its initial state, the reference's first q and zero
+/// velocity unless the run gives them.
+pub(crate) fn reset_plant(plant: &mut dyn Plant, cfg: &SimConfig, q_d: &[f64]) -> std::result::Result<(), Stop> {
+    let q0 = cfg.q0.as_deref().unwrap_or(q_d);
+    let zeros = vec![0.0; q_d.len()];
+    let qd0 = cfg.qd0.as_deref().unwrap_or(&zeros);
+    plant.reset(q0, qd0).map_err(|e| Stop::new(None, format!("plant reset: {e}")))
+}
+
 /// check_divergence: the first joint whose measured state is non-finite or too fast.
 #[inline]
-fn check_divergence(m: &Measurement, bound: &[f64]) -> std::result::Result<(), Stop> {
+pub(crate) fn check_divergence(m: &Measurement, bound: &[f64]) -> std::result::Result<(), Stop> {
     for (j, (&q, &qd)) in m.q.iter().zip(&m.qd).enumerate() {
         if !q.is_finite() || !qd.is_finite() {
             return Err(Stop::new(Some(j), format!("the state is not finite (q = {q}, qd = {qd})")));
@@ -382,7 +392,12 @@ fn check_divergence(m: &Measurement, bound: &[f64]) -> std::result::Result<(), S
 
 /// sense: what the controller sees, the sensors' view of m when configured.
 #[inline]
-fn sense<'a>(sensors: &'a mut Option<Sensors>, m: &'a Measurement, log: &mut Log, k: usize) -> &'a Measurement {
+pub(crate) fn sense<'a>(
+    sensors: &'a mut Option<Sensors>,
+    m: &'a Measurement,
+    log: &mut Log,
+    k: usize,
+) -> &'a Measurement {
     match sensors {
         Some(s) => sense_and_log(s, m, log, k),
         None => m,
@@ -421,7 +436,7 @@ fn control(
 
 /// clip: the command limited to ±τ_max, the clipped joints counted in the log.
 #[inline]
-fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize) {
+pub(crate) fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize) {
     let n = tau.len();
     for j in 0..n {
         let lim = tau_max[j];
@@ -435,7 +450,7 @@ fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize
 /// log: row k of every signal.
 #[inline]
 #[allow(clippy::too_many_arguments)]
-fn log_sample(
+pub(crate) fn log_sample(
     log: &mut Log,
     k: usize,
     t: f64,
@@ -467,7 +482,7 @@ fn log_sample(
 
 /// step: the plant advanced by Ts under the applied (delayed, held) command.
 #[inline]
-fn step(plant: &mut dyn Plant, tau_a: &[f64], ts: f64) -> std::result::Result<(), Stop> {
+pub(crate) fn step(plant: &mut dyn Plant, tau_a: &[f64], ts: f64) -> std::result::Result<(), Stop> {
     plant.step(tau_a, ts).map_err(|e| Stop::new(None, format!("plant: {e}")))
 }
 
@@ -545,15 +560,15 @@ pub fn simulate_checked(
             Ok(())
         })();
         if let Err(stop) = stopped {
-            log.truncate();
-            let log = Box::new(std::mem::take(&mut log));
-            return Err(Error::Simulation(Box::new(SimulationError {
-                time: t,
-                joint: stop.joint,
-                message: stop.message,
-                log,
-            })));
+            return Err(stopped_at(&mut log, t, stop));
         }
     }
     Ok(log)
+}
+
+/// The error of a run stopped at time t: the log truncated to the samples before it.
+pub(crate) fn stopped_at(log: &mut Log, t: f64, stop: Stop) -> Error {
+    log.truncate();
+    let log = Box::new(std::mem::take(log));
+    Error::Simulation(Box::new(SimulationError { time: t, joint: stop.joint, message: stop.message, log }))
 }

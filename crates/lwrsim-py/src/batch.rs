@@ -17,10 +17,11 @@ use std::time::Duration;
 use lwrsim_core::batch::{
     Batch, Control, ControllerSpec, LentPlant, Outcome, PlantSpec, ReferenceSpec, RunSpec, Summary,
 };
+use lwrsim_core::lockstep::{Observations, Policy};
 use lwrsim_core::plant::Plant;
 use lwrsim_core::sensors::SensorConfig;
 use numpy::ndarray::Array2;
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -67,6 +68,9 @@ fn reference_of(obj: &Bound<'_, PyAny>) -> PyResult<ReferenceSpec> {
 }
 
 fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<ControllerSpec> {
+    if obj.is_none() {
+        return Ok(ControllerSpec::Policy);
+    }
     if let Ok(c) = obj.cast::<PyComputedTorque>() {
         return Ok(ControllerSpec::ComputedTorque(Box::new(c.borrow().inner.clone())));
     }
@@ -176,29 +180,9 @@ impl PyRunSpec {
     }
 }
 
-/// simulate_batch(runs, workers=None, keep_every=0, mujoco_plants=None, progress=None)
-///
-/// `runs`: a list of `RunSpec`: plant an AnalyticPlant (each run steps its own
-/// copy) or None for a plant of `mujoco_plants` (native MuJoCo plants, at least
-/// one per worker). keep_every > 0 keeps every k-th row of each log.
-/// `progress(done)` is called from this thread as runs finish.
-///
-/// Returns a dict: "status" (list of "ok", "failed", "refused", or None for a
-/// run not started), "message", "time", "joint" (lists), "seconds" (loop time
-/// per run), the per-joint figures as (runs, n) arrays ("max_position_error",
-/// "rms_position_error", "max_velocity_error", "rms_velocity_error",
-/// "max_torque", "clipped_samples"; NaN where a run has none), "samples", "logs"
-/// (dicts as simulate returns, or None) and "interrupted" (Ctrl-C).
-#[pyfunction]
-#[pyo3(signature = (runs, workers=None, keep_every=0, mujoco_plants=None, progress=None))]
-pub fn simulate_batch<'py>(
-    py: Python<'py>,
-    runs: &Bound<'py, PyList>,
-    workers: Option<usize>,
-    keep_every: usize,
-    mujoco_plants: Option<&Bound<'py, PyList>>,
-    progress: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
+/// The core's batch of `runs` (RunSpec objects; the shared objects interned by
+/// identity) and the largest joint count.
+fn batch_of<P: LentPlant>(py: Python<'_>, runs: &Bound<'_, PyList>, keep_every: usize) -> PyResult<(Batch<P>, usize)> {
     let (mut refs, mut ctrls, mut plants) = (Table::new(), Table::new(), Table::new());
     let mut specs = Vec::with_capacity(runs.len());
     let mut n = 0usize;
@@ -224,7 +208,33 @@ pub fn simulate_batch<'py>(
             sensors: r.sensors.clone(),
         });
     }
-    let mut batch = Batch::new(refs.items, ctrls.items, plants.items, specs, keep_every);
+    Ok((Batch::new(refs.items, ctrls.items, plants.items, specs, keep_every), n))
+}
+
+/// simulate_batch(runs, workers=None, keep_every=0, mujoco_plants=None, progress=None)
+///
+/// `runs`: a list of `RunSpec`: plant an AnalyticPlant (each run steps its own
+/// copy) or None for a plant of `mujoco_plants` (native MuJoCo plants, at least
+/// one per worker). keep_every > 0 keeps every k-th row of each log.
+/// `progress(done)` is called from this thread as runs finish.
+///
+/// Returns a dict: "status" (list of "ok", "failed", "refused", or None for a
+/// run not started), "message", "time", "joint" (lists), "seconds" (loop time
+/// per run), the per-joint figures as (runs, n) arrays ("max_position_error",
+/// "rms_position_error", "max_velocity_error", "rms_velocity_error",
+/// "max_torque", "clipped_samples"; NaN where a run has none), "samples", "logs"
+/// (dicts as simulate returns, or None) and "interrupted" (Ctrl-C).
+#[pyfunction]
+#[pyo3(signature = (runs, workers=None, keep_every=0, mujoco_plants=None, progress=None))]
+pub fn simulate_batch<'py>(
+    py: Python<'py>,
+    runs: &Bound<'py, PyList>,
+    workers: Option<usize>,
+    keep_every: usize,
+    mujoco_plants: Option<&Bound<'py, PyList>>,
+    progress: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (mut batch, n) = batch_of(py, runs, keep_every)?;
     // The MuJoCo plants stay borrowed (by these guards, on this thread) for the whole batch.
     let mut guards: Vec<PyRefMut<'py, MujocoNative>> = Vec::new();
     if let Some(list) = mujoco_plants {
@@ -382,6 +392,172 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log_figures, m)?)?;
     m.add("BATCH_FIGURES", Summary::FIGURES.to_vec())?;
     m.add_class::<PyRunSpec>()?;
+    m.add_class::<PyObservations>()?;
+    m.add_function(wrap_pyfunction!(simulate_lockstep, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_batch, m)?)?;
     Ok(())
+}
+
+/// What a policy sees each sample: read-only (runs, n) arrays, rewritten in place.
+#[pyclass(name = "PolicyObservations", module = "lwrsim._core", frozen)]
+pub struct PyObservations {
+    #[pyo3(get)]
+    q: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    qd: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    qdd: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    tau_s: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    q_d: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    qd_d: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    qdd_d: Py<PyArray2<f64>>,
+    /// (runs,) bool: false for a run that has stopped or ended.
+    #[pyo3(get)]
+    active: Py<PyArray1<bool>>,
+}
+
+/// Data pointers of the observation arrays, written with the GIL held.
+struct Views([*mut f64; 7], *mut bool);
+// SAFETY: the arrays are owned by the PyObservations the policy adapter keeps alive,
+// never resized, read-only to Python, and written only while the GIL is held.
+unsafe impl Send for Views {}
+
+/// A Python policy(t, obs) -> (runs, n) torques, driven by the core's lockstep.
+struct PyPolicy {
+    policy: Py<PyAny>,
+    obs: Py<PyObservations>,
+    views: Views,
+    runs: usize,
+    n: usize,
+    calls: u64,
+    error: Option<PyErr>,
+}
+
+impl PyPolicy {
+    fn new(py: Python<'_>, policy: Py<PyAny>, runs: usize, n: usize) -> PyResult<Self> {
+        let mut ptrs = [std::ptr::null_mut(); 7];
+        let mut arrays = Vec::with_capacity(7);
+        for p in ptrs.iter_mut() {
+            let a = PyArray2::<f64>::zeros(py, (runs, n), false);
+            *p = a.data();
+            a.call_method1("setflags", (false,))?;
+            arrays.push(a.unbind());
+        }
+        let active = PyArray1::<bool>::from_vec(py, vec![true; runs]);
+        let active_ptr = active.data();
+        active.call_method1("setflags", (false,))?;
+        let mut it = arrays.into_iter();
+        let mut next = || it.next().expect("seven arrays");
+        let obs = PyObservations {
+            q: next(),
+            qd: next(),
+            qdd: next(),
+            tau_s: next(),
+            q_d: next(),
+            qd_d: next(),
+            qdd_d: next(),
+            active: active.unbind(),
+        };
+        Ok(PyPolicy { policy, obs: Py::new(py, obs)?, views: Views(ptrs, active_ptr), runs, n, calls: 0, error: None })
+    }
+}
+
+impl Policy for PyPolicy {
+    fn command(&mut self, t: f64, obs: &Observations, tau: &mut [f64]) -> Result<(), String> {
+        let m = self.runs * self.n;
+        Python::attach(|py| {
+            // Ctrl-C between samples (every 100: a signal check is not free).
+            self.calls += 1;
+            if self.calls % 100 == 0 {
+                if let Err(e) = py.check_signals() {
+                    let msg = format!("stopped: {}", e.value(py));
+                    self.error = Some(e);
+                    return Err(msg);
+                }
+            }
+            for (ptr, src) in
+                self.views.0.iter().zip([&obs.q, &obs.qd, &obs.qdd, &obs.tau_s, &obs.q_d, &obs.qd_d, &obs.qdd_d])
+            {
+                // SAFETY: see Views; each array holds runs × n float64s, C-contiguous.
+                unsafe { std::slice::from_raw_parts_mut(*ptr, m) }.copy_from_slice(src);
+            }
+            // SAFETY: as above, runs bools.
+            unsafe { std::slice::from_raw_parts_mut(self.views.1, self.runs) }.copy_from_slice(&obs.active);
+            let out = self.policy.call1(py, (t, self.obs.clone_ref(py)));
+            let fail = |e: PyErr, this: &mut Self| {
+                let msg = format!("the policy raised at t = {t:.6} s: {}", e.value(py));
+                this.error = Some(e);
+                msg
+            };
+            let out = match out {
+                Ok(o) => o,
+                Err(e) => return Err(fail(e, self)),
+            };
+            let arr = match out.bind(py).extract::<numpy::PyReadonlyArray2<'_, f64>>() {
+                Ok(a) => a,
+                Err(_) => {
+                    return Err(format!(
+                        "the policy must return a float64 array of shape ({}, {}) (runs, joints), got {}",
+                        self.runs,
+                        self.n,
+                        crate::convert::type_name(out.bind(py))
+                    ))
+                }
+            };
+            let a = arr.as_array();
+            if a.dim() != (self.runs, self.n) {
+                return Err(format!(
+                    "the policy must return an array of shape ({}, {}) (runs, joints), got {:?}",
+                    self.runs,
+                    self.n,
+                    a.shape()
+                ));
+            }
+            match a.as_slice() {
+                Some(s) => tau.copy_from_slice(s),
+                None => {
+                    for (d, x) in tau.iter_mut().zip(a.iter()) {
+                        *d = *x;
+                    }
+                }
+            }
+            Ok(())
+        })
+    }
+}
+
+/// simulate_lockstep(runs, policy, workers=None, keep_every=0)
+///
+/// Every run of `runs` (RunSpec objects with controller None and an AnalyticPlant)
+/// advanced in lockstep: each sample the core senses every run (in parallel,
+/// the GIL released), calls `policy(t, obs)` once (obs: PolicyObservations, (runs,
+/// n) read-only arrays q, qd, qdd, tau_s, q_d, qd_d, qdd_d and the (runs,) active
+/// mask, rewritten in place) for a (runs, n) float64 array of torques, then clips,
+/// delays, logs and steps every run (in parallel). Returns the dict of
+/// simulate_batch. A policy that raises stops every run still going; the exception
+/// is named in those runs' messages (a Ctrl-C sets `interrupted`).
+#[pyfunction]
+#[pyo3(signature = (runs, policy, workers=None, keep_every=0))]
+pub fn simulate_lockstep<'py>(
+    py: Python<'py>,
+    runs: &Bound<'py, PyList>,
+    policy: &Bound<'py, PyAny>,
+    workers: Option<usize>,
+    keep_every: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    if !policy.is_callable() {
+        return Err(PyTypeError::new_err("policy must be callable as policy(t, obs) -> (runs, n) torques"));
+    }
+    let (batch, n) = batch_of::<PlantPtr>(py, runs, keep_every)?;
+    let mut adapter = PyPolicy::new(py, policy.clone().unbind(), runs.len(), n)?;
+    let control = Control::default();
+    let out = py.detach(|| batch.run_lockstep(&mut adapter, workers, &control)).map_err(crate::errors::to_py)?;
+    // Ctrl-C: the rows so far come back with `interrupted` set, as simulate_batch's do.
+    let interrupted =
+        adapter.error.take().is_some_and(|e| e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py));
+    rows_to_dict(py, out, n, interrupted)
 }
