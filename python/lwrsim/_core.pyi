@@ -681,7 +681,7 @@ class SimulationError(RuntimeError):
     result: _SensedLog
 
 def simulate(
-    reference: JointTrajectory | CartesianReference | _ReferenceLike,
+    reference: JointTrajectory | CartesianReference | FourierTrajectory | _ReferenceLike,
     controller: Pid | ComputedTorque | PythonController,
     plant: AnalyticPlant | MujocoNative | _PlantLike,
     ts: float,
@@ -701,6 +701,28 @@ def simulate(
 
 # --------------------------------------------------------------------- batches
 
+class FourierTrajectory:
+    """The excitation trajectory: a Fourier series of each joint's velocity, held at its end."""
+
+    def __init__(self, period: float, a: npt.ArrayLike, b: npt.ArrayLike, offset: npt.ArrayLike,
+                 periods: int = 1) -> None: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def period(self) -> float: ...
+    @property
+    def periods(self) -> int: ...
+    @property
+    def a(self) -> _Array: ...
+    @property
+    def b(self) -> _Array: ...
+    @property
+    def q0(self) -> _Array: ...
+    def evaluate(self, t: float) -> tuple[_Array, _Array, _Array]: ...
+    def sample(self, t: npt.ArrayLike) -> tuple[_Array, _Array, _Array]: ...
+
 class RunSpec:
     """One run of a batch, every field named: the shared reference, controller and
     analytic plant (None: a plant of the batch's MuJoCo pool), the timing, the
@@ -710,7 +732,7 @@ class RunSpec:
     def __init__(
         self,
         *,
-        reference: JointTrajectory | CartesianReference,
+        reference: JointTrajectory | CartesianReference | FourierTrajectory,
         controller: Pid | ComputedTorque | None,  # None: commanded by simulate_lockstep's policy
         plant: AnalyticPlant | None,
         ts: float,
@@ -721,7 +743,7 @@ class RunSpec:
         plant_parameters: npt.ArrayLike | None = None,
     ) -> None: ...
     @property
-    def reference(self) -> JointTrajectory | CartesianReference: ...
+    def reference(self) -> JointTrajectory | CartesianReference | FourierTrajectory: ...
     @property
     def controller(self) -> Pid | ComputedTorque | None: ...
     @property

@@ -656,9 +656,6 @@ def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: i
         if plan.plant is None:
             raise BatchError(f"variation {i}: a policy's runs need the analytic plant (plant='analytic'): MuJoCo "
                              f"plants are one per worker, not one per run")
-        if not isinstance(plan.reference, (_core.JointTrajectory, _core.CartesianReference)):
-            raise BatchError(f"variation {i}: a policy's runs need a joint or Cartesian reference, got "
-                             f"{plan.scenario['reference']['type']!r}")
         if runs[i].edits and any(c[2] == "model" for c in runs[i].edits):
             raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
                              f"a policy commands these runs")

@@ -41,7 +41,7 @@ def build_reference(scenario: Scenario, robot: Robot):
     if ref["type"] == "fourier":
         from .identification.excitation import FourierTrajectory
 
-        return FourierTrajectory.from_table(ref)
+        return FourierTrajectory.from_table(ref).core
     return build_cartesian_reference(scenario, robot)
 
 
@@ -263,6 +263,10 @@ def build_plant(scenario: Scenario, robot: Robot):
                        **extras.mujoco_loads(scenario))
 
 
+# The references the core holds itself (a batch runs them on its pool).
+CORE_REFERENCES = (_core.JointTrajectory, _core.CartesianReference, _core.FourierTrajectory)
+
+
 @dataclass
 class RunPlan:
     """Everything one run is, built from a checked scenario by `plan_run`: the one
@@ -288,7 +292,7 @@ class RunPlan:
     def in_core_batch(self) -> bool:
         """Whether every part is the core's own (a batch then runs it on its pool);
         a run with a part written in Python runs on the calling thread, alone."""
-        return (isinstance(self.reference, (_core.JointTrajectory, _core.CartesianReference))
+        return (isinstance(self.reference, CORE_REFERENCES)
                 and isinstance(self.controller, (_core.Pid, _core.ComputedTorque)))
 
     def core_spec(self, model_parameters=None, plant_parameters=None) -> _core.RunSpec:

@@ -23,6 +23,7 @@ use rayon::prelude::*;
 use crate::cartesian::CartesianReference;
 use crate::control::{ComputedTorque, Controller, Pid};
 use crate::error::{Error, Result};
+use crate::fourier::FourierTrajectory;
 use crate::plant::{AnalyticPlant, Plant};
 use crate::robot::Robot;
 use crate::sensors::SensorConfig;
@@ -344,6 +345,7 @@ impl Outcome {
 pub enum ReferenceSpec {
     Joint(JointTrajectory),
     Cartesian(Box<CartesianReference>),
+    Fourier(FourierTrajectory),
 }
 
 impl ReferenceSpec {
@@ -351,6 +353,7 @@ impl ReferenceSpec {
         match self {
             ReferenceSpec::Joint(t) => t.dof(),
             ReferenceSpec::Cartesian(c) => c.dof(),
+            ReferenceSpec::Fourier(f) => f.dof(),
         }
     }
 
@@ -358,6 +361,7 @@ impl ReferenceSpec {
         match self {
             ReferenceSpec::Joint(t) => Box::new(t.clone()),
             ReferenceSpec::Cartesian(c) => Box::new((**c).clone()),
+            ReferenceSpec::Fourier(f) => Box::new(f.clone()),
         }
     }
 }
@@ -536,13 +540,13 @@ impl<P: LentPlant> Batch<P> {
         let mut rows: Vec<Option<Outcome>> = vec![None; self.runs.len()];
         let mut lanes = Vec::new();
         let mut at = Vec::new();
-        for i in 0..self.runs.len() {
+        for (i, row) in rows.iter_mut().enumerate() {
             match self.lane(i) {
                 Ok(l) => {
                     lanes.push(l);
                     at.push(i);
                 }
-                Err(message) => rows[i] = Some(Outcome::refused(message)),
+                Err(message) => *row = Some(Outcome::refused(message)),
             }
         }
         let (logs, seconds) = crate::lockstep::run(lanes, policy, workers, &|| control.cancelled())?;

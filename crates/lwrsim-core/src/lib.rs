@@ -9,6 +9,7 @@ pub mod cartesian;
 pub mod control;
 pub mod dynamics;
 pub mod error;
+pub mod fourier;
 pub mod igm;
 pub mod kinematics;
 pub mod limits;

@@ -142,7 +142,7 @@ impl LinkParameters {
     /// centre of mass positive definite and within the triangle inequality, both by
     /// the margin [`CONSISTENCY_RTOL`]).
     pub fn inertial_problem(&self) -> Option<(&'static str, String)> {
-        if !(self.mass > 0.0) {
+        if self.mass.is_nan() || self.mass <= 0.0 {
             return Some(("M", format!("mass must be > 0, got {}", self.mass)));
         }
         let (_, ic) = self.inertia_at_com();
@@ -150,7 +150,7 @@ impl LinkParameters {
         ev.sort_by(f64::total_cmp);
         let trace = (ev[0] + ev[1] + ev[2]).max(f64::MIN_POSITIVE);
         let moments = format!("[{:.6e} {:.6e} {:.6e}]", ev[0], ev[1], ev[2]);
-        if !(ev[0] > 0.0) {
+        if ev[0].is_nan() || ev[0] <= 0.0 {
             return Some((
                 "XX",
                 format!(
@@ -159,7 +159,7 @@ impl LinkParameters {
             ));
         }
         let margin = (0..3).map(|k| trace - 2.0 * ev[k]).fold(f64::INFINITY, f64::min) / trace;
-        if !(margin > CONSISTENCY_RTOL) {
+        if margin.is_nan() || margin <= CONSISTENCY_RTOL {
             return Some((
                 "XX",
                 format!(

@@ -173,6 +173,9 @@ pub(crate) fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference
     if let Ok(c) = obj.cast::<crate::cartesian::PyCartesianReference>() {
         return Ok(AnyReference::Rust(Box::new(c.borrow().inner.clone())));
     }
+    if let Ok(f) = obj.cast::<crate::trajectory::PyFourierTrajectory>() {
+        return Ok(AnyReference::Rust(Box::new(f.borrow().inner.clone())));
+    }
     if obj.is_instance(&protocol(obj.py(), "Reference")?)? {
         let duration: f64 = obj.getattr("duration")?.extract()?;
         let (q, _, _): (Vec1<'_>, Vec1<'_>, Vec1<'_>) = obj.call_method1("evaluate", (0.0,))?.extract()?;
@@ -184,7 +187,7 @@ pub(crate) fn reference_from_py(obj: &Bound<'_, PyAny>) -> PyResult<AnyReference
         }));
     }
     Err(PyTypeError::new_err(format!(
-        "reference must be a JointTrajectory, a CartesianReference or an object with evaluate(t) -> (q, qd, qdd) and duration, got {}",
+        "reference must be a JointTrajectory, a CartesianReference, a FourierTrajectory or an object with evaluate(t) -> (q, qd, qdd) and duration, got {}",
         type_name(obj)
     )))
 }

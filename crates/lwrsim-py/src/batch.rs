@@ -64,7 +64,12 @@ fn reference_of(obj: &Bound<'_, PyAny>) -> PyResult<ReferenceSpec> {
     if let Ok(c) = obj.cast::<PyCartesianReference>() {
         return Ok(ReferenceSpec::Cartesian(Box::new(c.borrow().inner.clone())));
     }
-    Err(PyTypeError::new_err("a batch run's reference must be a JointTrajectory or a CartesianReference"))
+    if let Ok(f) = obj.cast::<crate::trajectory::PyFourierTrajectory>() {
+        return Ok(ReferenceSpec::Fourier(f.borrow().inner.clone()));
+    }
+    Err(PyTypeError::new_err(
+        "a batch run's reference must be a JointTrajectory, a CartesianReference or a FourierTrajectory",
+    ))
 }
 
 fn controller_of(obj: &Bound<'_, PyAny>) -> PyResult<ControllerSpec> {
@@ -472,7 +477,7 @@ impl Policy for PyPolicy {
         Python::attach(|py| {
             // Ctrl-C between samples (every 100: a signal check is not free).
             self.calls += 1;
-            if self.calls % 100 == 0 {
+            if self.calls.is_multiple_of(100) {
                 if let Err(e) = py.check_signals() {
                     let msg = format!("stopped: {}", e.value(py));
                     self.error = Some(e);

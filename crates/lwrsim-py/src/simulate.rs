@@ -231,6 +231,7 @@ fn finish<'py>(py: Python<'py>, out: lwrsim_core::Result<Log>, cause: Option<PyE
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyJointTrajectory>()?;
+    m.add_class::<crate::trajectory::PyFourierTrajectory>()?;
     m.add_class::<PyPid>()?;
     m.add_class::<PyComputedTorque>()?;
     m.add_class::<PyAnalyticPlant>()?;

@@ -1,6 +1,7 @@
 //! Binding of the joint-space degree-5 trajectory: `JointTrajectory`.
 
 use crate::errors::to_py;
+use lwrsim_core::fourier::FourierTrajectory;
 use lwrsim_core::trajectory::JointTrajectory;
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray2};
@@ -118,6 +119,110 @@ impl PyJointTrajectory {
             self.inner.dof(),
             self.inner.segment_durations().len(),
             self.inner.duration()
+        )
+    }
+}
+
+/// FourierTrajectory(period, a (n, L), b (n, L), offset (n,), periods=1): the
+/// excitation trajectory of identification, a Fourier series of each joint's
+/// velocity (crates/lwrsim-core/src/fourier.rs), held at its end.
+#[pyclass(name = "FourierTrajectory", module = "lwrsim._core")]
+#[derive(Clone)]
+pub struct PyFourierTrajectory {
+    pub(crate) inner: FourierTrajectory,
+}
+
+#[pymethods]
+impl PyFourierTrajectory {
+    #[new]
+    #[pyo3(signature = (period, a, b, offset, periods=1))]
+    fn new(period: f64, a: Mat2<'_>, b: Mat2<'_>, offset: Vec1<'_>, periods: usize) -> PyResult<Self> {
+        let (a, b) = (a.as_array(), b.as_array());
+        if a.shape() != b.shape() || a.shape()[0] != offset.as_array().len() {
+            return Err(PyValueError::new_err(format!(
+                "a and b must both be (n, L) with n = {} offsets, got {:?} and {:?}",
+                offset.as_array().len(),
+                a.shape(),
+                b.shape()
+            )));
+        }
+        let flat = |m: numpy::ndarray::ArrayView2<'_, f64>| m.iter().copied().collect::<Vec<f64>>();
+        let inner = FourierTrajectory::new(period, &flat(a), &flat(b), &vec_of(&offset), periods).map_err(to_py)?;
+        Ok(PyFourierTrajectory { inner })
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    #[getter]
+    fn period(&self) -> f64 {
+        self.inner.period()
+    }
+
+    #[getter]
+    fn periods(&self) -> usize {
+        self.inner.periods()
+    }
+
+    /// The cosines' velocity amplitudes (n, L).
+    #[getter]
+    fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_out(py, self.inner.coefficients().0.to_vec(), self.inner.dof(), self.inner.harmonics())
+    }
+
+    /// The sines' velocity amplitudes (n, L).
+    #[getter]
+    fn b<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows_out(py, self.inner.coefficients().1.to_vec(), self.inner.dof(), self.inner.harmonics())
+    }
+
+    /// The offsets q0 (n,).
+    #[getter]
+    fn q0<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.inner.offsets().to_vec().into_pyarray(py)
+    }
+
+    /// (q, qd, qdd) at time t (clamped to [0, duration]).
+    fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
+        if t.is_nan() {
+            return Err(PyValueError::new_err("t is NaN"));
+        }
+        let n = self.inner.dof();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.inner.evaluate(t, &mut q, &mut qd, &mut qdd);
+        PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
+    }
+
+    /// (q, qd, qdd), each (N, n), at the times t (N,) (each clamped to [0, duration]).
+    fn sample<'py>(&mut self, py: Python<'py>, t: Vec1<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let n = self.inner.dof();
+        let times: Vec<f64> = t.as_array().iter().copied().collect();
+        if let Some(i) = times.iter().position(|x| x.is_nan()) {
+            return Err(PyValueError::new_err(format!("t[{i}] is NaN")));
+        }
+        let rows = times.len();
+        let (mut q, mut qd, mut qdd) = (vec![0.0; rows * n], vec![0.0; rows * n], vec![0.0; rows * n]);
+        for (k, &tk) in times.iter().enumerate() {
+            let r = k * n..(k + 1) * n;
+            self.inner.evaluate(tk, &mut q[r.clone()], &mut qd[r.clone()], &mut qdd[r]);
+        }
+        PyTuple::new(py, [rows_out(py, q, rows, n), rows_out(py, qd, rows, n), rows_out(py, qdd, rows, n)])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "FourierTrajectory(dof={}, harmonics={}, period={} s, periods={})",
+            self.inner.dof(),
+            self.inner.harmonics(),
+            self.inner.period(),
+            self.inner.periods()
         )
     }
 }

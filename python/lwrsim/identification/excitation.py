@@ -43,22 +43,23 @@ class FourierTrajectory:
     def duration(self) -> float:
         return self.period * self.periods
 
+    @property
+    def core(self):
+        """The same trajectory as the core's reference (_core.FourierTrajectory): the
+        one place its law is written (crates/lwrsim-core/src/fourier.rs)."""
+        from .. import _core
+
+        return _core.FourierTrajectory(float(self.period), np.asarray(self.a, dtype=float),
+                                       np.asarray(self.b, dtype=float), np.asarray(self.q0, dtype=float),
+                                       int(self.periods))
+
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q, q̇, q̈ (len(t) × n) at times t (s)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        w = 2 * math.pi / self.period
-        lw = w * np.arange(1, self.a.shape[1] + 1)  # (L,)
-        c, s = np.cos(np.outer(t, lw)), np.sin(np.outer(t, lw))  # (N, L)
-        q = self.q0 + s @ (self.a / lw).T - c @ (self.b / lw).T
-        qd = c @ self.a.T + s @ self.b.T
-        qdd = -s @ (self.a * lw).T + c @ (self.b * lw).T
-        return q, qd, qdd
+        """q, q̇, q̈ (len(t) × n) at times t (s), held at the ends."""
+        return self.core.sample(np.atleast_1d(np.asarray(t, dtype=float)))
 
     def evaluate(self, t: float):
-        """(q, q̇, q̈) at one time: the reference interface of the closed loop
-        (held at the end of the last period)."""
-        q, qd, qdd = self.sample(min(max(t, 0.0), self.duration))
-        return q[0], qd[0], qdd[0]
+        """(q, q̇, q̈) at one time (held at the end of the last period)."""
+        return self.core.evaluate(float(t))
 
     def table(self) -> dict:
         """The scenario's [reference] fields."""
