@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,12 +27,22 @@ from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
 # every other parameter is kept from the a-priori robot.
 FRICTION = ("Fvm", "Fcm", "offm", "Fvl", "Fcl", "offl")
 WHAT = ("all", "friction")
-WEIGHTS = ("ols", "wls")
+WEIGHTS = ("ols", "wls", "correlated")
+INERTIAL_NAMES = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
+PRIOR_KINDS = ("Ia", "Fvm", "Fcm", "offm", "Fvl", "Fcl", "offl")
 METHODS = ("consistent", "ols", "wls")
 # Weight λ of the divergence toward the a-priori pseudo-inertias when none is
 # given: the one the validation chose on the LWR data; `lwrsim identify` chooses
 # it per data set (identification/validation.py, docs/identification.md).
 DEFAULT_REGULARIZATION = 1.0
+# The default of `lwrsim identify` (identification/validation.py): the a-priori
+# robot as a prior with a stated uncertainty, the data weighted by the
+# independent samples they hold (weights="correlated"); docs/identification.md.
+# Relative standard deviation of each link's pseudo-inertia (whitened by the
+# a-priori one), and standard deviations of the friction and drive parameters
+# (offsets: none, they are robot-specific biases).
+INERTIA_PRIOR = 0.05
+PRIORS = {"Fvl": 0.1, "Fcl": 0.2, "Fvm": 1.0, "Fcm": 1.0, "Ia": 0.3}
 
 # A base column whose norm over random states is below this fraction of the
 # largest is zero to rounding: the parameter cannot be identified at all.
@@ -43,6 +54,10 @@ _RANK_RTOL = 1e-8
 
 class IdentificationError(ValueError):
     """Data or options that cannot give an identification; the message says why."""
+
+
+class ExtrapolationWarning(UserWarning):
+    """A prediction asked outside the speeds or accelerations identified on."""
 
 
 # --- data ---------------------------------------------------------------------------
@@ -128,6 +143,26 @@ def time_blocks(count: int, blocks: int = 4, held_out=(-1,)) -> np.ndarray:
     return ~np.isin(block, sorted(held))
 
 
+def correlation_time(residual: np.ndarray) -> float:
+    """Integrated autocorrelation time (in samples) of a residual in time order,
+    1 + 2 Σ_k ρ_k summed up to the first lag k >= 5 τ (Sokal's window): the
+    number of consecutive samples that carry one sample's worth of independent
+    information. 1 for white noise; tens of samples for a model error that
+    varies slowly along the motion."""
+    x = np.asarray(residual, dtype=float)
+    x = x - x.mean()
+    n = len(x)
+    if n < 4 or not np.any(x):
+        return 1.0
+    f = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac = ac / ac[0]
+    csum = 1.0 + 2.0 * np.cumsum(ac[1:])
+    window = np.flatnonzero(np.arange(1, n) >= 5.0 * csum)
+    tau = float(csum[window[0]]) if window.size else float(csum[-1])
+    return float(min(max(tau, 1.0), n / 4))
+
+
 def _check_arrays(arrays: dict, dof: int | None, source: str) -> int:
     shapes = {k: np.shape(v) for k, v in arrays.items()}
     for k, s in shapes.items():
@@ -184,6 +219,9 @@ class Identification:
     notes: list[str] = field(default_factory=list)
     method: str = "wls"
     solver: dict | None = None  # consistent: solver name, status, regularisation weight
+    covariance: np.ndarray | None = field(default=None, repr=False)  # of the estimates (c × c)
+    residual_std: np.ndarray | None = None  # per joint: the training residual's standard deviation (N·m)
+    range: dict | None = None  # per joint: the training samples' q̇ and q̈ extremes ("qd_min", ...)
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -196,12 +234,52 @@ class Identification:
         a well identified parameter has %σ of a few per cent)."""
         return [n for n, r in zip(self.names, self.relative_std) if not r <= threshold]
 
-    def predict(self, robot: Robot, q, qd, qdd) -> np.ndarray:
+    def predict(self, robot: Robot, q, qd, qdd, band: bool = False):
         """Torques (N × n) the identified model predicts on other samples
-        (`robot`: the a-priori robot, for its geometry)."""
-        return robot.regressor_batch(q, qd, qdd, side=self.side) @ self.chi
+        (`robot`: the a-priori robot, for its geometry). With `band`, also the
+        standard deviation (N × n) of a measurement there: the estimates'
+        covariance through the regressor plus the training residual's variance
+        (a 95 % band is ±1.96 of it). Warns (`ExtrapolationWarning`, per joint
+        with the identified range) where a sample is outside the speeds and
+        accelerations identified on."""
+        for msg in self.outside_range(qd, qdd):
+            warnings.warn(msg, ExtrapolationWarning, stacklevel=2)
+        w = robot.regressor_batch(q, qd, qdd, side=self.side)
+        tau = w @ self.chi
+        if not band:
+            return tau
+        return tau, self.band(w)
+
+    def band(self, w: np.ndarray) -> np.ndarray:
+        """Standard deviation (N × n) of a measured torque at the samples of
+        regressor w (N × n × 17n): √(w_b C w_bᵀ + σ_res²) per joint."""
+        if self.covariance is None or self.residual_std is None:
+            raise IdentificationError("this identification has no covariance (an older report?)")
+        wb = w[:, :, self.columns]
+        var = np.einsum("kja,ab,kjb->kj", wb, self.covariance, wb)
+        return np.sqrt(np.maximum(var, 0.0) + self.residual_std[None, :] ** 2)
+
+    def outside_range(self, qd, qdd) -> list[str]:
+        """One message per joint whose q̇ or q̈ leave the range identified on."""
+        if self.range is None:
+            return []
+        out = []
+        for key, arr, unit in (("qd", qd, "rad/s"), ("qdd", qdd, "rad/s²")):
+            a = np.atleast_2d(np.asarray(arr, dtype=float))
+            lo, hi = np.asarray(self.range[key + "_min"]), np.asarray(self.range[key + "_max"])
+            for j in range(min(a.shape[1], len(lo))):
+                amin, amax = float(a[:, j].min()), float(a[:, j].max())
+                if amin < lo[j] - 1e-12 or amax > hi[j] + 1e-12:
+                    what = "velocity" if key == "qd" else "acceleration"
+                    out.append(f"joint {j + 1} ({self.joint_names[j]}): {what} {amin:.3g}..{amax:.3g} {unit} "
+                               f"outside the identified range {lo[j]:.3g}..{hi[j]:.3g} {unit}: the prediction "
+                               "extrapolates (the model's terms there rest on the prior, not on data)")
+        return out
 
     def _method_label(self) -> str:
+        if self.method == "consistent" and self.solver and "inertia_prior" in self.solver:
+            return (f"physically consistent, a-priori robot as prior (inertia ±{self.solver['inertia_prior']:g} "
+                    f"relative), {self.weights} weights")
         if self.method == "consistent":
             lam = self.solver["regularization"] if self.solver else float("nan")
             return f"physically consistent, {self.weights.upper()} rows, regularisation {lam:g}"
@@ -261,6 +339,9 @@ class Identification:
                                              self.relative_std, self.apriori)
             ],
             "poorly_identified": self.poorly_identified(),
+            "residual_std": vec(self.residual_std),
+            "identified_range": self.range,
+            "covariance": None if self.covariance is None else [vec(r) for r in self.covariance],
             "notes": list(self.notes),
         }
         if self.robot is not None:
@@ -328,7 +409,8 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
 
 def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "all", train=None,
              weights="wls", method: str = "consistent", regularization: float | None = None,
-             bounds: dict | None = None, friction_prior: float = 0.0, _friction=None) -> Identification:
+             bounds: dict | None = None, friction_prior: float = 0.0, priors: dict | None = None,
+             inertia_prior: float | None = None, _friction=None, _regressor=None) -> Identification:
     """Identification of the base parameters from measured samples.
 
     q, qd, qdd, tau: N × n arrays (measured positions, velocities, accelerations
@@ -383,7 +465,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     fixed_sigma = None
     if isinstance(weights, str):
         if weights not in WEIGHTS:
-            raise IdentificationError(f"weights must be 'ols', 'wls' or {n} per-joint standard deviations, got {weights!r}")
+            raise IdentificationError(
+                f"weights must be 'ols', 'wls', 'correlated' or {n} per-joint standard deviations, got {weights!r}")
     else:
         fixed_sigma = np.asarray(weights, dtype=float)
         if fixed_sigma.shape != (n,) or not np.all(np.isfinite(fixed_sigma)) or np.any(fixed_sigma <= 0):
@@ -405,7 +488,10 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             f"too few training samples: {n_train} for {c} parameters (need more samples than parameters, "
             "and many more for a useful precision)")
 
-    w_all = robot.regressor_batch(q, qd, qdd, side=side)  # (N, n, 17n)
+    if _regressor is not None:  # the same samples' regressor, computed once by the caller (validation)
+        w_all = _regressor.copy() if _friction is not None else _regressor
+    else:
+        w_all = robot.regressor_batch(q, qd, qdd, side=side)  # (N, n, 17n)
     tau_apriori = w_all @ chi0  # the a-priori model as it is, whatever law is compared
     if _friction is not None:
         if side != "link" or method != "consistent":
@@ -450,6 +536,10 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             sigma[j] = np.linalg.norm(y_tr[j] - g_tr[j] @ xj) / math.sqrt(len(y_tr[j]) - c_j)
     if weights == "ols":
         sigma_used = np.ones(n)
+    elif weights == "correlated":
+        if method != "consistent":
+            raise IdentificationError("weights='correlated' needs method='consistent'")
+        sigma_used = sigma  # the first pass; the weights are then the fit's own residual's (below)
     else:  # second pass, each joint's rows divided by its σ_j
         if np.any(sigma <= 0):
             j = int(np.argmin(sigma))
@@ -462,10 +552,36 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     if method == "consistent":
         if not (math.isfinite(friction_prior) and friction_prior >= 0):
             raise IdentificationError(f"friction_prior must be a finite number >= 0, got {friction_prior!r}")
+        if inertia_prior is not None:
+            if not (math.isfinite(inertia_prior) and inertia_prior > 0):
+                raise IdentificationError(f"inertia_prior must be a finite number > 0, got {inertia_prior!r}")
+            # A Gaussian prior of relative standard deviation s on the whitened
+            # pseudo-inertia: λ D ≈ (λ/2)‖J̃ - 1‖², per equation (1/N of the sum).
+            lam = 2.0 / (inertia_prior**2 * int(rows_tr.sum()))
+        solve_args = dict(extra=_friction is not None and _friction[2] is not None, friction_prior=friction_prior,
+                          priors=_check_priors(priors))
         chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
-                                        extra=_friction is not None and _friction[2] is not None,
-                                        friction_prior=friction_prior)
+                                        **solve_args)
+        if weights == "correlated":
+            # Feasible GLS: each joint's equations count for the independent
+            # samples they hold. The fit's residual per joint, in time order,
+            # gives σ_j and τ_j (its integrated autocorrelation time); the
+            # weight is σ_j √τ_j, and the problem is solved again.
+            res = tau - w_all @ chi
+            sigma = np.array([np.sqrt(np.mean(res[rows_tr[:, j], j] ** 2)) for j in range(n)])
+            tau_int = np.array([correlation_time(res[rows_tr[:, j], j]) for j in range(n)])
+            sigma_used = sigma * np.sqrt(tau_int)
+            aw, yw = weighted(sigma_used)
+            chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
+                                            **solve_args)
         solver = {"name": "Clarabel", "status": status, "regularization": lam, "friction_prior": friction_prior}
+        if weights == "correlated":
+            solver["weights_sigma"] = [float(x) for x in sigma]
+            solver["correlation_time_samples"] = [float(x) for x in tau_int]
+        if priors:
+            solver["priors"] = dict(priors)
+        if inertia_prior is not None:
+            solver["inertia_prior"] = inertia_prior
         from .identification.consistent import warn_inaccurate
 
         msg = warn_inaccurate(status)
@@ -491,7 +607,19 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     if ev[0] <= 1e-13 * ev[-1]:  # near-singular after all: the SVD, accurately
         _, s, vt = np.linalg.svd(aw, full_matrices=False)
         ev, v = s[::-1] ** 2, vt[::-1].T
-    cov = s2 * (v / ev) @ v.T
+    if weights == "correlated":
+        # The weights are the measured error levels (σ_j √τ_j): the covariance is
+        # (GᵀG + P)⁻¹, P the precision of the priors on parameters that are base
+        # columns themselves (link-side friction); the inertial prior is left
+        # out (the band is then wider than the fit's where that prior binds).
+        prec = np.zeros(c)
+        for i, col in enumerate(cols):
+            sd = (priors or {}).get(PARAM_NAMES[col % PARAMS_PER_JOINT])
+            if sd is not None and np.count_nonzero(k[i]) == 1:
+                prec[i] = 1.0 / sd**2
+        cov = np.linalg.inv(aw.T @ aw + np.diag(prec))
+    else:
+        cov = s2 * (v / ev) @ v.T
     std = np.sqrt(np.diag(cov))
     condition = float(math.sqrt(ev[-1] / ev[0]))
     condition_scaled = float(s_scaled[0] / s_scaled[-1])
@@ -531,14 +659,34 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
              "test": {"apriori": rms(tau - tau_apriori, test), "identified": rms(tau - pred, test)}},
         samples={"train": n_train, "test": int(test.any(axis=1).sum())}, train=mask, robot=ident_robot, chi=chi,
         joint_names=robot.joint_names, notes=notes, columns=cols, fitted=pred, method=method, solver=solver,
+        covariance=cov, residual_std=np.array([np.sqrt(np.mean((tau - pred)[rows_tr[:, j], j] ** 2))
+                                               for j in range(n)]),
+        range={key: [float(f(a[rows_tr[:, j], j])) for j in range(n)]
+               for key, a, f in (("qd_min", qd, np.min), ("qd_max", qd, np.max),
+                                 ("qdd_min", qdd, np.min), ("qdd_max", qdd, np.max))},
     )
 
 
 _PROBLEMS: dict = {}
 
 
+def _check_priors(priors) -> dict:
+    if not priors:
+        return {}
+    out = {}
+    for name, sd in priors.items():
+        if name not in PARAM_NAMES or name in INERTIAL_NAMES:
+            raise IdentificationError(
+                f"priors: {name!r} is not a friction, drive or offset parameter ({', '.join(PRIOR_KINDS)})")
+        sd = float(sd)
+        if not (sd > 0 and math.isfinite(sd)):
+            raise IdentificationError(f"priors: {name} needs a standard deviation > 0, got {priors[name]!r}")
+        out[name] = sd
+    return out
+
+
 def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False,
-                      friction_prior=0.0):
+                      friction_prior=0.0, priors=None):
     """The SDP on the training equations, weighted by 1/σ_j; the compiled problem
     is kept per robot and choice (choosing λ re-solves without recompiling)."""
     import json as _json
@@ -582,6 +730,12 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
             if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fvm"):
                 h[i, i] += friction_prior * prob.scale[i] ** 2
                 gv[i] += friction_prior * prob.scale[i] * chi0[col]
+    for i, col in enumerate(prob.index):  # Gaussian priors N(a priori, sd²), per equation
+        sd = (priors or {}).get(PARAM_NAMES[col % PARAMS_PER_JOINT])
+        if sd is not None:
+            mu = 1.0 / (len(yv) * sd**2)
+            h[i, i] += mu * prob.scale[i] ** 2
+            gv[i] += mu * prob.scale[i] * chi0[col]
     chi, status = prob.solve(h, gv, lam)
     if chi is None:
         raise IdentificationError(f"the SDP solver (Clarabel) failed: status {status!r}; no robot identified")
@@ -628,6 +782,9 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
     tau = data.tau[test]
     apriori = robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side)
     pred = ident.fitted[test]
+    sd = None
+    if ident.covariance is not None and ident.residual_std is not None:
+        sd = ident.band(robot.regressor_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side))
     n = robot.dof
     fig = Figure(figsize=(11, 1.55 * n + 1.0))
     axes = fig.subplots(n, 2, sharex=True, squeeze=False)
@@ -640,6 +797,9 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
         ax.plot(t, tau[:, j], color="k", lw=1.0, label="measured")
         ax.plot(t, apriori[:, j], color="0.55", lw=0.9, ls="--", label="a priori")
         ax.plot(t, pred[:, j], color="C0", lw=0.9, label="identified")
+        if sd is not None:
+            ax.fill_between(t, pred[:, j] - 1.96 * sd[:, j], pred[:, j] + 1.96 * sd[:, j], color="C0", alpha=0.2,
+                            lw=0, label="95 % band")
         ax.set_ylabel(f"{robot.joint_names[j]}\n(N·m)", fontsize=9)
         ax_e.plot(t, tau[:, j] - apriori[:, j], color="0.55", lw=0.8, label="a priori")
         ax_e.plot(t, tau[:, j] - pred[:, j], color="C3", lw=0.8, label="identified")

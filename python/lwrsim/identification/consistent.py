@@ -234,10 +234,22 @@ class ConsistentProblem:
                 q[nv + 14 * l + 10: nv + 14 * l + 14] = -lam
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        try:
-            sol = clarabel.DefaultSolver(sp.csc_matrix(np.triu(p)), q, a, b, cones, settings).solve()
-        except Exception as e:  # noqa: BLE001 - the solver's own error, reported by name
-            return None, f"solver error: {e}"
+        # Rich data (a data term of 1e3 beside a regulariser of 1e-2) can leave
+        # the interior-point method short of its dual tolerance ("AlmostSolved"
+        # after 100+ iterations, seen on simulated data): then the objective is
+        # solved again divided by a scale that puts its linear term at 1e-2 (the
+        # minimiser is the same), and the better status kept.
+        sol = None
+        rescale = 100.0 * float(np.max(np.abs(q)))
+        for unit in (1.0, rescale) if rescale > 1.0 else (1.0,):
+            try:
+                s = clarabel.DefaultSolver(sp.csc_matrix(np.triu(p / unit)), q / unit, a, b, cones, settings).solve()
+            except Exception as e:  # noqa: BLE001 - the solver's own error, reported by name
+                return None, f"solver error: {e}"
+            if sol is None or (str(sol.status) != "Solved" and str(s.status) == "Solved"):
+                sol = s
+            if str(sol.status) != "AlmostSolved":
+                break
         status = str(sol.status)
         if status == "Solved":
             status = "optimal"

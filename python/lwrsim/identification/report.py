@@ -16,7 +16,7 @@ from .validation import identify_validated, validation_figure
 def validation_table(report: dict, joint_names: list[str]) -> str:
     head = f"{'held-out RMS (N*m)':<30}" + "".join(f"{n:>7}" for n in joint_names) + f"{'sum sq':>9}"
     lines = [head]
-    for name, label in (("slow_fast", "slow->fast |qd|"), ("slow_fast_acceleration", "slow->fast |qdd|"),
+    for name, label in (("slow_fast", "slow->1.5x |qd|"), ("slow_fast_acceleration", "slow->1.5x |qdd|"),
                         ("blocks", "last quarter")):
         v = report["validation"][name]
         for model in ("apriori", "identified"):
@@ -33,18 +33,12 @@ def identify_command(robot, data, args) -> int:
                                        regularization=args.regularization, compare_friction=args.compare_friction,
                                        friction_prior=args.friction_prior)
     reg = report["regularization"]
-    if "candidates" in reg:
-        print("regularisation weight chosen on the two extrapolations (sum of squared per-joint RMS, "
-              "slow->fast |qd| + |qdd|; last quarter for information):")
-        for c in reg["candidates"]:
-            v = c.get("slow_fast")
-            text = (f"{v['total_identified']:.3f} + {c['slow_fast_acceleration']['total_identified']:.3f} = "
-                    f"{c['score']:.3f}   ({c['blocks']['total_identified']:.3f})") if v else c["status"]
-            print(f"  {c['regularization']:>8g}: {text}" + ("  <- chosen" if c["regularization"] == reg["chosen"] else ""))
+    if "prior" in report:
+        pr = report["prior"]
+        print(f"prior: the a-priori robot, pseudo-inertias ±{pr['inertia_relative_std']:g} (relative), "
+              + ", ".join(f"{k} ±{v:g}" for k, v in pr["std"].items())
+              + "; weights: each joint's residual sigma x sqrt(correlation time)")
     print(validation_table(report, robot.joint_names))
-    for row in report.get("friction_prior_check", []):
-        print(f"viscous friction pulled toward the a-priori values (weight {row['friction_prior']:g}): "
-              f"slow->fast {row['slow_fast']['total_identified']:.3f}, last quarter {row['blocks']['total_identified']:.3f}")
     for row in report["friction_law"].get("comparison", []):
         vs = "" if row["v_s"] is None else f" (v_s {row['v_s']:g} rad/s)"
         h = row["slow_fast"]["halves"]
@@ -67,7 +61,7 @@ def identify_command(robot, data, args) -> int:
             path = write_robot(
                 final.robot, out / "robot.toml", name=f"{robot.name}_identified",
                 description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
-                            + (f", regularisation {lam:g}" if lam is not None else "") + ")",
+                            + (f", regularisation {lam:g}" if lam is not None else ", a-priori robot as prior") + ")",
                 header=f"Identified by lwrsim identify from {data.source}\n(a priori: {robot.source}); "
                        "see identification.json for the estimates, their sigma and the validation.")
             written.append(path)

@@ -1,10 +1,11 @@
-"""Validation that measures extrapolation, and the choices made on it.
+"""Validation that measures extrapolation, and the default it checks.
 
 A robot is identified to simulate and control motions that were not recorded,
 often faster ones. Three held-out tests:
 
-- "slow_fast": per joint, the equations where that joint moves slower than
-  the `quantile` of its |q̇| train the model, the faster ones test it (an
+- "slow_fast": per joint, the equations where that joint moves at less than
+  half its largest |q̇| train the model, those above three quarters of it test
+  it: every tested speed is at least 1.5 times every trained one (an
   extrapolation in speed);
 - "slow_fast_acceleration": the same by |q̈| (an extrapolation in
   acceleration: a motion twice as fast has four times the accelerations, and
@@ -13,8 +14,11 @@ often faster ones. Three held-out tests:
 - "blocks": the last quarter of the time held out (new samples of the same
   motion: an interpolation).
 
-The regularisation weight is chosen on the two extrapolations (the sum of
-their Σ_j RMS_j²), the friction law on slow_fast; blocks is reported only.
+Nothing is chosen on them by default: the default fit (`DEFAULT`) is the
+a-priori robot as a prior of stated uncertainty, the data weighted by the
+independent samples they hold (docs/identification.md); the validations
+measure it. The older procedure, a regularisation weight chosen among
+LAMBDAS on these tests, is `choose_regularization`.
 """
 
 from __future__ import annotations
@@ -24,13 +28,19 @@ from typing import Any
 
 import numpy as np
 
-from ..identify import IdentificationError, identify, time_blocks
+from ..identify import INERTIA_PRIOR, PRIORS, IdentificationError, identify, time_blocks
 
 # Candidate regularisation weights (per weighted equation; the residual of a
 # weighted equation is about 1).
 LAMBDAS = (1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0, 10.0, 100.0)
 SPEED_QUANTILE = 0.6
+# Slow→fast splits: trained below TRAIN_FRACTION of a joint's largest |q̇| (or
+# |q̈|), tested above TRAIN_FRACTION · SPEED_RATIO of it.
+TRAIN_FRACTION = 0.5
+SPEED_RATIO = 1.5
 FRICTION_PRIORS = (1.0, 100.0)
+# The options of the default fit (`lwrsim identify` without --regularization).
+DEFAULT: dict[str, Any] = {"weights": "correlated", "priors": PRIORS, "inertia_prior": INERTIA_PRIOR}
 
 # Friction laws compared on slow→fast (per joint, v = q̇): the project's law and
 # three alternatives, each with a fixed velocity scale v_s tried on a grid.
@@ -45,6 +55,24 @@ FRICTION_LAWS = {
 CLEAR_GAIN = 0.05
 VELOCITY_SCALES = {"tanh Coulomb": (0.01, 0.03, 0.1), "Stribeck": (0.05, 0.1, 0.2),
                    "saturating viscous": (0.1, 0.2, 0.4)}
+
+
+def ratio_split(x: np.ndarray, fraction: float = TRAIN_FRACTION, ratio: float = SPEED_RATIO):
+    """(train, test) N × n masks over the equations: train where |x_j| is below
+    `fraction` of joint j's largest |x_j|, test where it is above `fraction ·
+    ratio` of it (every tested value at least `ratio` times every trained one)."""
+    if not (0 < fraction and ratio >= 1 and fraction * ratio < 1):
+        raise IdentificationError(f"ratio_split: need 0 < fraction, ratio >= 1, fraction * ratio < 1; "
+                                  f"got {fraction}, {ratio}")
+    a = np.abs(np.asarray(x, dtype=float))
+    top = a.max(axis=0)
+    still = np.flatnonzero(top <= 0)
+    if still.size:
+        j = int(still[0])
+        raise IdentificationError(
+            f"joint {j + 1} is at rest (zero rate) in every sample: nothing to split slow from fast, and its "
+            "friction cannot be identified (does the joint move?)")
+    return a < fraction * top, a > fraction * ratio * top
 
 
 def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
@@ -69,13 +97,14 @@ def acceleration_split(qdd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.
 
 
 def splits(data) -> dict:
-    """The three training masks of the validation, by name."""
-    return {"slow_fast": speed_split(data.qd), "slow_fast_acceleration": acceleration_split(data.qdd),
-            "blocks": time_blocks(len(data))}
+    """The three validations as (train, test) masks, by name."""
+    train = time_blocks(len(data))
+    return {"slow_fast": ratio_split(data.qd), "slow_fast_acceleration": ratio_split(data.qdd),
+            "blocks": (train, ~train)}
 
 
 def extrapolation_score(v: dict) -> float:
-    """What λ is chosen on: Σ RMS² of both extrapolations, identified model."""
+    """Σ RMS² of both extrapolations, identified model."""
     return v["slow_fast"]["total_identified"] + v["slow_fast_acceleration"]["total_identified"]
 
 
@@ -83,16 +112,23 @@ def _total(v) -> float:
     return float(np.sum(np.asarray(v) ** 2))
 
 
-def validate(robot, data, **options) -> dict:
+def _rms(e: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    m = mask if mask.ndim == 2 else np.repeat(mask[:, None], e.shape[1], axis=1)
+    return np.array([np.sqrt(np.mean(e[m[:, j], j] ** 2)) for j in range(e.shape[1])])
+
+
+def validate(robot, data, _regressor=None, **options) -> dict:
     """Per-joint held-out RMS (N·m) of the a-priori and identified models on
-    both tests, with `identify` options (method, what, regularization, ...)."""
+    the three tests, with `identify` options (method, what, regularization, ...)."""
     out = {}
-    for name, train in splits(data).items():
-        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, **options)
-        out[name] = {"solver_status": (ident.solver or {}).get("status"),"apriori": ident.rms["test"]["apriori"].tolist(),
-                     "identified": ident.rms["test"]["identified"].tolist(),
-                     "total_identified": _total(ident.rms["test"]["identified"]),
-                     "total_apriori": _total(ident.rms["test"]["apriori"])}
+    if _regressor is None:
+        _regressor = robot.regressor_batch(data.q, data.qd, data.qdd, side=options.get("side", "link"))
+    apriori = data.tau - _regressor @ robot.parameters()
+    for name, (train, test) in splits(data).items():
+        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, _regressor=_regressor, **options)
+        held, held0 = _rms(data.tau - ident.fitted, test), _rms(apriori, test)
+        out[name] = {"solver_status": (ident.solver or {}).get("status"), "apriori": held0.tolist(),
+                     "identified": held.tolist(), "total_identified": _total(held), "total_apriori": _total(held0)}
     return out
 
 
@@ -176,9 +212,11 @@ def compare_friction_laws(robot, data, regularization: float | None, **options) 
 def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
                        regularization: float | None = None, compare_friction: bool = False,
                        friction_prior: float = 0.0, bounds: dict | None = None):
-    """Chooses what is chosen on slow→fast (λ for the consistent method, given
-    or from LAMBDAS), reports both validations, then identifies on every
-    sample. Returns (identification on all samples, report dict)."""
+    """The command's procedure: the default fit (`DEFAULT`: the a-priori robot
+    as a prior of stated uncertainty, correlation-aware weights) or, with
+    `regularization` given, the consistent fit at that weight; the three
+    validations reported; then the fit on every sample. Returns
+    (identification on all samples, report dict)."""
     options: dict[str, Any] = {"what": what, "side": side}
     if bounds:
         if method != "consistent":
@@ -186,34 +224,29 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
         options["bounds"] = bounds
     report: dict[str, Any] = {"method": method, "what": what, "side": side, "bounds": bounds or None,
               "validation_protocol": {
-                  "slow_fast": f"per joint, equations with |qd_j| below its {SPEED_QUANTILE:.0%} quantile train, "
-                               "the faster ones are held out",
-                  "slow_fast_acceleration": f"the same by |qdd_j| ({SPEED_QUANTILE:.0%} quantile)",
+                  "slow_fast": f"per joint, equations with |qd_j| below {TRAIN_FRACTION:g} of its largest train, "
+                               f"those above {TRAIN_FRACTION * SPEED_RATIO:g} of it are held out "
+                               f"(tested speeds >= {SPEED_RATIO:g} x trained)",
+                  "slow_fast_acceleration": f"the same by |qdd_j| (tested >= {SPEED_RATIO:g} x trained)",
                   "blocks": "the last quarter of the samples (time) held out"}}
-    if method == "consistent" and what == "friction":
-        lam = None  # no inertial unknowns: nothing to regularise
-        report["regularization"] = {"chosen": None, "by": "not used (friction and offsets only)"}
-    elif method == "consistent" and regularization is None:
-        lam, table = choose_regularization(robot, data, **options)
-        report["regularization"] = {
-            "chosen": lam, "by": "smallest sum over slow_fast and slow_fast_acceleration of the sum of squared "
-                                 "per-joint held-out RMS", "candidates": table}
-    else:
-        lam = regularization
-        report["regularization"] = {"chosen": lam, "by": "given" if lam is not None else "not used"}
     kw: dict[str, Any] = {"method": method, **options}
-    if method == "consistent":
-        if lam is not None:
-            kw["regularization"] = lam
-        if friction_prior:
-            kw["friction_prior"] = friction_prior
-            report["friction_prior"] = friction_prior
-    report["validation"] = validate(robot, data, **kw)
-    if method == "consistent":
-        # The viscous coefficients pulled toward the a-priori ones instead: how
-        # much the validation prefers the data's (reported, not chosen).
-        report["friction_prior_check"] = [
-            {"friction_prior": mu, **validate(robot, data, **{**kw, "friction_prior": mu})} for mu in FRICTION_PRIORS]
+    if method == "consistent" and regularization is None:
+        kw.update(DEFAULT)
+        report["prior"] = {
+            "inertia_relative_std": INERTIA_PRIOR, "std": dict(PRIORS),
+            "weights": "per joint, the fit's residual standard deviation times the square root of its integrated "
+                       "autocorrelation time (feasible GLS: each joint's equations count for the independent "
+                       "samples they hold)"}
+        report["regularization"] = {"chosen": None, "by": "the prior (not chosen on data)"}
+    else:
+        report["regularization"] = {"chosen": regularization, "by": "given" if regularization is not None else "not used"}
+        if method == "consistent":
+            kw["regularization"] = regularization
+    if method == "consistent" and friction_prior:
+        kw["friction_prior"] = friction_prior
+        report["friction_prior"] = friction_prior
+    w = robot.regressor_batch(data.q, data.qd, data.qdd, side=side)
+    report["validation"] = validate(robot, data, _regressor=w, **kw)
     report["friction_law"] = {"chosen": "viscous+Coulomb",
                               "why": "the law of the robot files; on the LWR data no other law beat it on "
                                      f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
@@ -221,13 +254,16 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     if compare_friction:
         if method != "consistent" or side != "link":
             raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
-        rows = compare_friction_laws(robot, data, lam, what=what, **({"bounds": bounds} if bounds else {}))
+        rows = compare_friction_laws(robot, data, regularization if regularization is not None else 1.0,
+                                     what=what, **({"bounds": bounds} if bounds else {}))
         report["friction_law"]["comparison"] = rows
         better = [f"{r['law']} (v_s {r['v_s']:g})" for r in rows if r["clearly_better"]]
         if better:
             report["friction_law"]["note"] = ("on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
                                               "halves: the robot files cannot carry it; consider adding it to the model")
-    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), **kw)
+    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool),
+                     _regressor=w, **kw)
+    report["identified_range"] = final.range
     return final, report
 
 
@@ -238,8 +274,8 @@ def validation_figure(report: dict, joint_names: list[str]):
     fig = Figure(figsize=(14, 3.8))
     axes = fig.subplots(1, 3, sharey=True)
     x = np.arange(len(joint_names))
-    for ax, (name, title) in zip(axes, (("slow_fast", "trained at low |q̇|, tested at high"),
-                                        ("slow_fast_acceleration", "trained at low |q̈|, tested at high"),
+    for ax, (name, title) in zip(axes, (("slow_fast", f"trained at low |q̇|, tested ≥ {SPEED_RATIO:g}× faster"),
+                                        ("slow_fast_acceleration", f"trained at low |q̈|, tested ≥ {SPEED_RATIO:g}×"),
                                         ("blocks", "last quarter of the time held out"))):
         v = report["validation"][name]
         ax.bar(x - 0.2, v["apriori"], 0.4, color="0.6", label=f"a priori (Σ RMS² {v['total_apriori']:.2f})")
