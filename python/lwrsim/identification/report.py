@@ -25,6 +25,30 @@ def validation_table(report: dict, joint_names: list[str]) -> str:
     return "\n".join(lines)
 
 
+def robot_header(robot, data, final, report: dict) -> str:
+    """The comment block on top of an identified robot file: provenance, the
+    method, the validation table and the residual per joint."""
+    from .. import __version__
+
+    lines = [f"Identified by `lwrsim identify` (lwrsim {__version__}) from {data.source}",
+             f"({len(data)} samples), a priori: {robot.name}.",
+             f"Method: {final._method_label()}."]
+    if "prior" in report:
+        pr = report["prior"]
+        lines.append(f"Prior: the a-priori robot, pseudo-inertias +-{pr['inertia_relative_std']:g} (relative), "
+                     + ", ".join(f"{k} +-{v:g}" for k, v in pr["std"].items()) + ".")
+    lines += ["", "Held-out validation (link-side torque RMS, N*m):"]
+    lines += validation_table(report, robot.joint_names).splitlines()
+    lines.append(f"{'residual on every sample':<30}" + "".join(f"{x:>7.3f}" for x in final.residual_std))
+    lines.append("")
+    rng = final.range
+    lines.append("Identified range (rad/s, rad/s^2): |qd| <= "
+                 + " ".join(f"{max(-a, b):.2f}" for a, b in zip(rng["qd_min"], rng["qd_max"]))
+                 + "; |qdd| <= " + " ".join(f"{max(-a, b):.2f}" for a, b in zip(rng["qdd_min"], rng["qdd_max"])))
+    lines.append("Outside it the model rests on the prior. Estimates, sigma and covariance: identification.json.")
+    return "\n".join(lines)
+
+
 def identify_command(robot, data, args) -> int:
     from .validation import load_bounds
 
@@ -62,8 +86,7 @@ def identify_command(robot, data, args) -> int:
                 final.robot, out / "robot.toml", name=f"{robot.name}_identified",
                 description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
                             + (f", regularisation {lam:g}" if lam is not None else ", a-priori robot as prior") + ")",
-                header=f"Identified by lwrsim identify from {data.source}\n(a priori: {robot.source}); "
-                       "see identification.json for the estimates, their sigma and the validation.")
+                header=robot_header(robot, data, final, report))
             written.append(path)
             doc["robot_file"] = str(path)
         path = out / "identification.json"
