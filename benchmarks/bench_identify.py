@@ -1,9 +1,11 @@
 """Speed of the identification on the real LWR4+ data (tests/data, 2264 samples
-× 7 joints, link side): the physically consistent fit at a given
-regularisation weight, OLS and WLS, the whole `lwrsim identify` procedure (the
-weight chosen on the slow-to-fast validation, both validations, the final fit),
-and the excitation design. Best and median of several runs, each from a fresh
-robot object (no cache carried over), single-threaded BLAS.
+× 7 joints, link side): one consistent fit, OLS and WLS, the whole procedure of
+`lwrsim identify` (the default: the prior, the three validations, the final fit)
+side by side with the earlier procedure (a regularisation weight chosen among 8
+on the validations, then the friction-prior check), the command itself (figures
+and files included), and the excitation design. Wall time (best and median),
+CPU time of this process and the number of SDP solves: the machine is shared,
+and the solve count does not depend on its load. Single-threaded BLAS.
 
     python benchmarks/bench_identify.py
 """
@@ -15,26 +17,62 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import statistics  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 
 from common import ROOT, print_machine  # noqa: E402
 
 import lwrsim  # noqa: E402
-from lwrsim.identification import validation  # noqa: E402
+from lwrsim.identification import consistent, validation  # noqa: E402
 from lwrsim.identification.excitation import design  # noqa: E402
 from lwrsim.identify import Measurements, identify_measurements  # noqa: E402
 
 DATA = ROOT / "tests" / "data" / "lwr4plus_hw_measurements_1.npz"
+SOLVES = {"count": 0}
+_solve = consistent.ConsistentProblem.solve
+
+
+def _counted(self, h, g, lam):
+    SOLVES["count"] += 1
+    return _solve(self, h, g, lam)
+
+
+consistent.ConsistentProblem.solve = _counted  # type: ignore[method-assign]
 
 
 def timed(fn, repeat: int) -> dict:
-    times = []
+    wall, cpu, solves = [], [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        SOLVES["count"] = 0
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return {"best": min(times), "median": statistics.median(times)}
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+        solves.append(SOLVES["count"])
+    return {"best": min(wall), "median": statistics.median(wall), "cpu": min(cpu), "solves": max(solves)}
+
+
+def earlier_procedure(robot, data):
+    """The procedure `lwrsim identify` ran before the prior: λ chosen among 8 on
+    the validations, the three validations at it, the friction-prior check
+    (2 × 3 fits), the final fit."""
+    lam, _ = validation.choose_regularization(robot, data)
+    kw = {"method": "consistent", "regularization": lam}
+    validation.validate(robot, data, **kw)
+    for mu in validation.FRICTION_PRIORS:
+        validation.validate(robot, data, friction_prior=mu, **kw)
+    return identify_measurements(robot, data, **kw)
+
+
+def command(out_dir):
+    from lwrsim.cli import main
+
+    def run():
+        out = tempfile.mkdtemp(dir=out_dir)
+        os.rmdir(out)
+        main(["identify", str(DATA), "--out", out])
+    return run
 
 
 def main() -> None:
@@ -51,23 +89,35 @@ def main() -> None:
     def same(**kw):  # the robot's base parameters (a QR over random states) computed once
         return lambda: identify_measurements(robot, data, **kw)
 
-    rows = {
-        "consistent (lambda 1), one fit, fresh robot": timed(fresh(regularization=1.0), 7),
-        "OLS, all base parameters, fresh robot": timed(fresh(method="ols"), 7),
-        "WLS, all base parameters, fresh robot": timed(fresh(method="wls"), 7),
-        "consistent (lambda 1), one fit, same robot": timed(same(regularization=1.0), 7),
-        "OLS, same robot": timed(same(method="ols"), 7),
-        "WLS, same robot": timed(same(method="wls"), 7),
-        "whole identify procedure (8 weights x 3 validations + final)":
-            timed(lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3),
-        "excitation design (5 harmonics, 60 iterations)": timed(lambda: design(lwrsim.Robot.load()), 3),
-    }
+    with tempfile.TemporaryDirectory() as tmp:
+        import contextlib
+        import io
+
+        def quiet(fn):
+            def run():
+                with contextlib.redirect_stdout(io.StringIO()):
+                    fn()
+            return run
+
+        rows = {
+            "consistent, default prior, one fit, fresh robot": timed(fresh(**validation.DEFAULT), 5),
+            "consistent (lambda 1), one fit, fresh robot": timed(fresh(regularization=1.0), 5),
+            "OLS, all base parameters, fresh robot": timed(fresh(method="ols"), 5),
+            "WLS, all base parameters, fresh robot": timed(fresh(method="wls"), 5),
+            "consistent, default prior, one fit, same robot": timed(same(**validation.DEFAULT), 5),
+            "procedure: default (3 validations + final)":
+                timed(lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3),
+            "procedure: earlier (8 weights x 3 validations, check, final)":
+                timed(lambda: earlier_procedure(lwrsim.Robot.load(), data), 2),
+            "`lwrsim identify DATA --out DIR` (in process, figures included)": timed(quiet(command(tmp)), 3),
+            "excitation design (5 harmonics, 60 iterations)": timed(lambda: design(lwrsim.Robot.load()), 3),
+        }
     print_machine()
     print(f"identification of {len(data)} samples x 7 joints")
-    print(f"| {'what':<64} | best (s) | median (s) |")
-    print(f"|{'-' * 66}|---------:|-----------:|")
+    print(f"| {'what':<66} | best (s) | median (s) | CPU (s) | SDP solves |")
+    print(f"|{'-' * 68}|---------:|-----------:|--------:|-----------:|")
     for name, r in rows.items():
-        print(f"| {name:<64} | {r['best']:8.3f} | {r['median']:10.3f} |")
+        print(f"| {name:<66} | {r['best']:8.3f} | {r['median']:10.3f} | {r['cpu']:7.3f} | {r['solves']:10d} |")
 
 
 if __name__ == "__main__":

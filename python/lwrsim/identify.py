@@ -813,5 +813,8 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
     for ax in axes.ravel():
         ax.grid(True, lw=0.3, alpha=0.6)
         ax.tick_params(labelsize=8)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    # Fixed margins, not tight_layout: its extra draw of 14 axes doubled the
+    # figure's cost (the command's budget is a few seconds).
+    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.45 / fig.get_figheight(), top=1 - 0.75 / fig.get_figheight(),
+                        hspace=0.18, wspace=0.2)
     return fig

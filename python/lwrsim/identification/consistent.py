@@ -234,30 +234,29 @@ class ConsistentProblem:
                 q[nv + 14 * l + 10: nv + 14 * l + 14] = -lam
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        # Rich data (a data term of 1e3 beside a regulariser of 1e-2) can leave
-        # the interior-point method short of its dual tolerance ("AlmostSolved"
-        # after 100+ iterations, seen on simulated data): then the objective is
-        # solved again divided by a scale that puts its linear term at 1e-2 (the
-        # minimiser is the same), and the better status kept.
-        sol = None
+        # A stalled solve (Clarabel's "InsufficientProgress", seen with a tight
+        # friction prior) is tried again with the objective divided by a scale
+        # that puts its linear term at 1e-2 (the minimiser is the same). Not an
+        # "AlmostSolved" one: there the rescaled solve met its tolerances with
+        # a worse objective (by 1e-5 relative, on simulated data) than the
+        # unscaled near-solution, which is kept, with the warning.
         rescale = 100.0 * float(np.max(np.abs(q)))
         for unit in (1.0, rescale) if rescale > 1.0 else (1.0,):
             try:
-                s = clarabel.DefaultSolver(sp.csc_matrix(np.triu(p / unit)), q / unit, a, b, cones, settings).solve()
+                sol = clarabel.DefaultSolver(sp.csc_matrix(np.triu(p / unit)), q / unit, a, b, cones, settings).solve()
             except Exception as e:  # noqa: BLE001 - the solver's own error, reported by name
                 return None, f"solver error: {e}"
-            if sol is None or (str(sol.status) != "Solved" and str(s.status) == "Solved"):
-                sol = s
-            if str(sol.status) != "AlmostSolved":
+            status = str(sol.status)
+            if status in ("Solved", "AlmostSolved"):
                 break
-        status = str(sol.status)
         if status == "Solved":
             status = "optimal"
-        elif status.startswith("Almost"):
+        elif status == "AlmostSolved":
             status = "optimal_inaccurate"
         else:
             return None, status
-        u = np.asarray(sol.x)[:nv]
+        x = np.asarray(sol.x)
+        u = x[:nv]
         chi = self.chi0.copy()
         chi[self.index] = self.scale * u
         # Inequalities hold to the solver's tolerance: a coefficient of -1e-10 is 0.

@@ -286,7 +286,7 @@ def validation_figure(report: dict, joint_names: list[str]):
         ax.legend(fontsize=8)
     axes[0].set_ylabel("held-out torque RMS (N·m)")
     fig.suptitle(f"validation of the {report['method']} identification", fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.09, top=0.86, wspace=0.06)
     return fig
 
 
