@@ -449,9 +449,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="physically consistent weighted least squares regularised toward the a-priori robot "
                           "(default; writes DIR/robot.toml), or unconstrained ordinary / weighted least squares")
     idf.add_argument("--regularization", type=float, default=None,
-                     help="weight of the divergence toward the a-priori model (default: chosen by the slow-to-fast validations)")
+                     help="weight of the divergence toward the a-priori model, with white WLS weights (default: none; "
+                          "the a-priori robot as a prior of stated uncertainty, correlation-aware weights)")
     idf.add_argument("--friction-prior", type=float, default=0.0,
-                     help="weight pulling the viscous coefficients toward the a-priori ones (default 0: the validation's choice)")
+                     help="extra weight pulling the viscous coefficients toward the a-priori ones (default 0)")
     idf.add_argument("--bounds", default=None, metavar="FILE.toml",
                      help="consistent method: per-joint bounds, e.g. [A3] mass = [2.0, 2.5], com_min = [x, y, z], com_max = [...]")
     idf.add_argument("--compare-friction", action="store_true",

@@ -31,9 +31,9 @@ WEIGHTS = ("ols", "wls", "correlated")
 INERTIAL_NAMES = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 PRIOR_KINDS = ("Ia", "Fvm", "Fcm", "offm", "Fvl", "Fcl", "offl")
 METHODS = ("consistent", "ols", "wls")
-# Weight λ of the divergence toward the a-priori pseudo-inertias when none is
-# given: the one the validation chose on the LWR data; `lwrsim identify` chooses
-# it per data set (identification/validation.py, docs/identification.md).
+# Weight λ of the divergence toward the a-priori pseudo-inertias when neither it
+# nor inertia_prior is given (the weight the earlier validation chose on the LWR
+# data; `lwrsim identify` uses the prior below instead).
 DEFAULT_REGULARIZATION = 1.0
 # The default of `lwrsim identify` (identification/validation.py): the a-priori
 # robot as a prior with a stated uncertainty, the data weighted by the
@@ -426,14 +426,24 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     method: "consistent" (default: weighted least squares subject to physical
     consistency, regularised toward `robot`; identification/consistent.py),
     "ols" or "wls" (unconstrained least squares).
-    weights: for "consistent", the row weights: "wls" (default), "ols" or n
-    per-joint standard deviations; "ols"/"wls" methods set it themselves.
-    weights "wls" is Gautier's: each joint's equations divided by the
-    standard deviation of its residual in a first pass, that joint's equations
-    alone solved by OLS.
+    weights: for "consistent", the row weights: "wls" (default), "ols",
+    "correlated" or n per-joint standard deviations; "ols"/"wls" methods set it
+    themselves. weights "wls" is Gautier's: each joint's equations divided by
+    the standard deviation of its residual in a first pass, that joint's
+    equations alone solved by OLS. "correlated" (consistent only; the
+    command's default): solved with "wls", then again with each joint's rows
+    divided by σ_j √τ_j, σ_j and τ_j the RMS and the integrated
+    autocorrelation time (`correlation_time`) of that fit's residual: each
+    joint's equations count for the independent samples they hold.
     regularization: weight λ of the log-det divergence toward the a-priori
-    pseudo-inertias (consistent only; None: DEFAULT_REGULARIZATION; the CLI
-    chooses it by validation, `validation.choose_regularization`).
+    pseudo-inertias (consistent only; None: DEFAULT_REGULARIZATION, or the
+    prior's with inertia_prior).
+    priors: {parameter name: standard deviation} of Gaussian priors centred on
+    `robot`'s values, for friction, drive and offset parameters (consistent
+    only; the command's: PRIORS).
+    inertia_prior: relative standard deviation s of each link's pseudo-inertia
+    around `robot`'s (consistent only; sets λ = 2 / (s² N), N the training
+    equations; the command's: INERTIA_PRIOR).
     bounds: {joint name: {"mass": (lo, hi), "com_min": [x, y, z], "com_max": [...]}}
     (consistent only).
     friction_prior: weight μ of μ Σ_j ((Fv_j - Fv_j,apriori) / (1 N·m·s/rad))² on
