@@ -820,9 +820,12 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
     axes[0][1].set_title("measured − predicted", fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("time from the first sample (s)")
+    from matplotlib.ticker import MaxNLocator
+
     for ax in axes.ravel():
         ax.grid(True, lw=0.3, alpha=0.6)
         ax.tick_params(labelsize=8)
+        ax.yaxis.set_major_locator(MaxNLocator(4))  # fewer ticks: their drawing is most of the figure's cost
     # Fixed margins, not tight_layout: its extra draw of 14 axes doubled the
     # figure's cost (the command's budget is a few seconds).
     fig.subplots_adjust(left=0.08, right=0.985, bottom=0.45 / fig.get_figheight(), top=1 - 0.75 / fig.get_figheight(),
