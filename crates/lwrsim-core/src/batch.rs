@@ -18,6 +18,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 
 use crate::cartesian::CartesianReference;
@@ -41,6 +42,7 @@ impl Control {
     }
 }
 
+#[cfg(feature = "parallel")]
 /// Runs `job(i)` for i in 0..count on `workers` threads (None: one per core).
 /// A run not started when `control.cancel` is set comes back as None.
 pub fn run_parallel<T, F>(count: usize, workers: Option<usize>, control: &Control, job: F) -> Result<Vec<Option<T>>>
@@ -480,6 +482,7 @@ impl<P: LentPlant> Batch<P> {
         }
     }
 
+    #[cfg(feature = "parallel")]
     /// Runs every run on [`Batch::workers`] threads; rows in order (None: not started).
     pub fn run_all(&self, workers: Option<usize>, control: &Control) -> Result<Vec<Option<Outcome>>> {
         let threads = self.workers(workers)?;
