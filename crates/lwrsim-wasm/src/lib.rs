@@ -147,7 +147,7 @@ pub extern "C" fn lab_robot() -> i32 {
     call(|lab| {
         let x = &lab.input;
         let n = x.first().copied().unwrap_or(0.0);
-        if !(n >= 1.0 && n <= 64.0 && n.fract() == 0.0) {
+        if !((1.0..=64.0).contains(&n) && n.fract() == 0.0) {
             return Err(format!("the robot description must start with its joint count, got {n}"));
         }
         let n = n as usize;
@@ -209,7 +209,7 @@ pub extern "C" fn lab_pose() -> i32 {
     compute(|lab, input| {
         let (robot, data, _) = robot_of(lab)?;
         let n = robot.dof();
-        let q = joint_vector(&input, n, "q")?;
+        let q = joint_vector(input, n, "q")?;
         let x = kinematics::pose(robot, data, q);
         let mut jac = vec![0.0; 6 * n];
         kinematics::jacobian(robot, data, q, &mut jac);
@@ -306,7 +306,7 @@ impl<'a> Reader<'a> {
 
     fn count(&mut self, what: &str) -> Result<usize, String> {
         let v = self.one(what)?;
-        if !(v >= 0.0 && v <= 1e9 && v.fract() == 0.0) {
+        if !((0.0..=1e9).contains(&v) && v.fract() == 0.0) {
             return Err(format!("{what} must be a whole number >= 0, got {v}"));
         }
         Ok(v as usize)
