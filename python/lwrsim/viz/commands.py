@@ -1,5 +1,5 @@
-"""The `lwrsim` sub-commands that look at runs: animate, view, report (and the
-`--report` option of run and compare). Registered by lwrsim.cli."""
+"""The `lwrsim` sub-commands that look at runs: animate, view, report, lab (and
+the `--report` option of run and compare). Registered by lwrsim.cli."""
 
 from __future__ import annotations
 
@@ -52,6 +52,15 @@ def _cmd_view(args) -> int:
     return 0
 
 
+def _cmd_lab(args) -> int:
+    from .lab import lab
+
+    out = Path(args.out) if args.out else Path(f"{Path(args.scenario).stem}_lab.html")
+    path = lab(args.scenario, out)
+    print(f"written to {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline in any browser, the core runs in it)")
+    return 0
+
+
 def _progress(label: str):
     """A progress line on a terminal (nothing when the output is a file or a pipe)."""
     if not sys.stderr.isatty():
@@ -84,6 +93,13 @@ def add_commands(sub) -> None:
     r.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
     r.add_argument("--out", default=None, help="the HTML file (default RUN_DIR/report.html)")
     r.set_defaults(func=_cmd_report)
+
+    b = sub.add_parser("lab", help="write the lab page: one offline HTML file with the core in WebAssembly "
+                                   "(teach the arm, solve the IGM, re-run the controller in the browser)")
+    b.add_argument("scenario", metavar="SCENARIO", nargs="?", default="joint",
+                   help="a built-in scenario or a scenario file with a joint reference (default joint)")
+    b.add_argument("--out", default=None, help="the HTML file (default SCENARIO_lab.html)")
+    b.set_defaults(func=_cmd_lab)
 
 
 def add_report_option(parser) -> None:

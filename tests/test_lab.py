@@ -1,0 +1,246 @@
+"""The lab page (`lwrsim lab`): the core compiled to WebAssembly in one offline
+HTML file. Checked against the native package as the independent reference:
+the pose and σ_min against Robot.dgm and numpy's SVD (1e-12), the IGM against
+Robot.igm with the same seed (1e-9 rad), a re-run against lwrsim.run on the
+analytic plant (1e-9 rad at every sample), the page's scenario.toml run again by
+lwrsim.run; and the committed .wasm rebuilt from the source, byte for byte.
+
+The browser test needs Chromium (Debian's `chromium`) and playwright, the
+rebuild needs cargo with the wasm32-unknown-unknown target: each skips saying
+why where it is missing."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lwrsim
+from lwrsim.viz import labwasm
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_lab_command_writes_one_offline_page_under_10_mb(tmp_path):
+    out = tmp_path / "lab.html"
+    proc = cli("lab", "joint", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "written to" in proc.stdout
+    text = out.read_text()
+    assert out.stat().st_size <= 10e6
+    # Everything inline: no script, stylesheet or module fetched from anywhere.
+    assert "<script src" not in text and "<link" not in text
+    assert "WebAssembly.instantiate" in text and "lab_robot" in text
+
+
+def test_lab_refuses_what_it_cannot_rerun(tmp_path):
+    proc = cli("lab", "cartesian", "--out", tmp_path / "c.html")
+    assert proc.returncode == 2
+    assert "reference.type" in proc.stderr and "joint" in proc.stderr
+    assert not (tmp_path / "c.html").exists()
+
+
+def test_robot_description_is_the_rust_models_numbers():
+    from lwrsim.viz.lab import robot_description
+
+    robot = lwrsim.Robot.load()
+    x = np.frombuffer(robot_description(robot), dtype="<f8")
+    n = robot.dof
+    assert x[0] == n and len(x) == 1 + 3 + 32 + n * (5 + 17 + 5)
+    joints = x[36:].reshape(n, -1)
+    np.testing.assert_array_equal(joints[:, 5:22].ravel(), robot.parameters())
+    np.testing.assert_array_equal(joints[:, 22 + 4], robot.tau_max)
+
+
+# --- the committed module, rebuilt from the source ------------------------------------------
+
+def _wasm_toolchain() -> None:
+    if shutil.which("cargo") is None or shutil.which("rustc") is None:
+        pytest.skip("no cargo here: the lab's WebAssembly module cannot be rebuilt to check it")
+    sysroot = subprocess.run(["rustc", "--print", "sysroot"], capture_output=True, text=True).stdout.strip()
+    if not (Path(sysroot) / "lib" / "rustlib" / labwasm.TARGET).is_dir():
+        pytest.skip(f"the Rust target {labwasm.TARGET} is not installed (rustup target add {labwasm.TARGET}): "
+                    "the lab's WebAssembly module cannot be rebuilt to check it")
+
+
+@pytest.mark.slow
+def test_committed_wasm_is_built_from_this_source():
+    root = labwasm.repo_root()
+    if root is None:
+        pytest.skip("an installed package: the crates are not here to rebuild the lab's module from")
+    _wasm_toolchain()
+    wasm, rec_path = labwasm.committed()
+    rec = json.loads(rec_path.read_text())
+    assert rec["sha256"] == hashlib.sha256(wasm.read_bytes()).hexdigest(), "lwrsim_wasm.json is not the module's"
+    if labwasm.rustc_version() != rec["rustc"]:
+        pytest.skip(f"the module was built with {rec['rustc']}, this toolchain is {labwasm.rustc_version()}: "
+                    "the bytes can only be compared with the same compiler")
+    built = labwasm.build(root, root / "target" / "lab-wasm").read_bytes()
+    assert hashlib.sha256(built).hexdigest() == rec["sha256"], (
+        "the committed lwrsim/data/lab/lwrsim_wasm.wasm is not what crates/lwrsim-wasm builds: "
+        "run `python -m lwrsim.viz.labwasm` and commit the module")
+
+
+# --- the page in a real browser ------------------------------------------------------------
+
+def _playwright():
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (pip install playwright): the lab's browser test is skipped")
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return sync_playwright, path
+    pytest.skip("no Chromium here (Debian: apt-get install chromium): the lab's browser test is skipped")
+
+
+def _open(p, exe, page_file: Path):
+    browser = p.chromium.launch(executable_path=exe, args=["--no-sandbox"])
+    page = browser.new_page(viewport={"width": 1300, "height": 1000})
+    errors, external = [], []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+
+    def route(r):
+        if r.request.url.startswith(("file:", "data:", "blob:")):
+            r.continue_()
+        else:
+            external.append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    page.goto(page_file.as_uri(), timeout=180_000)  # slow on a loaded machine
+    page.evaluate("window.lwrsimReady.then(() => true)")
+    return browser, page, errors, external
+
+
+def _orange(png: bytes) -> np.ndarray:
+    """Where the arm's orange links are drawn (shaded: red high, blue low)."""
+    import io
+
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    return (a[..., 0] > 90) & (a[..., 0] > 1.6 * a[..., 1]) & (a[..., 2] < 0.25 * a[..., 0])
+
+
+def _slide(page, j: int, value_deg: float) -> None:
+    page.evaluate(f"""() => {{ const s = document.getElementById('q{j}'); s.value = '{value_deg}';
+                      s.dispatchEvent(new Event('input', {{bubbles: true}})); }}""")
+
+
+@pytest.fixture(scope="module")
+def lab_page(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lab") / "lab.html"
+    from lwrsim.viz.lab import lab
+
+    return lab("joint", out)
+
+
+@pytest.mark.slow
+def test_lab_in_headless_chromium(lab_page, tmp_path):
+    sync_playwright, exe = _playwright()
+    robot = lwrsim.Robot.load()
+    with sync_playwright() as p:
+        browser, page, errors, external = _open(p, exe, lab_page)
+        try:
+            assert errors == [] and external == []
+            view = page.locator("#teach3d")
+
+            # teach: the arm's pixels move with a slider; the pose is Robot.dgm's.
+            before = _orange(view.screenshot())
+            assert before.sum() > 2000  # solid links, not a line
+            for j, deg in ((1, 40.0), (3, -70.0), (5, 35.5)):
+                _slide(page, j, deg)
+            after = _orange(view.screenshot())
+            assert after.sum() > 2000 and (before ^ after).sum() > 1500
+            q = np.array(page.evaluate("lab.q"))
+            assert q[1] == pytest.approx(np.radians(40.0), abs=1e-15)
+            shown = json.loads(page.locator("#pose").get_attribute("data-pose"))
+            t = robot.dgm(q)
+            np.testing.assert_allclose(shown[:3], t[:3, 3], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(shown[3:], lwrsim._core.rotation_to_bryant(t[:3, :3]), rtol=0, atol=1e-12)
+            sigma = json.loads(page.locator("#pose").get_attribute("data-sigma"))
+            assert sigma == pytest.approx(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1], rel=0, abs=1e-12)
+
+            # an IGM target typed in: Robot.igm's solution from the same seed (the sliders). A
+            # target a few Newton steps from the seed: from far away the redundant arm's path
+            # through its null space turns on the last bit of every step (natively too: a
+            # 1e-15 change of the seed moves the solution by 1e-5 there), docs/visualising.md.
+            target = [-0.6722, -0.2007, 0.1433, 169.9679, -56.3103, -169.8018]
+            for k, v in zip(("x", "y", "z", "t1", "t2", "t3"), target):
+                page.fill(f"#igm-{k}", str(v))
+            seed = np.array(page.evaluate("lab.q"))
+            page.click("#igm-solve")
+            out = page.locator("#igm-out")
+            assert out.get_attribute("class") == "solved", out.text_content()
+            q_page = np.array(json.loads(out.get_attribute("data-q")))
+            x = np.array(target[:3] + list(np.radians(target[3:])))
+            q_ref, _ = robot.igm(x, seed)
+            np.testing.assert_allclose(q_page, q_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(page.evaluate("lab.q"), q_page, rtol=0, atol=0)  # the sliders went there
+
+            # an unreachable one: the IGM's own refusal.
+            far = [1.5, 0.0, 0.3, 180.0, 0.0, 180.0]
+            for k, v in zip(("x", "y", "z", "t1", "t2", "t3"), far):
+                page.fill(f"#igm-{k}", str(v))
+            seed = np.array(page.evaluate("lab.q"))
+            page.click("#igm-solve")
+            assert out.get_attribute("class") == "refused"
+            with pytest.raises(lwrsim._core.IgmError) as e:
+                robot.igm(np.array(far[:3] + list(np.radians(far[3:]))), seed)
+            assert out.text_content() == str(e.value) and "out of reach" in str(e.value)
+
+            # re-run with ω changed: lwrsim.run's q(t) at every sample.
+            page.fill("#ctl-omega", "30")
+            replay = page.locator("#replay3d")
+            page.click("#rerun")
+            status = page.locator("#run-status")
+            assert status.get_attribute("class") == "solved", status.text_content()
+            ref = lwrsim.run("joint", plant="analytic", controller__omega=30.0).arrays
+            q_run = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(-1, robot.dof)
+            t_run = np.array(page.evaluate("Array.from(lab.lastRun.log.t)"))
+            assert q_run.shape == ref["q"].shape
+            np.testing.assert_array_equal(t_run, ref["t"])
+            np.testing.assert_allclose(q_run, ref["q"], rtol=0, atol=1e-9)
+            summary = page.evaluate("lab.lastRun.summary")
+            res = lwrsim.run("joint", plant="analytic", controller__omega=30.0)
+            js = list(res.summary["joints"].values())
+            np.testing.assert_allclose(summary["max_position_error"], [v["max_position_error"] for v in js],
+                                       rtol=1e-6, atol=1e-12)
+            assert page.locator("#summary tbody tr").count() == robot.dof
+            assert page.locator("#plot-q .scatterlayer .trace").count() == 2 * robot.dof
+
+            # the replay: the measured arm drawn solid, moved by the time slider.
+            r0 = _orange(replay.screenshot())
+            page.evaluate("""() => { const s = document.getElementById('replay-t'); s.value = String(Math.floor(s.max * 0.3));
+                                     s.dispatchEvent(new Event('input')); }""")
+            r1 = _orange(replay.screenshot())
+            assert r0.sum() > 1000 and (r0 ^ r1).sum() > 500
+
+            # the scenario of what is on screen: lwrsim run gives the page's run again.
+            page.click("#toml-btn")
+            toml = page.locator("#toml-out").text_content()
+            path = tmp_path / "from_lab.toml"
+            path.write_text(toml)
+            again = lwrsim.run(path).arrays
+            np.testing.assert_allclose(again["q"], q_run, rtol=0, atol=1e-9)
+
+            # a refusal of the core shows in the page with the core's message.
+            page.fill("#ctl-omega", "-5")
+            page.click("#rerun")
+            assert status.get_attribute("class") == "refused"
+            assert "omega" in status.text_content()
+            assert errors == [] and external == []
+        finally:
+            browser.close()
