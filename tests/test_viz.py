@@ -426,10 +426,21 @@ def _blank(png: bytes) -> bool:
     return _rgb(png).std() < 3
 
 
-def _arm_pixels(png: bytes) -> np.ndarray:
-    """Where the replay's orange arm (#ee7a12) is drawn: WebGL really drew it."""
+def _links(png: bytes) -> np.ndarray:
+    """Where the arm's orange links are drawn, shaded (red high, blue low)."""
     a = _rgb(png)
-    return (np.abs(a[..., 0] - 0xEE) < 40) & (np.abs(a[..., 1] - 0x7A) < 40) & (a[..., 2] < 80)
+    return (a[..., 0] > 90) & (a[..., 0] > 1.6 * a[..., 1]) & (a[..., 2] < 0.25 * a[..., 0])
+
+
+def _thickest(mask: np.ndarray) -> int:
+    """The longest run of True along any row or column: a link's drawn width."""
+    best = 0
+    for m in (mask, mask.T):
+        for row in m:
+            if row.any():
+                edges = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(int), [0]])))
+                best = max(best, int((edges[1::2] - edges[::2]).max()))
+    return best
 
 
 def _open(p, exe, html: Path):
@@ -448,7 +459,7 @@ def _open(p, exe, html: Path):
             r.abort()
 
     page.route("**/*", route)
-    page.goto(html.as_uri())
+    page.goto(html.as_uri(), timeout=180_000)  # a loaded 2-core machine takes 40 s to lay out the plots
     page.evaluate("window.lwrsimReady")
     return browser, page, errors, external
 
@@ -466,21 +477,18 @@ def test_report_in_headless_chromium(run_dir, tmp_path):
                 el = page.locator(f"#{fid}")
                 assert page.locator(f"#{fid} .scatterlayer .trace").count() >= 7
                 assert not _blank(el.screenshot())
-            replay = page.locator("#fig_replay")
+            # The 3-D replay draws the arm's visual model (solid orange links with their
+            # thickness, not a line through the joint origins), moved by its time slider.
+            replay = page.locator("#replay3d")
             replay.scroll_into_view_if_needed()
             before_png = replay.screenshot()
             assert not _blank(before_png)
-            arm_before = _arm_pixels(before_png)
-            assert arm_before.sum() > 300  # the arm is drawn in the 3-D view
-            before = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
-            rail = page.locator("#fig_replay .slider-rail-rect").bounding_box()
-            page.mouse.click(rail["x"] + 0.6 * rail["width"], rail["y"] + rail["height"] / 2)
-            page.wait_for_timeout(400)
-            after = page.evaluate("document.getElementById('fig_replay').data[1].x.slice()")
-            assert np.abs(np.subtract(after, before)).max() > 0.05  # the arm moved
-            after_png = replay.screenshot()
-            arm_after = _arm_pixels(after_png)
-            assert arm_after.sum() > 300 and (arm_before ^ arm_after).sum() > 200  # drawn elsewhere
+            arm_before = _links(before_png)
+            assert arm_before.sum() > 3000 and _thickest(arm_before) >= 15
+            page.evaluate("""() => { const s = document.getElementById('replay-t'); s.value = String(Math.floor(0.6 * s.max));
+                                     s.dispatchEvent(new Event('input')); }""")
+            arm_after = _links(replay.screenshot())
+            assert arm_after.sum() > 3000 and (arm_before ^ arm_after).sum() > 1000  # drawn elsewhere
             assert errors == [] and external == []
         finally:
             browser.close()

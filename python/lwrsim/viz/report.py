@@ -1,6 +1,7 @@
 """`lwrsim report`: one self-contained HTML file per run (or comparison) that
 opens offline: the scenario, the summary table, interactive plots of every
-signal (plotly.js, embedded inline), a 3-D replay of the arm with a time slider,
+signal (plotly.js, embedded inline), a 3-D replay of the arm's visual model
+(the videos' links, housings and pedestal, drawn by arm3d.js) with a time slider,
 the robot's parameters and the versions. No script, style or font is fetched.
 
 The figures are written as plotly.js JSON directly (numbers as base64 float32
@@ -150,60 +151,51 @@ def pose_plot(t, x_d, x, x_err, t0: float) -> dict:
     return {"data": data, "layout": layout}
 
 
-def replay_plot(robot, t, q_a, q_b, label_a="measured", label_b="reference", frames: int = REPLAY_FRAMES) -> dict:
-    """The arm in 3-D (frame origins joined: base, joints, tool) at `frames`
-    instants, with a time slider and play/pause: arm a solid, arm b a
-    translucent ghost, both tool paths."""
-    pa, pb = frame_origins(robot, q_a), frame_origins(robot, q_b)
+def replay_view(robot, t, q_a, q_b, label_a="measured", label_b="reference", frames: int = REPLAY_FRAMES) -> dict:
+    """The 3-D replay's data: the arm's visual model (`lwrsim.viz.shapes`: the
+    links, housings and pedestal the videos show), the world transforms of its
+    frames at `frames` instants for arm a (drawn solid) and arm b (a translucent
+    ghost), both tool paths; drawn by arm3d.js with a time slider and play."""
+    from .shapes import arm_shapes
+    from .shapes import frames as frame_transforms
+
     ks = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).astype(int))
-    from .model import floor_height
-
-    foot = np.array([pa[0, 0, 0], pa[0, 0, 1], floor_height(robot)])
-
-    def arm(p, name, color, width, opacity):
-        pts = np.vstack([foot, p])
-        return {"type": "scatter3d", "mode": "lines+markers", "x": pts[:, 0].tolist(), "y": pts[:, 1].tolist(),
-                "z": pts[:, 2].tolist(), "name": name, "opacity": opacity,
-                "line": {"color": color, "width": width}, "marker": {"size": 4, "color": color}}
-
     path_idx = np.unique(np.linspace(0, len(t) - 1, min(len(t), 2000)).astype(int))
-    # The ghost first and wider: where the two coincide the arm shows inside it.
-    data = [arm(pb[0], f"ghost ({label_b})", "#5aa6ff", 24, 0.35),
-            arm(pa[0], f"arm ({label_a})", "#ee7a12", 12, 1.0)]
-    for p, name, color, dash in ((pb, f"tool path ({label_b})", "#5aa6ff", "dash"), (pa, f"tool path ({label_a})", "#d62728", "solid")):
-        data.append({"type": "scatter3d", "mode": "lines", "x": p[path_idx, -1, 0].tolist(),
-                     "y": p[path_idx, -1, 1].tolist(), "z": p[path_idx, -1, 2].tolist(), "name": name,
-                     "line": {"color": color, "width": 3, "dash": dash}})
-    allp = np.concatenate([pa[ks].reshape(-1, 3), pb[ks].reshape(-1, 3), foot[None]])
-    lo, hi = allp.min(0), allp.max(0)
-    c, r = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.1, 0.1)
-    scene = {"aspectmode": "cube", "camera": {"eye": {"x": 1.5, "y": 1.3, "z": 0.8}}}
-    for ax, ci in zip("xyz", c):
-        scene[f"{ax}axis"] = {"range": [ci - r, ci + r], "title": {"text": f"{ax} (m)"}, "autorange": False}
-    fr, steps = [], []
-    for k in ks:
-        name = f"{t[k]:.3f}"
-        a, b = arm(pb[k], "", "", 0, 1), arm(pa[k], "", "", 0, 1)
-        fr.append({"name": name, "traces": [0, 1], "data": [{kk: a[kk] for kk in "xyz"}, {kk: b[kk] for kk in "xyz"}]})
-        steps.append({"label": f"{t[k]:.2f}", "method": "animate",
-                      "args": [[name], {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
-                                        "transition": {"duration": 0}}]})
-    dt_ms = max(int(1000 * (t[-1] - t[0]) / max(len(ks) - 1, 1)), 16)
-    layout = {
-        "height": 640, "margin": {"l": 0, "r": 0, "t": 40, "b": 0}, "scene": scene, "uirevision": "replay",
-        "title": {"text": "3-D replay: drag the time slider, or play"},
-        "legend": {"x": 0.0, "y": 0.95},
-        "sliders": [{"active": 0, "steps": steps, "x": 0.1, "len": 0.88, "y": 0.02,
-                     "currentvalue": {"prefix": "t = ", "suffix": " s"}, "pad": {"t": 10}}],
-        "updatemenus": [{"type": "buttons", "showactive": False, "x": 0.0, "y": 0.02, "xanchor": "left",
-                         "buttons": [
-                             {"label": "play", "method": "animate",
-                              "args": [None, {"frame": {"duration": dt_ms, "redraw": True}, "fromcurrent": True,
-                                              "transition": {"duration": 0}}]},
-                             {"label": "pause", "method": "animate",
-                              "args": [[None], {"mode": "immediate", "frame": {"duration": 0, "redraw": False}}]}]}],
+    pa, pb = frame_origins(robot, q_a[path_idx]), frame_origins(robot, q_b[path_idx])
+
+    def rows(x):
+        return np.round(x, 6).tolist()
+
+    return {
+        "model": arm_shapes(robot), "t": [float(t[k]) for k in ks],
+        "a": rows(frame_transforms(robot, q_a[ks]).reshape(len(ks), -1)),
+        "b": rows(frame_transforms(robot, q_b[ks]).reshape(len(ks), -1)),
+        "paths": [{"points": rows(pb[:, -1]), "color": "#5aa6ff", "dash": True, "width": 2},
+                  {"points": rows(pa[:, -1]), "color": "#d62728", "width": 2}],
+        "labels": [label_a, label_b],
     }
-    return {"data": data, "layout": layout, "frames": fr}
+
+
+def _replay_div(replay: dict) -> str:
+    a, b = (html.escape(x) for x in replay["labels"])
+    return (f'<div id="fig_replay"><canvas id="replay3d" width="1000" height="560"></canvas><br>'
+            f'<button id="replay-play">play</button> <input type="range" id="replay-t" min="0" '
+            f'max="{len(replay["t"]) - 1}" value="0" style="width:700px"> <span id="replay-time"></span><br>'
+            f'<small>solid: the arm ({a}); blue ghost: {b}; red: the tool path ({a}); dashed blue: {b}\'s. '
+            f'Drag to turn the view, scroll to zoom.</small></div>')
+
+
+REPLAY_JS = """
+(function(){const R=REPLAY;if(!R)return;const view=new Arm3D(document.getElementById('replay3d'),R.model);
+const sl=document.getElementById('replay-t'),lab=document.getElementById('replay-time'),btn=document.getElementById('replay-play');
+const show=(i)=>{lab.textContent='t = '+R.t[i].toFixed(2)+' s';view.draw([{frames:R.b[i],rgb:[0.35,0.65,1.0],alpha:0.35,arm_only:true},
+{frames:R.a[i],rgb:null,alpha:1}],R.paths);};
+sl.addEventListener('input',()=>show(Number(sl.value)));let timer=null;
+const dt=Math.max(16,1000*(R.t[R.t.length-1]-R.t[0])/Math.max(R.t.length-1,1));
+btn.addEventListener('click',()=>{if(timer){clearInterval(timer);timer=null;btn.textContent='play';return;}
+if(Number(sl.value)>=R.t.length-1)sl.value='0';btn.textContent='pause';timer=setInterval(()=>{const i=Number(sl.value)+1;
+if(i>=R.t.length){clearInterval(timer);timer=null;btn.textContent='play';return;}sl.value=String(i);show(i);},dt);});show(0);})();
+"""
 
 
 def _table(rows: list[list], header: list[str]) -> str:
@@ -258,17 +250,21 @@ h1{font-size:1.5em;margin-top:1em} h2{font-size:1.2em;margin-top:1.6em;border-bo
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
 th{background:#f4f4f4} td:first-child{text-align:left}
 pre{background:#f7f7f7;padding:8px;overflow:auto;font-size:.8em;max-height:28em}
-nav a{margin-right:1em} .plot{width:100%}
+nav a{margin-right:1em} .plot{width:100%} canvas{border:1px solid #ddd;cursor:grab;touch-action:none}
 """
 
 
-def _page(title: str, sections: list[tuple[str, str]], figures: dict[str, dict]) -> str:
+def _page(title: str, sections: list[tuple[str, str]], figures: dict[str, dict], replay: dict | None = None) -> str:
     nav = " ".join(f'<a href="#{sid}">{html.escape(h)}</a>' for sid, h in
                    ((f"s{i}", h) for i, (h, _) in enumerate(sections)))
     body = "".join(f'<h2 id="s{i}">{html.escape(h)}</h2>{content}' for i, (h, content) in enumerate(sections))
     figs = json.dumps(figures, separators=(",", ":")).replace("</", "<\\/")
+    from importlib.resources import files
+
+    arm3d = (files("lwrsim") / "data" / "lab" / "arm3d.js").read_text(encoding="utf-8")
+    rp = json.dumps(replay, separators=(",", ":")).replace("</", "<\\/") if replay else "null"
     script = (
-        "const FIGS=" + figs + ";\n"
+        "const FIGS=" + figs + ";\n" + "const REPLAY=" + rp + ";\n" + arm3d + REPLAY_JS +
         "const CONFIG={responsive:true,displaylogo:false};\n"
         "window.lwrsimReady=Promise.all(Object.entries(FIGS).map(([id,f])=>"
         "Plotly.newPlot(id,f.data,f.layout,CONFIG).then(gd=>f.frames?Plotly.addFrames(gd,f.frames):gd)));\n"
@@ -291,7 +287,6 @@ def run_figures(result) -> dict[str, dict]:
     t, names, rev = a["t"], robot.joint_names, robot.revolute
     units = _units(rev)
     figs = {
-        "fig_replay": replay_plot(robot, t, a["q"], a["q_d"]),
         "fig_positions": tracking_plot(t, a["q_d"], a["q"], names, units, "joint positions", ""),
         "fig_velocities": tracking_plot(t, a["qd_d"], a["qd"], names, units, "joint velocities", "/s"),
         "fig_accelerations": tracking_plot(t, a["qdd_d"], a["qdd"], names, units, "joint accelerations", "/s²"),
@@ -336,9 +331,11 @@ def report(result, out: str | Path | None = None) -> Path:
             raise ReportError("no output file: give out= (the result has no run directory)")
         out = Path(result.out_dir) / "report.html"
     figs = run_figures(result)
+    a = result.arrays
+    replay = replay_view(result.robot, a["t"], a["q"], a["q_d"])
     s = result.summary
     title = f"lwrsim run: {s.get('scenario', result.scenario.name)} on the {s.get('plant', '')} plant"
-    sections = [("summary", summary_table(result)), ("3-D replay", _div("fig_replay")),
+    sections = [("summary", summary_table(result)), ("3-D replay", _replay_div(replay)),
                 ("joint positions", _div("fig_positions")), ("joint velocities", _div("fig_velocities")),
                 ("joint accelerations", _div("fig_accelerations")), ("torques", _div("fig_torques"))]
     if "fig_pose" in figs:
@@ -346,7 +343,7 @@ def report(result, out: str | Path | None = None) -> Path:
     sections += [("scenario (resolved)", f"<pre>{html.escape(_scenario_text(result))}</pre>"),
                  ("robot", _robot_section(result.robot)),
                  ("versions", _table([[k, v] for k, v in _versions(result).items()], ["", ""]))]
-    return _write(Path(out), _page(title, sections, figs))
+    return _write(Path(out), _page(title, sections, figs, replay))
 
 
 def comparison_report(comp, out: str | Path) -> Path:
@@ -356,7 +353,8 @@ def comparison_report(comp, out: str | Path) -> Path:
     robot, t = a.robot, a.arrays["t"]
     names, units = robot.joint_names, _units(robot.revolute)
     diff = f"{plants[0]} − {plants[1]}"
-    figs = {"fig_replay": replay_plot(robot, t, a.arrays["q"], b.arrays["q"], plants[0], plants[1])}
+    replay = replay_view(robot, t, a.arrays["q"], b.arrays["q"], plants[0], plants[1])
+    figs: dict[str, dict] = {}
     for key, sig, label, suffix in (("fig_q", "q", "joint positions", ""), ("fig_qd", "qd", "joint velocities", "/s")):
         figs[key] = tracking_plot(t, a.arrays[sig], b.arrays[sig], names, units, label, suffix,
                                   ref_label=plants[0], meas_label=plants[1], err_label=diff)
@@ -376,10 +374,10 @@ def comparison_report(comp, out: str | Path) -> Path:
                     for p, v in s["tracking"].items()], ["plant", "max tracking error", "wall time"])
     title = f"lwrsim comparison: {s['scenario']} on the {plants[0]} and {plants[1]} plants"
     sections = [("differences", table + track), ("3-D replay (solid: " + plants[0] + ", ghost: " + plants[1] + ")",
-                                                  _div("fig_replay")),
+                                                  _replay_div(replay)),
                 ("joint positions", _div("fig_q")), ("joint velocities", _div("fig_qd")),
                 ("motor torques", _div("fig_tau")),
                 ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(a))}</pre>"),
                 ("robot", _robot_section(robot)),
                 ("versions", _table([[k, v] for k, v in _versions(a).items()], ["", ""]))]
-    return _write(Path(out), _page(title, sections, figs))
+    return _write(Path(out), _page(title, sections, figs, replay))
