@@ -244,3 +244,29 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             assert errors == [] and external == []
         finally:
             browser.close()
+
+
+@pytest.mark.slow
+def test_lab_pid_scenario_runs_as_lwrsim_run(tmp_path):
+    """The PID path (the validation scenario: integrator clamp, derivative filter):
+    the run the page makes as it opens is lwrsim.run's, and so is one with Ki changed."""
+    sync_playwright, exe = _playwright()
+    from lwrsim.viz.lab import lab
+
+    page_file = lab("validate", tmp_path / "pid.html")
+    with sync_playwright() as p:
+        browser, page, errors, external = _open(p, exe, page_file)
+        try:
+            assert page.locator("#ctl-type").input_value() == "pid"
+            ref = lwrsim.run("validate", plant="analytic").arrays
+            q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
+            np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
+            ki = lwrsim.Scenario.load("validate")["controller"]["ki"]
+            page.fill("#ctl-ki", ", ".join(str(0.5 * k) for k in ki))
+            page.click("#rerun")
+            ref = lwrsim.run("validate", plant="analytic", controller__ki=[0.5 * k for k in ki]).arrays
+            q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
+            np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
+            assert errors == [] and external == []
+        finally:
+            browser.close()

@@ -120,7 +120,7 @@ h1{font-size:1.5em;margin-top:.8em} h2{font-size:1.2em;margin-top:1.4em;border-b
 .slider span{width:4.5em;text-align:right;font-variant-numeric:tabular-nums}
 #pose,#sigma{font-family:ui-monospace,monospace;font-size:.9em;margin:.4em 0}
 .form{display:grid;grid-template-columns:max-content 1fr;gap:4px 10px;font-size:.9em;align-items:center}
-.form input[type=text]{width:26em} textarea{width:26em;height:6.5em;font-family:ui-monospace,monospace;font-size:.85em}
+.form{max-width:640px} .form input[type=text],.form select{width:20em} textarea{width:20em;height:6.5em;font-family:ui-monospace,monospace;font-size:.85em}
 .refused{color:#a40000;background:#fff0f0;padding:6px;border:1px solid #f2b8b8;white-space:pre-wrap}
 .solved{color:#14532d;background:#f0fff4;padding:6px;border:1px solid #b7e4c7}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
@@ -170,7 +170,7 @@ Drag a 3-D view to turn it, scroll to zoom.</p>
 <span></span><span>plant: analytic ({integ}), Ts = {sc['ts']} s. One value: every joint; or one per joint.</span>
 <span></span><span><button id="rerun">re-run</button> <button id="toml-btn">scenario.toml of this</button></span>
 </div>
-<div><canvas id="replay3d" width="560" height="430"></canvas><br>
+<div style="max-width:570px"><canvas id="replay3d" width="560" height="430"></canvas><br>
 <button id="replay-play">play</button> <input type="range" id="replay-t" min="0" max="0" value="0" style="width:380px">
 <span id="replay-time"></span><br><small>solid: measured arm; blue ghost: the reference; red: the tool path;
 dashed blue: the reference's</small></div></div>
