@@ -49,6 +49,19 @@ def test_lab_refuses_what_it_cannot_rerun(tmp_path):
     assert not (tmp_path / "c.html").exists()
 
 
+def test_a_report_names_the_lab_command_of_its_run(tmp_path):
+    from lwrsim.viz.report import report
+
+    out = tmp_path / "run"
+    result = lwrsim.run("joint", plant="analytic", out=out, timing__duration=0.5, output__figures=False)
+    text = report(result).read_text()
+    assert f"lwrsim lab {out / 'scenario.toml'}" in text
+    proc = cli("lab", out / "scenario.toml", "--out", tmp_path / "lab.html")  # the command it names works
+    assert proc.returncode == 0, proc.stderr
+    cart = lwrsim.run("cartesian", plant="analytic", timing__duration=0.05, output__figures=False)
+    assert "lwrsim lab" not in report(cart, tmp_path / "c.html").read_text()  # not a run the lab re-runs
+
+
 def test_robot_description_is_the_rust_models_numbers():
     from lwrsim.viz.lab import robot_description
 

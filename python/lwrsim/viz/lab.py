@@ -53,7 +53,7 @@ def robot_description(robot) -> bytes:
     return np.ascontiguousarray(x, dtype="<f8").tobytes()
 
 
-def _scenario_for_lab(sc: Scenario) -> dict:
+def scenario_for_lab(sc: Scenario) -> dict:
     """What the page re-runs: the scenario's joint reference, its controller and
     timing, on the analytic plant (refused, naming the field, where the page
     cannot run what `lwrsim run` would)."""
@@ -96,7 +96,7 @@ def lab_data(scenario: str | Path | Scenario = "joint") -> dict:
 
     sc = apply_overrides(as_scenario(scenario), "analytic")
     robot = sc.robot()
-    s = _scenario_for_lab(sc)
+    s = scenario_for_lab(sc)
     finite = lambda v: [float(x) if np.isfinite(x) else None for x in v]  # noqa: E731 (JSON has no inf)
     return {
         "robot": {"name": robot.name, "n": robot.dof, "joint_names": list(robot.joint_names),
@@ -205,4 +205,4 @@ def lab(scenario: str | Path | Scenario = "joint", out: str | Path = "lab.html")
     return _write(Path(out), lab_page(scenario))
 
 
-__all__ = ["lab", "lab_page", "lab_data", "robot_description", "LabError"]
+__all__ = ["lab", "lab_page", "lab_data", "robot_description", "scenario_for_lab", "LabError"]

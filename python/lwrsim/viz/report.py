@@ -204,6 +204,20 @@ def _table(rows: list[list], header: list[str]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def lab_note(result) -> str:
+    """How to open the run's experiment in the lab page (`lwrsim lab`), where it can
+    be changed and re-run in the browser; nothing for a run the lab cannot re-run."""
+    from .lab import LabError, scenario_for_lab
+
+    try:
+        scenario_for_lab(result.scenario)
+    except LabError:
+        return ""
+    where = Path(result.out_dir) / "scenario.toml" if result.out_dir is not None else "SCENARIO.toml"
+    return (f"<p>Change this experiment (controller, delay, trajectory, model error) and re-run it in a browser: "
+            f"<code>lwrsim lab {html.escape(str(where))}</code> writes the lab page, the core inside it.</p>")
+
+
 def summary_table(result) -> str:
     s = result.summary
     units = _units(result.robot.revolute)
@@ -218,7 +232,7 @@ def summary_table(result) -> str:
             ["controller", s.get("controller", "")], ["simulated time", f"{s['simulated_time']:.3f} s"],
             ["samples", s["samples"]], ["wall time", f"{s['wall_time'] * 1e3:.1f} ms"],
             ["real-time factor", f"{s['real_time_factor']:.0f}×"]]
-    if "cartesian" in s:
+    if "max_position_error" in s.get("cartesian", {}):  # none when the run ends before the Cartesian phase
         c = s["cartesian"]
         info += [["max tool position error", f"{c['max_position_error'] * 1e3:.4g} mm"],
                  ["max tool orientation error", f"{np.degrees(c['max_orientation_error']) * 1e3:.4g} mdeg"]]
@@ -335,7 +349,7 @@ def report(result, out: str | Path | None = None) -> Path:
     replay = replay_view(result.robot, a["t"], a["q"], a["q_d"])
     s = result.summary
     title = f"lwrsim run: {s.get('scenario', result.scenario.name)} on the {s.get('plant', '')} plant"
-    sections = [("summary", summary_table(result)), ("3-D replay", _replay_div(replay)),
+    sections = [("summary", summary_table(result) + lab_note(result)), ("3-D replay", _replay_div(replay)),
                 ("joint positions", _div("fig_positions")), ("joint velocities", _div("fig_velocities")),
                 ("joint accelerations", _div("fig_accelerations")), ("torques", _div("fig_torques"))]
     if "fig_pose" in figs:
