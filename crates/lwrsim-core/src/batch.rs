@@ -505,6 +505,7 @@ impl<P: LentPlant> Batch<P> {
         run_parallel(self.runs.len(), threads, control, |i| self.run(i))
     }
 
+    #[cfg(feature = "parallel")]
     /// Run `i` as a lane of a lockstep under a policy (crate::lockstep): its
     /// reference, its analytic plant (its own parameters applied), its settings; the
     /// controller is the policy. Err: the refusal's message.
@@ -531,6 +532,7 @@ impl<P: LentPlant> Batch<P> {
         crate::lockstep::Lane::new(reference, Box::new(plant), cfg).map_err(|e| e.to_string())
     }
 
+    #[cfg(feature = "parallel")]
     /// Every run in lockstep under `policy` (crate::lockstep): rows in order, a run
     /// that cannot be a lane refused; every row's seconds is the lockstep's wall time
     /// shared out evenly.

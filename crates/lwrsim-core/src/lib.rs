@@ -14,6 +14,7 @@ pub mod igm;
 pub mod kinematics;
 pub mod limits;
 pub mod load;
+#[cfg(feature = "parallel")]
 pub mod lockstep;
 pub mod mujoco;
 pub mod names;
