@@ -362,8 +362,6 @@ class Batch:
 
     def result(self, i: int):
         """Run i's full Result (arrays, summary, figures), from its kept log."""
-        from .results import Result, summarize
-
         if not 0 <= i < len(self.variations):
             raise IndexError(f"run {i}: the study has {len(self.variations)} runs")
         log = self._logs[i] if self._logs else None
@@ -580,20 +578,38 @@ def _run_alone(r: _Run, every: int) -> dict:
             "samples": len(log["t"]), "log": kept, "figures": {f: np.asarray(figs[f]) for f in FIGURES}}
 
 
+def _empty_rows(runs: list) -> tuple[dict[str, Any], dict[str, list]]:
+    """The rows of a study before anything runs (refused runs filled in) and its figures."""
+    count = len(runs)
+    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
+                            "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
+                            "logs": [None] * count}
+    for i, r in enumerate(runs):
+        if isinstance(r, _Refused):
+            rows["status"][i], rows["message"][i] = "refused", r.message
+    return rows, {f: [None] * count for f in FIGURES}
+
+
+def _put_rows(rows: dict, figs: dict, idx: list[int], raw: dict) -> None:
+    """The core's rows `raw` (in the order of `idx`) into the study's rows."""
+    for k, i in enumerate(idx):
+        for f in ("status", "message", "time", "joint", "seconds", "samples"):
+            rows[f][i] = raw[f][k]
+        rows["logs"][i] = raw["logs"][k]
+        for f in FIGURES:
+            figs[f][i] = raw[f][k]
+
+
 def execute(runs: list, variations: list[dict], workers: int | None, every: int,
             progress: Callable[[int], Any] | None) -> dict:
     """Runs the prepared runs in the core; returns the rows in order."""
-    count = len(runs)
-    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
-                             "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
-                             "logs": [None] * count}
-    figs: dict[str, list] = {f: [None] * count for f in FIGURES}
+    rows, figs = _empty_rows(runs)
     groups: dict[Any, list[int]] = {}
     alone: list[int] = []
     for i, r in enumerate(runs):
         if isinstance(r, _Refused):
-            rows["status"][i], rows["message"][i] = "refused", r.message
-        elif not r.prep.in_core_batch:
+            continue
+        if not r.prep.in_core_batch:
             alone.append(i)
         else:
             key = "analytic" if r.prep.plant is not None else _mujoco_key(r.prep.scenario)
@@ -615,12 +631,7 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
         # Read by column name: a plain mapping (the stub's TypedDict wants literal keys).
         raw: dict[str, Any] = dict(
             _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb))
-        for k, i in enumerate(idx):
-            for f in ("status", "message", "time", "joint", "seconds", "samples"):
-                rows[f][i] = raw[f][k]
-            rows["logs"][i] = raw["logs"][k]
-            for f in FIGURES:
-                figs[f][i] = raw[f][k]
+        _put_rows(rows, figs, idx, raw)
         done[0] += len(idx)
         if raw["interrupted"]:
             interrupted = True
@@ -649,7 +660,6 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
 def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: int | None, every: int) -> dict:
     """Every run advanced in lockstep under `policy` (the core's crate::lockstep):
     one Python call per sample for all runs; the rows in order."""
-    count = len(runs)
     idx = [i for i, r in enumerate(runs) if isinstance(r, _Run)]
     for i in idx:
         plan = runs[i].prep
@@ -664,19 +674,8 @@ def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: i
                            delay_samples=runs[i].prep.delay_samples, sensors=runs[i].prep.sensors,
                            plant_parameters=runs[i].plant_chi) for i in idx]
     raw: dict[str, Any] = dict(_core.simulate_lockstep(specs, policy, workers=workers, keep_every=every))
-    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
-                            "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
-                            "logs": [None] * count}
-    figs: dict[str, list] = {f: [None] * count for f in FIGURES}
-    for i, r in enumerate(runs):
-        if isinstance(r, _Refused):
-            rows["status"][i], rows["message"][i] = "refused", r.message
-    for k, i in enumerate(idx):
-        for f in ("status", "message", "time", "joint", "seconds", "samples"):
-            rows[f][i] = raw[f][k]
-        rows["logs"][i] = raw["logs"][k]
-        for f in FIGURES:
-            figs[f][i] = raw[f][k]
+    rows, figs = _empty_rows(runs)
+    _put_rows(rows, figs, idx, raw)
     rows["figures"] = figs
     rows["interrupted"] = raw["interrupted"]
     return rows

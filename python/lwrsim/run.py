@@ -308,8 +308,8 @@ class RunPlan:
         plant = self.plant if plant is None else plant
         # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
         stepped = plant.native() if isinstance(plant, NativePlant) else plant
-        return _core.simulate(self.reference, self.controller, stepped, self.ts, self.duration,
-                              delay_samples=self.delay_samples, sensors=self.sensors, progress=progress)
+        return dict(_core.simulate(self.reference, self.controller, stepped, self.ts, self.duration,
+                                   delay_samples=self.delay_samples, sensors=self.sensors, progress=progress))
 
 
 def payload_increment(scenario: Scenario, robot: Robot) -> np.ndarray | None:
