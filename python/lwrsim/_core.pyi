@@ -178,6 +178,21 @@ class Robot:
 def mdh_transform(alpha: float, d: float, theta: float, r: float) -> _Array:
     """Rot(x, alpha) Trans(x, d) Rot(z, theta) Trans(z, r), (4, 4): frame j in frame j-1."""
 
+class _Defaults(TypedDict):
+    ts: float
+    settle: float
+    delay_samples: int
+    substeps: int
+    friction_epsilon: float
+    pid_fc: float
+    omega: float
+    zeta: float
+    dwell: float
+    robot: str
+
+DEFAULTS: _Defaults
+"""The defaults of a run's settings (lwrsim_core::defaults), which the scenario check fills in."""
+
 CONSISTENCY_RTOL: float
 """The margin (of the trace) by which a link's inertia must be inside the consistent set."""
 
@@ -391,7 +406,7 @@ class Pid:
         kp: npt.ArrayLike,
         ki: npt.ArrayLike,
         kd: npt.ArrayLike,
-        fc: float = 50.0,
+        fc: float = ...,  # DEFAULTS["pid_fc"]
         i_max: npt.ArrayLike | None = None,
         gravity_model: Robot | None = None,
     ) -> Self: ...
@@ -484,8 +499,8 @@ class AnalyticPlant:
         cls,
         robot: Robot,
         integrator: Literal["time_stepping", "rk4"] = "time_stepping",
-        substeps: int = 1,
-        friction_epsilon: float = 1e-3,
+        substeps: int = ...,  # DEFAULTS["substeps"]
+        friction_epsilon: float = ...,  # DEFAULTS["friction_epsilon"]
     ) -> Self: ...
     @property
     def robot(self) -> Robot: ...
@@ -686,7 +701,7 @@ def simulate(
     plant: AnalyticPlant | MujocoNative | _PlantLike,
     ts: float,
     duration: float,
-    delay_samples: int = 1,
+    delay_samples: int = ...,  # DEFAULTS["delay_samples"]
     q0: npt.ArrayLike | None = None,
     qd0: npt.ArrayLike | None = None,
     tau_max: npt.ArrayLike | None = None,

@@ -27,7 +27,7 @@ PARAMS_PER_JOINT: int = _core.PARAMS_PER_JOINT
 PARAM_NAMES: tuple[str, ...] = tuple(_core.PARAM_NAMES)
 """The standard parameters of a joint, in regressor order (docs/model.md §5)."""
 
-DEFAULT_ROBOT = "kuka_lwr4"
+DEFAULT_ROBOT: str = _core.DEFAULTS["robot"]  # the core's (lwrsim_core::defaults)
 
 Side = Literal["motor", "link"]
 """Where torques are taken: at the motor (drive inertia, motor friction included) or at the link."""

@@ -7,6 +7,7 @@
 pub mod batch;
 pub mod cartesian;
 pub mod control;
+pub mod defaults;
 pub mod dynamics;
 pub mod error;
 pub mod fourier;

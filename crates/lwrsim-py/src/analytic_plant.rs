@@ -1,6 +1,7 @@
 //! Binding of the analytic plant: `AnalyticPlant`.
 
 use crate::errors::to_py;
+use lwrsim_core::defaults;
 use lwrsim_core::plant::{AnalyticPlant, Integrator, Measurement, Plant};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
@@ -35,7 +36,7 @@ fn meas_tuple<'py>(py: Python<'py>, m: &Measurement) -> PyResult<Bound<'py, PyTu
 #[pymethods]
 impl PyAnalyticPlant {
     #[new]
-    #[pyo3(signature = (robot, integrator="time_stepping", substeps=1, friction_epsilon=1e-3))]
+    #[pyo3(signature = (robot, integrator="time_stepping", substeps=defaults::SUBSTEPS, friction_epsilon=defaults::FRICTION_EPSILON))]
     fn new(robot: &Bound<'_, PyAny>, integrator: &str, substeps: usize, friction_epsilon: f64) -> PyResult<Self> {
         let model = robot_of(robot, "robot")?;
         let integ = Integrator::parse(integrator).map_err(to_py)?;

@@ -2,6 +2,7 @@
 
 use crate::errors::to_py;
 use lwrsim_core::control::{self, ComputedTorque, FrictionCompensation, Pid};
+use lwrsim_core::defaults;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -20,7 +21,7 @@ pub struct PyPid {
 #[pymethods]
 impl PyPid {
     #[new]
-    #[pyo3(signature = (kp, ki, kd, fc=50.0, i_max=None, gravity_model=None))]
+    #[pyo3(signature = (kp, ki, kd, fc=defaults::PID_FC, i_max=None, gravity_model=None))]
     fn new(
         kp: Vec1<'_>,
         ki: Vec1<'_>,
@@ -128,7 +129,7 @@ impl PyComputedTorque {
             }
         };
         let omega = spread("omega", Some(omega), 0.0)?;
-        let zeta = spread("zeta", zeta, 1.0)?;
+        let zeta = spread("zeta", zeta, defaults::ZETA)?;
         let f = FrictionCompensation::parse(friction).map_err(to_py)?;
         let inner = ComputedTorque::with_omega(robot, &omega, &zeta, f).map_err(to_py)?;
         Ok(PyComputedTorque { inner, model: model.clone().unbind() })

@@ -65,7 +65,7 @@ pub(crate) fn log_to_dict<'py>(py: Python<'py>, log: Log) -> PyResult<Bound<'py,
 /// `tau_max`, `qd_max` attributes), else of the ComputedTorque's model
 /// (`lwrsim_core::sim::resolve_limits` decides).
 #[pyfunction]
-#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=1, q0=None, qd0=None, tau_max=None, qd_max=None, sensors=None, progress=None))]
+#[pyo3(signature = (reference, controller, plant, ts, duration, delay_samples=lwrsim_core::defaults::DELAY_SAMPLES, q0=None, qd0=None, tau_max=None, qd_max=None, sensors=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -230,6 +230,22 @@ fn finish<'py>(py: Python<'py>, out: lwrsim_core::Result<Log>, cause: Option<PyE
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let d = PyDict::new(m.py());
+    {
+        use lwrsim_core::defaults::*;
+        d.set_item("ts", TS)?;
+        d.set_item("settle", SETTLE)?;
+        d.set_item("delay_samples", DELAY_SAMPLES)?;
+        d.set_item("substeps", SUBSTEPS)?;
+        d.set_item("friction_epsilon", FRICTION_EPSILON)?;
+        d.set_item("pid_fc", PID_FC)?;
+        d.set_item("omega", OMEGA)?;
+        d.set_item("zeta", ZETA)?;
+        d.set_item("dwell", DWELL)?;
+        d.set_item("robot", ROBOT)?;
+    }
+    // The defaults of a run's settings (lwrsim_core::defaults), for the scenario check.
+    m.add("DEFAULTS", d)?;
     m.add_class::<PyJointTrajectory>()?;
     m.add_class::<crate::trajectory::PyFourierTrajectory>()?;
     m.add_class::<PyPid>()?;

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .._core import DEFAULTS
 from ..limits import LIMITS, check_name, quote
 from ..robot import Robot
 from .controller import CONTROLLER_FIELDS, CONTROLLER_KINDS, CONTROLLERS, _ControllerContext, _not_a_field
@@ -58,7 +59,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
 
     def robot():
         rsec = _Section(source, "robot", doc.get("robot"), {"name"})
-        rsec.string("name", default="kuka_lwr4")
+        rsec.string("name", default=DEFAULTS["robot"])
         st["robot_robot"] = _load_robot(rsec.out["name"], base_dir, "robot.name", source)
         st["robot"] = rsec.out
 
@@ -67,20 +68,20 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
                                                             "friction_epsilon", "friction_solref", "friction_solimp"})
         ptype = psec.choice("type", PLANTS, default="analytic")
         psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
-        psec.integer("substeps", default=1, minimum=1, maximum=LIMITS["max_substeps"])
+        psec.integer("substeps", default=DEFAULTS["substeps"], minimum=1, maximum=LIMITS["max_substeps"])
         psec.boolean("friction", default=True)
-        psec.number("friction_epsilon", default=1e-3, minimum=0.0, strict=True)
+        psec.number("friction_epsilon", default=DEFAULTS["friction_epsilon"], minimum=0.0, strict=True)
         tsec_doc = doc.get("timing") if isinstance(doc.get("timing"), dict) else {}
         _mujoco_friction_constraint(psec, ptype, tsec_doc.get("ts", 1e-3))
         st["plant"] = psec.out
 
     def timing():
         tsec = _Section(source, "timing", doc.get("timing"), {"ts", "duration", "settle", "delay_samples"})
-        tsec.number("ts", default=1e-3, minimum=0.0, strict=True)
-        tsec.number("settle", default=0.5, minimum=0.0)
+        tsec.number("ts", default=DEFAULTS["ts"], minimum=0.0, strict=True)
+        tsec.number("settle", default=DEFAULTS["settle"], minimum=0.0)
         if tsec.has("duration"):
             tsec.number("duration", minimum=0.0, strict=True)
-        tsec.integer("delay_samples", default=1, minimum=0, maximum=LIMITS["max_delay_samples"])
+        tsec.integer("delay_samples", default=DEFAULTS["delay_samples"], minimum=0, maximum=LIMITS["max_delay_samples"])
         st["timing"] = tsec.out
 
     def reference():
@@ -105,7 +106,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
             for i, p in enumerate(points):
                 _within_limits(refsec, "points", f"point {i + 1}", robot, p)
             _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
-            refsec.number("dwell", default=0.0, minimum=0.0)
+            refsec.number("dwell", default=DEFAULTS["dwell"], minimum=0.0)
         st["reference"], st["points"] = refsec.out, points
 
     def controller():

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
+from .._core import DEFAULTS
 from ..protocols import is_controller
 from ..robot import Robot
 from .section import _Section
@@ -41,7 +42,7 @@ def _pid_section(sec: _Section, ctx: _ControllerContext) -> None:
             _core.check_gains(key, sec.out[key])  # the core's rule for a gain
         except _core.ControlError as e:
             raise sec.error(key, str(e)) from None
-    sec.number("fc", default=50.0, minimum=0.0, strict=True)
+    sec.number("fc", default=DEFAULTS["pid_fc"], minimum=0.0, strict=True)
     if sec.out["fc"] >= 0.5 / ctx.ts:
         raise sec.error("fc", f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "
                               f"frequency {0.5 / ctx.ts:g} Hz of timing.ts")
@@ -62,8 +63,8 @@ def _computed_torque_section(sec: _Section, ctx: _ControllerContext) -> None:
         kp = sec.per_joint("kp", n, positive=True, unit="1/s^2")
         kv = sec.per_joint("kv", n, positive=True, unit="1/s")
     else:
-        omega = sec.per_joint("omega", n, positive=True, default=np.full(n, 2 * np.pi * 10), unit="rad/s")
-        zeta = sec.per_joint("zeta", n, positive=True, default=np.ones(n))
+        omega = sec.per_joint("omega", n, positive=True, default=np.full(n, DEFAULTS["omega"]), unit="rad/s")
+        zeta = sec.per_joint("zeta", n, positive=True, default=np.full(n, DEFAULTS["zeta"]))
         kp, kv = _core.gains_from_omega(omega, zeta)  # an overflowing gain is refused as unstable
     sec.choice("friction", FRICTION_COMPENSATION, default=FRICTION_COMPENSATION[0])
     _check_ctc_stability(sec, kp, kv, ctx.ts, ctx.delay, ctx.hold)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from .. import _core
+from .._core import DEFAULTS
 from ..limits import quote
 from ..robot import Robot
 from .section import _Section
@@ -123,7 +124,7 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     sec.per_joint("ka_linear", 3, positive=True, unit="m/s^2", what="coordinate")
     sec.per_joint("kv_angular", 3, positive=True, deg_key="kv_angular_deg_s", unit="rad/s", what="coordinate")
     sec.per_joint("ka_angular", 3, positive=True, deg_key="ka_angular_deg_s2", unit="rad/s^2", what="coordinate")
-    sec.number("dwell", default=0.0, minimum=0.0)
+    sec.number("dwell", default=DEFAULTS["dwell"], minimum=0.0)
     _joint_speed_limits(sec, robot, "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2")
     sec.number("approach_dwell", default=0.0, minimum=0.0)
     igm = _core.IGM_DEFAULTS
