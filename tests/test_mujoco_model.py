@@ -234,7 +234,7 @@ def test_refuses_zero_mass():
 
 
 def test_refuses_negative_armature():
-    with pytest.raises(MjcfError, match=r"joint 2 \(A2\): Ia = -1.0 is negative"):
+    with pytest.raises(MjcfError, match=r"joint 2 \(A2\): MuJoCo cannot represent this link \(Ia: Ia must be >= 0, got -1\)"):
         to_mjcf(_lwr_with(Ia=(1, -1.0)))
 
 

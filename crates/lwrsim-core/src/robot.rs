@@ -175,14 +175,14 @@ impl LinkParameters {
     /// problem, a negative drive inertia or friction coefficient, or a magnitude
     /// beyond [`bounds`]; None when physical.
     pub fn physical_problem(&self) -> Option<(&'static str, String)> {
+        if let Some(p) = self.inertial_problem() {
+            return Some(p);
+        }
         if !(bounds::MASS_MIN..=bounds::MASS_MAX).contains(&self.mass) {
             return Some((
                 "M",
                 format!("mass {} kg is outside [{:e}, {:e}] kg", self.mass, bounds::MASS_MIN, bounds::MASS_MAX),
             ));
-        }
-        if let Some(p) = self.inertial_problem() {
-            return Some(p);
         }
         for (name, v) in [("Ia", self.ia), ("Fvm", self.fvm), ("Fcm", self.fcm), ("Fvl", self.fvl), ("Fcl", self.fcl)] {
             if v < 0.0 {

@@ -68,21 +68,19 @@ def _check_robot(robot, timestep: float, integrator: str) -> str:
     if not np.all(np.isfinite(robot.gravity_vector)):
         raise MjcfError("gravity: expected a finite vector")
     chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
-    for j, (name, check) in enumerate(zip(robot.joint_names, robot.consistency())):
+    for j, name in enumerate(robot.joint_names):
         where = f"joint {j + 1} ({name})"
         if not np.all(np.isfinite(chi[j])) or not np.all(np.isfinite(robot.mdh[j])):
             raise MjcfError(f"{where}: parameters and MDH row must be finite")
-        for key_ in ("Ia", "Fvm", "Fcm", "Fvl", "Fcl"):
-            if chi[j, _P[key_]] < 0:
-                raise MjcfError(
-                    f"{where}: {key_} = {chi[j, _P[key_]]} is negative; MuJoCo's armature, damping "
-                    "and frictionloss must be >= 0"
-                )
-        problem = check.problem()
+        # The core's one rule of a physical link and drive (mass, consistency, Ia and
+        # friction >= 0, magnitudes): MuJoCo can represent nothing else.
+        problem = _core.physical_problem(chi[j])
         if problem:
+            key_, why = problem
             raise MjcfError(
-                f"{where}: MuJoCo cannot represent this link ({problem}); it needs a positive mass "
-                "and a positive definite inertia about the centre of mass that meets the triangle inequality"
+                f"{where}: MuJoCo cannot represent this link ({key_}: {why}); armature, damping and "
+                "frictionloss must be >= 0, the mass positive and the inertia about the centre of mass "
+                "positive definite, within the triangle inequality"
             )
         lo, hi, tau = robot.q_min[j], robot.q_max[j], robot.tau_max[j]
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
