@@ -233,8 +233,6 @@ def test_an_interrupted_run_stops_with_one_line_and_writes_nothing(tmp_path, sig
 
 @pytest.mark.parametrize("exc", [FileExistsError(17, "File exists", "x"), NotADirectoryError(20, "Not a directory"),
                                  PermissionError(13, "Permission denied", "/x"), OSError(36, "File name too long"),
-                                 OverflowError("int too big to convert"), MemoryError(), RecursionError("deep"),
-                                 np.linalg.LinAlgError("Eigenvalues did not converge"),
                                  _core.SimulationError("diverged"), lwrsim.ScenarioError("bad")])
 def test_the_error_boundary(capsys, monkeypatch, exc):
     def boom(args):
@@ -242,6 +240,21 @@ def test_the_error_boundary(capsys, monkeypatch, exc):
 
     monkeypatch.setattr("lwrsim.cli._cmd_list", boom)
     refused(capsys, "list")
+
+
+@pytest.mark.parametrize("exc", [OverflowError("int too big to convert"), MemoryError(), RecursionError("deep"),
+                                 np.linalg.LinAlgError("Eigenvalues did not converge"), ValueError("plain")])
+def test_anything_else_at_the_boundary_is_a_bug(capsys, monkeypatch, exc):
+    """Every size is bounded and every input checked before use, so these reach
+    the boundary only through a bug: reported as one (lwrsim.errors.USER_ERRORS)."""
+    from lwrsim.cli import BUG_REPORT
+
+    def boom(args):
+        raise exc
+
+    monkeypatch.setattr("lwrsim.cli._cmd_list", boom)
+    rc, out, err = cli(capsys, "list")
+    assert rc == 1 and "Traceback" in err and err.rstrip().endswith(BUG_REPORT)
 
 
 def test_interrupt_at_the_boundary(capsys, monkeypatch):

@@ -201,10 +201,20 @@ def test_scenario_errors_name_the_field(tmp_path):
     check({"type": "python"}, r"controller.object': missing")
     check({"type": "python", "object": "mine.py"}, "module:attribute")
     check({"type": "python", "object": "nowhere.py:X"}, "no such file")
-    check({"type": "python", "object": "mine.py:Nope"}, "has no attribute 'Nope'")
-    check({"type": "python", "object": "no_such_module_xyz:f"}, "cannot import module")
-    check({"type": "python", "object": "numpy:pi"}, "has no command")
+    check({"type": "python", "object": "mine.py:Not-a-name"}, "is not a Python name")
+    check({"type": "python", "object": "no such/module:f"}, "neither a module name")
     check({"type": "python", "object": "mine.py:PDGravity", "kp": 1.0}, "controller.kp': not a python-controller field")
+
+    # Reading a scenario never imports its code: what only an import can tell is
+    # refused when a run starts, naming the field, before anything is called.
+    def refused_at_run(controller, message):
+        sc = Scenario.from_dict(dict(base, controller=controller), base_dir=tmp_path)  # checked, nothing imported
+        with pytest.raises(ScenarioError, match=f"controller.object': .*{message}"):
+            lwrsim.run(sc, timing__duration=0.05)
+
+    refused_at_run({"type": "python", "object": "mine.py:Nope"}, "has no attribute 'Nope'")
+    refused_at_run({"type": "python", "object": "no_such_module_xyz:f"}, "cannot import module")
+    refused_at_run({"type": "python", "object": "numpy:pi"}, "has no command")
     check({"type": "pid", "kp": 1, "ki": 0, "kd": 1, "object": "mine.py:PDGravity"}, "not a PID field")
     ok = Scenario.from_dict(dict(base, controller={"type": "python", "object": "mine.py:PDGravity"}), base_dir=tmp_path)
     assert ok["controller"]["object"] == "mine.py:PDGravity"
@@ -231,7 +241,10 @@ def test_command_line_runs_a_python_controller(tmp_path):
                            "--set", "controller.object=broken.py:command", "--set", "timing.duration=0.3",
                            "--out", str(tmp_path / "broken")], capture_output=True, text=True)
     assert proc.returncode == 2
-    assert proc.stderr.startswith("lwrsim: error: at t = 0.101000 s: controller raised RuntimeError: sensor fusion diverged")
+    # Running a scenario that names code says which code it loads, first.
+    loading, rest = proc.stderr.split("\n", 1)
+    assert loading == f"lwrsim: loading Python controller code: {tmp_path / 'broken.py'} (broken.py:command)"
+    assert rest.startswith("lwrsim: error: at t = 0.101000 s: controller raised RuntimeError: sensor fusion diverged")
     assert "Traceback" in proc.stderr and "broken.py" in proc.stderr
 
 

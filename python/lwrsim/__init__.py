@@ -37,6 +37,7 @@ from .batch import (
     uniform,
 )
 from .compare import Comparison, compare
+from .errors import LwrsimError
 from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
 from .identify import Identification, IdentificationError, Measurements, identify
 from .results import Result
@@ -48,6 +49,7 @@ from .viz import RunDirError, load_run
 
 __all__ = [
     "__version__",
+    "LwrsimError",
     "Robot",
     "RobotFileError",
     "UrdfError",

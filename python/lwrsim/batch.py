@@ -25,6 +25,7 @@ import itertools
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .errors import LwrsimError, UsageError
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from .scenario import Scenario, ScenarioError
 
@@ -53,7 +55,7 @@ _KEY_ERRORS = ("unknown field", "unknown section", "expected section.field", "is
                "expected a table")
 
 
-class BatchError(ValueError):
+class BatchError(LwrsimError, ValueError):
     """A study refused before any run: names the variation, the key and the limit."""
 
 
@@ -395,7 +397,7 @@ class Batch:
         if log is None:
             why = ("the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
                    if self.keep == "summary" else f"run {i} has no log (status {self.table['status'].iloc[i]})")
-            raise ValueError(f"run {i}: no log: {why}")
+            raise UsageError(f"run {i}: no log: {why}")
         prep: _Prepared = self._runs[i]
         arrays = {k: np.asarray(v) for k, v in log.items()}
         extra = dict(prep.extra)
@@ -451,6 +453,7 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
 
         return run_on_ray(base, variations, workers=workers, keep=keep, progress=progress,
                           address=ray_address, start=start)
+    workers = cap_workers(workers)
     runs = resolve(base, variations)
     rows_bytes = 0
     if every:
@@ -532,6 +535,16 @@ class _Run:
 @dataclass
 class _Refused:
     message: str
+
+
+def cap_workers(workers: int | None) -> int | None:
+    """At most one worker thread per core: more only queue on the same cores (and
+    each thread costs a stack and, on MuJoCo, a model's data). Says so when it caps."""
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > cores:
+        warnings.warn(f"workers: {workers} asked, capped at the {cores} cores of this machine", stacklevel=3)
+        return cores
+    return workers
 
 
 def execute(runs: list, variations: list[dict], workers: int | None, every: int,

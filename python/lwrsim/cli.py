@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
+from .errors import USER_ERRORS, UsageError
 from .robot import PARAMS_PER_JOINT, Robot, builtin_robots
 from .scenario import PLANTS, Scenario, ScenarioError, builtin_scenarios
 from .viz import commands as viz_commands
@@ -63,7 +64,7 @@ def _robot_with_chain(args) -> Robot:
     """The robot argument; a URDF read between --base and --tip when given."""
     if args.base or args.tip:
         if not str(args.robot).lower().endswith(".urdf"):
-            raise ValueError("--base and --tip apply to a URDF robot only")
+            raise UsageError("--base and --tip apply to a URDF robot only")
         return Robot.from_urdf(args.robot, base=args.base, tip=args.tip)
     return Robot.load(args.robot)
 
@@ -77,13 +78,18 @@ def _cmd_robot(args) -> int:
 def _cmd_export(args) -> int:
     robot = _robot_with_chain(args)
     if not (args.urdf or args.mjcf):
-        raise ValueError("export: give --urdf FILE and/or --mjcf FILE")
-    if args.urdf:
-        print(f"URDF written to {robot.to_urdf(args.urdf)}")
-    if args.mjcf:
-        from .plants.mjcf import write_mjcf
+        raise UsageError("export: give --urdf FILE and/or --mjcf FILE")
+    from .plants.mjcf import write_mjcf
+    from .rundir import output_files
+    from .urdf import write_urdf
 
-        print(f"MJCF written to {write_mjcf(robot, args.mjcf)}")
+    targets = [(kind, Path(f)) for kind, f in (("URDF", args.urdf), ("MJCF", args.mjcf)) if f]
+    # Both files or neither: each written to a temporary sibling, renamed together at the end.
+    with output_files([path for _, path in targets], args.force) as tmps:
+        for (kind, _), tmp in zip(targets, tmps):
+            (write_urdf if kind == "URDF" else write_mjcf)(robot, tmp, force=True)
+    for kind, path in targets:
+        print(f"{kind} written to {path}")
     return 0
 
 
@@ -91,7 +97,7 @@ def _cmd_fk(args) -> int:
     robot = Robot.load(args.robot)
     q = np.array(args.q, dtype=float)
     if q.size != robot.dof:
-        raise ValueError(f"fk: {robot.name} has {robot.dof} joints, got {q.size} values")
+        raise UsageError(f"fk: {robot.name} has {robot.dof} joints, got {q.size} values")
     if args.deg:
         q = np.radians(q)
     x = _clean(robot.pose(q))
@@ -303,7 +309,7 @@ def _cmd_ik(args) -> int:
     else:
         seed = np.array(args.seed, dtype=float)
         if seed.size != robot.dof:
-            raise ValueError(f"ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
+            raise UsageError(f"ik: {robot.name} has {robot.dof} joints, --seed got {seed.size} values")
         if args.deg:
             seed = np.radians(seed)
     q, rep = robot.igm(x, seed, objective=args.objective)
@@ -324,7 +330,10 @@ def _cmd_ik(args) -> int:
 def _cmd_identify(args) -> int:
     from .identify import Measurements
 
-    # IdentificationError is a ValueError: main() reports it as the other commands' errors.
+    if args.out:
+        from .rundir import check_target
+
+        check_target(args.out, args.force)  # refused before the fit, not after it
     robot = Robot.load(args.robot)
     data = Measurements.load(args.data).select(start=args.start, step=args.step)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
@@ -337,19 +346,22 @@ def _cmd_identify(args) -> int:
     ident = identify_measurements(robot, data, side=args.side, what=args.what, method=args.method)
     print(ident.table())
     if args.out:
-        written = ident.write(args.out, robot=robot, data=data)
+        written = ident.write(args.out, robot=robot, data=data, force=args.force)
         print(f"written: {', '.join(str(p) for p in written)}")
     return 0
 
 
 def _cmd_excite(args) -> int:
-    from .identification.excitation import design, write_excitation
+    from .identification.excitation import check_excitation_output, design, write_excitation
+    from .rundir import check_target
 
+    out = check_target(Path(args.out) if args.out else _default_out("excitation"), args.force)
+    check_excitation_output(args.periods, args.ts, args.period)  # before the design, not after it
     robot = Robot.load(args.robot)
     traj, info = design(robot, period=args.period, harmonics=args.harmonics, speed=args.speed,
                         acceleration=args.acceleration, margin=args.margin, side=args.side, seed=args.seed)
-    out = Path(args.out) if args.out else _default_out("excitation")
-    written = write_excitation(traj, robot, info, out, periods=args.periods, ts=args.ts, plant=args.plant)
+    written = write_excitation(traj, robot, info, out, periods=args.periods, ts=args.ts, plant=args.plant,
+                               force=args.force)
     print(f"excitation for {robot.name}: {args.harmonics} harmonics, period {args.period:g} s, {args.periods} periods")
     print(f"condition number of the {args.side}-side base regressor ({info['base_parameters']} parameters): "
           f"{info['condition_initial']:.4g} at the random start, {info['condition']:.4g} optimised ({info['optimizer']})")
@@ -377,6 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("robot", help="built-in name, robot TOML file or URDF")
     ex.add_argument("--urdf", metavar="FILE", help="URDF file to write (reads back exactly into lwrsim)")
     ex.add_argument("--mjcf", metavar="FILE", help="MuJoCo MJCF file to write")
+    ex.add_argument("--force", action="store_true", help="replace existing files (never a file of a run directory)")
     ex.set_defaults(func=_cmd_export)
     for sp in (r, ex):
         sp.add_argument("--base", default=None, help="URDF only: the base link (default: the root link)")
@@ -462,6 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--step", type=int, default=2, help="use every STEP-th sample (default 2)")
     idf.add_argument("--out", default=None,
                      help="directory for robot.toml (consistent), identification.json and the figures")
+    idf.add_argument("--force", action="store_true", help="replace a previous output in --out")
     idf.set_defaults(func=_cmd_identify)
     viz_commands.add_commands(sub)  # animate, view, report
 
@@ -480,6 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     exc.add_argument("--ts", type=float, default=1e-3, help="sample period of trajectory.csv and the scenario (s)")
     exc.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant of the scenario (default mujoco)")
     exc.add_argument("--out", default=None, help="output directory (default runs/excitation-TIMESTAMP)")
+    exc.add_argument("--force", action="store_true", help="replace a previous output in --out")
     exc.set_defaults(func=_cmd_excite)
 
     sw = sub.add_parser("sweep", help="run a study (a scenario and its variations) on every core or a Ray cluster")
@@ -493,26 +508,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _error_types() -> tuple[type[BaseException], ...]:
-    """What the commands report as `lwrsim: error: ...` (exit 2): the project's own
-    errors (all ValueError or RuntimeError: robot, scenario, limit, output, IGM,
-    identification, simulation, MuJoCo), and what bad input or a bad output place
-    raises underneath: OSError (files, disk full, names too long), MemoryError,
-    OverflowError, RecursionError (absurdly nested files), LinAlgError."""
-    return (ValueError, RuntimeError, OSError, MemoryError, OverflowError, RecursionError,
-            np.linalg.LinAlgError)
+BUG_REPORT = ("lwrsim: internal error: the traceback above is a bug in lwrsim, not a mistake in your input; "
+              "please report it with the command that gave it")
 
 
 def _describe(e: BaseException) -> str:
     if isinstance(e, OSError) and e.strerror:
         where = f"{e.filename}: " if e.filename is not None else ""
         text = f"{where}{e.strerror}"
-    elif isinstance(e, RecursionError):
-        text = f"the input is nested too deeply to be read ({e})"
-    elif isinstance(e, MemoryError):
-        text = f"out of memory{': ' + str(e) if str(e) else ''} (see the limits in docs/scenario-file.md)"
-    elif isinstance(e, np.linalg.LinAlgError):
-        text = f"linear algebra failed on this input ({e}): the model is ill-conditioned"
     else:
         text = str(e) or type(e).__name__
     # A message never echoes megabytes of input.
@@ -529,8 +532,9 @@ def _warning_line(message, category, filename, lineno, line=None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The command line; every error a user can cause ends here as one line on
-    stderr and exit status 2, Ctrl-C as one line and 130, never a traceback."""
+    """The command line; every error a user can cause (lwrsim.errors.USER_ERRORS)
+    ends here as one line on stderr and exit status 2, Ctrl-C as one line and
+    130; any other exception is a bug: its traceback, a line saying so, status 1."""
     import signal
     import warnings
 
@@ -546,11 +550,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lwrsim: interrupted", file=sys.stderr)
         return 130
-    except _error_types() as e:
-        # One line per mistake (a scenario file reports all of its mistakes at once).
+    except USER_ERRORS as e:
+        # The one error boundary (lwrsim.errors): the package's errors, the core's and
+        # the system's, one line per mistake (a scenario file reports all at once).
         for line in _describe(e).splitlines() or [""]:
             print(f"lwrsim: error: {line}", file=sys.stderr)
         return 2
+    except Exception:
+        # Anything else is a bug: said so, with its traceback, never as a user's error.
+        import traceback
+
+        traceback.print_exc()
+        print(BUG_REPORT, file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -32,11 +32,38 @@ def _ray():
     return ray
 
 
+CONNECT_TIMEOUT = 5.0
+"""Seconds a Ray head's address is given to answer before the study is refused
+(Ray itself retries an unreachable head for minutes)."""
+
+
+def check_address(address: str | None) -> None:
+    """Refuses, within CONNECT_TIMEOUT, a head address ("host:port" or
+    "ray://host:port") where nothing answers. None, "auto" and "local" are Ray's own."""
+    import socket
+
+    if address in (None, "auto", "local"):
+        return
+    assert address is not None
+    hostport = address.split("://", 1)[1] if "://" in address else address
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise B.BatchError(f"--ray {address!r}: expected 'auto', 'local' or the head's address HOST:PORT "
+                           "(e.g. 10.0.0.2:6379 or ray://10.0.0.2:10001)")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT):
+            pass
+    except OSError as e:
+        raise B.BatchError(f"--ray {address!r}: no Ray head answers there within {CONNECT_TIMEOUT:g} s "
+                           f"({e.strerror or e}): start one (ray start --head) or give its address") from None
+
+
 def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
                progress: Callable[[int], Any] | None, address: str | None, start: float) -> B.Batch:
     """address: None (a Ray already initialised here, else a local one), "auto"
     (the cluster this machine belongs to) or the head's address ("host:6379",
     "ray://host:10001"). workers: at most this many tasks at once."""
+    check_address(address)
     ray = _ray()
     every = B._parse_keep(keep)
     # Everything checked here first, as for the local backend: bad keys never reach the cluster.

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import UsageError
 from .results import Result, _write_text, write_figures
 from .run import apply_overrides, as_scenario, run
 from .rundir import check_target, output_directory
@@ -31,15 +32,16 @@ class Comparison:
     def figures(self) -> dict[str, Figure]:
         return comparison_figures(self)
 
-    def report(self, out: str | Path | None = None) -> Path:
-        """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html)."""
+    def report(self, out: str | Path | None = None, force: bool = False) -> Path:
+        """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html);
+        an existing file is replaced only with force=True."""
         from .viz.report import ReportError, comparison_report
 
         if out is not None:
-            return comparison_report(self, Path(out))
+            return comparison_report(self, Path(out), force)
         if self.out_dir is None:
             raise ReportError("no output file: give out= (the comparison has no output directory)")
-        return comparison_report(self, Path(self.out_dir) / "report.html")
+        return comparison_report(self, Path(self.out_dir) / "report.html", force)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """comparison.json, the figures and one run directory per plant, in a
@@ -61,7 +63,7 @@ def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analyti
     """Runs `scenario` on both plants (same reference, controller, timing) and
     measures their differences, signal by signal and joint by joint."""
     if len(plants) != 2 or plants[0] == plants[1]:
-        raise ValueError(f"compare needs two different plants, got {plants!r}")
+        raise UsageError(f"compare needs two different plants, got {plants!r}")
     base = apply_overrides(as_scenario(scenario), None, settings)
     if out is not None:
         check_target(out, force)  # refused before anything runs

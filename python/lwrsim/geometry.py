@@ -14,6 +14,7 @@ import numpy as np
 
 from . import _core
 from ._core import CartesianReference, CartesianTrajectory, IgmError
+from .errors import UsageError
 
 __all__ = ["IgmError", "IgmReport", "CartesianTrajectory", "CartesianReference", "igm", "reach"]
 
@@ -44,12 +45,12 @@ def igm(robot, target, q_seed, *, tol_p: float | None = None, tol_o: float | Non
     target = _real("target", target)
     q_seed = _real("q_seed", q_seed)
     if target.shape == (4, 4) and not np.array_equal(target[3], [0.0, 0.0, 0.0, 1.0]):
-        raise ValueError(f"target: a 4x4 transform's last row must be [0 0 0 1], got {target[3].tolist()}")
+        raise UsageError(f"target: a 4x4 transform's last row must be [0 0 0 1], got {target[3].tolist()}")
     for name, v, lo in (("max_iter", max_iter, 0), ("restarts", restarts, 0)):
         if v is None:
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= 1_000_000:
-            raise ValueError(f"{name}: expected an integer in [{lo}, 1000000], got {v!r}")
+            raise UsageError(f"{name}: expected an integer in [{lo}, 1000000], got {v!r}")
     q, rep = _core.igm(robot, target, q_seed, tol_p=tol_p, tol_o=tol_o,
                        max_iter=max_iter, damping=damping, sigma_threshold=sigma_threshold,
                        null_gain=null_gain, objective=objective, restarts=restarts)
@@ -60,7 +61,7 @@ def _real(name: str, x) -> np.ndarray:
     """x as a float array; complex input is refused, not truncated to its real part."""
     a = np.asarray(x)
     if np.iscomplexobj(a):
-        raise ValueError(f"{name}: expected real numbers, got a complex array")
+        raise UsageError(f"{name}: expected real numbers, got a complex array")
     return a.astype(float, copy=False)
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import LwrsimError
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
 
 # Friction and offset parameters: with what="friction" only these are identified,
@@ -41,7 +42,7 @@ _STRUCTURAL_ZERO = 1e-9
 _RANK_RTOL = 1e-8
 
 
-class IdentificationError(ValueError):
+class IdentificationError(LwrsimError, ValueError):
     """Data or options that cannot give an identification; the message says why."""
 
 
@@ -64,16 +65,15 @@ class Measurements:
     def load(cls, path: str | Path) -> Measurements:
         """An .npz file with arrays `times`, `positions`, `velocities`,
         `accelerations`, `torques` (the layout of tests/data/README.md)."""
+        from .npzread import read_npz
+
         path = Path(path)
-        try:
-            data = np.load(path)
-        except (OSError, ValueError) as e:
-            raise IdentificationError(f"{path}: cannot be read as an .npz file: {e}") from None
+        data = read_npz(path, IdentificationError)  # sizes and dtypes checked before anything is allocated
         keys = ("times", "positions", "velocities", "accelerations", "torques")
-        missing = [k for k in keys if k not in data.files]
+        missing = [k for k in keys if k not in data]
         if missing:
             raise IdentificationError(
-                f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data.files)})")
+                f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data) or 'none'})")
         t, q, qd, qdd, tau = (np.asarray(data[k], dtype=float) for k in keys)
         m = cls(t, q, qd, qdd, tau, source=str(path))
         m.check()
@@ -272,24 +272,26 @@ class Identification:
             }
         return out
 
-    def write(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None) -> list[Path]:
-        """identification.json in `out`, and with the data, identification.png
-        (held-out block: measured and predicted torques, and the residuals)."""
+    def write(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None,
+              force: bool = False) -> list[Path]:
+        """identification.json in the directory `out`, and with the data,
+        identification.png (held-out block: measured and predicted torques, and
+        the residuals). The directory is written whole or not at all
+        (lwrsim.rundir); a previous output there is replaced only with force."""
+        from .rundir import output_directory
+
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
         report = self.to_dict()
         if data is not None:
             report["data"] = data.source
-        path = out / "identification.json"
-        path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-        written.append(path)
-        if robot is not None and data is not None:
-            fig = figure(self, robot, data)
-            path = out / "identification.png"
-            fig.savefig(path, dpi=110)
-            written.append(path)
-        return written
+        text = json.dumps(report, indent=2, allow_nan=False) + "\n"
+        names = ["identification.json"]
+        with output_directory(out, "identification", force) as tmp:
+            (tmp / "identification.json").write_text(text)
+            if robot is not None and data is not None:
+                figure(self, robot, data).savefig(tmp / "identification.png", dpi=110)
+                names.append("identification.png")
+        return [out / n for n in names]
 
 
 # --- the method ---------------------------------------------------------------------

@@ -17,7 +17,7 @@ import numpy as np
 
 from .limits import check_figure_size
 from .robot import Robot
-from .rundir import output_directory, umask
+from .rundir import OutputError, output_directory, umask
 from .scenario import Scenario
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
@@ -154,6 +154,37 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     return out
 
 
+def rerunnable_scenario(sc: Scenario, out: Path) -> dict:
+    """The resolved scenario as an output directory keeps it: the robot files it
+    names are copied beside it (robot.toml, model_error_robot.toml), and so is a
+    Python controller's .py file, each named relative to it, so `lwrsim run
+    DIR/scenario.toml` reruns this run, bit for bit, from any folder. (A
+    controller module named by a dotted name is not copied: the rerun imports it
+    from wherever it is installed.)"""
+    doc = json.loads(json.dumps(sc.resolved))  # a deep copy of plain data
+    for section, key, stem in (("robot", "name", "robot"), ("model_error", "robot", "model_error_robot")):
+        name = doc.get(section, {}).get(key)
+        if not name:
+            continue
+        robot = sc.loaded_robot(section)
+        assert robot is not None  # the section names a robot
+        src = Path(robot.source)
+        if src.is_file():
+            copy = f"{stem}{src.suffix or '.toml'}"  # robot.urdf for a robot read from a URDF
+            _atomic_write(out / copy, lambda tmp, src=src: shutil.copyfile(src, tmp))
+            doc[section][key] = copy
+    controller = doc.get("controller", {})
+    spec = controller.get("object") if controller.get("type") == "python" else None
+    if spec:
+        module, attr = spec.split(":")  # checked by the scenario check
+        if module.endswith(".py"):
+            src = Path(module) if Path(module).is_absolute() else Path(sc.base_dir) / module
+            copy = Path(module).name  # a .py name: never one of the run's own files
+            _atomic_write(out / copy, lambda tmp, src=src: shutil.copyfile(src, tmp))
+            controller["object"] = f"{copy}:{attr}"
+    return doc
+
+
 @dataclass
 class Result:
     """What a run produced. Arrays are in `arrays` (also as attributes: result.q,
@@ -193,36 +224,21 @@ class Result:
 
     def animate(self, out: str | Path | None = None, **options) -> Path:
         """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
-        RUN_DIR/animation.mp4). options: fps, speed, size (see lwrsim.viz.animate)."""
+        RUN_DIR/animation.mp4). options: fps, speed, size, force (see lwrsim.viz.animate)."""
         from .viz.animate import animate
 
         return animate(self, out, **options)
 
-    def report(self, out: str | Path | None = None) -> Path:
-        """Writes the self-contained HTML report (default RUN_DIR/report.html)."""
+    def report(self, out: str | Path | None = None, force: bool = False) -> Path:
+        """Writes the self-contained HTML report (default RUN_DIR/report.html);
+        an existing file is replaced only with force=True."""
         from .viz.report import report
 
-        return report(self, out)
+        return report(self, out, force)
 
     def rerunnable_scenario(self, out: Path) -> dict:
-        """The resolved scenario as the run directory keeps it: the robot files it
-        names are copied beside it (robot.toml, model_error_robot.toml) and named
-        relative to it, so `lwrsim run DIR/scenario.toml` reruns this run, bit for
-        bit, from any folder."""
-        doc = json.loads(json.dumps(self.scenario.resolved))  # a deep copy of plain data
-        sc = self.scenario
-        for section, key, stem in (("robot", "name", "robot"), ("model_error", "robot", "model_error_robot")):
-            name = doc.get(section, {}).get(key)
-            if not name:
-                continue
-            robot = sc.loaded_robot(section)
-            assert robot is not None  # the section names a robot
-            src = Path(robot.source)
-            if src.is_file():
-                copy = f"{stem}{src.suffix or '.toml'}"  # robot.urdf for a robot read from a URDF
-                _atomic_write(out / copy, lambda tmp, src=src: shutil.copyfile(src, tmp))
-                doc[section][key] = copy
-        return doc
+        """The resolved scenario as the run directory keeps it (`rerunnable_scenario`)."""
+        return rerunnable_scenario(self.scenario, out)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
@@ -243,7 +259,7 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         for key, value in self.arrays.items():
             if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
-                raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
+                raise OutputError(f"refusing to write a run with non-finite values in {key!r}")
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
@@ -288,7 +304,7 @@ class Result:
         path = Path(path)
         for key, value in self.arrays.items():
             if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
-                raise ValueError(f"refusing to write a run with non-finite values in {key!r}")
+                raise OutputError(f"refusing to write a run with non-finite values in {key!r}")
         variables = {"joint_names": np.array(self.robot.joint_names, dtype=object), **self.arrays}
 
         def mat(tmp):
@@ -320,7 +336,7 @@ def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: i
 def _write_reference_files(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int) -> None:
     for key, value in arrays.items():
         if not np.all(np.isfinite(value)):
-            raise ValueError(f"refusing to write a reference with non-finite values in {key!r}")
+            raise OutputError(f"refusing to write a reference with non-finite values in {key!r}")
     names = robot.joint_names
     header = ["t"] + [f"{s}_{nm}" for s in ("q_d", "qd_d", "qdd_d") for nm in names]
     columns = [arrays["t"], arrays["q_d"], arrays["qd_d"], arrays["qdd_d"]]

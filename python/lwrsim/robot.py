@@ -18,6 +18,7 @@ import numpy as np
 from . import _core
 from . import data as data_files
 from . import geometry as _geometry
+from .errors import LwrsimError, UsageError
 from .limits import quote as _quote
 from .tomlread import read_toml
 
@@ -37,7 +38,7 @@ Side = Literal["motor", "link"]
 _CONSISTENCY_RTOL = 1e-9
 
 
-class RobotFileError(ValueError):
+class RobotFileError(LwrsimError, ValueError):
     """A robot file (or robot description) that cannot be used, and why."""
 
 
@@ -417,11 +418,12 @@ class Robot(_core.Robot):
                        robot.gravity_vector, robot.base, robot.tool)
         return cls._build(model, robot.info)
 
-    def to_urdf(self, path: str | Path) -> Path:
-        """Writes this robot as a URDF file that reads back exactly (docs/urdf.md)."""
+    def to_urdf(self, path: str | Path, force: bool = False) -> Path:
+        """Writes this robot as a URDF file that reads back exactly (docs/urdf.md);
+        an existing file is replaced only with force=True."""
         from .urdf import write_urdf
 
-        return write_urdf(self, path)
+        return write_urdf(self, path, force)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> Robot:
@@ -503,7 +505,7 @@ class Robot(_core.Robot):
             for j, c in enumerate(new.consistency()):
                 problem = c.problem()
                 if problem:
-                    raise ValueError(f"joint {j + 1} ({self.joint_names[j]}): physically inconsistent link: {problem}")
+                    raise UsageError(f"joint {j + 1} ({self.joint_names[j]}): physically inconsistent link: {problem}")
         return new
 
     def consistency_of(self, chi) -> list[InertiaCheck]:
@@ -549,7 +551,7 @@ class Robot(_core.Robot):
         samples = samples or max(20 * p // n, 100)
         if samples * n < 2 * p:
             # Fewer equations than twice the unknowns: the rank found is that of too few rows.
-            raise ValueError(f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
+            raise UsageError(f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
                              f"use at least {-(-2 * p // n)}")
         rng = np.random.default_rng(seed)
         q = self.random_configurations(samples, rng)

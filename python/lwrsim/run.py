@@ -12,6 +12,7 @@ import numpy as np
 from . import _core
 from . import run_extras as extras
 from ._core import rotation_to_bryant
+from .controllers import describe
 from .protocols import NativePlant
 from .results import Result, summarize
 from .robot import Robot
@@ -306,6 +307,8 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
         cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
         arrays.update(cart_arrays)
         extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
+    if user_controller is not None:  # the saved scenario describes the run that ran
+        sc = sc.with_given_controller(describe(user_controller))
     result = Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                     mjcf=getattr(plant_obj, "mjcf", None))
     if out is not None:

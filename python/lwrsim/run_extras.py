@@ -7,10 +7,11 @@ from __future__ import annotations
 import math
 
 from . import _core
-from .controllers import describe, instantiate, load_object, wrap
+from .controllers import describe, load_controller, wrap
+from .errors import ControllerObjectError
 from .loads import core_wrenches, with_payload
 from .robot import Robot
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError
 
 
 def plant_robot(scenario: Scenario, robot: Robot) -> Robot:
@@ -27,8 +28,18 @@ def controller_model(scenario: Scenario, robot: Robot) -> Robot:
 
 def python_controller(scenario: Scenario, model: Robot, user=None):
     c = scenario["controller"]
+    if user is None and "given_as_object" in c:
+        raise ScenarioError(
+            f"{scenario.source}: field 'controller.given_as_object': this run's controller was handed to "
+            f"lwrsim.run as a Python object ({c['given_as_object']}), which a file cannot name: rerun it with "
+            "lwrsim.run(scenario, controller=...), or name the controller in the scenario "
+            '(controller.object = "module:attribute" or "file.py:attribute")')
     if user is None:
-        user = instantiate(load_object(c["object"], scenario.base_dir), c.get("params"))
+        # The one place a scenario's code is imported: when a run starts.
+        try:
+            user = load_controller(c["object"], c.get("params"), scenario.base_dir)
+        except ControllerObjectError as e:
+            raise ScenarioError(f"{scenario.source}: field 'controller.object': {e}") from None
     return wrap(user, model.dof, model)
 
 
@@ -36,7 +47,9 @@ def controller_name(scenario: Scenario, user) -> str:
     if user is not None:
         return f"python ({describe(user)})"
     c = scenario["controller"]
-    return f"python ({c['object']})" if c["type"] == "python" else c["type"]
+    if c["type"] != "python":
+        return c["type"]
+    return f"python ({c.get('object') or c.get('given_as_object')})"
 
 
 def add_wrenches(scenario: Scenario, plant) -> None:

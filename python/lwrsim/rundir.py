@@ -1,4 +1,6 @@
-"""The one writer of output directories (runs, comparisons, references).
+"""The one writer of outputs: directories (runs, comparisons, references,
+studies, identifications, excitations) and files (exported URDF/MJCF, reports,
+videos, stills). Every command that writes goes through it.
 
 A directory is written into a hidden temporary sibling (``.NAME.partial-XXXX``)
 and renamed into place when every file is in it: a reader, or a run killed
@@ -10,6 +12,14 @@ lwrsim from any other directory:
 - a target holding a previous output is replaced only with ``force=True``;
 - anything else (a file, a non-empty directory that is not an output) is refused.
 
+A file (`output_files`) is written the same way: into a hidden temporary
+sibling (``.NAME.partial-XXXX``), renamed onto its name when the writing has
+finished; several files of one command are renamed together, after all of them
+are written (all or none). An existing file is replaced only with ``force=True``,
+and never a file an lwrsim output directory holds (its marker lists them: a run's
+robot.toml or scenario.toml replaced by an export would leave a run that no
+longer loads).
+
 Files get the mode the umask allows (0666 & ~umask), directories 0777 & ~umask,
 as any file a program writes.
 """
@@ -20,14 +30,16 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+
+from .errors import LwrsimError
 
 MARKER = ".lwrsim-run"
 
 
-class OutputError(ValueError):
+class OutputError(LwrsimError, ValueError):
     """An output directory that cannot be written, and why (names the path)."""
 
 
@@ -84,7 +96,8 @@ def output_directory(out: str | Path, kind: str, force: bool = False) -> Iterato
     try:
         os.chmod(tmp, 0o777 & ~umask())  # mkdtemp makes 0700
         yield tmp
-        (tmp / MARKER).write_text(json.dumps({"kind": kind}) + "\n")
+        files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+        (tmp / MARKER).write_text(json.dumps({"kind": kind, "files": files}) + "\n")
         _move_into_place(tmp, check_target(out, force))
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -110,3 +123,81 @@ def _move_into_place(tmp: Path, out: Path) -> None:
         os.rename(old, out)
         raise
     shutil.rmtree(old, ignore_errors=True)
+
+
+# The files of an output written before the marker listed them.
+_OUTPUT_FILES = {MARKER, "scenario.toml", "summary.json", "timeseries.npz", "timeseries.csv", "robot.toml", "robot.urdf",
+                 "model_error_robot.toml", "versions.json", "model.xml", "comparison.json", "study.toml", "table.csv",
+                 "table.parquet", "reference.npz", "reference.csv", "identification.json", "excitation.toml",
+                 "trajectory.csv"}
+
+
+def _output_member(path: Path) -> Path | None:
+    """The lwrsim output directory that holds `path` as one of its own files, if any."""
+    for parent in path.parents:
+        if is_output(parent):
+            try:
+                listed = set(json.loads((parent / MARKER).read_text()).get("files", []))
+            except (OSError, ValueError, AttributeError):
+                listed = set()
+            rel = str(path.relative_to(parent))
+            return parent if rel in listed or rel in _OUTPUT_FILES or path.name == MARKER else None
+    return None
+
+
+def check_file(out: str | Path, force: bool = False) -> Path:
+    """Refuses, before any work is done, a file target that would be refused at
+    the end: a directory, an existing file without `force`, a file of an lwrsim
+    output directory (even with force), a folder that cannot be written."""
+    out = Path(out)
+    if out.name in ("", ".", ".."):
+        raise OutputError(f"{out}: an output file needs a name")
+    if out.is_dir() and not out.is_symlink():
+        raise OutputError(f"{out}: is a directory (expected a file name)")
+    owner = _output_member(Path(os.path.abspath(out)))
+    if owner is not None:
+        raise OutputError(f"{out}: is one of the files of the lwrsim output {owner} (replacing it would break that "
+                          "output): choose another file (nothing was written)")
+    if (out.exists() or out.is_symlink()) and not force:
+        raise OutputError(f"{out}: exists: pass --force (force=True) to replace it (nothing was written)")
+    existing = out.parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{existing}: exists and is not a directory")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise OutputError(f"{existing}: not writable")
+    return out
+
+
+@contextmanager
+def output_files(targets: Sequence[str | Path], force: bool = False) -> Iterator[list[Path]]:
+    """Yields one temporary path per target (a hidden sibling, suffix kept) to
+    write into; when the block ends without an exception, every target is checked
+    again and the temporary files are renamed onto them, together. On any
+    exception, or a signal turned into one, the temporary files are removed and
+    the targets are left as they were (all or none)."""
+    paths = [check_file(t, force) for t in targets]
+    if len({os.path.abspath(p) for p in paths}) != len(paths):
+        raise OutputError(f"the same file is named twice: {', '.join(str(p) for p in paths)}")
+    tmps: list[Path] = []
+    try:
+        for p in paths:
+            try:
+                p.parent.mkdir(parents=True, exist_ok=True)
+            except FileExistsError:
+                raise OutputError(f"{p.parent}: exists and is not a directory") from None
+            fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.partial-", suffix=p.suffix, dir=p.parent)
+            os.close(fd)
+            tmps.append(Path(tmp))
+            os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600: the usual mode
+        yield list(tmps)
+        for p in paths:
+            check_file(p, force)
+        for tmp, p in zip(tmps, paths):
+            os.replace(tmp, p)
+    except BaseException:
+        for tmp in tmps:
+            if tmp.exists():
+                tmp.unlink()
+        raise

@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # the checker reads the module itself
 else:
     B = importlib.import_module(".batch", __package__)
 
+from .limits import check_name, quote
 from .tomlread import read_toml
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
@@ -87,6 +88,9 @@ class Study:
         name = doc.get("name")
         if not isinstance(name, str) or not name:
             raise err("name", "missing or not a string")
+        problem = check_name(name)  # the name becomes part of the study directory's path, as a scenario's
+        if problem:
+            raise err("name", problem)
         sc_doc = doc.get("scenario")
         if isinstance(sc_doc, dict):
             sc = Scenario.from_dict(sc_doc, source=f"{source} [scenario]", base_dir=base_dir)
@@ -110,8 +114,8 @@ class Study:
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise err("workers", f"expected an integer >= 1, got {workers!r}")
         foms = doc.get("figures_of_merit", list(FIGURES_OF_MERIT[:2]))
-        if not isinstance(foms, list) or not foms:
-            raise err("figures_of_merit", "expected a list of column names")
+        if not isinstance(foms, list) or not foms or not all(isinstance(f, str) and f for f in foms):
+            raise err("figures_of_merit", f"expected a list of column names (strings), got {quote(foms)}")
         for f in foms:
             base = f.rsplit("_", 1)[0] if f[-1:].isdigit() else f
             if f not in FIGURES_OF_MERIT and base not in B.FIGURES:
@@ -122,6 +126,18 @@ class Study:
                 (isinstance(run_dirs, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in run_dirs))):
             raise err("run_dirs", f"expected 'none', 'failed', 'all' or a list of run indices, got {run_dirs!r}")
         variations = _variations(doc, err)
+        if isinstance(run_dirs, list):
+            outside = [i for i in run_dirs if not 0 <= i < len(variations)]
+            if outside:
+                raise err("run_dirs", f"run indices {outside} outside 0 to {len(variations) - 1} "
+                                      f"(the study has {len(variations)} runs)")
+        wanted = range(len(variations)) if run_dirs in ("all", "failed") else run_dirs if isinstance(run_dirs, list) else ()
+        drawn = [i for i in wanted if any(k.split(".")[0] in B.PARAM_PREFIXES for k in variations[i])]
+        if drawn and B._parse_keep(keep) == 0:
+            raise err("run_dirs", f"runs {drawn[:5]}{' ...' if len(drawn) > 5 else ''} vary "
+                                  f"{' or '.join(f'{p}.*' for p in B.PARAM_PREFIXES)} parameters, which a scenario "
+                                  "cannot hold: their run directories are the batch's own logs, so set "
+                                  'keep = "log", or leave them out of run_dirs')
         if "runs" in doc and doc["runs"] != len(variations):  # written with a resolved study: a check
             raise err("runs", f"the study says {doc['runs']} runs, its grid and draws make {len(variations)}")
         resolved = copy.deepcopy(doc)
@@ -196,8 +212,14 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     out = check_target(out, force)  # an unusable output is refused before the runs
 
     def write(batch) -> None:
+        interrupted = None
         with output_directory(out, "study", force) as tmp:
-            write_study(study, batch, tmp)
+            try:
+                write_study(study, batch, tmp)
+            except _Interrupted as e:  # the rows and the run directories done are kept
+                interrupted = e
+        if interrupted is not None:
+            raise B.BatchInterrupted(interrupted.batch)
     bar = None
     if progress_bar is None:
         progress_bar = sys.stderr.isatty()
@@ -231,9 +253,14 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
 
 
 def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
+    """The study directory's files, into the folder `out` (run_study's temporary
+    one). A Ctrl-C while the run directories are written stops there: the table,
+    study.toml, figures and the run directories already done are kept, the one in
+    progress is dropped (each is written whole or not at all), and the interrupt
+    is raised again as BatchInterrupted once `out` is complete."""
     import tomli_w
 
-    from .results import _atomic_write, _write_text
+    from .results import _atomic_write, _write_text, rerunnable_scenario
 
     written = []
     table = result.table
@@ -241,6 +268,8 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     _atomic_write(out / "table.parquet", lambda tmp: table.to_parquet(tmp, index=False))
     resolved = dict(study.doc)
     resolved["runs"] = len(result)
+    # The scenario's robot and controller files beside study.toml, named relative to it: the study reruns from there.
+    resolved["scenario"] = rerunnable_scenario(study.scenario, out)
     _write_text(out / "study.toml", tomli_w.dumps(_toml_safe(resolved)))
     written += [out / "table.csv", out / "table.parquet", out / "study.toml"]
     if study.scenario["output"]["figures"]:
@@ -248,23 +277,40 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
             path = out / f"{name}.png"
             _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=study.scenario["output"]["dpi"]))
             written.append(path)
-    for i in _run_dirs(study.run_dirs, result):
-        from .run import apply_overrides, run
+    dirs = 0
+    try:
+        for i in _run_dirs(study.run_dirs, result):
+            from .run import apply_overrides, run
 
-        sc = apply_overrides(study.scenario, None, None)
-        v = result.variations[i]
-        settings = {k: val for k, val in v.items() if k.split(".")[0] not in B.PARAM_PREFIXES}
-        if any(k.split(".")[0] in B.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
-            # Robot-parameter draws have no scenario form: write the batch's own log when kept.
-            if result._logs and result._logs[i] is not None:
-                result.result(i).save(out / "runs" / f"{i:05d}")
-            continue
-        try:
-            run(sc, out=out / "runs" / f"{i:05d}", **{k.replace(".", "__"): val for k, val in settings.items()})
-        except (RuntimeError, ValueError):
-            pass  # a failed run's row already says why
-        written.append(out / "runs" / f"{i:05d}")
+            sc = apply_overrides(study.scenario, None, None)
+            v = result.variations[i]
+            settings = {k: val for k, val in v.items() if k.split(".")[0] not in B.PARAM_PREFIXES}
+            if any(k.split(".")[0] in B.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
+                # Robot-parameter draws have no scenario form: write the batch's own log when kept.
+                if result._logs and result._logs[i] is not None:
+                    result.result(i).save(out / "runs" / f"{i:05d}")
+                    dirs += 1
+                continue
+            try:
+                run(sc, out=out / "runs" / f"{i:05d}", **{k.replace(".", "__"): val for k, val in settings.items()})
+            except (RuntimeError, ValueError):
+                pass  # a failed run's row already says why
+            written.append(out / "runs" / f"{i:05d}")
+            dirs += 1
+    except KeyboardInterrupt:
+        print(f"lwrsim: interrupted while writing the run directories: {dirs} written, the rest left out",
+              file=sys.stderr, flush=True)
+        raise _Interrupted(result) from None
     return written
+
+
+class _Interrupted(Exception):
+    """Ctrl-C while the run directories were written: the study directory is
+    finished as it is, then BatchInterrupted is raised (run_study)."""
+
+    def __init__(self, batch: B.Batch):
+        super().__init__("interrupted")
+        self.batch = batch
 
 
 def _run_dirs(spec: Any, result: B.Batch) -> list[int]:

@@ -25,3 +25,5 @@ def read_toml(path: str | Path, error: type[Exception]) -> dict:
         raise error(f"{path}: not valid TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise error(f"{path}: cannot be read: {e}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML: the input is nested too deeply to be read") from None

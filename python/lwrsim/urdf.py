@@ -30,7 +30,17 @@ import numpy as np
 
 from . import _core
 from ._core import mdh_transform
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot, RobotFileError, RobotInfo, _Model, inertia_check
+from .robot import (
+    BOUNDS,
+    PARAM_NAMES,
+    PARAMS_PER_JOINT,
+    Robot,
+    RobotFileError,
+    RobotInfo,
+    _check_bounds,
+    _Model,
+    inertia_check,
+)
 
 NS = "https://lwrsim.invalid/urdf"
 """XML namespace of the lwrsim extension elements (the ``lwrsim:`` prefix)."""
@@ -148,6 +158,28 @@ def _origin(obj) -> np.ndarray:
     return np.eye(4) if o is None else np.asarray(o, dtype=float)
 
 
+def _placement(src: str, what: str, obj) -> np.ndarray:
+    """An <origin> as a transform, refused when it is not finite or is farther than
+    the robot file's bound on a length (lwrsim.robot.BOUNDS) from its parent."""
+    t = _origin(obj)
+    if not np.all(np.isfinite(t)):
+        raise UrdfError(f"{src}: {what}: <origin> holds a value that is not a finite number")
+    if np.abs(t[:3, 3]).max() > BOUNDS["length"]:
+        raise UrdfError(f"{src}: {what}: <origin xyz> {np.abs(t[:3, 3]).max():g} m is beyond {BOUNDS['length']:g} m "
+                        "(a length of an arm)")
+    return t
+
+
+class _UrdfContext:
+    """The robot file's bound checks (lwrsim.robot._check_bounds), naming the URDF's joint."""
+
+    def __init__(self, where: str):
+        self.where = where
+
+    def error(self, field: str, message: str) -> UrdfError:
+        return UrdfError(f"{self.where}: {field}: {message}")
+
+
 def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
     """The file a mesh reference names, or None when it cannot be found.
     package://PKG/rest is looked for under ROS_PACKAGE_PATH and the folders above
@@ -218,6 +250,13 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         raise UrdfError(f"{path}: not a readable URDF: {e}") from None
     if root.tag != "robot":
         raise UrdfError(f"{path}: not a readable URDF: the root element is <{root.tag}>, not <robot>")
+    for tag in ("link", "joint"):
+        seen: set[str] = set()
+        for el in root.findall(tag):
+            name = el.get("name")
+            if name in seen:
+                raise UrdfError(f"{path}: two <{tag}> elements are named {name!r}: each {tag} needs a name of its own")
+            seen.add(name)
     try:
         model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
                                    load_meshes=False, load_collision_meshes=False,
@@ -243,20 +282,31 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         children[jt.parent].append(jt)
 
     def ancestry(link: str) -> list:
-        """Joints from `link` up to its root; a loop is an error naming its links."""
-        out, seen = [], [link]
+        """Joints from `link` up to its root."""
+        out = []
         while link in parent_joint:
             jt = parent_joint[link]
-            link = jt.parent
-            if link in seen:
-                loop = seen[seen.index(link):]
-                raise UrdfError(f"{src}: links {', '.join(repr(x) for x in loop)} form a loop (joint '{jt.name}')")
-            seen.append(link)
             out.append(jt)
+            link = jt.parent
         return out
 
-    for name in links:
-        ancestry(name)
+    # A loop is an error naming its links; each link is walked once (O(n) in all).
+    state: dict[str, int] = {}  # 1: on the current walk, 2: reaches a root
+    for start in links:
+        walk, link = [], start
+        while state.get(link) is None:
+            state[link] = 1
+            walk.append(link)
+            if link not in parent_joint:
+                break
+            link = parent_joint[link].parent
+        else:
+            if state[link] == 1:  # met the current walk again: a loop
+                loop = walk[walk.index(link):]
+                raise UrdfError(f"{src}: links {', '.join(repr(x) for x in loop)} form a loop "
+                                f"(joint '{parent_joint[loop[0]].name}')")
+        for lk in walk:
+            state[lk] = 2
     roots = [name for name in links if name not in parent_joint]
     if base is None:
         if len(roots) != 1:
@@ -273,11 +323,16 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             stack.extend(jt.child for jt in children[lk])
         return out
 
+    # Moving joints below each link, counted once from the leaves up (O(n), not O(n) per link).
+    below: dict[str, int] = {}
+    for lk in reversed(subtree(base)):
+        below[lk] = sum((jt.type != "fixed") + below[jt.child] for jt in children[lk])
+
     def has_moving(link: str) -> bool:
-        return any(jt.type != "fixed" for lk in subtree(link) for jt in children[lk])
+        return below[link] > 0
 
     def count_moving(joint) -> int:
-        return (joint.type != "fixed") + sum(jt.type != "fixed" for lk in subtree(joint.child) for jt in children[lk])
+        return (joint.type != "fixed") + below[joint.child]
 
     if tip is None:
         # Follow the only branch with moving joints. Where it splits, after the chain
@@ -330,7 +385,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         if lk == base:
             continue
         jt = parent_joint[lk]
-        pose[lk] = pose[jt.parent] @ _origin(jt)
+        pose[lk] = pose[jt.parent] @ _placement(src, f"joint '{jt.name}'", jt)
         b = body[jt.parent]
         if jt.name in chain_index:
             b = chain_index[jt.name]
@@ -355,8 +410,10 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     axes, points = [], []
     for jt in chain:
         a = np.asarray(jt.axis if jt.axis is not None else [1.0, 0.0, 0.0], dtype=float)
-        na = np.linalg.norm(a)
-        if not np.all(np.isfinite(a)) or na < 1e-12:
+        if a.shape != (3,):
+            raise UrdfError(f"{src}: joint '{jt.name}': <axis xyz> must be 3 numbers, got {a.size}")
+        na = np.linalg.norm(a) if np.all(np.isfinite(a)) else math.nan
+        if not np.all(np.isfinite(a)) or not na >= 1e-12:
             raise UrdfError(f"{src}: joint '{jt.name}': axis {a.tolist()} is not a direction")
         w = pose[jt.child]
         axes.append(w[:3, :3] @ (a / na))
@@ -400,7 +457,13 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         ic = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
         if not (math.isfinite(m) and np.all(np.isfinite(ic))) or m < 0:
             raise UrdfError(f"{src}: link '{lk}': <inertial> has a negative or non-finite mass or inertia")
-        t = _inv(frames[b - 1]) @ pose[lk] @ _origin(inertial)
+        # The robot file's bounds (lwrsim.robot.BOUNDS), on what the file says, before anything overflows.
+        if m > BOUNDS["mass"][1]:
+            raise UrdfError(f"{src}: link '{lk}': <mass value> {m:g} kg is beyond {BOUNDS['mass'][1]:g} kg")
+        if np.abs(ic).max() > BOUNDS["inertia"]:
+            raise UrdfError(f"{src}: link '{lk}': <inertia> {np.abs(ic).max():g} kg*m^2 is beyond "
+                            f"{BOUNDS['inertia']:g} kg*m^2")
+        t = _inv(frames[b - 1]) @ pose[lk] @ _placement(src, f"link '{lk}' <inertial>", inertial)
         c, rot = t[:3, 3], t[:3, :3]
         j_o = rot @ ic @ rot.T + m * (c @ c * np.eye(3) - np.outer(c, c))
         row = chi[b - 1]
@@ -433,7 +496,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         for attr in ("velocity", "effort"):
             given = getattr(lim, attr, None) if lim is not None else None
             v = float(given) if given is not None else 0.0
-            if not v > 0:
+            if not (math.isfinite(v) and v >= 0):
+                raise UrdfError(f"{where}: <limit {attr}> must be a number >= 0 (0 or absent: unknown), got {given}")
+            if v == 0:
                 unknown.append(attr)
                 v = math.inf
             vals.append(v)
@@ -455,6 +520,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         where = f"{src}: joint '{jt.name}' (link '{jt.child}' and what is fixed to it)"
         if not chi[k, _P["M"]] > 0:
             raise UrdfError(f"{where}: total mass must be > 0, got {chi[k, _P['M']]}")
+        _check_bounds(_UrdfContext(where), dict(zip(PARAM_NAMES, chi[k])))
         if check_consistency:
             problem = inertia_check(chi[k]).problem()
             if problem:
@@ -530,12 +596,16 @@ def _num(x: float) -> str:
     return repr(float(x))  # shortest text that reads back to the same double
 
 
-def write_urdf(robot, path) -> Path:
+def write_urdf(robot, path, force: bool = False) -> Path:
     """Writes `robot` as a URDF file: links 'base' (the world), one per joint
     (named after the joint, at its MDH frame) and 'tool' (at the tool point);
-    the base transform folded into the first joint's placement. Returns the path."""
+    the base transform folded into the first joint's placement. Returns the path.
+    The file is written whole or not at all (lwrsim.rundir); an existing file is
+    replaced only with force=True."""
     import yourdfpy
     from lxml import etree
+
+    from .rundir import output_files
 
     path = Path(path)
     n = robot.dof
@@ -596,8 +666,8 @@ def write_urdf(robot, path) -> Path:
             ext.set(key, _num(chi[j, _P[key]]))
         if math.isfinite(robot.qdd_max[j]):
             ext.set("qdd_max", _num(robot.qdd_max[j]))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tree.write(str(path), xml_declaration=True, pretty_print=True, encoding="utf-8")
+    with output_files([path], force) as (tmp,):  # whole or not at all; an existing file only with force
+        tree.write(str(tmp), xml_declaration=True, pretty_print=True, encoding="utf-8")
     return path
 
 

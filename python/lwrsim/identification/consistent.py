@@ -21,6 +21,7 @@ import warnings
 
 import numpy as np
 
+from ..errors import UsageError
 from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
@@ -89,7 +90,7 @@ class ConsistentProblem:
         pos = {int(c): i for i, c in enumerate(self.index)}
         unknown = set(bounds or {}) - set(robot.joint_names)
         if unknown:
-            raise ValueError(f"bounds: unknown joint(s) {sorted(unknown)} (joints: {robot.joint_names})")
+            raise UsageError(f"bounds: unknown joint(s) {sorted(unknown)} (joints: {robot.joint_names})")
 
         def affine(j, fn):
             """fn(chi_link) linear in the link's parameters -> (constant, {u index: coefficient})."""

@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import LwrsimError
 
-class ExcitationError(ValueError):
+
+class ExcitationError(LwrsimError, ValueError):
     """Options that cannot give an excitation; the message says why."""
 
 
@@ -83,6 +85,11 @@ def _basis(period: float, harmonics: int, t: np.ndarray):
     return pos, vel, acc
 
 
+MAX_HARMONICS = 20
+"""The most harmonics per joint `design` takes: each one adds 2 unknowns per joint
+to the optimisation, whose gradient is taken by finite differences."""
+
+
 def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, speed: float = 0.6,
            acceleration=None, margin: float = 0.1, side: str = "link", seed: int = 0,
            maxiter: int = 60) -> tuple[FourierTrajectory, dict]:
@@ -103,8 +110,12 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
     n = robot.dof
     if not (period > 0 and math.isfinite(period)):
         raise ExcitationError(f"period must be a positive number of seconds, got {period!r}")
-    if harmonics < 1 or samples < 10:
-        raise ExcitationError(f"need harmonics >= 1 and samples >= 10, got {harmonics}, {samples}")
+    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or not 1 <= harmonics <= MAX_HARMONICS:
+        raise ExcitationError(f"harmonics: expected a whole number from 1 to {MAX_HARMONICS}, got {harmonics!r} "
+                              f"(the optimisation's size grows with it: {MAX_HARMONICS} harmonics of 7 joints are "
+                              f"{7 * (2 * MAX_HARMONICS + 1)} unknowns)")
+    if samples < 10:
+        raise ExcitationError(f"need samples >= 10, got {samples}")
     if not 0 < speed <= 1:
         raise ExcitationError(f"speed is a fraction of the velocity limit in (0, 1], got {speed!r}")
     if not 0 <= margin < 0.5:
@@ -209,17 +220,45 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
     return traj, info
 
 
+def check_excitation_output(periods: Any, ts: Any, period: float) -> None:
+    """Refuses, before the design, a number of periods or a sample period that
+    would write an empty or unbounded trajectory (ExcitationError naming the option)."""
+    from .. import _core
+
+    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+        raise ExcitationError(f"--periods: expected a whole number of periods >= 1, got {periods!r}")
+    if isinstance(ts, bool) or not isinstance(ts, (int, float)) or not (math.isfinite(ts) and ts > 0):
+        raise ExcitationError(f"--ts: expected a sample period > 0 s, got {ts!r}")
+    if ts >= period:
+        raise ExcitationError(f"--ts: the sample period {ts:g} s must be shorter than the period {period:g} s")
+    try:  # the core's bound on a trajectory's size (t and 3 n columns, bounded like a run's log)
+        _core.sample_count(periods * period, ts)
+    except _core.LimitError as e:
+        raise ExcitationError(f"--periods / --ts: {e}") from None
+
+
 def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path, periods: int = 2,
-                     ts: float = 1e-3, plant: str = "mujoco") -> list[Path]:
+                     ts: float = 1e-3, plant: str = "mujoco", force: bool = False) -> list[Path]:
     """DIR/excitation.toml (a scenario: the excitation tracked by computed
-    torque, to run with `lwrsim run`) and DIR/trajectory.csv (t, q, q̇, q̈ at
-    `ts`, for a real robot's controller)."""
+    torque, to run with `lwrsim run`), DIR/trajectory.csv (t, q, q̇, q̈ at `ts`,
+    for a real robot's controller) and, for a robot read from a file, its copy
+    (robot.toml or robot.urdf, which the scenario names). The directory is
+    written whole or not at all (lwrsim.rundir); a previous output there is
+    replaced only with force."""
+    import shutil
+
     import tomli_w
 
+    from ..rundir import output_directory
+
+    check_excitation_output(periods, ts, traj.period)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     traj = FourierTrajectory(traj.period, traj.a, traj.b, traj.q0, int(periods))
-    robot_name = robot.source if robot.source.endswith(".toml") and not _builtin(robot) else robot.name
+    source = Path(robot.source) if robot.source and not _builtin(robot) else None
+    if source is not None and not source.is_file():
+        source = None
+    # A robot read from a file goes with the scenario (robot.toml, robot.urdf), named relative to it.
+    robot_name = f"robot{source.suffix.lower() or '.toml'}" if source is not None else robot.name
     doc: dict[str, Any] = {
         "name": "excitation",
         "description": (f"Optimised Fourier excitation ({info['harmonics']} harmonics, period {traj.period:g} s, "
@@ -232,15 +271,18 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
     }
     if plant == "mujoco":  # the stiff friction constraint of the built-in scenarios (docs/mujoco.md)
         doc["plant"].update({"friction_solref": [max(0.002, 2 * ts), 1.0], "friction_solimp": [0.99, 0.999, 0.001]})
-    scen = out / "excitation.toml"
-    scen.write_text("# Written by lwrsim excite: run it with `lwrsim run excitation.toml`.\n" + tomli_w.dumps(doc))
     t = np.arange(int(round(traj.duration / ts)) + 1) * ts
     q, qd, qdd = traj.sample(t)
     names = robot.joint_names
     header = ",".join(["t"] + [f"q_{j}" for j in names] + [f"qd_{j}" for j in names] + [f"qdd_{j}" for j in names])
-    csv = out / "trajectory.csv"
-    np.savetxt(csv, np.hstack([t[:, None], q, qd, qdd]), delimiter=",", header=header, comments="", fmt="%.9g")
-    return [scen, csv]
+    with output_directory(out, "excitation", force) as tmp:
+        if source is not None:
+            shutil.copyfile(source, tmp / robot_name)
+        (tmp / "excitation.toml").write_text("# Written by lwrsim excite: run it with `lwrsim run excitation.toml`.\n"
+                                             + tomli_w.dumps(doc))
+        np.savetxt(tmp / "trajectory.csv", np.hstack([t[:, None], q, qd, qdd]), delimiter=",", header=header,
+                   comments="", fmt="%.9g")
+    return [out / "excitation.toml", out / "trajectory.csv"]
 
 
 def _builtin(robot) -> bool:

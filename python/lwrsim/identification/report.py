@@ -56,34 +56,35 @@ def identify_command(robot, data, args) -> int:
     print("identified on every sample:")
     print(final.table())
     if args.out:
+        from ..rundir import output_directory
+
         out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        written = []
+        names = []
         doc = final.to_dict()
         doc.update(report)
         doc["data"] = data.source
-        if final.robot is not None:
-            lam = reg["chosen"]
-            path = write_robot(
-                final.robot, out / "robot.toml", name=f"{robot.name}_identified",
-                description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
-                            + (f", regularisation {lam:g}" if lam is not None else "") + ")",
-                header=f"Identified by lwrsim identify from {data.source}\n(a priori: {robot.source}); "
-                       "see identification.json for the estimates, their sigma and the validation.")
-            written.append(path)
-            doc["robot_file"] = str(path)
-        path = out / "identification.json"
-        path.write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n")
-        written.append(path)
-        fig = validation_figure(report, robot.joint_names)
-        fig.savefig(out / "validation.png", dpi=110)
-        written.append(out / "validation.png")
-        from ..identify import figure
+        # Every file into a temporary sibling, renamed into place at the end: a run
+        # directory or any other folder is never written into, Ctrl-C leaves nothing.
+        with output_directory(out, "identification", args.force) as tmp:
+            if final.robot is not None:
+                lam = reg["chosen"]
+                write_robot(
+                    final.robot, tmp / "robot.toml", name=f"{robot.name}_identified",
+                    description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
+                                + (f", regularisation {lam:g}" if lam is not None else "") + ")",
+                    header=f"Identified by lwrsim identify from {data.source}\n(a priori: {robot.source}); "
+                           "see identification.json for the estimates, their sigma and the validation.")
+                names.append("robot.toml")
+                doc["robot_file"] = str(out / "robot.toml")
+            (tmp / "identification.json").write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n")
+            names.append("identification.json")
+            validation_figure(report, robot.joint_names).savefig(tmp / "validation.png", dpi=110)
+            names.append("validation.png")
+            from ..identify import figure
 
-        fig = figure(final, robot, data)
-        fig.savefig(out / "identification.png", dpi=110)
-        written.append(out / "identification.png")
-        print(f"written: {', '.join(str(p) for p in written)}")
+            figure(final, robot, data).savefig(tmp / "identification.png", dpi=110)
+            names.append("identification.png")
+        print(f"written: {', '.join(str(out / n) for n in names)}")
     return 0
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import UsageError
 from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 TOOL_FRAME = "tool"
@@ -71,7 +72,7 @@ def to_pinocchio(robot):
         parent = model.addJoint(parent, joint, pin.SE3(placement[:3, :3], placement[:3, 3]), name)
         m, c, i_c = link_inertia(chi[PARAMS_PER_JOINT * j : PARAMS_PER_JOINT * (j + 1)])
         if not m > 0:
-            raise ValueError(f"joint {j + 1} ({name}): Pinocchio needs a mass > 0, got {m}")
+            raise UsageError(f"joint {j + 1} ({name}): Pinocchio needs a mass > 0, got {m}")
         model.appendBodyToJoint(parent, pin.Inertia(m, c, i_c), pin.SE3.Identity())
     tool = robot.tool
     model.addFrame(pin.Frame(TOOL_FRAME, parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME))

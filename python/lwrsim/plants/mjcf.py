@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from ..errors import LwrsimError
 from ..viz.gl import choose_gl
 
 choose_gl()  # MuJoCo fixes its OpenGL backend on import: headless where there is no display
@@ -34,7 +34,7 @@ __all__ = ["MjcfError", "INTEGRATORS", "to_mjcf", "load_model", "write_mjcf"]
 _P = {name: k for k, name in enumerate(PARAM_NAMES)}
 
 
-class MjcfError(ValueError):
+class MjcfError(LwrsimError, ValueError):
     """A robot (or option) that cannot be written as a MuJoCo model, and why."""
 
 
@@ -259,17 +259,13 @@ def load_model(robot: Robot, **options) -> mujoco.MjModel:
         raise MjcfError(f"MuJoCo refused the model of {robot.name!r}: {e}") from None
 
 
-def write_mjcf(robot: Robot, path: str | os.PathLike, **options) -> Path:
-    """Writes the robot's MJCF to `path` (atomically: a temporary file in the
-    same folder, then a rename) and returns the path."""
+def write_mjcf(robot: Robot, path: str | os.PathLike, force: bool = False, **options) -> Path:
+    """Writes the robot's MJCF to `path` (whole or not at all: lwrsim.rundir; an
+    existing file is replaced only with force=True) and returns the path."""
+    from ..rundir import output_files
+
     xml = to_mjcf(robot, **options)
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(xml)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with output_files([path], force) as (tmp,):
+        tmp.write_text(xml, encoding="utf-8")
     return path

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from ..errors import LwrsimError, UsageError
 from ..viz.gl import choose_gl
 
 choose_gl()  # MuJoCo fixes its OpenGL backend on import: headless where there is no display
@@ -27,11 +28,11 @@ from .mjcf import INTEGRATORS, MjcfError, load_model, to_mjcf, write_mjcf
 __all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
 
 
-class MujocoPlantError(RuntimeError):
+class MujocoPlantError(LwrsimError, RuntimeError):
     """MuJoCo flagged the simulation as failed (diverged or bad input)."""
 
 
-class MujocoVersionError(RuntimeError):
+class MujocoVersionError(LwrsimError, RuntimeError):
     """The installed MuJoCo is outside the range this plant was tested with: its
     native path calls MuJoCo's C functions in the loaded library directly."""
 
@@ -62,7 +63,7 @@ def mujoco_library() -> Path:
     folder = Path(mujoco.__file__).parent
     found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
     if not found:
-        raise RuntimeError(f"no libmujoco shared library next to the mujoco package in {folder}")
+        raise MujocoPlantError(f"no libmujoco shared library next to the mujoco package in {folder}")
     return found[-1]
 
 
@@ -140,7 +141,7 @@ class MujocoPlant:
         self.step_mode = _core.mujoco_step_mode(self.integrator == "RK4", str(acceleration))
         self.acceleration = acceleration
         if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1):
-            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+            raise UsageError(f"substeps: expected an integer >= 1, got {substeps!r}")
         self.robot = robot
         self.friction = bool(friction)
         self._timestep = None if timestep is None else float(timestep)
@@ -213,9 +214,9 @@ class MujocoPlant:
         qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, dtype=float)
         for label, x in (("q0", q0), ("qd0", qd0)):
             if x.shape != (n,):
-                raise ValueError(f"{label}: expected {n} values, got shape {x.shape}")
+                raise UsageError(f"{label}: expected {n} values, got shape {x.shape}")
             if not np.all(np.isfinite(x)):
-                raise ValueError(f"{label}: must be finite, got {x}")
+                raise UsageError(f"{label}: must be finite, got {x}")
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = q0
@@ -239,7 +240,7 @@ class MujocoPlant:
         m, d = self.model, self.data
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.dof,):
-            raise ValueError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
+            raise UsageError(f"tau: expected {self.dof} motor torques, got shape {tau.shape}")
         if not np.isfinite(tau, out=self._finite).all():  # MuJoCo would clamp an infinite one silently
             raise MujocoPlantError(self.bad_torque_message(d.time, tau))
         np.subtract(tau, self._offm, out=d.ctrl)

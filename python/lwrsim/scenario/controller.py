@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
-from ..protocols import is_controller
 from ..robot import Robot
 from .section import _Section
 from .stability import _check_ctc_stability, _check_pid_stability
@@ -87,7 +86,7 @@ CONTROLLERS = tuple(CONTROLLER_KINDS)
 CONTROLLER_FIELDS: dict[str, set[str]] = {
     "pid": {"type", "kp", "ki", "kd", "fc", "i_max", "gravity_compensation"},
     "computed_torque": {"type", "omega", "zeta", "kp", "kv", "friction"},
-    "python": {"type", "object", "params"},
+    "python": {"type", "object", "params", "given_as_object"},
 }
 """The fields each controller kind takes."""
 
@@ -105,9 +104,23 @@ def _not_a_field(kind: str, key: str) -> str:
 def _python_controller_section(sec: _Section, base_dir: Path) -> None:
     """controller.type = "python": `object` names a controller ("module:attr" or
     "file.py:attr", relative to the scenario's folder), `params` the keyword
-    arguments of a class. Imported here so a wrong name fails before the run."""
-    from ..controllers import load_object
+    arguments of a class. Checked as text only: reading or checking a scenario
+    never imports its code (a run directory is looked at without running
+    anything); the import, and the check that the object is a controller, come
+    when a run starts (lwrsim.controllers.load_controller)."""
+    from ..controllers import check_spec
+    from ..errors import ControllerObjectError
 
+    if sec.has("given_as_object"):
+        # A saved run whose controller was handed to lwrsim.run as a Python object:
+        # the file can say what it was, not load it (a rerun is refused by name).
+        given = sec.string("given_as_object")
+        if sec.has("object"):
+            raise sec.error("given_as_object", "a controller is either named (object) or was given as an object, not both")
+        if sec.has("params"):
+            raise sec.error("params", "params go with object, not with given_as_object")
+        sec.out["given_as_object"] = given
+        return
     spec = sec.string("object")
     if spec is None:
         raise sec.error("object", 'missing: "module:attribute" or "path/to/file.py:attribute"')
@@ -115,12 +128,8 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
     if not isinstance(params, dict):
         raise sec.error("params", f"expected a table of keyword arguments, got {params!r}")
     try:
-        obj = load_object(spec, base_dir)
-    except ValueError as e:
+        check_spec(spec, base_dir)
+    except ControllerObjectError as e:
         raise sec.error("object", str(e)) from None
-    if params and not isinstance(obj, type):
-        raise sec.error("params", f"{spec} is not a class: params are the keyword arguments of a class")
-    if not is_controller(obj):
-        raise sec.error("object", f"{spec} has no command(t, measurement, reference) and is not a function")
     if params:
         sec.out["params"] = copy.deepcopy(params)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from ..errors import LwrsimError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(LwrsimError, ValueError):
     """A scenario that cannot be run, and why (names the file and the field).
     `errors` lists every mistake found (one message each); str() joins them, one
     per line."""

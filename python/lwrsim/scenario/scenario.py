@@ -95,6 +95,15 @@ class Scenario:
         assert robot is not None  # [robot] always has a name (resolved)
         return robot if self.resolved["plant"]["friction"] else robot.without_friction()
 
+    def with_given_controller(self, description: str) -> Scenario:
+        """This scenario as it ran with a controller handed to lwrsim.run as a Python
+        object: [controller] says so (type = "python", given_as_object = what it
+        was), so a saved run never claims the scenario's own controller, and its
+        rerun is refused by name rather than run with another controller."""
+        doc = copy.deepcopy(self.resolved)
+        doc["controller"] = {"type": "python", "given_as_object": description}
+        return Scenario.from_dict(doc, source=self.source, base_dir=self.base_dir)
+
     def controller_model(self, plant_robot: Robot | None = None) -> Robot:
         """The controller's own model: the plant's robot unless model_error says otherwise."""
         me = self.resolved["model_error"]

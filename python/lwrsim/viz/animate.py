@@ -3,29 +3,20 @@ output's extension, through imageio-ffmpeg (which ships its own ffmpeg)."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import LwrsimError
+from ..rundir import check_file, output_files
 from .frames import sample_times
 from .render import RenderError, Replay
 
 FORMATS = {".mp4": "libx264", ".gif": "gif"}
 
 
-class AnimateError(ValueError):
+class AnimateError(LwrsimError, ValueError):
     """Bad options or an output that cannot be written."""
-
-
-def _publish(tmp: str, out: Path) -> None:
-    """The finished temporary file under its name, readable as a normal file
-    (a temporary file is created private)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, out)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -41,11 +32,12 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: float = 1.0,
-            size: tuple[int, int] | str = (960, 540), progress=None) -> Path:
+            size: tuple[int, int] | str = (960, 540), progress=None, force: bool = False) -> Path:
     """Renders the run to `out` (default RUN_DIR/animation.mp4); returns the path.
 
     fps: frames per second of the video; speed: how much faster than real time
-    the run plays. The file is written whole or not at all."""
+    the run plays. The file is written whole or not at all (lwrsim.rundir); an
+    existing file is replaced only with force=True."""
     if isinstance(size, str):
         size = parse_size(size)
     width, height = size
@@ -64,45 +56,38 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
                            "(or .png for a still)")
     if not out.parent.is_dir():
         raise AnimateError(f"{out}: the folder {out.parent} does not exist")
-    if not os.access(out.parent, os.W_OK):
-        raise AnimateError(f"{out}: the folder {out.parent} is not writable")
+    check_file(out, force)  # refused before the rendering, not after it
 
     import imageio_ffmpeg
 
     frames = sample_times(result.arrays["t"], fps, speed)
-    with Replay(result, width, height) as replay:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=ext, dir=out.parent)
-        os.close(fd)
-        try:
-            if ext == ".gif":
-                # One palette for the whole clip (ffmpeg's two-pass filter).
-                params = ["-vf", "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=bayer",
-                          "-loop", "0"]
-                writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="gif", pix_fmt_out="rgb8",
-                                                     macro_block_size=1, output_params=params, quality=None,
-                                                     ffmpeg_log_level="error")
-            else:
-                writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="libx264",
-                                                     pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
-                                                     output_params=["-preset", "veryfast", "-movflags", "+faststart"],
-                                                     ffmpeg_log_level="error")
-            writer.send(None)
-            for i, k in enumerate(frames):
-                writer.send(np.ascontiguousarray(replay.frame(int(k))))
-                if progress:
-                    progress(i + 1, len(frames))
-            writer.close()
-            _publish(tmp, out)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+    with Replay(result, width, height) as replay, output_files([out], force) as (tmp_path,):
+        tmp = str(tmp_path)
+        if ext == ".gif":
+            # One palette for the whole clip (ffmpeg's two-pass filter).
+            params = ["-vf", "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=bayer",
+                      "-loop", "0"]
+            writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="gif", pix_fmt_out="rgb8",
+                                                 macro_block_size=1, output_params=params, quality=None,
+                                                 ffmpeg_log_level="error")
+        else:
+            writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="libx264",
+                                                 pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
+                                                 output_params=["-preset", "veryfast", "-movflags", "+faststart"],
+                                                 ffmpeg_log_level="error")
+        writer.send(None)
+        for i, k in enumerate(frames):
+            writer.send(np.ascontiguousarray(replay.frame(int(k))))
+            if progress:
+                progress(i + 1, len(frames))
+        writer.close()
     return out
 
 
-def still(result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540)) -> Path:
+def still(result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540),
+          force: bool = False) -> Path:
     """One antialiased frame as a PNG: the run at time `at` (s; default the
-    middle of the run)."""
+    middle of the run); an existing file is replaced only with force=True."""
     from PIL import Image
 
     if isinstance(size, str):
@@ -110,24 +95,18 @@ def still(result, out: str | Path, at: float | None = None, size: tuple[int, int
     out = Path(out)
     if out.suffix.lower() != ".png":
         raise AnimateError(f"{out}: a still is written as .png")
-    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
-        raise AnimateError(f"{out}: the folder {out.parent} does not exist or is not writable")
     t = result.arrays["t"]
     at = float((t[0] + t[-1]) / 2 if at is None else at)
     if not (t[0] <= at <= t[-1]):
         raise AnimateError(f"--at {at:g}: outside the run, {t[0]:g} .. {t[-1]:g} s")
+    if not out.parent.is_dir():
+        raise AnimateError(f"{out}: the folder {out.parent} does not exist")
+    check_file(out, force)  # the options first, then the target, before the rendering
     k = int(np.clip(np.searchsorted(t, at + 1e-12, side="right") - 1, 0, len(t) - 1))
     with Replay(result, *size, antialias=4) as replay:
         img = replay.frame(k)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".png", dir=out.parent)
-    os.close(fd)
-    try:
-        Image.fromarray(img).save(tmp, optimize=True)
-        _publish(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with output_files([out], force) as (tmp,):
+        Image.fromarray(img).save(tmp, format="PNG", optimize=True)
     return out
 
 

@@ -22,9 +22,10 @@ def _cmd_animate(args) -> int:
     if out.suffix.lower() == ".png":
         from .animate import still
 
-        print(f"written to {still(result, out, at=args.at, size=size)}")
+        print(f"written to {still(result, out, at=args.at, size=size, force=args.force)}")
         return 0
-    path = animate(result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"))
+    path = animate(result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"),
+                   force=args.force)
     print(f"written to {path}")
     return 0
 
@@ -33,7 +34,7 @@ def _cmd_report(args) -> int:
     from .report import report
 
     result = _load(args.run_dir)
-    path = report(result, Path(args.out) if args.out else None)
+    path = report(result, Path(args.out) if args.out else None, force=args.force)
     print(f"written to {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline in any browser)")
     return 0
 
@@ -73,6 +74,7 @@ def add_commands(sub) -> None:
     a.add_argument("--size", default="960x540", help="WIDTHxHEIGHT in pixels (default 960x540)")
     a.add_argument("--at", type=float, default=None,
                    help="with --out FILE.png: the time (s) of a single still (default the middle of the run)")
+    a.add_argument("--force", action="store_true", help="replace an existing file (never a file of the run itself)")
     a.set_defaults(func=_cmd_animate)
 
     v = sub.add_parser("view", help="replay a run directory in MuJoCo's interactive viewer (needs a display)")
@@ -83,6 +85,7 @@ def add_commands(sub) -> None:
     r = sub.add_parser("report", help="write a run directory's self-contained HTML report (plots, 3-D replay)")
     r.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
     r.add_argument("--out", default=None, help="the HTML file (default RUN_DIR/report.html)")
+    r.add_argument("--force", action="store_true", help="replace an existing file (never a file of the run itself)")
     r.set_defaults(func=_cmd_report)
 
 

@@ -3,40 +3,69 @@
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import LwrsimError
+from ..npzread import read_npz
 from ..results import POSE_SIGNALS, SIGNALS, Result
 
 
-class RunDirError(ValueError):
+class RunDirError(LwrsimError, ValueError):
     """A run directory that cannot be read back, naming the file and what is wrong."""
 
 
+def _no_constant(name: str) -> float:
+    if name == "NaN":  # a figure that is not a number is no figure (Infinity: a real-time factor of a 0 s wall time)
+        raise ValueError("NaN is not a figure")
+    return float(name)
+
+
 def _read_json(path: Path) -> dict:
+    """summary.json: a JSON object without NaN, with the figures the report and
+    the commands read."""
     try:
-        return json.loads(path.read_text())
+        doc = json.loads(path.read_text(), parse_constant=_no_constant)
     except FileNotFoundError:
         raise RunDirError(f"{path}: missing (is {path.parent} a run directory written by `lwrsim run`?)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
         raise RunDirError(f"{path}: corrupt or unreadable: {e}") from None
+    if not isinstance(doc, dict):
+        raise RunDirError(f"{path}: expected a JSON object (a run's summary), got {type(doc).__name__}")
+    missing = [k for k in SUMMARY_KEYS if k not in doc]
+    if missing:
+        raise RunDirError(f"{path}: missing {', '.join(missing)} (not the summary of a run written by `lwrsim run`)")
+    if not isinstance(doc["joints"], dict) or not all(isinstance(v, dict) for v in doc["joints"].values()):
+        raise RunDirError(f"{path}: 'joints' must be an object of per-joint figures by joint name")
+    numbers = [(key, doc[key]) for key in SUMMARY_NUMBERS]
+    numbers += [(f"joints.{j}.{key}", figs.get(key)) for j, figs in doc["joints"].items() for key in JOINT_NUMBERS]
+    for key, v in numbers:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise RunDirError(f"{path}: {key!r} must be a number, got {json.dumps(v)[:60]}")
+    return doc
+
+
+SUMMARY_NUMBERS = ("samples", "simulated_time", "wall_time", "real_time_factor", "max_position_error",
+                   "max_velocity_error", "clipped_samples")
+JOINT_NUMBERS = ("max_position_error", "rms_position_error", "max_velocity_error", "max_torque", "torque_limit",
+                 "clipped_samples")
+SUMMARY_KEYS = ("joints", *SUMMARY_NUMBERS)
+"""What a run's summary.json must hold for load_run, the report and the commands."""
 
 
 def _read_arrays(run_dir: Path, n: int) -> dict[str, np.ndarray]:
     path = run_dir / "timeseries.npz"
     if not path.is_file():
         raise RunDirError(f"{path}: missing (the run's samples)")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files if k != "joint_names"}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise RunDirError(f"{path}: corrupt or unreadable: {e}") from None
+    arrays = read_npz(path, RunDirError, text=("joint_names",))  # bounded, real numbers, before it is read
+    arrays.pop("joint_names", None)
     need = ("t",) + SIGNALS
     missing = [k for k in need if k not in arrays]
     if missing:
         raise RunDirError(f"{path}: missing arrays {', '.join(missing)}")
+    if arrays["t"].ndim != 1 or len(arrays["t"]) == 0:
+        raise RunDirError(f"{path}: array 't' has shape {arrays['t'].shape}: expected one or more samples")
     n_s = len(arrays["t"])
     for k, v in arrays.items():
         if k not in need and k not in POSE_SIGNALS:
@@ -46,6 +75,11 @@ def _read_arrays(run_dir: Path, n: int) -> dict[str, np.ndarray]:
             raise RunDirError(f"{path}: array {k!r} has shape {v.shape}, expected {want}")
         if v.dtype.kind == "f" and not np.all(np.isfinite(v)):
             raise RunDirError(f"{path}: array {k!r} holds non-finite values")
+    steps = np.diff(arrays["t"])
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise RunDirError(f"{path}: array 't' must increase strictly: sample {k + 1} ({arrays['t'][k + 1]!r} s) "
+                          f"does not follow sample {k} ({arrays['t'][k]!r} s)")
     return arrays
 
 
@@ -86,6 +120,9 @@ def load_run(run_dir: str | Path) -> Result:
         robot = scenario.robot()
     except (ScenarioError, RobotFileError) as e:
         raise RunDirError(f"{run_dir}: cannot rebuild the run's scenario and robot: {e}") from None
+    if list(summary["joints"]) != list(robot.joint_names):
+        raise RunDirError(f"{run_dir / 'summary.json'}: its joints {list(summary['joints'])[:10]} are not the "
+                          f"robot's {robot.joint_names}")
     arrays = _read_arrays(run_dir, robot.dof)
     mjcf = (run_dir / "model.xml").read_text() if (run_dir / "model.xml").is_file() else None
     return Result(scenario=scenario, robot=robot, arrays=arrays, summary=summary, mjcf=mjcf, out_dir=run_dir)

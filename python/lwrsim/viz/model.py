@@ -14,13 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import LwrsimError
+
 ORANGE = "1.0 0.40 0.0 1"   # the LWR's links
 GREY = "0.62 0.63 0.65 1"     # joint rings, base, flange
 DARK = "0.25 0.25 0.27 1"
 VISUAL_GROUP = "1"
 
 
-class MeshFileError(ValueError):
+class MeshFileError(LwrsimError, ValueError):
     """A mesh file named in a robot file that cannot be read."""
 
 

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 
+from ..errors import LwrsimError
 from .frames import frame_origins
 from .gl import choose_gl
 
@@ -20,7 +21,7 @@ TRACE_RGBA = (0.9, 0.15, 0.1, 1.0)
 MAX_TRACE_SEGMENTS = 150  # per path: each line is one draw call
 
 
-class RenderError(RuntimeError):
+class RenderError(LwrsimError, RuntimeError):
     """No OpenGL for offscreen rendering, or a frame that cannot be drawn."""
 
 

@@ -12,12 +12,11 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import LwrsimError
 from .decimate import envelope_indices
 from .frames import frame_origins
 
@@ -25,7 +24,7 @@ REPLAY_FRAMES = 120
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
 
 
-class ReportError(ValueError):
+class ReportError(LwrsimError, ValueError):
     """An output that cannot be written."""
 
 
@@ -308,29 +307,21 @@ def _robot_section(robot) -> str:
     return f"<pre>{html.escape(_robot_report(robot))}</pre>"
 
 
-def _write(out: Path, text: str) -> Path:
+def _write(out: Path, text: str, force: bool = False) -> Path:
+    """The report, whole or not at all (lwrsim.rundir); an existing file only with force."""
+    from ..rundir import output_files
+
     out = Path(out)
     if not out.parent.is_dir():
         raise ReportError(f"{out}: the folder {out.parent} does not exist")
-    if not os.access(out.parent, os.W_OK):
-        raise ReportError(f"{out}: the folder {out.parent} is not writable")
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # a temporary file is created private
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with output_files([out], force) as (tmp,):
+        tmp.write_text(text, encoding="utf-8")
     return out
 
 
-def report(result, out: str | Path | None = None) -> Path:
-    """Writes the run's HTML report (default RUN_DIR/report.html); returns its path."""
+def report(result, out: str | Path | None = None, force: bool = False) -> Path:
+    """Writes the run's HTML report (default RUN_DIR/report.html); returns its
+    path. An existing file is replaced only with force=True."""
     if out is None:
         if result.out_dir is None:
             raise ReportError("no output file: give out= (the result has no run directory)")
@@ -346,10 +337,10 @@ def report(result, out: str | Path | None = None) -> Path:
     sections += [("scenario (resolved)", f"<pre>{html.escape(_scenario_text(result))}</pre>"),
                  ("robot", _robot_section(result.robot)),
                  ("versions", _table([[k, v] for k, v in _versions(result).items()], ["", ""]))]
-    return _write(Path(out), _page(title, sections, figs))
+    return _write(Path(out), _page(title, sections, figs), force)
 
 
-def comparison_report(comp, out: str | Path) -> Path:
+def comparison_report(comp, out: str | Path, force: bool = False) -> Path:
     """Both plants' runs overlaid, their differences, both arms in the replay."""
     plants = list(comp.results)
     a, b = (comp.results[p] for p in plants)
@@ -382,4 +373,4 @@ def comparison_report(comp, out: str | Path) -> Path:
                 ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(a))}</pre>"),
                 ("robot", _robot_section(robot)),
                 ("versions", _table([[k, v] for k, v in _versions(a).items()], ["", ""]))]
-    return _write(Path(out), _page(title, sections, figs))
+    return _write(Path(out), _page(title, sections, figs), force)

@@ -12,8 +12,10 @@ import time
 
 import numpy as np
 
+from ..errors import LwrsimError, UsageError
 
-class ViewError(RuntimeError):
+
+class ViewError(LwrsimError, RuntimeError):
     """No display for an interactive window."""
 
 
@@ -31,7 +33,7 @@ def view(result, speed: float = 1.0) -> None:
             "`lwrsim animate RUN_DIR` for a video or `lwrsim report RUN_DIR` for an HTML page with a 3-D replay"
         )
     if not (np.isfinite(speed) and speed > 0):
-        raise ValueError(f"--speed: expected a number > 0 (1 = real time), got {speed}")
+        raise UsageError(f"--speed: expected a number > 0 (1 = real time), got {speed}")
     import mujoco
     import mujoco.viewer
 
