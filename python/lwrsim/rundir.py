@@ -187,17 +187,17 @@ def output_files(targets: Sequence[str | Path], force: bool = False) -> Iterator
                 p.parent.mkdir(parents=True, exist_ok=True)
             except FileExistsError:
                 raise OutputError(f"{p.parent}: exists and is not a directory") from None
-            fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.partial-", suffix=p.suffix, dir=p.parent)
+            fd, name = tempfile.mkstemp(prefix=f".{p.stem}.partial-", suffix=p.suffix, dir=p.parent)
             os.close(fd)
-            tmps.append(Path(tmp))
-            os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600: the usual mode
+            tmps.append(Path(name))
+            os.chmod(name, 0o666 & ~umask())  # mkstemp makes 0600: the usual mode
         yield list(tmps)
         for p in paths:
             check_file(p, force)
-        for tmp, p in zip(tmps, paths):
-            os.replace(tmp, p)
+        for done, p in zip(tmps, paths):
+            os.replace(done, p)
     except BaseException:
-        for tmp in tmps:
-            if tmp.exists():
-                tmp.unlink()
+        for left in tmps:
+            if left.exists():
+                left.unlink()
         raise

@@ -38,6 +38,7 @@ from .robot import (
     RobotFileError,
     RobotInfo,
     _check_bounds,
+    _Ctx,
     _Model,
     inertia_check,
 )
@@ -170,16 +171,6 @@ def _placement(src: str, what: str, obj) -> np.ndarray:
     return t
 
 
-class _UrdfContext:
-    """The robot file's bound checks (lwrsim.robot._check_bounds), naming the URDF's joint."""
-
-    def __init__(self, where: str):
-        self.where = where
-
-    def error(self, field: str, message: str) -> UrdfError:
-        return UrdfError(f"{self.where}: {field}: {message}")
-
-
 def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
     """The file a mesh reference names, or None when it cannot be found.
     package://PKG/rest is looked for under ROS_PACKAGE_PATH and the folders above
@@ -251,7 +242,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     if root.tag != "robot":
         raise UrdfError(f"{path}: not a readable URDF: the root element is <{root.tag}>, not <robot>")
     for tag in ("link", "joint"):
-        seen: set[str] = set()
+        seen: set[str | None] = set()
         for el in root.findall(tag):
             name = el.get("name")
             if name in seen:
@@ -520,7 +511,10 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         where = f"{src}: joint '{jt.name}' (link '{jt.child}' and what is fixed to it)"
         if not chi[k, _P["M"]] > 0:
             raise UrdfError(f"{where}: total mass must be > 0, got {chi[k, _P['M']]}")
-        _check_bounds(_UrdfContext(where), dict(zip(PARAM_NAMES, chi[k])))
+        try:  # the robot file's bounds on the merged joint
+            _check_bounds(_Ctx(where), dict(zip(PARAM_NAMES, chi[k])))
+        except RobotFileError as e:
+            raise UrdfError(str(e)) from None
         if check_consistency:
             problem = inertia_check(chi[k]).problem()
             if problem:

@@ -77,9 +77,9 @@ def _read_arrays(run_dir: Path, n: int) -> dict[str, np.ndarray]:
             raise RunDirError(f"{path}: array {k!r} holds non-finite values")
     steps = np.diff(arrays["t"])
     if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0))
-        raise RunDirError(f"{path}: array 't' must increase strictly: sample {k + 1} ({arrays['t'][k + 1]!r} s) "
-                          f"does not follow sample {k} ({arrays['t'][k]!r} s)")
+        i = int(np.argmax(steps <= 0))
+        raise RunDirError(f"{path}: array 't' must increase strictly: sample {i + 1} ({arrays['t'][i + 1]!r} s) "
+                          f"does not follow sample {i} ({arrays['t'][i]!r} s)")
     return arrays
 
 
