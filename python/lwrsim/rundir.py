@@ -127,7 +127,7 @@ def _move_into_place(tmp: Path, out: Path) -> None:
 
 # The files of an output written before the marker listed them.
 _OUTPUT_FILES = {MARKER, "scenario.toml", "summary.json", "timeseries.npz", "timeseries.csv", "robot.toml", "robot.urdf",
-                 "model_error_robot.toml", "versions.json", "model.xml", "comparison.json", "study.toml", "table.csv",
+                 "model_error_robot.toml", "versions.json", "model.xml", "timeseries.mat", "comparison.json", "study.toml", "table.csv",
                  "table.parquet", "reference.npz", "reference.csv", "identification.json", "excitation.toml",
                  "trajectory.csv"}
 
