@@ -25,6 +25,7 @@ import itertools
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .errors import LwrsimError, UsageError
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from .scenario import Scenario, ScenarioError
 
@@ -53,7 +55,7 @@ _KEY_ERRORS = ("unknown field", "unknown section", "expected section.field", "is
                "expected a table")
 
 
-class BatchError(ValueError):
+class BatchError(LwrsimError, ValueError):
     """A study refused before any run: names the variation, the key and the limit."""
 
 
@@ -368,7 +370,7 @@ class Batch:
         if log is None:
             why = ("the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
                    if self.keep == "summary" else f"run {i} has no log (status {self.table['status'].iloc[i]})")
-            raise ValueError(f"run {i}: no log: {why}")
+            raise UsageError(f"run {i}: no log: {why}")
         run: _Run = self._runs[i]
         plan = run.prep
         extra = {"variation": self.variations[i], "status": self.table["status"].iloc[i]}
@@ -446,6 +448,7 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
                           controller_factory=controller_factory)
     if controller is not None and controller_factory is not None:
         raise BatchError("give controller (one for every run) or controller_factory (one per run), not both")
+    workers = cap_workers(workers)
     runs = resolve(base, variations, controller, controller_factory)
     rows_bytes = 0
     if every:
@@ -542,6 +545,16 @@ class _Run:
 @dataclass
 class _Refused:
     message: str
+
+
+def cap_workers(workers: int | None) -> int | None:
+    """At most one worker thread per core: more only queue on the same cores (and
+    each thread costs a stack and, on MuJoCo, a model's data). Says so when it caps."""
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > cores:
+        warnings.warn(f"workers: {workers} asked, capped at the {cores} cores of this machine", stacklevel=3)
+        return cores
+    return workers
 
 
 def _run_alone(r: _Run, every: int) -> dict:

@@ -13,6 +13,7 @@ import numpy as np
 from . import _core
 from . import run_extras as extras
 from ._core import rotation_to_bryant
+from .controllers import describe
 from .protocols import NativePlant
 from .results import Result, summarize
 from .robot import Robot
@@ -287,6 +288,7 @@ class RunPlan:
     model_payload: bool  # whether the payload is merged into the controller's model
     payload_increment: np.ndarray | None  # what the payload adds to a robot's parameters
     extra: dict  # what the summary says of the run besides its figures
+    user_controller: Any = None  # a controller handed over as a Python object (not named by the scenario)
 
     @property
     def in_core_batch(self) -> bool:
@@ -346,7 +348,7 @@ def plan_run(sc: Scenario, user_controller=None, build_mujoco: bool = True) -> R
     }
     return RunPlan(sc, robot, reference, controller, plant, float(timing["ts"]), float(duration),
                    int(timing["delay_samples"]), extras.core_sensors(sc, robot), model_chi, model_payload,
-                   payload_increment(sc, robot), extra)
+                   payload_increment(sc, robot), extra, user_controller)
 
 
 def run_plan(scenario: str | Path | Scenario, plant: str | None = None, controller=None,
@@ -367,6 +369,8 @@ def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None,
         cart_arrays, extra["cartesian"] = cartesian_tracking(robot, reference, arrays)
         arrays.update(cart_arrays)
         extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
+    if plan.user_controller is not None:  # the saved scenario describes the run that ran
+        sc = sc.with_given_controller(describe(plan.user_controller))
     return Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
                   mjcf=getattr(plan.plant, "mjcf", None))
 

@@ -21,12 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import LwrsimError
 from ..scenario import Scenario
 from .report import _write, plotly_js
 from .shapes import arm_shapes
 
 
-class LabError(ValueError):
+class LabError(LwrsimError, ValueError):
     """A scenario the lab page cannot re-run (it says which field and why)."""
 
 
