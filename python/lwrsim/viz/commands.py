@@ -57,7 +57,7 @@ def _cmd_lab(args) -> int:
     from .lab import lab
 
     out = Path(args.out) if args.out else Path(f"{Path(args.scenario).stem}_lab.html")
-    path = lab(args.scenario, out)
+    path = lab(args.scenario, out, force=args.force)
     print(f"written to {path} ({path.stat().st_size / 1e6:.1f} MB; opens offline in any browser, the core runs in it)")
     return 0
 
@@ -102,6 +102,7 @@ def add_commands(sub) -> None:
     b.add_argument("scenario", metavar="SCENARIO", nargs="?", default="joint",
                    help="a built-in scenario or a scenario file with a joint reference (default joint)")
     b.add_argument("--out", default=None, help="the HTML file (default SCENARIO_lab.html)")
+    b.add_argument("--force", action="store_true", help="replace an existing file")
     b.set_defaults(func=_cmd_lab)
 
 

@@ -201,9 +201,10 @@ def lab_page(scenario: str | Path | Scenario = "joint") -> str:
     )
 
 
-def lab(scenario: str | Path | Scenario = "joint", out: str | Path = "lab.html") -> Path:
-    """Writes the lab page for `scenario` (default the joint experiment) to `out`; returns its path."""
-    return _write(Path(out), lab_page(scenario))
+def lab(scenario: str | Path | Scenario = "joint", out: str | Path = "lab.html", force: bool = False) -> Path:
+    """Writes the lab page for `scenario` (default the joint experiment) to `out`, whole or
+    not at all (an existing file only with force); returns its path."""
+    return _write(Path(out), lab_page(scenario), force)
 
 
 __all__ = ["lab", "lab_page", "lab_data", "robot_description", "scenario_for_lab", "LabError"]
