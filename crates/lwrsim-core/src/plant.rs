@@ -362,17 +362,23 @@ impl AnalyticPlant {
         }
         // Guess: moving joints keep their direction, joints at rest stay at rest
         // (Δq̇ = 0 for them). Solve for Δq̇ = q̇⁺ - q̇ and check the guess.
-        let mut any_stuck = false;
+        let mut stuck_count = 0;
         for i in 0..n {
             self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
-            any_stuck |= self.stuck[i];
+            stuck_count += self.stuck[i] as usize;
             self.s[i] = dynamics::sign(v[i]);
             self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
         }
         // M = A + h/2 diag(Fv); with no joint at rest it is factored as it is
         // (the usual step), M itself only kept for the masked and friction solves.
-        let m_ready = any_stuck;
-        if any_stuck {
+        // With every joint at rest (an arm holding still) the masked system is the
+        // identity with a zero right-hand side: Δq̇ = 0 without a solve, the same
+        // zeros the factorisation gives.
+        let all_stuck = stuck_count == n;
+        let m_ready = stuck_count > 0 && !all_stuck;
+        if all_stuck {
+            self.x.iter_mut().for_each(|x| *x = 0.0);
+        } else if m_ready {
             self.fill_m(h);
             self.solve_masked()?;
         } else {
@@ -385,7 +391,8 @@ impl AnalyticPlant {
         let mut ok = true;
         for i in 0..n {
             if self.stuck[i] {
-                let need = self.p[i] - self.m_row_dot(i, &self.x);
+                // With every joint held, Δq̇ = 0 and M Δq̇ is exactly 0 (M is not formed).
+                let need = if all_stuck { self.p[i] } else { self.p[i] - self.m_row_dot(i, &self.x) };
                 if need.abs() > h * self.fc[i] {
                     ok = false;
                     break;

@@ -319,7 +319,7 @@ impl DelayLine {
     #[inline]
     fn pass(&mut self, k: usize, tau_c: &[f64], tau_a: &mut [f64]) {
         if self.d == 0 {
-            tau_a.copy_from_slice(tau_c);
+            copy_row(tau_a, tau_c);
             return;
         }
         if k == 0 {
@@ -328,9 +328,12 @@ impl DelayLine {
             }
         }
         let slot = &mut self.slots[self.head * self.n..(self.head + 1) * self.n];
-        tau_a.copy_from_slice(slot);
-        slot.copy_from_slice(tau_c);
-        self.head = (self.head + 1) % self.d;
+        copy_row(tau_a, slot);
+        copy_row(slot, tau_c);
+        self.head += 1;
+        if self.head == self.d {
+            self.head = 0;
+        }
     }
 }
 
@@ -423,12 +426,25 @@ fn control(
 #[inline]
 fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize) {
     let n = tau.len();
+    let (tau_max, tau_c) = (&tau_max[..n], &mut tau_c[..n]);
+    let flags = &mut log.clipped[k * n..(k + 1) * n];
+    let counts = &mut log.clip_count[..n];
     for j in 0..n {
         let lim = tau_max[j];
         tau_c[j] = tau[j].clamp(-lim, lim);
         let clipped = tau_c[j] != tau[j];
-        log.clipped[k * n + j] = clipped;
-        log.clip_count[j] += clipped as usize;
+        flags[j] = clipped;
+        counts[j] += clipped as usize;
+    }
+}
+
+/// One row of a signal: dst = src, as a fixed-size copy for the usual arm sizes
+/// (a few moves instead of a call to memcpy per signal and sample).
+#[inline(always)]
+fn copy_row(dst: &mut [f64], src: &[f64]) {
+    match (<&mut [f64; 7]>::try_from(&mut *dst), <&[f64; 7]>::try_from(src)) {
+        (Ok(d), Ok(s)) => *d = *s,
+        _ => dst.copy_from_slice(src),
     }
 }
 
@@ -448,19 +464,21 @@ fn log_sample(
     let n = log.n;
     let row = k * n..(k + 1) * n;
     log.t[k] = t;
-    log.q_d[row.clone()].copy_from_slice(&r.q);
-    log.qd_d[row.clone()].copy_from_slice(&r.qd);
-    log.qdd_d[row.clone()].copy_from_slice(&r.qdd);
-    log.q[row.clone()].copy_from_slice(&m.q);
-    log.qd[row.clone()].copy_from_slice(&m.qd);
-    log.qdd[row.clone()].copy_from_slice(&m.qdd);
-    log.tau_s[row.clone()].copy_from_slice(&m.tau_s);
-    log.tau_ctrl[row.clone()].copy_from_slice(tau);
-    log.tau_cmd[row.clone()].copy_from_slice(tau_c);
-    log.tau_applied[row.clone()].copy_from_slice(tau_a);
-    for j in 0..n {
-        log.e[k * n + j] = r.q[j] - m.q[j];
-        log.ed[k * n + j] = r.qd[j] - m.qd[j];
+    copy_row(&mut log.q_d[row.clone()], &r.q);
+    copy_row(&mut log.qd_d[row.clone()], &r.qd);
+    copy_row(&mut log.qdd_d[row.clone()], &r.qdd);
+    copy_row(&mut log.q[row.clone()], &m.q);
+    copy_row(&mut log.qd[row.clone()], &m.qd);
+    copy_row(&mut log.qdd[row.clone()], &m.qdd);
+    copy_row(&mut log.tau_s[row.clone()], &m.tau_s);
+    copy_row(&mut log.tau_ctrl[row.clone()], tau);
+    copy_row(&mut log.tau_cmd[row.clone()], tau_c);
+    copy_row(&mut log.tau_applied[row.clone()], tau_a);
+    let (e, ed) = (&mut log.e[row.clone()], &mut log.ed[row]);
+    let (qd_ref, q, qd) = (&r.qd[..n], &m.q[..n], &m.qd[..n]);
+    for (j, q_ref) in r.q[..n].iter().enumerate() {
+        e[j] = q_ref - q[j];
+        ed[j] = qd_ref[j] - qd[j];
     }
     log.len = k + 1;
 }
