@@ -213,6 +213,17 @@ class _Progress:
 
 
 def _cmd_run(args) -> int:
+    import contextlib
+
+    from . import figworker
+
+    # The figures are drawn by a second process started now, while this one
+    # loads, simulates and writes the tables (lwrsim.figworker).
+    with contextlib.nullcontext() if args.no_figures else figworker.started():
+        return _run_and_write(args)
+
+
+def _run_and_write(args) -> int:
     from .run import run
 
     scenario, out, settings = _scenario_args(args, "")

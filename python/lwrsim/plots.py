@@ -149,20 +149,29 @@ def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
     return finish_figure(fig, axes)
 
 
-def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5):
+def arm_instants(robot, q, instants: int = 5) -> np.ndarray:
+    """The arm's points (frame origins, lwrsim.viz.frames) at `instants` evenly
+    spaced samples of q: what path_figure draws of the arm."""
+    from .viz.frames import frame_origins
+
+    ks = np.linspace(0, len(q) - 1, instants).astype(int)
+    return frame_origins(robot, q[ks])
+
+
+def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=None):
     """The tool point's path in 3-D on equal axes: the reference wide and light
     under the measurement, and the arm (its frame origins joined) at a few
-    instants when the robot and q are given."""
+    instants when the robot and q are given (or their points, `arms`, from
+    arm_instants)."""
     fig = Figure(figsize=(7, 6.5))
     ax = fig.add_subplot(projection="3d")
     ax.plot(x_d[:, 0], x_d[:, 1], x_d[:, 2], color="0.55", lw=3.5, alpha=0.6, label="reference", zorder=1)
     ax.plot(x[:, 0], x[:, 1], x[:, 2], color="C0", lw=1.0, label="measured", zorder=2)
     pts = [x_d[:, :3], np.zeros((1, 3))]
-    if robot is not None and q is not None:
-        from .viz.frames import frame_origins
-
-        ks = np.linspace(0, len(q) - 1, instants).astype(int)
-        arms = frame_origins(robot, q[ks])
+    if arms is None and robot is not None and q is not None:
+        arms = arm_instants(robot, q, instants)
+    if arms is not None:
+        instants = len(arms)
         for i, p in enumerate(arms):
             shade = 0.75 - 0.55 * i / max(instants - 1, 1)
             ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", color=(0.93, 0.45 + 0.3 * shade, shade * 0.6), lw=2.5, ms=3,
@@ -184,15 +193,39 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5):
     return fig
 
 
-def iter_run_figures(result):
-    """(stem, figure) of run_figures one at a time, for saving each before the
-    next is drawn: the three tracking figures are one Figure drawn again with
-    the next signal (made and laid out once)."""
+# The arrays the run figures draw (those of a Cartesian run besides).
+FIGURE_ARRAYS = ("t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped")
+CARTESIAN_ARRAYS = ("x_d", "x", "x_err")
+
+
+def figure_data(result) -> dict[str, Any]:
+    """What the run figures are drawn from, as plain data (numpy arrays, strings,
+    numbers: it pickles, so lwrsim.figworker's process can draw it): the arrays,
+    the joints' names, kinds and torque limits, the title's label, the run's
+    warnings, and for a Cartesian run its start time and the arm's points."""
     a = result.arrays
     robot = result.robot
-    rev, names = robot.revolute, robot.joint_names
+    data: dict[str, Any] = {
+        "arrays": {k: a[k] for k in FIGURE_ARRAYS + CARTESIAN_ARRAYS if k in a},
+        "revolute": np.asarray(robot.revolute),
+        "names": list(robot.joint_names),
+        "tau_max": np.asarray(robot.tau_max),
+        "label": f"{result.scenario.name} ({result.scenario['plant']['type']} plant)",
+        "warnings": list(result.summary.get("warnings") or []),
+    }
+    if "x_d" in a:
+        data["cartesian_start"] = result.summary["reference"]["cartesian_start"]
+        data["arms"] = arm_instants(robot, a["q"])
+    return data
+
+
+def iter_figures(data: dict[str, Any]):
+    """(stem, figure) of the run figures of `data` (figure_data) one at a time, for
+    saving each before the next is drawn: the three tracking figures are one
+    Figure drawn again with the next signal (made and laid out once)."""
+    a = data["arrays"]
+    rev, names, label = data["revolute"], data["names"], data["label"]
     t = a["t"]
-    label = f"{result.scenario.name} ({result.scenario['plant']['type']} plant)"
     fig = None
     for stem, (ref, meas, quantity, derivative, title) in {
         "positions": ("q_d", "q", "position", 0, "joint positions and tracking error"),
@@ -203,12 +236,30 @@ def iter_run_figures(result):
         fig = tracking_figure(t, a[ref], a[meas], rev, names, quantity, derivative, error_scale=scale,
                               title=f"{label}: {title}", reuse=fig)
         yield stem, fig
-    yield "torques", torque_figure(t, a["tau_cmd"], a["tau_s"], robot.tau_max, a["clipped"], names,
+    yield "torques", torque_figure(t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names,
                                    title=f"{label}: torques")
     if "x_d" in a:
-        t0 = result.summary["reference"]["cartesian_start"]
+        t0 = data["cartesian_start"]
         yield "cartesian", cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error")
-        yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", robot=robot, q=a["q"])
+        yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", arms=data["arms"])
+
+
+def iter_run_figures(result):
+    """(stem, figure) of run_figures one at a time (iter_figures of the result)."""
+    return iter_figures(figure_data(result))
+
+
+def warm_up() -> None:
+    """Loads what the first drawing would (Agg, the fonts, the PNG writer) by
+    drawing a small figure with text: lwrsim.figworker does it while the main
+    process simulates. Changes no setting."""
+    import io
+
+    fig = Figure(figsize=(1, 1))
+    ax = fig.subplots()
+    ax.plot([0, 1], [0, 1])
+    ax.set_title("x")
+    fig.savefig(io.BytesIO(), dpi=20, format="png")
 
 
 def run_figures(result) -> dict[str, Figure]:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from . import figworker
 from .limits import check_figure_size
 from .robot import Robot
 from .rundir import output_directory, umask
@@ -182,14 +183,7 @@ class Result:
     def _with_warnings(self, figures):
         """(stem, figure) pairs, the run's warnings written on each figure once
         (said loudly on every figure, not only in the summary)."""
-        warnings = self.summary.get("warnings") or []
-        marked = set()
-        for stem, fig in figures:
-            if warnings and id(fig) not in marked:
-                marked.add(id(fig))
-                fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
-                         fontsize=8, color="red", wrap=True)
-            yield stem, fig
+        return mark_warnings(figures, self.summary.get("warnings") or [])
 
     def animate(self, out: str | Path | None = None, **options) -> Path:
         """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
@@ -247,6 +241,15 @@ class Result:
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
+        # The figures go to the drawing process first (lwrsim.figworker), if the
+        # command started one, and are drawn there while the tables are written.
+        figures = self.scenario["output"]["figures"]
+        worker = figworker.current() if figures else None
+        if worker is not None:
+            from .plots import figure_data
+
+            if not worker.submit(out, figure_data(self), self.scenario["output"]["dpi"]):
+                worker = None
         names = self.robot.joint_names
         # output.decimate = k keeps every k-th sample in the files (the summary is of all).
         step = self.scenario["output"].get("decimate", 1)
@@ -274,7 +277,7 @@ class Result:
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
-        if self.scenario["output"]["figures"]:
+        if figures and (worker is None or not worker.wait()):
             from .plots import iter_run_figures  # one figure at a time, layouts shared
 
             write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
@@ -298,6 +301,18 @@ class Result:
         path.parent.mkdir(parents=True, exist_ok=True)
         _atomic_write(path, mat)
         return path
+
+
+def mark_warnings(figures, warnings: list[str]):
+    """(stem, figure) pairs, `warnings` written on each figure once (said loudly on
+    every figure, not only in the summary)."""
+    marked = set()
+    for stem, fig in figures:
+        if warnings and id(fig) not in marked:
+            marked.add(id(fig))
+            fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
+                     fontsize=8, color="red", wrap=True)
+        yield stem, fig
 
 
 def write_figures(out: Path, figures, dpi: int) -> None:

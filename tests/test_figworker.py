@@ -1,0 +1,73 @@
+"""The figures drawn by a second process (lwrsim.figworker) while the run's tables are
+written: the same files as drawn in-process, its errors raised in the main
+process, and a worker that is gone replaced by in-process drawing."""
+
+import numpy as np
+import pytest
+
+import lwrsim
+from lwrsim import figworker
+from lwrsim.cli import main
+from lwrsim.limits import LimitError
+from lwrsim.plots import figure_data
+
+SHORT = {"timing__duration": 0.3}
+FIGURES = ("positions", "velocities", "accelerations", "torques")
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    return lwrsim.run("joint", plant="analytic", **SHORT)
+
+
+def test_the_command_draws_in_a_worker_the_figures_drawn_in_process(tmp_path, capsys):
+    rc = main(["run", "joint", "--plant", "analytic", "--set", "timing.duration=0.3", "--out", str(tmp_path / "cli")])
+    assert rc == 0, capsys.readouterr()
+    lwrsim.run("joint", plant="analytic", out=tmp_path / "api", **SHORT)  # no worker: drawn in this process
+    for stem in FIGURES:
+        worker_png = (tmp_path / "cli" / f"{stem}.png").read_bytes()
+        assert worker_png == (tmp_path / "api" / f"{stem}.png").read_bytes(), stem
+        assert len(worker_png) > 10_000, stem
+    assert figworker.current() is None  # the worker is stopped with the command
+
+
+def test_a_worker_writes_the_figures_of_a_run(short_run, tmp_path):
+    with figworker.started() as worker:
+        assert worker is not None and figworker.current() is worker
+        assert worker.submit(tmp_path, figure_data(short_run), 60)
+        assert worker.wait()
+    for stem in FIGURES:
+        assert (tmp_path / f"{stem}.png").stat().st_size > 1000, stem
+    assert figworker.current() is None
+
+
+def test_a_drawing_error_in_the_worker_is_raised_here(short_run, tmp_path):
+    with figworker.started() as worker:
+        assert worker is not None
+        assert worker.submit(tmp_path, figure_data(short_run), 100_000)  # far past the pixel limit
+        with pytest.raises(LimitError, match="output.dpi") as e:
+            worker.wait()
+        assert e.value.field == "output.dpi"
+        # It keeps serving.
+        assert worker.submit(tmp_path, figure_data(short_run), 40) and worker.wait()
+    assert not list(tmp_path.glob("*.partial*"))
+
+
+def test_a_dead_worker_leaves_the_figures_to_the_main_process(short_run, tmp_path):
+    with figworker.started() as worker:
+        assert worker is not None
+        worker._proc.kill()
+        worker._proc.join()
+        short_run.save(tmp_path / "run")
+    for stem in FIGURES:
+        assert (tmp_path / "run" / f"{stem}.png").stat().st_size > 1000, stem
+
+
+def test_figure_data_is_plain_data(short_run):
+    import pickle
+
+    data = figure_data(short_run)
+    again = pickle.loads(pickle.dumps(data))
+    assert again["names"] == short_run.robot.joint_names
+    np.testing.assert_array_equal(again["arrays"]["q"], short_run.q)
+    assert set(again["arrays"]) == {"t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped"}
