@@ -95,16 +95,25 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     tau = arrays["tau_cmd"]
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+    # Every joint at once, each joint's samples contiguous (the transposed copies):
+    # numpy sums each row pairwise, as it sums one column on its own.
+    e_t, ed_t = np.ascontiguousarray(e.T), np.ascontiguousarray(ed.T)
+    max_e_all, max_ed_all = np.abs(e_t).max(axis=1), np.abs(ed_t).max(axis=1)
+    max_e, max_ed = max_e_all.tolist(), max_ed_all.tolist()
+    rms_e = np.sqrt(np.mean(e_t**2, axis=1)).tolist()
+    rms_ed = np.sqrt(np.mean(ed_t**2, axis=1)).tolist()
+    max_tau = np.abs(tau).max(axis=0).tolist()
+    clip_counts = np.count_nonzero(clipped, axis=0).tolist()
     per_joint = {}
     for j, name in enumerate(robot.joint_names):
         per_joint[name] = {
-            "max_position_error": float(np.max(np.abs(e[:, j]))),
-            "rms_position_error": float(np.sqrt(np.mean(e[:, j] ** 2))),
-            "max_velocity_error": float(np.max(np.abs(ed[:, j]))),
-            "rms_velocity_error": float(np.sqrt(np.mean(ed[:, j] ** 2))),
-            "max_torque": float(np.max(np.abs(tau[:, j]))),
+            "max_position_error": max_e[j],
+            "rms_position_error": rms_e[j],
+            "max_velocity_error": max_ed[j],
+            "rms_velocity_error": rms_ed[j],
+            "max_torque": max_tau[j],
             "torque_limit": float(robot.tau_max[j]),
-            "clipped_samples": int(np.count_nonzero(clipped[:, j])),
+            "clipped_samples": clip_counts[j],
         }
     summary_warnings = run_warnings(arrays, robot)
     summary = {
@@ -113,9 +122,9 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
         "simulated_time": sim_time,
         "wall_time": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else float("inf"),
-        "max_position_error": float(np.max(np.abs(e))),
-        "max_velocity_error": float(np.max(np.abs(ed))),
-        "clipped_samples": int(np.count_nonzero(clipped)),
+        "max_position_error": float(max_e_all.max()),
+        "max_velocity_error": float(max_ed_all.max()),
+        "clipped_samples": sum(clip_counts),
         "joints": per_joint,
         "warnings": summary_warnings,
     }
@@ -137,20 +146,23 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     out = []
     t, clipped = arrays["t"], arrays["clipped"]
     ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    # Every joint at once (elementwise, as joint by joint), then the messages in joint order.
+    q_d, q = arrays["q_d"], arrays["q"]
+    lo, hi = np.asarray(robot.q_min, dtype=float), np.asarray(robot.q_max, dtype=float)
+    tol = 1e-9 * np.maximum(np.maximum(1.0, np.abs(lo)), np.abs(hi))
+    on = (q_d <= lo + tol) | (q_d >= hi - tol)
+    on_count, on_first = np.count_nonzero(on, axis=0), np.argmax(on, axis=0)
+    past = np.maximum(lo - q, q - hi).max(axis=0) if len(t) else np.full(len(lo), -np.inf)
+    frac = np.mean(clipped, axis=0) if len(t) else np.zeros(len(lo))
     for j, name in enumerate(robot.joint_names):
-        frac = float(np.mean(clipped[:, j])) if len(t) else 0.0
-        if frac > CLIP_WARN_FRACTION:
+        if frac[j] > CLIP_WARN_FRACTION:
             out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
-                       f"{frac:.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
-        lo, hi = robot.q_min[j], robot.q_max[j]
-        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
-        on = (arrays["q_d"][:, j] <= lo + tol) | (arrays["q_d"][:, j] >= hi - tol)
-        past = np.maximum(lo - arrays["q"][:, j], arrays["q"][:, j] - hi)
-        if on.any():
-            out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
-                       f"(from t = {t[np.argmax(on)]:.3f} s)")
-        if past.max() > 0:
-            out.append(f"joint {name}: the measured position goes {past.max():.3g} past its limit "
+                       f"{float(frac[j]):.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
+        if on_count[j]:
+            out.append(f"joint {name}: the reference is on its position limit for {on_count[j] * ts:.3f} s "
+                       f"(from t = {t[on_first[j]]:.3f} s)")
+        if past[j] > 0:
+            out.append(f"joint {name}: the measured position goes {past[j]:.3g} past its limit "
                        f"(rad, or m for a prismatic joint)")
     return out
 

@@ -4,6 +4,7 @@ tomli on Python 3.10 (a dependency there), and the one way a project file is rea
 
 from __future__ import annotations
 
+import copy
 import sys
 from pathlib import Path
 
@@ -15,12 +16,26 @@ else:  # pragma: no cover
 __all__ = ["tomllib", "read_toml"]
 
 
+# Documents already parsed, by (path, modification time, size): a run reads its
+# scenario twice and a study its files once per run; a copy is handed out each time.
+_parsed: dict[tuple[str, int, int], dict] = {}
+_MAX_PARSED = 64
+
+
 def read_toml(path: str | Path, error: type[Exception]) -> dict:
-    """The TOML document at `path`; `error` ("<path>: not valid TOML: ..." or
-    "<path>: cannot be read: ...") when it is not one."""
+    """The TOML document at `path` (a fresh copy, the caller's to change); `error`
+    ("<path>: not valid TOML: ..." or "<path>: cannot be read: ...") when it is not one."""
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+        doc = _parsed.get(key)
+        if doc is None:
+            doc = tomllib.loads(path.read_text())
+            if len(_parsed) >= _MAX_PARSED:
+                _parsed.clear()
+            _parsed[key] = doc
+        return copy.deepcopy(doc)
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: not valid TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -19,6 +20,7 @@ def hold_gain(integrator: str, substeps: int) -> float:
     return 0.5 if integrator == "rk4" else (substeps + 1) / (2 * substeps)
 
 
+@functools.lru_cache(maxsize=4096)  # a pure function of numbers; a run asks it once per joint
 def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
     """Spectral radius of the sampled error loop of one joint under computed torque
     with a perfect model: a double integrator driven through a zero-order hold by
@@ -43,6 +45,7 @@ def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float
     return float(max(abs(np.linalg.eigvals(m))))
 
 
+@functools.lru_cache(maxsize=4096)
 def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
                         hold: float = 0.5) -> float:
     """Spectral radius of the sampled loop of one joint under the discrete PID of
