@@ -16,9 +16,9 @@ else:  # pragma: no cover
 __all__ = ["tomllib", "read_toml"]
 
 
-# Documents already parsed, by (path, modification time, size): a run reads its
-# scenario twice and a study its files once per run; a copy is handed out each time.
-_parsed: dict[tuple[str, int, int], dict] = {}
+# Documents already parsed, by their text (read each time: a changed file is
+# parsed again): a run reads its scenario twice; a copy is handed out each time.
+_parsed: dict[str, dict] = {}
 _MAX_PARSED = 64
 
 
@@ -27,14 +27,13 @@ def read_toml(path: str | Path, error: type[Exception]) -> dict:
     ("<path>: not valid TOML: ..." or "<path>: cannot be read: ...") when it is not one."""
     path = Path(path)
     try:
-        st = path.stat()
-        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
-        doc = _parsed.get(key)
+        text = path.read_text()
+        doc = _parsed.get(text)
         if doc is None:
-            doc = tomllib.loads(path.read_text())
+            doc = tomllib.loads(text)
             if len(_parsed) >= _MAX_PARSED:
                 _parsed.clear()
-            _parsed[key] = doc
+            _parsed[text] = doc
         return copy.deepcopy(doc)
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: not valid TOML: {e}") from None
