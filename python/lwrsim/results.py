@@ -95,14 +95,17 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     tau = arrays["tau_cmd"]
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
-    # Every joint at once, each joint's samples contiguous (the transposed copies):
-    # numpy sums each row pairwise, as it sums one column on its own.
-    e_t, ed_t = np.ascontiguousarray(e.T), np.ascontiguousarray(ed.T)
-    max_e_all, max_ed_all = np.abs(e_t).max(axis=1), np.abs(ed_t).max(axis=1)
+    # Every joint at once. Peaks from the columns' max and min (|x| peaks exactly
+    # there); mean squares from each joint's squares laid out contiguously, which
+    # numpy sums pairwise, as it sums one column on its own.
+    def peak(x):
+        return np.maximum(x.max(axis=0), -x.min(axis=0))
+
+    max_e_all, max_ed_all = peak(e), peak(ed)
     max_e, max_ed = max_e_all.tolist(), max_ed_all.tolist()
-    rms_e = np.sqrt(np.mean(e_t**2, axis=1)).tolist()
-    rms_ed = np.sqrt(np.mean(ed_t**2, axis=1)).tolist()
-    max_tau = np.abs(tau).max(axis=0).tolist()
+    rms_e = np.sqrt(np.mean(np.square(e.T, order="C"), axis=1)).tolist()
+    rms_ed = np.sqrt(np.mean(np.square(ed.T, order="C"), axis=1)).tolist()
+    max_tau = peak(tau).tolist()
     clip_counts = np.count_nonzero(clipped, axis=0).tolist()
     per_joint = {}
     for j, name in enumerate(robot.joint_names):
@@ -150,17 +153,23 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     q_d, q = arrays["q_d"], arrays["q"]
     lo, hi = np.asarray(robot.q_min, dtype=float), np.asarray(robot.q_max, dtype=float)
     tol = 1e-9 * np.maximum(np.maximum(1.0, np.abs(lo)), np.abs(hi))
-    on = (q_d <= lo + tol) | (q_d >= hi - tol)
-    on_count, on_first = np.count_nonzero(on, axis=0), np.argmax(on, axis=0)
-    past = np.maximum(lo - q, q - hi).max(axis=0) if len(t) else np.full(len(lo), -np.inf)
-    frac = np.mean(clipped, axis=0) if len(t) else np.zeros(len(lo))
+    # The columns' extremes first (x - hi and lo - x peak where x does): the samples
+    # on a limit are looked at only for a joint that reaches one.
+    n = len(lo)
+    empty = not len(t)
+    qd_lo, qd_hi = (np.full(n, np.inf), np.full(n, -np.inf)) if empty else (q_d.min(axis=0), q_d.max(axis=0))
+    q_lo, q_hi = (np.full(n, np.inf), np.full(n, -np.inf)) if empty else (q.min(axis=0), q.max(axis=0))
+    past = np.maximum(lo - q_lo, q_hi - hi)
+    reaches = (qd_lo <= lo + tol) | (qd_hi >= hi - tol)
+    frac = np.zeros(n) if empty else np.count_nonzero(clipped, axis=0) / len(t)
     for j, name in enumerate(robot.joint_names):
         if frac[j] > CLIP_WARN_FRACTION:
             out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
                        f"{float(frac[j]):.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
-        if on_count[j]:
-            out.append(f"joint {name}: the reference is on its position limit for {on_count[j] * ts:.3f} s "
-                       f"(from t = {t[on_first[j]]:.3f} s)")
+        if reaches[j]:
+            on = (q_d[:, j] <= lo[j] + tol[j]) | (q_d[:, j] >= hi[j] - tol[j])
+            out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
+                       f"(from t = {t[np.argmax(on)]:.3f} s)")
         if past[j] > 0:
             out.append(f"joint {name}: the measured position goes {past[j]:.3g} past its limit "
                        f"(rad, or m for a prismatic joint)")
