@@ -71,3 +71,33 @@ def test_figure_data_is_plain_data(short_run):
     assert again["names"] == short_run.robot.joint_names
     np.testing.assert_array_equal(again["arrays"]["q"], short_run.q)
     assert set(again["arrays"]) == {"t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped"}
+
+
+STUDY = """
+name = "small"
+scenario = "joint"
+plant = "analytic"
+[settings]
+"timing.duration" = 0.3
+"output.dpi" = 40
+[grid]
+"controller.omega" = [40.0, 80.0]
+[monte_carlo]
+n = 2
+seed = 2
+[monte_carlo.parameters]
+"controller.zeta" = { uniform = [0.8, 1.2] }
+"""
+
+
+def test_the_sweep_draws_half_its_figures_in_a_worker_the_same_as_in_process(tmp_path, capsys):
+    from lwrsim.study import Study, run_study
+
+    path = tmp_path / "small.toml"
+    path.write_text(STUDY)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "cli")]) == 0, capsys.readouterr()
+    run_study(Study.load(path), tmp_path / "api", progress_bar=False)  # no worker: all drawn here
+    pngs = sorted(p.name for p in (tmp_path / "cli").glob("*.png"))
+    assert pngs == ["fom_vs_controller_omega.png", "fom_vs_controller_zeta.png"]
+    for name in pngs:
+        assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "api" / name).read_bytes(), name

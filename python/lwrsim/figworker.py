@@ -14,6 +14,10 @@ place once both are done. A worker that cannot start or dies falls back to
 drawing in the main process; an error while drawing (a figure over the size
 limit) is raised in the main process as if it had drawn.
 
+`lwrsim sweep` starts one the same way (importing pandas too while the runs
+run) and has it draw half of the study's figures while it draws the other half
+(lwrsim.study.write_study).
+
     with figworker.started():   # in the CLI, before the run
         result = run(...)        # write_files hands the figures to the worker
 """
@@ -32,19 +36,24 @@ _current: FigureWorker | None = None
 class FigureWorker:
     """One drawing process, one job at a time."""
 
-    def __init__(self) -> None:
+    def __init__(self, preload: tuple[str, ...] = ()) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child,), name="lwrsim-figures", daemon=True)
+        self._proc = ctx.Process(target=_serve, args=(child, preload), name="lwrsim-figures", daemon=True)
         self._proc.start()
         child.close()
         self._pending = False
 
     def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
-        """Hands the figures of `data` (lwrsim.plots.figure_data) to the worker, to
-        be written into `out`; False if the worker is gone (draw them yourself)."""
+        """Hands the run figures of `data` (lwrsim.plots.figure_data) to the worker,
+        to be written into `out`; False if the worker is gone (draw them yourself)."""
+        return self.submit_call("lwrsim.figworker:draw_run_figures", (str(out), data, dpi))
+
+    def submit_call(self, target: str, args: tuple) -> bool:
+        """Has the worker call `target` ("module:function") with `args` (which must
+        pickle); False if the worker is gone (do it yourself)."""
         try:
-            self._conn.send((str(out), data, dpi))
+            self._conn.send((target, args))
         except (OSError, EOFError, ValueError):
             return False
         self._pending = True
@@ -80,12 +89,13 @@ def current() -> FigureWorker | None:
 
 
 @contextlib.contextmanager
-def started() -> Iterator[FigureWorker | None]:
+def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
     """Starts a worker for the block (None where a process cannot be started: the
-    figures are then drawn in-process); stopped on leaving it."""
+    figures are then drawn in-process), which imports the modules `preload`
+    besides the drawing code while it waits; stopped on leaving the block."""
     global _current
     try:
-        worker: FigureWorker | None = FigureWorker()
+        worker: FigureWorker | None = FigureWorker(preload)
     except (OSError, RuntimeError):
         worker = None
     _current = worker
@@ -97,14 +107,24 @@ def started() -> Iterator[FigureWorker | None]:
             worker.close()
 
 
-def _serve(conn) -> None:
-    """The worker: imports the drawing code at once, then draws the jobs it gets."""
+def draw_run_figures(out: str, data: dict[str, Any], dpi: int) -> None:
+    """The run figures of `data` (lwrsim.plots.figure_data) as PNG files in `out`."""
+    from . import plots
+    from .results import mark_warnings, write_figures
+
+    write_figures(Path(out), mark_warnings(plots.iter_figures(data), data["warnings"]), dpi)
+
+
+def _serve(conn, preload: tuple[str, ...]) -> None:
+    """The worker: imports the drawing code at once, then runs the jobs it gets."""
+    import importlib
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
     from . import plots
-    from .results import mark_warnings, write_figures
 
+    for name in preload:
+        importlib.import_module(name)
     plots.warm_up()
     while True:
         try:
@@ -113,9 +133,10 @@ def _serve(conn) -> None:
             return
         if job is None:
             return
-        out, data, dpi = job
+        target, args = job
         try:
-            write_figures(Path(out), mark_warnings(plots.iter_figures(data), data["warnings"]), dpi)
+            module, _, function = target.partition(":")
+            getattr(importlib.import_module(module), function)(*args)
             conn.send(("ok", None))
         except Exception as e:  # noqa: BLE001 - every drawing error goes back to the main process
             try:

@@ -22,6 +22,7 @@ study directory they produce (docs/studies.md).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import importlib
 import sys
@@ -32,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import data as data_files
+from . import figworker
 from .scenario import Scenario, ScenarioError
 
 # The module (the package's name `batch` is the function).
@@ -244,10 +246,18 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     _write_text(out / "study.toml", tomli_w.dumps(_toml_safe(resolved)))
     written += [out / "table.csv", out / "table.parquet", out / "study.toml"]
     if study.scenario["output"]["figures"]:
-        for name, fig in study_figures(study, result).items():
-            path = out / f"{name}.png"
-            _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=study.scenario["output"]["dpi"]))
-            written.append(path)
+        data = study_figure_data(study, result)
+        keys, dpi = study_figure_keys(data), study.scenario["output"]["dpi"]
+        # Half of the figures to the drawing process, if the command started one
+        # (lwrsim.figworker), drawn there while this one draws the other half.
+        worker = figworker.current() if len(keys) > 1 else None
+        theirs = keys[1::2] if worker is not None and worker.submit_call(
+            "lwrsim.study:write_study_figures", (data, keys[1::2], out, dpi)) else []
+        written += write_study_figures(data, [k for k in keys if k not in theirs], out, dpi)
+        if theirs:
+            if worker is None or not worker.wait():
+                write_study_figures(data, theirs, out, dpi)
+            written += [out / f"fom_vs_{k.replace('.', '_')}.png" for k in theirs]
     for i in _run_dirs(study.run_dirs, result):
         from .run import apply_overrides, run
 
@@ -295,22 +305,40 @@ def varied_columns(result: B.Batch) -> list[str]:
     return [k for k in keys if result.table[k].nunique(dropna=True) > 1]
 
 
+def study_figure_data(study: Study, result: B.Batch) -> dict:
+    """What the study figures are drawn from, as plain data (it pickles:
+    lwrsim.figworker's process can draw some of them): the table, the varied
+    settings, the figures of merit and the study's name."""
+    return {"name": study.name, "foms": list(study.figures_of_merit), "table": result.table,
+            "varied": varied_columns(result)}
+
+
+def study_figure_keys(data: dict) -> list[str]:
+    """The settings that get a figure: every varied one (the plant alone only when
+    nothing else varies: otherwise it is the colours of the others)."""
+    varied = data["varied"]
+    return [k for k in varied if not (k == "plant.type" and len(varied) > 1)]
+
+
 def study_figures(study: Study, result: B.Batch) -> dict:
     """One figure per varied setting: each figure of merit against it, the runs
     as points, the median per value as a line (one colour per plant when the
     plant varies). Failed runs are left out (the table lists them)."""
+    data = study_figure_data(study, result)
+    return dict(iter_study_figures(data, study_figure_keys(data)))
+
+
+def iter_study_figures(data: dict, keys: list[str]):
+    """(file stem, figure) of study_figures for the settings `keys`, one at a time."""
     from matplotlib.figure import Figure
 
-    t = result.table
+    t = data["table"]
     ok = t[t["status"] == "ok"]
-    figs = {}
-    varied = varied_columns(result)
+    varied = data["varied"]
     by_plant = "plant.type" in varied
     groups = sorted(ok["plant.type"].unique()) if by_plant else [None]
-    for key in varied:
-        if key == "plant.type" and len(varied) > 1:
-            continue
-        foms = study.figures_of_merit
+    for key in keys:
+        foms = data["foms"]
         fig = Figure(figsize=(5.2 * len(foms), 3.8))
         axes = fig.subplots(1, len(foms), squeeze=False)[0]
         numeric = np.issubdtype(np.asarray(ok[key]).dtype, np.number) if len(ok) else False
@@ -346,10 +374,27 @@ def study_figures(study: Study, result: B.Batch) -> dict:
             if by_plant and key != "plant.type":
                 ax.legend(fontsize=8)
         failed = int((t["status"] != "ok").sum())
-        fig.suptitle(f"{study.name}: {len(ok)} runs" + (f" ({failed} not ok, left out)" if failed else ""), fontsize=11)
-        fig.tight_layout()
-        figs[f"fom_vs_{key.replace('.', '_')}"] = fig
-    return figs
+        fig.suptitle(f"{data['name']}: {len(ok)} runs" + (f" ({failed} not ok, left out)" if failed else ""), fontsize=11)
+        # Fixed margins in inches (room for log-scale tick labels and the axis
+        # labels): tight_layout measured every tick label first, most of a figure's cost.
+        w, h = fig.get_size_inches()
+        cols = len(foms)
+        axes_w = (w - 0.95 - 0.85 * (cols - 1)) / cols
+        fig.subplots_adjust(left=0.8 / w, right=1 - 0.15 / w, bottom=0.6 / h, top=1 - 0.45 / h,
+                            wspace=0.85 / axes_w)
+        yield f"fom_vs_{key.replace('.', '_')}", fig
+
+
+def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> list[Path]:
+    """PNG files of the study figures for `keys` in `out`."""
+    from .results import _atomic_write
+
+    written = []
+    for name, fig in iter_study_figures(data, keys):
+        path = Path(out) / f"{name}.png"
+        _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi))
+        written.append(path)
+    return written
 
 
 def sweep_command(args) -> int:
@@ -361,7 +406,10 @@ def sweep_command(args) -> int:
         raise B.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
-        result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
+        # A second process for the figures, started now: it imports matplotlib and
+        # pandas while the runs run, then draws half the figures (lwrsim.figworker).
+        with figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext():
+            result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
     except B.BatchInterrupted as e:
         done = int((e.batch.table["status"] != "not run").sum())
         print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
