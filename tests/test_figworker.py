@@ -101,3 +101,11 @@ def test_the_sweep_draws_half_its_figures_in_a_worker_the_same_as_in_process(tmp
     assert pngs == ["fom_vs_controller_omega.png", "fom_vs_controller_zeta.png"]
     for name in pngs:
         assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "api" / name).read_bytes(), name
+
+
+def test_a_failing_command_stops_its_worker_at_once():
+    with pytest.raises(KeyboardInterrupt), figworker.started() as worker:
+        assert worker is not None
+        proc = worker._proc
+        raise KeyboardInterrupt
+    assert not proc.is_alive()

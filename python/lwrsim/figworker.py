@@ -73,10 +73,12 @@ class FigureWorker:
             raise payload
         return True
 
-    def close(self) -> None:
+    def close(self, now: bool = False) -> None:
+        """Stops the worker: after its current job, or at once (`now`: the command
+        is failing or interrupted, its figures are not wanted)."""
         with contextlib.suppress(OSError, EOFError, ValueError):
             self._conn.send(None)
-        self._proc.join(timeout=5)
+        self._proc.join(timeout=0 if now else 5)
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(timeout=5)
@@ -99,12 +101,14 @@ def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
     except (OSError, RuntimeError):
         worker = None
     _current = worker
+    ok = False
     try:
         yield worker
+        ok = True
     finally:
         _current = None
         if worker is not None:
-            worker.close()
+            worker.close(now=not ok)
 
 
 def draw_run_figures(out: str, data: dict[str, Any], dpi: int) -> None:
