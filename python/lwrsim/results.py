@@ -88,6 +88,17 @@ def write_csv(path, table: np.ndarray, header: str) -> None:
             f.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
 
 
+def _peaks(x_t: np.ndarray) -> np.ndarray:
+    """max |x| of each row."""
+    return np.maximum(x_t.max(axis=1), -x_t.min(axis=1))
+
+
+def _column_extremes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's min and max, from a copy laid out by column (fast reductions)."""
+    x_t = np.ascontiguousarray(x.T)
+    return x_t.min(axis=1), x_t.max(axis=1)
+
+
 def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, extra: dict | None = None) -> dict:
     """Per-joint max and RMS errors, torque peaks, clipping, timing."""
     t = arrays["t"]
@@ -95,18 +106,16 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     tau = arrays["tau_cmd"]
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
-    # Every joint at once. Peaks from the columns' max and min (|x| peaks exactly
-    # there); mean squares from each joint's squares laid out contiguously, which
-    # numpy sums pairwise, as it sums one column on its own.
-    def peak(x):
-        return np.maximum(x.max(axis=0), -x.min(axis=0))
-
-    max_e_all, max_ed_all = peak(e), peak(ed)
+    # Every joint at once, on each signal laid out by joint (a transposed copy: numpy's
+    # reductions along a row are fast, and it sums each row pairwise, as it sums one
+    # column on its own). Peaks from each row's max and min (|x| peaks there).
+    e_t, ed_t, tau_t = (np.ascontiguousarray(x.T) for x in (e, ed, tau))
+    max_e_all, max_ed_all = _peaks(e_t), _peaks(ed_t)
     max_e, max_ed = max_e_all.tolist(), max_ed_all.tolist()
-    rms_e = np.sqrt(np.mean(np.square(e.T, order="C"), axis=1)).tolist()
-    rms_ed = np.sqrt(np.mean(np.square(ed.T, order="C"), axis=1)).tolist()
-    max_tau = peak(tau).tolist()
-    clip_counts = np.count_nonzero(clipped, axis=0).tolist()
+    rms_e = np.sqrt(np.mean(e_t**2, axis=1)).tolist()
+    rms_ed = np.sqrt(np.mean(ed_t**2, axis=1)).tolist()
+    max_tau = _peaks(tau_t).tolist()
+    clip_counts = np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1).tolist()
     per_joint = {}
     for j, name in enumerate(robot.joint_names):
         per_joint[name] = {
@@ -157,11 +166,12 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     # on a limit are looked at only for a joint that reaches one.
     n = len(lo)
     empty = not len(t)
-    qd_lo, qd_hi = (np.full(n, np.inf), np.full(n, -np.inf)) if empty else (q_d.min(axis=0), q_d.max(axis=0))
-    q_lo, q_hi = (np.full(n, np.inf), np.full(n, -np.inf)) if empty else (q.min(axis=0), q.max(axis=0))
+    none = (np.full(n, np.inf), np.full(n, -np.inf))
+    qd_lo, qd_hi = none if empty else _column_extremes(q_d)
+    q_lo, q_hi = none if empty else _column_extremes(q)
     past = np.maximum(lo - q_lo, q_hi - hi)
     reaches = (qd_lo <= lo + tol) | (qd_hi >= hi - tol)
-    frac = np.zeros(n) if empty else np.count_nonzero(clipped, axis=0) / len(t)
+    frac = np.zeros(n) if empty else np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1) / len(t)
     for j, name in enumerate(robot.joint_names):
         if frac[j] > CLIP_WARN_FRACTION:
             out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
