@@ -185,6 +185,11 @@ def main(argv=None):
     if hasattr(_core, "simulate"):
         loops["lwrsim (simulate, friction)"] = lwrsim_run(robot)
         loops["lwrsim (simulate, frictionless)"] = lwrsim_run(r0)
+    # What a user calls: the scenario's run (checks, summary and all); the joint
+    # scenario simulates 10.875 s, so its time is given per 10 s simulated.
+    scenario_s = lwrsim.run("joint", plant="analytic").t[-1] + TS
+    run_key = f"lwrsim.run('joint', plant='analytic'), per {DURATION:g} s (scenario: {scenario_s:.3f} s)"
+    loops[run_key] = lambda: lwrsim.run("joint", plant="analytic").arrays
     loops[f"Pinocchio loop (rnea + aba, {'RK4' if args.rk4 else 'semi-implicit Euler'})"] = pinocchio_run(
         r0, ref, args.rk4)
     loops["MuJoCo loop (mj_rne + mj_step, Euler)"] = mujoco_run(r0, ref)
@@ -195,6 +200,8 @@ def main(argv=None):
         e, ed = errors(log)
         runs = args.runs if name.startswith("lwrsim") else args.peer_runs
         t = wall_s(run, runs)
+        if name == run_key:
+            t = {k: v if k == "runs" else v * DURATION / scenario_s for k, v in t.items()}
         res[name] = {"wall_s": t, "max_e": float(e), "max_ed": float(ed)}
 
     if not args.no_rust:
