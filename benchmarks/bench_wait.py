@@ -17,6 +17,7 @@ import argparse
 import os
 import re
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -63,6 +64,7 @@ def main() -> None:
             wall, cpu, stdout = timed([py, "-m", "lwrsim", "sweep", "model_error", "--out", str(out)])
             m = re.search(r"runs of \S+ in ([0-9.]+) s", stdout)
             sweeps.setdefault(label, []).append((wall, cpu, float(m.group(1)) if m else float("nan")))
+    shutil.rmtree(tmp, ignore_errors=True)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     rows = []
     for label in builds:
