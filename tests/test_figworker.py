@@ -8,8 +8,8 @@ import pytest
 import lwrsim
 from lwrsim import figworker
 from lwrsim.cli import main
+from lwrsim.figworker import figure_data
 from lwrsim.limits import LimitError
-from lwrsim.plots import figure_data
 
 SHORT = {"timing__duration": 0.3}
 FIGURES = ("positions", "velocities", "accelerations", "torques")

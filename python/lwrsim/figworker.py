@@ -7,7 +7,7 @@ never a fork of a process that may hold native threads, e.g. the BLAS pool or a
 rayon pool after a study, which Python cannot see and a fork could deadlock). It
 imports matplotlib and lwrsim.plots while the main process simulates; when the
 run's files are written (lwrsim.results), the figure data goes to the worker
-(plain arrays and strings: lwrsim.plots.figure_data), which draws and writes the
+(plain arrays and strings: figure_data, made without importing matplotlib), which draws and writes the
 PNG files with the same code as in-process drawing (the same pixels) while the
 main process writes the CSV and the npz, and the run directory is moved into
 place once both are done. A worker that cannot start or dies falls back to
@@ -30,6 +30,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 _current: FigureWorker | None = None
 
 
@@ -45,7 +47,7 @@ class FigureWorker:
         self._pending = False
 
     def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
-        """Hands the run figures of `data` (lwrsim.plots.figure_data) to the worker,
+        """Hands the run figures of `data` (figure_data) to the worker,
         to be written into `out`; False if the worker is gone (draw them yourself)."""
         return self.submit_call("lwrsim.figworker:draw_run_figures", (str(out), data, dpi))
 
@@ -111,8 +113,45 @@ def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
             worker.close(now=not ok)
 
 
+# --- the figure data (here, not in lwrsim.plots: making it imports no matplotlib) ---
+
+def arm_instants(robot, q, instants: int = 5) -> np.ndarray:
+    """The arm's points (frame origins, lwrsim.viz.frames) at `instants` evenly
+    spaced samples of q: what path_figure draws of the arm."""
+    from .viz.frames import frame_origins
+
+    ks = np.linspace(0, len(q) - 1, instants).astype(int)
+    return frame_origins(robot, q[ks])
+
+
+# The arrays the run figures draw (those of a Cartesian run besides).
+FIGURE_ARRAYS = ("t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped")
+CARTESIAN_ARRAYS = ("x_d", "x", "x_err")
+
+
+def figure_data(result) -> dict[str, Any]:
+    """What the run figures are drawn from, as plain data (numpy arrays, strings,
+    numbers: it pickles, so lwrsim.figworker's process can draw it): the arrays,
+    the joints' names, kinds and torque limits, the title's label, the run's
+    warnings, and for a Cartesian run its start time and the arm's points."""
+    a = result.arrays
+    robot = result.robot
+    data: dict[str, Any] = {
+        "arrays": {k: a[k] for k in FIGURE_ARRAYS + CARTESIAN_ARRAYS if k in a},
+        "revolute": np.asarray(robot.revolute),
+        "names": list(robot.joint_names),
+        "tau_max": np.asarray(robot.tau_max),
+        "label": f"{result.scenario.name} ({result.scenario['plant']['type']} plant)",
+        "warnings": list(result.summary.get("warnings") or []),
+    }
+    if "x_d" in a:
+        data["cartesian_start"] = result.summary["reference"]["cartesian_start"]
+        data["arms"] = arm_instants(robot, a["q"])
+    return data
+
+
 def draw_run_figures(out: str, data: dict[str, Any], dpi: int) -> None:
-    """The run figures of `data` (lwrsim.plots.figure_data) as PNG files in `out`."""
+    """The run figures of `data` (figure_data) as PNG files in `out`."""
     from . import plots
     from .results import mark_warnings, write_figures
 

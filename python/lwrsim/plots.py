@@ -149,15 +149,6 @@ def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
     return finish_figure(fig, axes)
 
 
-def arm_instants(robot, q, instants: int = 5) -> np.ndarray:
-    """The arm's points (frame origins, lwrsim.viz.frames) at `instants` evenly
-    spaced samples of q: what path_figure draws of the arm."""
-    from .viz.frames import frame_origins
-
-    ks = np.linspace(0, len(q) - 1, instants).astype(int)
-    return frame_origins(robot, q[ks])
-
-
 def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=None):
     """The tool point's path in 3-D on equal axes: the reference wide and light
     under the measurement, and the arm (its frame origins joined) at a few
@@ -169,6 +160,8 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
     ax.plot(x[:, 0], x[:, 1], x[:, 2], color="C0", lw=1.0, label="measured", zorder=2)
     pts = [x_d[:, :3], np.zeros((1, 3))]
     if arms is None and robot is not None and q is not None:
+        from .figworker import arm_instants
+
         arms = arm_instants(robot, q, instants)
     if arms is not None:
         instants = len(arms)
@@ -193,34 +186,8 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
     return fig
 
 
-# The arrays the run figures draw (those of a Cartesian run besides).
-FIGURE_ARRAYS = ("t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped")
-CARTESIAN_ARRAYS = ("x_d", "x", "x_err")
-
-
-def figure_data(result) -> dict[str, Any]:
-    """What the run figures are drawn from, as plain data (numpy arrays, strings,
-    numbers: it pickles, so lwrsim.figworker's process can draw it): the arrays,
-    the joints' names, kinds and torque limits, the title's label, the run's
-    warnings, and for a Cartesian run its start time and the arm's points."""
-    a = result.arrays
-    robot = result.robot
-    data: dict[str, Any] = {
-        "arrays": {k: a[k] for k in FIGURE_ARRAYS + CARTESIAN_ARRAYS if k in a},
-        "revolute": np.asarray(robot.revolute),
-        "names": list(robot.joint_names),
-        "tau_max": np.asarray(robot.tau_max),
-        "label": f"{result.scenario.name} ({result.scenario['plant']['type']} plant)",
-        "warnings": list(result.summary.get("warnings") or []),
-    }
-    if "x_d" in a:
-        data["cartesian_start"] = result.summary["reference"]["cartesian_start"]
-        data["arms"] = arm_instants(robot, a["q"])
-    return data
-
-
 def iter_figures(data: dict[str, Any]):
-    """(stem, figure) of the run figures of `data` (figure_data) one at a time, for
+    """(stem, figure) of the run figures of `data` (lwrsim.figworker.figure_data) one at a time, for
     saving each before the next is drawn: the three tracking figures are one
     Figure drawn again with the next signal (made and laid out once)."""
     a = data["arrays"]
@@ -246,6 +213,8 @@ def iter_figures(data: dict[str, Any]):
 
 def iter_run_figures(result):
     """(stem, figure) of run_figures one at a time (iter_figures of the result)."""
+    from .figworker import figure_data
+
     return iter_figures(figure_data(result))
 
 

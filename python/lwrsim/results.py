@@ -277,9 +277,7 @@ class Result:
         figures = self.scenario["output"]["figures"]
         worker = figworker.current() if figures else None
         if worker is not None:
-            from .plots import figure_data
-
-            if not worker.submit(out, figure_data(self), self.scenario["output"]["dpi"]):
+            if not worker.submit(out, figworker.figure_data(self), self.scenario["output"]["dpi"]):
                 worker = None
         names = self.robot.joint_names
         # output.decimate = k keeps every k-th sample in the files (the summary is of all).
