@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, figworker
 from .limits import check_figure_size
 from .robot import Robot
 from .rundir import OutputError, output_directory, umask
@@ -88,6 +88,12 @@ def write_csv(path, table: np.ndarray, header: str) -> None:
             f.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
 
 
+def _column_extremes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's min and max, from a copy laid out by column (fast reductions)."""
+    x_t = np.ascontiguousarray(x.T)
+    return x_t.min(axis=1), x_t.max(axis=1)
+
+
 def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, extra: dict | None = None) -> dict:
     """Per-joint max and RMS errors, torque peaks, clipping, timing."""
     t = arrays["t"]
@@ -98,7 +104,9 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     # The figures are the core's (a batch row's are the same numbers, bit for bit).
     figs = _core.log_figures({"e": np.ascontiguousarray(e, dtype=float), "ed": np.ascontiguousarray(ed, dtype=float),
                               "tau_cmd": np.ascontiguousarray(tau, dtype=float),
-                              "clip_count": np.count_nonzero(clipped, axis=0).tolist()})
+                              "clip_count": np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1).tolist()})
+    max_e_all, max_ed_all = np.asarray(figs["max_position_error"]), np.asarray(figs["max_velocity_error"])
+    clip_counts = [int(c) for c in figs["clipped_samples"]]
     per_joint = {}
     for j, name in enumerate(robot.joint_names):
         per_joint[name] = {
@@ -108,7 +116,7 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
             "rms_velocity_error": float(figs["rms_velocity_error"][j]),
             "max_torque": float(figs["max_torque"][j]),
             "torque_limit": float(robot.tau_max[j]),
-            "clipped_samples": int(figs["clipped_samples"][j]),
+            "clipped_samples": clip_counts[j],
         }
     summary_warnings = run_warnings(arrays, robot)
     summary = {
@@ -117,9 +125,9 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
         "simulated_time": sim_time,
         "wall_time": float(wall_time),
         "real_time_factor": float(sim_time / wall_time) if wall_time > 0 else float("inf"),
-        "max_position_error": float(np.max(np.abs(e))),
-        "max_velocity_error": float(np.max(np.abs(ed))),
-        "clipped_samples": int(np.count_nonzero(clipped)),
+        "max_position_error": float(max_e_all.max()),
+        "max_velocity_error": float(max_ed_all.max()),
+        "clipped_samples": sum(clip_counts),
         "joints": per_joint,
         "warnings": summary_warnings,
     }
@@ -141,20 +149,30 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     out = []
     t, clipped = arrays["t"], arrays["clipped"]
     ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    # Every joint at once (elementwise, as joint by joint), then the messages in joint order.
+    q_d, q = arrays["q_d"], arrays["q"]
+    lo, hi = np.asarray(robot.q_min, dtype=float), np.asarray(robot.q_max, dtype=float)
+    tol = 1e-9 * np.maximum(np.maximum(1.0, np.abs(lo)), np.abs(hi))
+    # The columns' extremes first (x - hi and lo - x peak where x does): the samples
+    # on a limit are looked at only for a joint that reaches one.
+    n = len(lo)
+    empty = not len(t)
+    none = (np.full(n, np.inf), np.full(n, -np.inf))
+    qd_lo, qd_hi = none if empty else _column_extremes(q_d)
+    q_lo, q_hi = none if empty else _column_extremes(q)
+    past = np.maximum(lo - q_lo, q_hi - hi)
+    reaches = (qd_lo <= lo + tol) | (qd_hi >= hi - tol)
+    frac = np.zeros(n) if empty else np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1) / len(t)
     for j, name in enumerate(robot.joint_names):
-        frac = float(np.mean(clipped[:, j])) if len(t) else 0.0
-        if frac > CLIP_WARN_FRACTION:
+        if frac[j] > CLIP_WARN_FRACTION:
             out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
-                       f"{frac:.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
-        lo, hi = robot.q_min[j], robot.q_max[j]
-        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
-        on = (arrays["q_d"][:, j] <= lo + tol) | (arrays["q_d"][:, j] >= hi - tol)
-        past = np.maximum(lo - arrays["q"][:, j], arrays["q"][:, j] - hi)
-        if on.any():
+                       f"{float(frac[j]):.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
+        if reaches[j]:
+            on = (q_d[:, j] <= lo[j] + tol[j]) | (q_d[:, j] >= hi[j] - tol[j])
             out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
                        f"(from t = {t[np.argmax(on)]:.3f} s)")
-        if past.max() > 0:
-            out.append(f"joint {name}: the measured position goes {past.max():.3g} past its limit "
+        if past[j] > 0:
+            out.append(f"joint {name}: the measured position goes {past[j]:.3g} past its limit "
                        f"(rad, or m for a prismatic joint)")
     return out
 
@@ -219,14 +237,7 @@ class Result:
     def _with_warnings(self, figures):
         """(stem, figure) pairs, the run's warnings written on each figure once
         (said loudly on every figure, not only in the summary)."""
-        warnings = self.summary.get("warnings") or []
-        marked = set()
-        for stem, fig in figures:
-            if warnings and id(fig) not in marked:
-                marked.add(id(fig))
-                fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
-                         fontsize=8, color="red", wrap=True)
-            yield stem, fig
+        return mark_warnings(figures, self.summary.get("warnings") or [])
 
     def animate(self, out: str | Path | None = None, **options) -> Path:
         """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
@@ -271,6 +282,13 @@ class Result:
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
+        # The figures go to the drawing process first (lwrsim.figworker), if the
+        # command started one, and are drawn there while the tables are written.
+        figures = self.scenario["output"]["figures"]
+        worker = figworker.current() if figures else None
+        if worker is not None:
+            if not worker.submit(out, figworker.figure_data(self), self.scenario["output"]["dpi"]):
+                worker = None
         names = self.robot.joint_names
         # output.decimate = k keeps every k-th sample in the files (the summary is of all).
         step = self.scenario["output"].get("decimate", 1)
@@ -298,7 +316,7 @@ class Result:
         _atomic_write(out / "timeseries.npz", npz)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
-        if self.scenario["output"]["figures"]:
+        if figures and (worker is None or not worker.wait()):
             from .plots import iter_run_figures  # one figure at a time, layouts shared
 
             write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
@@ -322,6 +340,18 @@ class Result:
         path.parent.mkdir(parents=True, exist_ok=True)
         _atomic_write(path, mat)
         return path
+
+
+def mark_warnings(figures, warnings: list[str]):
+    """(stem, figure) pairs, `warnings` written on each figure once (said loudly on
+    every figure, not only in the summary)."""
+    marked = set()
+    for stem, fig in figures:
+        if warnings and id(fig) not in marked:
+            marked.add(id(fig))
+            fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
+                     fontsize=8, color="red", wrap=True)
+        yield stem, fig
 
 
 def write_figures(out: Path, figures, dpi: int) -> None:
