@@ -430,6 +430,16 @@ _Friction: TypeAlias = Literal["model", "desired", "none"]
 def gains_from_omega(omega: npt.ArrayLike, zeta: npt.ArrayLike) -> tuple[_Array, _Array]:
     """(Kp, Kv) = (ω², 2ζω) per joint (docs/model.md §16)."""
 
+def hold_gain(plant: str, integrator: str, substeps: int) -> float:
+    """How far one period's held acceleration moves the position, in units of ts², for the plant's own step."""
+
+def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
+    """The spectral radius of one joint's sampled computed-torque error loop (below 1: stable)."""
+
+def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
+                        hold: float = 0.5) -> float:
+    """The spectral radius of one joint's sampled loop under the discrete PID (below 1: stable)."""
+
 def check_gains(name: str, values: npt.ArrayLike, positive: bool = False) -> None:
     """Each gain finite and >= 0 (> 0 where positive); raises ControlError naming the joint."""
 

@@ -24,6 +24,7 @@ pub mod robot;
 pub mod rotation;
 pub mod sensors;
 pub mod sim;
+pub mod stability;
 pub mod trajectory;
 
 pub use dynamics::{Data, Side, Wrench};

@@ -191,3 +191,28 @@ pub fn check_gains(name: &str, values: Vec1<'_>, positive: bool) -> PyResult<()>
     let v = vec_of(&values);
     control::check_gains(name, &v, v.len(), positive).map_err(to_py)
 }
+
+/// hold_gain(plant, integrator, substeps): how far one period's held acceleration
+/// moves the position, in units of ts², for the plant's own step
+/// (lwrsim_core::stability::hold_gain): plant "analytic" or "mujoco".
+#[pyfunction]
+pub fn hold_gain(plant: &str, integrator: &str, substeps: usize) -> f64 {
+    lwrsim_core::stability::hold_gain(plant == "analytic", integrator.eq_ignore_ascii_case("rk4"), substeps)
+}
+
+/// ctc_spectral_radius(kp, kv, ts, delay, hold=0.5): the spectral radius of one
+/// joint's sampled computed-torque error loop (below 1: stable).
+#[pyfunction]
+#[pyo3(signature = (kp, kv, ts, delay, hold=0.5))]
+pub fn ctc_spectral_radius(kp: f64, kv: f64, ts: f64, delay: usize, hold: f64) -> f64 {
+    lwrsim_core::stability::ctc_spectral_radius(kp, kv, ts, delay, hold)
+}
+
+/// pid_spectral_radius(kp, ki, kd, inertia, ts, delay, hold=0.5): the spectral
+/// radius of one joint's sampled loop under the discrete PID (below 1: stable).
+#[pyfunction]
+#[pyo3(signature = (kp, ki, kd, inertia, ts, delay, hold=0.5))]
+#[allow(clippy::too_many_arguments)]
+pub fn pid_spectral_radius(kp: f64, ki: f64, kd: f64, inertia: f64, ts: f64, delay: usize, hold: f64) -> f64 {
+    lwrsim_core::stability::pid_spectral_radius(kp, ki, kd, inertia, ts, delay, hold)
+}

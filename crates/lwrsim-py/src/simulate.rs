@@ -254,5 +254,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(crate::controllers::gains_from_omega, m)?)?;
     m.add_function(wrap_pyfunction!(crate::controllers::check_gains, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::hold_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::ctc_spectral_radius, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::pid_spectral_radius, m)?)?;
     Ok(())
 }
