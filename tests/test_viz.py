@@ -362,9 +362,14 @@ def test_view_plays_in_a_window(run_dir):
         rgb = shot[..., :3].astype(int)
         orange = (rgb[..., 0] - rgb[..., 2] > 50) & (rgb[..., 0] > 110)
         assert orange.mean() > 0.003  # the arm is drawn
-        time.sleep(1.5)
-        later = np.asarray(ImageGrab.grab(xdisplay=display))
-        assert np.abs(later.astype(int) - shot.astype(int)).max(axis=2).mean() > 0.5  # it plays
+        # It plays: the picture changes. Software OpenGL on a busy machine may take a
+        # while between frames, so look again for up to 30 s rather than once.
+        changed, deadline = 0.0, time.monotonic() + 30
+        while changed <= 0.5 and time.monotonic() < deadline and viewer.poll() is None:
+            time.sleep(1.5)
+            later = np.asarray(ImageGrab.grab(xdisplay=display))
+            changed = float(np.abs(later.astype(int) - shot.astype(int)).max(axis=2).mean())
+        assert changed > 0.5, viewer.poll()
     finally:
         if viewer is not None:
             viewer.terminate()
