@@ -298,3 +298,12 @@ def test_a_policy_is_refused_by_name_where_it_cannot_go(matrix, kwargs, match):
     path, _, _ = matrix["delay"]
     with pytest.raises(lwrsim.BatchError, match=match):
         lwrsim.batch(path, [{}], policy=_policy, **kwargs)
+
+
+def test_a_python_controller_run_with_plant_edits_and_a_payload(matrix):
+    """A run with a Python part goes alone through RunPlan.simulate; its plant is rebuilt
+    from the edited robot before its payload, as a single run builds it: the same numbers."""
+    path, variation, single = matrix["plant_robot_with_payload"]
+    b = lwrsim.batch(path, [variation], controller=_pd)
+    alone = lwrsim.run(path, controller=_pd)
+    assert_same_figures(b.table.iloc[0], alone.summary, alone.robot)

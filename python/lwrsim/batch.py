@@ -524,13 +524,13 @@ def resolve(base: Scenario, variations: list[dict], controller=None, controller_
         for k, i in enumerate(rows):
             # Edits are of the robots' own parameters; the payload is merged after them,
             # as a single run merges it (the core's increment, added).
-            m, p = model[k], plant[k]
+            m, p, own = model[k], plant[k], plant[k]
             if prep.payload_increment is not None:
                 if m is not None and prep.model_payload:
                     m = m + prep.payload_increment
                 if p is not None:
                     p = p + prep.payload_increment
-            out[i] = _Run(prep, m, p, edits[i])
+            out[i] = _Run(prep, m, p, edits[i], own)
     return out
 
 
@@ -540,6 +540,7 @@ class _Run:
     model_chi: np.ndarray | None
     plant_chi: np.ndarray | None
     edits: dict = field(default_factory=dict)
+    plant_base: np.ndarray | None = None  # plant_chi before the payload (a run alone rebuilds from it)
 
 
 @dataclass
@@ -566,9 +567,9 @@ def _run_alone(r: _Run, every: int) -> dict:
 
     plan = r.prep
     plant = None
-    if r.plant_chi is not None:
-        edited = plan.robot.with_parameters(r.plant_chi - (plan.payload_increment if plan.payload_increment
-                                                           is not None else 0.0), check_consistency=False)
+    if r.plant_base is not None:
+        # The edited robot before its payload: build_plant adds it, as for a single run.
+        edited = plan.robot.with_parameters(r.plant_base, check_consistency=False)
         why = edited.physical_problem()
         if why:
             return {"status": "refused", "message": f"the plant's robot is not physical: {why}"}

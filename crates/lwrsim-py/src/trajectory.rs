@@ -83,13 +83,8 @@ impl PyJointTrajectory {
 
     /// (q, qd, qdd) at time t (clamped to [0, duration]).
     fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
-        if t.is_nan() {
-            return Err(PyValueError::new_err("t is NaN"));
-        }
         let n = self.inner.dof();
-        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        self.inner.evaluate(t, &mut q, &mut qd, &mut qdd);
-        PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
+        state_at(py, n, t, |t, q, qd, qdd| self.inner.evaluate(t, q, qd, qdd))
     }
 
     /// (t (N,), q, qd, qdd (N, n)) at t = 0, ts, 2 ts, ... up to t_end (default: duration).
@@ -121,6 +116,21 @@ impl PyJointTrajectory {
             self.inner.duration()
         )
     }
+}
+
+/// A reference's (q, qd, qdd) at time t, as new arrays (t must not be NaN).
+fn state_at<'py>(
+    py: Python<'py>,
+    n: usize,
+    t: f64,
+    evaluate: impl FnOnce(f64, &mut [f64], &mut [f64], &mut [f64]),
+) -> PyResult<Bound<'py, PyTuple>> {
+    if t.is_nan() {
+        return Err(PyValueError::new_err("t is NaN"));
+    }
+    let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    evaluate(t, &mut q, &mut qd, &mut qdd);
+    PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
 }
 
 /// FourierTrajectory(period, a (n, L), b (n, L), offset (n,), periods=1): the
@@ -191,13 +201,8 @@ impl PyFourierTrajectory {
 
     /// (q, qd, qdd) at time t (clamped to [0, duration]).
     fn evaluate<'py>(&mut self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
-        if t.is_nan() {
-            return Err(PyValueError::new_err("t is NaN"));
-        }
         let n = self.inner.dof();
-        let (mut q, mut qd, mut qdd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        self.inner.evaluate(t, &mut q, &mut qd, &mut qdd);
-        PyTuple::new(py, [q.into_pyarray(py), qd.into_pyarray(py), qdd.into_pyarray(py)])
+        state_at(py, n, t, |t, q, qd, qdd| self.inner.evaluate(t, q, qd, qdd))
     }
 
     /// (q, qd, qdd), each (N, n), at the times t (N,) (each clamped to [0, duration]).
