@@ -26,7 +26,7 @@ from common import ROOT, print_machine  # noqa: E402
 import lwrsim  # noqa: E402
 from lwrsim.identification import consistent, validation  # noqa: E402
 from lwrsim.identification.excitation import design  # noqa: E402
-from lwrsim.identify import Measurements, identify_measurements  # noqa: E402
+from lwrsim.identification.procedure import Measurements, identify_measurements  # noqa: E402
 
 DATA = ROOT / "tests" / "data" / "lwr4plus_hw_measurements_1.npz"
 SOLVES = {"count": 0}
@@ -66,7 +66,7 @@ def earlier_procedure(robot, data):
 
 
 def command(out_dir):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     def run():
         out = tempfile.mkdtemp(dir=out_dir)

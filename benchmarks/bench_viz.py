@@ -55,14 +55,14 @@ def phases(out: Path) -> list[list]:
     """Where one in-process `run joint` spends its time."""
     code = f"""
 import time; t0 = time.perf_counter()
-import lwrsim.cli, lwrsim
+import lwrsim.cli.app, lwrsim
 t1 = time.perf_counter()
 r = lwrsim.run("joint")
 t2 = time.perf_counter()
 r.scenario.resolved["output"]["figures"] = False
 r.save({str(out)!r})
 t3 = time.perf_counter()
-from lwrsim.plots import iter_run_figures
+from lwrsim.viz.plots import iter_run_figures
 for stem, fig in iter_run_figures(r):
     fig.savefig({str(out)!r} + "/" + stem + ".png", dpi=r.scenario["output"]["dpi"], pil_kwargs={{"compress_level": 1}})
 t4 = time.perf_counter()

@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import lwrsim  # noqa: E402
-from lwrsim.robot import PARAM_NAMES  # noqa: E402
+from lwrsim.model.robot import PARAM_NAMES  # noqa: E402
 from lwrsim.tomlread import tomllib  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
@@ -107,7 +107,7 @@ def lwr4():
 
 @pytest.fixture(scope="session")
 def default_doc() -> dict:
-    path = Path(lwrsim.robot._resolve(None))
+    path = Path(lwrsim.model.robot._resolve(None))
     return tomllib.loads(path.read_text())
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 import lwrsim
 from lwrsim.identification.excitation import FourierTrajectory
-from lwrsim.identify import Measurements
+from lwrsim.identification.procedure import Measurements
 
 P = lwrsim.PARAM_NAMES
 NOISE = np.array([0.10, 0.10, 0.06, 0.10, 0.10, 0.07, 0.04])  # N·m, before the filter

@@ -14,10 +14,10 @@ import pytest
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.batch import FIGURES, BatchError
-from lwrsim.results import summarize
-from lwrsim.run import build_controller, build_plant, build_reference
-from lwrsim.study import Study
+from lwrsim.output.result import summarize
+from lwrsim.runner.plan import build_controller, build_plant, build_reference
+from lwrsim.study.batches import FIGURES, BatchError
+from lwrsim.study.studyfile import Study
 
 # Short runs keep the suite light; the loop is the same at any length.
 SHORT = {"timing.duration": 1.5}
@@ -165,7 +165,7 @@ def test_limits_are_refused_naming_the_key_and_limit(monkeypatch):
         lwrsim.grid(controller__omega=range(1000), timing__delay_samples=range(1000), controller__zeta=range(1000))
     with pytest.raises(BatchError, match=r"keep: expected 'summary'"):
         lwrsim.batch("joint", [{}], keep="everything")
-    B = sys.modules["lwrsim.batch"]  # the module (lwrsim.batch is the function)
+    from lwrsim.study import batches as B
 
     monkeypatch.setattr(B, "_memory_limit", lambda: 10 << 20)
     with pytest.raises(BatchError, match=r"keep='log': the logs of 40 runs would take .* GiB, more than the limit of 0.01 GiB"):
@@ -285,7 +285,7 @@ def test_ray_table_equals_local():
     except ImportError as e:  # pragma: no cover - depends on the platform
         print(f"SKIP: Ray cannot be imported here ({e}); pip install 'lwrsim[cluster]'")
         pytest.skip(f"Ray is not installed: {e}")
-    B = sys.modules["lwrsim.batch"]  # the module (lwrsim.batch is the function)
+    from lwrsim.study import batches as B
 
     v = [{**x, **SHORT} for x in lwrsim.monte_carlo(10, 4, {"controller.omega": lwrsim.uniform(30, 90)})]
     v.insert(3, {"controller.omega": 5000.0, **SHORT})  # a refused row travels too

@@ -21,8 +21,8 @@ import pytest
 import tomli_w
 
 import lwrsim
-from lwrsim.batch import FIGURES
-from lwrsim.cli import main
+from lwrsim.cli.app import main
+from lwrsim.study.batches import FIGURES
 
 pytestmark = pytest.mark.slow
 

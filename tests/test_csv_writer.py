@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from lwrsim.results import write_csv
+from lwrsim.output.result import write_csv
 
 
 def _savetxt(path, table, header):

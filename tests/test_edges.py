@@ -17,8 +17,8 @@ import pytest
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.cli import main
-from lwrsim.rundir import MARKER, OutputError, output_directory
+from lwrsim.cli.app import main
+from lwrsim.output.writer import MARKER, OutputError, output_directory
 
 try:
     import tomllib
@@ -192,7 +192,7 @@ def test_a_killed_writer_never_leaves_a_complete_looking_directory(tmp_path):
     exist; only a hidden .NAME.partial-* folder is left."""
     code = textwrap.dedent(f"""
         import sys, time
-        from lwrsim.rundir import output_directory
+        from lwrsim.output.writer import output_directory
         with output_directory({str(tmp_path / 'r')!r}, "run") as d:
             (d / "summary.json").write_text("{{}}")
             print("writing", flush=True)
@@ -238,7 +238,7 @@ def test_the_error_boundary(capsys, monkeypatch, exc):
     def boom(args):
         raise exc
 
-    monkeypatch.setattr("lwrsim.cli._cmd_list", boom)
+    monkeypatch.setattr("lwrsim.cli.app._cmd_list", boom)
     refused(capsys, "list")
 
 
@@ -247,12 +247,12 @@ def test_the_error_boundary(capsys, monkeypatch, exc):
 def test_anything_else_at_the_boundary_is_a_bug(capsys, monkeypatch, exc):
     """Every size is bounded and every input checked before use, so these reach
     the boundary only through a bug: reported as one (lwrsim.errors.USER_ERRORS)."""
-    from lwrsim.cli import BUG_REPORT
+    from lwrsim.cli.app import BUG_REPORT
 
     def boom(args):
         raise exc
 
-    monkeypatch.setattr("lwrsim.cli._cmd_list", boom)
+    monkeypatch.setattr("lwrsim.cli.app._cmd_list", boom)
     rc, out, err = cli(capsys, "list")
     assert rc == 1 and "Traceback" in err and err.rstrip().endswith(BUG_REPORT)
 
@@ -261,7 +261,7 @@ def test_interrupt_at_the_boundary(capsys, monkeypatch):
     def stop(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("lwrsim.cli._cmd_list", stop)
+    monkeypatch.setattr("lwrsim.cli.app._cmd_list", stop)
     assert cli(capsys, "list") == (130, "", "lwrsim: interrupted\n")
 
 
@@ -436,7 +436,7 @@ def test_a_run_on_its_torque_limit_says_so(capsys, tmp_path):
 
 
 def test_run_warnings_for_joint_limits():
-    from lwrsim.results import run_warnings
+    from lwrsim.output.result import run_warnings
 
     robot = lwrsim.Robot.load()
     n, k = robot.dof, 1000

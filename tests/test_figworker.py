@@ -1,4 +1,4 @@
-"""The figures drawn by a second process (lwrsim.figworker) while the run's tables are
+"""The figures drawn by a second process (lwrsim.viz.figworker) while the run's tables are
 written: the same files as drawn in-process, its errors raised in the main
 process, and a worker that is gone replaced by in-process drawing."""
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import lwrsim
-from lwrsim import figworker
-from lwrsim.cli import main
-from lwrsim.figworker import figure_data
+from lwrsim.cli.app import main
 from lwrsim.limits import LimitError
+from lwrsim.viz import figworker
+from lwrsim.viz.figworker import figure_data
 
 SHORT = {"timing__duration": 0.3}
 FIGURES = ("positions", "velocities", "accelerations", "torques")
@@ -91,7 +91,7 @@ seed = 2
 
 
 def test_the_sweep_draws_half_its_figures_in_a_worker_the_same_as_in_process(tmp_path, capsys):
-    from lwrsim.study import Study, run_study
+    from lwrsim.study.studyfile import Study, run_study
 
     path = tmp_path / "small.toml"
     path.write_text(STUDY)

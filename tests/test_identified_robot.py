@@ -14,7 +14,7 @@ from conftest import DATA
 
 import lwrsim
 from lwrsim.identification import validation
-from lwrsim.identify import Measurements, identify
+from lwrsim.identification.procedure import Measurements, identify
 
 NAME = "kuka_lwr4_identified"
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"
@@ -61,7 +61,7 @@ def test_shipped_file_is_what_the_default_pipeline_gives(shipped):
 
 
 def test_lwrsim_robot_shows_it(capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     assert main(["robot", NAME]) == 0
     out = capsys.readouterr().out

@@ -14,7 +14,13 @@ import pytest
 from conftest import DATA, random_link, random_states
 
 import lwrsim
-from lwrsim.identify import IdentificationError, Measurements, identify, identify_measurements, time_blocks
+from lwrsim.identification.procedure import (
+    IdentificationError,
+    Measurements,
+    identify,
+    identify_measurements,
+    time_blocks,
+)
 
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"
 # Residual means per joint of the default model on the same samples, mostly
@@ -207,7 +213,7 @@ def test_real_full_identification(full, lwr4):
 
 
 def test_cli_identify_writes_report_and_figure(tmp_path, capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     out = tmp_path / "ident"
     assert main(["identify", str(REAL), "--what", "friction", "--method", "wls", "--step", "4", "--out", str(out)]) == 0

@@ -21,8 +21,8 @@ import lwrsim
 from lwrsim.identification import consistent as consistent_mod
 from lwrsim.identification import validation
 from lwrsim.identification.excitation import ExcitationError, FourierTrajectory, design, write_excitation
+from lwrsim.identification.procedure import IdentificationError, Measurements, identify, identify_measurements
 from lwrsim.identification.robotfile import write_robot
-from lwrsim.identify import IdentificationError, Measurements, identify, identify_measurements
 
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"
 P = lwrsim.PARAM_NAMES
@@ -272,7 +272,7 @@ def _not_blank(path):
 
 @pytest.mark.slow
 def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     out = tmp_path / "ident"
     assert main(["identify", str(REAL), "--out", str(out)]) == 0
@@ -308,7 +308,7 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
 
 @pytest.mark.slow
 def test_cli_identify_bounds_file(tmp_path, capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     bounds = tmp_path / "bounds.toml"
     bounds.write_text("[A4]\nmass = [2.0, 2.5]\ncom_min = [-0.01, -0.2, -0.01]\ncom_max = [0.01, -0.1, 0.01]\n")
@@ -324,7 +324,7 @@ def test_cli_identify_bounds_file(tmp_path, capsys):
 
 
 def test_cli_identify_refuses_a_joint_that_never_moves(tmp_path, capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     d = dict(np.load(REAL))
     d["velocities"] = d["velocities"].copy()
@@ -339,7 +339,7 @@ def test_cli_identify_refuses_a_joint_that_never_moves(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_cli_excite_writes_a_runnable_scenario_and_a_trajectory(tmp_path, capsys):
-    from lwrsim.cli import main
+    from lwrsim.cli.app import main
 
     out = tmp_path / "exc"
     assert main(["excite", "--harmonics", "3", "--periods", "1", "--ts", "0.005", "--out", str(out)]) == 0

@@ -17,7 +17,13 @@ from sim_recordings import NOISE, recordings
 
 import lwrsim
 from lwrsim.identification import validation
-from lwrsim.identify import ExtrapolationWarning, IdentificationError, Measurements, correlation_time, identify
+from lwrsim.identification.procedure import (
+    ExtrapolationWarning,
+    IdentificationError,
+    Measurements,
+    correlation_time,
+    identify,
+)
 
 REAL = DATA / "lwr4plus_hw_measurements_1.npz"
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import lwrsim
-from lwrsim.cli import main
+from lwrsim.cli.app import main
 
 FAR_SEED = np.array([0.0, 0.5, 0.0, -1.0, 0.0, 0.8, 0.0])
 

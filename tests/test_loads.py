@@ -13,7 +13,7 @@ import pytest
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.loads import inertia_matrix, with_payload
+from lwrsim.model.loads import inertia_matrix, with_payload
 from lwrsim.plants.mujoco import MujocoPlant
 from lwrsim.scenario import Scenario, ScenarioError
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from figure_pixels import axes_box, colour_mask, image, trace_slope
 
-from lwrsim.plots import ERR_STYLE, MEAS_STYLE, torque_figure, tracking_figure
+from lwrsim.viz.plots import ERR_STYLE, MEAS_STYLE, torque_figure, tracking_figure
 
 NAMES = ["A1", "A2"]
 

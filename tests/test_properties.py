@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.cli import _parse_settings, main
+from lwrsim.cli.app import _parse_settings, main
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -10,7 +10,7 @@ import pytest
 
 import lwrsim
 from lwrsim import RobotFileError
-from lwrsim.robot import _resolve
+from lwrsim.model.robot import _resolve
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 from figure_pixels import colour_mask, image
 
 import lwrsim
-from lwrsim.results import SIGNALS
+from lwrsim.output.result import SIGNALS
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_summary_agrees_with_the_arrays(joint_analytic):
 def test_summary_of_known_errors():
     # Closed forms: e = A sin(2π t / T) over whole periods has max A and RMS A/√2; a
     # square wave ±B has max and RMS B; a command on its limit in 3 of 400 samples.
-    from lwrsim.results import summarize
+    from lwrsim.output.result import summarize
 
     robot = lwrsim.Robot.load()
     n, samples = robot.dof, 400

@@ -19,7 +19,7 @@ import pytest
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.cli import BUG_REPORT, main
+from lwrsim.cli.app import BUG_REPORT, main
 from lwrsim.errors import CORE_ERRORS, LwrsimError
 
 DATA = Path(__file__).parent / "data"
@@ -98,7 +98,7 @@ def test_every_package_error_derives_from_lwrsim_error():
 def test_the_boundary_reports_a_bug_as_a_bug(capsys, monkeypatch):
     """A user's mistake is one line and exit 2; any other exception is a bug:
     its traceback and a line saying so, exit 1, never `lwrsim: error:`."""
-    import lwrsim.cli as cli_module
+    import lwrsim.cli.app as cli_module
 
     def broken(args):
         raise KeyError("internal")
@@ -192,7 +192,7 @@ def test_identify_and_excite_refuse_a_run_directory_and_any_foreign_folder(capsy
 
 
 def test_identify_writes_whole_or_not_at_all(capsys, tmp_path, monkeypatch):
-    ident = importlib.import_module("lwrsim.identify")  # the module (lwrsim.identify is the function)
+    from lwrsim.identification import procedure as ident
 
     out = tmp_path / "ident"
     rc, _, err = cli(capsys, "identify", MEASUREMENTS, "--method", "ols", "--step", "20", "--out", out)
@@ -273,9 +273,8 @@ def _study(tmp_path: Path, extra: str, name: str = "s") -> Path:
 
 
 def test_ctrl_c_while_a_sweep_writes_its_run_directories_keeps_the_rows(tmp_path, monkeypatch):
-    from lwrsim.study import Study, run_study
-
-    run_module = importlib.import_module("lwrsim.run")  # the module (lwrsim.run is the function)
+    from lwrsim.runner import plan as run_module
+    from lwrsim.study.studyfile import Study, run_study
     study = Study.load(_study(tmp_path, 'run_dirs = "all"'))
     real = run_module.run
     calls = []
@@ -343,7 +342,7 @@ def test_a_controller_file_goes_with_the_run(tmp_path, monkeypatch):
 
 
 def test_a_study_with_a_relative_robot_file_reruns_from_its_study_toml(tmp_path, monkeypatch):
-    from lwrsim.study import Study, run_study
+    from lwrsim.study.studyfile import Study, run_study
 
     src = tmp_path / "src"
     src.mkdir()
@@ -477,7 +476,7 @@ def _member(name: str, shape: tuple, data: bytes) -> tuple[str, bytes]:
 
 
 def test_npz_sizes_are_checked_before_anything_is_allocated(tmp_path):
-    from lwrsim.npzread import read_npz
+    from lwrsim.output.npzread import read_npz
 
     limit = _core.LIMITS["max_log_values"]
     # A header announcing far more values than the member holds (a lie): refused, nothing allocated.

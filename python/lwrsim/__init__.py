@@ -23,7 +23,23 @@ from ._core import (
     bryant_to_rotation,
     rotation_to_bryant,
 )
-from .batch import (
+from .errors import LwrsimError
+from .identification.procedure import Identification, IdentificationError, Measurements, identify
+from .model.geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
+from .model.robot import (
+    PARAM_NAMES,
+    PARAMS_PER_JOINT,
+    BaseParameters,
+    InertiaCheck,
+    Robot,
+    RobotFileError,
+    builtin_robots,
+)
+from .output.result import Result
+from .runner.comparison import Comparison, compare
+from .runner.plan import RunPlan, reference, run, run_plan
+from .scenario import Scenario, ScenarioError, builtin_scenarios
+from .study.batches import (
     Batch,
     BatchError,
     BatchInterrupted,
@@ -36,14 +52,6 @@ from .batch import (
     normal,
     uniform,
 )
-from .compare import Comparison, compare
-from .errors import LwrsimError
-from .geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
-from .identify import Identification, IdentificationError, Measurements, identify
-from .results import Result
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
-from .run import RunPlan, reference, run, run_plan
-from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .urdf import UrdfError, UrdfWarning
 from .viz import RunDirError, load_run
 

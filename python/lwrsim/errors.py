@@ -5,7 +5,7 @@ a run that cannot be done) is an `LwrsimError`: the package's own classes derive
 from it (each also keeps the built-in class it always was, ValueError or
 RuntimeError, so ``except ValueError`` still catches it). The core's classes
 (`lwrsim._core.ModelError`, ... : raised by the Rust extension) cannot derive from
-a Python class; `USER_ERRORS` lists them beside it. `lwrsim.cli.main` reports
+a Python class; `USER_ERRORS` lists them beside it. `lwrsim.cli.app.main` reports
 exactly these, and OSError, as ``lwrsim: error: ...`` (exit 2); anything else is a
 bug in lwrsim and is reported as one (the traceback and a request to report it).
 """

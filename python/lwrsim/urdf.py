@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _core
 from ._core import mdh_transform
-from .robot import (
+from .model.robot import (
     BOUNDS,
     PARAM_NAMES,
     PARAMS_PER_JOINT,
@@ -161,7 +161,7 @@ def _origin(obj) -> np.ndarray:
 
 def _placement(src: str, what: str, obj) -> np.ndarray:
     """An <origin> as a transform, refused when it is not finite or is farther than
-    the robot file's bound on a length (lwrsim.robot.BOUNDS) from its parent."""
+    the robot file's bound on a length (lwrsim.model.robot.BOUNDS) from its parent."""
     t = _origin(obj)
     if not np.all(np.isfinite(t)):
         raise UrdfError(f"{src}: {what}: <origin> holds a value that is not a finite number")
@@ -448,7 +448,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         ic = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
         if not (math.isfinite(m) and np.all(np.isfinite(ic))) or m < 0:
             raise UrdfError(f"{src}: link '{lk}': <inertial> has a negative or non-finite mass or inertia")
-        # The robot file's bounds (lwrsim.robot.BOUNDS), on what the file says, before anything overflows.
+        # The robot file's bounds (lwrsim.model.robot.BOUNDS), on what the file says, before anything overflows.
         if m > BOUNDS["mass"][1]:
             raise UrdfError(f"{src}: link '{lk}': <mass value> {m:g} kg is beyond {BOUNDS['mass'][1]:g} kg")
         if np.abs(ic).max() > BOUNDS["inertia"]:
@@ -594,12 +594,12 @@ def write_urdf(robot, path, force: bool = False) -> Path:
     """Writes `robot` as a URDF file: links 'base' (the world), one per joint
     (named after the joint, at its MDH frame) and 'tool' (at the tool point);
     the base transform folded into the first joint's placement. Returns the path.
-    The file is written whole or not at all (lwrsim.rundir); an existing file is
+    The file is written whole or not at all (lwrsim.output.writer); an existing file is
     replaced only with force=True."""
     import yourdfpy
     from lxml import etree
 
-    from .rundir import output_files
+    from .output.writer import output_files
 
     path = Path(path)
     n = robot.dof

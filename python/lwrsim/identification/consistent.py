@@ -22,7 +22,7 @@ import warnings
 import numpy as np
 
 from ..errors import UsageError
-from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 NONNEGATIVE = ("Ia", "Fvm", "Fcm", "Fvl", "Fcl")

@@ -244,13 +244,13 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
     torque, to run with `lwrsim run`), DIR/trajectory.csv (t, q, q̇, q̈ at `ts`,
     for a real robot's controller) and, for a robot read from a file, its copy
     (robot.toml or robot.urdf, which the scenario names). The directory is
-    written whole or not at all (lwrsim.rundir); a previous output there is
+    written whole or not at all (lwrsim.output.writer); a previous output there is
     replaced only with force."""
     import shutil
 
     import tomli_w
 
-    from ..rundir import output_directory
+    from ..output.writer import output_directory
 
     check_excitation_output(periods, ts, traj.period)
     out = Path(out)
@@ -287,7 +287,7 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
 
 
 def _builtin(robot) -> bool:
-    from ..robot import builtin_robots
+    from ..model.robot import builtin_robots
 
     return robot.name in builtin_robots() and Path(robot.source).parent.name == "robots"
 

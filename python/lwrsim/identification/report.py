@@ -74,7 +74,7 @@ def identify_command(robot, data, args) -> int:
     print("identified on every sample:")
     print(final.table())
     if args.out:
-        from ..rundir import output_directory
+        from ..output.writer import output_directory
 
         out = Path(args.out)
         names = []
@@ -98,7 +98,7 @@ def identify_command(robot, data, args) -> int:
             names.append("identification.json")
             validation_figure(report, robot.joint_names).savefig(tmp / "validation.png", dpi=110)
             names.append("validation.png")
-            from ..identify import figure
+            from .procedure import figure
 
             figure(final, robot, data).savefig(tmp / "identification.png", dpi=110)
             names.append("identification.png")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._core import rotation_to_bryant
-from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 
 
 def robot_document(robot: Robot, name: str | None = None, description: str | None = None) -> dict:

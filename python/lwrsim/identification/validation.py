@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..identify import INERTIA_PRIOR, PRIORS, IdentificationError, identify, time_blocks
+from .procedure import INERTIA_PRIOR, PRIORS, IdentificationError, identify, time_blocks
 
 # Candidate regularisation weights (per weighted equation; the residual of a
 # weighted equation is about 1).

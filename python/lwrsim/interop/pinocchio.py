@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
-from ..robot import PARAM_NAMES, PARAMS_PER_JOINT
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT
 
 TOOL_FRAME = "tool"
 """Name of the operational frame added at the tool point (nTE on the last joint)."""

@@ -25,7 +25,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import _core
-from ..robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
 from ..viz import model as visual
 from .integrators import DEFAULT_INTEGRATOR, INTEGRATORS
 
@@ -236,7 +236,7 @@ def to_mjcf(
 
 
 def _payload_body(parent, robot: Robot, payload: dict, radius: float) -> None:
-    from ..loads import payload_in_last_frame
+    from ..model.loads import payload_in_last_frame
 
     m, c, i_c = payload_in_last_frame(robot, payload)
     moments, axes = np.linalg.eigh(i_c)
@@ -258,9 +258,9 @@ def load_model(robot: Robot, **options) -> mujoco.MjModel:
 
 
 def write_mjcf(robot: Robot, path: str | os.PathLike, force: bool = False, **options) -> Path:
-    """Writes the robot's MJCF to `path` (whole or not at all: lwrsim.rundir; an
+    """Writes the robot's MJCF to `path` (whole or not at all: lwrsim.output.writer; an
     existing file is replaced only with force=True) and returns the path."""
-    from ..rundir import output_files
+    from ..output.writer import output_files
 
     xml = to_mjcf(robot, **options)
     path = Path(path)

@@ -21,7 +21,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import _core
-from ..robot import Robot
+from ..model.robot import Robot
 from .integrators import DEFAULT_INTEGRATOR
 from .mjcf import INTEGRATORS, MjcfError, load_model, to_mjcf, write_mjcf
 
@@ -346,7 +346,7 @@ class MujocoPlant:
         """The payload's robot (for the sensor torque at reset) and the wrenches as
         (MuJoCo body id, wrench in that body's frame), written into xfrc_applied
         by the core (``_core.MujocoWrenches``, shared with the native plant)."""
-        from ..loads import with_payload
+        from ..model.loads import with_payload
 
         self._loaded_robot = with_payload(self.robot, payload)
         self._wrenches = list(wrenches or [])

@@ -7,7 +7,7 @@ from typing import Any
 
 from .._core import DEFAULTS
 from ..limits import LIMITS, check_name, quote
-from ..robot import Robot
+from ..model.robot import Robot
 from .controller import CONTROLLER_FIELDS, CONTROLLER_KINDS, CONTROLLERS, _ControllerContext, _not_a_field
 from .errors import ScenarioError
 from .extras import _payload_section, _sensors_section, _wrench_section

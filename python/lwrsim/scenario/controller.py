@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import _core
 from .._core import DEFAULTS
-from ..robot import Robot
+from ..model.robot import Robot
 from .section import _Section
 from .stability import _check_ctc_stability, _check_pid_stability
 
@@ -108,9 +108,9 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
     arguments of a class. Checked as text only: reading or checking a scenario
     never imports its code (a run directory is looked at without running
     anything); the import, and the check that the object is a controller, come
-    when a run starts (lwrsim.controllers.load_controller)."""
-    from ..controllers import check_spec
+    when a run starts (lwrsim.runner.controllers.load_controller)."""
     from ..errors import ControllerObjectError
+    from ..runner.controllers import check_spec
 
     if sec.has("given_as_object"):
         # A saved run whose controller was handed to lwrsim.run as a Python object:

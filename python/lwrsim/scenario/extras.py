@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from .. import _core
-from ..robot import Robot
+from ..model.robot import Robot
 from .errors import ScenarioError
 from .section import _Section
 
@@ -73,7 +73,7 @@ def _payload_section(doc: dict, source: str) -> dict | None:
     sec.number("mass", required=True, minimum=0.0, strict=True)
     _vector3(sec, "com")
     inertia = _vector3(sec, "inertia", default=(0.0,) * 6, count=6)
-    from ..loads import inertia_problem
+    from ..model.loads import inertia_problem
 
     problem = inertia_problem(inertia)
     if problem:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import data as data_files
-from ..robot import Robot, RobotFileError
+from ..model.robot import Robot, RobotFileError
 from .errors import ScenarioError
 
 
@@ -28,7 +28,7 @@ def _load_robot(name: str, base_dir: Path, field_name: str, source: str) -> Robo
     candidate = p if p.is_absolute() else base_dir / p
     target = candidate if (p.suffix in (".toml", ".urdf") or len(p.parts) > 1) else name
     try:
-        from ..robot import _resolve as resolve_robot
+        from ..model.robot import _resolve as resolve_robot
 
         path = resolve_robot(target)
         st = path.stat()

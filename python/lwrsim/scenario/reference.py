@@ -9,7 +9,7 @@ import numpy as np
 from .. import _core
 from .._core import DEFAULTS
 from ..limits import quote
-from ..robot import Robot
+from ..model.robot import Robot
 from .section import _Section
 
 REFERENCES = ("joint", "cartesian", "fourier")

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..limits import quote
-from ..robot import Robot
+from ..model.robot import Robot
 from ..tomlread import read_toml
 from .check import _check
 from .errors import ScenarioError

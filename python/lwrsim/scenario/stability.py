@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
-from ..robot import Robot
+from ..model.robot import Robot
 from .section import _Section
 
 

@@ -9,7 +9,7 @@ __all__ = ["RunDirError", "load_run"]
 def __getattr__(name: str):
     # Lazy: lwrsim imports lwrsim.viz.gl first thing, before the rest of the package.
     if name in __all__:
-        from . import load
+        from ..output import reader as load
 
         return getattr(load, name)
     raise AttributeError(name)

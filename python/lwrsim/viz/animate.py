@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LwrsimError
-from ..rundir import check_file, output_files
+from ..output.writer import check_file, output_files
 from .frames import sample_times
 from .render import RenderError, Replay
 
@@ -36,7 +36,7 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
     """Renders the run to `out` (default RUN_DIR/animation.mp4); returns the path.
 
     fps: frames per second of the video; speed: how much faster than real time
-    the run plays. The file is written whole or not at all (lwrsim.rundir); an
+    the run plays. The file is written whole or not at all (lwrsim.output.writer); an
     existing file is replaced only with force=True."""
     if isinstance(size, str):
         size = parse_size(size)

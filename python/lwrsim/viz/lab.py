@@ -93,7 +93,7 @@ def scenario_for_lab(sc: Scenario) -> dict:
 def lab_data(scenario: str | Path | Scenario = "joint") -> dict:
     """Everything the page needs, as JSON: the robot (the Rust model's numbers),
     the scenario's settings on the analytic plant, the visual model, the module."""
-    from ..run import apply_overrides, as_scenario
+    from ..runner.plan import apply_overrides, as_scenario
 
     sc = apply_overrides(as_scenario(scenario), "analytic")
     robot = sc.robot()

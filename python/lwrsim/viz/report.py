@@ -241,7 +241,7 @@ def summary_table(result) -> str:
 def _scenario_text(result) -> str:
     import tomli_w
 
-    from ..results import _toml_safe
+    from ..output.result import _toml_safe
 
     return tomli_w.dumps(_toml_safe(result.scenario.resolved))
 
@@ -252,7 +252,7 @@ def _versions(result) -> dict:
             return json.loads((Path(result.out_dir) / "versions.json").read_text())
         except (OSError, ValueError):
             pass
-    from ..results import versions
+    from ..output.result import versions
 
     return versions()
 
@@ -311,14 +311,14 @@ def run_figures(result) -> dict[str, dict]:
 
 
 def _robot_section(robot) -> str:
-    from ..cli import _robot_report
+    from ..cli.app import _robot_report
 
     return f"<pre>{html.escape(_robot_report(robot))}</pre>"
 
 
 def _write(out: Path, text: str, force: bool = False) -> Path:
-    """The report, whole or not at all (lwrsim.rundir); an existing file only with force."""
-    from ..rundir import output_files
+    """The report, whole or not at all (lwrsim.output.writer); an existing file only with force."""
+    from ..output.writer import output_files
 
     out = Path(out)
     if not out.parent.is_dir():

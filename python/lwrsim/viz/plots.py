@@ -31,7 +31,7 @@ def _plot(ax, t, y, columns: int = 700, **style):
     """ax.plot of y(t) from its min/max envelope over `columns` slices (an axis
     is about 500 pixels wide at the default size and dpi): every peak kept,
     a fraction of the points to draw."""
-    from .viz.decimate import envelope_indices
+    from .decimate import envelope_indices
 
     idx = envelope_indices(len(t), columns, y)
     return ax.plot(t[idx], y[idx], **style)
@@ -127,7 +127,7 @@ def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
     Bryant angles, which jump by 180° where θ2 passes ±90° (as on the way from
     the upright q = 0) and wrap at ±180°. Error: the rotation vector of R_d Rᵀ
     (mdeg)."""
-    from .viz.frames import relative_rotvec
+    from .frames import relative_rotvec
 
     fig, axes = _joint_grid(6, title)
     labels = ["x", "y", "z", "rot. vector x", "rot. vector y", "rot. vector z"]
@@ -187,7 +187,7 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
 
 
 def iter_figures(data: dict[str, Any]):
-    """(stem, figure) of the run figures of `data` (lwrsim.figworker.figure_data) one at a time, for
+    """(stem, figure) of the run figures of `data` (lwrsim.viz.figworker.figure_data) one at a time, for
     saving each before the next is drawn: the three tracking figures are one
     Figure drawn again with the next signal (made and laid out once)."""
     a = data["arrays"]
@@ -220,7 +220,7 @@ def iter_run_figures(result):
 
 def warm_up() -> None:
     """Loads what the first drawing would (Agg, the fonts, the PNG writer) by
-    drawing a small figure with text: lwrsim.figworker does it while the main
+    drawing a small figure with text: lwrsim.viz.figworker does it while the main
     process simulates. Changes no setting."""
     import io
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import LIMITS
+from .._core import LIMITS
 
 _KINDS = {"f": "floats", "i": "integers", "u": "integers", "b": "booleans"}
 _REFUSED = {"c": "complex numbers (the imaginary part would be dropped)", "U": "text", "S": "bytes", "O": "Python objects",

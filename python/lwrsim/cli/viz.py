@@ -1,5 +1,5 @@
 """The `lwrsim` sub-commands that look at runs: animate, view, report, lab (and
-the `--report` option of run and compare). Registered by lwrsim.cli."""
+the `--report` option of run and compare). Registered by lwrsim.cli.app."""
 
 from __future__ import annotations
 
@@ -8,19 +8,19 @@ from pathlib import Path
 
 
 def _load(run_dir: str):
-    from .load import load_run
+    from ..output.reader import load_run
 
     return load_run(run_dir)
 
 
 def _cmd_animate(args) -> int:
-    from .animate import animate, parse_size
+    from ..viz.animate import animate, parse_size
 
     size = parse_size(args.size)  # bad options before the run is read
     result = _load(args.run_dir)
     out = Path(args.out) if args.out else Path(args.run_dir) / "animation.mp4"
     if out.suffix.lower() == ".png":
-        from .animate import still
+        from ..viz.animate import still
 
         print(f"written to {still(result, out, at=args.at, size=size, force=args.force)}")
         return 0
@@ -31,7 +31,7 @@ def _cmd_animate(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from .report import report
+    from ..viz.report import report
 
     result = _load(args.run_dir)
     path = report(result, Path(args.out) if args.out else None, force=args.force)
@@ -42,7 +42,7 @@ def _cmd_report(args) -> int:
 def _cmd_view(args) -> int:
     import signal
 
-    from .view import view
+    from ..viz.view import view
 
     # The viewer writes nothing, so SIGTERM ends it at once, as it ends any window:
     # the command line's own handler (SystemExit, to clean half-written outputs)
@@ -54,7 +54,7 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_lab(args) -> int:
-    from .lab import lab
+    from ..viz.lab import lab
 
     out = Path(args.out) if args.out else Path(f"{Path(args.scenario).stem}_lab.html")
     path = lab(args.scenario, out, force=args.force)
@@ -113,7 +113,7 @@ def add_report_option(parser) -> None:
 
 def after_run(args, result, out: Path) -> None:
     if getattr(args, "report", False):
-        from .report import report
+        from ..viz.report import report
 
         print(f"report: {report(result, Path(out) / 'report.html')}")
 

@@ -15,11 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from . import _core, figworker
-from .limits import check_figure_size
-from .robot import Robot
-from .rundir import OutputError, output_directory, umask
-from .scenario import Scenario
+from .. import _core
+from ..limits import check_figure_size
+from ..model.robot import Robot
+from ..scenario import Scenario
+from ..viz import figworker
+from .writer import OutputError, output_directory, umask
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
 SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
@@ -56,7 +57,7 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def versions() -> dict[str, str]:
-    from . import __version__
+    from .. import __version__
 
     out = {"lwrsim": __version__, "python": sys.version.split()[0], "platform": platform.platform()}
     for mod in ("numpy", "scipy", "matplotlib", "mujoco"):
@@ -230,7 +231,7 @@ class Result:
     def plot(self) -> dict:
         """The standard figures (matplotlib Figures by name: positions, velocities,
         accelerations, torques)."""
-        from .plots import run_figures
+        from ..viz.plots import run_figures
 
         return dict(self._with_warnings(run_figures(self).items()))
 
@@ -242,14 +243,14 @@ class Result:
     def animate(self, out: str | Path | None = None, **options) -> Path:
         """Renders the run offscreen to a video (.mp4 H.264 or .gif; default
         RUN_DIR/animation.mp4). options: fps, speed, size, force (see lwrsim.viz.animate)."""
-        from .viz.animate import animate
+        from ..viz.animate import animate
 
         return animate(self, out, **options)
 
     def report(self, out: str | Path | None = None, force: bool = False) -> Path:
         """Writes the self-contained HTML report (default RUN_DIR/report.html);
         an existing file is replaced only with force=True."""
-        from .viz.report import report
+        from ..viz.report import report
 
         return report(self, out, force)
 
@@ -260,7 +261,7 @@ class Result:
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Writes the run directory: scenario.toml (resolved), robot.toml, versions.json,
         summary.json, timeseries.csv and .npz, figures (PNG), model.xml (MuJoCo).
-        The directory appears complete or not at all (lwrsim.rundir); a previous
+        The directory appears complete or not at all (lwrsim.output.writer); a previous
         run there is replaced only with force=True."""
         out = Path(out)
         if self.not_saved:
@@ -282,7 +283,7 @@ class Result:
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
-        # The figures go to the drawing process first (lwrsim.figworker), if the
+        # The figures go to the drawing process first (lwrsim.viz.figworker), if the
         # command started one, and are drawn there while the tables are written.
         figures = self.scenario["output"]["figures"]
         worker = figworker.current() if figures else None
@@ -317,7 +318,7 @@ class Result:
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if figures and (worker is None or not worker.wait()):
-            from .plots import iter_run_figures  # one figure at a time, layouts shared
+            from ..viz.plots import iter_run_figures  # one figure at a time, layouts shared
 
             write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
 
@@ -366,7 +367,7 @@ def write_figures(out: Path, figures, dpi: int) -> None:
 
 def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int, force: bool = False) -> None:
     """A reference on its own: reference.csv, reference.npz and its figures, in a
-    directory that appears complete or not at all (lwrsim.rundir)."""
+    directory that appears complete or not at all (lwrsim.output.writer)."""
     with output_directory(out, "reference", force) as tmp:
         _write_reference_files(tmp, arrays, robot, figures, dpi)
 

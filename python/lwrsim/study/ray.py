@@ -6,16 +6,11 @@ core per task, so the rows (and the table) are the local backend's bit for bit.
 
 from __future__ import annotations
 
-import importlib
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-# The module (the package's name `batch` is the function).
-if TYPE_CHECKING:  # the checker reads the module itself
-    import lwrsim.batch as B
-else:
-    B = importlib.import_module(".batch", __package__)
+from . import batches as B
 
 
 def _chunk(scenario, variations: list[dict], every: int, lo: int, controller, factory) -> dict:

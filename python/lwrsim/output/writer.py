@@ -34,7 +34,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import LwrsimError
+from ..errors import LwrsimError
 
 MARKER = ".lwrsim-run"
 

@@ -32,9 +32,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from . import _core
-from .errors import ControllerObjectError
-from .protocols import Controller, ControllerFunction
+from .. import _core
+from ..errors import ControllerObjectError
+from ..protocols import Controller, ControllerFunction
 
 
 def _split(spec: Any) -> tuple[str, str]:

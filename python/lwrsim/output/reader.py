@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LwrsimError
-from ..npzread import read_npz
-from ..results import POSE_SIGNALS, SIGNALS, Result
+from .npzread import read_npz
+from .result import POSE_SIGNALS, SIGNALS, Result
 
 
 class RunDirError(LwrsimError, ValueError):
@@ -88,7 +88,7 @@ def load_run(run_dir: str | Path) -> Result:
     arrays, summary, scenario, robot (the run's own copy of the robot file), with
     .plot(), .animate(), .report(). Raises RunDirError naming the missing or
     corrupt file."""
-    from ..robot import RobotFileError
+    from ..model.robot import RobotFileError
     from ..scenario import Scenario, ScenarioError
     from ..tomlread import tomllib
 

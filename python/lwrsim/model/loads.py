@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _core
+from .. import _core
 from .robot import Robot
 
 

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import UsageError
-from .results import Result, _write_text, write_figures
-from .run import apply_overrides, as_scenario, run
-from .rundir import check_target, output_directory
-from .scenario import Scenario
+from ..errors import UsageError
+from ..output.result import Result, _write_text, write_figures
+from ..output.writer import check_target, output_directory
+from ..scenario import Scenario
+from .plan import apply_overrides, as_scenario, run
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -35,7 +35,7 @@ class Comparison:
     def report(self, out: str | Path | None = None, force: bool = False) -> Path:
         """Writes the comparison's self-contained HTML report (default OUT_DIR/report.html);
         an existing file is replaced only with force=True."""
-        from .viz.report import ReportError, comparison_report
+        from ..viz.report import ReportError, comparison_report
 
         if out is not None:
             return comparison_report(self, Path(out), force)
@@ -45,7 +45,7 @@ class Comparison:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """comparison.json, the figures and one run directory per plant, in a
-        directory that appears complete or not at all (lwrsim.rundir)."""
+        directory that appears complete or not at all (lwrsim.output.writer)."""
         out = Path(out)
         with output_directory(out, "comparison", force) as tmp:
             for plant, result in self.results.items():
@@ -100,7 +100,7 @@ def comparison_figures(comp: Comparison) -> dict[str, Figure]:
     # matplotlib only when figures are drawn (0.3 s of every command's start otherwise).
     from matplotlib.figure import Figure
 
-    from .plots import finish_figure
+    from ..viz.plots import finish_figure
 
     plants = list(comp.results)
     a, b = (comp.results[p] for p in plants)

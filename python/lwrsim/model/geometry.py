@@ -12,9 +12,9 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from . import _core
-from ._core import CartesianReference, CartesianTrajectory, IgmError
-from .errors import UsageError
+from .. import _core
+from .._core import CartesianReference, CartesianTrajectory, IgmError
+from ..errors import UsageError
 
 __all__ = ["IgmError", "IgmReport", "CartesianTrajectory", "CartesianReference", "igm", "reach"]
 

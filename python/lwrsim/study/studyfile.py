@@ -24,26 +24,19 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import importlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from . import data as data_files
-from . import figworker
-from .scenario import Scenario, ScenarioError
-
-# The module (the package's name `batch` is the function).
-if TYPE_CHECKING:  # the checker reads the module itself
-    import lwrsim.batch as B
-else:
-    B = importlib.import_module(".batch", __package__)
-
-from .limits import check_name, quote
-from .tomlread import read_toml
+from .. import data as data_files
+from ..limits import check_name, quote
+from ..scenario import Scenario, ScenarioError
+from ..tomlread import read_toml
+from ..viz import figworker
+from . import batches as B
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
          "monte_carlo", "variations", "workers", "runs"}
@@ -206,10 +199,10 @@ def _variations(doc: dict, err) -> list[dict]:
 def run_study(study: Study, out: Path, workers: int | None = None, ray: str | None = None,
               progress_bar: bool | None = None, force: bool = False) -> B.Batch:
     """Runs the study and writes its directory (whole or not at all, as every
-    output: lwrsim.rundir; a previous output there is replaced only with force);
+    output: lwrsim.output.writer; a previous output there is replaced only with force);
     returns the Batch. On Ctrl-C the finished rows are written and
     BatchInterrupted is raised again."""
-    from .rundir import check_target, output_directory
+    from ..output.writer import check_target, output_directory
 
     out = check_target(out, force)  # an unusable output is refused before the runs
 
@@ -262,7 +255,7 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     is raised again as BatchInterrupted once `out` is complete."""
     import tomli_w
 
-    from .results import _atomic_write, _write_text, rerunnable_scenario
+    from ..output.result import _atomic_write, _write_text, rerunnable_scenario
 
     written = []
     table = result.table
@@ -278,10 +271,10 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
         data = study_figure_data(study, result)
         keys, dpi = study_figure_keys(data), study.scenario["output"]["dpi"]
         # Half of the figures to the drawing process, if the command started one
-        # (lwrsim.figworker), drawn there while this one draws the other half.
+        # (lwrsim.viz.figworker), drawn there while this one draws the other half.
         worker = figworker.current() if len(keys) > 1 else None
         theirs = keys[1::2] if worker is not None and worker.submit_call(
-            "lwrsim.study:write_study_figures", (data, keys[1::2], out, dpi)) else []
+            "lwrsim.study.studyfile:write_study_figures", (data, keys[1::2], out, dpi)) else []
         written += write_study_figures(data, [k for k in keys if k not in theirs], out, dpi)
         if theirs:
             if worker is None or not worker.wait():
@@ -290,7 +283,7 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     dirs = 0
     try:
         for i in _run_dirs(study.run_dirs, result):
-            from .run import apply_overrides, run
+            from ..runner.plan import apply_overrides, run
 
             sc = apply_overrides(study.scenario, None, None)
             v = result.variations[i]
@@ -359,7 +352,7 @@ def varied_columns(result: B.Batch) -> list[str]:
 
 def study_figure_data(study: Study, result: B.Batch) -> dict:
     """What the study figures are drawn from, as plain data (it pickles:
-    lwrsim.figworker's process can draw some of them): the table, the varied
+    lwrsim.viz.figworker's process can draw some of them): the table, the varied
     settings, the figures of merit and the study's name."""
     return {"name": study.name, "foms": list(study.figures_of_merit), "table": result.table,
             "varied": varied_columns(result)}
@@ -439,7 +432,7 @@ def iter_study_figures(data: dict, keys: list[str]):
 
 def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> list[Path]:
     """PNG files of the study figures for `keys` in `out`."""
-    from .results import _atomic_write
+    from ..output.result import _atomic_write
 
     written = []
     for name, fig in iter_study_figures(data, keys):
@@ -451,7 +444,7 @@ def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> lis
 
 def sweep_command(args) -> int:
     """`lwrsim sweep`: runs the study, prints where it went; Ctrl-C keeps the finished rows (exit 130)."""
-    from .cli import _default_out
+    from ..cli.app import _default_out
 
     study = Study.load(args.study)
     if args.workers is not None and args.workers < 1:
@@ -459,7 +452,7 @@ def sweep_command(args) -> int:
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
         # A second process for the figures, started now: it imports matplotlib and
-        # pandas while the runs run, then draws half the figures (lwrsim.figworker).
+        # pandas while the runs run, then draws half the figures (lwrsim.viz.figworker).
         with figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext():
             result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
     except B.BatchInterrupted as e:

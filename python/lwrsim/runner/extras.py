@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import math
 
-from . import _core
+from .. import _core
+from ..errors import ControllerObjectError
+from ..model.loads import core_wrenches, with_payload
+from ..model.robot import Robot
+from ..scenario import Scenario, ScenarioError
 from .controllers import describe, load_controller, wrap
-from .errors import ControllerObjectError
-from .loads import core_wrenches, with_payload
-from .robot import Robot
-from .scenario import Scenario, ScenarioError
 
 
 def plant_robot(scenario: Scenario, robot: Robot) -> Robot:

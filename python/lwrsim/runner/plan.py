@@ -10,15 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from . import run_extras as extras
-from ._core import rotation_to_bryant
+from .. import _core
+from .._core import rotation_to_bryant
+from ..model.robot import Robot
+from ..output.result import Result, summarize
+from ..output.writer import check_target
+from ..protocols import NativePlant
+from ..scenario import Scenario, ScenarioError
+from . import extras
 from .controllers import describe
-from .protocols import NativePlant
-from .results import Result, summarize
-from .robot import Robot
-from .rundir import check_target
-from .scenario import Scenario, ScenarioError
 
 
 def as_scenario(scenario: str | Path | Scenario) -> Scenario:
@@ -40,7 +40,7 @@ def build_reference(scenario: Scenario, robot: Robot):
     if ref["type"] == "joint":
         return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["kv"]), np.array(ref["ka"]), ref["dwell"])
     if ref["type"] == "fourier":
-        from .identification.excitation import FourierTrajectory
+        from ..identification.excitation import FourierTrajectory
 
         return FourierTrajectory.from_table(ref).core
     return build_cartesian_reference(scenario, robot)
@@ -256,7 +256,7 @@ def build_plant(scenario: Scenario, robot: Robot):
         if p["integrator"] == "rk4":
             _check_rk4_substeps(scenario, plant, ts)
         return plant
-    from .plants.mujoco import MujocoPlant
+    from ..plants.mujoco import MujocoPlant
 
     return MujocoPlant(robot, timestep=ts / p["substeps"], integrator=p["integrator"],
                        substeps=p["substeps"], friction=p["friction"],
@@ -316,7 +316,7 @@ class RunPlan:
 
 def payload_increment(scenario: Scenario, robot: Robot) -> np.ndarray | None:
     """What the scenario's payload adds to `robot`'s parameters (None: no payload)."""
-    from .loads import payload_increment as increment
+    from ..model.loads import payload_increment as increment
 
     payload = scenario.resolved.get("payload")
     return increment(robot, payload) if payload else None
@@ -423,8 +423,8 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, fo
         arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"],
                   "x_d": desired_pose(robot, ref, t, s["q"])}
     if out is not None:
-        from .plots import reference_figures
-        from .results import write_reference
+        from ..output.result import write_reference
+        from ..viz.plots import reference_figures
 
         write_reference(Path(out), arrays, robot, reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
                         sc["output"]["dpi"], force)

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import LwrsimError
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
+from ..errors import LwrsimError
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, Robot, Side
 
 # Friction and offset parameters: with what="friction" only these are identified,
 # every other parameter is kept from the a-priori robot.
@@ -80,7 +80,7 @@ class Measurements:
     def load(cls, path: str | Path) -> Measurements:
         """An .npz file with arrays `times`, `positions`, `velocities`,
         `accelerations`, `torques` (the layout of tests/data/README.md)."""
-        from .npzread import read_npz
+        from ..output.npzread import read_npz
 
         path = Path(path)
         data = read_npz(path, IdentificationError)  # sizes and dtypes checked before anything is allocated
@@ -358,8 +358,8 @@ class Identification:
         """identification.json in the directory `out`, and with the data,
         identification.png (held-out block: measured and predicted torques, and
         the residuals). The directory is written whole or not at all
-        (lwrsim.rundir); a previous output there is replaced only with force."""
-        from .rundir import output_directory
+        (lwrsim.output.writer); a previous output there is replaced only with force."""
+        from ..output.writer import output_directory
 
         out = Path(out)
         report = self.to_dict()
@@ -594,7 +594,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             solver["priors"] = dict(priors)
         if inertia_prior is not None:
             solver["inertia_prior"] = inertia_prior
-        from .identification.consistent import warn_inaccurate
+        from .consistent import warn_inaccurate
 
         msg = warn_inaccurate(status)
         if msg:
@@ -703,7 +703,7 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
     is kept per robot and choice (choosing λ re-solves without recompiling)."""
     import json as _json
 
-    from .identification.consistent import INERTIAL, ConsistentProblem
+    from .consistent import INERTIAL, ConsistentProblem
 
     n = robot.dof
     chi0 = robot.parameters()

@@ -5,8 +5,8 @@ more than simulating the run and writing its files. The `lwrsim run` command
 starts this worker first thing, with the *spawn* method (a fresh interpreter:
 never a fork of a process that may hold native threads, e.g. the BLAS pool or a
 rayon pool after a study, which Python cannot see and a fork could deadlock). It
-imports matplotlib and lwrsim.plots while the main process simulates; when the
-run's files are written (lwrsim.results), the figure data goes to the worker
+imports matplotlib and lwrsim.viz.plots while the main process simulates; when the
+run's files are written (lwrsim.output.result), the figure data goes to the worker
 (plain arrays and strings: figure_data, made without importing matplotlib), which draws and writes the
 PNG files with the same code as in-process drawing (the same pixels) while the
 main process writes the CSV and the npz, and the run directory is moved into
@@ -16,7 +16,7 @@ limit) is raised in the main process as if it had drawn.
 
 `lwrsim sweep` starts one the same way (importing pandas too while the runs
 run) and has it draw half of the study's figures while it draws the other half
-(lwrsim.study.write_study).
+(lwrsim.study.studyfile.write_study).
 
     with figworker.started():   # in the CLI, before the run
         result = run(...)        # write_files hands the figures to the worker
@@ -49,7 +49,7 @@ class FigureWorker:
     def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
         """Hands the run figures of `data` (figure_data) to the worker,
         to be written into `out`; False if the worker is gone (draw them yourself)."""
-        return self.submit_call("lwrsim.figworker:draw_run_figures", (str(out), data, dpi))
+        return self.submit_call("lwrsim.viz.figworker:draw_run_figures", (str(out), data, dpi))
 
     def submit_call(self, target: str, args: tuple) -> bool:
         """Has the worker call `target` ("module:function") with `args` (which must
@@ -113,12 +113,12 @@ def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
             worker.close(now=not ok)
 
 
-# --- the figure data (here, not in lwrsim.plots: making it imports no matplotlib) ---
+# --- the figure data (here, not in lwrsim.viz.plots: making it imports no matplotlib) ---
 
 def arm_instants(robot, q, instants: int = 5) -> np.ndarray:
     """The arm's points (frame origins, lwrsim.viz.frames) at `instants` evenly
     spaced samples of q: what path_figure draws of the arm."""
-    from .viz.frames import frame_origins
+    from .frames import frame_origins
 
     ks = np.linspace(0, len(q) - 1, instants).astype(int)
     return frame_origins(robot, q[ks])
@@ -131,7 +131,7 @@ CARTESIAN_ARRAYS = ("x_d", "x", "x_err")
 
 def figure_data(result) -> dict[str, Any]:
     """What the run figures are drawn from, as plain data (numpy arrays, strings,
-    numbers: it pickles, so lwrsim.figworker's process can draw it): the arrays,
+    numbers: it pickles, so lwrsim.viz.figworker's process can draw it): the arrays,
     the joints' names, kinds and torque limits, the title's label, the run's
     warnings, and for a Cartesian run its start time and the arm's points."""
     a = result.arrays
@@ -152,8 +152,8 @@ def figure_data(result) -> dict[str, Any]:
 
 def draw_run_figures(out: str, data: dict[str, Any], dpi: int) -> None:
     """The run figures of `data` (figure_data) as PNG files in `out`."""
+    from ..output.result import mark_warnings, write_figures
     from . import plots
-    from .results import mark_warnings, write_figures
 
     write_figures(Path(out), mark_warnings(plots.iter_figures(data), data["warnings"]), dpi)
 

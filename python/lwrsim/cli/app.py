@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
-from .errors import USER_ERRORS, UsageError
-from .robot import PARAMS_PER_JOINT, Robot, builtin_robots
-from .scenario import PLANTS, Scenario, ScenarioError, builtin_scenarios
-from .viz import commands as viz_commands
+from .._core import IGM_DEFAULTS, NAMES, __version__, bryant_to_rotation
+from ..errors import USER_ERRORS, UsageError
+from ..model.robot import PARAMS_PER_JOINT, Robot, builtin_robots
+from ..scenario import PLANTS, Scenario, ScenarioError, builtin_scenarios
+from . import viz as viz_commands
 
 
 def _robot_report(robot: Robot) -> str:
@@ -79,9 +79,9 @@ def _cmd_export(args) -> int:
     robot = _robot_with_chain(args)
     if not (args.urdf or args.mjcf):
         raise UsageError("export: give --urdf FILE and/or --mjcf FILE")
-    from .plants.mjcf import write_mjcf
-    from .rundir import output_files
-    from .urdf import write_urdf
+    from ..output.writer import output_files
+    from ..plants.mjcf import write_mjcf
+    from ..urdf import write_urdf
 
     targets = [(kind, Path(f)) for kind, f in (("URDF", args.urdf), ("MJCF", args.mjcf)) if f]
     # Both files or neither: each written to a temporary sibling, renamed together at the end.
@@ -119,7 +119,7 @@ def _clean(a, digits: int = 6):
 def _parse_settings(items: list[str]) -> dict:
     """--set key=value pairs; values are read as TOML values (numbers, lists, true),
     anything else as a string."""
-    from .tomlread import tomllib
+    from ..tomlread import tomllib
 
     out = {}
     for item in items:
@@ -221,16 +221,16 @@ class _Progress:
 def _cmd_run(args) -> int:
     import contextlib
 
-    from . import figworker
+    from ..viz import figworker
 
     # The figures are drawn by a second process started now, while this one
-    # loads, simulates and writes the tables (lwrsim.figworker).
+    # loads, simulates and writes the tables (lwrsim.viz.figworker).
     with contextlib.nullcontext() if args.no_figures else figworker.started():
         return _run_and_write(args)
 
 
 def _run_and_write(args) -> int:
-    from .run import run
+    from ..runner.plan import run
 
     scenario, out, settings = _scenario_args(args, "")
     if args.no_csv:
@@ -251,7 +251,7 @@ def _run_and_write(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import compare
+    from ..runner.comparison import compare
 
     scenario, out, settings = _scenario_args(args, "-compare")
     comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
@@ -275,7 +275,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_reference(args) -> int:
-    from .run import reference
+    from ..runner.plan import reference
 
     scenario, out, settings = _scenario_args(args, "-reference")
     arrays = reference(scenario, out=out, force=args.force, **settings)
@@ -298,7 +298,7 @@ def _cmd_list(args) -> int:
     print("robots:")
     for name in builtin_robots():
         print(f"  {name:<16} {Robot.load(name).description}")
-    from .study import Study, builtin_studies
+    from ..study.studyfile import Study, builtin_studies
 
     print("studies (lwrsim sweep NAME):")
     for name in builtin_studies():
@@ -339,20 +339,20 @@ def _cmd_ik(args) -> int:
 
 
 def _cmd_identify(args) -> int:
-    from .identify import Measurements
+    from ..identification.procedure import Measurements
 
     if args.out:
-        from .rundir import check_target
+        from ..output.writer import check_target
 
         check_target(args.out, args.force)  # refused before the fit, not after it
     robot = Robot.load(args.robot)
     data = Measurements.load(args.data).select(start=args.start, step=args.step)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
     if args.method == "consistent" or args.validate or args.bounds:
-        from .identification.report import identify_command
+        from ..identification.report import identify_command
 
         return identify_command(robot, data, args)
-    from .identify import identify_measurements
+    from ..identification.procedure import identify_measurements
 
     ident = identify_measurements(robot, data, side=args.side, what=args.what, method=args.method)
     print(ident.table())
@@ -363,8 +363,8 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_excite(args) -> int:
-    from .identification.excitation import check_excitation_output, design, write_excitation
-    from .rundir import check_target
+    from ..identification.excitation import check_excitation_output, design, write_excitation
+    from ..output.writer import check_target
 
     out = check_target(Path(args.out) if args.out else _default_out("excitation"), args.force)
     check_excitation_output(args.periods, args.ts, args.period)  # before the design, not after it
@@ -383,7 +383,7 @@ def _cmd_excite(args) -> int:
     print(f"written: {', '.join(str(p) for p in written)} (run the scenario with `lwrsim run {written[0]}`)")
     return 0
 def _cmd_sweep(args) -> int:
-    from .study import sweep_command
+    from ..study.studyfile import sweep_command
 
     return sweep_command(args)
 

@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
-from .errors import LwrsimError, UsageError
-from .robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
-from .scenario import Scenario, ScenarioError
+from .. import _core
+from ..errors import LwrsimError, UsageError
+from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT, Robot
+from ..scenario import Scenario, ScenarioError
 
 # The most runs one study may hold (a grid of 10^9 is refused before anything runs).
 MAX_RUNS = 1_000_000
@@ -323,7 +323,7 @@ def _apply_params(chi: np.ndarray, edits: list[dict], prefix: str) -> list[np.nd
 
 def _prepare(sc: Scenario, user_controller=None):
     """A distinct setting's run, built by the one builder of a run (run.plan_run)."""
-    from .run import plan_run
+    from ..runner.plan import plan_run
 
     return plan_run(sc, user_controller, build_mujoco=False)
 
@@ -376,7 +376,7 @@ class Batch:
         extra = {"variation": self.variations[i], "status": self.table["status"].iloc[i]}
         if self.keep != "log":
             extra["log"] = f"every {_parse_keep(self.keep)}th sample kept ({self.keep}); figures from the full log"
-        from .run import finish_run
+        from ..runner.plan import finish_run
 
         # As a single run makes its Result (the tool-pose errors from the logged q and q_d).
         result = finish_run(plan, log, float(self.seconds[i]), extra, cartesian=self.keep == "log")
@@ -416,7 +416,7 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     local backend). Everything is checked before the first run."""
     import time
 
-    from .run import apply_overrides, as_scenario
+    from ..runner.plan import apply_overrides, as_scenario
 
     start = time.perf_counter()
     every = _parse_keep(keep)
@@ -441,7 +441,7 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
             raise BatchError("policy: a vectorised policy steps every run in one process, in lockstep; "
                              "backend='ray' cuts a study into independent chunks: use backend='local'")
     if backend == "ray":
-        from .cluster import run_on_ray
+        from .ray import run_on_ray
 
         return run_on_ray(base, variations, workers=workers, keep=keep, progress=progress,
                           address=ray_address, start=start, controller=controller,
@@ -563,7 +563,7 @@ def _run_alone(r: _Run, every: int) -> dict:
     loop as a single run (`RunPlan.simulate`), with its row as the core makes one."""
     import time
 
-    from .run import build_plant
+    from ..runner.plan import build_plant
 
     plan = r.prep
     plant = None
@@ -634,7 +634,7 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
     for key, idx in groups.items():
         pool = None
         if key != "analytic":
-            from .run import build_plant
+            from ..runner.plan import build_plant
 
             plan = runs[idx[0]].prep
             # One MuJoCo plant (one MjData) per worker, compiled from this group's model.

@@ -15,12 +15,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from . import _core
-from . import data as data_files
+from .. import _core
+from .. import data as data_files
+from ..errors import LwrsimError, UsageError
+from ..limits import quote as _quote
+from ..tomlread import read_toml
 from . import geometry as _geometry
-from .errors import LwrsimError, UsageError
-from .limits import quote as _quote
-from .tomlread import read_toml
 
 PARAMS_PER_JOINT: int = _core.PARAMS_PER_JOINT
 """Standard parameters per joint (docs/model.md §5), the core's count."""
@@ -340,7 +340,7 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> tuple[_Mod
         limits.append([q_min, q_max, qd_max, qdd_max, tau_max])
         names.append(name)
         if "visual" in jd:  # optional display mesh (lwrsim.viz.model)
-            from .viz.model import parse_visual
+            from ..viz.model import parse_visual
 
             visuals.append(parse_visual(jctx, _table(jctx, "visual", jd["visual"]), Path(source).parent))
         else:
@@ -394,7 +394,7 @@ class Robot(_core.Robot):
     def from_urdf(cls, path: str | Path, base: str | None = None, tip: str | None = None, gravity=None,
                   check_consistency: bool = True) -> Robot:
         """The serial chain from link `base` to link `tip` of a URDF file (docs/urdf.md)."""
-        from .urdf import load_urdf
+        from ..urdf import load_urdf
 
         robot = load_urdf(path, base=base, tip=tip, gravity=gravity, check_consistency=check_consistency)
         if type(robot) is cls:
@@ -406,7 +406,7 @@ class Robot(_core.Robot):
     def to_urdf(self, path: str | Path, force: bool = False) -> Path:
         """Writes this robot as a URDF file that reads back exactly (docs/urdf.md);
         an existing file is replaced only with force=True."""
-        from .urdf import write_urdf
+        from ..urdf import write_urdf
 
         return write_urdf(self, path, force)
 
@@ -517,7 +517,7 @@ class Robot(_core.Robot):
         return rng.uniform(lo, hi, size=(count, self.dof))
 
     def igm(self, target, q_seed, **options):
-        """Inverse geometric model: (q, IgmReport); see `lwrsim.geometry.igm`."""
+        """Inverse geometric model: (q, IgmReport); see `lwrsim.model.geometry.igm`."""
         return _geometry.igm(self, target, q_seed, **options)
 
     # --- base parameters ----------------------------------------------------------

@@ -1,0 +1,5 @@
+"""`python -m lwrsim.cli`."""
+
+from .app import main
+
+raise SystemExit(main())
