@@ -32,7 +32,7 @@ from common import print_machine  # noqa: E402
 
 import lwrsim  # noqa: E402
 from lwrsim import _core  # noqa: E402
-from lwrsim.runner.plan import build_controller, build_plant, build_reference  # noqa: E402
+from lwrsim.runner.build import build_controller, build_plant, build_reference  # noqa: E402
 
 CPU: dict[str, float] = {}
 

@@ -15,7 +15,7 @@ import pytest
 import lwrsim
 from lwrsim import _core
 from lwrsim.output.result import summarize
-from lwrsim.runner.plan import build_controller, build_plant, build_reference
+from lwrsim.runner.build import build_controller, build_plant, build_reference
 from lwrsim.study.batches import FIGURES, BatchError
 from lwrsim.study.studyfile import Study
 

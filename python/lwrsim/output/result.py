@@ -209,10 +209,30 @@ def rerunnable_scenario(sc: Scenario, out: Path) -> dict:
     return doc
 
 
+class _Signal:
+    """One logged signal of a `Result` as a typed attribute (`result.q`): the
+    array in `result.arrays`, so an editor and a type checker see every name."""
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, result: Result | None, owner: type | None = None) -> np.ndarray:
+        if result is None:
+            return self  # type: ignore[return-value]  # the descriptor itself, for help()
+        try:
+            return result.arrays[self.name]
+        except KeyError:
+            raise AttributeError(f"this run has no signal {self.name!r}: it has {', '.join(result.arrays)}") from None
+
+
 @dataclass
 class Result:
-    """What a run produced. Arrays are in `arrays` (also as attributes: result.q,
-    result.tau_cmd, ...), SI units; `summary` is what summary.json holds."""
+    """What a run produced. Arrays are in `arrays` and as typed attributes
+    (result.q, result.tau_cmd, ...: (N,) for t, (N, n) per joint, (N, 6) for a
+    pose), SI units; `summary` is what summary.json holds."""
 
     scenario: Scenario
     robot: Robot
@@ -222,11 +242,26 @@ class Result:
     out_dir: Path | None = None
     not_saved: str | None = None  # why this Result cannot be a run directory (its rerun would differ)
 
-    def __getattr__(self, name: str):
-        arrays = self.__dict__.get("arrays", {})
-        if name in arrays:
-            return arrays[name]
-        raise AttributeError(name)
+    t = _Signal("sample times (N,), s")
+    q_d = _Signal("desired joint positions (N, n), rad (m for a prismatic joint)")
+    qd_d = _Signal("desired joint velocities (N, n)")
+    qdd_d = _Signal("desired joint accelerations (N, n)")
+    q = _Signal("measured joint positions (N, n)")
+    qd = _Signal("measured joint velocities (N, n)")
+    qdd = _Signal("measured joint accelerations (N, n)")
+    tau_ctrl = _Signal("the controller's torque (N, n), N*m, before the limit")
+    tau_cmd = _Signal("the commanded torque (N, n), after the limit")
+    tau_applied = _Signal("the torque the plant applied (N, n), after the delay")
+    tau_s = _Signal("the link-side joint torque a torque sensor measures (N, n)")
+    e = _Signal("position error q_d - q (N, n)")
+    ed = _Signal("velocity error qd_d - qd (N, n)")
+    clipped = _Signal("where the command was on its torque limit (N, n), bool")
+    q_sensed = _Signal("the positions the controller saw through the sensors (N, n)")
+    qd_sensed = _Signal("the velocities the controller saw through the sensors (N, n)")
+    tau_s_sensed = _Signal("the torque-sensor signal the controller saw (N, n)")
+    x_d = _Signal("desired tool pose (N, 6): x y z (m), Bryant θ1 θ2 θ3 (rad); Cartesian runs")
+    x = _Signal("measured tool pose (N, 6); Cartesian runs")
+    x_err = _Signal("tool pose error (N, 6): position (m), then the rotation vector of R_d Rᵀ (rad); Cartesian runs")
 
     def plot(self) -> dict:
         """The standard figures (matplotlib Figures by name: positions, velocities,

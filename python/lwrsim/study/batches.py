@@ -563,7 +563,7 @@ def _run_alone(r: _Run, every: int) -> dict:
     loop as a single run (`RunPlan.simulate`), with its row as the core makes one."""
     import time
 
-    from ..runner.plan import build_plant
+    from ..runner.build import build_plant
 
     plan = r.prep
     plant = None
@@ -634,7 +634,7 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
     for key, idx in groups.items():
         pool = None
         if key != "analytic":
-            from ..runner.plan import build_plant
+            from ..runner.build import build_plant
 
             plan = runs[idx[0]].prep
             # One MuJoCo plant (one MjData) per worker, compiled from this group's model.
