@@ -73,7 +73,7 @@ def main() -> None:
                       "loop")
     run, _ = best_of(max(20, args.repeat), lambda: lwrsim.run(sc), "run")
 
-    variations = lwrsim.monte_carlo(args.runs, 1, {"model": lwrsim.link_scale(0.9, 1.1)})
+    variations = lwrsim.study.monte_carlo(args.runs, 1, {"model": lwrsim.study.link_scale(0.9, 1.1)})
     one, b1 = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=1), "one")
     every, bn = best_of(args.repeat, lambda: lwrsim.batch(sc, variations, workers=cores), "every")
     assert (b1.table["status"] == "ok").all()

@@ -36,7 +36,7 @@ def assert_row_is_run(row, summary, robot):
 
 @pytest.fixture(scope="module")
 def omega_grid():
-    v = lwrsim.grid(controller__omega=[30.0, 80.0], timing__delay_samples=[0, 2])
+    v = lwrsim.study.grid(controller__omega=[30.0, 80.0], timing__delay_samples=[0, 2])
     return v, lwrsim.batch("joint", [{**x, **SHORT} for x in v], plant="analytic", keep="log")
 
 
@@ -77,7 +77,7 @@ def test_mujoco_batch_equals_single_runs():
 
 
 def test_model_draws_equal_the_same_model_built_by_hand():
-    mc = lwrsim.monte_carlo(3, 5, {"model": lwrsim.link_scale(0.9, 1.1)})
+    mc = lwrsim.study.monte_carlo(3, 5, {"model": lwrsim.study.link_scale(0.9, 1.1)})
     b = lwrsim.batch("joint", [{**x, **SHORT} for x in mc], plant="analytic")
     sc = lwrsim.Scenario.load("joint").with_settings({"plant.type": "analytic", **SHORT})
     robot = sc.robot()
@@ -98,12 +98,12 @@ def test_model_draws_equal_the_same_model_built_by_hand():
 
 
 def test_seeds_reproduce_bit_for_bit():
-    params = {"model": lwrsim.link_scale(0.9, 1.1), "controller.omega": lwrsim.uniform(40, 90)}
-    a = lwrsim.monte_carlo(4, 11, params)
-    assert a == lwrsim.monte_carlo(4, 11, params)
-    assert a != lwrsim.monte_carlo(4, 12, params)
+    params = {"model": lwrsim.study.link_scale(0.9, 1.1), "controller.omega": lwrsim.study.uniform(40, 90)}
+    a = lwrsim.study.monte_carlo(4, 11, params)
+    assert a == lwrsim.study.monte_carlo(4, 11, params)
+    assert a != lwrsim.study.monte_carlo(4, 12, params)
     ta = lwrsim.batch("joint", [{**x, **SHORT} for x in a], plant="analytic").table
-    tb = lwrsim.batch("joint", [{**x, **SHORT} for x in lwrsim.monte_carlo(4, 11, params)], plant="analytic",
+    tb = lwrsim.batch("joint", [{**x, **SHORT} for x in lwrsim.study.monte_carlo(4, 11, params)], plant="analytic",
                       workers=1).table
     pd.testing.assert_frame_equal(ta, tb, check_exact=True)
 
@@ -114,8 +114,8 @@ def test_identified_uncertainty_moves_base_parameters_by_the_draw():
         std = np.array([0.01, 0.05, 0.1])
 
     robot = lwrsim.Robot.load()
-    d = lwrsim.identified(Ident, robot)
-    draws = lwrsim.monte_carlo(2000, 3, {"model": d})
+    d = lwrsim.study.identified(Ident, robot)
+    draws = lwrsim.study.monte_carlo(2000, 3, {"model": d})
     z = np.array([[x["model.ZZ1"], x["model.M7"], x["model.Fvm2"]] for x in draws])
     chi = robot.parameters()
     nominal = [chi[robot.parameter_names().index(k)] for k in ("ZZ1", "M7", "Fvm2")]
@@ -162,7 +162,7 @@ def test_bad_variations_are_refused_before_any_run(variations, match):
 
 def test_limits_are_refused_naming_the_key_and_limit(monkeypatch):
     with pytest.raises(BatchError, match=r"1000000000 runs, more than the limit of 1000000"):
-        lwrsim.grid(controller__omega=range(1000), timing__delay_samples=range(1000), controller__zeta=range(1000))
+        lwrsim.study.grid(controller__omega=range(1000), timing__delay_samples=range(1000), controller__zeta=range(1000))
     with pytest.raises(BatchError, match=r"keep: expected 'summary'"):
         lwrsim.batch("joint", [{}], keep="everything")
     from lwrsim.study import batches as B
@@ -287,7 +287,7 @@ def test_ray_table_equals_local():
         pytest.skip(f"Ray is not installed: {e}")
     from lwrsim.study import batches as B
 
-    v = [{**x, **SHORT} for x in lwrsim.monte_carlo(10, 4, {"controller.omega": lwrsim.uniform(30, 90)})]
+    v = [{**x, **SHORT} for x in lwrsim.study.monte_carlo(10, 4, {"controller.omega": lwrsim.study.uniform(30, 90)})]
     v.insert(3, {"controller.omega": 5000.0, **SHORT})  # a refused row travels too
     local = lwrsim.batch("joint", v, plant="analytic")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)

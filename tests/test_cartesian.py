@@ -22,7 +22,7 @@ def robot():
 def test_law_boundaries_and_limit_touched():
     x0 = np.array([0.4, -0.2, 0.5, 0.3, -0.4, 1.0])
     x1 = np.array([0.1, 0.3, 0.6, -0.5, 0.2, 2.0])
-    traj = lwrsim.CartesianTrajectory([x0, x1], KV, KA)
+    traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV, KA)
     tf = traj.duration
     d = np.abs(x1 - x0)
     expected = np.max(np.maximum(15 * d / (8 * KV), np.sqrt(10 * d / (np.sqrt(3) * KA))))
@@ -45,7 +45,7 @@ def test_law_boundaries_and_limit_touched():
 def test_geodesic_rotates_about_a_fixed_axis():
     x0 = np.array([0.4, -0.2, 0.5, 0.3, -0.4, 1.0])
     x1 = np.array([0.1, 0.3, 0.6, -0.5, 0.2, 2.0])
-    traj = lwrsim.CartesianTrajectory([x0, x1], KV[:4], KA[:4], orientation="geodesic")
+    traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV[:4], KA[:4], orientation="geodesic")
     s = traj.sample(np.linspace(0, traj.duration, 101))
     r0 = Rotation.from_matrix(s["rotation"][0])
     total = (Rotation.from_matrix(s["rotation"][-1]) * r0.inv()).as_rotvec()
@@ -60,8 +60,8 @@ def test_geodesic_rotates_about_a_fixed_axis():
 
 def test_reference_on_a_1khz_path_near_the_wrist_singularity(robot):
     xa, xb = robot.pose(Q_A), robot.pose(Q_B)
-    traj = lwrsim.CartesianTrajectory([xa, xb], KV, KA, orientation="geodesic")
-    ref = lwrsim.CartesianReference(robot, traj, Q_A)
+    traj = lwrsim.blocks.CartesianTrajectory([xa, xb], KV, KA, orientation="geodesic")
+    ref = lwrsim.blocks.CartesianReference(robot, traj, Q_A)
     ts = np.arange(0.0, ref.duration + 1e-3, 1e-3)
     out = ref.sample(ts)
     q, qd = out["q"], out["qd"]
@@ -85,8 +85,8 @@ def test_reference_from_the_upright_singularity_with_a_joint_approach(robot):
     q_out = np.array([0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0])
     x0 = robot.pose(q_out)
     x1 = x0 + np.array([0.15, -0.1, -0.05, 0.0, 0.0, 0.4])
-    traj = lwrsim.CartesianTrajectory([x0, x1], KV, KA)
-    ref = lwrsim.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
+    traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV, KA)
+    ref = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
                                     approach_dwell=0.2)
     assert np.allclose(ref.q_start, q_out, atol=1e-8)
     ts = np.arange(0.0, ref.duration + 1e-3, 1e-3)
@@ -97,7 +97,7 @@ def test_reference_from_the_upright_singularity_with_a_joint_approach(robot):
     k = np.searchsorted(ts, ref.cartesian_start)
     assert np.abs(q[k] - q_out).max() < 1e-8
     # evaluate(t) in increasing time gives the same as sample (duck-typed reference).
-    ref2 = lwrsim.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
+    ref2 = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
                                      approach_dwell=0.2)
     for i in range(0, len(ts)):
         qi, qdi, qddi = ref2.evaluate(ts[i])
@@ -105,9 +105,9 @@ def test_reference_from_the_upright_singularity_with_a_joint_approach(robot):
 
 
 def test_unreachable_pose_refused_before_anything_runs(robot):
-    traj = lwrsim.CartesianTrajectory([robot.pose(Q_A), [2, 2, 2, 2, 2, 2]], KV, KA)
+    traj = lwrsim.blocks.CartesianTrajectory([robot.pose(Q_A), [2, 2, 2, 2, 2, 2]], KV, KA)
     with pytest.raises(lwrsim.IgmError) as info:
-        lwrsim.CartesianReference(robot, traj, Q_A)
+        lwrsim.blocks.CartesianReference(robot, traj, Q_A)
     e = info.value
     assert e.reason == "out of reach" and e.reach == pytest.approx(0.79)
     assert "pose 1" in str(e) and "3.4641 m" in str(e) and "[2.000000, 2.000000, 2.000000] rad" in str(e)
@@ -115,13 +115,13 @@ def test_unreachable_pose_refused_before_anything_runs(robot):
 
 def test_bad_trajectory_inputs():
     with pytest.raises(ValueError, match="kv must have 6"):
-        lwrsim.CartesianTrajectory(np.zeros((2, 6)), KV[:4], KA)
+        lwrsim.blocks.CartesianTrajectory(np.zeros((2, 6)), KV[:4], KA)
     with pytest.raises(ValueError, match="shape"):
-        lwrsim.CartesianTrajectory(np.zeros((2, 5)), KV, KA)
+        lwrsim.blocks.CartesianTrajectory(np.zeros((2, 5)), KV, KA)
     with pytest.raises(ValueError, match="orientation"):
-        lwrsim.CartesianTrajectory(np.zeros((2, 6)), KV, KA, orientation="euler")
+        lwrsim.blocks.CartesianTrajectory(np.zeros((2, 6)), KV, KA, orientation="euler")
     with pytest.raises(ValueError, match="ka for x"):
-        lwrsim.CartesianTrajectory(np.zeros((2, 6)), KV, np.r_[0.0, KA[1:]])
+        lwrsim.blocks.CartesianTrajectory(np.zeros((2, 6)), KV, np.r_[0.0, KA[1:]])
 
 
 def test_closed_loop_runs_the_reference_and_reports_failures(robot):
@@ -130,8 +130,8 @@ def test_closed_loop_runs_the_reference_and_reports_failures(robot):
     q_out = np.array([0.0, 0.4, 0.0, -0.8, 0.0, 0.6, 0.0])
     x0 = robot.pose(q_out)
     x1 = x0 + np.array([0.1, -0.05, 0.0, 0.0, 0.0, 0.3])
-    traj = lwrsim.CartesianTrajectory([x0, x1], KV, KA, orientation="geodesic")
-    ref = lwrsim.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), kv_joint=0.5 * robot.qd_max,
+    traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV, KA, orientation="geodesic")
+    ref = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), kv_joint=0.5 * robot.qd_max,
                                     ka_joint=np.full(7, 2.0), approach_dwell=0.1)
     ctc = _core.ComputedTorque.from_omega(robot, 2 * np.pi * 10, zeta=1.0, friction="desired")
     out = _core.simulate(ref, ctc, _core.AnalyticPlant(robot), 1e-3, ref.duration + 0.1)
@@ -145,7 +145,7 @@ def test_closed_loop_runs_the_reference_and_reports_failures(robot):
     narrow = lwrsim.Robot.from_dict(_narrowed(robot))
     far = robot.pose(np.array([0.0, 0.9, 0.0, -1.5, 0.0, 0.5, 0.0]))
     start = np.array([0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0])
-    bad = lwrsim.CartesianReference(narrow, lwrsim.CartesianTrajectory([narrow.pose(start), far], KV, KA), start)
+    bad = lwrsim.blocks.CartesianReference(narrow, lwrsim.blocks.CartesianTrajectory([narrow.pose(start), far], KV, KA), start)
     ctc = _core.ComputedTorque.from_omega(narrow, 2 * np.pi * 10, zeta=1.0, friction="desired")
     with pytest.raises(_core.SimulationError, match=r"t = [0-9.]+ s.*IGM failed for pose"):
         _core.simulate(bad, ctc, _core.AnalyticPlant(narrow), 1e-3, bad.duration)

@@ -4,14 +4,28 @@ arm given by a modified Denavit–Hartenberg table.
 >>> import lwrsim
 >>> robot = lwrsim.Robot.load()          # the default KUKA LWR 4
 >>> robot.idm(q, qd, qdd)                 # motor torques (N·m)
+>>> result = lwrsim.run("joint", plant="analytic", controller__omega=40.0)
+
+The public API is this module's `__all__` and the namespaces `lwrsim.blocks`
+(references, controllers, plants and the loop, to compose by hand) and
+`lwrsim.study` (variations and studies); docs/api.md lists every name.
+
+Importing lwrsim has one side effect: where there is no display and MUJOCO_GL is
+not set, it sets MUJOCO_GL (and PYOPENGL_PLATFORM) to a headless OpenGL (EGL, or
+OSMesa), before anything imports MuJoCo, so that rendering works on a server.
 """
+
+import warnings as _warnings
+from typing import Any as _Any
 
 from .viz.gl import choose_gl as _choose_gl
 
 _choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
+from . import blocks, study
 from ._core import (
     ConfigError,
     ControlError,
+    IgmError,
     LimitError,
     ModelError,
     PlantError,
@@ -24,90 +38,63 @@ from ._core import (
     rotation_to_bryant,
 )
 from .errors import LwrsimError
-from .identification.procedure import Identification, IdentificationError, Measurements, identify
-from .model.geometry import CartesianReference, CartesianTrajectory, IgmError, IgmReport, reach
-from .model.robot import (
+from .identification import ExtrapolationWarning, Identification, IdentificationError, Measurements, identify
+from .model import (
     PARAM_NAMES,
     PARAMS_PER_JOINT,
     BaseParameters,
+    IgmReport,
     InertiaCheck,
     Robot,
     RobotFileError,
     builtin_robots,
+    reach,
 )
-from .output.result import Result
-from .runner.comparison import Comparison, compare
-from .runner.plan import RunPlan, reference, run, run_plan
+from .output import Result, RunDirError, load_run
+from .runner import Comparison, RunPlan, compare, reference, run, run_plan
 from .scenario import Scenario, ScenarioError, builtin_scenarios
-from .study.batches import (
-    Batch,
-    BatchError,
-    BatchInterrupted,
-    batch,
-    choice,
-    grid,
-    identified,
-    link_scale,
-    monte_carlo,
-    normal,
-    uniform,
-)
+from .study import Batch, BatchError, BatchInterrupted, batch
 from .urdf import UrdfError, UrdfWarning
-from .viz import RunDirError, load_run
 
 __all__ = [
     "__version__",
-    "LwrsimError",
-    "Robot",
-    "RobotFileError",
-    "UrdfError",
-    "UrdfWarning",
-    "BaseParameters",
-    "InertiaCheck",
-    "PARAM_NAMES",
-    "PARAMS_PER_JOINT",
-    "builtin_robots",
-    "Scenario",
-    "ScenarioError",
-    "builtin_scenarios",
-    "Result",
-    "run",
-    "run_plan",
-    "RunPlan",
-    "reference",
-    "compare",
-    "Comparison",
-    "bryant_to_rotation",
-    "rotation_to_bryant",
-    "bryant_rate_matrix",
-    "IgmError",
-    "IgmReport",
-    "CartesianTrajectory",
-    "CartesianReference",
-    "reach",
-    "identify",
-    "Identification",
-    "IdentificationError",
-    "Measurements",
+    # errors
+    "LwrsimError", "RobotFileError", "ScenarioError", "UrdfError", "UrdfWarning", "RunDirError", "BatchError",
+    "BatchInterrupted", "IdentificationError", "ExtrapolationWarning", "IgmError", "ModelError", "TrajectoryError",
+    "ControlError", "PlantError", "ConfigError", "LimitError", "SingularInertiaError", "SimulationError",
+    # the model
+    "Robot", "builtin_robots", "BaseParameters", "InertiaCheck", "PARAM_NAMES", "PARAMS_PER_JOINT", "IgmReport",
+    "reach", "bryant_to_rotation", "rotation_to_bryant", "bryant_rate_matrix",
+    # scenarios and runs
+    "Scenario", "builtin_scenarios", "run", "run_plan", "RunPlan", "reference", "compare", "Comparison", "Result",
     "load_run",
-    "RunDirError",
-    "batch",
-    "Batch",
-    "BatchError",
-    "BatchInterrupted",
-    "grid",
-    "monte_carlo",
-    "uniform",
-    "normal",
-    "choice",
-    "link_scale",
-    "identified",
-    "ModelError",
-    "TrajectoryError",
-    "ControlError",
-    "PlantError",
-    "ConfigError",
-    "LimitError",
-    "SingularInertiaError",
-    "SimulationError",
+    # studies
+    "batch", "Batch", "study",
+    # identification
+    "identify", "Identification", "Measurements",
+    # the building blocks
+    "blocks",
 ]
+
+# Old spellings, kept for one release: the name, where it lives now.
+_MOVED = {
+    "grid": "lwrsim.study.grid",
+    "monte_carlo": "lwrsim.study.monte_carlo",
+    "uniform": "lwrsim.study.uniform",
+    "normal": "lwrsim.study.normal",
+    "choice": "lwrsim.study.choice",
+    "link_scale": "lwrsim.study.link_scale",
+    "identified": "lwrsim.study.identified",
+    "CartesianTrajectory": "lwrsim.blocks.CartesianTrajectory",
+    "CartesianReference": "lwrsim.blocks.CartesianReference",
+}
+
+
+def __getattr__(name: str) -> _Any:
+    if name in _MOVED:
+        new = _MOVED[name]
+        _warnings.warn(f"lwrsim.{name} is deprecated and goes in the next release: use {new}",
+                       DeprecationWarning, stacklevel=2)
+        namespace = study if new.startswith("lwrsim.study.") else blocks
+        return getattr(namespace, name)
+    raise AttributeError(f"module 'lwrsim' has no attribute {name!r}")

@@ -37,6 +37,7 @@ from ..scenario import Scenario, ScenarioError
 from ..tomlread import read_toml
 from ..viz import figworker
 from . import batches as B
+from . import variations as V
 
 KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
          "monte_carlo", "variations", "workers", "runs"}
@@ -74,8 +75,8 @@ class Study:
     def from_dict(cls, doc: dict, source: str = "<study>", base_dir: Path | None = None) -> Study:
         base_dir = base_dir or Path.cwd()
 
-        def err(key: str, msg: str) -> B.BatchError:
-            return B.BatchError(f"{source}: field '{key}': {msg}")
+        def err(key: str, msg: str) -> V.BatchError:
+            return V.BatchError(f"{source}: field '{key}': {msg}")
 
         for k in doc:
             if k not in KNOWN:
@@ -127,10 +128,10 @@ class Study:
                 raise err("run_dirs", f"run indices {outside} outside 0 to {len(variations) - 1} "
                                       f"(the study has {len(variations)} runs)")
         wanted = range(len(variations)) if run_dirs in ("all", "failed") else run_dirs if isinstance(run_dirs, list) else ()
-        drawn = [i for i in wanted if any(k.split(".")[0] in B.PARAM_PREFIXES for k in variations[i])]
+        drawn = [i for i in wanted if any(k.split(".")[0] in V.PARAM_PREFIXES for k in variations[i])]
         if drawn and B._parse_keep(keep) == 0:
             raise err("run_dirs", f"runs {drawn[:5]}{' ...' if len(drawn) > 5 else ''} vary "
-                                  f"{' or '.join(f'{p}.*' for p in B.PARAM_PREFIXES)} parameters, which a scenario "
+                                  f"{' or '.join(f'{p}.*' for p in V.PARAM_PREFIXES)} parameters, which a scenario "
                                   "cannot hold: their run directories are the batch's own logs, so set "
                                   'keep = "log", or leave them out of run_dirs')
         if "runs" in doc and doc["runs"] != len(variations):  # written with a resolved study: a check
@@ -145,7 +146,7 @@ class Study:
         return cls(name, doc.get("description", ""), sc, resolved, variations, keep, run_dirs, foms, workers, source)
 
 
-def _distribution(key: str, spec: Any, err) -> B.Distribution:
+def _distribution(key: str, spec: Any, err) -> V.Distribution:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
         raise err(f"monte_carlo.parameters.{key}", f"expected one of {{ {' | '.join(f'{k} = [...]' for k in DISTRIBUTIONS)} }}, "
                                                    f"got {spec!r}")
@@ -154,8 +155,8 @@ def _distribution(key: str, spec: Any, err) -> B.Distribution:
         raise err(f"monte_carlo.parameters.{key}.{kind}", f"expected a list of {DISTRIBUTIONS[kind]} numbers, got {args!r}")
     try:
         if kind == "choice":
-            return B.choice(args)
-        return getattr(B, kind)(*[float(a) for a in args])
+            return V.choice(args)
+        return getattr(V, kind)(*[float(a) for a in args])
     except (TypeError, ValueError) as e:
         raise err(f"monte_carlo.parameters.{key}", str(e)) from None
 
@@ -164,7 +165,7 @@ def _variations(doc: dict, err) -> list[dict]:
     g = doc.get("grid", {})
     if not isinstance(g, dict):
         raise err("grid", "expected a table of setting = [values]")
-    points = B.grid(**g) if g else [{}]
+    points = V.grid(**g) if g else [{}]
     mc = doc.get("monte_carlo")
     if mc is not None:
         if not isinstance(mc, dict):
@@ -176,11 +177,11 @@ def _variations(doc: dict, err) -> list[dict]:
         if not isinstance(params, dict) or not params:
             raise err("monte_carlo.parameters", "missing: a table of key = { distribution = [...] }")
         dists = {k: _distribution(k, v, err) for k, v in params.items()}
-        draws = B.monte_carlo(mc.get("n", 0), mc.get("seed", "missing"), dists)
+        draws = V.monte_carlo(mc.get("n", 0), mc.get("seed", "missing"), dists)
         total = len(points) * len(draws)
-        if total > B.MAX_RUNS:
+        if total > V.MAX_RUNS:
             raise err("monte_carlo.n", f"{len(points)} grid points x {len(draws)} draws = {total} runs, more than the "
-                                       f"limit of {B.MAX_RUNS} runs per study")
+                                       f"limit of {V.MAX_RUNS} runs per study")
         points = [{**p, **d} for p in points for d in draws]
     extra = doc.get("variations", [])
     if not isinstance(extra, list) or not all(isinstance(v, dict) for v in extra):
@@ -188,8 +189,8 @@ def _variations(doc: dict, err) -> list[dict]:
     runs = (points if (g or mc is not None) else []) + extra
     if not runs:
         raise err("grid", "no runs: give a [grid], a [monte_carlo] or [[variations]]")
-    if len(runs) > B.MAX_RUNS:
-        raise err("variations", f"{len(runs)} runs, more than the limit of {B.MAX_RUNS} runs per study")
+    if len(runs) > V.MAX_RUNS:
+        raise err("variations", f"{len(runs)} runs, more than the limit of {V.MAX_RUNS} runs per study")
     return runs
 
 
@@ -287,8 +288,8 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
 
             sc = apply_overrides(study.scenario, None, None)
             v = result.variations[i]
-            settings = {k: val for k, val in v.items() if k.split(".")[0] not in B.PARAM_PREFIXES}
-            if any(k.split(".")[0] in B.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
+            settings = {k: val for k, val in v.items() if k.split(".")[0] not in V.PARAM_PREFIXES}
+            if any(k.split(".")[0] in V.PARAM_PREFIXES for k in v) or result.table["status"].iloc[i] == "refused":
                 # Robot-parameter draws have no scenario form: write the batch's own log when kept.
                 if result._logs and result._logs[i] is not None:
                     kept = result.result(i)
@@ -448,7 +449,7 @@ def sweep_command(args) -> int:
 
     study = Study.load(args.study)
     if args.workers is not None and args.workers < 1:
-        raise B.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
+        raise V.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
         # A second process for the figures, started now: it imports matplotlib and
