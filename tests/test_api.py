@@ -105,3 +105,25 @@ def test_result_signals_are_typed_attributes():
         assert getattr(result, name) is result.arrays[name]
     with pytest.raises(AttributeError, match="no signal 'x_d'"):
         _ = result.x_d  # a joint run has no tool pose
+
+
+@pytest.mark.parametrize("old,new,args", [("fk", "dgm", ["0", "30", "0", "-60", "0", "45", "0", "--deg"]),
+                                          ("ik", "igm", ["0.5", "0", "0.3", "180", "15", "180", "--deg"])])
+def test_old_command_names_warn_and_give_the_same_answer(capsys, old, new, args):
+    from lwrsim.cli import main
+
+    assert main([new, *args]) == 0
+    now = capsys.readouterr()
+    assert now.err == ""
+    assert main([old, *args]) == 0
+    before = capsys.readouterr()
+    assert before.out == now.out
+    assert f"`lwrsim {old}` is now `lwrsim {new}`" in before.err
+
+
+def test_igm_without_a_seed_starts_where_the_command_does():
+    robot = lwrsim.Robot.load()
+    x = np.array([0.5, 0.0, 0.3, np.pi, np.radians(15), np.pi])
+    q, _ = robot.igm(x)
+    q_seeded, _ = robot.igm(x, lwrsim.model.geometry.default_seed(robot))
+    np.testing.assert_array_equal(q, q_seeded)

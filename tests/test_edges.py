@@ -238,7 +238,7 @@ def test_the_error_boundary(capsys, monkeypatch, exc):
     def boom(args):
         raise exc
 
-    monkeypatch.setattr("lwrsim.cli.app._cmd_list", boom)
+    monkeypatch.setattr("lwrsim.cli.model._cmd_list", boom)
     refused(capsys, "list")
 
 
@@ -252,7 +252,7 @@ def test_anything_else_at_the_boundary_is_a_bug(capsys, monkeypatch, exc):
     def boom(args):
         raise exc
 
-    monkeypatch.setattr("lwrsim.cli.app._cmd_list", boom)
+    monkeypatch.setattr("lwrsim.cli.model._cmd_list", boom)
     rc, out, err = cli(capsys, "list")
     assert rc == 1 and "Traceback" in err and err.rstrip().endswith(BUG_REPORT)
 
@@ -261,7 +261,7 @@ def test_interrupt_at_the_boundary(capsys, monkeypatch):
     def stop(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("lwrsim.cli.app._cmd_list", stop)
+    monkeypatch.setattr("lwrsim.cli.model._cmd_list", stop)
     assert cli(capsys, "list") == (130, "", "lwrsim: interrupted\n")
 
 
@@ -293,8 +293,8 @@ def test_robot_built_directly_is_refused():
 
 
 def test_command_arity_errors_are_exit_2(capsys):
-    refused(capsys, "fk", "0", "0", "0", says=["7 joints", "3 values"])
-    refused(capsys, "ik", "0.5", "0", "0.3", "180", "15", "180", "--deg", "--seed", "1", "2", says=["--seed"])
+    refused(capsys, "dgm", "0", "0", "0", says=["7 joints", "3 values"])
+    refused(capsys, "igm", "0.5", "0", "0.3", "180", "15", "180", "--deg", "--seed", "1", "2", says=["--seed"])
 
 
 # --- 9: the API ------------------------------------------------------------------------
@@ -377,7 +377,7 @@ def test_what_a_run_writes_and_says(capsys, tmp_path):
     assert not list((tmp_path / "r").glob("*.png"))
     rc, out, _ = cli(capsys, "run", "joint", *QUICK, "--no-csv", "--out", str(tmp_path / "n"))
     assert rc == 0 and not (tmp_path / "n" / "timeseries.csv").exists() and (tmp_path / "n" / "timeseries.npz").exists()
-    rc, out, _ = cli(capsys, "fk", "0", "0", "0", "0", "0", "0", "0")
+    rc, out, _ = cli(capsys, "dgm", "0", "0", "0", "0", "0", "0", "0")
     assert rc == 0 and "-0.000000" not in out
 
 
@@ -477,7 +477,7 @@ def test_igm_reports_the_true_smallest_singular_value():
 
 
 def test_the_readme_ik_example_gives_the_natural_posture(capsys):
-    rc, out, _ = cli(capsys, "ik", "0.5", "0", "0.3", "180", "15", "180", "--deg")
+    rc, out, _ = cli(capsys, "igm", "0.5", "0", "0.3", "180", "15", "180", "--deg")
     assert rc == 0
     line = next(x for x in out.splitlines() if x.startswith("q (deg)"))
     q = np.array([float(v) for v in line.split("[")[1].rstrip("]").split()])

@@ -97,10 +97,10 @@ def test_bad_arguments_are_named(robot):
 
 def test_cli_ik(capsys, robot):
     x = robot.pose(np.array([0.3, 0.6, 0.2, -1.2, 0.4, 0.25, 0.1]))
-    assert main(["ik", *map(str, x)]) == 0
+    assert main(["igm", *map(str, x)]) == 0
     out = capsys.readouterr().out
     assert "q (rad)" in out and "converged" in out
-    assert main(["ik", "2", "2", "2", "2", "2", "2"]) == 2
+    assert main(["igm", "2", "2", "2", "2", "2", "2"]) == 2
     err = capsys.readouterr().err
     assert "out of reach" in err and "0.7900 m" in err
-    assert main(["ik", "0.4", "0.1", "0.5", "0", "180", "0", "--deg", "--seed", "0", "30", "0", "-60", "0", "60", "0"]) == 0
+    assert main(["igm", "0.4", "0.1", "0.5", "0", "180", "0", "--deg", "--seed", "0", "30", "0", "-60", "0", "60", "0"]) == 0

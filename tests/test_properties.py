@@ -22,7 +22,8 @@ from hypothesis import strategies as st
 
 import lwrsim
 from lwrsim import _core
-from lwrsim.cli.app import _parse_settings, main
+from lwrsim.cli.app import main
+from lwrsim.cli.common import _parse_settings
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -33,17 +33,26 @@ class IgmReport(NamedTuple):
     sigma_min: float
 
 
-def igm(robot, target, q_seed, *, tol_p: float | None = None, tol_o: float | None = None,
+def default_seed(robot) -> np.ndarray:
+    """Where the IGM starts when no seed is given: out of the stretched singular
+    q = 0, the 4th joint (the LWR's elbow) at +0.5 rad and the 6th (its wrist) at
+    -0.5 rad, the rest 0, clipped to the joint limits."""
+    seed = np.zeros(robot.dof)
+    seed[3:4], seed[5:6] = 0.5, -0.5
+    return np.clip(seed, robot.q_min, robot.q_max)
+
+
+def igm(robot, target, q_seed=None, *, tol_p: float | None = None, tol_o: float | None = None,
         max_iter: int | None = None, damping: float | None = None, sigma_threshold: float | None = None,
         null_gain: float | None = None, objective: Literal["seed", "limits"] | None = None,
         restarts: int | None = None) -> tuple[np.ndarray, IgmReport]:
     """Joint values reaching `target` (4x4 world -> tool, or X = (x, y, z, θ1, θ2, θ3)),
     nearest `q_seed` in the null space (objective="seed") or mid-range
-    (objective="limits"). A setting left None takes the core's default
+    (objective="limits"); no seed: `default_seed(robot)`. A setting left None takes the core's default
     (``_core.IGM_DEFAULTS``, docs/model.md §13). Raises IgmError (a ValueError)
     with the pose, the residual reached and the reason when there is no valid solution."""
     target = _real("target", target)
-    q_seed = _real("q_seed", q_seed)
+    q_seed = default_seed(robot) if q_seed is None else _real("q_seed", q_seed)
     if target.shape == (4, 4) and not np.array_equal(target[3], [0.0, 0.0, 0.0, 1.0]):
         raise UsageError(f"target: a 4x4 transform's last row must be [0 0 0 1], got {target[3].tolist()}")
     for name, v, lo in (("max_iter", max_iter, 0), ("restarts", restarts, 0)):

@@ -516,8 +516,9 @@ class Robot(_core.Robot):
         hi = np.where(np.isfinite(self.q_max), self.q_max, np.pi)
         return rng.uniform(lo, hi, size=(count, self.dof))
 
-    def igm(self, target, q_seed, **options):
-        """Inverse geometric model: (q, IgmReport); see `lwrsim.model.geometry.igm`."""
+    def igm(self, target, q_seed=None, **options):
+        """Inverse geometric model: (q, IgmReport); see `lwrsim.model.geometry.igm`
+        (no seed: `lwrsim.model.geometry.default_seed`, as `lwrsim igm` starts)."""
         return _geometry.igm(self, target, q_seed, **options)
 
     # --- base parameters ----------------------------------------------------------

@@ -445,7 +445,7 @@ def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> lis
 
 def sweep_command(args) -> int:
     """`lwrsim sweep`: runs the study, prints where it went; Ctrl-C keeps the finished rows (exit 130)."""
-    from ..cli.app import _default_out
+    from ..cli.common import _default_out
 
     study = Study.load(args.study)
     if args.workers is not None and args.workers < 1:

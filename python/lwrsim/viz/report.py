@@ -311,7 +311,7 @@ def run_figures(result) -> dict[str, dict]:
 
 
 def _robot_section(robot) -> str:
-    from ..cli.app import _robot_report
+    from ..model.report import robot_report as _robot_report
 
     return f"<pre>{html.escape(_robot_report(robot))}</pre>"
 
