@@ -127,3 +127,64 @@ def test_igm_without_a_seed_starts_where_the_command_does():
     q, _ = robot.igm(x)
     q_seeded, _ = robot.igm(x, lwrsim.model.geometry.default_seed(robot))
     np.testing.assert_array_equal(q, q_seeded)
+
+
+# --- one vocabulary: docs/naming.md ------------------------------------------------------------
+
+def _renamed_rows():
+    from lwrsim.scenario.vocabulary import RENAMED
+
+    return [(section, old, new) for section, names in RENAMED.items() for old, new in names.items()]
+
+
+@pytest.mark.parametrize("section,old,new", _renamed_rows())
+def test_every_renamed_field_is_in_the_naming_table(section, old, new):
+    naming = (Path(__file__).parent.parent / "docs" / "naming.md").read_text(encoding="utf-8")
+    assert f"{old}" in naming and all(n.split("_deg")[0] in naming for n in new), (old, new)
+
+
+@pytest.mark.parametrize("old,new,value", [
+    ("kv_deg_s", "qd_max_deg_s", 45.0), ("ka_deg_s2", "qdd_max_deg_s2", 200.0),
+])
+def test_an_old_joint_reference_field_warns_and_reads_as_the_new_one(old, new, value):
+    base = lwrsim.Scenario.load("validate").resolved
+    import copy
+
+    doc_old, doc_new = copy.deepcopy(base), copy.deepcopy(base)
+    for d in (doc_old, doc_new):
+        d["reference"].pop("qd_max", None)
+        d["reference"].pop("qdd_max", None) if old.startswith("ka") else None
+    doc_old["reference"][old] = value
+    doc_new["reference"][new] = value
+    with pytest.warns(FutureWarning, match=rf"'reference\.{old}' is now 'reference\.{new}'"):
+        old_sc = lwrsim.Scenario.from_dict(doc_old, source="old.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        new_sc = lwrsim.Scenario.from_dict(doc_new, source="new.toml")
+    assert old_sc.resolved["reference"] == new_sc.resolved["reference"]
+
+
+def test_old_cartesian_fields_warn_and_run_the_same():
+    import copy
+
+    base = lwrsim.Scenario.load("cartesian").resolved
+    doc = copy.deepcopy(base)
+    ref = doc["reference"]
+    for old, new in (("kv_linear", "v_max"), ("ka_linear", "a_max"), ("kv_angular", "w_max"), ("ka_angular", "wd_max"),
+                     ("joint_kv", "joint_qd_max"), ("joint_ka", "joint_qdd_max")):
+        ref[old] = ref.pop(new)
+    tol = ref.pop("igm_position_tolerance")
+    ref.pop("igm_orientation_tolerance")
+    ref["igm_tolerance"] = tol
+    with pytest.warns(FutureWarning) as record:
+        sc = lwrsim.Scenario.from_dict(doc, source="old.toml")
+    said = " ".join(str(w.message) for w in record)
+    assert "'reference.igm_tolerance' is now 'reference.igm_position_tolerance' and " \
+           "'reference.igm_orientation_tolerance'" in said and "'reference.kv_linear' is now 'reference.v_max'" in said
+    assert sc.resolved["reference"] == lwrsim.Scenario.load("cartesian").resolved["reference"]
+
+
+def test_an_old_setting_key_warns_and_sets_the_new_field():
+    with pytest.warns(FutureWarning, match=r"'reference\.kv' is now 'reference\.qd_max'"):
+        sc = lwrsim.Scenario.load("validate").with_settings({"reference.kv": 0.5})
+    assert sc["reference"]["qd_max"] == [0.5] * 7 and "kv" not in sc["reference"]

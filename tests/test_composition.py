@@ -81,8 +81,8 @@ def _rows(tmp_path_factory) -> dict[str, tuple[dict, dict]]:
     mid = (panda.q_min + panda.q_max) / 2
     d = _doc("joint")
     d["robot"] = {"name": str(urdf)}
-    d["reference"] = {"type": "joint", "points": [mid.tolist(), (mid + 0.1).tolist()], "kv": [0.5] * 7,
-                      "ka": [1.0] * 7}
+    d["reference"] = {"type": "joint", "points": [mid.tolist(), (mid + 0.1).tolist()], "qd_max": [0.5] * 7,
+                      "qdd_max": [1.0] * 7}
     d["controller"] = {"type": "computed_torque", "omega": 30.0, "zeta": 1.0}
     rows["urdf"] = (d, {})
     (base / "ctl.py").write_text(CONTROLLER)

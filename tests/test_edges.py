@@ -59,7 +59,7 @@ def refused(capsys, *argv, says=()) -> str:
     (["run", "joint", "--set", "timing.delay_samples=5000"], ["timing.delay_samples", "<= 250"]),
     (["run", "joint", "--set", "output.dpi=100000"], ["output.dpi", "<= 600"]),
     (["run", "joint", "--set", "timing.duration=1e300"], ["timing.duration", "limit"]),
-    (["run", "joint", "--set", "reference.kv_deg_s=1e-300"], ["timing.duration", "limit"]),
+    (["run", "joint", "--set", "reference.qd_max_deg_s=1e-300"], ["timing.duration", "limit"]),
     (["run", "joint", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
     (["run", "cartesian", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
 ])
@@ -353,7 +353,7 @@ def test_the_resolved_scenario_reruns_from_anywhere(tmp_path, monkeypatch, capsy
         name = "robots/mine.toml"
         [reference]
         points_deg = [[0, 0, 0, 0, 0, 0, 0], [10, 10, 10, 10, 10, 10, 10]]
-        ka = 5.0
+        qdd_max = 5.0
         [controller]
         type = "computed_torque"
         """))
@@ -498,7 +498,7 @@ def test_every_mistake_of_a_scenario_file_is_reported(capsys, tmp_path):
         substeps = 0
         [reference]
         points_deg = [[0, 0, 0, 0, 0, 0, 0], [10, 10, 10, 10, 10, 10, 10]]
-        kv = -1
+        qd_max = -1
         [controller]
         type = "computed_torque"
         omega = "fast"
@@ -508,7 +508,7 @@ def test_every_mistake_of_a_scenario_file_is_reported(capsys, tmp_path):
     (tmp_path / "s.toml").write_text(doc)
     err = refused(capsys, "run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "r"))
     lines = err.splitlines()
-    for field in ("'colour'", "'plant.substeps'", "'reference.kv'", "'controller.omega'", "'output.dpi'"):
+    for field in ("'colour'", "'plant.substeps'", "'reference.qd_max'", "'controller.omega'", "'output.dpi'"):
         assert sum(field in line for line in lines) == 1, (field, err)
     with pytest.raises(lwrsim.ScenarioError) as e:
         lwrsim.Scenario.load(tmp_path / "s.toml")

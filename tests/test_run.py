@@ -129,7 +129,7 @@ def test_resolved_scenario_reproduces_the_run(joint_analytic):
 
 
 def test_settings_override(validate_result):
-    slower = lwrsim.run("validate", reference__kv_deg_s=45, output__figures=False)
+    slower = lwrsim.run("validate", reference__qd_max_deg_s=45, output__figures=False)
     assert slower.summary["reference"]["duration"] > validate_result.summary["reference"]["duration"]
 
 
@@ -224,8 +224,8 @@ def test_lab_example_is_refused_before_running():
 
 def test_too_fast_cartesian_path_is_refused():
     with pytest.raises(lwrsim.ScenarioError, match=r"joint \d \(A\d\) for .* rad/s at t = .* velocity limit"):
-        lwrsim.run("cartesian", reference__kv_linear=2.0, reference__ka_linear=20.0,
-                   reference__kv_angular_deg_s=300, reference__ka_angular_deg_s2=3000)
+        lwrsim.run("cartesian", reference__v_max=2.0, reference__a_max=20.0,
+                   reference__w_max_deg_s=300, reference__wd_max_deg_s2=3000)
 
 
 @pytest.mark.slow

@@ -56,7 +56,7 @@ def test_degrees_become_radians():
     r = Scenario.load("joint").resolved["reference"]
     doc = builtin_doc("joint")["reference"]
     np.testing.assert_allclose(r["points"], np.radians(doc["points_deg"]), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(r["kv"], [math.radians(doc["kv_deg_s"])] * 7)
+    np.testing.assert_allclose(r["qd_max"], [math.radians(doc["qd_max_deg_s"])] * 7)
 
 
 MISTAKES = [
@@ -81,11 +81,11 @@ MISTAKES = [
     (lambda d: d["reference"]["points_deg"].__setitem__(1, [0] * 6), ["point 2", "7 joint values"]),
     (lambda d: d["reference"]["points_deg"][1].__setitem__(3, 150), ["point 2, joint 4 (A4)", "outside the joint limits"]),
     (lambda d: d["reference"]["points_deg"][2].__setitem__(0, "x"), ["point 3, joint 1", "finite number"]),
-    (lambda d: d["reference"].update(kv_deg_s=0), ["reference.kv_deg_s", "must be > 0"]),
-    (lambda d: d["reference"].update(kv_deg_s=[60] * 6), ["reference.kv_deg_s", "list of 7"]),
-    (lambda d: d["reference"].update(kv_deg_s=500), ["reference.kv", "exceeds the robot's velocity limit"]),
-    (lambda d: d["reference"].update(kv=1.0), ["reference.kv", "not both"]),
-    (lambda d: d["reference"].pop("ka_deg_s2"), ["reference.ka", "no acceleration limits"]),
+    (lambda d: d["reference"].update(qd_max_deg_s=0), ["reference.qd_max_deg_s", "must be > 0"]),
+    (lambda d: d["reference"].update(qd_max_deg_s=[60] * 6), ["reference.qd_max_deg_s", "list of 7"]),
+    (lambda d: d["reference"].update(qd_max_deg_s=500), ["reference.qd_max", "exceeds the robot's velocity limit"]),
+    (lambda d: d["reference"].update(qd_max=1.0), ["reference.qd_max", "not both"]),
+    (lambda d: d["reference"].pop("qdd_max_deg_s2"), ["reference.qdd_max", "no acceleration limits"]),
     (lambda d: d["reference"].update(dwell=-1), ["reference.dwell", ">= 0"]),
     (lambda d: d["controller"].update(type="lqr"), ["controller.type", "'pid'"]),
     (lambda d: d["controller"].update(omega=-3), ["controller.omega", "must be > 0"]),
@@ -148,11 +148,11 @@ def test_robot_path_relative_to_scenario(tmp_path):
 
 def test_overrides():
     sc = Scenario.load("joint")
-    s2 = sc.with_settings({"controller.omega": 20, "plant.type": "mujoco", "reference.kv": 0.5})
+    s2 = sc.with_settings({"controller.omega": 20, "plant.type": "mujoco", "reference.qd_max": 0.5})
     assert s2["controller"]["omega"] == [20.0] * 7
     assert s2["plant"]["type"] == "mujoco"
     assert s2["plant"]["integrator"] == "implicitfast"  # the new plant's default
-    assert s2["reference"]["kv"] == [0.5] * 7
+    assert s2["reference"]["qd_max"] == [0.5] * 7
     # Gains given directly replace omega and zeta.
     s3 = sc.with_settings({"controller.kp": 400, "controller.kv": 40})
     assert "omega" not in s3["controller"] and s3["controller"]["kp"] == [400.0] * 7
@@ -204,9 +204,9 @@ CARTESIAN_MISTAKES = [
     (lambda r: r["orientations_deg"].pop(), ["reference.orientations_deg", "one per position"]),
     (lambda r: r["positions"].__setitem__(1, [0.4, 0.2]), ["position 2", "3 values"]),
     (lambda r: r.update(orientation="euler"), ["reference.orientation", "'geodesic'"]),
-    (lambda r: r.update(kv_linear=-0.1), ["reference.kv_linear", "coordinate 1", "> 0"]),
-    (lambda r: r.pop("ka_angular_deg_s2"), ["reference.ka_angular", "missing"]),
-    (lambda r: r.pop("joint_ka_deg_s2"), ["reference.joint_ka", "no acceleration limits"]),
+    (lambda r: r.update(v_max=-0.1), ["reference.v_max", "coordinate 1", "> 0"]),
+    (lambda r: r.pop("wd_max_deg_s2"), ["reference.wd_max", "missing"]),
+    (lambda r: r.pop("joint_qdd_max_deg_s2"), ["reference.joint_qdd_max", "no acceleration limits"]),
     (lambda r: r["positions"].__setitem__(2, [0.9, 0.0, 0.3]), ["position 3", "out of reach", "0.7900 m"]),
     (lambda r: r.update(points_deg=[[0] * 7, [1] * 7]), ["reference.points_deg", "unknown field"]),
 ]

@@ -238,8 +238,8 @@ settle = 0.2
 [reference]
 type = "joint"
 points_deg = [[0, 0, 0], [60, 40, -70], [0, 0, 0]]
-kv_deg_s = 90
-ka_deg_s2 = 180
+qd_max_deg_s = 90
+qdd_max_deg_s2 = 180
 [controller]
 type = "computed_torque"
 omega = 40.0

@@ -99,7 +99,8 @@ def add_commands(sub) -> None:
     exc.add_argument("--side", choices=NAMES["side"], default="link", help="the torques the robot measures (default link)")
     exc.add_argument("--seed", type=int, default=0, help="random start of the optimisation (default 0)")
     exc.add_argument("--ts", type=float, default=1e-3, help="sample period of trajectory.csv and the scenario (s)")
-    exc.add_argument("--plant", choices=PLANTS, default="mujoco", help="plant of the scenario (default mujoco)")
+    exc.add_argument("--plant", choices=PLANTS, default="analytic",
+                     help="plant of the scenario (default analytic, as a scenario's)")
     exc.add_argument("--out", default=None, help="output directory (default runs/excitation-TIMESTAMP)")
     exc.add_argument("--force", action="store_true", help="replace a previous output in --out")
     exc.set_defaults(func=_cmd_excite)

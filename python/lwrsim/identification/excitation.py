@@ -239,7 +239,7 @@ def check_excitation_output(periods: Any, ts: Any, period: float) -> None:
 
 
 def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path, periods: int = 2,
-                     ts: float = 1e-3, plant: str = "mujoco", force: bool = False) -> list[Path]:
+                     ts: float = 1e-3, plant: str = "analytic", force: bool = False) -> list[Path]:
     """DIR/excitation.toml (a scenario: the excitation tracked by computed
     torque, to run with `lwrsim run`), DIR/trajectory.csv (t, q, q̇, q̈ at `ts`,
     for a real robot's controller) and, for a robot read from a file, its copy

@@ -91,7 +91,7 @@ def core_sensors(scenario: Scenario, robot: Robot) -> dict | None:
 def build_reference(scenario: Scenario, robot: Robot):
     ref = scenario["reference"]
     if ref["type"] == "joint":
-        return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["kv"]), np.array(ref["ka"]), ref["dwell"])
+        return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["qd_max"]), np.array(ref["qdd_max"]), ref["dwell"])
     if ref["type"] == "fourier":
         from ..identification.excitation import FourierTrajectory
 
@@ -104,17 +104,17 @@ def build_cartesian_reference(scenario: Scenario, robot: Robot):
     Cartesian degree-5 motion tracked through the IGM (docs/model.md §14, §22 scenario 3)."""
     ref = scenario["reference"]
     poses = np.hstack([np.array(ref["positions"]), np.array(ref["orientations"])])
-    kv = np.concatenate([ref["kv_linear"], ref["kv_angular"]])
-    ka = np.concatenate([ref["ka_linear"], ref["ka_angular"]])
+    kv = np.concatenate([ref["v_max"], ref["w_max"]])
+    ka = np.concatenate([ref["a_max"], ref["wd_max"]])
     if ref["orientation"] == "geodesic":  # one limit on the rotation angle
-        kv = np.append(kv[:3], min(ref["kv_angular"]))
-        ka = np.append(ka[:3], min(ref["ka_angular"]))
+        kv = np.append(kv[:3], min(ref["w_max"]))
+        ka = np.append(ka[:3], min(ref["wd_max"]))
     traj = _core.CartesianTrajectory(poses, kv, ka, dwell=ref["dwell"], orientation=ref["orientation"])
-    tol = ref["igm_tolerance"]
     return _core.CartesianReference(
         robot, traj, np.array(ref["seed"]), q_from=np.array(ref["start"]),
-        kv_joint=np.array(ref["joint_kv"]), ka_joint=np.array(ref["joint_ka"]),
-        approach_dwell=ref["approach_dwell"], tol_p=tol, tol_o=tol,
+        kv_joint=np.array(ref["joint_qd_max"]), ka_joint=np.array(ref["joint_qdd_max"]),
+        approach_dwell=ref["approach_dwell"], tol_p=ref["igm_position_tolerance"],
+        tol_o=ref["igm_orientation_tolerance"],
         damping=ref["igm_damping"], sigma_threshold=ref["igm_sigma_threshold"],
     )
 
@@ -142,7 +142,7 @@ def check_joint_rates(robot: Robot, reference, ts: float) -> None:
         raise ScenarioError(
             f"the Cartesian reference asks joint {j + 1} ({robot.joint_names[j]}) for {qd[k, j]:.3f} rad/s at "
             f"t = {t[k]:.3f} s, beyond its velocity limit {robot.qd_max[j]:.3f} rad/s: slow the motion "
-            f"(reference.kv_linear, kv_angular) or move the path away from singular poses"
+            f"(reference.v_max, w_max) or move the path away from singular poses"
         )
 
 

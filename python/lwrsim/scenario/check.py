@@ -100,12 +100,12 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
             points = check_reference(refsec, robot)
         else:
             refsec = _Section(source, "reference", ref_doc,
-                              {"type", "points", "points_deg", "kv", "kv_deg_s", "ka", "ka_deg_s2", "dwell"})
+                              {"type", "points", "points_deg", "qd_max", "qd_max_deg_s", "qdd_max", "qdd_max_deg_s2", "dwell"})
             refsec.choice("type", REFERENCES, default="joint")
             points = _points(refsec, robot.dof)
             for i, p in enumerate(points):
                 _within_limits(refsec, "points", f"point {i + 1}", robot, p)
-            _joint_speed_limits(refsec, robot, "kv", "kv_deg_s", "ka", "ka_deg_s2")
+            _joint_speed_limits(refsec, robot, "qd_max", "qd_max_deg_s", "qdd_max", "qdd_max_deg_s2")
             refsec.number("dwell", default=DEFAULTS["dwell"], minimum=0.0)
         st["reference"], st["points"] = refsec.out, points
 

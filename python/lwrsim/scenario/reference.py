@@ -73,9 +73,9 @@ def _joint_speed_limits(sec: _Section, robot: Robot, kv: str, kv_deg: str, ka: s
 
 CARTESIAN_FIELDS = {
     "type", "start", "start_deg", "seed", "seed_deg", "positions", "orientations", "orientations_deg",
-    "orientation", "kv_linear", "ka_linear", "kv_angular", "kv_angular_deg_s", "ka_angular",
-    "ka_angular_deg_s2", "dwell", "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2",
-    "approach_dwell", "igm_tolerance", "igm_damping", "igm_sigma_threshold",
+    "orientation", "v_max", "a_max", "w_max", "w_max_deg_s", "wd_max", "wd_max_deg_s2", "dwell",
+    "joint_qd_max", "joint_qd_max_deg_s", "joint_qdd_max", "joint_qdd_max_deg_s2",
+    "approach_dwell", "igm_position_tolerance", "igm_orientation_tolerance", "igm_damping", "igm_sigma_threshold",
 }
 
 
@@ -120,15 +120,16 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     positions = _rows(sec, "positions", None, 3, "position")
     _rows(sec, "orientations", "orientations_deg", 3, "orientation", count=len(positions))
     sec.choice("orientation", ORIENTATION_MODES, default=ORIENTATION_MODES[0])
-    sec.per_joint("kv_linear", 3, positive=True, unit="m/s", what="coordinate")
-    sec.per_joint("ka_linear", 3, positive=True, unit="m/s^2", what="coordinate")
-    sec.per_joint("kv_angular", 3, positive=True, deg_key="kv_angular_deg_s", unit="rad/s", what="coordinate")
-    sec.per_joint("ka_angular", 3, positive=True, deg_key="ka_angular_deg_s2", unit="rad/s^2", what="coordinate")
+    sec.per_joint("v_max", 3, positive=True, unit="m/s", what="coordinate")
+    sec.per_joint("a_max", 3, positive=True, unit="m/s^2", what="coordinate")
+    sec.per_joint("w_max", 3, positive=True, deg_key="w_max_deg_s", unit="rad/s", what="coordinate")
+    sec.per_joint("wd_max", 3, positive=True, deg_key="wd_max_deg_s2", unit="rad/s^2", what="coordinate")
     sec.number("dwell", default=DEFAULTS["dwell"], minimum=0.0)
-    _joint_speed_limits(sec, robot, "joint_kv", "joint_kv_deg_s", "joint_ka", "joint_ka_deg_s2")
+    _joint_speed_limits(sec, robot, "joint_qd_max", "joint_qd_max_deg_s", "joint_qdd_max", "joint_qdd_max_deg_s2")
     sec.number("approach_dwell", default=0.0, minimum=0.0)
     igm = _core.IGM_DEFAULTS
-    sec.number("igm_tolerance", default=igm["tol_p"], minimum=0.0, strict=True)
+    sec.number("igm_position_tolerance", default=igm["tol_p"], minimum=0.0, strict=True)  # m
+    sec.number("igm_orientation_tolerance", default=igm["tol_o"], minimum=0.0, strict=True)  # rad
     sec.number("igm_damping", default=igm["damping"], minimum=0.0)
     sec.number("igm_sigma_threshold", default=igm["sigma_threshold"], minimum=0.0)
     # Unreachable targets are refused here, before anything runs (the IGM's own reach check).

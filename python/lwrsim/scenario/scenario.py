@@ -14,6 +14,7 @@ from ..tomlread import read_toml
 from .check import _check
 from .errors import ScenarioError
 from .files import _load_robot, _resolve
+from .vocabulary import rename_fields, rename_setting
 
 
 @dataclass
@@ -43,7 +44,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
         base_dir = base_dir or Path.cwd()
-        resolved, robots = _check(doc, source, base_dir)
+        resolved, robots = _check(rename_fields(doc, source), source, base_dir)
         return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir, robots=robots)
 
     def with_settings(self, settings: dict[str, Any]) -> Scenario:
@@ -51,6 +52,7 @@ class Scenario:
         The result is checked again as a whole."""
         doc = copy.deepcopy(self.resolved)
         changed = []
+        settings = {new: value for key, value in settings.items() for new in rename_setting(key, self.source)}
         for key, value in settings.items():
             parts = key.split(".")
             if len(parts) < 2:
@@ -121,19 +123,19 @@ class Scenario:
 
 
 def _drop_alternates(table: dict, key: str) -> None:
-    """A setting replaces its alternative spellings (kv_deg_s for kv, kp/kv for
+    """A setting replaces its alternative spellings (qd_max_deg_s for qd_max, kp/kv for
     omega, ...) rather than clash with them."""
     stems = {
         "points": ["points_deg"], "points_deg": ["points"],
-        "kv_deg_s": ["kv"], "ka": ["ka_deg_s2"], "ka_deg_s2": ["ka"],
-        # kv names both the reference's velocity limit and the controller's gain.
-        "kv": ["kv_deg_s", "omega", "zeta"],
+        "qd_max": ["qd_max_deg_s"], "qd_max_deg_s": ["qd_max"], "qdd_max": ["qdd_max_deg_s2"],
+        "qdd_max_deg_s2": ["qdd_max"],
+        "kv": ["omega", "zeta"],
         "omega": ["kp", "kv"], "kp": ["omega", "zeta"],
         "object": ["params"],  # another Python controller: its own keyword arguments or none
     }
     for stem, deg in (("start", "start_deg"), ("seed", "seed_deg"), ("orientations", "orientations_deg"),
-                      ("kv_angular", "kv_angular_deg_s"), ("ka_angular", "ka_angular_deg_s2"),
-                      ("joint_kv", "joint_kv_deg_s"), ("joint_ka", "joint_ka_deg_s2")):
+                      ("w_max", "w_max_deg_s"), ("wd_max", "wd_max_deg_s2"),
+                      ("joint_qd_max", "joint_qd_max_deg_s"), ("joint_qdd_max", "joint_qdd_max_deg_s2")):
         stems[stem], stems[deg] = [deg], [stem]
     for other in stems.get(key, []):
         table.pop(other, None)

@@ -84,7 +84,7 @@ def scenario_for_lab(sc: Scenario) -> dict:
     return {
         "name": sc.name, "robot_name": robot_name, "ts": t["ts"], "settle": t["settle"],
         "duration": t.get("duration"), "delay_samples": t["delay_samples"],
-        "points": ref["points"], "kv": ref["kv"], "ka": ref["ka"], "dwell": ref["dwell"],
+        "points": ref["points"], "kv": ref["qd_max"], "ka": ref["qdd_max"], "dwell": ref["dwell"],
         "controller": c, "model_scale": r["model_error"]["scale"],
         "plant": {k: r["plant"][k] for k in ("integrator", "substeps", "friction_epsilon")},
     }

@@ -280,7 +280,7 @@ function settingsOnScreen(lab) {
   if (!(Number.isInteger(delay) && delay >= 0)) throw new Error(`timing.delay_samples: expected a whole number >= 0, got ${delay}`);
   return {
     ts: sc.ts, duration: sc.duration, settle: num("settle", "timing.settle"), delay_samples: delay, points,
-    kv: list("ref-kv", "reference.kv (deg/s)", D2R), ka: list("ref-ka", "reference.ka (deg/s²)", D2R), dwell: num("dwell", "reference.dwell"),
+    kv: list("ref-kv", "reference.qd_max (deg/s)", D2R), ka: list("ref-ka", "reference.qdd_max (deg/s²)", D2R), dwell: num("dwell", "reference.dwell"),
     model_scale: num("model-scale", "model_error.scale"), controller, plant: sc.plant,
   };
 }
@@ -298,8 +298,8 @@ function scenarioToml(lab, s) {
     `friction_epsilon = ${tomlNum(s.plant.friction_epsilon)}`, "");
   lines.push("[timing]", `ts = ${tomlNum(s.ts)}`, `settle = ${tomlNum(s.settle)}`, `delay_samples = ${s.delay_samples}`);
   if (s.duration !== null) lines.push(`duration = ${tomlNum(s.duration)}`);
-  lines.push("", "[reference]", 'type = "joint"', `points = [${s.points.map(tomlList).join(", ")}]`, `kv = ${tomlList(s.kv)}`,
-    `ka = ${tomlList(s.ka)}`, `dwell = ${tomlNum(s.dwell)}`, "");
+  lines.push("", "[reference]", 'type = "joint"', `points = [${s.points.map(tomlList).join(", ")}]`, `qd_max = ${tomlList(s.kv)}`,
+    `qdd_max = ${tomlList(s.ka)}`, `dwell = ${tomlNum(s.dwell)}`, "");
   lines.push("[controller]", `type = ${JSON.stringify(c.type)}`);
   for (const k of ["omega", "zeta", "kp", "kv", "ki", "kd", "i_max"]) if (c[k]) lines.push(`${k} = ${tomlList(c[k])}`);
   if (c.type === "pid") lines.push(`fc = ${tomlNum(c.fc)}`, `gravity_compensation = ${c.gravity_compensation}`);
