@@ -70,7 +70,7 @@ def test_lwrsim_robot_shows_it(capsys):
 
 
 def test_exported_to_urdf_and_read_back(shipped, tmp_path):
-    path = shipped.to_urdf(tmp_path / "lwr_identified.urdf")
+    path = shipped.save_urdf(tmp_path / "lwr_identified.urdf")
     back = lwrsim.Robot.from_urdf(path)
     np.testing.assert_allclose(back.parameters(), shipped.parameters(), rtol=1e-13, atol=1e-16)
     rng = np.random.default_rng(2)

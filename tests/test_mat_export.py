@@ -42,12 +42,27 @@ def test_compare_format_mat_writes_one_per_plant(tmp_path):
         _same_as_npz(tmp_path / "c" / plant)
 
 
-def test_result_to_mat_refuses_non_finite(tmp_path):
+def test_result_save_mat_refuses_non_finite_and_an_existing_file(tmp_path):
     res = lwrsim.run("validate", plant="analytic")
-    path = res.to_mat(tmp_path / "x.mat")
+    path = res.save_mat(tmp_path / "x.mat")
     assert scipy.io.loadmat(path)["q"].shape == res.q.shape
+    with pytest.raises(lwrsim.LwrsimError, match="exists: pass --force"):
+        res.save_mat(path)  # nothing overwritten without force
+    assert res.save_mat(path, force=True) == path
+    with pytest.warns(DeprecationWarning, match="Result.save_mat"):
+        res.to_mat(tmp_path / "old.mat")  # the old name, kept for one release
     res.arrays["q"] = res.q.copy()
     res.arrays["q"][3, 1] = np.nan
     with pytest.raises(ValueError, match="non-finite values in 'q'"):
-        res.to_mat(tmp_path / "y.mat")
+        res.save_mat(tmp_path / "y.mat")
     assert not (tmp_path / "y.mat").exists()
+
+
+def test_format_mat_is_written_with_the_run_directory(tmp_path):
+    # timeseries.mat is one of the run directory's files, written inside it before it is
+    # moved into place: the run and its .mat appear together or not at all.
+    out = tmp_path / "r"
+    p = _lwrsim("run", "validate", "--no-figures", "--format", "mat", "--out", str(out), cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "timeseries.mat" in (out / ".lwrsim-run").read_text()
+    assert lwrsim.load_run(out).scenario["output"]["mat"] is True

@@ -307,7 +307,7 @@ def test_lwr_file_matches_pinocchio_and_reads_back_exactly(tmp_path):
     # lwrsim -> URDF -> Pinocchio (the rigid body, friction) and -> lwrsim (everything).
     rng = np.random.default_rng(6)
     lwr = lwrsim.Robot.load()
-    path = lwr.to_urdf(tmp_path / "lwr.urdf")
+    path = lwr.save_urdf(tmp_path / "lwr.urdf")
     ia = lwr.parameters().reshape(7, 17)[:, 0]
     worst = assert_matches(lwr, PinReference(path, "tool", lwr.joint_names), rng, ia=ia)
     assert worst < 1e-12
@@ -330,7 +330,7 @@ def test_random_chain_round_trips_through_export(tmp_path):
     # link4 carries a sensor and the tool: the default tip would stop at link4.
     assert lwrsim.Robot.from_urdf(path).info.urdf["tip"] == "link4"
     robot = lwrsim.Robot.from_urdf(path, tip="tool")
-    out = robot.to_urdf(tmp_path / "out.urdf")
+    out = robot.save_urdf(tmp_path / "out.urdf")
     assert_matches(robot, PinReference(out, "tool", robot.joint_names), rng)
     back = lwrsim.Robot.from_urdf(out)
     np.testing.assert_allclose(back.parameters(), robot.parameters(), rtol=1e-12, atol=1e-15)
@@ -340,7 +340,7 @@ def test_random_chain_round_trips_through_export(tmp_path):
 
 def test_robot_load_and_scenarios_take_a_urdf(tmp_path):
     lwr = lwrsim.Robot.load()
-    path = lwr.to_urdf(tmp_path / "lwr.urdf")
+    path = lwr.save_urdf(tmp_path / "lwr.urdf")
     assert lwrsim.Robot.load(path).dof == 7
     # A run on the URDF robot is the run on the TOML robot.
     base = lwrsim.run("validate", plant="analytic")
@@ -411,7 +411,7 @@ def test_meshes_are_kept_and_a_missing_package_is_a_warning(tmp_path):
     assert vis["link2"]["file"] is None and list(vis["link2"]["scale"]) == [2, 2, 2]
     # The dynamics are there all the same, and the references survive an export.
     assert_matches(robot, PinReference(path, "tool", robot.joint_names), rng, count=3)
-    text = robot.to_urdf(tmp_path / "out.urdf").read_text()
+    text = robot.save_urdf(tmp_path / "out.urdf").read_text()
     assert "package://pkg/meshes/l1.stl" in text and "package://nowhere/l2.dae" in text
 
 

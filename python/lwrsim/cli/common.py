@@ -39,6 +39,8 @@ def _scenario_args(args, suffix: str) -> tuple[Scenario, Path, dict]:
     settings = _parse_settings(args.set or [])
     if args.no_figures:
         settings["output.figures"] = False
+    if getattr(args, "format", None) == "mat":  # written inside the output, with it or not at all
+        settings["output.mat"] = True
     scenario = Scenario.load(args.scenario)
     out = Path(args.out) if args.out else _default_out(scenario.name + suffix)
     return scenario, out, settings

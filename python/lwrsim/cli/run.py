@@ -105,8 +105,6 @@ def _run_and_write(args) -> int:
         result = run(scenario, plant=args.plant, out=out, force=args.force, progress=progress, **settings)
     finally:
         progress.close()
-    if args.format == "mat":
-        result.to_mat(out / "timeseries.mat")
     _print_run(result, out)
     viz_commands.after_run(args, result, out)
     return 0
@@ -117,10 +115,6 @@ def _cmd_compare(args) -> int:
 
     scenario, out, settings = _scenario_args(args, "-compare")
     comp = compare(scenario, plants=tuple(args.plants), out=out, force=args.force, **settings)
-    if args.format == "mat":
-        for r in comp.results.values():
-            assert r.out_dir is not None  # each result was saved under out
-            r.to_mat(r.out_dir / "timeseries.mat")
     s = comp.summary
     print(f"scenario {s['scenario']} on the {s['plants'][0]} and {s['plants'][1]} plants ({s['difference']})")
     print(f"{'joint':>8} {'max|dq| (rad)':>14} {'rms dq (rad)':>13} {'max|dqd| (rad/s)':>17} {'max|dtau| (N*m)':>16}")

@@ -403,12 +403,20 @@ class Robot(_core.Robot):
                        robot.gravity_vector, robot.base, robot.tool)
         return cls._build(model, robot.info)
 
-    def to_urdf(self, path: str | Path, force: bool = False) -> Path:
+    def save_urdf(self, path: str | Path, force: bool = False) -> Path:
         """Writes this robot as a URDF file that reads back exactly (docs/urdf.md);
         an existing file is replaced only with force=True."""
         from ..urdf import write_urdf
 
         return write_urdf(self, path, force)
+
+    def to_urdf(self, path: str | Path, force: bool = False) -> Path:
+        """The old name of `save_urdf` (a `to_*` gives text; a `save*` writes a file)."""
+        import warnings
+
+        warnings.warn("Robot.to_urdf is deprecated and goes in the next release: use Robot.save_urdf",
+                      DeprecationWarning, stacklevel=2)
+        return self.save_urdf(path, force)
 
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<robot>", check_consistency: bool = True) -> Robot:

@@ -350,6 +350,8 @@ class Result:
                 np.savez(f, joint_names=np.array(names), **series)
 
         _atomic_write(out / "timeseries.npz", npz)
+        if self.scenario["output"].get("mat", False):  # every sample, as save_mat writes
+            _atomic_write(out / "timeseries.mat", self._write_mat)
         if self.mjcf:
             _write_text(out / "model.xml", self.mjcf)
         if figures and (worker is None or not worker.wait()):
@@ -357,25 +359,36 @@ class Result:
 
             write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
 
-    def to_mat(self, path: str | Path) -> Path:
+    def save_mat(self, path: str | Path, force: bool = False) -> Path:
         """Writes every sample as a MATLAB .mat file (scipy.io.savemat) with the
         names of timeseries.npz: joint_names (a cell array) and one variable per
-        signal (t, q, qd, ..., samples along the rows). Returns the path."""
-        from scipy.io import savemat
+        signal (t, q, qd, ..., samples along the rows). An existing file is
+        replaced only with force (never a file of an lwrsim output: a run directory
+        gets its timeseries.mat with output.mat = true). Returns the path."""
+        from .writer import output_files
 
-        path = Path(path)
         for key, value in self.arrays.items():
             if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
                 raise OutputError(f"refusing to write a run with non-finite values in {key!r}")
-        variables = {"joint_names": np.array(self.robot.joint_names, dtype=object), **self.arrays}
-
-        def mat(tmp):
-            with open(tmp, "wb") as f:
-                savemat(f, variables, do_compression=True, oned_as="column")
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        _atomic_write(path, mat)
+        path = Path(path)
+        with output_files([path], force) as (tmp,):
+            self._write_mat(tmp)
         return path
+
+    def _write_mat(self, path: Path) -> None:
+        from scipy.io import savemat
+
+        variables = {"joint_names": np.array(self.robot.joint_names, dtype=object), **self.arrays}
+        with open(path, "wb") as f:
+            savemat(f, variables, do_compression=True, oned_as="column")
+
+    def to_mat(self, path: str | Path) -> Path:
+        """The old name of `save_mat` (which it calls, replacing an existing file as it did)."""
+        import warnings
+
+        warnings.warn("Result.to_mat is deprecated and goes in the next release: use Result.save_mat(path, force=...)",
+                      DeprecationWarning, stacklevel=2)
+        return self.save_mat(path, force=True)
 
 
 def mark_warnings(figures, warnings: list[str]):

@@ -140,9 +140,10 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
         st["model_error"] = msec.out
 
     def output():
-        osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv", "decimate"})
+        osec = _Section(source, "output", doc.get("output"), {"figures", "dpi", "csv", "mat", "decimate"})
         osec.boolean("figures", default=True)
         osec.boolean("csv", default=True)
+        osec.boolean("mat", default=False)
         osec.integer("decimate", default=1, minimum=1, maximum=1_000_000)
         osec.integer("dpi", default=110, minimum=LIMITS["min_dpi"], maximum=LIMITS["max_dpi"])
         st["output"] = osec.out
