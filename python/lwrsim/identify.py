@@ -256,7 +256,7 @@ class Identification:
         if self.covariance is None or self.residual_std is None:
             raise IdentificationError("this identification has no covariance (an older report?)")
         wb = w[:, :, self.columns]
-        var = np.einsum("kja,ab,kjb->kj", wb, self.covariance, wb)
+        var = np.einsum("kja,kja->kj", wb @ self.covariance, wb)  # w C wᵀ per row, 10x faster than in one einsum
         return np.sqrt(np.maximum(var, 0.0) + self.residual_std[None, :] ** 2)
 
     def outside_range(self, qd, qdd) -> list[str]:
@@ -519,14 +519,24 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     # Training equations grouped by joint: (g_j, y_j) of joint j's rows.
     g_tr = [g[rows_tr[:, j], j, :] for j in range(n)]
     y_tr = [y[rows_tr[:, j], j] for j in range(n)]
-    a = np.vstack(g_tr)
+    # Each joint's Gram matrix g_jᵀ g_j (c × c), once: the rank test, the
+    # covariance and the condition numbers come from their weighted sums, not
+    # from the tall stacked matrix (15 848 × 64 on the LWR data).
+    gram_tr = [gj.T @ gj for gj in g_tr]
     # Rank: columns scaled to unit norm so the test does not depend on units.
-    norms = np.linalg.norm(a, axis=0)
+    norms = np.sqrt(np.diag(sum(gram_tr)))
     if np.any(norms <= _STRUCTURAL_ZERO * norms.max()):
-        raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
-    s_scaled = np.linalg.svd(a / norms, compute_uv=False)
-    if s_scaled[-1] < _RANK_RTOL * s_scaled[0]:
-        raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
+        raise IdentificationError("rank-deficient observation matrix: " + _null_combination(np.vstack(g_tr), names))
+    # Singular values of the scaled matrix from the eigenvalues of its Gram
+    # matrix: accurate to ~1e-8 of the largest, so a ratio near the rank
+    # threshold is decided on the SVD of the matrix itself.
+    ev_scaled = np.linalg.eigvalsh(sum(gram_tr) / np.outer(norms, norms))[::-1]
+    s_scaled = np.sqrt(np.maximum(ev_scaled, 0.0))
+    if s_scaled[-1] < 1e4 * _RANK_RTOL * s_scaled[0]:
+        a = np.vstack(g_tr)
+        s_scaled = np.linalg.svd(a / norms, compute_uv=False)
+        if s_scaled[-1] < _RANK_RTOL * s_scaled[0]:
+            raise IdentificationError("rank-deficient observation matrix: " + _null_combination(a, names))
 
     import scipy.linalg  # here, not at import: `import lwrsim` stays light
 
@@ -558,8 +568,6 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             raise IdentificationError(
                 f"joint {j + 1} ({robot.joint_names[j]}) fits exactly (zero residual): WLS cannot weight it; use weights='ols'")
         sigma_used = sigma
-    aw, yw = weighted(sigma_used)
-
     solver = None
     if method == "consistent":
         if not (math.isfinite(friction_prior) and friction_prior >= 0):
@@ -583,7 +591,6 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             sigma = np.array([np.sqrt(np.mean(res[rows_tr[:, j], j] ** 2)) for j in range(n)])
             tau_int = np.array([correlation_time(res[rows_tr[:, j], j]) for j in range(n)])
             sigma_used = sigma * np.sqrt(tau_int)
-            aw, yw = weighted(sigma_used)
             chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
                                             **solve_args)
         solver = {"name": "Clarabel", "status": status, "regularization": lam, "friction_prior": friction_prior}
@@ -601,6 +608,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             notes.append(msg)
         x = k @ chi
     else:
+        aw, yw = weighted(sigma_used)
         x, *_ = scipy.linalg.lstsq(aw, yw)
         # Standard parameters reproducing the estimates: each base column's parameter
         # takes what its estimate leaves after the a-priori values of those regrouped into it.
@@ -610,14 +618,15 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     # Covariance σ²(GᵀG)⁻¹ of the weighted system, σ² its residual variance (for
     # the consistent fit: that of the unconstrained problem at the fit's residual,
     # exact where no constraint is active).
-    rho = yw - aw @ x
-    s2 = rho @ rho / (aw.shape[0] - c)
+    rho2 = sum(float(np.sum((y_tr[j] - g_tr[j] @ x) ** 2)) / sigma_used[j] ** 2 for j in range(n))
+    s2 = rho2 / (sum(len(yj) for yj in y_tr) - c)
     # From the normal matrix (an SVD of the tall G costs 20 times more): its
     # condition is the square of G's, 1e6-1e8 here, far from double precision's
-    # limit; the rank was checked on G itself above.
-    ev, v = np.linalg.eigh(aw.T @ aw)
+    # limit; the rank was checked above.
+    gtg = sum(gj / sigma_used[j] ** 2 for j, gj in enumerate(gram_tr))
+    ev, v = np.linalg.eigh(gtg)
     if ev[0] <= 1e-13 * ev[-1]:  # near-singular after all: the SVD, accurately
-        _, s, vt = np.linalg.svd(aw, full_matrices=False)
+        _, s, vt = np.linalg.svd(weighted(sigma_used)[0], full_matrices=False)
         ev, v = s[::-1] ** 2, vt[::-1].T
     if weights == "correlated":
         # The weights are the measured error levels (σ_j √τ_j): the covariance is
@@ -629,7 +638,7 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             sd = (priors or {}).get(PARAM_NAMES[col % PARAMS_PER_JOINT])
             if sd is not None and np.count_nonzero(k[i]) == 1:
                 prec[i] = 1.0 / sd**2
-        cov = np.linalg.inv(aw.T @ aw + np.diag(prec))
+        cov = np.linalg.inv(gtg + np.diag(prec))
     else:
         cov = s2 * (v / ev) @ v.T
     std = np.sqrt(np.diag(cov))
@@ -730,6 +739,10 @@ def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam,
             _PROBLEMS.pop(next(iter(_PROBLEMS)))
         _PROBLEMS[key] = (robot, ConsistentProblem(robot, free, bounds))
     prob = _PROBLEMS[key][1]
+    # The weighted equations are formed as they are (not through Gram matrices
+    # summed per joint): the SDP's solution moves by up to 3e-3 N·m with the
+    # rounding of its inputs (flat directions the prior holds), so its inputs
+    # are kept bit for bit.
     y = tau  # every fixed parameter, a priori, is moved to the left side below
     a = np.vstack([w_all[rows_tr[:, j], j, :] / sigma[j] for j in range(n)])
     yv = np.concatenate([y[rows_tr[:, j], j] / sigma[j] for j in range(n)])
@@ -785,24 +798,36 @@ def identify_measurements(robot: Robot, data: Measurements, **options) -> Identi
 def figure(ident: Identification, robot: Robot, data: Measurements):
     """Held-out samples: measured torque with the a-priori and identified
     predictions (left) and both residuals (right), per joint."""
-    from matplotlib.figure import Figure
+    return draw_figure(figure_data(ident, robot, data))
 
+
+def figure_data(ident: Identification, robot: Robot, data: Measurements) -> dict:
+    """What `figure` draws, as plain arrays and strings (it pickles: `lwrsim
+    identify` has it drawn by lwrsim.figworker's process; no matplotlib here)."""
     test = ~ident.train if ident.train.ndim == 1 else ~ident.train.all(axis=1)
     if not test.any():
         test = ident.train  # nothing held out: show the training samples
-    t = data.t[test] - data.t[0]
-    tau = data.tau[test]
-    apriori = robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side)
-    pred = ident.fitted[test]
     sd = None
     if ident.covariance is not None and ident.residual_std is not None:
         sd = ident.band(robot.regressor_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side))
-    n = robot.dof
+    return {"t": data.t[test] - data.t[0], "tau": data.tau[test],
+            "apriori": robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side),
+            "pred": ident.fitted[test], "sd": sd, "names": list(robot.joint_names), "side": ident.side,
+            "what": ident.what, "held_out": bool((~ident.train).any())}
+
+
+def draw_figure(d: dict):
+    """The figure of `figure_data`'s dict."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    t, tau, apriori, pred, sd, names = d["t"], d["tau"], d["apriori"], d["pred"], d["sd"], d["names"]
+    n = len(names)
     fig = Figure(figsize=(11, 1.55 * n + 1.0))
     axes = fig.subplots(n, 2, sharex=True, squeeze=False)
-    label = "held-out" if (~ident.train).any() else "training"
-    fig.suptitle(f"{label} samples: measured and predicted {ident.side}-side torques "
-                 f"({'all base parameters' if ident.what == 'all' else 'friction and offsets'} identified)",
+    label = "held-out" if d["held_out"] else "training"
+    fig.suptitle(f"{label} samples: measured and predicted {d['side']}-side torques "
+                 f"({'all base parameters' if d['what'] == 'all' else 'friction and offsets'} identified)",
                  fontsize=11)
     for j in range(n):
         ax, ax_e = axes[j]
@@ -812,7 +837,7 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
         if sd is not None:
             ax.fill_between(t, pred[:, j] - 1.96 * sd[:, j], pred[:, j] + 1.96 * sd[:, j], color="C0", alpha=0.2,
                             lw=0, label="95 % band")
-        ax.set_ylabel(f"{robot.joint_names[j]}\n(N·m)", fontsize=9)
+        ax.set_ylabel(f"{names[j]}\n(N·m)", fontsize=9)
         ax_e.plot(t, tau[:, j] - apriori[:, j], color="0.55", lw=0.8, label="a priori")
         ax_e.plot(t, tau[:, j] - pred[:, j], color="C3", lw=0.8, label="identified")
         ax_e.set_ylabel("residual (N·m)", fontsize=9)
@@ -822,8 +847,6 @@ def figure(ident: Identification, robot: Robot, data: Measurements):
     axes[0][1].set_title("measured − predicted", fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("time from the first sample (s)")
-    from matplotlib.ticker import MaxNLocator
-
     for ax in axes.ravel():
         ax.grid(True, lw=0.3, alpha=0.6)
         ax.tick_params(labelsize=8)

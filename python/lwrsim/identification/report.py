@@ -49,13 +49,84 @@ def robot_header(robot, data, final, report: dict) -> str:
     return "\n".join(lines)
 
 
+FIGURE_DPI = 110
+
+
+def draw_figure_file(path: str, kind: str, payload, dpi: int = FIGURE_DPI) -> None:
+    """One figure of the command as a PNG file: "identification" (payload:
+    `identify.figure_data`'s dict) or "validation" (payload: (report, joint
+    names)). Run in lwrsim.figworker's process, or here where it cannot start."""
+    if kind == "identification":
+        from ..identify import draw_figure
+
+        fig = draw_figure(payload)
+    else:
+        fig = validation_figure(*payload)
+    fig.savefig(path, dpi=dpi)
+
+
 def identify_command(robot, data, args) -> int:
+    """The command: the fits and the report printed; with --out, the files
+    written into a temporary directory moved into place at the end (whole or
+    not at all), the figures drawn by a second process (lwrsim.figworker,
+    importing matplotlib and drawing while this one fits)."""
+    if not args.out:
+        return _identify(robot, data, args, None, None)
+    from .. import figworker
+    from ..rundir import output_directory
+
+    # Every file into a temporary sibling, renamed into place at the end: a run
+    # directory or any other folder is never written into, Ctrl-C leaves nothing.
+    # The worker's block is the inner one: stopped before the directory is removed.
+    with output_directory(Path(args.out), "identification", args.force) as tmp, figworker.started() as worker:
+        return _identify(robot, data, args, tmp, worker)
+
+
+class _Figures:
+    """The command's figures: each handed to the worker in turn (one job at a
+    time), or drawn here where there is none or it died."""
+
+    def __init__(self, tmp: Path, worker) -> None:
+        self.tmp, self.worker = tmp, worker
+        self.pending: list[tuple[str, str, object]] = []  # the worker's current job
+        self.local: list[tuple[str, str, object]] = []  # to draw here
+
+    def _worker_ok(self) -> bool:
+        if self.worker is not None and not self.worker.wait():  # it died: its job is drawn here
+            self.local += self.pending
+            self.worker = None
+        self.pending = []
+        return self.worker is not None
+
+    def submit(self, name: str, kind: str, payload) -> None:
+        job = (name, kind, payload)
+        if self._worker_ok() and self.worker.submit_call(
+                "lwrsim.identification.report:draw_figure_file", (str(self.tmp / name), kind, payload, FIGURE_DPI)):
+            self.pending = [job]
+            return
+        self.worker = None
+        self.local.append(job)
+
+    def finish(self) -> None:
+        self._worker_ok()
+        for name, kind, payload in self.local:
+            draw_figure_file(str(self.tmp / name), kind, payload)
+
+
+def _identify(robot, data, args, tmp: Path | None, worker) -> int:
+    from ..identify import figure_data
     from .validation import load_bounds
+
+    figures = _Figures(tmp, worker) if tmp is not None else None
+
+    def on_final(final) -> None:
+        if figures is not None:
+            figures.submit("identification.png", "identification", figure_data(final, robot, data))
 
     bounds = load_bounds(args.bounds, robot) if args.bounds else None
     final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side, bounds=bounds,
                                        regularization=args.regularization, compare_friction=args.compare_friction,
-                                       friction_prior=args.friction_prior)
+                                       friction_prior=args.friction_prior, on_final=on_final)
     reg = report["regularization"]
     if "prior" in report:
         pr = report["prior"]
@@ -73,36 +144,29 @@ def identify_command(robot, data, args) -> int:
         print("note: " + report["friction_law"]["note"])
     print("identified on every sample:")
     print(final.table())
-    if args.out:
-        from ..rundir import output_directory
-
-        out = Path(args.out)
-        names = []
-        doc = final.to_dict()
-        doc.update(report)
-        doc["data"] = data.source
-        # Every file into a temporary sibling, renamed into place at the end: a run
-        # directory or any other folder is never written into, Ctrl-C leaves nothing.
-        with output_directory(out, "identification", args.force) as tmp:
-            if final.robot is not None:
-                lam = reg["chosen"]
-                write_robot(
-                    final.robot, tmp / "robot.toml", name=f"{robot.name}_identified",
-                    description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
-                                + (f", regularisation {lam:g}" if lam is not None else ", a-priori robot as prior")
-                                + ")",
-                    header=robot_header(robot, data, final, report))
-                names.append("robot.toml")
-                doc["robot_file"] = str(out / "robot.toml")
-            (tmp / "identification.json").write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n")
-            names.append("identification.json")
-            validation_figure(report, robot.joint_names).savefig(tmp / "validation.png", dpi=110)
-            names.append("validation.png")
-            from ..identify import figure
-
-            figure(final, robot, data).savefig(tmp / "identification.png", dpi=110)
-            names.append("identification.png")
-        print(f"written: {', '.join(str(out / n) for n in names)}")
+    if tmp is None or figures is None:
+        return 0
+    out = Path(args.out)
+    names = []
+    doc = final.to_dict()
+    doc.update(report)
+    doc["data"] = data.source
+    if final.robot is not None:
+        lam = reg["chosen"]
+        write_robot(
+            final.robot, tmp / "robot.toml", name=f"{robot.name}_identified",
+            description=f"{robot.name} identified on {Path(data.source).name} ({final.method}"
+                        + (f", regularisation {lam:g}" if lam is not None else ", a-priori robot as prior")
+                        + ")",
+            header=robot_header(robot, data, final, report))
+        names.append("robot.toml")
+        doc["robot_file"] = str(out / "robot.toml")
+    (tmp / "identification.json").write_text(json.dumps(_finite(doc), indent=2, allow_nan=False) + "\n")
+    names.append("identification.json")
+    figures.submit("validation.png", "validation", (report, list(robot.joint_names)))
+    figures.finish()
+    names += ["validation.png", "identification.png"]
+    print(f"written: {', '.join(str(out / n) for n in names)}")
     return 0
 
 

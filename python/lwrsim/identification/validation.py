@@ -117,14 +117,14 @@ def _rms(e: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.array([np.sqrt(np.mean(e[m[:, j], j] ** 2)) for j in range(e.shape[1])])
 
 
-def validate(robot, data, _regressor=None, **options) -> dict:
+def validate(robot, data, _regressor=None, _splits=None, **options) -> dict:
     """Per-joint held-out RMS (N·m) of the a-priori and identified models on
     the three tests, with `identify` options (method, what, regularization, ...)."""
     out = {}
     if _regressor is None:
         _regressor = robot.regressor_batch(data.q, data.qd, data.qdd, side=options.get("side", "link"))
     apriori = data.tau - _regressor @ robot.parameters()
-    for name, (train, test) in splits(data).items():
+    for name, (train, test) in (_splits or splits(data)).items():
         ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, _regressor=_regressor, **options)
         held, held0 = _rms(data.tau - ident.fitted, test), _rms(apriori, test)
         out[name] = {"solver_status": (ident.solver or {}).get("status"), "apriori": held0.tolist(),
@@ -211,12 +211,13 @@ def compare_friction_laws(robot, data, regularization: float | None, **options) 
 # --- the whole procedure (the `lwrsim identify` command) ------------------------------
 def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
                        regularization: float | None = None, compare_friction: bool = False,
-                       friction_prior: float = 0.0, bounds: dict | None = None):
+                       friction_prior: float = 0.0, bounds: dict | None = None, on_final=None):
     """The command's procedure: the default fit (`DEFAULT`: the a-priori robot
     as a prior of stated uncertainty, correlation-aware weights) or, with
-    `regularization` given, the consistent fit at that weight; the three
-    validations reported; then the fit on every sample. Returns
-    (identification on all samples, report dict)."""
+    `regularization` given, the consistent fit at that weight, on every
+    sample; then the three validations reported. `on_final(identification)`
+    is called between the two (the command has its figure drawn meanwhile).
+    Returns (identification on all samples, report dict)."""
     options: dict[str, Any] = {"what": what, "side": side}
     if bounds:
         if method != "consistent":
@@ -245,8 +246,15 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     if method == "consistent" and friction_prior:
         kw["friction_prior"] = friction_prior
         report["friction_prior"] = friction_prior
+    held_out = splits(data)  # first: a joint at rest is refused by name, before any fit
     w = robot.regressor_batch(data.q, data.qd, data.qdd, side=side)
-    report["validation"] = validate(robot, data, _regressor=w, **kw)
+    # The fits are independent: the final one first, so that its figure can be
+    # drawn (lwrsim.figworker) while the validations run.
+    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool),
+                     _regressor=w, **kw)
+    if on_final is not None:
+        on_final(final)
+    report["validation"] = validate(robot, data, _regressor=w, _splits=held_out, **kw)
     report["friction_law"] = {"chosen": "viscous+Coulomb",
                               "why": "the law of the robot files; on the LWR data no other law beat it on "
                                      f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
@@ -261,8 +269,6 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
         if better:
             report["friction_law"]["note"] = ("on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
                                               "halves: the robot files cannot carry it; consider adding it to the model")
-    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool),
-                     _regressor=w, **kw)
     report["identified_range"] = final.range
     return final, report
 
