@@ -306,6 +306,25 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert json.loads((out2 / "identification.json").read_text())["method"] == "wls"
 
 
+def test_cli_identify_figures_by_the_worker_are_those_drawn_in_process(tmp_path, monkeypatch, capsys):
+    """The command's figures come from lwrsim.figworker's process; without a
+    worker (one that cannot start) the command draws them itself: the same
+    files, byte for byte, and the same report."""
+    import contextlib
+
+    from lwrsim import figworker
+    from lwrsim.cli import main
+
+    a, b = tmp_path / "worker", tmp_path / "here"
+    assert main(["identify", str(REAL), "--out", str(a)]) == 0
+    monkeypatch.setattr(figworker, "started", lambda *args, **kw: contextlib.nullcontext(None))
+    assert main(["identify", str(REAL), "--out", str(b)]) == 0
+    capsys.readouterr()
+    for name in ("identification.png", "validation.png", "robot.toml", "identification.json"):
+        assert (a / name).read_bytes().replace(str(a).encode(), b"DIR") == \
+            (b / name).read_bytes().replace(str(b).encode(), b"DIR"), name
+
+
 @pytest.mark.slow
 def test_cli_identify_bounds_file(tmp_path, capsys):
     from lwrsim.cli import main
