@@ -236,7 +236,7 @@ def test_closed_loop_in_simulation_recovers_the_base_parameters(lwr4, excitation
     truth = lwr4.with_parameters(chi.ravel())
     truth_path = write_robot(truth, tmp_path / "truth.toml", name="truth")
     traj, info = excitation
-    scen, csv = write_excitation(traj, lwr4, info, tmp_path / "exc", periods=2)
+    scen, csv = write_excitation(traj, lwr4, info, tmp_path / "exc", periods=2, plant="mujoco")
     doc = tomllib.loads(scen.read_text())
     doc["robot"]["name"] = str(truth_path)
     doc["model_error"] = {"robot": "kuka_lwr4"}
@@ -304,6 +304,25 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert main(["identify", str(REAL), "--method", "wls", "--validate", "--out", str(out2)]) == 0
     assert not (out2 / "robot.toml").exists()
     assert json.loads((out2 / "identification.json").read_text())["method"] == "wls"
+
+
+def test_cli_identify_figures_by_the_worker_are_those_drawn_in_process(tmp_path, monkeypatch, capsys):
+    """The command's figures come from lwrsim.viz.figworker's process; without a
+    worker (one that cannot start) the command draws them itself: the same
+    files, byte for byte, and the same report."""
+    import contextlib
+
+    from lwrsim.viz import figworker
+    from lwrsim.cli import main
+
+    a, b = tmp_path / "worker", tmp_path / "here"
+    assert main(["identify", str(REAL), "--out", str(a)]) == 0
+    monkeypatch.setattr(figworker, "started", lambda *args, **kw: contextlib.nullcontext(None))
+    assert main(["identify", str(REAL), "--out", str(b)]) == 0
+    capsys.readouterr()
+    for name in ("identification.png", "validation.png", "robot.toml", "identification.json"):
+        assert (a / name).read_bytes().replace(str(a).encode(), b"DIR") == \
+            (b / name).read_bytes().replace(str(b).encode(), b"DIR"), name
 
 
 @pytest.mark.slow
