@@ -13,6 +13,7 @@ placements into MDH rows and of inertias between frames, well under 1e-12 here.
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -494,6 +495,69 @@ def test_missing_limit_and_unknown_links_are_named(tmp_path):
     (tmp_path / "junk.urdf").write_text("<robot name='x'><link name='a'>")
     with pytest.raises(UrdfError, match="not a readable URDF"):
         lwrsim.Robot.from_urdf(tmp_path / "junk.urdf")
+
+
+# --- hardened reading: nothing expanded, nothing fetched --------------------------------
+
+
+def _refused(tmp_path, prolog: str, body: str = "", name: str = "evil.urdf") -> str:
+    """The message of reading a valid one-joint URDF with `prolog` before its root
+    element (and `body` inside <robot>); the file must be named in it."""
+    rng = np.random.default_rng(14)
+    text = random_chain(rng, ["revolute"]).text().replace('<?xml version="1.0"?>\n', "")
+    path = tmp_path / name
+    path.write_text('<?xml version="1.0"?>\n' + prolog + "\n" + text.replace("</robot>", body + "</robot>"))
+    with pytest.raises(UrdfError) as e:
+        lwrsim.Robot.from_urdf(path)
+    assert str(path) in str(e.value)
+    return str(e.value)
+
+
+def test_billion_laughs_is_refused(tmp_path):
+    # Ten levels of ten references: 10^9 "lol" if expanded. Refused at the first declaration.
+    decls = '<!ENTITY lol0 "lol">' + "".join(f'<!ENTITY lol{k} "{f"&lol{k - 1};" * 10}">' for k in range(1, 10))
+    msg = _refused(tmp_path, f"<!DOCTYPE robot [{decls}]>", '<lwrsim:description xmlns:lwrsim='
+                   '"https://lwrsim.invalid/urdf">&lol9;</lwrsim:description>')
+    assert "entity declaration (<!ENTITY lol0 ...>) is refused" in msg
+
+
+def test_external_entity_is_refused(tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("not for a robot file")
+    msg = _refused(tmp_path, f'<!DOCTYPE robot [<!ENTITY ext SYSTEM "{secret.as_uri()}">]>',
+                   '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&ext;</lwrsim:description>')
+    assert f"an external entity declaration (<!ENTITY ext SYSTEM '{secret.as_uri()}'>) is refused" in msg
+    # A parameter entity (read while the DOCTYPE is parsed) and an external DTD: refused too.
+    msg = _refused(tmp_path, f'<!DOCTYPE robot [<!ENTITY % p SYSTEM "{secret.as_uri()}"> %p;]>')
+    assert "external entity declaration (<!ENTITY % p SYSTEM" in msg and "refused" in msg
+    msg = _refused(tmp_path, '<!DOCTYPE robot SYSTEM "http://example.invalid/robot.dtd">')
+    assert "external document ('http://example.invalid/robot.dtd')" in msg and "refused" in msg
+
+
+def test_doctype_is_refused(tmp_path):
+    msg = _refused(tmp_path, "<!DOCTYPE robot>")
+    assert "a DOCTYPE (<!DOCTYPE robot ...>) is refused" in msg
+    # An entity that no DOCTYPE declares is an error of the XML itself.
+    msg = _refused(tmp_path, "", '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&nowhere;'
+                   "</lwrsim:description>")
+    assert "not a readable URDF: undefined entity" in msg
+
+
+def test_bad_numbers_and_elements_are_named(tmp_path):
+    def origin(c):
+        c.joints[1] = c.joints[1].replace('<origin xyz="', '<origin xyz="1 ', 1)
+
+    assert "joint 'j2': <origin xyz>" in _bad(tmp_path, origin) and "expected 3 numbers, got 4" in _bad(tmp_path, origin)
+
+    def inertia(c):
+        c.links[1] = re.sub(r' ixy="[^"]*"', "", c.links[1])
+
+    assert "link 'link1': <inertia> has no 'ixy' attribute" in _bad(tmp_path, inertia)
+
+    def damping(c):
+        c.joints[0] = re.sub(r'damping="[^"]*"', 'damping="soft"', c.joints[0])
+
+    assert "joint 'j1': <dynamics damping> = 'soft' is not a number" in _bad(tmp_path, damping)
 
 
 # --- the command -----------------------------------------------------------------------

@@ -14,7 +14,9 @@ inertia, motor-side friction, offsets, acceleration limits, gravity — goes int
 ``<lwrsim:...>`` elements that other readers ignore and :func:`load_urdf` reads
 back, so the file round-trips exactly.
 
-Parsing and writing the URDF itself is yourdfpy's.
+The file is read with the standard library's expat, once, and refused when it
+holds a DOCTYPE, an entity declaration or an external reference (nothing is
+expanded or fetched); it is written with ElementTree.
 """
 
 from __future__ import annotations
@@ -23,8 +25,9 @@ import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from xml.parsers import expat
 
 import numpy as np
 
@@ -220,6 +223,278 @@ def _float(where: str, field: str, text: str) -> float:
     return x
 
 
+# --- parsing ----------------------------------------------------------------------------
+#
+# The file is read once, by expat (the standard library), into an ElementTree. A URDF
+# needs no document type: a DOCTYPE, an entity declaration (the "billion laughs" of
+# nested entities) and an external reference (a file or URL to fetch) are refused
+# before anything is expanded or fetched. The elements are then read into the small
+# records below, with every number checked where it is read.
+
+_MAX_BYTES = 64 * 2**20  # far above any robot description (the largest public ones are a few MB)
+
+
+@dataclass
+class _Origin:
+    origin: np.ndarray | None = None
+
+
+@dataclass
+class _Mesh:
+    filename: str
+    scale: float | np.ndarray | None
+
+
+@dataclass
+class _Geometry:
+    mesh: _Mesh | None = None
+    box: np.ndarray | None = None  # size
+    cylinder: tuple[float, float] | None = None  # radius, length
+    sphere: float | None = None  # radius
+
+
+@dataclass
+class _Visual(_Origin):
+    geometry: _Geometry | None = None
+    rgba: np.ndarray | None = None
+
+
+@dataclass
+class _Inertial(_Origin):
+    mass: float = 0.0
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+
+@dataclass
+class _Link:
+    name: str
+    inertial: _Inertial | None = None
+    visuals: list[_Visual] = field(default_factory=list)
+
+
+@dataclass
+class _Limit:
+    lower: float | None = None
+    upper: float | None = None
+    velocity: float | None = None
+    effort: float | None = None
+
+
+@dataclass
+class _Joint(_Origin):
+    name: str = ""
+    type: str = ""
+    parent: str = ""
+    child: str = ""
+    axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # URDF's default
+    limit: _Limit | None = None
+    damping: float | None = None
+    friction: float | None = None
+    mimic: str | None = None  # the joint it mimics
+
+
+def _read_xml(path: Path) -> ET.Element:
+    """The document's root element, read by expat with no DOCTYPE, no entity
+    declaration and no external reference allowed."""
+    src = str(path)
+
+    def refuse(what: str):
+        def handler(*_args):
+            raise UrdfError(f"{src}: {what} is refused: a URDF needs none (entities and external references "
+                            "are never expanded or fetched)")
+        return handler
+
+    def doctype(name, sysid, pubid, has_internal_subset):
+        if sysid or pubid:
+            raise UrdfError(f"{src}: a DOCTYPE that refers to an external document "
+                            f"({sysid or pubid!r}) is refused: a URDF needs none (external references are never "
+                            "fetched)")
+        state["doctype"] = name
+
+    def end_doctype():
+        raise UrdfError(f"{src}: a DOCTYPE (<!DOCTYPE {state['doctype']} ...>) is refused: a URDF needs none "
+                        "(entities and external references are never expanded or fetched)")
+
+    def entity(name, is_parameter_entity, value, base, system_id, public_id, notation_name):
+        decl = f"<!ENTITY {'% ' if is_parameter_entity else ''}{name}"
+        if value is None:  # a reference to a file or URL
+            decl = (f"an external entity declaration ({decl} {'SYSTEM' if system_id else 'PUBLIC'} "
+                    f"{system_id or public_id!r}>)")
+        else:
+            decl = f"an entity declaration ({decl} ...>)"
+        raise UrdfError(f"{src}: {decl} is refused: a URDF needs none (entities and external references are "
+                        "never expanded or fetched)")
+
+    state: dict[str, str] = {}
+    builder = ET.TreeBuilder()
+    parser = expat.ParserCreate(namespace_separator="}")
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    parser.StartDoctypeDeclHandler = doctype
+    parser.EndDoctypeDeclHandler = end_doctype
+    parser.EntityDeclHandler = entity
+    parser.UnparsedEntityDeclHandler = refuse("an unparsed entity declaration")
+    parser.NotationDeclHandler = refuse("a notation declaration")
+    parser.ExternalEntityRefHandler = refuse("an external entity reference")
+    parser.ordered_attributes = False
+
+    def qname(name: str) -> str:  # expat's "ns}tag" as ElementTree's "{ns}tag"
+        return "{" + name if "}" in name else name
+
+    parser.StartElementHandler = lambda tag, attrs: builder.start(qname(tag), {qname(k): v for k, v in attrs.items()})
+    parser.EndElementHandler = lambda tag: builder.end(qname(tag))
+    parser.CharacterDataHandler = builder.data
+    try:
+        size = path.stat().st_size
+        if size > _MAX_BYTES:
+            raise UrdfError(f"{src}: {size / 2**20:.0f} MB is beyond {_MAX_BYTES // 2**20} MB for a URDF")
+        parser.Parse(path.read_bytes(), True)
+        root = builder.close()
+    except expat.ExpatError as e:
+        raise UrdfError(f"{src}: not a readable URDF: {expat.ErrorString(e.code)}: line {e.lineno}, "
+                        f"column {e.offset}") from None
+    except OSError as e:
+        raise UrdfError(f"{src}: not a readable URDF: {e}") from None
+    return root
+
+
+def _numbers(where: str, text: str | None, count: int | None, default: str | None = None,
+             commas: bool = False) -> np.ndarray:
+    """The numbers of an attribute ("1 0 0"), `count` of them (any count: None)."""
+    text = default if text is None else text
+    if text is None:
+        raise UrdfError(f"{where}: missing")
+    parts = (text.replace(",", " ") if commas else text).split()
+    try:
+        out = np.array([float(p) for p in parts], dtype=float)
+    except ValueError:
+        raise UrdfError(f"{where} = {text!r}: not numbers") from None
+    if count is not None and out.size != count:
+        raise UrdfError(f"{where} = {text!r}: expected {count} numbers, got {out.size}")
+    return out
+
+
+def _number(where: str, el: ET.Element, attr: str) -> float:
+    """A required number attribute of `el`."""
+    text = el.get(attr)
+    if text is None:
+        raise UrdfError(f"{where}: <{el.tag}> has no '{attr}' attribute")
+    return _float(where, f"<{el.tag} {attr}>", text)
+
+
+def _maybe_number(where: str, el: ET.Element, attr: str) -> float | None:
+    """An optional number attribute of `el` (None when absent)."""
+    return None if el.get(attr) is None else _number(where, el, attr)
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF's rpy: the rotation Rz(yaw) Ry(pitch) Rx(roll) (fixed axes x, y, z)."""
+    si, sj, sk = np.sin(roll), np.sin(pitch), np.sin(yaw)
+    ci, cj, ck = np.cos(roll), np.cos(pitch), np.cos(yaw)
+    cc, cs, sc, ss = ci * ck, ci * sk, si * ck, si * sk
+    return np.array([[cj * ck, sj * sc - cs, sj * cc + ss],
+                     [cj * sk, sj * ss + cc, sj * cs - sc],
+                     [-sj, cj * si, cj * ci]])
+
+
+def matrix_rpy(r: np.ndarray) -> tuple[float, float, float]:
+    """The inverse of rpy_matrix: (roll, pitch, yaw) of a rotation matrix."""
+    cy = math.hypot(r[0, 0], r[1, 0])
+    if cy > 4 * np.finfo(float).eps:
+        return math.atan2(r[2, 1], r[2, 2]), math.atan2(-r[2, 0], cy), math.atan2(r[1, 0], r[0, 0])
+    return math.atan2(-r[1, 2], r[1, 1]), math.atan2(-r[2, 0], cy), 0.0  # pitch at ±90°: yaw folded into roll
+
+
+def _parse_origin(where: str, parent: ET.Element) -> np.ndarray | None:
+    el = parent.find("origin")
+    if el is None:
+        return None
+    t = np.eye(4)
+    t[:3, 3] = _numbers(f"{where}: <origin xyz>", el.get("xyz"), 3, "0 0 0")
+    t[:3, :3] = rpy_matrix(*_numbers(f"{where}: <origin rpy>", el.get("rpy"), 3, "0 0 0"))
+    return t
+
+
+def _parse_link(src: str, el: ET.Element) -> _Link:
+    name = el.get("name")
+    if not name:
+        raise UrdfError(f"{src}: a <link> has no name")
+    where = f"{src}: link '{name}'"
+    link = _Link(name)
+    inertial = el.find("inertial")
+    if inertial is not None:
+        mass = inertial.find("mass")
+        if mass is None:
+            raise UrdfError(f"{where}: <inertial> has no <mass>")
+        inertia = inertial.find("inertia")
+        if inertia is None:
+            raise UrdfError(f"{where}: <inertial> has no <inertia>")
+        i = {k: _number(where, inertia, k) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        link.inertial = _Inertial(
+            origin=_parse_origin(f"{where} <inertial>", inertial), mass=_number(where, mass, "value"),
+            inertia=np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                              [i["ixz"], i["iyz"], i["izz"]]], dtype=float))
+    for k, vis in enumerate(el.findall("visual")):
+        vwhere = f"{where} <visual> {k + 1}"
+        g = vis.find("geometry")
+        shape = None if g is None else next(iter(g), None)
+        if shape is None:
+            raise UrdfError(f"{vwhere}: no <geometry> with a shape (box, cylinder, sphere or mesh)")
+        geom = _Geometry()
+        if shape.tag == "mesh":
+            filename = shape.get("filename")
+            if not filename:
+                raise UrdfError(f"{vwhere}: <mesh> has no filename")
+            s = shape.get("scale")
+            scale = None if s is None else _numbers(f"{vwhere}: <mesh scale>", s, None, commas=True)
+            if scale is not None and scale.size not in (1, 3):
+                raise UrdfError(f"{vwhere}: <mesh scale> = {s!r}: expected 1 or 3 numbers, got {scale.size}")
+            geom.mesh = _Mesh(filename, float(scale[0]) if scale is not None and scale.size == 1 else scale)
+        elif shape.tag == "box":
+            geom.box = _numbers(f"{vwhere}: <box size>", shape.get("size"), 3, commas=True)
+        elif shape.tag == "cylinder":
+            geom.cylinder = (_number(vwhere, shape, "radius"), _number(vwhere, shape, "length"))
+        elif shape.tag == "sphere":
+            geom.sphere = _number(vwhere, shape, "radius")
+        else:
+            raise UrdfError(f"{vwhere}: unknown geometry <{shape.tag}> (expected box, cylinder, sphere or mesh)")
+        rgba = None
+        color = vis.find("material/color")
+        if color is not None:
+            rgba = _numbers(f"{vwhere}: <color rgba>", color.get("rgba"), 4, "1 1 1 1")
+        link.visuals.append(_Visual(origin=_parse_origin(vwhere, vis), geometry=geom, rgba=rgba))
+    return link
+
+
+def _parse_joint(src: str, el: ET.Element) -> _Joint:
+    name = el.get("name")
+    if not name:
+        raise UrdfError(f"{src}: a <joint> has no name")
+    where = f"{src}: joint '{name}'"
+    jt = _Joint(name=name, type=el.get("type") or "")
+    if not jt.type:
+        raise UrdfError(f"{where}: no type (revolute, continuous, prismatic, fixed)")
+    for role in ("parent", "child"):
+        ref = el.find(role)
+        if ref is None or not ref.get("link"):
+            raise UrdfError(f"{where}: no <{role} link=...>")
+        setattr(jt, role, ref.get("link"))
+    jt.origin = _parse_origin(where, el)
+    axis = el.find("axis")
+    if axis is not None:
+        jt.axis = _numbers(f"{where}: <axis xyz>", axis.get("xyz"), 3, "1 0 0")
+    lim = el.find("limit")
+    if lim is not None:
+        jt.limit = _Limit(*(_maybe_number(where, lim, k) for k in ("lower", "upper", "velocity", "effort")))
+    dyn = el.find("dynamics")
+    if dyn is not None:
+        jt.damping = _maybe_number(where, dyn, "damping")
+        jt.friction = _maybe_number(where, dyn, "friction")
+    mimic = el.find("mimic")
+    if mimic is not None:
+        jt.mimic = mimic.get("joint") or "?"
+    return jt
+
+
 def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=None,
               check_consistency: bool = True):
     """The serial chain from link `base` (default: the root link) to link `tip`
@@ -228,17 +503,11 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     The world frame is the base link's frame. Gravity defaults to [0, 0, -9.81]
     (URDF has none) unless the file carries an lwrsim gravity element.
     """
-    import yourdfpy
-
     path = Path(path)
     src = str(path)
     if not path.is_file():
         raise UrdfError(f"{path}: no such URDF file")
-    # yourdfpy would recover from broken XML and guess: refuse it instead.
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as e:
-        raise UrdfError(f"{path}: not a readable URDF: {e}") from None
+    root = _read_xml(path)
     if root.tag != "robot":
         raise UrdfError(f"{path}: not a readable URDF: the root element is <{root.tag}>, not <robot>")
     for tag in ("link", "joint"):
@@ -248,19 +517,13 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             if name in seen:
                 raise UrdfError(f"{path}: two <{tag}> elements are named {name!r}: each {tag} needs a name of its own")
             seen.add(name)
-    try:
-        model = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
-                                   load_meshes=False, load_collision_meshes=False,
-                                   filename_handler=yourdfpy.filename_handler_null)
-    except Exception as e:  # noqa: BLE001 -- lxml and yourdfpy raise many kinds; all mean the same here
-        raise UrdfError(f"{path}: not a readable URDF: {e}") from None
-    rob = model.robot
-    links = {lk.name: lk for lk in rob.links}
+    links = {lk.name: lk for lk in (_parse_link(src, el) for el in root.findall("link"))}
+    joints = [_parse_joint(src, el) for el in root.findall("joint")]
     if not links:
         raise UrdfError(f"{src}: no <link> elements")
-    parent_joint: dict[str, Any] = {}  # yourdfpy joints
-    children: dict[str, list] = {name: [] for name in links}
-    for jt in rob.joints:
+    parent_joint: dict[str, _Joint] = {}
+    children: dict[str, list[_Joint]] = {name: [] for name in links}
+    for jt in joints:
         for role, link in (("parent", jt.parent), ("child", jt.child)):
             if link not in links:
                 raise UrdfError(f"{src}: joint '{jt.name}': {role} link '{link}' is not a <link> of the file")
@@ -361,8 +624,8 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             )
     chain = [jt for jt in path_joints if jt.type in _MOVING]
     for jt in chain:
-        if getattr(jt, "mimic", None) is not None:
-            raise UrdfError(f"{src}: joint '{jt.name}' mimics joint '{jt.mimic.joint}': a joint of the chain must "
+        if jt.mimic is not None:
+            raise UrdfError(f"{src}: joint '{jt.name}' mimics joint '{jt.mimic}': a joint of the chain must "
                             "move on its own")
     if not chain:
         raise UrdfError(f"{src}: no moving joint between base link '{base}' and tip link '{tip}'")
@@ -400,9 +663,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     n = len(chain)
     axes, points = [], []
     for jt in chain:
-        a = np.asarray(jt.axis if jt.axis is not None else [1.0, 0.0, 0.0], dtype=float)
-        if a.shape != (3,):
-            raise UrdfError(f"{src}: joint '{jt.name}': <axis xyz> must be 3 numbers, got {a.size}")
+        a = jt.axis
         na = np.linalg.norm(a) if np.all(np.isfinite(a)) else math.nan
         if not np.all(np.isfinite(a)) or not na >= 1e-12:
             raise UrdfError(f"{src}: joint '{jt.name}': axis {a.tolist()} is not a direction")
@@ -444,8 +705,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 raise UrdfError(f"{src}: link '{lk}' (moved by joint '{jt.name}') has no <inertial>: its mass, "
                                 "centre of mass and inertia are needed for the dynamics")
             continue
-        m = float(inertial.mass or 0.0)
-        ic = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
+        m, ic = inertial.mass, inertial.inertia
         if not (math.isfinite(m) and np.all(np.isfinite(ic))) or m < 0:
             raise UrdfError(f"{src}: link '{lk}': <inertial> has a negative or non-finite mass or inertia")
         # The robot file's bounds (lwrsim.robot.BOUNDS), on what the file says, before anything overflows.
@@ -467,8 +727,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     for k, jt in enumerate(chain):
         where = f"{src}: joint '{jt.name}'"
         names.append(jt.name)
-        dyn = jt.dynamics
-        for key, value in (("Fvl", getattr(dyn, "damping", None)), ("Fcl", getattr(dyn, "friction", None))):
+        for key, value in (("Fvl", jt.damping), ("Fcl", jt.friction)):
             v = float(value or 0.0)
             if not math.isfinite(v) or v < 0:
                 raise UrdfError(f"{where}: <dynamics> {'damping' if key == 'Fvl' else 'friction'} must be >= 0, got {value}")
@@ -532,7 +791,7 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         raise UrdfError(f"{src}: gravity must be 3 finite numbers, got {gravity.tolist()}")
 
     visuals = _visuals(links, body, pose, frames, base_t, path, src)
-    model = _Model(rob.name or path.stem, names, np.array(rows), chi.ravel(), limits, gravity, base_t, tool)
+    model = _Model(root.get("name") or path.stem, names, np.array(rows), chi.ravel(), limits, gravity, base_t, tool)
     info = RobotInfo(
         description=ext_robot.get("description", f"from {path.name}, links '{base}' to '{tip}'"),
         source=src,
@@ -565,16 +824,15 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
                 if found is None:
                     missing.setdefault(lk, geom.mesh.filename)
             elif geom.box is not None:
-                item["box"] = np.asarray(geom.box.size, dtype=float)
+                item["box"] = geom.box
             elif geom.cylinder is not None:
-                item["cylinder"] = (float(geom.cylinder.radius), float(geom.cylinder.length))
+                item["cylinder"] = geom.cylinder
             elif geom.sphere is not None:
-                item["sphere"] = float(geom.sphere.radius)
+                item["sphere"] = geom.sphere
             else:
                 continue
-            mat = vis.material
-            if mat is not None and mat.color is not None and mat.color.rgba is not None:
-                item["rgba"] = np.asarray(mat.color.rgba, dtype=float)
+            if vis.rgba is not None:
+                item["rgba"] = vis.rgba
             out.append(item)
     if missing:
         first = next(iter(missing.items()))
@@ -596,9 +854,6 @@ def write_urdf(robot, path, force: bool = False) -> Path:
     the base transform folded into the first joint's placement. Returns the path.
     The file is written whole or not at all (lwrsim.rundir); an existing file is
     replaced only with force=True."""
-    import yourdfpy
-    from lxml import etree
-
     from .rundir import output_files
 
     path = Path(path)
@@ -606,11 +861,13 @@ def write_urdf(robot, path, force: bool = False) -> Path:
     chi = robot.parameters().reshape(n, PARAMS_PER_JOINT)
     names = robot.joint_names
     link_names = [f"link_{nm}" for nm in names]
-    links = [yourdfpy.Link(name="base")]
-    joints = []
     visuals: dict[int, list[dict]] = {}
     for v in robot.info.urdf_visuals:
         visuals.setdefault(v["body"], []).append(v)
+    root = ET.Element("robot", {"name": robot.name, "xmlns:lwrsim": NS})
+    base = ET.SubElement(root, "link", name="base")
+    _write_visuals(base, visuals.get(0, []), robot.base)
+    joints = []
     for j in range(n):
         sigma, alpha, d, theta, r = robot.mdh[j]
         place = mdh_transform(alpha, d, theta, r)
@@ -620,10 +877,14 @@ def write_urdf(robot, path, force: bool = False) -> Path:
         if not m > 0:
             raise RobotFileError(f"joint {j + 1} ({names[j]}): URDF needs a link mass > 0, got {m}")
         c, ic = _core.inertia_at_com(chi[j])
-        com = np.eye(4)
-        com[:3, 3] = c
-        links.append(yourdfpy.Link(name=link_names[j], inertial=yourdfpy.Inertial(origin=com, mass=m, inertia=ic),
-                                   visuals=_urdf_visuals(visuals.get(j + 1, []), yourdfpy)))
+        link = ET.SubElement(root, "link", name=link_names[j])
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", xyz=_nums(c), rpy="0.0 0.0 0.0")
+        ET.SubElement(inertial, "mass", value=_num(m))
+        ET.SubElement(inertial, "inertia", {k: _num(ic[a, b]) for k, (a, b) in
+                                            (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)),
+                                             ("iyz", (1, 2)), ("izz", (2, 2)))})
+        _write_visuals(link, visuals.get(j + 1, []))
         revolute = sigma == 0
         q_min, q_max = robot.q_min[j], robot.q_max[j]
         finite = math.isfinite(q_min) and math.isfinite(q_max)
@@ -632,53 +893,57 @@ def write_urdf(robot, path, force: bool = False) -> Path:
         kind = "prismatic" if not revolute else ("revolute" if finite else "continuous")
         # URDF has no "unknown": 0 stands for it and is read back as unknown.
         qd, tau = (x if math.isfinite(x) else 0.0 for x in (robot.qd_max[j], robot.tau_max[j]))
-        joints.append(yourdfpy.Joint(
-            name=names[j], type=kind, parent="base" if j == 0 else link_names[j - 1], child=link_names[j],
-            origin=place, axis=np.array([0.0, 0.0, 1.0]),
-            dynamics=yourdfpy.Dynamics(damping=chi[j, _P["Fvl"]], friction=chi[j, _P["Fcl"]]),
-            limit=yourdfpy.Limit(effort=tau, velocity=qd, lower=q_min if finite else None,
-                                 upper=q_max if finite else None),
-        ))
-    links[0].visuals = _urdf_visuals(visuals.get(0, []), yourdfpy, robot.base)
-    links.append(yourdfpy.Link(name="tool"))
-    joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=link_names[-1], child="tool",
-                                 origin=robot.tool))
-    urdf = yourdfpy.URDF(robot=yourdfpy.Robot(name=robot.name, links=links, joints=joints),
-                         build_scene_graph=False, load_meshes=False,
-                         filename_handler=yourdfpy.filename_handler_null)  # mesh references written as they are
-    tree = urdf.write_xml()
-    root = tree.getroot()
-    # The lwrsim extension: what URDF has no element for.
-    etree.cleanup_namespaces(root, top_nsmap={"lwrsim": NS})
-    g = etree.SubElement(root, f"{{{NS}}}gravity")
-    g.set("xyz", " ".join(_num(x) for x in robot.gravity_vector))
-    if robot.description:
-        etree.SubElement(root, f"{{{NS}}}description").text = robot.description
-    for j, el in enumerate(root.findall("joint")[:n]):
-        ext = etree.SubElement(el, f"{{{NS}}}joint")
-        for key in ("Ia", "Fvm", "Fcm", "offm", "offl"):
-            ext.set(key, _num(chi[j, _P[key]]))
+        limit = {"effort": _num(tau), "velocity": _num(qd)}
+        if finite:
+            limit.update(lower=_num(q_min), upper=_num(q_max))
+        # What URDF has no element for, in the lwrsim extension.
+        ext = {key: _num(chi[j, _P[key]]) for key in ("Ia", "Fvm", "Fcm", "offm", "offl")}
         if math.isfinite(robot.qdd_max[j]):
-            ext.set("qdd_max", _num(robot.qdd_max[j]))
+            ext["qdd_max"] = _num(robot.qdd_max[j])
+        joints.append((names[j], kind, "base" if j == 0 else link_names[j - 1], link_names[j], place,
+                       [("axis", {"xyz": "0.0 0.0 1.0"}), ("limit", limit),
+                        ("dynamics", {"damping": _num(chi[j, _P["Fvl"]]), "friction": _num(chi[j, _P["Fcl"]])}),
+                        ("lwrsim:joint", ext)]))
+    ET.SubElement(root, "link", name="tool")
+    joints.append(("tool_joint", "fixed", link_names[-1], "tool", robot.tool, []))
+    for name, kind, parent, child, place, parts in joints:
+        el = ET.SubElement(root, "joint", name=name, type=kind)
+        ET.SubElement(el, "parent", link=parent)
+        ET.SubElement(el, "child", link=child)
+        _write_origin(el, place)
+        for tag, attrs in parts:
+            ET.SubElement(el, tag, attrs)
+    ET.SubElement(root, "lwrsim:gravity", xyz=_nums(robot.gravity_vector))
+    if robot.description:
+        ET.SubElement(root, "lwrsim:description").text = robot.description
+    ET.indent(root)
     with output_files([path], force) as (tmp,):  # whole or not at all; an existing file only with force
-        tree.write(str(tmp), xml_declaration=True, pretty_print=True, encoding="utf-8")
+        ET.ElementTree(root).write(tmp, xml_declaration=True, encoding="utf-8")
     return path
 
 
-def _urdf_visuals(items: list[dict], yourdfpy, frame: np.ndarray | None = None) -> list:
-    out = []
+def _nums(xs) -> str:
+    return " ".join(_num(x) for x in xs)
+
+
+def _write_origin(parent: ET.Element, t: np.ndarray) -> None:
+    ET.SubElement(parent, "origin", xyz=_nums(t[:3, 3]), rpy=_nums(matrix_rpy(t[:3, :3])))
+
+
+def _write_visuals(link: ET.Element, items: list[dict], frame: np.ndarray | None = None) -> None:
+    """The <visual> elements of a link, mesh references written as they are."""
     for v in items:
-        origin = v["origin"] if frame is None else frame @ v["origin"]
+        vis = ET.SubElement(link, "visual", name=v["link"])
+        geom = ET.SubElement(vis, "geometry")
         if "mesh" in v:
-            geom = yourdfpy.Geometry(mesh=yourdfpy.Mesh(filename=v["mesh"], scale=v["scale"]))
+            ET.SubElement(geom, "mesh", filename=v["mesh"], scale=_nums(v["scale"]))
         elif "box" in v:
-            geom = yourdfpy.Geometry(box=yourdfpy.Box(size=v["box"]))
+            ET.SubElement(geom, "box", size=_nums(v["box"]))
         elif "cylinder" in v:
-            geom = yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=v["cylinder"][0], length=v["cylinder"][1]))
+            ET.SubElement(geom, "cylinder", radius=_num(v["cylinder"][0]), length=_num(v["cylinder"][1]))
         else:
-            geom = yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=v["sphere"]))
-        mat = None
+            ET.SubElement(geom, "sphere", radius=_num(v["sphere"]))
+        _write_origin(vis, v["origin"] if frame is None else frame @ v["origin"])
         if "rgba" in v:
-            mat = yourdfpy.Material(name=f"{v['link']}_color", color=yourdfpy.Color(rgba=v["rgba"]))
-        out.append(yourdfpy.Visual(name=v["link"], origin=origin, geometry=geom, material=mat))
-    return out
+            mat = ET.SubElement(vis, "material", name=f"{v['link']}_color")
+            ET.SubElement(mat, "color", rgba=_nums(v["rgba"]))
