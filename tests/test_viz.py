@@ -388,6 +388,24 @@ def test_no_opengl_is_a_named_error(run_dir):
     assert not out.exists() and not list(Path(run_dir).parent.glob(".nogl*"))
 
 
+def test_plotly_js_is_vendored_and_needs_no_plotly_package(monkeypatch):
+    # The pages embed plotly.js from lwrsim/data (gzip), not from the plotly package:
+    # it is read with that package made unimportable, and its version and licence are
+    # the ones the notice beside it states.
+    import re
+    from importlib.resources import files
+
+    from lwrsim.viz import report
+
+    monkeypatch.setitem(sys.modules, "plotly", None)
+    report.plotly_js.cache_clear()
+    js = report.plotly_js()
+    version = re.match(r"/\*\*\n\* plotly\.js v(\d+\.\d+\.\d+)\n", js)
+    assert version and "Licensed under the MIT license" in js[:300] and len(js) > 1e6
+    notice = (files("lwrsim") / "data" / "plotly.min.js.txt").read_text()
+    assert f"plotly.js v{version[1]}" in notice and "Permission is hereby granted, free of charge" in notice
+
+
 def test_report_is_one_offline_file(run_dir, tmp_path):
     out = tmp_path / "r.html"
     proc = cli("report", run_dir, "--out", out)

@@ -11,6 +11,7 @@ keeps a 10 s run's page small and fast to write."""
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import json
 from pathlib import Path
@@ -29,16 +30,14 @@ class ReportError(LwrsimError, ValueError):
     """An output that cannot be written."""
 
 
+@functools.cache
 def plotly_js() -> str:
-    """plotly.js as shipped inside the plotly package (no network)."""
+    """plotly.js, vendored in lwrsim/data/plotly.min.js.gz (its version and MIT
+    licence in plotly.min.js.txt beside it): no network, no plotly package."""
+    import gzip
     from importlib.resources import files
 
-    try:
-        return (files("plotly") / "package_data" / "plotly.min.js").read_text(encoding="utf-8")
-    except (FileNotFoundError, ModuleNotFoundError):  # layout of another plotly release
-        from plotly.offline import get_plotlyjs
-
-        return get_plotlyjs()
+    return gzip.decompress((files("lwrsim") / "data" / "plotly.min.js.gz").read_bytes()).decode("utf-8")
 
 
 def _typed(x) -> dict:
