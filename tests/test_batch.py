@@ -196,6 +196,8 @@ def sweep(*args, **kw):
 
 
 def test_sweep_writes_the_study_directory(tmp_path):
+    pytest.importorskip("pyarrow", reason="pyarrow (the parquet extra: pip install 'lwrsim[parquet]') is not "
+                        "installed: table.parquet is not written, so this test of it is skipped")
     from matplotlib.image import imread
 
     path = tmp_path / "small.toml"
@@ -226,6 +228,27 @@ def test_sweep_writes_the_study_directory(tmp_path):
     for name in ("fom_vs_controller_omega", "fom_vs_controller_zeta"):
         img = imread(out / f"{name}.png")[..., :3]
         assert img.std() > 0.05 and (img < 0.5).mean() > 0.005, name
+
+
+def test_sweep_without_pyarrow_writes_the_csv_and_says_so_once(tmp_path, monkeypatch, capsys):
+    # The parquet extra absent (its import made to fail): table.csv as always, no
+    # table.parquet, and one line of the command's output saying which extra writes it.
+    from lwrsim import cli
+    from lwrsim.study import parquet_available
+
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    assert not parquet_available()
+    path = tmp_path / "small.toml"
+    path.write_text(STUDY.replace("run_dirs = [1]", "run_dirs = []").replace("n = 3", "n = 1")
+                    .replace('"output.dpi" = 40', '"output.figures" = false'))
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    monkeypatch.undo()  # pandas, imported with pyarrow there, reads strings through it
+    assert (out / "table.csv").is_file() and not (out / "table.parquet").exists()
+    assert len(pd.read_csv(out / "table.csv")) == 2
+    assert printed.count("table.parquet not written") == 1, printed
+    assert "pip install 'lwrsim[parquet]'" in printed and "(table.csv, study.toml" in printed
 
 
 def test_sweep_bad_study_is_an_error(tmp_path):

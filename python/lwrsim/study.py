@@ -254,6 +254,16 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     return result
 
 
+PARQUET_MISSING = "its writer, pyarrow, is not installed (pip install 'lwrsim[parquet]'); table.csv has the same table"
+
+
+def parquet_available() -> bool:
+    """Whether table.parquet can be written: pyarrow, the `parquet` extra, is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("pyarrow") is not None
+
+
 def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     """The study directory's files, into the folder `out` (run_study's temporary
     one). A Ctrl-C while the run directories are written stops there: the table,
@@ -264,16 +274,18 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
 
     from .results import _atomic_write, _write_text, rerunnable_scenario
 
-    written = []
     table = result.table
     _atomic_write(out / "table.csv", lambda tmp: table.to_csv(tmp, index=False))
-    _atomic_write(out / "table.parquet", lambda tmp: table.to_parquet(tmp, index=False))
+    written = [out / "table.csv"]
+    if parquet_available():  # the `parquet` extra (pyarrow); table.csv always
+        _atomic_write(out / "table.parquet", lambda tmp: table.to_parquet(tmp, index=False, engine="pyarrow"))
+        written.append(out / "table.parquet")
     resolved = dict(study.doc)
     resolved["runs"] = len(result)
     # The scenario's robot and controller files beside study.toml, named relative to it: the study reruns from there.
     resolved["scenario"] = rerunnable_scenario(study.scenario, out)
     _write_text(out / "study.toml", tomli_w.dumps(_toml_safe(resolved)))
-    written += [out / "table.csv", out / "table.parquet", out / "study.toml"]
+    written.append(out / "study.toml")
     if study.scenario["output"]["figures"]:
         data = study_figure_data(study, result)
         keys, dpi = study_figure_keys(data), study.scenario["output"]["dpi"]
@@ -472,6 +484,9 @@ def sweep_command(args) -> int:
     varied = varied_columns(result)
     if varied:
         print(f"varied: {', '.join(varied)}")
-    print(f"written to {out}/ (table.csv, table.parquet, study.toml"
+    parquet = parquet_available()
+    print(f"written to {out}/ (table.csv{', table.parquet' if parquet else ''}, study.toml"
           + (", figures" if study.scenario["output"]["figures"] and varied else "") + ")")
+    if not parquet:
+        print(f"table.parquet not written: {PARQUET_MISSING}")
     return 0
