@@ -268,9 +268,11 @@ def test_a_users_own_robot_is_replayed(tmp_path, replay_factory, plant):
 
 # --- the commands ---------------------------------------------------------------------
 
-def test_animate_writes_mp4_and_gif(run_dir, tmp_path, replay_factory):
+def test_animate_writes_mp4(run_dir, tmp_path, replay_factory):
     replay_factory(lwrsim.load_run(run_dir)).close()  # skips without OpenGL
-    import imageio_ffmpeg
+    imageio_ffmpeg = pytest.importorskip(
+        "imageio_ffmpeg", reason="imageio-ffmpeg (the video extra: pip install 'lwrsim[video]') is not installed: "
+        "MP4 is not written, so this test of it is skipped (test_mp4_without_the_video_extra_is_a_named_error runs)")
 
     mp4 = tmp_path / "a.mp4"
     proc = cli("animate", run_dir, "--out", mp4, "--fps", 4, "--speed", 1.5, "--size", "320x180")
@@ -281,12 +283,40 @@ def test_animate_writes_mp4_and_gif(run_dir, tmp_path, replay_factory):
     frames = [np.frombuffer(f, np.uint8).reshape(180, 320, 3) for f in reader]
     assert len(frames) == int(np.floor(3.0 / 1.5 * 4)) + 1
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.5  # it moves
+
+
+def test_animate_writes_gif(run_dir, tmp_path, replay_factory):
+    replay_factory(lwrsim.load_run(run_dir)).close()  # skips without OpenGL
     gif = tmp_path / "a.gif"
     assert cli("animate", run_dir, "--out", gif, "--fps", 3, "--size", "160x90").returncode == 0
     from PIL import Image
 
     with Image.open(gif) as im:
         assert im.format == "GIF" and im.n_frames == 10 and im.size == (160, 90)
+
+
+def test_mp4_without_the_video_extra_is_a_named_error(run_dir, tmp_path, monkeypatch, replay_factory):
+    # The video extra absent (its import made to fail): an MP4 is refused before any
+    # rendering, naming the extra, and nothing is written; a GIF needs no extra.
+    from lwrsim.errors import MissingExtraError
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    result = lwrsim.load_run(run_dir)
+    with pytest.raises(MissingExtraError, match=r"an MP4 \(H.264\) needs ffmpeg, from the video extra: "
+                                                r"pip install 'lwrsim\[video\]'"):
+        result.animate(tmp_path / "a.mp4")
+    assert not list(tmp_path.iterdir())
+    replay_factory(result).close()  # the GIF needs OpenGL: skips without it
+    gif = result.animate(tmp_path / "a.gif", fps=2, size="96x54")
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and im.n_frames == 7 and im.size == (96, 54)
+        im.seek(0)
+        first = np.asarray(im.convert("RGB")).astype(int)
+        im.seek(im.n_frames - 1)
+        last = np.asarray(im.convert("RGB")).astype(int)
+    assert first.std() > 10 and np.abs(first - last).mean() > 0.5  # a picture, and it moves
 
 
 def test_still_png(run_dir, tmp_path, replay_factory):

@@ -29,6 +29,11 @@ class ControllerObjectError(LwrsimError, ValueError):
     is not a controller."""
 
 
+class MissingExtraError(LwrsimError, ImportError):
+    """An optional part of lwrsim asked for without the extra that installs it;
+    the message names the extra (`pip install 'lwrsim[EXTRA]'`)."""
+
+
 CORE_ERRORS: tuple[type[BaseException], ...] = (
     _core.ModelError, _core.TrajectoryError, _core.ControlError, _core.PlantError, _core.ConfigError,
     _core.LimitError, _core.IgmError, _core.SingularInertiaError, _core.SimulationError,
@@ -38,4 +43,4 @@ CORE_ERRORS: tuple[type[BaseException], ...] = (
 USER_ERRORS: tuple[type[BaseException], ...] = (LwrsimError, *CORE_ERRORS, OSError)
 """What the command line reports as a user's mistake; anything else is a bug."""
 
-__all__ = ["LwrsimError", "UsageError", "ControllerObjectError", "CORE_ERRORS", "USER_ERRORS"]
+__all__ = ["LwrsimError", "UsageError", "ControllerObjectError", "MissingExtraError", "CORE_ERRORS", "USER_ERRORS"]

@@ -1,5 +1,6 @@
 """`lwrsim animate`: a run rendered offscreen to MP4 (H.264) or GIF, by the
-output's extension, through imageio-ffmpeg (which ships its own ffmpeg)."""
+output's extension. MP4 through imageio-ffmpeg (which ships its own ffmpeg), the
+`video` extra; GIF through Pillow, a dependency, so a GIF needs no extra."""
 
 from __future__ import annotations
 
@@ -7,12 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LwrsimError
+from ..errors import LwrsimError, MissingExtraError
 from ..rundir import check_file, output_files
 from .frames import sample_times
 from .render import RenderError, Replay
 
 FORMATS = {".mp4": "libx264", ".gif": "gif"}
+GIF_MEMORY = 2**30
+"""Bytes of palette frames a GIF may hold while it is written (Pillow writes the
+frames at the end): one byte a pixel a frame; longer clips are MP4's."""
 
 
 class AnimateError(LwrsimError, ValueError):
@@ -58,30 +62,64 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
         raise AnimateError(f"{out}: the folder {out.parent} does not exist")
     check_file(out, force)  # refused before the rendering, not after it
 
-    import imageio_ffmpeg
-
     frames = sample_times(result.arrays["t"], fps, speed)
+    if ext == ".gif":
+        if len(frames) * width * height > GIF_MEMORY:
+            raise AnimateError(f"{out}: {len(frames)} frames of {width}x{height} are beyond "
+                               f"{GIF_MEMORY // 2**20} MiB for a GIF; write an MP4, or lower --size or --fps")
+        writer = None
+    else:
+        writer = _ffmpeg(out)
     with Replay(result, width, height) as replay, output_files([out], force) as (tmp_path,):
+        if writer is None:
+            _write_gif(tmp_path, replay, frames, fps, progress)
+            return out
         tmp = str(tmp_path)
-        if ext == ".gif":
-            # One palette for the whole clip (ffmpeg's two-pass filter).
-            params = ["-vf", "split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse=dither=bayer",
-                      "-loop", "0"]
-            writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="gif", pix_fmt_out="rgb8",
-                                                 macro_block_size=1, output_params=params, quality=None,
-                                                 ffmpeg_log_level="error")
-        else:
-            writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=fps, codec="libx264",
-                                                 pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
-                                                 output_params=["-preset", "veryfast", "-movflags", "+faststart"],
-                                                 ffmpeg_log_level="error")
-        writer.send(None)
+        encoder = writer.write_frames(tmp, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+                                      macro_block_size=2, quality=7,
+                                      output_params=["-preset", "veryfast", "-movflags", "+faststart"],
+                                      ffmpeg_log_level="error")
+        encoder.send(None)
         for i, k in enumerate(frames):
-            writer.send(np.ascontiguousarray(replay.frame(int(k))))
+            encoder.send(np.ascontiguousarray(replay.frame(int(k))))
             if progress:
                 progress(i + 1, len(frames))
-        writer.close()
+        encoder.close()
     return out
+
+
+def _ffmpeg(out: Path):
+    """imageio_ffmpeg, or the error that names the extra that installs it."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise MissingExtraError(
+            f"{out}: an MP4 (H.264) needs ffmpeg, from the video extra: pip install 'lwrsim[video]' (in a "
+            "checkout: pip install '.[video]'); a GIF (--out NAME.gif) or a still (--out NAME.png) needs no extra"
+        ) from None
+    return imageio_ffmpeg
+
+
+def _write_gif(path: Path, replay, frames: np.ndarray, fps: float, progress) -> None:
+    """The frames as a looping GIF, with Pillow: one 256-colour palette for the
+    whole clip (from up to 8 frames spread over it, so that colours do not jump
+    from frame to frame), no dithering (a still background stays still)."""
+    from PIL import Image
+
+    picks = np.unique(np.linspace(0, len(frames) - 1, min(8, len(frames))).round().astype(int))
+    sample = np.concatenate([replay.frame(int(frames[i])) for i in picks], axis=0)
+    palette = Image.fromarray(sample).quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+
+    def quantized():
+        for i, k in enumerate(frames):
+            yield Image.fromarray(np.ascontiguousarray(replay.frame(int(k)))).quantize(
+                palette=palette, dither=Image.Dither.NONE)
+            if progress:
+                progress(i + 1, len(frames))
+
+    images = quantized()
+    first = next(images)
+    first.save(path, format="GIF", save_all=True, append_images=images, duration=1000.0 / fps, loop=0)
 
 
 def still(result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540),

@@ -77,7 +77,7 @@ def _progress(label: str):
 def add_commands(sub) -> None:
     a = sub.add_parser("animate", help="render a run directory to a video (MP4, H.264) or GIF, offscreen")
     a.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
-    a.add_argument("--out", default=None, help="the video file, .mp4 or .gif (default RUN_DIR/animation.mp4)")
+    a.add_argument("--out", default=None, help="the video file, .mp4 (the video extra) or .gif, or .png for a still (default RUN_DIR/animation.mp4)")
     a.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     a.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
     a.add_argument("--size", default="960x540", help="WIDTHxHEIGHT in pixels (default 960x540)")
