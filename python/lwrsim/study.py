@@ -254,7 +254,8 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     return result
 
 
-PARQUET_MISSING = "its writer, pyarrow, is not installed (pip install 'lwrsim[parquet]'); table.csv has the same table"
+PARQUET_MISSING = ("its writer, pyarrow, is not installed (pip install 'lwrsim[parquet]', in a checkout "
+                   "pip install '.[parquet]'); table.csv has the same table")
 
 
 def parquet_available() -> bool:
