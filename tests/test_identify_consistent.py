@@ -312,8 +312,8 @@ def test_cli_identify_figures_by_the_worker_are_those_drawn_in_process(tmp_path,
     files, byte for byte, and the same report."""
     import contextlib
 
-    from lwrsim.viz import figworker
     from lwrsim.cli import main
+    from lwrsim.viz import figworker
 
     a, b = tmp_path / "worker", tmp_path / "here"
     assert main(["identify", str(REAL), "--out", str(a)]) == 0
