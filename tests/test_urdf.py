@@ -24,7 +24,7 @@ import pinocchio as pin
 import pytest
 
 import lwrsim
-from lwrsim.urdf import UrdfError, UrdfWarning
+from lwrsim.model.urdf import UrdfError, UrdfWarning
 
 RTOL = 1e-10
 

@@ -47,6 +47,8 @@ from .model import (
     InertiaCheck,
     Robot,
     RobotFileError,
+    UrdfError,
+    UrdfWarning,
     builtin_robots,
     reach,
 )
@@ -54,7 +56,6 @@ from .output import Result, RunDirError, load_run
 from .runner import Comparison, RunPlan, compare, reference, run, run_plan
 from .scenario import Scenario, ScenarioError, builtin_scenarios
 from .study import Batch, BatchError, BatchInterrupted, batch
-from .urdf import UrdfError, UrdfWarning
 
 __all__ = [
     "__version__",

@@ -35,9 +35,9 @@ def _cmd_export(args) -> int:
     robot = _robot_with_chain(args)
     if not (args.urdf or args.mjcf):
         raise UsageError("export: give --urdf FILE and/or --mjcf FILE")
+    from ..model.urdf import write_urdf
     from ..output.writer import output_files
     from ..plants.mjcf import write_mjcf
-    from ..urdf import write_urdf
 
     targets = [(kind, Path(f)) for kind, f in (("URDF", args.urdf), ("MJCF", args.mjcf)) if f]
     # Both files or neither: each written to a temporary sibling, renamed together at the end.

@@ -394,7 +394,7 @@ class Robot(_core.Robot):
     def from_urdf(cls, path: str | Path, base: str | None = None, tip: str | None = None, gravity=None,
                   check_consistency: bool = True) -> Robot:
         """The serial chain from link `base` to link `tip` of a URDF file (docs/urdf.md)."""
-        from ..urdf import load_urdf
+        from .urdf import load_urdf
 
         robot = load_urdf(path, base=base, tip=tip, gravity=gravity, check_consistency=check_consistency)
         if type(robot) is cls:
@@ -406,7 +406,7 @@ class Robot(_core.Robot):
     def save_urdf(self, path: str | Path, force: bool = False) -> Path:
         """Writes this robot as a URDF file that reads back exactly (docs/urdf.md);
         an existing file is replaced only with force=True."""
-        from ..urdf import write_urdf
+        from .urdf import write_urdf
 
         return write_urdf(self, path, force)
 

@@ -31,9 +31,9 @@ from xml.parsers import expat
 
 import numpy as np
 
-from . import _core
-from ._core import mdh_transform
-from .model.robot import (
+from .. import _core
+from .._core import mdh_transform
+from .robot import (
     BOUNDS,
     PARAM_NAMES,
     PARAMS_PER_JOINT,
@@ -854,7 +854,7 @@ def write_urdf(robot, path, force: bool = False) -> Path:
     the base transform folded into the first joint's placement. Returns the path.
     The file is written whole or not at all (lwrsim.output.writer); an existing file is
     replaced only with force=True."""
-    from .output.writer import output_files
+    from ..output.writer import output_files
 
     path = Path(path)
     n = robot.dof
