@@ -74,6 +74,31 @@ def test_robot_description_is_the_rust_models_numbers():
     np.testing.assert_array_equal(joints[:, 22 + 4], robot.tau_max)
 
 
+def test_the_cores_gain_refusal_writes_numbers_as_python_does():
+    """The stability refusal's message is the core's (the scenario check and the lab
+    page both show it): its numbers written digit for digit as Python's format
+    would write them (the independent reference: the f-string of the wording)."""
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        kp, kv = 10.0 ** rng.uniform(-6, 9), 10.0 ** rng.uniform(-6, 6)
+        ts, delay = float(rng.choice([1e-3, 2e-3, 5e-4, 1.25e-4, 0.01])), int(rng.integers(0, 4))
+        rho = lwrsim.scenario.ctc_spectral_radius(kp, kv, ts, delay)
+        got = lwrsim._core.ctc_refusal([kp], [kv], ts, delay)
+        if rho < 1.0:
+            assert got is None
+            continue
+        assert got == (f"joint 1: gains Kp = {kp:.4g}, Kv = {kv:.4g} are unstable at Ts = {ts:g} s with a "
+                       f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral "
+                       f"radius {rho:.3f} >= 1); lower omega or Ts")
+        ki, inertia = 10.0 ** rng.uniform(-3, 4), 10.0 ** rng.uniform(-3, 1)
+        rho = lwrsim.scenario.pid_spectral_radius(kp, ki, kv, inertia, ts, delay)
+        got = lwrsim._core.pid_refusal(["A1"], [kp], [ki], [kv], [inertia], [inertia], ts, delay)
+        if rho >= 1.0:
+            assert got == (f"joint 1 (A1): gains kp = {kp:.4g}, ki = {ki:.4g}, kd = {kv:.4g} are unstable on an "
+                           f"inertia of {inertia:.3g} kg*m^2 at Ts = {ts:g} s with a {delay}-sample delay (sampled "
+                           f"loop spectral radius {rho:.3f} >= 1): lower kd or kp, or Ts")
+
+
 # --- the committed module, rebuilt from the source ------------------------------------------
 
 def _wasm_toolchain() -> None:
@@ -259,6 +284,97 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             browser.close()
 
 
+def _cli_refusal(*args) -> str:
+    """What `lwrsim run ...` prints when the scenario check refuses it (the message after
+    'lwrsim: error: ')."""
+    proc = cli("run", *args)
+    assert proc.returncode != 0 and "lwrsim: error: " in proc.stderr, proc.stderr
+    return proc.stderr.strip().splitlines()[-1].split("lwrsim: error: ", 1)[1]
+
+
+@pytest.mark.slow
+def test_lab_refuses_unstable_gains_and_follows_a_dragged_target(lab_page):
+    """Gains the sampled loop cannot hold are refused in the page with the message
+    `lwrsim run` gives (the scenario check's rule, the core's wording), and nothing
+    runs; the IGM target dragged in the 3-D view: each step is Robot.igm from the
+    previous step's solution, and the arm goes there."""
+    sync_playwright, exe = _playwright()
+    robot = lwrsim.Robot.load()
+    with sync_playwright() as p:
+        browser, page, errors, external = _open(p, exe, lab_page)
+        try:
+            status = page.locator("#run-status")
+            assert status.get_attribute("class") == "solved"
+            rows = page.evaluate("lab.lastRun.rows")
+            page.fill("#ctl-omega", "900")
+            page.click("#rerun")
+            assert status.get_attribute("class") == "refused"
+            shown = status.text_content()
+            printed = _cli_refusal("joint", "--plant", "analytic", "--set", "controller.omega=900")
+            # The command line names the file and the fields set before the field's message.
+            assert shown.startswith("field 'controller.omega': joint 1: gains Kp = 8.1e+05, Kv = 1800 are unstable")
+            assert printed.endswith(": " + shown), (printed, shown)
+            assert page.evaluate("lab.lastRun.status") == 1 and page.evaluate("lab.lastRun.log === undefined")
+            assert page.evaluate("lab.replay.res.rows") == rows  # the replay (and plots) still show the last run
+            page.fill("#ctl-omega", "30")
+            page.click("#rerun")
+            assert status.get_attribute("class") == "solved"
+
+            # Drag the target: first put the arm somewhere regular (the target goes with the tool).
+            for j, deg in ((1, 40.0), (3, -70.0), (5, 35.5)):
+                _slide(page, j, deg)
+            start = np.array(page.evaluate("lab.target"))
+            np.testing.assert_allclose(start[:3], robot.dgm(np.array(page.evaluate("lab.q")))[:3, 3], atol=1e-12)
+            view = page.locator("#teach3d")
+            before = _orange(view.screenshot())
+            box = view.bounding_box()
+            x0, y0 = page.evaluate("lab.teachView.targetOnCanvas()")
+            # 50 px towards where the base's vertical axis is drawn at the target's height: within reach.
+            xa, ya = page.evaluate("lab.teachView.view.project([0, 0, lab.target[2]]).slice(0, 2)")
+            d = np.array([xa - x0, ya - y0]) * 50 / np.hypot(xa - x0, ya - y0)
+            page.mouse.move(box["x"] + x0, box["y"] + y0)
+            page.mouse.down()
+            page.mouse.move(box["x"] + x0 + d[0], box["y"] + y0 + d[1], steps=12)
+            page.mouse.up()
+            log = page.evaluate("lab.targetLog")
+            assert len(log) >= 10 and all("q" in e for e in log), [e["refused"] for e in log if "refused" in e]
+            target = np.array(page.evaluate("lab.target"))
+            assert np.linalg.norm(target[:3] - start[:3]) > 0.03  # it moved (some cm)
+            np.testing.assert_array_equal(target[3:], start[3:])  # the orientation kept
+            previous = None
+            for e in log:
+                if previous is not None:
+                    np.testing.assert_array_equal(e["seed"], previous)  # warm-started: the last solution
+                    assert np.abs(np.array(e["q"]) - previous).max() < 0.1  # small steps, no jump
+                q_ref, _ = robot.igm(np.array(e["target"]), np.array(e["seed"]))
+                np.testing.assert_allclose(e["q"], q_ref, rtol=0, atol=1e-9)
+                previous = np.array(e["q"])
+            np.testing.assert_array_equal(page.evaluate("lab.q"), previous)  # the arm is at the last solution
+            np.testing.assert_allclose(robot.dgm(previous)[:3, 3], target[:3], atol=1e-9)
+            assert (before ^ _orange(view.screenshot())).sum() > 300  # and it is drawn there
+
+            # The arrow keys move it too; a target out of reach shows the IGM's refusal, the arm stays.
+            page.evaluate("lab.targetLog.length = 0")
+            view.focus()
+            page.keyboard.press("ArrowUp")
+            e = page.evaluate("lab.targetLog")[-1]
+            np.testing.assert_allclose(np.array(e["target"][:3]) - target[:3], [0, 0.005, 0], atol=1e-15)
+            q_ref, _ = robot.igm(np.array(e["target"]), np.array(e["seed"]))
+            np.testing.assert_allclose(e["q"], q_ref, rtol=0, atol=1e-9)
+            q_before = page.evaluate("lab.q")
+            page.evaluate("lab.teachView.onTarget([1.5, 0.0, 0.3])")
+            out = page.locator("#igm-out")
+            assert out.get_attribute("class") == "refused"
+            e = page.evaluate("lab.targetLog")[-1]
+            with pytest.raises(lwrsim._core.IgmError) as err:
+                robot.igm(np.array(e["target"]), np.array(e["seed"]))
+            assert out.text_content() == str(err.value) and "out of reach" in str(err.value)
+            assert page.evaluate("lab.q") == q_before
+            assert errors == [] and external == []
+        finally:
+            browser.close()
+
+
 @pytest.mark.slow
 def test_lab_pid_scenario_runs_as_lwrsim_run(tmp_path):
     """The PID path (the validation scenario: integrator clamp, derivative filter):
@@ -280,6 +396,15 @@ def test_lab_pid_scenario_runs_as_lwrsim_run(tmp_path):
             ref = lwrsim.run("validate", plant="analytic", controller__ki=[0.5 * k for k in ki]).arrays
             q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
             np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
+            # PID gains unstable on the inertias along the reference: the scenario check's refusal.
+            page.fill("#ctl-kd", "3000")
+            page.click("#rerun")
+            status = page.locator("#run-status")
+            assert status.get_attribute("class") == "refused"
+            shown = status.text_content()
+            assert shown.startswith("field 'controller': joint 3 (A3): gains kp = 1.312e+04")
+            assert _cli_refusal("validate", "--plant", "analytic", "--set", "controller.kd=3000").endswith(": " + shown)
+            assert page.evaluate("lab.lastRun.status") == 1
             assert errors == [] and external == []
         finally:
             browser.close()

@@ -440,6 +440,14 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
                         hold: float = 0.5) -> float:
     """The spectral radius of one joint's sampled loop under the discrete PID (below 1: stable)."""
 
+def ctc_refusal(kp: npt.ArrayLike, kv: npt.ArrayLike, ts: float, delay: int, hold: float = 0.5) -> str | None:
+    """The core's refusal of computed-torque gains the sampled loop cannot hold (None: every joint stable)."""
+
+def pid_refusal(joint_names: list[str], kp: npt.ArrayLike, ki: npt.ArrayLike, kd: npt.ArrayLike,
+                inertia_min: npt.ArrayLike, inertia_max: npt.ArrayLike, ts: float, delay: int,
+                hold: float = 0.5) -> str | None:
+    """The core's refusal of PID gains on the inertias each joint sees (None: every joint stable)."""
+
 def check_gains(name: str, values: npt.ArrayLike, positive: bool = False) -> None:
     """Each gain finite and >= 0 (> 0 where positive); raises ControlError naming the joint."""
 

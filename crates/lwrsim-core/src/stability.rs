@@ -91,6 +91,110 @@ pub fn pid_spectral_radius(kp: f64, ki: f64, kd: f64, inertia: f64, ts: f64, del
     spectral_radius(m)
 }
 
+/// `x` written as Python's `format(x, ".{p}g")` writes it (the refusals below are
+/// read by the scenario check and by the lab page alike, digit for digit): `p`
+/// significant digits, fixed notation while the exponent is in -4..p, else
+/// `d.ddde+XX`, trailing zeros dropped.
+pub fn format_g(x: f64, p: usize) -> String {
+    let p = p.max(1);
+    if x.is_nan() {
+        return "nan".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    if x == 0.0 {
+        return if x.is_sign_negative() { "-0".into() } else { "0".into() };
+    }
+    let sci = format!("{:.*e}", p - 1, x);
+    let (mantissa, exp) = sci.split_once('e').expect("an exponent");
+    let exp: i32 = exp.parse().expect("a whole exponent");
+    let trim = |s: &str| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    if (-4..p as i32).contains(&exp) {
+        trim(&format!("{:.*}", (p as i32 - 1 - exp) as usize, x))
+    } else {
+        format!("{}e{}{:02}", trim(mantissa), if exp < 0 { '-' } else { '+' }, exp.abs())
+    }
+}
+
+/// The refusal of computed-torque gains (a perfect model, docs/model.md §17): the
+/// first joint whose sampled error loop is not stable, as the scenario check and
+/// the lab page report it; None when every joint's loop is stable.
+pub fn ctc_refusal(kp: &[f64], kv: &[f64], ts: f64, delay: usize, hold: f64) -> Option<String> {
+    kp.iter().zip(kv).enumerate().find_map(|(j, (&kp, &kv))| {
+        let rho = ctc_spectral_radius(kp, kv, ts, delay, hold);
+        (rho >= 1.0).then(|| {
+            format!(
+                "joint {}: gains Kp = {}, Kv = {} are unstable at Ts = {} s with a {delay}-sample delay and the \
+                 plant's own integration step (sampled error loop spectral radius {rho:.3} >= 1); lower omega or Ts",
+                j + 1,
+                format_g(kp, 4),
+                format_g(kv, 4),
+                format_g(ts, 6),
+            )
+        })
+    })
+}
+
+/// The smallest and largest inertia each joint sees along a reference: the
+/// diagonal of A(q) (`dynamics::inertia`) over the points (rows of n), for
+/// [`pid_refusal`].
+pub fn inertia_range(robot: &crate::Robot, data: &mut crate::Data, points: &[f64]) -> Vec<[f64; 2]> {
+    let n = robot.dof();
+    let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; n];
+    for q in points.chunks_exact(n) {
+        let a = crate::dynamics::inertia(robot, data, q);
+        for (j, r) in range.iter_mut().enumerate() {
+            r[0] = r[0].min(a[(j, j)]);
+            r[1] = r[1].max(a[(j, j)]);
+        }
+    }
+    range
+}
+
+/// The refusal of PID gains (docs/model.md §15, §17): the first joint whose loop is
+/// not stable on the smallest or the largest inertia it sees along the reference
+/// (`inertia`: [min, max] per joint, [`inertia_range`]), as the scenario check and
+/// the lab page report it; None when every joint's loop is stable.
+#[allow(clippy::too_many_arguments)]
+pub fn pid_refusal(
+    joint_names: &[&str],
+    kp: &[f64],
+    ki: &[f64],
+    kd: &[f64],
+    inertia: &[[f64; 2]],
+    ts: f64,
+    delay: usize,
+    hold: f64,
+) -> Option<String> {
+    for j in 0..kp.len() {
+        for &m in &inertia[j] {
+            let rho = pid_spectral_radius(kp[j], ki[j], kd[j], m, ts, delay, hold);
+            if rho >= 1.0 {
+                return Some(format!(
+                    "joint {} ({}): gains kp = {}, ki = {}, kd = {} are unstable on an inertia of {} kg*m^2 at \
+                     Ts = {} s with a {delay}-sample delay (sampled loop spectral radius {rho:.3} >= 1): lower kd \
+                     or kp, or Ts",
+                    j + 1,
+                    joint_names.get(j).copied().unwrap_or(""),
+                    format_g(kp[j], 4),
+                    format_g(ki[j], 4),
+                    format_g(kd[j], 4),
+                    format_g(m, 3),
+                    format_g(ts, 6),
+                ));
+            }
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,5 +208,45 @@ mod tests {
         // Without gains the double integrator sits on the unit circle.
         assert!((ctc_spectral_radius(0.0, 0.0, ts, 1, 0.5) - 1.0).abs() < 1e-6);
         assert_eq!(ctc_spectral_radius(f64::INFINITY, 1.0, ts, 1, 0.5), f64::INFINITY);
+    }
+
+    #[test]
+    fn format_g_writes_numbers_as_pythons_g_format() {
+        // Each pair: Python's format(x, ".{p}g").
+        for (x, p, py) in [
+            (810000.0, 4, "8.1e+05"),
+            (1800.0, 4, "1800"),
+            (0.001, 6, "0.001"),
+            (1e-5, 6, "1e-05"),
+            (123456.0, 6, "123456"),
+            (1234567.0, 6, "1.23457e+06"),
+            (0.00012345, 3, "0.000123"),
+            (2.5, 1, "2"),
+            (9.9996, 4, "10"),
+            (99995.0, 4, "1e+05"),
+            (-3.14159, 3, "-3.14"),
+            (0.0, 4, "0"),
+            (f64::INFINITY, 4, "inf"),
+            (1e300, 4, "1e+300"),
+        ] {
+            assert_eq!(format_g(x, p), py, "{x} to {p} digits");
+        }
+    }
+
+    #[test]
+    fn a_refusal_names_the_first_unstable_joint() {
+        let ts = 1e-3;
+        let (kp, kv) = (vec![3600.0, 810000.0], vec![120.0, 1800.0]);
+        let m = ctc_refusal(&kp, &kv, ts, 1, 0.5).expect("joint 2 is unstable");
+        assert!(
+            m.starts_with("joint 2: gains Kp = 8.1e+05, Kv = 1800 are unstable at Ts = 0.001 s with a 1-sample"),
+            "{m}"
+        );
+        assert!(ctc_refusal(&kp[..1], &kv[..1], ts, 1, 0.5).is_none());
+        let m = pid_refusal(&["A1"], &[1e7], &[0.0], &[1e4], &[[0.5, 2.0]], ts, 1, 0.5).expect("unstable");
+        assert!(
+            m.starts_with("joint 1 (A1): gains kp = 1e+07, ki = 0, kd = 1e+04 are unstable on an inertia of 0.5"),
+            "{m}"
+        );
     }
 }

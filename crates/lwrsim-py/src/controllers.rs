@@ -216,3 +216,35 @@ pub fn ctc_spectral_radius(kp: f64, kv: f64, ts: f64, delay: usize, hold: f64) -
 pub fn pid_spectral_radius(kp: f64, ki: f64, kd: f64, inertia: f64, ts: f64, delay: usize, hold: f64) -> f64 {
     lwrsim_core::stability::pid_spectral_radius(kp, ki, kd, inertia, ts, delay, hold)
 }
+
+/// ctc_refusal(kp, kv, ts, delay, hold=0.5): the core's refusal of computed-torque
+/// gains the sampled loop cannot hold (lwrsim_core::stability::ctc_refusal), None
+/// when every joint's loop is stable.
+#[pyfunction]
+#[pyo3(signature = (kp, kv, ts, delay, hold=0.5))]
+pub fn ctc_refusal(kp: Vec1<'_>, kv: Vec1<'_>, ts: f64, delay: usize, hold: f64) -> Option<String> {
+    lwrsim_core::stability::ctc_refusal(&vec_of(&kp), &vec_of(&kv), ts, delay, hold)
+}
+
+/// pid_refusal(joint_names, kp, ki, kd, inertia_min, inertia_max, ts, delay, hold=0.5):
+/// the core's refusal of PID gains on the inertias each joint sees
+/// (lwrsim_core::stability::pid_refusal), None when every joint's loop is stable.
+#[pyfunction]
+#[pyo3(signature = (joint_names, kp, ki, kd, inertia_min, inertia_max, ts, delay, hold=0.5))]
+#[allow(clippy::too_many_arguments)]
+pub fn pid_refusal(
+    joint_names: Vec<String>,
+    kp: Vec1<'_>,
+    ki: Vec1<'_>,
+    kd: Vec1<'_>,
+    inertia_min: Vec1<'_>,
+    inertia_max: Vec1<'_>,
+    ts: f64,
+    delay: usize,
+    hold: f64,
+) -> Option<String> {
+    let names: Vec<&str> = joint_names.iter().map(String::as_str).collect();
+    let range: Vec<[f64; 2]> =
+        vec_of(&inertia_min).into_iter().zip(vec_of(&inertia_max)).map(|(a, b)| [a, b]).collect();
+    lwrsim_core::stability::pid_refusal(&names, &vec_of(&kp), &vec_of(&ki), &vec_of(&kd), &range, ts, delay, hold)
+}

@@ -257,5 +257,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(crate::controllers::hold_gain, m)?)?;
     m.add_function(wrap_pyfunction!(crate::controllers::ctc_spectral_radius, m)?)?;
     m.add_function(wrap_pyfunction!(crate::controllers::pid_spectral_radius, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::ctc_refusal, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::controllers::pid_refusal, m)?)?;
     Ok(())
 }

@@ -18,13 +18,14 @@
 use std::cell::RefCell;
 
 use lwrsim_core::batch::Summary;
-use lwrsim_core::control::{ComputedTorque, Controller, FrictionCompensation, Pid};
+use lwrsim_core::control::{gains_from_omega, ComputedTorque, Controller, FrictionCompensation, Pid};
 use lwrsim_core::igm::{Igm, IgmOptions};
 use lwrsim_core::kinematics;
 use lwrsim_core::plant::{AnalyticPlant, Integrator};
 use lwrsim_core::robot::{mdh_transform, JointType, LinkParameters, Mdh, PARAMS_PER_JOINT};
 use lwrsim_core::rotation::bryant_to_rotation;
 use lwrsim_core::sim::{self, Log, PlantLimits, SimConfig};
+use lwrsim_core::stability;
 use lwrsim_core::trajectory::JointTrajectory;
 use lwrsim_core::{Data, Error, Joint, Limits, Robot};
 use nalgebra::{DMatrix, Matrix4, Vector3};
@@ -326,7 +327,7 @@ impl<'a> Reader<'a> {
 /// torque), a newline, the integrator's name.
 ///
 /// Output: the reference's duration and the sample count. The log stays for
-/// [`lab_log`] and [`lab_summary`] (the samples before the stop when [`STOPPED`]).
+/// [`lab_log_ptr`] and [`lab_summary`] (the samples before the stop when [`STOPPED`]).
 #[no_mangle]
 pub extern "C" fn lab_run() -> i32 {
     call(|lab| {
@@ -389,6 +390,11 @@ fn run(robot: &Robot, input: &[f64], friction: &str, integrator: &str) -> Result
     } else {
         robot.clone()
     };
+    // The gains' stability on the sampled loop (docs/model.md §17): the scenario
+    // check's rule and message (lwrsim_core::stability), on the analytic plant's hold,
+    // with the field it names, so the page refuses what `lwrsim run` refuses.
+    let hold = stability::hold_gain(true, false, 1);
+    let delay = delay_samples;
     let controller: Box<dyn Controller> = match kind {
         0 => {
             let (kp, ki, kd) = (r.take(n, "kp")?, r.take(n, "ki")?, r.take(n, "kd")?);
@@ -398,6 +404,12 @@ fn run(robot: &Robot, input: &[f64], friction: &str, integrator: &str) -> Result
             let gravity = r.one("gravity_compensation")? != 0.0;
             let pid =
                 Pid::new(kp, ki, kd, fc, has_imax.then_some(i_max), gravity.then(|| model.clone())).map_err(core)?;
+            // Over the inertias of the plant's robot along the reference points, as the scenario check.
+            let inertia = stability::inertia_range(robot, &mut Data::new(robot), points);
+            let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
+            if let Some(m) = stability::pid_refusal(&names, kp, ki, kd, &inertia, ts, delay, hold) {
+                return Err(format!("field 'controller': {m}"));
+            }
             Box::new(pid)
         }
         1 | 2 => {
@@ -409,7 +421,13 @@ fn run(robot: &Robot, input: &[f64], friction: &str, integrator: &str) -> Result
             } else {
                 ComputedTorque::new(model.clone(), a, b, friction)
             };
-            Box::new(ct.map_err(core)?)
+            let ct = ct.map_err(core)?;
+            let ((kp, kv), field) =
+                if kind == 1 { (gains_from_omega(a, b), "omega") } else { ((a.to_vec(), b.to_vec()), "kp") };
+            if let Some(m) = stability::ctc_refusal(&kp, &kv, ts, delay, hold) {
+                return Err(format!("field 'controller.{field}': {m}"));
+            }
+            Box::new(ct)
         }
         k => return Err(format!("controller kind must be 0 (PID), 1 (computed torque, omega) or 2 (kp, kv), got {k}")),
     };
@@ -431,32 +449,40 @@ fn run(robot: &Robot, input: &[f64], friction: &str, integrator: &str) -> Result
     Ok((reference.duration(), log))
 }
 
-/// The columns of the last run's log, (rows × n) row-major except t (rows):
-/// 0 t, 1 q_d, 2 qd_d, 3 qdd_d, 4 q, 5 qd, 6 qdd, 7 tau_ctrl, 8 tau_cmd,
-/// 9 tau_applied, 10 tau_s, 11 e, 12 ed. Output: the column (empty for another index).
-#[no_mangle]
-pub extern "C" fn lab_log(column: u32) -> i32 {
-    call(|lab| {
-        let l = &lab.log;
-        let c = match column {
-            0 => &l.t,
-            1 => &l.q_d,
-            2 => &l.qd_d,
-            3 => &l.qdd_d,
-            4 => &l.q,
-            5 => &l.qd,
-            6 => &l.qdd,
-            7 => &l.tau_ctrl,
-            8 => &l.tau_cmd,
-            9 => &l.tau_applied,
-            10 => &l.tau_s,
-            11 => &l.e,
-            12 => &l.ed,
-            k => return Err(format!("log column must be 0..=12, got {k}")),
-        };
-        lab.output = c.clone();
-        Ok(OK)
+/// Column `column` of a log: 0 t, 1 q_d, 2 qd_d, 3 qdd_d, 4 q, 5 qd, 6 qdd,
+/// 7 tau_ctrl, 8 tau_cmd, 9 tau_applied, 10 tau_s, 11 e, 12 ed; (rows × n)
+/// row-major except t (rows). None for another index.
+fn log_column(l: &Log, column: u32) -> Option<&Vec<f64>> {
+    Some(match column {
+        0 => &l.t,
+        1 => &l.q_d,
+        2 => &l.qd_d,
+        3 => &l.qdd_d,
+        4 => &l.q,
+        5 => &l.qd,
+        6 => &l.qdd,
+        7 => &l.tau_ctrl,
+        8 => &l.tau_cmd,
+        9 => &l.tau_applied,
+        10 => &l.tau_s,
+        11 => &l.e,
+        12 => &l.ed,
+        _ => return None,
     })
+}
+
+/// Where column `column` of the last run's log lies in linear memory (see
+/// [`log_column`]; null for another index), [`lab_log_len`] numbers long: JS
+/// copies it out once, with no copy made here. Valid until the next run.
+#[no_mangle]
+pub extern "C" fn lab_log_ptr(column: u32) -> *const f64 {
+    with(|lab| log_column(&lab.log, column).map_or(std::ptr::null(), |c| c.as_ptr()))
+}
+
+/// The length of column `column` of the last run's log (0 for another index).
+#[no_mangle]
+pub extern "C" fn lab_log_len(column: u32) -> usize {
+    with(|lab| log_column(&lab.log, column).map_or(0, Vec::len))
 }
 
 /// The last run's figures (the core's `batch::Summary::of`, computed as

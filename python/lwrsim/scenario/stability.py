@@ -38,29 +38,22 @@ def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: flo
 def _check_pid_stability(sec: _Section, robot: Robot, points: np.ndarray, ts: float, delay: int,
                          hold: float = 0.5) -> None:
     """Each joint's loop must be stable over the inertia it sees along the reference
-    (the diagonal of A(q) at the reference points, smallest and largest)."""
+    (the diagonal of A(q) at the reference points, smallest and largest). The rule
+    and its message are the core's (lwrsim_core::stability::pid_refusal), which the
+    lab page reports too."""
     diag = np.array([np.diag(robot.inertia(p)) for p in points])
-    kp, ki, kd = (np.array(sec.out[k]) for k in ("kp", "ki", "kd"))
-    for j in range(robot.dof):
-        for inertia in (diag[:, j].min(), diag[:, j].max()):
-            rho = pid_spectral_radius(kp[j], ki[j], kd[j], inertia, ts, delay, hold)
-            if rho >= 1.0:
-                raise sec.error(
-                    "",
-                    f"joint {j + 1} ({robot.joint_names[j]}): gains kp = {kp[j]:.4g}, ki = {ki[j]:.4g}, kd = {kd[j]:.4g} "
-                    f"are unstable on an inertia of {inertia:.3g} kg*m^2 at Ts = {ts:g} s with a {delay}-sample delay "
-                    f"(sampled loop spectral radius {rho:.3f} >= 1): lower kd or kp, or Ts",
-                )
+    kp, ki, kd = (np.array(sec.out[k], dtype=float) for k in ("kp", "ki", "kd"))
+    refusal = _core.pid_refusal(list(robot.joint_names), kp, ki, kd, diag.min(axis=0), diag.max(axis=0), float(ts),
+                                int(delay), float(hold))
+    if refusal is not None:
+        raise sec.error("", refusal)
 
 
 def _check_ctc_stability(sec: _Section, kp: np.ndarray, kv: np.ndarray, ts: float, delay: int,
                          hold: float = 0.5) -> None:
-    for j in range(len(kp)):
-        rho = ctc_spectral_radius(kp[j], kv[j], ts, delay, hold)
-        if rho >= 1.0:
-            raise sec.error(
-                "omega" if sec.has("omega") or not sec.has("kp") else "kp",
-                f"joint {j + 1}: gains Kp = {kp[j]:.4g}, Kv = {kv[j]:.4g} are unstable at Ts = {ts:g} s with a "
-                f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral radius "
-                f"{rho:.3f} >= 1); lower omega or Ts",
-            )
+    """Each joint's error loop must be stable (the core's rule and message,
+    lwrsim_core::stability::ctc_refusal, which the lab page reports too)."""
+    refusal = _core.ctc_refusal(np.asarray(kp, dtype=float), np.asarray(kv, dtype=float), float(ts), int(delay),
+                                float(hold))
+    if refusal is not None:
+        raise sec.error("omega" if sec.has("omega") or not sec.has("kp") else "kp", refusal)

@@ -145,7 +145,8 @@ Drag a 3-D view to turn it, scroll to zoom.</p>
 <h2 id="teach">teach: move the joints, solve a tool target</h2>
 <div class="row"><canvas id="teach3d" width="560" height="460"></canvas>
 <div><div id="sliders"></div><div id="pose"></div><div id="sigma"></div>
-<p class="igm"><b>IGM target</b> (Bryant angles, seed: the sliders)<br>{igm}<button id="igm-solve">solve</button></p>
+<p class="igm"><b>IGM target</b> (Bryant angles, seed: the sliders; or drag its ring in the 3-D view, or click
+the view and use the arrow keys and page up/down: the arm follows)<br>{igm}<button id="igm-solve">solve</button></p>
 <div id="igm-out"></div></div></div>
 <h2 id="rerun-h">re-run: change the controller, the delay, the trajectory, the model error</h2>
 <div class="row"><div class="form">

@@ -2,7 +2,8 @@
 // (cylinders, capsules, spheres in the frames of the links) tessellated once,
 // placed by each frame's world transform, shaded, sorted back to front and
 // filled (painter's algorithm). No WebGL, no library: it draws in any browser,
-// headless ones included. Drag to turn the view, wheel to zoom.
+// headless ones included. Drag to turn the view, wheel to zoom; drag the target's ring
+// (or arrow keys, page up and down) to move it.
 "use strict";
 
 class Arm3D {
@@ -17,15 +18,41 @@ class Arm3D {
     this.polys = [];        // per shape: polygons {body, v: [[x,y,z]...], n: [x,y,z], rgb}
     for (const s of model.shapes) this.polys.push(...Arm3D.tessellate(s));
     this.last = null;
-    let drag = null;
-    canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); });
-    canvas.addEventListener("pointerup", () => { drag = null; });
+    // A draggable target (the IGM's): {p: [x, y, z], ok}; onTarget(p) is called as it is dragged.
+    this.target = null;
+    this.onTarget = null;
+    this.view = null;       // the last drawing's camera and scale (for picking and dragging the target)
+    let drag = null, moving = false;
+    canvas.addEventListener("pointerdown", (e) => {
+      drag = [e.clientX, e.clientY];
+      const s = this.targetOnCanvas(), r = canvas.getBoundingClientRect();
+      moving = !!(s && this.onTarget && Math.hypot(e.clientX - r.left - s[0], e.clientY - r.top - s[1]) <= 14);
+      canvas.setPointerCapture(e.pointerId);
+    });
+    canvas.addEventListener("pointerup", () => { drag = null; moving = false; });
     canvas.addEventListener("pointermove", (e) => {
       if (!drag) return;
-      this.az -= (e.clientX - drag[0]) * 0.01;
-      this.el = Math.max(-1.4, Math.min(1.4, this.el + (e.clientY - drag[1]) * 0.01));
+      const dx = e.clientX - drag[0], dy = e.clientY - drag[1];
       drag = [e.clientX, e.clientY];
+      if (moving) {
+        // The target moves in the plane facing the camera, as far as the pointer moved at its depth.
+        const v = this.view, k = v.depth(this.target.p) / v.focal;
+        this.onTarget(this.target.p.map((x, i) => x + k * (dx * v.cam.right[i] - dy * v.cam.up[i])));
+        return;
+      }
+      this.az -= dx * 0.01;
+      this.el = Math.max(-1.4, Math.min(1.4, this.el + dy * 0.01));
       if (this.last) this.draw(...this.last);
+    });
+    // Arrow keys move the target 5 mm (shift: 1 mm) in x and y, page up and down in z.
+    canvas.tabIndex = 0;
+    canvas.addEventListener("keydown", (e) => {
+      const d = { ArrowRight: [1, 0, 0], ArrowLeft: [-1, 0, 0], ArrowUp: [0, 1, 0], ArrowDown: [0, -1, 0],
+        PageUp: [0, 0, 1], PageDown: [0, 0, -1] }[e.key];
+      if (!d || !this.target || !this.onTarget) return;
+      e.preventDefault();
+      const h = e.shiftKey ? 0.001 : 0.005;
+      this.onTarget(this.target.p.map((x, i) => x + h * d[i]));
     });
     canvas.addEventListener("wheel", (e) => {
       e.preventDefault();
@@ -119,6 +146,7 @@ class Arm3D {
       const s = focal / Math.max(z, 1e-3);
       return [W / 2 + x * s, H / 2 - y * s, z];
     };
+    this.view = { cam, focal, project, depth: (p) => [0, 1, 2].reduce((a, i) => a + (p[i] - cam.eye[i]) * cam.f[i], 0) };
     ctx.fillStyle = "#eef1f5";
     ctx.fillRect(0, 0, W, H);
     // The floor: a grid under the base.
@@ -177,5 +205,24 @@ class Arm3D {
         ctx.fill();
       }
     }
+    if (this.target) {
+      // The target: a ring with its x, y, z directions (red, green, blue), drawn over the arm.
+      const t = this.target.p, c = project(t), L = 0.06 * m.size;
+      ctx.lineWidth = 2;
+      [[1, 0, 0], [0, 1, 0], [0, 0, 1]].forEach((d, i) => {
+        const e = project(t.map((x, k) => x + L * d[k]));
+        ctx.strokeStyle = ["#d62728", "#2ca02c", "#1f77b4"][i];
+        ctx.beginPath(); ctx.moveTo(c[0], c[1]); ctx.lineTo(e[0], e[1]); ctx.stroke();
+      });
+      ctx.strokeStyle = this.target.ok ? "#111" : "#d00";
+      ctx.beginPath(); ctx.arc(c[0], c[1], 9, 0, 2 * Math.PI); ctx.stroke();
+    }
+  }
+
+  // Where the target is drawn, in canvas pixels (null: no target or not drawn yet).
+  targetOnCanvas() {
+    if (!this.target || !this.view) return null;
+    const p = this.view.project(this.target.p), cv = this.canvas, r = cv.getBoundingClientRect();
+    return [p[0] * r.width / cv.width, p[1] * r.height / cv.height];
   }
 }

@@ -34,6 +34,12 @@ class Core {
     const message = this.utf8.decode(new Uint8Array(x.memory.buffer, x.lab_message_ptr(), x.lab_message_len()));
     return { status, out, message };
   }
+
+  // Column k of the last run's log (lab_log_ptr): one copy out of the module's memory.
+  logColumn(k) {
+    const x = this.x;
+    return new Float64Array(x.memory.buffer, x.lab_log_ptr(k), x.lab_log_len(k)).slice();
+  }
 }
 
 // "1, 2, 3" or "2" → n numbers (one value: every joint); an Error naming the field otherwise.
@@ -126,8 +132,9 @@ class Lab {
     const ms = performance.now() - t0;
     const out = { status: r.status, message: r.message, duration: r.out[0], ms, settings: s };
     if (r.status !== 1) {
-      const col = (k) => this.core.call("lab_log", [], null, k).out;
-      out.log = { t: col(0), q_d: col(1), qd_d: col(2), q: col(4), qd: col(5), tau_cmd: col(8), tau_applied: col(9), e: col(11), ed: col(12) };
+      // The columns the page shows (the plots, the replay), each copied once out of the module.
+      const col = (k) => this.core.logColumn(k);
+      out.log = { t: col(0), q_d: col(1), q: col(4), qd: col(5), tau_cmd: col(8), e: col(11) };
       out.rows = out.log.t.length;
       if (out.rows) {
         const sm = this.core.call("lab_summary").out, names = ["max_position_error", "rms_position_error", "max_velocity_error",
@@ -136,6 +143,7 @@ class Lab {
         names.forEach((name, i) => { out.summary[name] = Array.from(sm.slice(1 + i * n, 1 + (i + 1) * n)); });
       }
     }
+    out.log_ms = performance.now() - t0 - ms;
     this.timings.run_ms = ms;
     return out;
   }
@@ -167,6 +175,7 @@ function setupTeach(lab) {
     sliders.appendChild(row);
     row.querySelector("input").addEventListener("input", (e) => {
       lab.q[j] = Number(e.target.value) * k;
+      lab.targetAtTool();
       show();
     });
   }
@@ -175,11 +184,51 @@ function setupTeach(lab) {
     for (let j = 0; j < n; j++) byId(`q${j}`).value = String(q[j] / (r.revolute[j] ? D2R : 1));
     show();
   };
-  const p0 = lab.pose(lab.q).x;
-  ["x", "y", "z"].forEach((a, i) => { byId(`igm-${a}`).value = fmt(p0[i], 4); });
-  [1, 2, 3].forEach((i) => { byId(`igm-t${i}`).value = fmt(p0[2 + i] / D2R, 2); });
+  // The IGM target: typed in, or dragged in the 3-D view (its ring) or moved by the arrow keys there. Each
+  // solve starts from the joints shown (the sliders: after a drag step, the previous step's solution), so
+  // the arm follows a moving target continuously.
+  const out = byId("igm-out");
+  const showTarget = (x) => {
+    ["x", "y", "z"].forEach((a, i) => { byId(`igm-${a}`).value = fmt(x[i], 4); });
+    [1, 2, 3].forEach((i) => { byId(`igm-t${i}`).value = fmt(x[2 + i] / D2R, 2); });
+  };
+  lab.solveTarget = (target) => {
+    lab.target = target.slice();
+    const seed = lab.q.slice(), res = lab.igm(target, seed);
+    out.dataset.seed = JSON.stringify(seed);
+    out.dataset.target = JSON.stringify(target);
+    view.target = { p: target.slice(0, 3), ok: !res.refused };
+    lab.targetLog.push(res.refused ? { target, seed, refused: res.refused } : { target, seed, q: res.q });
+    if (lab.targetLog.length > 1000) lab.targetLog.shift();
+    if (res.refused) {
+      out.className = "refused";
+      out.textContent = res.refused;
+      delete out.dataset.q;
+      show();
+      return res;
+    }
+    out.className = "solved";
+    out.dataset.q = JSON.stringify(res.q);
+    out.textContent = `q = [${res.q.map((v, j) => fmt(v / (r.revolute[j] ? D2R : 1), 3)).join(", ")}] (deg; ${res.iterations} iterations, ` +
+      `residual ${res.residual_p.toExponential(1)} m, ${res.residual_o.toExponential(1)} rad)`;
+    lab.setJoints(res.q);
+    return res;
+  };
+  // A slider moved: the target goes with the tool (a drag then starts from where the tool is).
+  lab.targetAtTool = () => {
+    lab.target = lab.pose(lab.q).x;
+    view.target = { p: lab.target.slice(0, 3), ok: true };
+    showTarget(lab.target);
+  };
+  lab.targetLog = [];
+  lab.teachView = view;
+  lab.targetAtTool();
+  view.onTarget = (p) => {
+    const target = [...p, ...lab.target.slice(3)];
+    showTarget(target);
+    lab.solveTarget(target);
+  };
   byId("igm-solve").addEventListener("click", () => {
-    const out = byId("igm-out");
     let target;
     try {
       target = [...["x", "y", "z"].map((a) => oneNumber(byId(`igm-${a}`).value, a)),
@@ -189,19 +238,7 @@ function setupTeach(lab) {
       out.textContent = e.message;
       return;
     }
-    const seed = lab.q.slice(), res = lab.igm(target, seed);
-    out.dataset.seed = JSON.stringify(seed);
-    if (res.refused) {
-      out.className = "refused";
-      out.textContent = res.refused;
-      delete out.dataset.q;
-      return;
-    }
-    out.className = "solved";
-    out.dataset.q = JSON.stringify(res.q);
-    out.textContent = `q = [${res.q.map((v, j) => fmt(v / (r.revolute[j] ? D2R : 1), 3)).join(", ")}] (deg; ${res.iterations} iterations, ` +
-      `residual ${res.residual_p.toExponential(1)} m, ${res.residual_o.toExponential(1)} rad)`;
-    lab.setJoints(res.q);
+    lab.solveTarget(target);
   });
   show();
 }
@@ -309,7 +346,7 @@ function scenarioToml(lab, s) {
 }
 
 function rerun(lab, replay) {
-  const status = byId("run-status");
+  const started = performance.now(), status = byId("run-status");
   let s;
   try {
     s = settingsOnScreen(lab);
@@ -329,9 +366,19 @@ function rerun(lab, replay) {
   status.textContent = (res.status === 2 ? `the run stopped ${res.message}. ` : "") +
     `${res.rows} samples (${(res.rows ? res.log.t[res.rows - 1] : 0).toFixed(3)} s simulated) re-simulated in ${res.ms.toFixed(1)} ms in this page`;
   if (res.rows) {
+    // Where a re-run's time goes (ms): the run in the module, the log copied out, the table, the plots, the replay.
+    const ph = { run: res.ms, log: res.log_ms };
+    let t0 = performance.now();
     summaryTable(lab, res);
+    ph.table = performance.now() - t0;
+    t0 = performance.now();
     plots(lab, res);
+    ph.plots = performance.now() - t0;
+    t0 = performance.now();
     replay.load(res);
+    ph.replay = performance.now() - t0;
+    ph.total = performance.now() - started;
+    res.phases = ph;
   }
   return res;
 }
@@ -348,14 +395,17 @@ function summaryTable(lab, res) {
     `<th>τ_max (N·m)</th><th>clipped samples</th></tr></thead><tbody>${rows.join("")}</tbody></table>`;
 }
 
+// The three plots, decimated to at most ~2000 samples a trace, as typed arrays (no per-point
+// objects), updated in place by Plotly.react.
 function plots(lab, res) {
   const r = lab.data.robot, n = lab.n, L = res.log, N = res.rows, step = Math.max(1, Math.floor(N / 2000));
-  const idx = [];
-  for (let k = 0; k < N; k += step) idx.push(k);
-  if (idx[idx.length - 1] !== N - 1) idx.push(N - 1);
-  const t = idx.map((k) => L.t[k]);
+  const count = Math.ceil(N / step) + ((N - 1) % step ? 1 : 0), idx = new Int32Array(count);
+  for (let k = 0, i = 0; k < N; k += step) idx[i++] = k;
+  idx[count - 1] = N - 1;
+  const t = new Float64Array(count);
+  for (let i = 0; i < count; i++) t[i] = L.t[idx[i]];
   const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
-  const sig = (a, j, s) => idx.map((k) => a[k * n + j] * s);
+  const sig = (a, j, s) => { const y = new Float64Array(count); for (let i = 0; i < count; i++) y[i] = a[idx[i] * n + j] * s; return y; };
   const deg = (j) => (r.revolute[j] ? 1 / D2R : 1);
   const q = [], e = [], tau = [];
   for (let j = 0; j < n; j++) {
