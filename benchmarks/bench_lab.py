@@ -1,7 +1,8 @@
 """The lab page's speed in headless Chromium, side by side with the native core in
 the same run: the 10 s joint scenario re-simulated in the page (WebAssembly)
 and by `lwrsim.run` (the extension module), and the teach pose per slider move
-(the core's pose and σ_min, then with the 3-D view redrawn). Medians of
+(the core's pose and σ_min, then with the 3-D view redrawn), and the re-run
+button's whole work phase by phase (run, log copy, table, plots, replay). Medians of
 --repeat; the first re-run in the page is shown apart (before the browser's
 optimising compiler has the module). The load average is printed beside them.
 
@@ -44,7 +45,7 @@ def main() -> int:
         page_file = lab("joint", Path(tmp) / "lab.html")
         browser = p.chromium.launch(executable_path=exe, args=["--no-sandbox"])
         page = browser.new_page(viewport={"width": 1300, "height": 1000})
-        page.goto(page_file.as_uri())
+        page.goto(page_file.as_uri(), timeout=180_000)  # slow on a loaded machine
         page.evaluate("window.lwrsimReady.then(() => true)")
         first = page.evaluate("lab.lastRun.ms")  # the run the page makes as it opens
         res = page.evaluate(f"""() => {{
@@ -59,7 +60,18 @@ def main() -> int:
             for (let i = 0; i < k; i++) {{ slider.value = String(20 * Math.sin(i * 0.05));
                                           slider.dispatchEvent(new Event('input')); }}
             const move = (performance.now() - t0) / k;
-            return {{runs, pose, move, samples: lab.lastRun.rows}};
+            // The whole re-run as the button makes it: the run, the log copied out, the summary
+            // table, the three plots (Plotly.react) and the replay, phase by phase.
+            const phases = [];
+            for (let i = 0; i < {args.repeat}; i++) {{
+              const ph = lab.rerun().phases;
+              // The plots out of view (drawn when scrolled to), timed apart.
+              const t0 = performance.now();
+              lab.drawAllPlots();
+              ph.hidden_plots = performance.now() - t0;
+              phases.push(ph);
+            }}
+            return {{runs, pose, move, phases, samples: lab.lastRun.rows}};
         }}""")
         browser.close()
     wasm = statistics.median(res["runs"])
@@ -70,6 +82,17 @@ def main() -> int:
         ["native core (lwrsim.run, the loop only)", f"{nat:.1f} ms", f"{min(native):.1f} ms", "1.0×"],
         ["in Chromium (WebAssembly), re-run", f"{wasm:.1f} ms", f"{min(res['runs']):.1f} ms", f"{wasm / nat:.1f}×"],
         ["in Chromium, first run as the page opens", f"{first:.1f} ms", "", f"{first / nat:.1f}×"],
+    ]))
+    ph = {k: statistics.median(p[k] for p in res["phases"]) for k in res["phases"][0]}
+    print("\nthe re-run button, phase by phase (medians):\n")
+    print(table(["phase", "median"], [
+        ["the run in the module (WebAssembly)", f"{ph['run']:.1f} ms"],
+        ["the log copied out (6 columns)", f"{ph['log']:.1f} ms"],
+        ["the summary table", f"{ph['table']:.1f} ms"],
+        ["the plots on screen (Plotly.react, envelopes as typed arrays)", f"{ph['plots']:.1f} ms"],
+        ["the replay (tool paths, first frame)", f"{ph['replay']:.1f} ms"],
+        ["the whole re-run", f"{ph['total']:.1f} ms (best {min(p['total'] for p in res['phases']):.1f} ms)"],
+        ["(apart: the plots out of view, drawn when scrolled to)", f"{ph['hidden_plots']:.1f} ms"],
     ]))
     print("\nteach, per slider move:\n")
     print(table(["", "mean"], [["pose and σ_min (the core in WebAssembly)", f"{res['pose'] * 1e3:.1f} µs"],

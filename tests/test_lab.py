@@ -257,7 +257,15 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             np.testing.assert_allclose(summary["max_position_error"], [v["max_position_error"] for v in js],
                                        rtol=1e-6, atol=1e-12)
             assert page.locator("#summary tbody tr").count() == robot.dof
-            assert page.locator("#plot-q .scatterlayer .trace").count() == 2 * robot.dof
+            # The plots: drawn when scrolled into view (a re-run draws only the plots on screen).
+            page.locator("#plot-q").scroll_into_view_if_needed()
+            page.wait_for_function(f"document.querySelectorAll('#plot-q .scatterlayer .trace').length === {2 * robot.dof}",
+                                   timeout=60_000)
+            page.locator("#plot-e").scroll_into_view_if_needed()
+            page.wait_for_function("!!document.getElementById('plot-e').data", timeout=60_000)
+            y = page.evaluate("Array.from(document.getElementById('plot-e').data[0].y)")
+            e_mdeg = np.degrees(ref["e"][:, 0]) * 1e3  # its envelope keeps the error's extremes
+            assert max(y) == pytest.approx(e_mdeg.max(), rel=1e-12) and min(y) == pytest.approx(e_mdeg.min(), rel=1e-12)
 
             # the replay: the measured arm drawn solid, moved by the time slider.
             r0 = _orange(replay.screenshot())
@@ -397,6 +405,7 @@ def test_lab_pid_scenario_runs_as_lwrsim_run(tmp_path):
             q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
             np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
             # PID gains unstable on the inertias along the reference: the scenario check's refusal.
+            page.fill("#ctl-ki", ", ".join(str(k) for k in ki))  # the scenario's again
             page.fill("#ctl-kd", "3000")
             page.click("#rerun")
             status = page.locator("#run-status")

@@ -126,7 +126,7 @@ h1{font-size:1.5em;margin-top:.8em} h2{font-size:1.2em;margin-top:1.4em;border-b
 .solved{color:#14532d;background:#f0fff4;padding:6px;border:1px solid #b7e4c7}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em} td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
 th{background:#f4f4f4} td:first-child{text-align:left}
-pre{background:#f7f7f7;padding:8px;overflow:auto;font-size:.8em;max-height:28em} .plot{width:100%}
+pre{background:#f7f7f7;padding:8px;overflow:auto;font-size:.8em;max-height:28em} .plot{width:100%;min-height:330px}
 button{font-size:.95em;padding:3px 12px} .igm input{width:6em}
 """
 

@@ -395,32 +395,75 @@ function summaryTable(lab, res) {
     `<th>τ_max (N·m)</th><th>clipped samples</th></tr></thead><tbody>${rows.join("")}</tbody></table>`;
 }
 
-// The three plots, decimated to at most ~2000 samples a trace, as typed arrays (no per-point
-// objects), updated in place by Plotly.react.
-function plots(lab, res) {
-  const r = lab.data.robot, n = lab.n, L = res.log, N = res.rows, step = Math.max(1, Math.floor(N / 2000));
-  const count = Math.ceil(N / step) + ((N - 1) % step ? 1 : 0), idx = new Int32Array(count);
-  for (let k = 0, i = 0; k < N; k += step) idx[i++] = k;
-  idx[count - 1] = N - 1;
-  const t = new Float64Array(count);
-  for (let i = 0; i < count; i++) t[i] = L.t[idx[i]];
-  const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
-  const sig = (a, j, s) => { const y = new Float64Array(count); for (let i = 0; i < count; i++) y[i] = a[idx[i] * n + j] * s; return y; };
-  const deg = (j) => (r.revolute[j] ? 1 / D2R : 1);
-  const q = [], e = [], tau = [];
-  for (let j = 0; j < n; j++) {
-    const c = colors[j % colors.length];
-    q.push({ x: t, y: sig(L.q_d, j, deg(j)), name: `${r.joint_names[j]} reference`, line: { color: c, dash: "dash", width: 1 }, legendgroup: j });
-    q.push({ x: t, y: sig(L.q, j, deg(j)), name: `${r.joint_names[j]} measured`, line: { color: c, width: 1.5 }, legendgroup: j });
-    e.push({ x: t, y: sig(L.e, j, 1e3 * deg(j)), name: r.joint_names[j], line: { color: c, width: 1.2 } });
-    tau.push({ x: t, y: sig(L.tau_cmd, j, 1), name: r.joint_names[j], line: { color: c, width: 1.2 } });
+// One signal decimated for a plot: per bucket of samples its smallest and largest value, in
+// time order (the envelope: every peak of the full signal is drawn), as typed arrays.
+function envelope(t, a, n, j, s, N, buckets) {
+  const per = Math.max(1, Math.ceil(N / buckets)), x = [], y = [];
+  for (let b = 0; b < N; b += per) {
+    const e = Math.min(N, b + per);
+    let lo = b, hi = b;
+    for (let k = b + 1; k < e; k++) {
+      const v = a[k * n + j];
+      if (v < a[lo * n + j]) lo = k;
+      if (v > a[hi * n + j]) hi = k;
+    }
+    for (const k of lo === hi ? [lo] : lo < hi ? [lo, hi] : [hi, lo]) { x.push(t[k]); y.push(a[k * n + j] * s); }
   }
+  return { x: Float64Array.from(x), y: Float64Array.from(y) };
+}
+
+// The three plots: each signal's envelope over ~600 buckets (at most 1200 points a trace, typed
+// arrays), updated in place by Plotly.react. A plot out of view is drawn when it scrolls into
+// view (an IntersectionObserver), so a re-run draws only what is on screen.
+function plots(lab, res) {
+  const r = lab.data.robot, n = lab.n, L = res.log, N = res.rows, B = 600;
+  const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
+  const deg = (j) => (r.revolute[j] ? 1 / D2R : 1);
   const lay = (title, y) => ({ title: { text: title }, height: 330, margin: { l: 60, r: 10, t: 40, b: 40 }, xaxis: { title: { text: "time (s)" } },
     yaxis: { title: { text: y } } });
-  const cfg = { responsive: true, displaylogo: false };
-  Plotly.react("plot-q", q, lay("joint positions: reference (dashed) and measured", "q (deg)"), cfg);
-  Plotly.react("plot-e", e, lay("position error q_d − q", "e (mdeg)"), cfg);
-  Plotly.react("plot-tau", tau, lay("motor command τ_cmd", "τ (N·m)"), cfg);
+  const traces = {
+    "plot-q": () => {
+      const q = [];
+      for (let j = 0; j < n; j++) {
+        const c = colors[j % colors.length];
+        q.push({ ...envelope(L.t, L.q_d, n, j, deg(j), N, B), name: `${r.joint_names[j]} reference`, line: { color: c, dash: "dash", width: 1 }, legendgroup: j });
+        q.push({ ...envelope(L.t, L.q, n, j, deg(j), N, B), name: `${r.joint_names[j]} measured`, line: { color: c, width: 1.5 }, legendgroup: j });
+      }
+      return [q, lay("joint positions: reference (dashed) and measured", "q (deg)")];
+    },
+    "plot-e": () => [Array.from({ length: n }, (_, j) => ({ ...envelope(L.t, L.e, n, j, 1e3 * deg(j), N, B), name: r.joint_names[j],
+      line: { color: colors[j % colors.length], width: 1.2 } })), lay("position error q_d − q", "e (mdeg)")],
+    "plot-tau": () => [Array.from({ length: n }, (_, j) => ({ ...envelope(L.t, L.tau_cmd, n, j, 1, N, B), name: r.joint_names[j],
+      line: { color: colors[j % colors.length], width: 1.2 } })), lay("motor command τ_cmd", "τ (N·m)")],
+  };
+  if (!lab.plotState) {
+    lab.plotState = { pending: {}, visible: {} };
+    const st = lab.plotState, io = new IntersectionObserver((entries) => {
+      for (const e of entries) {
+        st.visible[e.target.id] = e.isIntersecting;
+        if (e.isIntersecting && st.pending[e.target.id]) lab.drawPlot(e.target.id);
+      }
+    });
+    Object.keys(traces).forEach((id) => { st.visible[id] = isOnScreen(byId(id)); io.observe(byId(id)); });
+    lab.drawPlot = (id) => {
+      const make = st.pending[id];
+      if (!make) return;
+      delete st.pending[id];
+      const [data, layout] = make();
+      Plotly.react(id, data, layout, { responsive: true, displaylogo: false });
+    };
+    lab.drawAllPlots = () => Object.keys(st.pending).forEach((id) => lab.drawPlot(id));
+  }
+  const st = lab.plotState;
+  for (const [id, make] of Object.entries(traces)) {
+    st.pending[id] = make;
+    if (st.visible[id] || isOnScreen(byId(id))) lab.drawPlot(id);
+  }
+}
+
+function isOnScreen(el) {
+  const b = el.getBoundingClientRect();
+  return b.bottom > 0 && b.top < window.innerHeight && b.right > 0 && b.left < window.innerWidth;
 }
 
 // The re-run's 3-D replay: the measured arm solid, the reference a ghost, both tool paths, a time slider and play.
