@@ -34,6 +34,12 @@ class Core {
     const message = this.utf8.decode(new Uint8Array(x.memory.buffer, x.lab_message_ptr(), x.lab_message_len()));
     return { status, out, message };
   }
+
+  // Column k of the last run's log (lab_log_ptr): one copy out of the module's memory.
+  logColumn(k) {
+    const x = this.x;
+    return new Float64Array(x.memory.buffer, x.lab_log_ptr(k), x.lab_log_len(k)).slice();
+  }
 }
 
 // "1, 2, 3" or "2" → n numbers (one value: every joint); an Error naming the field otherwise.
@@ -126,8 +132,9 @@ class Lab {
     const ms = performance.now() - t0;
     const out = { status: r.status, message: r.message, duration: r.out[0], ms, settings: s };
     if (r.status !== 1) {
-      const col = (k) => this.core.call("lab_log", [], null, k).out;
-      out.log = { t: col(0), q_d: col(1), qd_d: col(2), q: col(4), qd: col(5), tau_cmd: col(8), tau_applied: col(9), e: col(11), ed: col(12) };
+      // The columns the page shows (the plots, the replay), each copied once out of the module.
+      const col = (k) => this.core.logColumn(k);
+      out.log = { t: col(0), q_d: col(1), q: col(4), qd: col(5), tau_cmd: col(8), e: col(11) };
       out.rows = out.log.t.length;
       if (out.rows) {
         const sm = this.core.call("lab_summary").out, names = ["max_position_error", "rms_position_error", "max_velocity_error",
@@ -136,6 +143,7 @@ class Lab {
         names.forEach((name, i) => { out.summary[name] = Array.from(sm.slice(1 + i * n, 1 + (i + 1) * n)); });
       }
     }
+    out.log_ms = performance.now() - t0 - ms;
     this.timings.run_ms = ms;
     return out;
   }
@@ -167,6 +175,7 @@ function setupTeach(lab) {
     sliders.appendChild(row);
     row.querySelector("input").addEventListener("input", (e) => {
       lab.q[j] = Number(e.target.value) * k;
+      lab.targetAtTool();
       show();
     });
   }
@@ -175,11 +184,51 @@ function setupTeach(lab) {
     for (let j = 0; j < n; j++) byId(`q${j}`).value = String(q[j] / (r.revolute[j] ? D2R : 1));
     show();
   };
-  const p0 = lab.pose(lab.q).x;
-  ["x", "y", "z"].forEach((a, i) => { byId(`igm-${a}`).value = fmt(p0[i], 4); });
-  [1, 2, 3].forEach((i) => { byId(`igm-t${i}`).value = fmt(p0[2 + i] / D2R, 2); });
+  // The IGM target: typed in, or dragged in the 3-D view (its ring) or moved by the arrow keys there. Each
+  // solve starts from the joints shown (the sliders: after a drag step, the previous step's solution), so
+  // the arm follows a moving target continuously.
+  const out = byId("igm-out");
+  const showTarget = (x) => {
+    ["x", "y", "z"].forEach((a, i) => { byId(`igm-${a}`).value = fmt(x[i], 4); });
+    [1, 2, 3].forEach((i) => { byId(`igm-t${i}`).value = fmt(x[2 + i] / D2R, 2); });
+  };
+  lab.solveTarget = (target) => {
+    lab.target = target.slice();
+    const seed = lab.q.slice(), res = lab.igm(target, seed);
+    out.dataset.seed = JSON.stringify(seed);
+    out.dataset.target = JSON.stringify(target);
+    view.target = { p: target.slice(0, 3), ok: !res.refused };
+    lab.targetLog.push(res.refused ? { target, seed, refused: res.refused } : { target, seed, q: res.q });
+    if (lab.targetLog.length > 1000) lab.targetLog.shift();
+    if (res.refused) {
+      out.className = "refused";
+      out.textContent = res.refused;
+      delete out.dataset.q;
+      show();
+      return res;
+    }
+    out.className = "solved";
+    out.dataset.q = JSON.stringify(res.q);
+    out.textContent = `q = [${res.q.map((v, j) => fmt(v / (r.revolute[j] ? D2R : 1), 3)).join(", ")}] (deg; ${res.iterations} iterations, ` +
+      `residual ${res.residual_p.toExponential(1)} m, ${res.residual_o.toExponential(1)} rad)`;
+    lab.setJoints(res.q);
+    return res;
+  };
+  // A slider moved: the target goes with the tool (a drag then starts from where the tool is).
+  lab.targetAtTool = () => {
+    lab.target = lab.pose(lab.q).x;
+    view.target = { p: lab.target.slice(0, 3), ok: true };
+    showTarget(lab.target);
+  };
+  lab.targetLog = [];
+  lab.teachView = view;
+  lab.targetAtTool();
+  view.onTarget = (p) => {
+    const target = [...p, ...lab.target.slice(3)];
+    showTarget(target);
+    lab.solveTarget(target);
+  };
   byId("igm-solve").addEventListener("click", () => {
-    const out = byId("igm-out");
     let target;
     try {
       target = [...["x", "y", "z"].map((a) => oneNumber(byId(`igm-${a}`).value, a)),
@@ -189,19 +238,7 @@ function setupTeach(lab) {
       out.textContent = e.message;
       return;
     }
-    const seed = lab.q.slice(), res = lab.igm(target, seed);
-    out.dataset.seed = JSON.stringify(seed);
-    if (res.refused) {
-      out.className = "refused";
-      out.textContent = res.refused;
-      delete out.dataset.q;
-      return;
-    }
-    out.className = "solved";
-    out.dataset.q = JSON.stringify(res.q);
-    out.textContent = `q = [${res.q.map((v, j) => fmt(v / (r.revolute[j] ? D2R : 1), 3)).join(", ")}] (deg; ${res.iterations} iterations, ` +
-      `residual ${res.residual_p.toExponential(1)} m, ${res.residual_o.toExponential(1)} rad)`;
-    lab.setJoints(res.q);
+    lab.solveTarget(target);
   });
   show();
 }
@@ -309,7 +346,7 @@ function scenarioToml(lab, s) {
 }
 
 function rerun(lab, replay) {
-  const status = byId("run-status");
+  const started = performance.now(), status = byId("run-status");
   let s;
   try {
     s = settingsOnScreen(lab);
@@ -329,9 +366,19 @@ function rerun(lab, replay) {
   status.textContent = (res.status === 2 ? `the run stopped ${res.message}. ` : "") +
     `${res.rows} samples (${(res.rows ? res.log.t[res.rows - 1] : 0).toFixed(3)} s simulated) re-simulated in ${res.ms.toFixed(1)} ms in this page`;
   if (res.rows) {
+    // Where a re-run's time goes (ms): the run in the module, the log copied out, the table, the plots, the replay.
+    const ph = { run: res.ms, log: res.log_ms };
+    let t0 = performance.now();
     summaryTable(lab, res);
+    ph.table = performance.now() - t0;
+    t0 = performance.now();
     plots(lab, res);
+    ph.plots = performance.now() - t0;
+    t0 = performance.now();
     replay.load(res);
+    ph.replay = performance.now() - t0;
+    ph.total = performance.now() - started;
+    res.phases = ph;
   }
   return res;
 }
@@ -348,29 +395,75 @@ function summaryTable(lab, res) {
     `<th>τ_max (N·m)</th><th>clipped samples</th></tr></thead><tbody>${rows.join("")}</tbody></table>`;
 }
 
-function plots(lab, res) {
-  const r = lab.data.robot, n = lab.n, L = res.log, N = res.rows, step = Math.max(1, Math.floor(N / 2000));
-  const idx = [];
-  for (let k = 0; k < N; k += step) idx.push(k);
-  if (idx[idx.length - 1] !== N - 1) idx.push(N - 1);
-  const t = idx.map((k) => L.t[k]);
-  const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
-  const sig = (a, j, s) => idx.map((k) => a[k * n + j] * s);
-  const deg = (j) => (r.revolute[j] ? 1 / D2R : 1);
-  const q = [], e = [], tau = [];
-  for (let j = 0; j < n; j++) {
-    const c = colors[j % colors.length];
-    q.push({ x: t, y: sig(L.q_d, j, deg(j)), name: `${r.joint_names[j]} reference`, line: { color: c, dash: "dash", width: 1 }, legendgroup: j });
-    q.push({ x: t, y: sig(L.q, j, deg(j)), name: `${r.joint_names[j]} measured`, line: { color: c, width: 1.5 }, legendgroup: j });
-    e.push({ x: t, y: sig(L.e, j, 1e3 * deg(j)), name: r.joint_names[j], line: { color: c, width: 1.2 } });
-    tau.push({ x: t, y: sig(L.tau_cmd, j, 1), name: r.joint_names[j], line: { color: c, width: 1.2 } });
+// One signal decimated for a plot: per bucket of samples its smallest and largest value, in
+// time order (the envelope: every peak of the full signal is drawn), as typed arrays.
+function envelope(t, a, n, j, s, N, buckets) {
+  const per = Math.max(1, Math.ceil(N / buckets)), x = [], y = [];
+  for (let b = 0; b < N; b += per) {
+    const e = Math.min(N, b + per);
+    let lo = b, hi = b;
+    for (let k = b + 1; k < e; k++) {
+      const v = a[k * n + j];
+      if (v < a[lo * n + j]) lo = k;
+      if (v > a[hi * n + j]) hi = k;
+    }
+    for (const k of lo === hi ? [lo] : lo < hi ? [lo, hi] : [hi, lo]) { x.push(t[k]); y.push(a[k * n + j] * s); }
   }
+  return { x: Float64Array.from(x), y: Float64Array.from(y) };
+}
+
+// The three plots: each signal's envelope over ~600 buckets (at most 1200 points a trace, typed
+// arrays), updated in place by Plotly.react. A plot out of view is drawn when it scrolls into
+// view (an IntersectionObserver), so a re-run draws only what is on screen.
+function plots(lab, res) {
+  const r = lab.data.robot, n = lab.n, L = res.log, N = res.rows, B = 600;
+  const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
+  const deg = (j) => (r.revolute[j] ? 1 / D2R : 1);
   const lay = (title, y) => ({ title: { text: title }, height: 330, margin: { l: 60, r: 10, t: 40, b: 40 }, xaxis: { title: { text: "time (s)" } },
     yaxis: { title: { text: y } } });
-  const cfg = { responsive: true, displaylogo: false };
-  Plotly.react("plot-q", q, lay("joint positions: reference (dashed) and measured", "q (deg)"), cfg);
-  Plotly.react("plot-e", e, lay("position error q_d − q", "e (mdeg)"), cfg);
-  Plotly.react("plot-tau", tau, lay("motor command τ_cmd", "τ (N·m)"), cfg);
+  const traces = {
+    "plot-q": () => {
+      const q = [];
+      for (let j = 0; j < n; j++) {
+        const c = colors[j % colors.length];
+        q.push({ ...envelope(L.t, L.q_d, n, j, deg(j), N, B), name: `${r.joint_names[j]} reference`, line: { color: c, dash: "dash", width: 1 }, legendgroup: j });
+        q.push({ ...envelope(L.t, L.q, n, j, deg(j), N, B), name: `${r.joint_names[j]} measured`, line: { color: c, width: 1.5 }, legendgroup: j });
+      }
+      return [q, lay("joint positions: reference (dashed) and measured", "q (deg)")];
+    },
+    "plot-e": () => [Array.from({ length: n }, (_, j) => ({ ...envelope(L.t, L.e, n, j, 1e3 * deg(j), N, B), name: r.joint_names[j],
+      line: { color: colors[j % colors.length], width: 1.2 } })), lay("position error q_d − q", "e (mdeg)")],
+    "plot-tau": () => [Array.from({ length: n }, (_, j) => ({ ...envelope(L.t, L.tau_cmd, n, j, 1, N, B), name: r.joint_names[j],
+      line: { color: colors[j % colors.length], width: 1.2 } })), lay("motor command τ_cmd", "τ (N·m)")],
+  };
+  if (!lab.plotState) {
+    lab.plotState = { pending: {}, visible: {} };
+    const st = lab.plotState, io = new IntersectionObserver((entries) => {
+      for (const e of entries) {
+        st.visible[e.target.id] = e.isIntersecting;
+        if (e.isIntersecting && st.pending[e.target.id]) lab.drawPlot(e.target.id);
+      }
+    });
+    Object.keys(traces).forEach((id) => { st.visible[id] = isOnScreen(byId(id)); io.observe(byId(id)); });
+    lab.drawPlot = (id) => {
+      const make = st.pending[id];
+      if (!make) return;
+      delete st.pending[id];
+      const [data, layout] = make();
+      Plotly.react(id, data, layout, { responsive: true, displaylogo: false });
+    };
+    lab.drawAllPlots = () => Object.keys(st.pending).forEach((id) => lab.drawPlot(id));
+  }
+  const st = lab.plotState;
+  for (const [id, make] of Object.entries(traces)) {
+    st.pending[id] = make;
+    if (st.visible[id] || isOnScreen(byId(id))) lab.drawPlot(id);
+  }
+}
+
+function isOnScreen(el) {
+  const b = el.getBoundingClientRect();
+  return b.bottom > 0 && b.top < window.innerHeight && b.right > 0 && b.left < window.innerWidth;
 }
 
 // The re-run's 3-D replay: the measured arm solid, the reference a ghost, both tool paths, a time slider and play.
