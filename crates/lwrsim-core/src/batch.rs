@@ -25,11 +25,13 @@ use crate::cartesian::CartesianReference;
 use crate::control::{ComputedTorque, Controller, Pid};
 use crate::error::{Error, Result};
 use crate::fourier::FourierTrajectory;
+pub use crate::log::recycle;
+use crate::log::Log;
 use crate::plant::{AnalyticPlant, Plant};
 use crate::robot::Robot;
 use crate::sensors::SensorConfig;
-use crate::sim::{self, Log, PlantLimits, Reference, SimConfig};
-use crate::trajectory::JointTrajectory;
+use crate::sim::{self, PlantLimits, SimConfig};
+use crate::trajectory::{JointTrajectory, Reference};
 
 /// Stops a batch and counts its finished runs; shared with the caller's thread.
 #[derive(Debug, Default)]
@@ -217,40 +219,6 @@ pub fn decimate(log: &Log, every: usize) -> Log {
         qd_sensed: if log.qd_sensed.is_empty() { Vec::new() } else { rows(&log.qd_sensed) },
         tau_s_sensed: if log.tau_s_sensed.is_empty() { Vec::new() } else { rows(&log.tau_s_sensed) },
     }
-}
-
-thread_local! {
-    /// The last log of a run whose log was not kept, on this worker thread.
-    static SPARE: std::cell::RefCell<Option<Log>> = const { std::cell::RefCell::new(None) };
-}
-
-/// Gives a log's buffers back for the next run on this thread (their pages
-/// already mapped: a 10 s run's log is 8 MB, and faulting in fresh pages costs
-/// about a tenth of its loop and serialises the workers on the kernel's locks).
-pub fn recycle(log: Log) {
-    SPARE.with(|s| *s.borrow_mut() = Some(log));
-}
-
-/// The spare log of this thread, resized for `rows` samples of `n` joints. Only
-/// rows the loop writes are ever read (a stopped run is truncated).
-pub(crate) fn recycled_log(rows: usize, n: usize) -> Option<Log> {
-    let mut log = SPARE.with(|s| s.borrow_mut().take())?;
-    let m = rows * n;
-    log.n = n;
-    log.len = 0;
-    log.t.resize(rows, 0.0);
-    let (written, sensed) = log.columns_mut();
-    for c in written {
-        c.resize(m, 0.0);
-    }
-    // A run without sensors logs no sensed columns (the simulation sizes them when it has sensors).
-    for c in sensed {
-        c.clear();
-    }
-    log.clipped.resize(m, false);
-    log.clip_count.clear();
-    log.clip_count.resize(n, 0);
-    Some(log)
 }
 
 /// How a run ended.

@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector6};
 
 use crate::error::{Error, Result};
 use crate::igm::{Igm, IgmError, IgmOptions};
+use crate::names::Named;
 use crate::robot::{transform, Robot};
 use crate::rotation::{bryant_rate_matrix, bryant_to_rotation, exp_rotation, log_rotation, rotation_to_bryant};
 use crate::trajectory::{quintic, quintic_min_time, JointSamples, JointTrajectory};
@@ -36,6 +37,12 @@ pub enum OrientationMode {
     Bryant,
     /// Rotation about the fixed axis of R_f R_iᵀ by r(t)·angle.
     Geodesic,
+}
+
+impl Named for OrientationMode {
+    const FIELD: &'static str = "orientation";
+    const VALUES: &'static [Self] = &[OrientationMode::Bryant, OrientationMode::Geodesic];
+    const NAMES: &'static [&'static str] = &["bryant", "geodesic"];
 }
 
 /// Cartesian speed or acceleration limits `name` (kv, ka) as the trajectory
@@ -486,7 +493,7 @@ impl CartesianReference {
     }
 }
 
-impl crate::sim::Reference for CartesianReference {
+impl crate::trajectory::Reference for CartesianReference {
     fn dof(&self) -> usize {
         CartesianReference::dof(self)
     }

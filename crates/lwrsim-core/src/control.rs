@@ -6,6 +6,7 @@
 
 use crate::dynamics::{self, Data, Side};
 use crate::error::{Error, Result};
+use crate::names::Named;
 use crate::plant::Measurement;
 use crate::robot::Robot;
 
@@ -200,13 +201,20 @@ pub enum FrictionCompensation {
     None,
 }
 
+impl Named for FrictionCompensation {
+    const FIELD: &'static str = "friction";
+    const VALUES: &'static [Self] =
+        &[FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None];
+    const NAMES: &'static [&'static str] = &["model", "desired", "none"];
+}
+
 impl FrictionCompensation {
     pub fn parse(s: &str) -> Result<Self> {
-        <Self as crate::names::Named>::from_name(s).map_err(Error::Control)
+        <Self as Named>::from_name(s).map_err(Error::Control)
     }
 
     pub fn as_str(&self) -> &'static str {
-        crate::names::Named::name(*self)
+        Named::name(*self)
     }
 }
 

@@ -10,7 +10,7 @@
 //! repeated `periods` times and held at its end (a `Reference`).
 
 use crate::error::{Error, Result};
-use crate::sim::Reference;
+use crate::trajectory::Reference;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct FourierTrajectory {

@@ -18,7 +18,9 @@ use nalgebra::{Cholesky, Matrix3, Matrix4, Matrix6, Vector3, Vector6, U6};
 
 use crate::dynamics::Data;
 use crate::error::Error;
+pub use crate::error::{IgmContext, IgmError, IgmFailure};
 use crate::kinematics::{jdot_qd, pose_jacobian};
+use crate::names::Named;
 use crate::robot::{JointType, Robot};
 use crate::rotation::rotation_to_bryant;
 pub use crate::rotation::{exp_rotation, log_rotation};
@@ -30,6 +32,12 @@ pub enum Objective {
     Seed,
     /// Stay near the middle of each joint's range (away from the limits).
     Limits,
+}
+
+impl Named for Objective {
+    const FIELD: &'static str = "objective";
+    const VALUES: &'static [Self] = &[Objective::Seed, Objective::Limits];
+    const NAMES: &'static [&'static str] = &["seed", "limits"];
 }
 
 /// Settings of the IGM. `Default` gives the values of docs/model.md §13.
@@ -100,17 +108,6 @@ impl IgmOptions {
     }
 }
 
-/// Why a solve failed.
-#[derive(Clone, Debug, PartialEq)]
-pub enum IgmFailure {
-    /// The target position is farther from the reach centre than the reach.
-    OutOfReach { distance: f64, reach: f64 },
-    /// No convergence while these joints (0-based) were held at a limit.
-    JointLimit { joints: Vec<usize> },
-    /// No convergence within max_iter iterations.
-    NoConvergence,
-}
-
 /// How a solve went.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IgmReport {
@@ -123,85 +120,6 @@ pub struct IgmReport {
     /// Restarts used (0: converged from the seed).
     pub restarts: usize,
 }
-
-/// A failed solve: the pose asked for, the residual reached and why.
-#[derive(Clone, Debug, PartialEq)]
-pub struct IgmError {
-    /// Target as (x, y, z, θ1, θ2, θ3), Bryant angles.
-    pub target: [f64; 6],
-    pub residual_p: f64,
-    pub residual_o: f64,
-    pub iterations: usize,
-    pub failure: IgmFailure,
-    /// Where the solve was asked, if not on its own.
-    pub context: Option<Box<IgmContext>>,
-}
-
-/// Where a failed solve was asked for.
-#[derive(Clone, Debug, PartialEq)]
-pub struct IgmContext {
-    /// Written before the message: "pose 3 refused", "Cartesian reference at t = 0.100000 s".
-    pub what: String,
-    /// The time (s) of the reference sample that asked, if one did.
-    pub time: Option<f64>,
-}
-
-impl IgmError {
-    /// The same failure, asked for at `what` (at `time` along a reference).
-    pub fn within(self, what: impl Into<String>, time: Option<f64>) -> Self {
-        IgmError { context: Some(Box::new(IgmContext { what: what.into(), time })), ..self }
-    }
-
-    /// The time of the reference sample that asked for the solve, if one did.
-    pub fn time(&self) -> Option<f64> {
-        self.context.as_ref().and_then(|c| c.time)
-    }
-
-    pub fn reason(&self) -> &'static str {
-        match self.failure {
-            IgmFailure::OutOfReach { .. } => "out of reach",
-            IgmFailure::JointLimit { .. } => "joint limit",
-            IgmFailure::NoConvergence => "no convergence",
-        }
-    }
-}
-
-impl std::fmt::Display for IgmError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if let Some(c) = &self.context {
-            write!(f, "{}: ", c.what)?;
-        }
-        let x = &self.target;
-        write!(
-            f,
-            "IGM failed for pose p = [{:.6}, {:.6}, {:.6}] m, Bryant angles [{:.6}, {:.6}, {:.6}] rad: ",
-            x[0], x[1], x[2], x[3], x[4], x[5]
-        )?;
-        match &self.failure {
-            IgmFailure::OutOfReach { distance, reach } => {
-                write!(f, "out of reach: the target is {distance:.4} m from the shoulder, the reach is {reach:.4} m")
-            }
-            IgmFailure::JointLimit { joints } => {
-                let names: Vec<String> = joints.iter().map(|j| format!("q{}", j + 1)).collect();
-                write!(
-                    f,
-                    "joint limit: no solution within the limits ({} held at a limit); residual reached {:.3e} m, {:.3e} rad after {} iterations",
-                    names.join(", "),
-                    self.residual_p,
-                    self.residual_o,
-                    self.iterations
-                )
-            }
-            IgmFailure::NoConvergence => write!(
-                f,
-                "no convergence: residual reached {:.3e} m, {:.3e} rad after {} iterations",
-                self.residual_p, self.residual_o, self.iterations
-            ),
-        }
-    }
-}
-
-impl std::error::Error for IgmError {}
 
 /// Centre (world frame) and radius of a ball that holds every reachable tool
 /// position: the first joint origin that no joint moves, and the sum of the

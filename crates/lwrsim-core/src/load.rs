@@ -18,13 +18,19 @@ use crate::error::{Error, Result};
 use crate::names::Named;
 use crate::robot::{JointType, Robot};
 
-/// A profile as chosen by name (its names in [`crate::names`]), before its times are known.
+/// A profile as chosen by name (its names beside it, the parser in [`crate::names`]), before its times are known.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ProfileKind {
     Constant,
     Step,
     Ramp,
     Table,
+}
+
+impl Named for ProfileKind {
+    const FIELD: &'static str = "profile";
+    const VALUES: &'static [Self] = &[ProfileKind::Constant, ProfileKind::Step, ProfileKind::Ramp, ProfileKind::Table];
+    const NAMES: &'static [&'static str] = &["constant", "step", "ramp", "table"];
 }
 
 impl ProfileKind {

@@ -13,9 +13,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::log::Log;
 use crate::plant::{Measurement, Plant};
 use crate::sensors::Sensors;
-use crate::sim::{self, DelayLine, Desired, Log, Reference, SimConfig, Stop};
+use crate::sim::{self, DelayLine, Desired, SimConfig, Stop};
+use crate::trajectory::Reference;
 
 /// What the policy sees at a sample, one row per run (row-major runs × n): the
 /// sensed q, q̇, q̈, τ_s and the reference q_d, q̇_d, q̈_d; `active[i]` is false for

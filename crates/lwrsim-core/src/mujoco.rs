@@ -6,10 +6,10 @@
 //! cases); the Python plant asks this module for the same rules
 //! ([`StepMode::choose`], [`Coefficients`]), so both give the same numbers.
 
+use crate::error::Error;
 use crate::load::ExternalWrench;
 use crate::plant::{sensor_torque, Measurement, Plant};
 use crate::robot::Robot;
-use crate::Error;
 
 /// The names of the `acceleration` setting: where q̈ and the forces of a
 /// measurement are evaluated.

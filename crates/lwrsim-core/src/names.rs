@@ -1,16 +1,9 @@
 //! The names by which a setting is chosen in a scenario file or from Python
-//! (`side`, `objective`, `orientation`, `integrator`, `friction`, `velocity`, `profile`): each enum's
-//! names written once, here, and one parser with one message for all of them.
-//! The binding exports [`all`] so that Python asks for the names instead of
-//! keeping its own lists.
-
-use crate::cartesian::OrientationMode;
-use crate::control::FrictionCompensation;
-use crate::dynamics::Side;
-use crate::igm::Objective;
-use crate::load::ProfileKind;
-use crate::plant::Integrator;
-use crate::sensors::VelocityKind;
+//! (`side`, `objective`, `orientation`, `integrator`, `friction`, `velocity`, `profile`):
+//! the [`Named`] trait, one parser with one message for all of them. Each enum's
+//! names are written once, beside the enum (its `impl Named`); the list of every
+//! named setting, which the binding exports so that Python asks for the names
+//! instead of keeping its own lists, is [`crate::defaults::named_settings`].
 
 /// An enum chosen by name.
 pub trait Named: Sized + Copy + PartialEq + 'static {
@@ -45,97 +38,44 @@ fn quoted_list(names: &[&str]) -> String {
     }
 }
 
-impl Named for Side {
-    const FIELD: &'static str = "side";
-    const VALUES: &'static [Self] = &[Side::Motor, Side::Link];
-    const NAMES: &'static [&'static str] = &["motor", "link"];
-}
-
-impl Named for Objective {
-    const FIELD: &'static str = "objective";
-    const VALUES: &'static [Self] = &[Objective::Seed, Objective::Limits];
-    const NAMES: &'static [&'static str] = &["seed", "limits"];
-}
-
-impl Named for OrientationMode {
-    const FIELD: &'static str = "orientation";
-    const VALUES: &'static [Self] = &[OrientationMode::Bryant, OrientationMode::Geodesic];
-    const NAMES: &'static [&'static str] = &["bryant", "geodesic"];
-}
-
-impl Named for Integrator {
-    const FIELD: &'static str = "integrator";
-    const VALUES: &'static [Self] = &[Integrator::TimeStepping, Integrator::Rk4];
-    const NAMES: &'static [&'static str] = &["time_stepping", "rk4"];
-}
-
-impl Named for FrictionCompensation {
-    const FIELD: &'static str = "friction";
-    const VALUES: &'static [Self] =
-        &[FrictionCompensation::Model, FrictionCompensation::Desired, FrictionCompensation::None];
-    const NAMES: &'static [&'static str] = &["model", "desired", "none"];
-}
-
-impl Named for VelocityKind {
-    const FIELD: &'static str = "velocity";
-    const VALUES: &'static [Self] =
-        &[VelocityKind::Exact, VelocityKind::Difference, VelocityKind::LowPass, VelocityKind::Butterworth2];
-    const NAMES: &'static [&'static str] = &["exact", "difference", "lowpass", "butterworth2"];
-}
-
-impl Named for ProfileKind {
-    const FIELD: &'static str = "profile";
-    const VALUES: &'static [Self] = &[ProfileKind::Constant, ProfileKind::Step, ProfileKind::Ramp, ProfileKind::Table];
-    const NAMES: &'static [&'static str] = &["constant", "step", "ramp", "table"];
-}
-
-/// (setting, allowed names) of every named setting.
-pub fn all() -> [(&'static str, &'static [&'static str]); 7] {
-    [
-        (Side::FIELD, Side::NAMES),
-        (Objective::FIELD, Objective::NAMES),
-        (OrientationMode::FIELD, OrientationMode::NAMES),
-        (Integrator::FIELD, Integrator::NAMES),
-        (FrictionCompensation::FIELD, FrictionCompensation::NAMES),
-        (VelocityKind::FIELD, VelocityKind::NAMES),
-        (ProfileKind::FIELD, ProfileKind::NAMES),
-    ]
-}
-
-/// The names of the velocity estimates that filter (need a cutoff).
-pub fn filtering_velocity_estimates() -> Vec<&'static str> {
-    VelocityKind::VALUES.iter().filter(|k| k.filters()).map(|k| k.name()).collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn round_trip<T: Named + std::fmt::Debug>() {
-        assert_eq!(T::VALUES.len(), T::NAMES.len(), "{}", T::FIELD);
-        for (v, n) in T::VALUES.iter().zip(T::NAMES) {
-            assert_eq!(T::from_name(n), Ok(*v));
-            assert_eq!(v.name(), *n);
-        }
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    enum Colour {
+        Red,
+        Green,
+        Blue,
+    }
+
+    impl Named for Colour {
+        const FIELD: &'static str = "colour";
+        const VALUES: &'static [Self] = &[Colour::Red, Colour::Green, Colour::Blue];
+        const NAMES: &'static [&'static str] = &["red", "green", "blue"];
+    }
+
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct Only;
+
+    impl Named for Only {
+        const FIELD: &'static str = "only";
+        const VALUES: &'static [Self] = &[Only];
+        const NAMES: &'static [&'static str] = &["only"];
     }
 
     #[test]
-    fn every_name_parses_back_to_its_value() {
-        round_trip::<Side>();
-        round_trip::<Objective>();
-        round_trip::<OrientationMode>();
-        round_trip::<Integrator>();
-        round_trip::<FrictionCompensation>();
-        round_trip::<VelocityKind>();
-        round_trip::<ProfileKind>();
+    fn a_name_parses_to_its_value_and_back() {
+        assert_eq!(Colour::from_name("green"), Ok(Colour::Green));
+        assert_eq!(Colour::Blue.name(), "blue");
     }
 
     #[test]
     fn an_unknown_name_is_refused_with_every_allowed_one() {
         assert_eq!(
-            FrictionCompensation::from_name("full").unwrap_err(),
-            "friction must be \"model\", \"desired\" or \"none\", got \"full\""
+            Colour::from_name("pink").unwrap_err(),
+            "colour must be \"red\", \"green\" or \"blue\", got \"pink\""
         );
-        assert_eq!(Side::from_name("").unwrap_err(), "side must be \"motor\" or \"link\", got \"\"");
+        assert_eq!(Only::from_name("x").unwrap_err(), "only must be \"only\", got \"x\"");
     }
 }

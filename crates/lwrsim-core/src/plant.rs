@@ -20,6 +20,7 @@ use nalgebra::DMatrix;
 use crate::dynamics::{self, Data, Side};
 use crate::error::{Error, Result};
 use crate::load::ExternalLoad;
+use crate::names::Named;
 use crate::robot::Robot;
 
 /// What a plant reports at a sample: encoders, their derivatives, joint torque sensors.
@@ -65,13 +66,19 @@ pub enum Integrator {
     Rk4,
 }
 
+impl Named for Integrator {
+    const FIELD: &'static str = "integrator";
+    const VALUES: &'static [Self] = &[Integrator::TimeStepping, Integrator::Rk4];
+    const NAMES: &'static [&'static str] = &["time_stepping", "rk4"];
+}
+
 impl Integrator {
     pub fn parse(s: &str) -> Result<Self> {
-        <Self as crate::names::Named>::from_name(s).map_err(Error::Plant)
+        <Self as Named>::from_name(s).map_err(Error::Plant)
     }
 
     pub fn as_str(&self) -> &'static str {
-        crate::names::Named::name(*self)
+        Named::name(*self)
     }
 }
 

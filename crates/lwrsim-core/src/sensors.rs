@@ -41,7 +41,7 @@ pub enum VelocityEstimate {
     Butterworth2 { fc: f64 },
 }
 
-/// A velocity estimate as chosen by name (its names in [`crate::names`]), before
+/// A velocity estimate as chosen by name (its names beside it, the parser in [`crate::names`]), before
 /// its cutoff is known.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum VelocityKind {
@@ -49,6 +49,18 @@ pub enum VelocityKind {
     Difference,
     LowPass,
     Butterworth2,
+}
+
+impl Named for VelocityKind {
+    const FIELD: &'static str = "velocity";
+    const VALUES: &'static [Self] =
+        &[VelocityKind::Exact, VelocityKind::Difference, VelocityKind::LowPass, VelocityKind::Butterworth2];
+    const NAMES: &'static [&'static str] = &["exact", "difference", "lowpass", "butterworth2"];
+}
+
+/// The names of the velocity estimates that filter (need a cutoff).
+pub fn filtering_velocity_estimates() -> Vec<&'static str> {
+    VelocityKind::VALUES.iter().filter(|k| k.filters()).map(|k| k.name()).collect()
 }
 
 impl VelocityKind {

@@ -20,12 +20,10 @@ use crate::plant::{Measurement, Plant};
 use crate::robot::Robot;
 use crate::sensors::{SensorConfig, Sensors};
 
-pub trait Reference {
-    fn dof(&self) -> usize;
-    fn duration(&self) -> f64;
-    /// q_d, q̇_d, q̈_d at time t (called once per sample with increasing t). An Err stops the run.
-    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()>;
-}
+// The pieces of a run defined below the loop, under the loop's names.
+pub use crate::error::SimulationError;
+pub use crate::log::Log;
+pub use crate::trajectory::Reference;
 
 /// Settings of one run.
 #[derive(Clone, Debug)]
@@ -122,118 +120,6 @@ pub fn resolve_limits(
 
 /// Speed bound used when a joint's qd_max is unknown (rad/s or m/s).
 pub(crate) const QD_BOUND_UNKNOWN: f64 = 1e3;
-
-/// The log of a run: one row per sample, each signal a row-major (N, n) column
-/// buffer allocated once before the loop.
-#[derive(Clone, Debug, Default)]
-pub struct Log {
-    pub n: usize,
-    pub len: usize,
-    pub t: Vec<f64>,
-    pub q_d: Vec<f64>,
-    pub qd_d: Vec<f64>,
-    pub qdd_d: Vec<f64>,
-    pub q: Vec<f64>,
-    pub qd: Vec<f64>,
-    pub qdd: Vec<f64>,
-    /// Controller output before clipping.
-    pub tau_ctrl: Vec<f64>,
-    /// Clipped command (what enters the delay line).
-    pub tau_cmd: Vec<f64>,
-    /// Command held over [t_k, t_k + Ts) (the delayed one).
-    pub tau_applied: Vec<f64>,
-    pub tau_s: Vec<f64>,
-    pub e: Vec<f64>,
-    pub ed: Vec<f64>,
-    pub clipped: Vec<bool>,
-    /// Clipped samples per joint.
-    pub clip_count: Vec<usize>,
-    /// What the controller saw (with sensors configured; empty otherwise).
-    pub q_sensed: Vec<f64>,
-    pub qd_sensed: Vec<f64>,
-    pub tau_s_sensed: Vec<f64>,
-}
-
-impl Log {
-    pub(crate) fn with_capacity(rows: usize, n: usize) -> Self {
-        // A batch worker's last log, reused: fresh pages cost more than the loop's writes.
-        if let Some(log) = crate::batch::recycled_log(rows, n) {
-            return log;
-        }
-        let mut log =
-            Log { n, t: vec![0.0; rows], clipped: vec![false; rows * n], clip_count: vec![0; n], ..Log::default() };
-        // Zeroed allocations (pages mapped as the loop first writes them); the sensed
-        // columns stay empty unless the run has sensors.
-        for c in log.columns_mut().0 {
-            *c = vec![0.0; rows * n];
-        }
-        log
-    }
-
-    /// Every (N, n) column of numbers: those the loop always writes, then the sensed
-    /// ones. The one list that allocating, reusing and truncating a log go through;
-    /// the pattern names every field, so a new column cannot be left out.
-    pub(crate) fn columns_mut(&mut self) -> ([&mut Vec<f64>; 12], [&mut Vec<f64>; 3]) {
-        let Log {
-            n: _,
-            len: _,
-            t: _,
-            q_d,
-            qd_d,
-            qdd_d,
-            q,
-            qd,
-            qdd,
-            tau_ctrl,
-            tau_cmd,
-            tau_applied,
-            tau_s,
-            e,
-            ed,
-            clipped: _,
-            clip_count: _,
-            q_sensed,
-            qd_sensed,
-            tau_s_sensed,
-        } = self;
-        (
-            [q_d, qd_d, qdd_d, q, qd, qdd, tau_ctrl, tau_cmd, tau_applied, tau_s, e, ed],
-            [q_sensed, qd_sensed, tau_s_sensed],
-        )
-    }
-
-    /// Drops the rows past `len` (after a run stopped early).
-    pub(crate) fn truncate(&mut self) {
-        let (r, m) = (self.len, self.len * self.n);
-        self.t.truncate(r);
-        let (written, sensed) = self.columns_mut();
-        for c in written.into_iter().chain(sensed) {
-            c.truncate(m);
-        }
-        self.clipped.truncate(m);
-    }
-}
-
-/// A run that stopped: when, on which joint (0-based, if one), why; the log of
-/// the samples before the failure.
-#[derive(Clone, Debug)]
-pub struct SimulationError {
-    pub time: f64,
-    pub joint: Option<usize>,
-    pub message: String,
-    pub log: Box<Log>,
-}
-
-impl std::fmt::Display for SimulationError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.joint {
-            Some(j) => write!(f, "at t = {:.6} s, joint {}: {}", self.time, j + 1, self.message),
-            None => write!(f, "at t = {:.6} s: {}", self.time, self.message),
-        }
-    }
-}
-
-impl std::error::Error for SimulationError {}
 
 pub(crate) fn check_config(cfg: &SimConfig, n: usize) -> Result<usize> {
     if !(cfg.ts.is_finite() && cfg.ts > 0.0) {

@@ -1,10 +1,19 @@
 //! Joint-space trajectories (docs/model.md §11): the degree-5 rest-to-rest law, minimum
 //! time under per-joint velocity and acceleration limits, synchronised over the
-//! joints, and multi-point motions through rest with an optional dwell.
+//! joints, and multi-point motions through rest with an optional dwell; and the
+//! [`Reference`] trait every reference implements (this one, the Fourier
+//! excitation, the Cartesian reference) and the closed loop samples.
 
 use crate::error::{Error, Result};
 use crate::robot::Robot;
-use crate::sim::Reference;
+
+/// What the closed loop follows: q_d, q̇_d, q̈_d sampled once per period.
+pub trait Reference {
+    fn dof(&self) -> usize;
+    fn duration(&self) -> f64;
+    /// q_d, q̇_d, q̈_d at time t (called once per sample with increasing t). An Err stops the run.
+    fn sample(&mut self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) -> Result<()>;
+}
 
 /// Peak of ṙ·tf for r(s) = 10s³ - 15s⁴ + 6s⁵ (at s = 1/2).
 pub const QUINTIC_PEAK_VELOCITY: f64 = 15.0 / 8.0;

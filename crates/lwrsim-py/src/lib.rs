@@ -607,11 +607,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
     m.add("PARAM_NAMES", lwrsim_core::robot::PARAM_NAMES.to_vec())?;
     let names = pyo3::types::PyDict::new(m.py());
-    for (field, allowed) in lwrsim_core::names::all() {
+    for (field, allowed) in lwrsim_core::defaults::named_settings() {
         names.set_item(field, allowed.to_vec())?;
     }
     m.add("NAMES", names)?;
-    m.add("FILTERING_VELOCITY_ESTIMATES", lwrsim_core::names::filtering_velocity_estimates())?;
+    m.add("FILTERING_VELOCITY_ESTIMATES", lwrsim_core::sensors::filtering_velocity_estimates())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -14,6 +14,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
+use crate::names::Named;
 use crate::robot::Robot;
 
 mod crba;
@@ -33,6 +34,12 @@ pub enum Side {
     Motor,
     /// Joint torque sensor: rigid body + link friction + offl.
     Link,
+}
+
+impl Named for Side {
+    const FIELD: &'static str = "side";
+    const VALUES: &'static [Self] = &[Side::Motor, Side::Link];
+    const NAMES: &'static [&'static str] = &["motor", "link"];
 }
 
 /// A wrench exerted by the end effector on its environment, at the tool point,
