@@ -142,25 +142,9 @@ pub fn ctc_refusal(kp: &[f64], kv: &[f64], ts: f64, delay: usize, hold: f64) -> 
     })
 }
 
-/// The smallest and largest inertia each joint sees along a reference: the
-/// diagonal of A(q) (`dynamics::inertia`) over the points (rows of n), for
-/// [`pid_refusal`].
-pub fn inertia_range(robot: &crate::Robot, data: &mut crate::Data, points: &[f64]) -> Vec<[f64; 2]> {
-    let n = robot.dof();
-    let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; n];
-    for q in points.chunks_exact(n) {
-        let a = crate::dynamics::inertia(robot, data, q);
-        for (j, r) in range.iter_mut().enumerate() {
-            r[0] = r[0].min(a[(j, j)]);
-            r[1] = r[1].max(a[(j, j)]);
-        }
-    }
-    range
-}
-
 /// The refusal of PID gains (docs/model.md §15, §17): the first joint whose loop is
 /// not stable on the smallest or the largest inertia it sees along the reference
-/// (`inertia`: [min, max] per joint, [`inertia_range`]), as the scenario check and
+/// (`inertia`: [min, max] per joint, `dynamics::inertia_range`), as the scenario check and
 /// the lab page report it; None when every joint's loop is stable.
 #[allow(clippy::too_many_arguments)]
 pub fn pid_refusal(

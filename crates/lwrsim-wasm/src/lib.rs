@@ -20,13 +20,13 @@ use std::cell::RefCell;
 use lwrsim_core::batch::Summary;
 use lwrsim_core::control::{gains_from_omega, ComputedTorque, Controller, FrictionCompensation, Pid};
 use lwrsim_core::igm::{Igm, IgmOptions};
-use lwrsim_core::kinematics;
 use lwrsim_core::plant::{AnalyticPlant, Integrator};
 use lwrsim_core::robot::{mdh_transform, JointType, LinkParameters, Mdh, PARAMS_PER_JOINT};
 use lwrsim_core::rotation::bryant_to_rotation;
 use lwrsim_core::sim::{self, Log, PlantLimits, SimConfig};
 use lwrsim_core::stability;
 use lwrsim_core::trajectory::JointTrajectory;
+use lwrsim_core::{dynamics, kinematics};
 use lwrsim_core::{Data, Error, Joint, Limits, Robot};
 use nalgebra::{DMatrix, Matrix4, Vector3};
 
@@ -405,7 +405,7 @@ fn run(robot: &Robot, input: &[f64], friction: &str, integrator: &str) -> Result
             let pid =
                 Pid::new(kp, ki, kd, fc, has_imax.then_some(i_max), gravity.then(|| model.clone())).map_err(core)?;
             // Over the inertias of the plant's robot along the reference points, as the scenario check.
-            let inertia = stability::inertia_range(robot, &mut Data::new(robot), points);
+            let inertia = dynamics::inertia_range(robot, &mut Data::new(robot), points);
             let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
             if let Some(m) = stability::pid_refusal(&names, kp, ki, kd, &inertia, ts, delay, hold) {
                 return Err(format!("field 'controller': {m}"));

@@ -70,3 +70,19 @@ pub(super) fn crba_core(robot: &Robot, data: &mut Data) {
         }
     }
 }
+
+/// The smallest and largest inertia each joint sees along a reference: the
+/// diagonal of A(q) ([`inertia`]) over the points (rows of n), for
+/// `stability::pid_refusal`.
+pub fn inertia_range(robot: &Robot, data: &mut Data, points: &[f64]) -> Vec<[f64; 2]> {
+    let n = robot.dof();
+    let mut range = vec![[f64::INFINITY, f64::NEG_INFINITY]; n];
+    for q in points.chunks_exact(n) {
+        let a = inertia(robot, data, q);
+        for (j, r) in range.iter_mut().enumerate() {
+            r[0] = r[0].min(a[(j, j)]);
+            r[1] = r[1].max(a[(j, j)]);
+        }
+    }
+    range
+}

@@ -22,7 +22,7 @@ mod forward;
 mod regressor;
 mod rnea;
 
-pub use crba::inertia;
+pub use crba::{inertia, inertia_range};
 pub use forward::{bias_and_inertia, forward};
 pub use regressor::{regressor, regressor_columns, regressor_rows};
 pub use rnea::{gravity, h, idm, idm_rows};
