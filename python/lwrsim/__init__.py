@@ -37,7 +37,7 @@ from ._core import (
     bryant_to_rotation,
     rotation_to_bryant,
 )
-from .errors import LwrsimError
+from .errors import LwrsimError, MissingExtraError
 from .identification import ExtrapolationWarning, Identification, IdentificationError, Measurements, identify
 from .model import (
     PARAM_NAMES,
@@ -60,7 +60,7 @@ from .study import Batch, BatchError, BatchInterrupted, batch
 __all__ = [
     "__version__",
     # errors
-    "LwrsimError", "RobotFileError", "ScenarioError", "UrdfError", "UrdfWarning", "RunDirError", "BatchError",
+    "LwrsimError", "MissingExtraError", "RobotFileError", "ScenarioError", "UrdfError", "UrdfWarning", "RunDirError", "BatchError",
     "BatchInterrupted", "IdentificationError", "ExtrapolationWarning", "IgmError", "ModelError", "TrajectoryError",
     "ControlError", "PlantError", "ConfigError", "LimitError", "SingularInertiaError", "SimulationError",
     # the model

@@ -21,15 +21,17 @@ def _cmd_identify(args) -> int:
     data = Measurements.load(args.data).select(start=args.start, step=args.step)
     print(f"data: {data.source}, {len(data)} samples; robot: {robot.name}")
     if args.method == "consistent" or args.validate or args.bounds:
-        from ..identification.report import identify_command
+        from ..identification.report import identify_and_report
 
-        return identify_command(robot, data, args)
+        return identify_and_report(robot, data, args.out, args.force, method=args.method, what=args.what,
+                                   side=args.side, bounds=args.bounds, regularization=args.regularization,
+                                   compare_friction=args.compare_friction, friction_prior=args.friction_prior)
     from ..identification.procedure import identify_measurements
 
     ident = identify_measurements(robot, data, side=args.side, what=args.what, method=args.method)
     print(ident.table())
     if args.out:
-        written = ident.write(args.out, robot=robot, data=data, force=args.force)
+        written = ident.save(args.out, robot=robot, data=data, force=args.force)
         print(f"written: {', '.join(str(p) for p in written)}")
     return 0
 

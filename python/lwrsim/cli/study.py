@@ -2,11 +2,44 @@
 
 from __future__ import annotations
 
+import contextlib
+import sys
+from pathlib import Path
+
+from ..study.batches import STATUSES, BatchInterrupted
+from ..study.studyfile import PARQUET_MISSING, Study, parquet_available, run_study, varied_columns
+from ..study.variations import BatchError
+from ..viz import figworker
+from .common import _default_out
+
 
 def _cmd_sweep(args) -> int:
-    from ..study.studyfile import sweep_command
-
-    return sweep_command(args)
+    """`lwrsim sweep`: runs the study, prints where it went; Ctrl-C keeps the finished rows (exit 130)."""
+    study = Study.load(args.study)
+    if args.workers is not None and args.workers < 1:
+        raise BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
+    out = Path(args.out) if args.out else _default_out(study.name)
+    try:
+        # A second process for the figures, started now: it imports matplotlib and
+        # pandas while the runs run, then draws half the figures (lwrsim.viz.figworker).
+        with figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext():
+            result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
+    except BatchInterrupted as e:
+        done = int((e.batch.table["status"] != "not run").sum())
+        print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
+        return 130
+    counts = result.table["status"].value_counts()
+    print(f"study {study.name}: {len(result)} runs of {study.scenario.name} in {result.wall_time:.2f} s "
+          f"({', '.join(f'{int(counts[s])} {s}' for s in STATUSES if counts.get(s, 0))})")
+    varied = varied_columns(result)
+    if varied:
+        print(f"varied: {', '.join(varied)}")
+    parquet = parquet_available()
+    print(f"written to {out}/ (table.csv{', table.parquet' if parquet else ''}, study.toml"
+          + (", figures" if study.scenario["output"]["figures"] and varied else "") + ")")
+    if not parquet:
+        print(f"table.parquet not written: {PARQUET_MISSING}")
+    return 0
 
 
 def add_commands(sub) -> None:

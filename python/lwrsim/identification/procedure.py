@@ -355,6 +355,15 @@ class Identification:
 
     def write(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None,
               force: bool = False) -> list[Path]:
+        """The old name of `save`, kept for one release."""
+        import warnings
+
+        warnings.warn("Identification.write is deprecated and goes in the next release: use Identification.save",
+                      DeprecationWarning, stacklevel=2)
+        return self.save(out, robot, data, force)
+
+    def save(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None,
+             force: bool = False) -> list[Path]:
         """identification.json in the directory `out`, and with the data,
         identification.png (held-out block: measured and predicted torques, and
         the residuals). The directory is written whole or not at all

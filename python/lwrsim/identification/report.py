@@ -65,21 +65,26 @@ def draw_figure_file(path: str, kind: str, payload, dpi: int = FIGURE_DPI) -> No
     fig.savefig(path, dpi=dpi)
 
 
-def identify_command(robot, data, args) -> int:
-    """The command: the fits and the report printed; with --out, the files
-    written into a temporary directory moved into place at the end (whole or
-    not at all), the figures drawn by a second process (lwrsim.viz.figworker,
-    importing matplotlib and drawing while this one fits)."""
-    if not args.out:
-        return _identify(robot, data, args, None, None)
+def identify_and_report(robot, data, out: str | Path | None = None, force: bool = False, *, method: str = "consistent",
+                        what: str = "all", side: str = "link", bounds: str | Path | None = None,
+                        regularization: float | None = None, compare_friction: bool = False,
+                        friction_prior: float = 0.0) -> int:
+    """What `lwrsim identify` does: the fits and the report printed; with `out`,
+    the files written into a temporary directory moved into place at the end
+    (whole or not at all), the figures drawn by a second process
+    (lwrsim.viz.figworker, importing matplotlib and drawing while this one fits)."""
+    fit = {"method": method, "what": what, "side": side, "bounds": bounds, "regularization": regularization,
+           "compare_friction": compare_friction, "friction_prior": friction_prior}
+    if not out:
+        return _identify(robot, data, fit, None, None, None)
     from ..output.writer import output_directory
     from ..viz import figworker
 
     # Every file into a temporary sibling, renamed into place at the end: a run
     # directory or any other folder is never written into, Ctrl-C leaves nothing.
     # The worker's block is the inner one: stopped before the directory is removed.
-    with output_directory(Path(args.out), "identification", args.force) as tmp, figworker.started() as worker:
-        return _identify(robot, data, args, tmp, worker)
+    with output_directory(Path(out), "identification", force) as tmp, figworker.started() as worker:
+        return _identify(robot, data, fit, tmp, worker, Path(out))
 
 
 class _Figures:
@@ -113,7 +118,7 @@ class _Figures:
             draw_figure_file(str(self.tmp / name), kind, payload)
 
 
-def _identify(robot, data, args, tmp: Path | None, worker) -> int:
+def _identify(robot, data, fit: dict, tmp: Path | None, worker, out: Path | None) -> int:
     from .procedure import figure_data
     from .validation import load_bounds
 
@@ -123,10 +128,11 @@ def _identify(robot, data, args, tmp: Path | None, worker) -> int:
         if figures is not None:
             figures.submit("identification.png", "identification", figure_data(final, robot, data))
 
-    bounds = load_bounds(args.bounds, robot) if args.bounds else None
-    final, report = identify_validated(robot, data, method=args.method, what=args.what, side=args.side, bounds=bounds,
-                                       regularization=args.regularization, compare_friction=args.compare_friction,
-                                       friction_prior=args.friction_prior, on_final=on_final)
+    bounds = load_bounds(fit["bounds"], robot) if fit["bounds"] else None
+    final, report = identify_validated(robot, data, method=fit["method"], what=fit["what"], side=fit["side"],
+                                       bounds=bounds, regularization=fit["regularization"],
+                                       compare_friction=fit["compare_friction"], friction_prior=fit["friction_prior"],
+                                       on_final=on_final)
     reg = report["regularization"]
     if "prior" in report:
         pr = report["prior"]
@@ -144,9 +150,8 @@ def _identify(robot, data, args, tmp: Path | None, worker) -> int:
         print("note: " + report["friction_law"]["note"])
     print("identified on every sample:")
     print(final.table())
-    if tmp is None or figures is None:
+    if tmp is None or figures is None or out is None:
         return 0
-    out = Path(args.out)
     names = []
     doc = final.to_dict()
     doc.update(report)

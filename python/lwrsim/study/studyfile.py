@@ -22,7 +22,6 @@ study directory they produce (docs/studies.md).
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import sys
 from dataclasses import dataclass
@@ -454,34 +453,3 @@ def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> lis
         _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi))
         written.append(path)
     return written
-
-
-def sweep_command(args) -> int:
-    """`lwrsim sweep`: runs the study, prints where it went; Ctrl-C keeps the finished rows (exit 130)."""
-    from ..cli.common import _default_out
-
-    study = Study.load(args.study)
-    if args.workers is not None and args.workers < 1:
-        raise V.BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
-    out = Path(args.out) if args.out else _default_out(study.name)
-    try:
-        # A second process for the figures, started now: it imports matplotlib and
-        # pandas while the runs run, then draws half the figures (lwrsim.viz.figworker).
-        with figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext():
-            result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
-    except B.BatchInterrupted as e:
-        done = int((e.batch.table["status"] != "not run").sum())
-        print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
-        return 130
-    counts = result.table["status"].value_counts()
-    print(f"study {study.name}: {len(result)} runs of {study.scenario.name} in {result.wall_time:.2f} s "
-          f"({', '.join(f'{int(counts[s])} {s}' for s in B.STATUSES if counts.get(s, 0))})")
-    varied = varied_columns(result)
-    if varied:
-        print(f"varied: {', '.join(varied)}")
-    parquet = parquet_available()
-    print(f"written to {out}/ (table.csv{', table.parquet' if parquet else ''}, study.toml"
-          + (", figures" if study.scenario["output"]["figures"] and varied else "") + ")")
-    if not parquet:
-        print(f"table.parquet not written: {PARQUET_MISSING}")
-    return 0
