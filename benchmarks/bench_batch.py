@@ -69,8 +69,9 @@ def main() -> None:
     robot = sc.robot()
     ref, ctc, plant = build_reference(sc, robot), build_controller(sc, robot), build_plant(sc, robot)
     duration = ref.duration + sc["timing"]["settle"]
-    loop, _ = best_of(max(20, args.repeat), lambda: _core.simulate(ref, ctc, plant, 1e-3, duration, delay_samples=1),
-                      "loop")
+    loop, _ = best_of(
+        max(20, args.repeat), lambda: _core.simulate(ref, ctc, plant, 1e-3, duration, delay_samples=1), "loop"
+    )
     run, _ = best_of(max(20, args.repeat), lambda: lwrsim.run(sc), "run")
 
     variations = lwrsim.study.monte_carlo(args.runs, 1, {"model": lwrsim.study.link_scale(0.9, 1.1)})
@@ -109,14 +110,20 @@ def main() -> None:
     print(f"  core loop, one run                 {loop * 1e3:8.2f} ms")
     print(f"  lwrsim.run, one run                {run * 1e3:8.2f} ms  ({run / loop:.2f}x the loop)")
     print(f"  {args.runs} lwrsim.run calls (estimate) {run * args.runs:8.2f} s")
-    print(f"  lwrsim.batch, 1 worker             {one:8.2f} s  (overhead beyond the loop {res['overhead_per_run_ms']:.3f} ms/run)")
+    print(
+        f"  lwrsim.batch, 1 worker             {one:8.2f} s  (overhead beyond the loop {res['overhead_per_run_ms']:.3f} ms/run)"
+    )
     print(f"  lwrsim.batch, {cores} workers            {every:8.2f} s  ({one / every:.2f}x one worker)")
-    print(f"  CPU time: loop {CPU['loop'] * 1e3:.2f} ms, lwrsim.run {CPU['run'] * 1e3:.2f} ms "
-          f"({CPU['run'] / CPU['loop']:.2f}x), batch {CPU['one'] / args.runs * 1e3:.2f} ms/run on 1 worker "
-          f"(overhead {res['cpu_overhead_per_run_ms']:.3f} ms/run), {CPU['every'] / args.runs * 1e3:.2f} ms/run "
-          f"on {cores} ({res['cpu_all_over_1']:.3f}x the CPU of one: the workers' own cost)")
+    print(
+        f"  CPU time: loop {CPU['loop'] * 1e3:.2f} ms, lwrsim.run {CPU['run'] * 1e3:.2f} ms "
+        f"({CPU['run'] / CPU['loop']:.2f}x), batch {CPU['one'] / args.runs * 1e3:.2f} ms/run on 1 worker "
+        f"(overhead {res['cpu_overhead_per_run_ms']:.3f} ms/run), {CPU['every'] / args.runs * 1e3:.2f} ms/run "
+        f"on {cores} ({res['cpu_all_over_1']:.3f}x the CPU of one: the workers' own cost)"
+    )
     if args.ray:
-        print(f"  lwrsim.batch, Ray ({cores} CPUs)         {res['ray_s']:8.2f} s  ({res['ray_over_local']:.2f}x the local backend)")
+        print(
+            f"  lwrsim.batch, Ray ({cores} CPUs)         {res['ray_s']:8.2f} s  ({res['ray_over_local']:.2f}x the local backend)"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
 

@@ -87,8 +87,21 @@ def mujoco_native(robot, q, qd, qdd, tau) -> dict[str, dict]:
     src = os.path.join(os.path.dirname(os.path.abspath(__file__)), "native", "mujoco_calls.c")
     with tempfile.TemporaryDirectory() as tmp:
         exe, xml = os.path.join(tmp, "mujoco_calls"), os.path.join(tmp, "robot.xml")
-        build = subprocess.run([cc, "-O2", "-o", exe, src, "-I", os.path.join(pkg, "include"),
-                                os.path.join(pkg, libs[0]), f"-Wl,-rpath,{pkg}"], capture_output=True, text=True)
+        build = subprocess.run(
+            [
+                cc,
+                "-O2",
+                "-o",
+                exe,
+                src,
+                "-I",
+                os.path.join(pkg, "include"),
+                os.path.join(pkg, libs[0]),
+                f"-Wl,-rpath,{pkg}",
+            ],
+            capture_output=True,
+            text=True,
+        )
         if build.returncode != 0:
             print("native MuJoCo bench not built:", build.stderr[-500:])
             return {}
@@ -159,8 +172,12 @@ def main(argv=None):
     ap.add_argument("--no-rust", action="store_true", help="skip the criterion run (use its last results if any)")
     ap.add_argument("--no-native", action="store_true", help="skip MuJoCo timed from C")
     ap.add_argument("--repeat", type=int, default=31, help="timed batches per call (best and median over them)")
-    ap.add_argument("--stat", choices=("best", "median"), default="best",
-                    help="statistic over the batches (best is the least disturbed by other load)")
+    ap.add_argument(
+        "--stat",
+        choices=("best", "median"),
+        default="best",
+        help="statistic over the batches (best is the least disturbed by other load)",
+    )
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
 
@@ -181,8 +198,10 @@ def main(argv=None):
     print(f"Robot: {robot.name}, {n} joints")
 
     err = check_agreement(robot, pm, mm)
-    print("Agreement (max |difference|, frictionless lwrsim vs Pinocchio / MuJoCo): " + ", ".join(
-        f"{k} {a:.1e}" + (f" / {b:.1e}" if b is not None else "") for k, (a, b) in err.items()))
+    print(
+        "Agreement (max |difference|, frictionless lwrsim vs Pinocchio / MuJoCo): "
+        + ", ".join(f"{k} {a:.1e}" + (f" / {b:.1e}" if b is not None else "") for k, (a, b) in err.items())
+    )
 
     q, qd, qdd, tau = (np.ascontiguousarray(x[0]) for x in states(robot, 1))
     r0 = frictionless(robot)
@@ -240,37 +259,43 @@ def main(argv=None):
             lambda: robot.idm(q, qd, qdd),
             lambda: pin.rnea(pm, pd, q, qd, qdd),
             mj_idm,
-            "rnea", "kinematics+comPos+comVel+mj_rne",
+            "rnea",
+            "kinematics+comPos+comVel+mj_rne",
         ),
         "inertia": (
             lambda: robot.inertia(q),
             lambda: pin.crba(pm, pd, q),
             mj_inertia,
-            "crba", "kinematics+comPos+mj_crb+mj_fullM",
+            "crba",
+            "kinematics+comPos+mj_crb+mj_fullM",
         ),
         "forward": (
             lambda: robot.forward(q, qd, tau),
             lambda: pin.aba(pm, pd, q, qd, tau),
             mj_forward,
-            "aba", "mj_forward",
+            "aba",
+            "mj_forward",
         ),
         "regressor": (
             lambda: robot.regressor(q, qd, qdd),
             lambda: pin.computeJointTorqueRegressor(pm, pd, q, qd, qdd),
             None,
-            "computeJointTorqueRegressor", "",
+            "computeJointTorqueRegressor",
+            "",
         ),
         "dgm": (
             lambda: robot.dgm(q),
             pin_dgm,
             mj_dgm,
-            "forwardKinematics+updateFramePlacement", "mj_kinematics",
+            "forwardKinematics+updateFramePlacement",
+            "mj_kinematics",
         ),
         "jacobian": (
             lambda: robot.jacobian(q),
             lambda: pin.computeFrameJacobian(pm, pd, q, tool, LWA),
             mj_jacobian,
-            "computeFrameJacobian", "kinematics+comPos+mj_jacSite",
+            "computeFrameJacobian",
+            "kinematics+comPos+mj_jacSite",
         ),
     }
 
@@ -305,27 +330,55 @@ def main(argv=None):
     def ratio(a, b):
         return None if a is None or b is None else a / b
 
-    print(f"\nµs per call, {args.stat} of {args.repeat} interleaved batches (Rust: criterion's {args.stat} sample); "
-          f"Python attribute-access floor {floor[args.stat]:.3f} µs\n")
+    print(
+        f"\nµs per call, {args.stat} of {args.repeat} interleaved batches (Rust: criterion's {args.stat} sample); "
+        f"Python attribute-access floor {floor[args.stat]:.3f} µs\n"
+    )
     rows = []
     for name, r in results.items():
-        rows.append([
-            name, us(r["rust"]), us(r["python"]), us(r["pinocchio"]), us(r["mujoco"]),
-            ratio(us(r["pinocchio"]), us(r["python"])), ratio(us(r["mujoco"]), us(r["python"])),
-            ratio(us(r["python"]), us(r["rust"])),
-        ])
-    print(table(
-        ["quantity", "lwrsim Rust", "lwrsim Python", "Pinocchio Python", "MuJoCo Python",
-         "Pinocchio / lwrsim (Py)", "MuJoCo / lwrsim (Py)", "lwrsim Py / Rust"],
-        rows,
-    ))
+        rows.append(
+            [
+                name,
+                us(r["rust"]),
+                us(r["python"]),
+                us(r["pinocchio"]),
+                us(r["mujoco"]),
+                ratio(us(r["pinocchio"]), us(r["python"])),
+                ratio(us(r["mujoco"]), us(r["python"])),
+                ratio(us(r["python"]), us(r["rust"])),
+            ]
+        )
+    print(
+        table(
+            [
+                "quantity",
+                "lwrsim Rust",
+                "lwrsim Python",
+                "Pinocchio Python",
+                "MuJoCo Python",
+                "Pinocchio / lwrsim (Py)",
+                "MuJoCo / lwrsim (Py)",
+                "lwrsim Py / Rust",
+            ],
+            rows,
+        )
+    )
     if native:
         print("\nCompiled code only: lwrsim from Rust vs MuJoCo from C (same stage sequences), µs\n")
-        print(table(["quantity", "lwrsim Rust", "MuJoCo C", "MuJoCo C / lwrsim Rust"], [
-            [name, us(r["rust"]), us(r["mujoco_c"]), ratio(us(r["mujoco_c"]), us(r["rust"]))]
-            for name, r in results.items() if r.get("mujoco_c")]))
-    print("\nPeer calls: " + "; ".join(f"{k}: Pinocchio {v[3]}" + (f", MuJoCo {v[4]}" if v[4] else "")
-                                      for k, v in calls.items()))
+        print(
+            table(
+                ["quantity", "lwrsim Rust", "MuJoCo C", "MuJoCo C / lwrsim Rust"],
+                [
+                    [name, us(r["rust"]), us(r["mujoco_c"]), ratio(us(r["mujoco_c"]), us(r["rust"]))]
+                    for name, r in results.items()
+                    if r.get("mujoco_c")
+                ],
+            )
+        )
+    print(
+        "\nPeer calls: "
+        + "; ".join(f"{k}: Pinocchio {v[3]}" + (f", MuJoCo {v[4]}" if v[4] else "") for k, v in calls.items())
+    )
     targets = [
         ("Rust idm <= 0.5 µs", us(results["idm"]["rust"]), 0.5),
         ("Rust forward <= 1.5 µs", us(results["forward"]["rust"]), 1.5),
@@ -335,7 +388,9 @@ def main(argv=None):
     print("\nTargets:")
     for label, val, lim in targets:
         status = "n/a" if val is None or lim is None else ("met" if val <= lim else "MISSED")
-        print(f"  {label}: {val if val is None else round(val, 3)} vs {lim if lim is None else round(lim, 3)} µs -> {status}")
+        print(
+            f"  {label}: {val if val is None else round(val, 3)} vs {lim if lim is None else round(lim, 3)} µs -> {status}"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": mach, "floor_us": floor, "agreement": err, "per_call_us": results}, f, indent=1)

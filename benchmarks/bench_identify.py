@@ -72,6 +72,7 @@ def command(out_dir):
         out = tempfile.mkdtemp(dir=out_dir)
         os.rmdir(out)
         main(["identify", str(DATA), "--out", out])
+
     return run
 
 
@@ -97,6 +98,7 @@ def main() -> None:
             def run():
                 with contextlib.redirect_stdout(io.StringIO()):
                     fn()
+
             return run
 
         rows = {
@@ -105,10 +107,12 @@ def main() -> None:
             "OLS, all base parameters, fresh robot": timed(fresh(method="ols"), 5),
             "WLS, all base parameters, fresh robot": timed(fresh(method="wls"), 5),
             "consistent, default prior, one fit, same robot": timed(same(**validation.DEFAULT), 5),
-            "procedure: default (3 validations + final)":
-                timed(lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3),
-            "procedure: earlier (8 weights x 3 validations, check, final)":
-                timed(lambda: earlier_procedure(lwrsim.Robot.load(), data), 2),
+            "procedure: default (3 validations + final)": timed(
+                lambda: validation.identify_validated(lwrsim.Robot.load(), data), 3
+            ),
+            "procedure: earlier (8 weights x 3 validations, check, final)": timed(
+                lambda: earlier_procedure(lwrsim.Robot.load(), data), 2
+            ),
             "`lwrsim identify DATA --out DIR` (in process, figures included)": timed(quiet(command(tmp)), 3),
             "excitation design (5 harmonics, 60 iterations)": timed(lambda: design(lwrsim.Robot.load()), 3),
         }

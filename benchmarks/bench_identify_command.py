@@ -33,9 +33,11 @@ import time
 from common import ROOT, print_machine
 
 DATA = ROOT / "tests" / "data" / "lwr4plus_hw_measurements_1.npz"
-IN_PROCESS = ("import contextlib, sys, lwrsim.figworker as f; "
-              "f.started = lambda *a, **k: contextlib.nullcontext(None); "
-              "from lwrsim.cli import main; sys.exit(main(sys.argv[1:]))")
+IN_PROCESS = (
+    "import contextlib, sys, lwrsim.figworker as f; "
+    "f.started = lambda *a, **k: contextlib.nullcontext(None); "
+    "from lwrsim.cli import main; sys.exit(main(sys.argv[1:]))"
+)
 
 
 def variants(out: str) -> dict[str, list[str]]:
@@ -78,16 +80,20 @@ def main() -> None:
                 times[name].append(run_once(argv, out))
     load1 = os.getloadavg()
     print_machine()
-    print(f"load average (1, 5, 15 min): before {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, "
-          f"after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; {args.rounds} rounds, interleaved")
+    print(
+        f"load average (1, 5, 15 min): before {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}, "
+        f"after {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}; {args.rounds} rounds, interleaved"
+    )
     first = None
     print(f"| {'what':<58} | best wall (s) | median wall (s) | best CPU (s) | wall / first |")
     print(f"|{'-' * 60}|--------------:|----------------:|-------------:|-------------:|")
     for name, ts in times.items():
         walls, cpus = [w for w, _ in ts], [c for _, c in ts]
         first = first or min(walls)
-        print(f"| {name:<58} | {min(walls):13.2f} | {statistics.median(walls):15.2f} | {min(cpus):12.2f} "
-              f"| {min(walls) / first:12.2f} |")
+        print(
+            f"| {name:<58} | {min(walls):13.2f} | {statistics.median(walls):15.2f} | {min(cpus):12.2f} "
+            f"| {min(walls) / first:12.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -154,13 +154,15 @@ def rtb_solvers(ets, slimit: int, method: str, k: float):
     tol_e = 0.5 * TOL**2
 
     def ikine(target, seed):
-        sol = ets.ikine_LM(target, q0=seed, ilimit=MAX_ITER, slimit=slimit, tol=tol_e, joint_limits=True,
-                           method=method, k=k, seed=0)
+        sol = ets.ikine_LM(
+            target, q0=seed, ilimit=MAX_ITER, slimit=slimit, tol=tol_e, joint_limits=True, method=method, k=k, seed=0
+        )
         return sol.q, bool(sol.success), sol.iterations
 
     def ik_cpp(target, seed):
-        sol = ets.ik_LM(target, q0=seed, ilimit=MAX_ITER, slimit=slimit, tol=tol_e, joint_limits=True,
-                        method=method, k=k)
+        sol = ets.ik_LM(
+            target, q0=seed, ilimit=MAX_ITER, slimit=slimit, tol=tol_e, joint_limits=True, method=method, k=k
+        )
         return sol.q, bool(sol.success), sol.iterations
 
     return ikine, ik_cpp
@@ -220,7 +222,9 @@ def check_models(robot, ets, dh, pin_model, count=20):
         err["rtb fkine"] = max(err["rtb fkine"], np.abs(dh.fkine(q).A - t).max())
         err["rtb ets"] = max(err["rtb ets"], np.abs(ets.eval(q) - t).max())
         pin.forwardKinematics(pin_model, data, q)
-        err["pinocchio"] = max(err["pinocchio"], np.abs(pin.updateFramePlacement(pin_model, data, fid).homogeneous - t).max())
+        err["pinocchio"] = max(
+            err["pinocchio"], np.abs(pin.updateFramePlacement(pin_model, data, fid).homogeneous - t).max()
+        )
     return err
 
 
@@ -284,7 +288,10 @@ def timed_passes(runs: dict, rounds: int, clock: str) -> dict:
             dt = time.process_time() - c0 if clock == "cpu" else time.perf_counter() - t0
             times[k].append(dt / count * 1e6)
             first.setdefault(k, out)
-    return {k: {"best": min(v), "median": statistics.median(v), "passes": len(v), "results": first[k]} for k, v in times.items()}
+    return {
+        k: {"best": min(v), "median": statistics.median(v), "passes": len(v), "results": first[k]}
+        for k, v in times.items()
+    }
 
 
 def _version(dist: str) -> str:
@@ -300,8 +307,12 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=5, help="timed passes per solver (best and median over them)")
     ap.add_argument("--steps", type=int, default=int(PATH_PERIOD * PATH_RATE), help="path samples (1 kHz)")
     ap.add_argument("--stat", choices=("best", "median"), default="best")
-    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
-                    help="time of the Python passes: this process's CPU time (default) or wall time")
+    ap.add_argument(
+        "--clock",
+        choices=("cpu", "wall"),
+        default="cpu",
+        help="time of the Python passes: this process's CPU time (default) or wall time",
+    )
     ap.add_argument("--pin-dt", type=float, default=1.0, help="step factor of the Pinocchio CLIK loop")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
@@ -322,8 +333,10 @@ def main(argv=None):
     pm = to_pinocchio(robot)
     if dh is not None:
         err = check_models(robot, ets, dh, pm)
-        print("Agreement of the tool pose with lwrsim's dgm (max |difference| over 20 configurations): "
-              + ", ".join(f"{k} {v:.1e}" for k, v in err.items()))
+        print(
+            "Agreement of the tool pose with lwrsim's dgm (max |difference| over 20 configurations): "
+            + ", ".join(f"{k} {v:.1e}" for k, v in err.items())
+        )
         if max(err.values()) > 1e-12:
             raise SystemExit("the peer models differ from lwrsim's: not timing different robots")
 
@@ -333,9 +346,11 @@ def main(argv=None):
     cold_t = [robot.dgm(q) for q in spread_configurations(robot, COLD_COUNT, TARGET_PRIMES)]
     cold_s = list(spread_configurations(robot, COLD_COUNT, SEED_PRIMES))
     sigma = [np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] for q in q_path]
-    print(f"Warm path: {len(path)} poses at 1 kHz, σ_min(J) in [{min(sigma):.3f}, {max(sigma):.3f}]; "
-          f"cold: {COLD_COUNT} targets from far seeds (mean |q_seed - q_target|∞ "
-          f"{np.mean(np.abs(np.array(cold_s) - spread_configurations(robot, COLD_COUNT, TARGET_PRIMES)).max(axis=1)):.2f} rad)")
+    print(
+        f"Warm path: {len(path)} poses at 1 kHz, σ_min(J) in [{min(sigma):.3f}, {max(sigma):.3f}]; "
+        f"cold: {COLD_COUNT} targets from far seeds (mean |q_seed - q_target|∞ "
+        f"{np.mean(np.abs(np.array(cold_s) - spread_configurations(robot, COLD_COUNT, TARGET_PRIMES)).max(axis=1)):.2f} rad)"
+    )
 
     solvers_warm, solvers_cold = {}, {}
     if has_lwrsim_igm(robot):
@@ -364,14 +379,26 @@ def main(argv=None):
     rust_stats = json.loads(stats_file.read_text()) if stats_file.is_file() else {}
 
     print(f"Timing: {args.rounds} interleaved passes per solver ...", flush=True)
-    warm = timed_passes({k: ((lambda f=f: run_path(f, path, q0)), len(path)) for k, f in solvers_warm.items()}, args.rounds,
-                        args.clock)
-    cold = timed_passes({k: ((lambda f=f: run_cold(f, cold_t, cold_s)), COLD_COUNT) for k, f in solvers_cold.items()},
-                        args.rounds, args.clock)
+    warm = timed_passes(
+        {k: ((lambda f=f: run_path(f, path, q0)), len(path)) for k, f in solvers_warm.items()}, args.rounds, args.clock
+    )
+    cold = timed_passes(
+        {k: ((lambda f=f: run_cold(f, cold_t, cold_s)), COLD_COUNT) for k, f in solvers_cold.items()},
+        args.rounds,
+        args.clock,
+    )
 
-    report = {"machine": mach, "settings": {"tol": TOL, "max_iter": MAX_ITER, "pin_dt": args.pin_dt,
-                                            "rounds": args.rounds, "stat": args.stat,
-                                            "clock": args.clock}}
+    report = {
+        "machine": mach,
+        "settings": {
+            "tol": TOL,
+            "max_iter": MAX_ITER,
+            "pin_dt": args.pin_dt,
+            "rounds": args.rounds,
+            "stat": args.stat,
+            "clock": args.clock,
+        },
+    }
     for case, timed, targets, key in (("warm", warm, path, "warm_path"), ("cold", cold, cold_t, "cold")):
         rows = {}
         if key in rust:
@@ -389,24 +416,35 @@ def main(argv=None):
         head += ["× lwrsim Rust", "× lwrsim Py"]
         out = []
         for k, r in rows.items():
-            line = [k, r["us"], r.get("mean_iterations"),
-                    f"{100 * r['successes'] / r['solves']:.1f} %" if "successes" in r else None,
-                    f"{r['max_residual_p']:.1e} / {r['max_residual_o']:.1e}" if "max_residual_p" in r else None]
+            line = [
+                k,
+                r["us"],
+                r.get("mean_iterations"),
+                f"{100 * r['successes'] / r['solves']:.1f} %" if "successes" in r else None,
+                f"{r['max_residual_p']:.1e} / {r['max_residual_o']:.1e}" if "max_residual_p" in r else None,
+            ]
             if case == "warm":
                 line.append(None if r.get("max_step") is None else f"{r['max_step']:.1e}")
             line += [None if ref_rust is None else r["us"] / ref_rust, None if ref_py is None else r["us"] / ref_py]
             out.append(line)
         full = int(PATH_PERIOD * PATH_RATE)
-        title = (f"Warm: {len(path)} poses of a 1 kHz path, each from the previous solution"
-                 + (f" (Rust row: all {full})" if len(path) != full else "")
-                 if case == "warm" else f"Cold: {COLD_COUNT} targets, each from a far seed")
-        print(f"\n{title}; µs per solve, {args.stat} of {args.rounds} passes, {args.clock} time "
-              f"(Rust: criterion, {'best sample' if args.stat == 'best' else 'median'})\n")
+        title = (
+            f"Warm: {len(path)} poses of a 1 kHz path, each from the previous solution"
+            + (f" (Rust row: all {full})" if len(path) != full else "")
+            if case == "warm"
+            else f"Cold: {COLD_COUNT} targets, each from a far seed"
+        )
+        print(
+            f"\n{title}; µs per solve, {args.stat} of {args.rounds} passes, {args.clock} time "
+            f"(Rust: criterion, {'best sample' if args.stat == 'best' else 'median'})\n"
+        )
         print(table(head, out))
 
-    print(f"\nTolerances: lwrsim |e_p| < {TOL:g} m and |e_o| < {TOL:g} rad; rtb E = ½|e|² < {0.5 * TOL**2:g} "
-          f"(|e| < {TOL:g}); Pinocchio |log6| linear and angular parts < {TOL:g}; at most {MAX_ITER} iterations "
-          f"per search. Pinocchio CLIK dt {args.pin_dt:g}, damping 1e-12.")
+    print(
+        f"\nTolerances: lwrsim |e_p| < {TOL:g} m and |e_o| < {TOL:g} rad; rtb E = ½|e|² < {0.5 * TOL**2:g} "
+        f"(|e| < {TOL:g}); Pinocchio |log6| linear and angular parts < {TOL:g}; at most {MAX_ITER} iterations "
+        f"per search. Pinocchio CLIK dt {args.pin_dt:g}, damping 1e-12."
+    )
     w = report["warm"]
     targets = []
     if "lwrsim Rust" in w:

@@ -78,27 +78,51 @@ def main() -> int:
     nat = statistics.median(native)
     print(f"load average after: {os.getloadavg()}")
     print(f"\njoint scenario on the analytic plant, {res['samples']} samples (10.9 s at 1 kHz), computed torque:\n")
-    print(table(["", "median", "best", "ratio to native"], [
-        ["native core (lwrsim.run, the loop only)", f"{nat:.1f} ms", f"{min(native):.1f} ms", "1.0×"],
-        ["in Chromium (WebAssembly), re-run", f"{wasm:.1f} ms", f"{min(res['runs']):.1f} ms", f"{wasm / nat:.1f}×"],
-        ["in Chromium, first run as the page opens", f"{first:.1f} ms", "", f"{first / nat:.1f}×"],
-    ]))
+    print(
+        table(
+            ["", "median", "best", "ratio to native"],
+            [
+                ["native core (lwrsim.run, the loop only)", f"{nat:.1f} ms", f"{min(native):.1f} ms", "1.0×"],
+                [
+                    "in Chromium (WebAssembly), re-run",
+                    f"{wasm:.1f} ms",
+                    f"{min(res['runs']):.1f} ms",
+                    f"{wasm / nat:.1f}×",
+                ],
+                ["in Chromium, first run as the page opens", f"{first:.1f} ms", "", f"{first / nat:.1f}×"],
+            ],
+        )
+    )
     ph = {k: statistics.median(p[k] for p in res["phases"]) for k in res["phases"][0]}
     print("\nthe re-run button, phase by phase (medians):\n")
-    print(table(["phase", "median"], [
-        ["the run in the module (WebAssembly)", f"{ph['run']:.1f} ms"],
-        ["the log copied out (6 columns)", f"{ph['log']:.1f} ms"],
-        ["the summary table", f"{ph['table']:.1f} ms"],
-        ["the plots on screen (Plotly.react, envelopes as typed arrays)", f"{ph['plots']:.1f} ms"],
-        ["the replay (tool paths, first frame)", f"{ph['replay']:.1f} ms"],
-        ["the whole re-run", f"{ph['total']:.1f} ms (best {min(p['total'] for p in res['phases']):.1f} ms)"],
-        ["(apart: the plots out of view, drawn when scrolled to)", f"{ph['hidden_plots']:.1f} ms"],
-    ]))
+    print(
+        table(
+            ["phase", "median"],
+            [
+                ["the run in the module (WebAssembly)", f"{ph['run']:.1f} ms"],
+                ["the log copied out (6 columns)", f"{ph['log']:.1f} ms"],
+                ["the summary table", f"{ph['table']:.1f} ms"],
+                ["the plots on screen (Plotly.react, envelopes as typed arrays)", f"{ph['plots']:.1f} ms"],
+                ["the replay (tool paths, first frame)", f"{ph['replay']:.1f} ms"],
+                ["the whole re-run", f"{ph['total']:.1f} ms (best {min(p['total'] for p in res['phases']):.1f} ms)"],
+                ["(apart: the plots out of view, drawn when scrolled to)", f"{ph['hidden_plots']:.1f} ms"],
+            ],
+        )
+    )
     print("\nteach, per slider move:\n")
-    print(table(["", "mean"], [["pose and σ_min (the core in WebAssembly)", f"{res['pose'] * 1e3:.1f} µs"],
-                               ["a slider's input event: pose, frames, the 3-D view redrawn", f"{res['move']:.2f} ms"]]))
-    print(f"\ntargets of issue 20: re-run ≤ 100 ms ({'met' if wasm <= 100 else 'NOT met'}), "
-          f"pose ≤ 1 ms per move ({'met' if res['pose'] <= 1 else 'NOT met'})")
+    print(
+        table(
+            ["", "mean"],
+            [
+                ["pose and σ_min (the core in WebAssembly)", f"{res['pose'] * 1e3:.1f} µs"],
+                ["a slider's input event: pose, frames, the 3-D view redrawn", f"{res['move']:.2f} ms"],
+            ],
+        )
+    )
+    print(
+        f"\ntargets of issue 20: re-run ≤ 100 ms ({'met' if wasm <= 100 else 'NOT met'}), "
+        f"pose ≤ 1 ms per move ({'met' if res['pose'] <= 1 else 'NOT met'})"
+    )
     return 0
 
 

@@ -47,8 +47,17 @@ def policy(t, obs):
 
 def lwrsim_specs(runs: int, duration: float):
     plan = lwrsim.run_plan("joint", plant="analytic", timing__duration=duration)
-    return [_core.RunSpec(reference=plan.reference, controller=None, plant=plan.plant, ts=plan.ts,
-                          duration=plan.duration, delay_samples=plan.delay_samples) for _ in range(runs)], plan
+    return [
+        _core.RunSpec(
+            reference=plan.reference,
+            controller=None,
+            plant=plan.plant,
+            ts=plan.ts,
+            duration=plan.duration,
+            delay_samples=plan.delay_samples,
+        )
+        for _ in range(runs)
+    ], plan
 
 
 def mujoco_batch(runs: int, duration: float, plan):
@@ -99,9 +108,11 @@ def main(argv: list[str] | None = None) -> int:
 
     go, steps = mujoco_batch(args.runs, args.duration, plan)
     rows, result = [], {"machine": m, "runs": args.runs, "samples": samples}
-    for name, fn, count in (("lwrsim lockstep (simulate_lockstep)", ours, per),
-                            ("lwrsim.batch(policy=), checks included", whole, per),
-                            ("mujoco.batch.Batch, RK4, 2 threads", go, args.runs * steps)):
+    for name, fn, count in (
+        ("lwrsim lockstep (simulate_lockstep)", ours, per),
+        ("lwrsim.batch(policy=), checks included", whole, per),
+        ("mujoco.batch.Batch, RK4, 2 threads", go, args.runs * steps),
+    ):
         w = wall_s(fn, repeat=args.repeat)
         us = w["best"] / count * 1e6
         result[name] = {"us_per_sample": us, **w}
@@ -109,8 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     base = result["mujoco.batch.Batch, RK4, 2 threads"]["us_per_sample"]
     for r in rows:
         r.append(base / r[1])
-    print(f"{args.runs} runs of {args.duration:g} s at {1 / plan.ts:g} Hz ({samples} samples each), "
-          f"policy tau = Kp (q_d - q) - Kd qd on ({args.runs}, 7) arrays, one call per sample")
+    print(
+        f"{args.runs} runs of {args.duration:g} s at {1 / plan.ts:g} Hz ({samples} samples each), "
+        f"policy tau = Kp (q_d - q) - Kd qd on ({args.runs}, 7) arrays, one call per sample"
+    )
     print(table(["", "µs per simulated sample", "wall (s, best)", "CPU (s)", "× mujoco.batch"], rows))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))

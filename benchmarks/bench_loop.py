@@ -102,8 +102,10 @@ def pinocchio_run(robot, ref, rk4=False):
             T[k] = tau
             applied, tau = (tau if applied is None else applied), tau  # one-sample delay
             if rk4:
+
                 def f(q_, v_, applied=applied):
                     return v_, pin.aba(model, data, q_, v_, applied)
+
                 k1q, k1v = f(q, v)
                 k2q, k2v = f(q + h / 2 * k1q, v + h / 2 * k1v)
                 k3q, k3v = f(q + h / 2 * k2q, v + h / 2 * k2v)
@@ -168,8 +170,12 @@ def main(argv=None):
     ap.add_argument("--peer-runs", type=int, default=3, help="timed runs of each Python peer loop")
     ap.add_argument("--rk4", action="store_true", help="Pinocchio plant by RK4 instead of semi-implicit Euler")
     ap.add_argument("--no-rust", action="store_true", help="skip the criterion loop bench (use its last results)")
-    ap.add_argument("--stat", choices=("cpu", "wall"), default="cpu",
-                    help="ratios from the best CPU time (default: robust to other load) or best wall time")
+    ap.add_argument(
+        "--stat",
+        choices=("cpu", "wall"),
+        default="cpu",
+        help="ratios from the best CPU time (default: robust to other load) or best wall time",
+    )
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
 
@@ -178,8 +184,10 @@ def main(argv=None):
     r0 = frictionless(robot)
     ref = reference(robot)
     rows = len(ref[0])
-    print(f"Joint experiment: {robot.name}, {DURATION:g} s at {1 / TS:g} Hz ({rows} samples), "
-          f"trajectory {trajectory(robot).duration:.2f} s then hold\n")
+    print(
+        f"Joint experiment: {robot.name}, {DURATION:g} s at {1 / TS:g} Hz ({rows} samples), "
+        f"trajectory {trajectory(robot).duration:.2f} s then hold\n"
+    )
 
     loops = {}
     if hasattr(_core, "simulate"):
@@ -191,7 +199,8 @@ def main(argv=None):
     run_key = f"lwrsim.run('joint', plant='analytic'), per {DURATION:g} s (scenario: {scenario_s:.3f} s)"
     loops[run_key] = lambda: lwrsim.run("joint", plant="analytic").arrays
     loops[f"Pinocchio loop (rnea + aba, {'RK4' if args.rk4 else 'semi-implicit Euler'})"] = pinocchio_run(
-        r0, ref, args.rk4)
+        r0, ref, args.rk4
+    )
     loops["MuJoCo loop (mj_rne + mj_step, Euler)"] = mujoco_run(r0, ref)
 
     res = {}
@@ -212,7 +221,10 @@ def main(argv=None):
     if "loop_10s_1kHz" in crit:
         c = crit["loop_10s_1kHz"]
         res["lwrsim Rust loop (criterion)"] = {
-            "wall_s": {"best": c["best"] * 1e-6, "median": c["median"] * 1e-6}, "max_e": None, "max_ed": None}
+            "wall_s": {"best": c["best"] * 1e-6, "median": c["median"] * 1e-6},
+            "max_e": None,
+            "max_ed": None,
+        }
 
     base_key = next((k for k in res if k.startswith("lwrsim")), None)
     stat = "cpu_best" if args.stat == "cpu" else "best"
@@ -224,17 +236,36 @@ def main(argv=None):
     rows_out = []
     for name, r in res.items():
         w = r["wall_s"]
-        rows_out.append([
-            name, w.get("cpu_best"), w["best"] * 1e3, w["median"] * 1e3, DURATION / secs(r),
-            None if base is None else secs(r) / base,
-            None if r["max_e"] is None else f"{r['max_e']:.1e}",
-            None if r["max_ed"] is None else f"{r['max_ed']:.1e}",
-        ])
+        rows_out.append(
+            [
+                name,
+                w.get("cpu_best"),
+                w["best"] * 1e3,
+                w["median"] * 1e3,
+                DURATION / secs(r),
+                None if base is None else secs(r) / base,
+                None if r["max_e"] is None else f"{r['max_e']:.1e}",
+                None if r["max_ed"] is None else f"{r['max_ed']:.1e}",
+            ]
+        )
         if rows_out[-1][1] is not None:
             rows_out[-1][1] *= 1e3
     label = "CPU" if args.stat == "cpu" else "wall"
-    print(table(["loop", "CPU best (ms)", "wall best (ms)", "wall median (ms)", f"× real time ({label})",
-                 f"time / {base_key} ({label})", "max |e| rad", "max |ė| rad/s"], rows_out))
+    print(
+        table(
+            [
+                "loop",
+                "CPU best (ms)",
+                "wall best (ms)",
+                "wall median (ms)",
+                f"× real time ({label})",
+                f"time / {base_key} ({label})",
+                "max |e| rad",
+                "max |ė| rad/s",
+            ],
+            rows_out,
+        )
+    )
 
     # Overhead: the loop's CPU time per sample against the dynamics it calls per
     # sample, timed alone (criterion best samples): controller idm + plant bias,

@@ -85,10 +85,12 @@ def import_sysid():
         raise SysidUnavailable(f"mujoco.sysid needs {', '.join(missing)}, not installed: pip install '.[bench]'")
     try:
         from mujoco import sysid
+
         sysid.optimize  # noqa: B018  (the package swallows a failed import of its parts)
     except (ImportError, AttributeError) as e:
-        raise SysidUnavailable(f"mujoco {mujoco.__version__} has no usable mujoco.sysid ({e}); need mujoco >= 4.1") \
-            from None
+        raise SysidUnavailable(
+            f"mujoco {mujoco.__version__} has no usable mujoco.sysid ({e}); need mujoco >= 4.1"
+        ) from None
     return mujoco, sysid
 
 
@@ -119,13 +121,20 @@ def run_lwrsim(robot, data, train):
     t0, c0 = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, _regressor=w,
-                         **validation.DEFAULT)
+        ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, _regressor=w, **validation.DEFAULT)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     p = ident.chi.reshape(robot.dof, PARAMS_PER_JOINT)
-    return {"pred": ident.fitted, "wall": wall, "cpu": cpu, "iterations": 2,
-            "mass": p[:, _P["M"]], "Fv": p[:, _P["Fvl"]], "Fc": p[:, _P["Fcl"]], "off": p[:, _P["offl"]],
-            "status": ident.solver["status"]}
+    return {
+        "pred": ident.fitted,
+        "wall": wall,
+        "cpu": cpu,
+        "iterations": 2,
+        "mass": p[:, _P["M"]],
+        "Fv": p[:, _P["Fvl"]],
+        "Fc": p[:, _P["Fcl"]],
+        "off": p[:, _P["offl"]],
+        "status": ident.solver["status"],
+    }
 
 
 # --- mujoco.sysid -------------------------------------------------------------------
@@ -189,12 +198,23 @@ def sysid_parameters(mujoco, sysid, robot, spec):
                     spec.joint(name).damping[0] = float(v)
                 else:
                     setattr(spec.joint(name), attr, float(v))
+
         return modify
 
-    params.add(sysid.Parameter("damping", p[:, _P["Fvl"]], np.zeros(robot.dof), np.full(robot.dof, 5.0),
-                               modifier=joint_setter("damping")))
-    params.add(sysid.Parameter("frictionloss", p[:, _P["Fcl"]], np.zeros(robot.dof), np.full(robot.dof, 5.0),
-                               modifier=joint_setter("frictionloss")))
+    params.add(
+        sysid.Parameter(
+            "damping", p[:, _P["Fvl"]], np.zeros(robot.dof), np.full(robot.dof, 5.0), modifier=joint_setter("damping")
+        )
+    )
+    params.add(
+        sysid.Parameter(
+            "frictionloss",
+            p[:, _P["Fcl"]],
+            np.zeros(robot.dof),
+            np.full(robot.dof, 5.0),
+            modifier=joint_setter("frictionloss"),
+        )
+    )
     params.add(sysid.Parameter("offset", p[:, _P["offl"]], np.full(robot.dof, -5.0), np.full(robot.dof, 5.0)))
     return params
 
@@ -205,8 +225,10 @@ def check_sysid_model(mujoco, sysid, robot, data) -> None:
     params = sysid_parameters(mujoco, sysid, robot, spec)
     fn = InverseResidual(mujoco, sysid, spec, data, np.ones_like(data.tau, dtype=bool), robot.joint_names)
     k = slice(0, len(data), 25)
-    err = np.abs(fn.predict(params, data.q[k], data.qd[k], data.qdd[k])
-                 - robot.idm_batch(data.q[k], data.qd[k], data.qdd[k], side="link")).max()
+    err = np.abs(
+        fn.predict(params, data.q[k], data.qd[k], data.qdd[k])
+        - robot.idm_batch(data.q[k], data.qd[k], data.qdd[k], side="link")
+    ).max()
     if not err < 1e-9:
         raise SystemExit(f"the sysid model does not reproduce lwrsim's link-side IDM (max error {err:.3g} N·m)")
 
@@ -220,15 +242,25 @@ def run_sysid(mujoco, sysid, robot, data, train, max_iters: int):
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     pred = fn.predict(opt, data.q, data.qd, data.qdd)
     m = fn.model(opt)
-    return {"pred": pred, "wall": wall, "cpu": cpu, "evaluations": fn.evaluations, "mass": m.body_mass[1:].copy(),
-            "Fv": m.dof_damping.copy(), "Fc": m.dof_frictionloss.copy(), "off": opt["offset"].value.copy(),
-            "size": params.size}
+    return {
+        "pred": pred,
+        "wall": wall,
+        "cpu": cpu,
+        "evaluations": fn.evaluations,
+        "mass": m.body_mass[1:].copy(),
+        "Fv": m.dof_damping.copy(),
+        "Fc": m.dof_frictionloss.copy(),
+        "off": opt["offset"].value.copy(),
+        "size": params.size,
+    }
 
 
 # --- report -------------------------------------------------------------------------
 def row(label, v, fit):
-    return (f"| {label} | " + " | ".join(f"{x:.3f}" for x in v) + f" | {v.max():.3f} | {np.sum(v ** 2):.3f} "
-            f"| {np.sum(fit ** 2):.3f} |")
+    return (
+        f"| {label} | " + " | ".join(f"{x:.3f}" for x in v) + f" | {v.max():.3f} | {np.sum(v**2):.3f} "
+        f"| {np.sum(fit**2):.3f} |"
+    )
 
 
 def main(argv=None) -> int:
@@ -254,15 +286,17 @@ def main(argv=None) -> int:
     apriori = data.tau - robot.idm_batch(data.q, data.qd, data.qdd, side="link")
     joints = robot.joint_names
     print_machine()
-    print(f"{data.source}: {len(data)} samples x {robot.dof} joints, link side; sysid at most {args.max_iters} "
-          "iterations")
+    print(
+        f"{data.source}: {len(data)} samples x {robot.dof} joints, link side; sysid at most {args.max_iters} iterations"
+    )
     for name in args.splits:
         title, key = SPLITS[name]
         train, test = validation.ratio_split(getattr(data, key))
         results = {"lwrsim (default: prior, correlated weights)": run_lwrsim(robot, data, train)}
         if sysid is not None:
             results["mujoco.sysid (pseudo-inertia, inverse-dynamics residual)"] = run_sysid(
-                mujoco, sysid, robot, data, train, args.max_iters)
+                mujoco, sysid, robot, data, train, args.max_iters
+            )
         print(f"\n{title}: {int(train.sum())} training and {int(test.sum())} held-out equations\n")
         print("| model | " + " | ".join(joints) + " | worst | Σ RMS² | Σ RMS² on the training equations |")
         print("|---|" + "---|" * (len(joints) + 3))
@@ -273,15 +307,20 @@ def main(argv=None) -> int:
         print("\n| model | wall (s) | CPU (s) | work |")
         print("|---|---|---|---|")
         for label, r in results.items():
-            work = (f"{r['iterations']} SDP solves ({r['status']})" if "status" in r
-                    else f"{r['evaluations']} residual evaluations ({r['size']} parameters)")
+            work = (
+                f"{r['iterations']} SDP solves ({r['status']})"
+                if "status" in r
+                else f"{r['evaluations']} residual evaluations ({r['size']} parameters)"
+            )
             print(f"| {label} | {r['wall']:.1f} | {r['cpu']:.1f} | {work} |")
         print("\n| model | " + " | ".join(f"{q} {j}" for q in ("M", "Fv", "Fc") for j in ("A1", "A4", "A7")) + " |")
         print("|---|" + "---|" * 9)
         p0 = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
         base = {"mass": p0[:, _P["M"]], "Fv": p0[:, _P["Fvl"]], "Fc": p0[:, _P["Fcl"]]}
         for label, r in {"a priori": base, **results}.items():
-            print(f"| {label} | " + " | ".join(f"{r[k][j]:.3g}" for k in ("mass", "Fv", "Fc") for j in (0, 3, 6)) + " |")
+            print(
+                f"| {label} | " + " | ".join(f"{r[k][j]:.3g}" for k in ("mass", "Fv", "Fc") for j in (0, 3, 6)) + " |"
+            )
     return 0
 
 

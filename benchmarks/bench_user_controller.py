@@ -34,8 +34,13 @@ from common import interleaved_us, per_call_us, print_machine, table  # noqa: E4
 import lwrsim  # noqa: E402
 from lwrsim import _core  # noqa: E402
 
-POINTS = np.array([[0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0], [0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4],
-                   [-0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3]])
+POINTS = np.array(
+    [
+        [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0],
+        [0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4],
+        [-0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3],
+    ]
+)
 TS, DURATION = 1e-3, 10.0
 SAMPLES = int(round(DURATION / TS)) + 1
 
@@ -56,8 +61,13 @@ def main() -> None:
 
     pid = _core.Pid(zero, zero, zero)
     ctrl = _core.PythonController(user, 7, robot)
-    sensors = {"encoder_step": [2 * np.pi / 2**14] * 7, "velocity": "butterworth2", "velocity_fc": 50.0,
-               "torque_noise": [0.1] * 7, "seed": 1}
+    sensors = {
+        "encoder_step": [2 * np.pi / 2**14] * 7,
+        "velocity": "butterworth2",
+        "velocity_fc": 50.0,
+        "torque_noise": [0.1] * 7,
+        "seed": 1,
+    }
     runs = {
         "native": lambda: _core.simulate(traj, pid, plant, TS, DURATION),
         "python": lambda: _core.simulate(traj, ctrl, plant, TS, DURATION),
@@ -81,12 +91,18 @@ def main() -> None:
     extra = (res["python"]["best"] - res["native"]["best"]) / SAMPLES
     sens = (res["python, with sensors"]["best"] - res["python"]["best"]) / SAMPLES
     print(f"\nuser function's own call from Python: {own['best']:.3f} µs (median {own['median']:.3f})")
-    print(f"python controller, per sample beyond native: {extra:.3f} µs; beyond the user's own call: "
-          f"{extra - own['best']:.3f} µs (target <= 2 µs)")
+    print(
+        f"python controller, per sample beyond native: {extra:.3f} µs; beyond the user's own call: "
+        f"{extra - own['best']:.3f} µs (target <= 2 µs)"
+    )
     print(f"sensor models (encoders, Butterworth, torque noise), per sample: {sens:.3f} µs")
     if args.json:
-        args.json.write_text(json.dumps({"machine": m, "runs": res, "own_call_us": own,
-                                         "overhead_us": extra - own["best"], "sensors_us": sens}, indent=2))
+        args.json.write_text(
+            json.dumps(
+                {"machine": m, "runs": res, "own_call_us": own, "overhead_us": extra - own["best"], "sensors_us": sens},
+                indent=2,
+            )
+        )
 
 
 if __name__ == "__main__":

@@ -70,8 +70,12 @@ print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
 """
     res = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     imp, sim, files, figs = (float(x) for x in res.stdout.split())
-    return [["imports (lwrsim, numpy, matplotlib, MuJoCo)", imp], ["build the plant and simulate 10.9 s", sim],
-            ["write summary, CSV, npz, model", files], ["draw and write 4 figures", figs]]
+    return [
+        ["imports (lwrsim, numpy, matplotlib, MuJoCo)", imp],
+        ["build the plant and simulate 10.9 s", sim],
+        ["write summary, CSV, npz, model", files],
+        ["draw and write 4 figures", figs],
+    ]
 
 
 def main() -> None:
@@ -87,8 +91,13 @@ def main() -> None:
         run_dir = tmp / "joint"
         rows = []
         load = os.getloadavg()[0]
-        rows.append(["`lwrsim run joint` (figures included)",
-                     *wall(lwrsim + ["run", "joint", "--force", "--out", str(run_dir)], repeat=args.repeat), f"{load:.1f}"])
+        rows.append(
+            [
+                "`lwrsim run joint` (figures included)",
+                *wall(lwrsim + ["run", "joint", "--force", "--out", str(run_dir)], repeat=args.repeat),
+                f"{load:.1f}",
+            ]
+        )
         if args.baseline:
             env = dict(os.environ, PYTHONPATH=str(baseline_tree(args.baseline, tmp)))
             base = wall(lwrsim + ["run", "joint", "--force", "--out", str(tmp / "base")], env=env, repeat=args.repeat)

@@ -72,8 +72,15 @@ def main() -> None:
         med = [statistics.median(w for w, _ in x) for x in (fig, nofig)]
         best = [min(w for w, _ in x) for x in (fig, nofig)]
         cpu = [statistics.median(c for _, c in x) for x in (fig, nofig)]
-        rows.append([label, f"{med[0]:.2f} ({best[0]:.2f})", f"{med[1]:.2f} ({best[1]:.2f})",
-                     f"{med[0] / med[1]:.2f} ({best[0] / best[1]:.2f})", f"{cpu[0]:.2f} / {cpu[1]:.2f}"])
+        rows.append(
+            [
+                label,
+                f"{med[0]:.2f} ({best[0]:.2f})",
+                f"{med[1]:.2f} ({best[1]:.2f})",
+                f"{med[0] / med[1]:.2f} ({best[0] / best[1]:.2f})",
+                f"{cpu[0]:.2f} / {cpu[1]:.2f}",
+            ]
+        )
     print("\n`lwrsim run joint`, wall median (best) in s, and the ratio figures / --no-figures:\n")
     print(table(["build", "with figures", "--no-figures", "ratio", "CPU s, figures / none"], rows))
     if sweeps:

@@ -66,8 +66,21 @@ def check(robot, states: int, rng) -> dict:
     pd = pm.createData()
     tool = pm.getFrameId(TOOL_FRAME)
     chi = robot.parameters().reshape(n, 17)
-    err = dict.fromkeys(("idm", "idm_friction", "idm_wrench", "inertia", "forward", "forward_friction",
-                         "regressor", "regressor_pin", "dgm", "jacobian"), 0.0)
+    err = dict.fromkeys(
+        (
+            "idm",
+            "idm_friction",
+            "idm_wrench",
+            "inertia",
+            "forward",
+            "forward_friction",
+            "regressor",
+            "regressor_pin",
+            "dgm",
+            "jacobian",
+        ),
+        0.0,
+    )
     q_all = robot.random_configurations(states, rng)
     for q in q_all:
         qd = rng.uniform(-2, 2, n)
@@ -117,8 +130,11 @@ def main(argv=None) -> int:
         err = check(robot, args.states, rng)
         bad = [k for k, v in err.items() if not v <= TOL]
         ok &= not bad
-        print(f"{robot.name:12s} " + " ".join(f"{k} {v:.1e}" for k, v in err.items())
-              + ("  FAIL: " + ", ".join(bad) if bad else "  ok"))
+        print(
+            f"{robot.name:12s} "
+            + " ".join(f"{k} {v:.1e}" for k, v in err.items())
+            + ("  FAIL: " + ", ".join(bad) if bad else "  ok")
+        )
     return 0 if ok else 1
 
 

@@ -143,7 +143,8 @@ def print_machine(m: dict | None = None) -> dict:
     m = m or machine()
     print("Machine: " + m["cpu"] + f" ({m['simd']}), {m['cores']} cores ({m['usable_cores']} usable), {m['os']}")
     print(
-        "Versions: " + ", ".join(f"{k} {m[k]}" for k in ("python", "numpy", "lwrsim", "pinocchio", "mujoco"))
+        "Versions: "
+        + ", ".join(f"{k} {m[k]}" for k in ("python", "numpy", "lwrsim", "pinocchio", "mujoco"))
         + f", {m['rustc']}"
     )
     return m
@@ -156,9 +157,15 @@ def table(headers: list[str], rows: list[list], aligns: str | None = None) -> st
     aligns = aligns or "l" + "r" * (len(headers) - 1)
     out = []
     for k, r in enumerate(cells):
-        out.append("| " + " | ".join(c.ljust(w) if a == "l" else c.rjust(w) for c, w, a in zip(r, widths, aligns)) + " |")
+        out.append(
+            "| " + " | ".join(c.ljust(w) if a == "l" else c.rjust(w) for c, w, a in zip(r, widths, aligns)) + " |"
+        )
         if k == 0:
-            out.append("|" + "|".join(("-" * (w + 1) + ":") if a == "r" else ("-" * (w + 2)) for w, a in zip(widths, aligns)) + "|")
+            out.append(
+                "|"
+                + "|".join(("-" * (w + 1) + ":") if a == "r" else ("-" * (w + 2)) for w, a in zip(widths, aligns))
+                + "|"
+            )
     return "\n".join(out)
 
 

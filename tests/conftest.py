@@ -40,11 +40,23 @@ def random_link(rng: np.random.Generator) -> dict[str, float]:
     i_c = r @ np.diag([y + z, x + z, x + y]) @ r.T
     j_o = i_c + m * (c @ c * np.eye(3) - np.outer(c, c))
     return {
-        "Ia": rng.uniform(0.0, 3.0), "Fvm": rng.uniform(0.0, 10.0), "Fcm": rng.uniform(0.0, 10.0),
+        "Ia": rng.uniform(0.0, 3.0),
+        "Fvm": rng.uniform(0.0, 10.0),
+        "Fcm": rng.uniform(0.0, 10.0),
         "offm": rng.uniform(-1.0, 1.0),
-        "XX": j_o[0, 0], "XY": j_o[0, 1], "XZ": j_o[0, 2], "YY": j_o[1, 1], "YZ": j_o[1, 2], "ZZ": j_o[2, 2],
-        "MX": m * c[0], "MY": m * c[1], "MZ": m * c[2], "M": m,
-        "Fvl": rng.uniform(0.0, 2.0), "Fcl": rng.uniform(0.0, 2.0), "offl": rng.uniform(-1.0, 1.0),
+        "XX": j_o[0, 0],
+        "XY": j_o[0, 1],
+        "XZ": j_o[0, 2],
+        "YY": j_o[1, 1],
+        "YZ": j_o[1, 2],
+        "ZZ": j_o[2, 2],
+        "MX": m * c[0],
+        "MY": m * c[1],
+        "MZ": m * c[2],
+        "M": m,
+        "Fvl": rng.uniform(0.0, 2.0),
+        "Fcl": rng.uniform(0.0, 2.0),
+        "offl": rng.uniform(-1.0, 1.0),
     }
 
 
@@ -53,13 +65,20 @@ def random_robot_doc(rng: np.random.Generator, n: int, prismatic: tuple[int, ...
     the given joints prismatic, random base and tool and a tilted gravity."""
     joints = []
     for j in range(n):
-        joints.append({
-            "name": f"j{j + 1}",
-            "mdh": {"sigma": int(j in prismatic), "alpha": rng.uniform(-3, 3), "d": rng.uniform(-0.3, 0.3),
-                    "theta_offset": rng.uniform(-3, 3), "r": rng.uniform(-0.3, 0.3)},
-            "parameters": random_link(rng),
-            "limits": {"q_min": -3.0, "q_max": 3.0, "qd_max": 3.0, "tau_max": 200.0},
-        })
+        joints.append(
+            {
+                "name": f"j{j + 1}",
+                "mdh": {
+                    "sigma": int(j in prismatic),
+                    "alpha": rng.uniform(-3, 3),
+                    "d": rng.uniform(-0.3, 0.3),
+                    "theta_offset": rng.uniform(-3, 3),
+                    "r": rng.uniform(-0.3, 0.3),
+                },
+                "parameters": random_link(rng),
+                "limits": {"q_min": -3.0, "q_max": 3.0, "qd_max": 3.0, "tau_max": 200.0},
+            }
+        )
     return {
         "name": f"random{n}",
         "gravity": [rng.uniform(-1, 1), rng.uniform(-1, 1), -9.81],

@@ -31,8 +31,9 @@ def truth_robot(apriori: lwrsim.Robot, seed: int = 7) -> lwrsim.Robot:
     return apriori.with_parameters(chi.ravel())
 
 
-def slow_motion(robot: lwrsim.Robot, seed: int = 11, period: float = 12.5, harmonics: int = 3,
-                speed: float = 0.5) -> FourierTrajectory:
+def slow_motion(
+    robot: lwrsim.Robot, seed: int = 11, period: float = 12.5, harmonics: int = 3, speed: float = 0.5
+) -> FourierTrajectory:
     """A periodic motion like the real recording's: each joint's fundamental
     with smaller harmonics, peak speed `speed` rad/s, positions inside the
     limits (the middle 70 % of each range)."""

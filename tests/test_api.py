@@ -18,8 +18,12 @@ import lwrsim
 import lwrsim.plants
 
 API = (Path(__file__).parent.parent / "docs" / "api.md").read_text(encoding="utf-8")
-NAMESPACES = {"lwrsim": lwrsim, "lwrsim.blocks": lwrsim.blocks, "lwrsim.study": lwrsim.study,
-              "lwrsim.plants": lwrsim.plants}
+NAMESPACES = {
+    "lwrsim": lwrsim,
+    "lwrsim.blocks": lwrsim.blocks,
+    "lwrsim.study": lwrsim.study,
+    "lwrsim.plants": lwrsim.plants,
+}
 
 
 def documented(section: str) -> list[str]:
@@ -40,7 +44,8 @@ def test_every_public_name_is_documented_and_nothing_else(name):
     assert len(docs) == len(set(docs)), f"docs/api.md lists a name of {name} twice"
     assert sorted(module.__all__) == sorted(docs), (
         f"{name}.__all__ and docs/api.md differ: only in __all__ {sorted(set(module.__all__) - set(docs))}, "
-        f"only in the docs {sorted(set(docs) - set(module.__all__))}")
+        f"only in the docs {sorted(set(docs) - set(module.__all__))}"
+    )
     for n in module.__all__:
         getattr(module, n)  # every listed name resolves (the lazy ones too)
 
@@ -48,9 +53,14 @@ def test_every_public_name_is_documented_and_nothing_else(name):
 @pytest.mark.parametrize("name", NAMESPACES)
 def test_nothing_public_outside_all(name):
     module = NAMESPACES[name]
-    public = {n for n in dir(module) if not n.startswith("_")
-              and not isinstance(getattr(module, n), (types.ModuleType, __future__._Feature))}
-    assert public <= set(module.__all__), f"{name} has public names not in __all__: {sorted(public - set(module.__all__))}"
+    public = {
+        n
+        for n in dir(module)
+        if not n.startswith("_") and not isinstance(getattr(module, n), (types.ModuleType, __future__._Feature))
+    }
+    assert public <= set(module.__all__), (
+        f"{name} has public names not in __all__: {sorted(public - set(module.__all__))}"
+    )
 
 
 def test_no_function_shadows_a_module():
@@ -63,8 +73,14 @@ def test_no_function_shadows_a_module():
             assert not (pkg / f"{name}.py").exists() and not (pkg / name).is_dir(), name
 
 
-@pytest.mark.parametrize("old,new", [(r.split("`")[1], r.split("`")[3]) for r in API.split("<!-- api: deprecated -->")[1]
-                                     .splitlines()[3:] if r.startswith("| `")])
+@pytest.mark.parametrize(
+    "old,new",
+    [
+        (r.split("`")[1], r.split("`")[3])
+        for r in API.split("<!-- api: deprecated -->")[1].splitlines()[3:]
+        if r.startswith("| `")
+    ],
+)
 def test_old_spellings_warn_with_the_new_name(old, new):
     name = old.split(".", 1)[1]
     with pytest.warns(DeprecationWarning, match=re.escape(new)):
@@ -78,8 +94,10 @@ def test_import_sets_nothing_but_the_documented_gl(monkeypatch):
     import subprocess
     import sys
 
-    code = ("import os, json; before = dict(os.environ); import lwrsim; "
-            "print(json.dumps(sorted(k for k in set(os.environ) | set(before) if os.environ.get(k) != before.get(k))))")
+    code = (
+        "import os, json; before = dict(os.environ); import lwrsim; "
+        "print(json.dumps(sorted(k for k in set(os.environ) | set(before) if os.environ.get(k) != before.get(k))))"
+    )
     env = {k: v for k, v in __import__("os").environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL")}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
     assert set(eval(out)) <= {"MUJOCO_GL", "PYOPENGL_PLATFORM"}
@@ -87,7 +105,7 @@ def test_import_sets_nothing_but_the_documented_gl(monkeypatch):
 
 def test_the_blocks_example_runs_and_matches_a_run():
     doc = lwrsim.blocks.__doc__
-    code = textwrap.dedent(doc[doc.index("    import numpy"):doc.index("`MujocoPlant`")])
+    code = textwrap.dedent(doc[doc.index("    import numpy") : doc.index("`MujocoPlant`")])
     scope: dict = {}
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -107,8 +125,13 @@ def test_result_signals_are_typed_attributes():
         _ = result.x_d  # a joint run has no tool pose
 
 
-@pytest.mark.parametrize("old,new,args", [("fk", "dgm", ["0", "30", "0", "-60", "0", "45", "0", "--deg"]),
-                                          ("ik", "igm", ["0.5", "0", "0.3", "180", "15", "180", "--deg"])])
+@pytest.mark.parametrize(
+    "old,new,args",
+    [
+        ("fk", "dgm", ["0", "30", "0", "-60", "0", "45", "0", "--deg"]),
+        ("ik", "igm", ["0.5", "0", "0.3", "180", "15", "180", "--deg"]),
+    ],
+)
 def test_old_command_names_warn_and_give_the_same_answer(capsys, old, new, args):
     from lwrsim.cli import main
 
@@ -131,6 +154,7 @@ def test_igm_without_a_seed_starts_where_the_command_does():
 
 # --- one vocabulary: docs/naming.md ------------------------------------------------------------
 
+
 def _renamed_rows():
     from lwrsim.scenario.vocabulary import RENAMED
 
@@ -143,9 +167,13 @@ def test_every_renamed_field_is_in_the_naming_table(section, old, new):
     assert f"{old}" in naming and all(n.split("_deg")[0] in naming for n in new), (old, new)
 
 
-@pytest.mark.parametrize("old,new,value", [
-    ("kv_deg_s", "qd_max_deg_s", 45.0), ("ka_deg_s2", "qdd_max_deg_s2", 200.0),
-])
+@pytest.mark.parametrize(
+    "old,new,value",
+    [
+        ("kv_deg_s", "qd_max_deg_s", 45.0),
+        ("ka_deg_s2", "qdd_max_deg_s2", 200.0),
+    ],
+)
 def test_an_old_joint_reference_field_warns_and_reads_as_the_new_one(old, new, value):
     base = lwrsim.Scenario.load("validate").resolved
     import copy
@@ -170,8 +198,14 @@ def test_old_cartesian_fields_warn_and_run_the_same():
     base = lwrsim.Scenario.load("cartesian").resolved
     doc = copy.deepcopy(base)
     ref = doc["reference"]
-    for old, new in (("kv_linear", "v_max"), ("ka_linear", "a_max"), ("kv_angular", "w_max"), ("ka_angular", "wd_max"),
-                     ("joint_kv", "joint_qd_max"), ("joint_ka", "joint_qdd_max")):
+    for old, new in (
+        ("kv_linear", "v_max"),
+        ("ka_linear", "a_max"),
+        ("kv_angular", "w_max"),
+        ("ka_angular", "wd_max"),
+        ("joint_kv", "joint_qd_max"),
+        ("joint_ka", "joint_qdd_max"),
+    ):
         ref[old] = ref.pop(new)
     tol = ref.pop("igm_position_tolerance")
     ref.pop("igm_orientation_tolerance")
@@ -179,8 +213,11 @@ def test_old_cartesian_fields_warn_and_run_the_same():
     with pytest.warns(FutureWarning) as record:
         sc = lwrsim.Scenario.from_dict(doc, source="old.toml")
     said = " ".join(str(w.message) for w in record)
-    assert "'reference.igm_tolerance' is now 'reference.igm_position_tolerance' and " \
-           "'reference.igm_orientation_tolerance'" in said and "'reference.kv_linear' is now 'reference.v_max'" in said
+    assert (
+        "'reference.igm_tolerance' is now 'reference.igm_position_tolerance' and 'reference.igm_orientation_tolerance'"
+        in said
+        and "'reference.kv_linear' is now 'reference.v_max'" in said
+    )
     assert sc.resolved["reference"] == lwrsim.Scenario.load("cartesian").resolved["reference"]
 
 

@@ -54,7 +54,9 @@ def planar_2r(gravity):
         "parameters": random_link(rng),
         "limits": {"q_min": -3.0, "q_max": 3.0, "qd_max": 3.0, "tau_max": 100.0},
     }
-    return lwrsim.Robot.from_dict({"name": "planar", "gravity": gravity, "joints": [joint("q1", 0.0), joint("q2", 0.5)]})
+    return lwrsim.Robot.from_dict(
+        {"name": "planar", "gravity": gravity, "joints": [joint("q1", 0.0), joint("q2", 0.5)]}
+    )
 
 
 @pytest.mark.parametrize(

@@ -87,8 +87,12 @@ def test_model_draws_equal_the_same_model_built_by_hand():
             for p in ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M"):
                 chi[j, lwrsim.PARAM_NAMES.index(p)] *= draw[f"model.inertia_scale{j + 1}"]
         ctc = build_controller(sc, robot)
-        ctc = _core.ComputedTorque(robot.with_parameters(chi.ravel(), check_consistency=False), ctc.kp, ctc.kv,
-                                   friction=sc["controller"]["friction"])
+        ctc = _core.ComputedTorque(
+            robot.with_parameters(chi.ravel(), check_consistency=False),
+            ctc.kp,
+            ctc.kv,
+            friction=sc["controller"]["friction"],
+        )
         log = _core.simulate(build_reference(sc, robot), ctc, build_plant(sc, robot), 1e-3, 1.5, delay_samples=1)
         summary = summarize({k: np.asarray(a) for k, a in log.items()}, robot, 1.0)
         assert_row_is_run(b.table.iloc[i], summary, robot)
@@ -103,8 +107,9 @@ def test_seeds_reproduce_bit_for_bit():
     assert a == lwrsim.study.monte_carlo(4, 11, params)
     assert a != lwrsim.study.monte_carlo(4, 12, params)
     ta = lwrsim.batch("joint", [{**x, **SHORT} for x in a], plant="analytic").table
-    tb = lwrsim.batch("joint", [{**x, **SHORT} for x in lwrsim.study.monte_carlo(4, 11, params)], plant="analytic",
-                      workers=1).table
+    tb = lwrsim.batch(
+        "joint", [{**x, **SHORT} for x in lwrsim.study.monte_carlo(4, 11, params)], plant="analytic", workers=1
+    ).table
     pd.testing.assert_frame_equal(ta, tb, check_exact=True)
 
 
@@ -145,16 +150,19 @@ def test_failures_are_rows_and_the_others_go_on():
     assert_row_is_run(b.table.iloc[3], r.summary, r.robot)
 
 
-@pytest.mark.parametrize("variations, match", [
-    ([{"controller.omegaa": 20.0}], r"variation 0: .*controller.omegaa.*unknown field"),
-    ([{"controller.omega": "fast"}], r"variation 0: .*controller.omega.*expected a finite number"),
-    ([{"omega": 20.0}], r"key 'omega': expected section.field"),
-    ([{"model.QQ3": 1.0}], r"key 'model.QQ3': unknown parameter 'QQ'"),
-    ([{"model.M9": 1.0}], r"joint 9 is not one of 1..7"),
-    ([{"model.M3": "heavy"}], r"key 'model.M3': expected a finite number"),
-    ({"controller.omega": 20.0}, r"expected a list of dicts"),
-    ([], r"no runs"),
-])
+@pytest.mark.parametrize(
+    "variations, match",
+    [
+        ([{"controller.omegaa": 20.0}], r"variation 0: .*controller.omegaa.*unknown field"),
+        ([{"controller.omega": "fast"}], r"variation 0: .*controller.omega.*expected a finite number"),
+        ([{"omega": 20.0}], r"key 'omega': expected section.field"),
+        ([{"model.QQ3": 1.0}], r"key 'model.QQ3': unknown parameter 'QQ'"),
+        ([{"model.M9": 1.0}], r"joint 9 is not one of 1..7"),
+        ([{"model.M3": "heavy"}], r"key 'model.M3': expected a finite number"),
+        ({"controller.omega": 20.0}, r"expected a list of dicts"),
+        ([], r"no runs"),
+    ],
+)
 def test_bad_variations_are_refused_before_any_run(variations, match):
     with pytest.raises(BatchError, match=match):
         lwrsim.batch("joint", variations, plant="analytic")
@@ -162,13 +170,17 @@ def test_bad_variations_are_refused_before_any_run(variations, match):
 
 def test_limits_are_refused_naming_the_key_and_limit(monkeypatch):
     with pytest.raises(BatchError, match=r"1000000000 runs, more than the limit of 1000000"):
-        lwrsim.study.grid(controller__omega=range(1000), timing__delay_samples=range(1000), controller__zeta=range(1000))
+        lwrsim.study.grid(
+            controller__omega=range(1000), timing__delay_samples=range(1000), controller__zeta=range(1000)
+        )
     with pytest.raises(BatchError, match=r"keep: expected 'summary'"):
         lwrsim.batch("joint", [{}], keep="everything")
     from lwrsim.study import batches as B
 
     monkeypatch.setattr(B, "_memory_limit", lambda: 10 << 20)
-    with pytest.raises(BatchError, match=r"keep='log': the logs of 40 runs would take .* GiB, more than the limit of 0.01 GiB"):
+    with pytest.raises(
+        BatchError, match=r"keep='log': the logs of 40 runs would take .* GiB, more than the limit of 0.01 GiB"
+    ):
         lwrsim.batch("joint", [{}] * 40, plant="analytic", keep="log")
 
 
@@ -191,13 +203,17 @@ seed = 2
 
 
 def sweep(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", "sweep", *map(str, args)], capture_output=True,
-                          text=True, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", "sweep", *map(str, args)], capture_output=True, text=True, **kw
+    )
 
 
 def test_sweep_writes_the_study_directory(tmp_path):
-    pytest.importorskip("pyarrow", reason="pyarrow (the parquet extra: pip install 'lwrsim[parquet]') is not "
-                        "installed: table.parquet is not written, so this test of it is skipped")
+    pytest.importorskip(
+        "pyarrow",
+        reason="pyarrow (the parquet extra: pip install 'lwrsim[parquet]') is not "
+        "installed: table.parquet is not written, so this test of it is skipped",
+    )
     from matplotlib.image import imread
 
     path = tmp_path / "small.toml"
@@ -213,8 +229,13 @@ def test_sweep_writes_the_study_directory(tmp_path):
     assert list(csv["controller.omega"]) == [40.0] * 3 + [80.0] * 3
     # The same draws at each grid point (seeded), and each row is the single run's.
     assert list(csv["controller.zeta"][:3]) == list(csv["controller.zeta"][3:])
-    r = lwrsim.run("joint", plant="analytic", timing__duration=1.0, controller__omega=40.0,
-                   controller__zeta=float(pq["controller.zeta"][1]))
+    r = lwrsim.run(
+        "joint",
+        plant="analytic",
+        timing__duration=1.0,
+        controller__omega=40.0,
+        controller__zeta=float(pq["controller.zeta"][1]),
+    )
     assert_row_is_run(pq.iloc[1], r.summary, r.robot)
     # Per-run directories only where asked: run 1, with the run's own files.
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["00001"]
@@ -239,8 +260,11 @@ def test_sweep_without_pyarrow_writes_the_csv_and_says_so_once(tmp_path, monkeyp
     monkeypatch.setitem(sys.modules, "pyarrow", None)
     assert not parquet_available()
     path = tmp_path / "small.toml"
-    path.write_text(STUDY.replace("run_dirs = [1]", "run_dirs = []").replace("n = 3", "n = 1")
-                    .replace('"output.dpi" = 40', '"output.figures" = false'))
+    path.write_text(
+        STUDY.replace("run_dirs = [1]", "run_dirs = []")
+        .replace("n = 3", "n = 1")
+        .replace('"output.dpi" = 40', '"output.figures" = false')
+    )
     out = tmp_path / "out"
     assert cli.main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
     printed = capsys.readouterr().out
@@ -266,12 +290,19 @@ def test_sweep_bad_study_is_an_error(tmp_path):
 def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     path = tmp_path / "long.toml"
     # 6000 runs of 2 s with model draws (one scenario check for all): far longer than the wait.
-    path.write_text(STUDY.replace("n = 3", "n = 3000").replace("run_dirs = [1]", "")
-                    .replace('"controller.zeta" = { uniform = [0.8, 1.2] }', "model = { link_scale = [0.9, 1.1] }")
-                    .replace('"timing.duration" = 1.0', '"timing.duration" = 2.0'))
+    path.write_text(
+        STUDY.replace("n = 3", "n = 3000")
+        .replace("run_dirs = [1]", "")
+        .replace('"controller.zeta" = { uniform = [0.8, 1.2] }', "model = { link_scale = [0.9, 1.1] }")
+        .replace('"timing.duration" = 1.0', '"timing.duration" = 2.0')
+    )
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "lwrsim.cli", "sweep", str(path), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "lwrsim.cli", "sweep", str(path), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # The import and the checks come first; the command says when the runs start.
     seen = []
     while proc.poll() is None and len(seen) < 50:

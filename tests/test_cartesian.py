@@ -37,8 +37,9 @@ def test_law_boundaries_and_limit_touched():
     amax = np.abs(s["a"]).max(axis=0)
     assert np.all(vmax <= KV[:3] * (1 + 1e-9)) and np.all(amax <= KA[:3] * (1 + 1e-9))
     thd = np.gradient(s["x"][:, 3:], s["t"], axis=0)
-    ratio = max((np.abs(s["v"]).max(axis=0) / KV[:3]).max(), (np.abs(thd).max(axis=0) / KV[3:]).max(),
-                (amax / KA[:3]).max())
+    ratio = max(
+        (np.abs(s["v"]).max(axis=0) / KV[:3]).max(), (np.abs(thd).max(axis=0) / KV[3:]).max(), (amax / KA[:3]).max()
+    )
     assert ratio == pytest.approx(1.0, abs=1e-4)  # dense sampling resolution
 
 
@@ -86,8 +87,9 @@ def test_reference_from_the_upright_singularity_with_a_joint_approach(robot):
     x0 = robot.pose(q_out)
     x1 = x0 + np.array([0.15, -0.1, -0.05, 0.0, 0.0, 0.4])
     traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV, KA)
-    ref = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
-                                    approach_dwell=0.2)
+    ref = lwrsim.blocks.CartesianReference(
+        robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0), approach_dwell=0.2
+    )
     assert np.allclose(ref.q_start, q_out, atol=1e-8)
     ts = np.arange(0.0, ref.duration + 1e-3, 1e-3)
     out = ref.sample(ts)
@@ -97,8 +99,9 @@ def test_reference_from_the_upright_singularity_with_a_joint_approach(robot):
     k = np.searchsorted(ts, ref.cartesian_start)
     assert np.abs(q[k] - q_out).max() < 1e-8
     # evaluate(t) in increasing time gives the same as sample (duck-typed reference).
-    ref2 = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0),
-                                     approach_dwell=0.2)
+    ref2 = lwrsim.blocks.CartesianReference(
+        robot, traj, q_out, q_from=np.zeros(7), ka_joint=np.full(7, 5.0), approach_dwell=0.2
+    )
     for i in range(0, len(ts)):
         qi, qdi, qddi = ref2.evaluate(ts[i])
     assert np.allclose(qi, q[-1], atol=1e-12) and np.allclose(qdi, out["qd"][-1], atol=1e-12)
@@ -131,8 +134,15 @@ def test_closed_loop_runs_the_reference_and_reports_failures(robot):
     x0 = robot.pose(q_out)
     x1 = x0 + np.array([0.1, -0.05, 0.0, 0.0, 0.0, 0.3])
     traj = lwrsim.blocks.CartesianTrajectory([x0, x1], KV, KA, orientation="geodesic")
-    ref = lwrsim.blocks.CartesianReference(robot, traj, q_out, q_from=np.zeros(7), kv_joint=0.5 * robot.qd_max,
-                                    ka_joint=np.full(7, 2.0), approach_dwell=0.1)
+    ref = lwrsim.blocks.CartesianReference(
+        robot,
+        traj,
+        q_out,
+        q_from=np.zeros(7),
+        kv_joint=0.5 * robot.qd_max,
+        ka_joint=np.full(7, 2.0),
+        approach_dwell=0.1,
+    )
     ctc = _core.ComputedTorque.from_omega(robot, 2 * np.pi * 10, zeta=1.0, friction="desired")
     out = _core.simulate(ref, ctc, _core.AnalyticPlant(robot), 1e-3, ref.duration + 0.1)
     np.testing.assert_allclose(out["q_d"], ref.sample(out["t"])["q"], atol=1e-12)
@@ -145,7 +155,9 @@ def test_closed_loop_runs_the_reference_and_reports_failures(robot):
     narrow = lwrsim.Robot.from_dict(_narrowed(robot))
     far = robot.pose(np.array([0.0, 0.9, 0.0, -1.5, 0.0, 0.5, 0.0]))
     start = np.array([0.0, 0.2, 0.0, -0.2, 0.0, 0.2, 0.0])
-    bad = lwrsim.blocks.CartesianReference(narrow, lwrsim.blocks.CartesianTrajectory([narrow.pose(start), far], KV, KA), start)
+    bad = lwrsim.blocks.CartesianReference(
+        narrow, lwrsim.blocks.CartesianTrajectory([narrow.pose(start), far], KV, KA), start
+    )
     ctc = _core.ComputedTorque.from_omega(narrow, 2 * np.pi * 10, zeta=1.0, friction="desired")
     with pytest.raises(_core.SimulationError, match=r"t = [0-9.]+ s.*IGM failed for pose"):
         _core.simulate(bad, ctc, _core.AnalyticPlant(narrow), 1e-3, bad.duration)

@@ -55,8 +55,9 @@ def _rows(tmp_path_factory) -> dict[str, tuple[dict, dict]]:
     d["payload"] = {"mass": 2.5, "com": [0.0, 0.0, 0.05], "in_model": False}
     rows["payload"] = (d, {})
     d = _doc("joint")
-    d["external_wrench"] = [{"link": "tool", "force": [0.0, 25.0, 0.0], "profile": "ramp", "t_start": 0.1,
-                             "t_end": 0.3}]
+    d["external_wrench"] = [
+        {"link": "tool", "force": [0.0, 25.0, 0.0], "profile": "ramp", "t_start": 0.1, "t_end": 0.3}
+    ]
     rows["external_wrench"] = (d, {})
     d = _doc("joint")
     d["model_error"] = {"scale": 1.1}
@@ -81,8 +82,12 @@ def _rows(tmp_path_factory) -> dict[str, tuple[dict, dict]]:
     mid = (panda.q_min + panda.q_max) / 2
     d = _doc("joint")
     d["robot"] = {"name": str(urdf)}
-    d["reference"] = {"type": "joint", "points": [mid.tolist(), (mid + 0.1).tolist()], "qd_max": [0.5] * 7,
-                      "qdd_max": [1.0] * 7}
+    d["reference"] = {
+        "type": "joint",
+        "points": [mid.tolist(), (mid + 0.1).tolist()],
+        "qd_max": [0.5] * 7,
+        "qdd_max": [1.0] * 7,
+    }
     d["controller"] = {"type": "computed_torque", "omega": 30.0, "zeta": 1.0}
     rows["urdf"] = (d, {})
     (base / "ctl.py").write_text(CONTROLLER)
@@ -110,8 +115,19 @@ def matrix(tmp_path_factory):
     return out
 
 
-ROWS = ["sensors", "payload", "external_wrench", "model_error", "plant_robot_with_payload", "delay", "cartesian",
-        "fourier", "urdf", "python_controller", "mujoco_payload_wrench"]
+ROWS = [
+    "sensors",
+    "payload",
+    "external_wrench",
+    "model_error",
+    "plant_robot_with_payload",
+    "delay",
+    "cartesian",
+    "fourier",
+    "urdf",
+    "python_controller",
+    "mujoco_payload_wrench",
+]
 
 
 def assert_same_figures(row, summary, robot):
@@ -156,9 +172,15 @@ def test_batch_ray(matrix, ray_session, row):
 def test_sweep(matrix, tmp_path, row):
     path, variation, single = matrix[row]
     study = tmp_path / "study.toml"
-    study.write_text(tomli_w.dumps({"name": f"m_{row}", "scenario": str(path),
-                                    "variations": [variation or {"timing.delay_samples":
-                                                                 single.scenario["timing"]["delay_samples"]}]}))
+    study.write_text(
+        tomli_w.dumps(
+            {
+                "name": f"m_{row}",
+                "scenario": str(path),
+                "variations": [variation or {"timing.delay_samples": single.scenario["timing"]["delay_samples"]}],
+            }
+        )
+    )
     assert main(["sweep", str(study), "--out", str(tmp_path / "s")]) == 0
     table = pd.read_csv(tmp_path / "s" / "table.csv")
     assert_same_figures(table.iloc[0], single.summary, single.robot)
@@ -230,8 +252,7 @@ def test_per_run_python_controllers(matrix):
             return self.kp * (ref.q - m.q) + 0.1 * self.kp * (ref.qd - m.qd)
 
     gains = [200.0, 400.0]
-    b = lwrsim.batch(path, [{"sensors.seed": 1}, {"sensors.seed": 2}],
-                     controller_factory=lambda i, v: Gain(gains[i]))
+    b = lwrsim.batch(path, [{"sensors.seed": 1}, {"sensors.seed": 2}], controller_factory=lambda i, v: Gain(gains[i]))
     for i, kp in enumerate(gains):
         single = lwrsim.run(path, controller=Gain(kp), sensors__seed=i + 1)
         assert_same_figures(b.table.iloc[i], single.summary, single.robot)
@@ -255,8 +276,9 @@ def test_a_vectorised_policy_is_the_same_law_run_per_run(matrix):
     variations = [{"sensors.seed": s, "timing.duration": 0.3 + 0.1 * s} for s in range(4)]
     b = lwrsim.batch(path, variations, policy=_policy, keep="log")
     for i, v in enumerate(variations):
-        single = lwrsim.run(path, controller=_pd, sensors__seed=v["sensors.seed"],
-                            timing__duration=v["timing.duration"])
+        single = lwrsim.run(
+            path, controller=_pd, sensors__seed=v["sensors.seed"], timing__duration=v["timing.duration"]
+        )
         assert_same_figures(b.table.iloc[i], single.summary, single.robot)
         np.testing.assert_array_equal(b.result(i).arrays["q"], single.arrays["q"])
 
@@ -289,11 +311,14 @@ def test_a_policy_raising_or_misshapen_is_each_runs_failure(matrix):
     assert b.table["status"][0] == "failed" and "no policy today" in b.table["message"][0]
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"plant": "mujoco"}, "need the analytic plant"),
-    ({"backend": "ray"}, "backend='ray' cuts a study"),
-    ({"controller": _pd}, "without controller"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"plant": "mujoco"}, "need the analytic plant"),
+        ({"backend": "ray"}, "backend='ray' cuts a study"),
+        ({"controller": _pd}, "without controller"),
+    ],
+)
 def test_a_policy_is_refused_by_name_where_it_cannot_go(matrix, kwargs, match):
     path, _, _ = matrix["delay"]
     with pytest.raises(lwrsim.BatchError, match=match):

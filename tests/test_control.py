@@ -67,8 +67,9 @@ def test_computed_torque_error_law():
     traj = _core.JointTrajectory(pts, np.ones(7), np.full(7, 2.0))
     e0 = np.array([0.02, -0.01, 0.015, 0.01, -0.02, 0.01, 0.03])
     ed0 = np.array([0.0, 0.1, -0.05, 0.0, 0.05, 0.0, -0.1])
-    out = _core.simulate(traj, ctc, _core.AnalyticPlant(robot, integrator="rk4"), 2e-4, 0.4,
-                         delay_samples=0, q0=pts[0] - e0, qd0=-ed0)
+    out = _core.simulate(
+        traj, ctc, _core.AnalyticPlant(robot, integrator="rk4"), 2e-4, 0.4, delay_samples=0, q0=pts[0] - e0, qd0=-ed0
+    )
     t = out["t"][:, None]
     want = (e0 + (ed0 + omega * e0) * t) * np.exp(-omega * t)
     assert np.abs(out["e"] - want).max() < 2e-4

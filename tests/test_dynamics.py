@@ -145,7 +145,13 @@ def test_friction_and_offsets_closed_form(robots):
             motor, link = robot.idm(q, qd, qdd), robot.idm(q, qd, qdd, side="link")
             base = rigid.idm(q, qd, qdd, side="link")
             s = np.sign(qd)
-            dm = p[:, IDX["Ia"]] * qdd + p[:, IDX["Fvm"]] * qd + p[:, IDX["Fcm"]] * s + p[:, IDX["offm"]] - p[:, IDX["offl"]]
+            dm = (
+                p[:, IDX["Ia"]] * qdd
+                + p[:, IDX["Fvm"]] * qd
+                + p[:, IDX["Fcm"]] * s
+                + p[:, IDX["offm"]]
+                - p[:, IDX["offl"]]
+            )
             dl = p[:, IDX["Fvl"]] * qd + p[:, IDX["Fcl"]] * s + p[:, IDX["offl"]]
             close(motor - link, dm, rtol=1e-12, floor=np.abs(motor).max())
             close(link - base, dl, rtol=1e-12, floor=np.abs(link).max())

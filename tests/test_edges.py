@@ -51,18 +51,21 @@ def refused(capsys, *argv, says=()) -> str:
 # --- 2, 3, 4: sizes and counts, checked before allocation ----------------------------
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["run", "cartesian", "--plant", "analytic", "--set", "timing.ts=1e-7"], ["timing.ts = 1e-7", "limit"]),
-    (["reference", "joint", "--set", "timing.ts=1e-12"], ["timing.ts = 1e-12", "limit"]),
-    (["run", "joint", "--set", "plant.substeps=100000000"], ["plant.substeps", "<= 1000"]),
-    (["run", "joint", "--set", "plant.substeps=99999999999999999999"], ["plant.substeps", "<= 1000"]),
-    (["run", "joint", "--set", "timing.delay_samples=5000"], ["timing.delay_samples", "<= 250"]),
-    (["run", "joint", "--set", "output.dpi=100000"], ["output.dpi", "<= 600"]),
-    (["run", "joint", "--set", "timing.duration=1e300"], ["timing.duration", "limit"]),
-    (["run", "joint", "--set", "reference.qd_max_deg_s=1e-300"], ["timing.duration", "limit"]),
-    (["run", "joint", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
-    (["run", "cartesian", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["run", "cartesian", "--plant", "analytic", "--set", "timing.ts=1e-7"], ["timing.ts = 1e-7", "limit"]),
+        (["reference", "joint", "--set", "timing.ts=1e-12"], ["timing.ts = 1e-12", "limit"]),
+        (["run", "joint", "--set", "plant.substeps=100000000"], ["plant.substeps", "<= 1000"]),
+        (["run", "joint", "--set", "plant.substeps=99999999999999999999"], ["plant.substeps", "<= 1000"]),
+        (["run", "joint", "--set", "timing.delay_samples=5000"], ["timing.delay_samples", "<= 250"]),
+        (["run", "joint", "--set", "output.dpi=100000"], ["output.dpi", "<= 600"]),
+        (["run", "joint", "--set", "timing.duration=1e300"], ["timing.duration", "limit"]),
+        (["run", "joint", "--set", "reference.qd_max_deg_s=1e-300"], ["timing.duration", "limit"]),
+        (["run", "joint", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
+        (["run", "cartesian", "--set", "reference.dwell=1e300"], ["timing.duration", "limit"]),
+    ],
+)
 def test_sizes_are_refused_before_anything_runs(capsys, tmp_path, argv, says):
     refused(capsys, *argv, "--out", str(tmp_path / "out"), says=says)
     assert not (tmp_path / "out").exists()
@@ -105,8 +108,12 @@ def test_a_scenario_name_is_a_name(name, tmp_path, capsys, monkeypatch):
     # From a file, through the command line: refused, and nothing written anywhere.
     monkeypatch.chdir(tmp_path)
     path = tmp_path / "s.toml"
-    path.write_text(Path(lwrsim.__file__).parent.joinpath("data/scenarios/joint.toml").read_text()
-                    .replace('name = "joint"', f'name = "{name}"'.replace("\\", "\\\\").replace("\0", "\\u0000")))
+    path.write_text(
+        Path(lwrsim.__file__)
+        .parent.joinpath("data/scenarios/joint.toml")
+        .read_text()
+        .replace('name = "joint"', f'name = "{name}"'.replace("\\", "\\\\").replace("\0", "\\u0000"))
+    )
     refused(capsys, "run", str(path), *QUICK, says=["field 'name'"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
 
@@ -137,14 +144,21 @@ def test_output_is_refused_before_the_run(capsys, tmp_path):
 def test_a_run_that_fails_leaves_no_folders_behind(tmp_path):
     """The output's parent folders are made when the writing starts, not before the
     run: a run that stops on the way (here: its controller fails) leaves nothing."""
+
     def fails(t, m, ref):
         if t > 0.1:
             raise RuntimeError("the controller gave up")
         return np.zeros(7)
 
     with pytest.raises(RuntimeError, match="gave up"):
-        lwrsim.run("joint", plant="analytic", controller=fails, out=tmp_path / "runs" / "deep" / "r",
-                   timing__duration=0.3, output__figures=False)
+        lwrsim.run(
+            "joint",
+            plant="analytic",
+            controller=fails,
+            out=tmp_path / "runs" / "deep" / "r",
+            timing__duration=0.3,
+            output__figures=False,
+        )
     assert list(tmp_path.iterdir()) == []
 
 
@@ -193,7 +207,7 @@ def test_a_killed_writer_never_leaves_a_complete_looking_directory(tmp_path):
     code = textwrap.dedent(f"""
         import sys, time
         from lwrsim.output.writer import output_directory
-        with output_directory({str(tmp_path / 'r')!r}, "run") as d:
+        with output_directory({str(tmp_path / "r")!r}, "run") as d:
             (d / "summary.json").write_text("{{}}")
             print("writing", flush=True)
             time.sleep(60)
@@ -210,15 +224,33 @@ def _start_long_run(tmp_path: Path) -> subprocess.Popen:
     """A run of 2e6 samples (a few seconds), started and past its announcement line."""
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     p = subprocess.Popen(
-        [sys.executable, "-m", "lwrsim", "run", "joint", "--plant", "analytic", "--no-figures", "--set",
-         "timing.duration=2000", "--out", str(tmp_path / "long")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+        [
+            sys.executable,
+            "-m",
+            "lwrsim",
+            "run",
+            "joint",
+            "--plant",
+            "analytic",
+            "--no-figures",
+            "--set",
+            "timing.duration=2000",
+            "--out",
+            str(tmp_path / "long"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+    )
     assert "2000001 samples" in p.stderr.readline()  # written just before the loop starts
     return p
 
 
-@pytest.mark.parametrize("sig, status, line", [(signal.SIGINT, 130, "lwrsim: interrupted\n"),
-                                               (signal.SIGTERM, 128 + signal.SIGTERM, "")])
+@pytest.mark.parametrize(
+    "sig, status, line", [(signal.SIGINT, 130, "lwrsim: interrupted\n"), (signal.SIGTERM, 128 + signal.SIGTERM, "")]
+)
 def test_an_interrupted_run_stops_with_one_line_and_writes_nothing(tmp_path, sig, status, line):
     p = _start_long_run(tmp_path)
     p.send_signal(sig)
@@ -231,9 +263,17 @@ def test_an_interrupted_run_stops_with_one_line_and_writes_nothing(tmp_path, sig
 # --- 7: every error a user can cause is one line, exit 2 --------------------------------
 
 
-@pytest.mark.parametrize("exc", [FileExistsError(17, "File exists", "x"), NotADirectoryError(20, "Not a directory"),
-                                 PermissionError(13, "Permission denied", "/x"), OSError(36, "File name too long"),
-                                 _core.SimulationError("diverged"), lwrsim.ScenarioError("bad")])
+@pytest.mark.parametrize(
+    "exc",
+    [
+        FileExistsError(17, "File exists", "x"),
+        NotADirectoryError(20, "Not a directory"),
+        PermissionError(13, "Permission denied", "/x"),
+        OSError(36, "File name too long"),
+        _core.SimulationError("diverged"),
+        lwrsim.ScenarioError("bad"),
+    ],
+)
 def test_the_error_boundary(capsys, monkeypatch, exc):
     def boom(args):
         raise exc
@@ -242,8 +282,16 @@ def test_the_error_boundary(capsys, monkeypatch, exc):
     refused(capsys, "list")
 
 
-@pytest.mark.parametrize("exc", [OverflowError("int too big to convert"), MemoryError(), RecursionError("deep"),
-                                 np.linalg.LinAlgError("Eigenvalues did not converge"), ValueError("plain")])
+@pytest.mark.parametrize(
+    "exc",
+    [
+        OverflowError("int too big to convert"),
+        MemoryError(),
+        RecursionError("deep"),
+        np.linalg.LinAlgError("Eigenvalues did not converge"),
+        ValueError("plain"),
+    ],
+)
 def test_anything_else_at_the_boundary_is_a_bug(capsys, monkeypatch, exc):
     """Every size is bounded and every input checked before use, so these reach
     the boundary only through a bug: reported as one (lwrsim.errors.USER_ERRORS)."""
@@ -273,14 +321,17 @@ def _robot_with(tmp_path: Path, old: str, new: str) -> Path:
     return p
 
 
-@pytest.mark.parametrize("old, new, says", [
-    ("M = 4.1948152162", "M = 1e-300", "parameters.M"),
-    ("r = 0.4", "r = 1e300", "mdh.r"),
-    ("d = 0.0", "d = 2.7e11", "mdh.d"),
-    ("XX = 0.0160015908", "XX = 1e200", "parameters.XX"),
-    ('name = "kuka_lwr4"', 'name = "deep"\nx = ' + "[" * 100_000 + "]" * 100_000, "nested too deeply"),
-    ("gravity = [0.0, 0.0, -9.81]", "gravity = [" + "1.0, " * 1_000_000 + "]", "gravity"),
-])
+@pytest.mark.parametrize(
+    "old, new, says",
+    [
+        ("M = 4.1948152162", "M = 1e-300", "parameters.M"),
+        ("r = 0.4", "r = 1e300", "mdh.r"),
+        ("d = 0.0", "d = 2.7e11", "mdh.d"),
+        ("XX = 0.0160015908", "XX = 1e200", "parameters.XX"),
+        ('name = "kuka_lwr4"', 'name = "deep"\nx = ' + "[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ("gravity = [0.0, 0.0, -9.81]", "gravity = [" + "1.0, " * 1_000_000 + "]", "gravity"),
+    ],
+)
 def test_robot_files_out_of_physical_bounds(capsys, tmp_path, old, new, says):
     err = refused(capsys, "robot", str(_robot_with(tmp_path, old, new)), says=[says])
     assert len(err) < 600  # a message quotes the input briefly
@@ -315,9 +366,13 @@ def test_complex_input_is_refused_not_truncated():
     """numpy would cast a complex array to its real part with only a warning."""
     r = lwrsim.Robot.load()
     z = np.zeros(7)
-    for call in (lambda: r.idm(z + 0j, z, z), lambda: r.inertia(z.astype(complex)),
-                 lambda: r.forward(z, z, [0, 0, 0, 0, 0, 0, 1j]), lambda: r.dgm(z + 1j),
-                 lambda: r.idm_batch(np.zeros((2, 7), complex), np.zeros((2, 7)), np.zeros((2, 7)))):
+    for call in (
+        lambda: r.idm(z + 0j, z, z),
+        lambda: r.inertia(z.astype(complex)),
+        lambda: r.forward(z, z, [0, 0, 0, 0, 0, 0, 1j]),
+        lambda: r.dgm(z + 1j),
+        lambda: r.idm_batch(np.zeros((2, 7), complex), np.zeros((2, 7)), np.zeros((2, 7))),
+    ):
         with pytest.raises(TypeError, match="real|complex"):
             call()
     assert np.array_equal(r.idm(z.astype(np.float32), [0] * 7, np.zeros(7, int)), r.idm(z, z, z))  # real dtypes convert
@@ -347,7 +402,8 @@ def test_the_resolved_scenario_reruns_from_anywhere(tmp_path, monkeypatch, capsy
     src = tmp_path / "src"
     (src / "robots").mkdir(parents=True)
     (src / "robots" / "mine.toml").write_text(ROBOT_FILE.read_text())
-    (src / "s.toml").write_text(textwrap.dedent("""
+    (src / "s.toml").write_text(
+        textwrap.dedent("""
         name = "relative"
         [robot]
         name = "robots/mine.toml"
@@ -356,9 +412,13 @@ def test_the_resolved_scenario_reruns_from_anywhere(tmp_path, monkeypatch, capsy
         qdd_max = 5.0
         [controller]
         type = "computed_torque"
-        """))
+        """)
+    )
     monkeypatch.chdir(src)
-    assert cli(capsys, "run", "s.toml", "--no-figures", "--out", str(tmp_path / "a"), "--set", "controller.omega=30")[0] == 0
+    assert (
+        cli(capsys, "run", "s.toml", "--no-figures", "--out", str(tmp_path / "a"), "--set", "controller.omega=30")[0]
+        == 0
+    )
     monkeypatch.chdir(tmp_path / "a")
     text = (tmp_path / "a" / "scenario.toml").read_text()
     assert "controller.omega = 30" in text and 'name = "robot.toml"' in text
@@ -401,8 +461,17 @@ def test_mujoco_outside_the_tested_range_is_a_named_error(monkeypatch, capsys, t
     monkeypatch.setattr(mujoco, "__version__", "9.0.0")
     with pytest.raises(mj.MujocoVersionError):
         mj.MujocoPlant(lwrsim.Robot.load())
-    refused(capsys, "run", "joint", "--set", "timing.duration=0.1", "--no-figures", "--out", str(tmp_path / "r"),
-            says=["MuJoCo 9.0.0"])
+    refused(
+        capsys,
+        "run",
+        "joint",
+        "--set",
+        "timing.duration=0.1",
+        "--no-figures",
+        "--out",
+        str(tmp_path / "r"),
+        says=["MuJoCo 9.0.0"],
+    )
     # The requirement says the same range.
     import tomllib
 
@@ -418,9 +487,10 @@ def test_a_run_on_its_torque_limit_says_so(capsys, tmp_path):
     text = ROBOT_FILE.read_text()
     i = text.rindex("tau_max = ")
     weak = tmp_path / "weak.toml"
-    weak.write_text(text[:i] + "tau_max = 3.0" + text[text.index("\n", i):])  # A7's drive: 3 N*m
-    rc, out, _ = cli(capsys, "run", "joint", "--plant", "analytic", "--set", f"robot.name={weak}",
-                     "--out", str(tmp_path / "r"))
+    weak.write_text(text[:i] + "tau_max = 3.0" + text[text.index("\n", i) :])  # A7's drive: 3 N*m
+    rc, out, _ = cli(
+        capsys, "run", "joint", "--plant", "analytic", "--set", f"robot.name={weak}", "--out", str(tmp_path / "r")
+    )
     assert rc == 0 and "WARNING: joint A7: the command is on the torque limit" in out
     import json
 
@@ -430,7 +500,7 @@ def test_a_run_on_its_torque_limit_says_so(capsys, tmp_path):
     from matplotlib.image import imread
 
     img = imread(tmp_path / "r" / "torques.png")
-    bottom = img[-int(img.shape[0] * 0.02):, :, :3]
+    bottom = img[-int(img.shape[0] * 0.02) :, :, :3]
     red = (bottom[..., 0] > 0.8) & (bottom[..., 1] < 0.3) & (bottom[..., 2] < 0.3)
     assert red.sum() > 50
 
@@ -440,8 +510,12 @@ def test_run_warnings_for_joint_limits():
 
     robot = lwrsim.Robot.load()
     n, k = robot.dof, 1000
-    arrays = {"t": np.arange(k) * 1e-3, "clipped": np.zeros((k, n), bool), "q_d": np.zeros((k, n)),
-              "q": np.zeros((k, n))}
+    arrays = {
+        "t": np.arange(k) * 1e-3,
+        "clipped": np.zeros((k, n), bool),
+        "q_d": np.zeros((k, n)),
+        "q": np.zeros((k, n)),
+    }
     assert run_warnings(arrays, robot) == []
     arrays["q_d"][500:, 5] = robot.q_max[5]
     arrays["q"][600:, 5] = robot.q_max[5] + 0.01
@@ -517,12 +591,24 @@ def test_every_mistake_of_a_scenario_file_is_reported(capsys, tmp_path):
 
 def test_a_cartesian_run_shorter_than_its_approach(capsys, tmp_path):
     # Found by the property tests: the Cartesian statistics of an empty phase.
-    rc, out, err = cli(capsys, "run", "cartesian", "--plant", "analytic", "--no-figures", "--set", "timing.duration=0.05",
-                       "--out", str(tmp_path / "r"))
+    rc, out, err = cli(
+        capsys,
+        "run",
+        "cartesian",
+        "--plant",
+        "analytic",
+        "--no-figures",
+        "--set",
+        "timing.duration=0.05",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert rc == 0, err
     import json
 
-    assert "before the Cartesian phase" in json.loads((tmp_path / "r" / "summary.json").read_text())["cartesian"]["note"]
+    assert (
+        "before the Cartesian phase" in json.loads((tmp_path / "r" / "summary.json").read_text())["cartesian"]["note"]
+    )
 
 
 # --- 12: offsets at the torque limit, one rule on both plants ----------------------------

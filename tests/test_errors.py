@@ -19,8 +19,17 @@ def _hold():
 
 
 def test_every_class_lives_in_one_module_and_is_exported():
-    names = ["ModelError", "TrajectoryError", "ControlError", "PlantError", "ConfigError", "LimitError",
-             "IgmError", "SingularInertiaError", "SimulationError"]
+    names = [
+        "ModelError",
+        "TrajectoryError",
+        "ControlError",
+        "PlantError",
+        "ConfigError",
+        "LimitError",
+        "IgmError",
+        "SingularInertiaError",
+        "SimulationError",
+    ]
     for name in names:
         cls = getattr(_core, name)
         assert cls.__module__ == "lwrsim._core", name

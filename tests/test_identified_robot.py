@@ -51,8 +51,16 @@ def test_shipped_file_is_what_the_default_pipeline_gives(shipped):
     data = Measurements.load(REAL).select(start=500, step=2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        ident = identify(apriori, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool),
-                         method="consistent", **validation.DEFAULT)
+        ident = identify(
+            apriori,
+            data.q,
+            data.qd,
+            data.qdd,
+            data.tau,
+            train=np.ones(len(data), dtype=bool),
+            method="consistent",
+            **validation.DEFAULT,
+        )
     np.testing.assert_allclose(ident.robot.parameters(), shipped.parameters(), rtol=1e-3, atol=1e-3)
     for speed in (1.0, 2.0):
         q, qd, qdd = data.q, speed * data.qd, speed**2 * data.qdd
@@ -76,8 +84,9 @@ def test_exported_to_urdf_and_read_back(shipped, tmp_path):
     rng = np.random.default_rng(2)
     for q in shipped.random_configurations(5, rng):
         qd, qdd = rng.uniform(-1, 1, 7), rng.uniform(-2, 2, 7)
-        np.testing.assert_allclose(back.idm(q, qd, qdd, side="link"), shipped.idm(q, qd, qdd, side="link"),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            back.idm(q, qd, qdd, side="link"), shipped.idm(q, qd, qdd, side="link"), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_exported_to_mjcf_has_the_same_inverse_dynamics(shipped, tmp_path):

@@ -166,8 +166,7 @@ def test_real_friction_and_offsets_bring_every_joint_under_half_a_newton_metre(f
     np.testing.assert_allclose(offl, SOURCES_OFFSETS, atol=0.1)
     # The identified robot carries them: its IDM is the least-squares fit.
     assert ident.robot is not None
-    np.testing.assert_allclose(ident.robot.idm_batch(real.q, real.qd, real.qdd, side="link"),
-                               ident.fitted, atol=1e-9)
+    np.testing.assert_allclose(ident.robot.idm_batch(real.q, real.qd, real.qdd, side="link"), ident.fitted, atol=1e-9)
     p = ident.robot.parameters().reshape(7, 17)
     np.testing.assert_allclose(p[:, 16], offl)
     np.testing.assert_array_equal(p[:, :14], lwr4.parameters().reshape(7, 17)[:, :14])
@@ -219,8 +218,9 @@ def test_cli_identify_writes_report_and_figure(tmp_path, capsys):
     assert main(["identify", str(REAL), "--what", "friction", "--method", "wls", "--step", "4", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "held-out, identified" in text and "held-out, a priori" in text
-    report = json.loads((out / "identification.json").read_text(),
-                        parse_constant=lambda c: pytest.fail(f"non-finite {c} in the report"))
+    report = json.loads(
+        (out / "identification.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the report")
+    )
     assert report["what"] == "friction" and len(report["parameters"]) == 21
     assert set(report["identified_robot"]["A1"]) == {"Fvl", "Fcl", "offl"}
     assert max(report["rms"]["test"]["identified"]) < 0.5

@@ -59,8 +59,10 @@ def test_weight_chosen_on_slow_to_fast_is_the_argmin(chosen):
     lam, table = chosen
     ok = [r for r in table if r["status"] == "ok"]
     assert len(ok) >= 4
-    scores = {r["regularization"]: r["slow_fast"]["total_identified"] + r["slow_fast_acceleration"]["total_identified"]
-              for r in ok}
+    scores = {
+        r["regularization"]: r["slow_fast"]["total_identified"] + r["slow_fast_acceleration"]["total_identified"]
+        for r in ok
+    }
     assert lam == min(scores, key=scores.get)
     assert max(scores.values()) > 1.3 * min(scores.values()), scores
 
@@ -141,8 +143,9 @@ def test_consistent_motor_side_recovers_the_truth(lwr4, what):
     err = np.sqrt(np.mean((ident.robot.idm_batch(q, qd, qdd, side="motor") - exact) ** 2, axis=0))
     assert np.all(err < 0.02), err
     chi, chi0 = ident.robot.parameters(), lwr4.parameters()
-    regrouped = [c for j in range(7) for c in (17 * j + P.index("Fvl"), 17 * j + P.index("Fvm"))
-                 if c not in set(bp.columns)]
+    regrouped = [
+        c for j in range(7) for c in (17 * j + P.index("Fvl"), 17 * j + P.index("Fvm")) if c not in set(bp.columns)
+    ]
     assert len(regrouped) == 7
     np.testing.assert_array_equal(chi[regrouped], chi0[regrouped])
 
@@ -278,8 +281,9 @@ def test_cli_identify_writes_a_robot_usable_as_plant_and_model(tmp_path, capsys)
     assert main(["identify", str(REAL), "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "slow->1.5x |qd|, identified" in text and "slow->1.5x |qdd|, identified" in text and "prior:" in text
-    report = json.loads((out / "identification.json").read_text(),
-                        parse_constant=lambda c: pytest.fail(f"non-finite {c} in the report"))
+    report = json.loads(
+        (out / "identification.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-finite {c} in the report")
+    )
     assert report["method"] == "consistent" and len(report["parameters"]) == 64
     assert report["regularization"]["chosen"] is None and report["prior"]["inertia_relative_std"] == 0.05
     assert len(report["covariance"]) == 64 and len(report["identified_range"]["qd_max"]) == 7
@@ -321,8 +325,9 @@ def test_cli_identify_figures_by_the_worker_are_those_drawn_in_process(tmp_path,
     assert main(["identify", str(REAL), "--out", str(b)]) == 0
     capsys.readouterr()
     for name in ("identification.png", "validation.png", "robot.toml", "identification.json"):
-        assert (a / name).read_bytes().replace(str(a).encode(), b"DIR") == \
-            (b / name).read_bytes().replace(str(b).encode(), b"DIR"), name
+        assert (a / name).read_bytes().replace(str(a).encode(), b"DIR") == (b / name).read_bytes().replace(
+            str(b).encode(), b"DIR"
+        ), name
 
 
 @pytest.mark.slow
@@ -370,10 +375,16 @@ def test_cli_excite_writes_a_runnable_scenario_and_a_trajectory(tmp_path, capsys
     assert data.shape[1] == 1 + 3 * robot.dof
     np.testing.assert_allclose(data[:, 1:8], traj.sample(data[:, 0])[0], atol=1e-8)
     assert np.all(data[:, 1:8] <= robot.q_max) and np.all(np.abs(data[:, 8:15]) <= robot.qd_max)
-    assert main(["run", str(out / "excitation.toml"), "--plant", "analytic", "--no-figures",
-                 "--out", str(tmp_path / "run")]) == 0
+    assert (
+        main(
+            ["run", str(out / "excitation.toml"), "--plant", "analytic", "--no-figures", "--out", str(tmp_path / "run")]
+        )
+        == 0
+    )
     # A scenario whose coefficients leave the limits is refused, naming the field.
     doc = tomllib.loads((out / "excitation.toml").read_text())
     doc["reference"]["a"][0] = [x * 20 for x in doc["reference"]["a"][0]]
-    with pytest.raises(lwrsim.ScenarioError, match=r"field 'reference.a': the trajectory leaves joint 1 \(A1\)'s velocity limits"):
+    with pytest.raises(
+        lwrsim.ScenarioError, match=r"field 'reference.a': the trajectory leaves joint 1 \(A1\)'s velocity limits"
+    ):
         lwrsim.Scenario.from_dict(doc, source="too fast")

@@ -31,9 +31,15 @@ REAL = DATA / "lwr4plus_hw_measurements_1.npz"
 def fit(robot, data, train=None, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        return identify(robot, data.q, data.qd, data.qdd, data.tau,
-                        train=np.ones(len(data), dtype=bool) if train is None else train,
-                        **{**validation.DEFAULT, **kw})
+        return identify(
+            robot,
+            data.q,
+            data.qd,
+            data.qdd,
+            data.tau,
+            train=np.ones(len(data), dtype=bool) if train is None else train,
+            **{**validation.DEFAULT, **kw},
+        )
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +60,7 @@ def test_simulated_recordings_are_slow_and_twice_as_fast(sim):
     np.testing.assert_allclose(np.abs(fast.qdd).max(axis=0), 4 * np.abs(slow.qdd).max(axis=0), rtol=0.02)
     np.testing.assert_allclose(np.sqrt(np.mean(noise**2, axis=0)), NOISE, rtol=0.02)
     # The same path: the fast recording's positions are the slow one's at twice the time.
-    np.testing.assert_allclose(fast.q[::1], slow.q[::2][:len(fast)], atol=1e-9)
+    np.testing.assert_allclose(fast.q[::1], slow.q[::2][: len(fast)], atol=1e-9)
 
 
 def test_default_predicts_a_twice_faster_motion_within_the_noise(lwr4, sim, sim_fit):
@@ -109,7 +115,10 @@ def test_extrapolation_warning_names_the_joint_and_the_range(lwr4, sim, sim_fit)
     messages = sim_fit.outside_range(fast.qd, fast.qdd)
     assert len(messages) == 14  # every joint, velocity and acceleration
     lo, hi = sim_fit.range["qd_min"][0], sim_fit.range["qd_max"][0]
-    assert messages[0].startswith("joint 1 (A1): velocity ") and f"identified range {lo:.3g}..{hi:.3g} rad/s" in messages[0]
+    assert (
+        messages[0].startswith("joint 1 (A1): velocity ")
+        and f"identified range {lo:.3g}..{hi:.3g} rad/s" in messages[0]
+    )
     assert any(m.startswith("joint 7 (A7): acceleration") for m in messages)
 
 

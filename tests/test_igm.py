@@ -103,4 +103,7 @@ def test_cli_ik(capsys, robot):
     assert main(["igm", "2", "2", "2", "2", "2", "2"]) == 2
     err = capsys.readouterr().err
     assert "out of reach" in err and "0.7900 m" in err
-    assert main(["igm", "0.4", "0.1", "0.5", "0", "180", "0", "--deg", "--seed", "0", "30", "0", "-60", "0", "60", "0"]) == 0
+    assert (
+        main(["igm", "0.4", "0.1", "0.5", "0", "180", "0", "--deg", "--seed", "0", "30", "0", "-60", "0", "60", "0"])
+        == 0
+    )

@@ -17,12 +17,14 @@ from lwrsim.interop.pinocchio import TOOL_FRAME
 def mdh_matrix(alpha, d, theta, r):
     """j-1Tj exactly as written in docs/model.md §2."""
     ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
-    return np.array([
-        [ct, -st, 0.0, d],
-        [ca * st, ca * ct, -sa, -r * sa],
-        [sa * st, sa * ct, ca, r * ca],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [ct, -st, 0.0, d],
+            [ca * st, ca * ct, -sa, -r * sa],
+            [sa * st, sa * ct, ca, r * ca],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def frames_reference(robot, q):

@@ -26,8 +26,9 @@ from lwrsim.viz import labwasm
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True, timeout=600
+    )
 
 
 def test_lab_command_writes_one_offline_page_under_10_mb(tmp_path):
@@ -87,27 +88,34 @@ def test_the_cores_gain_refusal_writes_numbers_as_python_does():
         if rho < 1.0:
             assert got is None
             continue
-        assert got == (f"joint 1: gains Kp = {kp:.4g}, Kv = {kv:.4g} are unstable at Ts = {ts:g} s with a "
-                       f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral "
-                       f"radius {rho:.3f} >= 1); lower omega or Ts")
+        assert got == (
+            f"joint 1: gains Kp = {kp:.4g}, Kv = {kv:.4g} are unstable at Ts = {ts:g} s with a "
+            f"{delay}-sample delay and the plant's own integration step (sampled error loop spectral "
+            f"radius {rho:.3f} >= 1); lower omega or Ts"
+        )
         ki, inertia = 10.0 ** rng.uniform(-3, 4), 10.0 ** rng.uniform(-3, 1)
         rho = lwrsim.scenario.pid_spectral_radius(kp, ki, kv, inertia, ts, delay)
         got = lwrsim._core.pid_refusal(["A1"], [kp], [ki], [kv], [inertia], [inertia], ts, delay)
         if rho >= 1.0:
-            assert got == (f"joint 1 (A1): gains kp = {kp:.4g}, ki = {ki:.4g}, kd = {kv:.4g} are unstable on an "
-                           f"inertia of {inertia:.3g} kg*m^2 at Ts = {ts:g} s with a {delay}-sample delay (sampled "
-                           f"loop spectral radius {rho:.3f} >= 1): lower kd or kp, or Ts")
+            assert got == (
+                f"joint 1 (A1): gains kp = {kp:.4g}, ki = {ki:.4g}, kd = {kv:.4g} are unstable on an "
+                f"inertia of {inertia:.3g} kg*m^2 at Ts = {ts:g} s with a {delay}-sample delay (sampled "
+                f"loop spectral radius {rho:.3f} >= 1): lower kd or kp, or Ts"
+            )
 
 
 # --- the committed module, rebuilt from the source ------------------------------------------
+
 
 def _wasm_toolchain() -> None:
     if shutil.which("cargo") is None or shutil.which("rustc") is None:
         pytest.skip("no cargo here: the lab's WebAssembly module cannot be rebuilt to check it")
     sysroot = subprocess.run(["rustc", "--print", "sysroot"], capture_output=True, text=True).stdout.strip()
     if not (Path(sysroot) / "lib" / "rustlib" / labwasm.TARGET).is_dir():
-        pytest.skip(f"the Rust target {labwasm.TARGET} is not installed (rustup target add {labwasm.TARGET}): "
-                    "the lab's WebAssembly module cannot be rebuilt to check it")
+        pytest.skip(
+            f"the Rust target {labwasm.TARGET} is not installed (rustup target add {labwasm.TARGET}): "
+            "the lab's WebAssembly module cannot be rebuilt to check it"
+        )
 
 
 @pytest.mark.slow
@@ -120,15 +128,19 @@ def test_committed_wasm_is_built_from_this_source():
     rec = json.loads(rec_path.read_text())
     assert rec["sha256"] == hashlib.sha256(wasm.read_bytes()).hexdigest(), "lwrsim_wasm.json is not the module's"
     if labwasm.rustc_version() != rec["rustc"]:
-        pytest.skip(f"the module was built with {rec['rustc']}, this toolchain is {labwasm.rustc_version()}: "
-                    "the bytes can only be compared with the same compiler")
+        pytest.skip(
+            f"the module was built with {rec['rustc']}, this toolchain is {labwasm.rustc_version()}: "
+            "the bytes can only be compared with the same compiler"
+        )
     built = labwasm.build(root, root / "target" / "lab-wasm").read_bytes()
     assert hashlib.sha256(built).hexdigest() == rec["sha256"], (
         "the committed lwrsim/data/lab/lwrsim_wasm.wasm is not what crates/lwrsim-wasm builds: "
-        "run `python -m lwrsim.viz.labwasm` and commit the module")
+        "run `python -m lwrsim.viz.labwasm` and commit the module"
+    )
 
 
 # --- the page in a real browser ------------------------------------------------------------
+
 
 def _playwright():
     try:
@@ -254,13 +266,15 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             summary = page.evaluate("lab.lastRun.summary")
             res = lwrsim.run("joint", plant="analytic", controller__omega=30.0)
             js = list(res.summary["joints"].values())
-            np.testing.assert_allclose(summary["max_position_error"], [v["max_position_error"] for v in js],
-                                       rtol=1e-6, atol=1e-12)
+            np.testing.assert_allclose(
+                summary["max_position_error"], [v["max_position_error"] for v in js], rtol=1e-6, atol=1e-12
+            )
             assert page.locator("#summary tbody tr").count() == robot.dof
             # The plots: drawn when scrolled into view (a re-run draws only the plots on screen).
             page.locator("#plot-q").scroll_into_view_if_needed()
-            page.wait_for_function(f"document.querySelectorAll('#plot-q .scatterlayer .trace').length === {2 * robot.dof}",
-                                   timeout=60_000)
+            page.wait_for_function(
+                f"document.querySelectorAll('#plot-q .scatterlayer .trace').length === {2 * robot.dof}", timeout=60_000
+            )
             page.locator("#plot-e").scroll_into_view_if_needed()
             page.wait_for_function("!!document.getElementById('plot-e').data", timeout=60_000)
             y = page.evaluate("Array.from(document.getElementById('plot-e').data[0].y)")

@@ -36,7 +36,7 @@ def point_jacobian(robot, q, com):
     """Jacobian (3 × n) of the payload's centre of mass and the angular one."""
     t = robot.dgm(q)
     jac = robot.jacobian(q)
-    r = t[:3, :3] @ np.asarray(com)          # tool point → centre of mass, world frame
+    r = t[:3, :3] @ np.asarray(com)  # tool point → centre of mass, world frame
     return jac[:3] - skew(r) @ jac[3:], jac[3:], t[:3, :3]
 
 
@@ -66,8 +66,9 @@ def test_wrench_torques_are_jacobian_transpose(tooled):
         at_tool = [{"body": "tool", "force": f.tolist(), "moment": mom.tolist()}]
         qd, qdd = rng.normal(size=7), rng.normal(size=7)
         idm = tooled.idm(q, qd, qdd, wrench=np.concatenate([-f, -mom]))
-        np.testing.assert_allclose(tooled.idm(q, qd, qdd) - np.array(_core.external_torques(tooled, at_tool, q, 0.0)),
-                                   idm, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(
+            tooled.idm(q, qd, qdd) - np.array(_core.external_torques(tooled, at_tool, q, 0.0)), idm, rtol=0, atol=1e-10
+        )
 
 
 def test_profiles_scale_the_wrench(tooled):
@@ -75,18 +76,24 @@ def test_profiles_scale_the_wrench(tooled):
     base = {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 1.0], "moment": [0.5, 0.0, 0.0]}
     full = np.array(_core.external_torques(tooled, [base], q, 0.0))
     assert np.all(full[4:] == 0.0) and np.any(full[:4] != 0.0)  # only the joints up to link 4
-    cases = [({"profile": "step", "t_start": 0.5}, [(0.49, 0.0), (0.5, 1.0), (2.0, 1.0)]),
-             ({"profile": "ramp", "t_start": 0.2, "t_end": 0.6}, [(0.1, 0.0), (0.3, 0.25), (0.6, 1.0), (1.0, 1.0)]),
-             ({"profile": "table", "times": [0.0, 1.0, 2.0], "scale": [0.0, 2.0, -1.0]},
-              [(-1.0, 0.0), (0.5, 1.0), (1.5, 0.5), (3.0, -1.0)])]
+    cases = [
+        ({"profile": "step", "t_start": 0.5}, [(0.49, 0.0), (0.5, 1.0), (2.0, 1.0)]),
+        ({"profile": "ramp", "t_start": 0.2, "t_end": 0.6}, [(0.1, 0.0), (0.3, 0.25), (0.6, 1.0), (1.0, 1.0)]),
+        (
+            {"profile": "table", "times": [0.0, 1.0, 2.0], "scale": [0.0, 2.0, -1.0]},
+            [(-1.0, 0.0), (0.5, 1.0), (1.5, 0.5), (3.0, -1.0)],
+        ),
+    ]
     for extra, points in cases:
         for t, s in points:
             tau = np.array(_core.external_torques(tooled, [dict(base, **extra)], q, t))
             np.testing.assert_allclose(tau, s * full, rtol=1e-12, atol=1e-14)
 
 
-WRENCHES = [{"body": "tool", "point": [0.0, 0.0, 0.1], "force": [10.0, -5.0, 20.0], "moment": [1.0, 0.5, -2.0]},
-            {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 0.0], "moment": [0.0, 0.0, 0.3]}]
+WRENCHES = [
+    {"body": "tool", "point": [0.0, 0.0, 0.1], "force": [10.0, -5.0, 20.0], "moment": [1.0, 0.5, -2.0]},
+    {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 0.0], "moment": [0.0, 0.0, 0.3]},
+]
 
 
 @pytest.mark.parametrize("plant", ["analytic", "mujoco", "mujoco-native"])
@@ -135,7 +142,7 @@ def test_scenario_payload_and_wrench_agree_between_plants():
         dq[plant] = loaded.arrays["q"] - free.arrays["q"]
         assert loaded.scenario["payload"]["mass"] == 3.0
     scale = np.abs(dq["analytic"]).max()
-    assert scale > 1e-4                          # the load is felt
+    assert scale > 1e-4  # the load is felt
     assert np.abs(dq["mujoco"] - dq["analytic"]).max() < 0.05 * scale
     # Known to the controller's model, the payload is compensated: a smaller error.
     known = lwrsim.run("joint", plant="analytic", **dict(settings, payload__in_model=True))
@@ -143,19 +150,34 @@ def test_scenario_payload_and_wrench_agree_between_plants():
     assert known.summary["max_position_error"] < 0.5 * unknown.summary["max_position_error"]
 
 
-@pytest.mark.parametrize("section, value, message", [
-    ("payload", {"com": [0, 0, 0.1]}, r"payload.mass': missing"),
-    ("payload", {"mass": 1.0, "inertia": [1.0, 1.0, 3.0, 0, 0, 0]}, "triangle inequality"),
-    ("payload", {"mass": 1.0, "inertia": [-1.0, 1.0, 1.0, 0, 0, 0]}, "positive semi-definite"),
-    ("payload", {"mass": 1.0, "com": [0, 0]}, r"payload.com': expected a list of 3"),
-    ("external_wrench", [{"link": 9, "force": [1, 0, 0]}], r"external_wrench\[0\].link': expected \"tool\" or a link number 1..7"),
-    ("external_wrench", [{"force": [1, 0, 0], "profile": "ramp", "t_start": 1.0, "t_end": 0.5}], "must be after t_start"),
-    ("external_wrench", [{"force": [1, 0, 0], "profile": "table", "times": [0, 2, 1], "scale": [0, 1, 0]}], "increase strictly"),
-    ("external_wrench", [{"force": [1, 0, 0], "t_start": 1.0}], "not a field of the 'constant' profile"),
-    ("sensors", {"velocity": "lowpass"}, r"sensors.velocity_fc': missing"),
-    ("sensors", {"encoder_counts": 100.5}, "whole numbers"),
-    ("sensors", {"velocity": "kalman"}, "expected one of"),
-])
+@pytest.mark.parametrize(
+    "section, value, message",
+    [
+        ("payload", {"com": [0, 0, 0.1]}, r"payload.mass': missing"),
+        ("payload", {"mass": 1.0, "inertia": [1.0, 1.0, 3.0, 0, 0, 0]}, "triangle inequality"),
+        ("payload", {"mass": 1.0, "inertia": [-1.0, 1.0, 1.0, 0, 0, 0]}, "positive semi-definite"),
+        ("payload", {"mass": 1.0, "com": [0, 0]}, r"payload.com': expected a list of 3"),
+        (
+            "external_wrench",
+            [{"link": 9, "force": [1, 0, 0]}],
+            r"external_wrench\[0\].link': expected \"tool\" or a link number 1..7",
+        ),
+        (
+            "external_wrench",
+            [{"force": [1, 0, 0], "profile": "ramp", "t_start": 1.0, "t_end": 0.5}],
+            "must be after t_start",
+        ),
+        (
+            "external_wrench",
+            [{"force": [1, 0, 0], "profile": "table", "times": [0, 2, 1], "scale": [0, 1, 0]}],
+            "increase strictly",
+        ),
+        ("external_wrench", [{"force": [1, 0, 0], "t_start": 1.0}], "not a field of the 'constant' profile"),
+        ("sensors", {"velocity": "lowpass"}, r"sensors.velocity_fc': missing"),
+        ("sensors", {"encoder_counts": 100.5}, "whole numbers"),
+        ("sensors", {"velocity": "kalman"}, "expected one of"),
+    ],
+)
 def test_scenario_errors_name_the_field(section, value, message):
     doc = copy.deepcopy(Scenario.load("joint").resolved)
     doc[section] = value

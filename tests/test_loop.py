@@ -11,8 +11,13 @@ import lwrsim
 from lwrsim import _core
 
 KEYS_2D = ["q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed"]
-POINTS = np.array([[0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0], [0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4],
-                   [-0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3]])
+POINTS = np.array(
+    [
+        [0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0],
+        [0.6, 0.9, 0.4, -0.5, 0.5, 0.2, 0.4],
+        [-0.3, 0.4, -0.2, -1.4, -0.4, 0.8, -0.3],
+    ]
+)
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,9 @@ import lwrsim
 
 
 def _lwrsim(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False
+    )
 
 
 def _same_as_npz(run_dir):
@@ -25,8 +27,6 @@ def _same_as_npz(run_dir):
         a = npz[key]
         np.testing.assert_array_equal(mat[key].reshape(a.shape) if a.ndim > 1 else mat[key].ravel(), a, err_msg=key)
     assert mat["t"].shape == (len(npz["t"]), 1)  # samples along the rows
-
-
 
 
 def test_run_format_mat_has_the_npz_names_and_values(tmp_path):

@@ -192,7 +192,7 @@ def test_options_are_written():
         m = load_model(robot, timestep=2.5e-4, integrator=name)
         assert m.opt.integrator == code and m.opt.timestep == 2.5e-4
         assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
-    assert "<mujoco model=\"arm\"" in to_mjcf(robot, name="arm")
+    assert '<mujoco model="arm"' in to_mjcf(robot, name="arm")
 
 
 @pytest.mark.parametrize("which", sorted(ROBOTS))
@@ -234,7 +234,9 @@ def test_refuses_zero_mass():
 
 
 def test_refuses_negative_armature():
-    with pytest.raises(MjcfError, match=r"joint 2 \(A2\): MuJoCo cannot represent this link \(Ia: Ia must be >= 0, got -1\)"):
+    with pytest.raises(
+        MjcfError, match=r"joint 2 \(A2\): MuJoCo cannot represent this link \(Ia: Ia must be >= 0, got -1\)"
+    ):
         to_mjcf(_lwr_with(Ia=(1, -1.0)))
 
 

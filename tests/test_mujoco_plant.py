@@ -162,7 +162,9 @@ def test_bad_input_is_refused(lwr, tmp_path, monkeypatch):
     plant = MujocoPlant(lwr)
     plant.reset(Q0, QD0)
     plant.step(np.zeros(7), TS)
-    with pytest.raises(MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is nan, expected a finite number"):
+    with pytest.raises(
+        MujocoPlantError, match=r"at t = 0.001000 s: motor torque for joint 3 \(A3\) is nan, expected a finite number"
+    ):
         plant.step(np.array([0, 0, np.nan, 0, 0, 0, 0]), TS)
     with pytest.raises(ValueError, match="tau: expected 7 motor torques"):
         plant.step(np.zeros(6), TS)
@@ -259,8 +261,10 @@ def test_native_plant_gives_the_python_plants_numbers(lwr, integrator, accelerat
 def test_native_plant_with_wrenches_gives_the_python_plants_numbers(lwr):
     """Both plants write the external wrenches through the core's
     _core.MujocoWrenches: the same forces, the same numbers to the bit."""
-    wrenches = [{"body": "tool", "point": [0.0, 0.0, 0.1], "force": [10.0, -5.0, 20.0], "moment": [1.0, 0.5, -2.0]},
-                {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 0.0]}]
+    wrenches = [
+        {"body": "tool", "point": [0.0, 0.0, 0.1], "force": [10.0, -5.0, 20.0], "moment": [1.0, 0.5, -2.0]},
+        {"body": 3, "point": [0.05, 0.0, 0.0], "force": [0.0, 7.0, 0.0]},
+    ]
     python_plant = MujocoPlant(lwr, substeps=2, external_wrench=wrenches)
     native = MujocoPlant(lwr, substeps=2, external_wrench=wrenches).native()
     python_plant.reset(Q0, QD0)
@@ -279,7 +283,9 @@ def test_native_plant_reports_mujoco_warnings(lwr, tmp_path, monkeypatch):
     native = MujocoPlant(lwr).native()
     native.reset(list(Q0), list(QD0))
     native.step([0.0] * 7, TS)
-    with pytest.raises(RuntimeError, match=r"at t = 0.001000 s: motor torque for joint 2 \(A2\) is inf, expected a finite number"):
+    with pytest.raises(
+        RuntimeError, match=r"at t = 0.001000 s: motor torque for joint 2 \(A2\) is inf, expected a finite number"
+    ):
         native.step([0.0, float("inf"), 0, 0, 0, 0, 0], TS)
     # A diverging model (as in test_divergence_raises_with_time_and_warning).
     chi = lwr.parameters().reshape(7, 17).copy()

@@ -41,7 +41,10 @@ MANY = settings(max_examples=3000, deadline=None, suppress_health_check=[HealthC
 
 def nightly(fn):
     """Marked `nightly` (select with -m nightly) and run only with LWRSIM_NIGHTLY=1."""
-    return pytest.mark.nightly(pytest.mark.skipif(not NIGHTLY, reason="nightly-size property run: set LWRSIM_NIGHTLY=1")(fn))
+    return pytest.mark.nightly(
+        pytest.mark.skipif(not NIGHTLY, reason="nightly-size property run: set LWRSIM_NIGHTLY=1")(fn)
+    )
+
 
 # What a field may hold in a TOML file: every kind, the edges of every kind.
 numbers = st.one_of(
@@ -50,8 +53,12 @@ numbers = st.one_of(
     st.integers(min_value=-(2**70), max_value=2**70),
 )
 scalars = st.one_of(numbers, st.booleans(), st.text(max_size=20))
-values = st.one_of(scalars, st.lists(scalars, max_size=9), st.lists(st.lists(numbers, max_size=8), max_size=4),
-                   st.dictionaries(st.text(max_size=5), scalars, max_size=3))
+values = st.one_of(
+    scalars,
+    st.lists(scalars, max_size=9),
+    st.lists(st.lists(numbers, max_size=8), max_size=4),
+    st.dictionaries(st.text(max_size=5), scalars, max_size=3),
+)
 
 
 def _paths(doc, prefix=()):
@@ -110,8 +117,9 @@ def _robot_case(edits):
     assert np.linalg.eigvalsh(a).min() > 0
 
 
-robot_edits = st.lists(st.tuples(st.sampled_from(ROBOT_PATHS), st.one_of(values, st.just(_DELETE))),
-                       min_size=1, max_size=3)
+robot_edits = st.lists(
+    st.tuples(st.sampled_from(ROBOT_PATHS), st.one_of(values, st.just(_DELETE))), min_size=1, max_size=3
+)
 
 
 @FEW
@@ -156,8 +164,9 @@ def _run_finite(sc):
     assert math.isfinite(result.summary["max_position_error"])
 
 
-scenario_edits = st.lists(st.tuples(st.sampled_from(SCENARIO_PATHS), st.one_of(values, st.just(_DELETE))),
-                          min_size=1, max_size=3)
+scenario_edits = st.lists(
+    st.tuples(st.sampled_from(SCENARIO_PATHS), st.one_of(values, st.just(_DELETE))), min_size=1, max_size=3
+)
 
 
 @FEW
@@ -181,10 +190,29 @@ def test_scenario_files_nightly(base, edits):
 
 # --set overrides, as typed on the command line: any key among the scenario's
 # fields (or not), any text after '='.
-set_keys = st.one_of(st.sampled_from([".".join(map(str, p)) for p in SCENARIO_PATHS]),
-                     st.text(alphabet="abcdefghijklmnopqrstuvwxyz._", max_size=20))
-set_values = st.one_of(numbers.map(repr), st.text(max_size=30), st.sampled_from(
-    ["1e300", "-1e300", "1e-300", "nan", "inf", "[1, 2]", "[[1, 2]]", "true", '"x"', "99999999999999999999", "{a = 1}"]))
+set_keys = st.one_of(
+    st.sampled_from([".".join(map(str, p)) for p in SCENARIO_PATHS]),
+    st.text(alphabet="abcdefghijklmnopqrstuvwxyz._", max_size=20),
+)
+set_values = st.one_of(
+    numbers.map(repr),
+    st.text(max_size=30),
+    st.sampled_from(
+        [
+            "1e300",
+            "-1e300",
+            "1e-300",
+            "nan",
+            "inf",
+            "[1, 2]",
+            "[[1, 2]]",
+            "true",
+            '"x"',
+            "99999999999999999999",
+            "{a = 1}",
+        ]
+    ),
+)
 
 
 def _override_case(items, run: bool):

@@ -93,6 +93,7 @@ def test_readme_python_block(index, tmp_path):
         _fresh_folder(tmp_path, token)
     script = tmp_path / "readme_example.py"
     script.write_text(code)
-    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, env=_env(), capture_output=True, text=True,
-                       timeout=600)
+    p = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=600
+    )
     assert p.returncode == 0, f"{code}\nexit {p.returncode}\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}"

@@ -68,10 +68,25 @@ CASES = {
     "negative Coulomb friction": (5, "Fcl", "Fcl = -0.1", ["joint 5 (A5)", "parameters.Fcl", ">= 0"]),
     "negative drive inertia": (1, "Ia", "Ia = -3.0", ["joint 1 (A1)", "parameters.Ia", ">= 0"]),
     "zero torque limit": (2, "tau_max", "tau_max = 0", ["joint 2 (A2)", "limits.tau_max", "> 0"]),
-    "negative velocity limit": (2, "qd_max_deg_s", "qd_max_deg_s = -110", ["joint 2 (A2)", "limits.qd_max_deg_s", "> 0, got -110"]),
+    "negative velocity limit": (
+        2,
+        "qd_max_deg_s",
+        "qd_max_deg_s = -110",
+        ["joint 2 (A2)", "limits.qd_max_deg_s", "> 0, got -110"],
+    ),
     "negative acceleration limit": (2, None, "limits|qdd_max = -1.0", ["joint 2 (A2)", "limits.qdd_max", "> 0"]),
-    "inverted position limits": (1, "q_min_deg", "q_min_deg = 175", ["joint 1 (A1)", "limits.q_min", "inverted", "q_min_deg = 175"]),
-    "empty position range": (1, "q_min_deg", "q_min_deg = 170", ["joint 1 (A1)", "limits.q_min", "inverted", "q_min_deg = 170 >= q_max_deg = 170"]),
+    "inverted position limits": (
+        1,
+        "q_min_deg",
+        "q_min_deg = 175",
+        ["joint 1 (A1)", "limits.q_min", "inverted", "q_min_deg = 175"],
+    ),
+    "empty position range": (
+        1,
+        "q_min_deg",
+        "q_min_deg = 170",
+        ["joint 1 (A1)", "limits.q_min", "inverted", "q_min_deg = 170 >= q_max_deg = 170"],
+    ),
     "both alpha and alpha_deg": (3, None, "mdh|alpha = -1.5707963", ["joint 3 (A3)", "mdh.alpha", "not both"]),
     "both q_max and q_max_deg": (3, None, "limits|q_max = 2.9", ["joint 3 (A3)", "limits.q_max", "not both"]),
 }
@@ -95,12 +110,17 @@ def test_bad_toml_syntax(tmp_path, default_text):
 
 def test_top_level_problems(tmp_path, default_text):
     refused(tmp_path, default_text.replace('name = "kuka_lwr4"', 'nom = "kuka_lwr4"'), "field 'nom'", "unknown field")
-    refused(tmp_path, default_text.replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]"), "field 'gravity'", "3 numbers")
-    refused(tmp_path, default_text.split("[[joints]]")[0], "field 'joints'", "missing")
-    refused(tmp_path, default_text.replace("[base]\n", "[base]\nbryant = [0.0, 0.0, 0.0]\n", 1), "base.bryant", "not both")
     refused(
-        tmp_path, default_text.replace('name = "A5"', 'name = "A4"'), "joint names must be unique"
+        tmp_path,
+        default_text.replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, -9.81]"),
+        "field 'gravity'",
+        "3 numbers",
     )
+    refused(tmp_path, default_text.split("[[joints]]")[0], "field 'joints'", "missing")
+    refused(
+        tmp_path, default_text.replace("[base]\n", "[base]\nbryant = [0.0, 0.0, 0.0]\n", 1), "base.bryant", "not both"
+    )
+    refused(tmp_path, default_text.replace('name = "A5"', 'name = "A4"'), "joint names must be unique")
 
 
 def test_unknown_robot_name_and_missing_file(tmp_path):
@@ -126,15 +146,17 @@ def test_with_parameters_refuses_inconsistent_sets(lwr4):
         lwr4.with_parameters(chi[:-1])
 
 
-LWR_MDH = np.array([  # docs/model.md §2: sigma, alpha, d, theta_offset, r
-    [0, 0, 0, 0, 0],
-    [0, np.pi / 2, 0, 0, 0],
-    [0, -np.pi / 2, 0, 0, 0.40],
-    [0, -np.pi / 2, 0, 0, 0],
-    [0, np.pi / 2, 0, 0, 0.39],
-    [0, np.pi / 2, 0, 0, 0],
-    [0, -np.pi / 2, 0, 0, 0],
-])
+LWR_MDH = np.array(
+    [  # docs/model.md §2: sigma, alpha, d, theta_offset, r
+        [0, 0, 0, 0, 0],
+        [0, np.pi / 2, 0, 0, 0],
+        [0, -np.pi / 2, 0, 0, 0.40],
+        [0, -np.pi / 2, 0, 0, 0],
+        [0, np.pi / 2, 0, 0, 0.39],
+        [0, np.pi / 2, 0, 0, 0],
+        [0, -np.pi / 2, 0, 0, 0],
+    ]
+)
 
 
 @pytest.mark.parametrize("name", ["kuka_lwr4", "kuka_lwr4_cad"])

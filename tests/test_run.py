@@ -95,8 +95,18 @@ def test_summary_of_known_errors():
 
 def test_run_directory(joint_analytic):
     result, out = joint_analytic
-    for name in ("scenario.toml", "robot.toml", "versions.json", "summary.json", "timeseries.csv",
-                 "timeseries.npz", "positions.png", "velocities.png", "accelerations.png", "torques.png"):
+    for name in (
+        "scenario.toml",
+        "robot.toml",
+        "versions.json",
+        "summary.json",
+        "timeseries.csv",
+        "timeseries.npz",
+        "positions.png",
+        "velocities.png",
+        "accelerations.png",
+        "torques.png",
+    ):
         assert (out / name).is_file(), name
         assert (out / name).stat().st_size > 0, name
     # What the figures show: the measurement (C0) beside the reference in the left
@@ -142,15 +152,27 @@ def test_model_error_degrades_tracking():
 def test_command_line(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "lwrsim.cli", "run", "validate", "--out", str(out), "--no-figures",
-         "--set", "timing.settle=0.2"],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "lwrsim.cli",
+            "run",
+            "validate",
+            "--out",
+            str(out),
+            "--no-figures",
+            "--set",
+            "timing.settle=0.2",
+        ],
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 0, proc.stderr
     assert "max position error" in proc.stdout and str(out) in proc.stdout
     assert (out / "summary.json").is_file() and not (out / "positions.png").exists()
-    bad = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", "validate", "--set", "timing.ts=-1"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", "run", "validate", "--set", "timing.ts=-1"], capture_output=True, text=True
+    )
     assert bad.returncode == 2
     assert "timing.ts" in bad.stderr and "> 0" in bad.stderr
     listing = subprocess.run([sys.executable, "-m", "lwrsim.cli", "list"], capture_output=True, text=True)
@@ -216,16 +238,22 @@ def test_lab_example_is_refused_before_running():
     # The lab's X_initial = [2, 2, 2, 2, 2, 2]: 3.46 m from the shoulder, reach 0.79 m.
     sc = lwrsim.Scenario.load("cartesian")
     with pytest.raises(lwrsim.ScenarioError) as info:
-        sc.with_settings({"reference.positions": [[2, 2, 2], [0.5, 0, 0.3]],
-                          "reference.orientations": [[2, 2, 2], [0, 0, 0]]})
+        sc.with_settings(
+            {"reference.positions": [[2, 2, 2], [0.5, 0, 0.3]], "reference.orientations": [[2, 2, 2], [0, 0, 0]]}
+        )
     msg = str(info.value)
     assert "out of reach" in msg and "3.4641 m" in msg and "0.7900 m" in msg
 
 
 def test_too_fast_cartesian_path_is_refused():
     with pytest.raises(lwrsim.ScenarioError, match=r"joint \d \(A\d\) for .* rad/s at t = .* velocity limit"):
-        lwrsim.run("cartesian", reference__v_max=2.0, reference__a_max=20.0,
-                   reference__w_max_deg_s=300, reference__wd_max_deg_s2=3000)
+        lwrsim.run(
+            "cartesian",
+            reference__v_max=2.0,
+            reference__a_max=20.0,
+            reference__w_max_deg_s=300,
+            reference__wd_max_deg_s2=3000,
+        )
 
 
 @pytest.mark.slow
@@ -237,8 +265,11 @@ def test_reference_alone(tmp_path):
         assert colour_mask(image(tmp_path / f"{name}.png"), "C0").sum() > 2000, name
     assert arrays["q_d"].shape[1] == 7 and arrays["x_d"].shape[1] == 6
     np.testing.assert_allclose(arrays["q_d"][0], 0.0, atol=1e-15)  # starts at the singular q = 0
-    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "reference", "joint", "--out", str(tmp_path / "j"),
-                           "--no-figures"], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", "reference", "joint", "--out", str(tmp_path / "j"), "--no-figures"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     table = np.loadtxt(tmp_path / "j" / "reference.csv", delimiter=",", skiprows=1)
     assert np.all(np.isfinite(table)) and table.shape[1] == 1 + 3 * 7
@@ -269,8 +300,13 @@ def test_joint_on_mujoco_and_compare(tmp_path):
     # target); with friction on the difference is reported (soft constraint).
     comp = lwrsim.compare("joint", plant__friction=False, plant__integrator="rk4", out=tmp_path / "cmp")
     assert comp.summary["signals"]["q"]["all_joints_max"] < 1e-5
-    for name in ("comparison.json", "compare_positions.png", "compare_torques.png", "analytic/summary.json",
-                 "mujoco/model.xml"):
+    for name in (
+        "comparison.json",
+        "compare_positions.png",
+        "compare_torques.png",
+        "analytic/summary.json",
+        "mujoco/model.xml",
+    ):
         assert (tmp_path / "cmp" / name).is_file(), name
     for name in ("compare_positions", "compare_torques"):  # both plants' traces (C0, C1) and their difference (C3)
         img = image(tmp_path / "cmp" / f"{name}.png")

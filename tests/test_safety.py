@@ -75,8 +75,14 @@ def _package_error_classes() -> list[type]:
                 raise
             continue
         for _, cls in inspect.getmembers(module, inspect.isclass):
-            if cls.__module__ == info.name and cls not in CORE_ERRORS and issubclass(cls, Exception) and not issubclass(cls, Warning) \
-                    and not issubclass(cls, KeyboardInterrupt) and not cls.__name__.startswith("_"):
+            if (
+                cls.__module__ == info.name
+                and cls not in CORE_ERRORS
+                and issubclass(cls, Exception)
+                and not issubclass(cls, Warning)
+                and not issubclass(cls, KeyboardInterrupt)
+                and not cls.__name__.startswith("_")
+            ):
                 found.append(cls)
     return found
 
@@ -84,8 +90,19 @@ def _package_error_classes() -> list[type]:
 def test_every_package_error_derives_from_lwrsim_error():
     classes = _package_error_classes()
     names = {c.__name__ for c in classes}
-    assert {"RobotFileError", "UrdfError", "ScenarioError", "RunDirError", "MjcfError", "OutputError",
-            "IdentificationError", "BatchError", "ExcitationError", "ReportError", "AnimateError"} <= names, names
+    assert {
+        "RobotFileError",
+        "UrdfError",
+        "ScenarioError",
+        "RunDirError",
+        "MjcfError",
+        "OutputError",
+        "IdentificationError",
+        "BatchError",
+        "ExcitationError",
+        "ReportError",
+        "AnimateError",
+    } <= names, names
     assert [c.__name__ for c in classes if not issubclass(c, LwrsimError)] == []
     assert lwrsim.LwrsimError is LwrsimError and "LwrsimError" in lwrsim.__all__
     # Each keeps the built-in class it was: `except ValueError` still catches a bad file.
@@ -98,7 +115,7 @@ def test_every_package_error_derives_from_lwrsim_error():
 def test_the_boundary_reports_a_bug_as_a_bug(capsys, monkeypatch):
     """A user's mistake is one line and exit 2; any other exception is a bug:
     its traceback and a line saying so, exit 1, never `lwrsim: error:`."""
-    import lwrsim.cli.app as cli_module
+    import lwrsim.cli.model as cli_module
 
     def broken(args):
         raise KeyError("internal")
@@ -117,8 +134,10 @@ def test_the_boundary_reports_a_bug_as_a_bug(capsys, monkeypatch):
 
 # --- 1: the trust rule -------------------------------------------------------------------------
 
-EVIL = "from pathlib import Path\nPath(__file__).with_name('IMPORTED').write_text('ran')\n" \
-       "def ctl(t, m, r):\n    raise SystemExit('never run')\n"
+EVIL = (
+    "from pathlib import Path\nPath(__file__).with_name('IMPORTED').write_text('ran')\n"
+    "def ctl(t, m, r):\n    raise SystemExit('never run')\n"
+)
 
 
 @pytest.mark.parametrize("absolute", [False, True])
@@ -181,7 +200,9 @@ def test_the_docs_say_a_scenario_naming_code_is_code():
 def test_identify_and_excite_refuse_a_run_directory_and_any_foreign_folder(capsys, tmp_path, run_dir):
     d = _copy_run(run_dir, tmp_path / "run")
     before = (d / "robot.toml").read_bytes()
-    refused(capsys, "identify", MEASUREMENTS, "--method", "ols", "--out", d, says=["holds a previous output", "--force"])
+    refused(
+        capsys, "identify", MEASUREMENTS, "--method", "ols", "--out", d, says=["holds a previous output", "--force"]
+    )
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
@@ -266,15 +287,18 @@ def test_failed_excite_leaves_nothing(tmp_path, monkeypatch):
 
 def _study(tmp_path: Path, extra: str, name: str = "s") -> Path:
     p = tmp_path / "study.toml"
-    p.write_text(f'name = "{name}"\nscenario = "joint"\nplant = "analytic"\n{extra}\n'
-                 '[settings]\n"timing.duration" = 0.1\n"output.figures" = false\n'
-                 '[grid]\n"controller.omega" = [30.0, 40.0, 50.0]\n')
+    p.write_text(
+        f'name = "{name}"\nscenario = "joint"\nplant = "analytic"\n{extra}\n'
+        '[settings]\n"timing.duration" = 0.1\n"output.figures" = false\n'
+        '[grid]\n"controller.omega" = [30.0, 40.0, 50.0]\n'
+    )
     return p
 
 
 def test_ctrl_c_while_a_sweep_writes_its_run_directories_keeps_the_rows(tmp_path, monkeypatch):
     from lwrsim.runner import plan as run_module
     from lwrsim.study.studyfile import Study, run_study
+
     study = Study.load(_study(tmp_path, 'run_dirs = "all"'))
     real = run_module.run
     calls = []
@@ -300,8 +324,14 @@ def test_ctrl_c_while_a_sweep_writes_its_run_directories_keeps_the_rows(tmp_path
 
 @pytest.mark.parametrize("name", ["../../../x", "/tmp/abs", "a\nb", "sub/dir"])
 def test_a_study_name_stays_a_name(capsys, tmp_path, name):
-    refused(capsys, "sweep", _study(tmp_path, "", name=json.dumps(name)[1:-1]), "--out", tmp_path / "o",
-            says=["field 'name'", "not a name"])
+    refused(
+        capsys,
+        "sweep",
+        _study(tmp_path, "", name=json.dumps(name)[1:-1]),
+        "--out",
+        tmp_path / "o",
+        says=["field 'name'", "not a name"],
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -312,8 +342,7 @@ def test_a_run_with_a_controller_object_says_so_and_its_rerun_is_refused(tmp_pat
     out = tmp_path / "run"
     result = lwrsim.run("joint", controller=hold, out=out, **QUICK)
     saved = lwrsim.load_run(out)
-    assert saved.scenario["controller"] == {"type": "python",
-                                            "given_as_object": f"{__name__}.{hold.__qualname__}"}
+    assert saved.scenario["controller"] == {"type": "python", "given_as_object": f"{__name__}.{hold.__qualname__}"}
     assert result.scenario["controller"]["type"] == "python"  # the Result says so too
     with pytest.raises(lwrsim.ScenarioError, match="controller.given_as_object'.*handed to lwrsim.run"):
         lwrsim.run(out / "scenario.toml")
@@ -328,8 +357,7 @@ def test_a_controller_file_goes_with_the_run(tmp_path, monkeypatch):
     for f in ("pd_gravity.py", "pd_gravity.toml"):
         shutil.copy(EXAMPLES / f, src / f)
     out = tmp_path / "runs" / "pd"
-    first = lwrsim.run(src / "pd_gravity.toml", out=out, plant="analytic", timing__duration=0.1,
-                       output__figures=False)
+    first = lwrsim.run(src / "pd_gravity.toml", out=out, plant="analytic", timing__duration=0.1, output__figures=False)
     assert (out / "pd_gravity.py").read_bytes() == (src / "pd_gravity.py").read_bytes()
     shutil.rmtree(src)  # the run no longer needs where it came from
     other = tmp_path / "other"
@@ -348,13 +376,17 @@ def test_a_study_with_a_relative_robot_file_reruns_from_its_study_toml(tmp_path,
     src.mkdir()
     shutil.copy(Path(lwrsim.__file__).parent / "data" / "robots" / "kuka_lwr4.toml", src / "arm.toml")
     (src / "sc.toml").write_text(
-        (Path(lwrsim.__file__).parent / "data" / "scenarios" / "joint.toml").read_text()
-        .replace('[robot]\nname = "kuka_lwr4"', '[robot]\nname = "arm.toml"'))
+        (Path(lwrsim.__file__).parent / "data" / "scenarios" / "joint.toml")
+        .read_text()
+        .replace('[robot]\nname = "kuka_lwr4"', '[robot]\nname = "arm.toml"')
+    )
     assert lwrsim.Scenario.load(src / "sc.toml")["robot"]["name"] == "arm.toml"
     study_file = src / "study.toml"
-    study_file.write_text('name = "rel"\nscenario = "sc.toml"\nplant = "analytic"\n'
-                          '[settings]\n"timing.duration" = 0.1\n"output.figures" = false\n'
-                          '[grid]\n"controller.omega" = [30.0, 40.0]\n')
+    study_file.write_text(
+        'name = "rel"\nscenario = "sc.toml"\nplant = "analytic"\n'
+        '[settings]\n"timing.duration" = 0.1\n"output.figures" = false\n'
+        '[grid]\n"controller.omega" = [30.0, 40.0]\n'
+    )
     first = run_study(Study.load(study_file), tmp_path / "out", progress_bar=False)
     shutil.rmtree(src)
     monkeypatch.chdir(tmp_path)
@@ -365,15 +397,18 @@ def test_a_study_with_a_relative_robot_file_reruns_from_its_study_toml(tmp_path,
 # --- 5, 6, 7: inputs refused with one line ---------------------------------------------------
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["--periods", "0"], ["--periods", ">= 1"]),
-    (["--periods", "-2"], ["--periods"]),
-    (["--ts", "-0.001"], ["--ts", "> 0"]),
-    (["--ts", "0"], ["--ts", "> 0"]),
-    (["--ts", "20"], ["--ts", "shorter than the period"]),
-    (["--harmonics", "200"], ["harmonics", "1 to 20"]),
-    (["--harmonics", "0"], ["harmonics"]),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--periods", "0"], ["--periods", ">= 1"]),
+        (["--periods", "-2"], ["--periods"]),
+        (["--ts", "-0.001"], ["--ts", "> 0"]),
+        (["--ts", "0"], ["--ts", "> 0"]),
+        (["--ts", "20"], ["--ts", "shorter than the period"]),
+        (["--harmonics", "200"], ["harmonics", "1 to 20"]),
+        (["--harmonics", "0"], ["harmonics"]),
+    ],
+)
 def test_excite_refuses_options_that_write_nothing_useful(capsys, tmp_path, argv, says):
     refused(capsys, "excite", *argv, "--out", tmp_path / "exc", says=says)
     assert not (tmp_path / "exc").exists()
@@ -383,10 +418,12 @@ def test_excite_of_a_urdf_robot_writes_a_scenario_that_runs(tmp_path):
     from lwrsim.identification import excitation as ex
 
     robot = lwrsim.Robot.load(PANDA)
-    traj = ex.FourierTrajectory(4.0, np.zeros((robot.dof, 2)), np.zeros((robot.dof, 2)),
-                                (robot.q_min + robot.q_max) / 2)
-    written = ex.write_excitation(traj, robot, {"harmonics": 2, "condition": 1.0}, tmp_path / "exc", ts=0.001,
-                                  plant="analytic")
+    traj = ex.FourierTrajectory(
+        4.0, np.zeros((robot.dof, 2)), np.zeros((robot.dof, 2)), (robot.q_min + robot.q_max) / 2
+    )
+    written = ex.write_excitation(
+        traj, robot, {"harmonics": 2, "condition": 1.0}, tmp_path / "exc", ts=0.001, plant="analytic"
+    )
     assert (tmp_path / "exc" / "robot.urdf").read_bytes() == PANDA.read_bytes()
     sc = lwrsim.Scenario.load(written[0])
     assert sc["robot"]["name"] == "robot.urdf" and sc.robot().dof == robot.dof
@@ -409,15 +446,24 @@ def _panda_link(name: str) -> str:
     return re.search(rf'<link name="{name}">.*?</link>', PANDA.read_text(), re.S).group(0)
 
 
-@pytest.mark.parametrize("edit, says", [
-    ({"m": ('<mass value="4.970684"/>', '<mass value="1e308"/>')}, ["panda_link1", "mass", "beyond"]),
-    ({"i": ('ixx="0.70337"', 'ixx="1e300"')}, ["inertia", "beyond"]),
-    ({"o": ('<origin rpy="0 0 0" xyz="0 0 0.333"/>', '<origin rpy="0 0 0" xyz="0 0 1e300"/>')}, ["<origin xyz>", "beyond"]),
-    ({"n": ('<origin rpy="0 0 0" xyz="0 0 0.333"/>', '<origin rpy="0 0 0" xyz="0 nan 0.333"/>')}, ["not a finite number"]),
-    ({"a": ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>')}, ["<axis xyz>", "3 numbers"]),
-    ({"e": ('effort="87.0"', 'effort="-87.0"')}, ["<limit effort>", ">= 0"]),
-    ({"v": ('velocity="2.175"', 'velocity="-2.175"')}, ["<limit velocity>", ">= 0"]),
-])
+@pytest.mark.parametrize(
+    "edit, says",
+    [
+        ({"m": ('<mass value="4.970684"/>', '<mass value="1e308"/>')}, ["panda_link1", "mass", "beyond"]),
+        ({"i": ('ixx="0.70337"', 'ixx="1e300"')}, ["inertia", "beyond"]),
+        (
+            {"o": ('<origin rpy="0 0 0" xyz="0 0 0.333"/>', '<origin rpy="0 0 0" xyz="0 0 1e300"/>')},
+            ["<origin xyz>", "beyond"],
+        ),
+        (
+            {"n": ('<origin rpy="0 0 0" xyz="0 0 0.333"/>', '<origin rpy="0 0 0" xyz="0 nan 0.333"/>')},
+            ["not a finite number"],
+        ),
+        ({"a": ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>')}, ["<axis xyz>", "3 numbers"]),
+        ({"e": ('effort="87.0"', 'effort="-87.0"')}, ["<limit effort>", ">= 0"]),
+        ({"v": ('velocity="2.175"', 'velocity="-2.175"')}, ["<limit velocity>", ">= 0"]),
+    ],
+)
 def test_urdf_files_meet_the_robot_files_bounds(capsys, tmp_path, edit, says):
     err = refused(capsys, "robot", _urdf(tmp_path, **edit), says=says)
     assert len(err) < 600
@@ -432,11 +478,15 @@ def test_urdf_duplicate_link_names_are_refused(capsys, tmp_path):
 def _chain(n: int) -> str:
     parts = ['<robot name="long">', '<link name="l0"/>']
     for i in range(1, n + 1):
-        parts.append(f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/>'
-                     '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
-        parts.append(f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
-                     f'<origin xyz="0 0 0.01"/><axis xyz="{"0 0 1" if i % 2 else "0 1 0"}"/>'
-                     '<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>')
+        parts.append(
+            f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        parts.append(
+            f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 0.01"/><axis xyz="{"0 0 1" if i % 2 else "0 1 0"}"/>'
+            '<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>'
+        )
     return "\n".join(parts + ["</robot>"])
 
 
@@ -462,8 +512,14 @@ def test_identify_refuses_bad_npz_files_with_one_line(capsys, tmp_path):
     np.savez(complex_, **{**good, "torques": good["torques"] * (1 + 1j)})
     text = tmp_path / "text.npz"
     np.savez(text, **{**good, "times": np.array(["a"] * len(good["times"]))})
-    for path, says in ((truncated, "not an .npz"), (empty, "empty"), ("/dev/null", "empty"), (npy, "an .npy file"),
-                       (complex_, "complex numbers"), (text, "text")):
+    for path, says in (
+        (truncated, "not an .npz"),
+        (empty, "empty"),
+        ("/dev/null", "empty"),
+        (npy, "an .npy file"),
+        (complex_, "complex numbers"),
+        (text, "text"),
+    ):
         refused(capsys, "identify", path, "--method", "ols", says=[str(path), says])
 
 
@@ -510,10 +566,16 @@ def test_report_refuses_summaries_and_logs_that_are_not_a_run(capsys, tmp_path, 
     cases = [
         (lambda d: (d / "summary.json").write_text("[1, 2, 3]"), "expected a JSON object"),
         (lambda d: (d / "summary.json").write_text("{}"), "missing joints"),
-        (lambda d: (d / "summary.json").write_text(json.dumps({**summary, "max_position_error": None})),
-         "'max_position_error' must be a number"),
-        (lambda d: (d / "summary.json").write_text(json.dumps(summary).replace(
-            str(summary["max_velocity_error"]), "NaN", 1)), "NaN"),
+        (
+            lambda d: (d / "summary.json").write_text(json.dumps({**summary, "max_position_error": None})),
+            "'max_position_error' must be a number",
+        ),
+        (
+            lambda d: (d / "summary.json").write_text(
+                json.dumps(summary).replace(str(summary["max_velocity_error"]), "NaN", 1)
+            ),
+            "NaN",
+        ),
         (lambda d: np.savez(d / "timeseries.npz", **{**arrays, "t": arrays["t"][::-1].copy()}), "increase strictly"),
         (lambda d: np.savez(d / "timeseries.npz", **{**arrays, "q": arrays["q"] * 1j}), "complex numbers"),
         (lambda d: np.savez(d / "timeseries.npz", **{**arrays, "q": arrays["q"].astype(str)}), "text"),
@@ -526,18 +588,23 @@ def test_report_refuses_summaries_and_logs_that_are_not_a_run(capsys, tmp_path, 
             lwrsim.load_run(d)
 
 
-@pytest.mark.parametrize("extra, says", [
-    ("figures_of_merit = [1]", ["figures_of_merit", "strings"]),
-    ("run_dirs = [5, -1]", ["run_dirs", "[5, -1]", "outside 0 to 2"]),
-])
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        ("figures_of_merit = [1]", ["figures_of_merit", "strings"]),
+        ("run_dirs = [5, -1]", ["run_dirs", "[5, -1]", "outside 0 to 2"]),
+    ],
+)
 def test_study_fields_that_were_ignored_are_refused(capsys, tmp_path, extra, says):
     refused(capsys, "sweep", _study(tmp_path, extra), "--out", tmp_path / "o", says=says)
 
 
 def test_run_dirs_that_cannot_be_written_are_refused_not_skipped(capsys, tmp_path):
     p = tmp_path / "study.toml"
-    p.write_text('name = "s"\nscenario = "joint"\nplant = "analytic"\nrun_dirs = "all"\n'
-                 '[settings]\n"timing.duration" = 0.1\n[grid]\n"model.M3" = [2.0, 2.5]\n')
+    p.write_text(
+        'name = "s"\nscenario = "joint"\nplant = "analytic"\nrun_dirs = "all"\n'
+        '[settings]\n"timing.duration" = 0.1\n[grid]\n"model.M3" = [2.0, 2.5]\n'
+    )
     refused(capsys, "sweep", p, "--out", tmp_path / "o", says=["run_dirs", "model.*", 'keep = "log"'])
 
 
@@ -549,8 +616,12 @@ def test_workers_are_capped_at_the_cores_with_a_message():
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        b = lwrsim.batch(lwrsim.Scenario.load("joint").with_settings({"timing.duration": 0.05}),
-                         [{"controller.omega": 30.0}], workers=100_000, plant="analytic")
+        b = lwrsim.batch(
+            lwrsim.Scenario.load("joint").with_settings({"timing.duration": 0.05}),
+            [{"controller.omega": 30.0}],
+            workers=100_000,
+            plant="analytic",
+        )
     assert list(b.table["status"]) == ["ok"]
     assert any(f"capped at the {os.cpu_count()} cores" in str(w.message) for w in caught)
 
@@ -561,6 +632,14 @@ def test_an_unreachable_ray_head_is_refused_at_once(capsys, tmp_path):
     with socket.socket() as s:  # a port where nothing listens
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    refused(capsys, "sweep", _study(tmp_path, ""), "--out", tmp_path / "o", "--ray", f"127.0.0.1:{port}",
-            says=["no Ray head answers"])
+    refused(
+        capsys,
+        "sweep",
+        _study(tmp_path, ""),
+        "--out",
+        tmp_path / "o",
+        "--ray",
+        f"127.0.0.1:{port}",
+        says=["no Ray head answers"],
+    )
     refused(capsys, "sweep", _study(tmp_path, ""), "--out", tmp_path / "o", "--ray", "nowhere", says=["HOST:PORT"])

@@ -79,7 +79,10 @@ MISTAKES = [
     (lambda d: d["reference"].pop("points_deg"), ["reference.points", "missing"]),
     (lambda d: d["reference"].update(points_deg=[[0] * 7]), ["reference.points_deg", "at least 2"]),
     (lambda d: d["reference"]["points_deg"].__setitem__(1, [0] * 6), ["point 2", "7 joint values"]),
-    (lambda d: d["reference"]["points_deg"][1].__setitem__(3, 150), ["point 2, joint 4 (A4)", "outside the joint limits"]),
+    (
+        lambda d: d["reference"]["points_deg"][1].__setitem__(3, 150),
+        ["point 2, joint 4 (A4)", "outside the joint limits"],
+    ),
     (lambda d: d["reference"]["points_deg"][2].__setitem__(0, "x"), ["point 3, joint 1", "finite number"]),
     (lambda d: d["reference"].update(qd_max_deg_s=0), ["reference.qd_max_deg_s", "must be > 0"]),
     (lambda d: d["reference"].update(qd_max_deg_s=[60] * 6), ["reference.qd_max_deg_s", "list of 7"]),
@@ -163,8 +166,9 @@ def test_overrides():
 
 
 def test_model_error_and_friction_switch():
-    sc = Scenario.load("joint").with_settings({"model_error.robot": "kuka_lwr4_cad", "model_error.scale": 1.1,
-                                               "plant.friction": False})
+    sc = Scenario.load("joint").with_settings(
+        {"model_error.robot": "kuka_lwr4_cad", "model_error.scale": 1.1, "plant.friction": False}
+    )
     plant_robot = sc.robot()
     chi = plant_robot.parameters().reshape(7, 17)
     assert np.all(chi[:, [1, 2, 14, 15]] == 0.0)

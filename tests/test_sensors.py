@@ -36,6 +36,7 @@ class Scripted:
 
 class Hold:
     """A reference at rest (the scripted plant ignores the controller)."""
+
     duration = 1.0
 
     def evaluate(self, t):
@@ -154,9 +155,17 @@ def test_controller_sees_sensed_values_on_both_plants(plant):
         seen.append((m.q.copy(), m.qd.copy(), m.tau_s.copy()))
         return lwrsim.Robot.load().gravity(m.q) + 600.0 * (ref.q - m.q) + 40.0 * (ref.qd - m.qd)
 
-    r = lwrsim.run("joint", plant=plant, controller=pd, timing__duration=0.3, sensors__encoder_counts=4096,
-                   sensors__velocity="butterworth2", sensors__velocity_fc=80.0, sensors__torque_noise=0.3,
-                   sensors__seed=4)
+    r = lwrsim.run(
+        "joint",
+        plant=plant,
+        controller=pd,
+        timing__duration=0.3,
+        sensors__encoder_counts=4096,
+        sensors__velocity="butterworth2",
+        sensors__velocity_fc=80.0,
+        sensors__torque_noise=0.3,
+        sensors__seed=4,
+    )
     arr = r.arrays
     step = 2 * np.pi / 4096
     np.testing.assert_array_equal(np.array([s[0] for s in seen]), arr["q_sensed"])

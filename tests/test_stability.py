@@ -58,8 +58,12 @@ def test_gains_just_inside_run_and_just_outside_diverge(side, factor):
     bound = omega_bound(hold_gain("analytic", "time_stepping", 1))
     omega = bound * factor
     err = _run(omega)
-    settings = {"controller__omega": omega, "controller__zeta": 1.0, "timing__duration": 1.5,
-                "timing__delay_samples": DELAY}
+    settings = {
+        "controller__omega": omega,
+        "controller__zeta": 1.0,
+        "timing__duration": 1.5,
+        "timing__delay_samples": DELAY,
+    }
     if side == "inside":
         assert err < 1e-2
         lwrsim.run("joint", plant="analytic", **settings)  # the check lets it through

@@ -47,7 +47,9 @@ def _defined(body: list[ast.stmt]) -> dict[str, ast.stmt]:
 STUB = _stub()
 MODULE_DEFS = _defined(STUB.body)
 CLASSES = {n: d for n, d in MODULE_DEFS.items() if isinstance(d, ast.ClassDef) and _public(n)}
-EXCEPTIONS = {n for n in CLASSES if isinstance(getattr(_core, n, None), type) and issubclass(getattr(_core, n), BaseException)}
+EXCEPTIONS = {
+    n for n in CLASSES if isinstance(getattr(_core, n, None), type) and issubclass(getattr(_core, n), BaseException)
+}
 
 
 def _decorators(fn: ast.FunctionDef) -> set[str]:
@@ -163,8 +165,14 @@ def test_result_dicts_match(lwr4):
     assert set(sensed) == _typed_dict_keys("_SensedLog")
     assert set(_core.LIMITS) == _typed_dict_keys("_Limits")
 
-    run = _core.RunSpec(reference=traj, controller=_core.ComputedTorque.from_omega(lwr4, 30.0), plant=plant, ts=1e-3,
-                        duration=0.01, delay_samples=1)
+    run = _core.RunSpec(
+        reference=traj,
+        controller=_core.ComputedTorque.from_omega(lwr4, 30.0),
+        plant=plant,
+        ts=1e-3,
+        duration=0.01,
+        delay_samples=1,
+    )
     batch = _core.simulate_batch([run], keep_every=1)
     assert set(batch) == _typed_dict_keys("_BatchResult")
     assert set(batch["logs"][0]) == _typed_dict_keys("_SimulationLog")

@@ -47,9 +47,11 @@ def _inertial(rng) -> str:
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     q = q if np.linalg.det(q) > 0 else -q
     i = q @ np.diag([y + z, x + z, x + y]) @ q.T
-    return (f"<inertial>{_origin(rng.uniform(-0.2, 0.2, 3), rng.uniform(-3, 3, 3))}<mass value=\"{_f(m)}\"/>"
-            f'<inertia ixx="{_f(i[0, 0])}" ixy="{_f(i[0, 1])}" ixz="{_f(i[0, 2])}" iyy="{_f(i[1, 1])}" '
-            f'iyz="{_f(i[1, 2])}" izz="{_f(i[2, 2])}"/></inertial>')
+    return (
+        f'<inertial>{_origin(rng.uniform(-0.2, 0.2, 3), rng.uniform(-3, 3, 3))}<mass value="{_f(m)}"/>'
+        f'<inertia ixx="{_f(i[0, 0])}" ixy="{_f(i[0, 1])}" ixz="{_f(i[0, 2])}" iyy="{_f(i[1, 1])}" '
+        f'iyz="{_f(i[1, 2])}" izz="{_f(i[2, 2])}"/></inertial>'
+    )
 
 
 def _axis(rng) -> np.ndarray:
@@ -70,8 +72,10 @@ class Chain:
         return name
 
     def joint(self, name, kind, parent, child, xyz, rpy, axis=None, limit=None, dynamics=None):
-        parts = [f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>',
-                 _origin(xyz, rpy)]
+        parts = [
+            f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>',
+            _origin(xyz, rpy),
+        ]
         if axis is not None:
             parts.append(f'<axis xyz="{_f(axis)}"/>')
         if limit is not None:
@@ -81,7 +85,11 @@ class Chain:
         self.joints.append("".join(parts) + "</joint>")
 
     def text(self) -> str:
-        return f'<?xml version="1.0"?>\n<robot name="{self.name}">\n' + "\n".join(self.links + self.joints) + "\n</robot>\n"
+        return (
+            f'<?xml version="1.0"?>\n<robot name="{self.name}">\n'
+            + "\n".join(self.links + self.joints)
+            + "\n</robot>\n"
+        )
 
     def write(self, path):
         path.write_text(self.text())
@@ -89,8 +97,11 @@ class Chain:
 
 
 def _moving(c: Chain, rng, k, kind, parent, child, xyz, rpy, axis):
-    lim = '<limit lower="-2.5" upper="2.5" effort="100" velocity="3"/>' if kind != "continuous" else \
-        '<limit effort="100" velocity="3"/>'
+    lim = (
+        '<limit lower="-2.5" upper="2.5" effort="100" velocity="3"/>'
+        if kind != "continuous"
+        else '<limit effort="100" velocity="3"/>'
+    )
     dyn = f'<dynamics damping="{_f(rng.uniform(0, 2))}" friction="{_f(rng.uniform(0, 2))}"/>'
     c.joint(f"j{k}", kind, parent, child, xyz, rpy, axis, lim, dyn)
 
@@ -159,7 +170,7 @@ class PinReference:
     def q(self, q):
         out = pin.neutral(self.model)
         for i, n, x in zip(self.iq, self.nq, q):
-            out[i:i + n] = [math.cos(x), math.sin(x)] if n == 2 else [x]  # continuous: (cos, sin)
+            out[i : i + n] = [math.cos(x), math.sin(x)] if n == 2 else [x]  # continuous: (cos, sin)
         return out
 
     def _v(self, x):
@@ -197,9 +208,11 @@ def assert_matches(robot, ref, rng, count=20, ia=None):
         qd = rng.uniform(-2, 2, n)
         qdd = rng.uniform(-5, 5, n)
         off = robot.parameters().reshape(n, 17)[:, 16]  # offl: no counterpart in URDF readers
-        errs = (_rel(robot.idm(q, qd, qdd, side="link") - off, ref.idm(q, qd, qdd)),
-                _rel(robot.inertia(q) - np.diag(ia), ref.inertia(q)),
-                _rel(robot.dgm(q), ref.tool(q)))
+        errs = (
+            _rel(robot.idm(q, qd, qdd, side="link") - off, ref.idm(q, qd, qdd)),
+            _rel(robot.inertia(q) - np.diag(ia), ref.inertia(q)),
+            _rel(robot.dgm(q), ref.tool(q)),
+        )
         assert max(errs) <= RTOL, (errs, q)
         worst = max(worst, *errs)
     return worst
@@ -235,8 +248,9 @@ def test_nearly_parallel_axes_are_named(tmp_path, tilt, snapped):
     rng = np.random.default_rng(13)
     c = Chain("near")
     parent = c.link("root")
-    for k, (xyz, rpy) in enumerate([([0, 0, 0.1], [math.pi / 2, 0, 0]), ([0.4, 0, 0], [tilt, 0, 0]),
-                                    ([0, 0, 0.1], [-math.pi / 2, 0, 0])], start=1):
+    for k, (xyz, rpy) in enumerate(
+        [([0, 0, 0.1], [math.pi / 2, 0, 0]), ([0.4, 0, 0], [tilt, 0, 0]), ([0, 0, 0.1], [-math.pi / 2, 0, 0])], start=1
+    ):
         child = c.link(f"link{k}", _inertial(rng))
         _moving(c, rng, k, "revolute", parent, child, xyz, rpy, [0.0, 0.0, 1.0])
         parent = child
@@ -356,12 +370,15 @@ def test_robot_load_and_scenarios_take_a_urdf(tmp_path):
 PUBLIC = Path(__file__).parent / "data" / "urdf"
 
 
-@pytest.mark.parametrize("name, base, tip, dof", [
-    ("panda.urdf", None, None, 7),  # the chain ends where it splits into the fingers, held at 0
-    ("panda.urdf", None, "panda_link8", 7),
-    ("ur5_robot.urdf", None, None, 6),
-    ("baxter.urdf", "torso", "left_gripper", 7),  # a tree: the head and the right arm hang off the static torso
-])
+@pytest.mark.parametrize(
+    "name, base, tip, dof",
+    [
+        ("panda.urdf", None, None, 7),  # the chain ends where it splits into the fingers, held at 0
+        ("panda.urdf", None, "panda_link8", 7),
+        ("ur5_robot.urdf", None, None, 6),
+        ("baxter.urdf", "torso", "left_gripper", 7),  # a tree: the head and the right arm hang off the static torso
+    ],
+)
 def test_public_urdf_matches_pinocchio(name, base, tip, dof):
     path = PUBLIC / name
     with warnings.catch_warnings():
@@ -398,13 +415,20 @@ def test_meshes_are_kept_and_a_missing_package_is_a_warning(tmp_path):
     c = random_chain(rng, ["revolute", "revolute"], fixed_mid=False, sensors=False)
     (tmp_path / "pkg" / "meshes").mkdir(parents=True)
     (tmp_path / "pkg" / "meshes" / "l1.stl").write_text("solid l1\nendsolid l1\n")
-    c.links[1] = c.links[1].replace("</link>", '<visual><origin xyz="0 0 0.1"/><geometry>'
-                                    '<mesh filename="package://pkg/meshes/l1.stl"/></geometry></visual></link>')
-    c.links[2] = c.links[2].replace("</link>", '<visual><geometry><mesh filename="package://nowhere/l2.dae" '
-                                    'scale="2 2 2"/></geometry></visual></link>')
+    c.links[1] = c.links[1].replace(
+        "</link>",
+        '<visual><origin xyz="0 0 0.1"/><geometry>'
+        '<mesh filename="package://pkg/meshes/l1.stl"/></geometry></visual></link>',
+    )
+    c.links[2] = c.links[2].replace(
+        "</link>",
+        '<visual><geometry><mesh filename="package://nowhere/l2.dae" scale="2 2 2"/></geometry></visual></link>',
+    )
     (tmp_path / "urdf").mkdir()
     path = c.write(tmp_path / "urdf" / "arm.urdf")
-    with pytest.warns(UrdfWarning, match="meshes of 'link2' are not found .link 'link2': 'package://nowhere/l2.dae'") as record:
+    with pytest.warns(
+        UrdfWarning, match="meshes of 'link2' are not found .link 'link2': 'package://nowhere/l2.dae'"
+    ) as record:
         robot = lwrsim.Robot.from_urdf(path)
     assert "link1" not in str(record[0].message)
     vis = {v["link"]: v for v in robot.info.urdf_visuals}
@@ -441,9 +465,19 @@ def test_unsupported_joint_type_is_named(tmp_path, kind):
 
 def test_branch_in_the_way_is_named(tmp_path):
     def edit(c):
-        c.link("extra", '<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>')
-        c.joint("side", "revolute", "link1", "extra", [0, 0, 0.1], [0, 0, 0], [1, 0, 0],
-                '<limit lower="-1" upper="1" effort="1" velocity="1"/>')
+        c.link(
+            "extra", '<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>'
+        )
+        c.joint(
+            "side",
+            "revolute",
+            "link1",
+            "extra",
+            [0, 0, 0.1],
+            [0, 0, 0],
+            [1, 0, 0],
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/>',
+        )
 
     msg = _bad(tmp_path, edit)
     assert "the chain branches at link 'link1'" in msg and "side" in msg
@@ -458,8 +492,16 @@ def test_branch_in_the_way_is_named(tmp_path):
 
 def test_loop_is_named(tmp_path):
     def edit(c):
-        c.joint("closing", "revolute", "link3", "link1", [0, 0, 0.1], [0, 0, 0], [1, 0, 0],
-                '<limit lower="-1" upper="1" effort="1" velocity="1"/>')
+        c.joint(
+            "closing",
+            "revolute",
+            "link3",
+            "link1",
+            [0, 0, 0.1],
+            [0, 0, 0],
+            [1, 0, 0],
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/>',
+        )
 
     msg = _bad(tmp_path, edit)
     assert "link 'link1'" in msg and "'closing'" in msg and "loop" in msg
@@ -516,16 +558,22 @@ def _refused(tmp_path, prolog: str, body: str = "", name: str = "evil.urdf") -> 
 def test_billion_laughs_is_refused(tmp_path):
     # Ten levels of ten references: 10^9 "lol" if expanded. Refused at the first declaration.
     decls = '<!ENTITY lol0 "lol">' + "".join(f'<!ENTITY lol{k} "{f"&lol{k - 1};" * 10}">' for k in range(1, 10))
-    msg = _refused(tmp_path, f"<!DOCTYPE robot [{decls}]>", '<lwrsim:description xmlns:lwrsim='
-                   '"https://lwrsim.invalid/urdf">&lol9;</lwrsim:description>')
+    msg = _refused(
+        tmp_path,
+        f"<!DOCTYPE robot [{decls}]>",
+        '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&lol9;</lwrsim:description>',
+    )
     assert "entity declaration (<!ENTITY lol0 ...>) is refused" in msg
 
 
 def test_external_entity_is_refused(tmp_path):
     secret = tmp_path / "secret.txt"
     secret.write_text("not for a robot file")
-    msg = _refused(tmp_path, f'<!DOCTYPE robot [<!ENTITY ext SYSTEM "{secret.as_uri()}">]>',
-                   '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&ext;</lwrsim:description>')
+    msg = _refused(
+        tmp_path,
+        f'<!DOCTYPE robot [<!ENTITY ext SYSTEM "{secret.as_uri()}">]>',
+        '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&ext;</lwrsim:description>',
+    )
     assert f"an external entity declaration (<!ENTITY ext SYSTEM '{secret.as_uri()}'>) is refused" in msg
     # A parameter entity (read while the DOCTYPE is parsed) and an external DTD: refused too.
     msg = _refused(tmp_path, f'<!DOCTYPE robot [<!ENTITY % p SYSTEM "{secret.as_uri()}"> %p;]>')
@@ -538,8 +586,9 @@ def test_doctype_is_refused(tmp_path):
     msg = _refused(tmp_path, "<!DOCTYPE robot>")
     assert "a DOCTYPE (<!DOCTYPE robot ...>) is refused" in msg
     # An entity that no DOCTYPE declares is an error of the XML itself.
-    msg = _refused(tmp_path, "", '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&nowhere;'
-                   "</lwrsim:description>")
+    msg = _refused(
+        tmp_path, "", '<lwrsim:description xmlns:lwrsim="https://lwrsim.invalid/urdf">&nowhere;</lwrsim:description>'
+    )
     assert "not a readable URDF: undefined entity" in msg
 
 
@@ -547,7 +596,9 @@ def test_bad_numbers_and_elements_are_named(tmp_path):
     def origin(c):
         c.joints[1] = c.joints[1].replace('<origin xyz="', '<origin xyz="1 ', 1)
 
-    assert "joint 'j2': <origin xyz>" in _bad(tmp_path, origin) and "expected 3 numbers, got 4" in _bad(tmp_path, origin)
+    assert "joint 'j2': <origin xyz>" in _bad(tmp_path, origin) and "expected 3 numbers, got 4" in _bad(
+        tmp_path, origin
+    )
 
     def inertia(c):
         c.links[1] = re.sub(r' ixy="[^"]*"', "", c.links[1])
@@ -564,7 +615,9 @@ def test_bad_numbers_and_elements_are_named(tmp_path):
 
 
 def _lwrsim(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", *args], capture_output=True, text=True, cwd=cwd, check=False
+    )
 
 
 @pytest.mark.slow
@@ -594,8 +647,9 @@ def test_cli_robot_export_and_errors(tmp_path):
     p = _lwrsim("robot", "lwr.urdf", "--tip", "link_A4", cwd=tmp_path)
     assert p.returncode == 0 and "A5" not in p.stdout.split("Standard parameters")[0], p.stdout
 
-    (tmp_path / "bad.urdf").write_text((tmp_path / "lwr.urdf").read_text().replace(
-        'name="A3" type="revolute"', 'name="A3" type="planar"'))
+    (tmp_path / "bad.urdf").write_text(
+        (tmp_path / "lwr.urdf").read_text().replace('name="A3" type="revolute"', 'name="A3" type="planar"')
+    )
     p = _lwrsim("robot", "bad.urdf", cwd=tmp_path)
     assert p.returncode == 2
     assert p.stderr.startswith("lwrsim: error: ") and "joint 'A3'" in p.stderr and "planar" in p.stderr

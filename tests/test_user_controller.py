@@ -45,8 +45,13 @@ def test_python_controller_reproduces_the_core_law(setup):
     reference of each sample, and the torque back, exactly."""
     robot, traj = setup
     omega = 2 * np.pi * 10
-    native = _core.simulate(traj, _core.ComputedTorque(robot, np.full(7, omega**2), np.full(7, 2 * omega)),
-                            _core.AnalyticPlant(robot), TS, 2.0)
+    native = _core.simulate(
+        traj,
+        _core.ComputedTorque(robot, np.full(7, omega**2), np.full(7, 2 * omega)),
+        _core.AnalyticPlant(robot),
+        TS,
+        2.0,
+    )
     ctrl = PythonComputedTorque(omega)
     user = _core.simulate(traj, _core.PythonController(ctrl, 7, robot), _core.AnalyticPlant(robot), TS, 2.0)
     for key in ("q", "qd", "tau_cmd", "tau_s"):
@@ -129,13 +134,16 @@ def test_exception_in_reset(setup):
         _core.simulate(traj, _core.PythonController(BadReset(), 7), _core.AnalyticPlant(robot), TS, 0.1)
 
 
-@pytest.mark.parametrize("value, message", [
-    (np.zeros(6), r"shape \(7,\).*got an array of shape \(6,\)"),
-    (np.zeros((7, 1)), r"got an array of shape \(7, 1\)"),
-    (np.zeros(7, dtype=np.float32), "dtype float32"),
-    ([0.0] * 7, "got list"),
-    (None, "got NoneType"),
-])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        (np.zeros(6), r"shape \(7,\).*got an array of shape \(6,\)"),
+        (np.zeros((7, 1)), r"got an array of shape \(7, 1\)"),
+        (np.zeros(7, dtype=np.float32), "dtype float32"),
+        ([0.0] * 7, "got list"),
+        (None, "got NoneType"),
+    ],
+)
 def test_wrong_return_value_is_named(setup, value, message):
     robot, traj = setup
     with pytest.raises(_core.SimulationError, match=message) as info:
@@ -152,7 +160,9 @@ def test_nan_names_the_time_and_joint(setup):
             tau[2] = np.nan
         return tau
 
-    with pytest.raises(_core.SimulationError, match=r"t = 0.051000 s, joint 3: the controller's command is NaN") as info:
+    with pytest.raises(
+        _core.SimulationError, match=r"t = 0.051000 s, joint 3: the controller's command is NaN"
+    ) as info:
         _core.simulate(traj, _core.PythonController(nan_at_joint_3, 7), _core.AnalyticPlant(robot), TS, 0.1)
     assert len(info.value.result["t"]) == 51
 
@@ -229,17 +239,47 @@ def test_command_line_runs_a_python_controller(tmp_path):
     shutil.copy(EXAMPLES / "pd_gravity.py", tmp_path / "pd_gravity.py")
     shutil.copy(EXAMPLES / "pd_gravity.toml", tmp_path / "pd_gravity.toml")
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", str(tmp_path / "pd_gravity.toml"), "--out", str(out),
-                           "--no-figures", "--set", "timing.duration=0.3"], capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lwrsim.cli",
+            "run",
+            str(tmp_path / "pd_gravity.toml"),
+            "--out",
+            str(out),
+            "--no-figures",
+            "--set",
+            "timing.duration=0.3",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 0, proc.stderr
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert "q_sensed_A1" in header and "tau_s_sensed_A7" in header
     (tmp_path / "broken.py").write_text(
         "def command(t, m, ref):\n    if t > 0.1:\n        raise RuntimeError('sensor fusion diverged')\n"
-        "    import numpy as np\n    return np.zeros(7)\n")
-    proc = subprocess.run([sys.executable, "-m", "lwrsim.cli", "run", str(tmp_path / "pd_gravity.toml"), "--no-figures",
-                           "--set", "controller.object=broken.py:command", "--set", "timing.duration=0.3",
-                           "--out", str(tmp_path / "broken")], capture_output=True, text=True)
+        "    import numpy as np\n    return np.zeros(7)\n"
+    )
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lwrsim.cli",
+            "run",
+            str(tmp_path / "pd_gravity.toml"),
+            "--no-figures",
+            "--set",
+            "controller.object=broken.py:command",
+            "--set",
+            "timing.duration=0.3",
+            "--out",
+            str(tmp_path / "broken"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     # Running a scenario that names code says which code it loads, first.
     loading, rest = proc.stderr.split("\n", 1)
@@ -261,12 +301,15 @@ def test_cartesian_impedance_example():
         robot, q, q_d = result.robot, result.arrays["q"], result.arrays["q_d"]
         return np.array([np.linalg.norm(robot.dgm(a)[:3, 3] - robot.dgm(b)[:3, 3]) for a, b in zip(q[::25], q_d[::25])])
 
-    runs = {p: lwrsim.run("joint", plant=p, controller=module.CartesianImpedance(), timing__duration=3.0)
-            for p in ("analytic", "mujoco")}
+    runs = {
+        p: lwrsim.run("joint", plant=p, controller=module.CartesianImpedance(), timing__duration=3.0)
+        for p in ("analytic", "mujoco")
+    }
     errors = {p: tool_error(r) for p, r in runs.items()}
     assert errors["analytic"].max() < 0.1
     np.testing.assert_allclose(errors["mujoco"], errors["analytic"], rtol=0, atol=2e-3)
-    free = lwrsim.run("joint", plant="analytic", controller=module.CartesianImpedance(), plant__friction=False,
-                      timing__settle=2.0)
+    free = lwrsim.run(
+        "joint", plant="analytic", controller=module.CartesianImpedance(), plant__friction=False, timing__settle=2.0
+    )
     e = tool_error(free)
     assert e[-1] < 2e-3 and e[-1] < e.max() / 20

@@ -26,8 +26,9 @@ SHORT = {"timing.duration": 3.0}
 
 
 def cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True,
-                          env=env, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "lwrsim.cli", *map(str, args)], capture_output=True, text=True, env=env, timeout=600
+    )
 
 
 @pytest.fixture(scope="module")
@@ -38,6 +39,7 @@ def run_dir(tmp_path_factory):
 
 
 # --- the visual model ----------------------------------------------------------------
+
 
 def test_visual_geoms_are_massless_contact_free_and_grouped():
     robot = lwrsim.Robot.load()
@@ -94,6 +96,7 @@ def test_mesh_per_link_and_missing_mesh_named(tmp_path):
 
 # --- saved runs come back -------------------------------------------------------------
 
+
 def test_load_run_gives_back_the_result(run_dir):
     r = lwrsim.load_run(run_dir)
     assert isinstance(r, lwrsim.Result)
@@ -135,6 +138,7 @@ def test_load_run_names_missing_or_corrupt_files(run_dir, tmp_path, damage):
 
 
 # --- frames by their pixels ------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def replay_factory():
@@ -224,7 +228,9 @@ tau_max = 150.0
     text = 'name = "my_arm"\ngravity = [0.0, 0.0, -9.81]\n[base]\ntranslation = [0.0, 0.0, 0.4]\n'
     text += "[tool]\ntranslation = [0.35, 0.0, 0.0]\n"
     for j, (alpha, d) in enumerate(mdh):
-        text += f'[[joints]]\nname = "J{j + 1}"\n[joints.mdh]\nsigma = 0\nalpha_deg = {alpha}\nd = {d}\nr = 0.0\n' + link
+        text += (
+            f'[[joints]]\nname = "J{j + 1}"\n[joints.mdh]\nsigma = 0\nalpha_deg = {alpha}\nd = {d}\nr = 0.0\n' + link
+        )
     (tmp_path / "my_arm.toml").write_text(text)
     scenario = tmp_path / "my_run.toml"
     scenario.write_text("""name = "mine"
@@ -268,11 +274,14 @@ def test_a_users_own_robot_is_replayed(tmp_path, replay_factory, plant):
 
 # --- the commands ---------------------------------------------------------------------
 
+
 def test_animate_writes_mp4(run_dir, tmp_path, replay_factory):
     replay_factory(lwrsim.load_run(run_dir)).close()  # skips without OpenGL
     imageio_ffmpeg = pytest.importorskip(
-        "imageio_ffmpeg", reason="imageio-ffmpeg (the video extra: pip install 'lwrsim[video]') is not installed: "
-        "MP4 is not written, so this test of it is skipped (test_mp4_without_the_video_extra_is_a_named_error runs)")
+        "imageio_ffmpeg",
+        reason="imageio-ffmpeg (the video extra: pip install 'lwrsim[video]') is not installed: "
+        "MP4 is not written, so this test of it is skipped (test_mp4_without_the_video_extra_is_a_named_error runs)",
+    )
 
     mp4 = tmp_path / "a.mp4"
     proc = cli("animate", run_dir, "--out", mp4, "--fps", 4, "--speed", 1.5, "--size", "320x180")
@@ -302,8 +311,11 @@ def test_mp4_without_the_video_extra_is_a_named_error(run_dir, tmp_path, monkeyp
 
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
     result = lwrsim.load_run(run_dir)
-    with pytest.raises(MissingExtraError, match=r"an MP4 \(H.264\) needs ffmpeg, from the video extra: "
-                                                r"pip install 'lwrsim\[video\]'"):
+    with pytest.raises(
+        MissingExtraError,
+        match=r"an MP4 \(H.264\) needs ffmpeg, from the video extra: "
+        r"pip install 'lwrsim\[video\]'",
+    ):
         result.animate(tmp_path / "a.mp4")
     assert not list(tmp_path.iterdir())
     replay_factory(result).close()  # the GIF needs OpenGL: skips without it
@@ -369,16 +381,25 @@ def test_view_plays_in_a_window(run_dir):
     from PIL import ImageGrab
 
     read, write = os.pipe()
-    server = subprocess.Popen([xvfb, "-displayfd", str(write), "-screen", "0", "1280x800x24"], pass_fds=(write,),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(
+        [xvfb, "-displayfd", str(write), "-screen", "0", "1280x800x24"],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(write)
     viewer = None
     try:
         display = ":" + os.read(read, 16).decode().strip()
         env = dict(os.environ, DISPLAY=display)
         env.pop("MUJOCO_GL", None)
-        viewer = subprocess.Popen([sys.executable, "-m", "lwrsim.cli", "view", str(run_dir)], env=env,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        viewer = subprocess.Popen(
+            [sys.executable, "-m", "lwrsim.cli", "view", str(run_dir)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             shot = np.asarray(ImageGrab.grab(xdisplay=display))
         except OSError as e:
@@ -443,12 +464,20 @@ def test_report_is_one_offline_file(run_dir, tmp_path):
     text = out.read_text()
     assert out.stat().st_size < 15e6
     assert "<script src" not in text and "<link" not in text and "@import" not in text
-    for needle in ("fig_replay", "fig_positions", "fig_torques", "max |e|", "scenario (resolved)", "Standard parameters",
-                   "numpy"):
+    for needle in (
+        "fig_replay",
+        "fig_positions",
+        "fig_torques",
+        "max |e|",
+        "scenario (resolved)",
+        "Standard parameters",
+        "numpy",
+    ):
         assert needle in text
 
 
 # --- the report in a real browser ------------------------------------------------------
+
 
 def _chromium() -> str:
     for name in ("chromium", "chromium-browser", "google-chrome"):
@@ -497,8 +526,10 @@ def _thickest(mask: np.ndarray) -> int:
 
 
 def _open(p, exe, html: Path):
-    browser = p.chromium.launch(executable_path=exe, args=["--no-sandbox", "--enable-unsafe-swiftshader",
-                                                            "--use-angle=swiftshader", "--ignore-gpu-blocklist"])
+    browser = p.chromium.launch(
+        executable_path=exe,
+        args=["--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--ignore-gpu-blocklist"],
+    )
     page = browser.new_page(viewport={"width": 1200, "height": 900})
     errors, external = [], []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)

@@ -60,19 +60,57 @@ from .study import Batch, BatchError, BatchInterrupted, batch
 __all__ = [
     "__version__",
     # errors
-    "LwrsimError", "MissingExtraError", "RobotFileError", "ScenarioError", "UrdfError", "UrdfWarning", "RunDirError", "BatchError",
-    "BatchInterrupted", "IdentificationError", "ExtrapolationWarning", "IgmError", "ModelError", "TrajectoryError",
-    "ControlError", "PlantError", "ConfigError", "LimitError", "SingularInertiaError", "SimulationError",
+    "LwrsimError",
+    "MissingExtraError",
+    "RobotFileError",
+    "ScenarioError",
+    "UrdfError",
+    "UrdfWarning",
+    "RunDirError",
+    "BatchError",
+    "BatchInterrupted",
+    "IdentificationError",
+    "ExtrapolationWarning",
+    "IgmError",
+    "ModelError",
+    "TrajectoryError",
+    "ControlError",
+    "PlantError",
+    "ConfigError",
+    "LimitError",
+    "SingularInertiaError",
+    "SimulationError",
     # the model
-    "Robot", "builtin_robots", "BaseParameters", "InertiaCheck", "PARAM_NAMES", "PARAMS_PER_JOINT", "IgmReport",
-    "reach", "bryant_to_rotation", "rotation_to_bryant", "bryant_rate_matrix",
+    "Robot",
+    "builtin_robots",
+    "BaseParameters",
+    "InertiaCheck",
+    "PARAM_NAMES",
+    "PARAMS_PER_JOINT",
+    "IgmReport",
+    "reach",
+    "bryant_to_rotation",
+    "rotation_to_bryant",
+    "bryant_rate_matrix",
     # scenarios and runs
-    "Scenario", "builtin_scenarios", "run", "run_plan", "RunPlan", "reference", "compare", "Comparison", "Result",
+    "Scenario",
+    "builtin_scenarios",
+    "run",
+    "run_plan",
+    "RunPlan",
+    "reference",
+    "compare",
+    "Comparison",
+    "Result",
     "load_run",
     # studies
-    "batch", "Batch", "study",
+    "batch",
+    "Batch",
+    "study",
     # identification
-    "identify", "Identification", "Measurements",
+    "identify",
+    "Identification",
+    "Measurements",
     # the building blocks
     "blocks",
 ]
@@ -94,8 +132,9 @@ _MOVED = {
 def __getattr__(name: str) -> _Any:
     if name in _MOVED:
         new = _MOVED[name]
-        _warnings.warn(f"lwrsim.{name} is deprecated and goes in the next release: use {new}",
-                       DeprecationWarning, stacklevel=2)
+        _warnings.warn(
+            f"lwrsim.{name} is deprecated and goes in the next release: use {new}", DeprecationWarning, stacklevel=2
+        )
         namespace = study if new.startswith("lwrsim.study.") else blocks
         return getattr(namespace, name)
     raise AttributeError(f"module 'lwrsim' has no attribute {name!r}")

@@ -436,16 +436,25 @@ def hold_gain(plant: str, integrator: str, substeps: int) -> float:
 def ctc_spectral_radius(kp: float, kv: float, ts: float, delay: int, hold: float = 0.5) -> float:
     """The spectral radius of one joint's sampled computed-torque error loop (below 1: stable)."""
 
-def pid_spectral_radius(kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int,
-                        hold: float = 0.5) -> float:
+def pid_spectral_radius(
+    kp: float, ki: float, kd: float, inertia: float, ts: float, delay: int, hold: float = 0.5
+) -> float:
     """The spectral radius of one joint's sampled loop under the discrete PID (below 1: stable)."""
 
 def ctc_refusal(kp: npt.ArrayLike, kv: npt.ArrayLike, ts: float, delay: int, hold: float = 0.5) -> str | None:
     """The core's refusal of computed-torque gains the sampled loop cannot hold (None: every joint stable)."""
 
-def pid_refusal(joint_names: list[str], kp: npt.ArrayLike, ki: npt.ArrayLike, kd: npt.ArrayLike,
-                inertia_min: npt.ArrayLike, inertia_max: npt.ArrayLike, ts: float, delay: int,
-                hold: float = 0.5) -> str | None:
+def pid_refusal(
+    joint_names: list[str],
+    kp: npt.ArrayLike,
+    ki: npt.ArrayLike,
+    kd: npt.ArrayLike,
+    inertia_min: npt.ArrayLike,
+    inertia_max: npt.ArrayLike,
+    ts: float,
+    delay: int,
+    hold: float = 0.5,
+) -> str | None:
     """The core's refusal of PID gains on the inertias each joint sees (None: every joint stable)."""
 
 def check_gains(name: str, values: npt.ArrayLike, positive: bool = False) -> None:
@@ -737,8 +746,9 @@ def simulate(
 class FourierTrajectory:
     """The excitation trajectory: a Fourier series of each joint's velocity, held at its end."""
 
-    def __init__(self, period: float, a: npt.ArrayLike, b: npt.ArrayLike, offset: npt.ArrayLike,
-                 periods: int = 1) -> None: ...
+    def __init__(
+        self, period: float, a: npt.ArrayLike, b: npt.ArrayLike, offset: npt.ArrayLike, periods: int = 1
+    ) -> None: ...
     @property
     def dof(self) -> int: ...
     @property

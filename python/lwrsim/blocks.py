@@ -47,10 +47,25 @@ if _TYPE_CHECKING:
     from .plants.mujoco import MujocoPlant
 
 __all__ = [
-    "AnalyticPlant", "CartesianReference", "CartesianTrajectory", "ComputedTorque", "ControllerMeasurement",
-    "ControllerReference", "FourierTrajectory", "JointTrajectory", "MujocoPlant", "Pid", "PolicyObservations",
-    "PythonController", "SimulationError", "external_torques", "gains_from_omega", "igm", "set_external_wrenches",
-    "simulate", "simulate_lockstep",
+    "AnalyticPlant",
+    "CartesianReference",
+    "CartesianTrajectory",
+    "ComputedTorque",
+    "ControllerMeasurement",
+    "ControllerReference",
+    "FourierTrajectory",
+    "JointTrajectory",
+    "MujocoPlant",
+    "Pid",
+    "PolicyObservations",
+    "PythonController",
+    "SimulationError",
+    "external_torques",
+    "gains_from_omega",
+    "igm",
+    "set_external_wrenches",
+    "simulate",
+    "simulate_lockstep",
 ]
 
 

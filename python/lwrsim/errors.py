@@ -35,8 +35,15 @@ class MissingExtraError(LwrsimError, ImportError):
 
 
 CORE_ERRORS: tuple[type[BaseException], ...] = (
-    _core.ModelError, _core.TrajectoryError, _core.ControlError, _core.PlantError, _core.ConfigError,
-    _core.LimitError, _core.IgmError, _core.SingularInertiaError, _core.SimulationError,
+    _core.ModelError,
+    _core.TrajectoryError,
+    _core.ControlError,
+    _core.PlantError,
+    _core.ConfigError,
+    _core.LimitError,
+    _core.IgmError,
+    _core.SingularInertiaError,
+    _core.SimulationError,
 )
 """The core's exception classes (crates/lwrsim-py/src/errors.rs)."""
 

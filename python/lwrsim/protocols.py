@@ -16,8 +16,18 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Plant", "NativePlant", "Reference", "Measurement", "DesiredMotion", "Controller",
-           "ResettableController", "ControllerFunction", "is_controller", "missing"]
+__all__ = [
+    "Plant",
+    "NativePlant",
+    "Reference",
+    "Measurement",
+    "DesiredMotion",
+    "Controller",
+    "ResettableController",
+    "ControllerFunction",
+    "is_controller",
+    "missing",
+]
 
 
 @runtime_checkable
@@ -103,7 +113,6 @@ def is_controller(obj: Any) -> bool:
 
 def missing(obj: Any, protocol: type) -> list[str]:
     """The members of `protocol` that `obj` lacks, in the protocol's order."""
-    names = [n for n, v in vars(protocol).items()
-             if not n.startswith("_") and (callable(v) or isinstance(v, property))]
+    names = [n for n, v in vars(protocol).items() if not n.startswith("_") and (callable(v) or isinstance(v, property))]
     names += [n for n in vars(protocol).get("__annotations__", {}) if n not in names]
     return [n for n in names if not hasattr(obj, n)]

@@ -11,7 +11,9 @@ from . import identification, model, run, study, viz
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms.")
+    p = argparse.ArgumentParser(
+        prog="lwrsim", description="Simulator of a controlled KUKA LWR 4 and other serial arms."
+    )
     p.add_argument("--version", action="version", version=f"lwrsim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for group in (model, run, identification, viz, study):
@@ -19,8 +21,10 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-BUG_REPORT = ("lwrsim: internal error: the traceback above is a bug in lwrsim, not a mistake in your input; "
-              "please report it with the command that gave it")
+BUG_REPORT = (
+    "lwrsim: internal error: the traceback above is a bug in lwrsim, not a mistake in your input; "
+    "please report it with the command that gave it"
+)
 
 
 def _describe(e: BaseException) -> str:

@@ -60,8 +60,10 @@ def _cmd_dgm(args) -> int:
     t = _clean(robot.dgm(q))
     print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
     print(f"position (m): x {x[0]:.6f}  y {x[1]:.6f}  z {x[2]:.6f}")
-    print(f"Bryant angles (rad): {x[3]:.6f} {x[4]:.6f} {x[5]:.6f}   (deg): "
-          f"{np.degrees(x[3]):.4f} {np.degrees(x[4]):.4f} {np.degrees(x[5]):.4f}")
+    print(
+        f"Bryant angles (rad): {x[3]:.6f} {x[4]:.6f} {x[5]:.6f}   (deg): "
+        f"{np.degrees(x[3]):.4f} {np.degrees(x[4]):.4f} {np.degrees(x[5]):.4f}"
+    )
     print("transform (world -> tool):")
     print(np.array2string(t, precision=6, suppress_small=True))
     return 0
@@ -105,8 +107,10 @@ def _cmd_igm(args) -> int:
     print(f"pose (m, rad): {np.array2string(_clean(x), precision=6)}")
     print(f"q (rad): {np.array2string(_clean(q), precision=6)}")
     print(f"q (deg): {np.array2string(_clean(np.degrees(q), 4), precision=4)}")
-    print(f"report: converged in {rep.iterations} iterations ({rep.restarts} restarts), residual "
-          f"{rep.residual_p:.2e} m, {rep.residual_o:.2e} rad, sigma_min(J) {rep.sigma_min:.4f}")
+    print(
+        f"report: converged in {rep.iterations} iterations ({rep.restarts} restarts), residual "
+        f"{rep.residual_p:.2e} m, {rep.residual_o:.2e} rad, sigma_min(J) {rep.sigma_min:.4f}"
+    )
     print(f"check (DGM of q): position error {ep:.2e} m, rotation error {eo:.2e} rad")
     return 0
 
@@ -115,8 +119,10 @@ def _renamed(old: str, new: str, command):
     """An old command name, kept for one release: it warns, then runs the new one."""
 
     def run_renamed(args) -> int:
-        print(f"lwrsim: warning: `lwrsim {old}` is now `lwrsim {new}`; the old name goes in the next release",
-              file=sys.stderr)
+        print(
+            f"lwrsim: warning: `lwrsim {old}` is now `lwrsim {new}`; the old name goes in the next release",
+            file=sys.stderr,
+        )
         return command(args)
 
     return run_renamed
@@ -124,8 +130,12 @@ def _renamed(old: str, new: str, command):
 
 def add_commands(sub) -> None:
     r = sub.add_parser("robot", help="print a robot's MDH table, parameters, limits and consistency check")
-    r.add_argument("robot", nargs="?", default=None,
-                   help=f"built-in name ({', '.join(builtin_robots())}), a robot TOML file or a URDF; default kuka_lwr4")
+    r.add_argument(
+        "robot",
+        nargs="?",
+        default=None,
+        help=f"built-in name ({', '.join(builtin_robots())}), a robot TOML file or a URDF; default kuka_lwr4",
+    )
     ex = sub.add_parser("export", help="write a robot as a URDF and/or MuJoCo MJCF file")
     ex.add_argument("robot", help="built-in name, robot TOML file or URDF")
     ex.add_argument("--urdf", metavar="FILE", help="URDF file to write (reads back exactly into lwrsim)")
@@ -138,7 +148,9 @@ def add_commands(sub) -> None:
     r.set_defaults(func=_cmd_robot)
 
     for name, old in (("dgm", False), ("fk", True)):
-        dgm = sub.add_parser(name, help="old name of `lwrsim dgm`" if old else "print the tool pose for joint values q1..qn")
+        dgm = sub.add_parser(
+            name, help="old name of `lwrsim dgm`" if old else "print the tool pose for joint values q1..qn"
+        )
         dgm.add_argument("q", nargs="+", type=float, help="joint values (rad, or degrees with --deg)")
         dgm.add_argument("--deg", action="store_true", help="joint values in degrees")
         dgm.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
@@ -148,12 +160,24 @@ def add_commands(sub) -> None:
     ls.set_defaults(func=_cmd_list)
 
     for name, old in (("igm", False), ("ik", True)):
-        igm = sub.add_parser(name, help="old name of `lwrsim igm`" if old else
-                            "print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)")
-        igm.add_argument("pose", nargs=6, type=float, metavar="X", help="x y z (m) and Bryant angles (rad, or degrees with --deg)")
+        igm = sub.add_parser(
+            name,
+            help="old name of `lwrsim igm`"
+            if old
+            else "print joint values reaching a tool pose x y z theta1 theta2 theta3 (Bryant angles)",
+        )
+        igm.add_argument(
+            "pose", nargs=6, type=float, metavar="X", help="x y z (m) and Bryant angles (rad, or degrees with --deg)"
+        )
         igm.add_argument("--deg", action="store_true", help="angles (and --seed) in degrees")
-        igm.add_argument("--seed", nargs="+", type=float, default=None, help="joint values to start from (the answer is the nearest)")
-        igm.add_argument("--objective", choices=NAMES["objective"], default=IGM_DEFAULTS["objective"],
-                        help="null-space objective: stay near the seed (default) or away from the joint limits")
+        igm.add_argument(
+            "--seed", nargs="+", type=float, default=None, help="joint values to start from (the answer is the nearest)"
+        )
+        igm.add_argument(
+            "--objective",
+            choices=NAMES["objective"],
+            default=IGM_DEFAULTS["objective"],
+            help="null-space objective: stay near the seed (default) or away from the joint limits",
+        )
         igm.add_argument("--robot", default=None, help="robot name or file (default kuka_lwr4)")
         igm.set_defaults(func=_renamed("ik", "igm", _cmd_igm) if old else _cmd_igm)

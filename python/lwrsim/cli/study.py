@@ -22,21 +22,28 @@ def _cmd_sweep(args) -> int:
     try:
         # A second process for the figures, started now: it imports matplotlib and
         # pandas while the runs run, then draws half the figures (lwrsim.viz.figworker).
-        with figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext():
+        with (
+            figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext()
+        ):
             result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
     except BatchInterrupted as e:
         done = int((e.batch.table["status"] != "not run").sum())
         print(f"lwrsim: interrupted: {done} of {len(e.batch)} runs finished, written to {out}/", file=sys.stderr)
         return 130
     counts = result.table["status"].value_counts()
-    print(f"study {study.name}: {len(result)} runs of {study.scenario.name} in {result.wall_time:.2f} s "
-          f"({', '.join(f'{int(counts[s])} {s}' for s in STATUSES if counts.get(s, 0))})")
+    print(
+        f"study {study.name}: {len(result)} runs of {study.scenario.name} in {result.wall_time:.2f} s "
+        f"({', '.join(f'{int(counts[s])} {s}' for s in STATUSES if counts.get(s, 0))})"
+    )
     varied = varied_columns(result)
     if varied:
         print(f"varied: {', '.join(varied)}")
     parquet = parquet_available()
-    print(f"written to {out}/ (table.csv{', table.parquet' if parquet else ''}, study.toml"
-          + (", figures" if study.scenario["output"]["figures"] and varied else "") + ")")
+    print(
+        f"written to {out}/ (table.csv{', table.parquet' if parquet else ''}, study.toml"
+        + (", figures" if study.scenario["output"]["figures"] and varied else "")
+        + ")"
+    )
     if not parquet:
         print(f"table.parquet not written: {PARQUET_MISSING}")
     return 0
@@ -48,6 +55,10 @@ def add_commands(sub) -> None:
     sw.add_argument("--out", default=None, help="study directory (default runs/NAME-TIMESTAMP)")
     sw.add_argument("--workers", type=int, default=None, help="worker threads (default: every core)")
     sw.add_argument("--force", action="store_true", help="replace a previous output in --out")
-    sw.add_argument("--ray", default=None, metavar="ADDRESS",
-                    help="run on Ray: 'auto' (a running cluster), 'local' (start one here) or the head's address")
+    sw.add_argument(
+        "--ray",
+        default=None,
+        metavar="ADDRESS",
+        help="run on Ray: 'auto' (a running cluster), 'local' (start one here) or the head's address",
+    )
     sw.set_defaults(func=_cmd_sweep)

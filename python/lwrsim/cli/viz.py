@@ -24,8 +24,9 @@ def _cmd_animate(args) -> int:
 
         print(f"written to {still(result, out, at=args.at, size=size, force=args.force)}")
         return 0
-    path = animate(result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"),
-                   force=args.force)
+    path = animate(
+        result, out, fps=args.fps, speed=args.speed, size=size, progress=_progress("rendering"), force=args.force
+    )
     print(f"written to {path}")
     return 0
 
@@ -77,12 +78,20 @@ def _progress(label: str):
 def add_commands(sub) -> None:
     a = sub.add_parser("animate", help="render a run directory to a video (MP4, H.264) or GIF, offscreen")
     a.add_argument("run_dir", metavar="RUN_DIR", help="a run directory written by `lwrsim run`")
-    a.add_argument("--out", default=None, help="the video file, .mp4 (the video extra) or .gif, or .png for a still (default RUN_DIR/animation.mp4)")
+    a.add_argument(
+        "--out",
+        default=None,
+        help="the video file, .mp4 (the video extra) or .gif, or .png for a still (default RUN_DIR/animation.mp4)",
+    )
     a.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
     a.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default 1)")
     a.add_argument("--size", default="960x540", help="WIDTHxHEIGHT in pixels (default 960x540)")
-    a.add_argument("--at", type=float, default=None,
-                   help="with --out FILE.png: the time (s) of a single still (default the middle of the run)")
+    a.add_argument(
+        "--at",
+        type=float,
+        default=None,
+        help="with --out FILE.png: the time (s) of a single still (default the middle of the run)",
+    )
     a.add_argument("--force", action="store_true", help="replace an existing file (never a file of the run itself)")
     a.set_defaults(func=_cmd_animate)
 
@@ -97,18 +106,29 @@ def add_commands(sub) -> None:
     r.add_argument("--force", action="store_true", help="replace an existing file (never a file of the run itself)")
     r.set_defaults(func=_cmd_report)
 
-    b = sub.add_parser("lab", help="write the lab page: one offline HTML file with the core in WebAssembly "
-                                   "(teach the arm, solve the IGM, re-run the controller in the browser)")
-    b.add_argument("scenario", metavar="SCENARIO", nargs="?", default="joint",
-                   help="a built-in scenario or a scenario file with a joint reference (default joint)")
+    b = sub.add_parser(
+        "lab",
+        help="write the lab page: one offline HTML file with the core in WebAssembly "
+        "(teach the arm, solve the IGM, re-run the controller in the browser)",
+    )
+    b.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        nargs="?",
+        default="joint",
+        help="a built-in scenario or a scenario file with a joint reference (default joint)",
+    )
     b.add_argument("--out", default=None, help="the HTML file (default SCENARIO_lab.html)")
     b.add_argument("--force", action="store_true", help="replace an existing file")
     b.set_defaults(func=_cmd_lab)
 
 
 def add_report_option(parser) -> None:
-    parser.add_argument("--report", action="store_true",
-                        help="also write report.html (self-contained, interactive) in the output directory")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="also write report.html (self-contained, interactive) in the output directory",
+    )
 
 
 def after_run(args, result, out: Path) -> None:

@@ -15,5 +15,12 @@ from .procedure import (
     load_measurements,
 )
 
-__all__ = ["ExtrapolationWarning", "Identification", "IdentificationError", "Measurements", "identify",
-           "identify_measurements", "load_measurements"]
+__all__ = [
+    "ExtrapolationWarning",
+    "Identification",
+    "IdentificationError",
+    "Measurements",
+    "identify",
+    "identify_measurements",
+    "load_measurements",
+]

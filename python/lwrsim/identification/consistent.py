@@ -84,8 +84,9 @@ class ConsistentProblem:
         self.nv = nv
         # Variables scaled by the a-priori magnitude (masses at least 0.1 kg,
         # the rest at least 0.01), so the solver sees numbers of order one.
-        scale = np.array([max(abs(x), 0.1 if PARAM_NAMES[c % PARAMS_PER_JOINT] == "M" else 1e-2)
-                          for c, x in enumerate(self.chi0)])
+        scale = np.array(
+            [max(abs(x), 0.1 if PARAM_NAMES[c % PARAMS_PER_JOINT] == "M" else 1e-2) for c, x in enumerate(self.chi0)]
+        )
         self.scale = scale[self.index]
         pos = {int(c): i for i, c in enumerate(self.index)}
         unknown = set(bounds or {}) - set(robot.joint_names)
@@ -95,7 +96,7 @@ class ConsistentProblem:
         def affine(j, fn):
             """fn(chi_link) linear in the link's parameters -> (constant, {u index: coefficient})."""
             o = PARAMS_PER_JOINT * j
-            link0 = np.where(self.free[o:o + PARAMS_PER_JOINT], 0.0, self.chi0[o:o + PARAMS_PER_JOINT])
+            link0 = np.where(self.free[o : o + PARAMS_PER_JOINT], 0.0, self.chi0[o : o + PARAMS_PER_JOINT])
             const = fn(link0)
             coef = {}
             for k in range(PARAMS_PER_JOINT):
@@ -127,7 +128,7 @@ class ConsistentProblem:
             # Each link's J in the frame of its a-priori one: J̃ = L⁻¹ J L⁻ᵀ with
             # J0 = L Lᵀ. Congruence keeps J ⪰ 0, makes J0 the identity (every link's
             # cone of order one, however small the link) and D(J‖J0) = D(J̃‖1).
-            j0 = pseudo_inertia(self.chi0[o:o + PARAMS_PER_JOINT])
+            j0 = pseudo_inertia(self.chi0[o : o + PARAMS_PER_JOINT])
             linv = np.linalg.inv(np.linalg.cholesky(j0))
             const, coef = affine(j, lambda chi, linv=linv: linv @ pseudo_inertia(chi) @ linv.T)
             self.psd.append((j, const, coef))
@@ -142,8 +143,9 @@ class ConsistentProblem:
                 if key in b:
                     for axis, lim in zip(("MX", "MY", "MZ"), b[key]):
                         # sign · (MS - lim · M) >= 0
-                        fn = lambda chi, axis=axis, lim=float(lim), sign=sign: sign * (  # noqa: E731
-                            chi[PARAM_NAMES.index(axis)] - lim * chi[PARAM_NAMES.index("M")])
+                        def fn(chi, axis=axis, lim=float(lim), sign=sign):
+                            return sign * (chi[PARAM_NAMES.index(axis)] - lim * chi[PARAM_NAMES.index("M")])
+
                         geq(*affine(j, fn))
         self.lin_a = np.array(lin_a).reshape(-1, nv)
         self.lin_c = np.array(lin_c)
@@ -232,7 +234,7 @@ class ConsistentProblem:
             for l, (_j, _const, coef) in enumerate(self.psd):  # noqa: E741 - l: the link, as in the docs
                 for i, bm in coef.items():
                     q[i] += lam * float(np.trace(bm))  # tr(J0⁻¹ J) = tr(J̃)
-                q[nv + 14 * l + 10: nv + 14 * l + 14] = -lam
+                q[nv + 14 * l + 10 : nv + 14 * l + 14] = -lam
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         # A stalled solve (Clarabel's "InsufficientProgress", seen with a tight
@@ -271,8 +273,10 @@ class ConsistentProblem:
 
 def warn_inaccurate(status: str) -> str | None:
     if status == "optimal_inaccurate":
-        msg = ("the SDP solver (Clarabel) reported an inaccurate solution: the estimates meet the "
-               "constraints but may not be the optimum")
+        msg = (
+            "the SDP solver (Clarabel) reported an inaccurate solution: the estimates meet the "
+            "constraints but may not be the optimum"
+        )
         warnings.warn(msg, SolverWarning, stacklevel=3)
         return msg
     return None

@@ -51,9 +51,13 @@ class FourierTrajectory:
         one place its law is written (crates/lwrsim-core/src/fourier.rs)."""
         from .. import _core
 
-        return _core.FourierTrajectory(float(self.period), np.asarray(self.a, dtype=float),
-                                       np.asarray(self.b, dtype=float), np.asarray(self.q0, dtype=float),
-                                       int(self.periods))
+        return _core.FourierTrajectory(
+            float(self.period),
+            np.asarray(self.a, dtype=float),
+            np.asarray(self.b, dtype=float),
+            np.asarray(self.q0, dtype=float),
+            int(self.periods),
+        )
 
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, q̇, q̈ (len(t) × n) at times t (s), held at the ends."""
@@ -65,13 +69,24 @@ class FourierTrajectory:
 
     def table(self) -> dict:
         """The scenario's [reference] fields."""
-        return {"type": "fourier", "period": float(self.period), "periods": int(self.periods),
-                "offset": self.q0.tolist(), "a": self.a.tolist(), "b": self.b.tolist()}
+        return {
+            "type": "fourier",
+            "period": float(self.period),
+            "periods": int(self.periods),
+            "offset": self.q0.tolist(),
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+        }
 
     @classmethod
     def from_table(cls, ref: dict) -> FourierTrajectory:
-        return cls(float(ref["period"]), np.array(ref["a"], dtype=float), np.array(ref["b"], dtype=float),
-                   np.array(ref["offset"], dtype=float), int(ref["periods"]))
+        return cls(
+            float(ref["period"]),
+            np.array(ref["a"], dtype=float),
+            np.array(ref["b"], dtype=float),
+            np.array(ref["offset"], dtype=float),
+            int(ref["periods"]),
+        )
 
 
 def _basis(period: float, harmonics: int, t: np.ndarray):
@@ -91,9 +106,18 @@ MAX_HARMONICS = 20
 to the optimisation, whose gradient is taken by finite differences."""
 
 
-def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, speed: float = 0.6,
-           acceleration=None, margin: float = 0.1, side: str = "link", seed: int = 0,
-           maxiter: int = 60) -> tuple[FourierTrajectory, dict]:
+def design(
+    robot,
+    period: float = 10.0,
+    harmonics: int = 5,
+    samples: int = 150,
+    speed: float = 0.6,
+    acceleration=None,
+    margin: float = 0.1,
+    side: str = "link",
+    seed: int = 0,
+    maxiter: int = 60,
+) -> tuple[FourierTrajectory, dict]:
     """The Fourier coefficients minimising cond(W_b) over `samples` times of
     one period (W_b the base regressor of `side`), subject to: q within the
     position limits less `margin` of their range at each end, |q̇| <= speed ·
@@ -112,9 +136,11 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
     if not (period > 0 and math.isfinite(period)):
         raise ExcitationError(f"period must be a positive number of seconds, got {period!r}")
     if isinstance(harmonics, bool) or not isinstance(harmonics, int) or not 1 <= harmonics <= MAX_HARMONICS:
-        raise ExcitationError(f"harmonics: expected a whole number from 1 to {MAX_HARMONICS}, got {harmonics!r} "
-                              f"(the optimisation's size grows with it: {MAX_HARMONICS} harmonics of 7 joints are "
-                              f"{7 * (2 * MAX_HARMONICS + 1)} unknowns)")
+        raise ExcitationError(
+            f"harmonics: expected a whole number from 1 to {MAX_HARMONICS}, got {harmonics!r} "
+            f"(the optimisation's size grows with it: {MAX_HARMONICS} harmonics of 7 joints are "
+            f"{7 * (2 * MAX_HARMONICS + 1)} unknowns)"
+        )
     if samples < 10:
         raise ExcitationError(f"need samples >= 10, got {samples}")
     if not 0 < speed <= 1:
@@ -138,7 +164,7 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
 
     def unpack(x):
         x = x.reshape(n, per)
-        return x[:, :big_l], x[:, big_l:2 * big_l], x[:, -1]
+        return x[:, :big_l], x[:, big_l : 2 * big_l], x[:, -1]
 
     bp = robot.base_parameters(side=side)
 
@@ -154,13 +180,19 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
 
     def block(m, j):
         z = np.zeros((m.shape[0], n * per))
-        z[:, j * per:(j + 1) * per] = m
+        z[:, j * per : (j + 1) * per] = m
         return z
 
     for j in range(n):
         rows += [block(pos, j), block(-pos, j), block(-vel, j), block(vel, j), block(-acc, j), block(acc, j)]
-        rhs += [np.full(samples, lo[j]), np.full(samples, -hi[j]), np.full(samples, -vmax[j]),
-                np.full(samples, -vmax[j]), np.full(samples, -acc_max[j]), np.full(samples, -acc_max[j])]
+        rhs += [
+            np.full(samples, lo[j]),
+            np.full(samples, -hi[j]),
+            np.full(samples, -vmax[j]),
+            np.full(samples, -vmax[j]),
+            np.full(samples, -acc_max[j]),
+            np.full(samples, -acc_max[j]),
+        ]
     g_in, h_in = np.vstack(rows), np.concatenate(rhs)
     # At rest at t = 0: q̇(0) = Σ a = 0, q̈(0) = Σ l ω b = 0.
     v0, a0 = _basis(period, big_l, np.array([0.0]))[1:]
@@ -178,16 +210,25 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
     for j in range(n):
         q, qd, qdd = pos @ x0[j], vel @ x0[j], acc @ x0[j]
         q = q - q.mean()
-        k = 0.5 * min(0.5 * (hi[j] - lo[j]) / max(np.abs(q).max(), 1e-12), vmax[j] / max(np.abs(qd).max(), 1e-12),
-                      acc_max[j] / max(np.abs(qdd).max(), 1e-12))
+        k = 0.5 * min(
+            0.5 * (hi[j] - lo[j]) / max(np.abs(q).max(), 1e-12),
+            vmax[j] / max(np.abs(qd).max(), 1e-12),
+            acc_max[j] / max(np.abs(qdd).max(), 1e-12),
+        )
         x0[j, :-1] *= k
         x0[j, -1] = mid[j] - k * (pos[:, :-1] @ x0[j, :-1] / k).mean()
     x0 = x0.ravel()
     c0 = cond(x0)
-    res = minimize(lambda x: math.log(cond(x)), x0, method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": lambda x: g_in @ x - h_in, "jac": lambda x: g_in},
-                                {"type": "eq", "fun": lambda x: g_eq @ x, "jac": lambda x: g_eq}],
-                   options={"maxiter": maxiter, "ftol": 1e-4})
+    res = minimize(
+        lambda x: math.log(cond(x)),
+        x0,
+        method="SLSQP",
+        constraints=[
+            {"type": "ineq", "fun": lambda x: g_in @ x - h_in, "jac": lambda x: g_in},
+            {"type": "eq", "fun": lambda x: g_eq @ x, "jac": lambda x: g_eq},
+        ],
+        options={"maxiter": maxiter, "ftol": 1e-4},
+    )
     x = res.x
     # SLSQP may stop a hair outside a linear constraint: the report must hold exactly.
     if np.min(g_in @ x - h_in) < -1e-6 * max(1.0, np.abs(h_in).max()) or np.abs(g_eq @ x).max() > 1e-6:
@@ -204,19 +245,34 @@ def design(robot, period: float = 10.0, harmonics: int = 5, samples: int = 150, 
     for j in range(n):
         xj = np.concatenate([a[j], b[j], [0.0]])
         dq, v, ac = fp @ xj, fv @ xj, fa @ xj
-        k = min(1.0, (hi[j] - q0[j]) / max(dq.max(), 1e-300), (q0[j] - lo[j]) / max(-dq.min(), 1e-300),
-                vmax[j] / max(np.abs(v).max(), 1e-300), acc_max[j] / max(np.abs(ac).max(), 1e-300)) * (1 - 1e-3)
+        k = min(
+            1.0,
+            (hi[j] - q0[j]) / max(dq.max(), 1e-300),
+            (q0[j] - lo[j]) / max(-dq.min(), 1e-300),
+            vmax[j] / max(np.abs(v).max(), 1e-300),
+            acc_max[j] / max(np.abs(ac).max(), 1e-300),
+        ) * (1 - 1e-3)
         a[j] *= k
         b[j] *= k
     traj = FourierTrajectory(float(period), a.copy(), b.copy(), q0.copy(), 1)
     x = np.hstack([a, b, q0[:, None]]).ravel()
     q, qd, qdd = traj.sample(t)
     info = {
-        "condition_initial": c0, "condition": cond(x), "side": side, "base_parameters": len(bp),
-        "period": period, "harmonics": harmonics, "samples": samples,
-        "q_min": lo.tolist(), "q_max": hi.tolist(), "qd_max": vmax.tolist(), "qdd_max": acc_max.tolist(),
-        "max_abs_qd": np.abs(qd).max(axis=0).tolist(), "max_abs_qdd": np.abs(qdd).max(axis=0).tolist(),
-        "optimizer": str(res.message), "iterations": int(res.nit),
+        "condition_initial": c0,
+        "condition": cond(x),
+        "side": side,
+        "base_parameters": len(bp),
+        "period": period,
+        "harmonics": harmonics,
+        "samples": samples,
+        "q_min": lo.tolist(),
+        "q_max": hi.tolist(),
+        "qd_max": vmax.tolist(),
+        "qdd_max": acc_max.tolist(),
+        "max_abs_qd": np.abs(qd).max(axis=0).tolist(),
+        "max_abs_qdd": np.abs(qdd).max(axis=0).tolist(),
+        "optimizer": str(res.message),
+        "iterations": int(res.nit),
     }
     return traj, info
 
@@ -238,8 +294,16 @@ def check_excitation_output(periods: Any, ts: Any, period: float) -> None:
         raise ExcitationError(f"--periods / --ts: {e}") from None
 
 
-def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path, periods: int = 2,
-                     ts: float = 1e-3, plant: str = "analytic", force: bool = False) -> list[Path]:
+def write_excitation(
+    traj: FourierTrajectory,
+    robot,
+    info: dict,
+    out: str | Path,
+    periods: int = 2,
+    ts: float = 1e-3,
+    plant: str = "analytic",
+    force: bool = False,
+) -> list[Path]:
     """DIR/excitation.toml (a scenario: the excitation tracked by computed
     torque, to run with `lwrsim run`), DIR/trajectory.csv (t, q, q̇, q̈ at `ts`,
     for a real robot's controller) and, for a robot read from a file, its copy
@@ -262,8 +326,10 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
     robot_name = f"robot{source.suffix.lower() or '.toml'}" if source is not None else robot.name
     doc: dict[str, Any] = {
         "name": "excitation",
-        "description": (f"Optimised Fourier excitation ({info['harmonics']} harmonics, period {traj.period:g} s, "
-                        f"{periods} periods; cond(W_b) {info['condition']:.3g}) tracked by computed torque"),
+        "description": (
+            f"Optimised Fourier excitation ({info['harmonics']} harmonics, period {traj.period:g} s, "
+            f"{periods} periods; cond(W_b) {info['condition']:.3g}) tracked by computed torque"
+        ),
         "robot": {"name": robot_name},
         "plant": {"type": plant},
         "timing": {"ts": ts, "settle": 0.5},
@@ -279,10 +345,17 @@ def write_excitation(traj: FourierTrajectory, robot, info: dict, out: str | Path
     with output_directory(out, "excitation", force) as tmp:
         if source is not None:
             shutil.copyfile(source, tmp / robot_name)
-        (tmp / "excitation.toml").write_text("# Written by lwrsim excite: run it with `lwrsim run excitation.toml`.\n"
-                                             + tomli_w.dumps(doc))
-        np.savetxt(tmp / "trajectory.csv", np.hstack([t[:, None], q, qd, qdd]), delimiter=",", header=header,
-                   comments="", fmt="%.9g")
+        (tmp / "excitation.toml").write_text(
+            "# Written by lwrsim excite: run it with `lwrsim run excitation.toml`.\n" + tomli_w.dumps(doc)
+        )
+        np.savetxt(
+            tmp / "trajectory.csv",
+            np.hstack([t[:, None], q, qd, qdd]),
+            delimiter=",",
+            header=header,
+            comments="",
+            fmt="%.9g",
+        )
     return [out / "excitation.toml", out / "trajectory.csv"]
 
 
@@ -299,7 +372,9 @@ def check_reference(sec, robot) -> np.ndarray:
     naming the field."""
     n = robot.dof
     period = sec.number("period", minimum=0.0, strict=True)
-    periods = sec.integer("periods", default=1, minimum=1, maximum=100_000)  # the run length is bounded by the sample limit too
+    periods = sec.integer(
+        "periods", default=1, minimum=1, maximum=100_000
+    )  # the run length is bounded by the sample limit too
     offset = sec.per_joint("offset", n, unit="rad")
     coef = {}
     for key in ("a", "b"):
@@ -308,9 +383,15 @@ def check_reference(sec, robot) -> np.ndarray:
             raise sec.error(key, f"expected {n} lists (one per joint) of Fourier coefficients (rad/s)")
         width = len(rows[0]) if isinstance(rows[0], list) else -1
         for j, r in enumerate(rows):
-            if (not isinstance(r, list) or len(r) != width or width < 1
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in r)):
-                raise sec.error(key, f"joint {j + 1}: expected {max(width, 1)} finite numbers like the first joint's, got {r!r}")
+            if (
+                not isinstance(r, list)
+                or len(r) != width
+                or width < 1
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in r)
+            ):
+                raise sec.error(
+                    key, f"joint {j + 1}: expected {max(width, 1)} finite numbers like the first joint's, got {r!r}"
+                )
         coef[key] = np.array(rows, dtype=float)
         sec.out[key] = coef[key].tolist()
     if coef["a"].shape != coef["b"].shape:
@@ -318,10 +399,16 @@ def check_reference(sec, robot) -> np.ndarray:
     traj = FourierTrajectory(period, coef["a"], coef["b"], np.asarray(offset, dtype=float), periods)
     t = np.linspace(0.0, period, 400, endpoint=False)
     q, qd, _ = traj.sample(t)
-    for label, x, lo, hi in (("position", q, robot.q_min, robot.q_max), ("velocity", np.abs(qd), -np.inf, robot.qd_max)):
+    for label, x, lo, hi in (
+        ("position", q, robot.q_min, robot.q_max),
+        ("velocity", np.abs(qd), -np.inf, robot.qd_max),
+    ):
         bad = np.argwhere((x < lo) | (x > hi))
         if len(bad):
             k, j = bad[0]
-            raise sec.error("a", f"the trajectory leaves joint {j + 1} ({robot.joint_names[j]})'s {label} limits at "
-                                 f"t = {t[k]:.3f} s ({x[k, j]:.4g})")
+            raise sec.error(
+                "a",
+                f"the trajectory leaves joint {j + 1} ({robot.joint_names[j]})'s {label} limits at "
+                f"t = {t[k]:.3f} s ({x[k, j]:.4g})",
+            )
     return q[::40]

@@ -88,7 +88,8 @@ class Measurements:
         missing = [k for k in keys if k not in data]
         if missing:
             raise IdentificationError(
-                f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data) or 'none'})")
+                f"{path}: missing array(s) {', '.join(missing)} (has {', '.join(data) or 'none'})"
+            )
         t, q, qd, qdd, tau = (np.asarray(data[k], dtype=float) for k in keys)
         m = cls(t, q, qd, qdd, tau, source=str(path))
         m.check()
@@ -109,7 +110,8 @@ class Measurements:
             k = int(np.argmax(steps <= 0))
             raise IdentificationError(
                 f"{self.source}: times must increase strictly; sample {k + 1} ({t[k + 1]!r} s) "
-                f"does not follow sample {k} ({t[k]!r} s)")
+                f"does not follow sample {k} ({t[k]!r} s)"
+            )
 
     def select(self, start: int = 500, step: int = 2) -> Measurements:
         """Every `step`-th sample from sample `start` on (the first samples of a
@@ -119,8 +121,9 @@ class Measurements:
         if start >= len(self):
             raise IdentificationError(f"select: start={start} leaves no sample of {len(self)}")
         s = slice(start, None, step)
-        return Measurements(self.t[s], self.q[s], self.qd[s], self.qdd[s], self.tau[s],
-                            source=f"{self.source}[{start}::{step}]")
+        return Measurements(
+            self.t[s], self.q[s], self.qd[s], self.qdd[s], self.tau[s], source=f"{self.source}[{start}::{step}]"
+        )
 
 
 def load_measurements(path: str | Path) -> Measurements:
@@ -172,8 +175,8 @@ def _check_arrays(arrays: dict, dof: int | None, source: str) -> int:
             raise IdentificationError(f"{source}: {k} has {s[1]} columns, the robot has {dof} joints")
     if len({s for s in shapes.values()}) != 1:
         raise IdentificationError(
-            f"{source}: arrays must have the same shape, got "
-            + ", ".join(f"{k} {s}" for k, s in shapes.items()))
+            f"{source}: arrays must have the same shape, got " + ", ".join(f"{k} {s}" for k, s in shapes.items())
+        )
     for k, v in arrays.items():
         _check_finite(k, np.asarray(v, dtype=float), source)
     return next(iter(shapes.values()))[0]
@@ -185,7 +188,8 @@ def _check_finite(name: str, a: np.ndarray, source: str) -> None:
         i, j = np.argwhere(bad)[0]
         where = f"sample {i}" + (f", joint {j + 1}" if a.shape[1] > 1 else "")
         raise IdentificationError(
-            f"{source}: {name} is not finite at {where} ({a[i, j]!r}; {int(bad.sum())} value(s) in all)")
+            f"{source}: {name} is not finite at {where} ({a[i, j]!r}; {int(bad.sum())} value(s) in all)"
+        )
 
 
 # --- result -------------------------------------------------------------------------
@@ -271,15 +275,19 @@ class Identification:
                 amin, amax = float(a[:, j].min()), float(a[:, j].max())
                 if amin < lo[j] - 1e-12 or amax > hi[j] + 1e-12:
                     what = "velocity" if key == "qd" else "acceleration"
-                    out.append(f"joint {j + 1} ({self.joint_names[j]}): {what} {amin:.3g}..{amax:.3g} {unit} "
-                               f"outside the identified range {lo[j]:.3g}..{hi[j]:.3g} {unit}: the prediction "
-                               "extrapolates (the model's terms there rest on the prior, not on data)")
+                    out.append(
+                        f"joint {j + 1} ({self.joint_names[j]}): {what} {amin:.3g}..{amax:.3g} {unit} "
+                        f"outside the identified range {lo[j]:.3g}..{hi[j]:.3g} {unit}: the prediction "
+                        "extrapolates (the model's terms there rest on the prior, not on data)"
+                    )
         return out
 
     def _method_label(self) -> str:
         if self.method == "consistent" and self.solver and "inertia_prior" in self.solver:
-            return (f"physically consistent, a-priori robot as prior (inertia ±{self.solver['inertia_prior']:g} "
-                    f"relative), {self.weights} weights")
+            return (
+                f"physically consistent, a-priori robot as prior (inertia ±{self.solver['inertia_prior']:g} "
+                f"relative), {self.weights} weights"
+            )
         if self.method == "consistent":
             lam = self.solver["regularization"] if self.solver else float("nan")
             return f"physically consistent, {self.weights.upper()} rows, regularisation {lam:g}"
@@ -288,11 +296,14 @@ class Identification:
     def table(self) -> str:
         n = len(self.joint_names)
         head = f"{'RMS (N*m)':<24}" + "".join(f"{name:>8}" for name in self.joint_names)
-        lines = [f"identification of {'all base parameters' if self.what == 'all' else 'friction and offsets'} "
-                 f"({self.side} side, {self._method_label()}): {len(self.names)} parameters, "
-                 f"{self.samples['train']} training and {self.samples['test']} held-out samples",
-                 f"condition number {self.condition:.3g} (columns scaled: {self.condition_scaled:.3g})",
-                 "", head]
+        lines = [
+            f"identification of {'all base parameters' if self.what == 'all' else 'friction and offsets'} "
+            f"({self.side} side, {self._method_label()}): {len(self.names)} parameters, "
+            f"{self.samples['train']} training and {self.samples['test']} held-out samples",
+            f"condition number {self.condition:.3g} (columns scaled: {self.condition_scaled:.3g})",
+            "",
+            head,
+        ]
         for part in ("train", "test"):
             for model in ("apriori", "identified"):
                 v = self.rms[part][model]
@@ -303,8 +314,9 @@ class Identification:
         lines.append(f"{'sigma per joint':<24}" + "".join(f"{s:>8.3f}" for s in self.sigma_joint))
         lines.append("")
         lines.append(f"{'parameter':<10} {'estimate':>11} {'std':>10} {'%std':>8} {'a priori':>11}  regrouping")
-        for name, x, s, r, a, g in zip(self.names, self.estimate, self.std, self.relative_std,
-                                       self.apriori, self.regrouping):
+        for name, x, s, r, a, g in zip(
+            self.names, self.estimate, self.std, self.relative_std, self.apriori, self.regrouping
+        ):
             rs = f"{r:>8.1f}" if r < 1e4 else f"{'>1e4':>8}"
             lines.append(f"{name:<10} {x:>11.4g} {s:>10.3g} {rs} {a:>11.4g}  {g if g != name.rstrip('R') else ''}")
         for note in self.notes:
@@ -313,6 +325,7 @@ class Identification:
 
     def to_dict(self) -> dict:
         """A JSON-ready report (no NaN or inf: those become null)."""
+
         def num(x):
             x = float(x)
             return x if math.isfinite(x) else None
@@ -333,10 +346,17 @@ class Identification:
             "sigma_joint": vec(self.sigma_joint),
             "rms": {part: {m: vec(v) for m, v in d.items()} for part, d in self.rms.items()},
             "parameters": [
-                {"name": nm, "regrouping": g, "estimate": num(x), "std": num(s), "relative_std_percent": num(r),
-                 "apriori": num(a)}
-                for nm, g, x, s, r, a in zip(self.names, self.regrouping, self.estimate, self.std,
-                                             self.relative_std, self.apriori)
+                {
+                    "name": nm,
+                    "regrouping": g,
+                    "estimate": num(x),
+                    "std": num(s),
+                    "relative_std_percent": num(r),
+                    "apriori": num(a),
+                }
+                for nm, g, x, s, r, a in zip(
+                    self.names, self.regrouping, self.estimate, self.std, self.relative_std, self.apriori
+                )
             ],
             "poorly_identified": self.poorly_identified(),
             "residual_std": vec(self.residual_std),
@@ -348,22 +368,26 @@ class Identification:
             p = self.robot.parameters().reshape(len(self.joint_names), PARAMS_PER_JOINT)
             keys = FRICTION[3:] if self.side == "link" else FRICTION
             out["identified_robot"] = {
-                name: {k: num(p[j, PARAM_NAMES.index(k)]) for k in keys}
-                for j, name in enumerate(self.joint_names)
+                name: {k: num(p[j, PARAM_NAMES.index(k)]) for k in keys} for j, name in enumerate(self.joint_names)
             }
         return out
 
-    def write(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None,
-              force: bool = False) -> list[Path]:
+    def write(
+        self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None, force: bool = False
+    ) -> list[Path]:
         """The old name of `save`, kept for one release."""
         import warnings
 
-        warnings.warn("Identification.write is deprecated and goes in the next release: use Identification.save",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "Identification.write is deprecated and goes in the next release: use Identification.save",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return self.save(out, robot, data, force)
 
-    def save(self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None,
-             force: bool = False) -> list[Path]:
+    def save(
+        self, out: str | Path, robot: Robot | None = None, data: Measurements | None = None, force: bool = False
+    ) -> list[Path]:
         """identification.json in the directory `out`, and with the data,
         identification.png (held-out block: measured and predicted torques, and
         the residuals). The directory is written whole or not at all
@@ -406,22 +430,41 @@ def _null_combination(g: np.ndarray, names: list[str]) -> str:
     norms = np.linalg.norm(g, axis=0)
     zero = np.flatnonzero(norms <= _STRUCTURAL_ZERO * norms.max())
     if zero.size:
-        return (f"{', '.join(names[i] for i in zero)} "
-                f"{'has' if zero.size == 1 else 'have'} no effect on the training samples "
-                "(does the joint move, in both directions?)")
+        return (
+            f"{', '.join(names[i] for i in zero)} "
+            f"{'has' if zero.size == 1 else 'have'} no effect on the training samples "
+            "(does the joint move, in both directions?)"
+        )
     _, s, vt = np.linalg.svd(g / norms, full_matrices=False)
     v = vt[-1] / np.abs(vt[-1]).max()
     terms = [(names[i], v[i]) for i in np.argsort(-np.abs(v)) if abs(v[i]) > 0.05]
     combo = " ".join(f"{'-' if c < 0 else '+'} {abs(c):.3g} {nm}" for nm, c in terms).lstrip("+ ")
-    return (f"the columns of {', '.join(nm for nm, _ in terms)} are collinear on the training samples "
-            f"(smallest scaled singular value {s[-1] / s[0]:.1e} of the largest): the data cannot "
-            f"separate {combo} (each parameter scaled by its column norm)")
+    return (
+        f"the columns of {', '.join(nm for nm, _ in terms)} are collinear on the training samples "
+        f"(smallest scaled singular value {s[-1] / s[0]:.1e} of the largest): the data cannot "
+        f"separate {combo} (each parameter scaled by its column norm)"
+    )
 
 
-def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "all", train=None,
-             weights="wls", method: str = "consistent", regularization: float | None = None,
-             bounds: dict | None = None, friction_prior: float = 0.0, priors: dict | None = None,
-             inertia_prior: float | None = None, _friction=None, _regressor=None) -> Identification:
+def identify(
+    robot: Robot,
+    q,
+    qd,
+    qdd,
+    tau,
+    side: Side = "link",
+    what: str = "all",
+    train=None,
+    weights="wls",
+    method: str = "consistent",
+    regularization: float | None = None,
+    bounds: dict | None = None,
+    friction_prior: float = 0.0,
+    priors: dict | None = None,
+    inertia_prior: float | None = None,
+    _friction=None,
+    _regressor=None,
+) -> Identification:
     """Identification of the base parameters from measured samples.
 
     q, qd, qdd, tau: N × n arrays (measured positions, velocities, accelerations
@@ -487,7 +530,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     if isinstance(weights, str):
         if weights not in WEIGHTS:
             raise IdentificationError(
-                f"weights must be 'ols', 'wls', 'correlated' or {n} per-joint standard deviations, got {weights!r}")
+                f"weights must be 'ols', 'wls', 'correlated' or {n} per-joint standard deviations, got {weights!r}"
+            )
     else:
         fixed_sigma = np.asarray(weights, dtype=float)
         if fixed_sigma.shape != (n,) or not np.all(np.isfinite(fixed_sigma)) or np.any(fixed_sigma <= 0):
@@ -507,7 +551,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
     if per_joint.min() <= c // n or n_train <= c:
         raise IdentificationError(
             f"too few training samples: {n_train} for {c} parameters (need more samples than parameters, "
-            "and many more for a useful precision)")
+            "and many more for a useful precision)"
+        )
 
     if _regressor is not None:  # the same samples' regressor, computed once by the caller (validation)
         w_all = _regressor.copy() if _friction is not None else _regressor
@@ -575,7 +620,8 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
         if np.any(sigma <= 0):
             j = int(np.argmin(sigma))
             raise IdentificationError(
-                f"joint {j + 1} ({robot.joint_names[j]}) fits exactly (zero residual): WLS cannot weight it; use weights='ols'")
+                f"joint {j + 1} ({robot.joint_names[j]}) fits exactly (zero residual): WLS cannot weight it; use weights='ols'"
+            )
         sigma_used = sigma
     solver = None
     if method == "consistent":
@@ -587,10 +633,14 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             # A Gaussian prior of relative standard deviation s on the whitened
             # pseudo-inertia: λ D ≈ (λ/2)‖J̃ - 1‖², per equation (1/N of the sum).
             lam = 2.0 / (inertia_prior**2 * int(rows_tr.sum()))
-        solve_args = dict(extra=_friction is not None and _friction[2] is not None, friction_prior=friction_prior,
-                          priors=_check_priors(priors))
-        chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
-                                        **solve_args)
+        solve_args = dict(
+            extra=_friction is not None and _friction[2] is not None,
+            friction_prior=friction_prior,
+            priors=_check_priors(priors),
+        )
+        chi, status = _solve_consistent(
+            robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds, **solve_args
+        )
         if weights == "correlated":
             # Feasible GLS: each joint's equations count for the independent
             # samples they hold. The fit's residual per joint, in time order,
@@ -600,8 +650,9 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             sigma = np.array([np.sqrt(np.mean(res[rows_tr[:, j], j] ** 2)) for j in range(n)])
             tau_int = np.array([correlation_time(res[rows_tr[:, j], j]) for j in range(n)])
             sigma_used = sigma * np.sqrt(tau_int)
-            chi, status = _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds,
-                                            **solve_args)
+            chi, status = _solve_consistent(
+                robot, side, what, w_all, known, tau, rows_tr, sigma_used, lam, bounds, **solve_args
+            )
         solver = {"name": "Clarabel", "status": status, "regularization": lam, "friction_prior": friction_prior}
         if weights == "correlated":
             solver["weights_sigma"] = [float(x) for x in sigma]
@@ -665,13 +716,20 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
             if method == "consistent":  # the constraints promise a robot: never hand back a wrong one silently
                 raise IdentificationError(
                     f"the consistent solution is not a valid robot ({e}); solver status "
-                    f"{solver['status'] if solver else 'unknown'}") from None
+                    f"{solver['status'] if solver else 'unknown'}"
+                ) from None
             notes.append(f"no identified robot: {e} (the estimates stand as base parameters)")
-    neg = [f"{names[i]} = {x[i]:.3g}" for i, col in enumerate(cols)
-           if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0]
+    neg = [
+        f"{names[i]} = {x[i]:.3g}"
+        for i, col in enumerate(cols)
+        if PARAM_NAMES[col % PARAMS_PER_JOINT] in ("Fvl", "Fcl", "Fvm", "Fcm") and x[i] < 0
+    ]
     if neg:
-        notes.append("negative friction estimate(s): " + ", ".join(neg)
-                     + " (a negative coefficient feeds energy into a simulation)")
+        notes.append(
+            "negative friction estimate(s): "
+            + ", ".join(neg)
+            + " (a negative coefficient feeds energy into a simulation)"
+        )
 
     pred = w_all @ chi if method == "consistent" else known + g @ x
     test = ~rows_tr
@@ -682,18 +740,42 @@ def identify(robot: Robot, q, qd, qdd, tau, side: Side = "link", what: str = "al
         return np.array([np.sqrt(np.mean(e[rws[:, j], j] ** 2)) if rws[:, j].any() else np.nan for j in range(n)])
 
     return Identification(
-        what=what, side=side, weights=weights, names=names,
-        regrouping=[bp.regrouping[i] for i in rows], estimate=x, std=std, apriori=k @ chi0,
-        condition=condition, condition_scaled=condition_scaled, sigma_joint=sigma,
-        rms={"train": {"apriori": rms(tau - tau_apriori, rows_tr), "identified": rms(tau - pred, rows_tr)},
-             "test": {"apriori": rms(tau - tau_apriori, test), "identified": rms(tau - pred, test)}},
-        samples={"train": n_train, "test": int(test.any(axis=1).sum())}, train=mask, robot=ident_robot, chi=chi,
-        joint_names=robot.joint_names, notes=notes, columns=cols, fitted=pred, method=method, solver=solver,
-        covariance=cov, residual_std=np.array([np.sqrt(np.mean((tau - pred)[rows_tr[:, j], j] ** 2))
-                                               for j in range(n)]),
-        range={key: [float(f(a[rows_tr[:, j], j])) for j in range(n)]
-               for key, a, f in (("qd_min", qd, np.min), ("qd_max", qd, np.max),
-                                 ("qdd_min", qdd, np.min), ("qdd_max", qdd, np.max))},
+        what=what,
+        side=side,
+        weights=weights,
+        names=names,
+        regrouping=[bp.regrouping[i] for i in rows],
+        estimate=x,
+        std=std,
+        apriori=k @ chi0,
+        condition=condition,
+        condition_scaled=condition_scaled,
+        sigma_joint=sigma,
+        rms={
+            "train": {"apriori": rms(tau - tau_apriori, rows_tr), "identified": rms(tau - pred, rows_tr)},
+            "test": {"apriori": rms(tau - tau_apriori, test), "identified": rms(tau - pred, test)},
+        },
+        samples={"train": n_train, "test": int(test.any(axis=1).sum())},
+        train=mask,
+        robot=ident_robot,
+        chi=chi,
+        joint_names=robot.joint_names,
+        notes=notes,
+        columns=cols,
+        fitted=pred,
+        method=method,
+        solver=solver,
+        covariance=cov,
+        residual_std=np.array([np.sqrt(np.mean((tau - pred)[rows_tr[:, j], j] ** 2)) for j in range(n)]),
+        range={
+            key: [float(f(a[rows_tr[:, j], j])) for j in range(n)]
+            for key, a, f in (
+                ("qd_min", qd, np.min),
+                ("qd_max", qd, np.max),
+                ("qdd_min", qdd, np.min),
+                ("qdd_max", qdd, np.max),
+            )
+        },
     )
 
 
@@ -707,7 +789,8 @@ def _check_priors(priors) -> dict:
     for name, sd in priors.items():
         if name not in PARAM_NAMES or name in INERTIAL_NAMES:
             raise IdentificationError(
-                f"priors: {name!r} is not a friction, drive or offset parameter ({', '.join(PRIOR_KINDS)})")
+                f"priors: {name!r} is not a friction, drive or offset parameter ({', '.join(PRIOR_KINDS)})"
+            )
         sd = float(sd)
         if not (sd > 0 and math.isfinite(sd)):
             raise IdentificationError(f"priors: {name} needs a standard deviation > 0, got {priors[name]!r}")
@@ -715,8 +798,9 @@ def _check_priors(priors) -> dict:
     return out
 
 
-def _solve_consistent(robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False,
-                      friction_prior=0.0, priors=None):
+def _solve_consistent(
+    robot, side, what, w_all, known, tau, rows_tr, sigma, lam, bounds, extra=False, friction_prior=0.0, priors=None
+):
     """The SDP on the training equations, weighted by 1/σ_j; the compiled problem
     is kept per robot and choice (choosing λ re-solves without recompiling)."""
     import json as _json
@@ -819,10 +903,17 @@ def figure_data(ident: Identification, robot: Robot, data: Measurements) -> dict
     sd = None
     if ident.covariance is not None and ident.residual_std is not None:
         sd = ident.band(robot.regressor_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side))
-    return {"t": data.t[test] - data.t[0], "tau": data.tau[test],
-            "apriori": robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side),
-            "pred": ident.fitted[test], "sd": sd, "names": list(robot.joint_names), "side": ident.side,
-            "what": ident.what, "held_out": bool((~ident.train).any())}
+    return {
+        "t": data.t[test] - data.t[0],
+        "tau": data.tau[test],
+        "apriori": robot.idm_batch(data.q[test], data.qd[test], data.qdd[test], side=ident.side),
+        "pred": ident.fitted[test],
+        "sd": sd,
+        "names": list(robot.joint_names),
+        "side": ident.side,
+        "what": ident.what,
+        "held_out": bool((~ident.train).any()),
+    }
 
 
 def draw_figure(d: dict):
@@ -835,17 +926,26 @@ def draw_figure(d: dict):
     fig = Figure(figsize=(11, 1.55 * n + 1.0))
     axes = fig.subplots(n, 2, sharex=True, squeeze=False)
     label = "held-out" if d["held_out"] else "training"
-    fig.suptitle(f"{label} samples: measured and predicted {d['side']}-side torques "
-                 f"({'all base parameters' if d['what'] == 'all' else 'friction and offsets'} identified)",
-                 fontsize=11)
+    fig.suptitle(
+        f"{label} samples: measured and predicted {d['side']}-side torques "
+        f"({'all base parameters' if d['what'] == 'all' else 'friction and offsets'} identified)",
+        fontsize=11,
+    )
     for j in range(n):
         ax, ax_e = axes[j]
         ax.plot(t, tau[:, j], color="k", lw=1.0, label="measured")
         ax.plot(t, apriori[:, j], color="0.55", lw=0.9, ls="--", label="a priori")
         ax.plot(t, pred[:, j], color="C0", lw=0.9, label="identified")
         if sd is not None:
-            ax.fill_between(t, pred[:, j] - 1.96 * sd[:, j], pred[:, j] + 1.96 * sd[:, j], color="C0", alpha=0.2,
-                            lw=0, label="95 % band")
+            ax.fill_between(
+                t,
+                pred[:, j] - 1.96 * sd[:, j],
+                pred[:, j] + 1.96 * sd[:, j],
+                color="C0",
+                alpha=0.2,
+                lw=0,
+                label="95 % band",
+            )
         ax.set_ylabel(f"{names[j]}\n(N·m)", fontsize=9)
         ax_e.plot(t, tau[:, j] - apriori[:, j], color="0.55", lw=0.8, label="a priori")
         ax_e.plot(t, tau[:, j] - pred[:, j], color="C3", lw=0.8, label="identified")
@@ -862,6 +962,12 @@ def draw_figure(d: dict):
         ax.yaxis.set_major_locator(MaxNLocator(4))  # fewer ticks: their drawing is most of the figure's cost
     # Fixed margins, not tight_layout: its extra draw of 14 axes doubled the
     # figure's cost (the command's budget is a few seconds).
-    fig.subplots_adjust(left=0.08, right=0.985, bottom=0.45 / fig.get_figheight(), top=1 - 0.75 / fig.get_figheight(),
-                        hspace=0.18, wspace=0.2)
+    fig.subplots_adjust(
+        left=0.08,
+        right=0.985,
+        bottom=0.45 / fig.get_figheight(),
+        top=1 - 0.75 / fig.get_figheight(),
+        hspace=0.18,
+        wspace=0.2,
+    )
     return fig

@@ -16,24 +16,37 @@ def robot_document(robot: Robot, name: str | None = None, description: str | Non
     """The parsed-robot-file form of `robot` (SI units, angles in rad)."""
 
     def transform(t):
-        return {"translation": [float(x) for x in t[:3, 3]],
-                "bryant": [float(x) for x in rotation_to_bryant(np.ascontiguousarray(t[:3, :3]))]}
+        return {
+            "translation": [float(x) for x in t[:3, 3]],
+            "bryant": [float(x) for x in rotation_to_bryant(np.ascontiguousarray(t[:3, :3]))],
+        }
 
     chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     joints = []
     for j, jname in enumerate(robot.joint_names):
         sigma, alpha, d, theta, r = robot.mdh[j]
-        limits = {"q_min": float(robot.q_min[j]), "q_max": float(robot.q_max[j]),
-                  "qd_max": float(robot.qd_max[j]), "tau_max": float(robot.tau_max[j])}
+        limits = {
+            "q_min": float(robot.q_min[j]),
+            "q_max": float(robot.q_max[j]),
+            "qd_max": float(robot.qd_max[j]),
+            "tau_max": float(robot.tau_max[j]),
+        }
         if math.isfinite(robot.qdd_max[j]):
             limits["qdd_max"] = float(robot.qdd_max[j])
-        joints.append({
-            "name": jname,
-            "mdh": {"sigma": int(sigma), "alpha": float(alpha), "d": float(d), "theta_offset": float(theta),
-                    "r": float(r)},
-            "parameters": {k: float(v) for k, v in zip(PARAM_NAMES, chi[j])},
-            "limits": limits,
-        })
+        joints.append(
+            {
+                "name": jname,
+                "mdh": {
+                    "sigma": int(sigma),
+                    "alpha": float(alpha),
+                    "d": float(d),
+                    "theta_offset": float(theta),
+                    "r": float(r),
+                },
+                "parameters": {k: float(v) for k, v in zip(PARAM_NAMES, chi[j])},
+                "limits": limits,
+            }
+        )
     return {
         "name": name or robot.name,
         "description": robot.description if description is None else description,
@@ -44,8 +57,9 @@ def robot_document(robot: Robot, name: str | None = None, description: str | Non
     }
 
 
-def write_robot(robot: Robot, path: str | Path, name: str | None = None, description: str | None = None,
-                header: str = "") -> Path:
+def write_robot(
+    robot: Robot, path: str | Path, name: str | None = None, description: str | None = None, header: str = ""
+) -> Path:
     """Writes `robot` as a robot file (with `header` as comment lines on top)."""
     import tomli_w
 

@@ -53,8 +53,11 @@ FRICTION_LAWS = {
 # A law must beat viscous + Coulomb by this fraction of Σ RMS² on the fast
 # equations of each half of the recording to count as evidence.
 CLEAR_GAIN = 0.05
-VELOCITY_SCALES = {"tanh Coulomb": (0.01, 0.03, 0.1), "Stribeck": (0.05, 0.1, 0.2),
-                   "saturating viscous": (0.1, 0.2, 0.4)}
+VELOCITY_SCALES = {
+    "tanh Coulomb": (0.01, 0.03, 0.1),
+    "Stribeck": (0.05, 0.1, 0.2),
+    "saturating viscous": (0.1, 0.2, 0.4),
+}
 
 
 def ratio_split(x: np.ndarray, fraction: float = TRAIN_FRACTION, ratio: float = SPEED_RATIO):
@@ -62,8 +65,9 @@ def ratio_split(x: np.ndarray, fraction: float = TRAIN_FRACTION, ratio: float = 
     `fraction` of joint j's largest |x_j|, test where it is above `fraction ·
     ratio` of it (every tested value at least `ratio` times every trained one)."""
     if not (0 < fraction and ratio >= 1 and fraction * ratio < 1):
-        raise IdentificationError(f"ratio_split: need 0 < fraction, ratio >= 1, fraction * ratio < 1; "
-                                  f"got {fraction}, {ratio}")
+        raise IdentificationError(
+            f"ratio_split: need 0 < fraction, ratio >= 1, fraction * ratio < 1; got {fraction}, {ratio}"
+        )
     a = np.abs(np.asarray(x, dtype=float))
     top = a.max(axis=0)
     still = np.flatnonzero(top <= 0)
@@ -71,7 +75,8 @@ def ratio_split(x: np.ndarray, fraction: float = TRAIN_FRACTION, ratio: float = 
         j = int(still[0])
         raise IdentificationError(
             f"joint {j + 1} is at rest (zero rate) in every sample: nothing to split slow from fast, and its "
-            "friction cannot be identified (does the joint move?)")
+            "friction cannot be identified (does the joint move?)"
+        )
     return a < fraction * top, a > fraction * ratio * top
 
 
@@ -87,7 +92,8 @@ def speed_split(qd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.ndarray:
         j = int(still[0])
         raise IdentificationError(
             f"joint {j + 1} is at rest (zero rate) in at least {quantile:.0%} of the samples: nothing to split "
-            "slow from fast, and its friction cannot be identified (does the joint move?)")
+            "slow from fast, and its friction cannot be identified (does the joint move?)"
+        )
     return speed < threshold[None, :]
 
 
@@ -99,8 +105,11 @@ def acceleration_split(qdd: np.ndarray, quantile: float = SPEED_QUANTILE) -> np.
 def splits(data) -> dict:
     """The three validations as (train, test) masks, by name."""
     train = time_blocks(len(data))
-    return {"slow_fast": ratio_split(data.qd), "slow_fast_acceleration": ratio_split(data.qdd),
-            "blocks": (train, ~train)}
+    return {
+        "slow_fast": ratio_split(data.qd),
+        "slow_fast_acceleration": ratio_split(data.qdd),
+        "blocks": (train, ~train),
+    }
 
 
 def extrapolation_score(v: dict) -> float:
@@ -127,8 +136,13 @@ def validate(robot, data, _regressor=None, _splits=None, **options) -> dict:
     for name, (train, test) in (_splits or splits(data)).items():
         ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, _regressor=_regressor, **options)
         held, held0 = _rms(data.tau - ident.fitted, test), _rms(apriori, test)
-        out[name] = {"solver_status": (ident.solver or {}).get("status"), "apriori": held0.tolist(),
-                     "identified": held.tolist(), "total_identified": _total(held), "total_apriori": _total(held0)}
+        out[name] = {
+            "solver_status": (ident.solver or {}).get("status"),
+            "apriori": held0.tolist(),
+            "identified": held.tolist(),
+            "total_identified": _total(held),
+            "total_apriori": _total(held0),
+        }
     return out
 
 
@@ -167,7 +181,7 @@ def friction_columns(law: str, vs: float | None, qd: np.ndarray):
     if law == "tanh Coulomb":
         return qd, np.tanh(qd / vs), None
     if law == "Stribeck":
-        return qd, sign, np.exp(-(qd / vs) ** 2) * sign
+        return qd, sign, np.exp(-((qd / vs) ** 2)) * sign
     if law == "saturating viscous":
         return qd, sign, vs * np.tanh(qd / vs)
     raise IdentificationError(f"friction law must be one of {', '.join(FRICTION_LAWS)}, got {law!r}")
@@ -191,16 +205,26 @@ def compare_friction_laws(robot, data, regularization: float | None, **options) 
             for name, train in (("slow_fast", speed_split(data.qd)), ("blocks", time_blocks(len(data)))):
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
-                    ident = identify(robot, data.q, data.qd, data.qdd, data.tau, train=train, method="consistent",
-                                     regularization=regularization, _friction=friction_columns(law, vs, data.qd),
-                                     **options)
+                    ident = identify(
+                        robot,
+                        data.q,
+                        data.qd,
+                        data.qdd,
+                        data.tau,
+                        train=train,
+                        method="consistent",
+                        regularization=regularization,
+                        _friction=friction_columns(law, vs, data.qd),
+                        **options,
+                    )
                 held = ident.rms["test"]["identified"]
                 res[name] = {"identified": held.tolist(), "total_identified": _total(held)}
                 if name == "slow_fast":
                     e2 = (data.tau - ident.fitted) ** 2
                     res[name]["halves"] = [
                         float(sum(np.mean(e2[m[:, j], j]) for j in range(robot.dof)))
-                        for m in (~train & first, ~train & ~first)]
+                        for m in (~train & first, ~train & ~first)
+                    ]
             rows.append(res)
     base = next(r for r in rows if r["law"] == "viscous+Coulomb")["slow_fast"]["halves"]
     for r in rows:
@@ -209,9 +233,18 @@ def compare_friction_laws(robot, data, regularization: float | None, **options) 
 
 
 # --- the whole procedure (the `lwrsim identify` command) ------------------------------
-def identify_validated(robot, data, method: str = "consistent", what: str = "all", side: str = "link",
-                       regularization: float | None = None, compare_friction: bool = False,
-                       friction_prior: float = 0.0, bounds: dict | None = None, on_final=None):
+def identify_validated(
+    robot,
+    data,
+    method: str = "consistent",
+    what: str = "all",
+    side: str = "link",
+    regularization: float | None = None,
+    compare_friction: bool = False,
+    friction_prior: float = 0.0,
+    bounds: dict | None = None,
+    on_final=None,
+):
     """The command's procedure: the default fit (`DEFAULT`: the a-priori robot
     as a prior of stated uncertainty, correlation-aware weights) or, with
     `regularization` given, the consistent fit at that weight, on every
@@ -223,24 +256,35 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
         if method != "consistent":
             raise IdentificationError("bounds need the consistent method")
         options["bounds"] = bounds
-    report: dict[str, Any] = {"method": method, "what": what, "side": side, "bounds": bounds or None,
-              "validation_protocol": {
-                  "slow_fast": f"per joint, equations with |qd_j| below {TRAIN_FRACTION:g} of its largest train, "
-                               f"those above {TRAIN_FRACTION * SPEED_RATIO:g} of it are held out "
-                               f"(tested speeds >= {SPEED_RATIO:g} x trained)",
-                  "slow_fast_acceleration": f"the same by |qdd_j| (tested >= {SPEED_RATIO:g} x trained)",
-                  "blocks": "the last quarter of the samples (time) held out"}}
+    report: dict[str, Any] = {
+        "method": method,
+        "what": what,
+        "side": side,
+        "bounds": bounds or None,
+        "validation_protocol": {
+            "slow_fast": f"per joint, equations with |qd_j| below {TRAIN_FRACTION:g} of its largest train, "
+            f"those above {TRAIN_FRACTION * SPEED_RATIO:g} of it are held out "
+            f"(tested speeds >= {SPEED_RATIO:g} x trained)",
+            "slow_fast_acceleration": f"the same by |qdd_j| (tested >= {SPEED_RATIO:g} x trained)",
+            "blocks": "the last quarter of the samples (time) held out",
+        },
+    }
     kw: dict[str, Any] = {"method": method, **options}
     if method == "consistent" and regularization is None:
         kw.update(DEFAULT)
         report["prior"] = {
-            "inertia_relative_std": INERTIA_PRIOR, "std": dict(PRIORS),
+            "inertia_relative_std": INERTIA_PRIOR,
+            "std": dict(PRIORS),
             "weights": "per joint, the fit's residual standard deviation times the square root of its integrated "
-                       "autocorrelation time (feasible GLS: each joint's equations count for the independent "
-                       "samples they hold)"}
+            "autocorrelation time (feasible GLS: each joint's equations count for the independent "
+            "samples they hold)",
+        }
         report["regularization"] = {"chosen": None, "by": "the prior (not chosen on data)"}
     else:
-        report["regularization"] = {"chosen": regularization, "by": "given" if regularization is not None else "not used"}
+        report["regularization"] = {
+            "chosen": regularization,
+            "by": "given" if regularization is not None else "not used",
+        }
         if method == "consistent":
             kw["regularization"] = regularization
     if method == "consistent" and friction_prior:
@@ -250,25 +294,35 @@ def identify_validated(robot, data, method: str = "consistent", what: str = "all
     w = robot.regressor_batch(data.q, data.qd, data.qdd, side=side)
     # The fits are independent: the final one first, so that its figure can be
     # drawn (lwrsim.figworker) while the validations run.
-    final = identify(robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool),
-                     _regressor=w, **kw)
+    final = identify(
+        robot, data.q, data.qd, data.qdd, data.tau, train=np.ones(len(data), dtype=bool), _regressor=w, **kw
+    )
     if on_final is not None:
         on_final(final)
     report["validation"] = validate(robot, data, _regressor=w, _splits=held_out, **kw)
-    report["friction_law"] = {"chosen": "viscous+Coulomb",
-                              "why": "the law of the robot files; on the LWR data no other law beat it on "
-                                     f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
-                                     "(docs/identification.md)"}
+    report["friction_law"] = {
+        "chosen": "viscous+Coulomb",
+        "why": "the law of the robot files; on the LWR data no other law beat it on "
+        f"slow_fast by more than {CLEAR_GAIN:.0%} in both halves of the recording "
+        "(docs/identification.md)",
+    }
     if compare_friction:
         if method != "consistent" or side != "link":
             raise IdentificationError("--compare-friction needs the consistent method on link-side torques")
-        rows = compare_friction_laws(robot, data, regularization if regularization is not None else 1.0,
-                                     what=what, **({"bounds": bounds} if bounds else {}))
+        rows = compare_friction_laws(
+            robot,
+            data,
+            regularization if regularization is not None else 1.0,
+            what=what,
+            **({"bounds": bounds} if bounds else {}),
+        )
         report["friction_law"]["comparison"] = rows
         better = [f"{r['law']} (v_s {r['v_s']:g})" for r in rows if r["clearly_better"]]
         if better:
-            report["friction_law"]["note"] = ("on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
-                                              "halves: the robot files cannot carry it; consider adding it to the model")
+            report["friction_law"]["note"] = (
+                "on these data " + ", ".join(better) + " beat viscous+Coulomb in both "
+                "halves: the robot files cannot carry it; consider adding it to the model"
+            )
     report["identified_range"] = final.range
     return final, report
 
@@ -280,9 +334,14 @@ def validation_figure(report: dict, joint_names: list[str]):
     fig = Figure(figsize=(14, 3.8))
     axes = fig.subplots(1, 3, sharey=True)
     x = np.arange(len(joint_names))
-    for ax, (name, title) in zip(axes, (("slow_fast", f"trained at low |q̇|, tested ≥ {SPEED_RATIO:g}× faster"),
-                                        ("slow_fast_acceleration", f"trained at low |q̈|, tested ≥ {SPEED_RATIO:g}×"),
-                                        ("blocks", "last quarter of the time held out"))):
+    for ax, (name, title) in zip(
+        axes,
+        (
+            ("slow_fast", f"trained at low |q̇|, tested ≥ {SPEED_RATIO:g}× faster"),
+            ("slow_fast_acceleration", f"trained at low |q̈|, tested ≥ {SPEED_RATIO:g}×"),
+            ("blocks", "last quarter of the time held out"),
+        ),
+    ):
         v = report["validation"][name]
         ax.bar(x - 0.2, v["apriori"], 0.4, color="0.6", label=f"a priori (Σ RMS² {v['total_apriori']:.2f})")
         ax.bar(x + 0.2, v["identified"], 0.4, color="C0", label=f"identified (Σ RMS² {v['total_identified']:.2f})")
@@ -307,20 +366,24 @@ def load_bounds(path, robot) -> dict:
     out = {}
     for joint, table in doc.items():
         if joint not in robot.joint_names:
-            raise IdentificationError(f"{path}: [{joint}]: not a joint of {robot.name} ({', '.join(robot.joint_names)})")
+            raise IdentificationError(
+                f"{path}: [{joint}]: not a joint of {robot.name} ({', '.join(robot.joint_names)})"
+            )
         if not isinstance(table, dict):
             raise IdentificationError(f"{path}: [{joint}]: expected a table")
         for key, value in table.items():
             size = {"mass": 2, "com_min": 3, "com_max": 3}.get(key)
             if size is None:
                 raise IdentificationError(f"{path}: {joint}.{key}: unknown bound (mass, com_min, com_max)")
-            if (not isinstance(value, list) or len(value) != size
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+            if (
+                not isinstance(value, list)
+                or len(value) != size
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+            ):
                 raise IdentificationError(f"{path}: {joint}.{key}: expected {size} finite numbers, got {value!r}")
         if "mass" in table and not 0 < table["mass"][0] <= table["mass"][1]:
             raise IdentificationError(f"{path}: {joint}.mass: expected 0 < lo <= hi, got {table['mass']}")
-        if "com_min" in table and "com_max" in table and any(
-                a > b for a, b in zip(table["com_min"], table["com_max"])):
+        if "com_min" in table and "com_max" in table and any(a > b for a, b in zip(table["com_min"], table["com_max"])):
             raise IdentificationError(f"{path}: {joint}: com_min must not exceed com_max")
         out[joint] = {k: [float(x) for x in v] for k, v in table.items()}
     return out

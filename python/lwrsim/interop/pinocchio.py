@@ -43,9 +43,7 @@ def link_inertia(chi_j: np.ndarray):
     p = dict(zip(PARAM_NAMES, np.asarray(chi_j, dtype=float)))
     m = p["M"]
     ms = np.array([p["MX"], p["MY"], p["MZ"]])
-    j_o = np.array(
-        [[p["XX"], p["XY"], p["XZ"]], [p["XY"], p["YY"], p["YZ"]], [p["XZ"], p["YZ"], p["ZZ"]]]
-    )
+    j_o = np.array([[p["XX"], p["XY"], p["XZ"]], [p["XY"], p["YY"], p["YZ"]], [p["XZ"], p["YZ"], p["ZZ"]]])
     c = ms / m
     i_c = j_o - m * (c @ c * np.eye(3) - np.outer(c, c))
     return m, c, i_c

@@ -7,5 +7,16 @@ from .geometry import IgmReport, reach
 from .robot import PARAM_NAMES, PARAMS_PER_JOINT, BaseParameters, InertiaCheck, Robot, RobotFileError, builtin_robots
 from .urdf import UrdfError, UrdfWarning
 
-__all__ = ["PARAM_NAMES", "PARAMS_PER_JOINT", "BaseParameters", "IgmReport", "InertiaCheck", "Robot",
-           "RobotFileError", "UrdfError", "UrdfWarning", "builtin_robots", "reach"]
+__all__ = [
+    "PARAM_NAMES",
+    "PARAMS_PER_JOINT",
+    "BaseParameters",
+    "IgmReport",
+    "InertiaCheck",
+    "Robot",
+    "RobotFileError",
+    "UrdfError",
+    "UrdfWarning",
+    "builtin_robots",
+    "reach",
+]

@@ -42,10 +42,20 @@ def default_seed(robot) -> np.ndarray:
     return np.clip(seed, robot.q_min, robot.q_max)
 
 
-def igm(robot, target, q_seed=None, *, tol_p: float | None = None, tol_o: float | None = None,
-        max_iter: int | None = None, damping: float | None = None, sigma_threshold: float | None = None,
-        null_gain: float | None = None, objective: Literal["seed", "limits"] | None = None,
-        restarts: int | None = None) -> tuple[np.ndarray, IgmReport]:
+def igm(
+    robot,
+    target,
+    q_seed=None,
+    *,
+    tol_p: float | None = None,
+    tol_o: float | None = None,
+    max_iter: int | None = None,
+    damping: float | None = None,
+    sigma_threshold: float | None = None,
+    null_gain: float | None = None,
+    objective: Literal["seed", "limits"] | None = None,
+    restarts: int | None = None,
+) -> tuple[np.ndarray, IgmReport]:
     """Joint values reaching `target` (4x4 world -> tool, or X = (x, y, z, θ1, θ2, θ3)),
     nearest `q_seed` in the null space (objective="seed") or mid-range
     (objective="limits"); no seed: `default_seed(robot)`. A setting left None takes the core's default
@@ -60,9 +70,19 @@ def igm(robot, target, q_seed=None, *, tol_p: float | None = None, tol_o: float 
             continue
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= 1_000_000:
             raise UsageError(f"{name}: expected an integer in [{lo}, 1000000], got {v!r}")
-    q, rep = _core.igm(robot, target, q_seed, tol_p=tol_p, tol_o=tol_o,
-                       max_iter=max_iter, damping=damping, sigma_threshold=sigma_threshold,
-                       null_gain=null_gain, objective=objective, restarts=restarts)
+    q, rep = _core.igm(
+        robot,
+        target,
+        q_seed,
+        tol_p=tol_p,
+        tol_o=tol_o,
+        max_iter=max_iter,
+        damping=damping,
+        sigma_threshold=sigma_threshold,
+        null_gain=null_gain,
+        objective=objective,
+        restarts=restarts,
+    )
     return q, IgmReport(**rep)
 
 

@@ -70,7 +70,14 @@ def core_wrenches(items: list | None) -> list[dict]:
     for w in items or []:
         profile = w.get("profile", _core.NAMES["profile"][0])
         body = "tool" if w.get("link", "tool") == "tool" else int(w["link"]) - 1
-        out.append({"body": body, "point": list(w.get("point", [0.0] * 3)), "force": list(w.get("force", [0.0] * 3)),
-                    "moment": list(w.get("moment", [0.0] * 3)), "profile": profile,
-                    **{k: w[k] for k in _core.WRENCH_PROFILE_FIELDS[profile] if k in w}})
+        out.append(
+            {
+                "body": body,
+                "point": list(w.get("point", [0.0] * 3)),
+                "force": list(w.get("force", [0.0] * 3)),
+                "moment": list(w.get("moment", [0.0] * 3)),
+                "profile": profile,
+                **{k: w[k] for k in _core.WRENCH_PROFILE_FIELDS[profile] if k in w},
+            }
+        )
     return out

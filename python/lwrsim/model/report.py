@@ -19,11 +19,31 @@ def robot_report(robot: Robot) -> str:
     g = robot.gravity_vector
     lines.append(f"gravity (world): [{g[0]:g}, {g[1]:g}, {g[2]:g}] m/s^2")
     for label, t in (("base", robot.base), ("tool", robot.tool)):
-        lines.append(f"{label} transform: translation [{', '.join(f'{x:g}' for x in t[:3, 3])}] m, "
-                     f"rotation {'identity' if np.allclose(t[:3, :3], np.eye(3)) else np.round(t[:3, :3], 6).tolist()}")
+        lines.append(
+            f"{label} transform: translation [{', '.join(f'{x:g}' for x in t[:3, 3])}] m, "
+            f"rotation {'identity' if np.allclose(t[:3, :3], np.eye(3)) else np.round(t[:3, :3], 6).tolist()}"
+        )
     lines.append("")
     lines.append("Standard parameters (SI; inertia about O_j in frame j)")
-    names = ["Ia", "Fvm", "Fcm", "offm", "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "Fvl", "Fcl", "offl"]
+    names = [
+        "Ia",
+        "Fvm",
+        "Fcm",
+        "offm",
+        "XX",
+        "XY",
+        "XZ",
+        "YY",
+        "YZ",
+        "ZZ",
+        "MX",
+        "MY",
+        "MZ",
+        "M",
+        "Fvl",
+        "Fcl",
+        "offl",
+    ]
     lines.append(f"{'param':>6} " + " ".join(f"{n:>10}" for n in robot.joint_names))
     chi = robot.parameters().reshape(robot.dof, PARAMS_PER_JOINT)
     for k, name in enumerate(names):
@@ -43,11 +63,15 @@ def robot_report(robot: Robot) -> str:
         )
     lines.append("")
     lines.append("Physical consistency (inertia about the centre of mass)")
-    lines.append(f"{'joint':>8} {'mass(kg)':>9} {'com (m, frame j)':>28} {'principal moments (kg*m^2)':>36} {'triangle':>9}  ok")
+    lines.append(
+        f"{'joint':>8} {'mass(kg)':>9} {'com (m, frame j)':>28} {'principal moments (kg*m^2)':>36} {'triangle':>9}  ok"
+    )
     for name, c in zip(robot.joint_names, robot.consistency()):
         com = " ".join(f"{x:>8.4f}" for x in c.com)
         ev = " ".join(f"{x:>11.3e}" for x in c.eigenvalues)
-        lines.append(f"{name:>8} {c.mass:>9.4f} {com:>28} {ev:>36} {c.triangle_margin:>9.2%}  {'yes' if c.consistent else 'NO'}")
+        lines.append(
+            f"{name:>8} {c.mass:>9.4f} {com:>28} {ev:>36} {c.triangle_margin:>9.2%}  {'yes' if c.consistent else 'NO'}"
+        )
     total = sum(c.mass for c in robot.consistency())
     lines.append(f"total mass {total:.3f} kg")
     return "\n".join(lines)

@@ -122,13 +122,25 @@ def _check_bounds(ctx: _Ctx, p: dict[str, float]) -> None:
         raise ctx.error("parameters.M", f"mass {p['M']:g} kg is outside [{lo:g}, {hi:g}] kg")
     com = math.hypot(p["MX"], p["MY"], p["MZ"]) / p["M"]  # hypot: no overflow of the squares
     if com > BOUNDS["length"]:
-        raise ctx.error("parameters.MX", f"the centre of mass (MX, MY, MZ)/M is {com:g} m from the joint, beyond "
-                                         f"{BOUNDS['length']:g} m")
-    for key, bound, unit in (("Ia", "inertia", "kg*m^2"), ("XX", "inertia", "kg*m^2"), ("XY", "inertia", "kg*m^2"),
-                             ("XZ", "inertia", "kg*m^2"), ("YY", "inertia", "kg*m^2"), ("YZ", "inertia", "kg*m^2"),
-                             ("ZZ", "inertia", "kg*m^2"), ("Fvm", "friction", ""), ("Fcm", "friction", ""),
-                             ("offm", "friction", ""), ("Fvl", "friction", ""), ("Fcl", "friction", ""),
-                             ("offl", "friction", "")):
+        raise ctx.error(
+            "parameters.MX",
+            f"the centre of mass (MX, MY, MZ)/M is {com:g} m from the joint, beyond {BOUNDS['length']:g} m",
+        )
+    for key, bound, unit in (
+        ("Ia", "inertia", "kg*m^2"),
+        ("XX", "inertia", "kg*m^2"),
+        ("XY", "inertia", "kg*m^2"),
+        ("XZ", "inertia", "kg*m^2"),
+        ("YY", "inertia", "kg*m^2"),
+        ("YZ", "inertia", "kg*m^2"),
+        ("ZZ", "inertia", "kg*m^2"),
+        ("Fvm", "friction", ""),
+        ("Fcm", "friction", ""),
+        ("offm", "friction", ""),
+        ("Fvl", "friction", ""),
+        ("Fcl", "friction", ""),
+        ("offl", "friction", ""),
+    ):
         if abs(p[key]) > BOUNDS[bound]:
             raise ctx.error(f"parameters.{key}", f"|{key}| = {p[key]:g} is beyond {BOUNDS[bound]:g} {unit}".rstrip())
 
@@ -274,7 +286,9 @@ def _parse(doc: dict, source: str, check_consistency: bool = True) -> tuple[_Mod
         r = _number(jctx, "mdh.r", m["r"])
         for key, v in (("d", d), ("r", r)):
             if abs(v) > BOUNDS["length"]:
-                raise jctx.error(f"mdh.{key}", f"|{key}| = {v:g} m is beyond {BOUNDS['length']:g} m (a length of an arm)")
+                raise jctx.error(
+                    f"mdh.{key}", f"|{key}| = {v:g} m is beyond {BOUNDS['length']:g} m (a length of an arm)"
+                )
         theta = _angle(jctx, "mdh.", m, "theta_offset", required=False)
         mdh.append([float(sigma), alpha, d, theta, r])
 
@@ -391,16 +405,30 @@ class Robot(_core.Robot):
         return cls.from_dict(doc, source=str(path), check_consistency=check_consistency)
 
     @classmethod
-    def from_urdf(cls, path: str | Path, base: str | None = None, tip: str | None = None, gravity=None,
-                  check_consistency: bool = True) -> Robot:
+    def from_urdf(
+        cls,
+        path: str | Path,
+        base: str | None = None,
+        tip: str | None = None,
+        gravity=None,
+        check_consistency: bool = True,
+    ) -> Robot:
         """The serial chain from link `base` to link `tip` of a URDF file (docs/urdf.md)."""
         from .urdf import load_urdf
 
         robot = load_urdf(path, base=base, tip=tip, gravity=gravity, check_consistency=check_consistency)
         if type(robot) is cls:
             return robot
-        model = _Model(robot.name, robot.joint_names, robot.mdh, robot.parameters(), robot.limits,
-                       robot.gravity_vector, robot.base, robot.tool)
+        model = _Model(
+            robot.name,
+            robot.joint_names,
+            robot.mdh,
+            robot.parameters(),
+            robot.limits,
+            robot.gravity_vector,
+            robot.base,
+            robot.tool,
+        )
         return cls._build(model, robot.info)
 
     def save_urdf(self, path: str | Path, force: bool = False) -> Path:
@@ -414,8 +442,11 @@ class Robot(_core.Robot):
         """The old name of `save_urdf` (a `to_*` gives text; a `save*` writes a file)."""
         import warnings
 
-        warnings.warn("Robot.to_urdf is deprecated and goes in the next release: use Robot.save_urdf",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "Robot.to_urdf is deprecated and goes in the next release: use Robot.save_urdf",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return self.save_urdf(path, force)
 
     @classmethod
@@ -429,8 +460,17 @@ class Robot(_core.Robot):
 
     @classmethod
     def _build(cls, model: _Model, info: RobotInfo) -> Robot:
-        obj = cls.__new__(cls, model.name, model.joint_names, model.mdh, model.parameters, model.limits,
-                          model.gravity, model.base, model.tool)
+        obj = cls.__new__(
+            cls,
+            model.name,
+            model.joint_names,
+            model.mdh,
+            model.parameters,
+            model.limits,
+            model.gravity,
+            model.base,
+            model.tool,
+        )
         obj.info = info
         return obj
 
@@ -545,8 +585,10 @@ class Robot(_core.Robot):
         samples = samples or max(20 * p // n, 100)
         if samples * n < 2 * p:
             # Fewer equations than twice the unknowns: the rank found is that of too few rows.
-            raise UsageError(f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
-                             f"use at least {-(-2 * p // n)}")
+            raise UsageError(
+                f"samples: {samples} random states give {samples * n} equations for {p} parameters; "
+                f"use at least {-(-2 * p // n)}"
+            )
         rng = np.random.default_rng(seed)
         q = self.random_configurations(samples, rng)
         qd = rng.normal(0.0, 1.0, size=(samples, n))
@@ -578,7 +620,9 @@ class Robot(_core.Robot):
         for i, col in enumerate(base):
             others = [(names_all[c], k[i, c]) for c in rest if k[i, c] != 0.0]
             names.append(names_all[col] + ("R" if others else ""))
-            regroup.append(" ".join([names_all[col]] + [f"{'+' if v > 0 else '-'} {abs(v):.6g} {nm}" for nm, v in others]))
+            regroup.append(
+                " ".join([names_all[col]] + [f"{'+' if v > 0 else '-'} {abs(v):.6g} {nm}" for nm, v in others])
+            )
         return BaseParameters(columns=base, K=k, names=names, regrouping=regroup)
 
     def __repr__(self) -> str:

@@ -169,8 +169,10 @@ def _placement(src: str, what: str, obj) -> np.ndarray:
     if not np.all(np.isfinite(t)):
         raise UrdfError(f"{src}: {what}: <origin> holds a value that is not a finite number")
     if np.abs(t[:3, 3]).max() > BOUNDS["length"]:
-        raise UrdfError(f"{src}: {what}: <origin xyz> {np.abs(t[:3, 3]).max():g} m is beyond {BOUNDS['length']:g} m "
-                        "(a length of an arm)")
+        raise UrdfError(
+            f"{src}: {what}: <origin xyz> {np.abs(t[:3, 3]).max():g} m is beyond {BOUNDS['length']:g} m "
+            "(a length of an arm)"
+        )
     return t
 
 
@@ -179,7 +181,7 @@ def _resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
     package://PKG/rest is looked for under ROS_PACKAGE_PATH and the folders above
     the URDF (a folder named PKG, or one holding PKG)."""
     if filename.startswith("package://"):
-        pkg, _, rest = filename[len("package://"):].partition("/")
+        pkg, _, rest = filename[len("package://") :].partition("/")
         roots = [Path(p) for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
         roots += [urdf_dir, *urdf_dir.parents]
         for root in roots:
@@ -300,30 +302,41 @@ def _read_xml(path: Path) -> ET.Element:
 
     def refuse(what: str):
         def handler(*_args):
-            raise UrdfError(f"{src}: {what} is refused: a URDF needs none (entities and external references "
-                            "are never expanded or fetched)")
+            raise UrdfError(
+                f"{src}: {what} is refused: a URDF needs none (entities and external references "
+                "are never expanded or fetched)"
+            )
+
         return handler
 
     def doctype(name, sysid, pubid, has_internal_subset):
         if sysid or pubid:
-            raise UrdfError(f"{src}: a DOCTYPE that refers to an external document "
-                            f"({sysid or pubid!r}) is refused: a URDF needs none (external references are never "
-                            "fetched)")
+            raise UrdfError(
+                f"{src}: a DOCTYPE that refers to an external document "
+                f"({sysid or pubid!r}) is refused: a URDF needs none (external references are never "
+                "fetched)"
+            )
         state["doctype"] = name
 
     def end_doctype():
-        raise UrdfError(f"{src}: a DOCTYPE (<!DOCTYPE {state['doctype']} ...>) is refused: a URDF needs none "
-                        "(entities and external references are never expanded or fetched)")
+        raise UrdfError(
+            f"{src}: a DOCTYPE (<!DOCTYPE {state['doctype']} ...>) is refused: a URDF needs none "
+            "(entities and external references are never expanded or fetched)"
+        )
 
     def entity(name, is_parameter_entity, value, base, system_id, public_id, notation_name):
         decl = f"<!ENTITY {'% ' if is_parameter_entity else ''}{name}"
         if value is None:  # a reference to a file or URL
-            decl = (f"an external entity declaration ({decl} {'SYSTEM' if system_id else 'PUBLIC'} "
-                    f"{system_id or public_id!r}>)")
+            decl = (
+                f"an external entity declaration ({decl} {'SYSTEM' if system_id else 'PUBLIC'} "
+                f"{system_id or public_id!r}>)"
+            )
         else:
             decl = f"an entity declaration ({decl} ...>)"
-        raise UrdfError(f"{src}: {decl} is refused: a URDF needs none (entities and external references are "
-                        "never expanded or fetched)")
+        raise UrdfError(
+            f"{src}: {decl} is refused: a URDF needs none (entities and external references are "
+            "never expanded or fetched)"
+        )
 
     state: dict[str, str] = {}
     builder = ET.TreeBuilder()
@@ -350,15 +363,17 @@ def _read_xml(path: Path) -> ET.Element:
         parser.Parse(path.read_bytes(), True)
         root = builder.close()
     except expat.ExpatError as e:
-        raise UrdfError(f"{src}: not a readable URDF: {expat.ErrorString(e.code)}: line {e.lineno}, "
-                        f"column {e.offset}") from None
+        raise UrdfError(
+            f"{src}: not a readable URDF: {expat.ErrorString(e.code)}: line {e.lineno}, column {e.offset}"
+        ) from None
     except OSError as e:
         raise UrdfError(f"{src}: not a readable URDF: {e}") from None
     return root
 
 
-def _numbers(where: str, text: str | None, count: int | None, default: str | None = None,
-             commas: bool = False) -> np.ndarray:
+def _numbers(
+    where: str, text: str | None, count: int | None, default: str | None = None, commas: bool = False
+) -> np.ndarray:
     """The numbers of an attribute ("1 0 0"), `count` of them (any count: None)."""
     text = default if text is None else text
     if text is None:
@@ -391,9 +406,9 @@ def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     si, sj, sk = np.sin(roll), np.sin(pitch), np.sin(yaw)
     ci, cj, ck = np.cos(roll), np.cos(pitch), np.cos(yaw)
     cc, cs, sc, ss = ci * ck, ci * sk, si * ck, si * sk
-    return np.array([[cj * ck, sj * sc - cs, sj * cc + ss],
-                     [cj * sk, sj * ss + cc, sj * cs - sc],
-                     [-sj, cj * si, cj * ci]])
+    return np.array(
+        [[cj * ck, sj * sc - cs, sj * cc + ss], [cj * sk, sj * ss + cc, sj * cs - sc], [-sj, cj * si, cj * ci]]
+    )
 
 
 def matrix_rpy(r: np.ndarray) -> tuple[float, float, float]:
@@ -430,9 +445,13 @@ def _parse_link(src: str, el: ET.Element) -> _Link:
             raise UrdfError(f"{where}: <inertial> has no <inertia>")
         i = {k: _number(where, inertia, k) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
         link.inertial = _Inertial(
-            origin=_parse_origin(f"{where} <inertial>", inertial), mass=_number(where, mass, "value"),
-            inertia=np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
-                              [i["ixz"], i["iyz"], i["izz"]]], dtype=float))
+            origin=_parse_origin(f"{where} <inertial>", inertial),
+            mass=_number(where, mass, "value"),
+            inertia=np.array(
+                [[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]],
+                dtype=float,
+            ),
+        )
     for k, vis in enumerate(el.findall("visual")):
         vwhere = f"{where} <visual> {k + 1}"
         g = vis.find("geometry")
@@ -495,8 +514,7 @@ def _parse_joint(src: str, el: ET.Element) -> _Joint:
     return jt
 
 
-def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=None,
-              check_consistency: bool = True):
+def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=None, check_consistency: bool = True):
     """The serial chain from link `base` (default: the root link) to link `tip`
     (default: the end of the only chain of moving joints) of a URDF file.
 
@@ -556,9 +574,11 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             link = parent_joint[link].parent
         else:
             if state[link] == 1:  # met the current walk again: a loop
-                loop = walk[walk.index(link):]
-                raise UrdfError(f"{src}: links {', '.join(repr(x) for x in loop)} form a loop "
-                                f"(joint '{parent_joint[loop[0]].name}')")
+                loop = walk[walk.index(link) :]
+                raise UrdfError(
+                    f"{src}: links {', '.join(repr(x) for x in loop)} form a loop "
+                    f"(joint '{parent_joint[loop[0]].name}')"
+                )
         for lk in walk:
             state[lk] = 2
     roots = [name for name in links if name not in parent_joint]
@@ -625,8 +645,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     chain = [jt for jt in path_joints if jt.type in _MOVING]
     for jt in chain:
         if jt.mimic is not None:
-            raise UrdfError(f"{src}: joint '{jt.name}' mimics joint '{jt.mimic}': a joint of the chain must "
-                            "move on its own")
+            raise UrdfError(
+                f"{src}: joint '{jt.name}' mimics joint '{jt.mimic}': a joint of the chain must move on its own"
+            )
     if not chain:
         raise UrdfError(f"{src}: no moving joint between base link '{base}' and tip link '{tip}'")
     chain_index = {jt.name: k + 1 for k, jt in enumerate(chain)}
@@ -645,8 +666,10 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             b = chain_index[jt.name]
         elif jt.type != "fixed" and b > 0:
             if jt.type not in _SUPPORTED:
-                raise UrdfError(f"{src}: joint '{jt.name}': type '{jt.type}' is not supported "
-                                "(revolute, continuous, prismatic, fixed)")
+                raise UrdfError(
+                    f"{src}: joint '{jt.name}': type '{jt.type}' is not supported "
+                    "(revolute, continuous, prismatic, fixed)"
+                )
             if b == len(chain):  # beyond the chain (a gripper's fingers): carried as a payload
                 locked.append(jt.name)
             else:
@@ -656,8 +679,12 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 )
         body[lk] = b
     if locked:
-        warnings.warn(f"{src}: joints beyond the last joint of the chain held at q = 0 and carried by its link: "
-                      f"{', '.join(locked)}", UrdfWarning, stacklevel=3)
+        warnings.warn(
+            f"{src}: joints beyond the last joint of the chain held at q = 0 and carried by its link: "
+            f"{', '.join(locked)}",
+            UrdfWarning,
+            stacklevel=3,
+        )
 
     ext_joints, ext_robot = _extensions(root)
     n = len(chain)
@@ -675,12 +702,18 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
     frames, near = mdh_frames(points, axes, hints)
     for j, angle in near:
         off = min(angle, math.pi - angle)
-        how = ("taken as parallel: the model is off by about that angle" if off <= _PARALLEL else
-               "their common normal is far away, and the model loses relative accuracy of about "
-               f"{2e-16 / off ** 2:.0e}")
-        warnings.warn(f"{src}: the axes of joints '{chain[j].name}' and '{chain[j + 1].name}' are {off:.1e} rad from "
-                      f"parallel; MDH rows cannot place them to rounding: {how} (exactly parallel or clearly skew "
-                      "axes are placed exactly)", UrdfWarning, stacklevel=3)
+        how = (
+            "taken as parallel: the model is off by about that angle"
+            if off <= _PARALLEL
+            else f"their common normal is far away, and the model loses relative accuracy of about {2e-16 / off**2:.0e}"
+        )
+        warnings.warn(
+            f"{src}: the axes of joints '{chain[j].name}' and '{chain[j + 1].name}' are {off:.1e} rad from "
+            f"parallel; MDH rows cannot place them to rounding: {how} (exactly parallel or clearly skew "
+            "axes are placed exactly)",
+            UrdfWarning,
+            stacklevel=3,
+        )
     base_t = frames[0].copy()
     rows, prev = [], frames[0]
     for j, f in enumerate(frames):
@@ -702,8 +735,10 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         jt = parent_joint[lk]
         if inertial is None:
             if jt.type != "fixed":
-                raise UrdfError(f"{src}: link '{lk}' (moved by joint '{jt.name}') has no <inertial>: its mass, "
-                                "centre of mass and inertia are needed for the dynamics")
+                raise UrdfError(
+                    f"{src}: link '{lk}' (moved by joint '{jt.name}') has no <inertial>: its mass, "
+                    "centre of mass and inertia are needed for the dynamics"
+                )
             continue
         m, ic = inertial.mass, inertial.inertia
         if not (math.isfinite(m) and np.all(np.isfinite(ic))) or m < 0:
@@ -712,8 +747,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         if m > BOUNDS["mass"][1]:
             raise UrdfError(f"{src}: link '{lk}': <mass value> {m:g} kg is beyond {BOUNDS['mass'][1]:g} kg")
         if np.abs(ic).max() > BOUNDS["inertia"]:
-            raise UrdfError(f"{src}: link '{lk}': <inertia> {np.abs(ic).max():g} kg*m^2 is beyond "
-                            f"{BOUNDS['inertia']:g} kg*m^2")
+            raise UrdfError(
+                f"{src}: link '{lk}': <inertia> {np.abs(ic).max():g} kg*m^2 is beyond {BOUNDS['inertia']:g} kg*m^2"
+            )
         t = _inv(frames[b - 1]) @ pose[lk] @ _placement(src, f"link '{lk}' <inertial>", inertial)
         c, rot = t[:3, 3], t[:3, :3]
         j_o = rot @ ic @ rot.T + m * (c @ c * np.eye(3) - np.outer(c, c))
@@ -730,7 +766,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
         for key, value in (("Fvl", jt.damping), ("Fcl", jt.friction)):
             v = float(value or 0.0)
             if not math.isfinite(v) or v < 0:
-                raise UrdfError(f"{where}: <dynamics> {'damping' if key == 'Fvl' else 'friction'} must be >= 0, got {value}")
+                raise UrdfError(
+                    f"{where}: <dynamics> {'damping' if key == 'Fvl' else 'friction'} must be >= 0, got {value}"
+                )
             chi[k, _P[key]] = v
         lim = jt.limit
         if jt.type == "continuous":
@@ -753,8 +791,11 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
                 v = math.inf
             vals.append(v)
         if unknown:
-            warnings.warn(f"{where}: <limit> {' and '.join(unknown)} missing or 0, read as unknown (no limit)",
-                          UrdfWarning, stacklevel=3)
+            warnings.warn(
+                f"{where}: <limit> {' and '.join(unknown)} missing or 0, read as unknown (no limit)",
+                UrdfWarning,
+                stacklevel=3,
+            )
         qdd_max = math.inf
         for key, text in ext_joints.get(jt.name, {}).items():
             if key == "qdd_max":
@@ -762,8 +803,9 @@ def load_urdf(path, base: str | None = None, tip: str | None = None, gravity=Non
             elif key in ("Ia", "Fvm", "Fcm", "offm", "offl"):
                 chi[k, _P[key]] = _float(where, f"lwrsim:joint {key}", text)
             else:
-                raise UrdfError(f"{where}: lwrsim:joint attribute '{key}' is unknown "
-                                "(expected Ia, Fvm, Fcm, offm, offl, qdd_max)")
+                raise UrdfError(
+                    f"{where}: lwrsim:joint attribute '{key}' is unknown (expected Ia, Fvm, Fcm, offm, offl, qdd_max)"
+                )
         limits[k] = [q_min, q_max, vals[0], qdd_max, vals[1]]
 
     for k, jt in enumerate(chain):
@@ -836,8 +878,12 @@ def _visuals(links, body, pose, frames, base_t, path: Path, src: str) -> list[di
             out.append(item)
     if missing:
         first = next(iter(missing.items()))
-        warnings.warn(f"{src}: the meshes of {_some(repr(lk) for lk in missing)} are not found (link '{first[0]}': "
-                      f"{first[1]!r}); kept as references, the dynamics do not need them", UrdfWarning, stacklevel=4)
+        warnings.warn(
+            f"{src}: the meshes of {_some(repr(lk) for lk in missing)} are not found (link '{first[0]}': "
+            f"{first[1]!r}); kept as references, the dynamics do not need them",
+            UrdfWarning,
+            stacklevel=4,
+        )
     return out
 
 
@@ -881,9 +927,21 @@ def write_urdf(robot, path, force: bool = False) -> Path:
         inertial = ET.SubElement(link, "inertial")
         ET.SubElement(inertial, "origin", xyz=_nums(c), rpy="0.0 0.0 0.0")
         ET.SubElement(inertial, "mass", value=_num(m))
-        ET.SubElement(inertial, "inertia", {k: _num(ic[a, b]) for k, (a, b) in
-                                            (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)),
-                                             ("iyz", (1, 2)), ("izz", (2, 2)))})
+        ET.SubElement(
+            inertial,
+            "inertia",
+            {
+                k: _num(ic[a, b])
+                for k, (a, b) in (
+                    ("ixx", (0, 0)),
+                    ("ixy", (0, 1)),
+                    ("ixz", (0, 2)),
+                    ("iyy", (1, 1)),
+                    ("iyz", (1, 2)),
+                    ("izz", (2, 2)),
+                )
+            },
+        )
         _write_visuals(link, visuals.get(j + 1, []))
         revolute = sigma == 0
         q_min, q_max = robot.q_min[j], robot.q_max[j]
@@ -900,10 +958,21 @@ def write_urdf(robot, path, force: bool = False) -> Path:
         ext = {key: _num(chi[j, _P[key]]) for key in ("Ia", "Fvm", "Fcm", "offm", "offl")}
         if math.isfinite(robot.qdd_max[j]):
             ext["qdd_max"] = _num(robot.qdd_max[j])
-        joints.append((names[j], kind, "base" if j == 0 else link_names[j - 1], link_names[j], place,
-                       [("axis", {"xyz": "0.0 0.0 1.0"}), ("limit", limit),
-                        ("dynamics", {"damping": _num(chi[j, _P["Fvl"]]), "friction": _num(chi[j, _P["Fcl"]])}),
-                        ("lwrsim:joint", ext)]))
+        joints.append(
+            (
+                names[j],
+                kind,
+                "base" if j == 0 else link_names[j - 1],
+                link_names[j],
+                place,
+                [
+                    ("axis", {"xyz": "0.0 0.0 1.0"}),
+                    ("limit", limit),
+                    ("dynamics", {"damping": _num(chi[j, _P["Fvl"]]), "friction": _num(chi[j, _P["Fcl"]])}),
+                    ("lwrsim:joint", ext),
+                ],
+            )
+        )
     ET.SubElement(root, "link", name="tool")
     joints.append(("tool_joint", "fixed", link_names[-1], "tool", robot.tool, []))
     for name, kind, parent, child, place, parts in joints:

@@ -22,8 +22,15 @@ import numpy as np
 from .._core import LIMITS
 
 _KINDS = {"f": "floats", "i": "integers", "u": "integers", "b": "booleans"}
-_REFUSED = {"c": "complex numbers (the imaginary part would be dropped)", "U": "text", "S": "bytes", "O": "Python objects",
-            "V": "records", "M": "dates", "m": "time deltas"}
+_REFUSED = {
+    "c": "complex numbers (the imaginary part would be dropped)",
+    "U": "text",
+    "S": "bytes",
+    "O": "Python objects",
+    "V": "records",
+    "M": "dates",
+    "m": "time deltas",
+}
 
 
 def _header(f, path: Path, name: str, error) -> tuple[tuple[int, ...], np.dtype, int]:
@@ -57,8 +64,9 @@ def read_npz(path: str | Path, error: type[Exception], text: Collection[str] = (
         archive = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, EOFError, ValueError, OSError) as e:
         what = "empty" if not magic else "truncated, or not a zip archive"
-        raise error(f"{path}: corrupt or not an .npz file (a zip archive of .npy arrays written by numpy.savez): "
-                    f"{what} ({e})") from None
+        raise error(
+            f"{path}: corrupt or not an .npz file (a zip archive of .npy arrays written by numpy.savez): {what} ({e})"
+        ) from None
     out: dict[str, np.ndarray] = {}
     limit = LIMITS["max_log_values"]
     with archive:
@@ -79,11 +87,15 @@ def read_npz(path: str | Path, error: type[Exception], text: Collection[str] = (
                 if kind not in _KINDS and not (kind in "US" and name in text):
                     raise error(f"{path}: array {name!r} has dtype {dtype}; expected real numbers")
                 if count > limit:
-                    raise error(f"{path}: array {name!r} of shape {shape} holds {count} values, more than the limit of "
-                                f"{limit} (LIMITS['max_log_values'])")
+                    raise error(
+                        f"{path}: array {name!r} of shape {shape} holds {count} values, more than the limit of "
+                        f"{limit} (LIMITS['max_log_values'])"
+                    )
                 if offset + count * dtype.itemsize > info.file_size:
-                    raise error(f"{path}: array {name!r}: its header announces {count * dtype.itemsize} bytes of data, "
-                                f"the file holds {max(info.file_size - offset, 0)}: truncated or corrupt")
+                    raise error(
+                        f"{path}: array {name!r}: its header announces {count * dtype.itemsize} bytes of data, "
+                        f"the file holds {max(info.file_size - offset, 0)}: truncated or corrupt"
+                    )
                 with archive.open(info) as f:
                     out[name] = np.lib.format.read_array(f, allow_pickle=False)
             except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, RuntimeError) as e:

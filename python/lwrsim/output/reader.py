@@ -46,10 +46,23 @@ def _read_json(path: Path) -> dict:
     return doc
 
 
-SUMMARY_NUMBERS = ("samples", "simulated_time", "wall_time", "real_time_factor", "max_position_error",
-                   "max_velocity_error", "clipped_samples")
-JOINT_NUMBERS = ("max_position_error", "rms_position_error", "max_velocity_error", "max_torque", "torque_limit",
-                 "clipped_samples")
+SUMMARY_NUMBERS = (
+    "samples",
+    "simulated_time",
+    "wall_time",
+    "real_time_factor",
+    "max_position_error",
+    "max_velocity_error",
+    "clipped_samples",
+)
+JOINT_NUMBERS = (
+    "max_position_error",
+    "rms_position_error",
+    "max_velocity_error",
+    "max_torque",
+    "torque_limit",
+    "clipped_samples",
+)
 SUMMARY_KEYS = ("joints", *SUMMARY_NUMBERS)
 """What a run's summary.json must hold for load_run, the report and the commands."""
 
@@ -78,8 +91,10 @@ def _read_arrays(run_dir: Path, n: int) -> dict[str, np.ndarray]:
     steps = np.diff(arrays["t"])
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0))
-        raise RunDirError(f"{path}: array 't' must increase strictly: sample {i + 1} ({arrays['t'][i + 1]!r} s) "
-                          f"does not follow sample {i} ({arrays['t'][i]!r} s)")
+        raise RunDirError(
+            f"{path}: array 't' must increase strictly: sample {i + 1} ({arrays['t'][i + 1]!r} s) "
+            f"does not follow sample {i} ({arrays['t'][i]!r} s)"
+        )
     return arrays
 
 
@@ -97,8 +112,10 @@ def load_run(run_dir: str | Path) -> Result:
         raise RunDirError(f"{run_dir}: not a directory (expected a run directory written by `lwrsim run`)")
     if not (run_dir / "summary.json").exists() and (run_dir / "comparison.json").exists():
         plants = sorted(p.name for p in run_dir.iterdir() if (p / "summary.json").is_file())
-        raise RunDirError(f"{run_dir}: a comparison directory (its report.html is written by `lwrsim compare`); "
-                          f"its runs are the folders {', '.join(plants) or '(none)'} inside it")
+        raise RunDirError(
+            f"{run_dir}: a comparison directory (its report.html is written by `lwrsim compare`); "
+            f"its runs are the folders {', '.join(plants) or '(none)'} inside it"
+        )
     summary = _read_json(run_dir / "summary.json")
     sc_path = run_dir / "scenario.toml"
     try:
@@ -108,8 +125,9 @@ def load_run(run_dir: str | Path) -> Result:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise RunDirError(f"{sc_path}: corrupt or unreadable: {e}") from None
     # robot.toml, or robot.urdf for a robot read from a URDF.
-    robot_file = next((p for p in (run_dir / "robot.toml", run_dir / "robot.urdf") if p.is_file()),
-                      run_dir / "robot.toml")
+    robot_file = next(
+        (p for p in (run_dir / "robot.toml", run_dir / "robot.urdf") if p.is_file()), run_dir / "robot.toml"
+    )
     if not robot_file.is_file():
         raise RunDirError(f"{robot_file}: missing (the run's copy of its robot file)")
     # The run's own copy of the robot, not wherever the scenario found it then.
@@ -121,8 +139,10 @@ def load_run(run_dir: str | Path) -> Result:
     except (ScenarioError, RobotFileError) as e:
         raise RunDirError(f"{run_dir}: cannot rebuild the run's scenario and robot: {e}") from None
     if list(summary["joints"]) != list(robot.joint_names):
-        raise RunDirError(f"{run_dir / 'summary.json'}: its joints {list(summary['joints'])[:10]} are not the "
-                          f"robot's {robot.joint_names}")
+        raise RunDirError(
+            f"{run_dir / 'summary.json'}: its joints {list(summary['joints'])[:10]} are not the "
+            f"robot's {robot.joint_names}"
+        )
     arrays = _read_arrays(run_dir, robot.dof)
     mjcf = (run_dir / "model.xml").read_text() if (run_dir / "model.xml").is_file() else None
     return Result(scenario=scenario, robot=robot, arrays=arrays, summary=summary, mjcf=mjcf, out_dir=run_dir)

@@ -23,13 +23,29 @@ from ..viz import figworker
 from .writer import OutputError, output_directory, umask
 
 # Arrays of the log, (N, n) each but "t" (N,); in the order they are written.
-SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd", "qdd", "tau_ctrl", "tau_cmd", "tau_applied", "tau_s", "e", "ed", "clipped")
+SIGNALS = (
+    "q_d",
+    "qd_d",
+    "qdd_d",
+    "q",
+    "qd",
+    "qdd",
+    "tau_ctrl",
+    "tau_cmd",
+    "tau_applied",
+    "tau_s",
+    "e",
+    "ed",
+    "clipped",
+)
 SENSED_SIGNALS = ("q_sensed", "qd_sensed", "tau_s_sensed")
 # Cartesian runs add the tool pose, desired and measured: (N, 6) x y z θ1 θ2 θ3.
-POSE_SIGNALS = {"x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
-                "x": ("x", "y", "z", "theta1", "theta2", "theta3"),
-                # position error, then the rotation vector of R_d Rᵀ
-                "x_err": ("x", "y", "z", "rx", "ry", "rz")}
+POSE_SIGNALS = {
+    "x_d": ("x", "y", "z", "theta1", "theta2", "theta3"),
+    "x": ("x", "y", "z", "theta1", "theta2", "theta3"),
+    # position error, then the rotation vector of R_d Rᵀ
+    "x_err": ("x", "y", "z", "rx", "ry", "rz"),
+}
 
 
 def _atomic_write(path: Path, write) -> None:
@@ -85,7 +101,7 @@ def write_csv(path, table: np.ndarray, header: str) -> None:
     with open(path, "w", encoding="latin-1", newline="\n") as f:  # as savetxt writes
         f.write(header + "\n")
         for start in range(0, len(table), block):
-            chunk = table[start:start + block]
+            chunk = table[start : start + block]
             f.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
 
 
@@ -103,9 +119,14 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
     # The figures are the core's (a batch row's are the same numbers, bit for bit).
-    figs = _core.log_figures({"e": np.ascontiguousarray(e, dtype=float), "ed": np.ascontiguousarray(ed, dtype=float),
-                              "tau_cmd": np.ascontiguousarray(tau, dtype=float),
-                              "clip_count": np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1).tolist()})
+    figs = _core.log_figures(
+        {
+            "e": np.ascontiguousarray(e, dtype=float),
+            "ed": np.ascontiguousarray(ed, dtype=float),
+            "tau_cmd": np.ascontiguousarray(tau, dtype=float),
+            "clip_count": np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1).tolist(),
+        }
+    )
     max_e_all, max_ed_all = np.asarray(figs["max_position_error"]), np.asarray(figs["max_velocity_error"])
     clip_counts = [int(c) for c in figs["clipped_samples"]]
     per_joint = {}
@@ -166,15 +187,21 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     frac = np.zeros(n) if empty else np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1) / len(t)
     for j, name in enumerate(robot.joint_names):
         if frac[j] > CLIP_WARN_FRACTION:
-            out.append(f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
-                       f"{float(frac[j]):.1%} of the samples: the gains, the motion or the load ask more than the drive gives")
+            out.append(
+                f"joint {name}: the command is on the torque limit ({robot.tau_max[j]:g} N*m) in "
+                f"{float(frac[j]):.1%} of the samples: the gains, the motion or the load ask more than the drive gives"
+            )
         if reaches[j]:
             on = (q_d[:, j] <= lo[j] + tol[j]) | (q_d[:, j] >= hi[j] - tol[j])
-            out.append(f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
-                       f"(from t = {t[np.argmax(on)]:.3f} s)")
+            out.append(
+                f"joint {name}: the reference is on its position limit for {np.count_nonzero(on) * ts:.3f} s "
+                f"(from t = {t[np.argmax(on)]:.3f} s)"
+            )
         if past[j] > 0:
-            out.append(f"joint {name}: the measured position goes {past[j]:.3g} past its limit "
-                       f"(rad, or m for a prismatic joint)")
+            out.append(
+                f"joint {name}: the measured position goes {past[j]:.3g} past its limit "
+                f"(rad, or m for a prismatic joint)"
+            )
     return out
 
 
@@ -386,8 +413,11 @@ class Result:
         """The old name of `save_mat` (which it calls, replacing an existing file as it did)."""
         import warnings
 
-        warnings.warn("Result.to_mat is deprecated and goes in the next release: use Result.save_mat(path, force=...)",
-                      DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            "Result.to_mat is deprecated and goes in the next release: use Result.save_mat(path, force=...)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return self.save_mat(path, force=True)
 
 
@@ -398,19 +428,29 @@ def mark_warnings(figures, warnings: list[str]):
     for stem, fig in figures:
         if warnings and id(fig) not in marked:
             marked.add(id(fig))
-            fig.text(0.5, 0.002, "WARNING: " + "; ".join(warnings)[:300], ha="center", va="bottom",
-                     fontsize=8, color="red", wrap=True)
+            fig.text(
+                0.5,
+                0.002,
+                "WARNING: " + "; ".join(warnings)[:300],
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                color="red",
+                wrap=True,
+            )
         yield stem, fig
 
 
 def write_figures(out: Path, figures, dpi: int) -> None:
     """PNG files of matplotlib figures (a dict, or (stem, figure) pairs each saved
     before the next is drawn), each checked against the size limit first."""
-    for stem, fig in (figures.items() if isinstance(figures, dict) else figures):
+    for stem, fig in figures.items() if isinstance(figures, dict) else figures:
         check_figure_size(stem, fig, dpi)
         # zlib level 1: a third of the encoding time for a few % more bytes.
-        _atomic_write(out / f"{stem}.png", lambda tmp, fig=fig: fig.savefig(
-            tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}))
+        _atomic_write(
+            out / f"{stem}.png",
+            lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png", pil_kwargs={"compress_level": 1}),
+        )
 
 
 def write_reference(out: Path, arrays: dict, robot: Robot, figures: dict, dpi: int, force: bool = False) -> None:
@@ -431,8 +471,7 @@ def _write_reference_files(out: Path, arrays: dict, robot: Robot, figures: dict,
         header += [f"x_d_{c}" for c in POSE_SIGNALS["x_d"]]
         columns.append(arrays["x_d"])
     table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
-    _atomic_write(out / "reference.csv",
-                  lambda tmp: write_csv(tmp, table, ",".join(header)))
+    _atomic_write(out / "reference.csv", lambda tmp: write_csv(tmp, table, ",".join(header)))
 
     def npz(tmp):
         with open(tmp, "wb") as f:

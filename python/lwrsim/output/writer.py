@@ -65,8 +65,10 @@ def check_target(out: str | Path, force: bool = False, create: bool = False) -> 
         raise OutputError(f"{out}: exists and is not a directory")
     if out.is_dir() and any(out.iterdir()):
         if not is_output(out):
-            raise OutputError(f"{out}: exists, is not empty and is not an lwrsim output directory: "
-                              "choose another --out (nothing was written)")
+            raise OutputError(
+                f"{out}: exists, is not empty and is not an lwrsim output directory: "
+                "choose another --out (nothing was written)"
+            )
         if not force:
             raise OutputError(f"{out}: holds a previous output: pass --force (force=True) to replace it")
     # The nearest folder that exists is where the new ones would be made.
@@ -126,10 +128,28 @@ def _move_into_place(tmp: Path, out: Path) -> None:
 
 
 # The files of an output written before the marker listed them.
-_OUTPUT_FILES = {MARKER, "scenario.toml", "summary.json", "timeseries.npz", "timeseries.csv", "robot.toml", "robot.urdf",
-                 "model_error_robot.toml", "versions.json", "model.xml", "timeseries.mat", "comparison.json", "study.toml", "table.csv",
-                 "table.parquet", "reference.npz", "reference.csv", "identification.json", "excitation.toml",
-                 "trajectory.csv"}
+_OUTPUT_FILES = {
+    MARKER,
+    "scenario.toml",
+    "summary.json",
+    "timeseries.npz",
+    "timeseries.csv",
+    "robot.toml",
+    "robot.urdf",
+    "model_error_robot.toml",
+    "versions.json",
+    "model.xml",
+    "timeseries.mat",
+    "comparison.json",
+    "study.toml",
+    "table.csv",
+    "table.parquet",
+    "reference.npz",
+    "reference.csv",
+    "identification.json",
+    "excitation.toml",
+    "trajectory.csv",
+}
 
 
 def _output_member(path: Path) -> Path | None:
@@ -156,8 +176,10 @@ def check_file(out: str | Path, force: bool = False) -> Path:
         raise OutputError(f"{out}: is a directory (expected a file name)")
     owner = _output_member(Path(os.path.abspath(out)))
     if owner is not None:
-        raise OutputError(f"{out}: is one of the files of the lwrsim output {owner} (replacing it would break that "
-                          "output): choose another file (nothing was written)")
+        raise OutputError(
+            f"{out}: is one of the files of the lwrsim output {owner} (replacing it would break that "
+            "output): choose another file (nothing was written)"
+        )
     if (out.exists() or out.is_symlink()) and not force:
         raise OutputError(f"{out}: exists: pass --force (force=True) to replace it (nothing was written)")
     existing = out.parent

@@ -61,9 +61,7 @@ def _check_robot(robot, timestep: float, integrator: str) -> str:
         raise MjcfError(f"timestep: expected a finite number > 0 (s), got {timestep!r}")
     key = str(integrator).lower()
     if key not in INTEGRATORS:
-        raise MjcfError(
-            f"integrator: expected one of {', '.join(INTEGRATORS.values())}, got {integrator!r}"
-        )
+        raise MjcfError(f"integrator: expected one of {', '.join(INTEGRATORS.values())}, got {integrator!r}")
     # The base and tool transforms are rigid: the core refuses any other Robot.
     if not np.all(np.isfinite(robot.gravity_vector)):
         raise MjcfError("gravity: expected a finite vector")
@@ -210,8 +208,15 @@ def to_mjcf(
     visual.add_flange(parent, tool[:3, 3], radius)
     if payload:
         _payload_body(parent, robot, payload, radius)
-    ET.SubElement(parent, "site", name="tool", pos=_vec(tool[:3, 3]), quat=_vec(_quat(tool[:3, :3])),
-                  size=_f(radius / 2), rgba="0.2 0.6 0.9 1")
+    ET.SubElement(
+        parent,
+        "site",
+        name="tool",
+        pos=_vec(tool[:3, 3]),
+        quat=_vec(_quat(tool[:3, :3])),
+        size=_f(radius / 2),
+        rgba="0.2 0.6 0.9 1",
+    )
 
     actuator = ET.SubElement(root, "actuator")
     offm = robot.parameters().reshape(n, PARAMS_PER_JOINT)[:, _P["offm"]]
@@ -243,8 +248,9 @@ def _payload_body(parent, robot: Robot, payload: dict, radius: float) -> None:
     if np.linalg.det(axes) < 0:
         axes[:, 0] = -axes[:, 0]
     body = ET.SubElement(parent, "body", name="payload", pos="0 0 0")
-    ET.SubElement(body, "inertial", pos=_vec(c), quat=_vec(_quat(axes)), mass=_f(m),
-                  diaginertia=_vec(np.maximum(moments, 0.0)))
+    ET.SubElement(
+        body, "inertial", pos=_vec(c), quat=_vec(_quat(axes)), mass=_f(m), diaginertia=_vec(np.maximum(moments, 0.0))
+    )
     ET.SubElement(body, "geom", name="payload", type="sphere", pos=_vec(c), size=_f(radius), rgba="0.3 0.7 0.3 1")
 
 

@@ -25,7 +25,16 @@ from ..model.robot import Robot
 from .integrators import DEFAULT_INTEGRATOR
 from .mjcf import INTEGRATORS, MjcfError, load_model, to_mjcf, write_mjcf
 
-__all__ = ["MjcfError", "MujocoPlantError", "MujocoVersionError", "check_mujoco_version", "MujocoPlant", "to_mjcf", "load_model", "write_mjcf"]
+__all__ = [
+    "MjcfError",
+    "MujocoPlantError",
+    "MujocoVersionError",
+    "check_mujoco_version",
+    "MujocoPlant",
+    "to_mjcf",
+    "load_model",
+    "write_mjcf",
+]
 
 
 class MujocoPlantError(LwrsimError, RuntimeError):
@@ -146,8 +155,11 @@ class MujocoPlant:
         self.friction = bool(friction)
         self._timestep = None if timestep is None else float(timestep)
         self._substeps = substeps
-        self._friction_constraint: dict[str, Any] = {"friction_solref": friction_solref, "friction_solimp": friction_solimp,
-                                     "payload": payload}
+        self._friction_constraint: dict[str, Any] = {
+            "friction_solref": friction_solref,
+            "friction_solimp": friction_solimp,
+            "payload": payload,
+        }
         self.model = load_model(robot, timestep=1e-3 if timestep is None else timestep, integrator=integrator,
                                 friction=friction, **self._friction_constraint)  # fmt: skip
         self.data = mujoco.MjData(self.model)

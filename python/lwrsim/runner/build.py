@@ -37,7 +37,8 @@ def python_controller(scenario: Scenario, model: Robot, user=None):
             f"{scenario.source}: field 'controller.given_as_object': this run's controller was handed to "
             f"lwrsim.run as a Python object ({c['given_as_object']}), which a file cannot name: rerun it with "
             "lwrsim.run(scenario, controller=...), or name the controller in the scenario "
-            '(controller.object = "module:attribute" or "file.py:attribute")')
+            '(controller.object = "module:attribute" or "file.py:attribute")'
+        )
     if user is None:
         # The one place a scenario's code is imported: when a run starts.
         try:
@@ -64,8 +65,10 @@ def add_wrenches(scenario: Scenario, plant) -> None:
 
 def mujoco_loads(scenario: Scenario) -> dict:
     """Keyword arguments of MujocoPlant for the payload and the wrenches."""
-    return {"payload": scenario.resolved.get("payload"),
-            "external_wrench": core_wrenches(scenario.resolved.get("external_wrench"))}
+    return {
+        "payload": scenario.resolved.get("payload"),
+        "external_wrench": core_wrenches(scenario.resolved.get("external_wrench")),
+    }
 
 
 def core_sensors(scenario: Scenario, robot: Robot) -> dict | None:
@@ -73,12 +76,21 @@ def core_sensors(scenario: Scenario, robot: Robot) -> dict | None:
     s = scenario.resolved.get("sensors")
     if not s:
         return None
-    exact = ("encoder_counts" not in s and s["velocity"] == "exact" and not any(s["torque_noise"])
-             and not any(s["torque_bias"]) and "torque_fc" not in s)
+    exact = (
+        "encoder_counts" not in s
+        and s["velocity"] == "exact"
+        and not any(s["torque_noise"])
+        and not any(s["torque_bias"])
+        and "torque_fc" not in s
+    )
     if exact:
         return None
-    out = {"velocity": s["velocity"], "torque_noise": s["torque_noise"], "torque_bias": s["torque_bias"],
-           "seed": s["seed"]}
+    out = {
+        "velocity": s["velocity"],
+        "torque_noise": s["torque_noise"],
+        "torque_bias": s["torque_bias"],
+        "seed": s["seed"],
+    }
     if "encoder_counts" in s:
         # One count: 2π / counts rad on a revolute joint, 1 / counts m on a prismatic one.
         out["encoder_step"] = [(2 * math.pi if rev else 1.0) / c for c, rev in zip(s["encoder_counts"], robot.revolute)]
@@ -91,7 +103,9 @@ def core_sensors(scenario: Scenario, robot: Robot) -> dict | None:
 def build_reference(scenario: Scenario, robot: Robot):
     ref = scenario["reference"]
     if ref["type"] == "joint":
-        return _core.JointTrajectory(np.array(ref["points"]), np.array(ref["qd_max"]), np.array(ref["qdd_max"]), ref["dwell"])
+        return _core.JointTrajectory(
+            np.array(ref["points"]), np.array(ref["qd_max"]), np.array(ref["qdd_max"]), ref["dwell"]
+        )
     if ref["type"] == "fourier":
         from ..identification.excitation import FourierTrajectory
 
@@ -111,11 +125,17 @@ def build_cartesian_reference(scenario: Scenario, robot: Robot):
         ka = np.append(ka[:3], min(ref["wd_max"]))
     traj = _core.CartesianTrajectory(poses, kv, ka, dwell=ref["dwell"], orientation=ref["orientation"])
     return _core.CartesianReference(
-        robot, traj, np.array(ref["seed"]), q_from=np.array(ref["start"]),
-        kv_joint=np.array(ref["joint_qd_max"]), ka_joint=np.array(ref["joint_qdd_max"]),
-        approach_dwell=ref["approach_dwell"], tol_p=ref["igm_position_tolerance"],
+        robot,
+        traj,
+        np.array(ref["seed"]),
+        q_from=np.array(ref["start"]),
+        kv_joint=np.array(ref["joint_qd_max"]),
+        ka_joint=np.array(ref["joint_qdd_max"]),
+        approach_dwell=ref["approach_dwell"],
+        tol_p=ref["igm_position_tolerance"],
         tol_o=ref["igm_orientation_tolerance"],
-        damping=ref["igm_damping"], sigma_threshold=ref["igm_sigma_threshold"],
+        damping=ref["igm_damping"],
+        sigma_threshold=ref["igm_sigma_threshold"],
     )
 
 
@@ -126,8 +146,9 @@ def sample_times(duration: float, ts: float, robot: Robot) -> np.ndarray:
     try:
         count = _core.sample_count(float(duration), float(ts), robot.dof)
     except _core.LimitError as e:
-        raise ScenarioError(f"the run lasts {duration:.6g} s (the reference and timing.settle, or timing.duration): "
-                            f"{e}") from None
+        raise ScenarioError(
+            f"the run lasts {duration:.6g} s (the reference and timing.settle, or timing.duration): {e}"
+        ) from None
     return np.arange(count) * ts
 
 
@@ -154,7 +175,10 @@ def build_controller(scenario: Scenario, plant_robot: Robot, user=None):
         return python_controller(scenario, model, user)
     if c["type"] == "pid":
         return _core.Pid(
-            np.array(c["kp"]), np.array(c["ki"]), np.array(c["kd"]), fc=c["fc"],
+            np.array(c["kp"]),
+            np.array(c["ki"]),
+            np.array(c["kd"]),
+            fc=c["fc"],
             i_max=np.array(c["i_max"]) if "i_max" in c else None,
             gravity_model=model if c["gravity_compensation"] else None,
         )
@@ -170,8 +194,13 @@ def _check_rk4_substeps(scenario: Scenario, plant, ts: float) -> None:
     """RK4 on the regularised friction tanh(q̇/ε) is explicit: with too few
     sub-steps it chatters and blows up. Refuse that before running."""
     ref = scenario["reference"]
-    configs = ref["points"] if ref["type"] == "joint" else [ref["start"], ref["seed"]] if ref["type"] == "cartesian" \
+    configs = (
+        ref["points"]
+        if ref["type"] == "joint"
+        else [ref["start"], ref["seed"]]
+        if ref["type"] == "cartesian"
         else build_reference(scenario, plant.robot).sample(np.linspace(0.0, ref["period"], 10))[0]
+    )
     needed = max(plant.rk4_substeps_needed(ts, np.array(q)) for q in configs)
     if scenario["plant"]["substeps"] < needed:
         raise ScenarioError(
@@ -186,15 +215,25 @@ def build_plant(scenario: Scenario, robot: Robot):
     p = scenario["plant"]
     ts = scenario["timing"]["ts"]
     if p["type"] == "analytic":
-        plant = _core.AnalyticPlant(plant_robot(scenario, robot), integrator=p["integrator"],
-                                    substeps=p["substeps"], friction_epsilon=p["friction_epsilon"])
+        plant = _core.AnalyticPlant(
+            plant_robot(scenario, robot),
+            integrator=p["integrator"],
+            substeps=p["substeps"],
+            friction_epsilon=p["friction_epsilon"],
+        )
         add_wrenches(scenario, plant)
         if p["integrator"] == "rk4":
             _check_rk4_substeps(scenario, plant, ts)
         return plant
     from ..plants.mujoco import MujocoPlant
 
-    return MujocoPlant(robot, timestep=ts / p["substeps"], integrator=p["integrator"],
-                       substeps=p["substeps"], friction=p["friction"],
-                       friction_solref=p.get("friction_solref"), friction_solimp=p.get("friction_solimp"),
-                       **mujoco_loads(scenario))
+    return MujocoPlant(
+        robot,
+        timestep=ts / p["substeps"],
+        integrator=p["integrator"],
+        substeps=p["substeps"],
+        friction=p["friction"],
+        friction_solref=p.get("friction_solref"),
+        friction_solimp=p.get("friction_solimp"),
+        **mujoco_loads(scenario),
+    )

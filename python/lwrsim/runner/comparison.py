@@ -58,8 +58,13 @@ class Comparison:
         return out
 
 
-def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analytic", "mujoco"),
-            out: str | Path | None = None, force: bool = False, **settings: Any) -> Comparison:
+def compare(
+    scenario: str | Path | Scenario,
+    plants: tuple[str, str] = ("analytic", "mujoco"),
+    out: str | Path | None = None,
+    force: bool = False,
+    **settings: Any,
+) -> Comparison:
     """Runs `scenario` on both plants (same reference, controller, timing) and
     measures their differences, signal by signal and joint by joint."""
     if len(plants) != 2 or plants[0] == plants[1]:
@@ -86,9 +91,14 @@ def compare(scenario: str | Path | Scenario, plants: tuple[str, str] = ("analyti
         "difference": f"{plants[0]} minus {plants[1]}",
         "units": "rad, rad/s, rad/s^2, N*m",
         "signals": diff,
-        "tracking": {p: {"max_position_error": r.summary["max_position_error"],
-                         "max_velocity_error": r.summary["max_velocity_error"],
-                         "wall_time": r.summary["wall_time"]} for p, r in results.items()},
+        "tracking": {
+            p: {
+                "max_position_error": r.summary["max_position_error"],
+                "max_velocity_error": r.summary["max_velocity_error"],
+                "wall_time": r.summary["wall_time"],
+            }
+            for p, r in results.items()
+        },
     }
     comp = Comparison(scenario=results[plants[0]].scenario, results=results, summary=summary)
     if out is not None:

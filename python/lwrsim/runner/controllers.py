@@ -41,13 +41,14 @@ def _split(spec: Any) -> tuple[str, str]:
     """The module (a dotted name or a .py path) and the attribute of a
     "module:attribute" name, checked as text only (nothing is imported)."""
     if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
-        raise ControllerObjectError(f"expected \"module:attribute\" or \"path/to/file.py:attribute\", got {spec!r}")
+        raise ControllerObjectError(f'expected "module:attribute" or "path/to/file.py:attribute", got {spec!r}')
     module_name, attr = spec.split(":")
     if not all(part.isidentifier() for part in attr.split(".")):
         raise ControllerObjectError(f"{spec!r}: the attribute {attr!r} is not a Python name (e.g. MyController)")
     if not module_name.endswith(".py") and not all(part.isidentifier() for part in module_name.split(".")):
-        raise ControllerObjectError(f"{spec!r}: {module_name!r} is neither a module name (e.g. my_package.controllers) "
-                                    "nor a path to a .py file")
+        raise ControllerObjectError(
+            f"{spec!r}: {module_name!r} is neither a module name (e.g. my_package.controllers) nor a path to a .py file"
+        )
     return module_name, attr
 
 
@@ -117,8 +118,9 @@ def check_controller(obj: Any, spec: str, params: dict | None = None) -> None:
     without command, is never instantiated.)"""
     if inspect.isclass(obj):
         if not callable(getattr(obj, "command", None)):
-            raise ControllerObjectError(f"{spec} is a class without a command(t, measurement, reference) method: "
-                                        "not a controller")
+            raise ControllerObjectError(
+                f"{spec} is a class without a command(t, measurement, reference) method: not a controller"
+            )
         return
     if params:
         raise ControllerObjectError(f"{spec} is not a class: params are the keyword arguments of a class")
@@ -131,8 +133,11 @@ def load_controller(spec: str, params: dict | None = None, base_dir: Path | None
     it loads (a scenario naming Python code is code), imports it, checks that it
     is a controller, and only then instantiates a class with `params`."""
     if announce:
-        print(f"lwrsim: loading Python controller code: {code_location(spec, base_dir)} ({spec})",
-              file=sys.stderr, flush=True)
+        print(
+            f"lwrsim: loading Python controller code: {code_location(spec, base_dir)} ({spec})",
+            file=sys.stderr,
+            flush=True,
+        )
     obj = load_object(spec, base_dir)
     check_controller(obj, spec, params)
     return instantiate(obj, params)
@@ -147,8 +152,7 @@ def instantiate(obj: Any, params: dict | None = None) -> Any:
     return obj
 
 
-def wrap(obj: Controller | ControllerFunction | _core.PythonController, dof: int,
-         model=None) -> _core.PythonController:
+def wrap(obj: Controller | ControllerFunction | _core.PythonController, dof: int, model=None) -> _core.PythonController:
     """The core's adapter around a controller object or function."""
     if isinstance(obj, _core.PythonController):
         return obj

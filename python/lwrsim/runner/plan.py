@@ -75,15 +75,24 @@ class RunPlan:
     def in_core_batch(self) -> bool:
         """Whether every part is the core's own (a batch then runs it on its pool);
         a run with a part written in Python runs on the calling thread, alone."""
-        return (isinstance(self.reference, CORE_REFERENCES)
-                and isinstance(self.controller, (_core.Pid, _core.ComputedTorque)))
+        return isinstance(self.reference, CORE_REFERENCES) and isinstance(
+            self.controller, (_core.Pid, _core.ComputedTorque)
+        )
 
     def core_spec(self, model_parameters=None, plant_parameters=None) -> _core.RunSpec:
         """The run as the core's batch takes it (plant None: a plant of the MuJoCo pool)."""
         plant = self.plant if isinstance(self.plant, _core.AnalyticPlant) else None
-        return _core.RunSpec(reference=self.reference, controller=self.controller, plant=plant, ts=self.ts,
-                             duration=self.duration, delay_samples=self.delay_samples, sensors=self.sensors,
-                             model_parameters=model_parameters, plant_parameters=plant_parameters)
+        return _core.RunSpec(
+            reference=self.reference,
+            controller=self.controller,
+            plant=plant,
+            ts=self.ts,
+            duration=self.duration,
+            delay_samples=self.delay_samples,
+            sensors=self.sensors,
+            model_parameters=model_parameters,
+            plant_parameters=plant_parameters,
+        )
 
     def simulate(self, plant=None, progress=None) -> dict:
         """The run's loop in the core, on this thread (plant: another plant of the
@@ -91,8 +100,18 @@ class RunPlan:
         plant = self.plant if plant is None else plant
         # The MuJoCo plant steps from Rust through MuJoCo's C API (no Python call per step).
         stepped = plant.native() if isinstance(plant, NativePlant) else plant
-        return dict(_core.simulate(self.reference, self.controller, stepped, self.ts, self.duration,
-                                   delay_samples=self.delay_samples, sensors=self.sensors, progress=progress))
+        return dict(
+            _core.simulate(
+                self.reference,
+                self.controller,
+                stepped,
+                self.ts,
+                self.duration,
+                delay_samples=self.delay_samples,
+                sensors=self.sensors,
+                progress=progress,
+            )
+        )
 
 
 def payload_increment(scenario: Scenario, robot: Robot) -> np.ndarray | None:
@@ -119,28 +138,38 @@ def plan_run(sc: Scenario, user_controller=None, build_mujoco: bool = True) -> R
     plant = build_plant(sc, robot) if p["type"] == "analytic" or build_mujoco else None
     payload = sc.resolved.get("payload")
     model_payload = bool(payload and payload["in_model"])
-    model_chi = (sc.controller_model(robot).parameters()
-                 if isinstance(controller, _core.ComputedTorque) else None)
+    model_chi = sc.controller_model(robot).parameters() if isinstance(controller, _core.ComputedTorque) else None
     extra = {
         "scenario": sc.name,
         "plant": p["type"],
         "controller": controller_name(sc, user_controller),
         "reference": reference_summary(sc, robot, reference),
     }
-    return RunPlan(sc, robot, reference, controller, plant, float(timing["ts"]), float(duration),
-                   int(timing["delay_samples"]), core_sensors(sc, robot), model_chi, model_payload,
-                   payload_increment(sc, robot), extra, user_controller)
+    return RunPlan(
+        sc,
+        robot,
+        reference,
+        controller,
+        plant,
+        float(timing["ts"]),
+        float(duration),
+        int(timing["delay_samples"]),
+        core_sensors(sc, robot),
+        model_chi,
+        model_payload,
+        payload_increment(sc, robot),
+        extra,
+        user_controller,
+    )
 
 
-def run_plan(scenario: str | Path | Scenario, plant: str | None = None, controller=None,
-             **settings: Any) -> RunPlan:
+def run_plan(scenario: str | Path | Scenario, plant: str | None = None, controller=None, **settings: Any) -> RunPlan:
     """The RunPlan of a scenario with the same arguments as `run` (nothing run):
     the reference, controller and plant objects the core would be given."""
     return plan_run(apply_overrides(as_scenario(scenario), plant, settings), controller)
 
 
-def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None,
-               cartesian: bool = True) -> Result:
+def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None, cartesian: bool = True) -> Result:
     """A run's Result from its log: the Cartesian errors recomputed from the logged
     q and q_d, the summary (the one way a run's figures are made)."""
     sc, robot, reference = plan.scenario, plan.robot, plan.reference
@@ -152,12 +181,24 @@ def finish_run(plan: RunPlan, log: dict, wall: float, extra: dict | None = None,
         extra["phases"] = phase_errors(arrays, robot, reference.cartesian_start)
     if plan.user_controller is not None:  # the saved scenario describes the run that ran
         sc = sc.with_given_controller(describe(plan.user_controller))
-    return Result(scenario=sc, robot=robot, arrays=arrays, summary=summarize(arrays, robot, wall, extra),
-                  mjcf=getattr(plan.plant, "mjcf", None))
+    return Result(
+        scenario=sc,
+        robot=robot,
+        arrays=arrays,
+        summary=summarize(arrays, robot, wall, extra),
+        mjcf=getattr(plan.plant, "mjcf", None),
+    )
 
 
-def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Path | None = None,
-        controller=None, force: bool = False, progress=None, **settings: Any) -> Result:
+def run(
+    scenario: str | Path | Scenario,
+    plant: str | None = None,
+    out: str | Path | None = None,
+    controller=None,
+    force: bool = False,
+    progress=None,
+    **settings: Any,
+) -> Result:
     """Runs a scenario (a built-in name, a path or a Scenario) and returns its Result.
 
     plant: "analytic" or "mujoco" overrides the scenario's plant. Settings override
@@ -180,8 +221,9 @@ def run(scenario: str | Path | Scenario, plant: str | None = None, out: str | Pa
     return result
 
 
-def reference(scenario: str | Path | Scenario, out: str | Path | None = None, force: bool = False,
-              **settings: Any) -> dict:
+def reference(
+    scenario: str | Path | Scenario, out: str | Path | None = None, force: bool = False, **settings: Any
+) -> dict:
     """The scenario's reference on its own, without the loop (as the lab isolated
     its trajectory subsystem to look at q_d): a dict of arrays t, q_d, qd_d, qdd_d
     (and x_d, the desired tool pose, for a Cartesian reference) at the scenario's
@@ -201,14 +243,19 @@ def reference(scenario: str | Path | Scenario, out: str | Path | None = None, fo
         arrays = {"t": t, "q_d": q, "qd_d": qd, "qdd_d": qdd}
     else:
         s = ref.sample(t)
-        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"],
-                  "x_d": desired_pose(robot, ref, t, s["q"])}
+        arrays = {"t": t, "q_d": s["q"], "qd_d": s["qd"], "qdd_d": s["qdd"], "x_d": desired_pose(robot, ref, t, s["q"])}
     if out is not None:
         from ..output.result import write_reference
         from ..viz.plots import reference_figures
 
-        write_reference(Path(out), arrays, robot, reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
-                        sc["output"]["dpi"], force)
+        write_reference(
+            Path(out),
+            arrays,
+            robot,
+            reference_figures(arrays, robot, sc) if sc["output"]["figures"] else {},
+            sc["output"]["dpi"],
+            force,
+        )
     return arrays
 
 

@@ -21,9 +21,14 @@ def reference_summary(scenario: Scenario, robot: Robot, reference) -> dict:
             "limiting_kinds": list(reference.limiting_kinds),
         }
     if kind == "fourier":
-        return {"type": kind, "duration": float(reference.duration), "period": float(reference.period),
-                "segment_durations": [float(reference.period)] * reference.periods,
-                "limiting_joints": [None] * reference.periods, "limiting_kinds": ["period"] * reference.periods}
+        return {
+            "type": kind,
+            "duration": float(reference.duration),
+            "period": float(reference.period),
+            "segment_durations": [float(reference.period)] * reference.periods,
+            "limiting_joints": [None] * reference.periods,
+            "limiting_kinds": ["period"] * reference.periods,
+        }
     seg = reference.trajectory.segment_times()
     return {
         "type": kind,
@@ -57,7 +62,8 @@ def phase_errors(arrays: dict, robot: Robot, t0: float) -> dict:
             continue
         e = np.abs(arrays["e"][mask])
         out[name] = {
-            "start": float(t[mask][0]), "end": float(t[mask][-1]),
+            "start": float(t[mask][0]),
+            "end": float(t[mask][-1]),
             "max_position_error": {j: float(e[:, k].max()) for k, j in enumerate(robot.joint_names)},
             "max_velocity_error": float(np.abs(arrays["ed"][mask]).max()),
         }

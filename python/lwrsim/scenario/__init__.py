@@ -24,7 +24,21 @@ from .scenario import Scenario
 from .stability import ctc_spectral_radius, hold_gain, pid_spectral_radius
 
 __all__ = [
-    "CARTESIAN_FIELDS", "CONTROLLERS", "CONTROLLER_FIELDS", "CONTROLLER_KINDS", "FRICTION_COMPENSATION",
-    "INTEGRATORS", "ORIENTATION_MODES", "PLANTS", "REFERENCES", "VELOCITY_ESTIMATES", "WRENCH_PROFILES",
-    "Scenario", "ScenarioError", "builtin_scenarios", "ctc_spectral_radius", "hold_gain", "pid_spectral_radius",
+    "CARTESIAN_FIELDS",
+    "CONTROLLERS",
+    "CONTROLLER_FIELDS",
+    "CONTROLLER_KINDS",
+    "FRICTION_COMPENSATION",
+    "INTEGRATORS",
+    "ORIENTATION_MODES",
+    "PLANTS",
+    "REFERENCES",
+    "VELOCITY_ESTIMATES",
+    "WRENCH_PROFILES",
+    "Scenario",
+    "ScenarioError",
+    "builtin_scenarios",
+    "ctc_spectral_radius",
+    "hold_gain",
+    "pid_spectral_radius",
 ]

@@ -35,12 +35,26 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
                 errors.extend(e.errors)
 
     def top():
-        known = {"name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output",
-                 "sensors", "payload", "external_wrench"}
+        known = {
+            "name",
+            "description",
+            "robot",
+            "plant",
+            "timing",
+            "reference",
+            "controller",
+            "model_error",
+            "output",
+            "sensors",
+            "payload",
+            "external_wrench",
+        }
         bad = [k for k in doc if k not in known]
         if bad:
-            raise ScenarioError(f"{source}: field '{str(bad[0])[:60]}': unknown section (expected one of: "
-                                f"{', '.join(sorted(known))})" + (f"; also unknown: {quote(bad[1:], 80)}" if bad[1:] else ""))
+            raise ScenarioError(
+                f"{source}: field '{str(bad[0])[:60]}': unknown section (expected one of: "
+                f"{', '.join(sorted(known))})" + (f"; also unknown: {quote(bad[1:], 80)}" if bad[1:] else "")
+            )
 
     def name():
         value = doc.get("name")
@@ -64,8 +78,12 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
         st["robot"] = rsec.out
 
     def plant():
-        psec = _Section(source, "plant", doc.get("plant"), {"type", "integrator", "substeps", "friction",
-                                                            "friction_epsilon", "friction_solref", "friction_solimp"})
+        psec = _Section(
+            source,
+            "plant",
+            doc.get("plant"),
+            {"type", "integrator", "substeps", "friction", "friction_epsilon", "friction_solref", "friction_solimp"},
+        )
         ptype = psec.choice("type", PLANTS, default="analytic")
         psec.choice("integrator", INTEGRATORS[ptype], default=INTEGRATORS[ptype][0])
         psec.integer("substeps", default=DEFAULTS["substeps"], minimum=1, maximum=LIMITS["max_substeps"])
@@ -99,8 +117,12 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
             refsec.choice("type", REFERENCES)
             points = check_reference(refsec, robot)
         else:
-            refsec = _Section(source, "reference", ref_doc,
-                              {"type", "points", "points_deg", "qd_max", "qd_max_deg_s", "qdd_max", "qdd_max_deg_s2", "dwell"})
+            refsec = _Section(
+                source,
+                "reference",
+                ref_doc,
+                {"type", "points", "points_deg", "qd_max", "qd_max_deg_s", "qdd_max", "qdd_max_deg_s2", "dwell"},
+            )
             refsec.choice("type", REFERENCES, default="joint")
             points = _points(refsec, robot.dof)
             for i, p in enumerate(points):
@@ -114,9 +136,13 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
         # stability over the reference's inertias is then left until it is fixed.
         plant = st.get("plant")  # the ideal hold while [plant] has its own error
         ctx = _ControllerContext(
-            robot=st["robot_robot"], points=st.get("points"), ts=st["timing"]["ts"],
-            delay=st["timing"]["delay_samples"], base_dir=base_dir,
-            hold=hold_gain(plant["type"], plant["integrator"], plant["substeps"]) if plant else 0.5)
+            robot=st["robot_robot"],
+            points=st.get("points"),
+            ts=st["timing"]["ts"],
+            delay=st["timing"]["delay_samples"],
+            base_dir=base_dir,
+            hold=hold_gain(plant["type"], plant["integrator"], plant["substeps"]) if plant else 0.5,
+        )
         csec = _Section(source, "controller", doc.get("controller"), set().union(*CONTROLLER_FIELDS.values()))
         kind = csec.choice("type", CONTROLLERS)
         for key in csec.table:
@@ -150,9 +176,11 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
 
     def extras():
         robot, ts = st["robot_robot"], st["timing"]["ts"]
-        for key, value in (("sensors", _sensors_section(doc, source, robot, ts)),
-                           ("payload", _payload_section(doc, source)),
-                           ("external_wrench", _wrench_section(doc, source, robot))):
+        for key, value in (
+            ("sensors", _sensors_section(doc, source, robot, ts)),
+            ("payload", _payload_section(doc, source)),
+            ("external_wrench", _wrench_section(doc, source, robot)),
+        ):
             if value is not None:
                 st[key] = value
 
@@ -171,5 +199,7 @@ def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robo
         raise ScenarioError.collect(errors)
     keys = ("name", "description", "robot", "plant", "timing", "reference", "controller", "model_error", "output")
     optional = ("sensors", "payload", "external_wrench")
-    robots = {"robot": st["robot_robot"]} | ({"model_error": st["model_error_robot"]} if "model_error_robot" in st else {})
+    robots = {"robot": st["robot_robot"]} | (
+        {"model_error": st["model_error_robot"]} if "model_error_robot" in st else {}
+    )
     return {k: st[k] for k in keys} | {k: st[k] for k in optional if k in st}, robots

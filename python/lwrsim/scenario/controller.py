@@ -43,8 +43,11 @@ def _pid_section(sec: _Section, ctx: _ControllerContext) -> None:
             raise sec.error(key, str(e)) from None
     sec.number("fc", default=DEFAULTS["pid_fc"], minimum=0.0, strict=True)
     if sec.out["fc"] >= 0.5 / ctx.ts:
-        raise sec.error("fc", f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "
-                              f"frequency {0.5 / ctx.ts:g} Hz of timing.ts")
+        raise sec.error(
+            "fc",
+            f"derivative filter cutoff {sec.out['fc']:g} Hz must be below the Nyquist "
+            f"frequency {0.5 / ctx.ts:g} Hz of timing.ts",
+        )
     if sec.has("i_max"):
         sec.per_joint("i_max", n, positive=True, unit="rad*s")
     sec.boolean("gravity_compensation", default=False)
@@ -117,7 +120,9 @@ def _python_controller_section(sec: _Section, base_dir: Path) -> None:
         # the file can say what it was, not load it (a rerun is refused by name).
         given = sec.string("given_as_object")
         if sec.has("object"):
-            raise sec.error("given_as_object", "a controller is either named (object) or was given as an object, not both")
+            raise sec.error(
+                "given_as_object", "a controller is either named (object) or was given as an object, not both"
+            )
         if sec.has("params"):
             raise sec.error("params", "params go with object, not with given_as_object")
         sec.out["given_as_object"] = given

@@ -24,18 +24,27 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
     """[sensors]: encoders, velocity estimate, torque sensors (docs/sensors.md)."""
     if doc.get("sensors") is None:
         return None
-    sec = _Section(source, "sensors", doc["sensors"], {
-        "encoder_counts", "velocity", "velocity_fc", "torque_noise", "torque_bias", "torque_fc", "seed"})
+    sec = _Section(
+        source,
+        "sensors",
+        doc["sensors"],
+        {"encoder_counts", "velocity", "velocity_fc", "torque_noise", "torque_bias", "torque_fc", "seed"},
+    )
     n = robot.dof
-    counts = (sec.per_joint("encoder_counts", n, positive=True, unit="counts per revolution")
-              if sec.has("encoder_counts") else None)
+    counts = (
+        sec.per_joint("encoder_counts", n, positive=True, unit="counts per revolution")
+        if sec.has("encoder_counts")
+        else None
+    )
     if counts is not None and np.any(counts != np.round(counts)):
         raise sec.error("encoder_counts", f"expected whole numbers of counts, got {counts.tolist()}")
     kind = sec.choice("velocity", VELOCITY_ESTIMATES, default=VELOCITY_ESTIMATES[0])
     if kind in FILTERING:
         fc = sec.number("velocity_fc", required=True, minimum=0.0, strict=True)
         if fc >= 0.5 / ts:
-            raise sec.error("velocity_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts")
+            raise sec.error(
+                "velocity_fc", f"{fc:g} Hz must be below the Nyquist frequency {0.5 / ts:g} Hz of timing.ts"
+            )
     elif sec.has("velocity_fc"):
         only = " or ".join(f'"{k}"' for k in FILTERING)
         raise sec.error("velocity_fc", f"only with velocity = {only} (velocity is {kind!r})")
@@ -56,8 +65,11 @@ def _sensors_section(doc: dict, source: str, robot: Robot, ts: float) -> dict | 
 
 def _vector3(sec: _Section, key: str, default=(0.0, 0.0, 0.0), count: int = 3) -> list[float]:
     v = sec.table.get(key, list(default))
-    if (not isinstance(v, list) or len(v) != count
-            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+    if (
+        not isinstance(v, list)
+        or len(v) != count
+        or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)
+    ):
         raise sec.error(key, f"expected a list of {count} finite numbers, got {v!r}")
     sec.out[key] = [float(x) for x in v]
     return sec.out[key]
@@ -92,8 +104,12 @@ def _wrench_section(doc: dict, source: str, robot: Robot) -> list | None:
         raise ScenarioError(f"{source}: field 'external_wrench': expected an array of tables [[external_wrench]]")
     out = []
     for i, item in enumerate(items):
-        sec = _Section(source, f"external_wrench[{i}]", item,
-                       {"link", "point", "force", "moment", "profile", *WRENCH_PROFILE_FIELDS})
+        sec = _Section(
+            source,
+            f"external_wrench[{i}]",
+            item,
+            {"link", "point", "force", "moment", "profile", *WRENCH_PROFILE_FIELDS},
+        )
         link = sec.table.get("link", "tool")
         if link != "tool" and (isinstance(link, bool) or not isinstance(link, int) or not 1 <= link <= robot.dof):
             raise sec.error("link", f'expected "tool" or a link number 1..{robot.dof}, got {link!r}')

@@ -30,15 +30,19 @@ def _mujoco_friction_constraint(sec: _Section, plant: str, ts: Any) -> None:
         if plant != "mujoco":
             raise sec.error(key, "only for the mujoco plant (the analytic plant's Coulomb friction is exact)")
         v = sec.table[key]
-        if (not isinstance(v, list) or len(v) not in sizes
-                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)):
+        if (
+            not isinstance(v, list)
+            or len(v) not in sizes
+            or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in v)
+        ):
             raise sec.error(key, f"expected a list of {' or '.join(map(str, sizes))} finite numbers, got {quote(v)}")
         v = [float(x) for x in v]
         if key == "friction_solref":
             step = (float(ts) if isinstance(ts, (int, float)) else 1e-3) / sec.out["substeps"]
             if v[0] < 2 * step or v[1] <= 0:
-                raise sec.error(key, f"time constant must be >= 2 MuJoCo steps ({2 * step:g} s) and the damping "
-                                     f"ratio > 0, got {v}")
+                raise sec.error(
+                    key, f"time constant must be >= 2 MuJoCo steps ({2 * step:g} s) and the damping ratio > 0, got {v}"
+                )
         elif not (0 < v[0] <= v[1] < 1 and v[2] > 0):
             raise sec.error(key, f"expected 0 < d0 <= d_width < 1 and width > 0, got {v}")
         sec.out[key] = v

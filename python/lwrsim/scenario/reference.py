@@ -60,22 +60,51 @@ def _joint_speed_limits(sec: _Section, robot: Robot, kv: str, kv_deg: str, ka: s
     n = robot.dof
     sec.per_joint(kv, n, positive=True, deg_key=kv_deg, default=robot.qd_max, unit="rad/s")
     qdd = robot.qdd_max
-    sec.per_joint(ka, n, positive=True, deg_key=ka_deg,
-                  default=qdd if np.all(np.isfinite(qdd)) else None,
-                  unit="rad/s^2; the robot file gives no acceleration limits")
+    sec.per_joint(
+        ka,
+        n,
+        positive=True,
+        deg_key=ka_deg,
+        default=qdd if np.all(np.isfinite(qdd)) else None,
+        unit="rad/s^2; the robot file gives no acceleration limits",
+    )
     v = np.array(sec.out[kv])
     over = np.nonzero(v > robot.qd_max * (1 + 1e-12))[0]
     if over.size:
         j = int(over[0])
-        raise sec.error(kv, f"joint {j + 1} ({robot.joint_names[j]}): {v[j]:.4g} rad/s exceeds the robot's "
-                            f"velocity limit {robot.qd_max[j]:.4g} rad/s")
+        raise sec.error(
+            kv,
+            f"joint {j + 1} ({robot.joint_names[j]}): {v[j]:.4g} rad/s exceeds the robot's "
+            f"velocity limit {robot.qd_max[j]:.4g} rad/s",
+        )
 
 
 CARTESIAN_FIELDS = {
-    "type", "start", "start_deg", "seed", "seed_deg", "positions", "orientations", "orientations_deg",
-    "orientation", "v_max", "a_max", "w_max", "w_max_deg_s", "wd_max", "wd_max_deg_s2", "dwell",
-    "joint_qd_max", "joint_qd_max_deg_s", "joint_qdd_max", "joint_qdd_max_deg_s2",
-    "approach_dwell", "igm_position_tolerance", "igm_orientation_tolerance", "igm_damping", "igm_sigma_threshold",
+    "type",
+    "start",
+    "start_deg",
+    "seed",
+    "seed_deg",
+    "positions",
+    "orientations",
+    "orientations_deg",
+    "orientation",
+    "v_max",
+    "a_max",
+    "w_max",
+    "w_max_deg_s",
+    "wd_max",
+    "wd_max_deg_s2",
+    "dwell",
+    "joint_qd_max",
+    "joint_qd_max_deg_s",
+    "joint_qdd_max",
+    "joint_qdd_max_deg_s2",
+    "approach_dwell",
+    "igm_position_tolerance",
+    "igm_orientation_tolerance",
+    "igm_damping",
+    "igm_sigma_threshold",
 }
 
 
@@ -114,7 +143,9 @@ def _cartesian_reference(sec: _Section, robot: Robot) -> np.ndarray:
     before the run (start, seed) for the gain checks."""
     n = robot.dof
     start = sec.per_joint("start", n, deg_key="start_deg", default=np.zeros(n), unit="rad")
-    seed = sec.per_joint("seed", n, deg_key="seed_deg", unit="rad: the joint configuration the first pose is solved from")
+    seed = sec.per_joint(
+        "seed", n, deg_key="seed_deg", unit="rad: the joint configuration the first pose is solved from"
+    )
     _within_limits(sec, "start", "start", robot, start)
     _within_limits(sec, "seed", "seed", robot, seed)
     positions = _rows(sec, "positions", None, 3, "position")

@@ -126,16 +126,26 @@ def _drop_alternates(table: dict, key: str) -> None:
     """A setting replaces its alternative spellings (qd_max_deg_s for qd_max, kp/kv for
     omega, ...) rather than clash with them."""
     stems = {
-        "points": ["points_deg"], "points_deg": ["points"],
-        "qd_max": ["qd_max_deg_s"], "qd_max_deg_s": ["qd_max"], "qdd_max": ["qdd_max_deg_s2"],
+        "points": ["points_deg"],
+        "points_deg": ["points"],
+        "qd_max": ["qd_max_deg_s"],
+        "qd_max_deg_s": ["qd_max"],
+        "qdd_max": ["qdd_max_deg_s2"],
         "qdd_max_deg_s2": ["qdd_max"],
         "kv": ["omega", "zeta"],
-        "omega": ["kp", "kv"], "kp": ["omega", "zeta"],
+        "omega": ["kp", "kv"],
+        "kp": ["omega", "zeta"],
         "object": ["params"],  # another Python controller: its own keyword arguments or none
     }
-    for stem, deg in (("start", "start_deg"), ("seed", "seed_deg"), ("orientations", "orientations_deg"),
-                      ("w_max", "w_max_deg_s"), ("wd_max", "wd_max_deg_s2"),
-                      ("joint_qd_max", "joint_qd_max_deg_s"), ("joint_qdd_max", "joint_qdd_max_deg_s2")):
+    for stem, deg in (
+        ("start", "start_deg"),
+        ("seed", "seed_deg"),
+        ("orientations", "orientations_deg"),
+        ("w_max", "w_max_deg_s"),
+        ("wd_max", "wd_max_deg_s2"),
+        ("joint_qd_max", "joint_qd_max_deg_s"),
+        ("joint_qdd_max", "joint_qdd_max_deg_s2"),
+    ):
         stems[stem], stems[deg] = [deg], [stem]
     for other in stems.get(key, []):
         table.pop(other, None)

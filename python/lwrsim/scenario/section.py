@@ -23,8 +23,7 @@ class _Section:
         unknown = [key for key in table if key not in known]
         if unknown:
             also = f"; also unknown: {', '.join(quote(k, 40) for k in unknown[1:5])}" if unknown[1:] else ""
-            raise self.error(str(unknown[0])[:60],
-                             f"unknown field (expected one of: {', '.join(sorted(known))}){also}")
+            raise self.error(str(unknown[0])[:60], f"unknown field (expected one of: {', '.join(sorted(known))}){also}")
         self.table = table
         self.out: dict[str, Any] = {}
 
@@ -63,17 +62,32 @@ class _Section:
         return v
 
     @overload
-    def number(self, key: str, default: float, minimum: float | None = None, strict: bool = False,
-               required: bool = False) -> float: ...
+    def number(
+        self, key: str, default: float, minimum: float | None = None, strict: bool = False, required: bool = False
+    ) -> float: ...
     @overload
-    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False, *,
-               required: Literal[True]) -> float: ...
+    def number(
+        self,
+        key: str,
+        default: None = None,
+        minimum: float | None = None,
+        strict: bool = False,
+        *,
+        required: Literal[True],
+    ) -> float: ...
     @overload
-    def number(self, key: str, default: None = None, minimum: float | None = None, strict: bool = False,
-               required: bool = False) -> float | None: ...
+    def number(
+        self, key: str, default: None = None, minimum: float | None = None, strict: bool = False, required: bool = False
+    ) -> float | None: ...
 
-    def number(self, key: str, default: float | None = None, minimum: float | None = None,
-               strict: bool = False, required: bool = False) -> float | None:
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        minimum: float | None = None,
+        strict: bool = False,
+        required: bool = False,
+    ) -> float | None:
         if key not in self.table:
             if required:
                 raise self.error(key, "missing")
@@ -102,8 +116,16 @@ class _Section:
         self.out[key] = v
         return v
 
-    def per_joint(self, key: str, n: int, positive: bool = False, deg_key: str | None = None,
-                  default: np.ndarray | None = None, unit: str = "", what: str = "joint") -> np.ndarray:
+    def per_joint(
+        self,
+        key: str,
+        n: int,
+        positive: bool = False,
+        deg_key: str | None = None,
+        default: np.ndarray | None = None,
+        unit: str = "",
+        what: str = "joint",
+    ) -> np.ndarray:
         """A per-joint (or per-coordinate: what="coordinate") value: a scalar (the
         same for all) or a list of n numbers, in SI under `key` or in degrees under
         `deg_key`. Recorded in SI. Missing without a default: an error."""

@@ -14,12 +14,20 @@ import warnings
 # section -> {old field: new field(s)}
 RENAMED: dict[str, dict[str, tuple[str, ...]]] = {
     "reference": {
-        "kv": ("qd_max",), "kv_deg_s": ("qd_max_deg_s",), "ka": ("qdd_max",), "ka_deg_s2": ("qdd_max_deg_s2",),
-        "kv_linear": ("v_max",), "ka_linear": ("a_max",),
-        "kv_angular": ("w_max",), "kv_angular_deg_s": ("w_max_deg_s",),
-        "ka_angular": ("wd_max",), "ka_angular_deg_s2": ("wd_max_deg_s2",),
-        "joint_kv": ("joint_qd_max",), "joint_kv_deg_s": ("joint_qd_max_deg_s",),
-        "joint_ka": ("joint_qdd_max",), "joint_ka_deg_s2": ("joint_qdd_max_deg_s2",),
+        "kv": ("qd_max",),
+        "kv_deg_s": ("qd_max_deg_s",),
+        "ka": ("qdd_max",),
+        "ka_deg_s2": ("qdd_max_deg_s2",),
+        "kv_linear": ("v_max",),
+        "ka_linear": ("a_max",),
+        "kv_angular": ("w_max",),
+        "kv_angular_deg_s": ("w_max_deg_s",),
+        "ka_angular": ("wd_max",),
+        "ka_angular_deg_s2": ("wd_max_deg_s2",),
+        "joint_kv": ("joint_qd_max",),
+        "joint_kv_deg_s": ("joint_qd_max_deg_s",),
+        "joint_ka": ("joint_qdd_max",),
+        "joint_ka_deg_s2": ("joint_qdd_max_deg_s2",),
         "igm_tolerance": ("igm_position_tolerance", "igm_orientation_tolerance"),
     },
 }
@@ -31,8 +39,11 @@ class RenamedFieldWarning(FutureWarning):
 
 def _warn(source: str, section: str, old: str, new: tuple[str, ...]) -> None:
     names = " and ".join(f"'{section}.{n}'" for n in new)
-    warnings.warn(f"{source}: field '{section}.{old}' is now {names}; the old name goes in the next release",
-                  RenamedFieldWarning, stacklevel=4)
+    warnings.warn(
+        f"{source}: field '{section}.{old}' is now {names}; the old name goes in the next release",
+        RenamedFieldWarning,
+        stacklevel=4,
+    )
 
 
 def rename_fields(doc: dict, source: str) -> dict:

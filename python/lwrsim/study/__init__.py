@@ -14,5 +14,20 @@ from .batches import Batch, BatchInterrupted, batch
 from .studyfile import Study, builtin_studies, run_study
 from .variations import BatchError, Distribution, choice, grid, identified, link_scale, monte_carlo, normal, uniform
 
-__all__ = ["Batch", "BatchError", "BatchInterrupted", "Distribution", "Study", "batch", "builtin_studies", "choice",
-           "grid", "identified", "link_scale", "monte_carlo", "normal", "run_study", "uniform"]
+__all__ = [
+    "Batch",
+    "BatchError",
+    "BatchInterrupted",
+    "Distribution",
+    "Study",
+    "batch",
+    "builtin_studies",
+    "choice",
+    "grid",
+    "identified",
+    "link_scale",
+    "monte_carlo",
+    "normal",
+    "run_study",
+    "uniform",
+]

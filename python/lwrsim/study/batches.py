@@ -45,10 +45,20 @@ STATUSES = ("ok", "failed", "refused", "not run")
 INERTIAL = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
 # Messages of the scenario check that mean a key or a value's type is wrong
 # (refuse the study) rather than a run that cannot go (a refused row).
-_KEY_ERRORS = ("unknown field", "unknown section", "expected section.field", "is not a table",
-               "expected a finite number", "expected a string", "expected true or false",
-               "expected an integer", "expected one of", "expected a list", "expected a number or a list",
-               "expected a table")
+_KEY_ERRORS = (
+    "unknown field",
+    "unknown section",
+    "expected section.field",
+    "is not a table",
+    "expected a finite number",
+    "expected a string",
+    "expected true or false",
+    "expected an integer",
+    "expected one of",
+    "expected a list",
+    "expected a number or a list",
+    "expected a table",
+)
 
 
 class BatchInterrupted(KeyboardInterrupt):
@@ -105,19 +115,25 @@ class _Keys:
         if prefix in PARAM_PREFIXES:
             m = _PARAM_KEY.match(key)
             if not m:
-                raise BatchError(f"variation {i}: key '{key}': unknown key (expected {prefix}.<parameter><joint>, "
-                                 f"e.g. {prefix}.M3, or {prefix}.inertia_scale3)")
+                raise BatchError(
+                    f"variation {i}: key '{key}': unknown key (expected {prefix}.<parameter><joint>, "
+                    f"e.g. {prefix}.M3, or {prefix}.inertia_scale3)"
+                )
             j = int(m.group(3) or m.group(5))
             pname = m.group(4)
             if not 1 <= j <= self.n:
                 raise BatchError(f"variation {i}: key '{key}': joint {j} is not one of 1..{self.n}")
             if pname is not None and pname not in PARAM_NAMES:
-                raise BatchError(f"variation {i}: key '{key}': unknown parameter {pname!r} (one of {', '.join(PARAM_NAMES)})")
+                raise BatchError(
+                    f"variation {i}: key '{key}': unknown parameter {pname!r} (one of {', '.join(PARAM_NAMES)})"
+                )
             got = ("param", key, prefix, j - 1, None if pname is None else PARAM_NAMES.index(pname))
         else:
             if "." not in key:
-                raise BatchError(f"variation {i}: key '{key}': expected section.field (e.g. controller.omega), "
-                                 f"{' or '.join(PARAM_PREFIXES)}.<parameter><joint>")
+                raise BatchError(
+                    f"variation {i}: key '{key}': expected section.field (e.g. controller.omega), "
+                    f"{' or '.join(PARAM_PREFIXES)}.<parameter><joint>"
+                )
             got = ("setting", key)
         self.known[k] = got
         return got
@@ -178,9 +194,18 @@ def _mujoco_key(sc: Scenario) -> tuple:
     plants; runs that differ in any of it (the robot, the plant's settings, the
     payload, the external wrenches, the period) get a pool of their own."""
     p = sc["plant"]
-    return (sc["robot"]["name"], str(sc.base_dir), p["integrator"], p["substeps"], p["friction"],
-            tuple(p.get("friction_solref", ())), tuple(p.get("friction_solimp", ())), sc["timing"]["ts"],
-            repr(sc.resolved.get("payload")), repr(sc.resolved.get("external_wrench")))
+    return (
+        sc["robot"]["name"],
+        str(sc.base_dir),
+        p["integrator"],
+        p["substeps"],
+        p["friction"],
+        tuple(p.get("friction_solref", ())),
+        tuple(p.get("friction_solimp", ())),
+        sc["timing"]["ts"],
+        repr(sc.resolved.get("payload")),
+        repr(sc.resolved.get("external_wrench")),
+    )
 
 
 # --- the study ------------------------------------------------------------------------
@@ -213,8 +238,11 @@ class Batch:
             raise IndexError(f"run {i}: the study has {len(self.variations)} runs")
         log = self._logs[i] if self._logs else None
         if log is None:
-            why = ("the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
-                   if self.keep == "summary" else f"run {i} has no log (status {self.table['status'].iloc[i]})")
+            why = (
+                "the study kept summaries only (keep='summary'): run it with keep='log' or 'log:every=K'"
+                if self.keep == "summary"
+                else f"run {i} has no log (status {self.table['status'].iloc[i]})"
+            )
             raise UsageError(f"run {i}: no log: {why}")
         run: _Run = self._runs[i]
         plan = run.prep
@@ -235,16 +263,27 @@ class Batch:
         result.mjcf = None
         if run.edits:
             keys = ", ".join(sorted({c[1] for c in run.edits}))
-            result.not_saved = (f"run {i} edits robot parameters ({keys}), which a run directory's scenario.toml "
-                                f"cannot hold: its rerun would be another run")
+            result.not_saved = (
+                f"run {i} edits robot parameters ({keys}), which a run directory's scenario.toml "
+                f"cannot hold: its rerun would be another run"
+            )
         return result
 
 
-def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant: str | None = None,
-          workers: int | None = None, backend: str = "local", keep: str = "summary",
-          progress: Callable[[int], Any] | None = None, ray_address: str | None = None,
-          controller=None, controller_factory: Callable[[int, dict], Any] | None = None,
-          policy: Callable[[float, Any], Any] | None = None) -> Batch:
+def batch(
+    scenario: str | Path | Scenario,
+    variations: Iterable[dict],
+    *,
+    plant: str | None = None,
+    workers: int | None = None,
+    backend: str = "local",
+    keep: str = "summary",
+    progress: Callable[[int], Any] | None = None,
+    ray_address: str | None = None,
+    controller=None,
+    controller_factory: Callable[[int, dict], Any] | None = None,
+    policy: Callable[[float, Any], Any] | None = None,
+) -> Batch:
     """Runs `scenario` once per variation (override dicts, e.g. from grid or
     monte_carlo) and returns a Batch. plant: "analytic" or "mujoco" for every
     run. workers: threads (default: every core). backend: "local" or "ray"
@@ -283,14 +322,24 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
         if controller is not None or controller_factory is not None:
             raise BatchError("policy commands every run: give it without controller or controller_factory")
         if backend == "ray":
-            raise BatchError("policy: a vectorised policy steps every run in one process, in lockstep; "
-                             "backend='ray' cuts a study into independent chunks: use backend='local'")
+            raise BatchError(
+                "policy: a vectorised policy steps every run in one process, in lockstep; "
+                "backend='ray' cuts a study into independent chunks: use backend='local'"
+            )
     if backend == "ray":
         from .ray import run_on_ray
 
-        return run_on_ray(base, variations, workers=workers, keep=keep, progress=progress,
-                          address=ray_address, start=start, controller=controller,
-                          controller_factory=controller_factory)
+        return run_on_ray(
+            base,
+            variations,
+            workers=workers,
+            keep=keep,
+            progress=progress,
+            address=ray_address,
+            start=start,
+            controller=controller,
+            controller_factory=controller_factory,
+        )
     if controller is not None and controller_factory is not None:
         raise BatchError("give controller (one for every run) or controller_factory (one per run), not both")
     workers = cap_workers(workers)
@@ -299,13 +348,18 @@ def batch(scenario: str | Path | Scenario, variations: Iterable[dict], *, plant:
     if every:
         n = base.robot().dof
         per_row = (12 * n + 1) * 8 + n  # 12 float columns, t, and the clipped flags
-        rows_bytes = sum((_core.sample_count(p.prep.duration, p.prep.ts) + every - 1) // every * per_row
-                         for p in runs if isinstance(p, _Run))
+        rows_bytes = sum(
+            (_core.sample_count(p.prep.duration, p.prep.ts) + every - 1) // every * per_row
+            for p in runs
+            if isinstance(p, _Run)
+        )
         limit = _memory_limit()
         if rows_bytes > limit:
-            raise BatchError(f"keep={keep!r}: the logs of {len(runs)} runs would take {rows_bytes / 2**30:.2f} GiB, "
-                             f"more than the limit of {limit / 2**30:.2f} GiB (half the memory available): "
-                             f"keep='summary', a sparser 'log:every=K' or fewer runs")
+            raise BatchError(
+                f"keep={keep!r}: the logs of {len(runs)} runs would take {rows_bytes / 2**30:.2f} GiB, "
+                f"more than the limit of {limit / 2**30:.2f} GiB (half the memory available): "
+                f"keep='summary', a sparser 'log:every=K' or fewer runs"
+            )
     if policy is not None:
         raw = execute_lockstep(runs, policy, workers=workers, every=every)
     else:
@@ -347,11 +401,15 @@ def resolve(base: Scenario, variations: list[dict], controller=None, controller_
         prep = cache[skey]
         if not isinstance(prep, str):
             if prep.model_chi is None and any(c[2] == "model" for c in params):
-                raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
-                                 f"this scenario's controller is {prep.extra['controller']}")
+                raise BatchError(
+                    f"variation {i}: model.* keys change a computed-torque controller's model; "
+                    f"this scenario's controller is {prep.extra['controller']}"
+                )
             if prep.scenario["plant"]["type"] != "analytic" and any(c[2] == "plant_robot" for c in params):
-                raise BatchError(f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
-                                 f"compiled once per study)")
+                raise BatchError(
+                    f"variation {i}: plant_robot.* keys need the analytic plant (the MuJoCo model is "
+                    f"compiled once per study)"
+                )
         preps.append(prep)
         edits.append(params)
     out: list = [None] * len(variations)
@@ -433,16 +491,30 @@ def _run_alone(r: _Run, every: int) -> dict:
     kept = None
     if every:
         kept = {k: (v[::every] if v.ndim and len(v) == len(log["t"]) else v) for k, v in log.items()}
-    return {"status": status, "message": message, "time": t, "joint": joint, "seconds": seconds,
-            "samples": len(log["t"]), "log": kept, "figures": {f: np.asarray(figs[f]) for f in FIGURES}}
+    return {
+        "status": status,
+        "message": message,
+        "time": t,
+        "joint": joint,
+        "seconds": seconds,
+        "samples": len(log["t"]),
+        "log": kept,
+        "figures": {f: np.asarray(figs[f]) for f in FIGURES},
+    }
 
 
 def _empty_rows(runs: list) -> tuple[dict[str, Any], dict[str, list]]:
     """The rows of a study before anything runs (refused runs filled in) and its figures."""
     count = len(runs)
-    rows: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
-                            "joint": [None] * count, "seconds": [math.nan] * count, "samples": [0] * count,
-                            "logs": [None] * count}
+    rows: dict[str, Any] = {
+        "status": [None] * count,
+        "message": [""] * count,
+        "time": [None] * count,
+        "joint": [None] * count,
+        "seconds": [math.nan] * count,
+        "samples": [0] * count,
+        "logs": [None] * count,
+    }
     for i, r in enumerate(runs):
         if isinstance(r, _Refused):
             rows["status"][i], rows["message"][i] = "refused", r.message
@@ -459,8 +531,9 @@ def _put_rows(rows: dict, figs: dict, idx: list[int], raw: dict) -> None:
             figs[f][i] = raw[f][k]
 
 
-def execute(runs: list, variations: list[dict], workers: int | None, every: int,
-            progress: Callable[[int], Any] | None) -> dict:
+def execute(
+    runs: list, variations: list[dict], workers: int | None, every: int, progress: Callable[[int], Any] | None
+) -> dict:
     """Runs the prepared runs in the core; returns the rows in order."""
     rows, figs = _empty_rows(runs)
     groups: dict[Any, list[int]] = {}
@@ -489,7 +562,8 @@ def execute(runs: list, variations: list[dict], workers: int | None, every: int,
         cb = (lambda d, b=base_done: progress(b + d)) if progress else None
         # Read by column name: a plain mapping (the stub's TypedDict wants literal keys).
         raw: dict[str, Any] = dict(
-            _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb))
+            _core.simulate_batch(specs, workers=workers, keep_every=every, mujoco_plants=pool, progress=cb)
+        )
         _put_rows(rows, figs, idx, raw)
         done[0] += len(idx)
         if raw["interrupted"]:
@@ -523,15 +597,27 @@ def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: i
     for i in idx:
         plan = runs[i].prep
         if plan.plant is None:
-            raise BatchError(f"variation {i}: a policy's runs need the analytic plant (plant='analytic'): MuJoCo "
-                             f"plants are one per worker, not one per run")
+            raise BatchError(
+                f"variation {i}: a policy's runs need the analytic plant (plant='analytic'): MuJoCo "
+                f"plants are one per worker, not one per run"
+            )
         if runs[i].edits and any(c[2] == "model" for c in runs[i].edits):
-            raise BatchError(f"variation {i}: model.* keys change a computed-torque controller's model; "
-                             f"a policy commands these runs")
-    specs = [_core.RunSpec(reference=runs[i].prep.reference, controller=None, plant=runs[i].prep.plant,
-                           ts=runs[i].prep.ts, duration=runs[i].prep.duration,
-                           delay_samples=runs[i].prep.delay_samples, sensors=runs[i].prep.sensors,
-                           plant_parameters=runs[i].plant_chi) for i in idx]
+            raise BatchError(
+                f"variation {i}: model.* keys change a computed-torque controller's model; a policy commands these runs"
+            )
+    specs = [
+        _core.RunSpec(
+            reference=runs[i].prep.reference,
+            controller=None,
+            plant=runs[i].prep.plant,
+            ts=runs[i].prep.ts,
+            duration=runs[i].prep.duration,
+            delay_samples=runs[i].prep.delay_samples,
+            sensors=runs[i].prep.sensors,
+            plant_parameters=runs[i].plant_chi,
+        )
+        for i in idx
+    ]
     raw: dict[str, Any] = dict(_core.simulate_lockstep(specs, policy, workers=workers, keep_every=every))
     rows, figs = _empty_rows(runs)
     _put_rows(rows, figs, idx, raw)
@@ -575,18 +661,31 @@ def _assemble(base: Scenario, variations: list[dict], runs: list, raw: dict, kee
         has = ~np.isnan(per["max_position_error"]).all(axis=1)
         for f in ("max_position_error", "max_velocity_error"):
             cols[f] = np.where(has, np.nanmax(np.where(has[:, None], per[f], 0.0), axis=1), math.nan)
-        cols["worst_rms_position_error"] = np.where(has, np.nanmax(np.where(has[:, None], per["rms_position_error"], 0.0), axis=1), math.nan)
-        cols["clipped_samples"] = pd.array([int(x) if h else None for x, h in
-                                            zip(np.nansum(per["clipped_samples"], axis=1), has)], dtype="Int64")
+        cols["worst_rms_position_error"] = np.where(
+            has, np.nanmax(np.where(has[:, None], per["rms_position_error"], 0.0), axis=1), math.nan
+        )
+        cols["clipped_samples"] = pd.array(
+            [int(x) if h else None for x, h in zip(np.nansum(per["clipped_samples"], axis=1), has)], dtype="Int64"
+        )
     for f in FIGURES:
         for j in range(n):
             if f == "clipped_samples":
-                cols[f"{f}_{j + 1}"] = pd.array([None if math.isnan(x) else int(x) for x in per[f][:, j]], dtype="Int64")
+                cols[f"{f}_{j + 1}"] = pd.array(
+                    [None if math.isnan(x) else int(x) for x in per[f][:, j]], dtype="Int64"
+                )
             else:
                 cols[f"{f}_{j + 1}"] = per[f][:, j]
     table = pd.DataFrame(cols)
     preps = [r if isinstance(r, _Run) else None for r in runs]
     logs = raw["logs"] if any(log is not None for log in raw["logs"]) else []
-    return Batch(scenario=base, variations=[{_key(k): v for k, v in d.items()} for d in variations], table=table,
-                 seconds=np.array(raw["seconds"], dtype=float), wall_time=wall, keep=keep,
-                 interrupted=raw["interrupted"], _logs=logs, _runs=preps)
+    return Batch(
+        scenario=base,
+        variations=[{_key(k): v for k, v in d.items()} for d in variations],
+        table=table,
+        seconds=np.array(raw["seconds"], dtype=float),
+        wall_time=wall,
+        keep=keep,
+        interrupted=raw["interrupted"],
+        _logs=logs,
+        _runs=preps,
+    )

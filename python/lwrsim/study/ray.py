@@ -44,19 +44,31 @@ def check_address(address: str | None) -> None:
     hostport = address.split("://", 1)[1] if "://" in address else address
     host, sep, port = hostport.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise B.BatchError(f"--ray {address!r}: expected 'auto', 'local' or the head's address HOST:PORT "
-                           "(e.g. 10.0.0.2:6379 or ray://10.0.0.2:10001)")
+        raise B.BatchError(
+            f"--ray {address!r}: expected 'auto', 'local' or the head's address HOST:PORT "
+            "(e.g. 10.0.0.2:6379 or ray://10.0.0.2:10001)"
+        )
     try:
         with socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT):
             pass
     except OSError as e:
-        raise B.BatchError(f"--ray {address!r}: no Ray head answers there within {CONNECT_TIMEOUT:g} s "
-                           f"({e.strerror or e}): start one (ray start --head) or give its address") from None
+        raise B.BatchError(
+            f"--ray {address!r}: no Ray head answers there within {CONNECT_TIMEOUT:g} s "
+            f"({e.strerror or e}): start one (ray start --head) or give its address"
+        ) from None
 
 
-def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
-               progress: Callable[[int], Any] | None, address: str | None, start: float,
-               controller=None, controller_factory=None) -> B.Batch:
+def run_on_ray(
+    base,
+    variations: list[dict],
+    workers: int | None,
+    keep: str,
+    progress: Callable[[int], Any] | None,
+    address: str | None,
+    start: float,
+    controller=None,
+    controller_factory=None,
+) -> B.Batch:
     """address: None (a Ray already initialised here, else a local one), "auto"
     (the cluster this machine belongs to) or the head's address ("host:6379",
     "ray://host:10001"). workers: at most this many tasks at once."""
@@ -82,7 +94,10 @@ def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
         while queue or pending:
             while queue and len(pending) < limit * 2:
                 lo, hi = queue.pop(0)
-                pending[task.remote(scenario_ref, variations[lo:hi], every, lo, controller, controller_factory)] = (lo, hi)
+                pending[task.remote(scenario_ref, variations[lo:hi], every, lo, controller, controller_factory)] = (
+                    lo,
+                    hi,
+                )
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
             for ref in ready:
                 lo, hi = pending.pop(ref)
@@ -104,9 +119,16 @@ def run_on_ray(base, variations: list[dict], workers: int | None, keep: str,
 
 
 def _merge(count: int, bounds: list[tuple[int, int]], parts: dict[int, dict]) -> dict:
-    raw: dict[str, Any] = {"status": [None] * count, "message": [""] * count, "time": [None] * count,
-                           "joint": [None] * count, "seconds": [float("nan")] * count, "samples": [0] * count,
-                           "logs": [None] * count, "figures": {f: [None] * count for f in B.FIGURES}}
+    raw: dict[str, Any] = {
+        "status": [None] * count,
+        "message": [""] * count,
+        "time": [None] * count,
+        "joint": [None] * count,
+        "seconds": [float("nan")] * count,
+        "samples": [0] * count,
+        "logs": [None] * count,
+        "figures": {f: [None] * count for f in B.FIGURES},
+    }
     for lo, hi in bounds:
         part = parts.get(lo)
         if part is None:

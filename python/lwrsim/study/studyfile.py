@@ -38,8 +38,21 @@ from ..viz import figworker
 from . import batches as B
 from . import variations as V
 
-KNOWN = {"name", "description", "scenario", "plant", "keep", "run_dirs", "figures_of_merit", "settings", "grid",
-         "monte_carlo", "variations", "workers", "runs"}
+KNOWN = {
+    "name",
+    "description",
+    "scenario",
+    "plant",
+    "keep",
+    "run_dirs",
+    "figures_of_merit",
+    "settings",
+    "grid",
+    "monte_carlo",
+    "variations",
+    "workers",
+    "runs",
+}
 FIGURES_OF_MERIT = ("max_position_error", "worst_rms_position_error", "max_velocity_error", "clipped_samples")
 DISTRIBUTIONS = {"uniform": 2, "normal": 2, "choice": 1, "link_scale": 2}
 
@@ -114,25 +127,37 @@ class Study:
         for f in foms:
             base = f.rsplit("_", 1)[0] if f[-1:].isdigit() else f
             if f not in FIGURES_OF_MERIT and base not in B.FIGURES:
-                raise err("figures_of_merit", f"unknown figure {f!r} (one of {', '.join(FIGURES_OF_MERIT)}, or a "
-                                              f"per-joint column such as rms_position_error_3)")
+                raise err(
+                    "figures_of_merit",
+                    f"unknown figure {f!r} (one of {', '.join(FIGURES_OF_MERIT)}, or a "
+                    f"per-joint column such as rms_position_error_3)",
+                )
         run_dirs = doc.get("run_dirs", "none")
-        if not (run_dirs in ("none", "failed", "all") or
-                (isinstance(run_dirs, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in run_dirs))):
+        if not (
+            run_dirs in ("none", "failed", "all")
+            or (isinstance(run_dirs, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in run_dirs))
+        ):
             raise err("run_dirs", f"expected 'none', 'failed', 'all' or a list of run indices, got {run_dirs!r}")
         variations = _variations(doc, err)
         if isinstance(run_dirs, list):
             outside = [i for i in run_dirs if not 0 <= i < len(variations)]
             if outside:
-                raise err("run_dirs", f"run indices {outside} outside 0 to {len(variations) - 1} "
-                                      f"(the study has {len(variations)} runs)")
-        wanted = range(len(variations)) if run_dirs in ("all", "failed") else run_dirs if isinstance(run_dirs, list) else ()
+                raise err(
+                    "run_dirs",
+                    f"run indices {outside} outside 0 to {len(variations) - 1} (the study has {len(variations)} runs)",
+                )
+        wanted = (
+            range(len(variations)) if run_dirs in ("all", "failed") else run_dirs if isinstance(run_dirs, list) else ()
+        )
         drawn = [i for i in wanted if any(k.split(".")[0] in V.PARAM_PREFIXES for k in variations[i])]
         if drawn and B._parse_keep(keep) == 0:
-            raise err("run_dirs", f"runs {drawn[:5]}{' ...' if len(drawn) > 5 else ''} vary "
-                                  f"{' or '.join(f'{p}.*' for p in V.PARAM_PREFIXES)} parameters, which a scenario "
-                                  "cannot hold: their run directories are the batch's own logs, so set "
-                                  'keep = "log", or leave them out of run_dirs')
+            raise err(
+                "run_dirs",
+                f"runs {drawn[:5]}{' ...' if len(drawn) > 5 else ''} vary "
+                f"{' or '.join(f'{p}.*' for p in V.PARAM_PREFIXES)} parameters, which a scenario "
+                "cannot hold: their run directories are the batch's own logs, so set "
+                'keep = "log", or leave them out of run_dirs',
+            )
         if "runs" in doc and doc["runs"] != len(variations):  # written with a resolved study: a check
             raise err("runs", f"the study says {doc['runs']} runs, its grid and draws make {len(variations)}")
         resolved = copy.deepcopy(doc)
@@ -147,11 +172,15 @@ class Study:
 
 def _distribution(key: str, spec: Any, err) -> V.Distribution:
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in DISTRIBUTIONS:
-        raise err(f"monte_carlo.parameters.{key}", f"expected one of {{ {' | '.join(f'{k} = [...]' for k in DISTRIBUTIONS)} }}, "
-                                                   f"got {spec!r}")
+        raise err(
+            f"monte_carlo.parameters.{key}",
+            f"expected one of {{ {' | '.join(f'{k} = [...]' for k in DISTRIBUTIONS)} }}, got {spec!r}",
+        )
     kind, args = next(iter(spec.items()))
     if not isinstance(args, list) or (kind != "choice" and len(args) != DISTRIBUTIONS[kind]):
-        raise err(f"monte_carlo.parameters.{key}.{kind}", f"expected a list of {DISTRIBUTIONS[kind]} numbers, got {args!r}")
+        raise err(
+            f"monte_carlo.parameters.{key}.{kind}", f"expected a list of {DISTRIBUTIONS[kind]} numbers, got {args!r}"
+        )
     try:
         if kind == "choice":
             return V.choice(args)
@@ -179,8 +208,11 @@ def _variations(doc: dict, err) -> list[dict]:
         draws = V.monte_carlo(mc.get("n", 0), mc.get("seed", "missing"), dists)
         total = len(points) * len(draws)
         if total > V.MAX_RUNS:
-            raise err("monte_carlo.n", f"{len(points)} grid points x {len(draws)} draws = {total} runs, more than the "
-                                       f"limit of {V.MAX_RUNS} runs per study")
+            raise err(
+                "monte_carlo.n",
+                f"{len(points)} grid points x {len(draws)} draws = {total} runs, more than the "
+                f"limit of {V.MAX_RUNS} runs per study",
+            )
         points = [{**p, **d} for p in points for d in draws]
     extra = doc.get("variations", [])
     if not isinstance(extra, list) or not all(isinstance(v, dict) for v in extra):
@@ -196,8 +228,14 @@ def _variations(doc: dict, err) -> list[dict]:
 # --- running and writing --------------------------------------------------------------
 
 
-def run_study(study: Study, out: Path, workers: int | None = None, ray: str | None = None,
-              progress_bar: bool | None = None, force: bool = False) -> B.Batch:
+def run_study(
+    study: Study,
+    out: Path,
+    workers: int | None = None,
+    ray: str | None = None,
+    progress_bar: bool | None = None,
+    force: bool = False,
+) -> B.Batch:
     """Runs the study and writes its directory (whole or not at all, as every
     output: lwrsim.output.writer; a previous output there is replaced only with force);
     returns the Batch. On Ctrl-C the finished rows are written and
@@ -215,6 +253,7 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
                 interrupted = e
         if interrupted is not None:
             raise B.BatchInterrupted(interrupted.batch)
+
     bar = None
     if progress_bar is None:
         progress_bar = sys.stderr.isatty()
@@ -234,8 +273,15 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
 
     backend = "ray" if ray else "local"
     try:
-        result = B.batch(study.scenario, study.variations, workers=workers or study.workers, backend=backend,
-                         keep=study.keep, progress=progress, ray_address=None if ray in (None, "local") else ray)
+        result = B.batch(
+            study.scenario,
+            study.variations,
+            workers=workers or study.workers,
+            backend=backend,
+            keep=study.keep,
+            progress=progress,
+            ray_address=None if ray in (None, "local") else ray,
+        )
     except B.BatchInterrupted as e:
         if bar is not None:
             bar.close()
@@ -247,8 +293,10 @@ def run_study(study: Study, out: Path, workers: int | None = None, ray: str | No
     return result
 
 
-PARQUET_MISSING = ("its writer, pyarrow, is not installed (pip install 'lwrsim[parquet]', in a checkout "
-                   "pip install '.[parquet]'); table.csv has the same table")
+PARQUET_MISSING = (
+    "its writer, pyarrow, is not installed (pip install 'lwrsim[parquet]', in a checkout "
+    "pip install '.[parquet]'); table.csv has the same table"
+)
 
 
 def parquet_available() -> bool:
@@ -286,8 +334,12 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
         # Half of the figures to the drawing process, if the command started one
         # (lwrsim.viz.figworker), drawn there while this one draws the other half.
         worker = figworker.current() if len(keys) > 1 else None
-        theirs = keys[1::2] if worker is not None and worker.submit_call(
-            "lwrsim.study.studyfile:write_study_figures", (data, keys[1::2], out, dpi)) else []
+        theirs = (
+            keys[1::2]
+            if worker is not None
+            and worker.submit_call("lwrsim.study.studyfile:write_study_figures", (data, keys[1::2], out, dpi))
+            else []
+        )
         written += write_study_figures(data, [k for k in keys if k not in theirs], out, dpi)
         if theirs:
             if worker is None or not worker.wait():
@@ -320,8 +372,11 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
             written.append(out / "runs" / f"{i:05d}")
             dirs += 1
     except KeyboardInterrupt:
-        print(f"lwrsim: interrupted while writing the run directories: {dirs} written, the rest left out",
-              file=sys.stderr, flush=True)
+        print(
+            f"lwrsim: interrupted while writing the run directories: {dirs} written, the rest left out",
+            file=sys.stderr,
+            flush=True,
+        )
         raise _Interrupted(result) from None
     return written
 
@@ -358,8 +413,7 @@ def _toml_safe(x: Any) -> Any:
 
 def varied_columns(result: B.Batch) -> list[str]:
     """The variation keys that take more than one value in the study."""
-    keys = [c for c in result.table.columns if c not in ("run",) and c in
-            {k for v in result.variations for k in v}]
+    keys = [c for c in result.table.columns if c not in ("run",) and c in {k for v in result.variations for k in v}]
     return [k for k in keys if result.table[k].nunique(dropna=True) > 1]
 
 
@@ -367,8 +421,12 @@ def study_figure_data(study: Study, result: B.Batch) -> dict:
     """What the study figures are drawn from, as plain data (it pickles:
     lwrsim.viz.figworker's process can draw some of them): the table, the varied
     settings, the figures of merit and the study's name."""
-    return {"name": study.name, "foms": list(study.figures_of_merit), "table": result.table,
-            "varied": varied_columns(result)}
+    return {
+        "name": study.name,
+        "foms": list(study.figures_of_merit),
+        "table": result.table,
+        "varied": varied_columns(result),
+    }
 
 
 def study_figure_keys(data: dict) -> list[str]:
@@ -421,8 +479,13 @@ def iter_study_figures(data: dict, keys: list[str]):
                     cats = sorted(set(map(str, x)))
                     pos = np.array([cats.index(str(v)) for v in x])
                     ax.plot(pos, y, ".", color=color, alpha=0.35)
-                    ax.plot(range(len(cats)), [np.median(y[pos == k]) for k in range(len(cats))], "o", color=color,
-                            label=label)
+                    ax.plot(
+                        range(len(cats)),
+                        [np.median(y[pos == k]) for k in range(len(cats))],
+                        "o",
+                        color=color,
+                        label=label,
+                    )
                     ax.set_xticks(range(len(cats)), cats)
             if (ok[fom] > 0).any():
                 ax.set_yscale("log")
@@ -432,14 +495,15 @@ def iter_study_figures(data: dict, keys: list[str]):
             if by_plant and key != "plant.type":
                 ax.legend(fontsize=8)
         failed = int((t["status"] != "ok").sum())
-        fig.suptitle(f"{data['name']}: {len(ok)} runs" + (f" ({failed} not ok, left out)" if failed else ""), fontsize=11)
+        fig.suptitle(
+            f"{data['name']}: {len(ok)} runs" + (f" ({failed} not ok, left out)" if failed else ""), fontsize=11
+        )
         # Fixed margins in inches (room for log-scale tick labels and the axis
         # labels): tight_layout measured every tick label first, most of a figure's cost.
         w, h = fig.get_size_inches()
         cols = len(foms)
         axes_w = (w - 0.95 - 0.85 * (cols - 1)) / cols
-        fig.subplots_adjust(left=0.8 / w, right=1 - 0.15 / w, bottom=0.6 / h, top=1 - 0.45 / h,
-                            wspace=0.85 / axes_w)
+        fig.subplots_adjust(left=0.8 / w, right=1 - 0.15 / w, bottom=0.6 / h, top=1 - 0.45 / h, wspace=0.85 / axes_w)
         yield f"fom_vs_{key.replace('.', '_')}", fig
 
 

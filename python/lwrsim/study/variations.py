@@ -46,8 +46,10 @@ def grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
         sizes[_key(k)] = len(values)
     total = math.prod(sizes.values())
     if total > MAX_RUNS:
-        raise BatchError(f"grid: {' x '.join(f'{k} ({s})' for k, s in sizes.items())} = {total} runs, "
-                         f"more than the limit of {MAX_RUNS} runs per study")
+        raise BatchError(
+            f"grid: {' x '.join(f'{k} ({s})' for k, s in sizes.items())} = {total} runs, "
+            f"more than the limit of {MAX_RUNS} runs per study"
+        )
     keys = list(sizes)
     return [dict(zip(keys, combo)) for combo in itertools.product(*[list(_plain(v) for v in axes[k]) for k in axes])]
 
@@ -158,11 +160,15 @@ def monte_carlo(n: int, seed: int, parameters: dict[str, Distribution]) -> list[
     for key, dist in parameters.items():
         key = _key(key)
         if not isinstance(dist, Distribution):
-            raise BatchError(f"monte_carlo: '{key}': expected a distribution (uniform, normal, choice, "
-                             f"link_scale, identified), got {dist!r}")
+            raise BatchError(
+                f"monte_carlo: '{key}': expected a distribution (uniform, normal, choice, "
+                f"link_scale, identified), got {dist!r}"
+            )
         if dist.kind in ("link_scale", "identified") and key not in PARAM_PREFIXES:
-            raise BatchError(f"monte_carlo: '{key}': {dist.kind} draws a robot's parameters: use the key "
-                             f"{' or '.join(repr(p) for p in PARAM_PREFIXES)}")
+            raise BatchError(
+                f"monte_carlo: '{key}': {dist.kind} draws a robot's parameters: use the key "
+                f"{' or '.join(repr(p) for p in PARAM_PREFIXES)}"
+            )
         names = dist.columns(key, None)
         if dist.kind == "identified":
             names = [f"{key}.{c}" for c in dist.args[0]]

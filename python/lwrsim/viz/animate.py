@@ -35,8 +35,15 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: float = 1.0,
-            size: tuple[int, int] | str = (960, 540), progress=None, force: bool = False) -> Path:
+def animate(
+    result,
+    out: str | Path | None = None,
+    fps: float = 30.0,
+    speed: float = 1.0,
+    size: tuple[int, int] | str = (960, 540),
+    progress=None,
+    force: bool = False,
+) -> Path:
     """Renders the run to `out` (default RUN_DIR/animation.mp4); returns the path.
 
     fps: frames per second of the video; speed: how much faster than real time
@@ -56,8 +63,9 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
     out = Path(out)
     ext = out.suffix.lower()
     if ext not in FORMATS:
-        raise AnimateError(f"{out}: unknown video format {ext or '(none)'!r}; expected .mp4 (H.264) or .gif "
-                           "(or .png for a still)")
+        raise AnimateError(
+            f"{out}: unknown video format {ext or '(none)'!r}; expected .mp4 (H.264) or .gif (or .png for a still)"
+        )
     if not out.parent.is_dir():
         raise AnimateError(f"{out}: the folder {out.parent} does not exist")
     check_file(out, force)  # refused before the rendering, not after it
@@ -65,8 +73,10 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
     frames = sample_times(result.arrays["t"], fps, speed)
     if ext == ".gif":
         if len(frames) * width * height > GIF_MEMORY:
-            raise AnimateError(f"{out}: {len(frames)} frames of {width}x{height} are beyond "
-                               f"{GIF_MEMORY // 2**20} MiB for a GIF; write an MP4, or lower --size or --fps")
+            raise AnimateError(
+                f"{out}: {len(frames)} frames of {width}x{height} are beyond "
+                f"{GIF_MEMORY // 2**20} MiB for a GIF; write an MP4, or lower --size or --fps"
+            )
         writer = None
     else:
         writer = _ffmpeg(out)
@@ -75,10 +85,17 @@ def animate(result, out: str | Path | None = None, fps: float = 30.0, speed: flo
             _write_gif(tmp_path, replay, frames, fps, progress)
             return out
         tmp = str(tmp_path)
-        encoder = writer.write_frames(tmp, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-                                      macro_block_size=2, quality=7,
-                                      output_params=["-preset", "veryfast", "-movflags", "+faststart"],
-                                      ffmpeg_log_level="error")
+        encoder = writer.write_frames(
+            tmp,
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            macro_block_size=2,
+            quality=7,
+            output_params=["-preset", "veryfast", "-movflags", "+faststart"],
+            ffmpeg_log_level="error",
+        )
         encoder.send(None)
         for i, k in enumerate(frames):
             encoder.send(np.ascontiguousarray(replay.frame(int(k))))
@@ -113,7 +130,8 @@ def _write_gif(path: Path, replay, frames: np.ndarray, fps: float, progress) -> 
     def quantized():
         for i, k in enumerate(frames):
             yield Image.fromarray(np.ascontiguousarray(replay.frame(int(k)))).quantize(
-                palette=palette, dither=Image.Dither.NONE)
+                palette=palette, dither=Image.Dither.NONE
+            )
             if progress:
                 progress(i + 1, len(frames))
 
@@ -122,8 +140,9 @@ def _write_gif(path: Path, replay, frames: np.ndarray, fps: float, progress) -> 
     first.save(path, format="GIF", save_all=True, append_images=images, duration=1000.0 / fps, loop=0)
 
 
-def still(result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540),
-          force: bool = False) -> Path:
+def still(
+    result, out: str | Path, at: float | None = None, size: tuple[int, int] | str = (960, 540), force: bool = False
+) -> Path:
     """One antialiased frame as a PNG: the run at time `at` (s; default the
     middle of the run); an existing file is replaced only with force=True."""
     from PIL import Image

@@ -115,6 +115,7 @@ def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
 
 # --- the figure data (here, not in lwrsim.viz.plots: making it imports no matplotlib) ---
 
+
 def arm_instants(robot, q, instants: int = 5) -> np.ndarray:
     """The arm's points (frame origins, lwrsim.viz.frames) at `instants` evenly
     spaced samples of q: what path_figure draws of the arm."""

@@ -49,8 +49,9 @@ def robot_description(robot) -> bytes:
     chi = np.asarray(robot.parameters(), dtype=float).reshape(n, -1)
     lim = np.column_stack([robot.q_min, robot.q_max, robot.qd_max, robot.qdd_max, robot.tau_max])
     joints = np.hstack([np.asarray(robot.mdh, dtype=float), chi, lim])
-    x = np.concatenate([[n], robot.gravity_vector, np.asarray(robot.base).ravel(), np.asarray(robot.tool).ravel(),
-                        joints.ravel()])
+    x = np.concatenate(
+        [[n], robot.gravity_vector, np.asarray(robot.base).ravel(), np.asarray(robot.tool).ravel(), joints.ravel()]
+    )
     return np.ascontiguousarray(x, dtype="<f8").tobytes()
 
 
@@ -61,19 +62,26 @@ def scenario_for_lab(sc: Scenario) -> dict:
     r = sc.resolved
     where = f"{sc.source}"
     if r["reference"]["type"] != "joint":
-        raise LabError(f"{where}: field 'reference.type': the lab re-runs joint trajectories (\"joint\"), "
-                       f"got {r['reference']['type']!r}")
+        raise LabError(
+            f"{where}: field 'reference.type': the lab re-runs joint trajectories (\"joint\"), "
+            f"got {r['reference']['type']!r}"
+        )
     c = r["controller"]
     if c["type"] not in ("pid", "computed_torque"):
-        raise LabError(f"{where}: field 'controller.type': the lab runs the pid and computed_torque controllers, "
-                       f"got {c['type']!r}")
+        raise LabError(
+            f"{where}: field 'controller.type': the lab runs the pid and computed_torque controllers, got {c['type']!r}"
+        )
     for section in ("sensors", "payload", "external_wrench"):
         if r.get(section):
-            raise LabError(f"{where}: section [{section}]: the lab runs exact measurements without loads; "
-                           f"remove the section to open this scenario in the lab")
+            raise LabError(
+                f"{where}: section [{section}]: the lab runs exact measurements without loads; "
+                f"remove the section to open this scenario in the lab"
+            )
     if r["model_error"].get("robot"):
-        raise LabError(f"{where}: field 'model_error.robot': the lab's model error is a scale of the plant's "
-                       f"parameters (model_error.scale); a model from another robot file is not supported")
+        raise LabError(
+            f"{where}: field 'model_error.robot': the lab's model error is a scale of the plant's "
+            f"parameters (model_error.scale); a model from another robot file is not supported"
+        )
     if not r["plant"].get("friction", True):
         raise LabError(f"{where}: field 'plant.friction': the lab's analytic plant has the robot's friction")
     t = r["timing"]
@@ -82,10 +90,18 @@ def scenario_for_lab(sc: Scenario) -> dict:
     if isinstance(robot_name, str) and (robot_name.endswith((".toml", ".urdf")) or "/" in robot_name):
         robot_name = str((sc.base_dir / robot_name).resolve())
     return {
-        "name": sc.name, "robot_name": robot_name, "ts": t["ts"], "settle": t["settle"],
-        "duration": t.get("duration"), "delay_samples": t["delay_samples"],
-        "points": ref["points"], "kv": ref["qd_max"], "ka": ref["qdd_max"], "dwell": ref["dwell"],
-        "controller": c, "model_scale": r["model_error"]["scale"],
+        "name": sc.name,
+        "robot_name": robot_name,
+        "ts": t["ts"],
+        "settle": t["settle"],
+        "duration": t.get("duration"),
+        "delay_samples": t["delay_samples"],
+        "points": ref["points"],
+        "kv": ref["qd_max"],
+        "ka": ref["qdd_max"],
+        "dwell": ref["dwell"],
+        "controller": c,
+        "model_scale": r["model_error"]["scale"],
         "plant": {k: r["plant"][k] for k in ("integrator", "substeps", "friction_epsilon")},
     }
 
@@ -100,13 +116,18 @@ def lab_data(scenario: str | Path | Scenario = "joint") -> dict:
     s = scenario_for_lab(sc)
     finite = lambda v: [float(x) if np.isfinite(x) else None for x in v]  # noqa: E731 (JSON has no inf)
     return {
-        "robot": {"name": robot.name, "n": robot.dof, "joint_names": list(robot.joint_names),
-                  "description": base64.b64encode(robot_description(robot)).decode("ascii"),
-                  "revolute": [bool(x) for x in robot.revolute],
-                  "q_min": [float(x) if np.isfinite(x) else -np.pi for x in robot.q_min],
-                  "q_max": [float(x) if np.isfinite(x) else np.pi for x in robot.q_max],
-                  "tau_max": finite(robot.tau_max), "tool_p": [float(x) for x in np.asarray(robot.tool)[:3, 3]],
-                  "q_start": [float(x) for x in s["points"][0]]},
+        "robot": {
+            "name": robot.name,
+            "n": robot.dof,
+            "joint_names": list(robot.joint_names),
+            "description": base64.b64encode(robot_description(robot)).decode("ascii"),
+            "revolute": [bool(x) for x in robot.revolute],
+            "q_min": [float(x) if np.isfinite(x) else -np.pi for x in robot.q_min],
+            "q_max": [float(x) if np.isfinite(x) else np.pi for x in robot.q_max],
+            "tau_max": finite(robot.tau_max),
+            "tool_p": [float(x) for x in np.asarray(robot.tool)[:3, 3]],
+            "q_start": [float(x) for x in s["points"][0]],
+        },
         "scenario": s,
         "shapes": arm_shapes(robot),
         "wasm": base64.b64encode(wasm_bytes()).decode("ascii"),
@@ -135,11 +156,19 @@ def _body(data: dict) -> str:
     sc = data["scenario"]
     friction = "".join(f'<option value="{f}">{f}</option>' for f in _friction_names())
     integ = html.escape(f"{sc['plant']['integrator']}, {sc['plant']['substeps']} sub-step(s)")
-    igm = "".join(f'<label>{a} <input type="text" id="igm-{k}"></label> ' for a, k in
-                  (("x (m)", "x"), ("y (m)", "y"), ("z (m)", "z"), ("θ1 (deg)", "t1"), ("θ2 (deg)", "t2"),
-                   ("θ3 (deg)", "t3")))
+    igm = "".join(
+        f'<label>{a} <input type="text" id="igm-{k}"></label> '
+        for a, k in (
+            ("x (m)", "x"),
+            ("y (m)", "y"),
+            ("z (m)", "z"),
+            ("θ1 (deg)", "t1"),
+            ("θ2 (deg)", "t2"),
+            ("θ3 (deg)", "t3"),
+        )
+    )
     return f"""
-<h1>lwrsim lab: {html.escape(sc['name'])} on the analytic plant, the core running in this page</h1>
+<h1>lwrsim lab: {html.escape(sc["name"])} on the analytic plant, the core running in this page</h1>
 <p>Everything below is computed here by lwrsim's Rust core compiled to WebAssembly: no server, no network.
 Drag a 3-D view to turn it, scroll to zoom.</p>
 <h2 id="teach">teach: move the joints, solve a tool target</h2>
@@ -169,7 +198,7 @@ the view and use the arrow keys and page up/down: the arm follows)<br>{igm}<butt
 <label for="dwell">dwell (s)</label><input type="text" id="dwell">
 <label for="settle">settle (s)</label><input type="text" id="settle">
 <label for="model-scale">model error (scale of the controller's model)</label><input type="text" id="model-scale">
-<span></span><span>plant: analytic ({integ}), Ts = {sc['ts']} s. One value: every joint; or one per joint.</span>
+<span></span><span>plant: analytic ({integ}), Ts = {sc["ts"]} s. One value: every joint; or one per joint.</span>
 <span></span><span><button id="rerun">re-run</button> <button id="toml-btn">scenario.toml of this</button></span>
 </div>
 <div style="max-width:570px"><canvas id="replay3d" width="560" height="430"></canvas><br>
@@ -194,10 +223,10 @@ def lab_page(scenario: str | Path | Scenario = "joint") -> str:
     blob = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     title = f"lwrsim lab: {data['scenario']['name']}"
     return (
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{CSS}</style>"
         f"<script>{plotly_js()}</script></head><body>{_body(data)}"
-        f"<script type=\"application/json\" id=\"lab-data\">{blob}</script>"
+        f'<script type="application/json" id="lab-data">{blob}</script>'
         f"<script>{_asset('arm3d.js')}</script><script>{_asset('lab.js')}</script></body></html>\n"
     )
 

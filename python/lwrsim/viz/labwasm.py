@@ -47,14 +47,19 @@ def build(root: Path, target_dir: Path) -> Path:
     flags = [f"--remap-path-prefix={root.resolve()}=/lwrsim", f"--remap-path-prefix={cargo_home}=/cargo"]
     env = dict(os.environ, CARGO_TARGET_DIR=str(target_dir), RUSTFLAGS=" ".join(flags))
     env.pop("CARGO_ENCODED_RUSTFLAGS", None)
-    subprocess.run(["cargo", "build", "--locked", "-p", PACKAGE, "--target", TARGET, "--release"], cwd=root, env=env,
-                   check=True)
+    subprocess.run(
+        ["cargo", "build", "--locked", "-p", PACKAGE, "--target", TARGET, "--release"], cwd=root, env=env, check=True
+    )
     return target_dir / TARGET / "release" / "lwrsim_wasm.wasm"
 
 
 def record(wasm: bytes) -> dict:
-    return {"rustc": rustc_version(), "sha256": hashlib.sha256(wasm).hexdigest(), "bytes": len(wasm),
-            "command": f"cargo build --locked -p {PACKAGE} --target {TARGET} --release (python -m lwrsim.viz.labwasm)"}
+    return {
+        "rustc": rustc_version(),
+        "sha256": hashlib.sha256(wasm).hexdigest(),
+        "bytes": len(wasm),
+        "command": f"cargo build --locked -p {PACKAGE} --target {TARGET} --release (python -m lwrsim.viz.labwasm)",
+    }
 
 
 def main() -> int:

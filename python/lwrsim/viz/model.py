@@ -16,8 +16,8 @@ import numpy as np
 
 from ..errors import LwrsimError
 
-ORANGE = "1.0 0.40 0.0 1"   # the LWR's links
-GREY = "0.62 0.63 0.65 1"     # joint rings, base, flange
+ORANGE = "1.0 0.40 0.0 1"  # the LWR's links
+GREY = "0.62 0.63 0.65 1"  # joint rings, base, flange
 DARK = "0.25 0.25 0.27 1"
 VISUAL_GROUP = "1"
 
@@ -50,10 +50,28 @@ def add_assets(root: ET.Element, robot) -> None:
     meshes = getattr(robot, "visual_meshes", None) or []
     asset = ET.SubElement(root, "asset")
     # A light sky and a checkered floor: the arm reads against them in a still.
-    ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient", rgb1="0.93 0.95 0.98",
-                  rgb2="0.62 0.68 0.76", width="64", height="64")
-    ET.SubElement(asset, "texture", name="floor", type="2d", builtin="checker", rgb1="0.80 0.80 0.80",
-                  rgb2="0.72 0.72 0.72", width="64", height="64")
+    ET.SubElement(
+        asset,
+        "texture",
+        name="sky",
+        type="skybox",
+        builtin="gradient",
+        rgb1="0.93 0.95 0.98",
+        rgb2="0.62 0.68 0.76",
+        width="64",
+        height="64",
+    )
+    ET.SubElement(
+        asset,
+        "texture",
+        name="floor",
+        type="2d",
+        builtin="checker",
+        rgb1="0.80 0.80 0.80",
+        rgb2="0.72 0.72 0.72",
+        width="64",
+        height="64",
+    )
     ET.SubElement(asset, "material", name="floor", texture="floor", texrepeat="8 8", reflectance="0.05")
     for j, mesh in enumerate(meshes):
         if not mesh:
@@ -89,10 +107,25 @@ def add_base(world: ET.Element, robot, radius: float, reach: float) -> None:
     floor_z = floor_height(robot, reach)
     h = max(float(base_p[2]) - floor_z, radius)
     size = 2.0 * max(reach, 0.5)
-    _geom(world, name="floor", type="plane", pos=_vec([base_p[0], base_p[1], floor_z]),
-          size=_vec([size, size, 0.05]), material="floor", rgba="1 1 1 1", group="2")
-    _geom(world, group="2", name="base", type="cylinder", pos=_vec(np.asarray(base_p) - [0, 0, h / 2]),
-          size=_vec([1.2 * radius, h / 2]), rgba=DARK)
+    _geom(
+        world,
+        name="floor",
+        type="plane",
+        pos=_vec([base_p[0], base_p[1], floor_z]),
+        size=_vec([size, size, 0.05]),
+        material="floor",
+        rgba="1 1 1 1",
+        group="2",
+    )
+    _geom(
+        world,
+        group="2",
+        name="base",
+        type="cylinder",
+        pos=_vec(np.asarray(base_p) - [0, 0, h / 2]),
+        size=_vec([1.2 * radius, h / 2]),
+        rgba=DARK,
+    )
 
 
 def add_link(body: ET.Element, robot, j: int, end, radius: float) -> None:
@@ -101,19 +134,33 @@ def add_link(body: ET.Element, robot, j: int, end, radius: float) -> None:
     meshes = getattr(robot, "visual_meshes", None) or []
     if j < len(meshes) and meshes[j]:
         m = meshes[j]
-        _geom(body, name=f"link{j + 1}", type="mesh", mesh=f"mesh_link{j + 1}", pos=_vec(m["pos"]),
-              euler=_vec(m["rotation"]), rgba=m["rgba"])
+        _geom(
+            body,
+            name=f"link{j + 1}",
+            type="mesh",
+            mesh=f"mesh_link{j + 1}",
+            pos=_vec(m["pos"]),
+            euler=_vec(m["rotation"]),
+            rgba=m["rgba"],
+        )
         return
     r = radius
     # Housing: a capsule along the joint axis, a grey ring around its middle.
-    _geom(body, name=f"link{j + 1}", type="capsule", fromto=_vec([0, 0, -0.55 * r, 0, 0, 0.55 * r]),
-          size=_f(r), rgba=ORANGE)
+    _geom(
+        body,
+        name=f"link{j + 1}",
+        type="capsule",
+        fromto=_vec([0, 0, -0.55 * r, 0, 0, 0.55 * r]),
+        size=_f(r),
+        rgba=ORANGE,
+    )
     _geom(body, name=f"ring{j + 1}", type="cylinder", pos="0 0 0", size=_vec([1.04 * r, 0.18 * r]), rgba=GREY)
     end = np.asarray(end, dtype=float)
     length = float(np.linalg.norm(end))
     if length > 1e-6:
-        _geom(body, name=f"segment{j + 1}", type="cylinder", fromto=_vec([0, 0, 0, *end]),
-              size=_f(0.88 * r), rgba=ORANGE)
+        _geom(
+            body, name=f"segment{j + 1}", type="cylinder", fromto=_vec([0, 0, 0, *end]), size=_f(0.88 * r), rgba=ORANGE
+        )
 
 
 def add_flange(body: ET.Element, tool_p, radius: float) -> None:
@@ -124,8 +171,14 @@ def add_flange(body: ET.Element, tool_p, radius: float) -> None:
     if length > 1e-6:
         u = tool_p / length
         if length > 1.5 * radius:
-            _geom(body, name="segment_tool", type="cylinder", fromto=_vec([0, 0, 0, *tool_p]),
-                  size=_f(0.88 * radius), rgba=ORANGE)
+            _geom(
+                body,
+                name="segment_tool",
+                type="cylinder",
+                fromto=_vec([0, 0, 0, *tool_p]),
+                size=_f(0.88 * radius),
+                rgba=ORANGE,
+            )
         start = tool_p - u * min(0.3 * radius, length)
         _geom(body, name="flange", type="cylinder", fromto=_vec([*start, *tool_p]), size=_f(0.6 * radius), rgba=GREY)
     else:
@@ -150,8 +203,11 @@ def parse_visual(ctx, table: dict, robot_dir: Path) -> dict:
         v = table.get(key, default)
         if isinstance(v, (int, float)) and not isinstance(v, bool) and key == "scale":
             v = [v] * 3
-        if (not isinstance(v, list) or len(v) != n
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+        if (
+            not isinstance(v, list)
+            or len(v) != n
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        ):
             raise ctx.error(f"visual.{key}", f"expected {n} finite numbers, got {v!r}")
         return [float(x) for x in v]
 

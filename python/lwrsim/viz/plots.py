@@ -59,13 +59,24 @@ def finish_figure(fig, axes, t_label: str = "time (s)"):
     rows, cols = axes.shape
     axes_w = (w - 1.05 - 0.9 * (cols - 1)) / cols
     axes_h = (h - 1.25 - 0.22 * (rows - 1)) / rows
-    fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.55 / h, top=1 - 0.7 / h,
-                        wspace=0.9 / axes_w, hspace=0.22 / axes_h)
+    fig.subplots_adjust(
+        left=0.9 / w, right=1 - 0.15 / w, bottom=0.55 / h, top=1 - 0.7 / h, wspace=0.9 / axes_w, hspace=0.22 / axes_h
+    )
     return fig
 
 
-def tracking_figure(t, ref, meas, revolute, joint_names, quantity: str, derivative: int,
-                    error_scale: float = 1e3, title: str | None = None, reuse=None):
+def tracking_figure(
+    t,
+    ref,
+    meas,
+    revolute,
+    joint_names,
+    quantity: str,
+    derivative: int,
+    error_scale: float = 1e3,
+    title: str | None = None,
+    reuse=None,
+):
     """Left column: reference and measurement; right column: their difference.
 
     derivative: 0 position, 1 velocity, 2 acceleration (sets the units).
@@ -167,8 +178,17 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
         instants = len(arms)
         for i, p in enumerate(arms):
             shade = 0.75 - 0.55 * i / max(instants - 1, 1)
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", color=(0.93, 0.45 + 0.3 * shade, shade * 0.6), lw=2.5, ms=3,
-                    label="arm at a few instants (light to dark)" if i == 0 else None, zorder=3)
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                p[:, 2],
+                "-o",
+                color=(0.93, 0.45 + 0.3 * shade, shade * 0.6),
+                lw=2.5,
+                ms=3,
+                label="arm at a few instants (light to dark)" if i == 0 else None,
+                zorder=3,
+            )
         pts.append(arms.reshape(-1, 3))
     ax.plot([0], [0], [0], "k^", ms=7, label="frame 0 (shoulder)")
     ax.set_xlabel("x (m)")
@@ -200,14 +220,29 @@ def iter_figures(data: dict[str, Any]):
         "accelerations": ("qdd_d", "qdd", "acceleration", 2, "joint accelerations"),
     }.items():
         scale = (180 / np.pi if rev.all() else 1.0) if derivative == 2 else 1e3
-        fig = tracking_figure(t, a[ref], a[meas], rev, names, quantity, derivative, error_scale=scale,
-                              title=f"{label}: {title}", reuse=fig)
+        fig = tracking_figure(
+            t,
+            a[ref],
+            a[meas],
+            rev,
+            names,
+            quantity,
+            derivative,
+            error_scale=scale,
+            title=f"{label}: {title}",
+            reuse=fig,
+        )
         yield stem, fig
-    yield "torques", torque_figure(t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names,
-                                   title=f"{label}: torques")
+    yield (
+        "torques",
+        torque_figure(t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names, title=f"{label}: torques"),
+    )
     if "x_d" in a:
         t0 = data["cartesian_start"]
-        yield "cartesian", cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error")
+        yield (
+            "cartesian",
+            cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"),
+        )
         yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", arms=data["arms"])
 
 
@@ -239,22 +274,34 @@ def run_figures(result) -> dict[str, Figure]:
     t = a["t"]
     label = f"{result.scenario.name} ({result.scenario['plant']['type']} plant)"
     figures = {
-        "positions": tracking_figure(t, a["q_d"], a["q"], rev, names, "position", 0,
-                                     title=f"{label}: joint positions and tracking error"),
-        "velocities": tracking_figure(t, a["qd_d"], a["qd"], rev, names, "velocity", 1,
-                                      title=f"{label}: joint velocities and their error"),
-        "accelerations": tracking_figure(t, a["qdd_d"], a["qdd"], rev, names, "acceleration", 2,
-                                         error_scale=180 / np.pi if rev.all() else 1.0,
-                                         title=f"{label}: joint accelerations"),
-        "torques": torque_figure(t, a["tau_cmd"], a["tau_s"], robot.tau_max, a["clipped"], names,
-                                 title=f"{label}: torques"),
+        "positions": tracking_figure(
+            t, a["q_d"], a["q"], rev, names, "position", 0, title=f"{label}: joint positions and tracking error"
+        ),
+        "velocities": tracking_figure(
+            t, a["qd_d"], a["qd"], rev, names, "velocity", 1, title=f"{label}: joint velocities and their error"
+        ),
+        "accelerations": tracking_figure(
+            t,
+            a["qdd_d"],
+            a["qdd"],
+            rev,
+            names,
+            "acceleration",
+            2,
+            error_scale=180 / np.pi if rev.all() else 1.0,
+            title=f"{label}: joint accelerations",
+        ),
+        "torques": torque_figure(
+            t, a["tau_cmd"], a["tau_s"], robot.tau_max, a["clipped"], names, title=f"{label}: torques"
+        ),
     }
     if "x_d" in a:
         t0 = result.summary["reference"]["cartesian_start"]
-        figures["cartesian"] = cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error")
+        figures["cartesian"] = cartesian_figure(
+            t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"
+        )
         figures["path"] = path_figure(a["x_d"], a["x"], f"{label}: tool path", robot=robot, q=a["q"])
     return figures
-
 
 
 def reference_figures(arrays: dict, robot, scenario) -> dict[str, Figure]:

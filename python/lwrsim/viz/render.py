@@ -65,8 +65,15 @@ class Replay:
     """A run posed frame by frame in one MuJoCo model with two MjData: the
     measured joints `q` and the reference `q_d`."""
 
-    def __init__(self, result, width: int = 960, height: int = 540, azimuth: float = 135.0, elevation: float = -18.0,
-                 antialias: int = 0):
+    def __init__(
+        self,
+        result,
+        width: int = 960,
+        height: int = 540,
+        azimuth: float = 135.0,
+        elevation: float = -18.0,
+        antialias: int = 0,
+    ):
         """antialias: multisamples per pixel (0, 2, 4...). Off by default for
         video: 4 samples cost a software renderer (Mesa llvmpipe) 2.5x the
         frame time; a still looks better with 4."""
@@ -147,7 +154,9 @@ class Replay:
             m.mjv_connector(g, m.mjtGeom.mjGEOM_LINE, width, a, b)
             scene.ngeom += 1
 
-    def frame(self, k: int, arm: bool = True, ghost: bool = True, trace: bool = True, overlay: bool = True) -> np.ndarray:
+    def frame(
+        self, k: int, arm: bool = True, ghost: bool = True, trace: bool = True, overlay: bool = True
+    ) -> np.ndarray:
         """The image (height, width, 3) uint8 of sample k."""
         m = self.mujoco
         self.pose(k)
@@ -184,8 +193,10 @@ class Replay:
         im = Image.fromarray(img)
         draw = ImageDraw.Draw(im)
         s = self.result.summary
-        lines = [f"t = {self.t[k]:6.3f} s   {s.get('scenario', '')} on the {s.get('plant', '')} plant",
-                 f"max |q_d - q| = {np.degrees(self.err[k]) * 1e3:8.3f} mdeg"]
+        lines = [
+            f"t = {self.t[k]:6.3f} s   {s.get('scenario', '')} on the {s.get('plant', '')} plant",
+            f"max |q_d - q| = {np.degrees(self.err[k]) * 1e3:8.3f} mdeg",
+        ]
         if self.x_err is not None:
             lines.append(f"|p_d - p| = {self.x_err[k] * 1e3:8.3f} mm at the tool")
         lines.append("solid: measured   blue ghost: reference   red: tool path")
@@ -203,8 +214,11 @@ def _renderer(mujoco, model, width: int, height: int):
     if _FAILED:
         raise RenderError(_FAILED[0])
     backend = getattr(getattr(mujoco, "GLContext", None), "__module__", "")
-    if backend.endswith("glfw") and sys.platform == "linux" and not (
-            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if (
+        backend.endswith("glfw")
+        and sys.platform == "linux"
+        and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    ):
         # MuJoCo was imported with its windowed backend (before lwrsim, without
         # MUJOCO_GL) and there is no display: GLFW cannot open a context.
         _FAILED.append(_gl_help(RuntimeError("MuJoCo's OpenGL backend is GLFW (windowed) and there is no display")))

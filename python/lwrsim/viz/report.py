@@ -58,9 +58,13 @@ def _ax(letter: str, k: int, key: bool = False) -> str:
 
 def _grid(n_rows: int, n_cols: int, height_per_row: int = 130) -> dict:
     """A layout of n_rows × n_cols axes sharing x per column."""
-    layout = {"height": 90 + height_per_row * n_rows, "margin": {"l": 70, "r": 20, "t": 70, "b": 40},
-              "showlegend": True, "legend": {"orientation": "h", "x": 0, "y": 1.0, "yanchor": "bottom"},
-              "hovermode": "x unified"}
+    layout = {
+        "height": 90 + height_per_row * n_rows,
+        "margin": {"l": 70, "r": 20, "t": 70, "b": 40},
+        "showlegend": True,
+        "legend": {"orientation": "h", "x": 0, "y": 1.0, "yanchor": "bottom"},
+        "hovermode": "x unified",
+    }
     gap = 0.04 if n_rows > 1 else 0.0
     h = (1 - gap * (n_rows - 1)) / n_rows
     wgap = 0.08
@@ -69,25 +73,48 @@ def _grid(n_rows: int, n_cols: int, height_per_row: int = 130) -> dict:
         for c in range(n_cols):
             k = r * n_cols + c + 1
             y0 = 1 - (r + 1) * h - r * gap
-            layout[_ax("x", k, True)] = {"domain": [c * (w + wgap), c * (w + wgap) + w], "anchor": _ax("y", k),
-                                         "matches": _ax("x", c + 1) if k > n_cols else None,
-                                         "showticklabels": r == n_rows - 1,
-                                         "title": {"text": "time (s)"} if r == n_rows - 1 else None}
+            layout[_ax("x", k, True)] = {
+                "domain": [c * (w + wgap), c * (w + wgap) + w],
+                "anchor": _ax("y", k),
+                "matches": _ax("x", c + 1) if k > n_cols else None,
+                "showticklabels": r == n_rows - 1,
+                "title": {"text": "time (s)"} if r == n_rows - 1 else None,
+            }
             layout[_ax("y", k, True)] = {"domain": [y0, y0 + h], "anchor": _ax("x", k)}
-    return {k: ({kk: vv for kk, vv in v.items() if vv is not None} if isinstance(v, dict) else v)
-            for k, v in layout.items()}
+    return {
+        k: ({kk: vv for kk, vv in v.items() if vv is not None} if isinstance(v, dict) else v) for k, v in layout.items()
+    }
 
 
 def _line(t, y, k: int, name: str, color: str, dash: str = "solid", legend: bool = False, width: float = 1.4) -> dict:
     """One line, reduced to its own min/max envelope (every peak kept)."""
     idx = envelope_indices(len(t), y=y)
-    return {"type": "scatter", "mode": "lines", "x": _typed(t[idx]), "y": _typed(y[idx]), "xaxis": _ax("x", k), "yaxis": _ax("y", k),
-            "name": name, "legendgroup": name, "showlegend": legend,
-            "line": {"color": color, "dash": dash, "width": width}}
+    return {
+        "type": "scatter",
+        "mode": "lines",
+        "x": _typed(t[idx]),
+        "y": _typed(y[idx]),
+        "xaxis": _ax("x", k),
+        "yaxis": _ax("y", k),
+        "name": name,
+        "legendgroup": name,
+        "showlegend": legend,
+        "line": {"color": color, "dash": dash, "width": width},
+    }
 
 
-def tracking_plot(t, ref, meas, names, units, quantity: str, suffix: str, ref_label="reference", meas_label="measured",
-                  err_label="reference − measured") -> dict:
+def tracking_plot(
+    t,
+    ref,
+    meas,
+    names,
+    units,
+    quantity: str,
+    suffix: str,
+    ref_label="reference",
+    meas_label="measured",
+    err_label="reference − measured",
+) -> dict:
     """Left: reference and measured per joint; right: their difference."""
     n = ref.shape[1]
     data, layout = [], _grid(n, 2)
@@ -113,16 +140,38 @@ def torque_plot(t, a: dict, names, tau_max, revolute) -> dict:
         data.append(_line(t, a["tau_applied"][:, j], k, "applied (after clipping)", COLORS[1], "dot", j == 0))
         data.append(_line(t, a["tau_s"][:, j], k, "sensor τ_s", COLORS[2], legend=j == 0))
         for sgn in (-1, 1):
-            data.append({"type": "scatter", "mode": "lines", "x": t_ends, "y": [sgn * tau_max[j]] * 2,
-                         "xaxis": _ax("x", k), "yaxis": _ax("y", k), "name": "limit ±τ_max", "legendgroup": "limit",
-                         "showlegend": j == 0 and sgn == 1, "hoverinfo": "skip",
-                         "line": {"color": "#999", "dash": "dot", "width": 1}})
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "lines",
+                    "x": t_ends,
+                    "y": [sgn * tau_max[j]] * 2,
+                    "xaxis": _ax("x", k),
+                    "yaxis": _ax("y", k),
+                    "name": "limit ±τ_max",
+                    "legendgroup": "limit",
+                    "showlegend": j == 0 and sgn == 1,
+                    "hoverinfo": "skip",
+                    "line": {"color": "#999", "dash": "dot", "width": 1},
+                }
+            )
         clipped = np.flatnonzero(a["clipped"][:, j])
         if clipped.size:
             keep = clipped[np.unique(np.linspace(0, clipped.size - 1, min(clipped.size, 2000)).astype(int))]
-            data.append({"type": "scatter", "mode": "markers", "x": _typed(t[keep]), "y": _typed(a["tau_cmd"][keep, j]),
-                         "xaxis": _ax("x", k), "yaxis": _ax("y", k), "name": "clipped samples", "legendgroup": "clip",
-                         "showlegend": True, "marker": {"color": "red", "size": 4}})
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "markers",
+                    "x": _typed(t[keep]),
+                    "y": _typed(a["tau_cmd"][keep, j]),
+                    "xaxis": _ax("x", k),
+                    "yaxis": _ax("y", k),
+                    "name": "clipped samples",
+                    "legendgroup": "clip",
+                    "showlegend": True,
+                    "marker": {"color": "red", "size": 4},
+                }
+            )
         layout[_ax("y", k, True)]["title"] = {"text": f"{names[j]} ({'N·m' if revolute[j] else 'N'})"}
     layout["title"] = {"text": "torques, with the limits ±τ_max (red dots: samples clipped to the limit)"}
     return {"data": data, "layout": layout}
@@ -134,8 +183,14 @@ def pose_plot(t, x_d, x, x_err, t0: float) -> dict:
 
     x_d, x = relative_rotvec(t, t0, x_d, x)
     labels = ["x (m)", "y (m)", "z (m)", "rot. vector x (deg)", "rot. vector y (deg)", "rot. vector z (deg)"]
-    err = ["x error (mm)", "y error (mm)", "z error (mm)", "rot. vector x (mdeg)", "rot. vector y (mdeg)",
-           "rot. vector z (mdeg)"]
+    err = [
+        "x error (mm)",
+        "y error (mm)",
+        "z error (mm)",
+        "rot. vector x (mdeg)",
+        "rot. vector y (mdeg)",
+        "rot. vector z (mdeg)",
+    ]
     for c in range(6):
         s, es = (1.0, 1e3) if c < 3 else (np.degrees(1.0), np.degrees(1.0) * 1e3)
         k = 2 * c + 1
@@ -144,8 +199,10 @@ def pose_plot(t, x_d, x, x_err, t0: float) -> dict:
         data.append(_line(t, x_err[:, c] * es, k + 1, "pose error", COLORS[3], legend=c == 0))
         layout[_ax("y", k, True)]["title"] = {"text": labels[c]}
         layout[_ax("y", k + 1, True)]["title"] = {"text": err[c]}
-    layout["title"] = {"text": "tool pose (orientation: rotation vector of R R₀ᵀ, R₀ = R_d where the Cartesian motion "
-                               "starts) and pose error (position; rotation vector of R_d Rᵀ)"}
+    layout["title"] = {
+        "text": "tool pose (orientation: rotation vector of R R₀ᵀ, R₀ = R_d where the Cartesian motion "
+        "starts) and pose error (position; rotation vector of R_d Rᵀ)"
+    }
     return {"data": data, "layout": layout}
 
 
@@ -165,22 +222,27 @@ def replay_view(robot, t, q_a, q_b, label_a="measured", label_b="reference", fra
         return np.round(x, 6).tolist()
 
     return {
-        "model": arm_shapes(robot), "t": [float(t[k]) for k in ks],
+        "model": arm_shapes(robot),
+        "t": [float(t[k]) for k in ks],
         "a": rows(frame_transforms(robot, q_a[ks]).reshape(len(ks), -1)),
         "b": rows(frame_transforms(robot, q_b[ks]).reshape(len(ks), -1)),
-        "paths": [{"points": rows(pb[:, -1]), "color": "#5aa6ff", "dash": True, "width": 2},
-                  {"points": rows(pa[:, -1]), "color": "#d62728", "width": 2}],
+        "paths": [
+            {"points": rows(pb[:, -1]), "color": "#5aa6ff", "dash": True, "width": 2},
+            {"points": rows(pa[:, -1]), "color": "#d62728", "width": 2},
+        ],
         "labels": [label_a, label_b],
     }
 
 
 def _replay_div(replay: dict) -> str:
     a, b = (html.escape(x) for x in replay["labels"])
-    return (f'<div id="fig_replay"><canvas id="replay3d" width="1000" height="560"></canvas><br>'
-            f'<button id="replay-play">play</button> <input type="range" id="replay-t" min="0" '
-            f'max="{len(replay["t"]) - 1}" value="0" style="width:700px"> <span id="replay-time"></span><br>'
-            f'<small>solid: the arm ({a}); blue ghost: {b}; red: the tool path ({a}); dashed blue: {b}\'s. '
-            f'Drag to turn the view, scroll to zoom.</small></div>')
+    return (
+        f'<div id="fig_replay"><canvas id="replay3d" width="1000" height="560"></canvas><br>'
+        f'<button id="replay-play">play</button> <input type="range" id="replay-t" min="0" '
+        f'max="{len(replay["t"]) - 1}" value="0" style="width:700px"> <span id="replay-time"></span><br>'
+        f"<small>solid: the arm ({a}); blue ghost: {b}; red: the tool path ({a}); dashed blue: {b}'s. "
+        f"Drag to turn the view, scroll to zoom.</small></div>"
+    )
 
 
 REPLAY_JS = """
@@ -212,8 +274,10 @@ def lab_note(result) -> str:
     except LabError:
         return ""
     where = Path(result.out_dir) / "scenario.toml" if result.out_dir is not None else "SCENARIO.toml"
-    return (f"<p>Change this experiment (controller, delay, trajectory, model error) and re-run it in a browser: "
-            f"<code>lwrsim lab {html.escape(str(where))}</code> writes the lab page, the core inside it.</p>")
+    return (
+        f"<p>Change this experiment (controller, delay, trajectory, model error) and re-run it in a browser: "
+        f"<code>lwrsim lab {html.escape(str(where))}</code> writes the lab page, the core inside it.</p>"
+    )
 
 
 def summary_table(result) -> str:
@@ -222,18 +286,33 @@ def summary_table(result) -> str:
     rows = []
     for j, (name, js) in enumerate(s["joints"].items()):
         _, u, es, eu = units[j]
-        rows.append([name, f"{js['max_position_error'] * es:.4g} {eu}", f"{js['rms_position_error'] * es:.4g} {eu}",
-                     f"{js['max_velocity_error'] * es:.4g} {eu}/s", f"{js['max_torque']:.4g}",
-                     f"{js['torque_limit']:.4g}", js["clipped_samples"]])
+        rows.append(
+            [
+                name,
+                f"{js['max_position_error'] * es:.4g} {eu}",
+                f"{js['rms_position_error'] * es:.4g} {eu}",
+                f"{js['max_velocity_error'] * es:.4g} {eu}/s",
+                f"{js['max_torque']:.4g}",
+                f"{js['torque_limit']:.4g}",
+                js["clipped_samples"],
+            ]
+        )
     head = ["joint", "max |e|", "rms e", "max |ė|", "max |τ_cmd| (N·m)", "τ_max (N·m)", "clipped samples"]
-    info = [["scenario", s.get("scenario", result.scenario.name)], ["plant", s.get("plant", "")],
-            ["controller", s.get("controller", "")], ["simulated time", f"{s['simulated_time']:.3f} s"],
-            ["samples", s["samples"]], ["wall time", f"{s['wall_time'] * 1e3:.1f} ms"],
-            ["real-time factor", f"{s['real_time_factor']:.0f}×"]]
+    info = [
+        ["scenario", s.get("scenario", result.scenario.name)],
+        ["plant", s.get("plant", "")],
+        ["controller", s.get("controller", "")],
+        ["simulated time", f"{s['simulated_time']:.3f} s"],
+        ["samples", s["samples"]],
+        ["wall time", f"{s['wall_time'] * 1e3:.1f} ms"],
+        ["real-time factor", f"{s['real_time_factor']:.0f}×"],
+    ]
     if "max_position_error" in s.get("cartesian", {}):  # none when the run ends before the Cartesian phase
         c = s["cartesian"]
-        info += [["max tool position error", f"{c['max_position_error'] * 1e3:.4g} mm"],
-                 ["max tool orientation error", f"{np.degrees(c['max_orientation_error']) * 1e3:.4g} mdeg"]]
+        info += [
+            ["max tool position error", f"{c['max_position_error'] * 1e3:.4g} mm"],
+            ["max tool orientation error", f"{np.degrees(c['max_orientation_error']) * 1e3:.4g} mdeg"],
+        ]
     return _table(info, ["", ""]) + _table(rows, head)
 
 
@@ -267,8 +346,9 @@ nav a{margin-right:1em} .plot{width:100%} canvas{border:1px solid #ddd;cursor:gr
 
 
 def _page(title: str, sections: list[tuple[str, str]], figures: dict[str, dict], replay: dict | None = None) -> str:
-    nav = " ".join(f'<a href="#{sid}">{html.escape(h)}</a>' for sid, h in
-                   ((f"s{i}", h) for i, (h, _) in enumerate(sections)))
+    nav = " ".join(
+        f'<a href="#{sid}">{html.escape(h)}</a>' for sid, h in ((f"s{i}", h) for i, (h, _) in enumerate(sections))
+    )
     body = "".join(f'<h2 id="s{i}">{html.escape(h)}</h2>{content}' for i, (h, content) in enumerate(sections))
     figs = json.dumps(figures, separators=(",", ":")).replace("</", "<\\/")
     from importlib.resources import files
@@ -276,13 +356,20 @@ def _page(title: str, sections: list[tuple[str, str]], figures: dict[str, dict],
     arm3d = (files("lwrsim") / "data" / "lab" / "arm3d.js").read_text(encoding="utf-8")
     rp = json.dumps(replay, separators=(",", ":")).replace("</", "<\\/") if replay else "null"
     script = (
-        "const FIGS=" + figs + ";\n" + "const REPLAY=" + rp + ";\n" + arm3d + REPLAY_JS +
-        "const CONFIG={responsive:true,displaylogo:false};\n"
+        "const FIGS="
+        + figs
+        + ";\n"
+        + "const REPLAY="
+        + rp
+        + ";\n"
+        + arm3d
+        + REPLAY_JS
+        + "const CONFIG={responsive:true,displaylogo:false};\n"
         "window.lwrsimReady=Promise.all(Object.entries(FIGS).map(([id,f])=>"
         "Plotly.newPlot(id,f.data,f.layout,CONFIG).then(gd=>f.frames?Plotly.addFrames(gd,f.frames):gd)));\n"
     )
     return (
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+        '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{CSS}</style>"
         f"<script>{plotly_js()}</script></head><body>"
         f"<h1>{html.escape(title)}</h1><nav>{nav}</nav>{body}"
@@ -339,14 +426,21 @@ def report(result, out: str | Path | None = None, force: bool = False) -> Path:
     replay = replay_view(result.robot, a["t"], a["q"], a["q_d"])
     s = result.summary
     title = f"lwrsim run: {s.get('scenario', result.scenario.name)} on the {s.get('plant', '')} plant"
-    sections = [("summary", summary_table(result) + lab_note(result)), ("3-D replay", _replay_div(replay)),
-                ("joint positions", _div("fig_positions")), ("joint velocities", _div("fig_velocities")),
-                ("joint accelerations", _div("fig_accelerations")), ("torques", _div("fig_torques"))]
+    sections = [
+        ("summary", summary_table(result) + lab_note(result)),
+        ("3-D replay", _replay_div(replay)),
+        ("joint positions", _div("fig_positions")),
+        ("joint velocities", _div("fig_velocities")),
+        ("joint accelerations", _div("fig_accelerations")),
+        ("torques", _div("fig_torques")),
+    ]
     if "fig_pose" in figs:
         sections.append(("tool pose", _div("fig_pose")))
-    sections += [("scenario (resolved)", f"<pre>{html.escape(_scenario_text(result))}</pre>"),
-                 ("robot", _robot_section(result.robot)),
-                 ("versions", _table([[k, v] for k, v in _versions(result).items()], ["", ""]))]
+    sections += [
+        ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(result))}</pre>"),
+        ("robot", _robot_section(result.robot)),
+        ("versions", _table([[k, v] for k, v in _versions(result).items()], ["", ""])),
+    ]
     return _write(Path(out), _page(title, sections, figs, replay), force)
 
 
@@ -360,28 +454,61 @@ def comparison_report(comp, out: str | Path, force: bool = False) -> Path:
     replay = replay_view(robot, t, a.arrays["q"], b.arrays["q"], plants[0], plants[1])
     figs: dict[str, dict] = {}
     for key, sig, label, suffix in (("fig_q", "q", "joint positions", ""), ("fig_qd", "qd", "joint velocities", "/s")):
-        figs[key] = tracking_plot(t, a.arrays[sig], b.arrays[sig], names, units, label, suffix,
-                                  ref_label=plants[0], meas_label=plants[1], err_label=diff)
+        figs[key] = tracking_plot(
+            t,
+            a.arrays[sig],
+            b.arrays[sig],
+            names,
+            units,
+            label,
+            suffix,
+            ref_label=plants[0],
+            meas_label=plants[1],
+            err_label=diff,
+        )
     nm = [(1.0, "N·m", 1.0, "N·m")] * robot.dof
-    figs["fig_tau"] = tracking_plot(t, a.arrays["tau_cmd"], b.arrays["tau_cmd"], names, nm, "motor torques", "",
-                                    ref_label=plants[0], meas_label=plants[1], err_label=diff)
+    figs["fig_tau"] = tracking_plot(
+        t,
+        a.arrays["tau_cmd"],
+        b.arrays["tau_cmd"],
+        names,
+        nm,
+        "motor torques",
+        "",
+        ref_label=plants[0],
+        meas_label=plants[1],
+        err_label=diff,
+    )
     s = comp.summary
     rows = []
     for j, name in enumerate(names):
         _, _, es, eu = units[j]
-        rows.append([name, f"{s['signals']['q'][name]['max'] * es:.4g} {eu}",
-                     f"{s['signals']['q'][name]['rms'] * es:.4g} {eu}",
-                     f"{s['signals']['qd'][name]['max'] * es:.4g} {eu}/s",
-                     f"{s['signals']['tau_cmd'][name]['max']:.4g} N·m"])
+        rows.append(
+            [
+                name,
+                f"{s['signals']['q'][name]['max'] * es:.4g} {eu}",
+                f"{s['signals']['q'][name]['rms'] * es:.4g} {eu}",
+                f"{s['signals']['qd'][name]['max'] * es:.4g} {eu}/s",
+                f"{s['signals']['tau_cmd'][name]['max']:.4g} N·m",
+            ]
+        )
     table = _table(rows, ["joint", f"max |{diff}| q", "rms", "max q̇", "max τ_cmd"])
-    track = _table([[p, f"{np.degrees(v['max_position_error']) * 1e3:.4g} mdeg", f"{v['wall_time'] * 1e3:.1f} ms"]
-                    for p, v in s["tracking"].items()], ["plant", "max tracking error", "wall time"])
+    track = _table(
+        [
+            [p, f"{np.degrees(v['max_position_error']) * 1e3:.4g} mdeg", f"{v['wall_time'] * 1e3:.1f} ms"]
+            for p, v in s["tracking"].items()
+        ],
+        ["plant", "max tracking error", "wall time"],
+    )
     title = f"lwrsim comparison: {s['scenario']} on the {plants[0]} and {plants[1]} plants"
-    sections = [("differences", table + track), ("3-D replay (solid: " + plants[0] + ", ghost: " + plants[1] + ")",
-                                                  _replay_div(replay)),
-                ("joint positions", _div("fig_q")), ("joint velocities", _div("fig_qd")),
-                ("motor torques", _div("fig_tau")),
-                ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(a))}</pre>"),
-                ("robot", _robot_section(robot)),
-                ("versions", _table([[k, v] for k, v in _versions(a).items()], ["", ""]))]
+    sections = [
+        ("differences", table + track),
+        ("3-D replay (solid: " + plants[0] + ", ghost: " + plants[1] + ")", _replay_div(replay)),
+        ("joint positions", _div("fig_q")),
+        ("joint velocities", _div("fig_qd")),
+        ("motor torques", _div("fig_tau")),
+        ("scenario (resolved)", f"<pre>{html.escape(_scenario_text(a))}</pre>"),
+        ("robot", _robot_section(robot)),
+        ("versions", _table([[k, v] for k, v in _versions(a).items()], ["", ""])),
+    ]
     return _write(Path(out), _page(title, sections, figs, replay), force)

@@ -38,8 +38,14 @@ def _shape(geom: ET.Element, body: int) -> dict | None:
         a = b = pos.tolist()
     if kind not in ("cylinder", "capsule", "sphere"):
         return None
-    return {"body": body, "kind": kind, "a": [float(x) for x in a], "b": [float(x) for x in b],
-            "r": float(size[0]), "rgb": [float(x) for x in rgb]}
+    return {
+        "body": body,
+        "kind": kind,
+        "a": [float(x) for x in a],
+        "b": [float(x) for x in b],
+        "r": float(size[0]),
+        "rgb": [float(x) for x in rgb],
+    }
 
 
 def arm_shapes(robot) -> dict:
@@ -67,8 +73,13 @@ def arm_shapes(robot) -> dict:
     base = np.asarray(robot.base)[:3, 3]
     floor = visual.floor_height(robot, reach)
     centre = [float(base[0]), float(base[1]), float(floor + 0.5 * (reach + base[2] - floor))]
-    return {"shapes": shapes, "floor_z": float(floor), "centre": centre, "size": float(max(reach, 0.3)),
-            "radius": float(radius)}
+    return {
+        "shapes": shapes,
+        "floor_z": float(floor),
+        "centre": centre,
+        "size": float(max(reach, 0.3)),
+        "radius": float(radius),
+    }
 
 
 def frames(robot, q: np.ndarray) -> np.ndarray:
@@ -83,7 +94,9 @@ def frames(robot, q: np.ndarray) -> np.ndarray:
     for k, qk in enumerate(q):
         t = np.asarray(robot.base, dtype=float)
         for j, (sigma, a, d, th, r) in enumerate(mdh):
-            t = t @ (_core.mdh_transform(a, d, th + qk[j], r) if sigma == 0 else _core.mdh_transform(a, d, th, r + qk[j]))
+            t = t @ (
+                _core.mdh_transform(a, d, th + qk[j], r) if sigma == 0 else _core.mdh_transform(a, d, th, r + qk[j])
+            )
             out[k, j, :9] = t[:3, :3].ravel()
             out[k, j, 9:] = t[:3, 3]
     return out

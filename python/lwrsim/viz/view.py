@@ -98,13 +98,25 @@ def view(result, speed: float = 1.0) -> None:
                         if scn.ngeom >= scn.maxgeom:
                             break
                         g = scn.geoms[scn.ngeom]
-                        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.zeros(9),
-                                            np.asarray(rgba, dtype=np.float32))
+                        mujoco.mjv_initGeom(
+                            g,
+                            mujoco.mjtGeom.mjGEOM_LINE,
+                            np.zeros(3),
+                            np.zeros(3),
+                            np.zeros(9),
+                            np.asarray(rgba, dtype=np.float32),
+                        )
                         mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
                         scn.ngeom += 1
             if hasattr(v, "set_texts"):  # MuJoCo >= 3.3
-                v.set_texts((None, None, f"t = {t[k]:.3f} s   max |q_d - q| = {err[k]:.3f} mdeg   speed x{state['speed']:g}"
-                             + ("   (paused)" if state["paused"] else ""),
-                             "space: play/pause   left/right: step   +/-: speed"))
+                v.set_texts(
+                    (
+                        None,
+                        None,
+                        f"t = {t[k]:.3f} s   max |q_d - q| = {err[k]:.3f} mdeg   speed x{state['speed']:g}"
+                        + ("   (paused)" if state["paused"] else ""),
+                        "space: play/pause   left/right: step   +/-: speed",
+                    )
+                )
             v.sync()
             time.sleep(1 / 60)
