@@ -106,7 +106,7 @@ def to_mjcf(
     friction_solref, friction_solimp: MuJoCo's solreffriction / solimpfriction of
     every joint (how stiff the soft Coulomb constraint is; None: MuJoCo's defaults).
     payload: a scenario's payload (mass, com, inertia in the tool frame), added as
-    a body "payload" welded to the last link (python/lwrsim/loads.py).
+    a body "payload" welded to the last link (python/lwrsim/model/loads.py).
     """
     mj_integrator = _check_robot(robot, timestep, integrator)
     n = robot.dof
