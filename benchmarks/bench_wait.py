@@ -28,12 +28,16 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import print_machine, table  # noqa: E402
 
+# As an installed package runs: its bytecode cached (pip compiles it on install;
+# a PYTHONDONTWRITEBYTECODE shell would have every command compile lwrsim again).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
 
 def timed(cmd: list[str]) -> tuple[float, float, str]:
     """(wall s, CPU s, stdout) of one command."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    proc = subprocess.run(cmd, check=True, capture_output=True, text=True, env=ENV)
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime, proc.stdout
@@ -52,6 +56,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench-wait-"))
     runs: dict[tuple[str, str], list[tuple[float, float]]] = {}
     sweeps: dict[str, list[tuple[float, float, float]]] = {}
+    for label, py in builds.items():  # untimed: writes the bytecode, warms the file cache
+        timed([py, "-m", "lwrsim", "run", "joint", "--out", str(tmp / f"warm-{label.replace(' ', '_')}")])
     for i in range(args.repeat):
         for label, py in builds.items():
             for variant, extra in (("figures", []), ("--no-figures", ["--no-figures"])):

@@ -53,6 +53,69 @@ def test_a_drawing_error_in_the_worker_is_raised_here(short_run, tmp_path):
     assert not list(tmp_path.glob("*.partial*"))
 
 
+def _pool_started():
+    """A pool of two workers, whatever the cores (started() gives one on two cores)."""
+    pool = figworker.FigurePool(2)
+    figworker._current = pool
+    return pool
+
+
+@pytest.mark.parametrize("scenario", ["joint", "cartesian"])
+def test_a_pool_draws_the_figure_groups_side_by_side_the_same_as_in_process(scenario, tmp_path):
+    result = lwrsim.run(scenario, plant="analytic", **SHORT)
+    data = figure_data(result)
+    groups = figworker.figure_groups(data)
+    stems = [s for g in groups for s in g]
+    assert len(groups) == 2 and sorted(stems) == sorted(set(stems))
+    assert set(stems) == set(FIGURES) | ({"cartesian", "path"} if scenario == "cartesian" else set())
+    pool = _pool_started()
+    try:
+        assert len({w._proc.pid for w in pool.workers}) == 2
+        result.save(tmp_path / "pool")  # write_files hands the groups to the pool
+    finally:
+        figworker._current = None
+        pool.close()
+    result.save(tmp_path / "here")  # no worker: the groups one after the other, here
+    for stem in stems:
+        png = (tmp_path / "pool" / f"{stem}.png").read_bytes()
+        assert png == (tmp_path / "here" / f"{stem}.png").read_bytes(), stem
+
+
+def test_a_pool_with_a_dead_worker_leaves_the_figures_to_the_main_process(short_run, tmp_path):
+    pool = _pool_started()
+    try:
+        pool.workers[1]._proc.kill()
+        pool.workers[1]._proc.join()
+        short_run.save(tmp_path / "run")
+    finally:
+        figworker._current = None
+        pool.close()
+    for stem in FIGURES:
+        assert (tmp_path / "run" / f"{stem}.png").stat().st_size > 1000, stem
+
+
+def test_a_drawing_error_in_a_pool_is_raised_here_after_both_answer(short_run, tmp_path):
+    pool = figworker.FigurePool(2)
+    try:
+        assert pool.submit(tmp_path, figure_data(short_run), 100_000)  # far past the pixel limit
+        with pytest.raises(LimitError, match="output.dpi"):
+            pool.wait()
+        assert pool.submit(tmp_path, figure_data(short_run), 40) and pool.wait()  # both keep serving
+    finally:
+        pool.close()
+    for stem in FIGURES:
+        assert (tmp_path / f"{stem}.png").stat().st_size > 500, stem
+
+
+def test_started_gives_a_pool_only_where_each_worker_has_a_core(monkeypatch):
+    monkeypatch.setattr(figworker, "usable_cores", lambda: 2)
+    with figworker.started(workers=2) as worker:
+        assert isinstance(worker, figworker.FigureWorker)
+    monkeypatch.setattr(figworker, "usable_cores", lambda: 3)
+    with figworker.started(workers=2) as worker:
+        assert isinstance(worker, figworker.FigurePool) and len(worker.workers) == 2
+
+
 def test_a_dead_worker_leaves_the_figures_to_the_main_process(short_run, tmp_path):
     with figworker.started() as worker:
         assert worker is not None
@@ -90,7 +153,7 @@ seed = 2
 """
 
 
-def test_the_sweep_draws_half_its_figures_in_a_worker_the_same_as_in_process(tmp_path, capsys):
+def test_the_sweep_draws_most_of_its_figures_in_a_worker_the_same_as_in_process(tmp_path, capsys):
     from lwrsim.study.studyfile import Study, run_study
 
     path = tmp_path / "small.toml"

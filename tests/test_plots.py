@@ -54,3 +54,21 @@ def test_torque_figure_marks_the_clipped_samples_in_red():
     # The red marks sit where the clipped samples are: the middle fifth of the time axis.
     cols = np.nonzero(red[first])[1] / red[first].shape[1]
     assert np.mean((0.4 < cols) & (cols < 0.6)) > 0.9  # (the rest: the legend's marker)
+
+
+def test_log_tick_labels_are_matplotlibs_in_plain_text():
+    """PlainLogFormatter writes what matplotlib's log formatter writes in mathtext
+    (10^{-3}, 2\\times10^{-5}) as plain text with superscripts."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    from lwrsim.viz.plots import PlainLogFormatter
+
+    cases = {1e-3: "10⁻³", 1e2: "10²", 1.0: "10⁰", -1e-4: "−10⁻⁴"}
+    major, reference = PlainLogFormatter(), LogFormatterSciNotation()
+    for x, text in cases.items():
+        assert major(x) == text
+        assert reference(x).startswith("$")  # what it replaces: mathtext
+    minor = PlainLogFormatter(labelOnlyBase=False)
+    assert [minor(x) for x in (2e-5, 5e-1)] == ["2×10⁻⁵", "5×10⁻¹"]
+    only_decades = PlainLogFormatter(labelOnlyBase=True)
+    assert only_decades(3e-3) == LogFormatterSciNotation(labelOnlyBase=True)(3e-3) == ""  # unlabelled stays so

@@ -103,9 +103,10 @@ def _cmd_run(args) -> int:
 
     from ..viz import figworker
 
-    # The figures are drawn by a second process started now, while this one
-    # loads, simulates and writes the tables (lwrsim.viz.figworker).
-    with contextlib.nullcontext() if args.no_figures else figworker.started():
+    # The figures are drawn by two processes started now (each one group of them,
+    # side by side), while this one loads, simulates and writes the tables
+    # (lwrsim.viz.figworker).
+    with contextlib.nullcontext() if args.no_figures else figworker.started(workers=2):
         return _run_and_write(args)
 
 

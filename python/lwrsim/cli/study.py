@@ -21,7 +21,7 @@ def _cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
         # A second process for the figures, started now: it imports matplotlib and
-        # pandas while the runs run, then draws half the figures (lwrsim.viz.figworker).
+        # pandas while the runs run, then draws most of the figures (lwrsim.viz.figworker).
         with (
             figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext()
         ):

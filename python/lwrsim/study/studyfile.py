@@ -331,13 +331,15 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     if study.scenario["output"]["figures"]:
         data = study_figure_data(study, result)
         keys, dpi = study_figure_keys(data), study.scenario["output"]["dpi"]
-        # Half of the figures to the drawing process, if the command started one
-        # (lwrsim.viz.figworker), drawn there while this one draws the other half.
+        # Most of the figures to the drawing process, if the command started one
+        # (lwrsim.viz.figworker), drawn there while this one draws the rest: a
+        # figure or so fewer here, where matplotlib is imported first.
         worker = figworker.current() if len(keys) > 1 else None
+        share = keys[: min(len(keys) - 1, (len(keys) + 2) // 2)]
         theirs = (
-            keys[1::2]
+            share
             if worker is not None
-            and worker.submit_call("lwrsim.study.studyfile:write_study_figures", (data, keys[1::2], out, dpi))
+            and worker.submit_call("lwrsim.study.studyfile:write_study_figures", (data, share, out, dpi))
             else []
         )
         written += write_study_figures(data, [k for k in keys if k not in theirs], out, dpi)
@@ -448,6 +450,8 @@ def iter_study_figures(data: dict, keys: list[str]):
     """(file stem, figure) of study_figures for the settings `keys`, one at a time."""
     from matplotlib.figure import Figure
 
+    from ..viz.plots import PlainLogFormatter
+
     t = data["table"]
     ok = t[t["status"] == "ok"]
     varied = data["varied"]
@@ -489,6 +493,9 @@ def iter_study_figures(data: dict, keys: list[str]):
                     ax.set_xticks(range(len(cats)), cats)
             if (ok[fom] > 0).any():
                 ax.set_yscale("log")
+                # matplotlib's labels (10⁻³) in plain text: mathtext was most of the drawing time.
+                ax.yaxis.set_major_formatter(PlainLogFormatter())
+                ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
             ax.set_xlabel(key)
             ax.set_ylabel(fom.replace("_", " "))
             ax.grid(True, lw=0.3, alpha=0.6)

@@ -1,38 +1,41 @@
-"""A second process that draws a run's figures beside the main one.
+"""Processes that draw a run's figures beside the main one.
 
 Drawing the four figures of a run with matplotlib (importing it included) costs
 more than simulating the run and writing its files. The `lwrsim run` command
-starts this worker first thing, with the *spawn* method (a fresh interpreter:
-never a fork of a process that may hold native threads, e.g. the BLAS pool or a
-rayon pool after a study, which Python cannot see and a fork could deadlock). It
-imports matplotlib and lwrsim.viz.plots while the main process simulates; when the
-run's files are written (lwrsim.output.result), the figure data goes to the worker
-(plain arrays and strings: figure_data, made without importing matplotlib), which draws and writes the
-PNG files with the same code as in-process drawing (the same pixels) while the
-main process writes the CSV and the npz, and the run directory is moved into
-place once both are done. A worker that cannot start or dies falls back to
-drawing in the main process; an error while drawing (a figure over the size
-limit) is raised in the main process as if it had drawn.
+starts two workers first thing (a FigurePool; one on a machine of two cores),
+with the *spawn* method (a fresh interpreter: never a fork of a process that may
+hold native threads, e.g. the BLAS pool or a rayon pool after a study, which
+Python cannot see and a fork could deadlock). They import matplotlib and
+lwrsim.viz.plots while the main process simulates; when the run's files are
+written (lwrsim.output.result), the figure data goes to them (plain arrays and
+strings: figure_data, made without importing matplotlib), and each draws one of
+the two groups of figures (figure_groups) and writes their PNG files, with the
+same code as in-process drawing (the same pixels), while the main process writes
+the CSV and the npz; the run directory is moved into place once all are done. A
+worker that cannot start or dies falls back to drawing in the main process; an
+error while drawing (a figure over the size limit) is raised in the main process
+as if it had drawn.
 
 `lwrsim sweep` starts one the same way (importing pandas too while the runs
-run) and has it draw half of the study's figures while it draws the other half
+run) and has it draw most of the study's figures while it draws the rest
 (lwrsim.study.studyfile.write_study).
 
-    with figworker.started():   # in the CLI, before the run
-        result = run(...)        # write_files hands the figures to the worker
+    with figworker.started(workers=2):   # in the CLI, before the run
+        result = run(...)                # write_files hands the figures over
 """
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-_current: FigureWorker | None = None
+_current: FigureWorker | FigurePool | None = None
 
 
 class FigureWorker:
@@ -87,19 +90,83 @@ class FigureWorker:
         self._conn.close()
 
 
-def current() -> FigureWorker | None:
-    """The worker started by [`started`], if any and not yet used."""
+class FigurePool:
+    """Several drawing processes: the run figures' groups (figure_groups) drawn
+    side by side, one group to a process; any other call goes to the first."""
+
+    def __init__(self, count: int, preload: tuple[str, ...] = ()) -> None:
+        self.workers: list[FigureWorker] = []
+        try:
+            for _ in range(count):
+                self.workers.append(FigureWorker(preload))
+        except BaseException:
+            self.close(now=True)
+            raise
+        self._busy: list[FigureWorker] = []
+
+    def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
+        """Hands the groups of run figures to the processes; False if one is gone
+        (the caller then draws them all itself)."""
+        self._busy = []
+        ok = True
+        for i, group in enumerate(figure_groups(data)):
+            worker = self.workers[i % len(self.workers)]
+            if not worker.submit_call("lwrsim.viz.figworker:draw_run_figures", (str(out), data, dpi, group)):
+                ok = False
+                break
+            self._busy.append(worker)
+        if not ok:
+            self.wait()
+        return ok
+
+    def submit_call(self, target: str, args: tuple) -> bool:
+        self._busy = [self.workers[0]] if self.workers[0].submit_call(target, args) else []
+        return bool(self._busy)
+
+    def wait(self) -> bool:
+        """Waits for every process's job: True once all are done, False if one died;
+        the first drawing error re-raised once all have answered."""
+        done, error = True, None
+        for worker in self._busy:
+            try:
+                done = worker.wait() and done
+            except Exception as e:  # noqa: BLE001 - raised below, after the others have answered
+                error = error or e
+        self._busy = []
+        if error is not None:
+            raise error
+        return done
+
+    def close(self, now: bool = False) -> None:
+        for worker in self.workers:
+            worker.close(now)
+
+
+def current() -> FigureWorker | FigurePool | None:
+    """The worker (or pool) started by [`started`], if any and not yet used."""
     return _current
 
 
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 @contextlib.contextmanager
-def started(preload: tuple[str, ...] = ()) -> Iterator[FigureWorker | None]:
+def started(preload: tuple[str, ...] = (), workers: int = 1) -> Iterator[FigureWorker | FigurePool | None]:
     """Starts a worker for the block (None where a process cannot be started: the
     figures are then drawn in-process), which imports the modules `preload`
-    besides the drawing code while it waits; stopped on leaving the block."""
+    besides the drawing code while it waits; stopped on leaving the block.
+    `workers` > 1: a FigurePool, whose processes draw a run's figure groups side
+    by side, where each can have a core of its own beside this process's
+    (capped at the usable cores - 1: on two cores a second drawing process only
+    adds its start-up to the work, measured in benchmarks/bench_wait.py)."""
     global _current
+    count = max(1, min(workers, usable_cores() - 1))
     try:
-        worker: FigureWorker | None = FigureWorker(preload)
+        worker: FigureWorker | FigurePool | None = FigureWorker(preload) if count == 1 else FigurePool(count, preload)
     except (OSError, RuntimeError):
         worker = None
     _current = worker
@@ -151,12 +218,26 @@ def figure_data(result) -> dict[str, Any]:
     return data
 
 
-def draw_run_figures(out: str, data: dict[str, Any], dpi: int) -> None:
-    """The run figures of `data` (figure_data) as PNG files in `out`."""
+def figure_groups(data: dict[str, Any]) -> list[tuple[str, ...]]:
+    """The run figures of `data` (figure_data) in the groups they are drawn in,
+    each group from fresh figures (lwrsim.viz.plots.iter_figures draws a tracking
+    figure again within a group): two groups of about the same cost, which a
+    FigurePool's processes draw side by side. Drawn in-process, the groups come
+    one after the other: the same pixels."""
+    groups = [["positions", "velocities"], ["accelerations", "torques"]]
+    if "x_d" in data["arrays"]:
+        groups[0].append("path")
+        groups[1].append("cartesian")
+    return [tuple(g) for g in groups]
+
+
+def draw_run_figures(out: str, data: dict[str, Any], dpi: int, stems: tuple[str, ...] | None = None) -> None:
+    """The run figures of `data` (figure_data) as PNG files in `out`: all of
+    them, or the group `stems`."""
     from ..output.result import mark_warnings, write_figures
     from . import plots
 
-    write_figures(Path(out), mark_warnings(plots.iter_figures(data), data["warnings"]), dpi)
+    write_figures(Path(out), mark_warnings(plots.iter_figures(data, stems), data["warnings"]), dpi)
 
 
 def _serve(conn, preload: tuple[str, ...]) -> None:

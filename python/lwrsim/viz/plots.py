@@ -5,6 +5,7 @@ drawn from their min/max envelope per pixel column (what the pixels show)."""
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -12,10 +13,32 @@ import numpy as np
 # Figures are built with the object API (no pyplot state, no GUI backend needed):
 # they save to PNG anywhere and display as they are in a notebook.
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatterSciNotation
 
 REF_STYLE: dict[str, Any] = dict(color="0.35", lw=1.2, ls="--", label="reference")
 MEAS_STYLE: dict[str, Any] = dict(color="C0", lw=1.0, label="measured")
 ERR_STYLE: dict[str, Any] = dict(color="C3", lw=0.9)
+
+
+class PlainLogFormatter(LogFormatterSciNotation):
+    """The tick labels of a log axis as matplotlib's default writes them (10⁻³,
+    2×10⁻³), in plain text with Unicode superscripts instead of mathtext: the
+    same labels to the eye, without laying out mathtext for every label (most of
+    a log-scale figure's drawing time)."""
+
+    _MATH = re.compile(r"^\$\\mathdefault\{(.*)\}\$$")
+    _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)
+        m = self._MATH.match(label)
+        if m is None:
+            return label
+        body = m.group(1).replace("\\times", "×")
+        mantissa, hat, exponent = body.partition("^")
+        if hat:
+            mantissa += exponent.strip("{}").translate(self._SUPERSCRIPT)
+        return mantissa.replace("-", "\N{MINUS SIGN}")
 
 
 def _angle_units(revolute: bool) -> tuple[float, str]:
@@ -206,44 +229,61 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
     return fig
 
 
-def iter_figures(data: dict[str, Any]):
-    """(stem, figure) of the run figures of `data` (lwrsim.viz.figworker.figure_data) one at a time, for
-    saving each before the next is drawn: the three tracking figures are one
-    Figure drawn again with the next signal (made and laid out once)."""
+def iter_figures(data: dict[str, Any], stems: tuple[str, ...] | None = None):
+    """(stem, figure) of the run figures of `data` (lwrsim.viz.figworker.figure_data)
+    one at a time, for saving each before the next is drawn: every group of
+    lwrsim.viz.figworker.figure_groups, or only the figures `stems` (one group). Within a group the
+    tracking figures are one Figure drawn again with the next signal (made and
+    laid out once)."""
+    if stems is None:
+        from .figworker import figure_groups
+
+        for group in figure_groups(data):
+            yield from iter_figures(data, group)
+        return
     a = data["arrays"]
     rev, names, label = data["revolute"], data["names"], data["label"]
     t = a["t"]
-    fig = None
-    for stem, (ref, meas, quantity, derivative, title) in {
+    tracking_fig = None
+    tracking = {
         "positions": ("q_d", "q", "position", 0, "joint positions and tracking error"),
         "velocities": ("qd_d", "qd", "velocity", 1, "joint velocities and their error"),
         "accelerations": ("qdd_d", "qdd", "acceleration", 2, "joint accelerations"),
-    }.items():
-        scale = (180 / np.pi if rev.all() else 1.0) if derivative == 2 else 1e3
-        fig = tracking_figure(
-            t,
-            a[ref],
-            a[meas],
-            rev,
-            names,
-            quantity,
-            derivative,
-            error_scale=scale,
-            title=f"{label}: {title}",
-            reuse=fig,
-        )
-        yield stem, fig
-    yield (
-        "torques",
-        torque_figure(t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names, title=f"{label}: torques"),
-    )
-    if "x_d" in a:
-        t0 = data["cartesian_start"]
-        yield (
-            "cartesian",
-            cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"),
-        )
-        yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", arms=data["arms"])
+    }
+    for stem in stems:
+        if stem in tracking:
+            ref, meas, quantity, derivative, title = tracking[stem]
+            scale = (180 / np.pi if rev.all() else 1.0) if derivative == 2 else 1e3
+            tracking_fig = tracking_figure(
+                t,
+                a[ref],
+                a[meas],
+                rev,
+                names,
+                quantity,
+                derivative,
+                error_scale=scale,
+                title=f"{label}: {title}",
+                reuse=tracking_fig,
+            )
+            yield stem, tracking_fig
+        elif stem == "torques":
+            yield (
+                "torques",
+                torque_figure(
+                    t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names, title=f"{label}: torques"
+                ),
+            )
+        elif stem == "cartesian":
+            t0 = data["cartesian_start"]
+            yield (
+                "cartesian",
+                cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"),
+            )
+        elif stem == "path":
+            yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", arms=data["arms"])
+        else:
+            raise ValueError(f"no run figure named {stem!r}")
 
 
 def iter_run_figures(result):
