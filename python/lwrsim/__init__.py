@@ -15,13 +15,14 @@ not set, it sets MUJOCO_GL (and PYOPENGL_PLATFORM) to a headless OpenGL (EGL, or
 OSMesa), before anything imports MuJoCo, so that rendering works on a server.
 """
 
+import importlib as _importlib
 import warnings as _warnings
+from typing import TYPE_CHECKING as _TYPE_CHECKING
 from typing import Any as _Any
 
 from .viz.gl import choose_gl as _choose_gl
 
 _choose_gl()  # a headless OpenGL for MuJoCo where there is no display, before anything imports mujoco
-from . import blocks, study
 from ._core import (
     ConfigError,
     ControlError,
@@ -38,24 +39,53 @@ from ._core import (
     rotation_to_bryant,
 )
 from .errors import LwrsimError, MissingExtraError
-from .identification import ExtrapolationWarning, Identification, IdentificationError, Measurements, identify
-from .model import (
-    PARAM_NAMES,
-    PARAMS_PER_JOINT,
-    BaseParameters,
-    IgmReport,
-    InertiaCheck,
-    Robot,
-    RobotFileError,
-    UrdfError,
-    UrdfWarning,
-    builtin_robots,
-    reach,
-)
-from .output import Result, RunDirError, load_run
-from .runner import Comparison, RunPlan, compare, reference, run, run_plan
-from .scenario import Scenario, ScenarioError, builtin_scenarios
-from .study import Batch, BatchError, BatchInterrupted, batch
+
+# The rest is imported on first use (PEP 562): `import lwrsim` loads the core and
+# the error classes only, so a command, a figure process or a script that needs
+# one part does not pay for every other (the identification, the studies, URDF).
+_LAZY = {
+    ".identification": ("ExtrapolationWarning", "Identification", "IdentificationError", "Measurements", "identify"),
+    ".model": (
+        "PARAM_NAMES",
+        "PARAMS_PER_JOINT",
+        "BaseParameters",
+        "IgmReport",
+        "InertiaCheck",
+        "Robot",
+        "RobotFileError",
+        "UrdfError",
+        "UrdfWarning",
+        "builtin_robots",
+        "reach",
+    ),
+    ".output": ("Result", "RunDirError", "load_run"),
+    ".runner": ("Comparison", "RunPlan", "compare", "reference", "run", "run_plan"),
+    ".scenario": ("Scenario", "ScenarioError", "builtin_scenarios"),
+    ".study": ("Batch", "BatchError", "BatchInterrupted", "batch"),
+}
+_HOME = {name: module for module, names in _LAZY.items() for name in names}
+_SUBPACKAGES = ("blocks", "study")
+
+if _TYPE_CHECKING:
+    from . import blocks, study
+    from .identification import ExtrapolationWarning, Identification, IdentificationError, Measurements, identify
+    from .model import (
+        PARAM_NAMES,
+        PARAMS_PER_JOINT,
+        BaseParameters,
+        IgmReport,
+        InertiaCheck,
+        Robot,
+        RobotFileError,
+        UrdfError,
+        UrdfWarning,
+        builtin_robots,
+        reach,
+    )
+    from .output import Result, RunDirError, load_run
+    from .runner import Comparison, RunPlan, compare, reference, run, run_plan
+    from .scenario import Scenario, ScenarioError, builtin_scenarios
+    from .study import Batch, BatchError, BatchInterrupted, batch
 
 __all__ = [
     "__version__",
@@ -130,11 +160,21 @@ _MOVED = {
 
 
 def __getattr__(name: str) -> _Any:
+    if name in _HOME:
+        value = getattr(_importlib.import_module(_HOME[name], __name__), name)
+        globals()[name] = value  # looked up once
+        return value
+    if name in _SUBPACKAGES:
+        return _importlib.import_module(f".{name}", __name__)
     if name in _MOVED:
         new = _MOVED[name]
         _warnings.warn(
             f"lwrsim.{name} is deprecated and goes in the next release: use {new}", DeprecationWarning, stacklevel=2
         )
-        namespace = study if new.startswith("lwrsim.study.") else blocks
+        namespace = __getattr__("study") if new.startswith("lwrsim.study.") else __getattr__("blocks")
         return getattr(namespace, name)
     raise AttributeError(f"module 'lwrsim' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -60,6 +60,10 @@ class LimitError(ValueError):
     field: str
     """The setting at fault."""
 
+def write_csv(path: str, table: npt.NDArray[np.float64], header: bytes) -> None:
+    """The line `header` then the rows of `table` at path, as np.savetxt(fmt="%.10g",
+    delimiter=",", comments="") writes them."""
+
 def sample_count(duration: float, ts: float, columns: int = 1) -> int:
     """Samples at 0, ts, ..., floor(duration/ts) ts; LimitError when samples ×
     columns exceeds LIMITS["max_log_values"]."""

@@ -12,6 +12,7 @@ mod batch;
 mod cartesian;
 mod controllers;
 mod convert;
+mod csv;
 mod errors;
 mod limits;
 mod loads;
@@ -600,6 +601,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     loads::register(m)?;
     model::register(m)?;
     limits::register(m)?;
+    csv::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;

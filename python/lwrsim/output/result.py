@@ -94,15 +94,9 @@ def versions() -> dict[str, str]:
 
 def write_csv(path, table: np.ndarray, header: str) -> None:
     """The bytes of np.savetxt(path, table, fmt="%.10g", delimiter=",",
-    header=header, comments=""), a quarter faster: the rows go to Python floats
-    at once (tolist) and a block of rows is formatted by a single %."""
-    row = ",".join(["%.10g"] * table.shape[1]) + "\n"
-    block = 512
-    with open(path, "w", encoding="latin-1", newline="\n") as f:  # as savetxt writes
-        f.write(header + "\n")
-        for start in range(0, len(table), block):
-            chunk = table[start : start + block]
-            f.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
+    header=header, comments=""), formatted by the core's binding (several times
+    faster than a % per number; tests/test_csv_writer.py checks the bytes)."""
+    _core.write_csv(str(path), np.ascontiguousarray(table, dtype=np.float64), header.encode("utf-8"))
 
 
 def _column_extremes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
