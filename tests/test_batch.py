@@ -362,3 +362,24 @@ def test_cartesian_rows_and_results_equal_single_runs():
     assert_row_is_run(b.table.iloc[0], r.summary, r.robot)
     assert b.result(0).summary["cartesian"] == r.summary["cartesian"]
     np.testing.assert_array_equal(b.result(0).arrays["x_err"], r.arrays["x_err"])
+
+
+def test_a_variation_under_an_old_setting_name_runs_under_the_new_one():
+    """The old name warns once (not once per run) and the table's column, like a
+    scenario file, carries the new name; the numbers are those of the new name."""
+    import warnings
+
+    variations = [{"reference.kv_deg_s": v, "timing.duration": 0.2} for v in (40.0, 50.0, 60.0)]
+    with pytest.warns(FutureWarning, match=r"'reference\.kv_deg_s' is now 'reference\.qd_max_deg_s'") as caught:
+        old = lwrsim.batch("joint", variations, plant="analytic")
+    assert sum("kv_deg_s" in str(w.message) for w in caught) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        new = lwrsim.batch(
+            "joint",
+            [{"reference.qd_max_deg_s": v, "timing.duration": 0.2} for v in (40.0, 50.0, 60.0)],
+            plant="analytic",
+        )
+    assert "reference.qd_max_deg_s" in old.table.columns and "reference.kv_deg_s" not in old.table.columns
+    numbers = ["max_position_error", "worst_rms_position_error"]
+    assert old.table[numbers].equals(new.table[numbers])

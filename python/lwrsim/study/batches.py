@@ -36,6 +36,7 @@ from .. import _core
 from ..errors import UsageError
 from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT
 from ..scenario import Scenario, ScenarioError
+from ..scenario.vocabulary import rename_setting
 from .variations import MAX_RUNS, PARAM_PREFIXES, BatchError, _key, _plain
 
 # Runs per Ray task: large enough that a task's overhead is small next to its runs.
@@ -315,6 +316,7 @@ def batch(
         raise BatchError("variations: no runs (an empty list)")
     if len(variations) > MAX_RUNS:
         raise BatchError(f"variations: {len(variations)} runs is more than the limit of {MAX_RUNS} runs per study")
+    variations = _new_names(variations)
     base = apply_overrides(as_scenario(scenario), plant, None)
     if policy is not None:
         if not callable(policy):
@@ -368,6 +370,20 @@ def batch(
     if out.interrupted:
         raise BatchInterrupted(out)
     return out
+
+
+def _new_names(variations: list) -> list:
+    """The variations with settings under their old names (lwrsim.scenario.vocabulary)
+    moved to the new ones, each old name warned about once: the table's columns,
+    a run rerun from its directory and a scenario file then use the same names."""
+    keys = {k for v in variations if isinstance(v, dict) for k in v if isinstance(k, str)}
+    renamed = {k: new for k in sorted(keys) if (new := rename_setting(k, "variations")) != [k]}
+    if not renamed:
+        return variations
+    return [
+        {n: value for k, value in v.items() for n in renamed.get(k, [k])} if isinstance(v, dict) else v
+        for v in variations
+    ]
 
 
 def resolve(base: Scenario, variations: list[dict], controller=None, controller_factory=None) -> list:
