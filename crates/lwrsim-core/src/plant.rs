@@ -17,7 +17,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::dynamics::{self, Data, Side};
+use crate::dynamics::{self, Data, LastInputs, Side};
 use crate::error::{Error, Result};
 use crate::load::ExternalLoad;
 use crate::names::Named;
@@ -91,6 +91,9 @@ const MAX_SWEEPS: usize = 500;
 pub struct AnalyticPlant {
     robot: Robot,
     data: Data,
+    /// (q, q̇) of the bias_and_inertia whose C q̇ + G and A data.tau and data.a hold
+    /// (forgotten when anything else uses data): an arm at rest skips the pass.
+    bias_at: LastInputs,
     integrator: Integrator,
     substeps: usize,
     eps: f64,
@@ -144,6 +147,7 @@ impl AnalyticPlant {
         let mut plant = AnalyticPlant {
             robot,
             data,
+            bias_at: LastInputs::default(),
             integrator,
             substeps,
             eps: friction_epsilon,
@@ -225,6 +229,7 @@ impl AnalyticPlant {
     pub fn friction_stiffness(&mut self, q: &[f64]) -> Result<f64> {
         check_vector("q", q, self.n)?;
         let n = self.n;
+        self.bias_at.forget();
         let a = dynamics::inertia(&self.robot, &mut self.data, q).clone();
         let l = a
             .cholesky()
@@ -246,6 +251,15 @@ impl AnalyticPlant {
         // Beyond MAX_SUBSTEPS the answer is "more than allowed": report the limit + 1.
         let cap = crate::limits::MAX_SUBSTEPS + 1;
         Ok(crate::limits::to_count("plant.substeps", x, crate::limits::Rounding::Ceil, cap).unwrap_or(cap).max(1))
+    }
+
+    /// C(q, q̇) q̇ + G(q) into data.tau and A(q) into data.a, unless they already
+    /// hold those of this very (q, q̇) (bit for bit: the same outputs).
+    #[inline]
+    fn bias_and_inertia(&mut self, q: &[f64], v: &[f64]) {
+        if !self.bias_at.repeat(&[q, v]) {
+            dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
+        }
     }
 
     /// Solves work · x = rhs by Cholesky, factoring work in place (see
@@ -371,7 +385,7 @@ impl AnalyticPlant {
             vm[i] = v[i] + 0.5 * h * self.meas.qdd[i];
         }
         // C q̇ + G and A(q) from one set of link transforms.
-        dynamics::bias_and_inertia(&self.robot, &mut self.data, q, &vm);
+        self.bias_and_inertia(q, &vm);
         self.k[0] = vm;
         for i in 0..n {
             let p = &self.robot.joints()[i].params;
@@ -473,7 +487,7 @@ impl AnalyticPlant {
 
     /// q̈ = A⁻¹(τ - offm - C q̇ - G - Fv q̇ - Fc tanh(q̇/ε)) into out.
     fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<()> {
-        dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
+        self.bias_and_inertia(q, v);
         for i in 0..self.n {
             let p = &self.robot.joints()[i].params;
             self.rhs[i] =
@@ -642,6 +656,7 @@ impl Plant for AnalyticPlant {
         self.meas.q.copy_from_slice(q0);
         self.meas.qd.copy_from_slice(qd0);
         self.meas.qdd.iter_mut().for_each(|x| *x = 0.0);
+        self.bias_at.forget();
         let tau = dynamics::h(&self.robot, &mut self.data, q0, qd0, Side::Link, None);
         self.meas.tau_s.copy_from_slice(tau);
         self.time = 0.0;

@@ -243,3 +243,55 @@ fn time_stepping_friction_satisfies_the_coulomb_law_with_coupled_inertia() {
     eprintln!("coupled friction step: {v1:?}");
     assert!(stuck >= 3 && moving >= 3, "stuck {stuck}, moving {moving}: {v1:?}");
 }
+
+/// An arm at rest repeats the same bias and inertia pass, which the plant skips
+/// (its inputs are bit for bit the last ones): the skip must change nothing, also
+/// when the plant's workspace was used in between for something else
+/// (`friction_stiffness` at another configuration, `reset`).
+#[test]
+fn a_plant_at_rest_gives_the_same_bits_after_its_workspace_was_used_elsewhere() {
+    // Sensor offsets offl ≠ 0: reset's link-side IDM then differs from C q̇ + G.
+    let mut chi = common::lwr4().parameters();
+    for j in 0..7 {
+        chi[17 * j + 16] = 0.1 * (j as f64 + 1.0);
+    }
+    let robot = common::lwr4().with_parameters(&chi).unwrap();
+    let mut data = Data::new(&robot);
+    let q0 = [0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1];
+    let g = dynamics::h(&robot, &mut data, &q0, &[0.0; 7], Side::Motor, None).to_vec();
+    let fc: Vec<f64> = robot.joints().iter().map(|j| j.params.fcm + j.params.fcl).collect();
+    // Held by friction for the first phase; then joint 4 pushed past Fc, released.
+    let hold: Vec<f64> = (0..7).map(|j| g[j] + 0.5 * fc[j]).collect();
+    let mut push = hold.clone();
+    push[3] += 1.2 * fc[3];
+    let mut a = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
+    let mut b = AnalyticPlant::new(robot.clone(), Integrator::TimeStepping, 1, 1e-3).unwrap();
+    for p in [&mut a, &mut b] {
+        p.reset(&q0, &[0.0; 7]).unwrap();
+    }
+    let run = |p: &mut AnalyticPlant, tau: &[f64], steps: usize| {
+        for _ in 0..steps {
+            p.step(tau, 1e-3).unwrap();
+        }
+        p.measurement().clone()
+    };
+    assert_eq!(run(&mut a, &hold, 20), run(&mut b, &hold, 20));
+    // a's workspace now holds A at another configuration.
+    a.friction_stiffness(&[0.0; 7]).unwrap();
+    let (ma, mb) = (run(&mut a, &hold, 20), run(&mut b, &hold, 20));
+    assert_eq!(ma, mb);
+    assert_eq!(ma.q, q0.to_vec(), "held by friction");
+    let (ma, mb) = (run(&mut a, &push, 50), run(&mut b, &push, 50));
+    assert_eq!(ma, mb);
+    assert!(ma.qd[3] > 0.0, "joint 4 slides");
+    // reset evaluates the link-side IDM in the same workspace.
+    for p in [&mut a, &mut b] {
+        p.reset(&q0, &[0.0; 7]).unwrap();
+    }
+    assert_eq!(run(&mut a, &hold, 20), run(&mut b, &hold, 20));
+    // The same against a plant that never held still before (fresh, one step).
+    let mut c = AnalyticPlant::new(robot, Integrator::TimeStepping, 1, 1e-3).unwrap();
+    c.reset(&q0, &[0.0; 7]).unwrap();
+    b.reset(&q0, &[0.0; 7]).unwrap();
+    assert_eq!(run(&mut b, &hold, 1), run(&mut c, &hold, 1));
+}

@@ -184,6 +184,56 @@ impl MdhRot {
     }
 }
 
+/// The inputs of a caller's last evaluation, kept as bits: an evaluation whose
+/// inputs are bit for bit the last one's gives bit for bit the same outputs (every
+/// function here is deterministic), so its caller may reuse what the last one wrote.
+/// An arm held at rest (every sample the same q, q̇ = 0) evaluates the same model
+/// over and over.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LastInputs {
+    bits: Vec<u64>,
+    valid: bool,
+}
+
+impl LastInputs {
+    /// Whether `parts` are bit for bit those of the last call (false on the first
+    /// call and after [`LastInputs::forget`]); they become the last call's.
+    #[inline]
+    pub(crate) fn repeat(&mut self, parts: &[&[f64]]) -> bool {
+        let mut same = self.valid;
+        let mut k = 0;
+        for part in parts {
+            for &x in *part {
+                let b = x.to_bits();
+                match self.bits.get_mut(k) {
+                    Some(old) => {
+                        same &= *old == b;
+                        *old = b;
+                    }
+                    None => {
+                        self.bits.push(b);
+                        same = false;
+                    }
+                }
+                k += 1;
+            }
+        }
+        if k != self.bits.len() {
+            self.bits.truncate(k);
+            same = false;
+        }
+        self.valid = true;
+        same
+    }
+
+    /// The outputs no longer match the last inputs (the workspace was used for
+    /// something else): the next call evaluates.
+    #[inline]
+    pub(crate) fn forget(&mut self) {
+        self.valid = false;
+    }
+}
+
 /// Workspace for one robot: link transforms, velocities, accelerations, forces,
 /// and the outputs of the last call.
 #[derive(Clone, Debug)]
