@@ -4,7 +4,7 @@
 //! A controller is called once per period Ts by the closed loop ([`crate::sim`]),
 //! which tells it Ts through [`Controller::set_period`] before [`Controller::reset`].
 
-use crate::dynamics::{self, Data, Side};
+use crate::dynamics::{self, Data, LastInputs, Side};
 use crate::error::{Error, Result};
 use crate::names::Named;
 use crate::plant::Measurement;
@@ -240,6 +240,9 @@ fn friction(robot: &Robot, j: usize, v: f64) -> f64 {
 pub struct ComputedTorque {
     model: Robot,
     data: Data,
+    /// (q, q̇, w) of the IDM whose torques data.tau holds: an arm held at rest on
+    /// a constant reference repeats them, and skips the IDM.
+    idm_at: LastInputs,
     kp: Vec<f64>,
     kv: Vec<f64>,
     friction: FrictionCompensation,
@@ -252,7 +255,15 @@ impl ComputedTorque {
         check_gains("kp", kp, n, false)?;
         check_gains("kv", kv, n, false)?;
         let data = Data::new(&model);
-        Ok(ComputedTorque { model, data, kp: kp.to_vec(), kv: kv.to_vec(), friction, w: vec![0.0; n] })
+        Ok(ComputedTorque {
+            model,
+            data,
+            idm_at: LastInputs::default(),
+            kp: kp.to_vec(),
+            kv: kv.to_vec(),
+            friction,
+            w: vec![0.0; n],
+        })
     }
 
     /// Kp = ω², Kv = 2ζω per joint (error dynamics ë + Kv ė + Kp e = 0).
@@ -294,7 +305,11 @@ impl Controller for ComputedTorque {
         for j in 0..n {
             self.w[j] = qdd_d[j] + self.kv[j] * (qd_d[j] - m.qd[j]) + self.kp[j] * (q_d[j] - m.q[j]);
         }
-        tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, &m.q, &m.qd, &self.w, Side::Motor, None));
+        if self.idm_at.repeat(&[&m.q, &m.qd, &self.w]) {
+            tau.copy_from_slice(&self.data.tau);
+        } else {
+            tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, &m.q, &m.qd, &self.w, Side::Motor, None));
+        }
         match self.friction {
             FrictionCompensation::Model => {}
             FrictionCompensation::Desired => {

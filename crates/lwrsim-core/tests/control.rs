@@ -203,3 +203,32 @@ fn bad_gains_are_refused() {
     assert!(Pid::new(&[1.0], &[1.0], &[1.0], 0.0, None, None).unwrap_err().to_string().contains("fc"));
     assert!(FrictionCompensation::parse("sign").unwrap_err().to_string().contains("\"model\""));
 }
+
+/// Computed torque skips its IDM when (q, q̇, w) are bit for bit the last call's
+/// (an arm held at rest on a constant reference): every command equals that of a
+/// fresh controller given the same inputs, repeated or not.
+#[test]
+fn computed_torque_repeats_give_the_fresh_command() {
+    let robot = common::lwr4();
+    let make = || ComputedTorque::new(robot.clone(), &[100.0; 7], &[20.0; 7], FrictionCompensation::Desired).unwrap();
+    let meas = |q: [f64; 7], qd: [f64; 7]| Measurement {
+        q: q.to_vec(),
+        qd: qd.to_vec(),
+        qdd: vec![0.0; 7],
+        tau_s: vec![0.0; 7],
+    };
+    let at_rest = meas([0.2, 0.7, -0.3, -1.0, 0.4, 0.6, 0.1], [0.0; 7]);
+    let moving = meas([0.1, 0.6, -0.2, -0.9, 0.3, 0.5, 0.0], [0.3, -0.2, 0.1, 0.4, -0.5, 0.2, 0.1]);
+    let q_d = [0.25, 0.65, -0.3, -1.0, 0.4, 0.6, 0.1];
+    let fresh = |m: &Measurement| {
+        let mut tau = vec![0.0; 7];
+        make().command(&q_d, &[0.0; 7], &[0.0; 7], m, &mut tau);
+        tau
+    };
+    let mut c = make();
+    let mut tau = vec![0.0; 7];
+    for m in [&at_rest, &at_rest, &at_rest, &moving, &moving, &at_rest, &moving] {
+        c.command(&q_d, &[0.0; 7], &[0.0; 7], m, &mut tau);
+        assert_eq!(tau, fresh(m));
+    }
+}
