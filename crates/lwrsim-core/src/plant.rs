@@ -101,9 +101,10 @@ pub struct AnalyticPlant {
     q: Vec<f64>,
     v: Vec<f64>,
     meas: Measurement,
-    // Per joint: total (motor + link) viscous and Coulomb friction.
+    // Per joint: total (motor + link) viscous and Coulomb friction, the motor offset.
     fv: Vec<f64>,
     fc: Vec<f64>,
+    offm: Vec<f64>,
     // Workspace (no allocation per step). m: the step's matrix A + h/2 diag(Fv);
     // work: the matrix being factored; p, rhs, x: right-hand sides and solution;
     // s: Coulomb share per joint; stuck: joints held at rest in the current solve.
@@ -142,6 +143,7 @@ impl AnalyticPlant {
         let n = robot.dof();
         let fv = robot.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
         let fc = robot.joints().iter().map(|j| j.params.fcm + j.params.fcl).collect();
+        let offm = robot.joints().iter().map(|j| j.params.offm).collect();
         let data = Data::new(&robot);
         let z = || vec![0.0; n];
         let mut plant = AnalyticPlant {
@@ -157,6 +159,7 @@ impl AnalyticPlant {
             meas: Measurement::zeros(n),
             fv,
             fc,
+            offm,
             m: DMatrix::zeros(n, n),
             work: DMatrix::zeros(n, n),
             p: z(),
@@ -308,9 +311,7 @@ impl AnalyticPlant {
     /// Row i of M times y.
     #[inline(always)]
     fn m_row_dot(&self, i: usize, y: &[f64]) -> f64 {
-        // M is symmetric: row i is column i, contiguous in column-major storage.
-        let col = &self.m.as_slice()[i * self.n..(i + 1) * self.n];
-        col.iter().zip(y).map(|(a, b)| a * b).sum()
+        row_dot(self.m.as_slice(), self.n, i, y)
     }
 
     /// Minimises ½ xᵀMx - pᵀx + h Σ Fc_i |x_i| by coordinate descent (projected
@@ -353,53 +354,55 @@ impl AnalyticPlant {
     /// rest that stays at rest keeps q exactly.
     fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
-        let (mut q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
-        let mut qm = std::mem::take(&mut self.vs);
-        for i in 0..n {
-            qm[i] = q[i] + 0.5 * h * v[i];
-        }
-        let r = self.time_step_velocity(&qm, &v, tau, h);
-        if r.is_ok() {
+        {
+            // Drift: q_m = q + h/2 q̇ into vs; the midpoint velocity q̇ + h/2 q̈ (q̈ of
+            // the last step, for the Coriolis and centrifugal terms) into k[0].
+            let (q, v, qdd) = (&self.q[..n], &self.v[..n], &self.meas.qdd[..n]);
+            let (qm, vm) = (&mut self.vs[..n], &mut self.k[0][..n]);
             for i in 0..n {
-                self.meas.qdd[i] = (self.x[i] - v[i]) / h;
-                q[i] = qm[i] + 0.5 * h * self.x[i];
+                qm[i] = q[i] + 0.5 * h * v[i];
+                vm[i] = v[i] + 0.5 * h * qdd[i];
             }
         }
-        (self.q, self.vs) = (q, qm);
-        self.v = v;
-        r?;
-        self.v.copy_from_slice(&self.x);
+        self.time_step_velocity(tau, h)?;
+        // Kick done (q̇⁺ in x); drift: q⁺ = q_m + h/2 q̇⁺.
+        let (x, qm) = (&self.x[..n], &self.vs[..n]);
+        let (v, q, qdd) = (&mut self.v[..n], &mut self.q[..n], &mut self.meas.qdd[..n]);
+        for i in 0..n {
+            qdd[i] = (x[i] - v[i]) / h;
+            q[i] = qm[i] + 0.5 * h * x[i];
+            v[i] = x[i];
+        }
         Ok(())
     }
 
-    /// q̇⁺ into x and the Coulomb share s_i = (friction used)/Fc_i into s.
+    /// q̇⁺ into x and the Coulomb share s_i = (friction used)/Fc_i into s, from the
+    /// state q̇ (v), the midpoint configuration q_m (vs) and velocity (k[0]).
     // Per-joint loops over parallel arrays (v, p, fc, fv, stuck, s, x, rhs) and matrix rows: an index reads
     // clearer than a zip.
     #[allow(clippy::needless_range_loop)]
-    fn time_step_velocity(&mut self, q: &[f64], v: &[f64], tau: &[f64], h: f64) -> Result<()> {
+    fn time_step_velocity(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
-        // Coriolis and centrifugal terms at the midpoint velocity, predicted from the
-        // last step's acceleration (keeps the scheme second order).
-        let mut vm = std::mem::take(&mut self.k[0]);
-        for i in 0..n {
-            vm[i] = v[i] + 0.5 * h * self.meas.qdd[i];
-        }
+        let tau = &tau[..n];
         // C q̇ + G and A(q) from one set of link transforms.
-        self.bias_and_inertia(q, &vm);
-        self.k[0] = vm;
-        for i in 0..n {
-            let p = &self.robot.joints()[i].params;
-            // h b, kept in p until the solves need it.
-            self.p[i] = h * (tau[i] - p.offm - self.data.tau[i] - self.fv[i] * v[i]);
+        if !self.bias_at.repeat(&[&self.vs, &self.k[0]]) {
+            dynamics::bias_and_inertia(&self.robot, &mut self.data, &self.vs, &self.k[0]);
         }
-        // Guess: moving joints keep their direction, joints at rest stay at rest
-        // (Δq̇ = 0 for them). Solve for Δq̇ = q̇⁺ - q̇ and check the guess.
+        // h b, kept in p until the solves need it. Guess: moving joints keep their
+        // direction, joints at rest stay at rest (Δq̇ = 0 for them). Solve for
+        // Δq̇ = q̇⁺ - q̇ and check the guess.
         let mut stuck_count = 0;
-        for i in 0..n {
-            self.stuck[i] = self.fc[i] > 0.0 && v[i] == 0.0;
-            stuck_count += self.stuck[i] as usize;
-            self.s[i] = dynamics::sign(v[i]);
-            self.rhs[i] = self.p[i] - h * self.fc[i] * self.s[i];
+        {
+            let (v, offm, bias, fv, fc) =
+                (&self.v[..n], &self.offm[..n], &self.data.tau[..n], &self.fv[..n], &self.fc[..n]);
+            let (p, stuck, s, rhs) = (&mut self.p[..n], &mut self.stuck[..n], &mut self.s[..n], &mut self.rhs[..n]);
+            for i in 0..n {
+                p[i] = h * (tau[i] - offm[i] - bias[i] - fv[i] * v[i]);
+                stuck[i] = fc[i] > 0.0 && v[i] == 0.0;
+                stuck_count += stuck[i] as usize;
+                s[i] = dynamics::sign(v[i]);
+                rhs[i] = p[i] - h * fc[i] * s[i];
+            }
         }
         // M = A + h/2 diag(Fv); with no joint at rest it is factored as it is
         // (the usual step), M itself only kept for the masked and friction solves.
@@ -409,35 +412,43 @@ impl AnalyticPlant {
         let all_stuck = stuck_count == n;
         let m_ready = stuck_count > 0 && !all_stuck;
         if all_stuck {
-            self.x.iter_mut().for_each(|x| *x = 0.0);
+            self.x[..n].fill(0.0);
         } else if m_ready {
             self.fill_m(h);
             self.solve_masked()?;
         } else {
-            self.work.as_mut_slice().copy_from_slice(self.data.a.as_slice());
+            let work = self.work.as_mut_slice();
+            work.copy_from_slice(self.data.a.as_slice());
+            let fv = &self.fv[..n];
             for i in 0..n {
-                self.work[(i, i)] += 0.5 * h * self.fv[i];
+                work[i * n + i] += 0.5 * h * fv[i];
             }
             self.solve_work()?;
         }
         let mut ok = true;
-        for i in 0..n {
-            if self.stuck[i] {
-                // With every joint held, Δq̇ = 0 and M Δq̇ is exactly 0 (M is not formed).
-                let need = if all_stuck { self.p[i] } else { self.p[i] - self.m_row_dot(i, &self.x) };
-                if need.abs() > h * self.fc[i] {
+        {
+            let (v, x, p, fc, stuck, m) =
+                (&self.v[..n], &self.x[..n], &self.p[..n], &self.fc[..n], &self.stuck[..n], self.m.as_slice());
+            let s = &mut self.s[..n];
+            for i in 0..n {
+                if stuck[i] {
+                    // With every joint held, Δq̇ = 0 and M Δq̇ is exactly 0 (M is not formed).
+                    let need = if all_stuck { p[i] } else { p[i] - row_dot(m, n, i, x) };
+                    if need.abs() > h * fc[i] {
+                        ok = false;
+                        break;
+                    }
+                    s[i] = need / (h * fc[i]);
+                } else if fc[i] > 0.0 && (v[i] + x[i]) * s[i] <= 0.0 {
                     ok = false;
                     break;
                 }
-                self.s[i] = need / (h * self.fc[i]);
-            } else if self.fc[i] > 0.0 && (v[i] + self.x[i]) * self.s[i] <= 0.0 {
-                ok = false;
-                break;
             }
         }
         if ok {
+            let (x, v) = (&mut self.x[..n], &self.v[..n]);
             for i in 0..n {
-                self.x[i] += v[i];
+                x[i] += v[i];
             }
             return Ok(());
         }
@@ -447,10 +458,10 @@ impl AnalyticPlant {
             self.fill_m(h);
         }
         for i in 0..n {
-            self.rhs[i] = self.m_row_dot(i, v) + self.p[i];
+            self.rhs[i] = self.m_row_dot(i, &self.v) + self.p[i];
         }
         self.p.copy_from_slice(&self.rhs);
-        self.x.copy_from_slice(v);
+        self.x.copy_from_slice(&self.v);
         self.coordinate_descent(h);
         self.qs.copy_from_slice(&self.x);
         for i in 0..n {
@@ -536,19 +547,30 @@ impl AnalyticPlant {
 
     /// Fills q, q̇ and τ_s of the measurement (q̈ already set).
     fn finish_measurement(&mut self, tau: &[f64]) {
-        self.meas.q.copy_from_slice(&self.q);
-        self.meas.qd.copy_from_slice(&self.v);
-        for (i, joint) in self.robot.joints().iter().enumerate() {
-            let p = &joint.params;
+        let n = self.n;
+        let (tau, q, v, s, joints) = (&tau[..n], &self.q[..n], &self.v[..n], &self.s[..n], &self.robot.joints()[..n]);
+        let meas = &mut self.meas;
+        let (mq, mqd, qdd, tau_s) = (&mut meas.q[..n], &mut meas.qd[..n], &meas.qdd[..n], &mut meas.tau_s[..n]);
+        for i in 0..n {
+            mq[i] = q[i];
+            mqd[i] = v[i];
+            let p = &joints[i].params;
             let coulomb = match self.integrator {
-                Integrator::TimeStepping => self.s[i],
-                Integrator::Rk4 => (self.v[i] / self.eps).tanh(),
+                Integrator::TimeStepping => s[i],
+                Integrator::Rk4 => (v[i] / self.eps).tanh(),
             };
             let tau_m = tau[i] - p.offm;
-            self.meas.tau_s[i] =
-                sensor_torque(tau_m, p.ia, self.meas.qdd[i], p.fvm, self.v[i], p.fcm * coulomb, p.offl);
+            tau_s[i] = sensor_torque(tau_m, p.ia, qdd[i], p.fvm, v[i], p.fcm * coulomb, p.offl);
         }
     }
+}
+
+/// Row i of the symmetric n × n matrix m (column-major buffer) times y.
+#[inline(always)]
+fn row_dot(m: &[f64], n: usize, i: usize, y: &[f64]) -> f64 {
+    // Row i is column i, contiguous in column-major storage.
+    let col = &m[i * n..(i + 1) * n];
+    col.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
 /// Solves A x = rhs for a symmetric positive definite A (N × N, its buffer
