@@ -200,27 +200,22 @@ impl LastInputs {
     /// call and after [`LastInputs::forget`]); they become the last call's.
     #[inline]
     pub(crate) fn repeat(&mut self, parts: &[&[f64]]) -> bool {
-        let mut same = self.valid;
-        let mut k = 0;
-        for part in parts {
-            for &x in *part {
-                let b = x.to_bits();
-                match self.bits.get_mut(k) {
-                    Some(old) => {
-                        same &= *old == b;
-                        *old = b;
-                    }
-                    None => {
-                        self.bits.push(b);
-                        same = false;
-                    }
-                }
-                k += 1;
-            }
+        let len = parts.iter().map(|p| p.len()).sum();
+        if self.bits.len() != len {
+            self.bits.clear();
+            self.bits.resize(len, 0);
+            self.valid = false;
         }
-        if k != self.bits.len() {
-            self.bits.truncate(k);
-            same = false;
+        // Compared part by part until one differs; from there on only written.
+        let mut same = self.valid;
+        let mut rest = &mut self.bits[..];
+        for part in parts {
+            let (old, tail) = rest.split_at_mut(part.len());
+            same = same && old.iter().zip(*part).all(|(o, x)| *o == x.to_bits());
+            if !same {
+                old.iter_mut().zip(*part).for_each(|(o, x)| *o = x.to_bits());
+            }
+            rest = tail;
         }
         self.valid = true;
         same
@@ -408,5 +403,26 @@ pub(crate) fn with_zeros<R>(n: usize, f: impl FnOnce(&[f64]) -> R) -> R {
         f(&[0.0; 16][..n])
     } else {
         f(&vec![0.0; n])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LastInputs;
+
+    #[test]
+    fn last_inputs_repeat_only_on_the_same_bits() {
+        let mut last = LastInputs::default();
+        let (a, b) = ([1.0, 2.0], [3.0]);
+        assert!(!last.repeat(&[&a, &b]), "first call");
+        assert!(last.repeat(&[&a, &b]));
+        assert!(!last.repeat(&[&a, &[3.5]]), "a later part differs");
+        assert!(!last.repeat(&[&a, &b]), "the one before is no longer the last");
+        assert!(last.repeat(&[&a, &b]));
+        assert!(!last.repeat(&[&a]), "fewer inputs");
+        assert!(!last.repeat(&[&[0.0]]) && !last.repeat(&[&[-0.0]]), "0 and -0 are different bits");
+        assert!(!last.repeat(&[&[f64::NAN]]) && last.repeat(&[&[f64::NAN]]), "the same NaN repeats");
+        last.forget();
+        assert!(!last.repeat(&[&[f64::NAN]]), "forgotten");
     }
 }
