@@ -226,11 +226,11 @@ pub fn gains_from_omega(omega: &[f64], zeta: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (kp, kv)
 }
 
-/// Friction torque of joint j at velocity v (motor + link, viscous + Coulomb).
+/// Friction torque at velocity v (motor + link, viscous + Coulomb) of a joint with
+/// fv = Fvm + Fvl and fc = Fcm + Fcl.
 #[inline(always)]
-fn friction(robot: &Robot, j: usize, v: f64) -> f64 {
-    let p = &robot.joints()[j].params;
-    (p.fvm + p.fvl) * v + (p.fcm + p.fcl) * dynamics::sign(v)
+fn friction(fv: f64, fc: f64, v: f64) -> f64 {
+    fv * v + fc * dynamics::sign(v)
 }
 
 /// Computed torque (docs/model.md §16): w = q̈_d + Kv (q̇_d - q̇) + Kp (q_d - q),
@@ -246,6 +246,9 @@ pub struct ComputedTorque {
     kp: Vec<f64>,
     kv: Vec<f64>,
     friction: FrictionCompensation,
+    /// The model's Fvm + Fvl and Fcm + Fcl per joint.
+    fv: Vec<f64>,
+    fc: Vec<f64>,
     w: Vec<f64>,
 }
 
@@ -255,6 +258,8 @@ impl ComputedTorque {
         check_gains("kp", kp, n, false)?;
         check_gains("kv", kv, n, false)?;
         let data = Data::new(&model);
+        let fv = model.joints().iter().map(|j| j.params.fvm + j.params.fvl).collect();
+        let fc = model.joints().iter().map(|j| j.params.fcm + j.params.fcl).collect();
         Ok(ComputedTorque {
             model,
             data,
@@ -262,6 +267,8 @@ impl ComputedTorque {
             kp: kp.to_vec(),
             kv: kv.to_vec(),
             friction,
+            fv,
+            fc,
             w: vec![0.0; n],
         })
     }
@@ -300,26 +307,30 @@ impl Controller for ComputedTorque {
         Some(self.kp.len())
     }
 
+    // Per-joint loops over parallel slices: an index reads clearer than a zip.
+    #[allow(clippy::needless_range_loop)]
     fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
         let n = self.kp.len();
+        let (q_d, qd_d, qdd_d, q, qd, tau) = (&q_d[..n], &qd_d[..n], &qdd_d[..n], &m.q[..n], &m.qd[..n], &mut tau[..n]);
+        let (kp, kv, fv, fc, w) = (&self.kp[..n], &self.kv[..n], &self.fv[..n], &self.fc[..n], &mut self.w[..n]);
         for j in 0..n {
-            self.w[j] = qdd_d[j] + self.kv[j] * (qd_d[j] - m.qd[j]) + self.kp[j] * (q_d[j] - m.q[j]);
+            w[j] = qdd_d[j] + kv[j] * (qd_d[j] - qd[j]) + kp[j] * (q_d[j] - q[j]);
         }
-        if self.idm_at.repeat(&[&m.q, &m.qd, &self.w]) {
-            tau.copy_from_slice(&self.data.tau);
+        if self.idm_at.repeat(&[q, qd, w]) {
+            tau.copy_from_slice(&self.data.tau[..n]);
         } else {
-            tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, &m.q, &m.qd, &self.w, Side::Motor, None));
+            tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, q, qd, w, Side::Motor, None));
         }
         match self.friction {
             FrictionCompensation::Model => {}
             FrictionCompensation::Desired => {
-                for (j, t) in tau.iter_mut().enumerate() {
-                    *t += friction(&self.model, j, qd_d[j]) - friction(&self.model, j, m.qd[j]);
+                for j in 0..n {
+                    tau[j] += friction(fv[j], fc[j], qd_d[j]) - friction(fv[j], fc[j], qd[j]);
                 }
             }
             FrictionCompensation::None => {
-                for (j, t) in tau.iter_mut().enumerate() {
-                    *t -= friction(&self.model, j, m.qd[j]);
+                for j in 0..n {
+                    tau[j] -= friction(fv[j], fc[j], qd[j]);
                 }
             }
         }
