@@ -198,7 +198,7 @@ pub(crate) struct LastInputs {
 impl LastInputs {
     /// Whether `parts` are bit for bit those of the last call (false on the first
     /// call and after [`LastInputs::forget`]); they become the last call's.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn repeat(&mut self, parts: &[&[f64]]) -> bool {
         let len = parts.iter().map(|p| p.len()).sum();
         if self.bits.len() != len {
