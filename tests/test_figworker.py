@@ -75,7 +75,9 @@ def test_a_pool_draws_the_figure_groups_side_by_side_the_same_as_in_process(scen
     finally:
         figworker._current = None
         pool.close()
-    result.save(tmp_path / "here")  # no worker: the groups one after the other, here
+    # No worker: every figure in one sequence here, the accelerations drawn again in
+    # the velocities' Figure, the pool's second process drew them afresh: the same bytes.
+    result.save(tmp_path / "here")
     for stem in stems:
         png = (tmp_path / "pool" / f"{stem}.png").read_bytes()
         assert png == (tmp_path / "here" / f"{stem}.png").read_bytes(), stem

@@ -218,12 +218,16 @@ def figure_data(result) -> dict[str, Any]:
     return data
 
 
+def run_figure_stems(data: dict[str, Any]) -> tuple[str, ...]:
+    """The run figures of `data` (figure_data), in the order one process draws them
+    (the tracking figures one after the other, each drawn in the last one's Figure)."""
+    stems = ("positions", "velocities", "accelerations", "torques")
+    return stems + (("cartesian", "path") if "x_d" in data["arrays"] else ())
+
+
 def figure_groups(data: dict[str, Any]) -> list[tuple[str, ...]]:
-    """The run figures of `data` (figure_data) in the groups they are drawn in,
-    each group from fresh figures (lwrsim.viz.plots.iter_figures draws a tracking
-    figure again within a group): two groups of about the same cost, which a
-    FigurePool's processes draw side by side. Drawn in-process, the groups come
-    one after the other: the same pixels."""
+    """The run figures of `data` (figure_data) in two groups of about the same cost,
+    which a FigurePool's processes draw side by side."""
     groups = [["positions", "velocities"], ["accelerations", "torques"]]
     if "x_d" in data["arrays"]:
         groups[0].append("path")

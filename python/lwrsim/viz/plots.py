@@ -231,16 +231,15 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
 
 def iter_figures(data: dict[str, Any], stems: tuple[str, ...] | None = None):
     """(stem, figure) of the run figures of `data` (lwrsim.viz.figworker.figure_data)
-    one at a time, for saving each before the next is drawn: every group of
-    lwrsim.viz.figworker.figure_groups, or only the figures `stems` (one group). Within a group the
-    tracking figures are one Figure drawn again with the next signal (made and
-    laid out once)."""
+    one at a time, for saving each before the next is drawn: all of them, or the
+    figures `stems` (a group of lwrsim.viz.figworker.figure_groups). The tracking
+    figures among them are one Figure drawn again with the next signal (made and
+    laid out once); a figure drawn again gives the bytes it gives drawn afresh
+    (tests/test_figworker.py), so the groups drawn apart give the same files."""
     if stems is None:
-        from .figworker import figure_groups
+        from .figworker import run_figure_stems
 
-        for group in figure_groups(data):
-            yield from iter_figures(data, group)
-        return
+        stems = run_figure_stems(data)
     a = data["arrays"]
     rev, names, label = data["revolute"], data["names"], data["label"]
     t = a["t"]
