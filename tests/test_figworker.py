@@ -54,7 +54,7 @@ def test_a_drawing_error_in_the_worker_is_raised_here(short_run, tmp_path):
 
 
 def _pool_started():
-    """A pool of two workers, whatever the cores (started() gives one on two cores)."""
+    """A pool of two workers, whatever the cores (started() gives one on one core)."""
     pool = figworker.FigurePool(2)
     figworker._current = pool
     return pool
@@ -110,10 +110,10 @@ def test_a_drawing_error_in_a_pool_is_raised_here_after_both_answer(short_run, t
 
 
 def test_started_gives_a_pool_only_where_each_worker_has_a_core(monkeypatch):
-    monkeypatch.setattr(figworker, "usable_cores", lambda: 2)
+    monkeypatch.setattr(figworker, "usable_cores", lambda: 1)
     with figworker.started(workers=2) as worker:
         assert isinstance(worker, figworker.FigureWorker)
-    monkeypatch.setattr(figworker, "usable_cores", lambda: 3)
+    monkeypatch.setattr(figworker, "usable_cores", lambda: 2)
     with figworker.started(workers=2) as worker:
         assert isinstance(worker, figworker.FigurePool) and len(worker.workers) == 2
 

@@ -2,7 +2,7 @@
 
 Drawing the four figures of a run with matplotlib (importing it included) costs
 more than simulating the run and writing its files. The `lwrsim run` command
-starts two workers first thing (a FigurePool; one on a machine of two cores),
+starts two workers first thing (a FigurePool; one on a machine of one core),
 with the *spawn* method (a fresh interpreter: never a fork of a process that may
 hold native threads, e.g. the BLAS pool or a rayon pool after a study, which
 Python cannot see and a fork could deadlock). They import matplotlib and
@@ -160,11 +160,11 @@ def started(preload: tuple[str, ...] = (), workers: int = 1) -> Iterator[FigureW
     figures are then drawn in-process), which imports the modules `preload`
     besides the drawing code while it waits; stopped on leaving the block.
     `workers` > 1: a FigurePool, whose processes draw a run's figure groups side
-    by side, where each can have a core of its own beside this process's
-    (capped at the usable cores - 1: on two cores a second drawing process only
-    adds its start-up to the work, measured in benchmarks/bench_wait.py)."""
+    by side (at most one per core this process may use: on two free cores, two
+    drawing processes end the joint run about a fifth sooner than one, though
+    each pays matplotlib's start-up; benchmarks/bench_wait.py)."""
     global _current
-    count = max(1, min(workers, usable_cores() - 1))
+    count = max(1, min(workers, usable_cores()))
     try:
         worker: FigureWorker | FigurePool | None = FigureWorker(preload) if count == 1 else FigurePool(count, preload)
     except (OSError, RuntimeError):
