@@ -2,7 +2,7 @@
 --out DIR` from the shell, process start to exit, its four files written. Side by
 side in the same run, interleaved, fresh processes each time:
 
-- the command as it is (the figures drawn by a second process, lwrsim.figworker,
+- the command as it is (the figures drawn by a second process, lwrsim.viz.figworker,
   which imports matplotlib while the fits run, the identification figure drawn
   while the validations run);
 - the same with the figures drawn in the command's process (the worker disabled):
@@ -34,9 +34,9 @@ from common import ROOT, print_machine
 
 DATA = ROOT / "tests" / "data" / "lwr4plus_hw_measurements_1.npz"
 IN_PROCESS = (
-    "import contextlib, sys, lwrsim.figworker as f; "
+    "import contextlib, sys, lwrsim.viz.figworker as f; "
     "f.started = lambda *a, **k: contextlib.nullcontext(None); "
-    "from lwrsim.cli import main; sys.exit(main(sys.argv[1:]))"
+    "from lwrsim.cli.app import main; sys.exit(main(sys.argv[1:]))"
 )
 
 
@@ -44,9 +44,9 @@ def variants(out: str) -> dict[str, list[str]]:
     exe = sys.executable
     cmd = ["identify", str(DATA)]
     return {
-        "lwrsim identify DATA --out DIR (figures by the worker)": [exe, "-m", "lwrsim.cli", *cmd, "--out", out],
+        "lwrsim identify DATA --out DIR (figures by the worker)": [exe, "-m", "lwrsim", *cmd, "--out", out],
         "the same, figures drawn in the command's process": [exe, "-c", IN_PROCESS, *cmd, "--out", out],
-        "lwrsim identify DATA (no --out: no figures, no files)": [exe, "-m", "lwrsim.cli", *cmd],
+        "lwrsim identify DATA (no --out: no figures, no files)": [exe, "-m", "lwrsim", *cmd],
     }
 
 
@@ -54,7 +54,9 @@ def run_once(argv: list[str], out: str) -> tuple[float, float]:
     shutil.rmtree(out, ignore_errors=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    # Single-threaded BLAS; the bytecode cached, as an installed package runs.
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, env={**env, "OPENBLAS_NUM_THREADS": "1"})
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

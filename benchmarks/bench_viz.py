@@ -85,7 +85,7 @@ def main() -> None:
     ap.add_argument("--run-only", action="store_true", help="time `run joint` (and --baseline) only")
     args = ap.parse_args()
     print_machine()
-    lwrsim = [sys.executable, "-m", "lwrsim.cli"]
+    lwrsim = [sys.executable, "-m", "lwrsim"]
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         run_dir = tmp / "joint"
