@@ -383,3 +383,15 @@ def test_a_variation_under_an_old_setting_name_runs_under_the_new_one():
     assert "reference.qd_max_deg_s" in old.table.columns and "reference.kv_deg_s" not in old.table.columns
     numbers = ["max_position_error", "worst_rms_position_error"]
     assert old.table[numbers].equals(new.table[numbers])
+
+
+def test_a_figure_of_merit_is_labelled_with_its_unit():
+    from lwrsim.study.studyfile import fom_label
+
+    arm = [True] * 7
+    assert fom_label("max_position_error", arm) == "max position error (rad)"
+    assert fom_label("max_velocity_error", arm) == "max velocity error (rad/s)"
+    assert fom_label("rms_position_error_3", arm) == "rms position error of joint 3 (rad)"
+    assert fom_label("max_torque_2", [True, False]) == "max torque of joint 2 (N)"
+    assert fom_label("worst_rms_position_error", [True, False]) == "worst rms position error (rad or m)"
+    assert fom_label("clipped_samples", arm) == "clipped samples"  # a count

@@ -428,7 +428,29 @@ def study_figure_data(study: Study, result: B.Batch) -> dict:
         "foms": list(study.figures_of_merit),
         "table": result.table,
         "varied": varied_columns(result),
+        "revolute": [bool(r) for r in study.scenario.robot().revolute],
     }
+
+
+def fom_label(fom: str, revolute: list[bool]) -> str:
+    """A figure of merit's axis label with its unit: rad or m, rad/s or m/s, N·m or
+    N by the joint's kind (or the robot's kinds, for a figure over every joint);
+    a count of samples has none."""
+    base, _, j = fom.rpartition("_")
+    joint = int(j) - 1 if j.isdigit() and base else None
+    base = base if joint is not None else fom
+    kinds = {revolute[joint]} if joint is not None and joint < len(revolute) else set(revolute)
+    units = {
+        "position_error": ("rad", "m"),
+        "velocity_error": ("rad/s", "m/s"),
+        "torque": ("N·m", "N"),
+    }
+    unit = None
+    for key, (rot, lin) in units.items():
+        if base.endswith(key):
+            unit = " or ".join(u for u, kind in ((rot, True), (lin, False)) if kind in kinds)
+    text = base.replace("_", " ") + (f" of joint {joint + 1}" if joint is not None else "")
+    return text + (f" ({unit})" if unit else "")
 
 
 def study_figure_keys(data: dict) -> list[str]:
@@ -497,7 +519,7 @@ def iter_study_figures(data: dict, keys: list[str]):
                 ax.yaxis.set_major_formatter(PlainLogFormatter())
                 ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
             ax.set_xlabel(key)
-            ax.set_ylabel(fom.replace("_", " "))
+            ax.set_ylabel(fom_label(fom, data.get("revolute", [])))
             ax.grid(True, lw=0.3, alpha=0.6)
             if by_plant and key != "plant.type":
                 ax.legend(fontsize=8)
