@@ -7,7 +7,7 @@
 //! With LOG_FILE, every column of the log is written to it as little-endian f64
 //! (t, then the twelve (N, n) signals in the order of `Log::columns_mut`, then the
 //! clipping flags as 0/1), so that two builds can be compared bit for bit
-//! (`benchmarks/compare_logs.py`). One run and nothing else: the target for
+//! (`cmp old.log new.log`). One run and nothing else: the target for
 //! `valgrind --tool=callgrind` (the count of `simulate_checked`).
 
 #[path = "../tests/common/mod.rs"]
