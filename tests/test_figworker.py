@@ -155,17 +155,48 @@ seed = 2
 """
 
 
-def test_the_sweep_draws_most_of_its_figures_in_a_worker_the_same_as_in_process(tmp_path, capsys):
+def test_the_sweep_deals_its_figures_to_its_workers_the_same_as_in_process(tmp_path, capsys, monkeypatch):
+    from lwrsim.study import studyfile
     from lwrsim.study.studyfile import Study, run_study
 
     path = tmp_path / "small.toml"
     path.write_text(STUDY)
+    drawn_here: list[str] = []
+    write = studyfile.write_study_figures
+
+    def recorded(data, keys, out, dpi):
+        drawn_here.extend(keys)
+        return write(data, keys, out, dpi)
+
+    monkeypatch.setattr(studyfile, "write_study_figures", recorded)
     assert main(["sweep", str(path), "--out", str(tmp_path / "cli")]) == 0, capsys.readouterr()
+    assert drawn_here == []  # every figure went to the command's drawing processes
     run_study(Study.load(path), tmp_path / "api", progress_bar=False)  # no worker: all drawn here
+    assert sorted(drawn_here) == ["controller.omega", "controller.zeta"]
     pngs = sorted(p.name for p in (tmp_path / "cli").glob("*.png"))
     assert pngs == ["fom_vs_controller_omega.png", "fom_vs_controller_zeta.png"]
     for name in pngs:
         assert (tmp_path / "cli" / name).read_bytes() == (tmp_path / "api" / name).read_bytes(), name
+
+
+def test_a_pool_deals_out_calls_one_to_a_process_and_leaves_the_rest(tmp_path):
+    pool = figworker.FigurePool(2)
+    try:
+        target = "lwrsim.viz.figworker:draw_run_figures"
+        data = figure_data(lwrsim.run("joint", plant="analytic", **SHORT))
+        jobs = [
+            (str(tmp_path / d), data, 30, (stem,)) for d, stem in (("a", "positions"), ("b", "torques"), ("c", "x"))
+        ]
+        for d in "abc":
+            (tmp_path / d).mkdir()
+        assert pool.submit_calls(target, jobs) == 2  # the third is the caller's
+        assert pool.wait()
+    finally:
+        pool.close()
+    assert (tmp_path / "a" / "positions.png").stat().st_size > 500
+    assert (tmp_path / "b" / "torques.png").stat().st_size > 500
+    assert not list((tmp_path / "c").iterdir())
+    assert not any(w._proc.is_alive() for w in pool.workers)  # closed: both stopped
 
 
 def test_a_failing_command_stops_its_worker_at_once():

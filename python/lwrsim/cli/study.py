@@ -20,10 +20,12 @@ def _cmd_sweep(args) -> int:
         raise BatchError(f"--workers: expected an integer >= 1, got {args.workers}")
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
-        # A second process for the figures, started now: it imports matplotlib and
-        # pandas while the runs run, then draws most of the figures (lwrsim.viz.figworker).
+        # Processes for the figures, started now: they import matplotlib and pandas
+        # while the runs run, then draw the figures (lwrsim.viz.figworker).
         with (
-            figworker.started(preload=("pandas",)) if study.scenario["output"]["figures"] else contextlib.nullcontext()
+            figworker.started(preload=("pandas",), workers=2)
+            if study.scenario["output"]["figures"]
+            else contextlib.nullcontext()
         ):
             result = run_study(study, out, workers=args.workers, ray=args.ray, force=args.force)
     except BatchInterrupted as e:

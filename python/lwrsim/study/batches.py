@@ -21,9 +21,12 @@ which keeps a link physically consistent).
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import re
+import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -565,6 +568,8 @@ def execute(
     done = [sum(isinstance(r, _Refused) for r in runs)]
     interrupted = False
     threads = workers or os.cpu_count() or 1
+    if groups:
+        _import_beside("pandas")
     for key, idx in groups.items():
         pool = None
         if key != "analytic":
@@ -640,6 +645,15 @@ def execute_lockstep(runs: list, policy: Callable[[float, Any], Any], workers: i
     rows["figures"] = figs
     rows["interrupted"] = raw["interrupted"]
     return rows
+
+
+def _import_beside(module: str) -> None:
+    """Imports `module` on a thread of its own while the core runs the batch (it
+    releases the GIL): pandas, which the table needs, is then there when the runs
+    end instead of half a second after. Not a daemon: the interpreter never stops
+    in the middle of an import."""
+    if module not in sys.modules:
+        threading.Thread(target=importlib.import_module, args=(module,), name=f"import-{module}").start()
 
 
 def _assemble(base: Scenario, variations: list[dict], runs: list, raw: dict, keep: str, wall: float) -> Batch:

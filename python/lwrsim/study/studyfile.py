@@ -330,23 +330,7 @@ def write_study(study: Study, result: B.Batch, out: Path) -> list[Path]:
     written.append(out / "study.toml")
     if study.scenario["output"]["figures"]:
         data = study_figure_data(study, result)
-        keys, dpi = study_figure_keys(data), study.scenario["output"]["dpi"]
-        # Most of the figures to the drawing process, if the command started one
-        # (lwrsim.viz.figworker), drawn there while this one draws the rest: a
-        # figure or so fewer here, where matplotlib is imported first.
-        worker = figworker.current() if len(keys) > 1 else None
-        share = keys[: min(len(keys) - 1, (len(keys) + 2) // 2)]
-        theirs = (
-            share
-            if worker is not None
-            and worker.submit_call("lwrsim.study.studyfile:write_study_figures", (data, share, out, dpi))
-            else []
-        )
-        written += write_study_figures(data, [k for k in keys if k not in theirs], out, dpi)
-        if theirs:
-            if worker is None or not worker.wait():
-                write_study_figures(data, theirs, out, dpi)
-            written += [out / f"fom_vs_{k.replace('.', '_')}.png" for k in theirs]
+        written += _draw_study_figures(data, study_figure_keys(data), out, study.scenario["output"]["dpi"])
     dirs = 0
     try:
         for i in _run_dirs(study.run_dirs, result):
@@ -468,8 +452,12 @@ def study_figures(study: Study, result: B.Batch) -> dict:
     return dict(iter_study_figures(data, study_figure_keys(data)))
 
 
-def iter_study_figures(data: dict, keys: list[str]):
-    """(file stem, figure) of study_figures for the settings `keys`, one at a time."""
+def iter_study_figures(data: dict, keys: list[str], reuse: bool = False):
+    """(file stem, figure) of study_figures for the settings `keys`, one at a time.
+    reuse: a figure over a numeric setting after one over another is the last
+    Figure drawn again, its axes, scales and tick artists kept (most of what a
+    figure costs), for a caller that saves each before the next; the same bytes
+    as drawn afresh (tests/test_figworker.py)."""
     from matplotlib.figure import Figure
 
     from ..viz.plots import PlainLogFormatter
@@ -479,11 +467,21 @@ def iter_study_figures(data: dict, keys: list[str]):
     varied = data["varied"]
     by_plant = "plant.type" in varied
     groups = sorted(ok["plant.type"].unique()) if by_plant else [None]
+    last_numeric, fig, axes = False, None, []
     for key in keys:
         foms = data["foms"]
-        fig = Figure(figsize=(5.2 * len(foms), 3.8))
-        axes = fig.subplots(1, len(foms), squeeze=False)[0]
         numeric = np.issubdtype(np.asarray(ok[key]).dtype, np.number) if len(ok) else False
+        again = reuse and numeric and last_numeric
+        last_numeric = numeric
+        if again and fig is not None:
+            for ax in axes:
+                for line in list(ax.lines):
+                    line.remove()
+                if ax.get_legend() is not None:
+                    ax.get_legend().remove()
+        else:
+            fig = Figure(figsize=(5.2 * len(foms), 3.8))
+            axes = fig.subplots(1, len(foms), squeeze=False)[0]
         for ax, fom in zip(axes, foms):
             for gi, g in enumerate(groups):
                 sub = ok if g is None or key == "plant.type" else ok[ok["plant.type"] == g]
@@ -513,14 +511,18 @@ def iter_study_figures(data: dict, keys: list[str]):
                         label=label,
                     )
                     ax.set_xticks(range(len(cats)), cats)
-            if (ok[fom] > 0).any():
+            if again:  # the same figure of merit: its scale, formatters and label are set
+                ax.relim()
+                ax.autoscale_view()
+            elif (ok[fom] > 0).any():
                 ax.set_yscale("log")
                 # matplotlib's labels (10⁻³) in plain text: mathtext was most of the drawing time.
                 ax.yaxis.set_major_formatter(PlainLogFormatter())
                 ax.yaxis.set_minor_formatter(PlainLogFormatter(labelOnlyBase=False))
             ax.set_xlabel(key)
-            ax.set_ylabel(fom_label(fom, data.get("revolute", [])))
-            ax.grid(True, lw=0.3, alpha=0.6)
+            if not again:
+                ax.set_ylabel(fom_label(fom, data.get("revolute", [])))
+                ax.grid(True, lw=0.3, alpha=0.6)
             if by_plant and key != "plant.type":
                 ax.legend(fontsize=8)
         failed = int((t["status"] != "ok").sum())
@@ -533,7 +535,30 @@ def iter_study_figures(data: dict, keys: list[str]):
         cols = len(foms)
         axes_w = (w - 0.95 - 0.85 * (cols - 1)) / cols
         fig.subplots_adjust(left=0.8 / w, right=1 - 0.15 / w, bottom=0.6 / h, top=1 - 0.45 / h, wspace=0.85 / axes_w)
-        yield f"fom_vs_{key.replace('.', '_')}", fig
+        yield study_figure_stem(key), fig
+
+
+def _draw_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> list[Path]:
+    """The study figures' PNG files: dealt out among the command's drawing
+    processes if it started any (lwrsim.viz.figworker), none left to this one,
+    which then never imports matplotlib (a second or more after the runs);
+    drawn here otherwise, or where a process could not take its share or died."""
+    worker = figworker.current()
+    count = min(worker.processes, len(keys)) if worker is not None else 0
+    shares = [keys[i::count] for i in range(count)]
+    target = "lwrsim.study.studyfile:write_study_figures"
+    taken = worker.submit_calls(target, [(data, s, out, dpi) for s in shares]) if worker is not None else 0
+    mine = [k for s in shares[taken:] for k in s] if shares else keys
+    if mine:
+        write_study_figures(data, mine, out, dpi)
+    if taken and worker is not None and not worker.wait():
+        write_study_figures(data, [k for s in shares[:taken] for k in s], out, dpi)
+    return [out / f"{study_figure_stem(k)}.png" for k in keys]
+
+
+def study_figure_stem(key: str) -> str:
+    """The file stem of the study figure for the setting `key`."""
+    return f"fom_vs_{key.replace('.', '_')}"
 
 
 def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> list[Path]:
@@ -541,7 +566,7 @@ def write_study_figures(data: dict, keys: list[str], out: Path, dpi: int) -> lis
     from ..output.result import _atomic_write
 
     written = []
-    for name, fig in iter_study_figures(data, keys):
+    for name, fig in iter_study_figures(data, keys, reuse=True):
         path = Path(out) / f"{name}.png"
         _atomic_write(path, lambda tmp, f=fig: f.savefig(tmp, format="png", dpi=dpi))
         written.append(path)

@@ -16,9 +16,9 @@ worker that cannot start or dies falls back to drawing in the main process; an
 error while drawing (a figure over the size limit) is raised in the main process
 as if it had drawn.
 
-`lwrsim sweep` starts one the same way (importing pandas too while the runs
-run) and has it draw most of the study's figures while it draws the rest
-(lwrsim.study.studyfile.write_study).
+`lwrsim sweep` starts a pool the same way (importing pandas too while the runs
+run) and deals the study's figures out among its processes; the main process
+then draws none and never imports matplotlib (lwrsim.study.studyfile.write_study).
 
     with figworker.started(workers=2):   # in the CLI, before the run
         result = run(...)                # write_files hands the figures over
@@ -48,6 +48,7 @@ class FigureWorker:
         self._proc.start()
         child.close()
         self._pending = False
+        self._stopping = False
 
     def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
         """Hands the run figures of `data` (figure_data) to the worker,
@@ -64,6 +65,13 @@ class FigureWorker:
         self._pending = True
         return True
 
+    processes = 1
+
+    def submit_calls(self, target: str, jobs: list[tuple]) -> int:
+        """Has the worker call `target` with the first of `jobs`: how many it took
+        (0 or 1; the rest are the caller's to do)."""
+        return int(bool(jobs) and self.submit_call(target, jobs[0]))
+
     def wait(self) -> bool:
         """Waits for the submitted figures: True once written; False if the worker
         died (draw them yourself); the drawing's error re-raised here."""
@@ -78,11 +86,17 @@ class FigureWorker:
             raise payload
         return True
 
+    def stop(self) -> None:
+        """Tells the worker to stop after its current job (close waits for it)."""
+        if not self._stopping:
+            self._stopping = True
+            with contextlib.suppress(OSError, EOFError, ValueError):
+                self._conn.send(None)
+
     def close(self, now: bool = False) -> None:
         """Stops the worker: after its current job, or at once (`now`: the command
         is failing or interrupted, its figures are not wanted)."""
-        with contextlib.suppress(OSError, EOFError, ValueError):
-            self._conn.send(None)
+        self.stop()
         self._proc.join(timeout=0 if now else 5)
         if self._proc.is_alive():
             self._proc.terminate()
@@ -123,6 +137,20 @@ class FigurePool:
         self._busy = [self.workers[0]] if self.workers[0].submit_call(target, args) else []
         return bool(self._busy)
 
+    @property
+    def processes(self) -> int:
+        return len(self.workers)
+
+    def submit_calls(self, target: str, jobs: list[tuple]) -> int:
+        """Has each process call `target` with one of `jobs`, in order, side by
+        side: how many were taken (the rest are the caller's to do)."""
+        self._busy = []
+        for worker, args in zip(self.workers, jobs):
+            if not worker.submit_call(target, args):
+                break
+            self._busy.append(worker)
+        return len(self._busy)
+
     def wait(self) -> bool:
         """Waits for every process's job: True once all are done, False if one died;
         the first drawing error re-raised once all have answered."""
@@ -138,6 +166,8 @@ class FigurePool:
         return done
 
     def close(self, now: bool = False) -> None:
+        for worker in self.workers:  # all told first: they stop side by side
+            worker.stop()
         for worker in self.workers:
             worker.close(now)
 
@@ -261,7 +291,10 @@ def _serve(conn, preload: tuple[str, ...]) -> None:
         except (OSError, EOFError):
             return
         if job is None:
-            return
+            # Every file is written and closed: nothing to flush, so the
+            # interpreter's teardown (matplotlib's, pandas's modules) is skipped.
+            conn.close()
+            os._exit(0)
         target, args = job
         try:
             module, _, function = target.partition(":")
