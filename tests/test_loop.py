@@ -166,3 +166,32 @@ def test_joint_scenario_errors(robot, traj):
     # reversals: the error there is of the order of Fc / (A ω²) (mm-rad, not µrad).
     out = _core.simulate(traj, ctc(robot, "model"), _core.AnalyticPlant(robot), 1e-3, traj.duration + 0.5)
     assert 1e-4 < np.abs(out["e"]).max() < 1e-2
+
+
+def test_a_runs_arrays_keep_their_numbers_while_later_runs_reuse_the_buffers_of_dead_ones(robot, traj):
+    """A log's column buffers go back to the core's pool only when their arrays die
+    (lwrsim_core::log::give_back_column): a later run never writes into a live array."""
+    first = _core.simulate(traj, ctc(robot), _core.AnalyticPlant(robot), 1e-3, 0.4)
+    kept = {k: np.array(first[k]) for k in KEYS_2D}
+    view = first["q"][3:, 2]  # a view keeps its column's buffer alive
+    del first
+    for _ in range(3):  # dead logs' buffers filled again by other runs
+        other = _core.simulate(traj, ctc(robot, friction="none"), _core.AnalyticPlant(robot), 1e-3, 0.4)
+        assert not np.shares_memory(other["q"], view)
+    np.testing.assert_array_equal(view, kept["q"][3:, 2])
+    again = _core.simulate(traj, ctc(robot), _core.AnalyticPlant(robot), 1e-3, 0.4)
+    for k in KEYS_2D:  # a reused buffer starts from zeros as a fresh one: the same log
+        np.testing.assert_array_equal(again[k], kept[k], err_msg=k)
+
+
+def test_log_figures_are_numpys_on_each_column_in_place_or_copied(robot, traj):
+    log = _core.simulate(traj, ctc(robot), _core.AnalyticPlant(robot), 1e-3, 2.0)
+    clip = np.count_nonzero(log["clipped"], axis=0).tolist()
+    strided = {k: np.repeat(log[k], 2, axis=0)[::2] for k in ("e", "ed", "tau_cmd")}  # not contiguous
+    for cols in ({k: log[k] for k in ("e", "ed", "tau_cmd")}, strided):
+        figs = _core.log_figures({**cols, "clip_count": clip})
+        for j in range(7):
+            for name, col in (("rms_position_error", "e"), ("rms_velocity_error", "ed")):
+                assert figs[name][j] == np.sqrt(np.mean(np.ascontiguousarray(cols[col][:, j]) ** 2)), (name, j)
+            assert figs["max_position_error"][j] == np.abs(cols["e"][:, j]).max()
+            assert figs["max_torque"][j] == np.abs(cols["tau_cmd"][:, j]).max()

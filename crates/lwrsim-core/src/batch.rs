@@ -82,33 +82,42 @@ where
 /// numpy's pairwise sum of a contiguous float64 array (blocks of 128, eight
 /// accumulators), so sums here equal `np.sum` / `np.mean` to the last bit.
 pub fn pairwise_sum(a: &[f64]) -> f64 {
-    let n = a.len();
+    pairwise_sum_of(0, a.len(), &|i| a[i])
+}
+
+/// [`pairwise_sum`] of the values x(start), …, x(start + n - 1), computed as they
+/// are summed (e.g. the squares of a strided column): the same additions in the
+/// same order as on those values gathered into an array, so the same bits.
+#[inline]
+pub fn pairwise_sum_of(start: usize, n: usize, x: &impl Fn(usize) -> f64) -> f64 {
     if n < 8 {
         let mut r = 0.0;
-        for x in a {
-            r += x;
+        for i in start..start + n {
+            r += x(i);
         }
         r
     } else if n <= 128 {
         let mut r = [0.0; 8];
-        r.copy_from_slice(&a[..8]);
+        for (j, rj) in r.iter_mut().enumerate() {
+            *rj = x(start + j);
+        }
         let mut i = 8;
         while i < n - n % 8 {
-            for j in 0..8 {
-                r[j] += a[i + j];
+            for (j, rj) in r.iter_mut().enumerate() {
+                *rj += x(start + i + j);
             }
             i += 8;
         }
         let mut res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
         while i < n {
-            res += a[i];
+            res += x(start + i);
             i += 1;
         }
         res
     } else {
         let mut n2 = n / 2;
         n2 -= n2 % 8;
-        pairwise_sum(&a[..n2]) + pairwise_sum(&a[n2..])
+        pairwise_sum_of(start, n2, x) + pairwise_sum_of(start + n2, n - n2, x)
     }
 }
 
@@ -150,40 +159,47 @@ impl Summary {
         ]
     }
 
-    /// The figures of a log (empty log: no samples, empty figures). Maxima in one
-    /// pass over the rows (the order does not matter to a max); each RMS over its
-    /// column gathered contiguous, summed in numpy's order.
+    /// The figures of a log (empty log: no samples, empty figures): [`Summary::of_columns`].
     pub fn of(log: &Log) -> Summary {
-        let (n, rows) = (log.n, log.len);
+        Summary::of_columns(log.n, log.len, &log.e, &log.ed, &log.tau_cmd, &log.clip_count)
+    }
+
+    /// The figures of `rows` samples of `n` joints from the row-major (rows, n)
+    /// columns e, ė and τ_cmd and the clip counts. Maxima in one pass over the rows
+    /// (the order does not matter to a max); each RMS over its column, summed in
+    /// numpy's order as the squares are made (no gathered copy: a 10 s log's would
+    /// be 1.2 MB of fresh pages, most of the cost).
+    pub fn of_columns(n: usize, rows: usize, e: &[f64], ed: &[f64], tau_cmd: &[f64], clip_count: &[usize]) -> Summary {
         if rows == 0 {
             return Summary::default();
         }
+        assert!(e.len() >= rows * n && ed.len() >= rows * n && tau_cmd.len() >= rows * n, "columns of rows x n");
         // The loop stops before a non-finite state is logged, so no NaN reaches a max.
-        // One pass over the rows: the maxima, and the squared errors gathered by column.
         let (mut me, mut med, mut mt) = (vec![0.0f64; n], vec![0.0f64; n], vec![0.0f64; n]);
-        let (mut e2, mut ed2) = (vec![0.0; rows * n], vec![0.0; rows * n]);
         for k in 0..rows {
             let r = k * n..(k + 1) * n;
-            let (e, ed, t) = (&log.e[r.clone()], &log.ed[r.clone()], &log.tau_cmd[r]);
+            let (e, ed, t) = (&e[r.clone()], &ed[r.clone()], &tau_cmd[r]);
             for j in 0..n {
                 me[j] = me[j].max(e[j].abs());
                 med[j] = med[j].max(ed[j].abs());
                 mt[j] = mt[j].max(t[j].abs());
-                e2[j * rows + k] = e[j] * e[j];
-                ed2[j * rows + k] = ed[j] * ed[j];
             }
         }
-        let rms = |x: &[f64], j: usize| (pairwise_sum(&x[j * rows..(j + 1) * rows]) / rows as f64).sqrt();
-        let rms_e: Vec<f64> = (0..n).map(|j| rms(&e2, j)).collect();
-        let rms_ed: Vec<f64> = (0..n).map(|j| rms(&ed2, j)).collect();
+        let rms = |x: &[f64], j: usize| {
+            (pairwise_sum_of(0, rows, &|k| {
+                let v = x[k * n + j];
+                v * v
+            }) / rows as f64)
+                .sqrt()
+        };
         Summary {
             samples: rows,
             max_position_error: me,
-            rms_position_error: rms_e,
+            rms_position_error: (0..n).map(|j| rms(e, j)).collect(),
             max_velocity_error: med,
-            rms_velocity_error: rms_ed,
+            rms_velocity_error: (0..n).map(|j| rms(ed, j)).collect(),
             max_torque: mt,
-            clipped_samples: log.clip_count.clone(),
+            clipped_samples: clip_count.to_vec(),
         }
     }
 }

@@ -1,7 +1,10 @@
 //! The log of a run: one row per sample, each signal a row-major (N, n) column
 //! buffer allocated once before the loop, and the spare log a worker thread keeps
 //! for its next run. Plain data: the closed loop ([`crate::sim`]) writes it, a
-//! stopped run's error carries it ([`crate::error`]), the batch keeps or recycles it.
+//! stopped run's error carries it ([`crate::error`]), the batch keeps or recycles it;
+//! the column buffers of logs that died, for the next ([`give_back_column`]).
+
+use std::sync::Mutex;
 
 /// The log of a run: one row per sample, each signal a row-major (N, n) column
 /// buffer allocated once before the loop.
@@ -42,10 +45,11 @@ impl Log {
         }
         let mut log =
             Log { n, t: vec![0.0; rows], clipped: vec![false; rows * n], clip_count: vec![0; n], ..Log::default() };
-        // Zeroed allocations (pages mapped as the loop first writes them); the sensed
-        // columns stay empty unless the run has sensors.
+        // Buffers of logs that died (their pages mapped), or zeroed allocations (pages
+        // mapped as the loop first writes them); the sensed columns stay empty unless
+        // the run has sensors.
         for c in log.columns_mut().0 {
-            *c = vec![0.0; rows * n];
+            *c = pooled_column(rows * n);
         }
         log
     }
@@ -82,6 +86,18 @@ impl Log {
         )
     }
 
+    /// Sizes the sensed columns for a run with sensors (zeroed, from the pool).
+    pub(crate) fn size_sensed_columns(&mut self) {
+        let m = self.t.len() * self.n;
+        for c in self.columns_mut().1 {
+            if c.capacity() < m {
+                *c = pooled_column(m);
+            }
+            c.clear();
+            c.resize(m, 0.0);
+        }
+    }
+
     /// Drops the rows past `len` (after a run stopped early).
     pub(crate) fn truncate(&mut self) {
         let (r, m) = (self.len, self.len * self.n);
@@ -91,6 +107,50 @@ impl Log {
             c.truncate(m);
         }
         self.clipped.truncate(m);
+    }
+}
+
+/// Column buffers given back when what held them died (the arrays a binding
+/// made of a log: lwrsim-py's `LogColumn`), for the next run's log: in a process
+/// that runs again and again, a 10 s log's 8 MB of fresh pages cost as much as a
+/// third of its loop on a virtual machine (a page fault each 4 KiB, and the
+/// allocator gives freed blocks this large back to the system at once).
+static POOL: Mutex<Vec<Vec<f64>>> = Mutex::new(Vec::new());
+
+/// What the pool keeps at most: a few runs' logs.
+const POOL_BYTES: usize = 64 << 20;
+
+/// Below this a buffer comes from the allocator's heap, its pages already mapped.
+const POOLED_MIN_BYTES: usize = 64 << 10;
+
+/// Gives a column buffer back for a later log (dropped if small or the pool is full).
+pub fn give_back_column(mut column: Vec<f64>) {
+    let bytes = column.capacity() * std::mem::size_of::<f64>();
+    if bytes < POOLED_MIN_BYTES {
+        return;
+    }
+    column.clear();
+    if let Ok(mut pool) = POOL.lock() {
+        let held: usize = pool.iter().map(|c| c.capacity() * std::mem::size_of::<f64>()).sum();
+        if held + bytes <= POOL_BYTES {
+            pool.push(column);
+        }
+    }
+}
+
+/// A zeroed column of m numbers: the smallest pooled buffer that holds them, or a
+/// fresh one.
+fn pooled_column(m: usize) -> Vec<f64> {
+    let found = POOL.lock().ok().and_then(|mut pool| {
+        let i = (0..pool.len()).filter(|&i| pool[i].capacity() >= m).min_by_key(|&i| pool[i].capacity())?;
+        Some(pool.swap_remove(i))
+    });
+    match found {
+        Some(mut c) => {
+            c.resize(m, 0.0);
+            c
+        }
+        None => vec![0.0; m],
     }
 }
 
@@ -126,4 +186,31 @@ pub(crate) fn recycled_log(rows: usize, n: usize) -> Option<Log> {
     log.clip_count.clear();
     log.clip_count.resize(n, 0);
     Some(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_column_given_back_is_a_later_logs_zeroed_column() {
+        let (rows, n) = (4099, 3); // 96 KiB a column: pooled
+        let given = vec![7.0; rows * n];
+        let at = given.as_ptr();
+        give_back_column(given);
+        let mut log = Log::with_capacity(rows, n);
+        let (written, _) = log.columns_mut();
+        let reused: Vec<&mut Vec<f64>> = written.into_iter().filter(|c| c.as_ptr() == at).collect();
+        assert_eq!(reused.len(), 1, "the buffer given back is one of the new log's columns");
+        assert_eq!(reused[0].len(), rows * n);
+        assert!(reused[0].iter().all(|&x| x == 0.0), "zeroed as a fresh column");
+    }
+
+    #[test]
+    fn small_columns_are_left_to_the_allocator() {
+        let small = vec![1.0; 100];
+        let at = small.as_ptr();
+        give_back_column(small);
+        assert!(POOL.lock().unwrap().iter().all(|c| c.as_ptr() != at));
+    }
 }

@@ -432,9 +432,7 @@ pub fn simulate_checked(
         None => None,
     };
     if sensors.is_some() {
-        for c in log.columns_mut().1 {
-            c.resize(rows * n, 0.0);
-        }
+        log.size_sensed_columns();
     }
     let mut desired = Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] };
     let (mut tau, mut tau_c, mut tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);

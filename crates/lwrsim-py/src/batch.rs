@@ -367,25 +367,27 @@ fn rows_to_dict<'py>(
 /// (`lwrsim_core::batch::Summary::of`): a dict of (n,) arrays named BATCH_FIGURES.
 #[pyfunction]
 fn log_figures<'py>(py: Python<'py>, log: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
-    let col = |k: &str| -> PyResult<numpy::ndarray::Array2<f64>> {
+    let col = |k: &str| -> PyResult<numpy::PyReadonlyArray2<'py, f64>> {
         let v = log.get_item(k)?.ok_or_else(|| PyValueError::new_err(format!("log: no {k:?} column")))?;
-        let a: numpy::PyReadonlyArray2<'_, f64> = v.extract()?;
-        Ok(a.as_array().to_owned())
+        v.extract()
     };
     let (e, ed, tau) = (col("e")?, col("ed")?, col("tau_cmd")?);
+    let (e, ed, tau) = (e.as_array(), ed.as_array(), tau.as_array());
     let (rows, n) = e.dim();
     if ed.dim() != (rows, n) || tau.dim() != (rows, n) {
         return Err(PyValueError::new_err("log: e, ed and tau_cmd must have the same shape"));
     }
     let counts: Vec<i64> =
         log.get_item("clip_count")?.ok_or_else(|| PyValueError::new_err("log: no \"clip_count\" column"))?.extract()?;
-    let flat = |a: numpy::ndarray::Array2<f64>| a.into_iter().collect::<Vec<f64>>();
-    let mut l = lwrsim_core::sim::Log { n, len: rows, ..Default::default() };
-    l.e = flat(e);
-    l.ed = flat(ed);
-    l.tau_cmd = flat(tau);
-    l.clip_count = counts.iter().map(|&c| c.max(0) as usize).collect();
-    let s = Summary::of(&l);
+    let counts: Vec<usize> = counts.iter().map(|&c| c.max(0) as usize).collect();
+    // Read in place when row-major (as the log's arrays are), else copied so.
+    fn flat<'a>(a: &'a numpy::ndarray::ArrayView2<'_, f64>) -> std::borrow::Cow<'a, [f64]> {
+        match a.as_slice() {
+            Some(s) => std::borrow::Cow::Borrowed(s),
+            None => std::borrow::Cow::Owned(a.iter().copied().collect()),
+        }
+    }
+    let s = Summary::of_columns(n, rows, &flat(&e), &flat(&ed), &flat(&tau), &counts);
     let d = PyDict::new(py);
     for (name, v) in Summary::FIGURES.iter().zip(s.figures()) {
         d.set_item(*name, numpy::ndarray::Array1::from(v.into_owned()).into_pyarray(py))?;

@@ -2,8 +2,8 @@
 //! argument, a type's name for messages, (rows, n) arrays out.
 
 use lwrsim_core::robot::Robot;
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2};
+use numpy::ndarray::ArrayView2;
+use numpy::PyArray2;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -38,6 +38,27 @@ pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
 }
 
+/// A (rows, n) array of `v`'s numbers (row-major), without a copy. Its buffer goes
+/// back to the core's pool of log columns when the array dies
+/// (lwrsim_core::log::give_back_column): the next run's log is written into pages
+/// already mapped.
 pub(crate) fn rows_out<'py>(py: Python<'py>, v: Vec<f64>, rows: usize, n: usize) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_vec((rows, n), v).expect("shape").into_pyarray(py)
+    assert_eq!(v.len(), rows * n, "rows_out: {rows} x {n} numbers");
+    let owner = Bound::new(py, PooledColumn { data: v }).expect("a PooledColumn");
+    let view = ArrayView2::from_shape((rows, n), &owner.get().data[..]).expect("shape");
+    // SAFETY: the array's base object is `owner`, which holds the buffer and never
+    // changes it (frozen), so the memory stays valid and in place while the array lives.
+    unsafe { PyArray2::borrow_from_array(&view, owner.clone().into_any()) }
+}
+
+/// The owner of an array's buffer made by [`rows_out`] (the array's base object).
+#[pyclass(module = "lwrsim._core", frozen)]
+pub(crate) struct PooledColumn {
+    data: Vec<f64>,
+}
+
+impl Drop for PooledColumn {
+    fn drop(&mut self) {
+        lwrsim_core::log::give_back_column(std::mem::take(&mut self.data));
+    }
 }
