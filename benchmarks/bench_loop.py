@@ -27,7 +27,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +178,12 @@ def main(argv=None):
         default="cpu",
         help="ratios from the best CPU time (default: robust to other load) or best wall time",
     )
+    ap.add_argument(
+        "--pairs",
+        type=int,
+        default=15,
+        help="rounds of lwrsim.run and the Pinocchio loop timed back to back (0: none)",
+    )
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
 
@@ -281,6 +289,25 @@ def main(argv=None):
         for label, us in ref_calls.items():
             print(f"  {label}: {us:.3f} µs -> overhead {100 * (per_sample / us - 1):.0f} %")
         res["overhead"] = {"per_sample_us": per_sample, **ref_calls}
+    # The machine's speed can move by 2x between one loop's runs and the next's: the
+    # ratio is also taken round by round, each lwrsim.run timed next to a Pinocchio loop.
+    pin_key = next(k for k in loops if k.startswith("Pinocchio"))
+    if args.pairs > 0:
+        ratios = []
+        for _ in range(args.pairs):
+            c0 = time.process_time()
+            loops[run_key]()
+            c1 = time.process_time()
+            loops[pin_key]()
+            c2 = time.process_time()
+            ratios.append((c2 - c1) / ((c1 - c0) * DURATION / scenario_s))
+        ratios.sort()
+        print(
+            f"\nPinocchio loop / lwrsim.run per {DURATION:g} s, {args.pairs} rounds back to back (CPU): "
+            f"median {statistics.median(ratios):.1f}x, quartiles {ratios[len(ratios) // 4]:.1f}x to "
+            f"{ratios[(3 * len(ratios)) // 4]:.1f}x"
+        )
+        res["paired_ratio"] = {"median": statistics.median(ratios), "all": ratios}
     print("\nTargets: lwrsim ≤ 15 ms (≥ 650× real time), ≥ 10× faster than both peers, loop overhead ≤ 50 %")
     if args.json:
         with open(args.json, "w") as f:
