@@ -199,6 +199,23 @@ def test_a_pool_deals_out_calls_one_to_a_process_and_leaves_the_rest(tmp_path):
     assert not any(w._proc.is_alive() for w in pool.workers)  # closed: both stopped
 
 
+def test_niced_workers_run_below_the_command(tmp_path):
+    import os
+    import time
+
+    mine = os.getpriority(os.PRIO_PROCESS, 0)
+    with figworker.started(nice=5) as worker:
+        assert isinstance(worker, figworker.FigureWorker)
+        deadline = time.monotonic() + 30
+        while os.getpriority(os.PRIO_PROCESS, worker._proc.pid) == mine and time.monotonic() < deadline:
+            time.sleep(0.05)  # it lowers itself first thing
+        assert os.getpriority(os.PRIO_PROCESS, worker._proc.pid) == min(mine + 5, 19)
+        assert worker.submit(tmp_path, figure_data(lwrsim.run("joint", plant="analytic", **SHORT)), 30)
+        assert worker.wait()  # and draws as any other
+    assert os.getpriority(os.PRIO_PROCESS, 0) == mine  # the command's own is untouched
+    assert (tmp_path / "positions.png").stat().st_size > 500
+
+
 def test_a_failing_command_stops_its_worker_at_once():
     with pytest.raises(KeyboardInterrupt), figworker.started() as worker:
         assert worker is not None

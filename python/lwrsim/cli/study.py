@@ -21,9 +21,10 @@ def _cmd_sweep(args) -> int:
     out = Path(args.out) if args.out else _default_out(study.name)
     try:
         # Processes for the figures, started now: they import matplotlib and pandas
-        # while the runs run, then draw the figures (lwrsim.viz.figworker).
+        # in the time the runs leave free (niced: the runs come first), then draw
+        # the figures (lwrsim.viz.figworker).
         with (
-            figworker.started(preload=("pandas",), workers=2)
+            figworker.started(preload=("pandas",), workers=2, nice=10)
             if study.scenario["output"]["figures"]
             else contextlib.nullcontext()
         ):

@@ -41,10 +41,10 @@ _current: FigureWorker | FigurePool | None = None
 class FigureWorker:
     """One drawing process, one job at a time."""
 
-    def __init__(self, preload: tuple[str, ...] = ()) -> None:
+    def __init__(self, preload: tuple[str, ...] = (), nice: int = 0) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, preload), name="lwrsim-figures", daemon=True)
+        self._proc = ctx.Process(target=_serve, args=(child, preload, nice), name="lwrsim-figures", daemon=True)
         self._proc.start()
         child.close()
         self._pending = False
@@ -108,11 +108,11 @@ class FigurePool:
     """Several drawing processes: the run figures' groups (figure_groups) drawn
     side by side, one group to a process; any other call goes to the first."""
 
-    def __init__(self, count: int, preload: tuple[str, ...] = ()) -> None:
+    def __init__(self, count: int, preload: tuple[str, ...] = (), nice: int = 0) -> None:
         self.workers: list[FigureWorker] = []
         try:
             for _ in range(count):
-                self.workers.append(FigureWorker(preload))
+                self.workers.append(FigureWorker(preload, nice))
         except BaseException:
             self.close(now=True)
             raise
@@ -185,18 +185,24 @@ def usable_cores() -> int:
 
 
 @contextlib.contextmanager
-def started(preload: tuple[str, ...] = (), workers: int = 1) -> Iterator[FigureWorker | FigurePool | None]:
+def started(
+    preload: tuple[str, ...] = (), workers: int = 1, nice: int = 0
+) -> Iterator[FigureWorker | FigurePool | None]:
     """Starts a worker for the block (None where a process cannot be started: the
     figures are then drawn in-process), which imports the modules `preload`
     besides the drawing code while it waits; stopped on leaving the block.
     `workers` > 1: a FigurePool, whose processes draw a run's figure groups side
     by side (at most one per core this process may use: on two free cores, two
     drawing processes end the joint run about a fifth sooner than one, though
-    each pays matplotlib's start-up; benchmarks/bench_wait.py)."""
+    each pays matplotlib's start-up; benchmarks/bench_wait.py). `nice`: the
+    processes' niceness increment (os.nice), for a command whose own work is the
+    long part: their start-up then takes only the time its work leaves free."""
     global _current
     count = max(1, min(workers, usable_cores()))
     try:
-        worker: FigureWorker | FigurePool | None = FigureWorker(preload) if count == 1 else FigurePool(count, preload)
+        worker: FigureWorker | FigurePool | None = (
+            FigureWorker(preload, nice) if count == 1 else FigurePool(count, preload, nice)
+        )
     except (OSError, RuntimeError):
         worker = None
     _current = worker
@@ -274,12 +280,15 @@ def draw_run_figures(out: str, data: dict[str, Any], dpi: int, stems: tuple[str,
     write_figures(Path(out), mark_warnings(plots.iter_figures(data, stems), data["warnings"]), dpi)
 
 
-def _serve(conn, preload: tuple[str, ...]) -> None:
+def _serve(conn, preload: tuple[str, ...], nice: int = 0) -> None:
     """The worker: imports the drawing code at once, then runs the jobs it gets."""
     import importlib
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
+    if nice:
+        with contextlib.suppress(OSError):
+            os.nice(nice)
     from . import plots
 
     for name in preload:
