@@ -395,3 +395,18 @@ def test_a_figure_of_merit_is_labelled_with_its_unit():
     assert fom_label("max_torque_2", [True, False]) == "max torque of joint 2 (N)"
     assert fom_label("worst_rms_position_error", [True, False]) == "worst rms position error (rad or m)"
     assert fom_label("clipped_samples", arm) == "clipped samples"  # a count
+
+
+def test_a_batch_in_a_fresh_interpreter_imports_pandas_beside_the_runs():
+    """pandas is imported on a thread while the core runs (lwrsim.study.batches._import_beside)
+    and the table is made with it once the runs end, as when it was imported first."""
+    code = (
+        "import sys, lwrsim\n"
+        "assert 'pandas' not in sys.modules\n"
+        "b = lwrsim.batch('joint', [{'controller.omega': w} for w in (30.0, 60.0)], plant='analytic',"
+        " workers=2)\n"
+        "print(list(b.table['status']), b.table['max_position_error'].gt(0).all())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["['ok',", "'ok']", "True"]
