@@ -623,7 +623,26 @@ def test_workers_are_capped_at_the_cores_with_a_message():
             plant="analytic",
         )
     assert list(b.table["status"]) == ["ok"]
-    assert any(f"capped at the {os.cpu_count()} cores" in str(w.message) for w in caught)
+    assert any(f"capped at {len(os.sched_getaffinity(0))}, the cores" in str(w.message) for w in caught)
+
+
+def test_workers_are_capped_at_the_cores_this_process_may_use():
+    """A process bound to one core (taskset, a container's cpuset) runs a study
+    on one worker thread, not on every core of the machine."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, warnings, lwrsim\n"
+        "os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    b = lwrsim.batch('joint', [{'timing.duration': 0.05}], plant='analytic', workers=2)\n"
+        "print(list(b.table['status']), [str(w.message) for w in caught])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "['ok']" in out.stdout and "2 asked, capped at 1, the cores this process may use" in out.stdout
 
 
 def test_an_unreachable_ray_head_is_refused_at_once(capsys, tmp_path):

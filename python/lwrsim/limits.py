@@ -7,16 +7,39 @@
 - Names: a scenario's or robot's name becomes part of a path; :func:`check_name`
   refuses path separators, ``..`` and other things that are not a name.
 - Messages: :func:`quote` shortens what an error message echoes of the input.
+- Cores: :func:`usable_cores`, what a study's workers and the drawing
+  processes are capped at.
 """
 
 from __future__ import annotations
 
+import os
 import re
 from typing import Any
 
 from ._core import LIMITS, LimitError, sample_count
 
-__all__ = ["LIMITS", "LimitError", "sample_count", "check_name", "check_figure_size", "quote", "NAME_RULE"]
+__all__ = [
+    "LIMITS",
+    "LimitError",
+    "sample_count",
+    "check_name",
+    "check_figure_size",
+    "quote",
+    "NAME_RULE",
+    "usable_cores",
+]
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, e.g. under taskset or
+    a container's cpuset; the core's worker pool counts the same way), not every
+    core of the machine."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
 
 # Letters, digits, '_', '-', '.', '+'; starting with a letter or digit; at most 64.
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")

@@ -37,6 +37,7 @@ import numpy as np
 
 from .. import _core
 from ..errors import UsageError
+from ..limits import usable_cores
 from ..model.robot import PARAM_NAMES, PARAMS_PER_JOINT
 from ..scenario import Scenario, ScenarioError
 from ..scenario.vocabulary import rename_setting
@@ -473,9 +474,9 @@ class _Refused:
 def cap_workers(workers: int | None) -> int | None:
     """At most one worker thread per core: more only queue on the same cores (and
     each thread costs a stack and, on MuJoCo, a model's data). Says so when it caps."""
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     if workers is not None and workers > cores:
-        warnings.warn(f"workers: {workers} asked, capped at the {cores} cores of this machine", stacklevel=3)
+        warnings.warn(f"workers: {workers} asked, capped at {cores}, the cores this process may use", stacklevel=3)
         return cores
     return workers
 
@@ -567,7 +568,7 @@ def execute(
             groups.setdefault(key, []).append(i)
     done = [sum(isinstance(r, _Refused) for r in runs)]
     interrupted = False
-    threads = workers or os.cpu_count() or 1
+    threads = workers or usable_cores()
     if groups:
         _import_beside("pandas")
     for key, idx in groups.items():

@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from ..limits import usable_cores
+
 _current: FigureWorker | FigurePool | None = None
 
 
@@ -175,13 +177,6 @@ class FigurePool:
 def current() -> FigureWorker | FigurePool | None:
     """The worker (or pool) started by [`started`], if any and not yet used."""
     return _current
-
-
-def usable_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 @contextlib.contextmanager
