@@ -111,10 +111,10 @@ impl Log {
 }
 
 /// Column buffers given back when what held them died (the arrays a binding
-/// made of a log: lwrsim-py's `LogColumn`), for the next run's log: in a process
-/// that runs again and again, a 10 s log's 8 MB of fresh pages cost as much as a
-/// third of its loop on a virtual machine (a page fault each 4 KiB, and the
-/// allocator gives freed blocks this large back to the system at once).
+/// made of a log: lwrsim-py's `PooledColumn`), for the next run's log: in a
+/// process that runs again and again, a 10 s log's 8 MB of fresh pages cost about
+/// a quarter of `lwrsim.run` on a virtual machine (a page fault each 4 KiB, and
+/// the allocator gives freed blocks this large back to the system at once).
 static POOL: Mutex<Vec<Vec<f64>>> = Mutex::new(Vec::new());
 
 /// What the pool keeps at most: a few runs' logs.

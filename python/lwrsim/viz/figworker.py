@@ -43,6 +43,8 @@ _current: FigureWorker | FigurePool | None = None
 class FigureWorker:
     """One drawing process, one job at a time."""
 
+    processes = 1
+
     def __init__(self, preload: tuple[str, ...] = (), nice: int = 0) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
@@ -66,8 +68,6 @@ class FigureWorker:
             return False
         self._pending = True
         return True
-
-    processes = 1
 
     def submit_calls(self, target: str, jobs: list[tuple]) -> int:
         """Has the worker call `target` with the first of `jobs`: how many it took
@@ -108,7 +108,8 @@ class FigureWorker:
 
 class FigurePool:
     """Several drawing processes: the run figures' groups (figure_groups) drawn
-    side by side, one group to a process; any other call goes to the first."""
+    side by side, one group to a process; calls dealt out one to a process
+    (submit_calls), or a single call to the first (submit_call)."""
 
     def __init__(self, count: int, preload: tuple[str, ...] = (), nice: int = 0) -> None:
         self.workers: list[FigureWorker] = []
