@@ -64,6 +64,11 @@ def write_csv(path: str, table: npt.NDArray[np.float64], header: bytes) -> None:
     """The line `header` then the rows of `table` at path, as np.savetxt(fmt="%.10g",
     delimiter=",", comments="") writes them."""
 
+def draw_grids(jobs: list[tuple[str, dict[str, Any]]], font: str) -> list[list[list[int]]]:
+    """Each (path, grid) of `jobs` (a grid description of lwrsim.viz.grids) drawn
+    into a PNG file at its path, side by side with the GIL released, its text in
+    the TrueType font at `font`: each figure's panel boxes in pixels (x0, y0, x1, y1)."""
+
 def sample_count(duration: float, ts: float, columns: int = 1) -> int:
     """Samples at 0, ts, ..., floor(duration/ts) ts; LimitError when samples ×
     columns exceeds LIMITS["max_log_values"]."""

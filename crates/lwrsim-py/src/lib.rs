@@ -14,6 +14,7 @@ mod controllers;
 mod convert;
 mod csv;
 mod errors;
+mod figures;
 mod limits;
 mod loads;
 mod model;
@@ -604,6 +605,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     csv::register(m)?;
     cartesian::register(m)?;
     batch::register(m)?;
+    figures::register(m)?;
     m.add_function(wrap_pyfunction!(bryant_to_rotation, m)?)?;
     m.add_function(wrap_pyfunction!(rotation_to_bryant, m)?)?;
     m.add_function(wrap_pyfunction!(bryant_rate_matrix, m)?)?;
