@@ -41,12 +41,15 @@ def test_builtin_identified_robot_loads_by_name(shipped):
 
 def test_shipped_file_is_what_the_default_pipeline_gives(shipped):
     """Re-identified on every sample with the default: the shipped parameters
-    within 1e-3 (relative, or absolute in SI units) and the torques on the
-    recording, and on the same states twice as fast, within 1e-3 N·m. Not to
-    rounding: parameters the data barely see (the prior holds them) move by up
-    to 1e-4 with the BLAS's thread count within the solver's tolerance. The file
-    was written by `OPENBLAS_NUM_THREADS=1 lwrsim identify
-    tests/data/lwr4plus_hw_measurements_1.npz --out DIR` (DIR/robot.toml)."""
+    within 5e-3 (relative, or absolute in SI units) and the torques on the
+    recording, and on the same states twice as fast, within 1e-2 N·m. Not to
+    rounding: parameters the data barely see (the prior holds them) move with
+    the BLAS's kernel and thread count within the solver's tolerance. Measured
+    on one machine across OpenBLAS's kernels (OPENBLAS_CORETYPE Haswell,
+    SkylakeX, Sandybridge; 1 or 2 threads): Fcl of A2 0.2003-0.2015 and of A4
+    1.0163-1.0178 (shipped 0.2000, 1.0183), the torques 0.9e-3-3.7e-3 N·m from
+    the shipped model's. The file was written by `OPENBLAS_NUM_THREADS=1 lwrsim
+    identify tests/data/lwr4plus_hw_measurements_1.npz --out DIR` (DIR/robot.toml)."""
     apriori = lwrsim.Robot.load()
     data = Measurements.load(REAL).select(start=500, step=2)
     with warnings.catch_warnings():
@@ -61,11 +64,11 @@ def test_shipped_file_is_what_the_default_pipeline_gives(shipped):
             method="consistent",
             **validation.DEFAULT,
         )
-    np.testing.assert_allclose(ident.robot.parameters(), shipped.parameters(), rtol=1e-3, atol=1e-3)
+    np.testing.assert_allclose(ident.robot.parameters(), shipped.parameters(), rtol=5e-3, atol=5e-3)
     for speed in (1.0, 2.0):
         q, qd, qdd = data.q, speed * data.qd, speed**2 * data.qdd
         diff = shipped.idm_batch(q, qd, qdd, side="link") - ident.robot.idm_batch(q, qd, qdd, side="link")
-        assert np.abs(diff).max() < 1e-3, (speed, np.abs(diff).max())
+        assert np.abs(diff).max() < 1e-2, (speed, np.abs(diff).max())
 
 
 def test_lwrsim_robot_shows_it(capsys):
