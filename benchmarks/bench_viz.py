@@ -62,19 +62,24 @@ t2 = time.perf_counter()
 r.scenario.resolved["output"]["figures"] = False
 r.save({str(out)!r})
 t3 = time.perf_counter()
+from lwrsim.viz import figworker, grids
+jobs = grids.run_grids(figworker.figure_data(r))
+grids.write_pngs([({str(out)!r} + "/" + stem + ".png", g) for stem, g in jobs], r.scenario["output"]["dpi"])
+t4 = time.perf_counter()
 from lwrsim.viz.plots import iter_run_figures
 for stem, fig in iter_run_figures(r):
-    fig.savefig({str(out)!r} + "/" + stem + ".png", dpi=r.scenario["output"]["dpi"], pil_kwargs={{"compress_level": 1}})
-t4 = time.perf_counter()
-print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+    fig.savefig({str(out)!r} + "/mpl-" + stem + ".png", dpi=r.scenario["output"]["dpi"], pil_kwargs={{"compress_level": 1}})
+t5 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
 """
     res = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-    imp, sim, files, figs = (float(x) for x in res.stdout.split())
+    imp, sim, files, figs, mpl = (float(x) for x in res.stdout.split())
     return [
-        ["imports (lwrsim, numpy, matplotlib, MuJoCo)", imp],
+        ["imports (lwrsim and what it loads at once)", imp],
         ["build the plant and simulate 10.9 s", sim],
         ["write summary, CSV, npz, model", files],
-        ["draw and write 4 figures", figs],
+        ["draw and write the 4 figures (the core: lwrsim-plot)", figs],
+        ["the same 4 figures with matplotlib (Result.plot), import included", mpl],
     ]
 
 

@@ -40,3 +40,14 @@ def trace_slope(mask: np.ndarray) -> float:
     right, -1 a falling one (image rows grow downward)."""
     rows, cols = np.nonzero(mask)
     return float(np.corrcoef(cols, -rows)[0, 1])
+
+
+def blend_mask(img: np.ndarray, colour, coverage: float = 0.4) -> np.ndarray:
+    """Pixels of `colour` drawn over white with at least `coverage` of the pixel
+    (an anti-aliased line a pixel wide rarely covers a whole pixel): on the segment
+    from white to the colour, within the tolerance, at least `coverage` along it."""
+    c = np.array(to_rgb(colour))
+    d = c - 1.0
+    a = np.clip(((img - 1.0) @ d) / (d @ d), 0.0, 1.0)
+    off = np.abs(img - (1.0 + a[..., None] * d)).max(axis=-1)
+    return (a >= coverage) & (off < TOLERANCE)

@@ -1,6 +1,7 @@
 """The figures drawn by a second process (lwrsim.viz.figworker) while the run's tables are
-written: the same files as drawn in-process, its errors raised in the main
-process, and a worker that is gone replaced by in-process drawing."""
+written (a Cartesian run's tool path; the grids are the core's, tests/test_grids.py):
+the same files as drawn in-process, its errors raised in the main process, and a
+worker that is gone replaced by in-process drawing."""
 
 import numpy as np
 import pytest
@@ -13,18 +14,27 @@ from lwrsim.viz.figworker import figure_data
 
 SHORT = {"timing__duration": 0.3}
 FIGURES = ("positions", "velocities", "accelerations", "torques")
+CARTESIAN = FIGURES + ("cartesian", "path")
 
 
 @pytest.fixture(scope="module")
 def short_run():
-    return lwrsim.run("joint", plant="analytic", **SHORT)
+    """A Cartesian run: its tool path is what a worker draws."""
+    return lwrsim.run("cartesian", plant="analytic", **SHORT)
+
+
+def test_only_the_tool_path_is_left_to_matplotlib():
+    joint = figure_data(lwrsim.run("joint", plant="analytic", **SHORT))
+    assert figworker.run_figure_stems(joint) == FIGURES and figworker.figure_groups(joint) == []
+    with figworker.started() as worker:  # nothing to hand over: done at once
+        assert worker is not None and worker.submit("unused", joint, 30) and worker.wait()
 
 
 def test_the_command_draws_in_a_worker_the_figures_drawn_in_process(tmp_path, capsys):
-    rc = main(["run", "joint", "--plant", "analytic", "--set", "timing.duration=0.3", "--out", str(tmp_path / "cli")])
-    assert rc == 0, capsys.readouterr()
-    lwrsim.run("joint", plant="analytic", out=tmp_path / "api", **SHORT)  # no worker: drawn in this process
-    for stem in FIGURES:
+    argv = ["run", "cartesian", "--plant", "analytic", "--set", "timing.duration=0.3", "--out", str(tmp_path / "cli")]
+    assert main(argv) == 0, capsys.readouterr()
+    lwrsim.run("cartesian", plant="analytic", out=tmp_path / "api", **SHORT)  # no worker: drawn in this process
+    for stem in CARTESIAN:
         worker_png = (tmp_path / "cli" / f"{stem}.png").read_bytes()
         assert worker_png == (tmp_path / "api" / f"{stem}.png").read_bytes(), stem
         assert len(worker_png) > 10_000, stem
@@ -36,8 +46,8 @@ def test_a_worker_writes_the_figures_of_a_run(short_run, tmp_path):
         assert worker is not None and figworker.current() is worker
         assert worker.submit(tmp_path, figure_data(short_run), 60)
         assert worker.wait()
-    for stem in FIGURES:
-        assert (tmp_path / f"{stem}.png").stat().st_size > 1000, stem
+    assert [p.name for p in tmp_path.iterdir()] == ["path.png"]  # the rest are the core's
+    assert (tmp_path / "path.png").stat().st_size > 1000
     assert figworker.current() is None
 
 
@@ -60,25 +70,17 @@ def _pool_started():
     return pool
 
 
-@pytest.mark.parametrize("scenario", ["joint", "cartesian"])
-def test_a_pool_draws_the_figure_groups_side_by_side_the_same_as_in_process(scenario, tmp_path):
-    result = lwrsim.run(scenario, plant="analytic", **SHORT)
-    data = figure_data(result)
-    groups = figworker.figure_groups(data)
-    stems = [s for g in groups for s in g]
-    assert len(groups) == 2 and sorted(stems) == sorted(set(stems))
-    assert set(stems) == set(FIGURES) | ({"cartesian", "path"} if scenario == "cartesian" else set())
+def test_a_pool_draws_the_run_figures_the_same_as_in_process(short_run, tmp_path):
+    assert figworker.figure_groups(figure_data(short_run)) == [("path",)]
     pool = _pool_started()
     try:
         assert len({w._proc.pid for w in pool.workers}) == 2
-        result.save(tmp_path / "pool")  # write_files hands the groups to the pool
+        short_run.save(tmp_path / "pool")  # write_files hands the tool path to the pool
     finally:
         figworker._current = None
         pool.close()
-    # No worker: every figure in one sequence here, the accelerations drawn again in
-    # the velocities' Figure, the pool's second process drew them afresh: the same bytes.
-    result.save(tmp_path / "here")
-    for stem in stems:
+    short_run.save(tmp_path / "here")  # no worker: drawn here
+    for stem in CARTESIAN:
         png = (tmp_path / "pool" / f"{stem}.png").read_bytes()
         assert png == (tmp_path / "here" / f"{stem}.png").read_bytes(), stem
 
@@ -92,7 +94,7 @@ def test_a_pool_with_a_dead_worker_leaves_the_figures_to_the_main_process(short_
     finally:
         figworker._current = None
         pool.close()
-    for stem in FIGURES:
+    for stem in CARTESIAN:
         assert (tmp_path / "run" / f"{stem}.png").stat().st_size > 1000, stem
 
 
@@ -105,8 +107,7 @@ def test_a_drawing_error_in_a_pool_is_raised_here_after_both_answer(short_run, t
         assert pool.submit(tmp_path, figure_data(short_run), 40) and pool.wait()  # both keep serving
     finally:
         pool.close()
-    for stem in FIGURES:
-        assert (tmp_path / f"{stem}.png").stat().st_size > 500, stem
+    assert (tmp_path / "path.png").stat().st_size > 500
 
 
 def test_started_gives_a_pool_only_where_each_worker_has_a_core(monkeypatch):
@@ -124,7 +125,7 @@ def test_a_dead_worker_leaves_the_figures_to_the_main_process(short_run, tmp_pat
         worker._proc.kill()
         worker._proc.join()
         short_run.save(tmp_path / "run")
-    for stem in FIGURES:
+    for stem in CARTESIAN:
         assert (tmp_path / "run" / f"{stem}.png").stat().st_size > 1000, stem
 
 
@@ -135,7 +136,9 @@ def test_figure_data_is_plain_data(short_run):
     again = pickle.loads(pickle.dumps(data))
     assert again["names"] == short_run.robot.joint_names
     np.testing.assert_array_equal(again["arrays"]["q"], short_run.q)
-    assert set(again["arrays"]) == {"t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped"}
+    joint = {"t", "q_d", "q", "qd_d", "qd", "qdd_d", "qdd", "tau_cmd", "tau_s", "clipped"}
+    assert set(again["arrays"]) == joint | {"x_d", "x", "x_err"}
+    assert again["arms"].shape[0] == 5 and "cartesian_start" in again
 
 
 STUDY = """
@@ -210,10 +213,10 @@ def test_niced_workers_run_below_the_command(tmp_path):
         while os.getpriority(os.PRIO_PROCESS, worker._proc.pid) == mine and time.monotonic() < deadline:
             time.sleep(0.05)  # it lowers itself first thing
         assert os.getpriority(os.PRIO_PROCESS, worker._proc.pid) == min(mine + 5, 19)
-        assert worker.submit(tmp_path, figure_data(lwrsim.run("joint", plant="analytic", **SHORT)), 30)
+        assert worker.submit(tmp_path, figure_data(lwrsim.run("cartesian", plant="analytic", **SHORT)), 30)
         assert worker.wait()  # and draws as any other
     assert os.getpriority(os.PRIO_PROCESS, 0) == mine  # the command's own is untouched
-    assert (tmp_path / "positions.png").stat().st_size > 500
+    assert (tmp_path / "path.png").stat().st_size > 500
 
 
 def test_a_failing_command_stops_its_worker_at_once():

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from figure_pixels import colour_mask, image
+from figure_pixels import blend_mask, colour_mask, image
 
 import lwrsim
 from lwrsim.output.result import SIGNALS
@@ -114,10 +114,10 @@ def test_run_directory(joint_analytic):
     for name in ("positions", "velocities", "accelerations"):
         img = image(out / f"{name}.png")
         half = img.shape[1] // 2
-        meas, err = colour_mask(img, "C0"), colour_mask(img, "C3")
+        meas, err = blend_mask(img, "C0"), blend_mask(img, "C3")  # (drawn anti-aliased)
         assert meas[:, :half].sum() > 1000 and err[:, half:].sum() > 1000, name
         assert meas[:, half:].sum() < 50 and err[:, :half].sum() < 50, name  # (the legend's samples)
-    assert colour_mask(image(out / "torques.png"), "C0").sum() > 1000
+    assert blend_mask(image(out / "torques.png"), "C0").sum() > 1000
     summary = json.loads((out / "summary.json").read_text())
     assert summary["max_position_error"] == result.summary["max_position_error"]
     table = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)

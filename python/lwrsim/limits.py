@@ -57,7 +57,13 @@ def check_name(value: Any) -> str | None:
 
 def check_figure_size(stem: str, fig, dpi: int) -> None:
     """Refuses a figure whose image would exceed LIMITS["max_figure_pixels"], before it is drawn."""
-    w, h = (float(x) * dpi for x in fig.get_size_inches())
+    check_figure_pixels(stem, fig.get_size_inches(), dpi)
+
+
+def check_figure_pixels(stem: str, size_in, dpi: int) -> None:
+    """Refuses a figure of `size_in` (inches) whose image at `dpi` would exceed
+    LIMITS["max_figure_pixels"]."""
+    w, h = (float(x) * dpi for x in size_in)
     if w * h > LIMITS["max_figure_pixels"]:
         err = LimitError(
             f"output.dpi: figure {stem!r} would be {w:.0f} x {h:.0f} pixels at {dpi} dpi, more than the limit of "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from pathlib import Path
 
@@ -99,31 +100,25 @@ class _Progress:
 
 
 def _cmd_run(args) -> int:
-    import contextlib
-
-    from ..viz import figworker
-
-    # The figures are drawn by two processes started now (each one group of them,
-    # side by side), while this one loads, simulates and writes the tables
-    # (lwrsim.viz.figworker).
-    with contextlib.nullcontext() if args.no_figures else figworker.started(workers=2):
-        return _run_and_write(args)
-
-
-def _run_and_write(args) -> int:
     from ..runner.plan import run
+    from ..viz import figworker
 
     scenario, out, settings = _scenario_args(args, "")
     if args.no_csv:
         settings["output.csv"] = False
     if args.decimate is not None:
         settings["output.decimate"] = args.decimate
+    # The grid figures are the core's, drawn while the tables are written; the
+    # 3-D tool path of a Cartesian run needs matplotlib, which a process started
+    # now imports while this one simulates (lwrsim.viz.figworker).
+    path_figure = not args.no_figures and scenario["reference"]["type"] == "cartesian"
     csv_columns = 0 if args.no_csv else 1 + 13 * scenario.robot().dof
     progress = _Progress(f"running {scenario.name}", csv_columns)
-    try:
-        result = run(scenario, plant=args.plant, out=out, force=args.force, progress=progress, **settings)
-    finally:
-        progress.close()
+    with figworker.started() if path_figure else contextlib.nullcontext():
+        try:
+            result = run(scenario, plant=args.plant, out=out, force=args.force, progress=progress, **settings)
+        finally:
+            progress.close()
     _print_run(result, out)
     viz_commands.after_run(args, result, out)
     return 0

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import _core
-from ..limits import check_figure_size
+from ..limits import check_figure_pixels, check_figure_size
 from ..model.robot import Robot
 from ..scenario import Scenario
 from ..viz import figworker
@@ -339,46 +339,58 @@ class Result:
         _write_text(out / "scenario.toml", tomli_w.dumps(_toml_safe(self.rerunnable_scenario(out))))
         _write_text(out / "versions.json", json.dumps(versions(), indent=2) + "\n")
         _write_text(out / "summary.json", json.dumps(self.summary, indent=2) + "\n")
-        # The figures go to the drawing process first (lwrsim.viz.figworker), if the
-        # command started one, and are drawn there while the tables are written.
-        figures = self.scenario["output"]["figures"]
-        worker = figworker.current() if figures else None
-        if worker is not None:
-            if not worker.submit(out, figworker.figure_data(self), self.scenario["output"]["dpi"]):
+        # The grid figures are drawn by the core on a thread (the GIL released)
+        # while the tables are written; the tool path of a Cartesian run goes to
+        # the drawing process if the command started one (lwrsim.viz.figworker).
+        dpi = self.scenario["output"]["dpi"]
+        grid_drawing = by_matplotlib = None
+        worker = None
+        if self.scenario["output"]["figures"]:
+            data = figworker.figure_data(self)
+            grid_drawing = _GridDrawing(out, data, dpi)
+            by_matplotlib = tuple(s for g in figworker.figure_groups(data) for s in g)
+            worker = figworker.current() if by_matplotlib else None
+            if worker is not None and not worker.submit(out, data, dpi):
                 worker = None
-        names = self.robot.joint_names
-        # output.decimate = k keeps every k-th sample in the files (the summary is of all).
-        step = self.scenario["output"].get("decimate", 1)
-        rows = len(self.arrays["t"])
-        series = {k: (v[::step] if v.ndim and len(v) == rows else v) for k, v in self.arrays.items()}
-        header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
-        columns = [series["t"]] + [series[s].astype(float) for s in SIGNALS]
-        for s in SENSED_SIGNALS:  # runs with sensor models: what the controller saw
-            if s in series:
-                header += [f"{s}_{nm}" for nm in names]
-                columns.append(series[s])
-        for s, coords in POSE_SIGNALS.items():
-            if s in series:
-                header += [f"{s}_{c}" for c in coords]
-                columns.append(series[s])
-        if self.scenario["output"].get("csv", True):
-            table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
-            _atomic_write(out / "timeseries.csv", lambda tmp: write_csv(tmp, table, ",".join(header)))
+            grid_drawing.start()
+        try:
+            names = self.robot.joint_names
+            # output.decimate = k keeps every k-th sample in the files (the summary is of all).
+            step = self.scenario["output"].get("decimate", 1)
+            rows = len(self.arrays["t"])
+            series = {k: (v[::step] if v.ndim and len(v) == rows else v) for k, v in self.arrays.items()}
+            header = ["t"] + [f"{s}_{nm}" for s in SIGNALS for nm in names]
+            columns = [series["t"]] + [series[s].astype(float) for s in SIGNALS]
+            for s in SENSED_SIGNALS:  # runs with sensor models: what the controller saw
+                if s in series:
+                    header += [f"{s}_{nm}" for nm in names]
+                    columns.append(series[s])
+            for s, coords in POSE_SIGNALS.items():
+                if s in series:
+                    header += [f"{s}_{c}" for c in coords]
+                    columns.append(series[s])
+            if self.scenario["output"].get("csv", True):
+                table = np.column_stack(columns) + 0.0  # + 0.0 turns -0 into 0
+                _atomic_write(out / "timeseries.csv", lambda tmp: write_csv(tmp, table, ",".join(header)))
 
-        def npz(tmp):
-            with open(tmp, "wb") as f:
-                # Uncompressed: zlib took longer than the whole simulation (0.4 s for 10 s at 1 kHz).
-                np.savez(f, joint_names=np.array(names), **series)
+            def npz(tmp):
+                with open(tmp, "wb") as f:
+                    # Uncompressed: zlib took longer than the whole simulation (0.4 s for 10 s at 1 kHz).
+                    np.savez(f, joint_names=np.array(names), **series)
 
-        _atomic_write(out / "timeseries.npz", npz)
-        if self.scenario["output"].get("mat", False):  # every sample, as save_mat writes
-            _atomic_write(out / "timeseries.mat", self._write_mat)
-        if self.mjcf:
-            _write_text(out / "model.xml", self.mjcf)
-        if figures and (worker is None or not worker.wait()):
-            from ..viz.plots import iter_run_figures  # one figure at a time, layouts shared
-
-            write_figures(out, self._with_warnings(iter_run_figures(self)), self.scenario["output"]["dpi"])
+            _atomic_write(out / "timeseries.npz", npz)
+            if self.scenario["output"].get("mat", False):  # every sample, as save_mat writes
+                _atomic_write(out / "timeseries.mat", self._write_mat)
+            if self.mjcf:
+                _write_text(out / "model.xml", self.mjcf)
+        except BaseException:
+            if grid_drawing is not None:
+                grid_drawing.finish(failed=True)
+            raise
+        if grid_drawing is not None:
+            grid_drawing.finish()
+        if by_matplotlib and (worker is None or not worker.wait()):
+            write_figures(out, mark_warnings(plots_iter(data, by_matplotlib), data["warnings"]), dpi)
 
     def save_mat(self, path: str | Path, force: bool = False) -> Path:
         """Writes every sample as a MATLAB .mat file (scipy.io.savemat) with the
@@ -433,6 +445,62 @@ def mark_warnings(figures, warnings: list[str]):
                 wrap=True,
             )
         yield stem, fig
+
+
+def plots_iter(data: dict, stems: tuple[str, ...]):
+    from ..viz.plots import iter_figures  # matplotlib: imported only where it draws
+
+    return iter_figures(data, stems)
+
+
+class _GridDrawing:
+    """A run's grid figures (lwrsim.viz.grids) drawn by the core on a thread into
+    temporary files in `out`, renamed into place by `finish` (which re-raises
+    the drawing's error; the temporary files never stay)."""
+
+    def __init__(self, out: Path, data: dict, dpi: int) -> None:
+        import threading
+
+        from ..viz import grids
+
+        self.jobs = grids.run_grids(data)
+        for stem, g in self.jobs:
+            check_figure_pixels(stem, g["size_in"], dpi)
+        self.paths = [out / f"{stem}.png" for stem, _ in self.jobs]
+        self.tmps = []
+        for path in self.paths:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=out)
+            os.close(fd)
+            self.tmps.append(Path(tmp))
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._draw, args=(grids, dpi), name="lwrsim-grids", daemon=True)
+
+    def _draw(self, grids, dpi: int) -> None:
+        try:
+            grids.write_pngs([(tmp, g) for tmp, (_, g) in zip(self.tmps, self.jobs)], dpi)
+        except BaseException as e:  # noqa: BLE001 - re-raised by finish, in the caller's thread
+            self.error = e
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def finish(self, failed: bool = False) -> None:
+        """Waits for the drawing and puts the files in place; `failed`: the caller
+        is failing, so only waits and cleans up (its own error is the one to see)."""
+        self.thread.join()
+        try:
+            if failed:
+                return
+            if self.error is not None:
+                raise self.error
+            mode = 0o666 & ~umask()
+            for tmp, path in zip(self.tmps, self.paths):
+                os.chmod(tmp, mode)
+                os.replace(tmp, path)
+        finally:
+            for tmp in self.tmps:
+                if tmp.exists():
+                    tmp.unlink()
 
 
 def write_figures(out: Path, figures, dpi: int) -> None:

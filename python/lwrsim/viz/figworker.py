@@ -1,27 +1,28 @@
-"""Processes that draw a run's figures beside the main one.
+"""Processes that draw figures with matplotlib beside the main one.
 
-Drawing the four figures of a run with matplotlib (importing it included) costs
-more than simulating the run and writing its files. The `lwrsim run` command
-starts two workers first thing (a FigurePool; one on a machine of one core),
-with the *spawn* method (a fresh interpreter: never a fork of a process that may
-hold native threads, e.g. the BLAS pool or a rayon pool after a study, which
-Python cannot see and a fork could deadlock). They import matplotlib and
-lwrsim.viz.plots while the main process simulates; when the run's files are
-written (lwrsim.output.result), the figure data goes to them (plain arrays and
-strings: figure_data, made without importing matplotlib), and each draws one of
-the two groups of figures (figure_groups) and writes their PNG files, with the
-same code as in-process drawing (the same pixels), while the main process writes
-the CSV and the npz; the run directory is moved into place once all are done. A
-worker that cannot start or dies falls back to drawing in the main process; an
+Importing matplotlib and drawing with it costs more than simulating a run and
+writing its files. So a run's grid figures are drawn by the core, in the main
+process (lwrsim.viz.grids); what still needs matplotlib goes to a worker started
+first thing by the command, with the *spawn* method (a fresh interpreter: never
+a fork of a process that may hold native threads, e.g. the BLAS pool or a rayon
+pool after a study, which Python cannot see and a fork could deadlock). It
+imports matplotlib and lwrsim.viz.plots while the main process works:
+- `lwrsim run` of a Cartesian scenario: the 3-D tool path (figure_groups). When
+  the run's files are written (lwrsim.output.result), the figure data goes to
+  the worker (plain arrays and strings: figure_data, made without importing
+  matplotlib), which writes the PNG with the same code as in-process drawing
+  (the same pixels) while the main process writes the CSV, the npz and the
+  grids; the run directory is moved into place once all are done.
+- `lwrsim sweep`: a pool of them (importing pandas too while the runs run); the
+  study's figures are dealt out among its processes, and the main process never
+  imports matplotlib (lwrsim.study.studyfile.write_study).
+- `lwrsim identify`: its figures, while the fit runs.
+A worker that cannot start or dies falls back to drawing in the main process; an
 error while drawing (a figure over the size limit) is raised in the main process
 as if it had drawn.
 
-`lwrsim sweep` starts a pool the same way (importing pandas too while the runs
-run) and deals the study's figures out among its processes; the main process
-then draws none and never imports matplotlib (lwrsim.study.studyfile.write_study).
-
-    with figworker.started(workers=2):   # in the CLI, before the run
-        result = run(...)                # write_files hands the figures over
+    with figworker.started():    # in the CLI, before the run
+        result = run(...)        # write_files hands the path figure over
 """
 
 from __future__ import annotations
@@ -55,9 +56,11 @@ class FigureWorker:
         self._stopping = False
 
     def submit(self, out: Path, data: dict[str, Any], dpi: int) -> bool:
-        """Hands the run figures of `data` (figure_data) to the worker,
-        to be written into `out`; False if the worker is gone (draw them yourself)."""
-        return self.submit_call("lwrsim.viz.figworker:draw_run_figures", (str(out), data, dpi))
+        """Hands the run figures of `data` (figure_data) that matplotlib draws
+        (figure_groups) to the worker, to be written into `out`; False if the
+        worker is gone (draw them yourself)."""
+        stems = tuple(s for g in figure_groups(data) for s in g)
+        return not stems or self.submit_call("lwrsim.viz.figworker:draw_run_figures", (str(out), data, dpi, stems))
 
     def submit_call(self, target: str, args: tuple) -> bool:
         """Has the worker call `target` ("module:function") with `args` (which must
@@ -251,25 +254,22 @@ def figure_data(result) -> dict[str, Any]:
 
 
 def run_figure_stems(data: dict[str, Any]) -> tuple[str, ...]:
-    """The run figures of `data` (figure_data), in the order one process draws them
-    (the tracking figures one after the other, each drawn in the last one's Figure)."""
+    """The run figures of `data` (figure_data): the grids (lwrsim.viz.grids), then
+    for a Cartesian run the tool path."""
     stems = ("positions", "velocities", "accelerations", "torques")
     return stems + (("cartesian", "path") if "x_d" in data["arrays"] else ())
 
 
 def figure_groups(data: dict[str, Any]) -> list[tuple[str, ...]]:
-    """The run figures of `data` (figure_data) in two groups of about the same cost,
-    which a FigurePool's processes draw side by side."""
-    groups = [["positions", "velocities"], ["accelerations", "torques"]]
-    if "x_d" in data["arrays"]:
-        groups[0].append("path")
-        groups[1].append("cartesian")
-    return [tuple(g) for g in groups]
+    """The run figures of `data` (figure_data) that a drawing process draws with
+    matplotlib: the tool path of a Cartesian run (a 3-D plot), none for a joint run.
+    The grids are the core's, drawn in the main process (lwrsim.viz.grids)."""
+    return [("path",)] if "x_d" in data["arrays"] else []
 
 
 def draw_run_figures(out: str, data: dict[str, Any], dpi: int, stems: tuple[str, ...] | None = None) -> None:
-    """The run figures of `data` (figure_data) as PNG files in `out`: all of
-    them, or the group `stems`."""
+    """The run figures of `data` (figure_data) drawn by matplotlib, as PNG files in
+    `out`: all of them, or those `stems`."""
     from ..output.result import mark_warnings, write_figures
     from . import plots
 

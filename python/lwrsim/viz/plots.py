@@ -1,7 +1,9 @@
-"""The figures of a run: reference against measurement with the error, per joint,
-on a shared time axis, in one unit family (deg with its errors in mdeg; m and
-mm for prismatic joints; N·m), every axis labelled with its unit. Lines are
-drawn from their min/max envelope per pixel column (what the pixels show)."""
+"""The figures of a run as matplotlib Figures: reference against measurement
+with the error, per joint, on a shared time axis, in one unit family (deg with
+its errors in mdeg; m and mm for prismatic joints; N·m), every axis labelled
+with its unit. What the grid figures show is lwrsim.viz.grids' (the same
+description the core draws a run directory's PNG files from); this module draws
+it with matplotlib, for a notebook, and draws the 3-D tool path."""
 
 from __future__ import annotations
 
@@ -15,9 +17,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatterSciNotation
 
-REF_STYLE: dict[str, Any] = dict(color="0.35", lw=1.2, ls="--", label="reference")
-MEAS_STYLE: dict[str, Any] = dict(color="C0", lw=1.0, label="measured")
-ERR_STYLE: dict[str, Any] = dict(color="C3", lw=0.9)
+from . import grids
+from .grids import ERR_STYLE, MEAS_STYLE, REF_STYLE  # noqa: F401 - the styles, by their old names
 
 
 class PlainLogFormatter(LogFormatterSciNotation):
@@ -39,25 +40,6 @@ class PlainLogFormatter(LogFormatterSciNotation):
         if hat:
             mantissa += exponent.strip("{}").translate(self._SUPERSCRIPT)
         return mantissa.replace("-", "\N{MINUS SIGN}")
-
-
-def _angle_units(revolute: bool) -> tuple[float, str]:
-    return (180.0 / np.pi, "deg") if revolute else (1.0, "m")
-
-
-def _error_units(revolute: bool) -> tuple[float, str]:
-    """Errors in the thousandth of their signal's unit: mdeg, or mm."""
-    return (180e3 / np.pi, "mdeg") if revolute else (1e3, "mm")
-
-
-def _plot(ax, t, y, columns: int = 700, **style):
-    """ax.plot of y(t) from its min/max envelope over `columns` slices (an axis
-    is about 500 pixels wide at the default size and dpi): every peak kept,
-    a fraction of the points to draw."""
-    from .decimate import envelope_indices
-
-    idx = envelope_indices(len(t), columns, y)
-    return ax.plot(t[idx], y[idx], **style)
 
 
 def _joint_grid(n: int, title: str, columns: int = 2):
@@ -88,99 +70,50 @@ def finish_figure(fig, axes, t_label: str = "time (s)"):
     return fig
 
 
-def tracking_figure(
-    t,
-    ref,
-    meas,
-    revolute,
-    joint_names,
-    quantity: str,
-    derivative: int,
-    error_scale: float = 1e3,
-    title: str | None = None,
-    reuse=None,
-):
-    """Left column: reference and measurement; right column: their difference.
+def _stroke(s: dict[str, Any]) -> dict[str, Any]:
+    return dict(color=s["color"], lw=s["lw"], ls=s["dash"], alpha=s["alpha"], label=s["label"])
 
-    derivative: 0 position, 1 velocity, 2 acceleration (sets the units).
-    reuse: a tracking figure of the same robot to draw this one in instead (its
-    axes and tick labels are kept: most of what a figure costs to make and draw).
-    """
-    n = ref.shape[1]
-    if reuse is None:
-        fig, axes = _joint_grid(n, title or f"{quantity}: reference and measured, with the error")
-    else:
-        fig, axes = reuse, np.array(reuse.axes).reshape(n, 2)
-        fig.suptitle(title or f"{quantity}: reference and measured, with the error", fontsize=12)
-        for ax in axes.ravel():
-            for line in list(ax.lines):
-                line.remove()
-    suffix = ["", "/s", "/s²"][derivative]
-    for j in range(n):
-        scale, unit = _angle_units(bool(revolute[j]))
-        # Errors in the signal's unit family: mdeg (mm), or the signal's own
-        # unit when error_scale says so (accelerations).
-        escale, eunit = _error_units(bool(revolute[j])) if error_scale == 1e3 else (scale, unit)
-        ax, ax_e = axes[j]
-        _plot(ax, t, ref[:, j] * scale, **REF_STYLE)
-        _plot(ax, t, meas[:, j] * scale, **MEAS_STYLE)
-        ax.set_ylabel(f"{joint_names[j]}\n({unit}{suffix})", fontsize=9)
-        _plot(ax_e, t, (ref[:, j] - meas[:, j]) * escale, **ERR_STYLE)
-        ax_e.set_ylabel(f"error ({eunit}{suffix})", fontsize=9)
-    if reuse is not None:
-        for ax in axes.ravel():
-            ax.relim()
-            ax.autoscale_view()
-    axes[0][0].legend(loc="best", fontsize=8)
-    axes[0][0].set_title(quantity, fontsize=10)
-    axes[0][1].set_title("reference − measured", fontsize=10)
-    return finish_figure(fig, axes)
+
+def grid_figure(g: dict[str, Any]):
+    """A matplotlib Figure of a grid (lwrsim.viz.grids)."""
+    rows, cols = g["rows"], g["cols"]
+    fig, axes = _joint_grid(rows, g["title"], columns=cols)
+    for ax, p in zip(axes.ravel(), g["panels"]):
+        for s in p["lines"]:
+            ax.plot(s["x"], s["y"], **_stroke(s))
+        for r in p["hlines"]:
+            ax.axhline(r["at"], **_stroke(r))
+        for r in p["vlines"]:
+            ax.axvline(r["at"], **_stroke(r))
+        for d in p["dots"]:
+            ax.plot(d["x"], d["y"], ".", color=d["color"], ms=d["ms"], label=d.get("label"))
+        ax.set_ylabel(p["ylabel"], fontsize=9)
+        if p["legend"]:
+            ax.legend(loc="best", fontsize=8, ncol=p["legend_ncol"])
+    for ax, title in zip(axes[0], g["column_titles"]):
+        if title:
+            ax.set_title(title, fontsize=10)
+    return finish_figure(fig, axes, g["xlabel"])
+
+
+def tracking_figure(t, ref, meas, revolute, joint_names, quantity, derivative, error_scale=1e3, title=None):
+    """Left column: reference and measurement; right column: their difference
+    (lwrsim.viz.grids.tracking_grid). derivative: 0 position, 1 velocity, 2
+    acceleration (sets the units)."""
+    return grid_figure(
+        grids.tracking_grid(t, ref, meas, revolute, joint_names, quantity, derivative, error_scale, title)
+    )
 
 
 def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str | None = None):
-    n = tau_cmd.shape[1]
-    fig, axes = _joint_grid(n, title or "torques: motor command and joint torque sensor", columns=1)
-    for j in range(n):
-        ax = axes[j][0]
-        _plot(ax, t, tau_cmd[:, j], color="C0", lw=1.0, label="motor command τ_cmd")
-        _plot(ax, t, tau_s[:, j], color="C2", lw=0.9, alpha=0.8, label="sensor τ_s")
-        if np.isfinite(tau_max[j]):  # always: the margin to the limit is the point
-            for s in (-1, 1):
-                ax.axhline(s * tau_max[j], color="0.45", lw=0.9, ls=":", label="limit ±τ_max" if s > 0 else None)
-        if clipped[:, j].any():
-            ax.plot(t[clipped[:, j]], tau_cmd[clipped[:, j], j], "r.", ms=2, label="clipped")
-        ax.set_ylabel(f"{joint_names[j]}\n(N·m)", fontsize=9)
-    axes[0][0].legend(loc="best", fontsize=8, ncol=3)
-    return finish_figure(fig, axes)
+    """The motor command and the joint torque sensor against ±τ_max, the clipped
+    samples in red (lwrsim.viz.grids.torque_grid)."""
+    return grid_figure(grids.torque_grid(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title))
 
 
 def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
-    """X_d and X per coordinate with the pose error, world frame. Position in m
-    (error in mm). Orientation as the rotation vector of R R₀ᵀ in deg, R₀ the
-    desired orientation where the Cartesian motion starts: continuous, unlike
-    Bryant angles, which jump by 180° where θ2 passes ±90° (as on the way from
-    the upright q = 0) and wrap at ±180°. Error: the rotation vector of R_d Rᵀ
-    (mdeg)."""
-    from .frames import relative_rotvec
-
-    fig, axes = _joint_grid(6, title)
-    labels = ["x", "y", "z", "rot. vector x", "rot. vector y", "rot. vector z"]
-    err_labels = ["x", "y", "z", "rot. vector x", "rot. vector y", "rot. vector z"]
-    x_d, x = relative_rotvec(t, t0, x_d, x)
-    for k in range(6):
-        ax, ax_e = axes[k]
-        scale, unit, escale, eunit = (1.0, "m", 1e3, "mm") if k < 3 else (180 / np.pi, "deg", 180e3 / np.pi, "mdeg")
-        _plot(ax, t, x_d[:, k] * scale, **REF_STYLE)
-        _plot(ax, t, x[:, k] * scale, **MEAS_STYLE)
-        ax.set_ylabel(f"{labels[k]} ({unit})", fontsize=9)
-        _plot(ax_e, t, x_err[:, k] * escale, **ERR_STYLE)
-        ax_e.set_ylabel(f"{err_labels[k]} ({eunit})", fontsize=9)
-        for a in (ax, ax_e):
-            a.axvline(t0, color="0.6", lw=0.8, ls=":")
-    axes[0][0].legend(loc="best", fontsize=8)
-    axes[0][0].set_title("tool pose; orientation: rotation vector of R R₀ᵀ (R₀: R_d at the dotted line)", fontsize=10)
-    axes[0][1].set_title("pose error: position, rotation vector of R_d Rᵀ", fontsize=10)
-    return finish_figure(fig, axes)
+    """The tool pose and its error (lwrsim.viz.grids.cartesian_grid)."""
+    return grid_figure(grids.cartesian_grid(t, x_d, x, x_err, t0, title))
 
 
 def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=None):
@@ -232,55 +165,18 @@ def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=
 def iter_figures(data: dict[str, Any], stems: tuple[str, ...] | None = None):
     """(stem, figure) of the run figures of `data` (lwrsim.viz.figworker.figure_data)
     one at a time, for saving each before the next is drawn: all of them, or the
-    figures `stems` (a group of lwrsim.viz.figworker.figure_groups). The tracking
-    figures among them are one Figure drawn again with the next signal (made and
-    laid out once); a figure drawn again gives the bytes it gives drawn afresh
-    (tests/test_figworker.py), so the groups drawn apart give the same files."""
+    figures `stems`."""
     if stems is None:
         from .figworker import run_figure_stems
 
         stems = run_figure_stems(data)
-    a = data["arrays"]
-    rev, names, label = data["revolute"], data["names"], data["label"]
-    t = a["t"]
-    tracking_fig = None
-    tracking = {
-        "positions": ("q_d", "q", "position", 0, "joint positions and tracking error"),
-        "velocities": ("qd_d", "qd", "velocity", 1, "joint velocities and their error"),
-        "accelerations": ("qdd_d", "qdd", "acceleration", 2, "joint accelerations"),
-    }
+    made = dict(grids.run_grids(data)) if set(stems) & set(grids.GRID_STEMS) else {}
     for stem in stems:
-        if stem in tracking:
-            ref, meas, quantity, derivative, title = tracking[stem]
-            scale = (180 / np.pi if rev.all() else 1.0) if derivative == 2 else 1e3
-            tracking_fig = tracking_figure(
-                t,
-                a[ref],
-                a[meas],
-                rev,
-                names,
-                quantity,
-                derivative,
-                error_scale=scale,
-                title=f"{label}: {title}",
-                reuse=tracking_fig,
-            )
-            yield stem, tracking_fig
-        elif stem == "torques":
-            yield (
-                "torques",
-                torque_figure(
-                    t, a["tau_cmd"], a["tau_s"], data["tau_max"], a["clipped"], names, title=f"{label}: torques"
-                ),
-            )
-        elif stem == "cartesian":
-            t0 = data["cartesian_start"]
-            yield (
-                "cartesian",
-                cartesian_figure(t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"),
-            )
+        if stem in made:
+            yield stem, grid_figure(made[stem])
         elif stem == "path":
-            yield "path", path_figure(a["x_d"], a["x"], f"{label}: tool path", arms=data["arms"])
+            a = data["arrays"]
+            yield "path", path_figure(a["x_d"], a["x"], f"{data['label']}: tool path", arms=data["arms"])
         else:
             raise ValueError(f"no run figure named {stem!r}")
 
@@ -307,40 +203,7 @@ def warm_up() -> None:
 
 def run_figures(result) -> dict[str, Figure]:
     """The standard figures of a run, by file stem."""
-    a = result.arrays
-    robot = result.robot
-    rev, names = robot.revolute, robot.joint_names
-    t = a["t"]
-    label = f"{result.scenario.name} ({result.scenario['plant']['type']} plant)"
-    figures = {
-        "positions": tracking_figure(
-            t, a["q_d"], a["q"], rev, names, "position", 0, title=f"{label}: joint positions and tracking error"
-        ),
-        "velocities": tracking_figure(
-            t, a["qd_d"], a["qd"], rev, names, "velocity", 1, title=f"{label}: joint velocities and their error"
-        ),
-        "accelerations": tracking_figure(
-            t,
-            a["qdd_d"],
-            a["qdd"],
-            rev,
-            names,
-            "acceleration",
-            2,
-            error_scale=180 / np.pi if rev.all() else 1.0,
-            title=f"{label}: joint accelerations",
-        ),
-        "torques": torque_figure(
-            t, a["tau_cmd"], a["tau_s"], robot.tau_max, a["clipped"], names, title=f"{label}: torques"
-        ),
-    }
-    if "x_d" in a:
-        t0 = result.summary["reference"]["cartesian_start"]
-        figures["cartesian"] = cartesian_figure(
-            t, a["x_d"], a["x"], a["x_err"], t0, f"{label}: tool pose and Cartesian error"
-        )
-        figures["path"] = path_figure(a["x_d"], a["x"], f"{label}: tool path", robot=robot, q=a["q"])
-    return figures
+    return dict(iter_run_figures(result))
 
 
 def reference_figures(arrays: dict, robot, scenario) -> dict[str, Figure]:
@@ -349,7 +212,7 @@ def reference_figures(arrays: dict, robot, scenario) -> dict[str, Figure]:
     n = robot.dof
     fig, axes = _joint_grid(n, f"{scenario.name}: joint reference q_d, q̇_d, q̈_d", columns=3)
     for j in range(n):
-        scale, unit = _angle_units(bool(robot.revolute[j]))
+        scale, unit = grids.angle_units(bool(robot.revolute[j]))
         for c, (key, suffix) in enumerate((("q_d", ""), ("qd_d", "/s"), ("qdd_d", "/s²"))):
             axes[j][c].plot(t, arrays[key][:, j] * scale, color="C0", lw=1.0)
             axes[j][c].set_ylabel(f"{robot.joint_names[j]} ({unit}{suffix})", fontsize=9)
