@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from figure_pixels import axes_box, colour_mask, image, trace_slope
 
-from lwrsim.viz.plots import ERR_STYLE, MEAS_STYLE, torque_figure, tracking_figure
+from lwrsim.viz.grids import ERR_STYLE, MEAS_STYLE, torque_grid, tracking_grid
+from lwrsim.viz.plots import grid_figure
 
 NAMES = ["A1", "A2"]
 
@@ -17,7 +18,7 @@ def _tracking(sign: float):
     ref = np.zeros((len(t), 2))
     meas = np.zeros((len(t), 2))
     meas[:, 1] = sign * 0.01 * t
-    return tracking_figure(t, ref, meas, np.array([True, True]), NAMES, "position", 0)
+    return grid_figure(tracking_grid(t, ref, meas, np.array([True, True]), NAMES, "position", 0))
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
@@ -46,7 +47,7 @@ def test_torque_figure_marks_the_clipped_samples_in_red():
     tau = np.outer(np.sin(2 * np.pi * t), [50.0, 10.0])
     clipped = np.zeros_like(tau, dtype=bool)
     clipped[180:220, 0] = True
-    fig = torque_figure(t, tau, tau, np.array([60.0, 60.0]), clipped, NAMES)
+    fig = grid_figure(torque_grid(t, tau, tau, np.array([60.0, 60.0]), clipped, NAMES))
     img = image(fig)
     red = colour_mask(img, "r")
     first, second = (axes_box(fig, ax) for ax in fig.axes)

@@ -247,7 +247,7 @@ fn draw_grid(grid: &Grid, root: &DrawingArea<SVGBackend, Shift>, boxes: &mut Vec
     let tick = font(8.0).color(&BLACK);
     let desc = font(9.0).color(&BLACK);
     let grid_line = RGBAColor(176, 176, 176, 0.6).stroke_width(1);
-    let (x_range, span) = (grid.x_range, grid.x_range.1 - grid.x_range.0);
+    let x_range = grid.x_range;
     for (k, panel) in grid.panels.iter().enumerate() {
         let (r, c) = (k / grid.cols, k % grid.cols);
         let last = r + 1 == grid.rows;
@@ -326,7 +326,7 @@ fn draw_grid(grid: &Grid, root: &DrawingArea<SVGBackend, Shift>, boxes: &mut Vec
         if panel.legend {
             chart
                 .configure_series_labels()
-                .position(legend_corner(panel, (x_range.0, x_range.0 + span), y))
+                .position(legend_corner(panel, x_range, y))
                 .label_font(font(8.0).color(&BLACK))
                 .background_style(WHITE.mix(0.85))
                 .border_style(RGBAColor(204, 204, 204, 1.0))

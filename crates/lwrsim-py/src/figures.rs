@@ -4,40 +4,45 @@
 //! each PNG written to its path.
 
 use lwrsim_plot::{Dash, Dots, Grid, Line, Panel, Rule, Stroke};
-use numpy::PyReadonlyArray1;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 
+use crate::real::Vec1;
+
+fn field_error(what: &str, key: &str, e: impl Into<PyErr>) -> PyErr {
+    PyValueError::new_err(format!("{what}.{key}: {}", e.into()))
+}
+
 fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
     let v = d.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("{what}: no {key:?}")))?;
-    v.extract::<T>().map_err(|e| PyValueError::new_err(format!("{what}.{key}: {}", Into::<PyErr>::into(e))))
+    v.extract::<T>().map_err(|e| field_error(what, key, e))
 }
 
 fn optional<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Option<T>> {
     match d.get_item(key)? {
-        Some(v) if !v.is_none() => Ok(Some(
-            v.extract::<T>().map_err(|e| PyValueError::new_err(format!("{what}.{key}: {}", Into::<PyErr>::into(e))))?,
-        )),
+        Some(v) if !v.is_none() => v.extract::<T>().map(Some).map_err(|e| field_error(what, key, e)),
         _ => Ok(None),
     }
 }
 
-fn array(d: &Bound<'_, PyDict>, key: &str, what: &str) -> PyResult<Vec<f64>> {
-    let v = d.get_item(key)?.ok_or_else(|| PyValueError::new_err(format!("{what}: no {key:?}")))?;
-    let a: PyReadonlyArray1<f64> = v.extract().map_err(|e| PyValueError::new_err(format!("{what}.{key}: {e}")))?;
-    Ok(a.as_array().to_vec())
+/// The x and y arrays of a line or of dots (real numbers, as many of each).
+fn xy(d: &Bound<'_, PyDict>, what: &str) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let (x, y): (Vec1, Vec1) = (item(d, "x", what)?, item(d, "y", what)?);
+    let (x, y) = (x.as_array().to_vec(), y.as_array().to_vec());
+    if x.len() != y.len() {
+        return Err(PyValueError::new_err(format!("{what}: {} x values for {} y values", x.len(), y.len())));
+    }
+    Ok((x, y))
 }
 
 fn dicts<'py>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Vec<Bound<'py, PyDict>>> {
     match d.get_item(key)? {
         None => Ok(vec![]),
         Some(v) => {
-            let list = v.cast::<PyList>().map_err(|e| PyValueError::new_err(format!("{what}.{key}: {e}")))?;
-            list.iter()
-                .map(|x| x.cast_into::<PyDict>().map_err(|e| PyValueError::new_err(format!("{what}.{key}: {e}"))))
-                .collect()
+            let list = v.cast::<PyList>().map_err(|e| field_error(what, key, e))?;
+            list.iter().map(|x| x.cast_into::<PyDict>().map_err(|e| field_error(what, key, e))).collect()
         }
     }
 }
@@ -70,10 +75,7 @@ fn panel(d: &Bound<'_, PyDict>, what: &str) -> PyResult<Panel> {
         .enumerate()
         .map(|(i, l)| {
             let what = format!("{what}.lines[{i}]");
-            let (x, y) = (array(l, "x", &what)?, array(l, "y", &what)?);
-            if x.len() != y.len() {
-                return Err(PyValueError::new_err(format!("{what}: {} x values for {} y values", x.len(), y.len())));
-            }
+            let (x, y) = xy(l, &what)?;
             Ok(Line { x, y, stroke: stroke(l, &what)?, label: optional(l, "label", &what)? })
         })
         .collect::<PyResult<_>>()?;
@@ -82,10 +84,7 @@ fn panel(d: &Bound<'_, PyDict>, what: &str) -> PyResult<Panel> {
         .enumerate()
         .map(|(i, p)| {
             let what = format!("{what}.dots[{i}]");
-            let (x, y) = (array(p, "x", &what)?, array(p, "y", &what)?);
-            if x.len() != y.len() {
-                return Err(PyValueError::new_err(format!("{what}: {} x values for {} y values", x.len(), y.len())));
-            }
+            let (x, y) = xy(p, &what)?;
             Ok(Dots {
                 x,
                 y,

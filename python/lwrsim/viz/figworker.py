@@ -110,9 +110,9 @@ class FigureWorker:
 
 
 class FigurePool:
-    """Several drawing processes: the run figures' groups (figure_groups) drawn
-    side by side, one group to a process; calls dealt out one to a process
-    (submit_calls), or a single call to the first (submit_call)."""
+    """Several drawing processes: calls dealt out one to a process
+    (submit_calls), a single call to the first (submit_call), or a run's
+    matplotlib figures (figure_groups), one group to a process."""
 
     def __init__(self, count: int, preload: tuple[str, ...] = (), nice: int = 0) -> None:
         self.workers: list[FigureWorker] = []
@@ -190,10 +190,9 @@ def started(
     """Starts a worker for the block (None where a process cannot be started: the
     figures are then drawn in-process), which imports the modules `preload`
     besides the drawing code while it waits; stopped on leaving the block.
-    `workers` > 1: a FigurePool, whose processes draw a run's figure groups side
-    by side (at most one per core this process may use: on two free cores, two
-    drawing processes end the joint run about a fifth sooner than one, though
-    each pays matplotlib's start-up; benchmarks/bench_wait.py). `nice`: the
+    `workers` > 1: a FigurePool, whose processes draw the calls dealt out to
+    them side by side (a study's figures; at most one process per core this
+    process may use, each paying matplotlib's start-up). `nice`: the
     processes' niceness increment (os.nice), for a command whose own work is the
     long part: their start-up then takes only the time its work leaves free."""
     global _current

@@ -10,6 +10,7 @@ Two renderers draw the same description:
   with the GIL released, with no matplotlib to import (`write_pngs`);
 - matplotlib (lwrsim.viz.plots.grid_figure), for the Figures `Result.plot()`
   gives a notebook.
+`tracking_grid`, `torque_grid` and `cartesian_grid` make the descriptions.
 
 Nothing here imports matplotlib."""
 
@@ -128,8 +129,8 @@ def torque_grid(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title=None):
         dots = []
         if clipped[:, j].any():
             k = clipped[:, j]
-            dots.append({"x": t[k].astype(float), "y": tau_cmd[k, j].astype(float), "color": PURE_RED, "ms": 2.0})
-            dots[-1]["label"] = "clipped"
+            x, y = t[k].astype(float), tau_cmd[k, j].astype(float)
+            dots.append({"x": x, "y": y, "color": PURE_RED, "ms": 2.0, "label": "clipped"})
         panels.append(panel(f"{joint_names[j]}\n(N·m)", lines, dots, hlines, legend=j == 0, legend_ncol=3))
     return grid(title or "torques: motor command and joint torque sensor", n, 1, panels, t)
 

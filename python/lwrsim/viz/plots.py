@@ -18,7 +18,6 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatterSciNotation
 
 from . import grids
-from .grids import ERR_STYLE, MEAS_STYLE, REF_STYLE  # noqa: F401 - the styles, by their old names
 
 
 class PlainLogFormatter(LogFormatterSciNotation):
@@ -94,26 +93,6 @@ def grid_figure(g: dict[str, Any]):
         if title:
             ax.set_title(title, fontsize=10)
     return finish_figure(fig, axes, g["xlabel"])
-
-
-def tracking_figure(t, ref, meas, revolute, joint_names, quantity, derivative, error_scale=1e3, title=None):
-    """Left column: reference and measurement; right column: their difference
-    (lwrsim.viz.grids.tracking_grid). derivative: 0 position, 1 velocity, 2
-    acceleration (sets the units)."""
-    return grid_figure(
-        grids.tracking_grid(t, ref, meas, revolute, joint_names, quantity, derivative, error_scale, title)
-    )
-
-
-def torque_figure(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title: str | None = None):
-    """The motor command and the joint torque sensor against ±τ_max, the clipped
-    samples in red (lwrsim.viz.grids.torque_grid)."""
-    return grid_figure(grids.torque_grid(t, tau_cmd, tau_s, tau_max, clipped, joint_names, title))
-
-
-def cartesian_figure(t, x_d, x, x_err, t0: float, title: str):
-    """The tool pose and its error (lwrsim.viz.grids.cartesian_grid)."""
-    return grid_figure(grids.cartesian_grid(t, x_d, x, x_err, t0, title))
 
 
 def path_figure(x_d, x, title: str, robot=None, q=None, instants: int = 5, arms=None):
