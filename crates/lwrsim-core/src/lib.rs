@@ -8,14 +8,12 @@
 //! Bryant angles and Jacobian; the references, controllers, sensors and plants are
 //! built on them, the closed loop [`sim`] on those, and [`batch`] on the loop.
 
-// Leaves: size limits, the naming trait, a run's log, orientation maps, loop stability,
-// the joint angles' sines and cosines.
+// Leaves: size limits, the naming trait, a run's log, orientation maps, loop stability.
 pub mod limits;
 pub mod log;
 pub mod names;
 pub mod rotation;
 pub mod stability;
-pub mod trig;
 
 // The error type and the structured failures it carries.
 pub mod error;
