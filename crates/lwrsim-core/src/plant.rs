@@ -265,14 +265,13 @@ impl AnalyticPlant {
         }
     }
 
-    /// Solves work · x = rhs by Cholesky, factoring work in place (see
-    /// [`cholesky_solve`]); the usual arm sizes get a copy with constant loop
-    /// bounds, which the compiler unrolls.
+    /// Solves work · x = rhs by Cholesky (see [`cholesky_solve_dyn`]); the usual
+    /// arm sizes get a copy written out row by row ([`cholesky_solve_unrolled`]).
     fn solve_work(&mut self) -> Result<()> {
         let (l, rhs, x) = (self.work.as_mut_slice(), &self.rhs[..], &mut self.x[..]);
         let ok = match self.n {
-            7 => cholesky_solve::<7>(l, rhs, x),
-            6 => cholesky_solve::<6>(l, rhs, x),
+            7 => cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6)(l, rhs, x),
+            6 => cholesky_solve_unrolled!(6; 0 1 2 3 4 5)(l, rhs, x),
             n => cholesky_solve_dyn(n, l, rhs, x),
         };
         if ok {
@@ -573,51 +572,93 @@ fn row_dot(m: &[f64], n: usize, i: usize, y: &[f64]) -> f64 {
     col.iter().zip(y).map(|(a, b)| a * b).sum()
 }
 
-/// Solves A x = rhs for a symmetric positive definite A (N × N, its buffer
-/// `l`), factoring it in place: A = L Lᵀ with L kept by rows (A is symmetric, so
-/// its buffer reads the same either way). Written out for an arm's small matrix,
-/// where nalgebra's general factorisation and solves cost more than the sums.
+/// Row I of the Cholesky factor of the matrix in `l` (rows below I already
+/// factored): l[I][j] = (a_Ij - Σ_k<j l_Ik l_jk) / l_jj, l_II = √(a_II - Σ l_Ik²).
 /// False if A is not positive definite.
+// Indices into two rows of L at once: clearer than zips.
+#[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn cholesky_solve<const N: usize>(l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
-    let (l, rhs, x) = (&mut l[..N * N], &rhs[..N], &mut x[..N]);
-    for i in 0..N {
-        for j in 0..i {
-            let mut v = l[i * N + j];
-            for k in 0..j {
-                v -= l[i * N + k] * l[j * N + k];
-            }
-            l[i * N + j] = v / l[j * N + j];
+fn cholesky_row<const N: usize, const I: usize>(l: &mut [[f64; N]; N]) -> bool {
+    for j in 0..I {
+        let mut v = l[I][j];
+        for k in 0..j {
+            v -= l[I][k] * l[j][k];
         }
-        let mut d = l[i * N + i];
-        for k in 0..i {
-            d -= l[i * N + k] * l[i * N + k];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        l[i * N + i] = d.sqrt();
+        l[I][j] = v / l[j][j];
     }
-    // L y = rhs, then Lᵀ x = y (by rows of L, column-oriented).
-    for i in 0..N {
-        let mut v = rhs[i];
-        for k in 0..i {
-            v -= l[i * N + k] * x[k];
-        }
-        x[i] = v / l[i * N + i];
+    let mut d = l[I][I];
+    for k in 0..I {
+        d -= l[I][k] * l[I][k];
     }
-    for i in (0..N).rev() {
-        let xi = x[i] / l[i * N + i];
-        x[i] = xi;
-        for k in 0..i {
-            x[k] -= l[i * N + k] * xi;
-        }
+    if d.is_nan() || d <= 0.0 {
+        return false;
     }
+    l[I][I] = d.sqrt();
     true
 }
 
-/// [`cholesky_solve`] for any size. Kept as its own copy: one function of `n` for
-/// both, even inlined with a constant, made the whole loop 50 % slower (13.8 → 20.6 ms).
+/// Row I of L y = rhs (rows above done), in place in x.
+#[inline(always)]
+fn forward_row<const N: usize, const I: usize>(l: &[[f64; N]; N], x: &mut [f64; N]) {
+    let mut v = x[I];
+    for k in 0..I {
+        v -= l[I][k] * x[k];
+    }
+    x[I] = v / l[I][I];
+}
+
+/// Row I of Lᵀ x = y (rows below done), column-oriented: x_I, then its share
+/// taken from the rows above.
+#[inline(always)]
+fn backward_row<const N: usize, const I: usize>(l: &[[f64; N]; N], x: &mut [f64; N]) {
+    let xi = x[I] / l[I][I];
+    x[I] = xi;
+    for k in 0..I {
+        x[k] -= l[I][k] * xi;
+    }
+}
+
+/// Solves A x = rhs for a symmetric positive definite N × N A (its buffer `a`,
+/// only read) by Cholesky, A = L Lᵀ, then L y = rhs and Lᵀ x = y: the
+/// arithmetic of [`cholesky_solve_dyn`], operation for operation, with every row
+/// written out (one call per row index, a constant) so that L and y live in
+/// registers. Written out for an arm's small matrix, where nalgebra's general
+/// factorisation and solves cost more than the sums; and unrolled because a
+/// factor kept in memory stalled: each entry is stored alone and read back
+/// two at a time, and store-to-load forwarding fails across two stores (the
+/// step's solve took 13 % of a run's time for 3 % of its instructions).
+/// False if A is not positive definite.
+macro_rules! cholesky_solve_unrolled {
+    ($n:literal; $($i:literal)*) => {
+        |a: &[f64], rhs: &[f64], x: &mut [f64]| -> bool {
+            const N: usize = $n;
+            let (a, rhs, x) = (&a[..N * N], &rhs[..N], &mut x[..N]);
+            let mut l = [[0.0; N]; N];
+            for (i, row) in l.iter_mut().enumerate() {
+                row[..=i].copy_from_slice(&a[i * N..i * N + i + 1]);
+            }
+            if !(true $(&& cholesky_row::<N, $i>(&mut l))*) {
+                return false;
+            }
+            let mut y: [f64; N] = rhs.try_into().expect("N entries");
+            $(forward_row::<N, $i>(&l, &mut y);)*
+            cholesky_solve_unrolled!(@back l y; $($i)*);
+            x.copy_from_slice(&y);
+            true
+        }
+    };
+    // The backward rows in reverse order.
+    (@back $l:ident $y:ident; ) => {};
+    (@back $l:ident $y:ident; $first:literal $($rest:literal)*) => {
+        cholesky_solve_unrolled!(@back $l $y; $($rest)*);
+        backward_row::<N, $first>(&$l, &mut $y);
+    };
+}
+use cholesky_solve_unrolled;
+
+/// Cholesky solve for any size, as [`cholesky_solve_unrolled`] computes it for 6
+/// and 7 joints. Kept as its own copy: one function of `n` for both, even inlined
+/// with a constant, made the whole loop 50 % slower (13.8 → 20.6 ms).
 fn cholesky_solve_dyn(n: usize, l: &mut [f64], rhs: &[f64], x: &mut [f64]) -> bool {
     for i in 0..n {
         for j in 0..i {
