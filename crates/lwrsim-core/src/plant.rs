@@ -637,11 +637,11 @@ macro_rules! cholesky_solve_unrolled {
             for (i, row) in l.iter_mut().enumerate() {
                 row[..=i].copy_from_slice(&a[i * N..i * N + i + 1]);
             }
-            if !(true $(&& cholesky_row::<N, $i>(&mut l))*) {
+            if !(true $(&& $crate::plant::cholesky_row::<N, $i>(&mut l))*) {
                 return false;
             }
             let mut y: [f64; N] = rhs.try_into().expect("N entries");
-            $(forward_row::<N, $i>(&l, &mut y);)*
+            $($crate::plant::forward_row::<N, $i>(&l, &mut y);)*
             cholesky_solve_unrolled!(@back l y; $($i)*);
             x.copy_from_slice(&y);
             true
@@ -651,7 +651,7 @@ macro_rules! cholesky_solve_unrolled {
     (@back $l:ident $y:ident; ) => {};
     (@back $l:ident $y:ident; $first:literal $($rest:literal)*) => {
         cholesky_solve_unrolled!(@back $l $y; $($rest)*);
-        backward_row::<N, $first>(&$l, &mut $y);
+        $crate::plant::backward_row::<N, $first>(&$l, &mut $y);
     };
 }
 use cholesky_solve_unrolled;
@@ -772,5 +772,50 @@ impl Plant for AnalyticPlant {
 
     fn measurement(&self) -> &Measurement {
         &self.meas
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cholesky_solve_dyn;
+    use nalgebra::DMatrix;
+
+    /// A symmetric positive definite n × n matrix (B Bᵀ + n I from a fixed sequence).
+    fn spd(n: usize, seed: f64) -> Vec<f64> {
+        let b = DMatrix::from_fn(n, n, |i, j| ((i * n + j) as f64 * 0.7548 + seed).sin());
+        let a = &b * b.transpose() + DMatrix::identity(n, n) * n as f64;
+        a.as_slice().to_vec()
+    }
+
+    fn check(n: usize, solve: impl Fn(&[f64], &[f64], &mut [f64]) -> bool) {
+        for seed in [0.1, 1.3, 2.9] {
+            let a = spd(n, seed);
+            let rhs: Vec<f64> = (0..n).map(|i| (i as f64 - 2.5) * 0.37).collect();
+            let mut x = vec![0.0; n];
+            assert!(solve(&a, &rhs, &mut x));
+            // Independent reference: nalgebra's Cholesky.
+            let am = DMatrix::from_column_slice(n, n, &a);
+            let reference = am.cholesky().expect("spd").solve(&nalgebra::DVector::from_column_slice(&rhs));
+            for i in 0..n {
+                assert!((x[i] - reference[i]).abs() <= 1e-12 * reference.amax(), "n {n}, x[{i}]");
+            }
+            // The written-out rows are the general loop's operations: the same bits.
+            let (mut l, mut y) = (a.clone(), vec![0.0; n]);
+            assert!(cholesky_solve_dyn(n, &mut l, &rhs, &mut y));
+            assert_eq!(
+                x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                y.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            // Not positive definite: refused.
+            let mut bad = a.clone();
+            bad[(n - 1) * n + n - 1] = -1.0;
+            assert!(!solve(&bad, &rhs, &mut x), "n {n}: a negative pivot is refused");
+        }
+    }
+
+    #[test]
+    fn written_out_cholesky_solves_as_nalgebra_and_the_general_loop() {
+        check(7, cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6));
+        check(6, cholesky_solve_unrolled!(6; 0 1 2 3 4 5));
     }
 }
