@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import copy
 import math
+import os
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -205,6 +208,35 @@ def test_rerun_of_a_saved_run(matrix, tmp_path, row):
     assert_same_summary(saved.summary, single.summary)
     for k in ("q", "qd", "tau_cmd"):
         np.testing.assert_array_equal(again.arrays[k], single.arrays[k])
+
+
+def test_every_row_gives_the_same_bits_on_the_baseline_cpu_copy(matrix, tmp_path):
+    """The loop's hot paths (the analytic plant's step, the computed-torque command)
+    have a copy compiled for x86-64-v3 CPUs, chosen at run time: every row, and an RK4
+    run, run again in a process held to the baseline copy (LWRSIM_CPU=baseline) give
+    the same bits. (On a CPU without v3 both processes run the baseline.)"""
+    runs = {
+        row: (str(path), {k.replace(".", "__"): v for k, v in variation.items() if not k.startswith("plant_robot.")})
+        for row, (path, variation, _) in matrix.items()
+    }
+    rk4 = {"plant__integrator": "rk4", "plant__substeps": 8, "timing__duration": 0.6}
+    runs["rk4"] = (str(matrix["delay"][0]), rk4)
+    script = textwrap.dedent(f"""
+        import numpy as np, lwrsim
+        out = {{}}
+        for row, (path, settings) in {runs!r}.items():
+            for k, v in lwrsim.run(path, **settings).arrays.items():
+                out[row + "/" + k] = v
+        np.savez({str(tmp_path / "baseline.npz")!r}, **out)
+    """)
+    env = dict(os.environ, LWRSIM_CPU="baseline")
+    subprocess.run([sys.executable, "-c", script], env=env, check=True, cwd=tmp_path)
+    baseline = np.load(tmp_path / "baseline.npz")
+    here = {row: matrix[row][2] for row in matrix}
+    here["rk4"] = lwrsim.run(runs["rk4"][0], **rk4)
+    for row, result in here.items():
+        for k, v in result.arrays.items():
+            np.testing.assert_array_equal(baseline[f"{row}/{k}"], v, err_msg=f"{row}: {k}")
 
 
 def test_a_plant_robot_edit_is_refused_a_run_directory(matrix, tmp_path):

@@ -307,9 +307,36 @@ impl Controller for ComputedTorque {
         Some(self.kp.len())
     }
 
+    fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::has_v3() {
+            // SAFETY: this CPU has every feature command_v3 is compiled for.
+            return unsafe { self.command_v3(q_d, qd_d, qdd_d, m, tau) };
+        }
+        self.command_any(q_d, qd_d, qdd_d, m, tau)
+    }
+}
+
+impl ComputedTorque {
+    /// [`Controller::command`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
+    pub(crate) unsafe fn command_v3(
+        &mut self,
+        q_d: &[f64],
+        qd_d: &[f64],
+        qdd_d: &[f64],
+        m: &Measurement,
+        tau: &mut [f64],
+    ) {
+        self.command_any(q_d, qd_d, qdd_d, m, tau)
+    }
+
+    /// [`Controller::command`] for any CPU; inlined into each clone with the IDM.
     // Per-joint loops over parallel slices: an index reads clearer than a zip.
     #[allow(clippy::needless_range_loop)]
-    fn command(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
+    pub(crate) fn command_any(&mut self, q_d: &[f64], qd_d: &[f64], qdd_d: &[f64], m: &Measurement, tau: &mut [f64]) {
         let n = self.kp.len();
         let (q_d, qd_d, qdd_d, q, qd, tau) = (&q_d[..n], &qd_d[..n], &qdd_d[..n], &m.q[..n], &m.qd[..n], &mut tau[..n]);
         let (kp, kv, fv, fc, w) = (&self.kp[..n], &self.kv[..n], &self.fv[..n], &self.fc[..n], &mut self.w[..n]);
@@ -319,7 +346,7 @@ impl Controller for ComputedTorque {
         if self.idm_at.repeat(&[q, qd, w]) {
             tau.copy_from_slice(&self.data.tau[..n]);
         } else {
-            tau.copy_from_slice(dynamics::idm(&self.model, &mut self.data, q, qd, w, Side::Motor, None));
+            tau.copy_from_slice(dynamics::idm_inline(&self.model, &mut self.data, q, qd, w, Side::Motor, None));
         }
         match self.friction {
             FrictionCompensation::Model => {}
@@ -332,6 +359,108 @@ impl Controller for ComputedTorque {
                 for j in 0..n {
                     tau[j] -= friction(fv[j], fc[j], qd[j]);
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// An LWR-like 7-joint arm (α of 0 and ±π/2, offsets r on joints 3 and 5) with
+    /// drives and both sides' friction, so that joints stick and slip.
+    fn lwr_like() -> crate::robot::Robot {
+        use crate::robot::{Joint, JointType, Limits, LinkParameters, Mdh};
+        use std::f64::consts::FRAC_PI_2 as H;
+        let alpha = [0.0, H, -H, -H, H, H, -H];
+        let r = [0.0, 0.0, 0.4, 0.0, 0.39, 0.0, 0.0];
+        let joints = (0..7)
+            .map(|j| {
+                let x = j as f64;
+                let m = 3.0 - 0.3 * x;
+                // Ia Fvm Fcm offm XX XY XZ YY YZ ZZ MX MY MZ M Fvl Fcl offl
+                let chi = [
+                    0.2,
+                    0.5,
+                    0.8,
+                    0.05,
+                    0.3,
+                    0.01,
+                    -0.02,
+                    0.28,
+                    0.015,
+                    0.1,
+                    0.01 * x,
+                    0.02 * m,
+                    -0.1 * m,
+                    m,
+                    0.3,
+                    0.4,
+                    -0.03,
+                ];
+                Joint {
+                    name: format!("q{}", j + 1),
+                    mdh: Mdh {
+                        joint_type: JointType::Revolute,
+                        alpha: alpha[j],
+                        d: 0.0,
+                        theta_offset: 0.0,
+                        r_offset: r[j],
+                    },
+                    params: LinkParameters::from_array(&chi),
+                    limits: Limits::default(),
+                }
+            })
+            .collect();
+        let eye = nalgebra::Matrix4::identity();
+        crate::robot::Robot::new("lwr-like", joints, nalgebra::Vector3::new(0.0, 0.0, -9.81), eye, eye).unwrap()
+    }
+
+    /// The x86-64-v3 clones (crate::isa) of the step, with either integrator, and of
+    /// the computed-torque command give the baseline's bits, through stick, slip and
+    /// reversals.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_v3_clones_give_the_baseline_bits() {
+        use super::{ComputedTorque, FrictionCompensation};
+        use crate::plant::{AnalyticPlant, Integrator, Plant};
+        if !crate::isa::has_v3() {
+            eprintln!("this CPU has no x86-64-v3: nothing to compare");
+            return;
+        }
+        for integrator in [Integrator::TimeStepping, Integrator::Rk4] {
+            let mut any = AnalyticPlant::new(lwr_like(), integrator, 2, 1e-3).unwrap();
+            any.reset(&[0.1, 0.5, -0.2, -1.0, 0.3, 0.6, 0.0], &[0.0; 7]).unwrap();
+            let mut v3 = any.clone();
+            let mut ctc_any =
+                ComputedTorque::new(lwr_like(), &[400.0; 7], &[40.0; 7], FrictionCompensation::Desired).unwrap();
+            let mut ctc_v3 = ctc_any.clone();
+            let (mut tau_any, mut tau_v3) = ([0.0; 7], [0.0; 7]);
+            let mut tau = [0.0; 7];
+            let (mut held, mut moving) = (0, 0);
+            for k in 0..3000 {
+                let t = k as f64 * 1e-3;
+                for (j, x) in tau.iter_mut().enumerate() {
+                    // Mostly too small to beat the friction, sometimes enough to move.
+                    *x = 8.0 * (2.0 * t + j as f64).sin() * (0.7 * t).cos();
+                }
+                any.step_any(&tau, 1e-3).unwrap();
+                // SAFETY: has_v3() said this CPU has the clone's features.
+                unsafe { v3.step_v3(&tau, 1e-3) }.unwrap();
+                let (a, b) = (any.measurement(), v3.measurement());
+                for (x, y) in [(&a.q, &b.q), (&a.qd, &b.qd), (&a.qdd, &b.qdd), (&a.tau_s, &b.tau_s)] {
+                    let bits = |v: &Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(x), bits(y), "{integrator:?}, step {k}");
+                }
+                let (q_d, qd_d, qdd_d) = ([0.3 * t.sin(); 7], [0.3 * t.cos(); 7], [-0.3 * t.sin(); 7]);
+                ctc_any.command_any(&q_d, &qd_d, &qdd_d, a, &mut tau_any);
+                // SAFETY: as above.
+                unsafe { ctc_v3.command_v3(&q_d, &qd_d, &qdd_d, a, &mut tau_v3) };
+                assert_eq!(tau_any.map(f64::to_bits), tau_v3.map(f64::to_bits), "command, step {k}");
+                held += a.qd.iter().filter(|v| **v == 0.0).count();
+                moving += a.qd.iter().filter(|v| **v != 0.0).count();
+            }
+            if integrator == Integrator::TimeStepping {
+                assert!(held > 300 && moving > 1000, "stick and slip both seen: {held} held, {moving} moving");
             }
         }
     }

@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix3, Matrix4, Vector3};
 
-use crate::dynamics::{forward_kinematics_acc, update_mdh, update_transforms, with_zeros, Data};
+use crate::dynamics::{forward_kinematics_acc, update_mdh, update_transforms, zeros, Data};
 use crate::robot::{transform, Robot};
 pub use crate::rotation::{bryant_rate_matrix, bryant_to_rotation, rotation_to_bryant, BRYANT_SINGULAR_COS};
 
@@ -101,7 +101,7 @@ pub fn jdot_qd(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) -> [f64; 6
     let n = data.dof();
     update_transforms(robot, data, q);
     update_mdh(robot, data, q);
-    with_zeros(n, |zero| forward_kinematics_acc(robot, data, qd, zero, false));
+    forward_kinematics_acc(robot, data, qd, &zeros(n), false);
     let mut r = robot.base().fixed_view::<3, 3>(0, 0).into_owned();
     for j in 0..n {
         r *= data.rot[j];

@@ -8,7 +8,9 @@
 //! Bryant angles and Jacobian; the references, controllers, sensors and plants are
 //! built on them, the closed loop [`sim`] on those, and [`batch`] on the loop.
 
-// Leaves: size limits, the naming trait, a run's log, orientation maps, loop stability.
+// Leaves: the CPU features the hot paths are cloned for, size limits, the naming
+// trait, a run's log, orientation maps, loop stability.
+pub(crate) mod isa;
 pub mod limits;
 pub mod log;
 pub mod names;

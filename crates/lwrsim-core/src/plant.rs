@@ -201,6 +201,7 @@ impl AnalyticPlant {
 
     /// One sub-step under τ + τ_ext, τ_ext taken at the sub-step's midpoint (the
     /// configuration time stepping evaluates A at) and time.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn step_loaded(&mut self, tau_cmd: &[f64], h: f64) -> Result<()> {
         let mut buf = std::mem::take(&mut self.tau_ext);
         if let Some(load) = &mut self.external {
@@ -258,7 +259,7 @@ impl AnalyticPlant {
 
     /// C(q, q̇) q̇ + G(q) into data.tau and A(q) into data.a, unless they already
     /// hold those of this very (q, q̇) (bit for bit: the same outputs).
-    #[inline]
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn bias_and_inertia(&mut self, q: &[f64], v: &[f64]) {
         if !self.bias_at.repeat(&[q, v]) {
             dynamics::bias_and_inertia(&self.robot, &mut self.data, q, v);
@@ -267,11 +268,12 @@ impl AnalyticPlant {
 
     /// Solves work · x = rhs by Cholesky (see [`cholesky_solve_dyn`]); the usual
     /// arm sizes get a copy written out row by row ([`cholesky_solve_unrolled`]).
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn solve_work(&mut self) -> Result<()> {
         let (l, rhs, x) = (self.work.as_mut_slice(), &self.rhs[..], &mut self.x[..]);
         let ok = match self.n {
-            7 => cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6)(l, rhs, x),
-            6 => cholesky_solve_unrolled!(6; 0 1 2 3 4 5)(l, rhs, x),
+            7 => cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6; l, rhs, x),
+            6 => cholesky_solve_unrolled!(6; 0 1 2 3 4 5; l, rhs, x),
             n => cholesky_solve_dyn(n, l, rhs, x),
         };
         if ok {
@@ -282,6 +284,7 @@ impl AnalyticPlant {
     }
 
     /// M = A + h/2 diag(Fv) from the A of the last bias_and_inertia.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn fill_m(&mut self, h: f64) {
         self.m.as_mut_slice().copy_from_slice(self.data.a.as_slice());
         for i in 0..self.n {
@@ -291,6 +294,7 @@ impl AnalyticPlant {
 
     /// Solves M y = rhs with the joints in `stuck` held at y = 0 (their rows and
     /// columns replaced by the identity), by Cholesky into x.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn solve_masked(&mut self) -> Result<()> {
         let n = self.n;
         self.work.as_mut_slice().copy_from_slice(self.m.as_slice());
@@ -316,6 +320,7 @@ impl AnalyticPlant {
     /// Minimises ½ xᵀMx - pᵀx + h Σ Fc_i |x_i| by coordinate descent (projected
     /// Gauss–Seidel on the velocities), warm-started from x. Exact zeros for the
     /// joints that stick.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn coordinate_descent(&mut self, h: f64) {
         let n = self.n;
         for _ in 0..MAX_SWEEPS {
@@ -351,6 +356,7 @@ impl AnalyticPlant {
     ///
     /// then q⁺ = q_m + h/2 q̇⁺. Second order where the motion is smooth; a joint at
     /// rest that stays at rest keeps q exactly.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn step_time_stepping(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         {
@@ -380,6 +386,7 @@ impl AnalyticPlant {
     // Per-joint loops over parallel arrays (v, p, fc, fv, stuck, s, x, rhs) and matrix rows: an index reads
     // clearer than a zip.
     #[allow(clippy::needless_range_loop)]
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn time_step_velocity(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         let tau = &tau[..n];
@@ -496,6 +503,7 @@ impl AnalyticPlant {
     }
 
     /// q̈ = A⁻¹(τ - offm - C q̇ - G - Fv q̇ - Fc tanh(q̇/ε)) into out.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn acceleration(&mut self, q: &[f64], v: &[f64], tau: &[f64], out: usize) -> Result<()> {
         self.bias_and_inertia(q, v);
         for i in 0..self.n {
@@ -509,6 +517,7 @@ impl AnalyticPlant {
         Ok(())
     }
 
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn step_rk4(&mut self, tau: &[f64], h: f64) -> Result<()> {
         let n = self.n;
         let (q, v) = (std::mem::take(&mut self.q), std::mem::take(&mut self.v));
@@ -545,6 +554,7 @@ impl AnalyticPlant {
     }
 
     /// Fills q, q̇ and τ_s of the measurement (q̈ already set).
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     fn finish_measurement(&mut self, tau: &[f64]) {
         let n = self.n;
         let (tau, q, v, s, joints) = (&tau[..n], &self.q[..n], &self.v[..n], &self.s[..n], &self.robot.joints()[..n]);
@@ -627,26 +637,28 @@ fn backward_row<const N: usize, const I: usize>(l: &[[f64; N]; N], x: &mut [f64;
 /// factor kept in memory stalled: each entry is stored alone and read back
 /// two at a time, and store-to-load forwarding fails across two stores (the
 /// step's solve took 13 % of a run's time for 3 % of its instructions).
-/// False if A is not positive definite.
+/// False if A is not positive definite. A block, not a closure: a closure is a
+/// function of its own, compiled for the baseline CPU even inside the x86-64-v3
+/// clones of crate::isa.
 macro_rules! cholesky_solve_unrolled {
-    ($n:literal; $($i:literal)*) => {
-        |a: &[f64], rhs: &[f64], x: &mut [f64]| -> bool {
-            const N: usize = $n;
-            let (a, rhs, x) = (&a[..N * N], &rhs[..N], &mut x[..N]);
-            let mut l = [[0.0; N]; N];
-            for (i, row) in l.iter_mut().enumerate() {
-                row[..=i].copy_from_slice(&a[i * N..i * N + i + 1]);
-            }
-            if !(true $(&& $crate::plant::cholesky_row::<N, $i>(&mut l))*) {
-                return false;
-            }
+    ($n:literal; $($i:literal)*; $a:expr, $rhs:expr, $x:expr) => {{
+        const N: usize = $n;
+        let (a, rhs, x): (&[f64], &[f64], &mut [f64]) = ($a, $rhs, $x);
+        let (a, rhs, x) = (&a[..N * N], &rhs[..N], &mut x[..N]);
+        let mut l = [[0.0; N]; N];
+        for (i, row) in l.iter_mut().enumerate() {
+            row[..=i].copy_from_slice(&a[i * N..i * N + i + 1]);
+        }
+        if true $(&& $crate::plant::cholesky_row::<N, $i>(&mut l))* {
             let mut y: [f64; N] = rhs.try_into().expect("N entries");
             $($crate::plant::forward_row::<N, $i>(&l, &mut y);)*
             cholesky_solve_unrolled!(@back l y; $($i)*);
             x.copy_from_slice(&y);
             true
+        } else {
+            false
         }
-    };
+    }};
     // The backward rows in reverse order.
     (@back $l:ident $y:ident; ) => {};
     (@back $l:ident $y:ident; $first:literal $($rest:literal)*) => {
@@ -732,6 +744,30 @@ impl Plant for AnalyticPlant {
     }
 
     fn step(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::has_v3() {
+            // SAFETY: this CPU has every feature step_v3 is compiled for.
+            return unsafe { self.step_v3(tau_cmd, dt) };
+        }
+        self.step_any(tau_cmd, dt)
+    }
+
+    fn measurement(&self) -> &Measurement {
+        &self.meas
+    }
+}
+
+impl AnalyticPlant {
+    /// [`Plant::step`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
+    pub(crate) unsafe fn step_v3(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
+        self.step_any(tau_cmd, dt)
+    }
+
+    /// [`Plant::step`] for any CPU; inlined into each clone with what it calls.
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
+    pub(crate) fn step_any(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
         if tau_cmd.len() != self.n {
             return Err(Error::Plant(format!("tau_cmd must have {} entries, got {}", self.n, tau_cmd.len())));
         }
@@ -768,10 +804,6 @@ impl Plant for AnalyticPlant {
         }
         self.finish_measurement(tau_cmd);
         Ok(())
-    }
-
-    fn measurement(&self) -> &Measurement {
-        &self.meas
     }
 }
 
@@ -815,7 +847,7 @@ mod tests {
 
     #[test]
     fn written_out_cholesky_solves_as_nalgebra_and_the_general_loop() {
-        check(7, cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6));
-        check(6, cholesky_solve_unrolled!(6; 0 1 2 3 4 5));
+        check(7, |a, r, x| cholesky_solve_unrolled!(7; 0 1 2 3 4 5 6; a, r, x));
+        check(6, |a, r, x| cholesky_solve_unrolled!(6; 0 1 2 3 4 5; a, r, x));
     }
 }

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 /// never one of its own layer or above. A module of `src/` missing here fails the test.
 const LAYERS: &[(&str, &[&str])] = &[
     (
-        "leaves: limits, names, a run's log, orientation maps, loop stability",
-        &["limits", "names", "log", "rotation", "stability"],
+        "leaves: CPU features, limits, names, a run's log, orientation maps, loop stability",
+        &["isa", "limits", "names", "log", "rotation", "stability"],
     ),
     ("the error type and the failures it carries", &["error"]),
     ("the robot model", &["robot"]),

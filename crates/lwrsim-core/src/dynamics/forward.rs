@@ -5,16 +5,17 @@ use nalgebra::DMatrix;
 
 use super::crba::crba_core;
 use super::rnea::{add_joint_terms, rnea_core, wrench_in_frame_n};
-use super::{update_mdh, with_zeros, Data, Side, Wrench};
+use super::{update_mdh, zeros, Data, Side, Wrench};
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 
 /// Rigid-body bias C(q, q̇) q̇ + G(q) (no friction, drives or offsets) into
 /// data.tau and A(q) into data.a, from one set of transforms: what an integrator
 /// needs at each stage, for one trigonometric evaluation instead of two.
+#[cfg_attr(target_arch = "x86_64", inline(always))] // into the plant's clones (crate::isa)
 pub fn bias_and_inertia(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64]) {
     update_mdh(robot, data, q);
-    with_zeros(data.n, |zero| rnea_core(robot, data, qd, zero, true, None));
+    rnea_core(robot, data, qd, &zeros(data.n), true, None);
     crba_core(robot, data);
 }
 
@@ -32,10 +33,8 @@ pub fn forward<'a>(
     // One set of transforms for H and A.
     update_mdh(robot, data, q);
     let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
-    with_zeros(data.n, |zero| {
-        rnea_core(robot, data, qd, zero, true, wrench_n);
-        add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
-    });
+    rnea_core(robot, data, qd, &zeros(data.n), true, wrench_n);
+    add_joint_terms(robot, &mut data.tau, qd, None, Side::Motor);
     let n = data.n;
     for ((h, t), b) in data.h[..n].iter_mut().zip(&tau[..n]).zip(&data.tau[..n]) {
         *h = t - b;

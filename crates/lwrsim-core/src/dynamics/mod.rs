@@ -25,6 +25,7 @@ mod rnea;
 pub use crba::{inertia, inertia_range};
 pub use forward::{bias_and_inertia, forward};
 pub use regressor::{regressor, regressor_columns, regressor_rows};
+pub(crate) use rnea::idm_inline;
 pub use rnea::{gravity, h, idm, idm_rows};
 
 /// Which torque the IDM returns (docs/model.md §7).
@@ -396,13 +397,16 @@ pub(crate) fn forward_kinematics_acc(robot: &Robot, data: &mut Data, qd: &[f64],
     }
 }
 
-/// Runs `f` with a slice of n zeros, on the stack up to 16 joints.
+/// n zeros: a shared constant slice up to 16 joints, allocated beyond. (A slice, not
+/// a closure given one: a closure is a function of its own, compiled for the
+/// baseline CPU even inside the x86-64-v3 clones of crate::isa.)
 #[inline(always)]
-pub(crate) fn with_zeros<R>(n: usize, f: impl FnOnce(&[f64]) -> R) -> R {
-    if n <= 16 {
-        f(&[0.0; 16][..n])
+pub(crate) fn zeros(n: usize) -> std::borrow::Cow<'static, [f64]> {
+    static ZEROS: [f64; 16] = [0.0; 16];
+    if n <= ZEROS.len() {
+        std::borrow::Cow::Borrowed(&ZEROS[..n])
     } else {
-        f(&vec![0.0; n])
+        std::borrow::Cow::Owned(vec![0.0; n])
     }
 }
 

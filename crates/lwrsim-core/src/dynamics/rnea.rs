@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use super::{propagate_motion, sign, update_mdh, with_zeros, Data, Side, Wrench};
+use super::{propagate_motion, sign, update_mdh, zeros, Data, Side, Wrench};
 use crate::robot::Robot;
 
 /// Rigid-body joint torques Γ (no friction, drives or offsets), into data.tau.
@@ -61,7 +61,7 @@ pub(super) fn rnea_core(
 }
 
 /// Friction, drive inertia and offsets added to Γ for the chosen side.
-#[inline]
+#[inline(always)]
 pub(super) fn add_joint_terms(robot: &Robot, tau: &mut [f64], qd: &[f64], qdd: Option<&[f64]>, side: Side) {
     for (j, joint) in robot.joints().iter().enumerate() {
         let p = &joint.params;
@@ -106,6 +106,20 @@ pub fn idm<'a>(
     side: Side,
     wrench: Option<&Wrench>,
 ) -> &'a [f64] {
+    idm_inline(robot, data, q, qd, qdd, side, wrench)
+}
+
+/// [`idm`] inlined into its caller (the controllers' clones for each CPU, crate::isa).
+#[inline(always)]
+pub(crate) fn idm_inline<'a>(
+    robot: &Robot,
+    data: &'a mut Data,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    side: Side,
+    wrench: Option<&Wrench>,
+) -> &'a [f64] {
     update_mdh(robot, data, q);
     let wrench_n = wrench.map(|w| wrench_in_frame_n(robot, data, w));
     rnea_core(robot, data, qd, qdd, true, wrench_n);
@@ -126,7 +140,8 @@ pub fn idm_rows(robot: &Robot, data: &mut Data, q: &[f64], qd: &[f64], qdd: &[f6
 
 /// Gravity torques G(q) (rigid body only: no friction, no offsets).
 pub fn gravity<'a>(robot: &Robot, data: &'a mut Data, q: &[f64]) -> &'a [f64] {
-    with_zeros(data.n, |zero| rnea(robot, data, q, zero, zero, true, None));
+    let zero = zeros(data.n);
+    rnea(robot, data, q, &zero, &zero, true, None);
     &data.tau
 }
 
@@ -139,8 +154,6 @@ pub fn h<'a>(
     side: Side,
     wrench: Option<&Wrench>,
 ) -> &'a [f64] {
-    with_zeros(data.n, |zero| {
-        idm(robot, data, q, qd, zero, side, wrench);
-    });
+    idm(robot, data, q, qd, &zeros(data.n), side, wrench);
     &data.tau
 }
