@@ -4,16 +4,29 @@ tomli on Python 3.10 (a dependency there), and the one way a project file is rea
 
 from __future__ import annotations
 
-import copy
 import sys
 from pathlib import Path
+from typing import Any
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["tomllib", "read_toml"]
+__all__ = ["tomllib", "read_toml", "plain_copy"]
+
+
+def plain_copy(doc: Any) -> Any:
+    """A deep copy of plain data: a parsed TOML document or a checked scenario (dicts,
+    lists and tuples of immutable scalars). What copy.deepcopy gives such data, several
+    times faster: it has no shared or cyclic parts, so no memo is kept."""
+    if isinstance(doc, dict):
+        return {k: plain_copy(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [plain_copy(v) for v in doc]
+    if isinstance(doc, tuple):
+        return tuple(plain_copy(v) for v in doc)
+    return doc
 
 
 # Documents already parsed, by their text (read each time: a changed file is
@@ -34,7 +47,7 @@ def read_toml(path: str | Path, error: type[Exception]) -> dict:
             if len(_parsed) >= _MAX_PARSED:
                 _parsed.clear()
             _parsed[text] = doc
-        return copy.deepcopy(doc)
+        return plain_copy(doc)
     except tomllib.TOMLDecodeError as e:
         raise error(f"{path}: not valid TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:

@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 
 
+@functools.cache
+def _folder(kind: str):
+    """The package's folder of built-in files of a kind (looked up once: every run
+    resolves its scenario and robot names)."""
+    return resources.files("lwrsim") / "data" / kind
+
+
 def builtin(kind: str) -> list[str]:
     """Names of the built-in files of a kind ("robots" or "scenarios")."""
-    folder = resources.files("lwrsim") / "data" / kind
+    folder = _folder(kind)
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
@@ -21,7 +29,7 @@ def resolve(kind: str, name_or_path: str | Path, error: type[Exception]) -> Path
         if not p.is_file():
             raise error(f"{p}: no such {singular} file")
         return p
-    candidate = resources.files("lwrsim") / "data" / kind / f"{name_or_path}.toml"
+    candidate = _folder(kind) / f"{name_or_path}.toml"
     if not candidate.is_file():
         raise error(
             f"unknown {singular} {str(name_or_path)!r}: not a file, and not one of the built-in {kind} "

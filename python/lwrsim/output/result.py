@@ -105,6 +105,14 @@ def _column_extremes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x_t.min(axis=1), x_t.max(axis=1)
 
 
+def _clip_counts(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Each joint's clipped samples: the loop's own count when the log has it, else
+    counted from the flags (arrays read back from a file)."""
+    if "clip_count" in arrays:
+        return np.asarray(arrays["clip_count"])
+    return np.count_nonzero(np.ascontiguousarray(arrays["clipped"].T), axis=1)
+
+
 def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, extra: dict | None = None) -> dict:
     """Per-joint max and RMS errors, torque peaks, clipping, timing."""
     t = arrays["t"]
@@ -112,13 +120,14 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     tau = arrays["tau_cmd"]
     clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
+    clip_counts = _clip_counts(arrays)
     # The figures are the core's (a batch row's are the same numbers, bit for bit).
     figs = _core.log_figures(
         {
             "e": np.ascontiguousarray(e, dtype=float),
             "ed": np.ascontiguousarray(ed, dtype=float),
             "tau_cmd": np.ascontiguousarray(tau, dtype=float),
-            "clip_count": np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1).tolist(),
+            "clip_count": clip_counts.tolist(),
         }
     )
     max_e_all, max_ed_all = np.asarray(figs["max_position_error"]), np.asarray(figs["max_velocity_error"])
@@ -178,7 +187,7 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     q_lo, q_hi = none if empty else _column_extremes(q)
     past = np.maximum(lo - q_lo, q_hi - hi)
     reaches = (qd_lo <= lo + tol) | (qd_hi >= hi - tol)
-    frac = np.zeros(n) if empty else np.count_nonzero(np.ascontiguousarray(clipped.T), axis=1) / len(t)
+    frac = np.zeros(n) if empty else _clip_counts(arrays) / len(t)
     for j, name in enumerate(robot.joint_names):
         if frac[j] > CLIP_WARN_FRACTION:
             out.append(

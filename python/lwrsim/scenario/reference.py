@@ -45,13 +45,15 @@ def _points(sec: _Section, n: int) -> np.ndarray:
 
 
 def _within_limits(sec: _Section, key: str, label: str, robot: Robot, q: np.ndarray) -> None:
-    for j in range(robot.dof):
-        if not robot.q_min[j] <= q[j] <= robot.q_max[j]:
+    # As Python floats: a check reads every point, and numpy scalars compare slowly.
+    rows = zip(robot.q_min.tolist(), np.asarray(q, dtype=float).tolist(), robot.q_max.tolist())
+    for j, (lo, x, hi) in enumerate(rows):
+        if not lo <= x <= hi:
             unit, f = ("deg", math.degrees) if robot.revolute[j] else ("m", float)
             raise sec.error(
                 key,
-                f"{label}, joint {j + 1} ({robot.joint_names[j]}): {f(q[j]):.4g} {unit} is outside the "
-                f"joint limits [{f(robot.q_min[j]):.4g}, {f(robot.q_max[j]):.4g}] {unit}",
+                f"{label}, joint {j + 1} ({robot.joint_names[j]}): {f(x):.4g} {unit} is outside the "
+                f"joint limits [{f(lo):.4g}, {f(hi):.4g}] {unit}",
             )
 
 

@@ -3,14 +3,13 @@ the robots it names."""
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..limits import quote
 from ..model.robot import Robot
-from ..tomlread import read_toml
+from ..tomlread import plain_copy, read_toml
 from .check import _check
 from .errors import ScenarioError
 from .files import _load_robot, _resolve
@@ -50,7 +49,7 @@ class Scenario:
     def with_settings(self, settings: dict[str, Any]) -> Scenario:
         """A copy with fields overridden by dotted keys, e.g. {"controller.omega": 20}.
         The result is checked again as a whole."""
-        doc = copy.deepcopy(self.resolved)
+        doc = plain_copy(self.resolved)
         changed = []
         settings = {new: value for key, value in settings.items() for new in rename_setting(key, self.source)}
         for key, value in settings.items():
@@ -102,7 +101,7 @@ class Scenario:
         object: [controller] says so (type = "python", given_as_object = what it
         was), so a saved run never claims the scenario's own controller, and its
         rerun is refused by name rather than run with another controller."""
-        doc = copy.deepcopy(self.resolved)
+        doc = plain_copy(self.resolved)
         doc["controller"] = {"type": "python", "given_as_object": description}
         return Scenario.from_dict(doc, source=self.source, base_dir=self.base_dir)
 
