@@ -45,9 +45,9 @@ impl Log {
         }
         let mut log =
             Log { n, t: vec![0.0; rows], clipped: vec![false; rows * n], clip_count: vec![0; n], ..Log::default() };
-        // Buffers of logs that died (their pages mapped), or zeroed allocations (pages
-        // mapped as the loop first writes them); the sensed columns stay empty unless
-        // the run has sensors.
+        // Buffers of logs that died (their pages mapped, their old numbers left to be
+        // overwritten), or zeroed allocations (pages mapped as the loop first writes
+        // them); the sensed columns stay empty unless the run has sensors.
         for c in log.columns_mut().0 {
             *c = pooled_column(rows * n);
         }
@@ -124,12 +124,13 @@ const POOL_BYTES: usize = 64 << 20;
 const POOLED_MIN_BYTES: usize = 64 << 10;
 
 /// Gives a column buffer back for a later log (dropped if small or the pool is full).
-pub fn give_back_column(mut column: Vec<f64>) {
+/// Its numbers are kept: a later log writes every row it reads, so filling the
+/// buffer with zeros first (8 MB for a 10 s log) would be wasted.
+pub fn give_back_column(column: Vec<f64>) {
     let bytes = column.capacity() * std::mem::size_of::<f64>();
     if bytes < POOLED_MIN_BYTES {
         return;
     }
-    column.clear();
     if let Ok(mut pool) = POOL.lock() {
         let held: usize = pool.iter().map(|c| c.capacity() * std::mem::size_of::<f64>()).sum();
         if held + bytes <= POOL_BYTES {
@@ -138,8 +139,10 @@ pub fn give_back_column(mut column: Vec<f64>) {
     }
 }
 
-/// A zeroed column of m numbers: the smallest pooled buffer that holds them, or a
-/// fresh one.
+/// A column of m numbers: the smallest pooled buffer that holds them, with a dead
+/// log's numbers where it had them (zeros past those), or a fresh zeroed one. The
+/// loop writes every row before anything reads it (a stopped run is truncated), so
+/// the old numbers are never seen.
 fn pooled_column(m: usize) -> Vec<f64> {
     let found = POOL.lock().ok().and_then(|mut pool| {
         let i = (0..pool.len()).filter(|&i| pool[i].capacity() >= m).min_by_key(|&i| pool[i].capacity())?;
@@ -147,7 +150,11 @@ fn pooled_column(m: usize) -> Vec<f64> {
     });
     match found {
         Some(mut c) => {
-            c.resize(m, 0.0);
+            if c.len() >= m {
+                c.truncate(m);
+            } else {
+                c.resize(m, 0.0);
+            }
             c
         }
         None => vec![0.0; m],
@@ -193,7 +200,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_column_given_back_is_a_later_logs_zeroed_column() {
+    fn a_column_given_back_is_a_later_logs_column() {
         let (rows, n) = (4099, 3); // 96 KiB a column: pooled
         let given = vec![7.0; rows * n];
         let at = given.as_ptr();
@@ -203,7 +210,7 @@ mod tests {
         let reused: Vec<&mut Vec<f64>> = written.into_iter().filter(|c| c.as_ptr() == at).collect();
         assert_eq!(reused.len(), 1, "the buffer given back is one of the new log's columns");
         assert_eq!(reused[0].len(), rows * n);
-        assert!(reused[0].iter().all(|&x| x == 0.0), "zeroed as a fresh column");
+        assert!(reused[0].iter().all(|&x| x == 7.0), "its numbers kept, not filled again");
     }
 
     #[test]
