@@ -2,8 +2,9 @@
 HTML file. Checked against the native package as the independent reference:
 the pose and σ_min against Robot.dgm and numpy's SVD (1e-12), the IGM against
 Robot.igm with the same seed (1e-9 rad), a re-run against lwrsim.run on the
-analytic plant (1e-9 rad at every sample), the page's scenario.toml run again by
-lwrsim.run; and the committed .wasm rebuilt from the source, byte for byte.
+analytic plant (bit for bit at every sample: the core's own sines and cosines on
+both sides), the page's scenario.toml run again by lwrsim.run; and the committed
+.wasm rebuilt from the source, byte for byte.
 
 The browser test needs Chromium (Debian's `chromium`) and playwright, the
 rebuild needs cargo with the wasm32-unknown-unknown target: each skips saying
@@ -262,13 +263,11 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             t_run = np.array(page.evaluate("Array.from(lab.lastRun.log.t)"))
             assert q_run.shape == ref["q"].shape
             np.testing.assert_array_equal(t_run, ref["t"])
-            np.testing.assert_allclose(q_run, ref["q"], rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(q_run, ref["q"])  # bit for bit: the same arithmetic
             summary = page.evaluate("lab.lastRun.summary")
             res = lwrsim.run("joint", plant="analytic", controller__omega=30.0)
             js = list(res.summary["joints"].values())
-            np.testing.assert_allclose(
-                summary["max_position_error"], [v["max_position_error"] for v in js], rtol=1e-6, atol=1e-12
-            )
+            np.testing.assert_array_equal(summary["max_position_error"], [v["max_position_error"] for v in js])
             assert page.locator("#summary tbody tr").count() == robot.dof
             # The plots: drawn when scrolled into view (a re-run draws only the plots on screen).
             page.locator("#plot-q").scroll_into_view_if_needed()
@@ -294,7 +293,7 @@ def test_lab_in_headless_chromium(lab_page, tmp_path):
             path = tmp_path / "from_lab.toml"
             path.write_text(toml)
             again = lwrsim.run(path).arrays
-            np.testing.assert_allclose(again["q"], q_run, rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(again["q"], q_run)
 
             # a refusal of the core shows in the page with the core's message.
             page.fill("#ctl-omega", "-5")
@@ -411,13 +410,13 @@ def test_lab_pid_scenario_runs_as_lwrsim_run(tmp_path):
             assert page.locator("#ctl-type").input_value() == "pid"
             ref = lwrsim.run("validate", plant="analytic").arrays
             q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
-            np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(q, ref["q"])
             ki = lwrsim.Scenario.load("validate")["controller"]["ki"]
             page.fill("#ctl-ki", ", ".join(str(0.5 * k) for k in ki))
             page.click("#rerun")
             ref = lwrsim.run("validate", plant="analytic", controller__ki=[0.5 * k for k in ki]).arrays
             q = np.array(page.evaluate("Array.from(lab.lastRun.log.q)")).reshape(ref["q"].shape)
-            np.testing.assert_allclose(q, ref["q"], rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(q, ref["q"])
             # PID gains unstable on the inertias along the reference: the scenario check's refusal.
             page.fill("#ctl-ki", ", ".join(str(k) for k in ki))  # the scenario's again
             page.fill("#ctl-kd", "3000")

@@ -8,14 +8,17 @@
 //! Bryant angles and Jacobian; the references, controllers, sensors and plants are
 //! built on them, the closed loop [`sim`] on those, and [`batch`] on the loop.
 
-// Leaves: the CPU features the hot paths are cloned for, size limits, the naming
-// trait, a run's log, orientation maps, loop stability.
+// The CPU features the hot paths are cloned for.
 pub(crate) mod isa;
+
+// Leaves: size limits, the naming trait, a run's log, orientation maps, loop
+// stability, the joint angles' sines and cosines.
 pub mod limits;
 pub mod log;
 pub mod names;
 pub mod rotation;
 pub mod stability;
+pub mod trig;
 
 // The error type and the structured failures it carries.
 pub mod error;

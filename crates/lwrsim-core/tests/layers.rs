@@ -9,9 +9,10 @@ use std::path::{Path, PathBuf};
 /// The layers, bottom first. A module may import modules of the layers before its own,
 /// never one of its own layer or above. A module of `src/` missing here fails the test.
 const LAYERS: &[(&str, &[&str])] = &[
+    ("the CPU features the hot paths are cloned for", &["isa"]),
     (
-        "leaves: CPU features, limits, names, a run's log, orientation maps, loop stability",
-        &["isa", "limits", "names", "log", "rotation", "stability"],
+        "leaves: limits, names, a run's log, orientation maps, loop stability, joint sines and cosines",
+        &["limits", "names", "log", "rotation", "stability", "trig"],
     ),
     ("the error type and the failures it carries", &["error"]),
     ("the robot model", &["robot"]),

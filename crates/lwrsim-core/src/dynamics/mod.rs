@@ -84,9 +84,10 @@ impl Default for MdhRot {
 const SNAP: f64 = 1e-15;
 
 impl MdhRot {
+    /// From the joint's sin θ and cos θ (computed for all joints at once by
+    /// [`crate::trig::sin_cos_into`]) and its cos α, sin α.
     #[inline(always)]
-    fn new(ca: f64, sa: f64, theta: f64) -> Self {
-        let (st, ct) = theta.sin_cos();
+    fn new(ca: f64, sa: f64, st: f64, ct: f64) -> Self {
         let (ca, sa) = if ca.abs() < SNAP {
             (0.0, sa.signum())
         } else if sa.abs() < SNAP {
@@ -252,6 +253,10 @@ pub struct Data {
     mpos: Vec<Vector3<f64>>,
     /// Whether j-1Pj is zero (its lever-arm terms are skipped).
     mlever0: Vec<bool>,
+    /// The joints' θ and their sines and cosines (workspace of [`update_mdh`]).
+    theta: Vec<f64>,
+    st: Vec<f64>,
+    ct: Vec<f64>,
     /// Inertia matrix A (drives included), n × n, filled by [`inertia`] and [`forward`].
     pub a: DMatrix<f64>,
     /// Joint torques of the last [`idm`] call.
@@ -282,6 +287,9 @@ impl Data {
             mrot: vec![MdhRot::default(); n],
             mpos: vec![z3; n],
             mlever0: vec![true; n],
+            theta: vec![0.0; n],
+            st: vec![0.0; n],
+            ct: vec![0.0; n],
             a: DMatrix::zeros(n, n),
             tau: vec![0.0; n],
             qdd: vec![0.0; n],
@@ -323,13 +331,23 @@ fn is_zero(p: &Vector3<f64>) -> bool {
 pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
     let n = data.n;
     let (geo, q) = (&robot.geometry()[..n], &q[..n]);
+    // Every joint's θ first, then their sines and cosines in one pass.
+    let (theta, st, ct) = (&mut data.theta[..n], &mut data.st[..n], &mut data.ct[..n]);
+    for ((t, g), &qj) in theta.iter_mut().zip(geo).zip(q) {
+        *t = if g.revolute { qj + g.theta_offset } else { g.theta_offset };
+    }
+    crate::trig::sin_cos_into(theta, st, ct);
     let lever0 = &mut data.mlever0[..n];
-    for (((g, &qj), (r, p)), z) in
-        geo.iter().zip(q).zip(data.mrot.iter_mut().zip(data.mpos.iter_mut())).zip(lever0.iter_mut())
+    for (((((g, &qj), (r, p)), z), &s), &c) in geo
+        .iter()
+        .zip(q)
+        .zip(data.mrot.iter_mut().zip(data.mpos.iter_mut()))
+        .zip(lever0.iter_mut())
+        .zip(st.iter())
+        .zip(ct.iter())
     {
-        let (theta, rr) =
-            if g.revolute { (qj + g.theta_offset, g.r_offset) } else { (g.theta_offset, qj + g.r_offset) };
-        *r = MdhRot::new(g.ca, g.sa, theta);
+        let rr = if g.revolute { g.r_offset } else { qj + g.r_offset };
+        *r = MdhRot::new(g.ca, g.sa, s, c);
         *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
         *z = is_zero(p);
     }
