@@ -121,6 +121,92 @@ pub fn pairwise_sum_of(start: usize, n: usize, x: &impl Fn(usize) -> f64) -> f64
     }
 }
 
+/// The largest |x| of each column of the row-major (rows, n) array x, in one pass
+/// over the rows. (The loop stops before a non-finite state is logged, so no NaN
+/// reaches a max; one would be passed over, as `f64::max` does.)
+fn max_abs_by_column(x: &[f64], n: usize, rows: usize) -> Vec<f64> {
+    let x = &x[..rows * n];
+    if n > ROW_SUM_JOINTS {
+        return (0..n).map(|j| (0..rows).fold(0.0, |m: f64, k| m.max(x[k * n + j].abs()))).collect();
+    }
+    let mut m = [0.0f64; ROW_SUM_JOINTS];
+    for row in x.chunks_exact(n) {
+        for (mj, v) in m[..n].iter_mut().zip(row) {
+            let a = v.abs();
+            *mj = if a > *mj { a } else { *mj }; // a select (maxsd), not a branch
+        }
+    }
+    m[..n].to_vec()
+}
+
+/// The most columns [`pairwise_squares_by_column`] and [`max_abs_by_column`] take at once.
+const ROW_SUM_JOINTS: usize = 16;
+
+/// For each of the n ≤ 16 columns of the row-major (·, n) array x, the pairwise sum
+/// of its squares over `rows` rows from `start`: [`pairwise_sum_of`]'s additions in
+/// its order for every column (so the same bits as numpy's `np.sum` of the
+/// column's squares), all columns in one pass over the rows; each column's largest
+/// |x| into `max_abs` on the way (no NaN reaches it: the loop stops before a
+/// non-finite state is logged, and a comparison would pass one over, as `f64::max`).
+fn pairwise_squares_by_column(
+    x: &[f64],
+    n: usize,
+    start: usize,
+    rows: usize,
+    max_abs: &mut [f64; ROW_SUM_JOINTS],
+) -> [f64; ROW_SUM_JOINTS] {
+    // Each value read once: its square summed, its |x| compared (the log's columns
+    // are read from cache, so one pass instead of two halves the time).
+    let mut sq = |k: usize, j: usize| {
+        let v = x[k * n + j];
+        let (a, m) = (v.abs(), max_abs[j]);
+        max_abs[j] = if a > m { a } else { m }; // a select (maxsd), not a branch
+        v * v
+    };
+    let mut res = [0.0; ROW_SUM_JOINTS];
+    if rows < 8 {
+        for k in start..start + rows {
+            for (j, r) in res[..n].iter_mut().enumerate() {
+                *r += sq(k, j);
+            }
+        }
+    } else if rows <= 128 {
+        let mut r = [[0.0; ROW_SUM_JOINTS]; 8];
+        for (l, rl) in r.iter_mut().enumerate() {
+            for (j, v) in rl[..n].iter_mut().enumerate() {
+                *v = sq(start + l, j);
+            }
+        }
+        let mut i = 8;
+        while i < rows - rows % 8 {
+            for (l, rl) in r.iter_mut().enumerate() {
+                for (j, v) in rl[..n].iter_mut().enumerate() {
+                    *v += sq(start + i + l, j);
+                }
+            }
+            i += 8;
+        }
+        for (j, out) in res[..n].iter_mut().enumerate() {
+            *out = ((r[0][j] + r[1][j]) + (r[2][j] + r[3][j])) + ((r[4][j] + r[5][j]) + (r[6][j] + r[7][j]));
+        }
+        while i < rows {
+            for (j, out) in res[..n].iter_mut().enumerate() {
+                *out += sq(start + i, j);
+            }
+            i += 1;
+        }
+    } else {
+        let mut n2 = rows / 2;
+        n2 -= n2 % 8;
+        let a = pairwise_squares_by_column(x, n, start, n2, max_abs);
+        let b = pairwise_squares_by_column(x, n, start + n2, rows - n2, max_abs);
+        for j in 0..n {
+            res[j] = a[j] + b[j];
+        }
+    }
+    res
+}
+
 /// A run's figures of merit, per joint (as summary.json's "joints").
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
@@ -165,39 +251,35 @@ impl Summary {
     }
 
     /// The figures of `rows` samples of `n` joints from the row-major (rows, n)
-    /// columns e, ė and τ_cmd and the clip counts. Maxima in one pass over the rows
-    /// (the order does not matter to a max); each RMS over its column, summed in
-    /// numpy's order as the squares are made (no gathered copy: a 10 s log's would
-    /// be 1.2 MB of fresh pages, most of the cost).
+    /// columns e, ė and τ_cmd and the clip counts: one pass over the rows of each,
+    /// the maxima taken and the squares summed as each value is read, every column
+    /// in numpy's order ([`pairwise_squares_by_column`]; no gathered copy: a 10 s
+    /// log's would be 1.2 MB of fresh pages, and a pass per column reads the log n
+    /// times).
     pub fn of_columns(n: usize, rows: usize, e: &[f64], ed: &[f64], tau_cmd: &[f64], clip_count: &[usize]) -> Summary {
         if rows == 0 {
             return Summary::default();
         }
         assert!(e.len() >= rows * n && ed.len() >= rows * n && tau_cmd.len() >= rows * n, "columns of rows x n");
-        // The loop stops before a non-finite state is logged, so no NaN reaches a max.
-        let (mut me, mut med, mut mt) = (vec![0.0f64; n], vec![0.0f64; n], vec![0.0f64; n]);
-        for k in 0..rows {
-            let r = k * n..(k + 1) * n;
-            let (e, ed, t) = (&e[r.clone()], &ed[r.clone()], &tau_cmd[r]);
-            for j in 0..n {
-                me[j] = me[j].max(e[j].abs());
-                med[j] = med[j].max(ed[j].abs());
-                mt[j] = mt[j].max(t[j].abs());
+        // Each column's RMS and largest |x|.
+        let rms_max = |x: &[f64]| -> (Vec<f64>, Vec<f64>) {
+            if n <= ROW_SUM_JOINTS {
+                let mut max = [0.0; ROW_SUM_JOINTS];
+                let sums = pairwise_squares_by_column(x, n, 0, rows, &mut max);
+                (sums[..n].iter().map(|s| (s / rows as f64).sqrt()).collect(), max[..n].to_vec())
+            } else {
+                let sums = (0..n).map(|j| pairwise_sum_of(0, rows, &|k| x[k * n + j] * x[k * n + j]));
+                (sums.map(|s| (s / rows as f64).sqrt()).collect(), max_abs_by_column(x, n, rows))
             }
-        }
-        let rms = |x: &[f64], j: usize| {
-            (pairwise_sum_of(0, rows, &|k| {
-                let v = x[k * n + j];
-                v * v
-            }) / rows as f64)
-                .sqrt()
         };
+        let ((rms_e, me), (rms_ed, med)) = (rms_max(e), rms_max(ed));
+        let mt = max_abs_by_column(tau_cmd, n, rows);
         Summary {
             samples: rows,
             max_position_error: me,
-            rms_position_error: (0..n).map(|j| rms(e, j)).collect(),
+            rms_position_error: rms_e,
             max_velocity_error: med,
-            rms_velocity_error: (0..n).map(|j| rms(ed, j)).collect(),
+            rms_velocity_error: rms_ed,
             max_torque: mt,
             clipped_samples: clip_count.to_vec(),
         }
@@ -591,5 +673,34 @@ impl<P: LentPlant> Batch<P> {
             }
         };
         Outcome::of(out, self.keep_every, start.elapsed().as_secs_f64())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{pairwise_squares_by_column, pairwise_sum_of};
+
+    /// All columns at once give each column's own pairwise sum of squares, bit for
+    /// bit, for row counts on both sides of every block boundary.
+    #[test]
+    fn squares_by_column_are_each_columns_pairwise_sum() {
+        let mut state: u64 = 0x853C_49E6_748F_EA9B;
+        let mut next = || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in [1, 6, 7, 16] {
+            for rows in (0..300).chain([1023, 1024, 1025, 10_876]) {
+                let x: Vec<f64> = (0..rows * n).map(|_| next() * 1e-3).collect();
+                let mut max = [0.0; 16];
+                let all = pairwise_squares_by_column(&x, n, 0, rows, &mut max);
+                for j in 0..n {
+                    let one = pairwise_sum_of(0, rows, &|k| x[k * n + j] * x[k * n + j]);
+                    assert_eq!(all[j].to_bits(), one.to_bits(), "n {n}, rows {rows}, column {j}");
+                    let m = (0..rows).fold(0.0, |m: f64, k| m.max(x[k * n + j].abs()));
+                    assert_eq!(max[j].to_bits(), m.to_bits(), "max, n {n}, rows {rows}, column {j}");
+                }
+            }
+        }
     }
 }
