@@ -24,23 +24,29 @@ static CHOICE: AtomicU8 = AtomicU8::new(0);
 
 /// Whether the v3 copies run: the CPU has the features they are compiled for (the
 /// `target_feature` lists at their definitions) and `LWRSIM_CPU` is not `baseline`.
-/// Decided on the first call, then one load.
+/// Decided on the first call, then one load (inlined: it is asked once or twice a
+/// stage of every sample).
 #[cfg(target_arch = "x86_64")]
-#[inline]
+#[inline(always)]
 pub(crate) fn has_v3() -> bool {
     match CHOICE.load(Ordering::Relaxed) {
         1 => false,
         2 => true,
-        _ => {
-            let v3 = std::env::var_os("LWRSIM_CPU").is_none_or(|v| v != "baseline")
-                && std::is_x86_feature_detected!("avx2")
-                && std::is_x86_feature_detected!("fma")
-                && std::is_x86_feature_detected!("bmi1")
-                && std::is_x86_feature_detected!("bmi2")
-                && std::is_x86_feature_detected!("lzcnt")
-                && std::is_x86_feature_detected!("movbe");
-            CHOICE.store(if v3 { 2 } else { 1 }, Ordering::Relaxed);
-            v3
-        }
+        _ => decide(),
     }
+}
+
+/// The first call's answer, remembered.
+#[cfg(target_arch = "x86_64")]
+#[cold]
+fn decide() -> bool {
+    let v3 = std::env::var_os("LWRSIM_CPU").is_none_or(|v| v != "baseline")
+        && std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
+        && std::is_x86_feature_detected!("bmi1")
+        && std::is_x86_feature_detected!("bmi2")
+        && std::is_x86_feature_detected!("lzcnt")
+        && std::is_x86_feature_detected!("movbe");
+    CHOICE.store(if v3 { 2 } else { 1 }, Ordering::Relaxed);
+    v3
 }

@@ -202,7 +202,7 @@ impl DelayLine {
     }
 
     /// Takes in the clipped command of sample k and gives out the one applied now.
-    #[inline]
+    #[cfg_attr(target_arch = "x86_64", inline(always))]
     pub(crate) fn pass(&mut self, k: usize, tau_c: &[f64], tau_a: &mut [f64]) {
         if self.d == 0 {
             copy_row(tau_a, tau_c);
@@ -226,7 +226,7 @@ impl DelayLine {
 // The stages of one sample, in the order the loop runs them.
 
 /// reference: q_d, q̇_d, q̈_d at t, which must be finite.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(crate) fn sample_reference(
     reference: &mut dyn Reference,
     t: f64,
@@ -263,7 +263,7 @@ pub(crate) fn reset_plant(plant: &mut dyn Plant, cfg: &SimConfig, q_d: &[f64]) -
 }
 
 /// check_divergence: the first joint whose measured state is non-finite or too fast.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(crate) fn check_divergence(m: &Measurement, bound: &[f64]) -> std::result::Result<(), Stop> {
     for (j, (&q, &qd)) in m.q.iter().zip(&m.qd).enumerate() {
         if !q.is_finite() || !qd.is_finite() {
@@ -280,7 +280,7 @@ pub(crate) fn check_divergence(m: &Measurement, bound: &[f64]) -> std::result::R
 }
 
 /// sense: what the controller sees, the sensors' view of m when configured.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(crate) fn sense<'a>(
     sensors: &'a mut Option<Sensors>,
     m: &'a Measurement,
@@ -306,7 +306,7 @@ fn sense_and_log<'a>(s: &'a mut Sensors, m: &Measurement, log: &mut Log, k: usiz
 }
 
 /// control: the controller's command, which must be finite.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 fn control(
     controller: &mut dyn Controller,
     r: &Desired,
@@ -324,7 +324,7 @@ fn control(
 }
 
 /// clip: the command limited to ±τ_max, the clipped joints counted in the log.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(crate) fn clip(tau: &[f64], tau_max: &[f64], tau_c: &mut [f64], log: &mut Log, k: usize) {
     let n = tau.len();
     let (tau_max, tau_c) = (&tau_max[..n], &mut tau_c[..n]);
@@ -350,7 +350,7 @@ fn copy_row(dst: &mut [f64], src: &[f64]) {
 }
 
 /// log: row k of every signal.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn log_sample(
     log: &mut Log,
@@ -385,7 +385,7 @@ pub(crate) fn log_sample(
 }
 
 /// step: the plant advanced by Ts under the applied (delayed, held) command.
-#[inline]
+#[cfg_attr(target_arch = "x86_64", inline(always))]
 pub(crate) fn step(plant: &mut dyn Plant, tau_a: &[f64], ts: f64) -> std::result::Result<(), Stop> {
     plant.step(tau_a, ts).map_err(|e| Stop::new(None, format!("plant: {e}")))
 }
@@ -427,45 +427,104 @@ pub fn simulate_checked(
     let bound: Vec<f64> =
         cfg.qd_max.iter().map(|v| if v.is_finite() { cfg.divergence_factor * v } else { QD_BOUND_UNKNOWN }).collect();
     let mut log = Log::with_capacity(rows, n);
-    let mut sensors = match &cfg.sensors {
+    let sensors = match &cfg.sensors {
         Some(s) => Some(Sensors::new(s, n, cfg.ts)?),
         None => None,
     };
     if sensors.is_some() {
         log.size_sensed_columns();
     }
-    let mut desired = Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] };
-    let (mut tau, mut tau_c, mut tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut delay = DelayLine::new(cfg.delay_samples, n);
+    let desired = Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] };
+    let (tau, tau_c, tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let delay = DelayLine::new(cfg.delay_samples, n);
 
-    for k in 0..rows {
+    let mut run = Run { rows, bound, sensors, desired, tau, tau_c, tau_a, delay, log };
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::has_v3() {
+        // SAFETY: this CPU has every feature samples_v3 is compiled for.
+        return unsafe { samples_v3(&mut run, reference, controller, plant, cfg, check) };
+    }
+    samples(&mut run, reference, controller, plant, cfg, check)
+}
+
+/// What the samples of a run share: its buffers and its log.
+struct Run {
+    rows: usize,
+    bound: Vec<f64>,
+    sensors: Option<Sensors>,
+    desired: Desired,
+    tau: Vec<f64>,
+    tau_c: Vec<f64>,
+    tau_a: Vec<f64>,
+    delay: DelayLine,
+    log: Log,
+}
+
+/// [`samples`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
+unsafe fn samples_v3(
+    run: &mut Run,
+    reference: &mut dyn Reference,
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    cfg: &SimConfig,
+    check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
+) -> Result<Log> {
+    samples(run, reference, controller, plant, cfg, check)
+}
+
+/// The loop over a run's samples, for any CPU (inlined into each clone).
+#[cfg_attr(target_arch = "x86_64", inline(always))]
+fn samples(
+    run: &mut Run,
+    reference: &mut dyn Reference,
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    cfg: &SimConfig,
+    check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
+) -> Result<Log> {
+    for k in 0..run.rows {
         let t = k as f64 * cfg.ts;
-        // One sample, stage by stage (see the functions above); a stage's Stop ends the run.
-        let stopped = (|| -> std::result::Result<(), Stop> {
-            if k % CHECK_EVERY == 0 {
-                check(k, rows).map_err(|msg| Stop::new(None, msg))?;
-            }
-            sample_reference(reference, t, &mut desired)?;
-            if k == 0 {
-                start(plant, controller, cfg, &desired.q)?;
-            }
-            let m = plant.measurement();
-            check_divergence(m, &bound)?;
-            let seen = sense(&mut sensors, m, &mut log, k);
-            control(controller, &desired, seen, &mut tau)?;
-            clip(&tau, &cfg.tau_max, &mut tau_c, &mut log, k);
-            delay.pass(k, &tau_c, &mut tau_a);
-            log_sample(&mut log, k, t, &desired, m, &tau, &tau_c, &tau_a);
-            if k + 1 < rows {
-                step(plant, &tau_a, cfg.ts)?;
-            }
-            Ok(())
-        })();
-        if let Err(stop) = stopped {
-            return Err(stopped_at(&mut log, t, stop));
+        if let Err(stop) = sample(run, k, t, reference, controller, plant, cfg, check) {
+            return Err(stopped_at(&mut run.log, t, stop));
         }
     }
-    Ok(log)
+    Ok(std::mem::take(&mut run.log))
+}
+
+/// One sample, stage by stage (see the functions above); a stage's Stop ends the run.
+#[cfg_attr(target_arch = "x86_64", inline(always))]
+#[allow(clippy::too_many_arguments)]
+fn sample(
+    run: &mut Run,
+    k: usize,
+    t: f64,
+    reference: &mut dyn Reference,
+    controller: &mut dyn Controller,
+    plant: &mut dyn Plant,
+    cfg: &SimConfig,
+    check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
+) -> std::result::Result<(), Stop> {
+    let Run { rows, bound, sensors, desired, tau, tau_c, tau_a, delay, log } = run;
+    if k.is_multiple_of(CHECK_EVERY) {
+        check(k, *rows).map_err(|msg| Stop::new(None, msg))?;
+    }
+    sample_reference(reference, t, desired)?;
+    if k == 0 {
+        start(plant, controller, cfg, &desired.q)?;
+    }
+    let m = plant.measurement();
+    check_divergence(m, bound)?;
+    let seen = sense(sensors, m, log, k);
+    control(controller, desired, seen, tau)?;
+    clip(tau, &cfg.tau_max, tau_c, log, k);
+    delay.pass(k, tau_c, tau_a);
+    log_sample(log, k, t, desired, m, tau, tau_c, tau_a);
+    if k + 1 < *rows {
+        step(plant, tau_a, cfg.ts)?;
+    }
+    Ok(())
 }
 
 /// The error of a run stopped at time t: the log truncated to the samples before it.
