@@ -48,7 +48,9 @@ pub(super) fn crba_core(robot: &Robot, data: &mut Data) {
         cms[j] = s;
         cj[j] = c;
     }
-    let a = &mut data.a;
+    // A's column-major buffer (n × n): one bounds check an entry, where the matrix's
+    // (i, j) index checks both.
+    let a = &mut data.a.as_mut_slice()[..n * n];
     for j in 0..n {
         // Wrench at O_j needed to give joint j a unit acceleration from rest.
         let (mut f, mut m) = if geo[j].revolute {
@@ -57,7 +59,7 @@ pub(super) fn crba_core(robot: &Robot, data: &mut Data) {
             (Vector3::new(0.0, 0.0, cm[j]), Vector3::new(cms[j].y, -cms[j].x, 0.0))
         };
         let own = if geo[j].revolute { m.z } else { f.z };
-        a[(j, j)] = own + joints[j].params.ia;
+        a[j * n + j] = own + joints[j].params.ia;
         for i in (0..j).rev() {
             f = rot[i + 1].mul(&f);
             m = rot[i + 1].mul(&m);
@@ -65,8 +67,8 @@ pub(super) fn crba_core(robot: &Robot, data: &mut Data) {
                 m += pos[i + 1].cross(&f);
             }
             let v = if geo[i].revolute { m.z } else { f.z };
-            a[(i, j)] = v;
-            a[(j, i)] = v;
+            a[j * n + i] = v;
+            a[i * n + j] = v;
         }
     }
 }
