@@ -149,6 +149,36 @@ def test_robot_path_relative_to_scenario(tmp_path):
     assert Scenario.load(path).robot().name == "my_arm"
 
 
+def test_a_repeated_check_is_the_same_check_until_a_robot_file_changes(tmp_path):
+    """A document checked again (every run checks its scenario twice) is answered from
+    the checks already made while the robot files it reads are unchanged: each load
+    gets its own copy of the resolved document, an edited robot file is read again,
+    and a deleted one is reported as the full check reports it."""
+    import os
+
+    import tomli_w
+
+    src = resources.files("lwrsim") / "data" / "robots" / "kuka_lwr4.toml"
+    arm = tmp_path / "arm.toml"
+    arm.write_text(src.read_text().replace('name = "kuka_lwr4"', 'name = "arm_a"'))
+    doc = builtin_doc("joint")
+    doc["robot"]["name"] = "arm.toml"
+    path = tmp_path / "exp.toml"
+    path.write_text(tomli_w.dumps(doc))
+    first, again = Scenario.load(path), Scenario.load(path)
+    assert first.resolved == again.resolved and again.robot() is first.robot()
+    first.resolved["timing"]["ts"] = 0.5  # a copy of its own: the next load is not changed
+    assert Scenario.load(path)["timing"]["ts"] == again["timing"]["ts"] != 0.5
+    # The robot file edited (another name, another size): the scenario reads the new robot.
+    arm.write_text(src.read_text().replace('name = "kuka_lwr4"', 'name = "arm_bb"'))
+    st = arm.stat()
+    os.utime(arm, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    assert Scenario.load(path).robot().name == "arm_bb"
+    arm.unlink()
+    with pytest.raises(ScenarioError, match="robot.name"):
+        Scenario.load(path)
+
+
 def test_overrides():
     sc = Scenario.load("joint")
     s2 = sc.with_settings({"controller.omega": 20, "plant.type": "mujoco", "reference.qd_max": 0.5})

@@ -19,14 +19,18 @@ __all__ = ["tomllib", "read_toml", "plain_copy"]
 def plain_copy(doc: Any) -> Any:
     """A deep copy of plain data: a parsed TOML document or a checked scenario (dicts,
     lists and tuples of immutable scalars). What copy.deepcopy gives such data, several
-    times faster: it has no shared or cyclic parts, so no memo is kept."""
+    times faster: it has no shared or cyclic parts, so no memo is kept, and a scalar
+    is kept as it is without a call."""
     if isinstance(doc, dict):
-        return {k: plain_copy(v) for k, v in doc.items()}
+        return {k: plain_copy(v) if type(v) in _CONTAINERS else v for k, v in doc.items()}
     if isinstance(doc, list):
-        return [plain_copy(v) for v in doc]
+        return [plain_copy(v) if type(v) in _CONTAINERS else v for v in doc]
     if isinstance(doc, tuple):
-        return tuple(plain_copy(v) for v in doc)
+        return tuple(plain_copy(v) if type(v) in _CONTAINERS else v for v in doc)
     return doc
+
+
+_CONTAINERS = frozenset((dict, list, tuple))
 
 
 # Documents already parsed, by their text (read each time: a changed file is

@@ -2,20 +2,67 @@
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
 from typing import Any
 
 from .._core import DEFAULTS
 from ..limits import LIMITS, check_name, quote
 from ..model.robot import Robot
+from ..tomlread import plain_copy
 from .controller import CONTROLLER_FIELDS, CONTROLLER_KINDS, CONTROLLERS, _ControllerContext, _not_a_field
 from .errors import ScenarioError
 from .extras import _payload_section, _sensors_section, _wrench_section
-from .files import _load_robot
+from .files import ROBOT_FIELDS, _load_robot
 from .plant import INTEGRATORS, PLANTS, _mujoco_friction_constraint
 from .reference import CARTESIAN_FIELDS, REFERENCES, _cartesian_reference, _joint_speed_limits, _points, _within_limits
 from .section import _Section
 from .stability import hold_gain
+
+
+# Documents already checked: a run checks its scenario file, then the scenario with
+# its settings, and does so again every run; a study checks its scenario once per
+# variation. The check is a function of the document, where it comes from and the
+# robots it reads, and `_load_robot` hands out the same (immutable) Robot while its
+# file is unchanged, so a hit whose robots are still those objects is that check's
+# result. A Python controller's file is looked for by the check: such documents are
+# checked every time.
+_CHECKED: dict[tuple[str, str, str], tuple[dict, dict[str, Robot]]] = {}
+_MAX_CHECKED = 64
+
+
+def check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robot]]:
+    """`_check`'s resolved document (a fresh copy, the caller's to change) and robots,
+    from the checks already made where the same document, source and folder read
+    the same robot files."""
+    controller = doc.get("controller") if isinstance(doc, dict) else None
+    if isinstance(controller, dict) and controller.get("type") == "python":
+        return _check(doc, source, base_dir)
+    try:
+        key = (json.dumps(doc), source, os.path.abspath(base_dir))
+    except (TypeError, ValueError):  # a TOML date, or anything JSON has no form for
+        return _check(doc, source, base_dir)
+    hit = _CHECKED.get(key)
+    if hit is not None and _same_robots(*hit, base_dir, source):
+        return plain_copy(hit[0]), dict(hit[1])
+    resolved, robots = _check(doc, source, base_dir)
+    if len(_CHECKED) >= _MAX_CHECKED:
+        _CHECKED.clear()
+    _CHECKED[key] = (plain_copy(resolved), dict(robots))
+    return resolved, robots
+
+
+def _same_robots(resolved: dict, robots: dict[str, Robot], base_dir: Path, source: str) -> bool:
+    """Whether each robot a check read is still the one its file gives (a file gone
+    or changed: the check is made again, and reports it)."""
+    try:
+        return all(
+            _load_robot(resolved[s][ROBOT_FIELDS[s]], base_dir, f"{s}.{ROBOT_FIELDS[s]}", source) is robot
+            for s, robot in robots.items()
+        )
+    except ScenarioError:
+        return False
 
 
 def _check(doc: dict, source: str, base_dir: Path) -> tuple[dict, dict[str, Robot]]:

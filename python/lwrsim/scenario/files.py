@@ -17,6 +17,9 @@ def _resolve(name_or_path: str | Path) -> Path:
     return data_files.resolve("scenarios", name_or_path, ScenarioError)
 
 
+# The sections that name a robot file, and the field that names it.
+ROBOT_FIELDS = {"robot": "name", "model_error": "robot"}
+
 # Robots read, by file and its modification time: a study checks its scenario once
 # per variation, and reading the robot file is most of that check. A Robot never
 # changes once built (its methods return copies), so one object serves them all.

@@ -10,9 +10,9 @@ from typing import Any
 from ..limits import quote
 from ..model.robot import Robot
 from ..tomlread import plain_copy, read_toml
-from .check import _check
+from .check import check
 from .errors import ScenarioError
-from .files import _load_robot, _resolve
+from .files import ROBOT_FIELDS, _load_robot, _resolve
 from .vocabulary import rename_fields, rename_setting
 
 
@@ -43,7 +43,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, doc: dict, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
         base_dir = base_dir or Path.cwd()
-        resolved, robots = _check(rename_fields(doc, source), source, base_dir)
+        resolved, robots = check(rename_fields(doc, source), source, base_dir)
         return cls(name=resolved["name"], source=source, resolved=resolved, base_dir=base_dir, robots=robots)
 
     def with_settings(self, settings: dict[str, Any]) -> Scenario:
@@ -82,7 +82,7 @@ class Scenario:
     def loaded_robot(self, section: str) -> Robot | None:
         """The robot file named by [robot] or [model_error] as read (None where
         [model_error] names none): the object the check read, else read now."""
-        key = {"robot": "name", "model_error": "robot"}[section]
+        key = ROBOT_FIELDS[section]
         name = self.resolved.get(section, {}).get(key)
         if not name:
             return None
