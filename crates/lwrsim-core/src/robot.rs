@@ -274,6 +274,30 @@ pub(crate) struct JointGeometry {
     pub d: f64,
     pub theta_offset: f64,
     pub r_offset: f64,
+    /// cos α and sin α as the recursions use them ([`snapped_alpha`]).
+    pub ca_snapped: f64,
+    pub sa_snapped: f64,
+    /// A revolute joint's origin j-1Pj = (d, -r sin α, r cos α) (snapped), a constant,
+    /// and whether it is zero (its lever-arm terms then skipped); unused for a
+    /// prismatic joint, whose r moves.
+    pub origin: Vector3<f64>,
+    pub origin_zero: bool,
+}
+
+/// |cos α| or |sin α| below this is an exact zero (α a multiple of π/2 up to rounding).
+const SNAP: f64 = 1e-15;
+
+/// cos α and sin α with a multiple of π/2 made exact (0 and ±1: a change below 1e-16
+/// in the rotation's entries), so that the recursions' rotations by α take 4
+/// products instead of 8.
+fn snapped_alpha(ca: f64, sa: f64) -> (f64, f64) {
+    if ca.abs() < SNAP {
+        (0.0, sa.signum())
+    } else if sa.abs() < SNAP {
+        (ca.signum(), 0.0)
+    } else {
+        (ca, sa)
+    }
 }
 
 impl JointGeometry {
@@ -366,13 +390,23 @@ impl Robot {
         }
         let geometry = joints
             .iter()
-            .map(|j| JointGeometry {
-                revolute: j.mdh.joint_type == JointType::Revolute,
-                ca: j.mdh.alpha.cos(),
-                sa: j.mdh.alpha.sin(),
-                d: j.mdh.d,
-                theta_offset: j.mdh.theta_offset,
-                r_offset: j.mdh.r_offset,
+            .map(|j| {
+                let (ca, sa) = (j.mdh.alpha.cos(), j.mdh.alpha.sin());
+                let (ca_snapped, sa_snapped) = snapped_alpha(ca, sa);
+                let r = j.mdh.r_offset;
+                let origin = Vector3::new(j.mdh.d, -r * sa_snapped, r * ca_snapped);
+                JointGeometry {
+                    revolute: j.mdh.joint_type == JointType::Revolute,
+                    ca,
+                    sa,
+                    d: j.mdh.d,
+                    theta_offset: j.mdh.theta_offset,
+                    r_offset: r,
+                    ca_snapped,
+                    sa_snapped,
+                    origin,
+                    origin_zero: origin.x == 0.0 && origin.y == 0.0 && origin.z == 0.0,
+                }
             })
             .collect();
         let r_a0 = base.fixed_view::<3, 3>(0, 0).into_owned();

@@ -65,7 +65,8 @@ pub fn sign(x: f64) -> f64 {
 
 /// j-1Rj = Rot(x, α) Rot(z, θ) kept as its sines and cosines: applying it costs
 /// 8 products instead of 9, and 4 when α is a multiple of π/2 (cos α or sin α
-/// snapped to an exact 0, a change below 1e-16 in the rotation's entries).
+/// snapped to an exact 0 when the robot is built, a change below 1e-16 in the
+/// rotation's entries).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct MdhRot {
     ct: f64,
@@ -80,21 +81,12 @@ impl Default for MdhRot {
     }
 }
 
-/// |cos α| or |sin α| below this is an exact zero (α a multiple of π/2 up to rounding).
-const SNAP: f64 = 1e-15;
-
 impl MdhRot {
     /// From the joint's sin θ and cos θ (computed for all joints at once by
-    /// [`crate::trig::sin_cos_into`]) and its cos α, sin α.
+    /// [`crate::trig::sin_cos_into`]) and its cos α, sin α as the robot keeps them
+    /// (a multiple of π/2 made exact when the robot is built).
     #[inline(always)]
     fn new(ca: f64, sa: f64, st: f64, ct: f64) -> Self {
-        let (ca, sa) = if ca.abs() < SNAP {
-            (0.0, sa.signum())
-        } else if sa.abs() < SNAP {
-            (ca.signum(), 0.0)
-        } else {
-            (ca, sa)
-        };
         MdhRot { ct, st, ca, sa }
     }
 
@@ -346,10 +338,15 @@ pub(crate) fn update_mdh(robot: &Robot, data: &mut Data, q: &[f64]) {
         .zip(st.iter())
         .zip(ct.iter())
     {
-        let rr = if g.revolute { g.r_offset } else { qj + g.r_offset };
-        *r = MdhRot::new(g.ca, g.sa, s, c);
-        *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
-        *z = is_zero(p);
+        *r = MdhRot::new(g.ca_snapped, g.sa_snapped, s, c);
+        if g.revolute {
+            // A constant, with its zero test, made when the robot was built.
+            (*p, *z) = (g.origin, g.origin_zero);
+        } else {
+            let rr = qj + g.r_offset;
+            *p = Vector3::new(g.d, -rr * r.sa, rr * r.ca);
+            *z = is_zero(p);
+        }
     }
 }
 
