@@ -118,16 +118,14 @@ def summarize(arrays: dict[str, np.ndarray], robot: Robot, wall_time: float, ext
     t = arrays["t"]
     e, ed = arrays["e"], arrays["ed"]
     tau = arrays["tau_cmd"]
-    clipped = arrays["clipped"]
     sim_time = float(t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0))
-    clip_counts = _clip_counts(arrays)
     # The figures are the core's (a batch row's are the same numbers, bit for bit).
     figs = _core.log_figures(
         {
             "e": np.ascontiguousarray(e, dtype=float),
             "ed": np.ascontiguousarray(ed, dtype=float),
             "tau_cmd": np.ascontiguousarray(tau, dtype=float),
-            "clip_count": clip_counts.tolist(),
+            "clip_count": _clip_counts(arrays).tolist(),
         }
     )
     max_e_all, max_ed_all = np.asarray(figs["max_position_error"]), np.asarray(figs["max_velocity_error"])
@@ -172,7 +170,7 @@ def run_warnings(arrays: dict[str, np.ndarray], robot: Robot) -> list[str]:
     samples, and joints whose reference or measured position reaches a joint
     limit (a Cartesian path can drive q_d onto one)."""
     out = []
-    t, clipped = arrays["t"], arrays["clipped"]
+    t = arrays["t"]
     ts = float(t[1] - t[0]) if len(t) > 1 else 0.0
     # Every joint at once (elementwise, as joint by joint), then the messages in joint order.
     q_d, q = arrays["q_d"], arrays["q"]

@@ -20,7 +20,6 @@ from .reference import CARTESIAN_FIELDS, REFERENCES, _cartesian_reference, _join
 from .section import _Section
 from .stability import hold_gain
 
-
 # Documents already checked: a run checks its scenario file, then the scenario with
 # its settings, and does so again every run; a study checks its scenario once per
 # variation. The check is a function of the document, where it comes from and the
