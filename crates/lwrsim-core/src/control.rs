@@ -318,18 +318,18 @@ impl Controller for ComputedTorque {
 }
 
 impl ComputedTorque {
-    /// [`Controller::command`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
-    pub(crate) unsafe fn command_v3(
-        &mut self,
-        q_d: &[f64],
-        qd_d: &[f64],
-        qdd_d: &[f64],
-        m: &Measurement,
-        tau: &mut [f64],
-    ) {
-        self.command_any(q_d, qd_d, qdd_d, m, tau)
+    crate::isa::v3_copy! {
+        /// [`Controller::command`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+        pub(crate) unsafe fn command_v3(
+            &mut self,
+            q_d: &[f64],
+            qd_d: &[f64],
+            qdd_d: &[f64],
+            m: &Measurement,
+            tau: &mut [f64],
+        ) {
+            self.command_any(q_d, qd_d, qdd_d, m, tau)
+        }
     }
 
     /// [`Controller::command`] for any CPU; inlined into each clone with the IDM.

@@ -758,11 +758,11 @@ impl Plant for AnalyticPlant {
 }
 
 impl AnalyticPlant {
-    /// [`Plant::step`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
-    pub(crate) unsafe fn step_v3(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
-        self.step_any(tau_cmd, dt)
+    crate::isa::v3_copy! {
+        /// [`Plant::step`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+        pub(crate) unsafe fn step_v3(&mut self, tau_cmd: &[f64], dt: f64) -> Result<()> {
+            self.step_any(tau_cmd, dt)
+        }
     }
 
     /// [`Plant::step`] for any CPU; inlined into each clone with what it calls.

@@ -434,11 +434,17 @@ pub fn simulate_checked(
     if sensors.is_some() {
         log.size_sensed_columns();
     }
-    let desired = Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] };
-    let (tau, tau_c, tau_a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let delay = DelayLine::new(cfg.delay_samples, n);
-
-    let mut run = Run { rows, bound, sensors, desired, tau, tau_c, tau_a, delay, log };
+    let mut run = Run {
+        rows,
+        bound,
+        sensors,
+        desired: Desired { q: vec![0.0; n], qd: vec![0.0; n], qdd: vec![0.0; n] },
+        tau: vec![0.0; n],
+        tau_c: vec![0.0; n],
+        tau_a: vec![0.0; n],
+        delay: DelayLine::new(cfg.delay_samples, n),
+        log,
+    };
     #[cfg(target_arch = "x86_64")]
     if crate::isa::has_v3() {
         // SAFETY: this CPU has every feature samples_v3 is compiled for.
@@ -460,18 +466,18 @@ struct Run {
     log: Log,
 }
 
-/// [`samples`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,movbe,popcnt")]
-unsafe fn samples_v3(
-    run: &mut Run,
-    reference: &mut dyn Reference,
-    controller: &mut dyn Controller,
-    plant: &mut dyn Plant,
-    cfg: &SimConfig,
-    check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
-) -> Result<Log> {
-    samples(run, reference, controller, plant, cfg, check)
+crate::isa::v3_copy! {
+    /// [`samples`] compiled for x86-64-v3 (crate::isa): the same bits, faster.
+    unsafe fn samples_v3(
+        run: &mut Run,
+        reference: &mut dyn Reference,
+        controller: &mut dyn Controller,
+        plant: &mut dyn Plant,
+        cfg: &SimConfig,
+        check: &mut dyn FnMut(usize, usize) -> std::result::Result<(), String>,
+    ) -> Result<Log> {
+        samples(run, reference, controller, plant, cfg, check)
+    }
 }
 
 /// The loop over a run's samples, for any CPU (inlined into each clone).
